@@ -1,0 +1,1 @@
+"""The operator's exoskeleton model: parametric URDF, D-H kinematics, Lagrangian dynamics."""

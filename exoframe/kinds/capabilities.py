@@ -1,0 +1,36 @@
+"""Optional capabilities a plugin may have, checked once at start-up with ``isinstance``.
+
+No device is special-cased by name: the session asks ``isinstance(slave, ReportsWrench)`` and so on.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+
+@runtime_checkable
+class ReportsWrench(Protocol):
+    """A slave that fills ``SlaveState.wrench_n`` with a real external-wrench estimate."""
+
+    reports_wrench: bool
+
+
+@runtime_checkable
+class ArmLengthSensing(Protocol):
+    """A master that fills ``MasterState.arm_lengths_m`` each tick (e.g. from the sliding rheostats)."""
+
+    senses_arm_length: bool
+
+
+@runtime_checkable
+class HardwareEstop(Protocol):
+    """A master with a hardware e-stop input reflected in ``MasterState.estop``."""
+
+    has_hardware_estop: bool
+
+
+@runtime_checkable
+class TorqueSensing(Protocol):
+    """A master that fills ``MasterState.tau_measured_nm`` (motor current or torque sensors)."""
+
+    senses_torque: bool

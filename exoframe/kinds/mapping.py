@@ -1,0 +1,76 @@
+"""Master–slave mapping: from the master's end-effector pose (or joints) to slave joint targets."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from exoframe.kinds.base import Plugin
+
+
+class MappingResult:
+    """Preallocated output of :meth:`Mapping.map`.
+
+    Attributes:
+        q_rad: slave joint target (n,), rad.
+        dq_rad_s: slave joint velocity target (n,), rad/s (finite difference of targets when not known).
+        target_pos_m: the slave end-effector target position in the slave base frame (3,), m.
+        target_quat_xyzw: the target orientation (4,).
+        reached: True when the IK met its tolerance this tick.
+        residual_m: remaining position error of the solution, m.
+        residual_rad: remaining orientation error of the solution, rad.
+        solve_us: time the solve took, µs (filled by the mapping; 0 when not measured).
+    """
+
+    __slots__ = ("q_rad", "dq_rad_s", "target_pos_m", "target_quat_xyzw", "reached", "residual_m",
+                 "residual_rad", "solve_us")
+
+    def __init__(self, n: int) -> None:
+        self.q_rad = np.zeros(n)
+        self.dq_rad_s = np.zeros(n)
+        self.target_pos_m = np.zeros(3)
+        self.target_quat_xyzw = np.array([0.0, 0.0, 0.0, 1.0])
+        self.reached = True
+        self.residual_m = 0.0
+        self.residual_rad = 0.0
+        self.solve_us = 0.0
+
+
+@dataclass
+class MappingContext:
+    """What a mapping is given: the slave's kinematic description and the operator's teleop parameters.
+
+    Attributes:
+        slave: the started :class:`~exoframe.kinds.slave.SlaveRobot` (read only its description:
+            ``urdf_path``, ``ee_frame``, ``joint_names``, limits).
+        scale: position scale factor s of eq. (5), dimensionless.
+        dt_s: tick period, s.
+        profile: the operator's profile.
+    """
+
+    slave: object
+    scale: float
+    dt_s: float
+    profile: object = None
+    extras: dict = field(default_factory=dict)
+
+
+class Mapping(Plugin, ABC):
+    """A master–slave mapping. ``map`` runs every tick on preallocated arrays."""
+
+    def __init__(self, config, context: MappingContext) -> None:
+        self.config = config
+        self.context = context
+
+    @abstractmethod
+    def reset(self, sample, slave_state) -> None:
+        """Latch the reference: the current master sample and slave state correspond from now on.
+
+        Called when teleoperation engages and at every re-clutch, so the slave target is continuous.
+        """
+
+    @abstractmethod
+    def map(self, sample, slave_state, out: MappingResult) -> None:
+        """Fill ``out`` with the slave target for master ``sample`` (a :class:`~exoframe.messages.MasterSample`)."""

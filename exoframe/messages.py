@@ -1,0 +1,221 @@
+"""The only two records that cross the link: :class:`MasterSample` (master→slave) and :class:`SlaveReport`.
+
+Each is a fixed-size, versioned, little-endian binary record backed by one numpy structured array, so
+stations write into attribute views in place (no allocation per tick), the in-process link copies one
+buffer, and a networked link sends :meth:`to_bytes` / parses :meth:`from_bytes` without touching the
+stations. Layout per record: ``magic`` (u16, 0xEF0F), ``version`` (u8), ``kind`` (u8), then the fields
+below in order, no padding.
+"""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+MAGIC = 0xEF0F
+VERSION = 1
+KIND_MASTER_SAMPLE = 1
+KIND_SLAVE_REPORT = 2
+#: most slave joints a report can carry
+MAX_SLAVE_DOF = 12
+
+# flag bits, shared by both records
+FLAG_ENGAGED = 1 << 0  # master: clutch engaged (teleoperation on)
+FLAG_ESTOP = 1 << 1  # e-stop latched on the sending station
+FLAG_FAULT = 1 << 2  # the sending station is in a fault (safe) state
+FLAG_HOLDING = 1 << 3  # slave: holding position
+FLAG_REACHED = 1 << 4  # slave: the mapping reached its target
+FLAG_FEEDBACK_VALID = 1 << 5  # slave: wrench_n is a real estimate
+
+_HEAD = struct.Struct("<HBB")
+_HEADER = [("magic", "<u2"), ("version", "u1"), ("kind", "u1"), ("session_id", "<u4"), ("seq", "<u8"),
+           ("t_send_s", "<f8"), ("echo_seq", "<u8"), ("echo_t_s", "<f8"), ("flags", "<u4")]
+
+MASTER_DTYPE = np.dtype(_HEADER + [
+    ("q_rad", "<f8", (7,)),
+    ("dq_rad_s", "<f8", (7,)),
+    ("ee_pos_m", "<f8", (3,)),
+    ("ee_quat_xyzw", "<f8", (4,)),
+    ("arm_lengths_m", "<f8", (2,)),
+])
+
+SLAVE_DTYPE = np.dtype(_HEADER + [
+    ("fault_code", "<u4"),
+    ("n_dof", "u1"),
+    ("q_rad", "<f8", (MAX_SLAVE_DOF,)),
+    ("ee_pos_m", "<f8", (3,)),
+    ("ee_quat_xyzw", "<f8", (4,)),
+    ("target_pos_m", "<f8", (3,)),
+    ("wrench_n", "<f8", (6,)),
+])
+
+
+class MessageError(ValueError):
+    """A received byte string is not a valid record of the expected kind and version."""
+
+
+class _Record:
+    """Common machinery: one structured-array element, with scalar header fields as properties."""
+
+    DTYPE: np.dtype
+    KIND: int
+    __slots__ = ("_arr", "_rec", "_raw")
+
+    def __init__(self) -> None:
+        self._arr = np.zeros(1, dtype=self.DTYPE)
+        self._rec = self._arr[0]
+        # a byte view of the same memory: copying it is ~10x cheaper than a structured assignment
+        self._raw = self._arr.view(np.uint8)
+        self._arr["magic"] = MAGIC
+        self._arr["version"] = VERSION
+        self._arr["kind"] = self.KIND
+
+    # header scalars ---------------------------------------------------------------------------------
+    @property
+    def session_id(self) -> int:
+        """Session identifier (u32): a station accepts records of its own session only."""
+        return int(self._rec["session_id"])
+
+    @session_id.setter
+    def session_id(self, v: int) -> None:
+        self._rec["session_id"] = v
+
+    @property
+    def seq(self) -> int:
+        """Sequence number (u64), +1 per record sent."""
+        return int(self._rec["seq"])
+
+    @seq.setter
+    def seq(self, v: int) -> None:
+        self._rec["seq"] = v
+
+    @property
+    def t_send_s(self) -> float:
+        """Sender's clock at send time, s."""
+        return float(self._rec["t_send_s"])
+
+    @t_send_s.setter
+    def t_send_s(self, v: float) -> None:
+        self._rec["t_send_s"] = v
+
+    @property
+    def echo_seq(self) -> int:
+        """The last sequence number received from the other side (for round trips)."""
+        return int(self._rec["echo_seq"])
+
+    @echo_seq.setter
+    def echo_seq(self, v: int) -> None:
+        self._rec["echo_seq"] = v
+
+    @property
+    def echo_t_s(self) -> float:
+        """The other side's send time of that record, s (its clock)."""
+        return float(self._rec["echo_t_s"])
+
+    @echo_t_s.setter
+    def echo_t_s(self, v: float) -> None:
+        self._rec["echo_t_s"] = v
+
+    @property
+    def flags(self) -> int:
+        """Bit set of ``FLAG_*``."""
+        return int(self._rec["flags"])
+
+    @flags.setter
+    def flags(self, v: int) -> None:
+        self._rec["flags"] = v
+
+    # serialisation ----------------------------------------------------------------------------------
+    @classmethod
+    def nbytes(cls) -> int:
+        """Size of the wire record, bytes."""
+        return cls.DTYPE.itemsize
+
+    def to_bytes(self) -> bytes:
+        """The wire record (fixed size, little-endian)."""
+        return self._arr.tobytes()
+
+    def from_bytes(self, data: bytes | bytearray | memoryview) -> None:
+        """Overwrite this record from wire bytes; raise :class:`MessageError` naming what is wrong."""
+        n = self.DTYPE.itemsize
+        if len(data) != n:
+            raise MessageError(f"{type(self).__name__}: {len(data)} bytes, expected {n}")
+        magic, version, kind = _HEAD.unpack_from(data)
+        if magic != MAGIC:
+            raise MessageError(f"{type(self).__name__}: bad magic 0x{magic:04X}, expected 0x{MAGIC:04X}")
+        if version != VERSION:
+            raise MessageError(f"{type(self).__name__}: version {version}, this build speaks {VERSION}")
+        if kind != self.KIND:
+            raise MessageError(f"{type(self).__name__}: kind {kind}, expected {self.KIND}")
+        self._raw[:] = np.frombuffer(data, dtype=np.uint8)
+
+    def copy_from(self, other: "_Record") -> None:
+        """Copy every field from ``other`` (same type) in place."""
+        np.copyto(self._raw, other._raw)
+
+
+class MasterSample(_Record):
+    """Master → slave, once per master tick.
+
+    Array fields are views into the record (write into them with ``[:] =``):
+    ``q_rad`` (7,) rad, ``dq_rad_s`` (7,) rad/s, ``ee_pos_m`` (3,) m and ``ee_quat_xyzw`` (4,) of the master
+    end-effector in the exoskeleton base frame, ``arm_lengths_m`` (2,) m [upper arm, forearm].
+    """
+
+    DTYPE = MASTER_DTYPE
+    KIND = KIND_MASTER_SAMPLE
+    __slots__ = ("q_rad", "dq_rad_s", "ee_pos_m", "ee_quat_xyzw", "arm_lengths_m")
+
+    def __init__(self) -> None:
+        super().__init__()
+        r = self._rec
+        self.q_rad = r["q_rad"]
+        self.dq_rad_s = r["dq_rad_s"]
+        self.ee_pos_m = r["ee_pos_m"]
+        self.ee_quat_xyzw = r["ee_quat_xyzw"]
+        self.ee_quat_xyzw[3] = 1.0
+        self.arm_lengths_m = r["arm_lengths_m"]
+
+
+class SlaveReport(_Record):
+    """Slave → master, once per slave tick.
+
+    ``q_rad`` (MAX_SLAVE_DOF,) rad, of which the first ``n_dof`` are meaningful; ``ee_pos_m`` (3,) m and
+    ``ee_quat_xyzw`` (4,) of the slave end-effector in the slave base frame; ``target_pos_m`` (3,) the
+    mapping's target; ``wrench_n`` (6,) external wrench [N, N m] in the slave base frame; ``fault_code``.
+    """
+
+    DTYPE = SLAVE_DTYPE
+    KIND = KIND_SLAVE_REPORT
+    __slots__ = ("q_rad", "ee_pos_m", "ee_quat_xyzw", "target_pos_m", "wrench_n")
+
+    def __init__(self) -> None:
+        super().__init__()
+        r = self._rec
+        self.q_rad = r["q_rad"]
+        self.ee_pos_m = r["ee_pos_m"]
+        self.ee_quat_xyzw = r["ee_quat_xyzw"]
+        self.ee_quat_xyzw[3] = 1.0
+        self.target_pos_m = r["target_pos_m"]
+        self.wrench_n = r["wrench_n"]
+
+    @property
+    def n_dof(self) -> int:
+        """How many entries of ``q_rad`` are meaningful."""
+        return int(self._rec["n_dof"])
+
+    @n_dof.setter
+    def n_dof(self, v: int) -> None:
+        if not 0 <= v <= MAX_SLAVE_DOF:
+            raise ValueError(f"n_dof {v} outside 0..{MAX_SLAVE_DOF}")
+        self._rec["n_dof"] = v
+
+    @property
+    def fault_code(self) -> int:
+        """The slave's fault code, 0 when healthy."""
+        return int(self._rec["fault_code"])
+
+    @fault_code.setter
+    def fault_code(self, v: int) -> None:
+        self._rec["fault_code"] = v

@@ -1,0 +1,262 @@
+"""Per-operator profiles: one TOML file per person, validated by pydantic, saved atomically.
+
+A profile is one person: arm lengths and their rheostat calibration, physiological torque maxima, the
+teleoperation scale s and force scale lambda_f, the master gains, and which plugins to use with their
+configs. :func:`load_profile` accepts a path or a name looked up in :func:`profiles_dir`.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any
+
+import tomli_w
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from exoframe.exo.geometry import FOREARM_RANGE_MM, MOTOR_PEAK_NM, UPPER_ARM_RANGE_MM
+
+ENV_PROFILES_DIR = "EXOFRAME_PROFILES_DIR"
+#: 50th-percentile adult physiological joint torque maxima, N m, shoulder to wrist (sources: docs/safety.md)
+DEFAULT_PHYSIOLOGICAL_MAX_NM = (60.0, 55.0, 35.0, 50.0, 8.0, 9.0, 8.0)
+
+Vec7 = Annotated[list[float], Field(min_length=7, max_length=7)]
+
+
+class ProfileError(ValueError):
+    """A profile file that cannot be used; the message names the file, the field and what is allowed."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class SegmentCalibration(_Strict):
+    """A sliding-rheostat fit L = slope * V + intercept for one arm segment (paper Fig. 10a)."""
+
+    slope_mm_per_v: float = Field(description="fit slope, mm/V")
+    intercept_mm: float = Field(description="fit intercept, mm")
+    r2: float = Field(ge=0.0, le=1.0, description="coefficient of determination")
+    ssr_mm2: float = Field(ge=0.0, description="sum of squared residuals, mm^2")
+    max_residual_mm: float = Field(ge=0.0, description="largest |residual|, mm")
+    n: int = Field(ge=2, description="number of (V, L) points")
+    date: str = Field(description="ISO date of the calibration")
+
+
+class ArmConfig(_Strict):
+    """The operator's measured segment lengths and the rheostat calibrations behind them."""
+
+    upper_arm_mm: float = Field(description=f"shoulder-elbow length, mm, {UPPER_ARM_RANGE_MM[0]:g}-{UPPER_ARM_RANGE_MM[1]:g}")
+    forearm_mm: float = Field(description=f"elbow-wrist length, mm, {FOREARM_RANGE_MM[0]:g}-{FOREARM_RANGE_MM[1]:g}")
+    upper_calibration: SegmentCalibration | None = None
+    forearm_calibration: SegmentCalibration | None = None
+    calibration_history: list[dict[str, Any]] = Field(default_factory=list,
+                                                      description="earlier fits, newest last")
+
+    @field_validator("upper_arm_mm")
+    @classmethod
+    def _upper_in_range(cls, v: float) -> float:
+        lo, hi = UPPER_ARM_RANGE_MM
+        if not lo <= v <= hi:
+            raise ValueError(f"{v} mm is outside the mechanism's adjustable range {lo:g}-{hi:g} mm")
+        return v
+
+    @field_validator("forearm_mm")
+    @classmethod
+    def _forearm_in_range(cls, v: float) -> float:
+        lo, hi = FOREARM_RANGE_MM
+        if not lo <= v <= hi:
+            raise ValueError(f"{v} mm is outside the mechanism's adjustable range {lo:g}-{hi:g} mm")
+        return v
+
+
+class LimitsConfig(_Strict):
+    """Operator-side limits. The session enforces 80 % of these (and never more than the motor's peak)."""
+
+    physiological_max_nm: Vec7 = Field(default=list(DEFAULT_PHYSIOLOGICAL_MAX_NM),
+                                       description="per-joint physiological torque maximum, N m")
+
+    @field_validator("physiological_max_nm")
+    @classmethod
+    def _positive_and_within_motor(cls, v: list[float]) -> list[float]:
+        for i, (x, peak) in enumerate(zip(v, MOTOR_PEAK_NM)):
+            if not x > 0:
+                raise ValueError(f"joint {i}: {x} N m; must be > 0")
+            if x * 0.8 > peak:
+                raise ValueError(f"joint {i}: 80 % of {x} N m exceeds the motor's peak {peak} N m; "
+                                 f"allowed at most {peak / 0.8:g} N m")
+        return v
+
+
+class TeleopConfig(_Strict):
+    """Master–slave scaling (eq. 5 and 7)."""
+
+    scale: float = Field(default=1.0, gt=0.0, le=10.0, description="position scale factor s, dimensionless")
+    lambda_f: float = Field(default=0.5, ge=0.0, le=10.0, description="force scale lambda_f, dimensionless")
+
+
+class GainsConfig(_Strict):
+    """Master impedance gains of eq. (9)/(16): diagonal K_p and K_d."""
+
+    kp_nm_per_rad: Vec7 = Field(default=[30.0, 30.0, 20.0, 20.0, 4.0, 4.0, 4.0],
+                                description="diagonal of K_p, N m/rad (each > 0: positive definite)")
+    kd_nm_s_per_rad: Vec7 = Field(default=[1.0, 1.0, 0.6, 0.6, 0.1, 0.1, 0.1],
+                                  description="diagonal of K_d, N m s/rad (each > 0: positive definite)")
+
+    @field_validator("kp_nm_per_rad", "kd_nm_s_per_rad")
+    @classmethod
+    def _positive_definite(cls, v: list[float]) -> list[float]:
+        for i, x in enumerate(v):
+            if not x > 0:
+                raise ValueError(f"joint {i}: {x}; a diagonal gain matrix is positive definite only if every "
+                                 "entry is > 0")
+        return v
+
+
+class PluginChoice(_Strict):
+    """Which plugin of one kind to use, and its config table (validated by the plugin's own ``Config``)."""
+
+    name: str = Field(min_length=1, description="entry-point name, see `exoframe plugins`")
+    config: dict[str, Any] = Field(default_factory=dict)
+
+
+class PluginsConfig(_Strict):
+    """The plugin of each kind this operator's sessions use."""
+
+    master: PluginChoice = PluginChoice(name="sim-exo")
+    slave: PluginChoice = PluginChoice(name="pybullet")
+    mapping: PluginChoice = PluginChoice(name="scaled-pose")
+    feedback: PluginChoice = PluginChoice(name="none")
+
+
+class Profile(_Strict):
+    """One operator. Sections other than these are rejected (typos never pass silently)."""
+
+    name: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$",
+                      description="operator id: letters, digits, '_', '.', '-'")
+    arm: ArmConfig
+    limits: LimitsConfig = LimitsConfig()
+    teleop: TeleopConfig = TeleopConfig()
+    gains: GainsConfig = GainsConfig()
+    plugins: PluginsConfig = PluginsConfig()
+    #: free-form tables owned by subsystems (control, safety, scene); each validates its own table
+    control: dict[str, Any] = Field(default_factory=dict, description="control-law parameters, see exoframe.control")
+    safety: dict[str, Any] = Field(default_factory=dict, description="safety thresholds, see exoframe.safety")
+    scene: dict[str, Any] = Field(default_factory=dict, description="slave scene: obstacles, see the slave plugin")
+
+
+# ------------------------------------------------------------------------------------------------------
+def profiles_dir(override: str | os.PathLike | None = None) -> Path:
+    """Where named profiles live: ``override``, else ``$EXOFRAME_PROFILES_DIR``, else the user config dir."""
+    if override:
+        return Path(override)
+    env = os.environ.get(ENV_PROFILES_DIR)
+    if env:
+        return Path(env)
+    import platformdirs
+
+    return Path(platformdirs.user_config_dir("exoframe")) / "profiles"
+
+
+def resolve_profile_path(name_or_path: str | os.PathLike, directory: str | os.PathLike | None = None) -> Path:
+    """A path as given if it names a file (or ends in .toml); else ``<profiles_dir>/<name>.toml``."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists() or os.sep in str(name_or_path):
+        return p
+    return profiles_dir(directory) / f"{name_or_path}.toml"
+
+
+def format_validation_error(source: str, err: ValidationError) -> str:
+    """One line per problem: ``source: field 'a.b': message (got: value)``."""
+    lines = []
+    for e in err.errors():
+        loc = ".".join(str(x) for x in e["loc"]) or "(top level)"
+        msg = e["msg"]
+        if e["type"] == "extra_forbidden":
+            msg = "unknown field (not allowed here; check the spelling)"
+        got = e.get("input")
+        shown = "" if isinstance(got, dict) or e["type"] == "missing" else f" (got: {got!r})"
+        lines.append(f"{source}: field '{loc}': {msg}{shown}")
+    return "\n".join(lines)
+
+
+def profile_from_dict(data: dict, source: str = "<profile>") -> Profile:
+    """Validate a parsed profile table, raising :class:`ProfileError` with field-level messages."""
+    try:
+        return Profile.model_validate(data)
+    except ValidationError as err:
+        raise ProfileError(format_validation_error(source, err)) from None
+
+
+def load_profile(name_or_path: str | os.PathLike, directory: str | os.PathLike | None = None) -> Profile:
+    """Load and validate a profile by path or by name. Never writes to the file."""
+    path = resolve_profile_path(name_or_path, directory)
+    if not path.is_file():
+        where = path.parent
+        known = sorted(p.stem for p in where.glob("*.toml")) if where.is_dir() else []
+        raise ProfileError(f"{path}: no such profile file; profiles in {where}: {', '.join(known) or '(none)'}")
+    raw = path.read_bytes()
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
+        raise ProfileError(f"{path}: not valid TOML: {err}") from None
+    return profile_from_dict(data, str(path))
+
+
+def profile_to_toml(profile: Profile) -> str:
+    """Serialise a profile to TOML text (None fields dropped: TOML has no null)."""
+    return tomli_w.dumps(profile.model_dump(mode="json", exclude_none=True))
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` to ``path`` atomically: temp file in the same directory, fsync, rename.
+
+    A crash at any point leaves either the old file or the new one, never a torn mix.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    try:  # make the rename itself durable
+        dfd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dfd)
+        finally:
+            os.close(dfd)
+    except OSError:
+        pass
+
+
+def save_profile(profile: Profile, path: str | os.PathLike) -> Path:
+    """Validate then atomically write ``profile`` to ``path``; returns the path."""
+    text = profile_to_toml(profile)
+    # re-parse what we are about to write: a profile that cannot be read back is never written
+    profile_from_dict(tomllib.loads(text), str(path))
+    atomic_write_text(path, text)
+    return Path(path)
+
+
+def new_profile(name: str, upper_arm_mm: float = 330.0, forearm_mm: float = 255.0) -> Profile:
+    """A profile with default limits, gains and plugins for a new operator."""
+    return profile_from_dict({"name": name, "arm": {"upper_arm_mm": upper_arm_mm, "forearm_mm": forearm_mm}},
+                             f"<new profile {name}>")
+
+
+def update_profile(profile: Profile, **changes: Any) -> Profile:
+    """A validated copy of ``profile`` with top-level sections replaced (frozen models are never mutated)."""
+    data = profile.model_dump(mode="json")
+    data.update(changes)
+    return profile_from_dict(data, f"<profile {profile.name}>")
