@@ -1,0 +1,1 @@
+"""Zero-dependency reference plugins, registered through exoframe's own entry points."""
