@@ -1,0 +1,1 @@
+"""Links between the master and slave stations: in-process (deterministic) or networked (Zenoh)."""
