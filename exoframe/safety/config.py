@@ -1,0 +1,141 @@
+"""The profile's ``[safety]`` table, validated (frozen, unknown keys rejected).
+
+Every limit may be lowered per operator, never raised past the paper's requirement (joint speed 120 deg/s,
+acceleration 3.6 rad/s^2, end-effector 200 mm/s). Defaults and their justification: docs/safety.md.
+
+TOML example::
+
+    [safety.master]
+    speed_max_deg_s = 100.0
+    [safety.slave]
+    workspace_min_m = [0.2, -0.4, 0.05]
+    workspace_max_m = [0.8, 0.4, 0.8]
+    qp_backend = "daqp"
+    [safety.jam]
+    stall_time_s = 0.3
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class MasterSafety(_Strict):
+    """Operator-side motion limits and the damping that enforces them."""
+
+    speed_max_deg_s: float = Field(120.0, gt=0.0, le=120.0, description="joint speed limit, deg/s (paper: <= 120)")
+    accel_max_rad_s2: float = Field(3.6, gt=0.0, le=3.6, description="joint acceleration limit, rad/s^2 (paper: <= 3.6)")
+    soft_fraction: float = Field(0.8, ge=0.0, lt=1.0,
+                                 description="fraction of a limit where energy cut-off and damping start ramping in")
+    damping_fraction: float = Field(0.25, gt=0.0, le=1.0,
+                                    description="limit damping at the speed limit, as a fraction of the joint's torque bound")
+    safe_damping_fraction: float = Field(0.1, ge=0.0, le=1.0,
+                                         description="safe-state damping at 120 deg/s, fraction of the torque bound")
+    accel_filter_hz: float = Field(15.0, gt=0.0, le=200.0,
+                                   description="cut-off of the low-pass on the finite-difference acceleration, Hz")
+    estop_gravity_comp: bool = Field(False, description="add gravity compensation in the e-stop safe state")
+
+
+class SensorSafety(_Strict):
+    """Validation of master readings."""
+
+    joint_margin_deg: float = Field(10.0, ge=0.0, le=45.0, description="allowed excursion past the joint range, deg")
+    q_min_deg: list[float] | None = Field(None, description="override of the lower joint range, deg (default: exo model)")
+    q_max_deg: list[float] | None = Field(None, description="override of the upper joint range, deg (default: exo model)")
+    dq_impossible_deg_s: float = Field(1000.0, gt=0.0, description="speed no worn joint can reach: a sensor glitch, deg/s")
+    arm_jump_max_mm: float = Field(5.0, gt=0.0, description="largest credible arm-length change between two readings, mm")
+
+
+class SlaveSafety(_Strict):
+    """Slave target shaping: QP safety filter, then Ruckig."""
+
+    ee_speed_max_m_s: float = Field(0.2, gt=0.0, le=0.2, description="end-effector Cartesian speed limit, m/s (paper: 200 mm/s)")
+    joint_speed_max_deg_s: float = Field(120.0, gt=0.0, le=120.0,
+                                         description="joint speed cap, deg/s (also min'd with the robot's own limit)")
+    joint_accel_max_rad_s2: float = Field(3.6, gt=0.0, le=3.6, description="joint acceleration limit, rad/s^2")
+    joint_jerk_max_rad_s3: float = Field(60.0, gt=0.0, le=1000.0, description="joint jerk limit (Ruckig), rad/s^3")
+    joint_margin_deg: float = Field(2.0, ge=0.0, le=30.0, description="kept clear of the robot's joint limits, deg")
+    workspace_min_m: Vec3 | None = Field(None, description="workspace box lower corner in the slave base frame, m")
+    workspace_max_m: Vec3 | None = Field(None, description="workspace box upper corner in the slave base frame, m")
+    barrier_gain_per_s: float = Field(5.0, gt=0.0, le=1000.0,
+                                      description="workspace barrier: approach speed <= gain * distance to the face, 1/s")
+    qp_backend: str = Field("daqp", description="qpsolvers backend (daqp meets the 50 us target; osqp is ~60 us)")
+
+    @field_validator("qp_backend")
+    @classmethod
+    def _installed(cls, v: str) -> str:
+        import qpsolvers
+
+        if v not in qpsolvers.available_solvers:
+            raise ValueError(f"QP backend {v!r} is not installed; installed: {', '.join(qpsolvers.available_solvers)}")
+        return v
+
+    @model_validator(mode="after")
+    def _box(self):
+        lo, hi = self.workspace_min_m, self.workspace_max_m
+        if (lo is None) != (hi is None):
+            raise ValueError("give both workspace_min_m and workspace_max_m, or neither")
+        if lo is not None and not all(a < b for a, b in zip(lo, hi)):
+            raise ValueError(f"workspace box needs min < max on every axis; got min {lo}, max {hi}")
+        return self
+
+
+class WatchdogSafety(_Strict):
+    """Link and device watchdogs, s."""
+
+    master_sample_timeout_s: float = Field(0.005, gt=0.0, le=1.0,
+                                           description="slave holds when no fresh MasterSample for this long, s")
+    slave_report_timeout_s: float = Field(0.02, gt=0.0, le=1.0,
+                                          description="master drops force feedback when no SlaveReport for this long, s")
+    device_timeout_s: float = Field(0.01, gt=0.0, le=1.0, description="device reply timeout, s")
+
+
+class JamSafety(_Strict):
+    """Jam (jamming) detector thresholds."""
+
+    torque_fraction: float = Field(0.5, gt=0.0, le=1.0,
+                                   description="'high' commanded torque, as a fraction of the joint's torque bound")
+    still_speed_deg_s: float = Field(2.0, gt=0.0, description="below this a joint counts as not moving, deg/s")
+    tracking_error_deg: float = Field(5.0, gt=0.0, description="tracking error that counts as large, deg")
+    stall_time_s: float = Field(0.3, gt=0.0, le=5.0, description="how long the stall condition must hold, s")
+    mismatch_fraction: float = Field(0.3, gt=0.0, le=2.0,
+                                     description="|measured - model torque| threshold, fraction of the torque bound")
+    mismatch_time_s: float = Field(0.1, gt=0.0, le=5.0, description="how long the mismatch must hold, s")
+
+
+class SafetyConfig(_Strict):
+    """The whole ``[safety]`` table."""
+
+    master: MasterSafety = MasterSafety()
+    sensor: SensorSafety = SensorSafety()
+    slave: SlaveSafety = SlaveSafety()
+    watchdog: WatchdogSafety = WatchdogSafety()
+    jam: JamSafety = JamSafety()
+
+
+class SafetyConfigError(ValueError):
+    """The profile's ``[safety]`` table is invalid; the message names each field and what is allowed."""
+
+
+def safety_config_from_dict(table: dict | None, source: str = "[safety]") -> SafetyConfig:
+    """Validate a ``[safety]`` table; raise :class:`SafetyConfigError` with one line per problem."""
+    try:
+        return SafetyConfig.model_validate(table or {})
+    except ValidationError as err:
+        from exoframe.profile import format_validation_error
+
+        raise SafetyConfigError(format_validation_error(source, err)) from None
+
+
+def safety_config_from_profile(profile) -> SafetyConfig:
+    """The validated safety config of ``profile`` (its free-form ``safety`` table)."""
+    name = getattr(profile, "name", "?")
+    return safety_config_from_dict(getattr(profile, "safety", None) or {}, f"profile {name}: [safety]")
