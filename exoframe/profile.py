@@ -95,6 +95,10 @@ class TeleopConfig(_Strict):
 
     scale: float = Field(default=1.0, gt=0.0, le=10.0, description="position scale factor s, dimensionless")
     lambda_f: float = Field(default=0.5, ge=0.0, le=10.0, description="force scale lambda_f, dimensionless")
+    master_to_slave_rpy_rad: list[float] = Field(
+        default=[0.0, 0.0, 0.0], min_length=3, max_length=3,
+        description="rotation of the exoskeleton base frame into the slave base frame (roll, pitch, yaw), rad; "
+                    "the mapping rotates motion by it and the master rotates F_ext back by its inverse")
 
 
 class GainsConfig(_Strict):

@@ -1,0 +1,146 @@
+"""Simulated exoskeleton master: an operator whose hand draws a figure-eight, worn by the exo model.
+
+Two modes:
+
+- ``kinematic``: the exo's joints follow the operator's hand exactly (position IK on the exo model each tick);
+  the torque the station writes is recorded but does not move the arm. Used for the teleop demo.
+- ``dynamic``: the exo's joints are integrated through pinocchio forward dynamics under the written motor
+  torque plus the operator's arm, modelled as an impedance pulling the hand along the intended path (and a
+  weak joint-space posture spring for the redundant elbow). Force feedback can then push the operator back.
+
+Readings carry Gaussian encoder noise. The intended path's joint trajectory comes from the same IK.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from pydantic import Field
+
+from exoframe.builtin.figure_eight import FigureEight
+from exoframe.kinds.base import PluginConfig
+from exoframe.kinds.master import MasterContext, MasterDevice, MasterState
+
+
+class SimExoMaster(MasterDevice):
+    """The operator + exoskeleton in simulation. Declares arm-length sensing and a hardware e-stop input."""
+
+    senses_arm_length = True
+    has_hardware_estop = True
+
+    class Config(PluginConfig):
+        mode: Literal["kinematic", "dynamic"] = Field("kinematic", description="see module docstring")
+        width_m: float = Field(0.1, ge=0.0, le=0.4, description="figure-eight width, m")
+        freq_hz: float = Field(0.5, ge=0.0, le=2.0, description="figure-eight frequency, Hz")
+        plane: Literal["yz", "xy", "xz"] = Field("yz", description="plane of the figure-eight in the exo base frame")
+        centre_offset_m: list[float] = Field([0.0, 0.0, 0.0], min_length=3, max_length=3,
+                                             description="offset of the figure's centre from the home hand position, m")
+        ramp_s: float = Field(1.0, ge=0.0, le=10.0, description="smooth start duration, s")
+        noise_rad: float = Field(1e-4, ge=0.0, le=0.01, description="encoder noise std, rad")
+        noise_rad_s: float = Field(1e-3, ge=0.0, le=0.1, description="velocity noise std, rad/s")
+        seed: int = Field(0, description="noise seed (runs are reproducible)")
+        operator_stiffness_n_m: float = Field(400.0, gt=0.0, description="operator hand impedance stiffness, N/m (dynamic mode)")
+        operator_damping_n_s_m: float = Field(40.0, gt=0.0, description="operator hand impedance damping, N s/m (dynamic mode)")
+        posture_stiffness_nm_rad: float = Field(2.0, ge=0.0, description="operator joint posture stiffness, N m/rad (dynamic mode)")
+        posture_damping_nm_s_rad: float = Field(0.3, ge=0.0, description="operator joint damping, N m s/rad (dynamic mode)")
+        substeps: int = Field(4, ge=1, le=50, description="integration substeps per tick (dynamic mode)")
+        arm_length_step: list[float] = Field([], max_length=3,
+                                             description="[t_s, upper_arm_mm, forearm_mm]: the wearer's measured arm "
+                                                         "lengths change at t_s (exercises the live model update)")
+
+    def __init__(self, config: "SimExoMaster.Config", context: MasterContext) -> None:
+        super().__init__(config, context)
+        from exoframe.exo.model import ExoModel
+
+        prof = context.profile
+        self.upper_mm = prof.arm.upper_arm_mm
+        self.fore_mm = prof.arm.forearm_mm
+        # the device's own copy of the arm (the station's model is the controller's, kept separate)
+        self.arm = ExoModel(self.upper_mm, self.fore_mm)
+        self.intent = ExoModel(self.upper_mm, self.fore_mm)
+        self.rng = np.random.default_rng(config.seed)
+        self.dt = context.dt_s
+        self.q = self.arm.home_q_rad.copy()
+        self.dq = np.zeros(7)
+        self.q_int = self.q.copy()
+        self.dq_int = np.zeros(7)
+        self.tau_cmd = np.zeros(7)
+        self.tau_op = np.zeros(7)
+        self.ddq = np.zeros(7)
+        self._pos = np.zeros(3)
+        self._vel = np.zeros(3)
+        self._q_prev = self.q.copy()
+        self._f = np.zeros(3)
+        self.intent.update(self.q)
+        centre = self.intent.ee_pos_m + np.asarray(config.centre_offset_m)
+        self.path = FigureEight(centre, config.width_m, config.freq_hz, config.plane, config.ramp_s)
+        self.estop_pressed = False  # set by tests / fault injection to emulate the button
+
+    # ------------------------------------------------------------------------------------------------
+    def start(self) -> None:
+        self.q[:] = self.arm.home_q_rad
+        self.dq.fill(0.0)
+        self.q_int[:] = self.q
+
+    def _follow_intent(self, t_s: float) -> None:
+        """Intended joint posture and rate at ``t_s``: IK of the figure-eight hand position."""
+        self.path.sample(t_s, self._pos, self._vel)
+        self._q_prev[:] = self.q_int
+        self.intent.ik_position(self._pos, self._q_prev, self.q_int)
+        np.subtract(self.q_int, self._q_prev, out=self.dq_int)
+        self.dq_int /= self.dt
+
+    def _maybe_change_arm(self, t_s: float) -> None:
+        step = self.config.arm_length_step
+        if len(step) == 3 and t_s >= step[0] and (self.upper_mm, self.fore_mm) != (step[1], step[2]):
+            self.upper_mm, self.fore_mm = step[1], step[2]
+            self.arm.set_arm_lengths_mm(self.upper_mm, self.fore_mm)
+            self.intent.set_arm_lengths_mm(self.upper_mm, self.fore_mm)
+
+    def _integrate(self) -> None:
+        """Advance the worn arm one tick under motor torque + operator impedance (semi-implicit Euler)."""
+        cfg = self.config
+        h = self.dt / cfg.substeps
+        arm = self.arm
+        for _ in range(cfg.substeps):
+            arm.update(self.q)
+            # operator: Cartesian spring-damper at the hand toward the intended point, mapped by J^T
+            np.subtract(self._pos, arm.ee_pos_m, out=self._f)
+            self._f *= cfg.operator_stiffness_n_m
+            self._f -= cfg.operator_damping_n_s_m * (arm.jac_p @ self.dq - self._vel)
+            np.dot(arm.jac_p.T, self._f, out=self.tau_op)
+            self.tau_op += cfg.posture_stiffness_nm_rad * (self.q_int - self.q)
+            self.tau_op -= cfg.posture_damping_nm_s_rad * self.dq
+            self.tau_op += self.tau_cmd
+            arm.forward_dynamics(self.q, self.dq, self.tau_op, self.ddq)
+            self.dq += h * self.ddq
+            self.q += h * self.dq
+        np.clip(self.q, arm.q_min_rad, arm.q_max_rad, out=self.q)
+
+    def read(self, t_s: float, state: MasterState) -> None:
+        self._maybe_change_arm(t_s)
+        self._follow_intent(t_s)
+        if self.config.mode == "kinematic":
+            self.q[:] = self.q_int
+            self.dq[:] = self.dq_int
+        else:
+            self._integrate()
+        cfg = self.config
+        state.q_rad[:] = self.q
+        state.dq_rad_s[:] = self.dq
+        if cfg.noise_rad > 0:
+            state.q_rad += self.rng.normal(0.0, cfg.noise_rad, 7)
+        if cfg.noise_rad_s > 0:
+            state.dq_rad_s += self.rng.normal(0.0, cfg.noise_rad_s, 7)
+        state.tau_measured_nm[:] = self.tau_cmd
+        state.arm_lengths_m[0] = self.upper_mm * 1e-3
+        state.arm_lengths_m[1] = self.fore_mm * 1e-3
+        state.estop = self.estop_pressed
+        state.fault_code = 0
+
+    def write(self, tau_nm: np.ndarray) -> None:
+        self.tau_cmd[:] = tau_nm
+
+    def safe_stop(self) -> None:
+        self.tau_cmd.fill(0.0)

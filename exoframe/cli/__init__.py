@@ -1,0 +1,1 @@
+"""The ``exoframe`` command line."""

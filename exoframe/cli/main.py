@@ -1,0 +1,93 @@
+"""``exoframe`` entry point: builds the argparse tree from the core commands, the subsystem modules and the
+plugins' ``exoframe_add_commands`` hooks. A subsystem or plugin whose commands fail to load is reported, never
+fatal."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from exoframe import __version__
+
+#: core command modules, each with add_parser(subparsers)
+CORE_COMMANDS = (
+    "exoframe.cli.run_cmd",
+    "exoframe.cli.plugins_cmd",
+    "exoframe.cli.profile_cmd",
+    "exoframe.cli.bench_cmd",
+    "exoframe.cli.exo_cmd",
+    "exoframe.cli.calibrate_cmd",
+    "exoframe.cli.link_cmd",
+)
+#: experiment modules, each with add_parser(experiment_subparsers)
+EXPERIMENTS = (
+    "exoframe.experiments.figure8",
+    "exoframe.experiments.gravity",
+    "exoframe.experiments.ablation",
+    "exoframe.experiments.contact",
+    "exoframe.experiments.faults",
+)
+
+LOAD_ERRORS: list[tuple[str, str]] = []
+
+
+def _add_from(module: str, subparsers) -> None:
+    try:
+        importlib.import_module(module).add_parser(subparsers)
+    except ModuleNotFoundError as err:
+        if err.name != module:  # a missing dependency inside an existing module is an error worth showing
+            LOAD_ERRORS.append((module, f"{type(err).__name__}: {err}"))
+    except Exception as err:  # one broken subsystem never takes the CLI down
+        LOAD_ERRORS.append((module, f"{type(err).__name__}: {err}"))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="exoframe", description="Exoskeleton teleoperation of robot arms.")
+    parser.add_argument("--version", action="version", version=f"exoframe {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for mod in CORE_COMMANDS:
+        _add_from(mod, sub)
+    exp = sub.add_parser("experiment", help="run one of the paper's experiments (full-length by default)")
+    exp_sub = exp.add_subparsers(dest="experiment", metavar="EXPERIMENT")
+    exp.set_defaults(func=lambda args: (exp.print_help(), 2)[1])
+    for mod in EXPERIMENTS:
+        _add_from(mod, exp_sub)
+    from exoframe.hooks import hook_load_errors, plugin_manager
+
+    try:
+        plugin_manager().hook.exoframe_add_commands(subparsers=sub)
+    except Exception as err:
+        LOAD_ERRORS.append(("exoframe.hooks", f"{type(err).__name__}: {err}"))
+    LOAD_ERRORS.extend(hook_load_errors())
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    func = getattr(args, "func", None)
+    if func is None:
+        parser.print_help()
+        if LOAD_ERRORS:
+            print("\nsome commands could not be loaded:", file=sys.stderr)
+            for mod, err in LOAD_ERRORS:
+                print(f"  {mod}: {err}", file=sys.stderr)
+        return 2
+    try:
+        return int(func(args) or 0)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except Exception as err:
+        from exoframe.profile import ProfileError
+        from exoframe.registry import PluginError
+
+        if isinstance(err, (ProfileError, PluginError, ValueError, FileNotFoundError)):
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        raise
+
+
+if __name__ == "__main__":
+    sys.exit(main())

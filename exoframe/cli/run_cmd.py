@@ -1,0 +1,100 @@
+"""``exoframe run``: one teleoperation session, in-process (both stations) or one station of a networked run."""
+
+from __future__ import annotations
+
+import signal
+import sys
+from pathlib import Path
+
+from exoframe.cli.common import add_profile_args, parse_json_table
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("run", help="run a teleoperation session; writes summary.json, trace.csv, plots")
+    add_profile_args(p)
+    p.add_argument("--master", help="master device plugin (default: the profile's)")
+    p.add_argument("--slave", help="slave robot plugin (default: the profile's)")
+    p.add_argument("--mapping", help="mapping plugin (default: the profile's)")
+    p.add_argument("--feedback", help="feedback strategy plugin (default: the profile's)")
+    for k in ("master", "slave", "mapping", "feedback"):
+        p.add_argument(f"--{k}-config", help=f"JSON object replacing the {k} plugin's config table")
+    p.add_argument("--scene", help="slave scene: a preset name (e.g. 'wall') or a JSON object (default: profile's)")
+    p.add_argument("--duration", type=float, default=10.0, help="session length, s (default 10)")
+    p.add_argument("--rate", type=float, default=500.0, help="tick rate, Hz (default 500)")
+    p.add_argument("--clock", choices=("sim", "real"), default="sim", help="sim: exact dt, faster than real time")
+    p.add_argument("--out", default="runs/latest", help="output directory (default runs/latest)")
+    p.add_argument("--link-delay-ticks", type=int, default=0, help="in-process link latency, ticks")
+    p.add_argument("--role", choices=("both", "master", "slave"), default="both",
+                   help="both stations in-process (default), or one station of a networked run")
+    p.add_argument("--link", choices=("inprocess", "zenoh"), default="inprocess", help="link between stations")
+    p.add_argument("--listen", action="append", default=None, help="zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447")
+    p.add_argument("--connect", action="append", default=None, help="zenoh endpoint to connect to")
+    p.add_argument("--session", default="exoframe", help="session name (zenoh key prefix)")
+    p.add_argument("--link-config", default=None, help="link security/config file (see docs/networking.md)")
+    p.add_argument("--insecure", action="store_true", help="allow plain TCP without authentication (warns)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def _scene_arg(text):
+    if text is None:
+        return None
+    if text.lstrip().startswith("{"):
+        return parse_json_table(text, "--scene")
+    return {"preset": text}
+
+
+def run(args) -> int:
+    from exoframe.profile import load_profile
+
+    profile = load_profile(args.profile, args.profiles_dir)
+    if args.role != "both" or args.link != "inprocess":
+        from exoframe.networked import run_networked
+
+        return run_networked(profile, args)
+    from exoframe.cli.progress import ProgressBar
+    from exoframe.hooks import plugin_manager
+    from exoframe.session import RunOptions, build_session
+
+    opts = RunOptions(master=args.master, slave=args.slave, mapping=args.mapping, feedback=args.feedback,
+                      master_config=parse_json_table(args.master_config, "--master-config"),
+                      slave_config=parse_json_table(args.slave_config, "--slave-config"),
+                      mapping_config=parse_json_table(args.mapping_config, "--mapping-config"),
+                      feedback_config=parse_json_table(args.feedback_config, "--feedback-config"),
+                      scene=_scene_arg(args.scene), duration_s=args.duration, rate_hz=args.rate, clock=args.clock,
+                      out_dir=args.out, link_delay_ticks=args.link_delay_ticks)
+    if not args.duration > 0:
+        raise ValueError(f"--duration must be > 0 s, got {args.duration}")
+    pm = plugin_manager()
+    session = build_session(profile, opts, on_fault=lambda f: pm.hook.exoframe_fault(fault=f))
+    out = Path(args.out)
+
+    def on_signal(signum, frame):  # noqa: ARG001 - Ctrl-C / SIGTERM: e-stop, then a clean stop
+        name = signal.Signals(signum).name.lower()
+        session.estop.trigger(name, session.clock.now())
+        session.request_stop(name)
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    pm.hook.exoframe_session_start(info={"profile": profile.name, "plugins": session.plugin_names,
+                                         "rate_hz": args.rate, "clock": args.clock, "out": str(out)})
+    bar = ProgressBar(f"run {profile.name}", force=False) if not args.quiet else None
+    try:
+        session.run(progress=bar)
+    finally:
+        if bar is not None:
+            bar.close()
+        for s, h in old.items():
+            signal.signal(s, h)
+    summary = session.write_outputs(out)
+    pm.hook.exoframe_session_stop(summary=summary)
+    rms = summary.get("tracking_rms_m")
+    print(f"ticks {summary['ticks']} at {summary['rate_hz']:g} Hz ({summary['clock']} clock), wall "
+          f"{summary['wall_time_s']:.2f} s; tick compute p50 {summary['tick_compute_us']['p50']:.0f} us, "
+          f"p99 {summary['tick_compute_us']['p99']:.0f} us; deadline misses {summary['deadline_misses']}")
+    if rms is not None:
+        print(f"tracking RMS {rms * 1e3:.3f} mm, max {summary['tracking_max_m'] * 1e3:.3f} mm; "
+              f"faults {len(summary['faults'])}")
+    for f in summary["faults"][:5]:
+        print(f"  fault t={f['t_s']} {f['station']} {f['source']} {f['code']}: {f['message']}", file=sys.stderr)
+    print(f"report written to {out.resolve()}")
+    return 0 if not session.stop_reason else 130

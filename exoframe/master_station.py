@@ -1,0 +1,219 @@
+"""The master station: device → exo model → MasterSample; SlaveReport → feedback → eq. (16) → envelope → device.
+
+Everything per tick works on arrays allocated here in ``__init__``. Faults (sensor, plugin exception,
+non-finite plugin output, stale reports, e-stop, slave fault) drive the station to its safe state: zero torque
+plus damping (and gravity compensation when only feedback is lost), via the safety envelope, which every
+torque passes whatever the plugins.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from exoframe.control.impedance import impedance_torque
+from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput
+from exoframe.kinds.master import MasterState
+from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, MasterSample,
+                               SlaveReport)
+from exoframe.safety import faults as F
+from exoframe.spatial import rpy_to_matrix
+
+# stage indices for per-stage timing
+STAGES = ("master_read", "master_model", "master_feedback", "master_control", "master_write")
+
+
+class MasterStation:
+    """One master station. ``tick(t)`` runs one control period.
+
+    Args:
+        profile: the operator's profile.
+        device, exo, feedback: the master device plugin, the station's exo model, the feedback strategy.
+        link: a :class:`~exoframe.link.base.MasterLinkEnd`.
+        dt_s: tick period, s.
+        faults, estop: this station's :class:`FaultLog` and :class:`Estop`.
+        envelope: the master safety envelope (:class:`exoframe.safety.master_envelope.MasterEnvelope`).
+        sensor_check: callable(state) -> int code (0 ok), allocation-free.
+        report_timeout_s: slave-report watchdog time, s.
+        session_id: written into every sample.
+    """
+
+    def __init__(self, profile, device, exo, feedback, link, dt_s: float, faults, estop, envelope,
+                 sensor_check, report_timeout_s: float, session_id: int, arm_tracker=None) -> None:
+        from exoframe.safety.watchdog import Watchdog
+
+        self.profile, self.device, self.exo, self.feedback, self.link = profile, device, exo, feedback, link
+        self.dt = dt_s
+        self.faults, self.estop, self.envelope, self.sensor_check = faults, estop, envelope, sensor_check
+        self.arm_tracker = arm_tracker
+        self.state = MasterState()
+        self.sample = MasterSample()
+        self.sample.session_id = session_id
+        self.report = SlaveReport()
+        self.fin = FeedbackInput()
+        self.fout = FeedbackOutput()
+        self.kp = np.array(profile.gains.kp_nm_per_rad, dtype=float)
+        self.kd = np.array(profile.gains.kd_nm_s_per_rad, dtype=float)
+        self.lambda_f = float(profile.teleop.lambda_f)
+        # F_ext arrives in the slave base frame; rotate it back into the exo base frame
+        self.R_sm = rpy_to_matrix(profile.teleop.master_to_slave_rpy_rad).T.copy()
+        self.tau_raw = np.zeros(7)
+        self.tau_cmd = np.zeros(7)
+        self._tmp = np.zeros(7)
+        self._f = np.zeros(3)
+        self.report_watchdog = Watchdog(report_timeout_s)
+        self.stage_ns = np.zeros(len(STAGES), dtype=np.int64)
+        self.engaged = False
+        self._latch_p0 = False
+        self.safe = False
+        self.feedback_ok = False
+        self.envelope_status = 0
+        self.reports_received = 0
+        self.t = 0.0
+
+    # ------------------------------------------------------------------------------------------------
+    def start(self, t_s: float) -> None:
+        self.device.start()
+        self.report_watchdog.arm(t_s)
+        self.feedback.reset()
+
+    def engage(self) -> None:
+        """Turn teleoperation on (clutch pressed): the next sample carries ENGAGED; p_0 is latched."""
+        self.engaged = True
+        self._latch_p0 = True
+
+    def disengage(self) -> None:
+        """Clutch released: the slave holds and re-latches on the next engage."""
+        self.engaged = False
+
+    def _fault(self, t: float, source: str, code: str, message: str) -> None:
+        self.faults.raise_fault(t, source, code, message)
+
+    def tick(self, t: float) -> None:
+        """One master period at station time ``t`` (s)."""
+        ns = time.perf_counter_ns
+        st = self.stage_ns
+        self.t = t
+        t0 = ns()
+        state = self.state
+        try:
+            self.device.read(t, state)
+        except Exception as err:  # a device that raises is a fault, never a crash with motors on
+            self._fault(t, f"master:{self.device.plugin_name}", F.PLUGIN_EXCEPTION, f"read(): {type(err).__name__}: {err}")
+        if state.estop:
+            if self.estop.trigger("hardware", t):
+                self._fault(t, "estop:hardware", F.ESTOP, "hardware e-stop pressed")
+        if state.fault_code:
+            self._fault(t, f"master:{self.device.plugin_name}", F.DEVICE_FAULT, f"device fault code {state.fault_code}")
+        code = self.sensor_check(state)
+        if code:
+            self._fault(t, "sensor_check", F.SENSOR_CODES.get(code, F.SENSOR_NONFINITE),
+                        f"master reading rejected (check code {code}): q={np.array2string(state.q_rad, precision=3)}")
+        t1 = ns()
+        st[0] += t1 - t0
+
+        # model: live arm length, FK + J + G --------------------------------------------------------
+        exo = self.exo
+        sensor_ok = code == 0
+        if sensor_ok:
+            if self.arm_tracker is not None:
+                self.arm_tracker.observe(t, state.arm_lengths_m)
+            exo.update(state.q_rad, state.passive)
+        smp = self.sample
+        smp.q_rad[:] = state.q_rad
+        smp.dq_rad_s[:] = state.dq_rad_s
+        smp.ee_pos_m[:] = exo.ee_pos_m
+        smp.ee_quat_xyzw[:] = exo.ee_quat_xyzw
+        smp.arm_lengths_m[:] = state.arm_lengths_m
+        flags = FLAG_ENGAGED if self.engaged else 0
+        if self.estop.active:
+            flags |= FLAG_ESTOP
+        if self.faults.active:
+            flags |= FLAG_FAULT
+        smp.flags = flags
+        smp.seq = smp.seq + 1
+        smp.t_send_s = t
+        if sensor_ok:  # an invalid reading never reaches the slave
+            self.link.send_sample(smp, t)
+        t2 = ns()
+        st[1] += t2 - t1
+
+        # feedback ----------------------------------------------------------------------------------
+        rep = self.report
+        if self.link.poll_report(rep, t):
+            self.report_watchdog.feed(t)
+            self.reports_received += 1
+            smp.echo_seq = rep.seq
+            smp.echo_t_s = rep.t_send_s
+            if rep.flags & FLAG_ESTOP and self.estop.trigger("link", t):
+                self._fault(t, "estop:link", F.ESTOP, "e-stop received from the slave station")
+            if rep.flags & FLAG_FAULT and not self.faults.active:
+                self._fault(t, "slave", F.DEVICE_FAULT, f"slave station reports a fault (code {rep.fault_code})")
+        fresh = not self.report_watchdog.expired(t) and self.reports_received > 0
+        if not fresh and self.feedback_ok:
+            self._fault(t, "watchdog", F.WATCHDOG_SLAVE_STALE,
+                        f"no slave report for {self.report_watchdog.age_s(t) * 1e3:.1f} ms; force feedback dropped")
+        self.feedback_ok = fresh
+        fin = self.fin
+        fin.q_h_rad[:] = state.q_rad
+        fin.dq_h_rad_s[:] = state.dq_rad_s
+        fin.q_d0_rad[:] = state.q_rad  # q_d0: the reference measured by the master sensor (eq. 8)
+        fin.dq_d0_rad_s[:] = state.dq_rad_s
+        fin.jac_p[:] = exo.jac_p
+        fin.p_act_m[:] = exo.ee_pos_m
+        np.dot(exo.jac_p, state.dq_rad_s, out=fin.dp_act_m_s)
+        if self._latch_p0:
+            fin.p_0_m[:] = exo.ee_pos_m
+            fin.dp_0_m_s.fill(0.0)
+            self._latch_p0 = False
+        valid_wrench = fresh and (rep.flags & FLAG_FEEDBACK_VALID) and self.engaged
+        if valid_wrench:
+            np.dot(self.R_sm, rep.wrench_n[:3], out=self._f)
+            np.multiply(self._f, self.lambda_f, out=fin.f_ref_n)  # eq. (7)
+        else:
+            fin.f_ref_n.fill(0.0)
+        fin.feedback_ok = bool(valid_wrench)
+        fout = self.fout
+        try:
+            self.feedback.compute(fin, fout)
+        except Exception as err:
+            self._fault(t, f"feedback:{self.feedback.plugin_name}", F.PLUGIN_EXCEPTION,
+                        f"compute(): {type(err).__name__}: {err}")
+        t3 = ns()
+        st[2] += t3 - t2
+
+        # control law (eq. 16) and the envelope ------------------------------------------------------
+        impedance_torque(exo.gravity_nm, self.kp, self.kd, fout.q_d_rad, state.q_rad, fout.dq_d_rad_s,
+                         state.dq_rad_s, fout.tau_ff_nm, self.tau_raw, self._tmp)
+        if not np.isfinite(self.tau_raw).all():
+            self._fault(t, f"feedback:{self.feedback.plugin_name}", F.PLUGIN_NONFINITE,
+                        "non-finite torque from the control law / strategy output")
+        self.safe = self.faults.active or self.estop.active
+        if self.safe:
+            # safe state: zero torque plus damping (gravity compensation only when the readings are sound
+            # and the stop was not an e-stop)
+            self.envelope.safe_torque(state.dq_rad_s, exo.gravity_nm, self.tau_cmd,
+                                      sensor_ok and not self.estop.active)
+        elif not fresh:
+            # slave silent (or not yet heard): gravity compensation without force feedback
+            self.envelope.safe_torque(state.dq_rad_s, exo.gravity_nm, self.tau_cmd, sensor_ok)
+        else:
+            self.envelope_status = self.envelope.apply(state.q_rad, state.dq_rad_s, self.tau_raw, self.tau_cmd)
+        t4 = ns()
+        st[3] += t4 - t3
+        try:
+            self.device.write(self.tau_cmd)
+        except Exception as err:
+            self._fault(t, f"master:{self.device.plugin_name}", F.PLUGIN_EXCEPTION, f"write(): {type(err).__name__}: {err}")
+            self.device.safe_stop()
+        st[4] += ns() - t4
+
+    def shutdown(self) -> None:
+        """Safe stop and release the device; never raises."""
+        for fn in (self.device.safe_stop, self.device.close):
+            try:
+                fn()
+            except Exception:
+                pass

@@ -1,0 +1,309 @@
+"""A teleoperation session: build both stations from a profile, run them on an injected clock, report.
+
+:func:`build_session` resolves the plugins (registry), validates their configs, builds the exo model, the
+safety layer and the link; :meth:`Session.run` ticks the master then the slave station each period (in-process
+link) and records a trace; :meth:`Session.write_outputs` writes ``summary.json``, ``trace.csv`` and plots.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from exoframe import registry
+from exoframe.clock import Clock, make_clock
+from exoframe.kinds import ReportsWrench
+from exoframe.kinds.feedback import FeedbackContext
+from exoframe.kinds.mapping import MappingContext
+from exoframe.kinds.master import MasterContext
+from exoframe.kinds.slave import SlaveContext
+from exoframe.link.inprocess import InProcessLink
+from exoframe.master_station import STAGES as MASTER_STAGES
+from exoframe.master_station import MasterStation
+from exoframe.recorder import Recorder, vector_columns
+from exoframe.slave_station import STAGES as SLAVE_STAGES
+from exoframe.slave_station import SlaveStation
+from exoframe.tick_stats import TickStats
+
+
+@dataclass
+class RunOptions:
+    """What a run overrides on top of the profile (None: take the profile's choice)."""
+
+    master: str | None = None
+    slave: str | None = None
+    mapping: str | None = None
+    feedback: str | None = None
+    master_config: dict | None = None
+    slave_config: dict | None = None
+    mapping_config: dict | None = None
+    feedback_config: dict | None = None
+    scene: dict | None = None
+    duration_s: float = 10.0
+    rate_hz: float = 500.0
+    clock: str = "sim"
+    out_dir: str | None = None
+    link_delay_ticks: int = 0
+    record: bool = True
+    extras: dict = field(default_factory=dict)
+
+
+def has_capability(obj, proto) -> bool:
+    """True when ``obj`` implements the capability Protocol ``proto`` and its flag is set."""
+    if not isinstance(obj, proto):
+        return False
+    attr = next(iter(a for a in proto.__annotations__))
+    return bool(getattr(obj, attr, False))
+
+
+def _choice(opts: RunOptions, profile, kind: str):
+    key = kind.rstrip("s")  # masters -> master, slaves -> slave, mappings -> mapping, feedback
+    pc = getattr(profile.plugins, key)
+    name = getattr(opts, key) or pc.name
+    cfg = getattr(opts, f"{key}_config")
+    if cfg is None:
+        cfg = pc.config if name == pc.name else {}
+    cls = registry.load_plugin(kind, name)
+    return cls, registry.make_config(kind, cls, cfg)
+
+
+class Session:
+    """Both stations on one clock, joined by an in-process link."""
+
+    def __init__(self, profile, opts: RunOptions, master: MasterStation, slave: SlaveStation, clock: Clock,
+                 link, plugin_names: dict, faults_m, faults_s, estop) -> None:
+        self.profile, self.opts, self.master, self.slave, self.clock = profile, opts, master, slave, clock
+        self.link = link
+        self.plugin_names = plugin_names
+        self.faults_master, self.faults_slave, self.estop = faults_m, faults_s, estop
+        self.n_ticks = int(round(opts.duration_s * opts.rate_hz))
+        self.stats = TickStats(self.n_ticks, clock.dt_s)
+        self.physics_us = np.zeros(max(1, self.n_ticks))
+        self.recorder = self._make_recorder() if opts.record else None
+        self.wall_s = 0.0
+        self.ticks_done = 0
+        self.stop_requested = False
+        self.stop_reason = ""
+
+    # trace ---------------------------------------------------------------------------------------
+    def _make_recorder(self) -> Recorder:
+        jn = self.master.exo.joint_names
+        sn = self.slave.slave.joint_names
+        cols = (["t_s"] + vector_columns("q_h_", jn) + ["ee_h_x", "ee_h_y", "ee_h_z", "ee_h_qx", "ee_h_qy",
+                                                      "ee_h_qz", "ee_h_qw"]
+                + ["target_x", "target_y", "target_z", "target_qx", "target_qy", "target_qz", "target_qw"]
+                + vector_columns("q_r_", sn) + ["ee_r_x", "ee_r_y", "ee_r_z", "ee_r_qx", "ee_r_qy", "ee_r_qz",
+                                                 "ee_r_qw"]
+                + ["f_x", "f_y", "f_z", "m_x", "m_y", "m_z"] + vector_columns("tau_h_", jn)
+                + ["alpha", "ik_reached", "ik_residual_m", "engaged", "fault"])
+        rec = Recorder(cols, self.n_ticks)
+        self._c = {
+            "q_h": rec.cols(f"q_h_{jn[0]}", 7), "ee_h": rec.cols("ee_h_x", 7), "target": rec.cols("target_x", 7),
+            "q_r": rec.cols(f"q_r_{sn[0]}", len(sn)), "ee_r": rec.cols("ee_r_x", 7), "wrench": rec.cols("f_x", 6),
+            "tau": rec.cols(f"tau_h_{jn[0]}", 7),
+        }
+        self._ci = {k: rec.index[k] for k in ("t_s", "alpha", "ik_reached", "ik_residual_m", "engaged", "fault")}
+        return rec
+
+    def _record(self, t: float) -> None:
+        rec, c, ci = self.recorder, self._c, self._ci
+        row = rec.row
+        m, s = self.master, self.slave
+        row[ci["t_s"]] = t
+        row[c["q_h"]] = m.state.q_rad
+        row[c["ee_h"]][:3] = m.exo.ee_pos_m
+        row[c["ee_h"]][3:] = m.exo.ee_quat_xyzw
+        row[c["target"]][:3] = s.result.target_pos_m
+        row[c["target"]][3:] = s.result.target_quat_xyzw
+        row[c["q_r"]] = s.state.q_rad
+        row[c["ee_r"]][:3] = s.state.ee_pos_m
+        row[c["ee_r"]][3:] = s.state.ee_quat_xyzw
+        row[c["wrench"]] = s.state.wrench_n
+        row[c["tau"]] = m.tau_cmd
+        row[ci["alpha"]] = m.fout.alpha
+        row[ci["ik_reached"]] = 1.0 if s.result.reached else 0.0
+        row[ci["ik_residual_m"]] = s.result.residual_m
+        row[ci["engaged"]] = 1.0 if s.latched else 0.0
+        row[ci["fault"]] = 1.0 if (self.faults_master.active or self.faults_slave.active) else 0.0
+        rec.advance()
+
+    # running -------------------------------------------------------------------------------------
+    def start(self) -> None:
+        self.clock.start()
+        t = self.clock.now()
+        self.master.start(t)
+        self.slave.start(t)
+        self.master.engage()
+
+    def run(self, progress=None, before_tick=None) -> None:
+        """Run ``n_ticks`` periods (or until :meth:`request_stop`). ``progress(i, n)`` is called ~20 times;
+        ``before_tick(session, i, t)`` lets tests and the fault experiment inject events."""
+        clock = self.clock
+        ns = time.perf_counter_ns
+        stats = self.stats
+        every = max(1, self.n_ticks // 20)
+        wall0 = time.perf_counter()
+        try:
+            self.start()
+            t = clock.now()
+            late = 0.0
+            for i in range(self.n_ticks):
+                if self.stop_requested:
+                    break
+                if before_tick is not None:
+                    before_tick(self, i, t)
+                phys0 = self.slave.stage_ns[3]
+                c0 = ns()
+                self.master.tick(t)
+                self.slave.tick(t)
+                c1 = ns()
+                phys = self.slave.stage_ns[3] - phys0
+                self.physics_us[i] = phys * 1e-3
+                stats.record((c1 - c0 - phys) * 1e-3, late * 1e6)
+                if self.recorder is not None:
+                    self._record(t)
+                self.ticks_done = i + 1
+                if progress is not None and (i % every == 0 or i == self.n_ticks - 1):
+                    progress(i + 1, self.n_ticks)
+                late = clock.wait_next()
+                t = clock.now()
+        finally:
+            self.wall_s = time.perf_counter() - wall0
+            self.master.shutdown()
+            self.slave.shutdown()
+
+    def request_stop(self, reason: str) -> None:
+        """Stop after the current tick (Ctrl-C): the slave holds, files are still written."""
+        self.stop_requested = True
+        self.stop_reason = reason
+
+    # results -------------------------------------------------------------------------------------
+    def tracking(self) -> dict:
+        """Slave end-effector vs the scaled master target over the engaged ticks, m."""
+        if self.recorder is None or self.recorder.n == 0:
+            return {"tracking_rms_m": None, "tracking_max_m": None}
+        rows = self.recorder.rows()
+        idx = self.recorder.index
+        engaged = rows[:, idx["engaged"]] > 0.5
+        tgt = rows[engaged][:, idx["target_x"]: idx["target_x"] + 3]
+        ee = rows[engaged][:, idx["ee_r_x"]: idx["ee_r_x"] + 3]
+        if len(tgt) == 0:
+            return {"tracking_rms_m": None, "tracking_max_m": None}
+        err = np.linalg.norm(ee - tgt, axis=1)
+        return {"tracking_rms_m": float(np.sqrt(np.mean(err ** 2))), "tracking_max_m": float(err.max())}
+
+    def stage_us_per_tick(self) -> dict:
+        n = max(1, self.ticks_done)
+        out = {name: float(v) * 1e-3 / n for name, v in zip(MASTER_STAGES, self.master.stage_ns)}
+        out.update({name: float(v) * 1e-3 / n for name, v in zip(SLAVE_STAGES, self.slave.stage_ns)})
+        return out
+
+    def summary(self) -> dict:
+        ts = self.stats.summary()
+        faults = self.faults_master.to_list() + self.faults_slave.to_list()
+        faults.sort(key=lambda f: (f["t_s"] is None, f["t_s"] or 0.0))
+        k = max(1, self.ticks_done)
+        out = {
+            "profile": self.profile.name,
+            "plugins": self.plugin_names,
+            "ticks": self.ticks_done,
+            "rate_hz": self.opts.rate_hz,
+            "clock": self.opts.clock,
+            "duration_s": self.ticks_done / self.opts.rate_hz,
+            "wall_time_s": self.wall_s,
+            "deadline_misses": ts["deadline_misses"],
+            "tick_compute_us": ts["compute_us"],
+            "tick_lateness_us": ts["lateness_us"],
+            "physics_step_us": TickStats.percentiles(self.physics_us[:k]),
+            "stage_mean_us": self.stage_us_per_tick(),
+            **self.tracking(),
+            "faults": faults,
+            "estop": {"active": self.estop.active, "source": self.estop.source},
+            "stopped_early": self.stop_reason or None,
+            "link": {"kind": "inprocess", "delay_ticks": self.opts.link_delay_ticks,
+                     "master_end": self.link.master.stats(), "slave_end": self.link.slave.stats()},
+        }
+        if self.recorder is not None and self.recorder.n:
+            rows = self.recorder.rows()
+            idx = self.recorder.index
+            f = np.linalg.norm(rows[:, idx["f_x"]: idx["f_x"] + 3], axis=1)
+            f = np.nan_to_num(f)
+            contact = f > 0.5
+            out["contact"] = {"peak_force_n": float(f.max()),
+                              "rms_force_n": float(np.sqrt(np.mean(f[contact] ** 2))) if contact.any() else 0.0,
+                              "contact_ticks": int(contact.sum())}
+            out["ik_unreached_ticks"] = int((rows[:, idx["ik_reached"]] < 0.5).sum())
+        return out
+
+    def write_outputs(self, out_dir: str | Path) -> dict:
+        """Write ``summary.json``, ``trace.csv`` and ``tracking.png`` into ``out_dir``; returns the summary."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        summary = self.summary()
+        if self.recorder is not None:
+            self.recorder.write_csv(out / "trace.csv")
+            from exoframe.report import plot_tracking
+
+            plot_tracking(self.recorder, out / "tracking.png", title=f"{self.profile.name}: "
+                          f"{self.plugin_names['master']} -> {self.plugin_names['slave']} "
+                          f"({self.plugin_names['mapping']}, feedback {self.plugin_names['feedback']})")
+            summary["files"] = {"trace": "trace.csv", "plot": "tracking.png"}
+        (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False, default=_json_default))
+        return summary
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def build_session(profile, opts: RunOptions, on_fault=None) -> Session:
+    """Resolve plugins, build the model, the safety layer, the link and both stations."""
+    from exoframe.exo.model import ExoModel
+    from exoframe.safety.estop import Estop
+    from exoframe.safety.faults import FaultLog
+    from exoframe.session_safety import make_master_safety, make_slave_filter
+
+    clock = make_clock(opts.clock, opts.rate_hz)
+    dt = clock.dt_s
+    m_cls, m_cfg = _choice(opts, profile, "masters")
+    s_cls, s_cfg = _choice(opts, profile, "slaves")
+    map_cls, map_cfg = _choice(opts, profile, "mappings")
+    fb_cls, fb_cfg = _choice(opts, profile, "feedback")
+    names = {"master": m_cls.plugin_name, "slave": s_cls.plugin_name, "mapping": map_cls.plugin_name,
+             "feedback": fb_cls.plugin_name}
+    session_id = zlib.crc32(f"{profile.name}:{time.time_ns()}".encode()) & 0xFFFFFFFF
+    faults_m = FaultLog("master", on_fault)
+    faults_s = FaultLog("slave", on_fault)
+    estop = Estop()
+    link = InProcessLink(opts.link_delay_ticks)
+
+    exo = ExoModel(profile.arm.upper_arm_mm, profile.arm.forearm_mm)
+    scene = opts.scene if opts.scene is not None else profile.scene
+    slave = s_cls(s_cfg, SlaveContext(dt_s=dt, clock=clock, scene=scene, extras=dict(opts.extras)))
+    device = None
+    try:
+        slave.start()
+        device = m_cls(m_cfg, MasterContext(profile=profile, dt_s=dt, exo=ExoModel(profile.arm.upper_arm_mm,
+                                                                                    profile.arm.forearm_mm),
+                                            clock=clock, extras=dict(opts.extras)))
+        mapping = map_cls(map_cfg, MappingContext(slave=slave, scale=profile.teleop.scale, dt_s=dt, profile=profile))
+        feedback = fb_cls(fb_cfg, FeedbackContext(dt_s=dt, profile=profile))
+        envelope, sensor_check, arm_tracker, report_timeout = make_master_safety(profile, dt, exo, device)
+        motion_filter, sample_timeout = make_slave_filter(profile, dt, slave)
+    except BaseException:
+        slave.close()
+        if device is not None:
+            device.close()
+        raise
+    master = MasterStation(profile, device, exo, feedback, link.master, dt, faults_m, estop, envelope,
+                           sensor_check, report_timeout, session_id, arm_tracker)
+    slave_st = SlaveStation(slave, mapping, link.slave, dt, faults_s, estop, motion_filter, sample_timeout,
+                            session_id, has_capability(slave, ReportsWrench))
+    return Session(profile, opts, master, slave_st, clock, link, names, faults_m, faults_s, estop)

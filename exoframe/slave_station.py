@@ -1,0 +1,161 @@
+"""The slave station: MasterSample → mapping (eq. 5 + IK) → safety filter → robot; robot → SlaveReport.
+
+The slave only moves while fresh, engaged, fault-free samples arrive; otherwise it holds. Each (re-)engage
+re-latches the mapping's reference and resets the motion filter to the robot's measured state, so a clutch or
+a reconnect never becomes a jump.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from exoframe.kinds.mapping import MappingResult
+from exoframe.kinds.slave import SlaveState
+from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, FLAG_HOLDING,
+                               FLAG_REACHED, MasterSample, SlaveReport)
+from exoframe.safety import faults as F
+
+STAGES = ("slave_map", "slave_filter", "slave_command", "physics", "slave_read")
+
+
+class SlaveStation:
+    """One slave station. ``tick(t)`` runs one period.
+
+    Args:
+        slave, mapping: the slave robot and mapping plugins (slave already started).
+        link: a :class:`~exoframe.link.base.SlaveLinkEnd`.
+        motion_filter: the slave-side safety filter (``reset(q)``, ``apply(q_req, q_out, dq_out)``).
+        sample_timeout_s: master-sample watchdog time, s.
+        reports_wrench: the slave's wrench capability, checked once at start-up.
+    """
+
+    def __init__(self, slave, mapping, link, dt_s: float, faults, estop, motion_filter,
+                 sample_timeout_s: float, session_id: int, reports_wrench: bool) -> None:
+        from exoframe.safety.watchdog import Watchdog
+
+        self.slave, self.mapping, self.link, self.dt = slave, mapping, link, dt_s
+        self.faults, self.estop, self.filter = faults, estop, motion_filter
+        n = slave.n_dof
+        self.n = n
+        self.state = SlaveState(n)
+        self.result = MappingResult(n)
+        self.sample = MasterSample()
+        self.report = SlaveReport()
+        self.report.session_id = session_id
+        self.report.n_dof = n
+        self.session_id = session_id
+        self.q_cmd = np.zeros(n)
+        self.dq_cmd = np.zeros(n)
+        self.watchdog = Watchdog(sample_timeout_s)
+        self.reports_wrench = reports_wrench
+        self.stage_ns = np.zeros(len(STAGES), dtype=np.int64)
+        self.latched = False
+        self.holding = True
+        self.samples_received = 0
+        self.rejected_session = 0
+        self.rejected_old = 0
+
+    def start(self, t_s: float) -> None:
+        self.slave.read(self.state)
+        self.filter.reset(self.state.q_rad)
+        self.q_cmd[:] = self.state.q_rad
+        self.watchdog.arm(t_s)
+
+    def _fault(self, t: float, source: str, code: str, message: str) -> None:
+        self.faults.raise_fault(t, source, code, message)
+
+    def _hold(self) -> None:
+        if not self.holding:
+            self.slave.hold()
+            self.holding = True
+        self.latched = False
+
+    def tick(self, t: float) -> None:
+        ns = time.perf_counter_ns
+        st = self.stage_ns
+        t0 = ns()
+        smp = self.sample
+        if self.link.poll_sample(smp, t):
+            if smp.session_id != self.session_id:
+                self.rejected_session += 1
+            else:
+                self.watchdog.feed(t)
+                self.samples_received += 1
+                self.report.echo_seq = smp.seq
+                self.report.echo_t_s = smp.t_send_s
+                if smp.flags & FLAG_ESTOP and self.estop.trigger("link", t):
+                    self._fault(t, "estop:link", F.ESTOP, "e-stop received from the master station")
+        stale = self.watchdog.expired(t)
+        if stale and self.samples_received and not self.faults.active:
+            self._fault(t, "watchdog", F.WATCHDOG_MASTER_STALE,
+                        f"no master sample for {self.watchdog.age_s(t) * 1e3:.1f} ms; slave holds")
+        go = (self.samples_received > 0 and not stale and (smp.flags & FLAG_ENGAGED)
+              and not (smp.flags & (FLAG_FAULT | FLAG_ESTOP)) and not self.faults.active and not self.estop.active)
+        res = self.result
+        if go:
+            try:
+                if not self.latched:
+                    self.mapping.reset(smp, self.state)
+                    self.filter.reset(self.state.q_rad)
+                    self.latched = True
+                self.mapping.map(smp, self.state, res)
+            except Exception as err:
+                self._fault(t, f"mapping:{self.mapping.plugin_name}", F.PLUGIN_EXCEPTION,
+                            f"{type(err).__name__}: {err}")
+                go = False
+            if go and not np.isfinite(res.q_rad).all():
+                self._fault(t, f"mapping:{self.mapping.plugin_name}", F.PLUGIN_NONFINITE,
+                            "mapping returned a non-finite joint target")
+                go = False
+        t1 = ns()
+        st[0] += t1 - t0
+        if go:
+            self.filter.apply(res.q_rad, self.q_cmd, self.dq_cmd)
+            t2 = ns()
+            st[1] += t2 - t1
+            self.slave.command(self.q_cmd, self.dq_cmd)
+            self.holding = False
+        else:
+            t2 = ns()
+            self._hold()
+        t3 = ns()
+        st[2] += t3 - t2
+        self.slave.step()
+        t4 = ns()
+        st[3] += t4 - t3
+        self.slave.read(self.state)
+        rep = self.report
+        s = self.state
+        rep.q_rad[: self.n] = s.q_rad
+        rep.ee_pos_m[:] = s.ee_pos_m
+        rep.ee_quat_xyzw[:] = s.ee_quat_xyzw
+        rep.target_pos_m[:] = res.target_pos_m
+        flags = 0
+        if self.reports_wrench and np.isfinite(s.wrench_n).all():
+            rep.wrench_n[:] = s.wrench_n
+            flags |= FLAG_FEEDBACK_VALID
+        else:
+            rep.wrench_n.fill(0.0)
+        if self.holding:
+            flags |= FLAG_HOLDING
+        if res.reached:
+            flags |= FLAG_REACHED
+        if self.faults.active:
+            flags |= FLAG_FAULT
+        if self.estop.active:
+            flags |= FLAG_ESTOP
+        rep.flags = flags
+        rep.fault_code = s.fault_code
+        rep.seq = rep.seq + 1
+        rep.t_send_s = t
+        self.link.send_report(rep, t)
+        st[4] += ns() - t4
+
+    def shutdown(self) -> None:
+        for fn in (self.slave.hold, self.slave.close):
+            try:
+                fn()
+            except Exception:
+                pass
