@@ -16,7 +16,7 @@ from typing import Annotated, Any
 import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from exoframe.exo.geometry import FOREARM_RANGE_MM, MOTOR_PEAK_NM, UPPER_ARM_RANGE_MM
+from exoframe.exo.geometry import FOREARM_RANGE_MM, UPPER_ARM_RANGE_MM
 
 ENV_PROFILES_DIR = "EXOFRAME_PROFILES_DIR"
 #: 50th-percentile adult physiological joint torque maxima, N m, shoulder to wrist (sources: docs/safety.md)
@@ -80,13 +80,11 @@ class LimitsConfig(_Strict):
 
     @field_validator("physiological_max_nm")
     @classmethod
-    def _positive_and_within_motor(cls, v: list[float]) -> list[float]:
-        for i, (x, peak) in enumerate(zip(v, MOTOR_PEAK_NM)):
-            if not x > 0:
-                raise ValueError(f"joint {i}: {x} N m; must be > 0")
-            if x * 0.8 > peak:
-                raise ValueError(f"joint {i}: 80 % of {x} N m exceeds the motor's peak {peak} N m; "
-                                 f"allowed at most {peak / 0.8:g} N m")
+    def _positive(cls, v: list[float]) -> list[float]:
+        # the enforced bound is min(0.8 x this, the motor's peak): a profile can never lift it past the motor
+        for i, x in enumerate(v):
+            if not (x > 0 and x < 1000):
+                raise ValueError(f"joint {i}: {x} N m; allowed: a physiological maximum > 0 and < 1000 N m")
         return v
 
 

@@ -1,0 +1,58 @@
+"""Shared fixtures. Tests never depend on their order: each builds what it needs in tmp_path."""
+
+from __future__ import annotations
+
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def demo_profile_path() -> Path:
+    return ROOT / "profiles" / "demo.toml"
+
+
+@pytest.fixture
+def fake_plugin_dist(tmp_path, monkeypatch):
+    """Install (on sys.path) a throwaway distribution ``exoframe-fakeplugins`` whose entry points include a
+    well-behaved master, a broken one (raises at import) and a sentinel that records being imported."""
+    site = tmp_path / "site"
+    pkg = site / "fakeplug"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "good.py").write_text(textwrap.dedent("""
+        import numpy as np
+        from exoframe.kinds.base import PluginConfig
+        from exoframe.kinds.feedback import FeedbackStrategy
+        class Good(FeedbackStrategy):
+            class Config(PluginConfig):
+                gain: float = 1.0
+            def compute(self, inp, out):
+                out.q_d_rad[:] = inp.q_d0_rad
+    """))
+    (pkg / "broken.py").write_text("raise ImportError('libfoo.so: cannot open shared object file')\n")
+    (pkg / "sentinel.py").write_text("import builtins\nbuiltins._exoframe_sentinel_imported = True\n"
+                                     "from exoframe.builtin.feedback_none import NoFeedback as S\n")
+    dist = site / "exoframe_fakeplugins-0.0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: exoframe-fakeplugins\nVersion: 0.0.1\n")
+    (dist / "entry_points.txt").write_text(textwrap.dedent("""
+        [exoframe.feedback]
+        fake-good = fakeplug.good:Good
+        fake-broken = fakeplug.broken:Nope
+        fake-sentinel = fakeplug.sentinel:S
+    """))
+    import builtins
+
+    monkeypatch.delattr(builtins, "_exoframe_sentinel_imported", raising=False)
+    monkeypatch.syspath_prepend(str(site))
+    import importlib
+
+    importlib.invalidate_caches()
+    yield site
+    for m in [m for m in sys.modules if m.startswith("fakeplug")]:
+        del sys.modules[m]

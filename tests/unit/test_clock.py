@@ -1,0 +1,58 @@
+import time
+
+import numpy as np
+import pytest
+
+from exoframe.clock import RealClock, SimClock, make_clock
+from exoframe.tick_stats import TickStats
+
+
+def test_sim_clock_advances_exactly_dt_and_never_sleeps():
+    c = SimClock(0.002)
+    c.start()
+    w0 = time.perf_counter()
+    for _ in range(5000):
+        assert c.wait_next() == 0.0
+    assert time.perf_counter() - w0 < 0.5
+    assert c.tick == 5000
+    assert c.now() == pytest.approx(10.0, abs=1e-12)
+
+
+def test_real_clock_paces_at_the_requested_rate():
+    c = RealClock(0.002)
+    c.start()
+    w0 = time.perf_counter()
+    lates = [c.wait_next() for _ in range(100)]
+    elapsed = time.perf_counter() - w0
+    # 100 ticks of 2 ms: never early; loose upper bound (noisy machines), real numbers come from `exoframe bench`
+    assert elapsed >= 0.2 - 1e-4
+    assert elapsed < 0.6
+    assert min(lates) >= 0.0
+
+
+def test_real_clock_skips_ahead_after_a_stall_instead_of_bursting():
+    c = RealClock(0.001)
+    c.start()
+    c.wait_next()
+    time.sleep(0.02)  # a 20-tick stall
+    late = c.wait_next()
+    assert c.misses == 1
+    assert late < 0.001
+    assert c.tick >= 20
+
+
+@pytest.mark.parametrize("kind, rate", [("sim", 0), ("sim", -5), ("bogus", 500), ("real", 1e9)])
+def test_make_clock_rejects_bad_input(kind, rate):
+    with pytest.raises(ValueError):
+        make_clock(kind, rate)
+
+
+def test_tick_stats_counts_misses_and_percentiles():
+    s = TickStats(1000, 0.002)
+    for i in range(1000):
+        s.record(100.0 if i % 100 else 2500.0, 0.0)
+    out = s.summary()
+    assert out["deadline_misses"] == 10
+    assert out["compute_us"]["p50"] == 100.0
+    assert out["compute_us"]["max"] == 2500.0
+    assert np.isclose(out["compute_us"]["p99"], np.percentile(s.compute_us, 99))
