@@ -1,0 +1,131 @@
+"""``exoframe bench``: the teleop tick's cost, per stage and in total, back-to-back and paced at 1 kHz.
+
+A benchmark, not a test: numbers are reported (median, p99), never asserted. The physics step (pybullet) is
+timed separately and excluded from the tick total, as it stands in for the real robot.
+"""
+
+from __future__ import annotations
+
+import gc
+import importlib
+import time
+
+import numpy as np
+
+from exoframe.master_station import STAGES as MASTER_STAGES
+from exoframe.slave_station import STAGES as SLAVE_STAGES
+
+#: subsystem benchmarks: (label, module, function); each takes n and returns a dict of stats
+SUBSYSTEM_BENCHES = (
+    ("exo", "exoframe.exo.bench", "bench_exo"),
+    ("feedback", "exoframe.control.bench", "bench_feedback"),
+    ("safety", "exoframe.safety.bench", "bench_safety"),
+    ("mappings", "exoframe.ik.bench", "bench_mappings"),
+    ("aimech", "exoframe_aimech.bench", "bench_aimech"),
+    ("link", "exoframe.link.bench", "bench_link"),
+)
+
+
+def _pct(x: np.ndarray) -> dict:
+    if x.size == 0:
+        return {"p50_us": 0.0, "p99_us": 0.0, "max_us": 0.0}
+    p50, p99 = np.percentile(x, [50, 99])
+    return {"p50_us": float(p50), "p99_us": float(p99), "max_us": float(x.max())}
+
+
+def _session(profile, ticks: int, clock: str, rate_hz: float):
+    from exoframe.session import RunOptions, build_session
+
+    opts = RunOptions(duration_s=ticks / rate_hz, rate_hz=rate_hz, clock=clock, record=False)
+    return build_session(profile, opts)
+
+
+def bench_teleop(profile, ticks: int = 5000, rate_hz: float = 500.0) -> dict:
+    """Back-to-back ticks with the sim clock: total (excluding physics), per stage, physics step; µs."""
+    s = _session(profile, ticks, "sim", rate_hz)
+    names = MASTER_STAGES + SLAVE_STAGES
+    per = np.zeros((ticks, len(names)))
+    total = np.zeros(ticks)
+    m, sl = s.master, s.slave
+    s.start()
+    t = 0.0
+    gc.collect()
+    gc.disable()  # measure the code, not the collector's pauses (reported separately by the paced loop)
+    try:
+        prev = np.concatenate([m.stage_ns, sl.stage_ns])
+        for i in range(ticks):
+            c0 = time.perf_counter_ns()
+            m.tick(t)
+            sl.tick(t)
+            c1 = time.perf_counter_ns()
+            cur = np.concatenate([m.stage_ns, sl.stage_ns])
+            per[i] = (cur - prev) * 1e-3
+            prev = cur
+            total[i] = (c1 - c0) * 1e-3 - per[i, len(MASTER_STAGES) + 3]
+            t += s.clock.dt_s
+    finally:
+        gc.enable()
+        m.shutdown()
+        sl.shutdown()
+    skip = min(100, ticks // 10)  # warm-up
+    stages = {n: _pct(per[skip:, k]) for k, n in enumerate(names) if n != "physics"}
+    return {"total": _pct(total[skip:]), "stages": stages, "physics": _pct(per[skip:, names.index("physics")]),
+            "ticks": ticks, "rate_hz": rate_hz, "faults": len(s.faults_master) + len(s.faults_slave)}
+
+
+def bench_paced(profile, seconds: float = 60.0, rate_hz: float = 1000.0) -> dict:
+    """The full teleop tick inside a :class:`RealClock` loop: lateness, compute and deadline misses."""
+    ticks = int(seconds * rate_hz)
+    s = _session(profile, ticks, "real", rate_hz)
+    s.run()
+    ts = s.stats.summary()
+    k = max(1, s.ticks_done)
+    return {"seconds": seconds, "rate_hz": rate_hz, "ticks": s.ticks_done,
+            "deadline_misses": ts["deadline_misses"], "clock_misses": getattr(s.clock, "misses", 0),
+            "miss_fraction": ts["deadline_misses"] / k,
+            "lateness": {"p50_us": ts["lateness_us"]["p50"], "p99_us": ts["lateness_us"]["p99"],
+                         "max_us": ts["lateness_us"]["max"]},
+            "total": {"p50_us": ts["compute_us"]["p50"], "p99_us": ts["compute_us"]["p99"],
+                      "max_us": ts["compute_us"]["max"]},
+            "physics": _pct(s.physics_us[:k])}
+
+
+def bench_wait_only(seconds: float = 5.0, rate_hz: float = 1000.0, spin_s: float = 0.0005) -> dict:
+    """An empty loop on RealClock (hybrid wait) vs plain ``time.sleep`` pacing: lateness p50/p99."""
+    from exoframe.clock import RealClock
+
+    n = int(seconds * rate_hz)
+    c = RealClock(1.0 / rate_hz, spin_s=spin_s)
+    c.start()
+    hybrid = np.array([c.wait_next() for _ in range(n)]) * 1e6
+    dt = 1.0 / rate_hz
+    t0 = time.perf_counter()
+    plain = np.zeros(n)
+    for i in range(n):
+        deadline = t0 + (i + 1) * dt
+        rem = deadline - time.perf_counter()
+        if rem > 0:
+            time.sleep(rem)
+        plain[i] = (time.perf_counter() - deadline) * 1e6
+    return {"hybrid_sleep_spin": {"p50_us": float(np.median(hybrid)), "p99_us": float(np.percentile(hybrid, 99)),
+                                  "misses": int(c.misses)},
+            "plain_sleep": {"p50_us": float(np.median(plain)), "p99_us": float(np.percentile(plain, 99)),
+                            "misses": int((plain > dt * 1e6).sum())}}
+
+
+def run_subsystem_benches(n: int, only: list[str] | None = None) -> dict:
+    """Each subsystem's own benchmark where installed; a failure is reported, not fatal."""
+    out = {}
+    for label, module, func in SUBSYSTEM_BENCHES:
+        if only and label not in only:
+            continue
+        try:
+            fn = getattr(importlib.import_module(module), func)
+        except (ImportError, AttributeError) as err:
+            out[label] = {"unavailable": f"{type(err).__name__}: {err}"}
+            continue
+        try:
+            out[label] = fn(n)
+        except Exception as err:
+            out[label] = {"error": f"{type(err).__name__}: {err}"}
+    return out

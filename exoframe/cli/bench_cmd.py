@@ -1,0 +1,59 @@
+"""``exoframe bench``: tick cost back-to-back and paced, plus every subsystem's benchmark."""
+
+from __future__ import annotations
+
+import json
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("bench", help="benchmark the teleop tick (medians and p99), not a test")
+    p.add_argument("--profile", default="profiles/demo.toml")
+    p.add_argument("--profiles-dir", default=None)
+    p.add_argument("--ticks", type=int, default=5000, help="back-to-back ticks (default 5000)")
+    p.add_argument("--paced-seconds", type=float, default=60.0, help="length of the 1 kHz paced run, s (0: skip)")
+    p.add_argument("--paced-rate", type=float, default=1000.0, help="paced loop rate, Hz")
+    p.add_argument("--subsystem-n", type=int, default=5000, help="iterations per subsystem benchmark")
+    p.add_argument("--only", action="append", default=None,
+                   help="subsystems to include (exo, feedback, safety, mappings, aimech, link); repeatable")
+    p.add_argument("--no-subsystems", action="store_true")
+    p.add_argument("--json", action="store_true", help="print JSON {total, stages, paced, ...}")
+    p.set_defaults(func=run)
+
+
+def _fmt(d: dict) -> str:
+    return f"p50 {d['p50_us']:8.1f} us   p99 {d['p99_us']:8.1f} us"
+
+
+def run(args) -> int:
+    from exoframe.bench import bench_paced, bench_teleop, bench_wait_only, run_subsystem_benches
+    from exoframe.profile import load_profile
+
+    if args.ticks < 200:
+        raise ValueError(f"--ticks {args.ticks}: at least 200 (the first 10 % are warm-up)")
+    profile = load_profile(args.profile, args.profiles_dir)
+    res = bench_teleop(profile, args.ticks)
+    out = {"total": res["total"], "stages": res["stages"], "physics": res["physics"], "ticks": res["ticks"]}
+    if args.paced_seconds > 0:
+        out["paced"] = bench_paced(profile, args.paced_seconds, args.paced_rate)
+        out["pacing_only"] = bench_wait_only(min(5.0, args.paced_seconds), args.paced_rate)
+    if not args.no_subsystems:
+        out["subsystems"] = run_subsystem_benches(args.subsystem_n, args.only)
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"teleop tick, back-to-back, sim clock ({res['ticks']} ticks), excluding physics:")
+    print(f"  total            {_fmt(res['total'])}")
+    for name, d in res["stages"].items():
+        print(f"  {name:16s} {_fmt(d)}")
+    print(f"  physics step     {_fmt(res['physics'])}   (excluded from total)")
+    if "paced" in out:
+        pc = out["paced"]
+        print(f"paced at {pc['rate_hz']:g} Hz for {pc['seconds']:g} s ({pc['ticks']} ticks), real clock:")
+        print(f"  lateness         {_fmt(pc['lateness'])}")
+        print(f"  tick compute     {_fmt(pc['total'])}")
+        print(f"  deadline misses  {pc['deadline_misses']} ({100 * pc['miss_fraction']:.3f} %)")
+        po = out["pacing_only"]
+        print(f"  empty loop: hybrid wait {_fmt(po['hybrid_sleep_spin'])}; plain sleep {_fmt(po['plain_sleep'])}")
+    for label, d in out.get("subsystems", {}).items():
+        print(f"{label}: {json.dumps(d)}")
+    return 0
