@@ -1,0 +1,134 @@
+"""Scaled-pose mapping (eq. 5) with damped Newton-Raphson IK on a pinocchio model of the slave.
+
+Position: the slave target moves by the master's displacement since the latched reference, scaled by s
+and rotated into the slave base frame,
+
+    p_r* = p_r0 + R_ms s (p_h - p_h0),
+
+and orientation is passed through relative to the same reference,
+
+    R_r* = R_ms (R_h R_h0^T) R_ms^T R_r0,
+
+so at the instant of :meth:`ScaledPoseMapping.reset` (engage, re-clutch) the target equals the slave's
+current pose and the slave never jumps. The reference slave pose is computed from the slave's joints with
+the IK model itself, so target and IK agree exactly at engage.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from pydantic import Field
+
+from exoframe.ik.arm_model import ArmModel
+from exoframe.ik.newton import DampedNewtonIK
+from exoframe.ik.rotations import matrix_to_quat_xyzw, quat_xyzw_to_matrix
+from exoframe.kinds.base import PluginConfig
+from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult
+
+Vec3 = list[float]
+
+
+def rpy_to_matrix(rpy_rad) -> np.ndarray:
+    """Rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll) from roll, pitch, yaw in rad."""
+    r, p, y = (float(v) for v in rpy_rad)
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+class ScaledPoseConfig(PluginConfig):
+    """Scaled-pose mapping settings."""
+
+    orientation: bool = Field(default=True, description="pass the master's orientation change through "
+                              "(False: keep the slave's orientation at the latched reference)")
+    scale: float | None = Field(default=None, gt=0.0, le=10.0,
+                                description="position scale s (default: the profile's teleop.scale)")
+    master_to_slave_rpy_rad: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3,
+                                                 description="R_ms: master base to slave base, roll-pitch-yaw, rad")
+    damping: float = Field(default=1e-3, ge=0.0, description="damped least-squares lambda (m, rad)")
+    max_iter: int = Field(default=10, ge=1, le=200, description="Newton iterations per tick at most")
+    tol_m: float = Field(default=1e-5, gt=0.0, description="position tolerance for 'reached', m")
+    tol_rad: float = Field(default=1e-4, gt=0.0, description="orientation tolerance for 'reached', rad")
+
+
+class ScaledPoseMapping(Mapping):
+    """Eq. (5) scaled pose + warm-started damped Newton-Raphson IK. ``map`` allocates only inside pinocchio."""
+
+    Config = ScaledPoseConfig
+
+    def __init__(self, config: ScaledPoseConfig, context: MappingContext) -> None:
+        super().__init__(config, context)
+        slave = context.slave
+        self.arm = ArmModel.from_slave(slave)
+        self.ik = DampedNewtonIK(self.arm, orientation=True, damping=config.damping, tol_m=config.tol_m,
+                                 tol_rad=config.tol_rad, max_iter=config.max_iter)
+        self.scale = float(config.scale if config.scale is not None else context.scale)
+        if not self.scale > 0:
+            raise ValueError(f"scaled-pose: scale must be > 0, got {self.scale}")
+        self.dt_s = float(context.dt_s)
+        self.R_ms = rpy_to_matrix(config.master_to_slave_rpy_rad)
+        self._R_ms_s = self.R_ms * self.scale
+        n = self.arm.n_dof
+        self.p_h0 = np.zeros(3)
+        self.R_h0 = np.eye(3)
+        self.p_r0 = np.zeros(3)
+        self.R_r0 = np.eye(3)
+        self._q_prev = np.zeros(n)
+        self._dp = np.zeros(3)
+        self._p_t = np.zeros(3)
+        self._R_h = np.eye(3)
+        self._R_t = np.eye(3)
+        self._tmp = np.eye(3)
+        self._M = np.eye(3)  # R_ms R_h0^T, fixed between resets
+        self._N = np.eye(3)  # R_ms^T R_r0, fixed between resets
+        self._latched = False
+
+    # ------------------------------------------------------------------------------------------------
+    def reset(self, sample, slave_state) -> None:
+        """Latch master pose (p_h0, R_h0) and slave pose (from the slave's joints) as the reference."""
+        self.p_h0[:] = sample.ee_pos_m
+        quat_xyzw_to_matrix(sample.ee_quat_xyzw, self.R_h0)
+        n = self.arm.n_dof
+        self._q_prev[:] = slave_state.q_rad[:n]
+        p, R = self.arm.fk(self._q_prev)
+        self.p_r0[:] = p
+        self.R_r0[:] = R
+        np.dot(self.R_ms, self.R_h0.T, out=self._M)
+        np.dot(self.R_ms.T, self.R_r0, out=self._N)
+        self._latched = True
+
+    def target(self, sample) -> tuple[np.ndarray, np.ndarray]:
+        """The eq. (5) slave target (position (3,) m, rotation (3, 3)) for ``sample``; views reused per call."""
+        np.subtract(sample.ee_pos_m, self.p_h0, out=self._dp)
+        np.dot(self._R_ms_s, self._dp, out=self._p_t)
+        self._p_t += self.p_r0
+        if self.config.orientation:
+            quat_xyzw_to_matrix(sample.ee_quat_xyzw, self._R_h)
+            # R_ms R_h R_h0^T R_ms^T R_r0 = (R_ms R_h) (R_h0^T ... ): associate to use the two fixed products
+            np.dot(self.R_ms, self._R_h, out=self._tmp)
+            np.dot(self._tmp, self.R_h0.T, out=self._R_t)
+            np.dot(self._R_t, self._N, out=self._tmp)
+            self._R_t[:] = self._tmp
+        else:
+            self._R_t[:] = self.R_r0
+        return self._p_t, self._R_t
+
+    def map(self, sample, slave_state, out: MappingResult) -> None:
+        """Fill ``out`` with joint targets for ``sample``; warm-started from the previous solution."""
+        if not self._latched:
+            self.reset(sample, slave_state)
+        t0 = time.perf_counter()
+        p_t, R_t = self.target(sample)
+        self.ik.solve(p_t, R_t, self._q_prev, out.q_rad)
+        np.subtract(out.q_rad, self._q_prev, out=out.dq_rad_s)
+        out.dq_rad_s *= 1.0 / self.dt_s
+        self._q_prev[:] = out.q_rad
+        out.target_pos_m[:] = p_t
+        matrix_to_quat_xyzw(R_t, out.target_quat_xyzw)
+        out.reached = self.ik.reached
+        out.residual_m = self.ik.residual_m
+        out.residual_rad = self.ik.residual_rad
+        out.solve_us = (time.perf_counter() - t0) * 1e6

@@ -1,0 +1,3 @@
+"""exoframe slave robots simulated in pybullet (Panda, KUKA iiwa, xArm)."""
+
+__version__ = "0.1.0"

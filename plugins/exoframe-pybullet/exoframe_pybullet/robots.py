@@ -1,0 +1,47 @@
+"""The arms this plugin can simulate, all from ``pybullet_data``: URDF file, frames and start posture."""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """What the slave needs to know about one arm beyond its URDF.
+
+    Attributes:
+        urdf: path relative to ``pybullet_data``.
+        base_frame: URDF link the base frame is attached to.
+        ee_frame: URDF link used as the end-effector (tool centre point).
+        ready_rad: start posture of the arm joints, rad (same order as the URDF's revolute joints).
+        locked: positions of non-arm movable joints (e.g. fingers), by joint name; held fixed.
+    """
+
+    urdf: str
+    base_frame: str
+    ee_frame: str
+    ready_rad: tuple[float, ...]
+    locked: tuple[tuple[str, float], ...] = ()
+
+
+ROBOTS: dict[str, RobotSpec] = {
+    # the usual Franka "ready" pose
+    "panda": RobotSpec("franka_panda/panda.urdf", "panda_link0", "panda_grasptarget",
+                       (0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2, math.pi / 4),
+                       (("panda_finger_joint1", 0.02), ("panda_finger_joint2", 0.02))),
+    "kuka_iiwa": RobotSpec("kuka_iiwa/model.urdf", "lbr_iiwa_link_0", "lbr_iiwa_link_7",
+                           (0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0)),
+    "xarm": RobotSpec("xarm/xarm6_robot.urdf", "link_base", "link6",
+                      (0.0, -0.3, -0.9, 0.0, 1.2, 0.0)),
+}
+
+
+def urdf_path(robot: str) -> str:
+    """Absolute path of ``robot``'s URDF inside ``pybullet_data``."""
+    import pybullet_data
+
+    if robot not in ROBOTS:
+        raise ValueError(f"unknown robot {robot!r}; allowed: {', '.join(ROBOTS)}")
+    return os.path.join(pybullet_data.getDataPath(), ROBOTS[robot].urdf)

@@ -1,0 +1,293 @@
+"""A slave arm simulated in pybullet: Panda, KUKA iiwa or xArm from ``pybullet_data``.
+
+Each instance owns its own physics client (``p.connect(p.DIRECT)``), so several coexist in one process.
+The time step is the session's tick period; :meth:`PybulletSlave.step` is one ``stepSimulation``.
+The external wrench at the end-effector (F_ext of eq. 6-7) is the sum of pybullet's contact normal and
+friction forces on the wrist/hand links, expressed in the base frame, moments about the end-effector.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from pydantic import Field
+
+from exoframe.kinds.base import PluginConfig
+from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
+from exoframe_pybullet.robots import ROBOTS, urdf_path
+from exoframe_pybullet.scene import box_geometry, parse_scene
+
+
+class PybulletConfig(PluginConfig):
+    """Configuration of the pybullet slave."""
+
+    robot: Literal["panda", "kuka_iiwa", "xarm"] = Field(default="panda", description="which arm")
+    gui: bool = Field(default=False, description="open pybullet's GUI instead of headless DIRECT mode")
+    control_mode: Literal["position", "torque"] = Field(
+        default="position", description="position: pybullet's joint motors; torque: PD + gravity torques")
+    position_gain: float = Field(default=1.0, gt=0.0, le=1.0,
+                                 description="pybullet motor position gain (1 = close the error in one step)")
+    velocity_gain: float = Field(default=1.0, ge=0.0, le=1.0, description="pybullet motor velocity gain")
+    kp_nm_per_rad: float = Field(default=600.0, gt=0.0, description="torque mode: joint stiffness, N m/rad")
+    kd_nm_s_per_rad: float = Field(default=40.0, ge=0.0, description="torque mode: joint damping, N m s/rad")
+    q_start_rad: list[float] | None = Field(default=None,
+                                            description="start posture, rad (default: the robot's ready pose)")
+    gravity_m_s2: float = Field(default=9.81, ge=0.0, description="gravity magnitude, m/s^2")
+
+
+class PybulletSlave(SlaveRobot):
+    """A pybullet-simulated arm, fixed base at the world origin, with optional scene obstacles."""
+
+    Config = PybulletConfig
+    reports_wrench = True
+
+    def __init__(self, config: PybulletConfig, context: SlaveContext) -> None:
+        super().__init__(config, context)
+        if not context.dt_s > 0:
+            raise ValueError(f"pybullet slave: dt_s must be > 0, got {context.dt_s}")
+        self.spec = ROBOTS[config.robot]
+        self.urdf_path = urdf_path(config.robot)
+        self.ee_frame = self.spec.ee_frame
+        self.base_frame = self.spec.base_frame
+        self.scene = parse_scene(context.scene)
+        self._client = -1
+        self._body = -1
+        self._obstacles: list[int] = []
+        self._read_urdf_joints()
+        n = len(self.joint_names)
+        if config.q_start_rad is not None and len(config.q_start_rad) != n:
+            raise ValueError(f"pybullet slave: q_start_rad has {len(config.q_start_rad)} entries; "
+                             f"{config.robot} has {n} joints {self.joint_names}")
+        self.q_start_rad = np.array(config.q_start_rad if config.q_start_rad is not None else self.spec.ready_rad)
+        # preallocated command buffers
+        self._q_cmd = self.q_start_rad.copy()
+        self._dq_cmd = np.zeros(n)
+        self._q = np.zeros(n)
+        self._dq = np.zeros(n)
+        self._tau = np.zeros(n)
+        self._q_motor = np.zeros(n)
+
+    # ------------------------------------------------------------------------------------------------
+    def _read_urdf_joints(self) -> None:
+        """Joint names, limits and velocity limits from the URDF, via a throw-away pybullet client."""
+        import pybullet as p
+
+        cid = p.connect(p.DIRECT)
+        try:
+            body = p.loadURDF(self.urdf_path, useFixedBase=True, physicsClientId=cid)
+            locked = dict(self.spec.locked)
+            names, lo, hi, vmax, fmax, idx = [], [], [], [], [], []
+            for j in range(p.getNumJoints(body, physicsClientId=cid)):
+                info = p.getJointInfo(body, j, physicsClientId=cid)
+                name = info[1].decode()
+                if info[2] == p.JOINT_FIXED or name in locked:
+                    continue
+                names.append(name)
+                idx.append(j)
+                lo.append(info[8])
+                hi.append(info[9])
+                fmax.append(info[10])
+                vmax.append(info[11])
+        finally:
+            p.disconnect(cid)
+        self.joint_names = names
+        self._joint_idx = idx
+        self.q_min_rad = np.array(lo)
+        self.q_max_rad = np.array(hi)
+        self.dq_max_rad_s = np.array(vmax)
+        self.effort_max_nm = np.array(fmax)
+
+    @property
+    def client_id(self) -> int:
+        """This instance's pybullet physics client id (-1 before :meth:`start`)."""
+        return self._client
+
+    @property
+    def body_id(self) -> int:
+        """The robot's body id in this instance's client."""
+        return self._body
+
+    def start(self) -> None:
+        """Connect a private physics client, load the arm in its start posture and the scene obstacles."""
+        import pybullet as p
+
+        self._p = p
+        cfg = self.config
+        self._client = p.connect(p.GUI if cfg.gui else p.DIRECT)
+        if self._client < 0:
+            raise RuntimeError("pybullet slave: could not connect a physics client"
+                               + (" (GUI needs a display; use gui = false)" if cfg.gui else ""))
+        c = self._client
+        p.setGravity(0.0, 0.0, -cfg.gravity_m_s2, physicsClientId=c)
+        p.setTimeStep(self.context.dt_s, physicsClientId=c)
+        self._body = b = p.loadURDF(self.urdf_path, useFixedBase=True,
+                                    flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
+        links = {p.getJointInfo(b, j, physicsClientId=c)[12].decode(): j
+                 for j in range(p.getNumJoints(b, physicsClientId=c))}
+        root = p.getBodyInfo(b, physicsClientId=c)[0].decode()
+        links[root] = -1
+        for frame in (self.ee_frame, self.base_frame):
+            if frame not in links:
+                raise ValueError(f"pybullet slave: frame {frame!r} not in {self.urdf_path}; links: {sorted(links)}")
+        self._ee_link = links[self.ee_frame]
+        self._base_link = links[self.base_frame]
+        # contacts on the last arm link and everything after it (hand, fingers) count as end-effector contacts
+        self._wrench_links = frozenset(j for j in range(p.getNumJoints(b, physicsClientId=c))
+                                       if j >= self._joint_idx[-1])
+        for j, q0 in zip(self._joint_idx, self.q_start_rad):
+            p.resetJointState(b, j, q0, 0.0, physicsClientId=c)
+        self._locked_idx, self._locked_q = [], []
+        for name, q0 in self.spec.locked:
+            j = next(j for j in range(p.getNumJoints(b, physicsClientId=c))
+                     if p.getJointInfo(b, j, physicsClientId=c)[1].decode() == name)
+            p.resetJointState(b, j, q0, 0.0, physicsClientId=c)
+            self._locked_idx.append(j)
+            self._locked_q.append(q0)
+        if self._locked_idx:
+            p.setJointMotorControlArray(b, self._locked_idx, p.POSITION_CONTROL, targetPositions=self._locked_q,
+                                        forces=[50.0] * len(self._locked_idx), physicsClientId=c)
+        # all movable joints in pybullet's order (for inverse dynamics in torque mode)
+        self._movable = sorted(self._joint_idx + self._locked_idx)
+        self._arm_in_movable = [self._movable.index(j) for j in self._joint_idx]
+        self._zeros_all = [0.0] * len(self._movable)
+        if cfg.control_mode == "torque":
+            # switch the default velocity motors off so applied torques act alone
+            p.setJointMotorControlArray(b, self._joint_idx, p.VELOCITY_CONTROL,
+                                        forces=[0.0] * len(self._joint_idx), physicsClientId=c)
+        self._world_T_base_inv = self._base_inverse()
+        for ob in self.scene.obstacles:
+            centre, half, rpy = box_geometry(ob)
+            col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
+            vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.6, 0.6, 0.7, 1.0],
+                                      physicsClientId=c)
+            pos, orn = p.multiplyTransforms(*self._base_pose_world(), centre, p.getQuaternionFromEuler(rpy))
+            oid = p.createMultiBody(0.0, col, vis, basePosition=pos, baseOrientation=orn, physicsClientId=c)
+            p.changeDynamics(oid, -1, lateralFriction=ob.lateral_friction, physicsClientId=c)
+            self._obstacles.append(oid)
+        self._q_cmd[:] = self.q_start_rad
+        self._dq_cmd.fill(0.0)
+        self._apply_command()
+
+    def _base_pose_world(self):
+        p, c, b = self._p, self._client, self._body
+        if self._base_link == -1:
+            # pybullet's base pose is the base link's inertial frame; undo the inertial offset to get the
+            # URDF link frame that pinocchio (and the user) call the base
+            pos, orn = p.getBasePositionAndOrientation(b, physicsClientId=c)
+            dyn = p.getDynamicsInfo(b, -1, physicsClientId=c)
+            ipos, iorn = p.invertTransform(dyn[3], dyn[4])
+            return p.multiplyTransforms(pos, orn, ipos, iorn)
+        s = p.getLinkState(b, self._base_link, computeForwardKinematics=1, physicsClientId=c)
+        return s[4], s[5]
+
+    def _base_inverse(self):
+        pos, orn = self._base_pose_world()
+        return self._p.invertTransform(pos, orn)
+
+    # per tick ---------------------------------------------------------------------------------------
+    def command(self, q_rad: np.ndarray, dq_rad_s: np.ndarray) -> None:
+        """Joint position target (clipped to the URDF limits) and velocity feed-forward (clipped to dq_max)."""
+        np.clip(q_rad, self.q_min_rad, self.q_max_rad, out=self._q_cmd)
+        np.clip(dq_rad_s, -self.dq_max_rad_s, self.dq_max_rad_s, out=self._dq_cmd)
+        if self.config.control_mode == "position":
+            self._apply_command()
+
+    def _apply_command(self) -> None:
+        p, cfg = self._p, self.config
+        if cfg.control_mode == "position":
+            n = len(self._joint_idx)
+            # pybullet's motor constraint ends the step at targetPosition + dt * targetVelocity (measured:
+            # a ramp is otherwise tracked exactly one tick ahead), so shift the position target back one step
+            np.multiply(self._dq_cmd, -self.context.dt_s, out=self._q_motor)
+            self._q_motor += self._q_cmd
+            p.setJointMotorControlArray(
+                self._body, self._joint_idx, p.POSITION_CONTROL,
+                targetPositions=self._q_motor.tolist(), targetVelocities=self._dq_cmd.tolist(),
+                positionGains=[cfg.position_gain] * n, velocityGains=[cfg.velocity_gain] * n,
+                forces=self.effort_max_nm.tolist(), physicsClientId=self._client)
+
+    def _apply_torque(self) -> None:
+        """PD on the target plus gravity/Coriolis from pybullet's inverse dynamics, clipped to effort limits."""
+        p, cfg, c, b = self._p, self.config, self._client, self._body
+        states = p.getJointStates(b, self._movable, physicsClientId=c)
+        q_all = [s[0] for s in states]
+        dq_all = [s[1] for s in states]
+        bias = p.calculateInverseDynamics(b, q_all, dq_all, self._zeros_all, physicsClientId=c)
+        for k, m in enumerate(self._arm_in_movable):
+            self._q[k] = q_all[m]
+            self._dq[k] = dq_all[m]
+            self._tau[k] = bias[m]
+        self._tau += cfg.kp_nm_per_rad * (self._q_cmd - self._q) + cfg.kd_nm_s_per_rad * (self._dq_cmd - self._dq)
+        np.clip(self._tau, -self.effort_max_nm, self.effort_max_nm, out=self._tau)
+        p.setJointMotorControlArray(b, self._joint_idx, p.TORQUE_CONTROL, forces=self._tau.tolist(),
+                                    physicsClientId=c)
+
+    def step(self) -> None:
+        """One physics step of ``dt_s``."""
+        if self.config.control_mode == "torque":
+            self._apply_torque()
+        self._p.stepSimulation(physicsClientId=self._client)
+
+    def read(self, state: SlaveState) -> None:
+        """Fill joints, end-effector pose (base frame) and the contact wrench at the end-effector."""
+        p, c, b = self._p, self._client, self._body
+        for k, s in enumerate(p.getJointStates(b, self._joint_idx, physicsClientId=c)):
+            state.q_rad[k] = s[0]
+            state.dq_rad_s[k] = s[1]
+        ls = p.getLinkState(b, self._ee_link, computeForwardKinematics=1, physicsClientId=c)
+        inv_pos, inv_orn = self._world_T_base_inv
+        pos, orn = p.multiplyTransforms(inv_pos, inv_orn, ls[4], ls[5])
+        state.ee_pos_m[:] = pos
+        state.ee_quat_xyzw[:] = orn
+        self._contact_wrench(ls[4], state.wrench_n)
+        state.fault_code = 0
+
+    def _contact_wrench(self, ee_world, out: np.ndarray) -> None:
+        """Sum normal + friction contact forces on the end-effector links (world), moments about the EE,
+        then rotate into the base frame."""
+        fx = fy = fz = mx = my = mz = 0.0
+        ex, ey, ez = ee_world
+        for cp in self._p.getContactPoints(bodyA=self._body, physicsClientId=self._client):
+            if cp[2] == self._body or cp[3] not in self._wrench_links:
+                continue
+            n, fn = cp[7], cp[9]
+            d1, f1, d2, f2 = cp[11], cp[10], cp[13], cp[12]
+            # contactNormalOnB points from B to A: the normal force on the robot (A) is +fn * n
+            gx = fn * n[0] + f1 * d1[0] + f2 * d2[0]
+            gy = fn * n[1] + f1 * d1[1] + f2 * d2[1]
+            gz = fn * n[2] + f1 * d1[2] + f2 * d2[2]
+            rx, ry, rz = cp[5][0] - ex, cp[5][1] - ey, cp[5][2] - ez
+            fx += gx
+            fy += gy
+            fz += gz
+            mx += ry * gz - rz * gy
+            my += rz * gx - rx * gz
+            mz += rx * gy - ry * gx
+        _, inv_orn = self._world_T_base_inv
+        if inv_orn == (0.0, 0.0, 0.0, 1.0):
+            out[0], out[1], out[2], out[3], out[4], out[5] = fx, fy, fz, mx, my, mz
+            return
+        p = self._p
+        f, _ = p.multiplyTransforms((0, 0, 0), inv_orn, (fx, fy, fz), (0, 0, 0, 1))
+        m, _ = p.multiplyTransforms((0, 0, 0), inv_orn, (mx, my, mz), (0, 0, 0, 1))
+        out[:3] = f
+        out[3:] = m
+
+    def hold(self) -> None:
+        """Hold the current measured position with zero velocity. Never raises."""
+        try:
+            for k, s in enumerate(self._p.getJointStates(self._body, self._joint_idx, physicsClientId=self._client)):
+                self._q_cmd[k] = s[0]
+            self._dq_cmd.fill(0.0)
+            self._apply_command()
+        except Exception:  # noqa: BLE001 - the safe state must not raise
+            pass
+
+    def close(self) -> None:
+        """Disconnect this instance's physics client (idempotent)."""
+        if self._client >= 0:
+            try:
+                self._p.disconnect(physicsClientId=self._client)
+            finally:
+                self._client = -1
