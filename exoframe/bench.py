@@ -41,11 +41,13 @@ def _session(profile, ticks: int, clock: str, rate_hz: float):
 
 
 def bench_teleop(profile, ticks: int = 5000, rate_hz: float = 500.0) -> dict:
-    """Back-to-back ticks with the sim clock: total (excluding physics), per stage, physics step; µs."""
+    """Back-to-back ticks with the sim clock: total (excluding the simulated world: slave physics and the
+    simulated operator), per stage, and the world's own cost; µs."""
     s = _session(profile, ticks, "sim", rate_hz)
     names = MASTER_STAGES + SLAVE_STAGES
     per = np.zeros((ticks, len(names)))
     total = np.zeros(ticks)
+    devsim = np.zeros(ticks)
     m, sl = s.master, s.slave
     s.start()
     t = 0.0
@@ -54,14 +56,17 @@ def bench_teleop(profile, ticks: int = 5000, rate_hz: float = 500.0) -> dict:
     try:
         prev = np.concatenate([m.stage_ns, sl.stage_ns])
         for i in range(ticks):
+            d0 = m.device.sim_ns
             c0 = time.perf_counter_ns()
             m.tick(t)
             sl.tick(t)
             c1 = time.perf_counter_ns()
+            devsim[i] = (m.device.sim_ns - d0) * 1e-3
             cur = np.concatenate([m.stage_ns, sl.stage_ns])
             per[i] = (cur - prev) * 1e-3
+            per[i, 0] -= devsim[i]  # master_read without the simulated operator
             prev = cur
-            total[i] = (c1 - c0) * 1e-3 - per[i, len(MASTER_STAGES) + 3]
+            total[i] = (c1 - c0) * 1e-3 - per[i, len(MASTER_STAGES) + 3] - devsim[i]
             t += s.clock.dt_s
     finally:
         gc.enable()
@@ -70,6 +75,7 @@ def bench_teleop(profile, ticks: int = 5000, rate_hz: float = 500.0) -> dict:
     skip = min(100, ticks // 10)  # warm-up
     stages = {n: _pct(per[skip:, k]) for k, n in enumerate(names) if n != "physics"}
     return {"total": _pct(total[skip:]), "stages": stages, "physics": _pct(per[skip:, names.index("physics")]),
+            "simulated_operator": _pct(devsim[skip:]),
             "ticks": ticks, "rate_hz": rate_hz, "faults": len(s.faults_master) + len(s.faults_slave)}
 
 
@@ -87,7 +93,7 @@ def bench_paced(profile, seconds: float = 60.0, rate_hz: float = 1000.0) -> dict
                          "max_us": ts["lateness_us"]["max"]},
             "total": {"p50_us": ts["compute_us"]["p50"], "p99_us": ts["compute_us"]["p99"],
                       "max_us": ts["compute_us"]["max"]},
-            "physics": _pct(s.physics_us[:k])}
+            "world_sim": _pct(s.physics_us[:k])}
 
 
 def bench_wait_only(seconds: float = 5.0, rate_hz: float = 1000.0, spin_s: float = 0.0005) -> dict:

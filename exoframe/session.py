@@ -157,12 +157,13 @@ class Session:
                     break
                 if before_tick is not None:
                     before_tick(self, i, t)
-                phys0 = self.slave.stage_ns[3]
+                phys0 = self.slave.stage_ns[3] + self.master.device.sim_ns
                 c0 = ns()
                 self.master.tick(t)
                 self.slave.tick(t)
                 c1 = ns()
-                phys = self.slave.stage_ns[3] - phys0
+                # the simulated world (slave physics, simulated operator) is not the framework's compute
+                phys = self.slave.stage_ns[3] + self.master.device.sim_ns - phys0
                 self.physics_us[i] = phys * 1e-3
                 stats.record((c1 - c0 - phys) * 1e-3, late * 1e6)
                 if self.recorder is not None:
@@ -219,7 +220,7 @@ class Session:
             "deadline_misses": ts["deadline_misses"],
             "tick_compute_us": ts["compute_us"],
             "tick_lateness_us": ts["lateness_us"],
-            "physics_step_us": TickStats.percentiles(self.physics_us[:k]),
+            "world_sim_us": TickStats.percentiles(self.physics_us[:k]),
             "stage_mean_us": self.stage_us_per_tick(),
             **self.tracking(),
             "faults": faults,

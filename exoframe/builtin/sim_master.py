@@ -13,6 +13,7 @@ Readings carry Gaussian encoder noise. The intended path's joint trajectory come
 
 from __future__ import annotations
 
+import time
 from typing import Literal
 
 import numpy as np
@@ -76,6 +77,7 @@ class SimExoMaster(MasterDevice):
         centre = self.intent.ee_pos_m + np.asarray(config.centre_offset_m)
         self.path = FigureEight(centre, config.width_m, config.freq_hz, config.plane, config.ramp_s)
         self.estop_pressed = False  # set by tests / fault injection to emulate the button
+        self.sim_ns = 0  # time spent simulating the operator and the arm (excluded from tick compute)
 
     # ------------------------------------------------------------------------------------------------
     def start(self) -> None:
@@ -119,6 +121,12 @@ class SimExoMaster(MasterDevice):
         np.clip(self.q, arm.q_min_rad, arm.q_max_rad, out=self.q)
 
     def read(self, t_s: float, state: MasterState) -> None:
+        t0 = time.perf_counter_ns()
+        self._read(t_s, state)
+        # the operator and the arm are the simulated world, like pybullet's physics: timed apart
+        self.sim_ns += time.perf_counter_ns() - t0
+
+    def _read(self, t_s: float, state: MasterState) -> None:
         self._maybe_change_arm(t_s)
         self._follow_intent(t_s)
         if self.config.mode == "kinematic":

@@ -32,7 +32,8 @@ def run(args) -> int:
         raise ValueError(f"--ticks {args.ticks}: at least 200 (the first 10 % are warm-up)")
     profile = load_profile(args.profile, args.profiles_dir)
     res = bench_teleop(profile, args.ticks)
-    out = {"total": res["total"], "stages": res["stages"], "physics": res["physics"], "ticks": res["ticks"]}
+    out = {"total": res["total"], "stages": res["stages"], "physics": res["physics"],
+           "simulated_operator": res["simulated_operator"], "ticks": res["ticks"]}
     if args.paced_seconds > 0:
         out["paced"] = bench_paced(profile, args.paced_seconds, args.paced_rate)
         out["pacing_only"] = bench_wait_only(min(5.0, args.paced_seconds), args.paced_rate)
@@ -46,6 +47,7 @@ def run(args) -> int:
     for name, d in res["stages"].items():
         print(f"  {name:16s} {_fmt(d)}")
     print(f"  physics step     {_fmt(res['physics'])}   (excluded from total)")
+    print(f"  sim. operator    {_fmt(res['simulated_operator'])}   (excluded from total)")
     if "paced" in out:
         pc = out["paced"]
         print(f"paced at {pc['rate_hz']:g} Hz for {pc['seconds']:g} s ({pc['ticks']} ticks), real clock:")

@@ -58,7 +58,13 @@ class MasterContext:
 
 
 class MasterDevice(Plugin, ABC):
-    """A master device. Per-tick calls fill/consume preallocated arrays and never allocate."""
+    """A master device. Per-tick calls fill/consume preallocated arrays and never allocate.
+
+    A simulated device accumulates the time it spends simulating the world (operator, arm dynamics) in
+    ``sim_ns``, so benchmarks can exclude it the way they exclude the slave's physics step.
+    """
+
+    sim_ns: int = 0
 
     def __init__(self, config, context: MasterContext) -> None:
         self.config = config
