@@ -1,0 +1,340 @@
+"""The operator's exoskeleton model: pinocchio kinematics and dynamics of the AIMech arm, sized to one person.
+
+Two pinocchio models are built from ``urdf/aimech_exo.urdf``:
+
+- ``full_model``: the URDF as it is, 15 DOF — 6 passive scapular joints, the 7 actuated joints and the two
+  prismatic extension joints (``upper_arm_extension``, ``forearm_extension``) whose values are the
+  J3-J4 / J4-J5 spacings in metres;
+- ``model``: the hot-path model, 7 DOF, the same chain with the passive and extension joints locked
+  (``pinocchio.buildReducedModel``). The two extension joints stay live: :meth:`ExoModel.set_arm_lengths_mm`
+  rewrites the locked joints' contribution in place (the elbow / wrist joint placements and the merged
+  upper-arm / forearm inertias), so changing a person's arm length is setting two joint values, in
+  microseconds, with no model rebuild. Passive values given to :meth:`ExoModel.update` move the shoulder's
+  placement the same way.
+
+The actuated joints' M, C, G of the locked model are exactly the actuated blocks of the full model's at the
+same passive/extension values (the extensions are set, not actuated; the passive joints are measured, not
+driven), and its ABA is the forward dynamics of the arm with those joints held.
+
+Frames: exo base frame at the shoulder centre of a right arm, x forward, y left (towards the body), z up;
+gravity -z. The arm hangs on the base's z axis at q = 0; abduction moves it to -y. End-effector frame:
+``handle`` at the hand (D-H frame 7: x along the hand).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from exoframe.exo import dh
+from exoframe.exo.geometry import FOREARM_RANGE_MM, JOINT_NAMES, UPPER_ARM_RANGE_MM, check_arm_lengths_mm
+from exoframe.exo.urdf_builder import (FOREARM_EXT_JOINT, HANDLE_FRAME, Q_MAX_RAD, Q_MIN_RAD, UPPER_EXT_JOINT,
+                                       URDF_PATH, build_urdf)
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_UPPER_LO, _UPPER_HI = UPPER_ARM_RANGE_MM
+_FORE_LO, _FORE_HI = FOREARM_RANGE_MM
+#: the comfortable posture: upper arm 20 deg forward, slightly abducted, elbow 80 deg, wrist neutral
+HOME_Q_RAD = (0.35, 0.15, 0.0, 1.40, 0.0, 0.0, 0.0)
+
+
+def load_full_model() -> pin.Model:
+    """The parametric URDF as a pinocchio model (built from the builder's text if the file is absent)."""
+    if URDF_PATH.is_file():
+        return pin.buildModelFromUrdf(str(URDF_PATH))
+    return pin.buildModelFromXML(build_urdf())
+
+
+class _Extension:
+    """One locked prismatic extension in the 7-DOF model, updated in place (no allocation)."""
+
+    def __init__(self, full: pin.Model, red: pin.Model, joint: str, parent: str, child: str) -> None:
+        jf = full.getJointId(joint)
+        x_ext = full.jointPlacements[jf]
+        if not np.allclose(x_ext.rotation, np.eye(3)) or full.joints[jf].shortname() != "JointModelPZ":
+            raise ValueError(f"{joint}: expected a prismatic joint along its parent's z axis")
+        jc_full = full.getJointId(child)
+        self.q_index = full.joints[jf].idx_q
+        jp, jc = red.getJointId(parent), red.getJointId(child)
+        # the child's placement is Tz(L) * X: only its z translation depends on L
+        self._child_t = red.jointPlacements[jc].translation  # a view into the model
+        self._child_z0 = float(x_ext.translation[2] + full.jointPlacements[jc_full].translation[2])
+        # merged inertia = parent body + slider moved L along z: mass fixed, COM linear in L, and the
+        # rotational inertia about the COM = Ic_parent + Ic_slider + mu * S(delta(L))  (parallel axis)
+        ip, isl = full.inertias[full.getJointId(parent)], full.inertias[jf]
+        mp, ms = ip.mass, isl.mass
+        self._m = mp + ms
+        self._mu = mp * ms / self._m
+        self._cp = np.array(ip.lever)
+        self._cs0 = np.array(isl.lever) + x_ext.translation
+        self._ic_sum = np.array(ip.inertia) + np.array(isl.inertia)
+        self._inertia = red.inertias[jp]
+        self._lever = self._inertia.lever  # a view into the model
+        self._buf = np.array(self._inertia.inertia)
+
+        self._ms = ms
+        self._buf[0, 1] = self._buf[1, 0] = self._ic_sum[0, 1] - self._mu * (self._cs0[0] - self._cp[0]) * (
+            self._cs0[1] - self._cp[1])
+        self._lever[0] = (mp * self._cp[0] + ms * self._cs0[0]) / self._m
+        self._lever[1] = (mp * self._cp[1] + ms * self._cs0[1]) / self._m
+
+        # plain floats for the hot path (numpy scalars are slow in arithmetic)
+        self._k_cp_z, self._k_cs0_z = float(self._cp[2]), float(self._cs0[2])
+        self._k_dx = float(self._cs0[0] - self._cp[0])
+        self._k_dy = float(self._cs0[1] - self._cp[1])
+        self._k_mp_m, self._k_ms_m = float((self._m - ms) / self._m), float(ms / self._m)
+        ic = self._ic_sum
+        self._k_xx = float(ic[0, 0] + self._mu * self._k_dy ** 2)
+        self._k_yy = float(ic[1, 1] + self._mu * self._k_dx ** 2)
+        self._k_xz, self._k_yz = float(ic[0, 2]), float(ic[1, 2])
+        self._k_mu = float(self._mu)
+        self._buf[2, 2] = ic[2, 2] + self._mu * (self._k_dx ** 2 + self._k_dy ** 2)
+
+    def set_length_m(self, length_m: float) -> None:
+        """Move the child joint and the slider's mass to extension ``length_m`` (m)."""
+        self._child_t[2] = self._child_z0 + length_m
+        cs_z = self._k_cs0_z + length_m
+        self._lever[2] = self._k_mp_m * self._k_cp_z + self._k_ms_m * cs_z
+        dz = cs_z - self._k_cp_z
+        mu_dz = self._k_mu * dz
+        b = self._buf
+        b[0, 0] = self._k_xx + mu_dz * dz
+        b[1, 1] = self._k_yy + mu_dz * dz
+        b[0, 2] = b[2, 0] = self._k_xz - mu_dz * self._k_dx
+        b[1, 2] = b[2, 1] = self._k_yz - mu_dz * self._k_dy
+        self._inertia.inertia = b
+
+
+def _as_vec(x, n: int, what: str) -> np.ndarray:
+    a = np.asarray(x, dtype=float)
+    if a.shape != (n,):
+        raise ValueError(f"{what} has shape {a.shape}; expected ({n},)")
+    return a
+
+
+class ExoModel:
+    """pinocchio model of the AIMech 7-DOF arm from urdf/aimech_exo.urdf; the upper-arm and forearm
+    extensions are prismatic joints (set, not actuated).
+
+    Per-tick use: :meth:`update` (FK + Jacobian + gravity into preallocated attributes) and
+    :meth:`set_arm_lengths_mm`. Both take float64 arrays and allocate nothing of their own.
+
+    Attributes after :meth:`update`:
+        ee_pos_m (3,): handle position in the exo base frame, m.
+        ee_rot (3, 3): handle orientation.
+        ee_quat_xyzw (4,): the same as a unit quaternion, scalar last.
+        jac (6, 7): handle Jacobian [linear; angular], LOCAL_WORLD_ALIGNED (base axes, handle origin).
+        jac_p (3, 7): view of its linear rows (J_p of eq. 6, 11, 16).
+        gravity_nm (7,): G(q) of eq. (1), N m.
+    """
+
+    joint_names: tuple[str, ...] = JOINT_NAMES
+    passive_joint_names: tuple[str, ...] = dh.PASSIVE_JOINT_NAMES
+
+    def __init__(self, upper_arm_mm: float, forearm_mm: float) -> None:
+        check_arm_lengths_mm(upper_arm_mm, forearm_mm)
+        self.full_model = load_full_model()
+        full = self.full_model
+        self._passive_idx = [full.joints[full.getJointId(n)].idx_q for n in dh.PASSIVE_JOINT_NAMES]
+        if self._passive_idx != list(range(6)):
+            raise RuntimeError(f"passive joints expected first in the URDF chain, got q indices {self._passive_idx}")
+        self._passive_slice = slice(0, 6)
+        self._act_idx = [full.joints[full.getJointId(n)].idx_q for n in JOINT_NAMES]
+        self._locked = [full.getJointId(n) for n in (*dh.PASSIVE_JOINT_NAMES, UPPER_EXT_JOINT, FOREARM_EXT_JOINT)]
+        self._q_full_ref = pin.neutral(full)  # passive and extension values of the locked joints
+        self._q_full_ref[full.joints[full.getJointId(UPPER_EXT_JOINT)].idx_q] = upper_arm_mm / 1000.0
+        self._q_full_ref[full.joints[full.getJointId(FOREARM_EXT_JOINT)].idx_q] = forearm_mm / 1000.0
+        self.model = pin.buildReducedModel(full, self._locked, self._q_full_ref)
+        if tuple(self.model.names[1:]) != JOINT_NAMES:
+            raise RuntimeError(f"URDF actuated joints {tuple(self.model.names[1:])} != {JOINT_NAMES}")
+        self.data = self.model.createData()  # update() only: its results are views into this
+        self._work = self.model.createData()  # everything else (IK, pose6, dynamics)
+        self._full_data = full.createData()
+        self.frame_id = self.model.getFrameId(HANDLE_FRAME)
+        self._upper = _Extension(full, self.model, UPPER_EXT_JOINT, "shoulder_rotation", "elbow_flexion")
+        self._fore = _Extension(full, self.model, FOREARM_EXT_JOINT, "wrist_pronation", "wrist_flexion")
+        # shoulder placement = oMi(last passive joint)(passive) * X_J1
+        self._last_passive = full.getJointId(dh.PASSIVE_JOINT_NAMES[-1])
+        self._x_j1 = full.jointPlacements[full.getJointId(JOINT_NAMES[0])].copy()
+        self._j1_placement_index = self.model.getJointId(JOINT_NAMES[0])
+
+        self.q_min_rad = np.array(Q_MIN_RAD)
+        self.q_max_rad = np.array(Q_MAX_RAD)
+        self.home_q_rad = np.array(HOME_Q_RAD)
+        # results of update(): the pose and G(q) are views into pinocchio's own data (no copy per tick)
+        self.ee_pos_m = self.data.oMf[self.frame_id].translation
+        self.ee_rot = self.data.oMf[self.frame_id].rotation
+        self.gravity_nm = self.data.g
+        self.ee_quat_xyzw = np.array([0.0, 0.0, 0.0, 1.0])
+        self.jac = np.zeros((6, 7))
+        self.jac_p = self.jac[:3]
+        self.passive = np.zeros(6)
+        self.upper_arm_mm = float(upper_arm_mm)
+        self.forearm_mm = float(forearm_mm)
+        self._zero7 = np.zeros(7)
+        # IK work arrays
+        self._ik_q = np.zeros(7)
+        self._ik_e = np.zeros(3)
+        self._ik_dq = np.zeros(7)
+        self._ik_a = np.zeros((3, 3))
+        self.set_arm_lengths_mm(upper_arm_mm, forearm_mm)
+
+    # ------------------------------------------------------------------------------------------------
+    def set_arm_lengths_mm(self, upper_arm_mm: float, forearm_mm: float) -> None:
+        """Set the two prismatic extension joints (J3-J4 and J4-J5 spacing), mm; range-checked first."""
+        if not (_UPPER_LO <= upper_arm_mm <= _UPPER_HI and _FORE_LO <= forearm_mm <= _FORE_HI):
+            check_arm_lengths_mm(upper_arm_mm, forearm_mm)  # raises with the range named
+            raise ValueError(f"arm lengths {upper_arm_mm!r} / {forearm_mm!r} mm are not numbers")
+        u, f = upper_arm_mm * 1e-3, forearm_mm * 1e-3
+        self._upper.set_length_m(u)
+        self._fore.set_length_m(f)
+        self.upper_arm_mm = upper_arm_mm
+        self.forearm_mm = forearm_mm
+
+    def set_passive(self, passive) -> None:
+        """Set the passive scapular joints (6,) (m, rad, order ``passive_joint_names``); zero = nominal."""
+        self.passive[:] = passive
+        self._q_full_ref[self._passive_slice] = self.passive
+        pin.forwardKinematics(self.full_model, self._full_data, self._q_full_ref)
+        self.model.jointPlacements[self._j1_placement_index] = (
+            self._full_data.oMi[self._last_passive] * self._x_j1)
+
+    def update(self, q_rad: np.ndarray, passive: np.ndarray | None = None) -> None:
+        """FK, Jacobian and gravity at ``q_rad`` (7,) rad into the preallocated attributes.
+
+        ``passive`` (6,): the scapular module's encoder values, when the device has them; omitted = keep the
+        last values set (zero unless set).
+        """
+        if passive is not None:
+            self.set_passive(passive)
+        m, d = self.model, self.data
+        pin.computeJointJacobians(m, d, q_rad)
+        pin.updateFramePlacement(m, d, self.frame_id)  # fills ee_pos_m / ee_rot (views)
+        np.copyto(self.jac, pin.getFrameJacobian(m, d, self.frame_id, _LWA))
+        _quat_from_rot(self.ee_rot, self.ee_quat_xyzw)
+        pin.computeGeneralizedGravity(m, d, q_rad)  # fills gravity_nm (a view of data.g)
+
+    def pose6(self, q_rad: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The pose vector [x, y, z, roll, pitch, yaw] (m, rad) of eq. (4)'s text; R = Rz(yaw) Ry(pitch) Rx(roll)."""
+        if out is None:
+            out = np.zeros(6)
+        m, d = self.model, self._work
+        pin.framesForwardKinematics(m, d, q_rad)
+        oMf = d.oMf[self.frame_id]
+        out[:3] = oMf.translation
+        out[3:] = dh.rpy_from_rotation(oMf.rotation)
+        return out
+
+    # --- dynamics of eq. (1): M(q) ddq + C(q, dq) dq + G(q) = tau --------------------------------------
+    def mass_matrix(self, q_rad: np.ndarray) -> np.ndarray:
+        """M(q) (7, 7), kg m^2, symmetric positive definite."""
+        m = pin.crba(self.model, self._work, q_rad)
+        return np.triu(m) + np.triu(m, 1).T  # pinocchio fills the upper triangle only
+
+    def coriolis_matrix(self, q_rad: np.ndarray, dq_rad_s: np.ndarray) -> np.ndarray:
+        """C(q, dq) (7, 7) with C dq the Coriolis/centrifugal torque and Mdot - 2C skew-symmetric."""
+        return np.array(pin.computeCoriolisMatrix(self.model, self._work, q_rad, dq_rad_s))
+
+    def gravity(self, q_rad: np.ndarray) -> np.ndarray:
+        """G(q) (7,), N m: the torque that holds the arm still against gravity."""
+        return np.array(pin.computeGeneralizedGravity(self.model, self._work, q_rad))
+
+    def forward_dynamics(self, q_rad: np.ndarray, dq_rad_s: np.ndarray, tau_nm: np.ndarray,
+                         out: np.ndarray | None = None) -> np.ndarray:
+        """ddq (7,), rad/s^2, from pinocchio's ABA with the passive and extension joints held."""
+        ddq = pin.aba(self.model, self._work, q_rad, dq_rad_s, tau_nm)
+        if out is None:
+            return np.array(ddq)
+        np.copyto(out, ddq)
+        return out
+
+    # --- inverse kinematics -------------------------------------------------------------------------
+    def ik_position(self, target_pos_m: np.ndarray, q_init: np.ndarray, out: np.ndarray, iters: int = 20,
+                    tol_m: float = 1e-5, damping: float = 1e-3, posture_gain: float = 0.05,
+                    max_step_rad: float = 0.5) -> bool:
+        """Damped least-squares position IK with posture regularisation toward ``home_q_rad``.
+
+        Each step: dq = J+ e + (I - J+ J) k (q_home - q), J+ = J^T (J J^T + lambda^2 I)^-1, then clamp to the
+        joint limits; a step is capped at ``max_step_rad`` (norm). ``out`` (7,) gets the best joint vector found (``q_init`` clamped if nothing better,
+        never NaN). Returns True when the position error fell below ``tol_m``.
+        """
+        q, e, dq, a = self._ik_q, self._ik_e, self._ik_dq, self._ik_a
+        np.clip(q_init, self.q_min_rad, self.q_max_rad, out=q)
+        if not np.all(np.isfinite(q)) or not np.all(np.isfinite(target_pos_m)):
+            np.copyto(out, self.home_q_rad if not np.all(np.isfinite(q)) else q)
+            return False
+        m, d, fid = self.model, self._work, self.frame_id
+        lam2 = damping * damping
+        best = math.inf
+        ok = False
+        for _ in range(max(1, iters)):
+            pin.computeJointJacobians(m, d, q)
+            oMf = pin.updateFramePlacement(m, d, fid)
+            np.subtract(target_pos_m, oMf.translation, out=e)
+            err = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+            if err < best:
+                best = err
+                np.copyto(out, q)
+            if err < tol_m:
+                ok = True
+                break
+            jp = pin.getFrameJacobian(m, d, fid, _LWA)[:3]
+            np.matmul(jp, jp.T, out=a)
+            a[0, 0] += lam2
+            a[1, 1] += lam2
+            a[2, 2] += lam2
+            # posture term projected into the (damped) null space of the position task
+            z = posture_gain * (self.home_q_rad - q)
+            rhs = np.column_stack((e, jp @ z))
+            sol = np.linalg.solve(a, rhs)
+            np.matmul(jp.T, sol[:, 0] - sol[:, 1], out=dq)
+            dq += z
+            step = math.sqrt(float(dq @ dq))
+            if step > max_step_rad:  # trust region: no wild jumps near singular postures
+                dq *= max_step_rad / step
+            q += dq
+            np.clip(q, self.q_min_rad, self.q_max_rad, out=q)
+        if not ok and np.all(np.isfinite(q)):
+            # the last step may have been the best one
+            pin.framesForwardKinematics(m, d, q)
+            err = float(np.linalg.norm(target_pos_m - d.oMf[fid].translation))
+            if err < best:
+                np.copyto(out, q)
+                ok = err < tol_m
+        return ok
+
+    # --- helpers for tools and tests ----------------------------------------------------------------
+    def q_full(self, q_rad) -> np.ndarray:
+        """The full model's configuration (15,) for actuated ``q_rad`` at the current lengths and passive values."""
+        qf = self._q_full_ref.copy()
+        qf[self._upper.q_index] = self.upper_arm_mm * 1e-3
+        qf[self._fore.q_index] = self.forearm_mm * 1e-3
+        qf[self._act_idx] = _as_vec(q_rad, 7, "q_rad")
+        return qf
+
+    def check_q(self, q_rad) -> np.ndarray:
+        """``q_rad`` as a (7,) float array, or ValueError naming the shape/finite problem (not for the tick)."""
+        a = _as_vec(q_rad, 7, "q_rad")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"q_rad has non-finite entries: {a.tolist()}")
+        return a
+
+
+def _quat_from_rot(r: np.ndarray, out: np.ndarray) -> None:
+    """Unit quaternion [x, y, z, w] of rotation matrix ``r`` (Shepperd's method), written into ``out``."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r.tolist()
+    tr = r00 + r11 + r22
+    if tr > 0.0:
+        s = math.sqrt(tr + 1.0) * 2.0
+        out[0], out[1], out[2], out[3] = (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s, 0.25 * s
+    elif r00 > r11 and r00 > r22:
+        s = math.sqrt(1.0 + r00 - r11 - r22) * 2.0
+        out[0], out[1], out[2], out[3] = 0.25 * s, (r01 + r10) / s, (r02 + r20) / s, (r21 - r12) / s
+    elif r11 > r22:
+        s = math.sqrt(1.0 + r11 - r00 - r22) * 2.0
+        out[0], out[1], out[2], out[3] = (r01 + r10) / s, 0.25 * s, (r12 + r21) / s, (r02 - r20) / s
+    else:
+        s = math.sqrt(1.0 + r22 - r00 - r11) * 2.0
+        out[0], out[1], out[2], out[3] = (r02 + r20) / s, (r12 + r21) / s, 0.25 * s, (r10 - r01) / s
