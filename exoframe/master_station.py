@@ -19,6 +19,7 @@ from exoframe.kinds.master import MasterState
 from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, MasterSample,
                                SlaveReport)
 from exoframe.safety import faults as F
+from exoframe.safety.link_faults import only_link_faults_latched
 from exoframe.spatial import rpy_to_matrix
 
 # stage indices for per-stage timing
@@ -71,6 +72,7 @@ class MasterStation:
         self.feedback_ok = False
         self.envelope_status = 0
         self.reports_received = 0
+        self.link_lost = False
         self.t = 0.0
 
     # ------------------------------------------------------------------------------------------------
@@ -152,7 +154,12 @@ class MasterStation:
             if rep.flags & FLAG_FAULT and not self.faults.active:
                 self._fault(t, "slave", F.DEVICE_FAULT, f"slave station reports a fault (code {rep.fault_code})")
         fresh = not self.report_watchdog.expired(t) and self.reports_received > 0
+        if fresh and self.link_lost and only_link_faults_latched(self.faults):
+            self.faults.reset("slave reports fresh again after link loss", t, source="watchdog")
+            self.link_lost = False
+            self.engage()  # re-latch p_0; the slave re-latches its mapping on its side
         if not fresh and self.feedback_ok:
+            self.link_lost = True
             self._fault(t, "watchdog", F.WATCHDOG_SLAVE_STALE,
                         f"no slave report for {self.report_watchdog.age_s(t) * 1e3:.1f} ms; force feedback dropped")
         self.feedback_ok = fresh

@@ -264,47 +264,75 @@ def _json_default(o):
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
-def build_session(profile, opts: RunOptions, on_fault=None) -> Session:
-    """Resolve plugins, build the model, the safety layer, the link and both stations."""
+def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end, session_id: int, faults,
+                         estop) -> MasterStation:
+    """The master station: device, the operator's exo model, feedback strategy, safety envelope."""
     from exoframe.exo.model import ExoModel
+    from exoframe.session_safety import make_master_safety
+
+    m_cls, m_cfg = _choice(opts, profile, "masters")
+    fb_cls, fb_cfg = _choice(opts, profile, "feedback")
+    exo = ExoModel(profile.arm.upper_arm_mm, profile.arm.forearm_mm)
+    device = m_cls(m_cfg, MasterContext(profile=profile, dt_s=dt_s, clock=clock, extras=dict(opts.extras),
+                                        exo=ExoModel(profile.arm.upper_arm_mm, profile.arm.forearm_mm)))
+    try:
+        feedback = fb_cls(fb_cfg, FeedbackContext(dt_s=dt_s, profile=profile))
+        envelope, sensor_check, arm_tracker, report_timeout = make_master_safety(profile, dt_s, exo, device)
+    except BaseException:
+        device.close()
+        raise
+    return MasterStation(profile, device, exo, feedback, link_end, dt_s, faults, estop, envelope,
+                         sensor_check, report_timeout, session_id, arm_tracker)
+
+
+def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end, session_id: int, faults,
+                        estop) -> SlaveStation:
+    """The slave station: robot (started), mapping, slave-side motion filter and watchdog."""
+    from exoframe.session_safety import make_slave_filter
+
+    s_cls, s_cfg = _choice(opts, profile, "slaves")
+    map_cls, map_cfg = _choice(opts, profile, "mappings")
+    scene = opts.scene if opts.scene is not None else profile.scene
+    slave = s_cls(s_cfg, SlaveContext(dt_s=dt_s, clock=clock, scene=scene, extras=dict(opts.extras)))
+    try:
+        slave.start()
+        mapping = map_cls(map_cfg, MappingContext(slave=slave, scale=profile.teleop.scale, dt_s=dt_s,
+                                                  profile=profile))
+        motion_filter, sample_timeout = make_slave_filter(profile, dt_s, slave)
+    except BaseException:
+        slave.close()
+        raise
+    return SlaveStation(slave, mapping, link_end, dt_s, faults, estop, motion_filter, sample_timeout,
+                        session_id, has_capability(slave, ReportsWrench))
+
+
+def plugin_names(master: MasterStation | None, slave: SlaveStation | None) -> dict:
+    """The entry-point names of the plugins in use."""
+    out = {}
+    if master is not None:
+        out.update(master=master.device.plugin_name, feedback=master.feedback.plugin_name)
+    if slave is not None:
+        out.update(slave=slave.slave.plugin_name, mapping=slave.mapping.plugin_name)
+    return out
+
+
+def build_session(profile, opts: RunOptions, on_fault=None) -> Session:
+    """Resolve plugins, build the model, the safety layer, the in-process link and both stations."""
     from exoframe.safety.estop import Estop
     from exoframe.safety.faults import FaultLog
-    from exoframe.session_safety import make_master_safety, make_slave_filter
 
     clock = make_clock(opts.clock, opts.rate_hz)
     dt = clock.dt_s
-    m_cls, m_cfg = _choice(opts, profile, "masters")
-    s_cls, s_cfg = _choice(opts, profile, "slaves")
-    map_cls, map_cfg = _choice(opts, profile, "mappings")
-    fb_cls, fb_cfg = _choice(opts, profile, "feedback")
-    names = {"master": m_cls.plugin_name, "slave": s_cls.plugin_name, "mapping": map_cls.plugin_name,
-             "feedback": fb_cls.plugin_name}
     session_id = zlib.crc32(f"{profile.name}:{time.time_ns()}".encode()) & 0xFFFFFFFF
     faults_m = FaultLog("master", on_fault)
     faults_s = FaultLog("slave", on_fault)
-    estop = Estop()
+    estop = Estop()  # one button for both stations in one process: e-stop reaches both within the tick
     link = InProcessLink(opts.link_delay_ticks)
-
-    exo = ExoModel(profile.arm.upper_arm_mm, profile.arm.forearm_mm)
-    scene = opts.scene if opts.scene is not None else profile.scene
-    slave = s_cls(s_cfg, SlaveContext(dt_s=dt, clock=clock, scene=scene, extras=dict(opts.extras)))
-    device = None
+    slave_st = build_slave_station(profile, opts, dt, clock, link.slave, session_id, faults_s, estop)
     try:
-        slave.start()
-        device = m_cls(m_cfg, MasterContext(profile=profile, dt_s=dt, exo=ExoModel(profile.arm.upper_arm_mm,
-                                                                                    profile.arm.forearm_mm),
-                                            clock=clock, extras=dict(opts.extras)))
-        mapping = map_cls(map_cfg, MappingContext(slave=slave, scale=profile.teleop.scale, dt_s=dt, profile=profile))
-        feedback = fb_cls(fb_cfg, FeedbackContext(dt_s=dt, profile=profile))
-        envelope, sensor_check, arm_tracker, report_timeout = make_master_safety(profile, dt, exo, device)
-        motion_filter, sample_timeout = make_slave_filter(profile, dt, slave)
+        master = build_master_station(profile, opts, dt, clock, link.master, session_id, faults_m, estop)
     except BaseException:
-        slave.close()
-        if device is not None:
-            device.close()
+        slave_st.shutdown()
         raise
-    master = MasterStation(profile, device, exo, feedback, link.master, dt, faults_m, estop, envelope,
-                           sensor_check, report_timeout, session_id, arm_tracker)
-    slave_st = SlaveStation(slave, mapping, link.slave, dt, faults_s, estop, motion_filter, sample_timeout,
-                            session_id, has_capability(slave, ReportsWrench))
-    return Session(profile, opts, master, slave_st, clock, link, names, faults_m, faults_s, estop)
+    return Session(profile, opts, master, slave_st, clock, link, plugin_names(master, slave_st), faults_m,
+                   faults_s, estop)

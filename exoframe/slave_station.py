@@ -16,6 +16,7 @@ from exoframe.kinds.slave import SlaveState
 from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, FLAG_HOLDING,
                                FLAG_REACHED, MasterSample, SlaveReport)
 from exoframe.safety import faults as F
+from exoframe.safety.link_faults import only_link_faults_latched
 
 STAGES = ("slave_map", "slave_filter", "slave_command", "physics", "slave_read")
 
@@ -54,6 +55,7 @@ class SlaveStation:
         self.latched = False
         self.holding = True
         self.samples_received = 0
+        self.link_lost = False
         self.rejected_session = 0
         self.rejected_old = 0
 
@@ -88,7 +90,12 @@ class SlaveStation:
                 if smp.flags & FLAG_ESTOP and self.estop.trigger("link", t):
                     self._fault(t, "estop:link", F.ESTOP, "e-stop received from the master station")
         stale = self.watchdog.expired(t)
+        if not stale and self.link_lost and only_link_faults_latched(self.faults):
+            # the master is back: recorded reset; the mapping re-latches below (no jump)
+            self.faults.reset("master samples fresh again after link loss", t, source="watchdog")
+            self.link_lost = False
         if stale and self.samples_received and not self.faults.active:
+            self.link_lost = True
             self._fault(t, "watchdog", F.WATCHDOG_MASTER_STALE,
                         f"no master sample for {self.watchdog.age_s(t) * 1e3:.1f} ms; slave holds")
         go = (self.samples_received > 0 and not stale and (smp.flags & FLAG_ENGAGED)

@@ -32,6 +32,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--session", default="exoframe", help="session name (zenoh key prefix)")
     p.add_argument("--link-config", default=None, help="link security/config file (see docs/networking.md)")
     p.add_argument("--insecure", action="store_true", help="allow plain TCP without authentication (warns)")
+    p.add_argument("--peer-timeout", type=float, default=10.0, help="networked: wait this long for the peer, s")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
