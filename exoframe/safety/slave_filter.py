@@ -1,63 +1,388 @@
-"""Slave target shaping (placeholder core: a per-joint velocity/acceleration/position limiter).
+"""Slave target shaping: a QP safety filter on the joint velocity, then Ruckig jerk limiting.
 
-Replaced below by the QP safety filter + Ruckig; the public API (reset / apply) stays.
+Each tick (:meth:`SlaveMotionFilter.apply`):
+
+1. **Request.** The mapping's joint target ``q_req`` (clipped to the joint limits) becomes a velocity request
+   ``v_req = ff + k (q_req - q_cmd)``: ``ff`` is the low-passed finite difference of the requests (so a steady
+   motion is tracked without lag) and ``k = tracking_gain_per_s`` closes the position loop around the
+   shaped command ``q_cmd``. A non-finite request is replaced by "stop" (``v_req = 0``).
+2. **QP safety filter.** ``v* = argmin ||v - v_req||^2`` subject to
+   * joint speed ``|v_i| <= dq_max_i``;
+   * joint position, braking-aware: ``v_i <= sqrt(2 a_b d_i)`` with ``d_i`` the distance to the upper limit
+     less the distance covered while the jerk-limited deceleration builds up (``|dq_i| a/j``), ``a_b`` half the
+     acceleration limit (and the mirror image for the lower limit) -- the joint slows before its limit;
+   * end-effector speed ``||J v|| <= ee_speed_max``: the sphere is approximated by the 26-face polytope
+     ``|n_k . J v| <= c`` (13 directions: axes, face and body diagonals) and, since a polytope circumscribes
+     the sphere, the solution is then scaled down exactly to ``||J v*|| <= c`` when needed (scaling toward 0
+     keeps every other constraint, all of which contain ``v = 0``);
+   * optional workspace box as a first-order barrier: ``(J v)_k <= gamma (x_max_k - p_k)`` and
+     ``(J v)_k >= gamma (x_min_k - p_k)`` -- the approach speed falls linearly to zero at the face (and from
+     outside the box the arm is pulled back in at most half the speed limit).
+   The backend is selectable: ``"daqp"`` is called directly (dense active set, warm-started from the previous
+   active set: it meets the 50 us budget); any other name goes through ``qpsolvers.solve_qp(solver=name)``
+   (one-shot; OSQP this way costs ~1 ms). A failed solve gives ``v* = 0`` (hold).
+3. **Ruckig.** The velocity interface drives ``(q_cmd, dq_cmd, ddq_cmd)`` toward ``v*`` with the acceleration
+   and jerk limits (phase synchronisation, so the joint velocities move along a straight line and the
+   Cartesian speed bound carries over). Ruckig's time-optimal profile keeps ``dq + ddq|ddq|/(2j)`` on the
+   target's side, so ``|dq| <= dq_max`` holds along the whole trajectory, and ``|ddq| <= a``, ``|jerk| <= j``
+   by construction. A sudden master jump is therefore at most a jerk-limited change of slave velocity.
+
+Arrays are preallocated; per tick the only allocations are inside pinocchio/daqp/ruckig bindings.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 OK = 0
-VEL_LIMITED = 1 << 0
-ACC_LIMITED = 1 << 1
+VEL_LIMITED = 1 << 0  # the QP changed the request (any constraint active)
+EE_SPEED_LIMITED = 1 << 1
 POS_LIMITED = 1 << 2
-NONFINITE_REQUEST = 1 << 3
+WORKSPACE_LIMITED = 1 << 3
+NONFINITE_REQUEST = 1 << 4
+QP_FAILED = 1 << 5
+RUCKIG_ERROR = 1 << 6
+STATUS_NAMES = {VEL_LIMITED: "velocity_limited", EE_SPEED_LIMITED: "ee_speed_limited",
+                POS_LIMITED: "position_limited", WORKSPACE_LIMITED: "workspace_limited",
+                NONFINITE_REQUEST: "nonfinite_request", QP_FAILED: "qp_failed", RUCKIG_ERROR: "ruckig_error"}
+
+
+def _directions() -> np.ndarray:
+    d = []
+    for x in (-1, 0, 1):
+        for y in (-1, 0, 1):
+            for z in (-1, 0, 1):
+                if (x, y, z) > (0, 0, 0):
+                    d.append(np.array([x, y, z], dtype=float) / math.sqrt(x * x + y * y + z * z))
+    return np.array(d)
+
+
+#: the 13 directions of the Cartesian-speed polytope
+SPEED_DIRECTIONS = _directions()
+
+
+def _vec(x, n: int, what: str) -> np.ndarray:
+    a = np.broadcast_to(np.asarray(x, dtype=float), (n,)).copy()
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{what} must be finite, got {a.tolist()}")
+    return a
 
 
 class SlaveMotionFilter:
-    """Shapes the mapping's joint request into a target the robot may follow.
+    """Shapes the mapping's joint request into a target the slave robot may follow.
 
     Args:
         n_dof: number of joints.
-        q_min, q_max: joint position limits (n,), rad.
-        dq_max, ddq_max, dddq_max: velocity (rad/s), acceleration (rad/s^2), jerk (rad/s^3) limits (n,).
+        q_min, q_max: joint position limits (n,), rad (already shrunk by any safety margin).
+        dq_max, ddq_max, dddq_max: velocity (rad/s), acceleration (rad/s^2), jerk (rad/s^3) limits (n,) or scalar.
         dt_s: tick period, s.
+        kinematics: callable ``(q, jac_out (3, n), pos_out (3,))`` (e.g. :class:`EEKinematics`); default:
+            built from ``slave`` (pinocchio, from its URDF); None and no slave: no Cartesian constraints.
+        slave: the :class:`~exoframe.kinds.slave.SlaveRobot` (only its description is read).
+        config: a :class:`~exoframe.safety.config.SlaveSafety` giving the Cartesian limits and backend;
+            explicit keyword arguments below override it.
+        ee_speed_max_m_s, workspace_min_m, workspace_max_m, barrier_gain_per_s, backend: see config.
+        tracking_gain_per_s: position-loop gain k, 1/s.
+        ff_filter_hz: cut-off of the request-rate low-pass, Hz.
+        ee_speed_margin: the QP bounds the Cartesian speed at this fraction of the limit (the rest absorbs
+            Ruckig's transient toward the QP velocity and the Jacobian's change within a tick).
+
+    Attributes after each :meth:`apply`: ``q_cmd``, ``dq_cmd``, ``ddq_cmd`` (shaped state), ``v_qp`` (QP
+    solution), ``ee_pos_m`` / ``ee_speed_m_s`` (at the new command), ``status``.
     """
 
-    def __init__(self, n_dof, q_min, q_max, dq_max, ddq_max, dddq_max, dt_s, **_ignored) -> None:
-        self.n = int(n_dof)
-        self.q_min = np.asarray(q_min, float).copy()
-        self.q_max = np.asarray(q_max, float).copy()
-        self.dq_max = np.broadcast_to(np.asarray(dq_max, float), (self.n,)).copy()
-        self.ddq_max = np.broadcast_to(np.asarray(ddq_max, float), (self.n,)).copy()
-        self.dddq_max = np.broadcast_to(np.asarray(dddq_max, float), (self.n,)).copy()
+    def __init__(self, n_dof, q_min, q_max, dq_max, ddq_max, dddq_max, dt_s, *, kinematics=None, slave=None,
+                 config=None, ee_speed_max_m_s=None, workspace_min_m=None, workspace_max_m=None,
+                 barrier_gain_per_s=None, backend=None, tracking_gain_per_s: float = 10.0,
+                 ff_filter_hz: float = 10.0, ee_speed_margin: float = 0.95,
+                 momentum_gain: float = 3.0) -> None:
+        import ruckig
+
+        from exoframe.safety.config import SlaveSafety
+
+        n = self.n = int(n_dof)
+        if n < 1:
+            raise ValueError(f"n_dof must be >= 1, got {n_dof}")
+        if not (dt_s > 0 and math.isfinite(dt_s)):
+            raise ValueError(f"dt_s must be a finite period > 0 s, got {dt_s!r}")
         self.dt_s = float(dt_s)
-        self.q = np.zeros(self.n)
-        self.dq = np.zeros(self.n)
-        self._v = np.zeros(self.n)
+        self.q_min = _vec(q_min, n, "q_min")
+        self.q_max = _vec(q_max, n, "q_max")
+        if not np.all(self.q_min < self.q_max):
+            raise ValueError(f"joint limits need q_min < q_max; got {self.q_min.tolist()} / {self.q_max.tolist()}")
+        self.dq_max = _vec(dq_max, n, "dq_max")
+        self.ddq_max = _vec(ddq_max, n, "ddq_max")
+        self.dddq_max = _vec(dddq_max, n, "dddq_max")
+        for name, a in (("dq_max", self.dq_max), ("ddq_max", self.ddq_max), ("dddq_max", self.dddq_max)):
+            if not np.all(a > 0):
+                raise ValueError(f"{name} must be > 0 on every joint, got {a.tolist()}")
+        cfg = config if config is not None else SlaveSafety()
+        self.ee_speed_max_m_s = float(ee_speed_max_m_s if ee_speed_max_m_s is not None else cfg.ee_speed_max_m_s)
+        lo = workspace_min_m if workspace_min_m is not None else cfg.workspace_min_m
+        hi = workspace_max_m if workspace_max_m is not None else cfg.workspace_max_m
+        self.workspace_min_m = None if lo is None else np.asarray(lo, dtype=float)
+        self.workspace_max_m = None if hi is None else np.asarray(hi, dtype=float)
+        if (self.workspace_min_m is None) != (self.workspace_max_m is None):
+            raise ValueError("give both workspace_min_m and workspace_max_m, or neither")
+        self.barrier_gain = float(barrier_gain_per_s if barrier_gain_per_s is not None else cfg.barrier_gain_per_s)
+        self.backend = backend if backend is not None else cfg.qp_backend
+        import qpsolvers
 
+        if self.backend not in qpsolvers.available_solvers:
+            raise ValueError(f"QP backend {self.backend!r} is not installed; installed: "
+                             f"{', '.join(qpsolvers.available_solvers)}")
+        self.k = float(tracking_gain_per_s)
+        rc = 1.0 / (2.0 * math.pi * ff_filter_hz)
+        self._ff_alpha = self.dt_s / (rc + self.dt_s)
+        if kinematics is None and slave is not None:
+            from exoframe.safety.slave_kinematics import EEKinematics
+
+            kinematics = EEKinematics.from_slave(slave)
+        self.kin = kinematics
+        self.cartesian = kinematics is not None
+        self.has_box = self.cartesian and self.workspace_min_m is not None
+        # braking: deceleration budget for the position bound, and the jerk ramp-up time a/j
+        self._a_brake = 0.5 * self.ddq_max
+        self._t_ramp = self.ddq_max / self.dddq_max
+
+        # state
+        self.q_cmd = np.zeros(n)
+        self.dq_cmd = np.zeros(n)
+        self.ddq_cmd = np.zeros(n)
+        self.v_qp = np.zeros(n)
+        self.ee_pos_m = np.zeros(3)
+        self.ee_speed_m_s = 0.0
+        self.status = OK
+        self._have_prev = False
+        # QP data: rows = 13 speed directions (+ 3 box axes)
+        m = len(SPEED_DIRECTIONS) + (3 if self.has_box else 0)
+        self._m = m
+        self._H = np.eye(n)
+        self._f = np.zeros(n)
+        self._A = np.zeros((m, n))
+        self._bu = np.zeros(n + m)
+        self._bl = np.zeros(n + m)
+        self._sense = np.zeros(n + m, dtype=np.int32)
+        self._J = np.zeros((3, n))
+        self._p = np.zeros(3)
+        self._v = np.zeros(n)
+        self._t1 = np.zeros(n)
+        self._t2 = np.zeros(n)
+        self._jv = np.zeros(3)
+        self._zeros = np.zeros(n)
+        # Python-float copies for the scalar loop in apply()
+        self._qmin, self._qmax, self._vmax = self.q_min.tolist(), self.q_max.tolist(), self.dq_max.tolist()
+        self._ab2 = (2.0 * self._a_brake).tolist()
+        self._tramp = self._t_ramp.tolist()
+        self._qreq_prev = [0.0] * n
+        self._ffl = [0.0] * n
+        self._ubl, self._lbl, self._fl = [0.0] * n, [0.0] * n, [0.0] * n
+        self._wmin = None if self.workspace_min_m is None else self.workspace_min_m.tolist()
+        self._wmax = None if self.workspace_max_m is None else self.workspace_max_m.tolist()
+        #: the QP's speed bound: a margin under the limit absorbs Ruckig's transient and the Jacobian's
+        #: change over one tick
+        self._c_qp = ee_speed_margin * self.ee_speed_max_m_s
+        self._c_now = self._c_qp
+        self.momentum_gain = float(momentum_gain)
+        self._inv_2j = 0.5 / self.dddq_max
+        self._bu_n, self._bl_n = self._bu[:n], self._bl[:n]
+        self._bu[n:n + 13] = self._c_qp
+        self._bl[n:n + 13] = -self._c_qp
+        # Ruckig, velocity interface, phase-synchronised
+        self._otg = ruckig.Ruckig(n, self.dt_s)
+        self._inp = inp = ruckig.InputParameter(n)
+        self._out = ruckig.OutputParameter(n)
+        inp.control_interface = ruckig.ControlInterface.Velocity
+        inp.synchronization = ruckig.Synchronization.Phase
+        inp.max_velocity = self.dq_max.tolist()
+        inp.max_acceleration = self.ddq_max.tolist()
+        inp.max_jerk = self.dddq_max.tolist()
+        inp.target_acceleration = [0.0] * n
+        self._ruckig_error = ruckig.Result.Error
+        self.reset(np.clip(np.zeros(n), self.q_min, self.q_max))
+
+    # ------------------------------------------------------------------------------------------------
     def reset(self, q_now) -> None:
-        """Start from rest at ``q_now``."""
-        self.q[:] = q_now
-        self.dq[:] = 0.0
+        """Start from rest at ``q_now`` (the robot's measured joints), rad."""
+        q = np.asarray(q_now, dtype=float)
+        if q.shape != (self.n,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"reset needs {self.n} finite joint values, got {q!r}")
+        self.q_cmd[:] = q
+        self.dq_cmd[:] = 0.0
+        self.ddq_cmd[:] = 0.0
+        self.v_qp[:] = 0.0
+        for i in range(self.n):
+            self._ffl[i] = 0.0
+        self._have_prev = False
+        self._sense[:] = 0
+        inp = self._inp
+        inp.current_position = q.tolist()
+        inp.current_velocity = [0.0] * self.n
+        inp.current_acceleration = [0.0] * self.n
+        if self.cartesian:
+            self.kin(self.q_cmd, self._J, self.ee_pos_m)
+        self.ee_speed_m_s = 0.0
 
-    def apply(self, q_request, q_out, dq_out) -> int:
-        """Fill ``q_out``/``dq_out`` with the next limited target toward ``q_request``; return a status."""
-        status = 0
-        v = self._v
-        if not np.all(np.isfinite(q_request)):
-            v[:] = 0.0
-            status |= NONFINITE_REQUEST
+    # ------------------------------------------------------------------------------------------------
+    def apply(self, q_request: np.ndarray, q_out: np.ndarray, dq_out: np.ndarray) -> int:
+        """Fill ``q_out`` / ``dq_out`` (n,) with the next shaped target toward ``q_request``; return a status."""
+        n = self.n
+        status = OK
+        bu, bl, f = self._bu, self._bl, self._f
+        q = self.q_cmd
+        # 1. request and 2a. per-joint bounds: a scalar loop over <= 12 joints is several times cheaper
+        # than a chain of small numpy calls
+        qc = q.tolist()
+        dqc = self.dq_cmd.tolist()
+        if math.isfinite(float(np.dot(q_request, self._zeros))):
+            qr = q_request.tolist()
+            fresh = self._have_prev
+            self._have_prev = True
         else:
-            np.clip(q_request, self.q_min, self.q_max, out=v)
-            v -= self.q
-            v /= self.dt_s
-        np.clip(v, -self.dq_max, self.dq_max, out=v)
-        lo = self.dq - self.ddq_max * self.dt_s
-        hi = self.dq + self.ddq_max * self.dt_s
-        np.clip(v, lo, hi, out=v)
-        self.dq[:] = v
-        self.q += v * self.dt_s
-        q_out[:] = self.q
-        dq_out[:] = self.dq
+            qr = None  # v_req = 0: brake
+            self._have_prev = False
+            status |= NONFINITE_REQUEST
+        qmin, qmax, vmax, ab, tr = self._qmin, self._qmax, self._vmax, self._ab2, self._tramp
+        prev, ff = self._qreq_prev, self._ffl
+        alpha, inv_dt, k = self._ff_alpha, 1.0 / self.dt_s, self.k
+        sqrt = math.sqrt
+        ubl, lbl, fl = self._ubl, self._lbl, self._fl
+        for i in range(n):
+            x = qc[i]
+            if qr is None:
+                fl[i] = 0.0
+                ff[i] = 0.0
+            else:
+                r = qr[i]
+                r = qmin[i] if r < qmin[i] else (qmax[i] if r > qmax[i] else r)
+                if fresh:
+                    ff[i] += alpha * ((r - prev[i]) * inv_dt - ff[i])
+                prev[i] = r
+                fl[i] = -(ff[i] + k * (r - x))
+            # braking-aware position bounds: v <= sqrt(2 a_b (d - |dq| a/j))
+            ramp = abs(dqc[i]) * tr[i]
+            d = qmax[i] - x - ramp
+            hi = sqrt(ab[i] * d) if d > 0.0 else 0.0
+            d = x - qmin[i] - ramp
+            lo = -sqrt(ab[i] * d) if d > 0.0 else 0.0
+            ubl[i] = hi if hi < vmax[i] else vmax[i]
+            lbl[i] = lo if lo > -vmax[i] else -vmax[i]
+        f[:] = fl
+        self._bu_n[:] = ubl
+        self._bl_n[:] = lbl
+        v = self._v
+        lam = None
+        if self.cartesian:
+            J, p = self._J, self.ee_pos_m
+            self.kin(q, J, p)
+            A = self._A
+            np.dot(SPEED_DIRECTIONS, J, out=A[:13])
+            # momentum correction: v_pred = dq + ddq|ddq|/(2j) is where each joint's velocity goes if its
+            # acceleration is ramped to zero as fast as the jerk allows. If that carries the end-effector
+            # past the bound, the bound is pulled in by the excess, so Ruckig starts unwinding early.
+            t1 = self._t1
+            np.abs(self.ddq_cmd, out=t1)
+            t1 *= self.ddq_cmd
+            t1 *= self._inv_2j
+            t1 += self.dq_cmd
+            np.dot(J, t1, out=self._jv)
+            s_pred = math.sqrt(float(np.dot(self._jv, self._jv)))
+            c = self._c_qp
+            if s_pred > c:
+                c = c - self.momentum_gain * (s_pred - c)
+                c = c if c > 0.0 else 0.0
+            self._c_now = c
+            self._bu[n:n + 13] = c
+            self._bl[n:n + 13] = -c
+            if self.has_box:
+                A[13:16] = J
+                g = self.barrier_gain
+                half = 0.5 * self.ee_speed_max_m_s
+                pl = p.tolist()
+                for j in range(3):
+                    up = g * (self._wmax[j] - pl[j])
+                    lo = g * (self._wmin[j] - pl[j])
+                    # from outside the box: pulled back in at no more than half the speed limit
+                    bu[n + 13 + j] = up if up > -half else -half
+                    bl[n + 13 + j] = lo if lo < half else half
+            lam = self._solve(v)
+            ok = lam is not None
+        else:
+            np.negative(f, out=v)
+            np.minimum(v, self._bu_n, out=v)
+            np.maximum(v, self._bl_n, out=v)
+            ok = True
+        if not ok:
+            v[:] = 0.0
+            status |= QP_FAILED
+        else:
+            # numerical tolerance of the solver: never hand Ruckig a target outside the bounds
+            np.minimum(v, self._bu_n, out=v)
+            np.maximum(v, self._bl_n, out=v)
+            if self.cartesian:
+                np.dot(self._J, v, out=self._jv)
+                sp = math.sqrt(float(np.dot(self._jv, self._jv)))
+                c = self._c_now
+                if sp > c:
+                    v *= c / sp
+                    status |= EE_SPEED_LIMITED
+            if lam is not None and lam.any():
+                status |= VEL_LIMITED
+                if lam[n:n + 13].any():
+                    status |= EE_SPEED_LIMITED
+                if self.has_box and lam[n + 13:].any():
+                    status |= WORKSPACE_LIMITED
+            elif float(np.dot(v + f, v + f)) > 1e-12:
+                status |= VEL_LIMITED
+        self.v_qp[:] = v
+        # 3. Ruckig: jerk-limited step toward v*
+        inp, out = self._inp, self._out
+        inp.target_velocity = v.tolist()
+        res = self._otg.update(inp, out)
+        if res.value < 0:  # Error* results: keep the previous command (never a jump)
+            status |= RUCKIG_ERROR
+        else:
+            out.pass_to_input(inp)
+            q[:] = out.new_position
+            self.dq_cmd[:] = out.new_velocity
+            self.ddq_cmd[:] = out.new_acceleration
+        q_out[:] = q
+        dq_out[:] = self.dq_cmd
+        if self.cartesian:
+            np.dot(self._J, self.dq_cmd, out=self._jv)
+            self.ee_speed_m_s = math.sqrt(float(np.dot(self._jv, self._jv)))
+        self.status = status
         return status
+
+    # ------------------------------------------------------------------------------------------------
+    def _solve(self, v_out: np.ndarray):
+        """Solve the QP into ``v_out``; return the dual vector (bounds then rows), or None on failure."""
+        n = self.n
+        if self.backend == "daqp":
+            import daqp
+
+            x, _fval, flag, info = daqp.solve(self._H, self._f, self._A, self._bu, self._bl, self._sense)
+            if flag < 1:
+                return None
+            v_out[:] = x
+            if not math.isfinite(float(np.dot(v_out, self._zeros))):
+                return None
+            return info["lam"]
+        import qpsolvers
+
+        m = self._m
+        G = np.vstack([self._A, -self._A])
+        h = np.concatenate([self._bu[n:n + m], -self._bl[n:n + m]])
+        x = qpsolvers.solve_qp(self._H, self._f, G, h, lb=self._bl[:n].copy(), ub=self._bu[:n].copy(),
+                               solver=self.backend)
+        if x is None or not np.all(np.isfinite(x)):
+            return None
+        v_out[:] = x
+        # active constraints (for the status bits only), in daqp's layout
+        tol = 1e-6
+        Av = self._A @ x
+        act_b = (x >= self._bu[:n] - tol) | (x <= self._bl[:n] + tol)
+        act_r = (Av >= self._bu[n:n + m] - tol) | (Av <= self._bl[n:n + m] + tol)
+        return np.concatenate([act_b, act_r]).astype(float)
