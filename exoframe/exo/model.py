@@ -171,6 +171,7 @@ class ExoModel:
         self.jac = np.zeros((6, 7))
         self.jac_p = self.jac[:3]
         self.passive = np.zeros(6)
+        self._passive_bytes = self.passive.tobytes()
         self.upper_arm_mm = float(upper_arm_mm)
         self.forearm_mm = float(forearm_mm)
         self._zero7 = np.zeros(7)
@@ -195,7 +196,11 @@ class ExoModel:
 
     def set_passive(self, passive) -> None:
         """Set the passive scapular joints (6,) (m, rad, order ``passive_joint_names``); zero = nominal."""
-        self.passive[:] = passive
+        p = np.asarray(passive, dtype=float)
+        if p.shape != (6,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"passive must be 6 finite values {dh.PASSIVE_JOINT_NAMES}; got {p!r}")
+        self.passive[:] = p
+        self._passive_bytes = self.passive.tobytes()
         self._q_full_ref[self._passive_slice] = self.passive
         pin.forwardKinematics(self.full_model, self._full_data, self._q_full_ref)
         self.model.jointPlacements[self._j1_placement_index] = (
@@ -204,10 +209,10 @@ class ExoModel:
     def update(self, q_rad: np.ndarray, passive: np.ndarray | None = None) -> None:
         """FK, Jacobian and gravity at ``q_rad`` (7,) rad into the preallocated attributes.
 
-        ``passive`` (6,): the scapular module's encoder values, when the device has them; omitted = keep the
-        last values set (zero unless set).
+        ``passive`` (6,) float64 array: the scapular module's encoder values (zero where the device has
+        none); omitted = keep the last values set. The shoulder placement is recomputed only when they change.
         """
-        if passive is not None:
+        if passive is not None and passive.tobytes() != self._passive_bytes:  # cheap exact change test
             self.set_passive(passive)
         m, d = self.model, self.data
         pin.computeJointJacobians(m, d, q_rad)
