@@ -1,7 +1,8 @@
 """Damped least-squares Newton-Raphson inverse kinematics on a pinocchio model.
 
-Each iteration linearises the end-effector pose error e = [p* - p, log3(R* R^T)] (world-aligned, so
-the frame Jacobian in LOCAL_WORLD_ALIGNED maps dq to it) and takes the damped least-squares step
+Each iteration takes the end-effector error twist e = log6(T^-1 T*) (in the end-effector frame, so the
+LOCAL frame Jacobian maps dq to it; log6's own Jacobian, ~identity near the solution, is left out) and the
+damped least-squares step
 
     dq = J^T (J J^T + lambda^2 I)^-1 W e
 
@@ -56,7 +57,6 @@ class DampedNewtonIK:
         self._q = np.zeros(n)
         self._best = np.zeros(n)
         self._dq = np.zeros(n)
-        self._e = np.zeros(r)
         self._A = np.zeros((r, r))
         self._eye = np.eye(r) * damping * damping
         self._w = np.ones(r)
@@ -67,13 +67,11 @@ class DampedNewtonIK:
         import eigenpy
 
         self._llt = eigenpy.LLT(np.eye(r))  # reused Cholesky of the damped normal matrix
-        self._p_w = np.zeros(3)
-        self._R_w = np.eye(3)
-        self._R_err = np.zeros((3, 3))
         self._base_identity = bool(np.allclose(arm.base_pose.homogeneous, np.eye(4)))
         self._base_R = arm.base_pose.rotation.copy()
         self._base_p = arm.base_pose.translation.copy()
-        self._lws = pin.LOCAL_WORLD_ALIGNED
+        self._local = pin.LOCAL
+        self._Mt = pin.SE3.Identity()
         #: results of the last solve
         self.reached = False
         self.residual_m = 0.0
@@ -89,39 +87,34 @@ class DampedNewtonIK:
         """
         pin, model, data, fid = self._pin, self.arm.model, self.arm.data, self.arm.ee_frame_id
         lo, hi = self.arm.q_min_rad, self.arm.q_max_rad
-        q, e, w = self._q, self._e, self._w
+        q, w = self._q, self._w
+        Mt = self._Mt
         if self._base_identity:
-            p_w, R_w = target_pos_m, target_rot
+            Mt.translation = target_pos_m
+            Mt.rotation = target_rot
         else:
-            p_w, R_w = self._p_w, self._R_w
-            np.dot(self._base_R, target_pos_m, out=p_w)
-            p_w += self._base_p
-            np.dot(self._base_R, target_rot, out=R_w)
+            Mt.translation = self._base_R @ target_pos_m + self._base_p
+            Mt.rotation = self._base_R @ target_rot
         np.minimum(q_init_rad, hi, out=q)
         np.maximum(q, lo, out=q)
-        if not np.isfinite(q).all():
+        if not q.dot(q) < math.inf:  # NaN / inf warm start: restart from mid-range
             q[:] = 0.5 * (lo + hi)
         best_cost = math.inf
         best_m = best_rad = math.inf
         reached = False
         orient = self.orientation
-        Jw, A, llt, dq = self._Jw, self._A, self._llt, self._dq
-        px, py, pz = float(p_w[0]), float(p_w[1]), float(p_w[2])
+        rw = self.rot_weight
+        Jw, A, llt, dq, eye = self._Jw, self._A, self._llt, self._dq, self._eye
         it = 0
         while True:
             pin.computeJointJacobians(model, data, q)
-            oMf = pin.updateFramePlacement(model, data, fid)
-            t = oMf.translation
-            ex, ey, ez = px - t[0], py - t[1], pz - t[2]
-            e[0], e[1], e[2] = ex, ey, ez
-            err_m = math.sqrt(ex * ex + ey * ey + ez * ez)
-            if orient:
-                np.dot(R_w, oMf.rotation.T, out=self._R_err)
-                e[3:] = pin.log3(self._R_err)
-                err_rad = math.sqrt(float(e[3:].dot(e[3:])))
-            else:
-                err_rad = 0.0
-            cost = err_m + self.rot_weight * err_rad
+            # error in the end-effector frame: iMd = oMf^-1 * target, e = log6(iMd) (twist taking EE to target)
+            iMd = pin.updateFramePlacement(model, data, fid).actInv(Mt)
+            e = pin.log6(iMd).vector
+            t = iMd.translation
+            err_m = math.sqrt(t.dot(t))
+            err_rad = math.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5]) if orient else 0.0
+            cost = err_m + rw * err_rad
             if cost < best_cost:  # False for NaN, so a NaN iterate is never kept
                 best_cost, best_m, best_rad = cost, err_m, err_rad
                 self._best[:] = q
@@ -131,17 +124,19 @@ class DampedNewtonIK:
             if it >= self.max_iter:
                 break
             it += 1
-            J = pin.getFrameJacobian(model, data, fid, self._lws)
+            # local-frame Jacobian; log6's own Jacobian is ~identity near the solution (quasi-Newton)
+            J = pin.getFrameJacobian(model, data, fid, self._local)
             if orient:
                 np.multiply(J, self._w_col, out=Jw)
                 e *= w
             else:
                 Jw[:] = J[:3]
+                e = t  # position only: the local-frame position error, a fresh copy from pinocchio
             np.dot(Jw, Jw.T, out=A)
-            A += self._eye
+            A += eye
             llt.compute(A)
             np.dot(Jw.T, llt.solve(e), out=dq)
-            step = math.sqrt(float(dq.dot(dq)))
+            step = math.sqrt(dq.dot(dq))
             if not step < math.inf:  # NaN or inf: stop with the best iterate
                 break
             if step > self.max_step_rad:

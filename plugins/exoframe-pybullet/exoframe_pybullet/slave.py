@@ -3,7 +3,8 @@
 Each instance owns its own physics client (``p.connect(p.DIRECT)``), so several coexist in one process.
 The time step is the session's tick period; :meth:`PybulletSlave.step` is one ``stepSimulation``.
 The external wrench at the end-effector (F_ext of eq. 6-7) is the sum of pybullet's contact normal and
-friction forces on the wrist/hand links, expressed in the base frame, moments about the end-effector.
+friction forces on the robot (all links, or only the hand with ``wrench_links = "hand"``), expressed in the
+base frame, with moments about the end-effector.
 """
 
 from __future__ import annotations
@@ -26,13 +27,17 @@ class PybulletConfig(PluginConfig):
     gui: bool = Field(default=False, description="open pybullet's GUI instead of headless DIRECT mode")
     control_mode: Literal["position", "torque"] = Field(
         default="position", description="position: pybullet's joint motors; torque: PD + gravity torques")
-    position_gain: float = Field(default=1.0, gt=0.0, le=1.0,
-                                 description="pybullet motor position gain (1 = close the error in one step)")
+    position_gain: float = Field(default=0.1, gt=0.0, le=1.0,
+                                 description="pybullet motor position gain: the fraction of a position error "
+                                 "closed per step (1 tracks fastest but rings on target steps)")
     velocity_gain: float = Field(default=1.0, ge=0.0, le=1.0, description="pybullet motor velocity gain")
     kp_nm_per_rad: float = Field(default=600.0, gt=0.0, description="torque mode: joint stiffness, N m/rad")
     kd_nm_s_per_rad: float = Field(default=40.0, ge=0.0, description="torque mode: joint damping, N m s/rad")
     q_start_rad: list[float] | None = Field(default=None,
                                             description="start posture, rad (default: the robot's ready pose)")
+    wrench_links: Literal["all", "hand"] = Field(
+        default="all", description="contacts summed into F_ext: on any robot link, or only on the last arm "
+        "link and the hand/fingers; moments are always about the end-effector")
     gravity_m_s2: float = Field(default=9.81, ge=0.0, description="gravity magnitude, m/s^2")
 
 
@@ -132,9 +137,10 @@ class PybulletSlave(SlaveRobot):
                 raise ValueError(f"pybullet slave: frame {frame!r} not in {self.urdf_path}; links: {sorted(links)}")
         self._ee_link = links[self.ee_frame]
         self._base_link = links[self.base_frame]
-        # contacts on the last arm link and everything after it (hand, fingers) count as end-effector contacts
-        self._wrench_links = frozenset(j for j in range(p.getNumJoints(b, physicsClientId=c))
-                                       if j >= self._joint_idx[-1])
+        # which robot links' contacts make up F_ext: all of them (a real arm's torque-based estimate also
+        # attributes every contact to the end-effector), or only the last arm link and what it carries
+        first = -1 if cfg.wrench_links == "all" else self._joint_idx[-1]
+        self._wrench_links = frozenset(j for j in range(-1, p.getNumJoints(b, physicsClientId=c)) if j >= first)
         for j, q0 in zip(self._joint_idx, self.q_start_rad):
             p.resetJointState(b, j, q0, 0.0, physicsClientId=c)
         self._locked_idx, self._locked_q = [], []

@@ -1,0 +1,196 @@
+"""The pybullet slave against the conformance kit, its URDF, pinocchio, and pybullet's own contact data."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from exoframe.ik.arm_model import ArmModel
+from exoframe.kinds.slave import SlaveContext, SlaveState
+from exoframe.testing import check_slave
+from exoframe_pybullet.scene import SceneConfig, SceneError, parse_scene
+from exoframe_pybullet.slave import PybulletSlave
+
+ROBOTS = ["panda", "kuka_iiwa", "xarm"]
+
+
+def make(robot="panda", scene=None, dt=0.002, **kw):
+    return PybulletSlave(PybulletSlave.Config(robot=robot, **kw), SlaveContext(dt_s=dt, scene=scene))
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_conformance(robot):
+    out = check_slave(lambda ctx: PybulletSlave(PybulletSlave.Config(robot=robot), ctx))
+    assert out["model_error_m"] < 1e-6
+    assert out["reports_wrench"]
+
+
+def test_conformance_torque_mode():
+    out = check_slave(lambda ctx: PybulletSlave(PybulletSlave.Config(control_mode="torque"), ctx))
+    assert out["hold_drift_rad"] < 0.01
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_joint_limits_come_from_the_urdf(robot):
+    s = make(robot)
+    root = ET.parse(s.urdf_path).getroot()
+    by_name = {j.get("name"): j for j in root.findall("joint")}  # top-level joints, not transmissions
+    for k, name in enumerate(s.joint_names):
+        lim = by_name[name].find("limit")
+        assert s.q_min_rad[k] == pytest.approx(float(lim.get("lower")))
+        assert s.q_max_rad[k] == pytest.approx(float(lim.get("upper")))
+        assert s.dq_max_rad_s[k] == pytest.approx(float(lim.get("velocity")))
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_reported_pose_matches_pinocchio_at_random_joints(robot):
+    s = make(robot)
+    s.start()
+    try:
+        arm = ArmModel.from_slave(s)
+        rng = np.random.default_rng(1)
+        st = SlaveState(s.n_dof)
+        for _ in range(5):
+            q = rng.uniform(s.q_min_rad, s.q_max_rad)
+            for j, qj in zip(s._joint_idx, q):
+                s._p.resetJointState(s.body_id, j, qj, physicsClientId=s.client_id)
+            s.read(st)
+            p, R = arm.fk(st.q_rad)
+            assert np.allclose(st.ee_pos_m, p, atol=1e-6)
+            Rq = np.array(s._p.getMatrixFromQuaternion(st.ee_quat_xyzw.tolist())).reshape(3, 3)
+            assert np.allclose(Rq, R, atol=1e-6)
+    finally:
+        s.close()
+
+
+def test_instances_have_their_own_clients():
+    a, b = make(), make()
+    a.start()
+    b.start()
+    try:
+        assert a.client_id != b.client_id
+        st_a, st_b = SlaveState(7), SlaveState(7)
+        a.read(st_a)
+        q = st_a.q_rad.copy()
+        q[0] += 0.2
+        for _ in range(200):
+            a.command(q, np.zeros(7))
+            a.step()
+            b.step()
+        a.read(st_a)
+        b.read(st_b)
+        assert st_a.q_rad[0] == pytest.approx(q[0], abs=1e-3)
+        assert st_b.q_rad[0] == pytest.approx(b.q_start_rad[0], abs=1e-3)
+    finally:
+        a.close()
+        b.close()
+    assert a.client_id == -1
+
+
+def test_command_is_clipped_to_limits():
+    s = make()
+    s.start()
+    try:
+        st = SlaveState(7)
+        q = s.q_start_rad.copy()
+        q[[0, 3]] = s.q_max_rad[[0, 3]] + 1.0
+        for _ in range(600):
+            s.command(q, np.zeros(7))
+            s.step()
+        s.read(st)
+        assert (st.q_rad <= s.q_max_rad + 1e-3).all()
+        assert np.abs(st.q_rad - s.q_max_rad)[[0, 3]].max() < 0.01  # and it did go to the limit
+    finally:
+        s.close()
+
+
+def test_scene_validation_names_the_field():
+    with pytest.raises(SceneError, match=r"scene\.obstacles\.0"):
+        parse_scene({"obstacles": [{"kind": "wal", "surface_m": 0.5}]})
+    with pytest.raises(SceneError, match="unknown field"):
+        parse_scene({"obstacles": [{"kind": "box", "center_m": [0, 0, 0], "half_extents_m": [1, 1, 1],
+                                    "colour": "red"}]})
+    with pytest.raises(SceneError, match="surface_m"):
+        parse_scene({"obstacles": [{"kind": "wall", "surface_m": -1.0}]})
+    assert parse_scene(None) == SceneConfig()
+    cfg = parse_scene({"obstacles": [{"kind": "table", "top_m": 0.1}]})
+    assert cfg.obstacles[0].kind == "table"
+
+
+def _push(s, axis, surface_m, depth_m=0.02, ticks=600):
+    """Drive the end-effector along ``axis`` (0: +x, 2: -z), ``depth_m`` beyond ``surface_m``, with IK."""
+    from exoframe.ik.newton import DampedNewtonIK
+
+    arm = ArmModel.from_slave(s)
+    ik = DampedNewtonIK(arm)
+    st = SlaveState(s.n_dof)
+    s.read(st)
+    p0, R0 = arm.fk(st.q_rad)
+    q = st.q_rad.copy()
+    goal = surface_m + depth_m if axis == 0 else surface_m - depth_m
+    for k in range(ticks):
+        a = min(1.0, k / (0.6 * ticks))
+        target = p0.copy()
+        target[axis] = p0[axis] + a * (goal - p0[axis])
+        ik.solve(target, R0, q, q)
+        s.command(q, np.zeros(s.n_dof))
+        s.step()
+    s.read(st)
+    return st
+
+
+def test_wall_pushes_back():
+    s = make(scene={"obstacles": [{"kind": "wall", "surface_m": 0.45}]})
+    s.start()
+    try:
+        st = _push(s, 0, 0.45)
+        w = st.wrench_n
+        assert w[0] < -5.0, f"the wall pushes back along -x: {w}"
+        assert abs(w[0]) > 3 * np.hypot(w[1], w[2])
+    finally:
+        s.close()
+
+
+def test_table_contact_wrench_balances_the_joint_torques():
+    """Static push down onto a table with the fingers (torque mode, soft PD): F_ext from the contact points
+    (normal + friction) must satisfy tau = g(q) - J^T F_ext, with tau the torques the slave applied and g, J
+    from pinocchio, independent of the contact computation."""
+    import pinocchio as pin
+
+    s = make(scene={"obstacles": [{"kind": "table", "top_m": 0.40}]}, wrench_links="hand", control_mode="torque",
+             kp_nm_per_rad=200.0, kd_nm_s_per_rad=10.0)
+    s.start()
+    try:
+        st = _push(s, 2, 0.40, depth_m=0.01, ticks=1500)
+        w = st.wrench_n.copy()
+        assert w[2] > 5.0, f"the table pushes up: {w}"
+        assert abs(w[0]) > 1.0, f"friction resists the sideways squeeze of the fingers: {w}"
+        assert np.abs(st.dq_rad_s).max() < 1e-3, "static"
+        tau = s._tau.copy()
+        full = pin.buildModelFromUrdf(s.urdf_path)
+        fdata = full.createData()
+        q_full = np.r_[st.q_rad, 0.02, 0.02]
+        g = pin.computeGeneralizedGravity(full, fdata, q_full)[:7]
+        pin.computeJointJacobians(full, fdata, q_full)
+        pin.framesForwardKinematics(full, fdata, q_full)
+        J = pin.getFrameJacobian(full, fdata, full.getFrameId(s.ee_frame), pin.LOCAL_WORLD_ALIGNED)[:, :7]
+        predicted = g - J.T @ w
+        assert np.abs(predicted - tau).max() < 0.1, (predicted, tau)
+        assert np.abs(J.T @ w).max() > 2.0  # the contact term matters at this tolerance
+    finally:
+        s.close()
+
+
+def test_no_contact_no_wrench():
+    s = make(scene={"obstacles": [{"kind": "wall", "surface_m": 0.8}]})
+    s.start()
+    try:
+        st = SlaveState(7)
+        for _ in range(20):
+            s.step()
+        s.read(st)
+        assert np.all(st.wrench_n == 0.0)
+    finally:
+        s.close()
