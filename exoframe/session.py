@@ -140,10 +140,21 @@ class Session:
         self.slave.start(t)
         self.master.engage()
 
-    def run(self, progress=None, before_tick=None) -> None:
+    def telemetry_values(self) -> dict:
+        """A snapshot of the main signals (built only when an observer wants telemetry)."""
+        m, s = self.master, self.slave
+        return {"q_h_rad": m.state.q_rad.tolist(), "tau_h_nm": m.tau_cmd.tolist(),
+                "ee_h_m": m.exo.ee_pos_m.tolist(), "target_m": s.result.target_pos_m.tolist(),
+                "ee_r_m": s.state.ee_pos_m.tolist(), "wrench_n": s.state.wrench_n.tolist(),
+                "alpha": m.fout.alpha, "fault": bool(self.faults_master.active or self.faults_slave.active)}
+
+    def run(self, progress=None, before_tick=None, telemetry=None, telemetry_hz: float = 5.0) -> None:
         """Run ``n_ticks`` periods (or until :meth:`request_stop`). ``progress(i, n)`` is called ~20 times;
-        ``before_tick(session, i, t)`` lets tests and the fault experiment inject events."""
+        ``before_tick(session, i, t)`` lets tests and the fault experiment inject events;
+        ``telemetry(t, i, values)`` (the pluggy hook) is called at ``telemetry_hz``, decimated, off the
+        stations' control path."""
         clock = self.clock
+        decim = max(1, int(round(self.opts.rate_hz / telemetry_hz)))
         ns = time.perf_counter_ns
         stats = self.stats
         every = max(1, self.n_ticks // 20)
@@ -168,6 +179,8 @@ class Session:
                 stats.record((c1 - c0 - phys) * 1e-3, late * 1e6)
                 if self.recorder is not None:
                     self._record(t)
+                if telemetry is not None and i % decim == 0:
+                    telemetry(t, i, self.telemetry_values())
                 self.ticks_done = i + 1
                 if progress is not None and (i % every == 0 or i == self.n_ticks - 1):
                     progress(i + 1, self.n_ticks)

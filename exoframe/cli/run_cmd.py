@@ -80,7 +80,9 @@ def run(args) -> int:
                                          "rate_hz": args.rate, "clock": args.clock, "out": str(out)})
     bar = ProgressBar(f"run {profile.name}", force=False) if not args.quiet else None
     try:
-        session.run(progress=bar)
+        wants = bool(pm.hook.exoframe_telemetry.get_hookimpls())
+        session.run(progress=bar, telemetry=(lambda t, i, v: pm.hook.exoframe_telemetry(t_s=t, tick=i, values=v))
+                    if wants else None)
     finally:
         if bar is not None:
             bar.close()
