@@ -73,6 +73,7 @@ class MasterStation:
         self.envelope_status = 0
         self.reports_received = 0
         self.link_lost = False
+        self.events: list[tuple] = []  # (t_s, kind, ...) non-fault events, e.g. live arm-length updates
         self.t = 0.0
 
     # ------------------------------------------------------------------------------------------------
@@ -120,8 +121,9 @@ class MasterStation:
         exo = self.exo
         sensor_ok = code == 0
         if sensor_ok:
-            if self.arm_tracker is not None:
-                self.arm_tracker.observe(t, state.arm_lengths_m)
+            if self.arm_tracker is not None and self.arm_tracker.update_from_lengths_m(state.arm_lengths_m):
+                # rare (a person re-adjusting the slides): an event record, never a file write in the tick
+                self.events.append((t, "arm_length", self.arm_tracker.upper_arm_mm, self.arm_tracker.forearm_mm))
             exo.update(state.q_rad, state.passive)
         smp = self.sample
         smp.q_rad[:] = state.q_rad

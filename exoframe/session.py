@@ -237,6 +237,8 @@ class Session:
             "stage_mean_us": self.stage_us_per_tick(),
             **self.tracking(),
             "faults": faults,
+            "events": [{"t_s": e[0], "kind": e[1], "upper_arm_mm": e[2], "forearm_mm": e[3]}
+                       for e in self.master.events],
             "estop": {"active": self.estop.active, "source": self.estop.source},
             "stopped_early": self.stop_reason or None,
             "link": {"kind": "inprocess", "delay_ticks": self.opts.link_delay_ticks,

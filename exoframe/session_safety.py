@@ -31,12 +31,9 @@ def make_master_safety(profile, dt_s: float, exo, device):
     from exoframe.kinds import ArmLengthSensing
 
     if has_capability(device, ArmLengthSensing):
-        try:
-            from exoframe.exo.live_arm import LiveArmLength
-        except ImportError:
-            LiveArmLength = None
-        if LiveArmLength is not None:
-            arm_tracker = LiveArmLength(exo)
+        from exoframe.exo.arm_length import LiveArmLength
+
+        arm_tracker = LiveArmLength.from_profile(exo, profile)
     return envelope, sensor_check, arm_tracker, cfg.watchdog.slave_report_timeout_s
 
 

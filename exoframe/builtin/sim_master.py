@@ -47,8 +47,10 @@ class SimExoMaster(MasterDevice):
         posture_damping_nm_s_rad: float = Field(0.3, ge=0.0, description="operator joint damping, N m s/rad (dynamic mode)")
         substeps: int = Field(4, ge=1, le=50, description="integration substeps per tick (dynamic mode)")
         arm_length_step: list[float] = Field([], max_length=3,
-                                             description="[t_s, upper_arm_mm, forearm_mm]: the wearer's measured arm "
-                                                         "lengths change at t_s (exercises the live model update)")
+                                             description="[t_s, upper_arm_mm, forearm_mm]: from t_s the wearer slides "
+                                                         "the extensions to these lengths (exercises the live model "
+                                                         "update)")
+        arm_slide_mm_s: float = Field(20.0, gt=0.0, le=200.0, description="speed of that slide, mm/s")
 
     def __init__(self, config: "SimExoMaster.Config", context: MasterContext) -> None:
         super().__init__(config, context)
@@ -96,7 +98,9 @@ class SimExoMaster(MasterDevice):
     def _maybe_change_arm(self, t_s: float) -> None:
         step = self.config.arm_length_step
         if len(step) == 3 and t_s >= step[0] and (self.upper_mm, self.fore_mm) != (step[1], step[2]):
-            self.upper_mm, self.fore_mm = step[1], step[2]
+            d = self.config.arm_slide_mm_s * self.dt
+            self.upper_mm += max(-d, min(d, step[1] - self.upper_mm))
+            self.fore_mm += max(-d, min(d, step[2] - self.fore_mm))
             self.arm.set_arm_lengths_mm(self.upper_mm, self.fore_mm)
             self.intent.set_arm_lengths_mm(self.upper_mm, self.fore_mm)
 
