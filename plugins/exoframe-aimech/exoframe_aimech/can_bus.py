@@ -1,0 +1,100 @@
+"""The bus layer: python-can buses opened from :class:`BusConfig`, and request/reply helpers for start-up."""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import can
+
+from exoframe_aimech.config import BusConfig
+
+
+class BusError(RuntimeError):
+    """A bus that cannot be opened or written; the message names the bus, interface and channel."""
+
+
+class CanBus:
+    """One configured CAN bus. ``send`` takes codec frames ``(arbitration_id, is_extended, data)``."""
+
+    def __init__(self, cfg: BusConfig) -> None:
+        self.cfg = cfg
+        self.name = cfg.name
+        try:
+            kwargs = {"receive_own_messages": False} if cfg.interface == "virtual" else {"bitrate": cfg.bitrate}
+            self.bus = can.Bus(interface=cfg.interface, channel=cfg.channel, **kwargs)
+        except Exception as err:  # python-can raises many types (OSError, CanInterfaceNotImplementedError, ...)
+            raise BusError(f"bus {cfg.name}: cannot open {cfg.interface}:{cfg.channel} at {cfg.bitrate} bit/s: "
+                           f"{type(err).__name__}: {err}") from None
+        self.tx_errors = 0
+        self.frames_sent = 0
+        self.frames_received = 0
+
+    def describe(self) -> str:
+        """``name (interface:channel)``."""
+        return f"{self.name} ({self.cfg.interface}:{self.cfg.channel})"
+
+    def send(self, frame: tuple[int, bool, bytes]) -> bool:
+        """Send one frame; returns False (and counts a tx error) when the interface refuses it."""
+        arb, ext, data = frame
+        try:
+            self.bus.send(can.Message(arbitration_id=arb, is_extended_id=ext, data=data), timeout=0.01)
+            self.frames_sent += 1
+            return True
+        except can.CanError:
+            self.tx_errors += 1
+            return False
+
+    def send_or_raise(self, frame: tuple[int, bool, bytes], what: str) -> None:
+        """Send during start-up / tools, where a refused frame is an error."""
+        if not self.send(frame):
+            raise BusError(f"bus {self.describe()}: could not send {what} (is the bus up and terminated?)")
+
+    def recv(self, timeout: float) -> can.Message | None:
+        """One received frame or None after ``timeout`` s."""
+        msg = self.bus.recv(timeout=timeout)
+        if msg is not None:
+            self.frames_received += 1
+        return msg
+
+    def drain(self) -> int:
+        """Discard everything queued; returns the number of frames dropped."""
+        n = 0
+        while self.bus.recv(timeout=0.0) is not None:
+            n += 1
+        return n
+
+    def request(self, frame: tuple[int, bool, bytes], match: Callable[[can.Message], bool], timeout_s: float,
+                what: str, on_other: Callable[[can.Message], None] | None = None) -> can.Message | None:
+        """Send ``frame`` and wait up to ``timeout_s`` for a frame ``match`` accepts (others go to ``on_other``)."""
+        self.send_or_raise(frame, what)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return None
+            msg = self.recv(remaining)
+            if msg is None:
+                return None
+            if match(msg):
+                return msg
+            if on_other is not None:
+                on_other(msg)
+
+    def collect(self, duration_s: float, handle: Callable[[can.Message], None]) -> None:
+        """Pass every frame arriving during ``duration_s`` to ``handle``."""
+        deadline = time.monotonic() + duration_s
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return
+            msg = self.recv(remaining)
+            if msg is not None:
+                handle(msg)
+
+    def close(self) -> None:
+        """Release the interface (never raises)."""
+        try:
+            self.bus.shutdown()
+        except Exception:  # noqa: BLE001 - closing must not raise on an exit path
+            pass

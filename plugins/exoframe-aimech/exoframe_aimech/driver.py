@@ -1,0 +1,551 @@
+"""The AIMech motor driver: start-up sequence, per-tick torque write / feedback read, fault mapping, shutdown.
+
+Start-up (:meth:`AimechDriver.start`): check the bus load at the tick rate; open the buses; find every motor
+(probe ``scan_ids`` with both protocols on every bus: a missing or an extra motor is an error naming the id
+and bus); read each motor's registers (DAMIAO PMAX/VMAX/TMAX, MST_ID, mode, firmware; RobStride run_mode,
+torque limit, UID); check each joint's position lies inside its range (multi-turn position is lost at power
+cycles); set the motors' own CAN timeouts; enable; one zero-torque exchange. Torque then ramps in over
+``torque_ramp_s`` of ticks.
+
+Per tick: :meth:`write` sends every joint's torque frame (t_ff = tau, kp = 0, kd = the joint's damping);
+:meth:`read` collects the replies (up to ``reply_timeout_s``), the ADC node's frames, counts missed and bad
+replies, and turns repeated misses or any motor error into a :class:`MotorFault`.
+
+:meth:`close` disables every motor and is safe to call any number of times; it is registered with ``atexit``
+and called on every start-up failure. If the host dies without it, the motors' own CAN timeout stops them.
+
+Fault codes (``fault_code``): 1000 * (joint index + 1) + local code, local code = DAMIAO ERR (8..14), 20 + bit
+for RobStride fault bits (20 under-voltage .. 25 uncalibrated), 30 motor left run/enable, 40 missed replies,
+41 malformed replies; 8001 arm-length node silent, 8002 arm-length ADC fault.
+"""
+
+from __future__ import annotations
+
+import atexit
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from exoframe_aimech import arm_length_frame as alf
+from exoframe_aimech import damiao_protocol as dm
+from exoframe_aimech import robstride_protocol as rs
+from exoframe_aimech.bus_load import check_bus_load
+from exoframe_aimech.can_bus import CanBus
+from exoframe_aimech.config import MOTOR_PROTOCOL, AimechConfig
+
+RANGE_TOLERANCE_RAD = 0.05
+CODE_LEFT_ENABLE = 30
+CODE_MISSED = 40
+CODE_MALFORMED = 41
+CODE_ARM_SILENT = 8001
+CODE_ARM_ADC = 8002
+
+
+class StartupError(RuntimeError):
+    """Start-up refused; the message names the joint, motor, id and bus and what is wrong."""
+
+
+@dataclass(frozen=True)
+class MotorFault:
+    """A fault: which joint and motor, the code (see module docstring) and what it means."""
+
+    joint: str
+    motor: str
+    can_id: int
+    bus: str
+    code: int
+    meaning: str
+
+    def __str__(self) -> str:
+        return f"joint {self.joint} ({self.motor} id {self.can_id} on bus {self.bus}): {self.meaning} [code {self.code}]"
+
+
+class JointChannel:
+    """Per-joint driver state: ids, conventions, scaling limits and the latest reply."""
+
+    def __init__(self, index: int, cfg) -> None:
+        self.index = index
+        self.cfg = cfg
+        self.name = cfg.name
+        self.motor = cfg.motor
+        self.protocol = MOTOR_PROTOCOL[cfg.motor]
+        self.can_id = cfg.can_id
+        self.host_id = cfg.host_id
+        self.sign = cfg.direction / cfg.gear          # joint = sign * motor (+ offset)
+        self.tau_sign = cfg.direction / cfg.gear       # tau_motor = tau_sign * tau_joint
+        self.kd_motor = cfg.kd_nm_s_per_rad / cfg.gear ** 2
+        self.limits_dm = dm.DEFAULT_LIMITS.get(cfg.motor, (12.5, 30.0, 10.0))
+        self.limits_rs = rs.RS03_LIMITS
+        self.firmware = ""
+        self.uid = 0
+        self.bus: CanBus | None = None
+        self.enabled = False
+        self.pending = False
+        self.missed = 0
+        self.missed_total = 0
+        self.malformed_total = 0
+        self.q_motor = 0.0
+        self.dq_motor = 0.0
+        self.tau_motor = 0.0
+        self.temp_c = float("nan")
+        self.err = 0          # DAMIAO ERR nibble or RobStride fault bits of the last reply
+        self.mode = 0         # RobStride mode of the last reply
+
+    def joint_q(self, q_motor: float) -> float:
+        return self.sign * q_motor + self.cfg.zero_offset_rad
+
+    def describe(self) -> str:
+        bus = self.bus.describe() if self.bus else self.cfg.bus
+        return f"joint {self.name} ({self.motor} id {self.can_id} on bus {bus})"
+
+
+class AimechDriver:
+    """All seven motors of the AIMech on their buses. Per-tick methods allocate only python-can messages."""
+
+    def __init__(self, config: AimechConfig, dt_s: float, arm_fits=None) -> None:
+        """``arm_fits``: ((slope_mm_per_v, intercept_mm) upper, (..) forearm) or None (lengths stay NaN)."""
+        self.config = config
+        self.dt_s = float(dt_s)
+        self.joints = [JointChannel(i, j) for i, j in enumerate(config.joints)]
+        self.buses: dict[str, CanBus] = {}
+        self._bus_list: list[CanBus] = []
+        self._dm_by_mst: dict[tuple[str, int], JointChannel] = {}
+        self._rs_by_id: dict[tuple[str, int], JointChannel] = {}
+        self.arm_fits = arm_fits
+        self.arm_bus = config.arm_sensor.bus if config.arm_sensor else None
+        self.arm_id = config.arm_sensor.can_id if config.arm_sensor else -1
+        self.arm_lengths_m = np.full(2, np.nan)
+        self.arm_last_t = -1.0
+        self.arm_frames = 0
+        self.arm_crc_errors = 0
+        self.estop = False
+        self.adc_fault = False
+        self._arm_seen = False
+        self.q_rad = np.zeros(7)
+        self.dq_rad_s = np.zeros(7)
+        self.tau_nm = np.zeros(7)
+        self.temp_c = np.full(7, np.nan)
+        self.fault: MotorFault | None = None
+        self.faults: list[MotorFault] = []
+        self.ticks = 0
+        self.safe = False
+        self.started = False
+        self.closed = False
+        self.loads = []
+
+    # ============================================================================================ start
+    def start(self) -> None:
+        """Run the start-up sequence; on any failure every motor is disabled and the error re-raised."""
+        self.loads = check_bus_load(self.config, 1.0 / self.dt_s)
+        atexit.register(self.close)
+        try:
+            self._open()
+            self._discover()
+            for jc in self.joints:
+                self._configure(jc)
+            for jc in self.joints:
+                self._enable(jc)
+            self._wait_arm_sensor()
+            self.write(np.zeros(7))
+            self.read(0.0)
+            if self.fault is not None:
+                raise StartupError(f"first exchange failed: {self.fault}")
+            self.ticks = 0
+            self.started = True
+        except BaseException:
+            self.close()
+            raise
+
+    def _open(self) -> None:
+        for b in self.config.buses:
+            bus = CanBus(b)
+            self.buses[b.name] = bus
+            self._bus_list.append(bus)
+        for bus in self._bus_list:
+            bus.drain()
+        for jc in self.joints:
+            jc.bus = self.buses[jc.cfg.bus]
+            if jc.protocol == "damiao":
+                self._dm_by_mst[(jc.cfg.bus, jc.host_id)] = jc
+            else:
+                self._rs_by_id[(jc.cfg.bus, jc.can_id)] = jc
+
+    def _discover(self) -> None:
+        """Probe every id with both protocols; compare who answered with the configuration."""
+        lo, hi = self.config.scan_ids
+        found = scan_buses(self._bus_list, range(lo, hi + 1), self.config.request_timeout_s)
+        expected = {(jc.cfg.bus, jc.protocol, jc.can_id): jc for jc in self.joints}
+        problems = []
+        for jc in self.joints:
+            hit = found.get((jc.cfg.bus, jc.protocol, jc.can_id))
+            if hit is None:
+                elsewhere = [f"{b}" for (b, p, i) in found if p == jc.protocol and i == jc.can_id and b != jc.cfg.bus]
+                hint = f"; a {jc.protocol} motor with that id answers on bus {', '.join(elsewhere)}" if elsewhere else ""
+                problems.append(f"{jc.describe()}: missing, no answer to a probe{hint}")
+            elif jc.protocol == "damiao" and hit["reply_id"] != jc.host_id:
+                problems.append(f"{jc.describe()}: answers on MST_ID 0x{hit['reply_id']:X}, configured 0x{jc.host_id:X}")
+            elif jc.protocol == "robstride":
+                jc.uid = hit["uid"]
+        for key, hit in found.items():
+            if key not in expected:
+                bus, proto, cid = key
+                problems.append(f"unexpected {proto} motor id {cid} on bus {self.buses[bus].describe()} "
+                                f"(not in the configuration)")
+        if problems:
+            raise StartupError("motor discovery failed:\n  " + "\n  ".join(problems))
+
+    # --- per-motor configuration -----------------------------------------------------------------------
+    def _dm_reg(self, jc: JointChannel, frame, op: int, rid: int):
+        mst = jc.host_id
+
+        def match(msg):
+            return (not msg.is_extended_id and msg.arbitration_id == mst
+                    and dm.matches_register_reply(bytes(msg.data), jc.can_id, op, rid))
+
+        msg = jc.bus.request(frame, match, self.config.request_timeout_s, f"register {rid} of {jc.describe()}")
+        if msg is None:
+            raise StartupError(f"{jc.describe()}: no answer to register {rid} {'read' if op == dm.OP_READ else 'write'}")
+        return dm.decode_register(bytes(msg.data)).value
+
+    def _dm_read(self, jc: JointChannel, rid: int):
+        return self._dm_reg(jc, dm.encode_register_read(jc.can_id, rid), dm.OP_READ, rid)
+
+    def _dm_write(self, jc: JointChannel, rid: int, value):
+        got = self._dm_reg(jc, dm.encode_register_write(jc.can_id, rid, value), dm.OP_WRITE, rid)
+        if (got != value) if isinstance(value, int) else abs(got - value) > 1e-6 * max(1.0, abs(value)):
+            raise StartupError(f"{jc.describe()}: register {rid} write of {value} read back {got}")
+        return got
+
+    def _dm_feedback(self, jc: JointChannel, frame, what: str) -> dm.Feedback:
+        def match(msg):
+            return not msg.is_extended_id and msg.arbitration_id == jc.host_id and len(msg.data) == 8 \
+                and not dm.matches_register_reply(bytes(msg.data), jc.can_id, dm.OP_READ, msg.data[3])
+
+        msg = jc.bus.request(frame, match, self.config.request_timeout_s, f"{what} to {jc.describe()}")
+        if msg is None:
+            raise StartupError(f"{jc.describe()}: no feedback to {what}")
+        return dm.decode_feedback(bytes(msg.data), jc.limits_dm)
+
+    def _rs_request(self, jc: JointChannel, frame, want_type: int, what: str):
+        def match(msg):
+            return (msg.is_extended_id and rs.comm_type(msg.arbitration_id) == want_type
+                    and ((msg.arbitration_id >> 8) & 0xFF) == jc.can_id)
+
+        msg = jc.bus.request(frame, match, self.config.request_timeout_s, f"{what} to {jc.describe()}")
+        if msg is None:
+            raise StartupError(f"{jc.describe()}: no answer to {what}")
+        return msg
+
+    def _rs_param(self, jc: JointChannel, index: int):
+        msg = self._rs_request(jc, rs.encode_read_param(jc.can_id, index, jc.host_id), rs.T_READ_PARAM,
+                               f"parameter 0x{index:04X} read")
+        r = rs.decode_read_param_reply(msg.arbitration_id, bytes(msg.data))
+        if not r.ok:
+            raise StartupError(f"{jc.describe()}: parameter 0x{index:04X} not supported by this firmware")
+        return r.value
+
+    def _configure(self, jc: JointChannel) -> None:
+        """Registers, firmware, range check and CAN timeout of one (disabled) motor."""
+        to_units = int(round(self.config.motor_can_timeout_s / dm.TIMEOUT_UNIT_S))
+        if jc.protocol == "damiao":
+            limits = tuple(float(self._dm_read(jc, rid)) for rid in (dm.RID_PMAX, dm.RID_VMAX, dm.RID_TMAX))
+            if not all(x > 0 for x in limits):
+                raise StartupError(f"{jc.describe()}: PMAX/VMAX/TMAX registers read {limits}; all must be > 0")
+            jc.limits_dm = limits
+            jc.firmware = f"hw {self._dm_read(jc, dm.RID_HW_VER)} sw {self._dm_read(jc, dm.RID_SW_VER)}"
+            if int(self._dm_read(jc, dm.RID_CTRL_MODE)) != 1:
+                self._dm_write(jc, dm.RID_CTRL_MODE, 1)
+            self._dm_write(jc, dm.RID_TIMEOUT, to_units)
+            fb = self._dm_feedback(jc, dm.encode_refresh(jc.can_id), "refresh")
+            if fb.err in dm.FAULT_ERRS:
+                raise StartupError(f"{jc.describe()}: latched fault ERR 0x{fb.err:X} "
+                                   f"({dm.ERR_MEANING[fb.err]}); clear it first (exoframe aimech enable --clear)")
+            self._update_dm(jc, fb)
+        else:
+            jc.firmware = f"uid {jc.uid:016X}"
+            if int(self._rs_param(jc, rs.P_RUN_MODE)) != 0:
+                self._rs_request(jc, rs.encode_stop(jc.can_id, jc.host_id), rs.T_FEEDBACK, "stop")
+                self._rs_request(jc, rs.encode_write_param(jc.can_id, rs.P_RUN_MODE, 0, jc.host_id),
+                                 rs.T_FEEDBACK, "run_mode write")
+                if int(self._rs_param(jc, rs.P_RUN_MODE)) != 0:
+                    raise StartupError(f"{jc.describe()}: run_mode stays != 0 (operation mode) after a write")
+            self._rs_request(jc, rs.encode_write_param(jc.can_id, rs.P_CAN_TIMEOUT, to_units, jc.host_id),
+                             rs.T_FEEDBACK, "canTimeout write")
+            if int(self._rs_param(jc, rs.P_CAN_TIMEOUT)) != to_units:
+                raise StartupError(f"{jc.describe()}: canTimeout did not read back as {to_units}")
+            msg = self._rs_request(jc, rs.encode_stop(jc.can_id, jc.host_id), rs.T_FEEDBACK, "stop (state read)")
+            fb = rs.decode_feedback(msg.arbitration_id, bytes(msg.data), jc.limits_rs)
+            if fb.fault_bits:
+                raise StartupError(f"{jc.describe()}: latched fault ({rs.fault_names(fb.fault_bits)}); clear it "
+                                   f"first (exoframe aimech enable --clear)")
+            self._update_rs(jc, fb)
+        q = jc.joint_q(jc.q_motor)
+        lo, hi = jc.cfg.q_min_rad, jc.cfg.q_max_rad
+        if not lo - RANGE_TOLERANCE_RAD <= q <= hi + RANGE_TOLERANCE_RAD:
+            raise StartupError(f"{jc.describe()}: reads {q:.3f} rad, outside its range [{lo:.3f}, {hi:.3f}] rad. "
+                               f"Multi-turn position is not kept across power cycles: move the joint into range by "
+                               f"hand with the motor off, or re-zero it (exoframe aimech zero {jc.name})")
+
+    def _enable(self, jc: JointChannel) -> None:
+        if jc.protocol == "damiao":
+            fb = self._dm_feedback(jc, dm.encode_special(jc.can_id, dm.ENABLE), "enable")
+            if fb.err != dm.ERR_ENABLED:
+                raise StartupError(f"{jc.describe()}: did not enable: ERR 0x{fb.err:X} ({dm.ERR_MEANING.get(fb.err, '?')})")
+            self._update_dm(jc, fb)
+        else:
+            msg = self._rs_request(jc, rs.encode_enable(jc.can_id, jc.host_id), rs.T_FEEDBACK, "enable")
+            fb = rs.decode_feedback(msg.arbitration_id, bytes(msg.data), jc.limits_rs)
+            if fb.mode != rs.MODE_RUN or fb.fault_bits:
+                raise StartupError(f"{jc.describe()}: did not enter run mode (mode {rs.MODE_NAMES.get(fb.mode)}, "
+                                   f"faults: {rs.fault_names(fb.fault_bits) or 'none'})")
+            self._update_rs(jc, fb)
+        jc.enabled = True
+
+    def _wait_arm_sensor(self) -> None:
+        if self.arm_bus is None:
+            return
+        bus = self.buses[self.arm_bus]
+        deadline = time.monotonic() + max(0.25, 3.0 / self.config.arm_sensor.rate_hz)
+        while not self._arm_seen and time.monotonic() < deadline:
+            msg = bus.recv(0.01)
+            if msg is not None:
+                self._handle(bus, msg, 0.0)
+        if not self._arm_seen:
+            raise StartupError(f"arm-length node (id 0x{self.arm_id:03X}) silent on bus {bus.describe()}")
+
+    # ============================================================================================ tick
+    def write(self, tau_joint_nm: np.ndarray) -> None:
+        """Send every joint's torque frame. Ramped in after start; zero plus damping once faulted or safe."""
+        ramp_s = self.config.torque_ramp_s
+        k = 1.0 if ramp_s <= 0 else min(1.0, self.ticks * self.dt_s / ramp_s)
+        if self.safe or self.fault is not None:
+            k = 0.0
+        self.ticks += 1
+        for jc in self.joints:
+            if not jc.enabled:
+                continue
+            t = k * jc.tau_sign * float(tau_joint_nm[jc.index])
+            if jc.protocol == "damiao":
+                frame = dm.encode_mit(jc.can_id, 0.0, 0.0, 0.0, jc.kd_motor, t, jc.limits_dm)
+            else:
+                frame = rs.encode_motion(jc.can_id, t, 0.0, 0.0, 0.0, jc.kd_motor, jc.limits_rs)
+            jc.pending = jc.bus.send(frame)
+            if not jc.pending:
+                self._miss(jc)
+
+    def read(self, t_s: float) -> None:
+        """Collect this tick's replies (up to ``reply_timeout_s``) and the ADC frames; update arrays and faults."""
+        deadline = time.monotonic() + self.config.reply_timeout_s
+        buses = self._bus_list
+        while True:
+            waiting = None
+            for bus in buses:
+                msg = bus.recv(0.0)
+                while msg is not None:
+                    self._handle(bus, msg, t_s)
+                    msg = bus.recv(0.0)
+            for jc in self.joints:
+                if jc.pending:
+                    waiting = jc.bus
+                    break
+            if waiting is None:
+                break
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                break
+            msg = waiting.recv(min(remaining, 0.0005))
+            if msg is not None:
+                self._handle(waiting, msg, t_s)
+        for jc in self.joints:
+            if jc.pending:
+                jc.pending = False
+                self._miss(jc)
+            i = jc.index
+            self.q_rad[i] = jc.joint_q(jc.q_motor)
+            self.dq_rad_s[i] = jc.sign * jc.dq_motor
+            self.tau_nm[i] = jc.tau_motor / jc.tau_sign
+            self.temp_c[i] = jc.temp_c
+        if self.arm_bus is not None and self.started:
+            if self.arm_last_t < 0:
+                self.arm_last_t = t_s
+            if t_s - self.arm_last_t > self.config.arm_sensor.stale_s:
+                self.estop = True
+                self._raise_fault(None, CODE_ARM_SILENT, f"arm-length / e-stop node silent for "
+                                                         f"{t_s - self.arm_last_t:.3f} s (e-stop asserted)")
+
+    def _miss(self, jc: JointChannel) -> None:
+        jc.missed += 1
+        jc.missed_total += 1
+        if jc.missed >= self.config.max_missed_replies and jc.enabled:
+            self._raise_fault(jc, CODE_MISSED, f"{jc.missed} consecutive missed replies")
+
+    def _handle(self, bus: CanBus, msg, t_s: float) -> None:
+        arb = msg.arbitration_id
+        if msg.is_extended_id:
+            ctype = (arb >> 24) & 0x1F
+            jc = self._rs_by_id.get((bus.name, (arb >> 8) & 0xFF))
+            if jc is None:
+                return
+            if ctype == rs.T_FEEDBACK:
+                if len(msg.data) != 8:
+                    jc.malformed_total += 1
+                    return
+                self._update_rs(jc, rs.decode_feedback(arb, bytes(msg.data), jc.limits_rs))
+                jc.pending = False
+                jc.missed = 0
+                if jc.enabled:
+                    if jc.err:
+                        self._raise_fault(jc, 20 + (jc.err.bit_length() - 1),
+                                          f"motor fault: {rs.fault_names(jc.err)}")
+                    elif jc.mode != rs.MODE_RUN:
+                        self._raise_fault(jc, CODE_LEFT_ENABLE, f"motor left run mode (now "
+                                                                f"{rs.MODE_NAMES.get(jc.mode, '?')}): CAN timeout or reset")
+            elif ctype == rs.T_FAULT_REPORT and len(msg.data) == 8 and jc.enabled:
+                r = rs.decode_fault_report(arb, bytes(msg.data))
+                self._raise_fault(jc, 20, f"fault report: fault 0x{r.fault:08X} warning 0x{r.warning:08X}")
+            return
+        if arb == self.arm_id and bus.name == self.arm_bus:
+            self._handle_arm(bytes(msg.data), t_s)
+            return
+        jc = self._dm_by_mst.get((bus.name, arb))
+        if jc is None:
+            return
+        data = bytes(msg.data)
+        if len(data) != 8 or (data[0] & 0xF) != (jc.can_id & 0xF):
+            jc.malformed_total += 1
+            return
+        self._update_dm(jc, dm.decode_feedback(data, jc.limits_dm))
+        jc.pending = False
+        jc.missed = 0
+        if jc.enabled:
+            if jc.err in dm.FAULT_ERRS:
+                self._raise_fault(jc, jc.err, f"motor error ERR 0x{jc.err:X}: {dm.ERR_MEANING[jc.err]}")
+            elif jc.err != dm.ERR_ENABLED:
+                self._raise_fault(jc, CODE_LEFT_ENABLE, f"motor dropped out of enable (ERR 0x{jc.err:X})")
+
+    def _handle_arm(self, data: bytes, t_s: float) -> None:
+        try:
+            r = alf.decode(data)
+        except alf.ArmLengthFrameError:
+            self.arm_crc_errors += 1
+            return
+        self._arm_seen = True
+        self.arm_frames += 1
+        self.arm_last_t = t_s
+        self.estop = r.estop
+        self.adc_fault = r.adc_fault
+        if r.adc_fault:
+            self._raise_fault(None, CODE_ARM_ADC, "arm-length ADC reports an over-range / fault")
+        if self.arm_fits is not None:
+            (su, iu), (sf, if_) = self.arm_fits
+            self.arm_lengths_m[0] = (su * r.upper_v + iu) * 1e-3
+            self.arm_lengths_m[1] = (sf * r.forearm_v + if_) * 1e-3
+
+    @staticmethod
+    def _update_dm(jc: JointChannel, fb: dm.Feedback) -> None:
+        jc.q_motor, jc.dq_motor, jc.tau_motor = fb.q_rad, fb.dq_rad_s, fb.tau_nm
+        jc.temp_c = float(fb.t_rotor_c)
+        jc.err = fb.err
+
+    @staticmethod
+    def _update_rs(jc: JointChannel, fb: rs.Feedback) -> None:
+        jc.q_motor, jc.dq_motor, jc.tau_motor = fb.q_rad, fb.dq_rad_s, fb.torque_nm
+        jc.temp_c = fb.temp_c
+        jc.err = fb.fault_bits
+        jc.mode = fb.mode
+
+    def _raise_fault(self, jc: JointChannel | None, code: int, meaning: str) -> None:
+        if jc is None:
+            f = MotorFault("-", "arm-length node", self.arm_id, self.arm_bus or "-", code, meaning)
+        else:
+            f = MotorFault(jc.name, jc.motor, jc.can_id, jc.cfg.bus, 1000 * (jc.index + 1) + code, meaning)
+        if self.fault is None:
+            self.fault = f
+        if not self.faults or self.faults[-1] != f:
+            self.faults.append(f)
+
+    @property
+    def fault_code(self) -> int:
+        """The first fault's code, 0 while healthy."""
+        return 0 if self.fault is None else self.fault.code
+
+    # ========================================================================================= stopping
+    def safe_stop(self) -> None:
+        """Zero torque plus each joint's damping from now on (motors stay enabled). Never raises."""
+        self.safe = True
+        try:
+            self.write(self.tau_nm * 0.0)
+        except Exception:  # noqa: BLE001 - the safe state must not raise
+            pass
+
+    def disable_all(self) -> list[str]:
+        """Disable every configured motor on every open bus (twice, in case a frame is lost); never raises.
+
+        Returns the joints that did not confirm (no reply within the request timeout)."""
+        unconfirmed = []
+        for jc in self.joints:
+            bus = self.buses.get(jc.cfg.bus)
+            if bus is None:
+                continue
+            frame = (dm.encode_special(jc.can_id, dm.DISABLE) if jc.protocol == "damiao"
+                     else rs.encode_stop(jc.can_id, jc.host_id))
+            for _ in range(2):
+                bus.send(frame)
+            jc.enabled = False
+        for bus in self._bus_list:
+            try:
+                bus.collect(min(0.02, self.config.request_timeout_s), lambda m, b=bus: self._handle(b, m, 0.0))
+            except Exception:  # noqa: BLE001
+                pass
+        for jc in self.joints:
+            if jc.protocol == "damiao" and jc.err == dm.ERR_ENABLED:
+                unconfirmed.append(jc.name)
+            if jc.protocol == "robstride" and jc.mode == rs.MODE_RUN:
+                unconfirmed.append(jc.name)
+        return unconfirmed
+
+    def close(self) -> None:
+        """Disable every motor and release the buses. Idempotent; never raises."""
+        if self.closed:
+            return
+        self.closed = True
+        try:
+            self.disable_all()
+        finally:
+            for bus in self._bus_list:
+                bus.close()
+            try:
+                atexit.unregister(self.close)
+            except Exception:  # noqa: BLE001
+                pass
+
+
+# ================================================================================================= scan
+def scan_buses(buses: list[CanBus], ids, timeout_s: float = 0.05) -> dict:
+    """Probe ``ids`` with both protocols on every bus (read-only requests).
+
+    Returns {(bus, protocol, can_id): info} with ``reply_id`` (DAMIAO MST_ID or RobStride reply target) and
+    ``uid`` (RobStride).
+    """
+    found: dict = {}
+    ids = list(ids)
+    for bus in buses:
+        for cid in ids:
+            bus.send_or_raise(dm.encode_register_read(cid, dm.RID_CAN_ID), f"DAMIAO probe of id {cid}")
+            bus.send_or_raise(rs.encode_get_id(cid), f"RobStride probe of id {cid}")
+
+        def handle(msg, b=bus):
+            data = bytes(msg.data)
+            if msg.is_extended_id:
+                if rs.comm_type(msg.arbitration_id) == rs.T_GET_ID and len(data) == 8:
+                    mid, uid = rs.decode_get_id_reply(msg.arbitration_id, data)
+                    if mid in ids:
+                        found[(b.name, "robstride", mid)] = {"reply_id": msg.arbitration_id & 0xFF, "uid": uid}
+            elif len(data) == 8 and data[2] == dm.OP_READ and data[3] == dm.RID_CAN_ID:
+                cid = data[0] | (data[1] << 8)
+                if cid in ids:
+                    found[(b.name, "damiao", cid)] = {"reply_id": msg.arbitration_id, "uid": 0}
+
+        bus.collect(timeout_s, handle)
+    return found

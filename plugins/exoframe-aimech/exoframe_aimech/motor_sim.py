@@ -1,0 +1,543 @@
+"""A protocol-faithful simulator of the AIMech's motors (and its arm-length ADC node) on python-can buses.
+
+Each simulated motor answers the frames of ``shared/reference/can-protocols.md`` exactly as described there:
+every request gets its reply, enable/disable (DAMIAO) and reset/run mode (RobStride), latched faults and their
+clearing, DAMIAO registers (PMAX/VMAX/TMAX, TIMEOUT, ids, ...) and RobStride parameters, set-zero, set-id, save,
+and the motor's own CAN timeout (wall-clock time, as on the hardware).
+
+Dynamics are per joint, in joint space, advanced by one session tick ``dt_s`` per motion command received (so a
+faster-than-real-time sim-clock session and a real-time one see the same physics)::
+
+    J_i ddq_i = tau_motor,i + tau_operator,i - G_i(q) - b_i dq_i - c_i sign(dq_i)
+
+with J_i the diagonal of the exo model's M(q) at home plus the reflected rotor inertia, G(q) the exoskeleton
+model's gravity (``exoframe.exo.model.ExoModel``), the motor's MIT law T = kp (p_des - p) + kd (v_des - v) + t_ff
+saturated at its peak torque, Coulomb friction applied implicitly (sticks when it can), mechanical end stops 3
+degrees beyond the joint range, and a first-order thermal model (rise ~ T^2, decay to 25 degC) that trips the
+over-temperature fault. An optional simulated wearer pulls the joints toward the demo's figure-eight posture.
+
+Fault injection (:meth:`MotorSimulator.inject`): ``over_temperature``, ``over_current``, ``comm_loss`` (the
+motor neither hears nor answers; its own CAN timeout then fires), ``silent`` (acts on commands, never
+answers), ``corrupt`` (next replies arrive with a wrong DLC), ``restore`` (end comm_loss / silent / corrupt).
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import threading
+import time
+
+import can
+import numpy as np
+
+from exoframe_aimech import arm_length_frame as alf
+from exoframe_aimech import damiao_protocol as dm
+from exoframe_aimech import robstride_protocol as rs
+from exoframe_aimech.config import MOTOR_PROTOCOL, AimechConfig, JointConfig
+
+#: physical peak torque of each model, N m (datasheets; geometry.MOTOR_PEAK_NM)
+PEAK_NM = {"RS03": 60.0, "DM4340": 28.0, "DM4310": 10.0}
+#: the limits the simulated DAMIAO motors hold in registers 21-23 (DM4340: one of the disagreeing defaults)
+SIM_DAMIAO_LIMITS = {"DM4310": (12.5, 30.0, 10.0), "DM4340": (12.5, 10.0, 28.0)}
+#: reflected rotor inertia at the output, kg m^2
+ROTOR_INERTIA = {"RS03": 0.02, "DM4340": 0.004, "DM4310": 0.0015}
+VISCOUS = {"RS03": 0.08, "DM4340": 0.04, "DM4310": 0.01}           # N m s/rad
+COULOMB = {"RS03": 0.25, "DM4340": 0.12, "DM4310": 0.03}           # N m
+#: heating coefficient K/s per (N m)^2: ~60 K steady rise at the rated torque with a 600 s time constant
+HEAT = {"RS03": 60.0 / (20.0 ** 2 * 600.0), "DM4340": 60.0 / (9.0 ** 2 * 600.0), "DM4310": 60.0 / (3.0 ** 2 * 600.0)}
+THERMAL_TAU_S = 600.0
+AMBIENT_C = 25.0
+OVER_TEMP_C = 100.0
+END_STOP_MARGIN_RAD = math.radians(3.0)
+FAULT_KINDS = ("over_temperature", "over_current", "comm_loss", "silent", "corrupt", "restore")
+
+
+class SimMotor:
+    """One simulated motor and the joint it drives."""
+
+    def __init__(self, index: int, joint: JointConfig, inertia: float, uid: int) -> None:
+        self.index = index
+        self.joint = joint
+        self.model = joint.motor
+        self.protocol = MOTOR_PROTOCOL[joint.motor]
+        self.bus = joint.bus
+        self.can_id = joint.can_id
+        self.host_id = joint.host_id            # RobStride: host to answer; DAMIAO: MST_ID
+        self.uid = uid
+        self.inertia = inertia
+        self.viscous = VISCOUS[self.model]
+        self.coulomb = COULOMB[self.model]
+        self.peak = PEAK_NM[self.model]
+        # state (joint space)
+        self.q = 0.5 * (joint.q_min_rad + joint.q_max_rad)
+        self.dq = 0.0
+        self.tau_motor = 0.0
+        self.temp_c = AMBIENT_C
+        self.zero_shift = 0.0                   # motor-frame angle subtracted by set-zero
+        self.t_sim = 0.0
+        self.enabled = False
+        self.fault = 0                          # DAMIAO ERR code or RobStride fault bits; 0 = healthy
+        self.last_rx = time.monotonic()
+        self.cmd = (0.0, 0.0, 0.0, 0.0, 0.0)    # p_des, v_des, kp, kd, t_ff (motor frame)
+        self.silent = False
+        self.comm_loss = False
+        self.corrupt_n = 0
+        self.flash_writes = 0
+        self.operator_k = 0.0
+        self.operator_d = 0.0
+        if self.protocol == "damiao":
+            pmax, vmax, tmax = SIM_DAMIAO_LIMITS[self.model]
+            self.regs: dict[int, float | int] = {
+                0: 10.0, 1: 0.0, 2: OVER_TEMP_C, 3: 0.9 * self.peak, 4: 10.0, 5: -10.0, 6: vmax,
+                dm.RID_MST_ID: self.host_id, dm.RID_CAN_ID: self.can_id, dm.RID_TIMEOUT: 0,
+                dm.RID_CTRL_MODE: 1, 11: 0.0, 12: 0.0, dm.RID_HW_VER: 3, dm.RID_SW_VER: 5014,
+                dm.RID_SN: uid & 0xFFFFFFFF, 16: 14, dm.RID_PMAX: pmax, dm.RID_VMAX: vmax, dm.RID_TMAX: tmax,
+                dm.RID_CAN_BAUD: 4, 36: 1,
+            }
+        else:
+            self.params: dict[int, float | int] = {
+                rs.P_RUN_MODE: 0, rs.P_IQ_REF: 0.0, rs.P_SPD_REF: 0.0, rs.P_LIMIT_TORQUE: self.peak,
+                rs.P_LOC_REF: 0.0, rs.P_LIMIT_SPD: 20.0, rs.P_LIMIT_CUR: 43.0, rs.P_LOC_KP: 30.0,
+                rs.P_CAN_TIMEOUT: 0, rs.P_VBUS: 48.0,
+            }
+            self.rs_mode = rs.MODE_RESET
+            self.rs_limits = rs.RS03_LIMITS
+
+    # --- joint <-> motor frame ----------------------------------------------------------------------
+    def motor_q(self) -> float:
+        j = self.joint
+        return j.direction * j.gear * (self.q - j.zero_offset_rad) - self.zero_shift
+
+    def motor_dq(self) -> float:
+        return self.joint.direction * self.joint.gear * self.dq
+
+    def damiao_limits(self) -> tuple[float, float, float]:
+        return float(self.regs[dm.RID_PMAX]), float(self.regs[dm.RID_VMAX]), float(self.regs[dm.RID_TMAX])
+
+    def timeout_s(self) -> float:
+        if self.protocol == "damiao":
+            return int(self.regs[dm.RID_TIMEOUT]) * dm.TIMEOUT_UNIT_S
+        return int(self.params[rs.P_CAN_TIMEOUT]) * rs.CAN_TIMEOUT_UNIT_S
+
+    @property
+    def active(self) -> bool:
+        """Enabled and producing torque."""
+        if self.protocol == "damiao":
+            return self.enabled and self.fault == 0
+        return self.rs_mode == rs.MODE_RUN and self.fault == 0
+
+    def latch(self, code: int) -> None:
+        """Latch a fault (DAMIAO ERR code / RobStride fault bit mask) and drop out of enable."""
+        self.fault = code if self.protocol == "damiao" else (self.fault | code)
+        self.enabled = False
+        if self.protocol == "robstride":
+            self.rs_mode = rs.MODE_RESET
+        self.tau_motor = 0.0
+
+    # --- dynamics -------------------------------------------------------------------------------------
+    def step(self, dt: float, gravity_nm: float, operator_nm: float, substeps: int = 4) -> None:
+        """Advance the joint by ``dt`` under the current command, gravity and the wearer's torque."""
+        j = self.joint
+        sign = j.direction * j.gear
+        h = dt / substeps
+        p_des, v_des, kp, kd, t_ff = self.cmd
+        active = self.active
+        for _ in range(substeps):
+            if active:
+                t = kp * (p_des - self.motor_q()) + kd * (v_des - self.motor_dq()) + t_ff
+                t = min(self.peak, max(-self.peak, t))
+            else:
+                t = 0.0
+            self.tau_motor = t
+            f = sign * t + operator_nm - gravity_nm - self.viscous * self.dq
+            v = self.dq + h * f / self.inertia
+            imp = h * self.coulomb / self.inertia
+            v = 0.0 if abs(v) <= imp else v - math.copysign(imp, v)
+            q = self.q + h * v
+            lo, hi = j.q_min_rad - END_STOP_MARGIN_RAD, j.q_max_rad + END_STOP_MARGIN_RAD
+            if q < lo:
+                q, v = lo, max(v, 0.0)
+            elif q > hi:
+                q, v = hi, min(v, 0.0)
+            self.q, self.dq = q, v
+            self.temp_c += h * (HEAT[self.model] * t * t - (self.temp_c - AMBIENT_C) / THERMAL_TAU_S)
+        self.t_sim += dt
+        if self.temp_c > OVER_TEMP_C and self.fault == 0:
+            self.latch(0xC if self.protocol == "damiao" else 1 << 2)
+
+    def mos_temp_c(self) -> float:
+        return AMBIENT_C + 0.6 * (self.temp_c - AMBIENT_C)
+
+
+class MotorSimulator:
+    """All the AIMech's motors (and the ADC node) on python-can buses, one service thread per bus.
+
+    Args:
+        config: the master's :class:`AimechConfig` (buses, joints); every bus must be ``virtual``.
+        dt_s: physics advanced per motion command, s (the session's tick).
+        upper_arm_mm, forearm_mm: the wearer's true arm lengths (ADC voltages and the gravity model).
+        fits: ((slope_mm_per_v, intercept_mm) upper, (..) forearm): the rheostats' true calibration.
+        absent: joint names whose motor is not on the bus; extra: (bus, model, can_id) of unexpected motors.
+        initial_q_rad: start posture (7,), default the exo model's home posture.
+    """
+
+    def __init__(self, config: AimechConfig, dt_s: float = 0.002, upper_arm_mm: float = 339.0,
+                 forearm_mm: float = 256.0, fits=((20.0, 280.0), (16.0, 220.0)), absent=(), extra=(),
+                 initial_q_rad=None) -> None:
+        self.config = config
+        self.dt_s = float(dt_s)
+        scfg = config.simulator
+        self.rng = random.Random(scfg.seed)
+        self.exo = None
+        self.intent = None
+        try:
+            from exoframe.exo.model import ExoModel
+
+            self.exo = ExoModel(upper_arm_mm, forearm_mm)
+        except ImportError:  # model not installed: per-joint constants, no gravity
+            pass
+        home = np.array(initial_q_rad if initial_q_rad is not None else
+                        (self.exo.home_q_rad if self.exo is not None else
+                         [0.5 * (j.q_min_rad + j.q_max_rad) for j in config.joints]), dtype=float)
+        m_diag = np.diag(self.exo.mass_matrix(home)) if self.exo is not None else np.full(7, 0.05)
+        self.motors: list[SimMotor] = []
+        for i, j in enumerate(config.joints):
+            if j.name in absent:
+                continue
+            m = SimMotor(i, j, float(m_diag[i]) + ROTOR_INERTIA[j.motor] * j.gear ** 2,
+                         self.rng.getrandbits(64))
+            m.q = float(home[i])
+            self.motors.append(m)
+        for bus, model, cid in extra:
+            proto = MOTOR_PROTOCOL[model]
+            fake = JointConfig(name=f"extra-{bus}-{cid}", motor=model, bus=bus, can_id=cid,
+                               host_id=0xFD if proto == "robstride" else cid + 0x10, q_min_rad=-3.0, q_max_rad=3.0)
+            self.motors.append(SimMotor(-1, fake, 0.05, self.rng.getrandbits(64)))
+        self.by_index = {m.index: m for m in self.motors if m.index >= 0}
+        self.q_all = home.copy()
+        self.gravity_all = np.zeros(7)
+        self.operator_all = np.zeros(7)
+        self._q_int = home.copy()
+        self._q_int_prev = home.copy()
+        self._dq_int = np.zeros(7)
+        self._pos = np.zeros(3)
+        self._vel = np.zeros(3)
+        self._t_cached = -1.0
+        self.path = None
+        if scfg.operator == "figure_eight" and self.exo is not None:
+            from exoframe.builtin.figure_eight import FigureEight
+
+            self.exo.update(home)
+            self.path = FigureEight(self.exo.ee_pos_m.copy(), scfg.width_m, scfg.freq_hz, "yz", 1.0)
+            for m in self.motors:
+                if m.index >= 0:
+                    m.operator_k = scfg.operator_stiffness_nm_rad[m.index]
+                    m.operator_d = 1.4 * math.sqrt(m.operator_k * m.inertia)
+        self.fits = fits
+        self.upper_arm_mm = upper_arm_mm
+        self.forearm_mm = forearm_mm
+        self.estop_pressed = False
+        self.adc_fault = False
+        self.adc_silent = False
+        self._adc_counter = 0
+        self._adc_next_t = 0.0
+        self._adc_next_wall = 0.0
+        self.lock = threading.RLock()
+        self._buses: dict[str, can.BusABC] = {}
+        self._threads: list[threading.Thread] = []
+        self._stop = threading.Event()
+        self.frames_in = 0
+        self.frames_out = 0
+
+    # --- lifecycle ----------------------------------------------------------------------------------
+    def start(self) -> "MotorSimulator":
+        """Open one virtual bus per configured bus and start answering."""
+        for b in self.config.buses:
+            if b.interface != "virtual":
+                raise ValueError(f"the simulator only runs on python-can's 'virtual' interface; bus {b.name} "
+                                 f"is {b.interface!r}")
+            self._buses[b.name] = can.Bus(interface="virtual", channel=b.channel, receive_own_messages=False)
+        for name, bus in self._buses.items():
+            t = threading.Thread(target=self._serve, args=(name, bus), name=f"aimech-sim-{name}", daemon=True)
+            t.start()
+            self._threads.append(t)
+        return self
+
+    def close(self) -> None:
+        """Stop the service threads and release the buses."""
+        self._stop.set()
+        for t in self._threads:
+            t.join(timeout=1.0)
+        self._threads.clear()
+        for bus in self._buses.values():
+            bus.shutdown()
+        self._buses.clear()
+
+    def __enter__(self) -> "MotorSimulator":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # --- test / scenario controls -------------------------------------------------------------------
+    def motor(self, joint: int | str) -> SimMotor:
+        """The simulated motor of a joint index or name."""
+        for m in self.motors:
+            if m.index == joint or m.joint.name == joint:
+                return m
+        raise KeyError(f"no simulated motor for joint {joint!r}")
+
+    def inject(self, joint: int | str, kind: str, count: int = 1) -> None:
+        """Inject a fault into one motor; ``kind`` one of :data:`FAULT_KINDS`."""
+        m = self.motor(joint)
+        with self.lock:
+            if kind == "over_temperature":
+                m.temp_c = OVER_TEMP_C + 5.0
+                m.latch(0xC if m.protocol == "damiao" else 1 << 2)
+                self._report_fault(m)
+            elif kind == "over_current":
+                m.latch(0xA if m.protocol == "damiao" else 1 << 1)
+                self._report_fault(m)
+            elif kind == "comm_loss":
+                m.comm_loss = True
+            elif kind == "silent":
+                m.silent = True
+            elif kind == "corrupt":
+                m.corrupt_n = count
+            elif kind == "restore":
+                m.comm_loss = m.silent = False
+                m.corrupt_n = 0
+            else:
+                raise ValueError(f"unknown fault kind {kind!r}; allowed: {', '.join(FAULT_KINDS)}")
+
+    def cool(self, joint: int | str) -> None:
+        """Bring a motor back to ambient temperature (so a latched over-temperature can be cleared)."""
+        with self.lock:
+            self.motor(joint).temp_c = AMBIENT_C
+
+    def press_estop(self, pressed: bool = True) -> None:
+        """Press (or release) the hardware e-stop wired to the ADC node."""
+        self.estop_pressed = pressed
+
+    def set_arm_lengths_mm(self, upper_arm_mm: float, forearm_mm: float) -> None:
+        """Slide the two extensions (the rheostat voltages follow through the true fits)."""
+        self.upper_arm_mm, self.forearm_mm = upper_arm_mm, forearm_mm
+
+    # --- service thread -----------------------------------------------------------------------------
+    def _serve(self, name: str, bus: can.BusABC) -> None:
+        mine = [m for m in self.motors if m.bus == name]
+        adc = self.config.arm_sensor is not None and self.config.arm_sensor.bus == name
+        while not self._stop.is_set():
+            try:
+                msg = bus.recv(timeout=0.002)
+            except can.CanError:
+                return
+            now = time.monotonic()
+            with self.lock:
+                if msg is not None:
+                    self.frames_in += 1
+                    self._dispatch(bus, mine, msg, now)
+                for m in mine:  # the motors' own CAN timeout
+                    to = m.timeout_s()
+                    if to > 0 and m.active and now - m.last_rx > to:
+                        if m.protocol == "damiao":
+                            m.latch(0xD)
+                        else:
+                            m.rs_mode = rs.MODE_RESET
+                            m.enabled = False
+                            m.tau_motor = 0.0
+                if adc:
+                    self._maybe_send_adc(bus, mine, now)
+
+    def _send(self, bus: can.BusABC, m: SimMotor | None, frame: tuple[int, bool, bytes]) -> None:
+        arb, ext, data = frame
+        if m is not None:
+            if m.silent or m.comm_loss:
+                return
+            if m.corrupt_n > 0:
+                m.corrupt_n -= 1
+                data = data[:4]
+        try:
+            bus.send(can.Message(arbitration_id=arb, is_extended_id=ext, data=data))
+            self.frames_out += 1
+        except can.CanError:
+            pass
+
+    def _dispatch(self, bus, mine, msg: can.Message, now: float) -> None:
+        if msg.is_extended_id:
+            _, data16, target = rs.split_id(msg.arbitration_id)
+            for m in mine:
+                if m.protocol == "robstride" and m.can_id == target and not m.comm_loss:
+                    m.last_rx = now
+                    self._robstride(bus, m, msg)
+                    return
+            return
+        arb = msg.arbitration_id
+        data = bytes(msg.data)
+        if arb == dm.REGISTER_ID and len(data) == 8:
+            cid = data[0] | (data[1] << 8)
+            for m in mine:
+                if m.protocol == "damiao" and m.can_id == cid and not m.comm_loss:
+                    m.last_rx = now
+                    self._damiao_register(bus, m, data)
+                    return
+            return
+        for m in mine:
+            if m.protocol == "damiao" and not m.comm_loss and (arb - m.can_id) in (0, 0x100, 0x200, 0x300):
+                m.last_rx = now
+                self._damiao_command(bus, m, arb - m.can_id, data)
+                return
+
+    # --- DAMIAO -------------------------------------------------------------------------------------
+    def _damiao_feedback(self, bus, m: SimMotor) -> None:
+        err = m.fault if m.fault else (dm.ERR_ENABLED if m.enabled else dm.ERR_DISABLED)
+        self._send(bus, m, dm.encode_feedback(int(m.regs[dm.RID_MST_ID]), err, m.can_id, m.motor_q(), m.motor_dq(),
+                                              m.tau_motor, m.mos_temp_c(), m.temp_c, m.damiao_limits()))
+
+    def _damiao_command(self, bus, m: SimMotor, offset: int, data: bytes) -> None:
+        code = dm.special_code(data)
+        if code is not None:  # accepted on CAN_ID and on every mode's command id, like the vendor SDK
+            if code == dm.ENABLE:
+                m.enabled = m.fault == 0
+            elif code == dm.DISABLE:
+                m.enabled = False
+                m.tau_motor = 0.0
+            elif code == dm.SET_ZERO:
+                m.zero_shift += m.motor_q()
+            elif code == dm.CLEAR_ERROR:
+                if m.fault == 0xC and m.temp_c > OVER_TEMP_C - 10.0:
+                    pass  # the cause persists: stays latched
+                else:
+                    m.fault = 0
+            self._damiao_feedback(bus, m)
+            return
+        if offset == 0 and len(data) == 8 and int(m.regs[dm.RID_CTRL_MODE]) == 1:
+            c = dm.decode_mit(data, m.damiao_limits())
+            m.cmd = (c.q_rad, c.dq_rad_s, c.kp, c.kd, c.tau_nm)
+            self._advance(m)
+        self._damiao_feedback(bus, m)
+
+    def _damiao_register(self, bus, m: SimMotor, data: bytes) -> None:
+        op, rid = data[2], data[3]
+        if op == dm.OP_REFRESH:
+            self._damiao_feedback(bus, m)
+            return
+        if op == dm.OP_SAVE:
+            if not m.enabled:
+                m.flash_writes += 1
+                self._send(bus, m, dm.encode_register_reply(int(m.regs[dm.RID_MST_ID]), m.can_id, op, rid, 0))
+            return
+        if rid not in m.regs:
+            return  # unknown register: no echo
+        old_mst = int(m.regs[dm.RID_MST_ID])
+        old_cid = m.can_id
+        if op == dm.OP_WRITE:
+            m.regs[rid] = dm.decode_register(data).value
+        elif op != dm.OP_READ:
+            return
+        self._send(bus, m, dm.encode_register_reply(old_mst, old_cid, op, rid, m.regs[rid]))
+        m.can_id = int(m.regs[dm.RID_CAN_ID])
+
+    # --- RobStride ----------------------------------------------------------------------------------
+    def _rs_feedback(self, bus, m: SimMotor) -> None:
+        mode = m.rs_mode
+        self._send(bus, m, rs.encode_feedback(m.can_id, m.host_id, mode, m.fault, m.motor_q(), m.motor_dq(),
+                                              m.tau_motor, m.temp_c, m.rs_limits))
+
+    def _robstride(self, bus, m: SimMotor, msg: can.Message) -> None:
+        ctype, data16, _ = rs.split_id(msg.arbitration_id)
+        data = bytes(msg.data)
+        if ctype != rs.T_MOTION:
+            m.host_id = data16 & 0xFF
+        if ctype == rs.T_GET_ID:
+            self._send(bus, m, rs.encode_get_id_reply(m.can_id, m.uid))
+        elif ctype == rs.T_MOTION:
+            c = rs.decode_motion(msg.arbitration_id, data, m.rs_limits)
+            m.cmd = (c.q_rad, c.dq_rad_s, c.kp, c.kd, c.torque_nm)
+            self._advance(m)
+            self._rs_feedback(bus, m)
+        elif ctype == rs.T_ENABLE:
+            if m.fault == 0:
+                m.rs_mode = rs.MODE_RUN
+            self._rs_feedback(bus, m)
+        elif ctype == rs.T_STOP:
+            m.rs_mode = rs.MODE_RESET
+            m.tau_motor = 0.0
+            if data[:1] == b"\x01" and not (m.fault & (1 << 2) and m.temp_c > OVER_TEMP_C - 10.0):
+                m.fault = 0
+            self._rs_feedback(bus, m)
+        elif ctype == rs.T_SET_ZERO:
+            if data[:1] == b"\x01":
+                m.zero_shift += m.motor_q()
+            self._rs_feedback(bus, m)
+        elif ctype == rs.T_SET_ID:
+            if m.rs_mode == rs.MODE_RESET:
+                m.can_id = (data16 >> 8) & 0xFF
+            self._send(bus, m, rs.encode_get_id_reply(m.can_id, m.uid))
+        elif ctype == rs.T_READ_PARAM:
+            index = data[0] | (data[1] << 8)
+            if index == rs.P_MECH_POS:
+                value = m.motor_q()
+            elif index == rs.P_MECH_VEL:
+                value = m.motor_dq()
+            else:
+                value = m.params.get(index)
+            self._send(bus, m, rs.encode_read_param_reply(m.can_id, m.host_id, index, value))
+        elif ctype == rs.T_WRITE_PARAM:
+            index, value = rs.decode_param_request(data)
+            if index in m.params and not (index == rs.P_RUN_MODE and m.rs_mode == rs.MODE_RUN):
+                m.params[index] = value  # run_mode writes are ignored while enabled, as on some firmware
+            self._rs_feedback(bus, m)
+        elif ctype == rs.T_SAVE:
+            m.flash_writes += 1
+            self._rs_feedback(bus, m)
+
+    def _report_fault(self, m: SimMotor) -> None:
+        if m.protocol == "robstride" and m.bus in self._buses:
+            self._send(self._buses[m.bus], m, rs.encode_fault_report(m.can_id, m.host_id, m.fault, 0))
+
+    # --- physics --------------------------------------------------------------------------------------
+    def _advance(self, m: SimMotor) -> None:
+        if m.index < 0:
+            return
+        if m.t_sim > self._t_cached + 0.5 * self.dt_s:
+            self._refresh_shared(m.t_sim)
+        i = m.index
+        op = 0.0
+        if self.path is not None:
+            op = m.operator_k * (self._q_int[i] - m.q) - m.operator_d * (m.dq - self._dq_int[i])
+        m.step(self.dt_s, float(self.gravity_all[i]), op)
+        self.q_all[i] = m.q
+
+    def _refresh_shared(self, t: float) -> None:
+        """Once per tick: gravity at the current posture and the wearer's intended posture."""
+        self._t_cached = t
+        if self.exo is None:
+            return
+        if self.config.simulator.gravity:
+            np.copyto(self.gravity_all, self.exo.gravity(self.q_all))
+        if self.path is not None:
+            self.path.sample(t, self._pos, self._vel)
+            self._q_int_prev[:] = self._q_int
+            self.exo.ik_position(self._pos, self._q_int_prev, self._q_int, iters=4)  # warm-started each tick
+            np.subtract(self._q_int, self._q_int_prev, out=self._dq_int)
+            self._dq_int /= self.dt_s
+
+    # --- ADC node -----------------------------------------------------------------------------------
+    def _maybe_send_adc(self, bus, mine, now: float) -> None:
+        """Every 10 ms of simulated time (while the motors are driven) or of wall time (while idle)."""
+        t_sim = max((m.t_sim for m in self.motors if m.index >= 0), default=0.0)
+        due_sim = t_sim >= self._adc_next_t and t_sim > 0
+        due_wall = now >= self._adc_next_wall
+        if not (due_sim or due_wall) or self.adc_silent:
+            return
+        period = 1.0 / self.config.arm_sensor.rate_hz
+        if due_sim:
+            self._adc_next_t = t_sim + period
+        self._adc_next_wall = now + period
+        (su, iu), (sf, if_) = self.fits
+        frame = alf.encode((self.upper_arm_mm - iu) / su, (self.forearm_mm - if_) / sf, self.estop_pressed,
+                           self._adc_counter, self.adc_fault, self.config.arm_sensor.can_id)
+        self._adc_counter = (self._adc_counter + 1) & 0xFF
+        self._send(bus, None, frame)
