@@ -23,7 +23,7 @@ from pydantic import Field
 
 from exoframe.ik.arm_model import ArmModel
 from exoframe.ik.newton import DampedNewtonIK
-from exoframe.ik.rotations import matrix_to_quat_xyzw, quat_xyzw_to_matrix
+from exoframe.ik.rotations import quat_xyzw_to_matrix
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult
 
@@ -77,18 +77,21 @@ class ScaledPoseMapping(Mapping):
         self.p_r0 = np.zeros(3)
         self.R_r0 = np.eye(3)
         self._q_prev = np.zeros(n)
-        self._dp = np.zeros(3)
         self._p_t = np.zeros(3)
-        self._R_h = np.eye(3)
-        self._R_t = np.eye(3)
-        self._tmp = np.eye(3)
-        self._M = np.eye(3)  # R_ms R_h0^T, fixed between resets
-        self._N = np.eye(3)  # R_ms^T R_r0, fixed between resets
+        self._d = np.zeros(3)
+        import pinocchio as pin
+
+        self._pin = pin
+        self._Q_ms = pin.Quaternion(self.R_ms)
+        self._Q_c = pin.Quaternion.Identity()
+        self._Q_r0 = pin.Quaternion.Identity()
+        self._inv_dt = 1.0 / self.dt_s
         self._latched = False
 
     # ------------------------------------------------------------------------------------------------
     def reset(self, sample, slave_state) -> None:
         """Latch master pose (p_h0, R_h0) and slave pose (from the slave's joints) as the reference."""
+        pin = self._pin
         self.p_h0[:] = sample.ee_pos_m
         quat_xyzw_to_matrix(sample.ee_quat_xyzw, self.R_h0)
         n = self.arm.n_dof
@@ -96,39 +99,37 @@ class ScaledPoseMapping(Mapping):
         p, R = self.arm.fk(self._q_prev)
         self.p_r0[:] = p
         self.R_r0[:] = R
-        np.dot(self.R_ms, self.R_h0.T, out=self._M)
-        np.dot(self.R_ms.T, self.R_r0, out=self._N)
+        # p* = d + s R_ms p_h with d = p_r0 - s R_ms p_h0;  R* = R_ms R_h C with C = R_h0^T R_ms^T R_r0
+        self._d[:] = self.p_r0 - self._R_ms_s @ self.p_h0
+        self._Q_c = pin.Quaternion(self.R_h0.T @ self.R_ms.T @ self.R_r0)
+        self._Q_r0 = pin.Quaternion(self.R_r0)
         self._latched = True
 
-    def target(self, sample) -> tuple[np.ndarray, np.ndarray]:
-        """The eq. (5) slave target (position (3,) m, rotation (3, 3)) for ``sample``; views reused per call."""
-        np.subtract(sample.ee_pos_m, self.p_h0, out=self._dp)
-        np.dot(self._R_ms_s, self._dp, out=self._p_t)
-        self._p_t += self.p_r0
+    def target(self, sample) -> tuple[np.ndarray, object]:
+        """The eq. (5) slave target for ``sample``: (position (3,) m, pinocchio Quaternion) in the slave base."""
+        np.dot(self._R_ms_s, sample.ee_pos_m, out=self._p_t)
+        self._p_t += self._d
         if self.config.orientation:
-            quat_xyzw_to_matrix(sample.ee_quat_xyzw, self._R_h)
-            # R_ms R_h R_h0^T R_ms^T R_r0 = (R_ms R_h) (R_h0^T ... ): associate to use the two fixed products
-            np.dot(self.R_ms, self._R_h, out=self._tmp)
-            np.dot(self._tmp, self.R_h0.T, out=self._R_t)
-            np.dot(self._R_t, self._N, out=self._tmp)
-            self._R_t[:] = self._tmp
+            Q_t = self._Q_ms * self._pin.Quaternion(sample.ee_quat_xyzw) * self._Q_c
+            Q_t.normalize()
         else:
-            self._R_t[:] = self.R_r0
-        return self._p_t, self._R_t
+            Q_t = self._Q_r0
+        return self._p_t, Q_t
 
     def map(self, sample, slave_state, out: MappingResult) -> None:
         """Fill ``out`` with joint targets for ``sample``; warm-started from the previous solution."""
         if not self._latched:
             self.reset(sample, slave_state)
         t0 = time.perf_counter()
-        p_t, R_t = self.target(sample)
-        self.ik.solve(p_t, R_t, self._q_prev, out.q_rad)
+        p_t, Q_t = self.target(sample)
+        ik = self.ik
+        ik.solve(p_t, Q_t.matrix(), self._q_prev, out.q_rad)
         np.subtract(out.q_rad, self._q_prev, out=out.dq_rad_s)
-        out.dq_rad_s *= 1.0 / self.dt_s
+        out.dq_rad_s *= self._inv_dt
         self._q_prev[:] = out.q_rad
         out.target_pos_m[:] = p_t
-        matrix_to_quat_xyzw(R_t, out.target_quat_xyzw)
-        out.reached = self.ik.reached
-        out.residual_m = self.ik.residual_m
-        out.residual_rad = self.ik.residual_rad
+        out.target_quat_xyzw[:] = Q_t.coeffs()
+        out.reached = ik.reached
+        out.residual_m = ik.residual_m
+        out.residual_rad = ik.residual_rad
         out.solve_us = (time.perf_counter() - t0) * 1e6
