@@ -15,7 +15,7 @@ replies, and turns repeated misses or any motor error into a :class:`MotorFault`
 and called on every start-up failure. If the host dies without it, the motors' own CAN timeout stops them.
 
 Fault codes (``fault_code``): 1000 * (joint index + 1) + local code, local code = DAMIAO ERR (8..14), 20 + bit
-for RobStride fault bits (20 under-voltage .. 25 uncalibrated), 30 motor left run/enable, 40 missed replies,
+for RobStride fault bits (20 under-voltage .. 25 uncalibrated), 29 RobStride type-21 report, 30 motor left run/enable, 40 missed replies,
 41 malformed replies; 8001 arm-length node silent, 8002 arm-length ADC fault.
 """
 
@@ -35,6 +35,7 @@ from exoframe_aimech.can_bus import CanBus
 from exoframe_aimech.config import MOTOR_PROTOCOL, AimechConfig
 
 RANGE_TOLERANCE_RAD = 0.05
+CODE_FAULT_REPORT = 29
 CODE_LEFT_ENABLE = 30
 CODE_MISSED = 40
 CODE_MALFORMED = 41
@@ -91,6 +92,7 @@ class JointChannel:
         self.temp_c = float("nan")
         self.err = 0          # DAMIAO ERR nibble or RobStride fault bits of the last reply
         self.mode = 0         # RobStride mode of the last reply
+        self.fault_report = None  # RobStride type-21 report not yet turned into a fault
 
     def joint_q(self, q_motor: float) -> float:
         return self.sign * q_motor + self.cfg.zero_offset_rad
@@ -361,6 +363,10 @@ class AimechDriver:
             if jc.pending:
                 jc.pending = False
                 self._miss(jc)
+            if jc.fault_report is not None and jc.enabled:
+                r = jc.fault_report
+                jc.fault_report = None  # after this tick's type-2 frame, whose fault bits say more
+                self._raise_fault(jc, CODE_FAULT_REPORT, f"fault report: fault 0x{r.fault:08X} warning 0x{r.warning:08X}")
             i = jc.index
             self.q_rad[i] = jc.joint_q(jc.q_motor)
             self.dq_rad_s[i] = jc.sign * jc.dq_motor
@@ -401,9 +407,8 @@ class AimechDriver:
                     elif jc.mode != rs.MODE_RUN:
                         self._raise_fault(jc, CODE_LEFT_ENABLE, f"motor left run mode (now "
                                                                 f"{rs.MODE_NAMES.get(jc.mode, '?')}): CAN timeout or reset")
-            elif ctype == rs.T_FAULT_REPORT and len(msg.data) == 8 and jc.enabled:
-                r = rs.decode_fault_report(arb, bytes(msg.data))
-                self._raise_fault(jc, 20, f"fault report: fault 0x{r.fault:08X} warning 0x{r.warning:08X}")
+            elif ctype == rs.T_FAULT_REPORT and len(msg.data) == 8:
+                jc.fault_report = rs.decode_fault_report(arb, bytes(msg.data))
             return
         if arb == self.arm_id and bus.name == self.arm_bus:
             self._handle_arm(bytes(msg.data), t_s)
