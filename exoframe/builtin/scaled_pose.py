@@ -63,8 +63,7 @@ class ScaledPoseMapping(Mapping):
         super().__init__(config, context)
         slave = context.slave
         self.arm = ArmModel.from_slave(slave)
-        self.ik = DampedNewtonIK(self.arm, orientation=True, damping=config.damping, tol_m=config.tol_m,
-                                 tol_rad=config.tol_rad, max_iter=config.max_iter)
+        self.ik = self._make_solver(config)
         self.scale = float(config.scale if config.scale is not None else context.scale)
         if not self.scale > 0:
             raise ValueError(f"scaled-pose: scale must be > 0, got {self.scale}")
@@ -87,6 +86,11 @@ class ScaledPoseMapping(Mapping):
         self._Q_r0 = pin.Quaternion.Identity()
         self._inv_dt = 1.0 / self.dt_s
         self._latched = False
+
+    def _make_solver(self, config):
+        """The IK solver (a subclass may return a different one; it then overrides :meth:`map`)."""
+        return DampedNewtonIK(self.arm, orientation=True, damping=config.damping, tol_m=config.tol_m,
+                              tol_rad=config.tol_rad, max_iter=config.max_iter)
 
     # ------------------------------------------------------------------------------------------------
     def reset(self, sample, slave_state) -> None:

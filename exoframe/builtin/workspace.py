@@ -1,0 +1,138 @@
+"""Workspace-based mapping (paper Fig. 7): master workspace -> slave workspace, with clutch indexing.
+
+The master's end-effector position p_h (exoskeleton base frame) maps into the slave base frame as
+
+    W(p_h) = t_ms + s R_ms p_h                         (base rotation R_ms, offset t_ms, scale s)
+    p*     = W(p_h) + delta                             (delta: the clutch index offset)
+
+Orientation (``orientation``): ``"off"`` keeps the slave's orientation at engage; ``"relative"`` passes the
+master's rotation since engage through (as eq. 5); ``"absolute"`` maps R* = D R_ms R_h R_off with a fixed
+tool offset R_off and an index rotation D.
+
+Clutch (indexing): every :meth:`reset` - which the slave station calls at engage and at each re-engage
+after the clutch was released - re-latches ``delta`` (and D) so that the target equals the slave's current
+pose: the operator can reposition the arm while released and the slave never jumps. With
+``index_on_engage = false`` the map is absolute (delta = 0, D = I) and the first target may be far away; the
+slave-side safety layer then limits the approach speed.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Literal
+
+import numpy as np
+from pydantic import Field
+
+from exoframe.builtin.scaled_pose import rpy_to_matrix
+from exoframe.ik.arm_model import ArmModel
+from exoframe.ik.newton import DampedNewtonIK
+from exoframe.ik.rotations import quat_xyzw_to_matrix
+from exoframe.kinds.base import PluginConfig
+from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult
+
+
+class WorkspaceConfig(PluginConfig):
+    """Workspace mapping settings."""
+
+    master_to_slave_rpy_rad: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3,
+                                                 description="R_ms: master base to slave base, roll-pitch-yaw, rad")
+    offset_m: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3,
+                                  description="t_ms: master base origin in the slave base frame, m")
+    scale: float | None = Field(default=None, gt=0.0, le=10.0,
+                                description="position scale s (default: the profile's teleop.scale)")
+    orientation: Literal["off", "relative", "absolute"] = Field(
+        default="relative", description="how the master's orientation drives the slave's")
+    tool_offset_rpy_rad: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3,
+                                             description="R_off for 'absolute' orientation, roll-pitch-yaw, rad")
+    index_on_engage: bool = Field(default=True, description="clutch indexing: re-latch the offset at every "
+                                  "engage so the slave never jumps (false: absolute workspace map)")
+    damping: float = Field(default=1e-3, ge=0.0, description="damped least-squares lambda")
+    max_iter: int = Field(default=10, ge=1, le=200, description="Newton iterations per tick at most")
+    tol_m: float = Field(default=1e-5, gt=0.0, description="position tolerance for 'reached', m")
+    tol_rad: float = Field(default=1e-4, gt=0.0, description="orientation tolerance for 'reached', rad")
+
+
+class WorkspaceMapping(Mapping):
+    """Fig. 7 workspace mapping + clutch indexing, solved with the damped Newton-Raphson IK."""
+
+    Config = WorkspaceConfig
+
+    def __init__(self, config: WorkspaceConfig, context: MappingContext) -> None:
+        super().__init__(config, context)
+        import pinocchio as pin
+
+        self._pin = pin
+        self.arm = ArmModel.from_slave(context.slave)
+        self.ik = DampedNewtonIK(self.arm, damping=config.damping, tol_m=config.tol_m, tol_rad=config.tol_rad,
+                                 max_iter=config.max_iter)
+        self.scale = float(config.scale if config.scale is not None else context.scale)
+        self.R_ms = rpy_to_matrix(config.master_to_slave_rpy_rad)
+        self.t_ms = np.array(config.offset_m, dtype=float)
+        self._sR = self.scale * self.R_ms
+        self.R_off = rpy_to_matrix(config.tool_offset_rpy_rad)
+        self._Q_ms = pin.Quaternion(self.R_ms)
+        self._Q_off = pin.Quaternion(self.R_off)
+        self._inv_dt = 1.0 / float(context.dt_s)
+        n = self.arm.n_dof
+        self.delta_m = np.zeros(3)
+        self._Q_left = pin.Quaternion.Identity()   # D R_ms (absolute) or R_ms (relative)
+        self._Q_right = pin.Quaternion.Identity()  # R_off (absolute) or R_h0^T R_ms^T R_r0 (relative)
+        self._Q_r0 = pin.Quaternion.Identity()
+        self._q_prev = np.zeros(n)
+        self._p_t = np.zeros(3)
+        self._latched = False
+        #: number of times the reference was latched (engage + re-clutches)
+        self.latch_count = 0
+
+    def workspace_point(self, p_h_m: np.ndarray) -> np.ndarray:
+        """W(p_h) = t_ms + s R_ms p_h, the un-indexed workspace image of a master position (allocates)."""
+        return self.t_ms + self._sR @ np.asarray(p_h_m, dtype=float)
+
+    def reset(self, sample, slave_state) -> None:
+        """Clutch engage: re-latch the index so the target equals the slave's current pose."""
+        pin = self._pin
+        n = self.arm.n_dof
+        self._q_prev[:] = slave_state.q_rad[:n]
+        p_r, R_r = self.arm.fk(self._q_prev)
+        R_h = quat_xyzw_to_matrix(sample.ee_quat_xyzw, np.eye(3))
+        mode = self.config.orientation
+        if self.config.index_on_engage:
+            self.delta_m[:] = p_r - self.workspace_point(sample.ee_pos_m)
+        else:
+            self.delta_m.fill(0.0)
+        self._Q_r0 = pin.Quaternion(R_r)
+        if mode == "relative":
+            self._Q_left = self._Q_ms
+            self._Q_right = pin.Quaternion(R_h.T @ self.R_ms.T @ R_r)
+        elif mode == "absolute":
+            D = R_r @ (self.R_ms @ R_h @ self.R_off).T if self.config.index_on_engage else np.eye(3)
+            self._Q_left = pin.Quaternion(D @ self.R_ms)
+            self._Q_right = self._Q_off
+        self._latched = True
+        self.latch_count += 1
+
+    def map(self, sample, slave_state, out: MappingResult) -> None:
+        """Fill ``out`` with the joint target for ``sample``."""
+        if not self._latched:
+            self.reset(sample, slave_state)
+        t0 = time.perf_counter()
+        np.dot(self._sR, sample.ee_pos_m, out=self._p_t)
+        self._p_t += self.t_ms
+        self._p_t += self.delta_m
+        if self.config.orientation == "off":
+            Q_t = self._Q_r0
+        else:
+            Q_t = self._Q_left * self._pin.Quaternion(sample.ee_quat_xyzw) * self._Q_right
+            Q_t.normalize()
+        ik = self.ik
+        ik.solve(self._p_t, Q_t.matrix(), self._q_prev, out.q_rad)
+        np.subtract(out.q_rad, self._q_prev, out=out.dq_rad_s)
+        out.dq_rad_s *= self._inv_dt
+        self._q_prev[:] = out.q_rad
+        out.target_pos_m[:] = self._p_t
+        out.target_quat_xyzw[:] = Q_t.coeffs()
+        out.reached = ik.reached
+        out.residual_m = ik.residual_m
+        out.residual_rad = ik.residual_rad
+        out.solve_us = (time.perf_counter() - t0) * 1e6

@@ -1,0 +1,134 @@
+"""Scaled-pose mapping (eq. 5) solved as one quadratic program per tick with placo's KinematicsSolver.
+
+The target pose is the same as :class:`exoframe.builtin.scaled_pose.ScaledPoseMapping`'s; the IK differs:
+each tick solves one QP with the end-effector frame task, a low-weight posture task (regularisation
+towards the pose at engage), and the joint position and velocity limits as hard constraints (the
+velocity limit bounds the per-tick step by dq_max * dt). placo's robot state carries the previous
+solution, so the solve is warm-started.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from pydantic import Field
+
+from exoframe.builtin.scaled_pose import ScaledPoseMapping
+from exoframe.kinds.base import PluginConfig
+from exoframe.kinds.mapping import MappingContext, MappingResult
+
+
+class PlacoConfig(PluginConfig):
+    """placo QP IK settings."""
+
+    orientation: bool = Field(default=True, description="pass the master's orientation change through "
+                              "(False: keep the slave's orientation at the latched reference)")
+    scale: float | None = Field(default=None, gt=0.0, le=10.0,
+                                description="position scale s (default: the profile's teleop.scale)")
+    master_to_slave_rpy_rad: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3,
+                                                 description="R_ms: master base to slave base, roll-pitch-yaw, rad")
+    position_weight: float = Field(default=1.0, gt=0.0, description="frame task position weight")
+    orientation_weight: float = Field(default=1.0, gt=0.0, description="frame task orientation weight")
+    posture_weight: float = Field(default=1e-5, ge=0.0, description="posture regularisation weight "
+                                  "(towards the joints at engage); 0 disables it")
+    velocity_limits: bool = Field(default=True, description="joint velocity limits as hard constraints")
+    tol_m: float = Field(default=1e-4, gt=0.0, description="position tolerance for 'reached', m")
+    tol_rad: float = Field(default=1e-3, gt=0.0, description="orientation tolerance for 'reached', rad")
+
+
+class PlacoIKMapping(ScaledPoseMapping):
+    """Eq. (5) target + one placo QP per tick (frame task, posture task, joint and velocity limits)."""
+
+    Config = PlacoConfig
+
+    def _make_solver(self, config: PlacoConfig):
+        import placo
+
+        slave = self.context.slave
+        robot = placo.RobotWrapper(str(slave.urdf_path), placo.Flags.ignore_collisions)
+        all_joints = list(robot.joint_names())
+        names = list(self.arm.joint_names)
+        missing = [j for j in names if j not in all_joints]
+        if missing:
+            raise ValueError(f"placo-ik: joints {missing} not in {slave.urdf_path}; it has {all_joints}")
+        solver = placo.KinematicsSolver(robot)
+        solver.mask_fbase(True)  # the slave's base is fixed
+        locked = dict(getattr(getattr(slave, "spec", None), "locked", ()) or ())
+        for j in all_joints:
+            if j not in names:
+                robot.set_joint(j, float(locked.get(j, 0.0)))
+                solver.mask_dof(j)
+        for j, lo, hi, v in zip(names, self.arm.q_min_rad, self.arm.q_max_rad, slave.dq_max_rad_s):
+            robot.set_joint_limits(j, float(lo), float(hi))
+            robot.set_velocity_limit(j, float(v))
+        solver.enable_joint_limits(True)
+        solver.enable_velocity_limits(config.velocity_limits)
+        solver.dt = float(self.context.dt_s)
+        robot.update_kinematics()
+        base = getattr(slave, "base_frame", "")
+        self._T_world_base = robot.get_T_world_frame(base) if base else np.eye(4)
+        self._base_identity = bool(np.allclose(self._T_world_base, np.eye(4)))
+        self._frame_task = solver.add_frame_task(slave.ee_frame, robot.get_T_world_frame(slave.ee_frame))
+        self._frame_task.configure("ee", "soft", config.position_weight, config.orientation_weight)
+        self._posture = None
+        if config.posture_weight > 0:
+            self._posture = solver.add_joints_task()
+            self._posture.configure("posture", "soft", config.posture_weight)
+        self._robot, self._solver = robot, solver
+        self._names = names
+        self._q_idx = np.array([robot.get_joint_offset(j) for j in names], dtype=np.intp)
+        self._T = np.eye(4)
+        self._tol_m, self._tol_rad = config.tol_m, config.tol_rad
+        return None
+
+    def reset(self, sample, slave_state) -> None:
+        """Latch the eq. (5) reference and put placo's state (and the posture target) at the slave's joints."""
+        super().reset(sample, slave_state)
+        robot = self._robot
+        for j, q in zip(self._names, self._q_prev):
+            robot.set_joint(j, float(q))
+        robot.update_kinematics()
+        if self._posture is not None:
+            self._posture.set_joints({j: float(q) for j, q in zip(self._names, self._q_prev)})
+
+    def map(self, sample, slave_state, out: MappingResult) -> None:
+        """One QP solve towards the eq. (5) target; fills ``out`` in place."""
+        if not self._latched:
+            self.reset(sample, slave_state)
+        t0 = time.perf_counter()
+        p_t, Q_t = self.target(sample)
+        T = self._T
+        T[:3, :3] = Q_t.matrix()
+        T[:3, 3] = p_t
+        if not self._base_identity:
+            T = self._T_world_base @ T
+        robot = self._robot
+        self._frame_task.T_world_frame = T
+        self._solver.solve(True)  # returns the step; True applies it to robot.state.q
+        robot.update_kinematics()
+        q_full = robot.state.q
+        if not q_full.dot(q_full) < math.inf:
+            # a failed QP must never reach the slave: stay at the previous target
+            for j, q in zip(self._names, self._q_prev):
+                robot.set_joint(j, float(q))
+            robot.update_kinematics()
+            out.q_rad[:] = self._q_prev
+        else:
+            np.take(q_full, self._q_idx, out=out.q_rad)
+        np.subtract(out.q_rad, self._q_prev, out=out.dq_rad_s)
+        out.dq_rad_s *= self._inv_dt
+        self._q_prev[:] = out.q_rad
+        # residual from placo's own FK of the new state against the target
+        T_ee = robot.get_T_world_frame(self.context.slave.ee_frame)
+        e = T_ee[:3, 3] - T[:3, 3]
+        err_m = math.sqrt(e.dot(e))
+        c = (np.trace(T_ee[:3, :3].T @ T[:3, :3]) - 1.0) * 0.5
+        err_rad = math.acos(max(-1.0, min(1.0, c)))
+        out.target_pos_m[:] = p_t
+        out.target_quat_xyzw[:] = Q_t.coeffs()
+        out.reached = err_m <= self._tol_m and err_rad <= self._tol_rad
+        out.residual_m = err_m
+        out.residual_rad = err_rad
+        out.solve_us = (time.perf_counter() - t0) * 1e6
