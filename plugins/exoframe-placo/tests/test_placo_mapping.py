@@ -1,0 +1,95 @@
+"""placo QP IK mapping: same eq. (5) target as scaled-pose, limits as hard constraints, tracking in pybullet."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("exoframe_pybullet")
+from exoframe.builtin.figure_eight import FigureEight
+from exoframe.builtin.scaled_pose import ScaledPoseMapping
+from exoframe.kinds.mapping import MappingContext, MappingResult
+from exoframe.kinds.slave import SlaveContext, SlaveState
+from exoframe.messages import MasterSample
+from exoframe.testing import check_mapping
+from exoframe_placo.mapping import PlacoIKMapping
+from exoframe_pybullet.slave import PybulletSlave
+
+DT = 0.002
+
+
+def slave(robot="panda"):
+    s = PybulletSlave(PybulletSlave.Config(robot=robot), SlaveContext(dt_s=DT))
+    s.start()
+    return s
+
+
+def make(s, cls=PlacoIKMapping, **cfg):
+    return cls(cls.Config(**cfg), MappingContext(slave=s, scale=1.0, dt_s=DT))
+
+
+def state(s):
+    st = SlaveState(s.n_dof)
+    s.read(st)
+    return st
+
+
+def test_no_jump_at_engage():
+    s = slave()
+    try:
+        assert check_mapping(make(s), MasterSample(), state(s))["jump_rad"] < 1e-6
+    finally:
+        s.close()
+
+
+@pytest.mark.parametrize("robot", ["panda", "xarm"])
+def test_figure_eight_tracks_within_1mm_and_agrees_with_newton(robot):
+    s = slave(robot)
+    try:
+        st = state(s)
+        m = make(s)
+        nr = make(s, ScaledPoseMapping)
+        fe = FigureEight(np.array([0.3, 0.0, 0.4]), 0.1, 0.5, "yz", 0.5)
+        pos, vel = np.zeros(3), np.zeros(3)
+        smp = MasterSample()
+        smp.ee_pos_m[:] = [0.3, 0.0, 0.4]
+        m.reset(smp, st)
+        nr.reset(smp, st)
+        res, res_nr = MappingResult(s.n_dof), MappingResult(s.n_dof)
+        err = []
+        for k in range(int(2.0 / DT)):
+            fe.sample(k * DT, pos, vel)
+            smp.ee_pos_m[:] = pos
+            m.map(smp, st, res)
+            nr.map(smp, st, res_nr)
+            assert np.allclose(res.target_pos_m, res_nr.target_pos_m, atol=1e-12)  # the same eq. (5) target
+            s.command(res.q_rad, res.dq_rad_s)
+            s.step()
+            s.read(st)
+            err.append(np.linalg.norm(st.ee_pos_m - res.target_pos_m))
+        err = np.array(err)
+        assert math.sqrt((err ** 2).mean()) <= 1e-3 and err.max() <= 3e-3
+    finally:
+        s.close()
+
+
+def test_velocity_limit_is_a_hard_constraint():
+    s = slave()
+    try:
+        st = state(s)
+        m = make(s)
+        smp = MasterSample()
+        m.reset(smp, st)
+        res = MappingResult(7)
+        smp.ee_pos_m[:] = [0.0, 0.3, -0.1]  # a 30 cm step: must be spread over many ticks
+        q_prev = st.q_rad.copy()
+        for _ in range(5):
+            m.map(smp, st, res)
+            assert (np.abs(res.q_rad - q_prev) <= s.dq_max_rad_s * DT + 1e-9).all()
+            assert (res.q_rad >= s.q_min_rad - 1e-9).all() and (res.q_rad <= s.q_max_rad + 1e-9).all()
+            q_prev = res.q_rad.copy()
+        assert not res.reached and res.residual_m > 0.2
+    finally:
+        s.close()
