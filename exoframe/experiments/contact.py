@@ -1,0 +1,140 @@
+"""Closed-loop 7-DOF contact: the four feedback strategies against a wall, in one table.
+
+Each configuration is a full in-process session (``exoframe.session.build_session``): the simulated
+exoskeleton in ``dynamic`` mode (pinocchio forward dynamics of the worn arm, the operator an impedance
+pulling the hand along an intended figure-eight drawn in the x-z plane, i.e. towards and away from the
+robot), the scaled-pose mapping, and the pybullet Panda with a rigid wall from the scene config. F_ext from
+the contacts -> F_ref = lambda_f F_ext (eq. 7) -> strategy -> tau_h (eq. 16) -> exoskeleton motion -> slave.
+Everything except the feedback plugin is identical across C0-C3.
+
+Metrics per configuration:
+- ``peak_force_n`` / ``rms_force_n``: |F_ext| over the ticks in contact (|F_ext| > 0.5 N, as summary.json);
+- ``free_rms_error_m``: RMS of |intended hand - exo hand| (the operator's intent vs the master) over the
+  free-space ticks (no contact and the slave target at least ``free_margin_m`` in front of the wall);
+- ``free_slave_rms_m``: RMS of |slave end-effector - slave target| over the same ticks.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+CONFIGS = {"C0": "none", "C1": "force-reflection", "C2": "virtual-compliance", "C3": "force-blend"}
+#: the wall: robot-facing surface at x = WALL_X_M in the Panda base frame, normal +x (away from the robot)
+WALL_X_M = 0.37
+DEFAULT_MASTER = {"mode": "dynamic", "plane": "xz", "width_m": 0.1, "freq_hz": 0.5}
+
+
+def wall_scene(surface_m: float = WALL_X_M) -> dict:
+    """The ``[scene]`` table with one wall facing the robot at x = ``surface_m`` (m)."""
+    return {"obstacles": [{"kind": "wall", "axis": "x", "surface_m": surface_m}]}
+
+
+def run_one(profile, feedback: str, duration_s: float, rate_hz: float, scene: dict, master_config: dict,
+            out_dir: Path | None = None, free_margin_m: float = 0.005, wall_x_m: float = WALL_X_M) -> dict:
+    """One session with ``feedback``; returns the metrics (and writes the session's files to ``out_dir``)."""
+    from exoframe.session import RunOptions, build_session
+
+    opts = RunOptions(feedback=feedback, feedback_config={}, master_config=dict(master_config), scene=scene,
+                      duration_s=duration_s, rate_hz=rate_hz, clock="sim",
+                      out_dir=str(out_dir) if out_dir else None)
+    session = build_session(profile, opts)
+    n = session.n_ticks
+    intended = np.full((n, 3), np.nan)
+    device = session.master.device
+    path = getattr(device, "path", None)
+    buf_p, buf_v = np.zeros(3), np.zeros(3)
+
+    def before_tick(sess, i, t):
+        if path is not None:  # the operator's intended hand point at this tick (simulated operator only)
+            path.sample(t, buf_p, buf_v)
+            intended[i] = buf_p
+
+    session.run(before_tick=before_tick)
+    summary = session.write_outputs(out_dir) if out_dir else session.summary()
+    rows = session.recorder.rows()
+    idx = session.recorder.index
+    k = rows.shape[0]
+    f = np.nan_to_num(np.linalg.norm(rows[:, idx["f_x"]: idx["f_x"] + 3], axis=1))
+    contact = f > 0.5
+    target_x = rows[:, idx["target_x"]]
+    free = (~contact) & (target_x < wall_x_m - free_margin_m) & (rows[:, idx["engaged"]] > 0.5)
+    hand = rows[:, idx["ee_h_x"]: idx["ee_h_x"] + 3]
+    err_h = np.linalg.norm(intended[:k] - hand, axis=1)
+    err_r = np.linalg.norm(rows[:, idx["ee_r_x"]: idx["ee_r_x"] + 3] - rows[:, idx["target_x"]: idx["target_x"] + 3],
+                           axis=1)
+    ok = free & np.isfinite(err_h)
+    return {
+        "peak_force_n": float(f.max()),
+        "rms_force_n": float(np.sqrt(np.mean(f[contact] ** 2))) if contact.any() else 0.0,
+        "free_rms_error_m": float(np.sqrt(np.mean(err_h[ok] ** 2))) if ok.any() else None,
+        "free_slave_rms_m": float(np.sqrt(np.mean(err_r[free] ** 2))) if free.any() else None,
+        "contact_ticks": int(contact.sum()),
+        "free_ticks": int(free.sum()),
+        "faults": len(summary.get("faults", [])),
+        "alpha_min": float(rows[:, idx["alpha"]].min()),
+    }
+
+
+def run_contact(profile, duration_s: float = 6.0, rate_hz: float = 500.0, out_dir: Path | None = None,
+                configs: dict | None = None, wall_x_m: float = WALL_X_M, master_config: dict | None = None) -> dict:
+    """Every configuration in ``configs`` (default C0-C3); {label: metrics, "params": {...}}."""
+    configs = configs or CONFIGS
+    scene = wall_scene(wall_x_m)
+    mcfg = dict(DEFAULT_MASTER, **(master_config or {}))
+    result = {}
+    for label, name in configs.items():
+        sub = (out_dir / label) if out_dir else None
+        result[label] = run_one(profile, name, duration_s, rate_hz, scene, mcfg, sub, wall_x_m=wall_x_m)
+    result["params"] = {"profile": profile.name, "duration_s": duration_s, "rate_hz": rate_hz,
+                        "scene": scene, "master_config": mcfg, "configs": configs,
+                        "lambda_f": profile.teleop.lambda_f, "scale": profile.teleop.scale,
+                        "control": dict(profile.control)}
+    return result
+
+
+def format_table(result: dict) -> str:
+    lines = [f"{'config':6s} {'peak F (N)':>10s} {'RMS F (N)':>10s} {'free err master (mm)':>21s} "
+             f"{'free err slave (mm)':>20s} {'contact ticks':>13s} {'faults':>6s}"]
+    for label, m in result.items():
+        if label == "params":
+            continue
+        fe = f"{m['free_rms_error_m'] * 1e3:21.2f}" if m["free_rms_error_m"] is not None else f"{'-':>21s}"
+        fs = f"{m['free_slave_rms_m'] * 1e3:20.2f}" if m["free_slave_rms_m"] is not None else f"{'-':>20s}"
+        lines.append(f"{label:6s} {m['peak_force_n']:10.2f} {m['rms_force_n']:10.2f} {fe} {fs} "
+                     f"{m['contact_ticks']:13d} {m['faults']:6d}")
+    return "\n".join(lines)
+
+
+def add_parser(experiment_subparsers) -> None:
+    """``exoframe experiment contact [--profile P] [--duration S] [--json] [--out DIR]``."""
+    p = experiment_subparsers.add_parser("contact", help="C0-C3 in closed loop: 7-DOF exo + pybullet Panda at a wall")
+    p.add_argument("--profile", default="profiles/demo.toml", help="profile name or path (default the demo's)")
+    p.add_argument("--profiles-dir", default=None, help="directory of named profiles")
+    p.add_argument("--duration", type=float, default=6.0, help="session length per configuration, s")
+    p.add_argument("--rate", type=float, default=500.0, help="tick rate, Hz")
+    p.add_argument("--wall-x", type=float, default=WALL_X_M, help="wall surface, m along the Panda base x")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--out", default=None, help="directory for contact.json and each session's files "
+                                               "(default runs/contact)")
+    p.set_defaults(func=_cli)
+
+
+def _cli(args) -> int:
+    from exoframe.profile import load_profile
+
+    profile = load_profile(args.profile, args.profiles_dir)
+    if not args.duration > 0:
+        raise SystemExit(f"--duration must be > 0 s, got {args.duration}")
+    out = Path(args.out or "runs/contact")
+    result = run_contact(profile, args.duration, args.rate, out, wall_x_m=args.wall_x)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "contact.json").write_text(json.dumps(result, indent=2) + "\n")
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print(format_table(result))
+        print(f"wrote {out / 'contact.json'} and one session directory per configuration")
+    return 0
