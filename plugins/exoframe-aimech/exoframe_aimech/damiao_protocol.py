@@ -117,11 +117,14 @@ def encode_mit(can_id: int, q_rad: float, dq_rad_s: float, kp: float, kd: float,
     quantising to 0 (the motor's documented unstable case).
     """
     pmax, vmax, tmax = limits
-    p_u = float_to_uint(q_rad, -pmax, pmax, 16)
-    v_u = float_to_uint(dq_rad_s, -vmax, vmax, 12)
-    kp_u = float_to_uint(kp, 0.0, KP_MAX, 12)
-    kd_u = float_to_uint(kd, 0.0, KD_MAX, 12)
-    t_u = float_to_uint(tau_nm, -tmax, tmax, 12)
+    if q_rad != q_rad or dq_rad_s != dq_rad_s or kp != kp or kd != kd or tau_nm != tau_nm:
+        raise ValueError("DAMIAO MIT: cannot encode NaN")
+    # inlined float_to_uint (hot path): clamp, then floor((x - lo) / span * (2**bits - 1))
+    p_u = int((min(max(q_rad, -pmax), pmax) + pmax) / (2.0 * pmax) * 65535)
+    v_u = int((min(max(dq_rad_s, -vmax), vmax) + vmax) / (2.0 * vmax) * 4095)
+    kp_u = int(min(max(kp, 0.0), KP_MAX) / KP_MAX * 4095)
+    kd_u = int(min(max(kd, 0.0), KD_MAX) / KD_MAX * 4095)
+    t_u = int((min(max(tau_nm, -tmax), tmax) + tmax) / (2.0 * tmax) * 4095)
     if kp_u and not kd_u:
         raise ValueError(f"DAMIAO MIT: kd must be > 0 while kp > 0 (got kp={kp}, kd={kd})")
     data = pack_mit_uints(p_u, v_u, kp_u, kd_u, t_u)

@@ -1,0 +1,98 @@
+"""``bench_aimech(n)``: codec cost, one 7-motor command/reply cycle through the virtual bus and simulator,
+and the real buses' load. A benchmark, not a test."""
+
+from __future__ import annotations
+
+import time
+import uuid
+
+import numpy as np
+
+from exoframe_aimech import damiao_protocol as dm
+from exoframe_aimech import robstride_protocol as rs
+
+
+def _stats(samples_s) -> dict:
+    a = np.asarray(samples_s) * 1e6
+    return {"p50_us": float(np.percentile(a, 50)), "p99_us": float(np.percentile(a, 99)), "n": int(a.size)}
+
+
+def bench_codec(n: int) -> dict:
+    """Encode + decode of one frame (alternating DAMIAO MIT/feedback and RobStride motion/feedback)."""
+    lim = (12.5, 10.0, 28.0)
+    _, _, fb_dm = dm.encode_feedback(0x14, 1, 4, 0.3, 0.1, 1.0, 30, 31, lim)
+    fb_id, _, fb_rs = rs.encode_feedback(1, 0xFD, 2, 0, 0.3, 0.1, 1.0, 30.0)
+    out = []
+    perf = time.perf_counter
+    for i in range(n):
+        t = 0.001 * (i % 100)
+        if i & 1:
+            s = perf()
+            rs.encode_motion(1, t, 0.0, 0.0, 0.0, 0.3)
+            rs.decode_feedback(fb_id, fb_rs)
+            out.append(perf() - s)
+        else:
+            s = perf()
+            dm.encode_mit(4, 0.0, 0.0, 0.0, 0.1, t, lim)
+            dm.decode_feedback(fb_dm, lim)
+            out.append(perf() - s)
+    return _stats(out)
+
+
+def bench_cycle(n: int) -> dict:
+    """write + read of all 7 motors through python-can's virtual bus against the threaded simulator."""
+    from exoframe_aimech.config import AimechConfig
+    from exoframe_aimech.driver import AimechDriver
+    from exoframe_aimech.motor_sim import MotorSimulator
+
+    tag = uuid.uuid4().hex[:8]
+    cfg = AimechConfig.model_validate({
+        "simulate": True, "reply_timeout_s": 0.05, "scan_ids": [1, 12], "simulator": {"operator": "none"},
+        "buses": [{"name": "rs", "interface": "virtual", "channel": f"bench-rs-{tag}"},
+                  {"name": "dm", "interface": "virtual", "channel": f"bench-dm-{tag}"}]})
+    tau = np.zeros(7)
+    out = []
+    with MotorSimulator(cfg, 0.002):
+        drv = AimechDriver(cfg, 0.002, ((20.0, 280.0), (16.0, 220.0)))
+        try:
+            drv.start()
+            for k in range(n):
+                s = time.perf_counter()
+                drv.write(tau)
+                drv.read(k * 0.002)
+                out.append(time.perf_counter() - s)
+            missed = sum(j.missed_total for j in drv.joints)
+        finally:
+            drv.close()
+    return _stats(out) | {"missed_replies": missed}
+
+
+def bench_bus_load() -> dict:
+    """Worst-case and nominal load of the default two buses and of one bus, at 500 Hz and 1 kHz."""
+    from exoframe_aimech.bus_load import bus_loads
+    from exoframe_aimech.config import AimechConfig, BusConfig
+
+    two = AimechConfig()
+    one = two.model_copy(update={"buses": [BusConfig(name="one")],
+                                 "joints": [j.model_copy(update={"bus": "one"}) for j in two.joints],
+                                 "arm_sensor": two.arm_sensor.model_copy(update={"bus": "one"})})
+    res = {}
+    for label, cfg in (("two_buses", two), ("one_bus", one)):
+        for rate in (500.0, 1000.0):
+            for bl in bus_loads(cfg, rate):
+                res[f"{label}_{rate:g}hz_{bl.bus}"] = {"nominal_pct": round(100 * bl.load_nominal, 1),
+                                                       "worst_pct": round(100 * bl.load_worst, 1),
+                                                       "wire_us_per_tick": round(bl.wire_time_us_worst, 1)}
+    return res
+
+
+def bench_aimech(n: int = 2000) -> dict:
+    """{"codec": {p50_us, p99_us}, "cycle_7_motors": {p50_us, p99_us, missed_replies}, "bus_load": {...}}."""
+    return {"codec": bench_codec(max(n, 100)), "cycle_7_motors": bench_cycle(max(n // 10, 20)),
+            "bus_load": bench_bus_load()}
+
+
+if __name__ == "__main__":
+    import json
+
+    print(json.dumps(bench_aimech(), indent=1))
