@@ -52,6 +52,7 @@ def _child_zenoh(port: int, n: int, session: str, spin: bool) -> dict:
     cfg = ZenohLinkConfig(session=session, listen=(f"127.0.0.1:{port}",), security=SecurityConfig(mode="insecure"),
                           stale_after_s=10.0)
     end = ZenohSlaveEnd(cfg)
+    end.ready()
     print(_READY, flush=True)
     smp, rep = MasterSample(), SlaveReport()
     lat = np.zeros(n)

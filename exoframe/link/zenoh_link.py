@@ -47,12 +47,24 @@ class _ZenohEnd:
             self._pub = self._zsession.declare_publisher(
                 tx_key, congestion_control=zenoh.CongestionControl.DROP, express=True,
                 priority=zenoh.Priority.REAL_TIME)
-            self._sub = self._zsession.declare_subscriber(rx_key, zenoh.handlers.RingChannel(cfg.rx_capacity))
         except Exception:
             self._zsession.close()
             raise
+        self._sub = None  # declared by ready(): the peer's wait_for_peer means "this station is built"
+        self._ring = zenoh.handlers.RingChannel
         self._ZError = zenoh.ZError
         self.tx_key, self.rx_key = tx_key, rx_key
+
+    def ready(self) -> None:
+        """Start receiving: declare the subscriber, which tells the peer this station is ready.
+
+        Called by :meth:`wait_for_peer`, or by the first poll. Until then the other station's
+        :meth:`wait_for_peer` keeps waiting, so neither side starts ticking while the other is still loading
+        its plugins (a pybullet scene, a URDF) and its first samples are not lost into a station that is
+        not polling yet.
+        """
+        if self._sub is None and not self._closed:
+            self._sub = self._zsession.declare_subscriber(self.rx_key, self._ring(self.cfg.rx_capacity))
 
     # hot path --------------------------------------------------------------------------------------------
     def _send(self, rec, t_s: float) -> None:
@@ -73,6 +85,9 @@ class _ZenohEnd:
 
     def _poll(self, out, t_s: float) -> bool:
         sub, rx, h = self._sub, self._rx, self.health
+        if sub is None:  # first poll without wait_for_peer(): start receiving now (one-off, tick 0)
+            self.ready()
+            sub = self._sub
         got = False
         while True:
             s = sub.try_recv()
@@ -93,7 +108,9 @@ class _ZenohEnd:
 
     # set-up / tear-down --------------------------------------------------------------------------------
     def wait_for_peer(self, timeout_s: float) -> bool:
-        """Block until the other station subscribes to our stream (or ``timeout_s``); True if it did."""
+        """Declare this station ready, then block until the other one is (it subscribes to our stream) or
+        ``timeout_s`` passes; True if it did."""
+        self.ready()
         deadline = time.monotonic() + timeout_s
         while True:
             if self._pub.matching_status.matching:
@@ -120,6 +137,8 @@ class _ZenohEnd:
             return
         self._closed = True
         for ent in (self._sub, self._pub):
+            if ent is None:
+                continue
             try:
                 ent.undeclare()
             except Exception:

@@ -69,6 +69,8 @@ def assert_intruder_locked_out(slave, master, z):
 def secure_pair(port, sec_slave, sec_master):
     s = ZenohSlaveEnd(ZenohLinkConfig(session="sec", listen=(f"127.0.0.1:{port}",), security=sec_slave))
     m = ZenohMasterEnd(ZenohLinkConfig(session="sec", connect=(f"127.0.0.1:{port}",), security=sec_master))
+    s.ready()  # one thread plays both stations: declare both ready before waiting on either
+    m.ready()
     assert m.wait_for_peer(5) and s.wait_for_peer(5), "authenticated stations did not connect"
     return m, s
 

@@ -26,6 +26,8 @@ def pair(session="t", **kw):
         s = ZenohSlaveEnd(ZenohLinkConfig(session=session, listen=(f"127.0.0.1:{port}",), security=INSECURE, **kw))
         m = ZenohMasterEnd(ZenohLinkConfig(session=session, connect=(f"127.0.0.1:{port}",), security=INSECURE,
                                            **kw))
+    s.ready()  # one thread plays both stations: declare both ready before waiting on either
+    m.ready()
     assert m.wait_for_peer(5.0) and s.wait_for_peer(5.0), "stations did not find each other on loopback"
     return m, s, port
 
@@ -155,6 +157,7 @@ def test_records_of_an_older_master_run_are_refused_after_a_restart():
         s = ZenohSlaveEnd(ZenohLinkConfig(session="r", listen=(f"127.0.0.1:{port}",), security=INSECURE))
         cfg_m = ZenohLinkConfig(session="r", connect=(f"127.0.0.1:{port}",), security=INSECURE)
     rx = MasterSample()
+    s.ready()
     try:
         old = ZenohMasterEnd(cfg_m, incarnation=500)
         assert old.wait_for_peer(5)
@@ -224,3 +227,17 @@ def test_insecure_mode_warns_and_config_errors_name_the_setting():
     with pytest.raises(ValueError, match="role"):
         open_zenoh_end("observer", ZenohLinkConfig(session="w", listen=("127.0.0.1:1",), security=INSECURE))
     assert issubclass(LinkConfigError, ValueError)
+
+
+@pytest.mark.filterwarnings("ignore::exoframe.link.security.InsecureLinkWarning")
+def test_peer_counts_as_ready_only_once_it_declares_itself_ready():
+    port = free_loopback_port()
+    s = ZenohSlaveEnd(ZenohLinkConfig(session="rdy", listen=(f"127.0.0.1:{port}",), security=INSECURE))
+    m = ZenohMasterEnd(ZenohLinkConfig(session="rdy", connect=(f"127.0.0.1:{port}",), security=INSECURE))
+    try:
+        assert not m.wait_for_peer(0.5)  # connected, but the slave station is still "loading"
+        s.ready()
+        assert m.wait_for_peer(5.0) and s.wait_for_peer(5.0)
+    finally:
+        m.close()
+        s.close()
