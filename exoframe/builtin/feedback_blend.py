@@ -40,10 +40,11 @@ class ForceBlend(FeedbackStrategy):
             out.dq_d_rad_s[:] = inp.dq_d0_rad_s
             out.tau_ff_nm.fill(0.0)
             return
-        a = self.alpha.update(inp.f_ref_n)
+        f = inp.f_ref_n.tolist()
+        a = self.alpha.update(f)
         out.alpha = a
         off = self.offset
-        off.update(inp, 1.0 - a)  # eq. (15): q_d = q_d0 + (1 - alpha) dq_ff
+        off.update(inp, 1.0 - a, f)  # eq. (15): q_d = q_d0 + (1 - alpha) dq_ff
         np.add(inp.q_d0_rad, off.dq_ff_rad, out=out.q_d_rad)
         np.add(inp.dq_d0_rad_s, off.ddq_ff_rad_s, out=out.dq_d_rad_s)
         if self.config.include_force_reflection:

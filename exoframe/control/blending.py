@@ -40,9 +40,9 @@ class ForceTriggeredAlpha:
         self.high_force = False
         self.switches = 0
 
-    def update(self, f_ref_n: np.ndarray) -> float:
-        """The weight alpha for this tick's force reference ``f_ref_n`` (3,), N."""
-        f0, f1, f2 = f_ref_n.tolist()
+    def update(self, f_ref_n) -> float:
+        """The weight alpha for this tick's force reference ``f_ref_n`` (3,), N (array or 3 floats)."""
+        f0, f1, f2 = f_ref_n.tolist() if isinstance(f_ref_n, np.ndarray) else f_ref_n
         f = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
         if self.high_force:
             high = not f < self.f_safe_n - self.hysteresis_n

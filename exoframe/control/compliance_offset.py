@@ -43,8 +43,10 @@ class ComplianceOffset:
         self.joint_pair.fill(0.0)
         self._latched = False
 
-    def update(self, inp: FeedbackInput, scale: float = 1.0) -> None:
-        """One tick of eq. (10)-(13) from ``inp``; the joint offsets are multiplied by ``scale``."""
+    def update(self, inp: FeedbackInput, scale: float = 1.0, f_ref=None) -> None:
+        """One tick of eq. (10)-(13) from ``inp``; the joint offsets are multiplied by ``scale``.
+
+        ``f_ref``: F_ref as three floats when the caller already has them (else read from ``inp``)."""
         p = inp.p_act_m.tolist()
         if self.latch_origin:
             if not self._latched:
@@ -53,7 +55,7 @@ class ComplianceOffset:
             p_0, dp_0 = self.p_0, _ZERO3
         else:
             p_0, dp_0 = inp.p_0_m.tolist(), inp.dp_0_m_s.tolist()
-        self.e_f = e = self.desired_force.error3(inp.f_ref_n.tolist(), p, inp.dp_act_m_s.tolist(), p_0, dp_0)
+        self.e_f = e = self.desired_force.error3(f_ref if f_ref is not None else inp.f_ref_n.tolist(), p, inp.dp_act_m_s.tolist(), p_0, dp_0)
         vc = self.compliance
         vc.step3(e[0], e[1], e[2])
         x = vc.x

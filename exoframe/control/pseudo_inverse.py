@@ -72,10 +72,29 @@ class DampedPseudoInverse:
         return np.array([[i00, i01, i02], [i01, i11, i12], [i02, i12, i22]])
 
     def update(self, jac_p: np.ndarray) -> None:
-        """Factor (J J^T + lambda^2 I)^-1 for this tick's Jacobian ``jac_p`` (3, n), m/rad."""
+        """Factor (J J^T + lambda^2 I)^-1 for this tick's Jacobian ``jac_p`` (3, n), m/rad.
+
+        ``sigma_min`` is exact whenever damping is active; when a cheap bound already proves
+        sigma_min >= eps (no damping) it holds that lower bound instead.
+        """
         self._jac[:, :] = jac_p
         np.dot(self._jac, self._jac_t, out=self.jjt)
         (m00, m01, m02), (_, m11, m12), (_, _, m22) = self.jjt.tolist()
+        eps2 = self.sigma_eps * self.sigma_eps
+        # lambda_min >= det / (lambda_mid lambda_max) >= 4 det / trace^2: skips the eigenvalue when safe
+        c00 = m11 * m22 - m12 * m12
+        c01 = m02 * m12 - m01 * m22
+        c02 = m01 * m12 - m02 * m11
+        det = m00 * c00 + m01 * c01 + m02 * c02
+        tr = m00 + m11 + m22
+        bound = 4.0 * det / (tr * tr) if tr > 0.0 else 0.0
+        if bound >= eps2:
+            self.sigma_min = math.sqrt(bound)
+            self.damping_sq = 0.0
+            s = 1.0 / det
+            self._inv = (c00 * s, c01 * s, c02 * s, (m00 * m22 - m02 * m02) * s, (m01 * m02 - m00 * m12) * s,
+                         (m00 * m11 - m01 * m01) * s)
+            return
         lam_min = _smallest_eig(m00, m01, m02, m11, m12, m22)
         self.sigma_min = sigma = math.sqrt(lam_min) if lam_min > 0.0 else 0.0
         ratio = sigma / self.sigma_eps
