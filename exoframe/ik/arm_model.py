@@ -7,6 +7,17 @@ from dataclasses import dataclass
 import numpy as np
 
 
+def locked_joints_of(slave) -> dict[str, float]:
+    """Positions of the slave's non-controlled movable URDF joints (e.g. fingers), by name.
+
+    Read from ``slave.locked_joints`` (a dict) when the slave has it, else from ``slave.spec.locked``.
+    """
+    locked = getattr(slave, "locked_joints", None)
+    if locked is None:
+        locked = getattr(getattr(slave, "spec", None), "locked", ()) or ()
+    return dict(locked)
+
+
 @dataclass
 class ArmModel:
     """A reduced pinocchio model whose configuration is exactly the slave's joint vector.
@@ -86,7 +97,7 @@ class ArmModel:
     @classmethod
     def from_slave(cls, slave) -> "ArmModel":
         """The model of a started or constructed :class:`~exoframe.kinds.slave.SlaveRobot`'s chain."""
-        locked = dict(getattr(getattr(slave, "spec", None), "locked", ()) or ())
+        locked = locked_joints_of(slave)
         return cls.from_urdf(slave.urdf_path, list(slave.joint_names), slave.ee_frame,
                              getattr(slave, "base_frame", ""), slave.q_min_rad, slave.q_max_rad, locked)
 

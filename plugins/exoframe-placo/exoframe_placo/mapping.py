@@ -16,6 +16,7 @@ import numpy as np
 from pydantic import Field
 
 from exoframe.builtin.scaled_pose import ScaledPoseMapping
+from exoframe.ik.arm_model import locked_joints_of
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.mapping import MappingContext, MappingResult
 
@@ -55,7 +56,7 @@ class PlacoIKMapping(ScaledPoseMapping):
             raise ValueError(f"placo-ik: joints {missing} not in {slave.urdf_path}; it has {all_joints}")
         solver = placo.KinematicsSolver(robot)
         solver.mask_fbase(True)  # the slave's base is fixed
-        locked = dict(getattr(getattr(slave, "spec", None), "locked", ()) or ())
+        locked = locked_joints_of(slave)
         for j in all_joints:
             if j not in names:
                 robot.set_joint(j, float(locked.get(j, 0.0)))
