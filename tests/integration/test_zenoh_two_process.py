@@ -30,7 +30,7 @@ REPO = Path(__file__).resolve().parents[2]
 SAMPLE_TIMEOUT_S = 0.05
 REPORT_TIMEOUT_S = 0.1
 #: stated margin: networked slave tracking RMS may exceed the in-process (sim clock) run's by this much
-TRACKING_MARGIN_M = 0.015
+TRACKING_MARGIN_M = 0.010
 
 
 @pytest.fixture(scope="module")
@@ -233,3 +233,40 @@ def test_killed_slave_leaves_the_master_in_gravity_compensation_without_feedback
         errs.append(np.abs(tau[i] - expect).max())
     assert np.median(errs) < 0.3, errs  # N m; finite-difference dq on a jittery real clock is the slack
     assert np.abs(exo.gravity_nm).max() > 1.0  # gravity is not trivially zero in this pose
+
+
+def test_restarted_master_is_accepted_and_the_slave_re_latches_without_a_jump(profile, tmp_path):
+    port = free_loopback_port()
+    slave = station("slave", profile, port, tmp_path / "slave", 6.0, "net4")
+    first = station("master", profile, port, tmp_path / "m1", 30.0, "net4")
+    z = observer(port)
+    second = None
+    try:
+        wait_teleoperating(z, "net4", 0.5)
+        first.send_signal(signal.SIGKILL)
+        first.wait(10)
+        second = station("master", profile, port, tmp_path / "m2", 1.5, "net4")  # a new run of the master
+        wait_teleoperating(z, "net4", 0.5)
+        rc_2, out_2 = finish(second)
+        rc_s, out_s = finish(slave)
+    finally:
+        z.close()
+        for p in (first, second, slave):
+            if p is not None and p.poll() is None:
+                p.kill()
+    assert rc_2 == 0 and rc_s == 0, (out_2, out_s)
+    sl = load(tmp_path / "slave")["link"]
+    assert sl["peer_restarts"] == 1 and sl["lost"] == 0 and sl["old_session"] == 0
+    tr = trace(tmp_path / "slave")
+    t, eng = tr["t_s"], tr["engaged"]
+    on = eng > 0.5
+    rises = np.flatnonzero(on[1:] & ~on[:-1]) + 1  # ticks where the slave (re-)latched
+    assert len(rises) >= 1 and t[rises[-1]] > t[np.flatnonzero(on)[0]] + 0.3, "never re-engaged after the restart"
+    q = np.stack([tr[k] for k in tr if k.startswith("q_r_")], axis=1)
+    dt = np.diff(t)[:, None]
+    # no jump anywhere, in particular at the re-latch: joint speed stays within the 120 deg/s slave limit
+    assert (np.abs(np.diff(q, axis=0)) / dt).max() <= np.radians(120.0) * 1.05
+    r = rises[-1]
+    target = np.stack([tr["target_x"], tr["target_y"], tr["target_z"]], axis=1)
+    ee = np.stack([tr["ee_r_x"], tr["ee_r_y"], tr["ee_r_z"]], axis=1)
+    assert np.linalg.norm(target[r] - ee[r]) < 0.01  # the new reference starts where the robot is (m)
