@@ -228,13 +228,25 @@ def add_parser(experiment_subparsers) -> None:
     p.add_argument("--out", default=None, help="directory for ablation.json and ablation.png "
                                                "(default runs/ablation without --json; none with --json)")
     p.add_argument("--duration", type=float, default=None, help="simulated time, s (default 4)")
+    p.add_argument("--operator-stiffness", type=float, default=None,
+                   help="operator hand stiffness K_op, N/m (default 400; damping scales with sqrt(K_op))")
     p.set_defaults(func=_cli)
 
 
 def _cli(args) -> int:
-    params = AblationParams() if args.duration is None else AblationParams(duration_s=args.duration)
-    if not params.duration_s > 0:
-        raise SystemExit(f"--duration must be > 0 s, got {params.duration_s}")
+    changes = {}
+    if args.duration is not None:
+        if not args.duration > 0:
+            raise SystemExit(f"--duration must be > 0 s, got {args.duration}")
+        changes["duration_s"] = args.duration
+    if args.operator_stiffness is not None:
+        if not args.operator_stiffness > 0:
+            raise SystemExit(f"--operator-stiffness must be > 0 N/m, got {args.operator_stiffness}")
+        base = AblationParams()
+        changes["operator_stiffness_n_per_m"] = args.operator_stiffness
+        changes["operator_damping_n_s_per_m"] = base.operator_damping_n_s_per_m * math.sqrt(
+            args.operator_stiffness / base.operator_stiffness_n_per_m)
+    params = AblationParams(**changes)
     result, series = run_ablation(params)
     out = Path(args.out) if args.out else (None if args.json else Path("runs/ablation"))
     if out is not None:

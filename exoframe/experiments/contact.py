@@ -54,28 +54,42 @@ def run_one(profile, feedback: str, duration_s: float, rate_hz: float, scene: di
 
     session.run(before_tick=before_tick)
     summary = session.write_outputs(out_dir) if out_dir else session.summary()
-    rows = session.recorder.rows()
-    idx = session.recorder.index
+    m = contact_metrics(session.recorder.rows(), session.recorder.index, intended, wall_x_m, free_margin_m)
+    m["faults"] = len(summary.get("faults", []))
+    return m
+
+
+def contact_metrics(rows: np.ndarray, index: dict, intended: np.ndarray | None = None,
+                    wall_x_m: float | None = None, free_margin_m: float = 0.005) -> dict:
+    """Contact and free-space numbers from a session's recorded rows (``Recorder.rows()`` / ``.index``).
+
+    Contact: |F_ext| > 0.5 N. Free space: engaged, not in contact and, when ``wall_x_m`` is given, the slave
+    target at least ``free_margin_m`` in front of the wall. ``intended`` (n, 3): the operator's intended hand
+    points (exo base frame), when known, for the master-side error; the slave-side error (end-effector vs
+    the scaled master target) needs only the rows. A session's summary can call this as it is.
+    """
     k = rows.shape[0]
-    f = np.nan_to_num(np.linalg.norm(rows[:, idx["f_x"]: idx["f_x"] + 3], axis=1))
+    f = np.nan_to_num(np.linalg.norm(rows[:, index["f_x"]: index["f_x"] + 3], axis=1))
     contact = f > 0.5
-    target_x = rows[:, idx["target_x"]]
-    free = (~contact) & (target_x < wall_x_m - free_margin_m) & (rows[:, idx["engaged"]] > 0.5)
-    hand = rows[:, idx["ee_h_x"]: idx["ee_h_x"] + 3]
-    err_h = np.linalg.norm(intended[:k] - hand, axis=1)
-    err_r = np.linalg.norm(rows[:, idx["ee_r_x"]: idx["ee_r_x"] + 3] - rows[:, idx["target_x"]: idx["target_x"] + 3],
-                           axis=1)
-    ok = free & np.isfinite(err_h)
-    return {
-        "peak_force_n": float(f.max()),
+    free = (~contact) & (rows[:, index["engaged"]] > 0.5)
+    if wall_x_m is not None:
+        free &= rows[:, index["target_x"]] < wall_x_m - free_margin_m
+    target = rows[:, index["target_x"]: index["target_x"] + 3]
+    err_r = np.linalg.norm(rows[:, index["ee_r_x"]: index["ee_r_x"] + 3] - target, axis=1)
+    out = {
+        "peak_force_n": float(f.max()) if k else 0.0,
         "rms_force_n": float(np.sqrt(np.mean(f[contact] ** 2))) if contact.any() else 0.0,
-        "free_rms_error_m": float(np.sqrt(np.mean(err_h[ok] ** 2))) if ok.any() else None,
+        "free_rms_error_m": None,
         "free_slave_rms_m": float(np.sqrt(np.mean(err_r[free] ** 2))) if free.any() else None,
         "contact_ticks": int(contact.sum()),
         "free_ticks": int(free.sum()),
-        "faults": len(summary.get("faults", [])),
-        "alpha_min": float(rows[:, idx["alpha"]].min()),
+        "alpha_min": float(rows[:, index["alpha"]].min()) if k else 1.0,
     }
+    if intended is not None:
+        err_h = np.linalg.norm(intended[:k] - rows[:, index["ee_h_x"]: index["ee_h_x"] + 3], axis=1)
+        ok = free & np.isfinite(err_h)
+        out["free_rms_error_m"] = float(np.sqrt(np.mean(err_h[ok] ** 2))) if ok.any() else None
+    return out
 
 
 def run_contact(profile, duration_s: float = 6.0, rate_hz: float = 500.0, out_dir: Path | None = None,
