@@ -96,7 +96,7 @@ class SlaveMotionFilter:
     def __init__(self, n_dof, q_min, q_max, dq_max, ddq_max, dddq_max, dt_s, *, kinematics=None, slave=None,
                  config=None, ee_speed_max_m_s=None, workspace_min_m=None, workspace_max_m=None,
                  barrier_gain_per_s=None, backend=None, tracking_gain_per_s: float = 10.0,
-                 ff_filter_hz: float = 10.0, ee_speed_margin: float = 0.95,
+                 ff_filter_hz: float = 10.0, ee_speed_margin: float = 0.9,
                  momentum_gain: float = 3.0) -> None:
         import ruckig
 
@@ -187,6 +187,10 @@ class SlaveMotionFilter:
         self._c_now = self._c_qp
         self.momentum_gain = float(momentum_gain)
         self._inv_2j = 0.5 / self.dddq_max
+        self._inv_j = 1.0 / self.dddq_max
+        self._Jp = np.zeros((3, n))
+        self._J_prev = np.zeros((3, n))
+        self._J_prev_ok = False
         self._bu_n, self._bl_n = self._bu[:n], self._bl[:n]
         self._bu[n:n + 13] = self._c_qp
         self._bl[n:n + 13] = -self._c_qp
@@ -223,6 +227,7 @@ class SlaveMotionFilter:
         inp.current_acceleration = [0.0] * self.n
         if self.cartesian:
             self.kin(self.q_cmd, self._J, self.ee_pos_m)
+        self._J_prev_ok = False
         self.ee_speed_m_s = 0.0
 
     # ------------------------------------------------------------------------------------------------
@@ -278,16 +283,29 @@ class SlaveMotionFilter:
             J, p = self._J, self.ee_pos_m
             self.kin(q, J, p)
             A = self._A
-            np.dot(SPEED_DIRECTIONS, J, out=A[:13])
             # momentum correction: v_pred = dq + ddq|ddq|/(2j) is where each joint's velocity goes if its
             # acceleration is ramped to zero as fast as the jerk allows. If that carries the end-effector
             # past the bound, the bound is pulled in by the excess, so Ruckig starts unwinding early.
+            # The Jacobian is extrapolated over the unwinding time T = max |ddq|/j from its change over the
+            # last tick (the same joint speed moves the hand faster as the arm stretches).
             t1 = self._t1
             np.abs(self.ddq_cmd, out=t1)
+            t_unwind = float(np.max(t1 * self._inv_j)) + self.dt_s
             t1 *= self.ddq_cmd
             t1 *= self._inv_2j
             t1 += self.dq_cmd
-            np.dot(J, t1, out=self._jv)
+            Jp = self._Jp
+            if self._J_prev_ok:
+                np.subtract(J, self._J_prev, out=Jp)
+                Jp *= t_unwind / self.dt_s
+                Jp += J
+            else:
+                Jp[:] = J
+            self._J_prev[:] = J
+            self._J_prev_ok = True
+            np.dot(Jp, t1, out=self._jv)
+            # the speed rows use the extrapolated Jacobian: Ruckig lands on v* about T from now
+            np.dot(SPEED_DIRECTIONS, Jp, out=A[:13])
             s_pred = math.sqrt(float(np.dot(self._jv, self._jv)))
             c = self._c_qp
             if s_pred > c:
@@ -296,6 +314,17 @@ class SlaveMotionFilter:
             self._c_now = c
             self._bu[n:n + 13] = c
             self._bl[n:n + 13] = -c
+            # scale the request uniformly to the Cartesian bound first: it keeps the direction of the
+            # operator's motion, and stops the QP from buying a slow hand with large opposing null-space joint
+            # velocities, whose cancellation breaks while Ruckig moves each joint at its own pace
+            jv = self._jv
+            np.dot(J, f, out=jv)
+            s_req = float(np.dot(jv, jv))
+            np.dot(Jp, f, out=jv)
+            s2 = float(np.dot(jv, jv))
+            s_req = math.sqrt(s_req if s_req > s2 else s2)
+            if s_req > c:
+                f *= c / s_req
             if self.has_box:
                 A[13:16] = J
                 g = self.barrier_gain
@@ -324,6 +353,9 @@ class SlaveMotionFilter:
             if self.cartesian:
                 np.dot(self._J, v, out=self._jv)
                 sp = math.sqrt(float(np.dot(self._jv, self._jv)))
+                np.dot(self._Jp, v, out=self._jv)
+                sp2 = math.sqrt(float(np.dot(self._jv, self._jv)))
+                sp = sp if sp > sp2 else sp2
                 c = self._c_now
                 if sp > c:
                     v *= c / sp
