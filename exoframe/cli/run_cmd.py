@@ -78,6 +78,8 @@ def run(args) -> int:
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     pm.hook.exoframe_session_start(info={"profile": profile.name, "plugins": session.plugin_names,
                                          "rate_hz": args.rate, "clock": args.clock, "out": str(out)})
+    print(f"running {profile.name}: {session.plugin_names['master']} -> {session.plugin_names['slave']}, "
+          f"{args.duration:g} s at {args.rate:g} Hz ({args.clock} clock); Ctrl-C stops safely", flush=True)
     bar = ProgressBar(f"run {profile.name}", force=False) if not args.quiet else None
     try:
         wants = bool(pm.hook.exoframe_telemetry.get_hookimpls())

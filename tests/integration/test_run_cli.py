@@ -74,12 +74,14 @@ def test_ctrl_c_stops_cleanly_and_flushes(tmp_path):
     proc = subprocess.Popen([str(exe), "run", "--profile", str(ROOT / "profiles/demo.toml"), "--duration", "30",
                              "--clock", "real", "--out", str(out), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)  # start-up (imports, pybullet) then ~1-2 s of real-time ticks
+    first = proc.stdout.readline()  # printed once the session is built and the handlers are installed
+    assert first.startswith("running demo"), first
+    time.sleep(1.0)  # ~1 s of real-time ticks
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr
     s = json.loads((out / "summary.json").read_text())
-    assert 0 < s["ticks"] < 15000
+    assert 0 < s["ticks"] < 15000  # stopped well before 30 s
     assert s["stopped_early"] == "sigint"
     assert s["estop"] == {"active": True, "source": "sigint"}
     rows = np.loadtxt(out / "trace.csv", delimiter=",", skiprows=1)
