@@ -60,7 +60,6 @@ class DampedPseudoInverse:
         self.sigma_min = 0.0
         self._inv = (0.0,) * 6  # upper triangle of (J J^T + lambda^2 I)^-1
         self._jac = np.zeros((3, n))
-        self._jac_t = self._jac.T  # a view made once
         self._rows = np.zeros((2, 3))
         self._rows_flat = self._rows.reshape(6)
         self._row = np.zeros(3)
@@ -74,11 +73,13 @@ class DampedPseudoInverse:
     def update(self, jac_p: np.ndarray) -> None:
         """Factor (J J^T + lambda^2 I)^-1 for this tick's Jacobian ``jac_p`` (3, n), m/rad.
 
+        ``jac_p`` is referenced, not copied: do not change it before the tick's :meth:`apply` calls.
+
         ``sigma_min`` is exact whenever damping is active; when a cheap bound already proves
         sigma_min >= eps (no damping) it holds that lower bound instead.
         """
-        self._jac[:, :] = jac_p
-        np.dot(self._jac, self._jac_t, out=self.jjt)
+        self._jac = jac_p  # kept by reference for apply(): the caller's array for this tick
+        np.dot(jac_p, jac_p.T, out=self.jjt)
         (m00, m01, m02), (_, m11, m12), (_, _, m22) = self.jjt.tolist()
         eps2 = self.sigma_eps * self.sigma_eps
         # lambda_min >= det / (lambda_mid lambda_max) >= 4 det / trace^2: skips the eigenvalue when safe
