@@ -1,0 +1,1 @@
+"""The paper's experiments as commands: full-length runs by default, short versions in the tests."""
