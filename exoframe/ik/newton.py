@@ -72,6 +72,8 @@ class DampedNewtonIK:
         self._base_p = arm.base_pose.translation.copy()
         self._local = pin.LOCAL
         self._Mt = pin.SE3.Identity()
+        #: weighted step only when the cost (m + rot_weight * rad) exceeds this
+        self.weight_above = 0.01
         #: results of the last solve
         self.reached = False
         self.residual_m = 0.0
@@ -126,16 +128,20 @@ class DampedNewtonIK:
             it += 1
             # local-frame Jacobian; log6's own Jacobian is ~identity near the solution (quasi-Newton)
             J = pin.getFrameJacobian(model, data, fid, self._local)
-            if orient:
-                np.multiply(J, self._w_col, out=Jw)
-                e *= w
-            else:
+            if not orient:
                 Jw[:] = J[:3]
+                J = Jw
                 e = t  # position only: the local-frame position error, a fresh copy from pinocchio
-            np.dot(Jw, Jw.T, out=A)
+            elif cost > self.weight_above:
+                # far from the target the row weights decide the position/orientation compromise; close to
+                # it (the warm-started tracking case) both errors vanish together, so skip the weighting
+                np.multiply(J, self._w_col, out=Jw)
+                J = Jw
+                e *= w
+            np.dot(J, J.T, out=A)
             A += eye
             llt.compute(A)
-            np.dot(Jw.T, llt.solve(e), out=dq)
+            np.dot(J.T, llt.solve(e), out=dq)
             step = math.sqrt(dq.dot(dq))
             if not step < math.inf:  # NaN or inf: stop with the best iterate
                 break

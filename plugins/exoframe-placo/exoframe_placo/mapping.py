@@ -80,6 +80,11 @@ class PlacoIKMapping(ScaledPoseMapping):
         self._robot, self._solver = robot, solver
         self._names = names
         self._q_idx = np.array([robot.get_joint_offset(j) for j in names], dtype=np.intp)
+        # the arm's joints are usually contiguous in placo's q: a slice is cheaper than a gather
+        i0 = int(self._q_idx[0])
+        contiguous = bool((self._q_idx == np.arange(i0, i0 + len(names))).all())
+        self._q_slice = slice(i0, i0 + len(names)) if contiguous else None
+        self._ee = slave.ee_frame
         self._T = np.eye(4)
         self._tol_m, self._tol_rad = config.tol_m, config.tol_rad
         return None
@@ -116,17 +121,21 @@ class PlacoIKMapping(ScaledPoseMapping):
                 robot.set_joint(j, float(q))
             robot.update_kinematics()
             out.q_rad[:] = self._q_prev
+        elif self._q_slice is not None:
+            out.q_rad[:] = q_full[self._q_slice]
         else:
             np.take(q_full, self._q_idx, out=out.q_rad)
         np.subtract(out.q_rad, self._q_prev, out=out.dq_rad_s)
         out.dq_rad_s *= self._inv_dt
         self._q_prev[:] = out.q_rad
-        # residual from placo's own FK of the new state against the target
-        T_ee = robot.get_T_world_frame(self.context.slave.ee_frame)
-        e = T_ee[:3, 3] - T[:3, 3]
+        # residual from placo's own FK of the new state against the target: position error and the
+        # rotation angle from trace(R_ee^T R*) = sum(R_ee * R*)
+        T_ee = robot.get_T_world_frame(self._ee)
+        d = T_ee - T
+        e = d[:3, 3]
         err_m = math.sqrt(e.dot(e))
-        c = (np.trace(T_ee[:3, :3].T @ T[:3, :3]) - 1.0) * 0.5
-        err_rad = math.acos(max(-1.0, min(1.0, c)))
+        c = (float(np.vdot(T_ee[:3, :3], T[:3, :3])) - 1.0) * 0.5
+        err_rad = math.acos(1.0 if c > 1.0 else (-1.0 if c < -1.0 else c))
         out.target_pos_m[:] = p_t
         out.target_quat_xyzw[:] = Q_t.coeffs()
         out.reached = err_m <= self._tol_m and err_rad <= self._tol_rad

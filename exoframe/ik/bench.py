@@ -1,0 +1,159 @@
+"""Benchmarks of the IK and the mappings (``exoframe bench`` calls :func:`bench_mappings`).
+
+All on the pybullet Panda's URDF, along a 0.1 m, 0.5 Hz figure-eight of the end-effector at 500 Hz, each
+solve warm-started from the previous solution (the teleoperation case). Targets: Newton-Raphson IK p99
+<= 60 us warm-started; placo mapping per tick p99 <= 30 us.
+"""
+
+from __future__ import annotations
+
+import gc
+import time
+
+import numpy as np
+
+
+def _stats(ns: list[int] | np.ndarray) -> dict:
+    us = np.asarray(ns, dtype=float) * 1e-3
+    return {"p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99)),
+            "max_us": float(us.max()), "n": int(us.size)}
+
+
+def _panda():
+    from exoframe.kinds.slave import SlaveContext
+    from exoframe_pybullet.slave import PybulletSlave
+
+    return PybulletSlave(PybulletSlave.Config(robot="panda"), SlaveContext(dt_s=0.002))
+
+
+def _hand_path(n: int, dt: float = 0.002) -> np.ndarray:
+    """(n, 3) figure-eight displacements of the hand, m (0.1 m wide, 0.5 Hz, in the y-z plane)."""
+    t = np.arange(n) * dt
+    w = np.pi  # 0.5 Hz
+    return np.c_[np.zeros(n), 0.05 * np.sin(w * t), 0.025 * np.sin(2 * w * t)]
+
+
+def bench_newton_ik(n: int = 5000) -> dict:
+    """Warm-started damped Newton-Raphson IK alone (one solve per 500 Hz tick)."""
+    from exoframe.ik.arm_model import ArmModel
+    from exoframe.ik.newton import DampedNewtonIK
+
+    slave = _panda()
+    arm = ArmModel.from_slave(slave)
+    ik = DampedNewtonIK(arm, max_iter=10)
+    q = slave.q_start_rad.copy()
+    p0, R0 = arm.fk(q)
+    path = p0 + _hand_path(n)
+    clock = time.perf_counter_ns
+    ts = np.empty(n, dtype=np.int64)
+    iters = np.empty(n, dtype=np.int64)
+    reached = 0
+    gc.disable()
+    try:
+        for i in range(n):
+            t0 = clock()
+            reached += ik.solve(path[i], R0, q, q)
+            ts[i] = clock() - t0
+            iters[i] = ik.iterations
+    finally:
+        gc.enable()
+    out = _stats(ts)
+    out["reached_fraction"] = reached / n
+    out["mean_iterations"] = float(iters.mean())
+    return out
+
+
+def bench_one_mapping(name: str, n: int = 5000) -> dict:
+    """Per-tick ``map()`` time of the installed mapping ``name`` on the Panda (an ideal slave follows)."""
+    from exoframe import registry
+    from exoframe.kinds.mapping import MappingContext, MappingResult
+    from exoframe.kinds.slave import SlaveState
+    from exoframe.messages import MasterSample
+
+    slave = _panda()
+    cls = registry.load_plugin("mappings", name)
+    mapping = cls(registry.make_config("mappings", cls, {}), MappingContext(slave=slave, scale=1.0, dt_s=0.002))
+    st = SlaveState(slave.n_dof)
+    st.q_rad[:] = slave.q_start_rad
+    smp = MasterSample()
+    smp.ee_pos_m[:] = [0.3, 0.0, 0.4]
+    path = smp.ee_pos_m.copy() + _hand_path(n)
+    q_path = np.outer(np.sin(np.arange(n) * 0.002 * np.pi), np.full(7, 0.2))  # for joint-space mappings
+    mapping.reset(smp, st)
+    res = MappingResult(slave.n_dof)
+    clock = time.perf_counter_ns
+    ts = np.empty(n, dtype=np.int64)
+    reached = 0
+    gc.disable()
+    try:
+        for i in range(n):
+            smp.ee_pos_m[:] = path[i]
+            smp.q_rad[:] = q_path[i]
+            t0 = clock()
+            mapping.map(smp, st, res)
+            ts[i] = clock() - t0
+            st.q_rad[:] = res.q_rad
+            reached += res.reached
+    finally:
+        gc.enable()
+    out = _stats(ts)
+    out["reached_fraction"] = reached / n
+    return out
+
+
+def bench_pybullet_ik(n: int = 2000) -> dict:
+    """pybullet's calculateInverseKinematics on the same warm-started target stream, for comparison."""
+    import pybullet as p
+
+    from exoframe.experiments.figure8 import PybulletIKReference
+    from exoframe.ik.arm_model import ArmModel
+
+    slave = _panda()
+    arm = ArmModel.from_slave(slave)
+    p0, R0 = arm.fk(slave.q_start_rad)
+    quat = p.getQuaternionFromMatrix(R0.flatten().tolist()) if hasattr(p, "getQuaternionFromMatrix") else None
+    if quat is None:
+        import pinocchio as pin
+
+        quat = pin.Quaternion(R0).coeffs().tolist()
+    ref = PybulletIKReference(slave.urdf_path, slave.joint_names, slave.ee_frame, slave.q_min_rad,
+                              slave.q_max_rad, slave.q_start_rad)
+    path = p0 + _hand_path(n)
+    us, err = [], []
+    try:
+        for i in range(n):
+            a, e_p, _ = ref.solve(path[i], quat)
+            us.append(a)
+            err.append(e_p)
+    finally:
+        ref.close()
+    out = _stats(np.asarray(us) * 1e3)
+    out["pos_err_max_m"] = float(np.max(err))
+    return out
+
+
+def bench_mappings(n: int = 5000) -> dict:
+    """Newton IK alone, every installed Cartesian mapping's ``map()``, and pybullet's IK, per 500 Hz tick.
+
+    Returns ``{"p50_us", "p99_us"}`` of the scaled-pose mapping at top level, plus ``newton_ik``,
+    ``mappings`` (one entry per installed mapping) and ``pybullet_ik`` with p50_us / p99_us / max_us / n.
+    """
+    from exoframe import registry
+
+    n = max(int(n), 200)
+    out: dict = {"newton_ik": bench_newton_ik(n), "mappings": {}}
+    for info in registry.list_plugins("mappings"):
+        try:
+            out["mappings"][info.name] = bench_one_mapping(info.name, n)
+        except Exception as err:  # noqa: BLE001 - one broken mapping is reported, not fatal
+            out["mappings"][info.name] = {"error": f"{type(err).__name__}: {err}"}
+    try:
+        out["pybullet_ik"] = bench_pybullet_ik(min(n, 2000))
+        ours = out["newton_ik"]["p50_us"]
+        out["pybullet_over_newton_p50"] = out["pybullet_ik"]["p50_us"] / ours if ours > 0 else None
+    except Exception as err:  # noqa: BLE001
+        out["pybullet_ik"] = {"error": f"{type(err).__name__}: {err}"}
+    sp = out["mappings"].get("scaled-pose", {})
+    out["p50_us"] = sp.get("p50_us")
+    out["p99_us"] = sp.get("p99_us")
+    return out
