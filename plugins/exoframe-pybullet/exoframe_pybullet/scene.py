@@ -60,10 +60,26 @@ class Box(_Strict):
 Obstacle = Annotated[Union[Wall, Table, Box], Field(discriminator="kind")]
 
 
-class SceneConfig(_Strict):
-    """The profile's ``[scene]`` table for the pybullet slave."""
+#: named scenes (``exoframe run --scene wall``), positions for the Panda in its ready pose (end-effector at
+#: about x = 0.31 m, z = 0.49 m): each obstacle is within reach of the figure-eight so the robot touches it
+PRESETS: dict[str, list[dict]] = {
+    "wall": [{"kind": "wall", "axis": "x", "surface_m": 0.37}],
+    "table": [{"kind": "table", "top_m": 0.45, "center_xy_m": [0.45, 0.0], "half_size_xy_m": [0.3, 0.4]}],
+    "box": [{"kind": "box", "center_m": [0.31, 0.085, 0.45], "half_extents_m": [0.04, 0.03, 0.04]}],
+}
 
+
+class SceneConfig(_Strict):
+    """The profile's ``[scene]`` table for the pybullet slave: a ``preset`` name and/or ``obstacles``."""
+
+    preset: Literal["wall", "table", "box"] | None = Field(default=None, description="a named scene, added "
+                                                            "before the listed obstacles")
     obstacles: list[Obstacle] = Field(default_factory=list, description="rigid static obstacles")
+
+    def all_obstacles(self) -> list:
+        """The preset's obstacles (validated) followed by the listed ones."""
+        pre = SceneConfig.model_validate({"obstacles": PRESETS[self.preset]}).obstacles if self.preset else []
+        return list(pre) + list(self.obstacles)
 
 
 class SceneError(ValueError):
@@ -87,7 +103,7 @@ def parse_scene(scene: object) -> SceneConfig:
             msg = "unknown field (not allowed here)" if e["type"] == "extra_forbidden" else e["msg"]
             lines.append(f"scene.{loc}: {msg}")
         raise SceneError("invalid [scene] table:\n" + "\n".join(lines)
-                         + "\nallowed obstacle kinds: wall, table, box") from None
+                         + f"\nallowed obstacle kinds: wall, table, box; presets: {', '.join(PRESETS)}") from None
 
 
 def box_geometry(ob: Wall | Table | Box) -> tuple[list[float], list[float], list[float]]:

@@ -162,7 +162,7 @@ class PybulletSlave(SlaveRobot):
             p.setJointMotorControlArray(b, self._joint_idx, p.VELOCITY_CONTROL,
                                         forces=[0.0] * len(self._joint_idx), physicsClientId=c)
         self._world_T_base_inv = self._base_inverse()
-        for ob in self.scene.obstacles:
+        for ob in self.scene.all_obstacles():
             centre, half, rpy = box_geometry(ob)
             col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
             vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.6, 0.6, 0.7, 1.0],

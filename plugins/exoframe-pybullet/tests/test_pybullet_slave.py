@@ -194,3 +194,62 @@ def test_no_contact_no_wrench():
         assert np.all(st.wrench_n == 0.0)
     finally:
         s.close()
+
+
+def test_presets_expand_and_unknown_preset_lists_them():
+    from exoframe_pybullet.scene import PRESETS
+
+    cfg = parse_scene({"preset": "wall", "obstacles": [{"kind": "table", "top_m": 0.1}]})
+    kinds = [o.kind for o in cfg.all_obstacles()]
+    assert kinds == ["wall", "table"]
+    with pytest.raises(SceneError, match="presets: " + ", ".join(PRESETS)):
+        parse_scene({"preset": "floor"})
+
+
+@pytest.mark.parametrize("preset", ["wall", "table", "box"])
+def test_presets_start_clear_of_the_robot(preset):
+    """The ready pose does not touch any preset obstacle: contact only comes from motion."""
+    s = make(scene={"preset": preset})
+    s.start()
+    try:
+        st = SlaveState(7)
+        for _ in range(50):
+            s.step()
+        s.read(st)
+        assert np.all(st.wrench_n == 0.0)
+        assert len(s._obstacles) == 1
+    finally:
+        s.close()
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_every_robot_draws_the_figure_eight_through_newton_ik(robot):
+    from exoframe.builtin.figure_eight import FigureEight
+    from exoframe.builtin.scaled_pose import ScaledPoseMapping
+    from exoframe.kinds.mapping import MappingContext, MappingResult
+    from exoframe.messages import MasterSample
+
+    s = make(robot)
+    s.start()
+    try:
+        st = SlaveState(s.n_dof)
+        s.read(st)
+        m = ScaledPoseMapping(ScaledPoseMapping.Config(), MappingContext(slave=s, scale=1.0, dt_s=0.002))
+        fe = FigureEight(np.zeros(3), 0.1, 0.5, "yz", 0.5)
+        smp = MasterSample()
+        pos, vel = np.zeros(3), np.zeros(3)
+        m.reset(smp, st)
+        res = MappingResult(s.n_dof)
+        err = []
+        for k in range(1000):
+            fe.sample(k * 0.002, pos, vel)
+            smp.ee_pos_m[:] = pos
+            m.map(smp, st, res)
+            s.command(res.q_rad, res.dq_rad_s)
+            s.step()
+            s.read(st)
+            err.append(np.linalg.norm(st.ee_pos_m - res.target_pos_m))
+        err = np.array(err)
+        assert np.sqrt(np.mean(err ** 2)) < 1e-3 and err.max() < 3e-3
+    finally:
+        s.close()
