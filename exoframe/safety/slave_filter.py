@@ -96,7 +96,7 @@ class SlaveMotionFilter:
     def __init__(self, n_dof, q_min, q_max, dq_max, ddq_max, dddq_max, dt_s, *, kinematics=None, slave=None,
                  config=None, ee_speed_max_m_s=None, workspace_min_m=None, workspace_max_m=None,
                  barrier_gain_per_s=None, backend=None, tracking_gain_per_s: float = 10.0,
-                 ff_filter_hz: float = 10.0, ee_speed_margin: float = 0.9,
+                 ff_filter_hz: float = 10.0, ee_speed_margin: float = 0.95,
                  momentum_gain: float = 3.0) -> None:
         import ruckig
 
@@ -189,6 +189,19 @@ class SlaveMotionFilter:
         self._inv_2j = 0.5 / self.dddq_max
         self._inv_j = 1.0 / self.dddq_max
         self._Jp = np.zeros((3, n))
+        self._G1, self._G2, self._G3 = np.zeros((13, n)), np.zeros((13, n)), np.zeros((13, n))
+        self._fz_lo, self._fz_hi = np.zeros(n), np.zeros(n)
+        self._bits = np.array([[(c >> i) & 1 for i in range(n)] for c in range(1 << n)], dtype=float)
+        self._corners = np.zeros((1 << n, n))
+        self._cv = np.zeros((1 << n, 3))
+        self._colnorm = np.zeros(n)
+        self._bw = np.zeros(n)
+        self._JpT = np.zeros((n, 3))
+        self._jdt2 = self.dddq_max * self.dt_s ** 2
+        self._freeze = False
+        self.s_box_m_s = 0.0
+        #: freeze threshold (a hair under the limit: the Jacobian extrapolation is first order)
+        self._c_lim = 0.98 * self.ee_speed_max_m_s
         self._J_prev = np.zeros((3, n))
         self._J_prev_ok = False
         self._bu_n, self._bl_n = self._bu[:n], self._bl[:n]
@@ -303,10 +316,29 @@ class SlaveMotionFilter:
                 Jp[:] = J
             self._J_prev[:] = J
             self._J_prev_ok = True
-            np.dot(Jp, t1, out=self._jv)
+            self._JpT[:] = Jp.T
             # the speed rows use the extrapolated Jacobian: Ruckig lands on v* about T from now
             np.dot(SPEED_DIRECTIONS, Jp, out=A[:13])
-            s_pred = math.sqrt(float(np.dot(self._jv, self._jv)))
+            # Each joint's velocity moves monotonically from dq to v_pred while it unwinds, but the joints do
+            # not keep step: the hand's speed is bounded by the worst corner of the box [dq, v_pred] (||J v|| is
+            # convex, so its maximum over the box is at one of the 2^n corners).
+            lo_b, hi_b = self._fz_lo, self._fz_hi
+            np.minimum(self.dq_cmd, t1, out=lo_b)
+            np.maximum(self.dq_cmd, t1, out=hi_b)
+            s_pred = self._box_speed(lo_b, hi_b)
+            # One more tick grows each joint's interval by at most 2|ddq_i| dt + j_i dt^2 (v_pred moves by
+            # a dt + a u dt/j + u^2 dt^2/(2j), |u| <= j). If the grown box could pass the limit, freeze: every
+            # joint's target is clipped into its own [dq, v_pred], so all joints unwind at once, the next box
+            # lies inside this one, and once the accelerations are zero Ruckig's phase-synchronised profiles
+            # are straight lines in velocity space again (speed <= max of the endpoints).
+            np.abs(self.ddq_cmd, out=self._t2)
+            self._t2 *= 2.0 * self.dt_s
+            self._t2 += self._jdt2
+            np.multiply(Jp, Jp, out=self._G3[:3])
+            np.sqrt(self._G3[:3].sum(axis=0), out=self._colnorm)
+            growth = float(np.dot(self._colnorm, self._t2))
+            self._freeze = s_pred + growth >= self._c_lim
+            self.s_box_m_s = s_pred
             c = self._c_qp
             if s_pred > c:
                 c = c - self.momentum_gain * (s_pred - c)
@@ -360,6 +392,31 @@ class SlaveMotionFilter:
                 if sp > c:
                     v *= c / sp
                     status |= EE_SPEED_LIMITED
+                if self._freeze:
+                    # slow down along the current velocity (a straight line, which phase-synchronised Ruckig
+                    # keeps), but never outside the unwinding box (so the next box nests in this one)
+                    np.dot(self._Jp, self.dq_cmd, out=self._jv)
+                    s_now = math.sqrt(float(np.dot(self._jv, self._jv)))
+                    beta = self._c_qp / s_now if s_now > self._c_qp else 1.0
+                    np.multiply(self.dq_cmd, beta, out=v)
+                    # With ddq parallel to dq (or zero) every joint's change is proportional, Ruckig's phase
+                    # synchronisation keeps the path on the line to beta*dq, and the speed falls monotonically.
+                    # Otherwise the box widened to include beta*dq is accepted only if no corner is faster.
+                    a = self.ddq_cmd
+                    dd = float(np.dot(self.dq_cmd, self.dq_cmd))
+                    mu = float(np.dot(a, self.dq_cmd)) / dd if dd > 0.0 else 0.0
+                    np.multiply(self.dq_cmd, mu, out=self._t1)
+                    self._t1 -= a
+                    aa = float(np.dot(a, a))
+                    # (an acceleration under 1e-3 rad/s^2 bends the path by < a^2/2j ~ 1e-8 rad/s: negligible)
+                    straight = aa < 1e-6 or (mu <= 0.0 and float(np.dot(self._t1, self._t1)) <= 1e-6 * aa)
+                    lo_e, hi_e = self._t1, self._t2
+                    np.minimum(self._fz_lo, v, out=lo_e)
+                    np.maximum(self._fz_hi, v, out=hi_e)
+                    if not straight and self._box_speed(lo_e, hi_e) > self.s_box_m_s + 1e-9:
+                        np.minimum(v, self._fz_hi, out=v)
+                        np.maximum(v, self._fz_lo, out=v)
+                    status |= EE_SPEED_LIMITED
             if lam is not None and lam.any():
                 status |= VEL_LIMITED
                 if lam[n:n + 13].any():
@@ -387,6 +444,16 @@ class SlaveMotionFilter:
             self.ee_speed_m_s = math.sqrt(float(np.dot(self._jv, self._jv)))
         self.status = status
         return status
+
+    def _box_speed(self, lo: np.ndarray, hi: np.ndarray) -> float:
+        """max ||J_pred v|| over the joint-velocity box [lo, hi] (at its 2^n corners), m/s."""
+        C = self._corners
+        np.subtract(hi, lo, out=self._bw)
+        np.multiply(self._bits, self._bw, out=C)
+        C += lo
+        np.dot(C, self._JpT, out=self._cv)
+        np.multiply(self._cv, self._cv, out=self._cv)
+        return math.sqrt(float(self._cv.sum(axis=1).max()))
 
     # ------------------------------------------------------------------------------------------------
     def _solve(self, v_out: np.ndarray):
