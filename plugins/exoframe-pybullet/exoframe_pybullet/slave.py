@@ -31,8 +31,11 @@ class PybulletConfig(PluginConfig):
                                  description="pybullet motor position gain: the fraction of a position error "
                                  "closed per step (1 tracks fastest but rings on target steps)")
     velocity_gain: float = Field(default=1.0, ge=0.0, le=1.0, description="pybullet motor velocity gain")
-    kp_nm_per_rad: float = Field(default=600.0, gt=0.0, description="torque mode: joint stiffness, N m/rad")
-    kd_nm_s_per_rad: float = Field(default=40.0, ge=0.0, description="torque mode: joint damping, N m s/rad")
+    torque_stiffness_per_s2: float = Field(
+        default=900.0, gt=0.0, le=40000.0, description="torque mode: computed-torque stiffness omega^2, 1/s^2 "
+        "(scaled by the mass matrix, so one value suits every arm)")
+    torque_damping_per_s: float = Field(default=60.0, ge=0.0, le=400.0,
+                                        description="torque mode: computed-torque damping (2 omega = critical), 1/s")
     q_start_rad: list[float] | None = Field(default=None,
                                             description="start posture, rad (default: the robot's ready pose)")
     wrench_links: Literal["all", "hand"] = Field(
@@ -161,6 +164,12 @@ class PybulletSlave(SlaveRobot):
             # switch the default velocity motors off so applied torques act alone
             p.setJointMotorControlArray(b, self._joint_idx, p.VELOCITY_CONTROL,
                                         forces=[0.0] * len(self._joint_idx), physicsClientId=c)
+            # inverse dynamics does not model joint or link damping; left in, the URDF's joint damping
+            # (xArm: 1 N m s/rad on a 5e-5 kg m^2 wrist link) destabilises the computed-torque loop
+            for j in range(-1, p.getNumJoints(b, physicsClientId=c)):
+                p.changeDynamics(b, j, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
+                if j >= 0:
+                    p.changeDynamics(b, j, jointDamping=0.0, physicsClientId=c)
         self._world_T_base_inv = self._base_inverse()
         for ob in self.scene.all_obstacles():
             centre, half, rpy = box_geometry(ob)
@@ -214,17 +223,34 @@ class PybulletSlave(SlaveRobot):
                 forces=self.effort_max_nm.tolist(), physicsClientId=self._client)
 
     def _apply_torque(self) -> None:
-        """PD on the target plus gravity/Coriolis from pybullet's inverse dynamics, clipped to effort limits."""
+        """Computed torque: tau = M(q) (kp e + kd de) + C(q, dq) dq + g(q) in one inverse-dynamics call,
+        clipped to the URDF effort limits. Scaling the PD by M keeps light wrist links stable at dt."""
         p, cfg, c, b = self._p, self.config, self._client, self._body
         states = p.getJointStates(b, self._movable, physicsClientId=c)
         q_all = [s[0] for s in states]
         dq_all = [s[1] for s in states]
-        bias = p.calculateInverseDynamics(b, q_all, dq_all, self._zeros_all, physicsClientId=c)
         for k, m in enumerate(self._arm_in_movable):
             self._q[k] = q_all[m]
             self._dq[k] = dq_all[m]
-            self._tau[k] = bias[m]
-        self._tau += cfg.kp_nm_per_rad * (self._q_cmd - self._q) + cfg.kd_nm_s_per_rad * (self._dq_cmd - self._dq)
+        # kp e + kd (dq* - dq), written as kd (v - dq) with v = dq* + clip(kp/kd e, +-dq_max): identical
+        # for small errors, and a large target step is approached at most at the joint speed limit instead
+        # of saturating the torques and overshooting past the joint limits
+        kp, kd = cfg.torque_stiffness_per_s2, cfg.torque_damping_per_s
+        np.subtract(self._q_cmd, self._q, out=self._tau)
+        if kd > 0:
+            self._tau *= kp / kd
+            np.clip(self._tau, -self.dq_max_rad_s, self.dq_max_rad_s, out=self._tau)
+            self._tau += self._dq_cmd
+            self._tau -= self._dq
+            self._tau *= kd
+        else:
+            self._tau *= kp
+        acc = list(self._zeros_all)
+        for k, m in enumerate(self._arm_in_movable):
+            acc[m] = float(self._tau[k])
+        tau_all = p.calculateInverseDynamics(b, q_all, dq_all, acc, physicsClientId=c)
+        for k, m in enumerate(self._arm_in_movable):
+            self._tau[k] = tau_all[m]
         np.clip(self._tau, -self.effort_max_nm, self.effort_max_nm, out=self._tau)
         p.setJointMotorControlArray(b, self._joint_idx, p.TORQUE_CONTROL, forces=self._tau.tolist(),
                                     physicsClientId=c)

@@ -27,8 +27,9 @@ def test_conformance(robot):
     assert out["reports_wrench"]
 
 
-def test_conformance_torque_mode():
-    out = check_slave(lambda ctx: PybulletSlave(PybulletSlave.Config(control_mode="torque"), ctx))
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_conformance_torque_mode(robot):
+    out = check_slave(lambda ctx: PybulletSlave(PybulletSlave.Config(robot=robot, control_mode="torque"), ctx))
     assert out["hold_drift_rad"] < 0.01
 
 
@@ -160,7 +161,7 @@ def test_table_contact_wrench_balances_the_joint_torques():
     import pinocchio as pin
 
     s = make(scene={"obstacles": [{"kind": "table", "top_m": 0.40}]}, wrench_links="hand", control_mode="torque",
-             kp_nm_per_rad=200.0, kd_nm_s_per_rad=10.0)
+             torque_stiffness_per_s2=400.0, torque_damping_per_s=40.0)
     s.start()
     try:
         st = _push(s, 2, 0.40, depth_m=0.01, ticks=1500)
@@ -177,8 +178,13 @@ def test_table_contact_wrench_balances_the_joint_torques():
         pin.framesForwardKinematics(full, fdata, q_full)
         J = pin.getFrameJacobian(full, fdata, full.getFrameId(s.ee_frame), pin.LOCAL_WORLD_ALIGNED)[:, :7]
         predicted = g - J.T @ w
-        assert np.abs(predicted - tau).max() < 0.1, (predicted, tau)
-        assert np.abs(J.T @ w).max() > 2.0  # the contact term matters at this tolerance
+        scale = np.abs(J.T @ w).max()
+        assert scale > 5.0  # the contact term matters at this tolerance
+        # within 3 % of the contact torques (measured: 1.6 %); a friction sign error or a missing friction
+        # term would be off by ~ 2 |J^T F_friction|, several N m here
+        assert np.abs(predicted - tau).max() < 0.03 * scale, (predicted, tau)
+        J_fric = np.abs(J[:3].T @ np.r_[w[:2], 0.0]).max()
+        assert 2 * J_fric > 0.03 * scale * 3, "the friction term is large enough to be checked"
     finally:
         s.close()
 
