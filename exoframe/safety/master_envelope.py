@@ -143,15 +143,15 @@ class MasterEnvelope:
         unchanged; see the module constants (``TORQUE_CLIPPED``, ``SPEED_LIMIT``, ``ACCEL_LIMIT``,
         ``NONFINITE_TORQUE``, ``NONFINITE_STATE``).
         """
-        z = self._zeros
-        # x . 0 is 0 for finite x (no overflow, unlike a sum) and NaN if any entry is NaN/Inf
-        if not math.isfinite(float(np.dot(q_rad, z)) + float(np.dot(dq_rad_s, z))):
-            tau_out_nm[:] = 0.0
-            self._primed = False
-            return NONFINITE_STATE
         # 7 joints: a scalar loop over Python floats is ~5x cheaper than a chain of numpy ufunc calls
         dq = dq_rad_s.tolist()
         tau = tau_in_nm.tolist()
+        # NaN/Inf anywhere makes the sum non-finite (so do absurd finite values > 1e307: equally unusable)
+        chk = sum(dq) + sum(q_rad.tolist())
+        if chk - chk != 0.0:
+            tau_out_nm[:] = 0.0
+            self._primed = False
+            return NONFINITE_STATE
         out = self._out
         ddq = self._ddq
         prev = self._dq_prev

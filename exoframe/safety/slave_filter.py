@@ -153,7 +153,6 @@ class SlaveMotionFilter:
         self.ddq_cmd = np.zeros(n)
         self.v_qp = np.zeros(n)
         self.ee_pos_m = np.zeros(3)
-        self.ee_speed_m_s = 0.0
         self.status = OK
         self._have_prev = False
         # QP data: rows = 13 speed directions (+ 3 box axes)
@@ -196,7 +195,12 @@ class SlaveMotionFilter:
         self._cv = np.zeros((1 << n, 3))
         self._colnorm = np.zeros(n)
         self._bw = np.zeros(n)
-        self._JpT = np.zeros((n, 3))
+        self._Jw = np.zeros((3, n))
+        self._jl = np.zeros(3)
+        self._lol, self._hil = [0.0] * n, [0.0] * n
+        self._inv2jl = (0.5 / self.dddq_max).tolist()
+        self._jdt2l = (self.dddq_max * self.dt_s ** 2).tolist()
+        self._inv_jmin = float(1.0 / self.dddq_max.min())
         self._jdt2 = self.dddq_max * self.dt_s ** 2
         self._freeze = False
         self.s_box_m_s = 0.0
@@ -205,6 +209,7 @@ class SlaveMotionFilter:
         self._J_prev = np.zeros((3, n))
         self._J_prev_ok = False
         self._bu_n, self._bl_n = self._bu[:n], self._bl[:n]
+        self._bu_rows, self._bl_rows = self._bu[n:n + 13], self._bl[n:n + 13]
         self._bu[n:n + 13] = self._c_qp
         self._bl[n:n + 13] = -self._c_qp
         # Ruckig, velocity interface, phase-synchronised
@@ -241,19 +246,19 @@ class SlaveMotionFilter:
         if self.cartesian:
             self.kin(self.q_cmd, self._J, self.ee_pos_m)
         self._J_prev_ok = False
-        self.ee_speed_m_s = 0.0
 
     # ------------------------------------------------------------------------------------------------
     def apply(self, q_request: np.ndarray, q_out: np.ndarray, dq_out: np.ndarray) -> int:
         """Fill ``q_out`` / ``dq_out`` (n,) with the next shaped target toward ``q_request``; return a status."""
         n = self.n
         status = OK
-        bu, bl, f = self._bu, self._bl, self._f
+        f = self._f
         q = self.q_cmd
-        # 1. request and 2a. per-joint bounds: a scalar loop over <= 12 joints is several times cheaper
-        # than a chain of small numpy calls
+        # 1. request, 2a. per-joint bounds and the unwinding box: a scalar loop over <= 12 joints is several
+        # times cheaper than a chain of small numpy calls
         qc = q.tolist()
         dqc = self.dq_cmd.tolist()
+        ac = self.ddq_cmd.tolist()
         if math.isfinite(float(np.dot(q_request, self._zeros))):
             qr = q_request.tolist()
             fresh = self._have_prev
@@ -265,10 +270,13 @@ class SlaveMotionFilter:
         qmin, qmax, vmax, ab, tr = self._qmin, self._qmax, self._vmax, self._ab2, self._tramp
         prev, ff = self._qreq_prev, self._ffl
         alpha, inv_dt, k = self._ff_alpha, 1.0 / self.dt_s, self.k
+        inv2j, jdt2, two_dt = self._inv2jl, self._jdt2l, 2.0 * self.dt_s
         sqrt = math.sqrt
-        ubl, lbl, fl = self._ubl, self._lbl, self._fl
+        ubl, lbl, fl, lol, hil = self._ubl, self._lbl, self._fl, self._lol, self._hil
+        w2 = g2 = amax_abs = 0.0
         for i in range(n):
             x = qc[i]
+            v0 = dqc[i]
             if qr is None:
                 fl[i] = 0.0
                 ff[i] = 0.0
@@ -280,95 +288,34 @@ class SlaveMotionFilter:
                 prev[i] = r
                 fl[i] = -(ff[i] + k * (r - x))
             # braking-aware position bounds: v <= sqrt(2 a_b (d - |dq| a/j))
-            ramp = abs(dqc[i]) * tr[i]
+            ramp = abs(v0) * tr[i]
             d = qmax[i] - x - ramp
             hi = sqrt(ab[i] * d) if d > 0.0 else 0.0
             d = x - qmin[i] - ramp
             lo = -sqrt(ab[i] * d) if d > 0.0 else 0.0
             ubl[i] = hi if hi < vmax[i] else vmax[i]
             lbl[i] = lo if lo > -vmax[i] else -vmax[i]
+            # unwinding box [dq, v_pred], v_pred = dq + ddq|ddq|/(2j); one-tick growth 2|ddq| dt + j dt^2
+            a = ac[i]
+            aa = a if a >= 0.0 else -a
+            vp = v0 + a * aa * inv2j[i]
+            if vp < v0:
+                lol[i], hil[i] = vp, v0
+            else:
+                lol[i], hil[i] = v0, vp
+            w2 += (vp - v0) * (vp - v0)
+            g = two_dt * aa + jdt2[i]
+            g2 += g * g
+            if aa > amax_abs:
+                amax_abs = aa
         f[:] = fl
         self._bu_n[:] = ubl
         self._bl_n[:] = lbl
         v = self._v
         lam = None
+        self._freeze = False
         if self.cartesian:
-            J, p = self._J, self.ee_pos_m
-            self.kin(q, J, p)
-            A = self._A
-            # momentum correction: v_pred = dq + ddq|ddq|/(2j) is where each joint's velocity goes if its
-            # acceleration is ramped to zero as fast as the jerk allows. If that carries the end-effector
-            # past the bound, the bound is pulled in by the excess, so Ruckig starts unwinding early.
-            # The Jacobian is extrapolated over the unwinding time T = max |ddq|/j from its change over the
-            # last tick (the same joint speed moves the hand faster as the arm stretches).
-            t1 = self._t1
-            np.abs(self.ddq_cmd, out=t1)
-            t_unwind = float(np.max(t1 * self._inv_j)) + self.dt_s
-            t1 *= self.ddq_cmd
-            t1 *= self._inv_2j
-            t1 += self.dq_cmd
-            Jp = self._Jp
-            if self._J_prev_ok:
-                np.subtract(J, self._J_prev, out=Jp)
-                Jp *= t_unwind / self.dt_s
-                Jp += J
-            else:
-                Jp[:] = J
-            self._J_prev[:] = J
-            self._J_prev_ok = True
-            self._JpT[:] = Jp.T
-            # the speed rows use the extrapolated Jacobian: Ruckig lands on v* about T from now
-            np.dot(SPEED_DIRECTIONS, Jp, out=A[:13])
-            # Each joint's velocity moves monotonically from dq to v_pred while it unwinds, but the joints do
-            # not keep step: the hand's speed is bounded by the worst corner of the box [dq, v_pred] (||J v|| is
-            # convex, so its maximum over the box is at one of the 2^n corners).
-            lo_b, hi_b = self._fz_lo, self._fz_hi
-            np.minimum(self.dq_cmd, t1, out=lo_b)
-            np.maximum(self.dq_cmd, t1, out=hi_b)
-            s_pred = self._box_speed(lo_b, hi_b)
-            # One more tick grows each joint's interval by at most 2|ddq_i| dt + j_i dt^2 (v_pred moves by
-            # a dt + a u dt/j + u^2 dt^2/(2j), |u| <= j). If the grown box could pass the limit, freeze: every
-            # joint's target is clipped into its own [dq, v_pred], so all joints unwind at once, the next box
-            # lies inside this one, and once the accelerations are zero Ruckig's phase-synchronised profiles
-            # are straight lines in velocity space again (speed <= max of the endpoints).
-            np.abs(self.ddq_cmd, out=self._t2)
-            self._t2 *= 2.0 * self.dt_s
-            self._t2 += self._jdt2
-            np.multiply(Jp, Jp, out=self._G3[:3])
-            np.sqrt(self._G3[:3].sum(axis=0), out=self._colnorm)
-            growth = float(np.dot(self._colnorm, self._t2))
-            self._freeze = s_pred + growth >= self._c_lim
-            self.s_box_m_s = s_pred
-            c = self._c_qp
-            if s_pred > c:
-                c = c - self.momentum_gain * (s_pred - c)
-                c = c if c > 0.0 else 0.0
-            self._c_now = c
-            self._bu[n:n + 13] = c
-            self._bl[n:n + 13] = -c
-            # scale the request uniformly to the Cartesian bound first: it keeps the direction of the
-            # operator's motion, and stops the QP from buying a slow hand with large opposing null-space joint
-            # velocities, whose cancellation breaks while Ruckig moves each joint at its own pace
-            jv = self._jv
-            np.dot(J, f, out=jv)
-            s_req = float(np.dot(jv, jv))
-            np.dot(Jp, f, out=jv)
-            s2 = float(np.dot(jv, jv))
-            s_req = math.sqrt(s_req if s_req > s2 else s2)
-            if s_req > c:
-                f *= c / s_req
-            if self.has_box:
-                A[13:16] = J
-                g = self.barrier_gain
-                half = 0.5 * self.ee_speed_max_m_s
-                pl = p.tolist()
-                for j in range(3):
-                    up = g * (self._wmax[j] - pl[j])
-                    lo = g * (self._wmin[j] - pl[j])
-                    # from outside the box: pulled back in at no more than half the speed limit
-                    bu[n + 13 + j] = up if up > -half else -half
-                    bl[n + 13 + j] = lo if lo < half else half
-            lam = self._solve(v)
+            lam = self._cartesian(q, f, lol, hil, w2, g2, amax_abs)
             ok = lam is not None
         else:
             np.negative(f, out=v)
@@ -383,39 +330,14 @@ class SlaveMotionFilter:
             np.minimum(v, self._bu_n, out=v)
             np.maximum(v, self._bl_n, out=v)
             if self.cartesian:
-                np.dot(self._J, v, out=self._jv)
-                sp = math.sqrt(float(np.dot(self._jv, self._jv)))
                 np.dot(self._Jp, v, out=self._jv)
-                sp2 = math.sqrt(float(np.dot(self._jv, self._jv)))
-                sp = sp if sp > sp2 else sp2
+                sp = math.sqrt(float(np.dot(self._jv, self._jv)))
                 c = self._c_now
                 if sp > c:
                     v *= c / sp
                     status |= EE_SPEED_LIMITED
                 if self._freeze:
-                    # slow down along the current velocity (a straight line, which phase-synchronised Ruckig
-                    # keeps), but never outside the unwinding box (so the next box nests in this one)
-                    np.dot(self._Jp, self.dq_cmd, out=self._jv)
-                    s_now = math.sqrt(float(np.dot(self._jv, self._jv)))
-                    beta = self._c_qp / s_now if s_now > self._c_qp else 1.0
-                    np.multiply(self.dq_cmd, beta, out=v)
-                    # With ddq parallel to dq (or zero) every joint's change is proportional, Ruckig's phase
-                    # synchronisation keeps the path on the line to beta*dq, and the speed falls monotonically.
-                    # Otherwise the box widened to include beta*dq is accepted only if no corner is faster.
-                    a = self.ddq_cmd
-                    dd = float(np.dot(self.dq_cmd, self.dq_cmd))
-                    mu = float(np.dot(a, self.dq_cmd)) / dd if dd > 0.0 else 0.0
-                    np.multiply(self.dq_cmd, mu, out=self._t1)
-                    self._t1 -= a
-                    aa = float(np.dot(a, a))
-                    # (an acceleration under 1e-3 rad/s^2 bends the path by < a^2/2j ~ 1e-8 rad/s: negligible)
-                    straight = aa < 1e-6 or (mu <= 0.0 and float(np.dot(self._t1, self._t1)) <= 1e-6 * aa)
-                    lo_e, hi_e = self._t1, self._t2
-                    np.minimum(self._fz_lo, v, out=lo_e)
-                    np.maximum(self._fz_hi, v, out=hi_e)
-                    if not straight and self._box_speed(lo_e, hi_e) > self.s_box_m_s + 1e-9:
-                        np.minimum(v, self._fz_hi, out=v)
-                        np.maximum(v, self._fz_lo, out=v)
+                    self._slow_down(v)
                     status |= EE_SPEED_LIMITED
             if lam is not None and lam.any():
                 status |= VEL_LIMITED
@@ -423,7 +345,7 @@ class SlaveMotionFilter:
                     status |= EE_SPEED_LIMITED
                 if self.has_box and lam[n + 13:].any():
                     status |= WORKSPACE_LIMITED
-            elif float(np.dot(v + f, v + f)) > 1e-12:
+            elif lam is None and float(np.dot(v + f, v + f)) > 1e-12:
                 status |= VEL_LIMITED
         self.v_qp[:] = v
         # 3. Ruckig: jerk-limited step toward v*
@@ -439,19 +361,119 @@ class SlaveMotionFilter:
             self.ddq_cmd[:] = out.new_acceleration
         q_out[:] = q
         dq_out[:] = self.dq_cmd
-        if self.cartesian:
-            np.dot(self._J, self.dq_cmd, out=self._jv)
-            self.ee_speed_m_s = math.sqrt(float(np.dot(self._jv, self._jv)))
         self.status = status
         return status
 
+    @property
+    def ee_speed_m_s(self) -> float:
+        """End-effector speed of the current command, m/s (Jacobian of this tick's start; not on the hot path)."""
+        if not self.cartesian:
+            return math.nan
+        jv = self._J @ self.dq_cmd
+        return float(math.sqrt(jv @ jv))
+
+    def _cartesian(self, q, f, lol, hil, w2, g2, amax_abs):
+        """Kinematics, the Cartesian rows and the speed guard, then the QP; returns the duals or None."""
+        n = self.n
+        J, p, Jp, A = self._J, self.ee_pos_m, self._Jp, self._A
+        self.kin(q, J, p)
+        # The Jacobian is extrapolated over the unwinding time T = max|ddq|/j + dt from its change over the
+        # last tick (the same joint speed moves the hand faster as the arm stretches); the speed rows use it
+        # because Ruckig lands on the target about T from now.
+        if self._J_prev_ok:
+            np.subtract(J, self._J_prev, out=Jp)
+            Jp *= (amax_abs * self._inv_jmin + self.dt_s) / self.dt_s
+            Jp += J
+        else:
+            Jp[:] = J
+        self._J_prev[:] = J
+        self._J_prev_ok = True
+        np.dot(SPEED_DIRECTIONS, Jp, out=A[:13])
+        # Speed guard. Each joint's velocity moves monotonically from dq to v_pred while it unwinds, but the
+        # joints do not keep step: the hand's speed is bounded by the fastest corner of the box [dq, v_pred]
+        # (||J v|| is convex). A cheap upper bound ||J dq|| + ||J||_F ||v_pred - dq|| is tried first; the 2^n
+        # corners are evaluated only when that bound is near the limit. One more tick grows the box by at
+        # most g_i = 2|ddq_i| dt + j dt^2 per joint (a hand-speed growth <= ||J||_F ||g||). If the grown box
+        # could pass the limit: freeze (see _slow_down).
+        jv = self._jv
+        np.dot(Jp, self.dq_cmd, out=jv)
+        s_dq = math.sqrt(float(np.dot(jv, jv)))
+        jf = Jp.ravel()
+        fro = math.sqrt(float(np.dot(jf, jf)))
+        growth = fro * math.sqrt(g2)
+        s_box = s_dq + fro * math.sqrt(w2)
+        if s_box + growth >= self._c_lim:
+            self._fz_lo[:] = lol
+            self._fz_hi[:] = hil
+            s_box = self._box_speed(self._fz_lo, self._fz_hi)
+        self.s_box_m_s = s_box
+        self._freeze = s_box + growth >= self._c_lim
+        # momentum correction: a predicted speed over the QP bound pulls the bound in by the excess
+        c = self._c_qp
+        if s_box > c:
+            c = c - self.momentum_gain * (s_box - c)
+            c = c if c > 0.0 else 0.0
+        self._c_now = c
+        self._bu_rows[:] = c
+        self._bl_rows[:] = -c
+        # scale the request uniformly to the Cartesian bound first: it keeps the direction of the operator's
+        # motion, and stops the QP from buying a slow hand with large opposing null-space joint velocities,
+        # whose cancellation breaks while Ruckig moves each joint at its own pace
+        np.dot(Jp, f, out=jv)
+        s_req = math.sqrt(float(np.dot(jv, jv)))
+        if s_req > c:
+            f *= c / s_req
+        if self.has_box:
+            A[13:16] = J
+            g = self.barrier_gain
+            half = 0.5 * self.ee_speed_max_m_s
+            pl = p.tolist()
+            bu, bl = self._bu, self._bl
+            for j in range(3):
+                up = g * (self._wmax[j] - pl[j])
+                lo = g * (self._wmin[j] - pl[j])
+                # from outside the box: pulled back in at no more than half the speed limit
+                bu[n + 13 + j] = up if up > -half else -half
+                bl[n + 13 + j] = lo if lo < half else half
+        return self._solve(self._v)
+
+    def _slow_down(self, v: np.ndarray) -> None:
+        """Freeze: replace the target by beta*dq (slower along the current velocity).
+
+        With ddq parallel to dq (or ~zero) every joint's change is proportional, Ruckig's phase synchronisation
+        keeps the path on the straight line to beta*dq and the hand's speed falls monotonically. Otherwise the
+        box widened to include beta*dq is used only if none of its corners is faster; if one is, the target
+        is clipped into the unwinding box, so every joint unwinds at once and the next box nests in this one.
+        """
+        dq = self.dq_cmd
+        np.dot(self._Jp, dq, out=self._jv)
+        s_now = math.sqrt(float(np.dot(self._jv, self._jv)))
+        beta = self._c_qp / s_now if s_now > self._c_qp else 1.0
+        np.multiply(dq, beta, out=v)
+        a = self.ddq_cmd
+        aa = float(np.dot(a, a))
+        dd = float(np.dot(dq, dq))
+        mu = float(np.dot(a, dq)) / dd if dd > 0.0 else 0.0
+        np.multiply(dq, mu, out=self._t1)
+        self._t1 -= a
+        # (an acceleration under 1e-3 rad/s^2 bends the path by < a^2/2j ~ 1e-8 rad/s: negligible)
+        straight = aa < 1e-6 or (mu <= 0.0 and float(np.dot(self._t1, self._t1)) <= 1e-6 * aa)
+        if straight:
+            return
+        np.minimum(self._fz_lo, v, out=self._t1)
+        np.maximum(self._fz_hi, v, out=self._t2)
+        if self._box_speed(self._t1, self._t2) > self.s_box_m_s + 1e-9:
+            np.minimum(v, self._fz_hi, out=v)
+            np.maximum(v, self._fz_lo, out=v)
+
     def _box_speed(self, lo: np.ndarray, hi: np.ndarray) -> float:
         """max ||J_pred v|| over the joint-velocity box [lo, hi] (at its 2^n corners), m/s."""
-        C = self._corners
+        # corner c = lo + bits_c * (hi - lo), so J c = J lo + bits_c (J diag(hi - lo))
         np.subtract(hi, lo, out=self._bw)
-        np.multiply(self._bits, self._bw, out=C)
-        C += lo
-        np.dot(C, self._JpT, out=self._cv)
+        np.multiply(self._Jp, self._bw, out=self._Jw)
+        np.dot(self._bits, self._Jw.T, out=self._cv)
+        np.dot(self._Jp, lo, out=self._jl)
+        self._cv += self._jl
         np.multiply(self._cv, self._cv, out=self._cv)
         return math.sqrt(float(self._cv.sum(axis=1).max()))
 
