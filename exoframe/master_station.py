@@ -49,12 +49,23 @@ class MasterStation:
         self.dt = dt_s
         self.faults, self.estop, self.envelope, self.sensor_check = faults, estop, envelope, sensor_check
         self.arm_tracker = arm_tracker
-        self.state = MasterState()
         self.sample = MasterSample()
         self.sample.session_id = session_id
         self.report = SlaveReport()
+        # the device reads straight into the outgoing record, and the strategy reads the same memory: no
+        # per-tick copies (the sample is sent only after the reading passed the sensor check)
+        self.state = MasterState()
+        self.state.q_rad = self.sample.q_rad
+        self.state.dq_rad_s = self.sample.dq_rad_s
+        self.state.arm_lengths_m = self.sample.arm_lengths_m
+        self.state.arm_lengths_m.fill(np.nan)
         self.fin = FeedbackInput()
+        self.fin.q_h_rad = self.fin.q_d0_rad = self.state.q_rad  # q_d0: measured by the master sensor (eq. 8)
+        self.fin.dq_h_rad_s = self.fin.dq_d0_rad_s = self.state.dq_rad_s
+        self.fin.jac_p = exo.jac_p
+        self.fin.p_act_m = exo.ee_pos_m
         self.fout = FeedbackOutput()
+        self._zero7 = np.zeros(7)
         self.kp = np.array(profile.gains.kp_nm_per_rad, dtype=float)
         self.kd = np.array(profile.gains.kd_nm_s_per_rad, dtype=float)
         self.lambda_f = float(profile.teleop.lambda_f)
@@ -125,12 +136,9 @@ class MasterStation:
                 # rare (a person re-adjusting the slides): an event record, never a file write in the tick
                 self.events.append((t, "arm_length", self.arm_tracker.upper_arm_mm, self.arm_tracker.forearm_mm))
             exo.update(state.q_rad, state.passive)
-        smp = self.sample
-        smp.q_rad[:] = state.q_rad
-        smp.dq_rad_s[:] = state.dq_rad_s
+        smp = self.sample  # q, dq and arm lengths are already in it (shared memory with the state)
         smp.ee_pos_m[:] = exo.ee_pos_m
         smp.ee_quat_xyzw[:] = exo.ee_quat_xyzw
-        smp.arm_lengths_m[:] = state.arm_lengths_m
         flags = FLAG_ENGAGED if self.engaged else 0
         if self.estop.active:
             flags |= FLAG_ESTOP
@@ -165,13 +173,7 @@ class MasterStation:
             self._fault(t, "watchdog", F.WATCHDOG_SLAVE_STALE,
                         f"no slave report for {self.report_watchdog.age_s(t) * 1e3:.1f} ms; force feedback dropped")
         self.feedback_ok = fresh
-        fin = self.fin
-        fin.q_h_rad[:] = state.q_rad
-        fin.dq_h_rad_s[:] = state.dq_rad_s
-        fin.q_d0_rad[:] = state.q_rad  # q_d0: the reference measured by the master sensor (eq. 8)
-        fin.dq_d0_rad_s[:] = state.dq_rad_s
-        fin.jac_p[:] = exo.jac_p
-        fin.p_act_m[:] = exo.ee_pos_m
+        fin = self.fin  # q_h, q_d0, J_p and p_act alias the state and the model (see __init__)
         np.dot(exo.jac_p, state.dq_rad_s, out=fin.dp_act_m_s)
         if self._latch_p0:
             fin.p_0_m[:] = exo.ee_pos_m
@@ -196,7 +198,7 @@ class MasterStation:
         # control law (eq. 16) and the envelope ------------------------------------------------------
         impedance_torque(exo.gravity_nm, self.kp, self.kd, fout.q_d_rad, state.q_rad, fout.dq_d_rad_s,
                          state.dq_rad_s, fout.tau_ff_nm, self.tau_raw, self._tmp)
-        if not np.isfinite(self.tau_raw).all():
+        if not math.isfinite(float(np.dot(self.tau_raw, self._zero7))):  # NaN/Inf anywhere -> NaN
             self._fault(t, f"feedback:{self.feedback.plugin_name}", F.PLUGIN_NONFINITE,
                         "non-finite torque from the control law / strategy output")
         self.safe = self.faults.active or self.estop.active

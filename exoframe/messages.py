@@ -60,13 +60,17 @@ class _Record:
 
     DTYPE: np.dtype
     KIND: int
-    __slots__ = ("_arr", "_rec", "_raw")
+    __slots__ = ("_arr", "_rec", "_raw", "_session_id", "_seq", "_t_send", "_echo_seq", "_echo_t", "_flags")
 
     def __init__(self) -> None:
         self._arr = np.zeros(1, dtype=self.DTYPE)
         self._rec = self._arr[0]
         # a byte view of the same memory: copying it is ~10x cheaper than a structured assignment
         self._raw = self._arr.view(np.uint8)
+        # 1-element views of the header scalars: item get/set on these is ~10x cheaper than on the record
+        a = self._arr
+        self._session_id, self._seq, self._t_send = a["session_id"], a["seq"], a["t_send_s"]
+        self._echo_seq, self._echo_t, self._flags = a["echo_seq"], a["echo_t_s"], a["flags"]
         self._arr["magic"] = MAGIC
         self._arr["version"] = VERSION
         self._arr["kind"] = self.KIND
@@ -75,56 +79,56 @@ class _Record:
     @property
     def session_id(self) -> int:
         """Session identifier (u32): a station accepts records of its own session only."""
-        return int(self._rec["session_id"])
+        return self._session_id.item()
 
     @session_id.setter
     def session_id(self, v: int) -> None:
-        self._rec["session_id"] = v
+        self._session_id[0] = v
 
     @property
     def seq(self) -> int:
         """Sequence number (u64), +1 per record sent."""
-        return int(self._rec["seq"])
+        return self._seq.item()
 
     @seq.setter
     def seq(self, v: int) -> None:
-        self._rec["seq"] = v
+        self._seq[0] = v
 
     @property
     def t_send_s(self) -> float:
         """Sender's clock at send time, s."""
-        return float(self._rec["t_send_s"])
+        return self._t_send.item()
 
     @t_send_s.setter
     def t_send_s(self, v: float) -> None:
-        self._rec["t_send_s"] = v
+        self._t_send[0] = v
 
     @property
     def echo_seq(self) -> int:
         """The last sequence number received from the other side (for round trips)."""
-        return int(self._rec["echo_seq"])
+        return self._echo_seq.item()
 
     @echo_seq.setter
     def echo_seq(self, v: int) -> None:
-        self._rec["echo_seq"] = v
+        self._echo_seq[0] = v
 
     @property
     def echo_t_s(self) -> float:
         """The other side's send time of that record, s (its clock)."""
-        return float(self._rec["echo_t_s"])
+        return self._echo_t.item()
 
     @echo_t_s.setter
     def echo_t_s(self, v: float) -> None:
-        self._rec["echo_t_s"] = v
+        self._echo_t[0] = v
 
     @property
     def flags(self) -> int:
         """Bit set of ``FLAG_*``."""
-        return int(self._rec["flags"])
+        return self._flags.item()
 
     @flags.setter
     def flags(self, v: int) -> None:
-        self._rec["flags"] = v
+        self._flags[0] = v
 
     # serialisation ----------------------------------------------------------------------------------
     @classmethod
@@ -188,10 +192,11 @@ class SlaveReport(_Record):
 
     DTYPE = SLAVE_DTYPE
     KIND = KIND_SLAVE_REPORT
-    __slots__ = ("q_rad", "ee_pos_m", "ee_quat_xyzw", "target_pos_m", "wrench_n")
+    __slots__ = ("q_rad", "ee_pos_m", "ee_quat_xyzw", "target_pos_m", "wrench_n", "_fault_code")
 
     def __init__(self) -> None:
         super().__init__()
+        self._fault_code = self._arr["fault_code"]
         r = self._rec
         self.q_rad = r["q_rad"]
         self.ee_pos_m = r["ee_pos_m"]
@@ -214,8 +219,8 @@ class SlaveReport(_Record):
     @property
     def fault_code(self) -> int:
         """The slave's fault code, 0 when healthy."""
-        return int(self._rec["fault_code"])
+        return self._fault_code.item()
 
     @fault_code.setter
     def fault_code(self, v: int) -> None:
-        self._rec["fault_code"] = v
+        self._fault_code[0] = v
