@@ -79,12 +79,18 @@ def run(args) -> int:
     pm.hook.exoframe_session_start(info={"profile": profile.name, "plugins": session.plugin_names,
                                          "rate_hz": args.rate, "clock": args.clock, "out": str(out)})
     print(f"running {profile.name}: {session.plugin_names['master']} -> {session.plugin_names['slave']}, "
-          f"{args.duration:g} s at {args.rate:g} Hz ({args.clock} clock); Ctrl-C stops safely", flush=True)
+          f"{args.duration:g} s at {args.rate:g} Hz ({args.clock} clock); space or Ctrl-C e-stops", flush=True)
     bar = ProgressBar(f"run {profile.name}", force=False) if not args.quiet else None
+    from exoframe.cli.estop_key import EstopKeyListener
+
+    def on_key() -> None:
+        session.estop.trigger("key", session.clock.now())
+
     try:
         wants = bool(pm.hook.exoframe_telemetry.get_hookimpls())
-        session.run(progress=bar, telemetry=(lambda t, i, v: pm.hook.exoframe_telemetry(t_s=t, tick=i, values=v))
-                    if wants else None)
+        with EstopKeyListener(on_key):
+            session.run(progress=bar, telemetry=(lambda t, i, v: pm.hook.exoframe_telemetry(t_s=t, tick=i, values=v))
+                        if wants else None)
     finally:
         if bar is not None:
             bar.close()
