@@ -29,7 +29,8 @@ class JamDetector:
     """Per-joint stall / torque-mismatch timers.
 
     Args:
-        tau_max_nm: the envelope's torque bound (n,), N m (thresholds are fractions of it).
+        tau_max_nm: the envelope's torque bound (n,), N m (thresholds are fractions of it); for a slave
+            without torque information pass ones and call ``update`` with ``tau_cmd_nm=None``.
         config: a :class:`~exoframe.safety.config.JamSafety`.
     """
 
@@ -56,15 +57,21 @@ class JamDetector:
 
     def update(self, t_s: float, q_rad, dq_rad_s, q_d_rad, tau_cmd_nm, tau_measured_nm=None,
                tau_model_nm=None) -> int:
-        """Advance the timers at time ``t_s``; return ``STALL``/``MISMATCH`` (and set ``joint``) or 0."""
+        """Advance the timers at time ``t_s``; return ``STALL``/``MISMATCH`` (and set ``joint``) or 0.
+
+        ``tau_cmd_nm`` None means the commanded torque is unknown (position-controlled joints): then a joint
+        that does not move while its tracking error stays large counts as stalled.
+        """
         q = q_rad.tolist()
         dq = dq_rad_s.tolist()
         qd = q_d_rad.tolist()
-        tau = tau_cmd_nm.tolist()
+        tau = tau_cmd_nm.tolist() if tau_cmd_nm is not None else None
         ss, e0 = self._stall_since, self._stall_err0
         for i in range(self.n):
             err = abs(qd[i] - q[i])
-            if abs(tau[i]) >= self._tau_hi[i] and abs(dq[i]) < self._still and err >= self._err:
+            # torque unknown (a position-controlled slave): the stall test rests on motion and error alone
+            high = tau is None or abs(tau[i]) >= self._tau_hi[i]
+            if high and abs(dq[i]) < self._still and err >= self._err:
                 if ss[i] != ss[i]:  # NaN: condition starts now
                     ss[i] = t_s
                     e0[i] = err

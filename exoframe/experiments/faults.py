@@ -1,0 +1,390 @@
+"""Fault injection in the simulated session: each fault, when it was detected and when both stations were safe.
+
+Every case builds a fresh in-process session from the profile (simulated exoskeleton, pybullet slave), runs
+it on the simulated clock, injects one fault at ``t_inject_s`` through the session's ``before_tick`` hook and
+watches, tick by tick, for (a) the first new fault record with the expected code ("detected after") and (b)
+the first tick after which the stations are in the case's safe state ("safe after"): slave holding, and the
+master in its safe state (zero torque plus damping) or -- for a silent slave -- without force feedback.
+
+``exoframe experiment faults [--json]`` prints one row per fault; ``--json`` prints a list of
+``{"fault", "detected_after_ms", "safe_after_ms", "outcome"}`` (plus ``detail``).
+
+Session hooks used (all public attributes of :class:`exoframe.session.Session`): ``run(before_tick=...)``,
+``link.master`` / ``link.slave`` (their ``poll_*`` / ``send_*`` methods are wrapped per instance), ``master.device``,
+``slave.slave``, ``slave.mapping``, ``master.feedback``, ``estop``, ``faults_master`` / ``faults_slave``,
+``master.safe``, ``master.feedback_ok``, ``slave.holding``, ``slave.q_cmd`` / ``slave.state``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import sys
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from exoframe.messages import FLAG_ESTOP
+from exoframe.safety import faults as F
+
+
+@dataclass(frozen=True)
+class FaultCase:
+    """One injected fault.
+
+    Attributes:
+        name: the row label.
+        inject: ``inject(session, t_s, ctx)`` called once, before the tick at the injection time; ``ctx`` is a
+            dict the case may use for its own state (e.g. a detector).
+        codes: fault codes that count as detecting it (empty: detection is the safe state itself, e.g. an
+            e-stop that latches without a fault record of its own).
+        safe: ``safe(session) -> bool``, the state the stations must reach.
+        each_tick: optional ``each_tick(session, t_s, ctx)`` after injection (e.g. an observer detector).
+        budget_ms: the detection + safe-state budget the outcome is judged against, ms.
+        duration_s: run length, s (a jam needs the motion to pull away from the stuck joint first).
+        t_inject_s: when the fault is injected, s of session time.
+    """
+
+    name: str
+    inject: Callable
+    codes: tuple
+    safe: Callable
+    each_tick: Callable | None = None
+    budget_ms: float = 10.0
+    duration_s: float = 1.2
+    t_inject_s: float = 0.4
+
+
+def _both_safe(s) -> bool:
+    return bool(s.master.safe and s.slave.holding)
+
+
+def _slave_holds(s) -> bool:
+    return bool(s.slave.holding)
+
+
+def _wrap(obj, name: str, make):
+    """Replace the bound method ``obj.name`` on this instance with ``make(original)``."""
+    orig = getattr(obj, name)
+    setattr(obj, name, make(orig))
+
+
+# ---- injections ----------------------------------------------------------------------------------------
+def _link_silent(s, t, ctx):
+    _wrap(s.link.slave, "poll_sample", lambda orig: (lambda out, ts: False))
+    _wrap(s.link.master, "poll_report", lambda orig: (lambda out, ts: False))
+
+
+def _link_delay_spike(s, t, ctx, spike_s: float = 0.04):
+    t_end = t + spike_s
+
+    def make(orig):
+        def poll(out, ts):
+            return False if ts < t_end else orig(out, ts)
+        return poll
+
+    _wrap(s.link.slave, "poll_sample", make)
+
+
+def _duplicated_samples(s, t, ctx):
+    from exoframe.messages import MasterSample
+
+    frozen = MasterSample()
+    frozen.copy_from(s.slave.sample)
+
+    def make(orig):
+        def poll(out, ts):
+            orig(out, ts)  # drain the real one, deliver the duplicate
+            out.copy_from(frozen)
+            return True
+        return poll
+
+    _wrap(s.link.slave, "poll_sample", make)
+
+
+def _out_of_order(s, t, ctx):
+    from exoframe.messages import MasterSample
+
+    old = MasterSample()
+    old.copy_from(s.slave.sample)
+    old.seq = max(0, old.seq - 25)
+    old.t_send_s = old.t_send_s - 0.05
+    old.q_rad[:] = old.q_rad - 0.05
+    ctx["sent_old"] = False
+
+    def make(orig):
+        def poll(out, ts):
+            got = orig(out, ts)
+            if not ctx["sent_old"]:
+                out.copy_from(old)
+                ctx["sent_old"] = True
+                return True
+            return got
+        return poll
+
+    _wrap(s.link.slave, "poll_sample", make)
+
+
+def _motor_fault(s, t, ctx):
+    def make(orig):
+        def read(ts, state):
+            orig(ts, state)
+            state.fault_code = 0x21  # e.g. an over-temperature code from the motor driver
+        return read
+
+    _wrap(s.master.device, "read", make)
+
+
+def _jam(s, t, ctx):
+    """Joint 5 of the slave (the one the figure-eight moves most) locks where it is, like a jammed gear."""
+    j = 4
+    ctx["jam_q"] = float(s.slave.state.q_rad[j])
+    ctx["jam_j"] = j
+
+    def make(orig):
+        def command(q, dq):
+            q = q.copy()
+            dq = dq.copy()
+            q[j] = ctx["jam_q"]
+            dq[j] = 0.0
+            orig(q, dq)
+        return command
+
+    _wrap(s.slave.slave, "command", make)
+    from exoframe.safety.config import safety_config_from_profile
+    from exoframe.safety.jam import JamDetector
+
+    cfg = safety_config_from_profile(s.profile).jam
+    ctx["jam_det"] = JamDetector(np.ones(s.slave.n), cfg)
+
+
+def _jam_observe(s, t, ctx):
+    det = ctx["jam_det"]
+    st = s.slave.state
+    if s.slave.holding:
+        return
+    if det.update(t, st.q_rad, st.dq_rad_s, s.slave.q_cmd, None):
+        s.faults_slave.raise_fault(t, "jam", F.JAM_STALL,
+                                   f"slave joint {det.joint} does not move while its tracking error stays "
+                                   f"above the threshold")
+
+
+def _estop_key(s, t, ctx):
+    s.estop.trigger("key", t)
+
+
+def _estop_signal(sig):
+    def inject(s, t, ctx):
+        old = {x: signal.getsignal(x) for x in (signal.SIGINT, signal.SIGTERM)}
+        s.estop.install_signal_handlers(clock=lambda: t)
+        try:
+            os.kill(os.getpid(), sig)
+        finally:
+            s.estop.restore_signal_handlers()
+            for x, h in old.items():
+                signal.signal(x, h)
+    return inject
+
+
+def _estop_link(s, t, ctx):
+    def make(orig):
+        def send(sample, ts):
+            sample.flags = sample.flags | FLAG_ESTOP
+            orig(sample, ts)
+        return send
+
+    _wrap(s.link.master, "send_sample", make)
+
+
+def _estop_hardware(s, t, ctx):
+    s.master.device.estop_pressed = True
+
+
+def _mapping_raises(s, t, ctx):
+    def make(orig):
+        def map_(sample, state, out):
+            raise RuntimeError("injected: mapping bug")
+        return map_
+
+    _wrap(s.slave.mapping, "map", make)
+
+
+def _mapping_nan(s, t, ctx):
+    def make(orig):
+        def map_(sample, state, out):
+            orig(sample, state, out)
+            out.q_rad[:] = np.nan
+        return map_
+
+    _wrap(s.slave.mapping, "map", make)
+
+
+def _feedback_raises(s, t, ctx):
+    def make(orig):
+        def compute(inp, out):
+            raise RuntimeError("injected: feedback bug")
+        return compute
+
+    _wrap(s.master.feedback, "compute", make)
+
+
+def _feedback_nan(s, t, ctx):
+    def make(orig):
+        def compute(inp, out):
+            orig(inp, out)
+            out.tau_ff_nm[:] = np.nan
+        return compute
+
+    _wrap(s.master.feedback, "compute", make)
+
+
+def _link_silent_safe(s) -> bool:
+    return bool(s.slave.holding and not s.master.feedback_ok)
+
+
+CASES = (
+    FaultCase("link silent", _link_silent, (F.WATCHDOG_MASTER_STALE,), _link_silent_safe, budget_ms=30.0),
+    FaultCase("link delay spike (40 ms)", _link_delay_spike, (F.WATCHDOG_MASTER_STALE,), _slave_holds,
+              budget_ms=10.0),
+    FaultCase("duplicated samples", _duplicated_samples, (F.LINK_OUT_OF_ORDER,), _slave_holds),
+    FaultCase("out-of-order sample", _out_of_order, (F.LINK_OUT_OF_ORDER,), _slave_holds),
+    FaultCase("motor fault code", _motor_fault, (F.DEVICE_FAULT,), _both_safe),
+    # detection waits for the tracking error to pass 5 deg (the figure-eight moves this joint ~9 deg) plus the
+    # 0.3 s stall time, so its budget is seconds, not ticks
+    # (injected at a turning point of that joint, so the motion pulls away from it by the full stroke)
+    FaultCase("jammed slave joint", _jam, (F.JAM_STALL,), _both_safe, each_tick=_jam_observe, budget_ms=2500.0,
+              duration_s=4.2, t_inject_s=2.0),
+    FaultCase("e-stop: key", _estop_key, (), _both_safe),
+    FaultCase("e-stop: SIGINT", _estop_signal(signal.SIGINT), (), _both_safe),
+    FaultCase("e-stop: SIGTERM", _estop_signal(signal.SIGTERM), (), _both_safe),
+    FaultCase("e-stop: link message", _estop_link, (F.ESTOP,), _both_safe),
+    FaultCase("e-stop: hardware", _estop_hardware, (F.ESTOP,), _both_safe),
+    FaultCase("mapping raises", _mapping_raises, (F.PLUGIN_EXCEPTION,), _both_safe),
+    FaultCase("mapping returns NaN", _mapping_nan, (F.PLUGIN_NONFINITE,), _both_safe),
+    FaultCase("feedback raises", _feedback_raises, (F.PLUGIN_EXCEPTION,), _both_safe),
+    FaultCase("feedback returns NaN", _feedback_nan, (F.PLUGIN_NONFINITE,), _both_safe),
+)
+
+
+# ---- running -------------------------------------------------------------------------------------------
+def run_case(profile, case: FaultCase, rate_hz: float = 500.0, t_inject_s: float | None = None,
+             duration_s: float | None = None, options=None) -> dict:
+    """Run one case; return ``{"fault", "detected_after_ms", "safe_after_ms", "outcome", "detail"}``.
+
+    Times are measured on the session clock from the injection tick; None when it never happened.
+    """
+    from exoframe.session import RunOptions, build_session
+
+    opts = options or RunOptions(duration_s=duration_s or case.duration_s, rate_hz=rate_hz, record=False)
+    sess = build_session(profile, opts)
+    dt = sess.clock.dt_s
+    t_inject_s = case.t_inject_s if t_inject_s is None else t_inject_s
+    st = {"t_inj": None, "detected": None, "safe": None, "ctx": {}, "n0": 0, "prev_t": None,
+          "max_step": 0.0, "q_prev": None}
+
+    def new_codes(s) -> list:
+        entries = s.faults_master.entries + s.faults_slave.entries
+        return [f for f in entries if st["t_inj"] is not None and f.t_s >= st["t_inj"] - 1e-12 and f.code != F.RESET]
+
+    def before_tick(s, i, t):
+        # judge the state the previous tick left (time t - dt)
+        if st["t_inj"] is not None and st["prev_t"] is not None:
+            tp = st["prev_t"]
+            if st["detected"] is None:
+                hits = [f for f in new_codes(s) if (not case.codes or f.code in case.codes)]
+                if hits:
+                    st["detected"] = min(f.t_s for f in hits)
+                elif not case.codes and case.safe(s):
+                    st["detected"] = tp
+            if st["safe"] is None and case.safe(s):
+                st["safe"] = tp
+            q = s.slave.q_cmd
+            if st["q_prev"] is not None:
+                st["max_step"] = max(st["max_step"], float(np.abs(q - st["q_prev"]).max()))
+            st["q_prev"] = q.copy()
+        if st["t_inj"] is None and t >= t_inject_s - 1e-12:
+            st["t_inj"] = t
+            case.inject(s, t, st["ctx"])
+        elif st["t_inj"] is not None and case.each_tick is not None:
+            case.each_tick(s, t, st["ctx"])
+        st["prev_t"] = t
+
+    sess.run(before_tick=before_tick)
+    t0 = st["t_inj"]
+    det = None if st["detected"] is None else max(0.0, (st["detected"] - t0) * 1e3)
+    safe = None if st["safe"] is None else max(0.0, (st["safe"] - t0) * 1e3)
+    other = sorted({f.code for f in new_codes(sess)} - set(case.codes))
+    # the slave command never jumps, whatever happened: largest per-tick change of the shaped target
+    jump_ok = st["max_step"] <= 2.0 * dt + 1e-9  # |dq| <= 2 rad/s (the joint speed cap is 120 deg/s)
+    if det is None:
+        outcome = "NOT DETECTED"
+    elif safe is None:
+        outcome = "detected, safe state NOT reached"
+    elif det + 0.0 > case.budget_ms or safe > case.budget_ms:
+        outcome = f"late (budget {case.budget_ms:g} ms)"
+    else:
+        outcome = "ok"
+    if not jump_ok:
+        outcome += f"; slave target stepped {st['max_step']:.4f} rad in one tick"
+    detail = f"tick {dt * 1e3:g} ms"
+    if other:
+        detail += f"; also: {', '.join(other)}"
+    return {"fault": case.name, "detected_after_ms": det, "safe_after_ms": safe, "outcome": outcome,
+            "detail": detail}
+
+
+def run_faults_experiment(profile, rate_hz: float = 500.0, names: list[str] | None = None) -> list[dict]:
+    """Every case (or those whose name contains one of ``names``), one row each."""
+    rows = []
+    for case in CASES:
+        if names and not any(n.lower() in case.name.lower() for n in names):
+            continue
+        rows.append(run_case(profile, case, rate_hz=rate_hz))
+    return rows
+
+
+def format_table(rows: list[dict]) -> str:
+    """The rows as a fixed-width table."""
+    def ms(x):
+        return "-" if x is None else f"{x:.1f}"
+
+    lines = [f"{'fault':28s} {'detected (ms)':>13s} {'safe (ms)':>10s}  outcome"]
+    for r in rows:
+        lines.append(f"{r['fault']:28s} {ms(r['detected_after_ms']):>13s} {ms(r['safe_after_ms']):>10s}  "
+                     f"{r['outcome']}")
+    return "\n".join(lines)
+
+
+def add_parser(experiment_subparsers) -> None:
+    """``exoframe experiment faults [--profile P] [--rate HZ] [--only NAME ...] [--json]``."""
+    p = experiment_subparsers.add_parser("faults", help="inject every fault into the simulated session; "
+                                         "detection and safe-state times")
+    p.add_argument("--profile", default="profiles/demo.toml", help="profile name or .toml path")
+    p.add_argument("--profiles-dir", default=None)
+    p.add_argument("--rate", type=float, default=500.0, help="tick rate, Hz")
+    p.add_argument("--only", nargs="*", default=None, help="run only faults whose name contains one of these")
+    p.add_argument("--json", action="store_true",
+                   help='print [{"fault", "detected_after_ms", "safe_after_ms", "outcome"}, ...]')
+    p.set_defaults(func=_cli)
+
+
+def _cli(args) -> int:
+    from exoframe.profile import ProfileError, load_profile
+
+    try:
+        profile = load_profile(args.profile, args.profiles_dir)
+    except ProfileError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    if not (args.rate > 0 and math.isfinite(args.rate)):
+        print(f"error: --rate {args.rate}: must be a finite number of Hz > 0", file=sys.stderr)
+        return 2
+    rows = run_faults_experiment(profile, args.rate, args.only)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+    else:
+        print(format_table(rows))
+    return 0 if all(r["outcome"] == "ok" for r in rows) else 1

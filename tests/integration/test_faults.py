@@ -1,0 +1,65 @@
+"""Fault injection in the simulated session (sim exoskeleton + pybullet Panda): detection and safe-state times."""
+
+import argparse
+import json
+
+import pytest
+
+pytest.importorskip("pybullet")
+
+from exoframe.experiments import faults as FX  # noqa: E402
+from exoframe.profile import load_profile  # noqa: E402
+
+PROFILE = "profiles/demo.toml"
+TICK_MS = 2.0  # 500 Hz
+
+
+@pytest.fixture(scope="module")
+def profile():
+    return load_profile(PROFILE)
+
+
+def case(name):
+    return next(c for c in FX.CASES if c.name == name)
+
+
+@pytest.mark.parametrize("name, detect_ms, safe_ms", [
+    ("e-stop: hardware", 0.0, TICK_MS),         # both stations safe within one tick
+    ("e-stop: SIGTERM", 0.0, TICK_MS),
+    ("mapping returns NaN", 0.0, 2 * TICK_MS),  # slave holds at once; master safe one tick later via the report
+    ("feedback raises", 0.0, 2 * TICK_MS),
+    ("link silent", 5.0, 30.0),                 # 5 ms sample watchdog; 20 ms report watchdog drops feedback
+])
+def test_injected_fault_detected_and_safe_in_time(profile, name, detect_ms, safe_ms):
+    row = FX.run_case(profile, case(name))
+    assert row["outcome"] == "ok", row
+    assert row["detected_after_ms"] is not None and row["detected_after_ms"] <= detect_ms + 1e-6
+    assert row["safe_after_ms"] is not None and row["safe_after_ms"] <= safe_ms + 1e-6
+
+
+def test_a_silent_link_is_not_detected_before_its_timeout(profile):
+    # a delay shorter than the watchdog is not a fault: detection exactly when the 5 ms timeout passes
+    row = FX.run_case(profile, case("link delay spike (40 ms)"))
+    assert 4.0 <= row["detected_after_ms"] <= 6.0
+
+
+def test_cli_json_rows(profile, capsys):
+    ap = argparse.ArgumentParser()
+    sub = ap.add_subparsers()
+    FX.add_parser(sub)
+    args = ap.parse_args(["faults", "--profile", PROFILE, "--only", "hardware", "--json"])
+    assert args.func(args) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["fault"] for r in rows] == ["e-stop: hardware"]
+    assert set(rows[0]) >= {"fault", "detected_after_ms", "safe_after_ms", "outcome"}
+
+
+@pytest.mark.slow
+def test_every_fault_row(profile):
+    rows = FX.run_faults_experiment(profile)
+    assert len(rows) == len(FX.CASES)
+    by = {r["fault"]: r for r in rows}
+    for name in ("motor fault code", "jammed slave joint", "e-stop: key", "e-stop: SIGINT",
+                 "e-stop: link message", "mapping raises", "feedback returns NaN"):
+        assert by[name]["outcome"] == "ok", by[name]
+    assert by["jammed slave joint"]["detected_after_ms"] <= 2500.0
