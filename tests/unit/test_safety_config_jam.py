@@ -1,0 +1,76 @@
+"""The [safety] table's validation and the jam detector."""
+
+import math
+
+import numpy as np
+import pytest
+
+from exoframe.profile import new_profile, update_profile
+from exoframe.safety.config import SafetyConfig, SafetyConfigError, safety_config_from_dict, safety_config_from_profile
+from exoframe.safety.jam import MISMATCH, OK, STALL, JamDetector
+
+
+def test_defaults_are_the_papers_limits():
+    c = SafetyConfig()
+    assert c.master.speed_max_deg_s == 120.0 and c.master.accel_max_rad_s2 == 3.6
+    assert c.slave.ee_speed_max_m_s == 0.2 and c.slave.qp_backend == "daqp"
+
+
+@pytest.mark.parametrize("table, field", [
+    ({"master": {"speed_max_deg_s": 150.0}}, "master.speed_max_deg_s"),   # may lower, never raise
+    ({"slave": {"ee_speed_max_m_s": 0.3}}, "slave.ee_speed_max_m_s"),
+    ({"master": {"accel_max_rad_s2": 4.0}}, "master.accel_max_rad_s2"),
+    ({"slave": {"qp_backend": "gurobi-not-here"}}, "slave.qp_backend"),
+    ({"slave": {"workspace_min_m": [0, 0, 0]}}, "slave"),
+    ({"slave": {"workspace_min_m": [0, 0, 1], "workspace_max_m": [1, 1, 0.5]}}, "slave"),
+    ({"watchdog": {"master_sample_timout_s": 0.01}}, "watchdog.master_sample_timout_s"),  # typo
+    ({"jam": {"stall_time_s": -1}}, "jam.stall_time_s"),
+])
+def test_bad_tables_name_the_field(table, field):
+    with pytest.raises(SafetyConfigError) as e:
+        safety_config_from_dict(table)
+    assert f"field '{field}'" in str(e.value)
+
+
+def test_profile_table_is_read_and_frozen():
+    p = update_profile(new_profile("x"), safety={"master": {"speed_max_deg_s": 90.0},
+                                                 "slave": {"qp_backend": "osqp"}})
+    c = safety_config_from_profile(p)
+    assert c.master.speed_max_deg_s == 90.0 and c.slave.qp_backend == "osqp"
+    with pytest.raises(Exception):
+        c.master.speed_max_deg_s = 200.0  # frozen
+    from exoframe.safety.master_envelope import MasterEnvelope
+
+    assert MasterEnvelope(p, 0.001).dq_max_rad_s[0] == pytest.approx(math.radians(90.0))
+
+
+def jam():
+    return JamDetector(np.full(3, 10.0), SafetyConfig().jam)
+
+
+def test_stall_needs_high_torque_no_motion_and_large_error_for_the_stall_time():
+    d = jam()
+    q, dq, qd = np.zeros(3), np.zeros(3), np.array([0.0, math.radians(8), 0.0])
+    tau = np.array([0.0, 6.0, 0.0])  # 60 % of the bound on joint 1
+    t = 0.0
+    while t < 0.29:
+        assert d.update(t, q, dq, qd, tau) == OK
+        t += 0.01
+    assert d.update(0.31, q, dq, qd, tau) == STALL and d.joint == 1
+    # low torque, or moving, or small error: never
+    for tau2, dq2, qd2 in ((np.array([0, 4.0, 0]), dq, qd), (tau, np.array([0, 0.1, 0]), qd),
+                           (tau, dq, np.array([0, math.radians(3), 0]))):
+        d = jam()
+        assert all(d.update(k * 0.01, q, dq2, qd2, tau2) == OK for k in range(100))
+
+
+def test_torque_mismatch_after_its_time_and_nan_never_counts():
+    d = jam()
+    z = np.zeros(3)
+    meas, model = np.array([0.0, 0.0, 4.0]), np.zeros(3)  # 4 N m off: 40 % of the bound (threshold 30 %)
+    assert d.update(0.0, z, z, z, z, meas, model) == OK
+    assert d.update(0.05, z, z, z, z, meas, model) == OK
+    assert d.update(0.11, z, z, z, z, meas, model) == MISMATCH and d.joint == 2
+    d = jam()
+    nan = np.full(3, np.nan)
+    assert all(d.update(k * 0.05, z, z, z, z, nan, model) == OK for k in range(10))
