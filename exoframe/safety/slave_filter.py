@@ -219,8 +219,11 @@ class SlaveMotionFilter:
         inp.control_interface = ruckig.ControlInterface.Velocity
         inp.synchronization = ruckig.Synchronization.Phase
         inp.max_velocity = self.dq_max.tolist()
-        inp.max_acceleration = self.ddq_max.tolist()
-        inp.max_jerk = self.dddq_max.tolist()
+        self._amax_list = self.ddq_max.tolist()
+        self._jmax_list = self.dddq_max.tolist()
+        inp.max_acceleration = self._amax_list
+        inp.max_jerk = self._jmax_list
+        self._limits_scaled = False
         inp.target_acceleration = [0.0] * n
         self._ruckig_error = ruckig.Result.Error
         self.reset(np.clip(np.zeros(n), self.q_min, self.q_max))
@@ -243,6 +246,8 @@ class SlaveMotionFilter:
         inp.current_position = q.tolist()
         inp.current_velocity = [0.0] * self.n
         inp.current_acceleration = [0.0] * self.n
+        if getattr(self, "_limits_scaled", False):
+            self._restore_limits()
         if self.cartesian:
             self.kin(self.q_cmd, self._J, self.ee_pos_m)
         self._J_prev_ok = False
@@ -339,6 +344,8 @@ class SlaveMotionFilter:
                 if self._freeze:
                     self._slow_down(v)
                     status |= EE_SPEED_LIMITED
+            if self._limits_scaled and not self._freeze:
+                self._restore_limits()
             if lam is not None and lam.any():
                 status |= VEL_LIMITED
                 if lam[n:n + 13].any():
@@ -459,12 +466,36 @@ class SlaveMotionFilter:
         # (an acceleration under 1e-3 rad/s^2 bends the path by < a^2/2j ~ 1e-8 rad/s: negligible)
         straight = aa < 1e-6 or (mu <= 0.0 and float(np.dot(self._t1, self._t1)) <= 1e-6 * aa)
         if straight:
+            # Ruckig does not always manage phase synchronisation (small changes fall back to time sync,
+            # whose per-joint profiles differ in shape); scaling each joint's acceleration and jerk limits by
+            # its share of the change makes every profile the same curve, so the path is exactly the line
+            self._scale_limits(dq)
             return
+        if self._limits_scaled:
+            self._restore_limits()
         np.minimum(self._fz_lo, v, out=self._t1)
         np.maximum(self._fz_hi, v, out=self._t2)
         if self._box_speed(self._t1, self._t2) > self.s_box_m_s + 1e-9:
             np.minimum(v, self._fz_hi, out=v)
             np.maximum(v, self._fz_lo, out=v)
+
+    def _scale_limits(self, direction: np.ndarray) -> None:
+        r = np.abs(direction)
+        m = float(r.max())
+        if m <= 0.0:
+            return
+        r /= m
+        np.maximum(r, 1e-6, out=r)  # Ruckig needs positive limits; such a joint barely moves anyway
+        inp = self._inp
+        inp.max_acceleration = (self.ddq_max * r).tolist()
+        inp.max_jerk = (self.dddq_max * r).tolist()
+        self._limits_scaled = True
+
+    def _restore_limits(self) -> None:
+        inp = self._inp
+        inp.max_acceleration = self._amax_list
+        inp.max_jerk = self._jmax_list
+        self._limits_scaled = False
 
     def _box_speed(self, lo: np.ndarray, hi: np.ndarray) -> float:
         """max ||J_pred v|| over the joint-velocity box [lo, hi] (at its 2^n corners), m/s."""
