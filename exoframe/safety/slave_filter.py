@@ -403,16 +403,26 @@ class SlaveMotionFilter:
         # most g_i = 2|ddq_i| dt + j dt^2 per joint (a hand-speed growth <= ||J||_F ||g||). If the grown box
         # could pass the limit: freeze (see _slow_down).
         jv = self._jv
-        np.dot(Jp, self.dq_cmd, out=jv)
-        s_dq = math.sqrt(float(np.dot(jv, jv)))
         jf = Jp.ravel()
         fro = math.sqrt(float(np.dot(jf, jf)))
         growth = fro * math.sqrt(g2)
-        s_box = s_dq + fro * math.sqrt(w2)
-        if s_box + growth >= self._c_lim:
-            self._fz_lo[:] = lol
-            self._fz_hi[:] = hil
-            s_box = self._box_speed(self._fz_lo, self._fz_hi)
+        if w2 == 0.0:  # all accelerations zero: the box is the point dq
+            np.dot(Jp, self.dq_cmd, out=jv)
+            s_box = math.sqrt(float(np.dot(jv, jv)))
+        else:
+            lo_b, hi_b = self._fz_lo, self._fz_hi
+            lo_b[:] = lol
+            hi_b[:] = hil
+            # cheap bound: ||J centre|| + sum_i ||J_i|| half-width_i; the corners only when it is near the limit
+            np.add(lo_b, hi_b, out=self._bw)
+            self._bw *= 0.5
+            np.dot(Jp, self._bw, out=jv)
+            np.multiply(Jp, Jp, out=self._Jw)
+            np.sqrt(self._Jw.sum(axis=0), out=self._colnorm)
+            np.subtract(hi_b, lo_b, out=self._bw)
+            s_box = math.sqrt(float(np.dot(jv, jv))) + 0.5 * float(np.dot(self._colnorm, self._bw))
+            if s_box + growth >= self._c_lim:
+                s_box = self._box_speed(lo_b, hi_b)
         self.s_box_m_s = s_box
         self._freeze = s_box + growth >= self._c_lim
         # momentum correction: a predicted speed over the QP bound pulls the bound in by the excess
