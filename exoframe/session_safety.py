@@ -6,6 +6,10 @@ import math
 
 import numpy as np
 
+#: slave joint acceleration (rad/s^2) and jerk (rad/s^3) limits for a robot that declares none
+DEFAULT_DDQ_MAX = 10.0
+DEFAULT_DDDQ_MAX = 5000.0
+
 
 def make_master_safety(profile, dt_s: float, exo, device):
     """(envelope, sensor_check(state) -> code, arm_tracker or None, report_timeout_s) for the master station."""
@@ -47,7 +51,15 @@ def make_slave_filter(profile, dt_s: float, slave):
     n = slave.n_dof
     margin = math.radians(s.joint_margin_deg)
     dq_max = np.minimum(np.asarray(slave.dq_max_rad_s, float), math.radians(s.joint_speed_max_deg_s))
+    # the robot's own acceleration / jerk limits (the operator-side 3.6 rad/s^2 is the master's), capped by
+    # the profile when it asks for less
+    ddq = np.asarray(slave.ddq_max_rad_s2 if slave.ddq_max_rad_s2 is not None else np.full(n, DEFAULT_DDQ_MAX), float)
+    dddq = np.asarray(slave.dddq_max_rad_s3 if slave.dddq_max_rad_s3 is not None else np.full(n, DEFAULT_DDDQ_MAX),
+                      float)
+    if s.joint_accel_max_rad_s2 is not None:
+        ddq = np.minimum(ddq, s.joint_accel_max_rad_s2)
+    if s.joint_jerk_max_rad_s3 is not None:
+        dddq = np.minimum(dddq, s.joint_jerk_max_rad_s3)
     filt = SlaveMotionFilter(n, np.asarray(slave.q_min_rad) + margin, np.asarray(slave.q_max_rad) - margin,
-                             dq_max, np.full(n, s.joint_accel_max_rad_s2), np.full(n, s.joint_jerk_max_rad_s3),
-                             dt_s, slave=slave, config=s)
+                             dq_max, ddq, dddq, dt_s, slave=slave, config=s)
     return filt, cfg.watchdog.master_sample_timeout_s

@@ -49,7 +49,8 @@ class SlaveRobot(Plugin, ABC):
 
     Subclasses set, before or in ``__init__``: ``joint_names`` (list of n), ``q_min_rad``/``q_max_rad``
     (n,), ``dq_max_rad_s`` (n,), ``urdf_path`` (a URDF whose chain from ``base_frame`` to ``ee_frame`` has
-    exactly these movable joints, so a mapping can build a pinocchio model), ``ee_frame`` and ``base_frame``.
+    exactly these movable joints, so a mapping can build a pinocchio model), ``ee_frame`` and ``base_frame``;
+    optionally ``ddq_max_rad_s2`` and ``dddq_max_rad_s3``, the robot's own acceleration and jerk limits.
     """
 
     joint_names: list[str]
@@ -59,6 +60,10 @@ class SlaveRobot(Plugin, ABC):
     urdf_path: str
     ee_frame: str
     base_frame: str = ""
+    #: the robot's joint acceleration (rad/s^2) and jerk (rad/s^3) limits (n,); None: the safety layer's
+    #: conservative defaults (10 rad/s^2, 5000 rad/s^3) apply
+    ddq_max_rad_s2: np.ndarray | None = None
+    dddq_max_rad_s3: np.ndarray | None = None
 
     def __init__(self, config, context: SlaveContext) -> None:
         self.config = config

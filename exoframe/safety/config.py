@@ -60,8 +60,12 @@ class SlaveSafety(_Strict):
     ee_speed_max_m_s: float = Field(0.2, gt=0.0, le=0.2, description="end-effector Cartesian speed limit, m/s (paper: 200 mm/s)")
     joint_speed_max_deg_s: float = Field(120.0, gt=0.0, le=120.0,
                                          description="joint speed cap, deg/s (also min'd with the robot's own limit)")
-    joint_accel_max_rad_s2: float = Field(3.6, gt=0.0, le=3.6, description="joint acceleration limit, rad/s^2")
-    joint_jerk_max_rad_s3: float = Field(60.0, gt=0.0, le=1000.0, description="joint jerk limit (Ruckig), rad/s^3")
+    joint_accel_max_rad_s2: float | None = Field(
+        None, gt=0.0, le=100.0, description="cap on the slave's joint acceleration, rad/s^2 (default: the robot's "
+                                            "own limits; a value here can only lower them)")
+    joint_jerk_max_rad_s3: float | None = Field(
+        None, gt=0.0, le=100000.0, description="cap on the slave's joint jerk (Ruckig), rad/s^3 (default: the "
+                                               "robot's own limits; a value here can only lower them)")
     joint_margin_deg: float = Field(2.0, ge=0.0, le=30.0, description="kept clear of the robot's joint limits, deg")
     workspace_min_m: Vec3 | None = Field(None, description="workspace box lower corner in the slave base frame, m")
     workspace_max_m: Vec3 | None = Field(None, description="workspace box upper corner in the slave base frame, m")

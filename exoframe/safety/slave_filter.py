@@ -2,32 +2,31 @@
 
 Each tick (:meth:`SlaveMotionFilter.apply`):
 
-1. **Request.** The mapping's joint target ``q_req`` (clipped to the joint limits) becomes a velocity request
-   ``v_req = ff + k (q_req - q_cmd)``: ``ff`` is the low-passed finite difference of the requests (so a steady
-   motion is tracked without lag) and ``k = tracking_gain_per_s`` closes the position loop around the
-   shaped command ``q_cmd``. A non-finite request is replaced by "stop" (``v_req = 0``).
+1. **Request.** The mapping's joint target ``r`` (clipped to the joint limits) becomes a velocity request
+   ``v_req = ff + corr(r_prev - q_cmd)``: ``ff = (r - r_prev)/dt`` is the request's own rate (so a steady
+   motion passes through with no lag) and ``corr`` closes the loop on what the command still lags,
+   ``sign(e) min(|e|/dt, sqrt(2 a_b |e|))`` -- deadbeat for small lags, and for large ones (a master jump)
+   never faster than the joint can brake from before it arrives. A non-finite request means "stop".
 2. **QP safety filter.** ``v* = argmin ||v - v_req||^2`` subject to
-   * joint speed ``|v_i| <= dq_max_i``;
-   * joint position, braking-aware: ``v_i <= sqrt(2 a_b d_i)`` with ``d_i`` the distance to the upper limit
-     less the distance covered while the jerk-limited deceleration builds up (``|dq_i| a/j``), ``a_b`` half the
-     acceleration limit (and the mirror image for the lower limit) -- the joint slows before its limit;
-   * end-effector speed ``||J v|| <= ee_speed_max``: the sphere is approximated by the 26-face polytope
-     ``|n_k . J v| <= c`` (13 directions: axes, face and body diagonals) and, since a polytope circumscribes
-     the sphere, the solution is then scaled down exactly to ``||J v*|| <= c`` when needed (scaling toward 0
-     keeps every other constraint, all of which contain ``v = 0``);
-   * optional workspace box as a first-order barrier: ``(J v)_k <= gamma (x_max_k - p_k)`` and
-     ``(J v)_k >= gamma (x_min_k - p_k)`` -- the approach speed falls linearly to zero at the face (and from
-     outside the box the arm is pulled back in at most half the speed limit).
-   The backend is selectable: ``"daqp"`` is called directly (dense active set, warm-started from the previous
-   active set: it meets the 50 us budget); any other name goes through ``qpsolvers.solve_qp(solver=name)``
-   (one-shot; OSQP this way costs ~1 ms). A failed solve gives ``v* = 0`` (hold).
-3. **Ruckig.** The velocity interface drives ``(q_cmd, dq_cmd, ddq_cmd)`` toward ``v*`` with the acceleration
-   and jerk limits (phase synchronisation, so the joint velocities move along a straight line and the
-   Cartesian speed bound carries over). Ruckig's time-optimal profile keeps ``dq + ddq|ddq|/(2j)`` on the
-   target's side, so ``|dq| <= dq_max`` holds along the whole trajectory, and ``|ddq| <= a``, ``|jerk| <= j``
-   by construction. A sudden master jump is therefore at most a jerk-limited change of slave velocity.
+   * joint speed ``|v_i| <= dq_max_i``; joint position, braking-aware: ``v_i <= sqrt(2 a_b d_i)`` with ``d_i``
+     the distance to the limit less what the jerk-limited deceleration takes to build up (``|dq_i| a/j``);
+   * end-effector speed ``||J v|| <= c``: the request is first scaled uniformly onto the sphere (keeping the
+     operator's direction and avoiding null-space cancellations); the QP sees the 26-face polytope
+     ``|n_k . J v| <= c`` (13 directions), and its solution is scaled exactly onto the sphere;
+     ``c`` = margin x limit less the largest speed Ruckig's acceleration unwinding can add
+     (``||J||_F ||ddq^2 / 2j||``), so the shaped command stays under the limit too;
+   * optional workspace box as a first-order barrier ``(J v)_k <= gamma (x_max_k - p_k)``,
+     ``(J v)_k >= gamma (x_min_k - p_k)``: the hand slows linearly to zero at the face.
+   When no constraint binds (the usual tick) the clipped request *is* the solution and no QP is solved.
+   The backend is selectable: ``"daqp"`` is called directly (dense active set, ~10 us); any other installed
+   name goes through ``qpsolvers.solve_qp`` (one-shot; OSQP this way costs ~1 ms). A failed solve: ``v* = 0``.
+3. **Ruckig.** The velocity interface moves ``(q_cmd, dq_cmd, ddq_cmd)`` toward ``v*`` within the
+   acceleration and jerk limits (phase-synchronised: the joint velocities move along a straight line, so
+   the Cartesian bound holds along the way). A sudden master jump becomes a jerk-limited move.
 
-Arrays are preallocated; per tick the only allocations are inside pinocchio/daqp/ruckig bindings.
+The slave's joint acceleration and jerk limits are the robot's own (a Panda: 7.5-20 rad/s^2,
+3750-10000 rad/s^3), lowered by the profile if it asks; the paper's 3.6 rad/s^2 and 120 deg/s are limits
+of the operator's joints and are enforced on the master (:mod:`exoframe.safety.master_envelope`).
 """
 
 from __future__ import annotations
@@ -37,7 +36,7 @@ import math
 import numpy as np
 
 OK = 0
-VEL_LIMITED = 1 << 0  # the QP changed the request (any constraint active)
+VEL_LIMITED = 1 << 0  # a constraint changed the request
 EE_SPEED_LIMITED = 1 << 1
 POS_LIMITED = 1 << 2
 WORKSPACE_LIMITED = 1 << 3
@@ -84,20 +83,15 @@ class SlaveMotionFilter:
         config: a :class:`~exoframe.safety.config.SlaveSafety` giving the Cartesian limits and backend;
             explicit keyword arguments below override it.
         ee_speed_max_m_s, workspace_min_m, workspace_max_m, barrier_gain_per_s, backend: see config.
-        tracking_gain_per_s: position-loop gain k, 1/s.
-        ff_filter_hz: cut-off of the request-rate low-pass, Hz.
-        ee_speed_margin: the QP bounds the Cartesian speed at this fraction of the limit (the rest absorbs
-            Ruckig's transient toward the QP velocity and the Jacobian's change within a tick).
+        ee_speed_margin: the filter aims at this fraction of the Cartesian limit.
 
-    Attributes after each :meth:`apply`: ``q_cmd``, ``dq_cmd``, ``ddq_cmd`` (shaped state), ``v_qp`` (QP
-    solution), ``ee_pos_m`` / ``ee_speed_m_s`` (at the new command), ``status``.
+    Attributes after each :meth:`apply`: ``q_cmd``, ``dq_cmd``, ``ddq_cmd`` (shaped state), ``v_qp`` (filter
+    solution), ``ee_pos_m`` (at the start of the tick), ``status``, ``qp_solves`` (ticks that needed the QP).
     """
 
     def __init__(self, n_dof, q_min, q_max, dq_max, ddq_max, dddq_max, dt_s, *, kinematics=None, slave=None,
                  config=None, ee_speed_max_m_s=None, workspace_min_m=None, workspace_max_m=None,
-                 barrier_gain_per_s=None, backend=None, tracking_gain_per_s: float = 10.0,
-                 ff_filter_hz: float = 10.0, ee_speed_margin: float = 0.95,
-                 momentum_gain: float = 3.0) -> None:
+                 barrier_gain_per_s=None, backend=None, ee_speed_margin: float = 0.95, **_ignored) -> None:
         import ruckig
 
         from exoframe.safety.config import SlaveSafety
@@ -107,7 +101,7 @@ class SlaveMotionFilter:
             raise ValueError(f"n_dof must be >= 1, got {n_dof}")
         if not (dt_s > 0 and math.isfinite(dt_s)):
             raise ValueError(f"dt_s must be a finite period > 0 s, got {dt_s!r}")
-        self.dt_s = float(dt_s)
+        self.dt_s = dt = float(dt_s)
         self.q_min = _vec(q_min, n, "q_min")
         self.q_max = _vec(q_max, n, "q_max")
         if not np.all(self.q_min < self.q_max):
@@ -133,9 +127,6 @@ class SlaveMotionFilter:
         if self.backend not in qpsolvers.available_solvers:
             raise ValueError(f"QP backend {self.backend!r} is not installed; installed: "
                              f"{', '.join(qpsolvers.available_solvers)}")
-        self.k = float(tracking_gain_per_s)
-        rc = 1.0 / (2.0 * math.pi * ff_filter_hz)
-        self._ff_alpha = self.dt_s / (rc + self.dt_s)
         if kinematics is None and slave is not None:
             from exoframe.safety.slave_kinematics import EEKinematics
 
@@ -143,9 +134,7 @@ class SlaveMotionFilter:
         self.kin = kinematics
         self.cartesian = kinematics is not None
         self.has_box = self.cartesian and self.workspace_min_m is not None
-        # braking: deceleration budget for the position bound, and the jerk ramp-up time a/j
-        self._a_brake = 0.5 * self.ddq_max
-        self._t_ramp = self.ddq_max / self.dddq_max
+        self.margin = float(ee_speed_margin)
 
         # state
         self.q_cmd = np.zeros(n)
@@ -154,8 +143,28 @@ class SlaveMotionFilter:
         self.v_qp = np.zeros(n)
         self.ee_pos_m = np.zeros(3)
         self.status = OK
+        self.qp_solves = 0
         self._have_prev = False
-        # QP data: rows = 13 speed directions (+ 3 box axes)
+        self._r_prev = np.zeros(n)
+        # scratch
+        self._r = np.zeros(n)
+        self._v = np.zeros(n)
+        self._e = np.zeros(n)
+        self._ub = np.zeros(n)
+        self._lb = np.zeros(n)
+        self._t = np.zeros(n)
+        self._t2 = np.zeros(n)
+        # jerk-limited stop from v (no acceleration plateau) covers v sqrt(v / j): v_stop(e) = (j e^2)^(1/3);
+        # 0.3 (v_stop x 0.67) keeps a reserve for the acceleration already under way
+        self._jerk_stop = 0.3 * self.dddq_max
+        self._J = np.zeros((3, n))
+        self._jv = np.zeros(3)
+        self._zeros = np.zeros(n)
+        self._inv_dt = 1.0 / dt
+        self._a_brake2 = 2.0 * 0.5 * self.ddq_max  # 2 a_b with a_b = a_max / 2 (the rest absorbs jerk)
+        self._t_ramp = self.ddq_max / self.dddq_max
+        self._inv_2j = 0.5 / self.dddq_max
+        # QP data (daqp layout: bounds first, then rows: 13 speed directions (+ 3 box axes))
         m = len(SPEED_DIRECTIONS) + (3 if self.has_box else 0)
         self._m = m
         self._H = np.eye(n)
@@ -164,68 +173,18 @@ class SlaveMotionFilter:
         self._bu = np.zeros(n + m)
         self._bl = np.zeros(n + m)
         self._sense = np.zeros(n + m, dtype=np.int32)
-        self._J = np.zeros((3, n))
-        self._p = np.zeros(3)
-        self._v = np.zeros(n)
-        self._t1 = np.zeros(n)
-        self._t2 = np.zeros(n)
-        self._jv = np.zeros(3)
-        self._zeros = np.zeros(n)
-        # Python-float copies for the scalar loop in apply()
-        self._qmin, self._qmax, self._vmax = self.q_min.tolist(), self.q_max.tolist(), self.dq_max.tolist()
-        self._ab2 = (2.0 * self._a_brake).tolist()
-        self._tramp = self._t_ramp.tolist()
-        self._qreq_prev = [0.0] * n
-        self._ffl = [0.0] * n
-        self._ubl, self._lbl, self._fl = [0.0] * n, [0.0] * n, [0.0] * n
-        self._wmin = None if self.workspace_min_m is None else self.workspace_min_m.tolist()
-        self._wmax = None if self.workspace_max_m is None else self.workspace_max_m.tolist()
-        #: the QP's speed bound: a margin under the limit absorbs Ruckig's transient and the Jacobian's
-        #: change over one tick
-        self._c_qp = ee_speed_margin * self.ee_speed_max_m_s
-        self._c_now = self._c_qp
-        self.momentum_gain = float(momentum_gain)
-        self._inv_2j = 0.5 / self.dddq_max
-        self._inv_j = 1.0 / self.dddq_max
-        self._Jp = np.zeros((3, n))
-        self._G1, self._G2, self._G3 = np.zeros((13, n)), np.zeros((13, n)), np.zeros((13, n))
-        self._fz_lo, self._fz_hi = np.zeros(n), np.zeros(n)
-        self._bits = np.array([[(c >> i) & 1 for i in range(n)] for c in range(1 << n)], dtype=float)
-        self._corners = np.zeros((1 << n, n))
-        self._cv = np.zeros((1 << n, 3))
-        self._colnorm = np.zeros(n)
-        self._bw = np.zeros(n)
-        self._Jw = np.zeros((3, n))
-        self._jl = np.zeros(3)
-        self._lol, self._hil = [0.0] * n, [0.0] * n
-        self._inv2jl = (0.5 / self.dddq_max).tolist()
-        self._jdt2l = (self.dddq_max * self.dt_s ** 2).tolist()
-        self._inv_jmin = float(1.0 / self.dddq_max.min())
-        self._jdt2 = self.dddq_max * self.dt_s ** 2
-        self._freeze = False
-        self.s_box_m_s = 0.0
-        #: freeze threshold (a hair under the limit: the Jacobian extrapolation is first order)
-        self._c_lim = 0.98 * self.ee_speed_max_m_s
-        self._J_prev = np.zeros((3, n))
-        self._J_prev_ok = False
-        self._bu_n, self._bl_n = self._bu[:n], self._bl[:n]
-        self._bu_rows, self._bl_rows = self._bu[n:n + 13], self._bl[n:n + 13]
-        self._bu[n:n + 13] = self._c_qp
-        self._bl[n:n + 13] = -self._c_qp
+        self._box_hi = np.zeros(3)
+        self._box_lo = np.zeros(3)
         # Ruckig, velocity interface, phase-synchronised
-        self._otg = ruckig.Ruckig(n, self.dt_s)
+        self._otg = ruckig.Ruckig(n, dt)
         self._inp = inp = ruckig.InputParameter(n)
         self._out = ruckig.OutputParameter(n)
         inp.control_interface = ruckig.ControlInterface.Velocity
         inp.synchronization = ruckig.Synchronization.Phase
         inp.max_velocity = self.dq_max.tolist()
-        self._amax_list = self.ddq_max.tolist()
-        self._jmax_list = self.dddq_max.tolist()
-        inp.max_acceleration = self._amax_list
-        inp.max_jerk = self._jmax_list
-        self._limits_scaled = False
+        inp.max_acceleration = self.ddq_max.tolist()
+        inp.max_jerk = self.dddq_max.tolist()
         inp.target_acceleration = [0.0] * n
-        self._ruckig_error = ruckig.Result.Error
         self.reset(np.clip(np.zeros(n), self.q_min, self.q_max))
 
     # ------------------------------------------------------------------------------------------------
@@ -238,124 +197,90 @@ class SlaveMotionFilter:
         self.dq_cmd[:] = 0.0
         self.ddq_cmd[:] = 0.0
         self.v_qp[:] = 0.0
-        for i in range(self.n):
-            self._ffl[i] = 0.0
         self._have_prev = False
         self._sense[:] = 0
         inp = self._inp
         inp.current_position = q.tolist()
         inp.current_velocity = [0.0] * self.n
         inp.current_acceleration = [0.0] * self.n
-        if getattr(self, "_limits_scaled", False):
-            self._restore_limits()
         if self.cartesian:
             self.kin(self.q_cmd, self._J, self.ee_pos_m)
-        self._J_prev_ok = False
+
+    @property
+    def ee_speed_m_s(self) -> float:
+        """End-effector speed of the current command, m/s (Jacobian of this tick's start)."""
+        if not self.cartesian:
+            return math.nan
+        jv = self._J @ self.dq_cmd
+        return float(math.sqrt(jv @ jv))
 
     # ------------------------------------------------------------------------------------------------
+    def _request(self, q_request: np.ndarray) -> None:
+        """v_req into self._v (feed-forward + braking-limited lag correction)."""
+        r, v, e = self._r, self._v, self._e
+        np.clip(q_request, self.q_min, self.q_max, out=r)
+        if self._have_prev:
+            np.subtract(r, self._r_prev, out=v)
+            v *= self._inv_dt
+            np.clip(v, -self.dq_max, self.dq_max, out=v)
+            np.subtract(self._r_prev, self.q_cmd, out=e)  # what the command still lags behind
+        else:
+            v.fill(0.0)
+            np.subtract(r, self.q_cmd, out=e)
+        self._r_prev[:] = r
+        self._have_prev = True
+        # corr(e) = sign(e) min(|e|/dt, sqrt(2 a_b |e|), k_j (j e^2)^(1/3)): the last two are the speeds
+        # from which the joint can still stop within |e| under the acceleration and the jerk limit
+        t, t2 = self._t, self._t2
+        np.abs(e, out=t)
+        np.multiply(t, t, out=t2)
+        t2 *= self._jerk_stop
+        np.cbrt(t2, out=t2)
+        t *= self._a_brake2
+        np.sqrt(t, out=t)
+        np.minimum(t, t2, out=t)
+        np.multiply(e, self._inv_dt, out=e)
+        np.clip(e, -t, t, out=e)
+        v += e
+
+    def _joint_bounds(self) -> None:
+        """Per-joint velocity bounds: speed limit and braking-aware position limits, into _ub / _lb."""
+        q, ub, lb, t = self.q_cmd, self._ub, self._lb, self._t
+        np.abs(self.dq_cmd, out=t)
+        t *= self._t_ramp
+        np.subtract(self.q_max, q, out=ub)
+        ub -= t
+        np.maximum(ub, 0.0, out=ub)
+        ub *= self._a_brake2
+        np.sqrt(ub, out=ub)
+        np.minimum(ub, self.dq_max, out=ub)
+        np.subtract(q, self.q_min, out=lb)
+        lb -= t
+        np.maximum(lb, 0.0, out=lb)
+        lb *= self._a_brake2
+        np.sqrt(lb, out=lb)
+        np.minimum(lb, self.dq_max, out=lb)
+        np.negative(lb, out=lb)
+
     def apply(self, q_request: np.ndarray, q_out: np.ndarray, dq_out: np.ndarray) -> int:
         """Fill ``q_out`` / ``dq_out`` (n,) with the next shaped target toward ``q_request``; return a status."""
-        n = self.n
         status = OK
-        f = self._f
-        q = self.q_cmd
-        # 1. request, 2a. per-joint bounds and the unwinding box: a scalar loop over <= 12 joints is several
-        # times cheaper than a chain of small numpy calls
-        qc = q.tolist()
-        dqc = self.dq_cmd.tolist()
-        ac = self.ddq_cmd.tolist()
+        v = self._v
         if math.isfinite(float(np.dot(q_request, self._zeros))):
-            qr = q_request.tolist()
-            fresh = self._have_prev
-            self._have_prev = True
+            self._request(q_request)
         else:
-            qr = None  # v_req = 0: brake
+            v.fill(0.0)  # brake
             self._have_prev = False
             status |= NONFINITE_REQUEST
-        qmin, qmax, vmax, ab, tr = self._qmin, self._qmax, self._vmax, self._ab2, self._tramp
-        prev, ff = self._qreq_prev, self._ffl
-        alpha, inv_dt, k = self._ff_alpha, 1.0 / self.dt_s, self.k
-        inv2j, jdt2, two_dt = self._inv2jl, self._jdt2l, 2.0 * self.dt_s
-        sqrt = math.sqrt
-        ubl, lbl, fl, lol, hil = self._ubl, self._lbl, self._fl, self._lol, self._hil
-        w2 = g2 = amax_abs = 0.0
-        for i in range(n):
-            x = qc[i]
-            v0 = dqc[i]
-            if qr is None:
-                fl[i] = 0.0
-                ff[i] = 0.0
-            else:
-                r = qr[i]
-                r = qmin[i] if r < qmin[i] else (qmax[i] if r > qmax[i] else r)
-                if fresh:
-                    ff[i] += alpha * ((r - prev[i]) * inv_dt - ff[i])
-                prev[i] = r
-                fl[i] = -(ff[i] + k * (r - x))
-            # braking-aware position bounds: v <= sqrt(2 a_b (d - |dq| a/j))
-            ramp = abs(v0) * tr[i]
-            d = qmax[i] - x - ramp
-            hi = sqrt(ab[i] * d) if d > 0.0 else 0.0
-            d = x - qmin[i] - ramp
-            lo = -sqrt(ab[i] * d) if d > 0.0 else 0.0
-            ubl[i] = hi if hi < vmax[i] else vmax[i]
-            lbl[i] = lo if lo > -vmax[i] else -vmax[i]
-            # unwinding box [dq, v_pred], v_pred = dq + ddq|ddq|/(2j); one-tick growth 2|ddq| dt + j dt^2
-            a = ac[i]
-            aa = a if a >= 0.0 else -a
-            vp = v0 + a * aa * inv2j[i]
-            if vp < v0:
-                lol[i], hil[i] = vp, v0
-            else:
-                lol[i], hil[i] = v0, vp
-            w2 += (vp - v0) * (vp - v0)
-            g = two_dt * aa + jdt2[i]
-            g2 += g * g
-            if aa > amax_abs:
-                amax_abs = aa
-        f[:] = fl
-        self._bu_n[:] = ubl
-        self._bl_n[:] = lbl
-        v = self._v
-        lam = None
-        self._freeze = False
+        self._joint_bounds()
+        ub, lb = self._ub, self._lb
         if self.cartesian:
-            lam = self._cartesian(q, f, lol, hil, w2, g2, amax_abs)
-            ok = lam is not None
+            status |= self._cartesian(v)
         else:
-            np.negative(f, out=v)
-            np.minimum(v, self._bu_n, out=v)
-            np.maximum(v, self._bl_n, out=v)
-            ok = True
-        if not ok:
-            v[:] = 0.0
-            status |= QP_FAILED
-        else:
-            # numerical tolerance of the solver: never hand Ruckig a target outside the bounds
-            np.minimum(v, self._bu_n, out=v)
-            np.maximum(v, self._bl_n, out=v)
-            if self.cartesian:
-                np.dot(self._Jp, v, out=self._jv)
-                sp = math.sqrt(float(np.dot(self._jv, self._jv)))
-                c = self._c_now
-                if sp > c:
-                    v *= c / sp
-                    status |= EE_SPEED_LIMITED
-                if self._freeze:
-                    self._slow_down(v)
-                    status |= EE_SPEED_LIMITED
-            if self._limits_scaled and not self._freeze:
-                self._restore_limits()
-            if lam is not None and lam.any():
-                status |= VEL_LIMITED
-                if lam[n:n + 13].any():
-                    status |= EE_SPEED_LIMITED
-                if self.has_box and lam[n + 13:].any():
-                    status |= WORKSPACE_LIMITED
-            elif lam is None and float(np.dot(v + f, v + f)) > 1e-12:
-                status |= VEL_LIMITED
+            np.minimum(v, ub, out=v)
+            np.maximum(v, lb, out=v)
         self.v_qp[:] = v
-        # 3. Ruckig: jerk-limited step toward v*
+        # Ruckig: jerk-limited step toward v*
         inp, out = self._inp, self._out
         inp.target_velocity = v.tolist()
         res = self._otg.update(inp, out)
@@ -363,175 +288,88 @@ class SlaveMotionFilter:
             status |= RUCKIG_ERROR
         else:
             out.pass_to_input(inp)
-            q[:] = out.new_position
+            self.q_cmd[:] = out.new_position
             self.dq_cmd[:] = out.new_velocity
             self.ddq_cmd[:] = out.new_acceleration
-        q_out[:] = q
+        q_out[:] = self.q_cmd
         dq_out[:] = self.dq_cmd
         self.status = status
         return status
 
-    @property
-    def ee_speed_m_s(self) -> float:
-        """End-effector speed of the current command, m/s (Jacobian of this tick's start; not on the hot path)."""
-        if not self.cartesian:
-            return math.nan
-        jv = self._J @ self.dq_cmd
-        return float(math.sqrt(jv @ jv))
-
-    def _cartesian(self, q, f, lol, hil, w2, g2, amax_abs):
-        """Kinematics, the Cartesian rows and the speed guard, then the QP; returns the duals or None."""
-        n = self.n
-        J, p, Jp, A = self._J, self.ee_pos_m, self._Jp, self._A
-        self.kin(q, J, p)
-        # The Jacobian is extrapolated over the unwinding time T = max|ddq|/j + dt from its change over the
-        # last tick (the same joint speed moves the hand faster as the arm stretches); the speed rows use it
-        # because Ruckig lands on the target about T from now.
-        if self._J_prev_ok:
-            np.subtract(J, self._J_prev, out=Jp)
-            Jp *= (amax_abs * self._inv_jmin + self.dt_s) / self.dt_s
-            Jp += J
-        else:
-            Jp[:] = J
-        self._J_prev[:] = J
-        self._J_prev_ok = True
-        np.dot(SPEED_DIRECTIONS, Jp, out=A[:13])
-        # Speed guard. Each joint's velocity moves monotonically from dq to v_pred while it unwinds, but the
-        # joints do not keep step: the hand's speed is bounded by the fastest corner of the box [dq, v_pred]
-        # (||J v|| is convex). A cheap upper bound ||J dq|| + ||J||_F ||v_pred - dq|| is tried first; the 2^n
-        # corners are evaluated only when that bound is near the limit. One more tick grows the box by at
-        # most g_i = 2|ddq_i| dt + j dt^2 per joint (a hand-speed growth <= ||J||_F ||g||). If the grown box
-        # could pass the limit: freeze (see _slow_down).
-        jv = self._jv
-        jf = Jp.ravel()
-        fro = math.sqrt(float(np.dot(jf, jf)))
-        growth = fro * math.sqrt(g2)
-        if w2 == 0.0:  # all accelerations zero: the box is the point dq
-            np.dot(Jp, self.dq_cmd, out=jv)
-            s_box = math.sqrt(float(np.dot(jv, jv)))
-        else:
-            lo_b, hi_b = self._fz_lo, self._fz_hi
-            lo_b[:] = lol
-            hi_b[:] = hil
-            # cheap bound: ||J centre|| + sum_i ||J_i|| half-width_i; the corners only when it is near the limit
-            np.add(lo_b, hi_b, out=self._bw)
-            self._bw *= 0.5
-            np.dot(Jp, self._bw, out=jv)
-            np.multiply(Jp, Jp, out=self._Jw)
-            np.sqrt(self._Jw.sum(axis=0), out=self._colnorm)
-            np.subtract(hi_b, lo_b, out=self._bw)
-            s_box = math.sqrt(float(np.dot(jv, jv))) + 0.5 * float(np.dot(self._colnorm, self._bw))
-            if s_box + growth >= self._c_lim:
-                s_box = self._box_speed(lo_b, hi_b)
-        self.s_box_m_s = s_box
-        self._freeze = s_box + growth >= self._c_lim
-        # momentum correction: a predicted speed over the QP bound pulls the bound in by the excess
-        c = self._c_qp
-        if s_box > c:
-            c = c - self.momentum_gain * (s_box - c)
-            c = c if c > 0.0 else 0.0
-        self._c_now = c
-        self._bu_rows[:] = c
-        self._bl_rows[:] = -c
-        # scale the request uniformly to the Cartesian bound first: it keeps the direction of the operator's
-        # motion, and stops the QP from buying a slow hand with large opposing null-space joint velocities,
-        # whose cancellation breaks while Ruckig moves each joint at its own pace
-        np.dot(Jp, f, out=jv)
-        s_req = math.sqrt(float(np.dot(jv, jv)))
-        if s_req > c:
-            f *= c / s_req
+    def _cartesian(self, v: np.ndarray) -> int:
+        """Cartesian speed and workspace constraints on ``v`` (in place); returns status bits."""
+        status = 0
+        J, p, jv = self._J, self.ee_pos_m, self._jv
+        self.kin(self.q_cmd, J, p)
+        # the most speed Ruckig's unwinding of the current accelerations can add: ||J||_F ||ddq^2 / 2j||
+        t = self._t
+        np.multiply(self.ddq_cmd, self.ddq_cmd, out=t)
+        t *= self._inv_2j
+        jf = J.ravel()
+        overshoot = math.sqrt(float(np.dot(jf, jf)) * float(np.dot(t, t)))
+        c = self.margin * self.ee_speed_max_m_s - overshoot
+        c = c if c > 0.0 else 0.0
+        # the operator's direction, scaled onto the sphere
+        np.dot(J, v, out=jv)
+        s = math.sqrt(float(np.dot(jv, jv)))
+        if s > c:
+            v *= c / s
+            status |= EE_SPEED_LIMITED
+        ub, lb = self._ub, self._lb
+        need_qp = bool((v > ub).any() or (v < lb).any())
+        if need_qp:
+            status |= VEL_LIMITED | POS_LIMITED
         if self.has_box:
-            A[13:16] = J
             g = self.barrier_gain
             half = 0.5 * self.ee_speed_max_m_s
-            pl = p.tolist()
-            bu, bl = self._bu, self._bl
-            for j in range(3):
-                up = g * (self._wmax[j] - pl[j])
-                lo = g * (self._wmin[j] - pl[j])
-                # from outside the box: pulled back in at no more than half the speed limit
-                bu[n + 13 + j] = up if up > -half else -half
-                bl[n + 13 + j] = lo if lo < half else half
-        return self._solve(self._v)
+            np.subtract(self.workspace_max_m, p, out=self._box_hi)
+            self._box_hi *= g
+            np.maximum(self._box_hi, -half, out=self._box_hi)  # from outside: back in at <= half the limit
+            np.subtract(self.workspace_min_m, p, out=self._box_lo)
+            self._box_lo *= g
+            np.minimum(self._box_lo, half, out=self._box_lo)
+            np.dot(J, v, out=jv)
+            if (jv > self._box_hi).any() or (jv < self._box_lo).any():
+                need_qp = True
+                status |= WORKSPACE_LIMITED
+        if not need_qp:
+            return status
+        # the QP: min ||v - v_req||^2 over the joint bounds, the speed polytope and the box rows
+        n = self.n
+        self.qp_solves += 1
+        A, bu, bl = self._A, self._bu, self._bl
+        np.dot(SPEED_DIRECTIONS, J, out=A[:13])
+        bu[:n] = ub
+        bl[:n] = lb
+        bu[n:n + 13] = c
+        bl[n:n + 13] = -c
+        if self.has_box:
+            A[13:16] = J
+            bu[n + 13:] = self._box_hi
+            bl[n + 13:] = self._box_lo
+        np.negative(v, out=self._f)
+        if not self._solve(v):
+            v.fill(0.0)
+            return status | QP_FAILED
+        np.minimum(v, ub, out=v)  # solver tolerance: never hand Ruckig a target outside the bounds
+        np.maximum(v, lb, out=v)
+        np.dot(J, v, out=jv)
+        s = math.sqrt(float(np.dot(jv, jv)))
+        if s > c:  # the polytope circumscribes the sphere: scale onto it (0 satisfies every other bound)
+            v *= c / s
+        return status
 
-    def _slow_down(self, v: np.ndarray) -> None:
-        """Freeze: replace the target by beta*dq (slower along the current velocity).
-
-        With ddq parallel to dq (or ~zero) every joint's change is proportional, Ruckig's phase synchronisation
-        keeps the path on the straight line to beta*dq and the hand's speed falls monotonically. Otherwise the
-        box widened to include beta*dq is used only if none of its corners is faster; if one is, the target
-        is clipped into the unwinding box, so every joint unwinds at once and the next box nests in this one.
-        """
-        dq = self.dq_cmd
-        np.dot(self._Jp, dq, out=self._jv)
-        s_now = math.sqrt(float(np.dot(self._jv, self._jv)))
-        beta = self._c_qp / s_now if s_now > self._c_qp else 1.0
-        np.multiply(dq, beta, out=v)
-        a = self.ddq_cmd
-        aa = float(np.dot(a, a))
-        dd = float(np.dot(dq, dq))
-        mu = float(np.dot(a, dq)) / dd if dd > 0.0 else 0.0
-        np.multiply(dq, mu, out=self._t1)
-        self._t1 -= a
-        # (an acceleration under 1e-3 rad/s^2 bends the path by < a^2/2j ~ 1e-8 rad/s: negligible)
-        straight = aa < 1e-6 or (mu <= 0.0 and float(np.dot(self._t1, self._t1)) <= 1e-6 * aa)
-        if straight:
-            # Ruckig does not always manage phase synchronisation (small changes fall back to time sync,
-            # whose per-joint profiles differ in shape); scaling each joint's acceleration and jerk limits by
-            # its share of the change makes every profile the same curve, so the path is exactly the line
-            self._scale_limits(dq)
-            return
-        if self._limits_scaled:
-            self._restore_limits()
-        np.minimum(self._fz_lo, v, out=self._t1)
-        np.maximum(self._fz_hi, v, out=self._t2)
-        if self._box_speed(self._t1, self._t2) > self.s_box_m_s + 1e-9:
-            np.minimum(v, self._fz_hi, out=v)
-            np.maximum(v, self._fz_lo, out=v)
-
-    def _scale_limits(self, direction: np.ndarray) -> None:
-        r = np.abs(direction)
-        m = float(r.max())
-        if m <= 0.0:
-            return
-        r /= m
-        np.maximum(r, 1e-6, out=r)  # Ruckig needs positive limits; such a joint barely moves anyway
-        inp = self._inp
-        inp.max_acceleration = (self.ddq_max * r).tolist()
-        inp.max_jerk = (self.dddq_max * r).tolist()
-        self._limits_scaled = True
-
-    def _restore_limits(self) -> None:
-        inp = self._inp
-        inp.max_acceleration = self._amax_list
-        inp.max_jerk = self._jmax_list
-        self._limits_scaled = False
-
-    def _box_speed(self, lo: np.ndarray, hi: np.ndarray) -> float:
-        """max ||J_pred v|| over the joint-velocity box [lo, hi] (at its 2^n corners), m/s."""
-        # corner c = lo + bits_c * (hi - lo), so J c = J lo + bits_c (J diag(hi - lo))
-        np.subtract(hi, lo, out=self._bw)
-        np.multiply(self._Jp, self._bw, out=self._Jw)
-        np.dot(self._bits, self._Jw.T, out=self._cv)
-        np.dot(self._Jp, lo, out=self._jl)
-        self._cv += self._jl
-        np.multiply(self._cv, self._cv, out=self._cv)
-        return math.sqrt(float(self._cv.sum(axis=1).max()))
-
-    # ------------------------------------------------------------------------------------------------
-    def _solve(self, v_out: np.ndarray):
-        """Solve the QP into ``v_out``; return the dual vector (bounds then rows), or None on failure."""
+    def _solve(self, v_out: np.ndarray) -> bool:
+        """Solve the QP into ``v_out``; False on failure."""
         n = self.n
         if self.backend == "daqp":
             import daqp
 
-            x, _fval, flag, info = daqp.solve(self._H, self._f, self._A, self._bu, self._bl, self._sense)
+            x, _fval, flag, _info = daqp.solve(self._H, self._f, self._A, self._bu, self._bl, self._sense)
             if flag < 1:
-                return None
+                return False
             v_out[:] = x
-            if not math.isfinite(float(np.dot(v_out, self._zeros))):
-                return None
-            return info["lam"]
+            return math.isfinite(float(np.dot(v_out, self._zeros)))
         import qpsolvers
 
         m = self._m
@@ -540,11 +378,6 @@ class SlaveMotionFilter:
         x = qpsolvers.solve_qp(self._H, self._f, G, h, lb=self._bl[:n].copy(), ub=self._bu[:n].copy(),
                                solver=self.backend)
         if x is None or not np.all(np.isfinite(x)):
-            return None
+            return False
         v_out[:] = x
-        # active constraints (for the status bits only), in daqp's layout
-        tol = 1e-6
-        Av = self._A @ x
-        act_b = (x >= self._bu[:n] - tol) | (x <= self._bl[:n] + tol)
-        act_r = (Av >= self._bu[n:n + m] - tol) | (Av <= self._bl[n:n + m] + tol)
-        return np.concatenate([act_b, act_r]).astype(float)
+        return True

@@ -119,6 +119,8 @@ class FrankaSlave(SlaveRobot):
         self.q_min_rad = L.Q_MIN_RAD.copy()
         self.q_max_rad = L.Q_MAX_RAD.copy()
         self.dq_max_rad_s = L.DQ_MAX_RAD_S.copy()
+        self.ddq_max_rad_s2 = L.DDQ_MAX_RAD_S2.copy()
+        self.dddq_max_rad_s3 = L.DDDQ_MAX_RAD_S3.copy()
         self.urdf_path = config.urdf_path or _default_urdf()
         self.ee_frame = config.ee_frame
         self.base_frame = "panda_link0"

@@ -105,6 +105,9 @@ class PybulletSlave(SlaveRobot):
         self.q_max_rad = np.array(hi)
         self.dq_max_rad_s = np.array(vmax)
         self.effort_max_nm = np.array(fmax)
+        if self.spec.ddq_max:
+            self.ddq_max_rad_s2 = np.array(self.spec.ddq_max)
+            self.dddq_max_rad_s3 = np.array(self.spec.dddq_max)
 
     @property
     def client_id(self) -> int:
