@@ -42,13 +42,17 @@ class MasterStation:
     """
 
     def __init__(self, profile, device, exo, feedback, link, dt_s: float, faults, estop, envelope,
-                 sensor_check, report_timeout_s: float, session_id: int, arm_tracker=None) -> None:
+                 sensor_check, report_timeout_s: float, session_id: int, arm_tracker=None, jam=None,
+                 senses_torque: bool = False) -> None:
         from exoframe.safety.watchdog import Watchdog
 
         self.profile, self.device, self.exo, self.feedback, self.link = profile, device, exo, feedback, link
         self.dt = dt_s
         self.faults, self.estop, self.envelope, self.sensor_check = faults, estop, envelope, sensor_check
         self.arm_tracker = arm_tracker
+        self.jam = jam  # JamDetector on the exoskeleton joints, or None
+        self.senses_torque = senses_torque
+        self._tau_prev = np.zeros(7)  # what the motors were asked last tick (the model's prediction)
         self.sample = MasterSample()
         self.sample.session_id = session_id
         self.report = SlaveReport()
@@ -212,6 +216,16 @@ class MasterStation:
             self.envelope.safe_torque(state.dq_rad_s, exo.gravity_nm, self.tau_cmd, sensor_ok)
         else:
             self.envelope_status = self.envelope.apply(state.q_rad, state.dq_rad_s, self.tau_raw, self.tau_cmd)
+        if self.jam is not None and not self.safe:
+            code = self.jam.update(t, state.q_rad, state.dq_rad_s, fout.q_d_rad, self.tau_cmd,
+                                   state.tau_measured_nm if self.senses_torque else None, self._tau_prev)
+            if code:
+                j = self.jam.joint
+                self._fault(t, "jam", F.JAM_STALL if code == 1 else F.JAM_TORQUE_MISMATCH,
+                            f"exoskeleton joint {self.exo.joint_names[j]} jammed (code {code}): torque "
+                            f"{self.tau_cmd[j]:.2f} N m, speed {state.dq_rad_s[j]:.3f} rad/s")
+                self.envelope.safe_torque(state.dq_rad_s, exo.gravity_nm, self.tau_cmd, False)
+        self._tau_prev[:] = self.tau_cmd
         t4 = ns()
         st[3] += t4 - t3
         try:

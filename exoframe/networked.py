@@ -83,7 +83,7 @@ def run_networked(profile, args) -> int:
     from exoframe.link.zenoh_link import open_zenoh_end
     from exoframe.safety.estop import Estop
     from exoframe.safety.faults import FaultLog
-    from exoframe.session import RunOptions, build_master_station, build_slave_station, plugin_names
+    from exoframe.session import RunOptions, build_master_station, build_slave_station, make_estop, plugin_names
     from exoframe.cli.common import parse_json_table
 
     cfg = link_config_from_args(args, profile)
@@ -97,7 +97,7 @@ def run_networked(profile, args) -> int:
     dt = clock.dt_s
     role = args.role
     faults = FaultLog(role)
-    estop = Estop()
+    estop = make_estop(faults)
     end = open_zenoh_end(role, cfg)
     try:
         if role == "master":

@@ -283,6 +283,9 @@ def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end
                          estop) -> MasterStation:
     """The master station: device, the operator's exo model, feedback strategy, safety envelope."""
     from exoframe.exo.model import ExoModel
+    from exoframe.kinds import TorqueSensing
+    from exoframe.safety.config import safety_config_from_profile
+    from exoframe.safety.jam import JamDetector
     from exoframe.session_safety import make_master_safety
 
     m_cls, m_cfg = _choice(opts, profile, "masters")
@@ -296,13 +299,17 @@ def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end
     except BaseException:
         device.close()
         raise
+    jam = JamDetector(envelope.tau_max_nm, safety_config_from_profile(profile).jam)
     return MasterStation(profile, device, exo, feedback, link_end, dt_s, faults, estop, envelope,
-                         sensor_check, report_timeout, session_id, arm_tracker)
+                         sensor_check, report_timeout, session_id, arm_tracker, jam,
+                         has_capability(device, TorqueSensing))
 
 
 def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end, session_id: int, faults,
                         estop) -> SlaveStation:
     """The slave station: robot (started), mapping, slave-side motion filter and watchdog."""
+    from exoframe.safety.config import safety_config_from_profile
+    from exoframe.safety.jam import JamDetector
     from exoframe.session_safety import make_slave_filter
 
     s_cls, s_cfg = _choice(opts, profile, "slaves")
@@ -317,8 +324,20 @@ def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end,
     except BaseException:
         slave.close()
         raise
+    jam = JamDetector(np.ones(slave.n_dof), safety_config_from_profile(profile).jam)
     return SlaveStation(slave, mapping, link_end, dt_s, faults, estop, motion_filter, sample_timeout,
-                        session_id, has_capability(slave, ReportsWrench))
+                        session_id, has_capability(slave, ReportsWrench), jam)
+
+
+def make_estop(faults):
+    """A latched e-stop whose every trigger (signal, key, link, hardware) is a fault record in ``faults``."""
+    from exoframe.safety import faults as F
+    from exoframe.safety.estop import Estop
+
+    def on_trigger(source: str, t_s: float) -> None:
+        faults.raise_fault(t_s, f"estop:{source}", F.ESTOP, f"e-stop ({source})")
+
+    return Estop(on_trigger=on_trigger)
 
 
 def plugin_names(master: MasterStation | None, slave: SlaveStation | None) -> dict:
@@ -341,7 +360,7 @@ def build_session(profile, opts: RunOptions, on_fault=None) -> Session:
     session_id = zlib.crc32(f"{profile.name}:{time.time_ns()}".encode()) & 0xFFFFFFFF
     faults_m = FaultLog("master", on_fault)
     faults_s = FaultLog("slave", on_fault)
-    estop = Estop()  # one button for both stations in one process: e-stop reaches both within the tick
+    estop = make_estop(faults_m)  # one button for both stations in one process: reaches both within the tick
     link = InProcessLink(opts.link_delay_ticks)
     slave_st = build_slave_station(profile, opts, dt, clock, link.slave, session_id, faults_s, estop)
     try:

@@ -33,7 +33,7 @@ class SlaveStation:
     """
 
     def __init__(self, slave, mapping, link, dt_s: float, faults, estop, motion_filter,
-                 sample_timeout_s: float, session_id: int, reports_wrench: bool) -> None:
+                 sample_timeout_s: float, session_id: int, reports_wrench: bool, jam=None) -> None:
         from exoframe.safety.watchdog import Watchdog
 
         self.slave, self.mapping, self.link, self.dt = slave, mapping, link, dt_s
@@ -57,7 +57,9 @@ class SlaveStation:
         self.samples_received = 0
         self.link_lost = False
         self.rejected_session = 0
-        self.rejected_old = 0
+        self.rejected_old = 0  # duplicated or out-of-order samples (sequence number not increasing)
+        self.last_seq = 0
+        self.jam = jam  # JamDetector on the slave joints (commanded vs measured), or None
 
     def start(self, t_s: float) -> None:
         self.slave.read(self.state)
@@ -72,6 +74,8 @@ class SlaveStation:
         if not self.holding:
             self.slave.hold()
             self.holding = True
+            if self.jam is not None:
+                self.jam.reset()
         self.latched = False
 
     def tick(self, t: float) -> None:
@@ -82,7 +86,16 @@ class SlaveStation:
         if self.link.poll_sample(smp, t):
             if smp.session_id != self.session_id:
                 self.rejected_session += 1
+            elif smp.seq <= self.last_seq:
+                # a duplicate or an out-of-order sample: dropped (it never moves the robot), recorded; the
+                # slave holds until in-order samples resume, then re-latches
+                self.rejected_old += 1
+                self._fault(t, "link", F.LINK_OUT_OF_ORDER,
+                            f"sample seq {smp.seq} after seq {self.last_seq}: dropped")
+                self.link_lost = True
+                smp.flags = 0
             else:
+                self.last_seq = smp.seq
                 self.watchdog.feed(t)
                 self.samples_received += 1
                 self.report.echo_seq = smp.seq
@@ -120,6 +133,10 @@ class SlaveStation:
         st[0] += t1 - t0
         if go:
             self.filter.apply(res.q_rad, self.q_cmd, self.dq_cmd)
+            if self.jam is not None and self.jam.update(t, self.state.q_rad, self.state.dq_rad_s, self.q_cmd, None):
+                j = self.jam.joint
+                self._fault(t, "jam", F.JAM_STALL, f"slave joint {self.slave.joint_names[j]} does not follow its "
+                            f"command (error {abs(self.q_cmd[j] - self.state.q_rad[j]):.3f} rad, not moving)")
             t2 = ns()
             st[1] += t2 - t1
             self.slave.command(self.q_cmd, self.dq_cmd)

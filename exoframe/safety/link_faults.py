@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from exoframe.safety import faults as F
 
-LINK_CODES = frozenset({F.WATCHDOG_MASTER_STALE, F.WATCHDOG_SLAVE_STALE})
+LINK_CODES = frozenset({F.WATCHDOG_MASTER_STALE, F.WATCHDOG_SLAVE_STALE, F.LINK_OUT_OF_ORDER})
 
 
 def only_link_faults_latched(log) -> bool:
