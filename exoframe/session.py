@@ -245,14 +245,12 @@ class Session:
                      "master_end": self.link.master.stats(), "slave_end": self.link.slave.stats()},
         }
         if self.recorder is not None and self.recorder.n:
+            from exoframe.experiments.contact import contact_metrics
+
             rows = self.recorder.rows()
             idx = self.recorder.index
-            f = np.linalg.norm(rows[:, idx["f_x"]: idx["f_x"] + 3], axis=1)
-            f = np.nan_to_num(f)
-            contact = f > 0.5
-            out["contact"] = {"peak_force_n": float(f.max()),
-                              "rms_force_n": float(np.sqrt(np.mean(f[contact] ** 2))) if contact.any() else 0.0,
-                              "contact_ticks": int(contact.sum())}
+            # peak / RMS contact force, and slave tracking in free space (engaged, not in contact)
+            out["contact"] = contact_metrics(rows, idx)
             out["ik_unreached_ticks"] = int((rows[:, idx["ik_reached"]] < 0.5).sum())
         return out
 
