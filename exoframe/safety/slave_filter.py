@@ -145,24 +145,25 @@ class SlaveMotionFilter:
         self.status = OK
         self.qp_solves = 0
         self._have_prev = False
-        self._r_prev = np.zeros(n)
         # scratch
         self._r = np.zeros(n)
         self._v = np.zeros(n)
-        self._e = np.zeros(n)
         self._ub = np.zeros(n)
         self._lb = np.zeros(n)
         self._t = np.zeros(n)
-        self._t2 = np.zeros(n)
         # jerk-limited stop from v (no acceleration plateau) covers v sqrt(v / j): v_stop(e) = (j e^2)^(1/3);
         # 0.3 (v_stop x 0.67) keeps a reserve for the acceleration already under way
         self._jerk_stop = 0.3 * self.dddq_max
+        self._qmin, self._qmax, self._vmax = self.q_min.tolist(), self.q_max.tolist(), self.dq_max.tolist()
+        self._ab2_l = (2.0 * 0.5 * self.ddq_max).tolist()  # 2 a_b, a_b = a_max / 2 (the rest absorbs jerk)
+        self._tramp_l = (self.ddq_max / self.dddq_max).tolist()
+        self._kj_l = self._jerk_stop.tolist()
+        self._rprev_l = [0.0] * n
+        self._v_l, self._ub_l, self._lb_l = [0.0] * n, [0.0] * n, [0.0] * n
         self._J = np.zeros((3, n))
         self._jv = np.zeros(3)
         self._zeros = np.zeros(n)
         self._inv_dt = 1.0 / dt
-        self._a_brake2 = 2.0 * 0.5 * self.ddq_max  # 2 a_b with a_b = a_max / 2 (the rest absorbs jerk)
-        self._t_ramp = self.ddq_max / self.dddq_max
         self._inv_2j = 0.5 / self.dddq_max
         # QP data (daqp layout: bounds first, then rows: 13 speed directions (+ 3 box axes))
         m = len(SPEED_DIRECTIONS) + (3 if self.has_box else 0)
@@ -215,67 +216,80 @@ class SlaveMotionFilter:
         return float(math.sqrt(jv @ jv))
 
     # ------------------------------------------------------------------------------------------------
-    def _request(self, q_request: np.ndarray) -> None:
-        """v_req into self._v (feed-forward + braking-limited lag correction)."""
-        r, v, e = self._r, self._v, self._e
-        np.clip(q_request, self.q_min, self.q_max, out=r)
-        if self._have_prev:
-            np.subtract(r, self._r_prev, out=v)
-            v *= self._inv_dt
-            np.clip(v, -self.dq_max, self.dq_max, out=v)
-            np.subtract(self._r_prev, self.q_cmd, out=e)  # what the command still lags behind
-        else:
-            v.fill(0.0)
-            np.subtract(r, self.q_cmd, out=e)
-        self._r_prev[:] = r
-        self._have_prev = True
-        # corr(e) = sign(e) min(|e|/dt, sqrt(2 a_b |e|), k_j (j e^2)^(1/3)): the last two are the speeds
-        # from which the joint can still stop within |e| under the acceleration and the jerk limit
-        t, t2 = self._t, self._t2
-        np.abs(e, out=t)
-        np.multiply(t, t, out=t2)
-        t2 *= self._jerk_stop
-        np.cbrt(t2, out=t2)
-        t *= self._a_brake2
-        np.sqrt(t, out=t)
-        np.minimum(t, t2, out=t)
-        np.multiply(e, self._inv_dt, out=e)
-        np.clip(e, -t, t, out=e)
-        v += e
+    def _request_and_bounds(self, q_request: np.ndarray | None) -> bool:
+        """v_req into ``_v`` and the per-joint velocity bounds into ``_ub`` / ``_lb``; True if v_req breaks one.
 
-    def _joint_bounds(self) -> None:
-        """Per-joint velocity bounds: speed limit and braking-aware position limits, into _ub / _lb."""
-        q, ub, lb, t = self.q_cmd, self._ub, self._lb, self._t
-        np.abs(self.dq_cmd, out=t)
-        t *= self._t_ramp
-        np.subtract(self.q_max, q, out=ub)
-        ub -= t
-        np.maximum(ub, 0.0, out=ub)
-        ub *= self._a_brake2
-        np.sqrt(ub, out=ub)
-        np.minimum(ub, self.dq_max, out=ub)
-        np.subtract(q, self.q_min, out=lb)
-        lb -= t
-        np.maximum(lb, 0.0, out=lb)
-        lb *= self._a_brake2
-        np.sqrt(lb, out=lb)
-        np.minimum(lb, self.dq_max, out=lb)
-        np.negative(lb, out=lb)
+        v_req = ff + corr(lag): ``ff`` the request's own rate, ``corr(e) = sign(e) min(|e|/dt, sqrt(2 a_b |e|),
+        (k j e^2)^(1/3))`` -- the last two being speeds from which the joint can still stop within ``|e|``
+        under the acceleration and the jerk limit. Bounds: the speed limit and the braking-aware position
+        limit ``sqrt(2 a_b (d - |dq| a/j))``. One scalar loop over the joints: for n <= 12 it is several times
+        cheaper than the two dozen small numpy calls it replaces. ``q_request`` None: stop (v_req = 0).
+        """
+        qc = self.q_cmd.tolist()
+        dqc = self.dq_cmd.tolist()
+        qmin, qmax, vmax = self._qmin, self._qmax, self._vmax
+        ab2, tramp, kj = self._ab2_l, self._tramp_l, self._kj_l
+        prev = self._rprev_l
+        inv_dt = self._inv_dt
+        have = self._have_prev
+        v, ub, lb = self._v_l, self._ub_l, self._lb_l
+        sqrt = math.sqrt
+        breaks = False
+        qr = q_request.tolist() if q_request is not None else None
+        for i in range(self.n):
+            x = qc[i]
+            vm = vmax[i]
+            # bounds
+            ramp = abs(dqc[i]) * tramp[i]
+            d = qmax[i] - x - ramp
+            hi = sqrt(ab2[i] * d) if d > 0.0 else 0.0
+            hi = hi if hi < vm else vm
+            d = x - qmin[i] - ramp
+            lo = sqrt(ab2[i] * d) if d > 0.0 else 0.0
+            lo = -lo if lo < vm else -vm
+            ub[i], lb[i] = hi, lo
+            # request
+            if qr is None:
+                vi = 0.0
+            else:
+                r = qr[i]
+                r = qmin[i] if r < qmin[i] else (qmax[i] if r > qmax[i] else r)
+                if have:
+                    ff = (r - prev[i]) * inv_dt
+                    ff = vm if ff > vm else (-vm if ff < -vm else ff)
+                    e = prev[i] - x
+                else:
+                    ff = 0.0
+                    e = r - x
+                prev[i] = r
+                ae = abs(e)
+                lim = sqrt(ab2[i] * ae)
+                lj = (kj[i] * ae * ae) ** (1.0 / 3.0)
+                lim = lj if lj < lim else lim
+                c = e * inv_dt
+                c = lim if c > lim else (-lim if c < -lim else c)
+                vi = ff + c
+            v[i] = vi
+            if vi > hi or vi < lo:
+                breaks = True
+        self._have_prev = qr is not None
+        self._v[:] = v
+        self._ub[:] = ub
+        self._lb[:] = lb
+        return breaks
 
     def apply(self, q_request: np.ndarray, q_out: np.ndarray, dq_out: np.ndarray) -> int:
         """Fill ``q_out`` / ``dq_out`` (n,) with the next shaped target toward ``q_request``; return a status."""
         status = OK
         v = self._v
         if math.isfinite(float(np.dot(q_request, self._zeros))):
-            self._request(q_request)
+            breaks = self._request_and_bounds(q_request)
         else:
-            v.fill(0.0)  # brake
-            self._have_prev = False
+            breaks = self._request_and_bounds(None)  # brake
             status |= NONFINITE_REQUEST
-        self._joint_bounds()
         ub, lb = self._ub, self._lb
         if self.cartesian:
-            status |= self._cartesian(v)
+            status |= self._cartesian(v, breaks)
         else:
             np.minimum(v, ub, out=v)
             np.maximum(v, lb, out=v)
@@ -296,7 +310,7 @@ class SlaveMotionFilter:
         self.status = status
         return status
 
-    def _cartesian(self, v: np.ndarray) -> int:
+    def _cartesian(self, v: np.ndarray, breaks: bool) -> int:
         """Cartesian speed and workspace constraints on ``v`` (in place); returns status bits."""
         status = 0
         J, p, jv = self._J, self.ee_pos_m, self._jv
@@ -312,11 +326,13 @@ class SlaveMotionFilter:
         # the operator's direction, scaled onto the sphere
         np.dot(J, v, out=jv)
         s = math.sqrt(float(np.dot(jv, jv)))
+        ub, lb = self._ub, self._lb
         if s > c:
             v *= c / s
             status |= EE_SPEED_LIMITED
-        ub, lb = self._ub, self._lb
-        need_qp = bool((v > ub).any() or (v < lb).any())
+            need_qp = bool((v > ub).any() or (v < lb).any())
+        else:
+            need_qp = breaks
         if need_qp:
             status |= VEL_LIMITED | POS_LIMITED
         if self.has_box:
