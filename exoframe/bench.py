@@ -74,8 +74,11 @@ def bench_teleop(profile, ticks: int = 5000, rate_hz: float = 500.0) -> dict:
         sl.shutdown()
     skip = min(100, ticks // 10)  # warm-up
     stages = {n: _pct(per[skip:, k]) for k, n in enumerate(names) if n != "physics"}
+    # the framework alone: also without the slave plugin's simulator API calls (pybullet command / read)
+    sim_io = per[skip:, names.index("slave_command")] + per[skip:, names.index("slave_read")]
+    framework = total[skip:] - sim_io
     return {"total": _pct(total[skip:]), "stages": stages, "physics": _pct(per[skip:, names.index("physics")]),
-            "simulated_operator": _pct(devsim[skip:]),
+            "simulated_operator": _pct(devsim[skip:]), "framework_only": _pct(framework),
             "ticks": ticks, "rate_hz": rate_hz, "faults": len(s.faults_master) + len(s.faults_slave)}
 
 

@@ -32,7 +32,8 @@ def run(args) -> int:
         raise ValueError(f"--ticks {args.ticks}: at least 200 (the first 10 % are warm-up)")
     profile = load_profile(args.profile, args.profiles_dir)
     res = bench_teleop(profile, args.ticks)
-    out = {"total": res["total"], "stages": res["stages"], "physics": res["physics"],
+    out = {"total": res["total"], "framework_only": res["framework_only"], "stages": res["stages"],
+           "physics": res["physics"],
            "simulated_operator": res["simulated_operator"], "ticks": res["ticks"]}
     if args.paced_seconds > 0:
         out["paced"] = bench_paced(profile, args.paced_seconds, args.paced_rate)
@@ -44,6 +45,7 @@ def run(args) -> int:
         return 0
     print(f"teleop tick, back-to-back, sim clock ({res['ticks']} ticks), excluding physics:")
     print(f"  total            {_fmt(res['total'])}")
+    print(f"  framework only   {_fmt(res['framework_only'])}   (also without the slave's command/read calls)")
     for name, d in res["stages"].items():
         print(f"  {name:16s} {_fmt(d)}")
     print(f"  physics step     {_fmt(res['physics'])}   (excluded from total)")
