@@ -133,8 +133,12 @@ def run_subsystem_benches(n: int, only: list[str] | None = None) -> dict:
         except (ImportError, AttributeError) as err:
             out[label] = {"unavailable": f"{type(err).__name__}: {err}"}
             continue
+        gc.collect()
+        gc.disable()  # the code's own cost; collector pauses show in the paced loop's numbers
         try:
             out[label] = fn(n)
         except Exception as err:
             out[label] = {"error": f"{type(err).__name__}: {err}"}
+        finally:
+            gc.enable()
     return out

@@ -7,6 +7,7 @@ link) and records a trace; :meth:`Session.write_outputs` writes ``summary.json``
 
 from __future__ import annotations
 
+import gc
 import json
 import time
 import zlib
@@ -159,6 +160,10 @@ class Session:
         stats = self.stats
         every = max(1, self.n_ticks // 20)
         wall0 = time.perf_counter()
+        # everything built so far (models, plugins, buffers) moves to the permanent generation: the
+        # collector's occasional passes then scan only what the loop itself allocates (shorter pauses)
+        gc.collect()
+        gc.freeze()
         try:
             self.start()
             t = clock.now()
@@ -187,6 +192,7 @@ class Session:
                 late = clock.wait_next()
                 t = clock.now()
         finally:
+            gc.unfreeze()
             self.wall_s = time.perf_counter() - wall0
             self.master.shutdown()
             self.slave.shutdown()
