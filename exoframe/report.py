@@ -63,3 +63,65 @@ def plot_tracking(rec, path: str | Path, title: str = "") -> Path:
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
+
+
+def plot_master(rec, path: str | Path, tau_max_nm=None, title: str = "") -> Path:
+    """Master joint angles (deg) and the torque written to each joint (N m) with the envelope bound."""
+    plt = _plt()
+    rows = rec.rows()
+    idx = rec.index
+    t = rows[:, idx["t_s"]]
+    qn = [c for c in rec.columns if c.startswith("q_h_")]
+    tn = [c for c in rec.columns if c.startswith("tau_h_")]
+    fig, axes = plt.subplots(1, 2, figsize=(14, 4.5))
+    for c in qn:
+        axes[0].plot(t, np.degrees(rows[:, idx[c]]), lw=1, label=c[4:])
+    axes[0].set_xlabel("t (s)")
+    axes[0].set_ylabel("joint angle (deg)")
+    axes[0].set_title("exoskeleton joints")
+    axes[0].legend(fontsize=7, ncol=2)
+    for k, c in enumerate(tn):
+        line, = axes[1].plot(t, rows[:, idx[c]], lw=1, label=c[6:])
+        if tau_max_nm is not None:
+            axes[1].axhline(tau_max_nm[k], color=line.get_color(), ls=":", lw=0.8)
+            axes[1].axhline(-tau_max_nm[k], color=line.get_color(), ls=":", lw=0.8)
+    axes[1].set_xlabel("t (s)")
+    axes[1].set_ylabel("torque written (N m); dotted: envelope bound")
+    axes[1].set_title("master torque (gravity compensation + feedback)")
+    axes[1].legend(fontsize=7, ncol=2)
+    if tau_max_nm is not None:
+        peak = float(np.nanmax(np.abs(rows[:, [idx[c] for c in tn]])))
+        axes[1].set_ylim(-1.3 * max(peak, 1e-3), 1.3 * max(peak, 1e-3))
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def write_report_md(summary: dict, path: str | Path, plots: list[str]) -> Path:
+    """A one-page Markdown report: the run's key numbers and its plots."""
+    tc = summary["tick_compute_us"]
+    lines = [f"# exoframe run: {summary['profile']}", "",
+             f"- plugins: master `{summary['plugins']['master']}`, slave `{summary['plugins']['slave']}`, "
+             f"mapping `{summary['plugins']['mapping']}`, feedback `{summary['plugins']['feedback']}`",
+             f"- {summary['ticks']} ticks at {summary['rate_hz']:g} Hz ({summary['clock']} clock), "
+             f"wall time {summary['wall_time_s']:.2f} s",
+             f"- tick compute (excluding the simulated world) p50 {tc['p50']:.0f} us, p99 {tc['p99']:.0f} us, "
+             f"max {tc['max']:.0f} us; deadline misses {summary['deadline_misses']}"]
+    if summary.get("tracking_rms_m") is not None:
+        lines.append(f"- slave tracking of the scaled master target: RMS {summary['tracking_rms_m'] * 1e3:.3f} mm, "
+                     f"max {summary['tracking_max_m'] * 1e3:.3f} mm")
+    c = summary.get("contact")
+    if c:
+        lines.append(f"- contact: peak {c['peak_force_n']:.1f} N, RMS {c['rms_force_n']:.1f} N over "
+                     f"{c['contact_ticks']} ticks")
+    lines.append(f"- faults: {len(summary['faults'])}" + "".join(
+        f"\n  - t={f['t_s']} s {f['station']} {f['source']} `{f['code']}`: {f['message']}" for f in summary["faults"][:10]))
+    lines += ["", "Per-tick trace: `trace.csv` (columns documented in the README); numbers: `summary.json`.", ""]
+    lines += [f"![{p}]({p})" for p in plots]
+    path = Path(path)
+    path.write_text("\n".join(lines) + "\n")
+    return path

@@ -267,12 +267,15 @@ class Session:
         summary = self.summary()
         if self.recorder is not None:
             self.recorder.write_csv(out / "trace.csv")
-            from exoframe.report import plot_tracking
+            from exoframe.report import plot_master, plot_tracking, write_report_md
 
-            plot_tracking(self.recorder, out / "tracking.png", title=f"{self.profile.name}: "
-                          f"{self.plugin_names['master']} -> {self.plugin_names['slave']} "
-                          f"({self.plugin_names['mapping']}, feedback {self.plugin_names['feedback']})")
-            summary["files"] = {"trace": "trace.csv", "plot": "tracking.png"}
+            title = (f"{self.profile.name}: {self.plugin_names['master']} -> {self.plugin_names['slave']} "
+                     f"({self.plugin_names['mapping']}, feedback {self.plugin_names['feedback']})")
+            plot_tracking(self.recorder, out / "tracking.png", title=title)
+            plot_master(self.recorder, out / "master.png", self.master.envelope.tau_max_nm, title=title)
+            summary["files"] = {"trace": "trace.csv", "plot": "tracking.png", "master_plot": "master.png",
+                                "report": "report.md"}
+            write_report_md(summary, out / "report.md", ["tracking.png", "master.png"])
         (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False, default=_json_default))
         return summary
 

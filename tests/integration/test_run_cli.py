@@ -52,8 +52,11 @@ def test_run_writes_summary_trace_and_plot(tmp_path, capsys):
     # the target really moves along a figure-eight of about 0.1 m width
     span = tgt[eng].max(0) - tgt[eng].min(0)
     assert 0.09 < span.max() < 0.11
-    png = (out / "tracking.png").read_bytes()
-    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    for name in ("tracking.png", "master.png"):
+        png = (out / name).read_bytes()
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    report = (out / "report.md").read_text()
+    assert f"RMS {s['tracking_rms_m'] * 1e3:.3f} mm" in report and "![master.png](master.png)" in report
 
 
 def test_bad_arguments_exit_nonzero_with_a_message(tmp_path, capsys):
