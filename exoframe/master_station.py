@@ -20,7 +20,6 @@ from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBA
                                SlaveReport)
 from exoframe.safety import faults as F
 from exoframe.safety.link_faults import only_link_faults_latched
-from exoframe.spatial import rpy_to_matrix
 
 # stage indices for per-stage timing
 STAGES = ("master_read", "master_model", "master_feedback", "master_control", "master_write")
@@ -73,8 +72,6 @@ class MasterStation:
         self.kp = np.array(profile.gains.kp_nm_per_rad, dtype=float)
         self.kd = np.array(profile.gains.kd_nm_s_per_rad, dtype=float)
         self.lambda_f = float(profile.teleop.lambda_f)
-        # F_ext arrives in the slave base frame; rotate it back into the exo base frame
-        self.R_sm = rpy_to_matrix(profile.teleop.master_to_slave_rpy_rad).T.copy()
         self.tau_raw = np.zeros(7)
         self.tau_cmd = np.zeros(7)
         self._tmp = np.zeros(7)
@@ -184,9 +181,8 @@ class MasterStation:
             fin.dp_0_m_s.fill(0.0)
             self._latch_p0 = False
         valid_wrench = fresh and (rep.flags & FLAG_FEEDBACK_VALID) and self.engaged
-        if valid_wrench:
-            np.dot(self.R_sm, rep.wrench_n[:3], out=self._f)
-            np.multiply(self._f, self.lambda_f, out=fin.f_ref_n)  # eq. (7)
+        if valid_wrench:  # F_ext arrives in the exo base frame (the slave station rotates it by R_ms^T)
+            np.multiply(rep.wrench_n[:3], self.lambda_f, out=fin.f_ref_n)  # eq. (7)
         else:
             fin.f_ref_n.fill(0.0)
         fin.feedback_ok = bool(valid_wrench)

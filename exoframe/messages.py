@@ -187,7 +187,8 @@ class SlaveReport(_Record):
 
     ``q_rad`` (MAX_SLAVE_DOF,) rad, of which the first ``n_dof`` are meaningful; ``ee_pos_m`` (3,) m and
     ``ee_quat_xyzw`` (4,) of the slave end-effector in the slave base frame; ``target_pos_m`` (3,) the
-    mapping's target; ``wrench_n`` (6,) external wrench [N, N m] in the slave base frame; ``fault_code``.
+    mapping's target; ``wrench_n`` (6,) external wrench [N, N m] at the end-effector, expressed in the
+    *master's* base frame (rotated by the mapping's R_ms^T on the slave side); ``fault_code``.
     """
 
     DTYPE = SLAVE_DTYPE

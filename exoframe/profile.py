@@ -96,7 +96,7 @@ class TeleopConfig(_Strict):
     master_to_slave_rpy_rad: list[float] = Field(
         default=[0.0, 0.0, 0.0], min_length=3, max_length=3,
         description="rotation of the exoskeleton base frame into the slave base frame (roll, pitch, yaw), rad; "
-                    "the mapping rotates motion by it and the master rotates F_ext back by its inverse")
+                    "the default of every pose mapping (motion is rotated by it, F_ext back by its inverse)")
 
 
 class GainsConfig(_Strict):

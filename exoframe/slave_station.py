@@ -7,6 +7,7 @@ a reconnect never becomes a jump.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -49,6 +50,8 @@ class SlaveStation:
         self.session_id = session_id
         self.q_cmd = np.zeros(n)
         self.dq_cmd = np.zeros(n)
+        self._zero6 = np.zeros(6)
+        self._w3 = np.zeros(3)
         self.watchdog = Watchdog(sample_timeout_s)
         self.reports_wrench = reports_wrench
         self.stage_ns = np.zeros(len(STAGES), dtype=np.int64)
@@ -157,8 +160,13 @@ class SlaveStation:
         rep.ee_quat_xyzw[:] = s.ee_quat_xyzw
         rep.target_pos_m[:] = res.target_pos_m
         flags = 0
-        if self.reports_wrench and np.isfinite(s.wrench_n).all():
-            rep.wrench_n[:] = s.wrench_n
+        if self.reports_wrench and math.isfinite(float(np.dot(s.wrench_n, self._zero6))):
+            # expressed in the master's base frame with the mapping's own rotation (R_ms^T F, R_ms^T M)
+            R_sm, w = self.mapping.R_ms.T, self._w3  # (record fields are unaligned: no dot(out=) into them)
+            np.dot(R_sm, s.wrench_n[:3], out=w)
+            rep.wrench_n[:3] = w
+            np.dot(R_sm, s.wrench_n[3:], out=w)
+            rep.wrench_n[3:] = w
             flags |= FLAG_FEEDBACK_VALID
         else:
             rep.wrench_n.fill(0.0)

@@ -25,7 +25,7 @@ from exoframe.ik.arm_model import ArmModel
 from exoframe.ik.newton import DampedNewtonIK
 from exoframe.ik.rotations import quat_xyzw_to_matrix
 from exoframe.kinds.base import PluginConfig
-from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult
+from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult, master_to_slave_rpy
 
 Vec3 = list[float]
 
@@ -46,8 +46,10 @@ class ScaledPoseConfig(PluginConfig):
                               "(False: keep the slave's orientation at the latched reference)")
     scale: float | None = Field(default=None, gt=0.0, le=10.0,
                                 description="position scale s (default: the profile's teleop.scale)")
-    master_to_slave_rpy_rad: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3,
-                                                 description="R_ms: master base to slave base, roll-pitch-yaw, rad")
+    master_to_slave_rpy_rad: list[float] | None = Field(
+        default=None, min_length=3, max_length=3,
+        description="R_ms: master base to slave base, roll-pitch-yaw, rad (default: the profile's "
+                    "teleop.master_to_slave_rpy_rad)")
     damping: float = Field(default=1e-3, ge=0.0, description="damped least-squares lambda (m, rad)")
     max_iter: int = Field(default=10, ge=1, le=200, description="Newton iterations per tick at most")
     tol_m: float = Field(default=1e-5, gt=0.0, description="position tolerance for 'reached', m")
@@ -68,7 +70,7 @@ class ScaledPoseMapping(Mapping):
         if not self.scale > 0:
             raise ValueError(f"scaled-pose: scale must be > 0, got {self.scale}")
         self.dt_s = float(context.dt_s)
-        self.R_ms = rpy_to_matrix(config.master_to_slave_rpy_rad)
+        self.R_ms = rpy_to_matrix(master_to_slave_rpy(config, context))
         self._R_ms_s = self.R_ms * self.scale
         n = self.arm.n_dof
         self.p_h0 = np.zeros(3)

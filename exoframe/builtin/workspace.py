@@ -29,14 +29,16 @@ from exoframe.ik.arm_model import ArmModel
 from exoframe.ik.newton import DampedNewtonIK
 from exoframe.ik.rotations import quat_xyzw_to_matrix
 from exoframe.kinds.base import PluginConfig
-from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult
+from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult, master_to_slave_rpy
 
 
 class WorkspaceConfig(PluginConfig):
     """Workspace mapping settings."""
 
-    master_to_slave_rpy_rad: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3,
-                                                 description="R_ms: master base to slave base, roll-pitch-yaw, rad")
+    master_to_slave_rpy_rad: list[float] | None = Field(
+        default=None, min_length=3, max_length=3,
+        description="R_ms: master base to slave base, roll-pitch-yaw, rad (default: the profile's "
+                    "teleop.master_to_slave_rpy_rad)")
     offset_m: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3,
                                   description="t_ms: master base origin in the slave base frame, m")
     scale: float | None = Field(default=None, gt=0.0, le=10.0,
@@ -67,7 +69,7 @@ class WorkspaceMapping(Mapping):
         self.ik = DampedNewtonIK(self.arm, damping=config.damping, tol_m=config.tol_m, tol_rad=config.tol_rad,
                                  max_iter=config.max_iter)
         self.scale = float(config.scale if config.scale is not None else context.scale)
-        self.R_ms = rpy_to_matrix(config.master_to_slave_rpy_rad)
+        self.R_ms = rpy_to_matrix(master_to_slave_rpy(config, context))
         self.t_ms = np.array(config.offset_m, dtype=float)
         self._sR = self.scale * self.R_ms
         self.R_off = rpy_to_matrix(config.tool_offset_rpy_rad)

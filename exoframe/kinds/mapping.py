@@ -57,8 +57,24 @@ class MappingContext:
     extras: dict = field(default_factory=dict)
 
 
+def master_to_slave_rpy(config, context: "MappingContext") -> list[float]:
+    """The base rotation a mapping uses: its config's ``master_to_slave_rpy_rad`` if set, else the profile's
+    ``teleop.master_to_slave_rpy_rad`` (one source of truth for motion and for the reflected force)."""
+    rpy = getattr(config, "master_to_slave_rpy_rad", None)
+    if rpy is None and context.profile is not None:
+        rpy = context.profile.teleop.master_to_slave_rpy_rad
+    return list(rpy) if rpy is not None else [0.0, 0.0, 0.0]
+
+
 class Mapping(Plugin, ABC):
-    """A master–slave mapping. ``map`` runs every tick on preallocated arrays."""
+    """A master–slave mapping. ``map`` runs every tick on preallocated arrays.
+
+    ``R_ms`` (3, 3) is the rotation of the master base frame into the slave base frame this mapping applies;
+    the slave station uses it to express the reported contact wrench in the master's frame (identity for
+    mappings that do not rotate, e.g. joint space).
+    """
+
+    R_ms: np.ndarray = np.eye(3)
 
     def __init__(self, config, context: MappingContext) -> None:
         self.config = config
