@@ -19,6 +19,9 @@ from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBA
 from exoframe.safety import faults as F
 from exoframe.safety.link_faults import only_link_faults_latched
 
+#: external force above which the slave counts as in contact (jam detection pauses), N
+CONTACT_FORCE_N = 2.0
+
 STAGES = ("slave_map", "slave_filter", "slave_command", "physics", "slave_read")
 
 
@@ -72,6 +75,14 @@ class SlaveStation:
 
     def _fault(self, t: float, source: str, code: str, message: str) -> None:
         self.faults.raise_fault(t, source, code, message)
+
+    def _in_contact(self) -> bool:
+        """True while the robot reports an external force above ``CONTACT_FORCE_N``."""
+        if not self.reports_wrench:
+            return False
+        w = self.state.wrench_n
+        f2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+        return f2 > CONTACT_FORCE_N * CONTACT_FORCE_N  # NaN compares False
 
     def _hold(self) -> None:
         if not self.holding:
@@ -136,7 +147,9 @@ class SlaveStation:
         st[0] += t1 - t0
         if go:
             self.filter.apply(res.q_rad, self.q_cmd, self.dq_cmd)
-            if self.jam is not None and self.jam.update(t, self.state.q_rad, self.state.dq_rad_s, self.q_cmd, None):
+            if self.jam is not None and self._in_contact():
+                self.jam.reset()  # a joint held back by a contact it reports is not jammed
+            elif self.jam is not None and self.jam.update(t, self.state.q_rad, self.state.dq_rad_s, self.q_cmd, None):
                 j = self.jam.joint
                 self._fault(t, "jam", F.JAM_STALL, f"slave joint {self.slave.joint_names[j]} does not follow its "
                             f"command (error {abs(self.q_cmd[j] - self.state.q_rad[j]):.3f} rad, not moving)")

@@ -34,6 +34,10 @@ class Wall(_Strict):
     width_m: float = Field(default=2.0, gt=0.0, description="extent along the wall, m")
     height_m: float = Field(default=1.5, gt=0.0, description="extent upwards from z = 0, m")
     lateral_friction: float = Field(default=0.5, ge=0.0, description="Coulomb friction coefficient")
+    contact_stiffness_n_m: float | None = Field(default=None, gt=0.0, le=1e8,
+                                                description="surface stiffness, N/m (None: pybullet's rigid contact)")
+    contact_damping_n_s_m: float | None = Field(default=None, ge=0.0, le=1e6,
+                                                description="surface damping, N s/m (with contact_stiffness_n_m)")
 
 
 class Table(_Strict):
@@ -45,6 +49,10 @@ class Table(_Strict):
     half_size_xy_m: Vec2 = Field(default=[0.3, 0.5], description="half lengths along x and y, m")
     thickness_m: float = Field(default=0.04, gt=0.0, description="slab thickness, m")
     lateral_friction: float = Field(default=0.5, ge=0.0, description="Coulomb friction coefficient")
+    contact_stiffness_n_m: float | None = Field(default=None, gt=0.0, le=1e8,
+                                                description="surface stiffness, N/m (None: pybullet's rigid contact)")
+    contact_damping_n_s_m: float | None = Field(default=None, ge=0.0, le=1e6,
+                                                description="surface damping, N s/m (with contact_stiffness_n_m)")
 
 
 class Box(_Strict):
@@ -55,6 +63,10 @@ class Box(_Strict):
     half_extents_m: Vec3 = Field(description="half side lengths, m")
     rpy_rad: Vec3 = Field(default=[0.0, 0.0, 0.0], description="roll, pitch, yaw, rad")
     lateral_friction: float = Field(default=0.5, ge=0.0, description="Coulomb friction coefficient")
+    contact_stiffness_n_m: float | None = Field(default=None, gt=0.0, le=1e8,
+                                                description="surface stiffness, N/m (None: pybullet's rigid contact)")
+    contact_damping_n_s_m: float | None = Field(default=None, ge=0.0, le=1e6,
+                                                description="surface damping, N s/m (with contact_stiffness_n_m)")
 
 
 Obstacle = Annotated[Union[Wall, Table, Box], Field(discriminator="kind")]
@@ -63,7 +75,10 @@ Obstacle = Annotated[Union[Wall, Table, Box], Field(discriminator="kind")]
 #: named scenes (``exoframe run --scene wall``), positions for the Panda in its ready pose (end-effector at
 #: about x = 0.31 m, z = 0.49 m): each obstacle is within reach of the figure-eight so the robot touches it
 PRESETS: dict[str, list[dict]] = {
-    "wall": [{"kind": "wall", "axis": "x", "surface_m": 0.37}],
+    # a compliant surface (50 kN/m, like a padded board): contact forces follow penetration instead of
+    # single-step impulses of a perfectly rigid contact
+    "wall": [{"kind": "wall", "axis": "x", "surface_m": 0.37, "contact_stiffness_n_m": 5e4,
+              "contact_damping_n_s_m": 500.0}],
     "table": [{"kind": "table", "top_m": 0.45, "center_xy_m": [0.45, 0.0], "half_size_xy_m": [0.3, 0.4]}],
     "box": [{"kind": "box", "center_m": [0.31, 0.085, 0.45], "half_extents_m": [0.04, 0.03, 0.04]}],
 }

@@ -182,6 +182,9 @@ class PybulletSlave(SlaveRobot):
             pos, orn = p.multiplyTransforms(*self._base_pose_world(), centre, p.getQuaternionFromEuler(rpy))
             oid = p.createMultiBody(0.0, col, vis, basePosition=pos, baseOrientation=orn, physicsClientId=c)
             p.changeDynamics(oid, -1, lateralFriction=ob.lateral_friction, physicsClientId=c)
+            if ob.contact_stiffness_n_m is not None:
+                p.changeDynamics(oid, -1, contactStiffness=ob.contact_stiffness_n_m,
+                                 contactDamping=ob.contact_damping_n_s_m or 0.0, physicsClientId=c)
             self._obstacles.append(oid)
         self._q_cmd[:] = self.q_start_rad
         self._dq_cmd.fill(0.0)
