@@ -26,30 +26,32 @@ from exoframe.ik.newton import DampedNewtonIK
 from exoframe.ik.rotations import quat_xyzw_to_matrix
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult, master_to_slave_rpy
+from exoframe.spatial import rpy_to_matrix
 
 Vec3 = list[float]
 
 
-def rpy_to_matrix(rpy_rad) -> np.ndarray:
-    """Rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll) from roll, pitch, yaw in rad."""
-    r, p, y = (float(v) for v in rpy_rad)
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
+class BaseRotationConfig(PluginConfig):
+    """Settings every pose mapping shares: the position scale and the master-to-slave base rotation."""
 
-
-class ScaledPoseConfig(PluginConfig):
-    """Scaled-pose mapping settings."""
-
-    orientation: bool = Field(default=True, description="pass the master's orientation change through "
-                              "(False: keep the slave's orientation at the latched reference)")
     scale: float | None = Field(default=None, gt=0.0, le=10.0,
                                 description="position scale s (default: the profile's teleop.scale)")
     master_to_slave_rpy_rad: list[float] | None = Field(
         default=None, min_length=3, max_length=3,
         description="R_ms: master base to slave base, roll-pitch-yaw, rad (default: the profile's "
                     "teleop.master_to_slave_rpy_rad)")
+
+
+class PoseTargetConfig(BaseRotationConfig):
+    """The eq. (5) target: scaled position, and the master's orientation change passed through or not."""
+
+    orientation: bool = Field(default=True, description="pass the master's orientation change through "
+                              "(False: keep the slave's orientation at the latched reference)")
+
+
+class ScaledPoseConfig(PoseTargetConfig):
+    """Scaled-pose mapping settings: the eq. (5) target and the Newton-Raphson IK."""
+
     damping: float = Field(default=1e-3, ge=0.0, description="damped least-squares lambda (m, rad)")
     max_iter: int = Field(default=10, ge=1, le=200, description="Newton iterations per tick at most")
     tol_m: float = Field(default=1e-5, gt=0.0, description="position tolerance for 'reached', m")

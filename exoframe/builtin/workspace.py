@@ -24,25 +24,19 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from exoframe.builtin.scaled_pose import rpy_to_matrix
+from exoframe.builtin.scaled_pose import BaseRotationConfig
+from exoframe.spatial import rpy_to_matrix
 from exoframe.ik.arm_model import ArmModel
 from exoframe.ik.newton import DampedNewtonIK
 from exoframe.ik.rotations import quat_xyzw_to_matrix
-from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult, master_to_slave_rpy
 
 
-class WorkspaceConfig(PluginConfig):
+class WorkspaceConfig(BaseRotationConfig):
     """Workspace mapping settings."""
 
-    master_to_slave_rpy_rad: list[float] | None = Field(
-        default=None, min_length=3, max_length=3,
-        description="R_ms: master base to slave base, roll-pitch-yaw, rad (default: the profile's "
-                    "teleop.master_to_slave_rpy_rad)")
     offset_m: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3,
                                   description="t_ms: master base origin in the slave base frame, m")
-    scale: float | None = Field(default=None, gt=0.0, le=10.0,
-                                description="position scale s (default: the profile's teleop.scale)")
     orientation: Literal["off", "relative", "absolute"] = Field(
         default="relative", description="how the master's orientation drives the slave's")
     tool_offset_rpy_rad: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3,

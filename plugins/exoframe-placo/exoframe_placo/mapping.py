@@ -15,23 +15,14 @@ import time
 import numpy as np
 from pydantic import Field
 
-from exoframe.builtin.scaled_pose import ScaledPoseMapping
+from exoframe.builtin.scaled_pose import PoseTargetConfig, ScaledPoseMapping
 from exoframe.ik.arm_model import locked_joints_of
-from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.mapping import MappingContext, MappingResult
 
 
-class PlacoConfig(PluginConfig):
-    """placo QP IK settings."""
+class PlacoConfig(PoseTargetConfig):
+    """placo QP IK settings (the target is the scaled-pose mapping's)."""
 
-    orientation: bool = Field(default=True, description="pass the master's orientation change through "
-                              "(False: keep the slave's orientation at the latched reference)")
-    scale: float | None = Field(default=None, gt=0.0, le=10.0,
-                                description="position scale s (default: the profile's teleop.scale)")
-    master_to_slave_rpy_rad: list[float] | None = Field(
-        default=None, min_length=3, max_length=3,
-        description="R_ms: master base to slave base, roll-pitch-yaw, rad (default: the profile's "
-                    "teleop.master_to_slave_rpy_rad)")
     position_weight: float = Field(default=1.0, gt=0.0, description="frame task position weight")
     orientation_weight: float = Field(default=1.0, gt=0.0, description="frame task orientation weight")
     posture_weight: float = Field(default=1e-5, ge=0.0, description="posture regularisation weight "
