@@ -34,6 +34,10 @@ class PluginInfo:
                 "object": self.value}
 
 
+def _singular(kind: str) -> str:
+    return {"masters": "master", "slaves": "slave", "mappings": "mapping"}.get(kind, kind)
+
+
 def _check_kind(kind: str) -> str:
     if kind not in GROUPS:
         raise PluginError(f"unknown plugin kind {kind!r}; kinds: {', '.join(GROUPS)}")
@@ -67,15 +71,16 @@ def load_plugin(kind: str, name: str) -> type:
     eps = [ep for ep in _entry_points(kind) if ep.name == name]
     if not eps:
         names = ", ".join(ep.name for ep in _entry_points(kind)) or "(none installed)"
-        raise PluginError(f"no {kind} plugin named {name!r}; installed {kind}: {names}")
+        raise PluginError(f"no {_singular(kind)} plugin named {name!r}; installed {kind}: {names}")
     ep = eps[0]
     try:
         cls = ep.load()
     except Exception as err:
-        raise PluginError(f"{kind} plugin {name!r} ({ep.value}) failed to load: {type(err).__name__}: {err}") from err
+        raise PluginError(f"{_singular(kind)} plugin {name!r} ({ep.value}) failed to load: "
+                          f"{type(err).__name__}: {err}") from err
     base = BASES[kind]
     if not (isinstance(cls, type) and issubclass(cls, base)):
-        raise PluginError(f"{kind} plugin {name!r} ({ep.value}) is not a {base.__name__} subclass")
+        raise PluginError(f"{_singular(kind)} plugin {name!r} ({ep.value}) is not a {base.__name__} subclass")
     cls.plugin_name = name
     return cls
 
@@ -98,6 +103,6 @@ def make_config(kind: str, cls: type, config: dict, source: str = "profile"):
         return cls.Config.model_validate(config or {})
     except ValidationError as err:
         others = ", ".join(p.name for p in list_plugins(kind))
-        raise ProfileError(format_validation_error(f"{source} [plugins.{kind.rstrip('s')}.config] "
-                                                   f"for {kind} plugin {cls.plugin_name!r}", err)
+        raise ProfileError(format_validation_error(f"{source} [plugins.{_singular(kind)}.config] "
+                                                   f"for {_singular(kind)} plugin {cls.plugin_name!r}", err)
                            + f"\n(installed {kind}: {others})") from None
