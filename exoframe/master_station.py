@@ -81,6 +81,7 @@ class MasterStation:
         self.engaged = False
         self._latch_p0 = False
         self.safe = False
+        self.slave_faulted = False
         self.feedback_ok = False
         self.envelope_status = 0
         self.reports_received = 0
@@ -162,9 +163,11 @@ class MasterStation:
             smp.echo_t_s = rep.t_send_s
             if rep.flags & FLAG_ESTOP and self.estop.trigger("link", t):
                 self._fault(t, "estop:link", F.ESTOP, "e-stop received from the slave station")
-            if rep.flags & FLAG_FAULT and not self.faults.active:
-                self._fault(t, "slave", F.DEVICE_FAULT, f"slave station reports a fault (code {rep.fault_code})")
         fresh = not self.report_watchdog.expired(t) and self.reports_received > 0
+        # the slave's own fault is latched and recorded over there; here it is a condition: while the slave
+        # says it is faulted the master holds gravity compensation without feedback, and it resumes when the
+        # slave does (latching it here too would deadlock a restart: each side waiting for the other)
+        self.slave_faulted = fresh and bool(rep.flags & FLAG_FAULT)
         if fresh and self.link_lost and only_link_faults_latched(self.faults):
             self.faults.reset("slave reports fresh again after link loss", t, source="watchdog")
             self.link_lost = False
@@ -180,7 +183,7 @@ class MasterStation:
             fin.p_0_m[:] = exo.ee_pos_m
             fin.dp_0_m_s.fill(0.0)
             self._latch_p0 = False
-        valid_wrench = fresh and (rep.flags & FLAG_FEEDBACK_VALID) and self.engaged
+        valid_wrench = fresh and (rep.flags & FLAG_FEEDBACK_VALID) and self.engaged and not self.slave_faulted
         if valid_wrench:  # F_ext arrives in the exo base frame (the slave station rotates it by R_ms^T)
             np.multiply(rep.wrench_n[:3], self.lambda_f, out=fin.f_ref_n)  # eq. (7)
         else:
@@ -201,14 +204,15 @@ class MasterStation:
         if not math.isfinite(float(np.dot(self.tau_raw, self._zero7))):  # NaN/Inf anywhere -> NaN
             self._fault(t, f"feedback:{self.feedback.plugin_name}", F.PLUGIN_NONFINITE,
                         "non-finite torque from the control law / strategy output")
-        self.safe = self.faults.active or self.estop.active
-        if self.safe:
+        own_stop = self.faults.active or self.estop.active
+        self.safe = own_stop or self.slave_faulted
+        if own_stop:
             # safe state: zero torque plus damping (gravity compensation only when the readings are sound
             # and the stop was not an e-stop)
             self.envelope.safe_torque(state.dq_rad_s, exo.gravity_nm, self.tau_cmd,
                                       sensor_ok and not self.estop.active)
-        elif not fresh:
-            # slave silent (or not yet heard): gravity compensation without force feedback
+        elif not fresh or self.slave_faulted:
+            # slave silent, not yet heard, or faulted: gravity compensation without force feedback
             self.envelope.safe_torque(state.dq_rad_s, exo.gravity_nm, self.tau_cmd, sensor_ok)
         else:
             self.envelope_status = self.envelope.apply(state.q_rad, state.dq_rad_s, self.tau_raw, self.tau_cmd)

@@ -72,7 +72,10 @@ def wait_teleoperating(z, session, seconds, timeout_s=60.0):
     deadline = time.monotonic() + timeout_s
     try:
         while time.monotonic() < deadline:
-            s = sub.recv()
+            s = sub.try_recv()  # never a blocking recv: a slave that has exited must fail the test, not hang it
+            if s is None:
+                time.sleep(0.005)
+                continue
             rep.from_bytes(s.payload.to_bytes())
             if rep.flags & FLAG_HOLDING:
                 t_first = None
@@ -237,7 +240,8 @@ def test_killed_slave_leaves_the_master_in_gravity_compensation_without_feedback
 
 def test_restarted_master_is_accepted_and_the_slave_re_latches_without_a_jump(profile, tmp_path):
     port = free_loopback_port()
-    slave = station("slave", profile, port, tmp_path / "slave", 6.0, "net4")
+    # the slave outlives both masters' start-up (imports, pybullet: seconds on a loaded 2-core machine)
+    slave = station("slave", profile, port, tmp_path / "slave", 15.0, "net4")
     first = station("master", profile, port, tmp_path / "m1", 30.0, "net4")
     z = observer(port)
     second = None
