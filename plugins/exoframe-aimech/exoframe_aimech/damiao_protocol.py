@@ -142,6 +142,108 @@ def decode_mit(data: bytes, limits: tuple[float, float, float]) -> MitCommand:
                       uint_to_float(t_u, -tmax, tmax, 12))
 
 
+# ------------------------------------------------------------------------------------ fast codec
+_tuple_new = tuple.__new__
+_MIT_STRUCT = struct.Struct(">HHHH")
+_FB_STRUCT = struct.Struct(">BHHBBB")
+
+
+class MitCodec:
+    """Per-motor MIT encoder / feedback decoder with the limits bound once (the driver's hot path).
+
+    ``encode(can_id, q_rad, dq_rad_s, kp, kd, tau_nm)`` and ``decode_feedback(data)`` give exactly what
+    :func:`encode_mit` / :func:`decode_feedback` give for the same ``limits`` (same operations, same order),
+    including the NaN / kp-without-kd errors and the special-command guard; ``decode_fields(data)`` is
+    ``decode_feedback`` as a plain tuple (same fields, same order; cheaper to build). The decoders need at
+    least 8 bytes. All are plain functions stored on the instance (no bound-method or limits unpacking cost).
+    """
+
+    __slots__ = ("limits", "encode", "decode_feedback", "decode_fields")
+
+    def __init__(self, limits: tuple[float, float, float]) -> None:
+        self.limits = limits
+        pmax, vmax, tmax = limits
+        npmax, nvmax, ntmax = -pmax, -vmax, -tmax
+        p2, v2, t2 = 2.0 * pmax, 2.0 * vmax, 2.0 * tmax
+        # decode: u / (2**bits - 1) * (hi - lo) + lo with lo = -max, hi = max
+        pspan, vspan, tspan = pmax - npmax, vmax - nvmax, tmax - ntmax
+        kp_max, kd_max = KP_MAX, KD_MAX
+        pack = _MIT_STRUCT.pack
+        unpack = _FB_STRUCT.unpack_from
+        tnew = _tuple_new
+        fb_cls = Feedback
+
+        def encode(can_id: int, q_rad: float, dq_rad_s: float, kp: float, kd: float,
+                   tau_nm: float) -> tuple[int, bool, bytes]:
+            # clamp; NaN passes every comparison untouched and makes int() raise
+            q = npmax if q_rad < npmax else (pmax if q_rad > pmax else q_rad)
+            dq = nvmax if dq_rad_s < nvmax else (vmax if dq_rad_s > vmax else dq_rad_s)
+            tau = ntmax if tau_nm < ntmax else (tmax if tau_nm > tmax else tau_nm)
+            kpc = 0.0 if kp < 0.0 else (kp_max if kp > kp_max else kp)
+            kdc = 0.0 if kd < 0.0 else (kd_max if kd > kd_max else kd)
+            try:
+                p_u = int((q + pmax) / p2 * 65535)
+                v_u = int((dq + vmax) / v2 * 4095)
+                kp_u = int(kpc / kp_max * 4095)
+                kd_u = int(kdc / kd_max * 4095)
+                t_u = int((tau + tmax) / t2 * 4095)
+            except ValueError:
+                raise ValueError("DAMIAO MIT: cannot encode NaN") from None
+            if kp_u and not kd_u:
+                raise ValueError(f"DAMIAO MIT: kd must be > 0 while kp > 0 (got kp={kp}, kd={kd})")
+            w1 = (v_u << 4) | (kp_u >> 8)
+            w2 = ((kp_u & 0xFF) << 8) | (kd_u >> 4)
+            w3 = ((kd_u & 0xF) << 12) | t_u
+            if p_u == 0xFFFF and w1 == 0xFFFF and w2 == 0xFFFF and 0xFFFB <= w3 <= 0xFFFE:
+                # would read as enable/disable/zero/clear: kp (0xFFF here) one step lower
+                kp_u -= 1
+                w1 = (v_u << 4) | (kp_u >> 8)
+                w2 = ((kp_u & 0xFF) << 8) | (kd_u >> 4)
+            return can_id, False, pack(p_u, w1, w2, w3)
+
+        def decode_fields(data: bytes) -> tuple[int, int, float, float, float, int, int]:
+            d0, p_u, w, b5, b6, b7 = unpack(data)
+            return (d0 >> 4, d0 & 0xF, p_u / 65535 * pspan + npmax, (w >> 4) / 4095 * vspan + nvmax,
+                    (((w & 0xF) << 8) | b5) / 4095 * tspan + ntmax, b6, b7)
+
+        def decode_feedback(data: bytes) -> Feedback:
+            return tnew(fb_cls, decode_fields(data))
+
+        self.encode = encode
+        self.decode_feedback = decode_feedback
+        self.decode_fields = decode_fields
+
+    def torque_encoder(self, kd: float, q_rad: float = 0.0, dq_rad_s: float = 0.0, kp: float = 0.0):
+        """``f(can_id, tau_nm)`` giving exactly ``self.encode(can_id, q_rad, dq_rad_s, kp, kd, tau_nm)``.
+
+        The fixed fields are quantised once, so a call only maps the torque (what the driver sends every tick:
+        torque plus damping). Raises here the NaN / kp-without-kd ``ValueError`` that ``encode`` would raise.
+        """
+        encode = self.encode
+        pmax, vmax, tmax = self.limits
+        ntmax, t2 = -tmax, 2.0 * tmax
+        _, _, fixed = encode(0, q_rad, dq_rad_s, kp, kd, 0.0)  # validates the fixed fields
+        p_u, w1, w2, w3 = _MIT_STRUCT.unpack(fixed)
+        if p_u == 0xFFFF and w1 == 0xFFFF and w2 >= 0xFFFE:
+            # the special-command guard may apply (it depends on the torque): take the general path
+            return lambda can_id, tau_nm: encode(can_id, q_rad, dq_rad_s, kp, kd, tau_nm)
+        kd_lo = w3 & 0xF000
+        pack = _MIT_STRUCT.pack
+
+        def encode_torque(can_id: int, tau_nm: float) -> tuple[int, bool, bytes]:
+            tau = ntmax if tau_nm < ntmax else (tmax if tau_nm > tmax else tau_nm)
+            try:
+                t_u = int((tau + tmax) / t2 * 4095)
+            except ValueError:
+                raise ValueError("DAMIAO MIT: cannot encode NaN") from None
+            return can_id, False, pack(p_u, w1, w2, kd_lo | t_u)
+
+        return encode_torque
+
+    def __repr__(self) -> str:
+        return f"MitCodec({self.limits!r})"
+
+
 # ------------------------------------------------------------------------------------------ special
 def encode_special(can_id: int, code: int, mode: str = "mit") -> tuple[int, bool, bytes]:
     """A special command (``ENABLE``, ``DISABLE``, ``SET_ZERO``, ``CLEAR_ERROR``) to ``can_id`` (+ mode offset)."""

@@ -75,9 +75,10 @@ class JointChannel:
         self.host_id = cfg.host_id
         self.sign = cfg.direction / cfg.gear          # joint = sign * motor (+ offset)
         self.tau_sign = cfg.direction / cfg.gear       # tau_motor = tau_sign * tau_joint
-        self.kd_motor = cfg.kd_nm_s_per_rad / cfg.gear ** 2
-        self.limits_dm = dm.DEFAULT_LIMITS.get(cfg.motor, (12.5, 30.0, 10.0))
-        self.limits_rs = rs.RS03_LIMITS
+        self._kd_motor = cfg.kd_nm_s_per_rad / cfg.gear ** 2
+        self._limits_dm = dm.DEFAULT_LIMITS.get(cfg.motor, (12.5, 30.0, 10.0))
+        self._limits_rs = rs.RS03_LIMITS
+        self._rebuild_codec()
         self.firmware = ""
         self.uid = 0
         self.bus: CanBus | None = None
@@ -93,6 +94,51 @@ class JointChannel:
         self.err = 0          # DAMIAO ERR nibble or RobStride fault bits of the last reply
         self.mode = 0         # RobStride mode of the last reply
         self.fault_report = None  # RobStride type-21 report not yet turned into a fault
+
+    # the per-tick codec (torque frame with this joint's damping, feedback decoder) follows kd and the limits
+    @property
+    def kd_motor(self) -> float:
+        return self._kd_motor
+
+    @kd_motor.setter
+    def kd_motor(self, value: float) -> None:
+        self._kd_motor = value
+        self._rebuild_codec()
+
+    @property
+    def limits_dm(self) -> tuple[float, float, float]:
+        return self._limits_dm
+
+    @limits_dm.setter
+    def limits_dm(self, value: tuple[float, float, float]) -> None:
+        self._limits_dm = value
+        self._rebuild_codec()
+
+    @property
+    def limits_rs(self) -> rs.Limits:
+        return self._limits_rs
+
+    @limits_rs.setter
+    def limits_rs(self, value: rs.Limits) -> None:
+        self._limits_rs = value
+        self._rebuild_codec()
+
+    def _rebuild_codec(self) -> None:
+        """``encode_torque(can_id, tau_motor)`` and ``decode_fields(...)`` for this joint's protocol."""
+        kd = self._kd_motor
+        if self.protocol == "damiao":
+            codec = dm.MitCodec(self._limits_dm)
+        else:
+            codec = rs.MotionCodec(self._limits_rs)
+        self.decode_fields = codec.decode_fields  # the protocol's Feedback fields as a plain tuple
+        try:
+            self.encode_torque = codec.torque_encoder(kd)
+        except ValueError:  # invalid damping: raise from write(), as encoding it always did
+            enc = codec.encode
+            if self.protocol == "damiao":
+                self.encode_torque = lambda can_id, tau: enc(can_id, 0.0, 0.0, 0.0, kd, tau)
+            else:
+                self.encode_torque = lambda can_id, tau: enc(can_id, tau, 0.0, 0.0, 0.0, kd)
 
     def joint_q(self, q_motor: float) -> float:
         return self.sign * q_motor + self.cfg.zero_offset_rad
@@ -327,11 +373,8 @@ class AimechDriver:
         for jc in self.joints:
             if not jc.enabled:
                 continue
-            t = k * jc.tau_sign * float(tau_joint_nm[jc.index])
-            if jc.protocol == "damiao":
-                frame = dm.encode_mit(jc.can_id, 0.0, 0.0, 0.0, jc.kd_motor, t, jc.limits_dm)
-            else:
-                frame = rs.encode_motion(jc.can_id, t, 0.0, 0.0, 0.0, jc.kd_motor, jc.limits_rs)
+            # == dm.encode_mit(id, 0, 0, 0, kd, t, limits) / rs.encode_motion(id, t, 0, 0, 0, kd, limits)
+            frame = jc.encode_torque(jc.can_id, k * jc.tau_sign * float(tau_joint_nm[jc.index]))
             jc.pending = jc.bus.send(frame)
             if not jc.pending:
                 self._miss(jc)
@@ -397,7 +440,7 @@ class AimechDriver:
                 if len(msg.data) != 8:
                     jc.malformed_total += 1
                     return
-                self._update_rs(jc, rs.decode_feedback(arb, bytes(msg.data), jc.limits_rs))
+                self._update_rs(jc, jc.decode_fields(arb, msg.data))
                 jc.pending = False
                 jc.missed = 0
                 if jc.enabled:
@@ -420,7 +463,7 @@ class AimechDriver:
         if len(data) != 8 or (data[0] & 0xF) != (jc.can_id & 0xF):
             jc.malformed_total += 1
             return
-        self._update_dm(jc, dm.decode_feedback(data, jc.limits_dm))
+        self._update_dm(jc, jc.decode_fields(data))
         jc.pending = False
         jc.missed = 0
         if jc.enabled:
@@ -448,17 +491,16 @@ class AimechDriver:
             self.arm_lengths_m[1] = (sf * r.forearm_v + if_) * 1e-3
 
     @staticmethod
-    def _update_dm(jc: JointChannel, fb: dm.Feedback) -> None:
-        jc.q_motor, jc.dq_motor, jc.tau_motor = fb.q_rad, fb.dq_rad_s, fb.tau_nm
-        jc.temp_c = float(fb.t_rotor_c)
-        jc.err = fb.err
+    def _update_dm(jc: JointChannel, fb: tuple) -> None:
+        """From a :class:`dm.Feedback` or its fields as a plain tuple (same order)."""
+        err, _, jc.q_motor, jc.dq_motor, jc.tau_motor, _, t_rotor_c = fb
+        jc.temp_c = float(t_rotor_c)
+        jc.err = err
 
     @staticmethod
-    def _update_rs(jc: JointChannel, fb: rs.Feedback) -> None:
-        jc.q_motor, jc.dq_motor, jc.tau_motor = fb.q_rad, fb.dq_rad_s, fb.torque_nm
-        jc.temp_c = fb.temp_c
-        jc.err = fb.fault_bits
-        jc.mode = fb.mode
+    def _update_rs(jc: JointChannel, fb: tuple) -> None:
+        """From a :class:`rs.Feedback` or its fields as a plain tuple (same order)."""
+        _, _, jc.mode, jc.err, jc.q_motor, jc.dq_motor, jc.tau_motor, jc.temp_c = fb
 
     def _raise_fault(self, jc: JointChannel | None, code: int, meaning: str) -> None:
         if jc is None:

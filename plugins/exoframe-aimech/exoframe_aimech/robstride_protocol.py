@@ -186,6 +186,89 @@ def decode_feedback(arb_id: int, data: bytes, limits: Limits = RS03_LIMITS) -> F
                     uint_to_float(t_u, -limits.t_max, limits.t_max, 16), temp_u / 10.0)
 
 
+# ------------------------------------------------------------------------------------ fast codec
+_tuple_new = tuple.__new__
+_U16X4 = struct.Struct(">HHHH")
+
+
+class MotionCodec:
+    """Per-motor type-1 encoder / type-2 decoder with the limits bound once (the driver's hot path).
+
+    ``encode(motor_id, torque_nm, q_rad, dq_rad_s, kp, kd)`` and ``decode_feedback(arb_id, data)`` give exactly
+    what :func:`encode_motion` / :func:`decode_feedback` give for the same ``limits`` (same operations, same
+    order, same clamping and NaN errors); ``decode_fields(arb_id, data)`` is ``decode_feedback`` as a plain
+    tuple (same fields, same order; cheaper to build). All are plain functions stored on the instance.
+    """
+
+    __slots__ = ("limits", "encode", "decode_feedback", "decode_fields")
+
+    def __init__(self, limits: Limits = RS03_LIMITS) -> None:
+        self.limits = limits
+        p_hi, v_hi, t_hi, kp_hi, kd_hi = limits.p_max, limits.v_max, limits.t_max, limits.kp_max, limits.kd_max
+        p_lo, v_lo, t_lo, kp_lo, kd_lo = -p_hi, -v_hi, -t_hi, 0.0, 0.0
+        p_sp, v_sp, t_sp, kp_sp, kd_sp = p_hi - p_lo, v_hi - v_lo, t_hi - t_lo, kp_hi - kp_lo, kd_hi - kd_lo
+        pack = _U16X4.pack
+        unpack = _U16X4.unpack_from
+        tnew = _tuple_new
+        fb_cls = Feedback
+        reference = encode_motion
+
+        def encode(motor_id: int, torque_nm: float, q_rad: float, dq_rad_s: float, kp: float,
+                   kd: float) -> tuple[int, bool, bytes]:
+            # float_to_uint inlined; NaN passes every comparison untouched and makes int() raise
+            t = t_lo if torque_nm < t_lo else (t_hi if torque_nm > t_hi else torque_nm)
+            q = p_lo if q_rad < p_lo else (p_hi if q_rad > p_hi else q_rad)
+            dq = v_lo if dq_rad_s < v_lo else (v_hi if dq_rad_s > v_hi else dq_rad_s)
+            kpc = kp_lo if kp < kp_lo else (kp_hi if kp > kp_hi else kp)
+            kdc = kd_lo if kd < kd_lo else (kd_hi if kd > kd_hi else kd)
+            try:
+                t_u = int((t - t_lo) / t_sp * 65535)
+                data = pack(int((q - p_lo) / p_sp * 65535), int((dq - v_lo) / v_sp * 65535),
+                            int((kpc - kp_lo) / kp_sp * 65535), int((kdc - kd_lo) / kd_sp * 65535))
+            except ValueError:
+                reference(motor_id, torque_nm, q_rad, dq_rad_s, kp, kd, limits)  # raises the exact error
+                raise
+            return 0x1000000 | (t_u << 8) | (motor_id & 0xFF), True, data
+
+        def decode_fields(arb_id: int, data: bytes) -> tuple[int, int, int, int, float, float, float, float]:
+            p_u, v_u, t_u, temp_u = unpack(data)
+            return ((arb_id >> 8) & 0xFF, arb_id & 0xFF, (arb_id >> 22) & 0x3, (arb_id >> 16) & 0x3F,
+                    p_u / 65535 * p_sp + p_lo, v_u / 65535 * v_sp + v_lo, t_u / 65535 * t_sp + t_lo, temp_u / 10.0)
+
+        def decode_feedback(arb_id: int, data: bytes) -> Feedback:
+            return tnew(fb_cls, decode_fields(arb_id, data))
+
+        self.encode = encode
+        self.decode_feedback = decode_feedback
+        self.decode_fields = decode_fields
+
+    def torque_encoder(self, kd: float, q_rad: float = 0.0, dq_rad_s: float = 0.0, kp: float = 0.0):
+        """``f(motor_id, torque_nm)`` giving exactly ``self.encode(motor_id, torque_nm, q_rad, dq_rad_s, kp, kd)``.
+
+        The data bytes (position, velocity, gains) are quantised once; a call only maps the torque into the id
+        (what the driver sends every tick). Raises here the NaN ``ValueError`` of a fixed field.
+        """
+        _, _, data = self.encode(0, 0.0, q_rad, dq_rad_s, kp, kd)
+        lim = self.limits
+        t_hi = lim.t_max
+        t_lo = -t_hi
+        t_sp = t_hi - t_lo
+
+        def encode_torque(motor_id: int, torque_nm: float) -> tuple[int, bool, bytes]:
+            t = t_lo if torque_nm < t_lo else (t_hi if torque_nm > t_hi else torque_nm)
+            try:
+                t_u = int((t - t_lo) / t_sp * 65535)
+            except ValueError:
+                float_to_uint(torque_nm, t_lo, t_hi, 16)  # raises the exact error
+                raise
+            return 0x1000000 | (t_u << 8) | (motor_id & 0xFF), True, data
+
+        return encode_torque
+
+    def __repr__(self) -> str:
+        return f"MotionCodec({self.limits!r})"
+
+
 # ------------------------------------------------------------------------------------------ control
 def encode_get_id(motor_id: int, host_id: int = DEFAULT_HOST_ID) -> tuple[int, bool, bytes]:
     """Type 0: ask a motor for its 64-bit MCU UID."""
