@@ -7,13 +7,17 @@
 
 from __future__ import annotations
 
-from exoframe.builtin.feedback_compliance import CompliantStrategyConfig
+import math
+
 import numpy as np
 
+from exoframe.builtin.feedback_compliance import CompliantStrategyConfig
 from exoframe.control.blending import ForceTriggeredAlpha
-from exoframe.control.compliance_offset import ComplianceOffset, force_reflection_torque
+from exoframe.control.compliance_offset import ComplianceOffset
 from exoframe.control.config import resolve_control_config
 from exoframe.kinds.feedback import FeedbackContext, FeedbackInput, FeedbackOutput, FeedbackStrategy
+
+_add = np.add
 
 
 class ForceBlend(FeedbackStrategy):
@@ -41,13 +45,24 @@ class ForceBlend(FeedbackStrategy):
             out.tau_ff_nm.fill(0.0)
             return
         f = inp.f_ref_n.tolist()
-        a = self.alpha.update(f)
-        out.alpha = a
+        # eq. (14) (ForceTriggeredAlpha.update, inlined on the same state)
+        al = self.alpha
+        f0, f1, f2 = f
+        fn = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+        if al.high_force:
+            high = not fn < al.f_safe_n - al.hysteresis_n
+        else:
+            high = fn >= al.f_safe_n
+        if high != al.high_force:
+            al.switches += 1
+            al.high_force = high
+        out.alpha = a = al.alpha_high if high else al.alpha_low
         off = self.offset
-        off.update(inp, 1.0 - a, f)  # eq. (15): q_d = q_d0 + (1 - alpha) dq_ff
-        np.add(inp.q_d0_rad, off.dq_ff_rad, out=out.q_d_rad)
-        np.add(inp.dq_d0_rad_s, off.ddq_ff_rad_s, out=out.dq_d_rad_s)
-        if self.config.include_force_reflection:
-            force_reflection_torque(inp.jac_p, inp.f_ref_n, out.tau_ff_nm)
+        tau = self.config.include_force_reflection
+        off.update(inp, 1.0 - a, f, tau)  # eq. (15): q_d = q_d0 + (1 - alpha) dq_ff; tau_ff in the same product
+        _add(inp.q_d0_rad, off.dq_ff_rad, out.q_d_rad)
+        _add(inp.dq_d0_rad_s, off.ddq_ff_rad_s, out.dq_d_rad_s)
+        if tau:
+            out.tau_ff_nm[:] = off.tau_ff_nm  # J_p,h^T F_ref
         else:
             out.tau_ff_nm.fill(0.0)

@@ -12,10 +12,12 @@ from typing import Any
 import numpy as np
 from pydantic import Field, field_validator
 
-from exoframe.control.compliance_offset import ComplianceOffset, force_reflection_torque
+from exoframe.control.compliance_offset import ComplianceOffset
 from exoframe.control.config import ControlConfig, resolve_control_config
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.feedback import FeedbackContext, FeedbackInput, FeedbackOutput, FeedbackStrategy
+
+_add = np.add
 
 
 class CompliantStrategyConfig(PluginConfig):
@@ -58,10 +60,11 @@ class VirtualComplianceFeedback(FeedbackStrategy):
             out.tau_ff_nm.fill(0.0)
             return
         off = self.offset
-        off.update(inp)
-        np.add(inp.q_d0_rad, off.dq_ff_rad, out=out.q_d_rad)
-        np.add(inp.dq_d0_rad_s, off.ddq_ff_rad_s, out=out.dq_d_rad_s)
-        if self.config.include_force_reflection:
-            force_reflection_torque(inp.jac_p, inp.f_ref_n, out.tau_ff_nm)
+        tau = self.config.include_force_reflection
+        off.update(inp, 1.0, None, tau)  # dq_ff, its rate and (if asked) tau_ff from one numpy product
+        _add(inp.q_d0_rad, off.dq_ff_rad, out.q_d_rad)
+        _add(inp.dq_d0_rad_s, off.ddq_ff_rad_s, out.dq_d_rad_s)
+        if tau:
+            out.tau_ff_nm[:] = off.tau_ff_nm  # J_p,h^T F_ref
         else:
             out.tau_ff_nm.fill(0.0)

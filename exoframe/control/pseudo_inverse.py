@@ -81,7 +81,6 @@ class DampedPseudoInverse:
         self._jac = jac_p  # kept by reference for apply(): the caller's array for this tick
         np.dot(jac_p, jac_p.T, out=self.jjt)
         (m00, m01, m02), (_, m11, m12), (_, _, m22) = self.jjt.tolist()
-        eps2 = self.sigma_eps * self.sigma_eps
         # lambda_min >= det / (lambda_mid lambda_max) >= 4 det / trace^2: skips the eigenvalue when safe
         c00 = m11 * m22 - m12 * m12
         c01 = m02 * m12 - m01 * m22
@@ -89,13 +88,18 @@ class DampedPseudoInverse:
         det = m00 * c00 + m01 * c01 + m02 * c02
         tr = m00 + m11 + m22
         bound = 4.0 * det / (tr * tr) if tr > 0.0 else 0.0
-        if bound >= eps2:
+        if bound >= self.sigma_eps * self.sigma_eps:
             self.sigma_min = math.sqrt(bound)
             self.damping_sq = 0.0
             s = 1.0 / det
             self._inv = (c00 * s, c01 * s, c02 * s, (m00 * m22 - m02 * m02) * s, (m01 * m02 - m00 * m12) * s,
                          (m00 * m11 - m01 * m01) * s)
             return
+        self._factor_damped(m00, m01, m02, m11, m12, m22)
+
+    def _factor_damped(self, m00: float, m01: float, m02: float, m11: float, m12: float, m22: float) -> None:
+        """The (possibly) damped branch of :meth:`update` from the upper triangle of J J^T: exact sigma_min,
+        the damping rule, and (J J^T + lambda^2 I)^-1 into ``_inv``."""
         lam_min = _smallest_eig(m00, m01, m02, m11, m12, m22)
         self.sigma_min = sigma = math.sqrt(lam_min) if lam_min > 0.0 else 0.0
         ratio = sigma / self.sigma_eps
