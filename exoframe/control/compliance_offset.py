@@ -18,7 +18,6 @@ from exoframe.control.virtual_compliance import VirtualCompliance
 from exoframe.kinds.feedback import FeedbackInput
 
 _ZERO3 = (0.0, 0.0, 0.0)
-_dot = np.dot
 _PACK9 = struct.Struct("9d")  # 9 floats into / out of our own (3, 3) buffers in one call
 
 
@@ -52,6 +51,8 @@ class ComplianceOffset:
         self.dq_ff_rad = self._prod[1]
         self.ddq_ff_rad_s = self._prod[2]
         self._latched = False
+        self._jac_src = self._jac_t = None
+        self._axes = sum(self.compliance._axes, ())  # the decoupled ZOH coefficients, one flat tuple
         self._eps2 = self.pinv.sigma_eps * self.pinv.sigma_eps
         k_f, c_f = self.desired_force._k, self.desired_force._c
         #: K_f, C_f diagonal: the off-diagonal products are exact zeros and are skipped
@@ -100,7 +101,7 @@ class ComplianceOffset:
         vc = self.compliance
         x = vc.x
         if vc.decoupled:  # three independent 2x2 systems
-            (a11, a12, a21, a22, b1, b2), (c11, c12, c21, c22, g1, g2), (h11, h12, h21, h22, i1, i2) = vc._axes
+            a11, a12, a21, a22, b1, b2, c11, c12, c21, c22, g1, g2, h11, h12, h21, h22, i1, i2 = self._axes
             p0, p1, p2, v0, v1, v2 = x
             p0, v0 = a11 * p0 + a12 * v0 + b1 * e0, a21 * p0 + a22 * v0 + b2 * e0
             p1, v1 = c11 * p1 + c12 * v1 + g1 * e1, c21 * p1 + c22 * v1 + g2 * e1
@@ -117,12 +118,7 @@ class ComplianceOffset:
                     v0 -= p0 * c
                     v1 -= p1 * c
                     v2 -= p2 * c
-            x[0] = p0
-            x[1] = p1
-            x[2] = p2
-            x[3] = v0
-            x[4] = v1
-            x[5] = v2
+            x[:] = (p0, p1, p2, v0, v1, v2)
         else:
             vc.step3(e0, e1, e2)  # the coupled 6x9 product, with the bound applied
             p0, p1, p2, v0, v1, v2 = x
@@ -131,7 +127,9 @@ class ComplianceOffset:
         pinv = self.pinv
         pinv._jac = jac
         jjt = pinv.jjt
-        _dot(jac, jac.T, jjt)
+        if jac is not self._jac_src:  # the transposed view is cached per Jacobian array (no dispatch, no view per tick)
+            self._jac_src, self._jac_t = jac, jac.T
+        jac.dot(self._jac_t, jjt)  # ndarray.dot: the same product as np.dot without __array_function__ dispatch
         m00, m01, m02, _, m11, m12, _, _, m22 = _PACK9.unpack_from(jjt)
         n00 = m11 * m22 - m12 * m12
         n01 = m02 * m12 - m01 * m22
@@ -157,7 +155,7 @@ class ComplianceOffset:
         _PACK9.pack_into(self._rows, 0, f0, f1, f2,
                          i00 * a0 + i01 * a1 + i02 * a2, i01 * a0 + i11 * a1 + i12 * a2, i02 * a0 + i12 * a1 + i22 * a2,
                          i00 * b0 + i01 * b1 + i02 * b2, i01 * b0 + i11 * b1 + i12 * b2, i02 * b0 + i12 * b1 + i22 * b2)
-        _dot(self._rows, jac, self._prod)
+        self._rows.dot(jac, self._prod)
 
 
 def force_reflection_torque(jac_p: np.ndarray, f_ref_n: np.ndarray, out: np.ndarray) -> np.ndarray:
