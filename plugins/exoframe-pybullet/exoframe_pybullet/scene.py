@@ -24,7 +24,17 @@ class _Strict(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
 
-class Wall(_Strict):
+class _Surface(_Strict):
+    """Contact properties every obstacle has."""
+
+    lateral_friction: float = Field(default=0.5, ge=0.0, description="Coulomb friction coefficient")
+    contact_stiffness_n_m: float | None = Field(default=None, gt=0.0, le=1e8,
+                                                description="surface stiffness, N/m (None: pybullet's rigid contact)")
+    contact_damping_n_s_m: float | None = Field(default=None, ge=0.0, le=1e6,
+                                                description="surface damping, N s/m (with contact_stiffness_n_m)")
+
+
+class Wall(_Surface):
     """A vertical slab whose robot-facing surface is the plane ``axis = surface_m`` (base frame)."""
 
     kind: Literal["wall"]
@@ -33,14 +43,9 @@ class Wall(_Strict):
     thickness_m: float = Field(default=0.05, gt=0.0, description="slab thickness, m")
     width_m: float = Field(default=2.0, gt=0.0, description="extent along the wall, m")
     height_m: float = Field(default=1.5, gt=0.0, description="extent upwards from z = 0, m")
-    lateral_friction: float = Field(default=0.5, ge=0.0, description="Coulomb friction coefficient")
-    contact_stiffness_n_m: float | None = Field(default=None, gt=0.0, le=1e8,
-                                                description="surface stiffness, N/m (None: pybullet's rigid contact)")
-    contact_damping_n_s_m: float | None = Field(default=None, ge=0.0, le=1e6,
-                                                description="surface damping, N s/m (with contact_stiffness_n_m)")
 
 
-class Table(_Strict):
+class Table(_Surface):
     """A horizontal slab whose top surface is at height ``top_m`` (base frame z)."""
 
     kind: Literal["table"]
@@ -48,25 +53,15 @@ class Table(_Strict):
     center_xy_m: Vec2 = Field(default=[0.6, 0.0], description="table centre in the base x-y plane, m")
     half_size_xy_m: Vec2 = Field(default=[0.3, 0.5], description="half lengths along x and y, m")
     thickness_m: float = Field(default=0.04, gt=0.0, description="slab thickness, m")
-    lateral_friction: float = Field(default=0.5, ge=0.0, description="Coulomb friction coefficient")
-    contact_stiffness_n_m: float | None = Field(default=None, gt=0.0, le=1e8,
-                                                description="surface stiffness, N/m (None: pybullet's rigid contact)")
-    contact_damping_n_s_m: float | None = Field(default=None, ge=0.0, le=1e6,
-                                                description="surface damping, N s/m (with contact_stiffness_n_m)")
 
 
-class Box(_Strict):
+class Box(_Surface):
     """A box with centre ``center_m``, half extents ``half_extents_m`` and orientation ``rpy_rad``."""
 
     kind: Literal["box"]
     center_m: Vec3 = Field(description="box centre in the base frame, m")
     half_extents_m: Vec3 = Field(description="half side lengths, m")
     rpy_rad: Vec3 = Field(default=[0.0, 0.0, 0.0], description="roll, pitch, yaw, rad")
-    lateral_friction: float = Field(default=0.5, ge=0.0, description="Coulomb friction coefficient")
-    contact_stiffness_n_m: float | None = Field(default=None, gt=0.0, le=1e8,
-                                                description="surface stiffness, N/m (None: pybullet's rigid contact)")
-    contact_damping_n_s_m: float | None = Field(default=None, ge=0.0, le=1e6,
-                                                description="surface damping, N s/m (with contact_stiffness_n_m)")
 
 
 Obstacle = Annotated[Union[Wall, Table, Box], Field(discriminator="kind")]
