@@ -75,7 +75,6 @@ class MasterStation:
         self.tau_raw = np.zeros(7)
         self.tau_cmd = np.zeros(7)
         self._tmp = np.zeros(7)
-        self._f = np.zeros(3)
         self.report_watchdog = Watchdog(report_timeout_s)
         self.stage_ns = np.zeros(len(STAGES), dtype=np.int64)
         self.engaged = False

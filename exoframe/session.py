@@ -359,7 +359,6 @@ def plugin_names(master: MasterStation | None, slave: SlaveStation | None) -> di
 
 def build_session(profile, opts: RunOptions, on_fault=None) -> Session:
     """Resolve plugins, build the model, the safety layer, the in-process link and both stations."""
-    from exoframe.safety.estop import Estop
     from exoframe.safety.faults import FaultLog
 
     clock = make_clock(opts.clock, opts.rate_hz)
