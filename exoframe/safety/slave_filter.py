@@ -18,6 +18,7 @@ Each tick (:meth:`SlaveMotionFilter.apply`):
    * optional workspace box as a first-order barrier ``(J v)_k <= gamma (x_max_k - p_k)``,
      ``(J v)_k >= gamma (x_min_k - p_k)``: the hand slows linearly to zero at the face.
    When no constraint binds (the usual tick) the clipped request *is* the solution and no QP is solved.
+   Steps 1 and 2's checks run as one compiled pass (:mod:`exoframe.safety.slave_filter_plan`).
    The backend is selectable: ``"daqp"`` is called directly (dense active set, ~10 us); any other installed
    name goes through ``qpsolvers.solve_qp`` (one-shot; OSQP this way costs ~1 ms). A failed solve: ``v* = 0``.
 3. **Ruckig.** The velocity interface moves ``(q_cmd, dq_cmd, ddq_cmd)`` toward ``v*`` within the
@@ -34,6 +35,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from exoframe.safety.slave_filter_plan import NEED_QP, plan_velocity
 
 OK = 0
 VEL_LIMITED = 1 << 0  # a constraint changed the request
@@ -136,35 +139,33 @@ class SlaveMotionFilter:
         self.has_box = self.cartesian and self.workspace_min_m is not None
         self.margin = float(ee_speed_margin)
 
-        # state
-        self.q_cmd = np.zeros(n)
-        self.dq_cmd = np.zeros(n)
-        self.ddq_cmd = np.zeros(n)
+        # state: q_cmd, dq_cmd, ddq_cmd are rows of one (3, n) block the compiled pass reads at once
+        self._x = np.zeros((3, n))
+        self.q_cmd, self.dq_cmd, self.ddq_cmd = self._x[0], self._x[1], self._x[2]
         self.v_qp = np.zeros(n)
         self.ee_pos_m = np.zeros(3)
         self.status = OK
         self.qp_solves = 0
         self._have_prev = False
-        # scratch
-        self._r = np.zeros(n)
-        self._v = np.zeros(n)
-        self._ub = np.zeros(n)
-        self._lb = np.zeros(n)
-        self._t = np.zeros(n)
+        # per-joint constants and per-tick work rows, laid out for :func:`plan_velocity`
         # jerk-limited stop from v (no acceleration plateau) covers v sqrt(v / j): v_stop(e) = (j e^2)^(1/3);
         # 0.3 (v_stop x 0.67) keeps a reserve for the acceleration already under way
-        self._jerk_stop = 0.3 * self.dddq_max
-        self._qmin, self._qmax, self._vmax = self.q_min.tolist(), self.q_max.tolist(), self.dq_max.tolist()
-        self._ab2_l = (2.0 * 0.5 * self.ddq_max).tolist()  # 2 a_b, a_b = a_max / 2 (the rest absorbs jerk)
-        self._tramp_l = (self.ddq_max / self.dddq_max).tolist()
-        self._kj_l = self._jerk_stop.tolist()
-        self._rprev_l = [0.0] * n
-        self._v_l, self._ub_l, self._lb_l = [0.0] * n, [0.0] * n, [0.0] * n
+        self._par = np.vstack([self.q_min, self.q_max, self.dq_max,
+                               2.0 * 0.5 * self.ddq_max,  # 2 a_b, a_b = a_max / 2 (the rest absorbs jerk)
+                               self.ddq_max / self.dddq_max, 0.3 * self.dddq_max, 0.5 / self.dddq_max])
+        self._w = np.zeros((4, n))
+        self._v, self._ub, self._lb = self._w[1], self._w[2], self._w[3]
+        self._wb = np.zeros((2, 3))
+        self._box_hi, self._box_lo = self._wb[0], self._wb[1]
+        self._box = np.zeros((2, 3))
+        if self.has_box:
+            self._box[0], self._box[1] = self.workspace_min_m, self.workspace_max_m
+        self._c = np.zeros(1)
         self._J = np.zeros((3, n))
         self._jv = np.zeros(3)
         self._zeros = np.zeros(n)
         self._inv_dt = 1.0 / dt
-        self._inv_2j = 0.5 / self.dddq_max
+        self._plan = plan_velocity
         # QP data (daqp layout: bounds first, then rows: 13 speed directions (+ 3 box axes))
         m = len(SPEED_DIRECTIONS) + (3 if self.has_box else 0)
         self._m = m
@@ -174,8 +175,6 @@ class SlaveMotionFilter:
         self._bu = np.zeros(n + m)
         self._bl = np.zeros(n + m)
         self._sense = np.zeros(n + m, dtype=np.int32)
-        self._box_hi = np.zeros(3)
-        self._box_lo = np.zeros(3)
         # Ruckig, velocity interface, phase-synchronised
         self._otg = ruckig.Ruckig(n, dt)
         self._inp = inp = ruckig.InputParameter(n)
@@ -216,142 +215,41 @@ class SlaveMotionFilter:
         return float(math.sqrt(jv @ jv))
 
     # ------------------------------------------------------------------------------------------------
-    def _request_and_bounds(self, q_request: np.ndarray | None) -> bool:
-        """v_req into ``_v`` and the per-joint velocity bounds into ``_ub`` / ``_lb``; True if v_req breaks one.
-
-        v_req = ff + corr(lag): ``ff`` the request's own rate, ``corr(e) = sign(e) min(|e|/dt, sqrt(2 a_b |e|),
-        (k j e^2)^(1/3))`` -- the last two being speeds from which the joint can still stop within ``|e|``
-        under the acceleration and the jerk limit. Bounds: the speed limit and the braking-aware position
-        limit ``sqrt(2 a_b (d - |dq| a/j))``. One scalar loop over the joints: for n <= 12 it is several times
-        cheaper than the two dozen small numpy calls it replaces. ``q_request`` None: stop (v_req = 0).
-        """
-        qc = self.q_cmd.tolist()
-        dqc = self.dq_cmd.tolist()
-        qmin, qmax, vmax = self._qmin, self._qmax, self._vmax
-        ab2, tramp, kj = self._ab2_l, self._tramp_l, self._kj_l
-        prev = self._rprev_l
-        inv_dt = self._inv_dt
-        have = self._have_prev
-        v, ub, lb = self._v_l, self._ub_l, self._lb_l
-        sqrt = math.sqrt
-        breaks = False
-        qr = q_request.tolist() if q_request is not None else None
-        for i in range(self.n):
-            x = qc[i]
-            vm = vmax[i]
-            # bounds
-            ramp = abs(dqc[i]) * tramp[i]
-            d = qmax[i] - x - ramp
-            hi = sqrt(ab2[i] * d) if d > 0.0 else 0.0
-            hi = hi if hi < vm else vm
-            d = x - qmin[i] - ramp
-            lo = sqrt(ab2[i] * d) if d > 0.0 else 0.0
-            lo = -lo if lo < vm else -vm
-            ub[i], lb[i] = hi, lo
-            # request
-            if qr is None:
-                vi = 0.0
-            else:
-                r = qr[i]
-                r = qmin[i] if r < qmin[i] else (qmax[i] if r > qmax[i] else r)
-                if have:
-                    ff = (r - prev[i]) * inv_dt
-                    ff = vm if ff > vm else (-vm if ff < -vm else ff)
-                    e = prev[i] - x
-                else:
-                    ff = 0.0
-                    e = r - x
-                prev[i] = r
-                ae = abs(e)
-                lim = sqrt(ab2[i] * ae)
-                lj = (kj[i] * ae * ae) ** (1.0 / 3.0)
-                lim = lj if lj < lim else lim
-                c = e * inv_dt
-                c = lim if c > lim else (-lim if c < -lim else c)
-                vi = ff + c
-            v[i] = vi
-            if vi > hi or vi < lo:
-                breaks = True
-        self._have_prev = qr is not None
-        self._v[:] = v
-        self._ub[:] = ub
-        self._lb[:] = lb
-        return breaks
-
     def apply(self, q_request: np.ndarray, q_out: np.ndarray, dq_out: np.ndarray) -> int:
         """Fill ``q_out`` / ``dq_out`` (n,) with the next shaped target toward ``q_request``; return a status."""
-        status = OK
-        v = self._v
-        if math.isfinite(float(np.dot(q_request, self._zeros))):
-            breaks = self._request_and_bounds(q_request)
-        else:
-            breaks = self._request_and_bounds(None)  # brake
-            status |= NONFINITE_REQUEST
-        ub, lb = self._ub, self._lb
+        q_request = np.asarray(q_request, dtype=np.float64)
+        if q_request.shape != (self.n,):
+            raise ValueError(f"q_request must have shape ({self.n},), got {q_request.shape}")
+        J, p = self._J, self.ee_pos_m
         if self.cartesian:
-            status |= self._cartesian(v, breaks)
-        else:
-            np.minimum(v, ub, out=v)
-            np.maximum(v, lb, out=v)
+            self.kin(self.q_cmd, J, p)
+        status = self._plan(q_request, self._x, self._par, self._w, J, p, self._box, self._wb, self._c,
+                            self._have_prev, self._inv_dt, self.margin * self.ee_speed_max_m_s,
+                            self.barrier_gain, 0.5 * self.ee_speed_max_m_s, self.cartesian, self.has_box)
+        self._have_prev = not status & NONFINITE_REQUEST
+        v = self._v
+        if status & NEED_QP:
+            status = (status ^ NEED_QP) | self._qp(v, self._c[0])
         self.v_qp[:] = v
         # Ruckig: jerk-limited step toward v*
         inp, out = self._inp, self._out
         inp.target_velocity = v.tolist()
-        res = self._otg.update(inp, out)
-        if res.value < 0:  # Error* results: keep the previous command (never a jump)
+        if int(self._otg.update(inp, out)) < 0:  # Error* results: keep the previous command (never a jump)
             status |= RUCKIG_ERROR
         else:
             out.pass_to_input(inp)
-            self.q_cmd[:] = out.new_position
-            self.dq_cmd[:] = out.new_velocity
-            self.ddq_cmd[:] = out.new_acceleration
+            self._x[:] = (out.new_position, out.new_velocity, out.new_acceleration)
         q_out[:] = self.q_cmd
         dq_out[:] = self.dq_cmd
         self.status = status
         return status
 
-    def _cartesian(self, v: np.ndarray, breaks: bool) -> int:
-        """Cartesian speed and workspace constraints on ``v`` (in place); returns status bits."""
-        status = 0
-        J, p, jv = self._J, self.ee_pos_m, self._jv
-        self.kin(self.q_cmd, J, p)
-        # the most speed Ruckig's unwinding of the current accelerations can add: ||J||_F ||ddq^2 / 2j||
-        t = self._t
-        np.multiply(self.ddq_cmd, self.ddq_cmd, out=t)
-        t *= self._inv_2j
-        jf = J.ravel()
-        overshoot = math.sqrt(float(np.dot(jf, jf)) * float(np.dot(t, t)))
-        c = self.margin * self.ee_speed_max_m_s - overshoot
-        c = c if c > 0.0 else 0.0
-        # the operator's direction, scaled onto the sphere
-        np.dot(J, v, out=jv)
-        s = math.sqrt(float(np.dot(jv, jv)))
-        ub, lb = self._ub, self._lb
-        if s > c:
-            v *= c / s
-            status |= EE_SPEED_LIMITED
-            need_qp = bool((v > ub).any() or (v < lb).any())
-        else:
-            need_qp = breaks
-        if need_qp:
-            status |= VEL_LIMITED | POS_LIMITED
-        if self.has_box:
-            g = self.barrier_gain
-            half = 0.5 * self.ee_speed_max_m_s
-            np.subtract(self.workspace_max_m, p, out=self._box_hi)
-            self._box_hi *= g
-            np.maximum(self._box_hi, -half, out=self._box_hi)  # from outside: back in at <= half the limit
-            np.subtract(self.workspace_min_m, p, out=self._box_lo)
-            self._box_lo *= g
-            np.minimum(self._box_lo, half, out=self._box_lo)
-            np.dot(J, v, out=jv)
-            if (jv > self._box_hi).any() or (jv < self._box_lo).any():
-                need_qp = True
-                status |= WORKSPACE_LIMITED
-        if not need_qp:
-            return status
-        # the QP: min ||v - v_req||^2 over the joint bounds, the speed polytope and the box rows
+    def _qp(self, v: np.ndarray, c: float) -> int:
+        """The QP: min ||v - v_req||^2 over the joint bounds, the speed polytope (cap ``c``) and the box rows.
+
+        ``v`` holds the request on entry and the solution on return; returns extra status bits."""
         n = self.n
+        J, jv, ub, lb = self._J, self._jv, self._ub, self._lb
         self.qp_solves += 1
         A, bu, bl = self._A, self._bu, self._bl
         np.dot(SPEED_DIRECTIONS, J, out=A[:13])
@@ -366,14 +264,14 @@ class SlaveMotionFilter:
         np.negative(v, out=self._f)
         if not self._solve(v):
             v.fill(0.0)
-            return status | QP_FAILED
+            return QP_FAILED
         np.minimum(v, ub, out=v)  # solver tolerance: never hand Ruckig a target outside the bounds
         np.maximum(v, lb, out=v)
         np.dot(J, v, out=jv)
         s = math.sqrt(float(np.dot(jv, jv)))
         if s > c:  # the polytope circumscribes the sphere: scale onto it (0 satisfies every other bound)
             v *= c / s
-        return status
+        return 0
 
     def _solve(self, v_out: np.ndarray) -> bool:
         """Solve the QP into ``v_out``; False on failure."""
