@@ -9,15 +9,12 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 from pydantic import Field, field_validator
 
 from exoframe.control.compliance_offset import ComplianceOffset
 from exoframe.control.config import ControlConfig, resolve_control_config
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.feedback import FeedbackContext, FeedbackInput, FeedbackOutput, FeedbackStrategy
-
-_add = np.add
 
 
 class CompliantStrategyConfig(PluginConfig):
@@ -59,12 +56,5 @@ class VirtualComplianceFeedback(FeedbackStrategy):
             out.dq_d_rad_s[:] = inp.dq_d0_rad_s
             out.tau_ff_nm.fill(0.0)
             return
-        off = self.offset
-        tau = self.config.include_force_reflection
-        off.update(inp, 1.0, None, tau)  # dq_ff, its rate and (if asked) tau_ff from one numpy product
-        _add(inp.q_d0_rad, off.dq_ff_rad, out.q_d_rad)
-        _add(inp.dq_d0_rad_s, off.ddq_ff_rad_s, out.dq_d_rad_s)
-        if tau:
-            out.tau_ff_nm[:] = off.tau_ff_nm  # J_p,h^T F_ref
-        else:
-            out.tau_ff_nm.fill(0.0)
+        # dq_ff, its rate and (if asked) tau_ff = J^T F_ref, added to the reference in one compiled pass
+        self.offset.tick(inp, out, False, self.config.include_force_reflection)

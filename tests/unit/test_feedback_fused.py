@@ -1,4 +1,4 @@
-"""The fused per-tick ComplianceOffset.update equals its building blocks (eq. 10-13) stepped one by one."""
+"""The compiled per-tick ComplianceOffset equals its building blocks (eq. 10-15) stepped one by one."""
 
 import numpy as np
 import pytest
@@ -50,10 +50,13 @@ def test_fused_update_matches_components(overrides):
         vc.step3(*e)
         pinv.update(inp.jac_p)
         pinv.apply_pair(vc.x[:3], vc.x[3:], scale, pair)
-        assert off.e_f == e
-        assert off.compliance.x == vc.x and off.compliance.clipped == vc.clipped
-        assert (off.pinv.sigma_min, off.pinv.damping_sq) == (pinv.sigma_min, pinv.damping_sq)
-        assert np.array_equal(off.joint_pair, pair)
+        # the same arithmetic in another order of summation: equal to round-off
+        assert np.allclose(off.e_f, e, rtol=1e-12, atol=1e-12)
+        assert np.allclose(off.x, vc.x, rtol=1e-9, atol=1e-15) and off.clipped == vc.clipped
+        # (an exactly singular J: sigma_min is sqrt of a round-off-sized eigenvalue, ~1e-8 either way)
+        assert off.sigma_min == pytest.approx(pinv.sigma_min, rel=1e-9, abs=1e-7)
+        assert off.damping_sq == pytest.approx(pinv.damping_sq, rel=1e-9, abs=1e-15)
+        assert np.allclose(off.joint_pair, pair, rtol=1e-8, atol=1e-13)
         if k % 2 == 0:
             assert np.allclose(off.tau_ff_nm, inp.jac_p.T @ inp.f_ref_n, rtol=1e-12, atol=1e-12)
         else:
@@ -63,3 +66,38 @@ def test_fused_update_matches_components(overrides):
     if overrides.get("delta_p_max_m"):
         assert clipped > 0
     assert damped > 0
+
+
+@pytest.mark.parametrize("hysteresis", [0.0, 0.6])
+def test_blend_tick_matches_eq14_15_from_the_components(hysteresis):
+    """C3's compiled tick: alpha from ForceTriggeredAlpha, q_d from blend_reference, tau_ff = J^T F_ref."""
+    from exoframe.control.blending import ForceTriggeredAlpha, blend_reference
+    from exoframe.kinds.feedback import FeedbackOutput
+
+    cfg = ControlConfig(hysteresis_n=hysteresis)
+    off = ComplianceOffset(cfg, 1e-3)
+    ref = ComplianceOffset(cfg, 1e-3)
+    alpha = ForceTriggeredAlpha(cfg.f_safe_n, cfg.alpha_low, cfg.alpha_high, cfg.hysteresis_n)
+    rng = np.random.default_rng(5)
+    inp, out = FeedbackInput(), FeedbackOutput()
+    q_d, dq_d = np.zeros(7), np.zeros(7)
+    seen = set()
+    for k in range(600):
+        inp.jac_p[:] = rng.normal(size=(3, 7)) * 0.3
+        inp.p_act_m[:] = rng.normal(size=3) * 0.01
+        inp.dp_act_m_s[:] = rng.normal(size=3) * 0.1
+        inp.q_d0_rad[:] = rng.normal(size=7)
+        inp.dq_d0_rad_s[:] = rng.normal(size=7)
+        inp.f_ref_n[:] = [0.0, 0.0, 2.0 + 0.5 * np.sin(k * 0.05) + rng.normal(0, 0.2)]  # around F_safe
+        off.tick(inp, out, True, True)
+        a = alpha.update(inp.f_ref_n)
+        ref.update(inp, 1.0 - a, None, True)
+        blend_reference(a, inp.q_d0_rad, ref.dq_ff_rad / (1.0 - a), q_d)
+        np.add(inp.dq_d0_rad_s, ref.ddq_ff_rad_s, out=dq_d)
+        assert out.alpha == a and off.switches == alpha.switches
+        assert np.allclose(out.q_d_rad, q_d, rtol=1e-10, atol=1e-12)
+        assert np.allclose(out.dq_d_rad_s, dq_d, rtol=1e-10, atol=1e-12)
+        assert np.allclose(out.tau_ff_nm, inp.jac_p.T @ inp.f_ref_n, rtol=1e-12, atol=1e-12)
+        seen.add(a)
+    assert seen == {cfg.alpha_low, cfg.alpha_high}
+    assert alpha.switches > 0
