@@ -91,6 +91,9 @@ class _Extension:
         self._k_xz, self._k_yz = float(ic[0, 2]), float(ic[1, 2])
         self._k_mu = float(self._mu)
         self._buf[2, 2] = ic[2, 2] + self._mu * (self._k_dx ** 2 + self._k_dy ** 2)
+        #: the constants row of :func:`exoframe.exo.extension_update.place_extensions`
+        self.k_row = (self._child_z0, self._k_cs0_z, self._k_mp_m, self._k_cp_z, self._k_ms_m, self._k_mu,
+                      self._k_xx, self._k_yy, self._k_xz, self._k_dx, self._k_yz, self._k_dy)
 
     def set_length_m(self, length_m: float) -> None:
         """Move the child joint and the slider's mass to extension ``length_m`` (m)."""
@@ -155,6 +158,14 @@ class ExoModel:
         self.frame_id = self.model.getFrameId(HANDLE_FRAME)
         self._upper = _Extension(full, self.model, UPPER_EXT_JOINT, "shoulder_rotation", "elbow_flexion")
         self._fore = _Extension(full, self.model, FOREARM_EXT_JOINT, "wrist_pronation", "wrist_flexion")
+        from exoframe.exo.extension_update import place_extensions
+
+        up, fo = self._upper, self._fore
+        self._place = place_extensions
+        self._place_args = (np.array([up.k_row, fo.k_row]), up._child_t, up._lever, up._buf,
+                            fo._child_t, fo._lever, fo._buf)
+        self._upper_inertia, self._upper_buf = up._inertia, up._buf
+        self._fore_inertia, self._fore_buf = fo._inertia, fo._buf
         # shoulder placement = oMi(last passive joint)(passive) * X_J1
         self._last_passive = full.getJointId(dh.PASSIVE_JOINT_NAMES[-1])
         self._x_j1 = full.jointPlacements[full.getJointId(JOINT_NAMES[0])].copy()
@@ -169,6 +180,13 @@ class ExoModel:
         self.gravity_nm = self.data.g
         self.ee_quat_xyzw = np.array([0.0, 0.0, 0.0, 1.0])
         self.jac = np.zeros((6, 7))
+        from exoframe.exo.handle_frame import handle_jacobian_and_quat
+
+        # the handle is on the last joint of the chain: every column of data.J supports it
+        if self.model.frames[self.frame_id].parentJoint != self.model.njoints - 1:
+            raise RuntimeError(f"{HANDLE_FRAME} must hang off the last joint of the exo chain")
+        self._handle = handle_jacobian_and_quat
+        self._j_world = self.data.J  # a view of pinocchio's data (filled by computeJointJacobians)
         self.jac_p = self.jac[:3]
         self.passive = np.zeros(6)
         self._passive_bytes = self.passive.tobytes()
@@ -188,9 +206,9 @@ class ExoModel:
         if not (_UPPER_LO <= upper_arm_mm <= _UPPER_HI and _FORE_LO <= forearm_mm <= _FORE_HI):
             check_arm_lengths_mm(upper_arm_mm, forearm_mm)  # raises with the range named
             raise ValueError(f"arm lengths {upper_arm_mm!r} / {forearm_mm!r} mm are not numbers")
-        u, f = upper_arm_mm * 1e-3, forearm_mm * 1e-3
-        self._upper.set_length_m(u)
-        self._fore.set_length_m(f)
+        self._place(upper_arm_mm * 1e-3, forearm_mm * 1e-3, *self._place_args)
+        self._upper_inertia.inertia = self._upper_buf
+        self._fore_inertia.inertia = self._fore_buf
         self.upper_arm_mm = upper_arm_mm
         self.forearm_mm = forearm_mm
 
@@ -217,8 +235,7 @@ class ExoModel:
         m, d = self.model, self.data
         pin.computeJointJacobians(m, d, q_rad)
         pin.updateFramePlacement(m, d, self.frame_id)  # fills ee_pos_m / ee_rot (views)
-        np.copyto(self.jac, pin.getFrameJacobian(m, d, self.frame_id, _LWA))
-        _quat_from_rot(self.ee_rot, self.ee_quat_xyzw)
+        self._handle(self._j_world, self.ee_pos_m, self.ee_rot, self.jac, self.ee_quat_xyzw)
         pin.computeGeneralizedGravity(m, d, q_rad)  # fills gravity_nm (a view of data.g)
 
     def pose6(self, q_rad: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -325,21 +342,3 @@ class ExoModel:
         if not np.all(np.isfinite(a)):
             raise ValueError(f"q_rad has non-finite entries: {a.tolist()}")
         return a
-
-
-def _quat_from_rot(r: np.ndarray, out: np.ndarray) -> None:
-    """Unit quaternion [x, y, z, w] of rotation matrix ``r`` (Shepperd's method), written into ``out``."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r.tolist()
-    tr = r00 + r11 + r22
-    if tr > 0.0:
-        s = math.sqrt(tr + 1.0) * 2.0
-        out[0], out[1], out[2], out[3] = (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s, 0.25 * s
-    elif r00 > r11 and r00 > r22:
-        s = math.sqrt(1.0 + r00 - r11 - r22) * 2.0
-        out[0], out[1], out[2], out[3] = 0.25 * s, (r01 + r10) / s, (r02 + r20) / s, (r21 - r12) / s
-    elif r11 > r22:
-        s = math.sqrt(1.0 + r11 - r00 - r22) * 2.0
-        out[0], out[1], out[2], out[3] = (r01 + r10) / s, 0.25 * s, (r12 + r21) / s, (r02 - r20) / s
-    else:
-        s = math.sqrt(1.0 + r22 - r00 - r11) * 2.0
-        out[0], out[1], out[2], out[3] = (r02 + r20) / s, (r12 + r21) / s, 0.25 * s, (r10 - r01) / s

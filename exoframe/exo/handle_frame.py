@@ -1,0 +1,39 @@
+"""The handle's Jacobian (LOCAL_WORLD_ALIGNED) and orientation quaternion from pinocchio's world-frame
+joint Jacobians, in one compiled pass (numba).
+
+After ``computeJointJacobians`` pinocchio's ``data.J`` (6, nv) holds each joint's motion axis as a spatial
+vector [v; w] in the world frame, v being the velocity of the point at the world origin. The handle sits on
+the last joint of a serial chain, so every column supports it, and its origin p moves at v + w x p:
+
+    J_LWA = [J_v + J_w x p ; J_w]     (column by column)
+
+This replaces ``getFrameJacobian`` (which allocates a new 6x7 array each call) plus a copy, and the
+rotation-to-quaternion conversion (:func:`exoframe.ik.rotations.matrix_to_quat_xyzw`, compiled here), with
+one call. The result is checked against finite differences of the FK in the tests.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+
+from exoframe.ik.rotations import matrix_to_quat_xyzw
+
+_A1 = nb.types.Array(nb.float64, 1, "A")
+_A2 = nb.types.Array(nb.float64, 2, "A")
+_mat2quat = nb.njit(cache=True, nogil=True)(matrix_to_quat_xyzw)
+
+
+@nb.njit(nb.void(_A2, _A1, _A2, _A2, _A1), cache=True, nogil=True, boundscheck=False)
+def handle_jacobian_and_quat(j_world, p, rot, jac_out, quat_out):
+    """``jac_out`` (6, n) = the LOCAL_WORLD_ALIGNED Jacobian at point ``p`` (3,) from ``j_world`` (6, n);
+    ``quat_out`` (4,) = the unit quaternion (x, y, z, w; w >= 0) of ``rot`` (3, 3)."""
+    px, py, pz = p[0], p[1], p[2]
+    for i in range(j_world.shape[1]):
+        wx, wy, wz = j_world[3, i], j_world[4, i], j_world[5, i]
+        jac_out[0, i] = j_world[0, i] + wy * pz - wz * py
+        jac_out[1, i] = j_world[1, i] + wz * px - wx * pz
+        jac_out[2, i] = j_world[2, i] + wx * py - wy * px
+        jac_out[3, i] = wx
+        jac_out[4, i] = wy
+        jac_out[5, i] = wz
+    _mat2quat(rot, quat_out)
