@@ -21,6 +21,7 @@ import time
 import numpy as np
 from pydantic import Field
 
+from exoframe.builtin.pose_target import PoseTarget, advance_joint_target
 from exoframe.ik.arm_model import ArmModel
 from exoframe.ik.newton import DampedNewtonIK
 from exoframe.ik.rotations import quat_xyzw_to_matrix
@@ -80,14 +81,9 @@ class ScaledPoseMapping(Mapping):
         self.p_r0 = np.zeros(3)
         self.R_r0 = np.eye(3)
         self._q_prev = np.zeros(n)
-        self._p_t = np.zeros(3)
-        self._d = np.zeros(3)
-        import pinocchio as pin
-
-        self._pin = pin
-        self._Q_ms = pin.Quaternion(self.R_ms)
-        self._Q_c = pin.Quaternion.Identity()
-        self._Q_r0 = pin.Quaternion.Identity()
+        self._pt = PoseTarget(orient=config.orientation)
+        self._pt.a[:] = self._R_ms_s
+        self._pt.left[:] = self.R_ms
         self._inv_dt = 1.0 / self.dt_s
         self._latched = False
 
@@ -99,7 +95,6 @@ class ScaledPoseMapping(Mapping):
     # ------------------------------------------------------------------------------------------------
     def reset(self, sample, slave_state) -> None:
         """Latch master pose (p_h0, R_h0) and slave pose (from the slave's joints) as the reference."""
-        pin = self._pin
         self.p_h0[:] = sample.ee_pos_m
         quat_xyzw_to_matrix(sample.ee_quat_xyzw, self.R_h0)
         n = self.arm.n_dof
@@ -108,35 +103,27 @@ class ScaledPoseMapping(Mapping):
         self.p_r0[:] = p
         self.R_r0[:] = R
         # p* = d + s R_ms p_h with d = p_r0 - s R_ms p_h0;  R* = R_ms R_h C with C = R_h0^T R_ms^T R_r0
-        self._d[:] = self.p_r0 - self._R_ms_s @ self.p_h0
-        self._Q_c = pin.Quaternion(self.R_h0.T @ self.R_ms.T @ self.R_r0)
-        self._Q_r0 = pin.Quaternion(self.R_r0)
+        pt = self._pt
+        pt.b[:] = self.p_r0 - self._R_ms_s @ self.p_h0
+        pt.right[:] = self.R_h0.T @ self.R_ms.T @ self.R_r0
+        pt.fixed[:] = self.R_r0
         self._latched = True
 
-    def target(self, sample) -> tuple[np.ndarray, object]:
-        """The eq. (5) slave target for ``sample``: (position (3,) m, pinocchio Quaternion) in the slave base."""
-        np.dot(self._R_ms_s, sample.ee_pos_m, out=self._p_t)
-        self._p_t += self._d
-        if self.config.orientation:
-            Q_t = self._Q_ms * self._pin.Quaternion(sample.ee_quat_xyzw) * self._Q_c
-            Q_t.normalize()
-        else:
-            Q_t = self._Q_r0
-        return self._p_t, Q_t
+    def target(self, sample, out: MappingResult) -> np.ndarray:
+        """The eq. (5) slave target for ``sample``, in the slave base: position and quaternion into
+        ``out.target_pos_m`` / ``out.target_quat_xyzw``; returns the rotation matrix (3, 3)."""
+        self._pt.evaluate(sample.ee_pos_m, sample.ee_quat_xyzw, out.target_pos_m, out.target_quat_xyzw)
+        return self._pt.rot
 
     def map(self, sample, slave_state, out: MappingResult) -> None:
         """Fill ``out`` with joint targets for ``sample``; warm-started from the previous solution."""
         if not self._latched:
             self.reset(sample, slave_state)
         t0 = time.perf_counter()
-        p_t, Q_t = self.target(sample)
+        rot = self.target(sample, out)
         ik = self.ik
-        ik.solve(p_t, Q_t.matrix(), self._q_prev, out.q_rad)
-        np.subtract(out.q_rad, self._q_prev, out=out.dq_rad_s)
-        out.dq_rad_s *= self._inv_dt
-        self._q_prev[:] = out.q_rad
-        out.target_pos_m[:] = p_t
-        out.target_quat_xyzw[:] = Q_t.coeffs()
+        ik.solve(out.target_pos_m, rot, self._q_prev, out.q_rad)
+        advance_joint_target(out.q_rad, self._q_prev, self._inv_dt, out.dq_rad_s)
         out.reached = ik.reached
         out.residual_m = ik.residual_m
         out.residual_rad = ik.residual_rad

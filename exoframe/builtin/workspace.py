@@ -24,6 +24,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
+from exoframe.builtin.pose_target import PoseTarget, advance_joint_target
 from exoframe.builtin.scaled_pose import BaseRotationConfig
 from exoframe.spatial import rpy_to_matrix
 from exoframe.ik.arm_model import ArmModel
@@ -56,9 +57,6 @@ class WorkspaceMapping(Mapping):
 
     def __init__(self, config: WorkspaceConfig, context: MappingContext) -> None:
         super().__init__(config, context)
-        import pinocchio as pin
-
-        self._pin = pin
         self.arm = ArmModel.from_slave(context.slave)
         self.ik = DampedNewtonIK(self.arm, damping=config.damping, tol_m=config.tol_m, tol_rad=config.tol_rad,
                                  max_iter=config.max_iter)
@@ -67,16 +65,14 @@ class WorkspaceMapping(Mapping):
         self.t_ms = np.array(config.offset_m, dtype=float)
         self._sR = self.scale * self.R_ms
         self.R_off = rpy_to_matrix(config.tool_offset_rpy_rad)
-        self._Q_ms = pin.Quaternion(self.R_ms)
-        self._Q_off = pin.Quaternion(self.R_off)
         self._inv_dt = 1.0 / float(context.dt_s)
         n = self.arm.n_dof
         self.delta_m = np.zeros(3)
-        self._Q_left = pin.Quaternion.Identity()   # D R_ms (absolute) or R_ms (relative)
-        self._Q_right = pin.Quaternion.Identity()  # R_off (absolute) or R_h0^T R_ms^T R_r0 (relative)
-        self._Q_r0 = pin.Quaternion.Identity()
+        # p* = s R_ms p_h + (t_ms + delta);  R* = L R_h Rr with L = D R_ms (absolute) or R_ms (relative), and
+        # Rr = R_off (absolute) or R_h0^T R_ms^T R_r0 (relative); R* = R_r0 when orientation is off
+        self._pt = PoseTarget(orient=config.orientation != "off")
+        self._pt.a[:] = self._sR
         self._q_prev = np.zeros(n)
-        self._p_t = np.zeros(3)
         self._latched = False
         #: number of times the reference was latched (engage + re-clutches)
         self.latch_count = 0
@@ -87,7 +83,6 @@ class WorkspaceMapping(Mapping):
 
     def reset(self, sample, slave_state) -> None:
         """Clutch engage: re-latch the index so the target equals the slave's current pose."""
-        pin = self._pin
         n = self.arm.n_dof
         self._q_prev[:] = slave_state.q_rad[:n]
         p_r, R_r = self.arm.fk(self._q_prev)
@@ -97,14 +92,16 @@ class WorkspaceMapping(Mapping):
             self.delta_m[:] = p_r - self.workspace_point(sample.ee_pos_m)
         else:
             self.delta_m.fill(0.0)
-        self._Q_r0 = pin.Quaternion(R_r)
+        pt = self._pt
+        pt.b[:] = self.t_ms + self.delta_m
+        pt.fixed[:] = R_r
         if mode == "relative":
-            self._Q_left = self._Q_ms
-            self._Q_right = pin.Quaternion(R_h.T @ self.R_ms.T @ R_r)
+            pt.left[:] = self.R_ms
+            pt.right[:] = R_h.T @ self.R_ms.T @ R_r
         elif mode == "absolute":
             D = R_r @ (self.R_ms @ R_h @ self.R_off).T if self.config.index_on_engage else np.eye(3)
-            self._Q_left = pin.Quaternion(D @ self.R_ms)
-            self._Q_right = self._Q_off
+            pt.left[:] = D @ self.R_ms
+            pt.right[:] = self.R_off
         self._latched = True
         self.latch_count += 1
 
@@ -113,21 +110,11 @@ class WorkspaceMapping(Mapping):
         if not self._latched:
             self.reset(sample, slave_state)
         t0 = time.perf_counter()
-        np.dot(self._sR, sample.ee_pos_m, out=self._p_t)
-        self._p_t += self.t_ms
-        self._p_t += self.delta_m
-        if self.config.orientation == "off":
-            Q_t = self._Q_r0
-        else:
-            Q_t = self._Q_left * self._pin.Quaternion(sample.ee_quat_xyzw) * self._Q_right
-            Q_t.normalize()
+        pt = self._pt
+        pt.evaluate(sample.ee_pos_m, sample.ee_quat_xyzw, out.target_pos_m, out.target_quat_xyzw)
         ik = self.ik
-        ik.solve(self._p_t, Q_t.matrix(), self._q_prev, out.q_rad)
-        np.subtract(out.q_rad, self._q_prev, out=out.dq_rad_s)
-        out.dq_rad_s *= self._inv_dt
-        self._q_prev[:] = out.q_rad
-        out.target_pos_m[:] = self._p_t
-        out.target_quat_xyzw[:] = Q_t.coeffs()
+        ik.solve(out.target_pos_m, pt.rot, self._q_prev, out.q_rad)
+        advance_joint_target(out.q_rad, self._q_prev, self._inv_dt, out.dq_rad_s)
         out.reached = ik.reached
         out.residual_m = ik.residual_m
         out.residual_rad = ik.residual_rad

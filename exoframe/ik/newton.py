@@ -1,14 +1,15 @@
 """Damped least-squares Newton-Raphson inverse kinematics on a pinocchio model.
 
-Each iteration takes the end-effector error twist e = log6(T^-1 T*) (in the end-effector frame, so the
-LOCAL frame Jacobian maps dq to it; log6's own Jacobian, ~identity near the solution, is left out) and the
-damped least-squares step
+Each iteration takes the end-effector error e = [p* - p; log3(R* R^T)] in the base frame (the
+LOCAL_WORLD_ALIGNED Jacobian maps dq to it; log3's own Jacobian, ~identity near the solution, is left out)
+and the damped least-squares step
 
     dq = J^T (J J^T + lambda^2 I)^-1 W e
 
 clipped to a maximum step norm and then projected onto the joint limits. Warm-started from the previous
 tick's solution, a tracking target converges in one or two iterations. An unreachable target ends at the
-iteration cap with the best iterate found and ``reached = False``; the output is never NaN.
+iteration cap with the best iterate found and ``reached = False``; the output is never NaN. Pinocchio
+computes the kinematics; the arithmetic between two kinematics calls is :func:`exoframe.ik.newton_step.newton_step`.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import math
 import numpy as np
 
 from exoframe.ik.arm_model import ArmModel
+from exoframe.ik.newton_step import REACHED, STEPPED
 
 
 class DampedNewtonIK:
@@ -52,28 +54,32 @@ class DampedNewtonIK:
         self.max_step_rad = max_step_rad
         self.rot_weight = rot_weight_m_per_rad
         n = arm.n_dof
-        r = 6 if orientation else 3
-        self._rows = r
         self._q = np.zeros(n)
         self._best = np.zeros(n)
-        self._dq = np.zeros(n)
-        self._A = np.zeros((r, r))
-        self._eye = np.eye(r) * damping * damping
-        self._w = np.ones(r)
-        if orientation:
-            self._w[3:] = rot_weight_m_per_rad
-        self._w_col = self._w[:, None].copy()
-        self._Jw = np.zeros((r, n))
-        import eigenpy
-
-        self._llt = eigenpy.LLT(np.eye(r))  # reused Cholesky of the damped normal matrix
         self._base_identity = bool(np.allclose(arm.base_pose.homogeneous, np.eye(4)))
         self._base_R = arm.base_pose.rotation.copy()
         self._base_p = arm.base_pose.translation.copy()
-        self._local = pin.LOCAL
-        self._Mt = pin.SE3.Identity()
-        #: weighted step only when the cost (m + rot_weight * rad) exceeds this
+        self._p_t = np.zeros(3)
+        self._rot_t = np.zeros((3, 3))
+        #: weighted step only when the cost (m + rot_weight * rad) exceeds this (read at construction)
         self.weight_above = 0.01
+        # the compiled iteration reads pinocchio's data.J and the end-effector placement in place
+        model = arm.model
+        serial = all(model.parents[i] == i - 1 for i in range(1, model.njoints))
+        if not serial or model.frames[arm.ee_frame_id].parentJoint != model.njoints - 1 or model.nq != n:
+            raise ValueError("DampedNewtonIK needs a serial chain of 1-DoF joints with the end-effector "
+                             "on its last joint")
+        from exoframe.ik.newton_step import newton_step
+
+        self._step = newton_step
+        self._j_world = arm.data.J
+        placement = arm.data.oMf[arm.ee_frame_id]
+        self._p, self._rot = placement.translation, placement.rotation
+        self._par = np.array([damping * damping, max_step_rad, rot_weight_m_per_rad, self.weight_above, tol_m,
+                              tol_rad, 1.0 if orientation else 0.0])
+        self._st = np.zeros(4)
+        self._jl = np.zeros((6, n))
+        self._work = np.zeros((6, 8))
         #: results of the last solve
         self.reached = False
         self.residual_m = 0.0
@@ -87,72 +93,35 @@ class DampedNewtonIK:
         Writes the solution (or the best iterate) into ``q_out_rad`` and returns ``reached``; the residuals
         are left in :attr:`residual_m` / :attr:`residual_rad` and the count in :attr:`iterations`.
         """
-        pin, model, data, fid = self._pin, self.arm.model, self.arm.data, self.arm.ee_frame_id
-        lo, hi = self.arm.q_min_rad, self.arm.q_max_rad
-        q, w = self._q, self._w
-        Mt = self._Mt
+        pin, model, data = self._pin, self.arm.model, self.arm.data
+        fid, lo, hi, q = self.arm.ee_frame_id, self.arm.q_min_rad, self.arm.q_max_rad, self._q
         if self._base_identity:
-            Mt.translation = target_pos_m
-            Mt.rotation = target_rot
-        else:
-            Mt.translation = self._base_R @ target_pos_m + self._base_p
-            Mt.rotation = self._base_R @ target_rot
+            p_t, rot_t = target_pos_m, target_rot
+        else:  # into the model's root frame
+            p_t, rot_t = self._p_t, self._rot_t
+            np.dot(self._base_R, target_pos_m, out=p_t)
+            p_t += self._base_p
+            np.dot(self._base_R, target_rot, out=rot_t)
         np.minimum(q_init_rad, hi, out=q)
         np.maximum(q, lo, out=q)
         if not q.dot(q) < math.inf:  # NaN / inf warm start: restart from mid-range
             q[:] = 0.5 * (lo + hi)
-        best_cost = math.inf
-        best_m = best_rad = math.inf
-        reached = False
-        orient = self.orientation
-        rw = self.rot_weight
-        Jw, A, llt, dq, eye = self._Jw, self._A, self._llt, self._dq, self._eye
+        st = self._st
+        st[0] = st[1] = st[2] = math.inf
+        step, p, rot, jw, best, par = self._step, self._p, self._rot, self._j_world, self._best, self._par
+        jl, work, cap = self._jl, self._work, self.max_iter
         it = 0
         while True:
             pin.computeJointJacobians(model, data, q)
-            # error in the end-effector frame: iMd = oMf^-1 * target, e = log6(iMd) (twist taking EE to target)
-            iMd = pin.updateFramePlacement(model, data, fid).actInv(Mt)
-            e = pin.log6(iMd).vector
-            t = iMd.translation
-            err_m = math.sqrt(t.dot(t))
-            err_rad = math.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5]) if orient else 0.0
-            cost = err_m + rw * err_rad
-            if cost < best_cost:  # False for NaN, so a NaN iterate is never kept
-                best_cost, best_m, best_rad = cost, err_m, err_rad
-                self._best[:] = q
-            if err_m <= self.tol_m and err_rad <= self.tol_rad:
-                reached = True
-                break
-            if it >= self.max_iter:
+            pin.updateFramePlacement(model, data, fid)  # p, rot are views of this placement
+            code = step(jw, p, rot, p_t, rot_t, q, lo, hi, best, par, st, jl, work, it < cap)
+            if code != STEPPED:
                 break
             it += 1
-            # local-frame Jacobian; log6's own Jacobian is ~identity near the solution (quasi-Newton)
-            J = pin.getFrameJacobian(model, data, fid, self._local)
-            if not orient:
-                Jw[:] = J[:3]
-                J = Jw
-                e = t  # position only: the local-frame position error, a fresh copy from pinocchio
-            elif cost > self.weight_above:
-                # far from the target the row weights decide the position/orientation compromise; close to
-                # it (the warm-started tracking case) both errors vanish together, so skip the weighting
-                np.multiply(J, self._w_col, out=Jw)
-                J = Jw
-                e *= w
-            np.dot(J, J.T, out=A)
-            A += eye
-            llt.compute(A)
-            np.dot(J.T, llt.solve(e), out=dq)
-            step = math.sqrt(dq.dot(dq))
-            if not step < math.inf:  # NaN or inf: stop with the best iterate
-                break
-            if step > self.max_step_rad:
-                dq *= self.max_step_rad / step
-            q += dq
-            np.minimum(q, hi, out=q)
-            np.maximum(q, lo, out=q)
-        q_out_rad[:] = self._best
+        reached = code == REACHED
+        q_out_rad[:] = best
         self.reached = reached
-        self.residual_m = best_m
-        self.residual_rad = best_rad
+        self.residual_m = st[1]
+        self.residual_rad = st[2]
         self.iterations = it
         return reached

@@ -136,3 +136,27 @@ def test_quaternion_helpers_match_scipy():
         matrix_to_quat_xyzw(r.as_matrix(), qout)
         assert abs(abs(np.dot(qout, r.as_quat())) - 1.0) < 1e-12
         assert qout[3] >= 0
+
+
+def test_compiled_log3_matches_pinocchio_including_near_0_and_pi():
+    import pinocchio as pin
+
+    from exoframe.ik.newton_step import log3
+
+    rng = np.random.default_rng(11)
+    out = np.zeros(3)
+    cases = [rng.normal(size=3) for _ in range(200)]
+    for scale in (1e-9, 1e-6, 1e-4, 2e-3):  # tiny angles, around the series switch
+        cases += [scale * v / np.linalg.norm(v) for v in rng.normal(size=(20, 3))]
+    for dev in (1e-7, 1e-5, 5e-4, 2e-3):  # just below pi, around the near-pi switch
+        cases += [(np.pi - dev) * v / np.linalg.norm(v) for v in rng.normal(size=(20, 3))]
+    cases += [np.pi * np.eye(3)[k] for k in range(3)]
+    for w in cases:
+        if np.linalg.norm(w) > np.pi:
+            w = w / np.linalg.norm(w) * (np.linalg.norm(w) % np.pi)
+        R = pin.exp3(w)
+        log3(R, out)
+        np.testing.assert_allclose(pin.exp3(out), R, atol=1e-9)  # the same rotation
+        assert np.linalg.norm(out) <= np.pi + 1e-12
+        if np.linalg.norm(w) < np.pi - 1e-6:
+            np.testing.assert_allclose(out, pin.log3(R), atol=1e-8)

@@ -15,6 +15,7 @@ import time
 import numpy as np
 from pydantic import Field
 
+from exoframe.builtin.pose_target import advance_joint_target, pose_residual
 from exoframe.builtin.scaled_pose import PoseTargetConfig, ScaledPoseMapping
 from exoframe.ik.arm_model import locked_joints_of
 from exoframe.kinds.mapping import MappingContext, MappingResult
@@ -79,6 +80,7 @@ class PlacoIKMapping(ScaledPoseMapping):
         self._q_slice = slice(i0, i0 + len(names)) if contiguous else None
         self._ee = slave.ee_frame
         self._T = np.eye(4)
+        self._res = np.zeros(2)
         self._tol_m, self._tol_rad = config.tol_m, config.tol_rad
         return None
 
@@ -97,10 +99,10 @@ class PlacoIKMapping(ScaledPoseMapping):
         if not self._latched:
             self.reset(sample, slave_state)
         t0 = time.perf_counter()
-        p_t, Q_t = self.target(sample)
+        rot = self.target(sample, out)  # fills out.target_pos_m / target_quat_xyzw
         T = self._T
-        T[:3, :3] = Q_t.matrix()
-        T[:3, 3] = p_t
+        T[:3, :3] = rot
+        T[:3, 3] = out.target_pos_m
         if not self._base_identity:
             T = self._T_world_base @ T
         robot = self._robot
@@ -118,20 +120,12 @@ class PlacoIKMapping(ScaledPoseMapping):
             out.q_rad[:] = q_full[self._q_slice]
         else:
             np.take(q_full, self._q_idx, out=out.q_rad)
-        np.subtract(out.q_rad, self._q_prev, out=out.dq_rad_s)
-        out.dq_rad_s *= self._inv_dt
-        self._q_prev[:] = out.q_rad
-        # residual from placo's own FK of the new state against the target: position error and the
-        # rotation angle from trace(R_ee^T R*) = sum(R_ee * R*)
-        T_ee = robot.get_T_world_frame(self._ee)
-        d = T_ee - T
-        e = d[:3, 3]
-        err_m = math.sqrt(e.dot(e))
-        c = (float(np.vdot(T_ee[:3, :3], T[:3, :3])) - 1.0) * 0.5
-        err_rad = math.acos(1.0 if c > 1.0 else (-1.0 if c < -1.0 else c))
-        out.target_pos_m[:] = p_t
-        out.target_quat_xyzw[:] = Q_t.coeffs()
+        advance_joint_target(out.q_rad, self._q_prev, self._inv_dt, out.dq_rad_s)
+        # residual from placo's own FK of the new state against the target
+        res = self._res
+        pose_residual(robot.get_T_world_frame(self._ee), T, res)
+        err_m, err_rad = res[0], res[1]
         out.reached = err_m <= self._tol_m and err_rad <= self._tol_rad
-        out.residual_m = err_m
-        out.residual_rad = err_rad
+        out.residual_m = float(err_m)
+        out.residual_rad = float(err_rad)
         out.solve_us = (time.perf_counter() - t0) * 1e6

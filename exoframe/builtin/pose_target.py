@@ -1,0 +1,99 @@
+"""The pose mappings' per-tick target arithmetic, compiled (numba).
+
+Every built-in pose mapping has a target of the same shape:
+
+    p* = A p_h + b                 (A = s R_ms; b = the latched offset)
+    R* = L R_h Rr                  (orientation mapped), or R* = R_fixed (orientation off)
+
+with the master's handle position p_h and orientation R_h (from its quaternion, normalised on the fly).
+The scaled-pose mapping (eq. 5) has L = R_ms, Rr = R_h0^T R_ms^T R_r0; the workspace mapping adds its own
+offsets and index rotation. :class:`PoseTarget` holds A, b, L, Rr, R_fixed and evaluates the target with
+one call; :func:`advance_joint_target` is the step after the IK: the target's joint rate by finite
+difference, and the warm start moved on.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from exoframe.ik.rotations import matrix_to_quat_xyzw, quat_xyzw_to_matrix
+
+_A1 = nb.types.Array(nb.float64, 1, "A")
+_A2 = nb.types.Array(nb.float64, 2, "A")
+_U1 = nb.types.Array(nb.float64, 1, "A", aligned=False)  # message record fields are unaligned views
+_mat2quat = nb.njit(cache=True, nogil=True)(matrix_to_quat_xyzw)
+_quat2mat = nb.njit(cache=True, nogil=True)(quat_xyzw_to_matrix)
+
+
+@nb.njit(nb.void(_U1, _U1, _A2, _A1, _A2, _A2, _A2, nb.boolean, _U1, _A2, _U1, _A2), cache=True, nogil=True,
+         boundscheck=False)
+def pose_target(pos_h, quat_h, a, b, left, right, fixed, orient, p_out, rot_out, quat_out, work):
+    """p_out = a pos_h + b; rot_out = left R(quat_h) right (``orient``) or ``fixed``; quat_out its quaternion.
+
+    ``work`` (2, 3, 3) flattened as (6, 3): scratch for R_h and left R_h."""
+    for i in range(3):
+        p_out[i] = a[i, 0] * pos_h[0] + a[i, 1] * pos_h[1] + a[i, 2] * pos_h[2] + b[i]
+    if orient:
+        rh = work[0:3]
+        lr = work[3:6]
+        _quat2mat(quat_h, rh)
+        for i in range(3):
+            for k in range(3):
+                lr[i, k] = left[i, 0] * rh[0, k] + left[i, 1] * rh[1, k] + left[i, 2] * rh[2, k]
+        for i in range(3):
+            for k in range(3):
+                rot_out[i, k] = lr[i, 0] * right[0, k] + lr[i, 1] * right[1, k] + lr[i, 2] * right[2, k]
+    else:
+        for i in range(3):
+            for k in range(3):
+                rot_out[i, k] = fixed[i, k]
+    _mat2quat(rot_out, quat_out)
+
+
+@nb.njit(nb.void(_A1, _A1, nb.float64, _A1), cache=True, nogil=True, boundscheck=False)
+def advance_joint_target(q, q_prev, inv_dt, dq_out):
+    """``dq_out`` = (q - q_prev) inv_dt (rad/s), then ``q_prev`` = q."""
+    for i in range(q.shape[0]):
+        dq_out[i] = (q[i] - q_prev[i]) * inv_dt
+        q_prev[i] = q[i]
+
+
+class PoseTarget:
+    """A, b (3, 3), (3,); L, Rr, R_fixed (3, 3) of the module docstring, and :meth:`evaluate`."""
+
+    __slots__ = ("a", "b", "left", "right", "fixed", "orient", "rot", "_work")
+
+    def __init__(self, orient: bool) -> None:
+        self.a = np.eye(3)
+        self.b = np.zeros(3)
+        self.left = np.eye(3)
+        self.right = np.eye(3)
+        self.fixed = np.eye(3)
+        self.orient = bool(orient)
+        #: R* of the last evaluation (3, 3)
+        self.rot = np.eye(3)
+        self._work = np.zeros((6, 3))
+
+    def evaluate(self, pos_h_m: np.ndarray, quat_h_xyzw: np.ndarray, p_out: np.ndarray,
+                 quat_out: np.ndarray) -> None:
+        """The target for the master pose (p_h (3,) m, quaternion (4,)): p* into ``p_out``, R* into
+        :attr:`rot` and its quaternion into ``quat_out``."""
+        pose_target(pos_h_m, quat_h_xyzw, self.a, self.b, self.left, self.right, self.fixed, self.orient,
+                    p_out, self.rot, quat_out, self._work)
+
+
+@nb.njit(nb.void(_A2, _A2, _A1), cache=True, nogil=True, boundscheck=False)
+def pose_residual(t_a, t_b, out):
+    """``out`` (2,) = [position distance (m), rotation angle (rad)] between homogeneous poses ``t_a``,
+    ``t_b`` (4, 4); the angle from trace(R_a^T R_b) = sum(R_a * R_b)."""
+    d0, d1, d2 = t_a[0, 3] - t_b[0, 3], t_a[1, 3] - t_b[1, 3], t_a[2, 3] - t_b[2, 3]
+    out[0] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    tr = 0.0
+    for i in range(3):
+        for k in range(3):
+            tr += t_a[i, k] * t_b[i, k]
+    c = 0.5 * (tr - 1.0)
+    out[1] = math.acos(1.0 if c > 1.0 else (-1.0 if c < -1.0 else c))

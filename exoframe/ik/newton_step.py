@@ -1,0 +1,175 @@
+"""The arithmetic of one damped Newton-Raphson IK iteration, compiled (numba).
+
+Pinocchio does the kinematics (``computeJointJacobians`` + ``updateFramePlacement``); :func:`newton_step`
+does everything between two such calls: the pose error, the end-effector Jacobian, the convergence test,
+the best-iterate bookkeeping and the damped least-squares step
+
+    e  = [p* - p ; log3(R* R^T)]                        (base frame, m and rad)
+    dq = J^T (J J^T + lambda^2 I)^-1 e                  (J: LOCAL_WORLD_ALIGNED, from data.J)
+
+clipped to a maximum step norm and projected onto the joint limits. Far from the target (cost above
+``weight_above``) the rows are weighted (orientation rows by ``rot_weight`` m/rad) to set the
+position/orientation compromise; close to it both errors vanish together and the plain step is taken.
+
+Layouts: ``par`` (7,) = [lambda^2, max_step (rad), rot_weight (m/rad), weight_above, tol_m, tol_rad,
+orientation (1/0)]; ``st`` (4,), read and written: [best_cost, best_m, best_rad, last step norm];
+``jl`` (6, n) and ``work`` (6, 8) are scratch.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+#: :func:`newton_step` results
+REACHED, STEPPED, STOPPED = 0, 1, 2
+
+_A1 = nb.types.Array(nb.float64, 1, "A")
+_A2 = nb.types.Array(nb.float64, 2, "A")
+
+
+@nb.njit(nb.void(_A2, _A1), cache=True, nogil=True)
+def log3(rot, out):
+    """``out`` (3,) = the rotation vector (axis x angle, rad) of rotation matrix ``rot`` (3, 3), angle in [0, pi]."""
+    r00, r11, r22 = rot[0, 0], rot[1, 1], rot[2, 2]
+    c = 0.5 * (r00 + r11 + r22 - 1.0)
+    c = 1.0 if c > 1.0 else (-1.0 if c < -1.0 else c)
+    theta = math.acos(c)
+    vx, vy, vz = rot[2, 1] - rot[1, 2], rot[0, 2] - rot[2, 0], rot[1, 0] - rot[0, 1]  # 2 sin(theta) n
+    if theta < 1e-4:
+        k = 0.5 * (1.0 + theta * theta / 6.0)  # theta / (2 sin theta), series
+        out[0], out[1], out[2] = k * vx, k * vy, k * vz
+        return
+    if theta < math.pi - 1e-3:
+        k = theta / (2.0 * math.sin(theta))
+        out[0], out[1], out[2] = k * vx, k * vy, k * vz
+        return
+    # near pi, sin(theta) loses the axis: read it from the symmetric part R + R^T = 2 (1 - c) n n^T + 2c I
+    d = 1.0 - c
+    if r00 >= r11 and r00 >= r22:
+        nx = math.sqrt(max((r00 - c) / d, 0.0))
+        ny = (rot[0, 1] + rot[1, 0]) / (2.0 * d * nx)
+        nz = (rot[0, 2] + rot[2, 0]) / (2.0 * d * nx)
+    elif r11 >= r22:
+        ny = math.sqrt(max((r11 - c) / d, 0.0))
+        nx = (rot[0, 1] + rot[1, 0]) / (2.0 * d * ny)
+        nz = (rot[1, 2] + rot[2, 1]) / (2.0 * d * ny)
+    else:
+        nz = math.sqrt(max((r22 - c) / d, 0.0))
+        nx = (rot[0, 2] + rot[2, 0]) / (2.0 * d * nz)
+        ny = (rot[1, 2] + rot[2, 1]) / (2.0 * d * nz)
+    if nx * vx + ny * vy + nz * vz < 0.0:  # the antisymmetric part still tells the sign
+        nx, ny, nz = -nx, -ny, -nz
+    s = theta / math.sqrt(nx * nx + ny * ny + nz * nz)
+    out[0], out[1], out[2] = s * nx, s * ny, s * nz
+
+
+@nb.njit(cache=True, nogil=True)
+def _cholesky_solve(a, r, b, y):
+    """Solve a y = b for symmetric positive-definite a (r x r, lower factor in place); False if not SPD."""
+    for j in range(r):
+        s = a[j, j]
+        for k in range(j):
+            s -= a[j, k] * a[j, k]
+        if not s > 0.0:
+            return False
+        d = math.sqrt(s)
+        a[j, j] = d
+        for i in range(j + 1, r):
+            s = a[i, j]
+            for k in range(j):
+                s -= a[i, k] * a[j, k]
+            a[i, j] = s / d
+    for i in range(r):  # L z = b
+        s = b[i]
+        for k in range(i):
+            s -= a[i, k] * y[k]
+        y[i] = s / a[i, i]
+    for i in range(r - 1, -1, -1):  # L^T y = z
+        s = y[i]
+        for k in range(i + 1, r):
+            s -= a[k, i] * y[k]
+        y[i] = s / a[i, i]
+    return True
+
+
+@nb.njit(nb.int64(_A2, _A1, _A2, _A1, _A2, _A1, _A1, _A1, _A1, _A1, _A1, _A2, _A2, nb.boolean),
+         cache=True, nogil=True, boundscheck=False)
+def newton_step(j_world, p, rot, p_t, rot_t, q, q_min, q_max, best, par, st, jl, work, may_step):
+    """One iteration at the kinematics pinocchio just computed for ``q`` (see the module docstring).
+
+    ``j_world`` (6, n): pinocchio's ``data.J``; ``p``, ``rot``: the end-effector placement; ``p_t``,
+    ``rot_t``: the target (same frame). Keeps ``q`` in ``best`` if it is the best iterate so far. Returns
+    REACHED (within tolerance), STEPPED (``q`` moved; recompute the kinematics and call again) or STOPPED
+    (``may_step`` False -- the iteration cap -- or a non-finite step).
+    """
+    n = q.shape[0]
+    orient = par[6] != 0.0
+    r = 6 if orient else 3
+    # error in the base frame: position, and the rotation taking R to R*
+    e = work[:, 6]
+    e[0], e[1], e[2] = p_t[0] - p[0], p_t[1] - p[1], p_t[2] - p[2]
+    err_m = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+    err_rad = 0.0
+    if orient:
+        a = work  # R* R^T into the first 3x3 block (scratch, overwritten by the normal matrix below)
+        for i in range(3):
+            for k in range(3):
+                a[i, k] = rot_t[i, 0] * rot[k, 0] + rot_t[i, 1] * rot[k, 1] + rot_t[i, 2] * rot[k, 2]
+        log3(a[:3, :3], e[3:6])
+        err_rad = math.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5])
+    cost = err_m + par[2] * err_rad
+    if cost < st[0]:  # False for NaN: a NaN iterate is never kept
+        st[0], st[1], st[2] = cost, err_m, err_rad
+        for i in range(n):
+            best[i] = q[i]
+    if err_m <= par[4] and err_rad <= par[5]:
+        return REACHED
+    if not may_step:
+        return STOPPED
+    # LOCAL_WORLD_ALIGNED Jacobian at the end-effector: linear rows shifted from the world origin to p
+    px, py, pz = p[0], p[1], p[2]
+    weighted = orient and cost > par[3]
+    wr = par[2] if weighted else 1.0
+    for i in range(n):
+        wx, wy, wz = j_world[3, i], j_world[4, i], j_world[5, i]
+        jl[0, i] = j_world[0, i] + wy * pz - wz * py
+        jl[1, i] = j_world[1, i] + wz * px - wx * pz
+        jl[2, i] = j_world[2, i] + wx * py - wy * px
+        jl[3, i] = wx * wr
+        jl[4, i] = wy * wr
+        jl[5, i] = wz * wr
+    if weighted:
+        e[3] *= wr
+        e[4] *= wr
+        e[5] *= wr
+    # (J J^T + lambda^2 I) y = e, dq = J^T y
+    a = work
+    lam2 = par[0]
+    for i in range(r):
+        for k in range(i + 1):
+            s = 0.0
+            for j in range(n):
+                s += jl[i, j] * jl[k, j]
+            a[i, k] = s
+        a[i, i] += lam2
+    y = work[:, 7]
+    if not _cholesky_solve(a, r, e, y):
+        return STOPPED
+    s2 = 0.0
+    for j in range(n):
+        d = 0.0
+        for i in range(r):
+            d += jl[i, j] * y[i]
+        jl[0, j] = d  # the step, kept in row 0 (the Jacobian is no longer needed)
+        s2 += d * d
+    step = math.sqrt(s2)
+    st[3] = step
+    if not step < math.inf:
+        return STOPPED
+    k = par[1] / step if step > par[1] else 1.0
+    for j in range(n):
+        v = q[j] + jl[0, j] * k
+        q[j] = q_min[j] if v < q_min[j] else (q_max[j] if v > q_max[j] else v)
+    return STEPPED
