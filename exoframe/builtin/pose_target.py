@@ -78,11 +78,12 @@ class PoseTarget:
         self._work = np.zeros((6, 3))
 
     def evaluate(self, pos_h_m: np.ndarray, quat_h_xyzw: np.ndarray, p_out: np.ndarray,
-                 quat_out: np.ndarray) -> None:
+                 quat_out: np.ndarray, rot_out: np.ndarray | None = None) -> None:
         """The target for the master pose (p_h (3,) m, quaternion (4,)): p* into ``p_out``, R* into
-        :attr:`rot` and its quaternion into ``quat_out``."""
+        ``rot_out`` (default :attr:`rot`; any strided (3, 3) view, e.g. of a 4x4 pose) and its quaternion
+        into ``quat_out``."""
         pose_target(pos_h_m, quat_h_xyzw, self.a, self.b, self.left, self.right, self.fixed, self.orient,
-                    p_out, self.rot, quat_out, self._work)
+                    p_out, self.rot if rot_out is None else rot_out, quat_out, self._work)
 
 
 @nb.njit(nb.void(_A2, _A2, _A1), cache=True, nogil=True, boundscheck=False)
@@ -97,3 +98,19 @@ def pose_residual(t_a, t_b, out):
             tr += t_a[i, k] * t_b[i, k]
     c = 0.5 * (tr - 1.0)
     out[1] = math.acos(1.0 if c > 1.0 else (-1.0 if c < -1.0 else c))
+
+
+@nb.njit(nb.boolean(_A1, nb.types.Array(nb.intp, 1, "A"), _A1, _A1, nb.float64, _A1), cache=True, nogil=True,
+         boundscheck=False)
+def gather_joint_target(q_full, idx, q_out, q_prev, inv_dt, dq_out):
+    """An IK solver's full configuration -> the arm's joint target: ``q_out = q_full[idx]``, then as
+    :func:`advance_joint_target`. Returns False (and writes nothing) if any gathered value is not finite."""
+    for i in range(idx.shape[0]):
+        if not math.isfinite(q_full[idx[i]]):
+            return False
+    for i in range(idx.shape[0]):
+        v = q_full[idx[i]]
+        q_out[i] = v
+        dq_out[i] = (v - q_prev[i]) * inv_dt
+        q_prev[i] = v
+    return True

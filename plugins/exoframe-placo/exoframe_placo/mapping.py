@@ -15,7 +15,7 @@ import time
 import numpy as np
 from pydantic import Field
 
-from exoframe.builtin.pose_target import advance_joint_target, pose_residual
+from exoframe.builtin.pose_target import gather_joint_target, pose_residual
 from exoframe.builtin.scaled_pose import PoseTargetConfig, ScaledPoseMapping
 from exoframe.ik.arm_model import locked_joints_of
 from exoframe.kinds.mapping import MappingContext, MappingResult
@@ -74,12 +74,9 @@ class PlacoIKMapping(ScaledPoseMapping):
         self._robot, self._solver = robot, solver
         self._names = names
         self._q_idx = np.array([robot.get_joint_offset(j) for j in names], dtype=np.intp)
-        # the arm's joints are usually contiguous in placo's q: a slice is cheaper than a gather
-        i0 = int(self._q_idx[0])
-        contiguous = bool((self._q_idx == np.arange(i0, i0 + len(names))).all())
-        self._q_slice = slice(i0, i0 + len(names)) if contiguous else None
         self._ee = slave.ee_frame
         self._T = np.eye(4)
+        self._T_p, self._T_R = self._T[:3, 3], self._T[:3, :3]
         self._res = np.zeros(2)
         self._tol_m, self._tol_rad = config.tol_m, config.tol_rad
         return None
@@ -99,28 +96,24 @@ class PlacoIKMapping(ScaledPoseMapping):
         if not self._latched:
             self.reset(sample, slave_state)
         t0 = time.perf_counter()
-        rot = self.target(sample, out)  # fills out.target_pos_m / target_quat_xyzw
-        T = self._T
-        T[:3, :3] = rot
-        T[:3, 3] = out.target_pos_m
+        T = self._T  # the eq. (5) target written straight into the 4x4 pose placo takes
+        self._pt.evaluate(sample.ee_pos_m, sample.ee_quat_xyzw, self._T_p, out.target_quat_xyzw, self._T_R)
+        out.target_pos_m[:] = self._T_p
         if not self._base_identity:
             T = self._T_world_base @ T
         robot = self._robot
         self._frame_task.T_world_frame = T
         self._solver.solve(True)  # returns the step; True applies it to robot.state.q
         robot.update_kinematics()
-        q_full = robot.state.q
-        if not q_full.dot(q_full) < math.inf:
+        # (state.q is a view of placo's current buffer, which a solve may reallocate: read it every tick)
+        if not gather_joint_target(robot.state.q, self._q_idx, out.q_rad, self._q_prev, self._inv_dt,
+                                   out.dq_rad_s):
             # a failed QP must never reach the slave: stay at the previous target
             for j, q in zip(self._names, self._q_prev):
                 robot.set_joint(j, float(q))
             robot.update_kinematics()
             out.q_rad[:] = self._q_prev
-        elif self._q_slice is not None:
-            out.q_rad[:] = q_full[self._q_slice]
-        else:
-            np.take(q_full, self._q_idx, out=out.q_rad)
-        advance_joint_target(out.q_rad, self._q_prev, self._inv_dt, out.dq_rad_s)
+            out.dq_rad_s.fill(0.0)
         # residual from placo's own FK of the new state against the target
         res = self._res
         pose_residual(robot.get_T_world_frame(self._ee), T, res)

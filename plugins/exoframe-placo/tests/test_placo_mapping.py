@@ -93,3 +93,23 @@ def test_velocity_limit_is_a_hard_constraint():
         assert not res.reached and res.residual_m > 0.2
     finally:
         s.close()
+
+
+def test_joint_target_is_placos_solution_every_tick():
+    """The joint target is placo's configuration for the arm's joints after every solve (placo may move
+    its state buffer during a solve, so a view held across ticks would read freed memory)."""
+    s = slave()
+    try:
+        st = state(s)
+        m = make(s)
+        smp = MasterSample()
+        smp.ee_pos_m[:] = [0.3, 0.0, 0.4]
+        m.reset(smp, st)
+        res = MappingResult(s.n_dof)
+        for k in range(50):
+            smp.ee_pos_m[:] = [0.3, 0.02 * math.sin(k * 0.1), 0.4 + 0.01 * k / 50]
+            m.map(smp, st, res)
+            np.testing.assert_array_equal(res.q_rad, m._robot.state.q[m._q_idx])
+        assert res.residual_m < 1e-3
+    finally:
+        s.close()
