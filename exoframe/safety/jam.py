@@ -10,8 +10,8 @@ single bad sample does not stop a session):
   tau_max`` for ``mismatch_time_s``, ``tau_model`` being what the model predicts the joint needs (e.g. the
   commanded torque, or the gravity torque at rest).
 
-:meth:`JamDetector.update` returns 0, :data:`STALL` or :data:`MISMATCH`; ``joint`` names the joint. Scalar loop,
-no allocation.
+:meth:`JamDetector.update` returns 0, :data:`STALL` or :data:`MISMATCH`; ``joint`` names the joint. The
+per-joint pass is compiled (:mod:`exoframe.safety.jam_timers`); no allocation.
 """
 
 from __future__ import annotations
@@ -20,9 +20,7 @@ import math
 
 import numpy as np
 
-OK = 0
-STALL = 1
-MISMATCH = 2
+from exoframe.safety.jam_timers import MISMATCH, OK, STALL, jam_timers
 
 
 class JamDetector:
@@ -37,22 +35,22 @@ class JamDetector:
     def __init__(self, tau_max_nm, config) -> None:
         t = np.asarray(tau_max_nm, dtype=float)
         self.n = t.shape[0]
-        self._tau_hi = (config.torque_fraction * t).tolist()
-        self._mis = (config.mismatch_fraction * t).tolist()
-        self._still = math.radians(config.still_speed_deg_s)
-        self._err = math.radians(config.tracking_error_deg)
+        self._par = np.vstack([config.torque_fraction * t, config.mismatch_fraction * t])
+        self._sc = np.array([math.radians(config.still_speed_deg_s), math.radians(config.tracking_error_deg),
+                             config.stall_time_s, config.mismatch_time_s])
         self.stall_time_s = config.stall_time_s
         self.mismatch_time_s = config.mismatch_time_s
-        self._stall_since = [math.nan] * self.n
-        self._stall_err0 = [0.0] * self.n
-        self._mis_since = [math.nan] * self.n
+        self._timers = np.full((3, self.n), math.nan)
+        self._timers[1] = 0.0
+        self._where = np.zeros(1, dtype=np.int64)
+        self._none = np.zeros(self.n)
+        self._update = jam_timers
         self.joint = -1
 
     def reset(self) -> None:
         """Clear the timers (after a re-engage)."""
-        for i in range(self.n):
-            self._stall_since[i] = math.nan
-            self._mis_since[i] = math.nan
+        self._timers[0] = math.nan
+        self._timers[2] = math.nan
         self.joint = -1
 
     def update(self, t_s: float, q_rad, dq_rad_s, q_d_rad, tau_cmd_nm, tau_measured_nm=None,
@@ -62,39 +60,11 @@ class JamDetector:
         ``tau_cmd_nm`` None means the commanded torque is unknown (position-controlled joints): then a joint
         that does not move while its tracking error stays large counts as stalled.
         """
-        q = q_rad.tolist()
-        dq = dq_rad_s.tolist()
-        qd = q_d_rad.tolist()
-        tau = tau_cmd_nm.tolist() if tau_cmd_nm is not None else None
-        ss, e0 = self._stall_since, self._stall_err0
-        for i in range(self.n):
-            err = abs(qd[i] - q[i])
-            # torque unknown (a position-controlled slave): the stall test rests on motion and error alone
-            high = tau is None or abs(tau[i]) >= self._tau_hi[i]
-            if high and abs(dq[i]) < self._still and err >= self._err:
-                if ss[i] != ss[i]:  # NaN: condition starts now
-                    ss[i] = t_s
-                    e0[i] = err
-                elif err < e0[i] - self._err:  # error shrinking: the joint is getting there after all
-                    ss[i] = t_s
-                    e0[i] = err
-                elif t_s - ss[i] >= self.stall_time_s:
-                    self.joint = i
-                    return STALL
-            else:
-                ss[i] = math.nan
-        if tau_measured_nm is not None and tau_model_nm is not None:
-            tm = tau_measured_nm.tolist()
-            tp = tau_model_nm.tolist()
-            ms = self._mis_since
-            for i in range(self.n):
-                d = tm[i] - tp[i]
-                if d == d and abs(d) >= self._mis[i]:  # NaN (not sensed) never counts
-                    if ms[i] != ms[i]:
-                        ms[i] = t_s
-                    elif t_s - ms[i] >= self.mismatch_time_s:
-                        self.joint = i
-                        return MISMATCH
-                else:
-                    ms[i] = math.nan
-        return OK
+        none = self._none
+        mis = tau_measured_nm is not None and tau_model_nm is not None
+        code = self._update(t_s, q_rad, dq_rad_s, q_d_rad, none if tau_cmd_nm is None else tau_cmd_nm,
+                            tau_cmd_nm is not None, tau_measured_nm if mis else none,
+                            tau_model_nm if mis else none, mis, self._par, self._sc, self._timers, self._where)
+        if code:
+            self.joint = int(self._where[0])
+        return code

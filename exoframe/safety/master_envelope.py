@@ -18,7 +18,8 @@ How the motion limits act (the exoskeleton cannot stop the human, it can only st
 * Non-finite inputs: a NaN/Inf requested torque entry becomes 0; a NaN/Inf joint velocity (or position)
   makes the whole output the zero torque (nothing trustworthy to damp against).
 
-Everything runs on preallocated arrays; :meth:`MasterEnvelope.apply` allocates nothing.
+Everything runs on preallocated arrays; :meth:`MasterEnvelope.apply` allocates nothing (its per-joint pass is
+compiled: :mod:`exoframe.safety.envelope_pass`).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ import math
 import numpy as np
 
 from exoframe.exo.geometry import MOTOR_PEAK_NM
+from exoframe.safety.envelope_pass import envelope_pass
 
 #: paper's limits
 TORQUE_FRACTION = 0.8
@@ -107,24 +109,19 @@ class MasterEnvelope:
         self._inv_dt = 1.0 / self.dt_s
         self._neg_tau_max = -self.tau_max_nm
         self._zeros = np.zeros(n)
-        # per-joint constants and state as Python lists for the scalar hot loop
-        self._tmax = self.tau_max_nm.tolist()
-        self._vmax = self.dq_max_rad_s.tolist()
-        self._vsoft = self.dq_soft_rad_s.tolist()
-        self._vband = self._inv_v_band.tolist()
-        self._amax = self.ddq_max_rad_s2.tolist()
-        self._asoft = self.ddq_soft_rad_s2.tolist()
-        self._aband = self._inv_a_band.tolist()
-        self._kd = self.kd_nm_s_per_rad.tolist()
-        self._out = [0.0] * n
-        self._dq_prev = [0.0] * n
+        # per-joint constants and the filter state, laid out for the compiled pass
+        self._par = np.vstack([self.tau_max_nm, self.dq_max_rad_s, self.dq_soft_rad_s, self._inv_v_band,
+                               self.ddq_max_rad_s2, self.ddq_soft_rad_s2, self._inv_a_band, self.kd_nm_s_per_rad])
+        self._ddq = np.zeros(n)
+        self._dq_prev = np.zeros(n)
+        self._pass = envelope_pass
         self.reset()
 
     def reset(self, dq_rad_s=None) -> None:
         """Forget the acceleration estimate (start of a session, after a re-enable)."""
-        self._ddq = [0.0] * self.n
+        self._ddq[:] = 0.0
         if dq_rad_s is not None and math.isfinite(float(np.dot(dq_rad_s, self._zeros))):
-            self._dq_prev = [float(v) for v in dq_rad_s]
+            self._dq_prev[:] = dq_rad_s
             self._primed = True
         else:
             self._primed = False
@@ -143,77 +140,9 @@ class MasterEnvelope:
         unchanged; see the module constants (``TORQUE_CLIPPED``, ``SPEED_LIMIT``, ``ACCEL_LIMIT``,
         ``NONFINITE_TORQUE``, ``NONFINITE_STATE``).
         """
-        # 7 joints: a scalar loop over Python floats is ~5x cheaper than a chain of numpy ufunc calls
-        dq = dq_rad_s.tolist()
-        tau = tau_in_nm.tolist()
-        # NaN/Inf anywhere makes the sum non-finite (so do absurd finite values > 1e307: equally unusable)
-        chk = sum(dq) + sum(q_rad.tolist())
-        if chk - chk != 0.0:
-            tau_out_nm[:] = 0.0
-            self._primed = False
-            return NONFINITE_STATE
-        out = self._out
-        ddq = self._ddq
-        prev = self._dq_prev
-        primed = self._primed
-        alpha, inv_dt = self._alpha, self._inv_dt
-        tmax, vmax, vsoft, vband = self._tmax, self._vmax, self._vsoft, self._vband
-        amax, asoft, aband, kd = self._amax, self._asoft, self._aband, self._kd
-        status = 0
-        isfinite = math.isfinite
-        for i in range(self.n):
-            t = tau[i]
-            v = dq[i]
-            if not isfinite(t):
-                t = 0.0
-                status |= NONFINITE_TORQUE
-            m = tmax[i]
-            # clip first: the shaping below then works on bounded numbers
-            if t > m:
-                t = m
-                status |= TORQUE_CLIPPED
-            elif t < -m:
-                t = -m
-                status |= TORQUE_CLIPPED
-            # filtered finite-difference acceleration
-            a = ddq[i]
-            if primed:
-                a += alpha * ((v - prev[i]) * inv_dt - a)
-                ddq[i] = a
-            prev[i] = v
-            # speed: cut the positive-work part, ramp in damping
-            av = v if v >= 0.0 else -v
-            w = 0.0
-            if av > vsoft[i]:
-                w = (av - vsoft[i]) * vband[i]
-                if w > 1.0:
-                    w = 1.0
-                if av > vmax[i]:
-                    status |= SPEED_LIMIT
-                if t * v > 0.0:
-                    t *= 1.0 - w
-            # acceleration: cut the part pushing along ddq
-            aa = a if a >= 0.0 else -a
-            if aa > asoft[i]:
-                wa = (aa - asoft[i]) * aband[i]
-                if wa > 1.0:
-                    wa = 1.0
-                if aa > amax[i]:
-                    status |= ACCEL_LIMIT
-                if t * a > 0.0:
-                    t *= 1.0 - wa
-                if wa > w:
-                    w = wa
-            if w > 0.0:
-                t -= w * kd[i] * v
-                # the envelope itself (the damping may have pushed a joint past its bound)
-                if t > m:
-                    t = m
-                elif t < -m:
-                    t = -m
-            out[i] = t
-        self._primed = True
-        tau_out_nm[:] = out
+        status = self._pass(q_rad, dq_rad_s, tau_in_nm, tau_out_nm, self._par, self._ddq, self._dq_prev,
+                            self._primed, self._alpha, self._inv_dt)
+        self._primed = status != NONFINITE_STATE
         return status
 
     def safe_torque(self, dq_rad_s: np.ndarray, gravity_nm: np.ndarray, tau_out_nm: np.ndarray,

@@ -1,9 +1,9 @@
 """Validation of master readings before they are used by the control law or sent across the link.
 
 :meth:`MasterSensorCheck.check` returns 0 for a credible reading or one of the integer codes below
-(``exoframe.safety.faults.SENSOR_CODES`` maps them to fault code strings). It allocates nothing beyond
-two 7-float lists; the session turns a non-zero code into a fault and the safe state, so a bad reading is
-never propagated into a command.
+(``exoframe.safety.faults.SENSOR_CODES`` maps them to fault code strings). It allocates nothing (the
+per-joint pass is compiled: :mod:`exoframe.safety.reading_check`); the session turns a non-zero code into
+a fault and the safe state, so a bad reading is never propagated into a command.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from exoframe.exo.geometry import FOREARM_RANGE_MM, UPPER_ARM_RANGE_MM
+from exoframe.safety.reading_check import check_reading
 
 OK = 0
 NONFINITE = 1
@@ -47,18 +48,17 @@ class MasterSensorCheck:
             raise ValueError(f"joint range needs finite q_min < q_max; got {lo.tolist()} / {hi.tolist()}")
         if not (dt_s > 0 and margin_rad >= 0 and dq_impossible_rad_s > 0 and arm_jump_max_m > 0):
             raise ValueError("dt_s, dq_impossible_rad_s, arm_jump_max_m must be > 0 and margin_rad >= 0")
-        self.n = lo.shape[0]
-        self._lo = (lo - margin_rad).tolist()
-        self._hi = (hi + margin_rad).tolist()
-        self._vmax = float(dq_impossible_rad_s)
-        # a position step bigger than this between consecutive ticks implies an impossible speed
-        self._step_max = float(dq_impossible_rad_s) * float(dt_s)
-        self._jump = float(arm_jump_max_m)
-        self._arm_lo = (UPPER_ARM_RANGE_MM[0] * 1e-3 - 0.01, FOREARM_RANGE_MM[0] * 1e-3 - 0.01)
-        self._arm_hi = (UPPER_ARM_RANGE_MM[1] * 1e-3 + 0.01, FOREARM_RANGE_MM[1] * 1e-3 + 0.01)
-        self._zeros = np.zeros(self.n)
-        self._q_prev = [0.0] * self.n
-        self._arm_prev = [math.nan, math.nan]
+        self.n = n = lo.shape[0]
+        self._par = np.array([float(dq_impossible_rad_s), float(dq_impossible_rad_s) * float(dt_s),
+                              float(arm_jump_max_m)])
+        # [lo; hi]: the joints (+margin), then the two arm segments (their range +10 mm)
+        self._lim = np.array([[*(lo - margin_rad), UPPER_ARM_RANGE_MM[0] * 1e-3 - 0.01, FOREARM_RANGE_MM[0] * 1e-3 - 0.01],
+                              [*(hi + margin_rad), UPPER_ARM_RANGE_MM[1] * 1e-3 + 0.01, FOREARM_RANGE_MM[1] * 1e-3 + 0.01]])
+        self._prev = np.zeros(n + 2)
+        self._prev[n:] = math.nan
+        self._where = np.zeros(1, dtype=np.int64)
+        self._no_arm = np.zeros(2)
+        self._check = check_reading
         self._primed = False
         self.last_code = OK
         self.last_joint = -1
@@ -66,51 +66,20 @@ class MasterSensorCheck:
     def reset(self) -> None:
         """Forget the previous reading (after a pause, so the first step is not judged a jump)."""
         self._primed = False
-        self._arm_prev[0] = self._arm_prev[1] = math.nan
-
-    def _bad(self, code: int, joint: int) -> int:
-        self.last_code = code
-        self.last_joint = joint
-        return code
+        self._prev[self.n:] = math.nan
 
     def check(self, q_rad: np.ndarray, dq_rad_s: np.ndarray, arm_lengths_m: np.ndarray | None = None) -> int:
         """0 if the reading is credible, else a code (``NONFINITE``, ``OUT_OF_RANGE``,
         ``IMPOSSIBLE_VELOCITY``, ``ARM_LENGTH_JUMP``). Arm lengths that are NaN mean "not sensed".
         A rejected reading does not become the reference for the next step check.
         """
-        z = self._zeros
-        if not math.isfinite(float(np.dot(q_rad, z)) + float(np.dot(dq_rad_s, z))):
-            for i in range(self.n):
-                if not (math.isfinite(q_rad[i]) and math.isfinite(dq_rad_s[i])):
-                    return self._bad(NONFINITE, i)
-        q = q_rad.tolist()
-        dq = dq_rad_s.tolist()
-        lo, hi, vmax, step, prev = self._lo, self._hi, self._vmax, self._step_max, self._q_prev
-        primed = self._primed
-        for i in range(self.n):
-            x = q[i]
-            if x < lo[i] or x > hi[i]:
-                return self._bad(OUT_OF_RANGE, i)
-            if abs(dq[i]) > vmax:
-                return self._bad(IMPOSSIBLE_VELOCITY, i)
-            if primed and abs(x - prev[i]) > step:
-                return self._bad(IMPOSSIBLE_VELOCITY, i)
-        if arm_lengths_m is not None:
-            ap = self._arm_prev
-            for k in range(2):
-                L = float(arm_lengths_m[k])
-                if L != L:  # NaN: not sensed
-                    continue
-                if not math.isfinite(L):
-                    return self._bad(NONFINITE, 7 + k)
-                if L < self._arm_lo[k] or L > self._arm_hi[k]:
-                    return self._bad(OUT_OF_RANGE, 7 + k)
-                if ap[k] == ap[k] and abs(L - ap[k]) > self._jump:
-                    return self._bad(ARM_LENGTH_JUMP, 7 + k)
-            for k in range(2):
-                ap[k] = float(arm_lengths_m[k])
-        for i in range(self.n):
-            prev[i] = q[i]
+        has_arm = arm_lengths_m is not None
+        code = self._check(q_rad, dq_rad_s, arm_lengths_m if has_arm else self._no_arm, has_arm, self._par,
+                           self._lim, self._prev, self._primed, self._where)
+        if code:
+            self.last_code = code
+            self.last_joint = int(self._where[0])
+            return code
         self._primed = True
         return OK
 

@@ -1,0 +1,62 @@
+"""The sensor check's per-tick pass over a master reading, compiled (numba).
+
+:func:`check_reading` is :meth:`exoframe.safety.sensor_check.SensorCheck.check`'s arithmetic: finite
+values, joint range (+margin), speed, position step since the last accepted reading, and the arm lengths
+(range and jump; NaN = not sensed). A rejected reading does not become the next step's reference.
+
+``par`` (3,) = [impossible speed (rad/s), largest step per tick (rad), largest arm-length jump (m)];
+``lim`` (2, n + 2) = [lo; hi] for the n joints (rad) then the 2 arm segments (m); ``prev`` (n + 2,) the last
+accepted joints and arm lengths (read and written); ``where`` (1,) int64 receives the failing index
+(joint i, or n + k for arm segment k).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+OK, NONFINITE, OUT_OF_RANGE, IMPOSSIBLE_VELOCITY, ARM_LENGTH_JUMP = 0, 1, 2, 3, 4
+
+_A1 = nb.types.Array(nb.float64, 1, "A")
+_A2 = nb.types.Array(nb.float64, 2, "A")
+_I1 = nb.types.Array(nb.int64, 1, "A")
+
+
+@nb.njit(nb.int64(_A1, _A1, _A1, nb.boolean, _A1, _A2, _A1, nb.boolean, _I1), cache=True, nogil=True,
+         boundscheck=False)
+def check_reading(q, dq, arm, has_arm, par, lim, prev, primed, where):
+    """0 if the reading is credible, else a code (module constants), the index in ``where[0]``."""
+    n = q.shape[0]
+    for i in range(n):
+        if not (math.isfinite(q[i]) and math.isfinite(dq[i])):
+            where[0] = i
+            return NONFINITE
+    for i in range(n):
+        x = q[i]
+        if x < lim[0, i] or x > lim[1, i]:
+            where[0] = i
+            return OUT_OF_RANGE
+        if abs(dq[i]) > par[0] or (primed and abs(x - prev[i]) > par[1]):
+            where[0] = i
+            return IMPOSSIBLE_VELOCITY
+    if has_arm:
+        for k in range(2):
+            length = arm[k]
+            j = n + k
+            if length != length:  # NaN: not sensed
+                continue
+            if not math.isfinite(length):
+                where[0] = j
+                return NONFINITE
+            if length < lim[0, j] or length > lim[1, j]:
+                where[0] = j
+                return OUT_OF_RANGE
+            if prev[j] == prev[j] and abs(length - prev[j]) > par[2]:
+                where[0] = j
+                return ARM_LENGTH_JUMP
+        for k in range(2):
+            prev[n + k] = arm[k]
+    for i in range(n):
+        prev[i] = q[i]
+    return OK
