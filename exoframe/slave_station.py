@@ -18,6 +18,7 @@ from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBA
                                FLAG_REACHED, MasterSample, SlaveReport)
 from exoframe.safety import faults as F
 from exoframe.safety.link_faults import only_link_faults_latched
+from exoframe.wrench_frame import wrench_to_master
 
 #: external force above which the slave counts as in contact (jam detection pauses), N
 CONTACT_FORCE_N = 2.0
@@ -53,8 +54,6 @@ class SlaveStation:
         self.session_id = session_id
         self.q_cmd = np.zeros(n)
         self.dq_cmd = np.zeros(n)
-        self._zero6 = np.zeros(6)
-        self._w3 = np.zeros(3)
         self.watchdog = Watchdog(sample_timeout_s)
         self.reports_wrench = reports_wrench
         self.stage_ns = np.zeros(len(STAGES), dtype=np.int64)
@@ -173,15 +172,10 @@ class SlaveStation:
         rep.ee_quat_xyzw[:] = s.ee_quat_xyzw
         rep.target_pos_m[:] = res.target_pos_m
         flags = 0
-        if self.reports_wrench and math.isfinite(float(np.dot(s.wrench_n, self._zero6))):
-            # expressed in the master's base frame with the mapping's own rotation (R_ms^T F, R_ms^T M)
-            R_sm, w = self.mapping.R_ms.T, self._w3  # (record fields are unaligned: no dot(out=) into them)
-            np.dot(R_sm, s.wrench_n[:3], out=w)
-            rep.wrench_n[:3] = w
-            np.dot(R_sm, s.wrench_n[3:], out=w)
-            rep.wrench_n[3:] = w
+        # expressed in the master's base frame with the mapping's own rotation (R_ms^T F, R_ms^T M)
+        if self.reports_wrench and wrench_to_master(self.mapping.R_ms, s.wrench_n, rep.wrench_n):
             flags |= FLAG_FEEDBACK_VALID
-        else:
+        elif not self.reports_wrench:
             rep.wrench_n.fill(0.0)
         if self.holding:
             flags |= FLAG_HOLDING

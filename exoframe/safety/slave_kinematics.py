@@ -7,7 +7,30 @@ built from the slave's ``urdf_path`` / ``ee_frame`` / ``joint_names``) as the ca
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
+
+_A1 = nb.types.Array(nb.float64, 1, "A")
+_A2 = nb.types.Array(nb.float64, 2, "A")
+
+
+@nb.njit(nb.void(_A2, _A1, _A2, _A1, _A2, _A1), cache=True, nogil=True, boundscheck=False)
+def base_frame_jacobian(j_world, p_world, r_bt, p_b, jac_out, pos_out):
+    """From pinocchio's world-frame joint Jacobians ``j_world`` (6, n) (every joint supporting the
+    end-effector) and the end-effector position ``p_world``: the positional Jacobian of the end-effector
+    point, rotated into the base frame (``r_bt`` = R_base^T), and the position in the base frame.
+    The point's velocity is v + w x p, so column i is R_bt (J_v,i + J_w,i x p)."""
+    px, py, pz = p_world[0], p_world[1], p_world[2]
+    for i in range(j_world.shape[1]):
+        wx, wy, wz = j_world[3, i], j_world[4, i], j_world[5, i]
+        c0 = j_world[0, i] + wy * pz - wz * py
+        c1 = j_world[1, i] + wz * px - wx * pz
+        c2 = j_world[2, i] + wx * py - wy * px
+        for k in range(3):
+            jac_out[k, i] = r_bt[k, 0] * c0 + r_bt[k, 1] * c1 + r_bt[k, 2] * c2
+    d0, d1, d2 = px - p_b[0], py - p_b[1], pz - p_b[2]
+    for k in range(3):
+        pos_out[k] = r_bt[k, 0] * d0 + r_bt[k, 1] * d1 + r_bt[k, 2] * d2
 
 
 class EEKinematics:
@@ -23,8 +46,13 @@ class EEKinematics:
         self.n = arm.n_dof
         self._R_bt = np.ascontiguousarray(arm.base_pose.rotation.T)
         self._p_b = np.array(arm.base_pose.translation)
-        self._frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        self._tmp = np.zeros(3)
+        model = self.model
+        serial = all(model.parents[i] == i - 1 for i in range(1, model.njoints))
+        if not serial or model.frames[self.fid].parentJoint != model.njoints - 1:
+            raise ValueError("EEKinematics needs a serial chain with the end-effector on its last joint")
+        self._j_world = self.data.J  # views of pinocchio's data, filled in place each call
+        self._p_world = self.data.oMf[self.fid].translation
+        self._kernel = base_frame_jacobian
 
     @classmethod
     def from_slave(cls, slave) -> "EEKinematics":
@@ -35,8 +63,6 @@ class EEKinematics:
 
     def __call__(self, q_rad: np.ndarray, jac_out: np.ndarray, pos_out: np.ndarray) -> None:
         pin = self._pin
-        J = pin.computeFrameJacobian(self.model, self.data, q_rad, self.fid, self._frame)
-        M = pin.updateFramePlacement(self.model, self.data, self.fid)
-        np.dot(self._R_bt, J[:3], out=jac_out)
-        np.subtract(M.translation, self._p_b, out=self._tmp)
-        np.dot(self._R_bt, self._tmp, out=pos_out)
+        pin.computeJointJacobians(self.model, self.data, q_rad)
+        pin.updateFramePlacement(self.model, self.data, self.fid)
+        self._kernel(self._j_world, self._p_world, self._R_bt, self._p_b, jac_out, pos_out)

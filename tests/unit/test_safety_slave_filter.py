@@ -191,3 +191,28 @@ def test_bad_backend_and_limits_rejected(arm):
         make(arm, backend="no-such-solver")
     with pytest.raises(ValueError, match="q_min < q_max"):
         SlaveMotionFilter(2, [1, 1], [0, 2], 1, 1, 1, DT)
+
+
+@pytest.mark.parametrize("tilted_base", [False, True])
+def test_ee_kinematics_matches_finite_differences_and_fk(tilted_base):
+    """The filter's end-effector Jacobian (built from data.J) against central differences of its own
+    position, and the position against the arm model's FK, with an identity and a tilted, offset base."""
+    a = ArmModel.from_urdf(URDF, NAMES, "panda_grasptarget", "panda_link0",
+                           locked_q={"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02})
+    if tilted_base:
+        a.base_pose = pin.SE3(pin.exp3(np.array([0.3, -0.2, 0.9])), np.array([0.1, -0.4, 0.25]))
+    kin = EEKinematics(a)
+    rng = np.random.default_rng(4)
+    J, p, pp, pm = np.zeros((3, 7)), np.zeros(3), np.zeros(3), np.zeros(3)
+    Jd = np.zeros((3, 7))
+    for _ in range(10):
+        q = Q0 + rng.uniform(-0.5, 0.5, 7)
+        kin(q, J, p)
+        np.testing.assert_allclose(p, a.fk(q)[0], atol=1e-12)
+        h = 1e-6
+        for i in range(7):
+            dq = np.zeros(7)
+            dq[i] = h
+            kin(q + dq, Jd, pp)
+            kin(q - dq, Jd, pm)
+            np.testing.assert_allclose(J[:, i], (pp - pm) / (2 * h), atol=1e-8)

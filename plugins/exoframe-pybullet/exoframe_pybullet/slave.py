@@ -74,7 +74,11 @@ class PybulletSlave(SlaveRobot):
         self._q = np.zeros(n)
         self._dq = np.zeros(n)
         self._tau = np.zeros(n)
-        self._q_motor = np.zeros(n)
+        # the same limits and gains as Python lists, for the per-tick command
+        self._qmin_l, self._qmax_l = self.q_min_rad.tolist(), self.q_max_rad.tolist()
+        self._vmax_l = self.dq_max_rad_s.tolist()
+        self._effort_l = self.effort_max_nm.tolist()
+        self._kp_l, self._kv_l = [config.position_gain] * n, [config.velocity_gain] * n
 
     # ------------------------------------------------------------------------------------------------
     def _read_urdf_joints(self) -> None:
@@ -209,24 +213,28 @@ class PybulletSlave(SlaveRobot):
     # per tick ---------------------------------------------------------------------------------------
     def command(self, q_rad: np.ndarray, dq_rad_s: np.ndarray) -> None:
         """Joint position target (clipped to the URDF limits) and velocity feed-forward (clipped to dq_max)."""
-        np.clip(q_rad, self.q_min_rad, self.q_max_rad, out=self._q_cmd)
-        np.clip(dq_rad_s, -self.dq_max_rad_s, self.dq_max_rad_s, out=self._dq_cmd)
+        # 7 joints: a scalar pass on Python floats costs less than the numpy clip calls it replaces
+        lo, hi, vm = self._qmin_l, self._qmax_l, self._vmax_l
+        q = [lo[i] if x < lo[i] else (hi[i] if x > hi[i] else x) for i, x in enumerate(q_rad.tolist())]
+        v = [-vm[i] if x < -vm[i] else (vm[i] if x > vm[i] else x) for i, x in enumerate(dq_rad_s.tolist())]
+        self._q_cmd[:] = q
+        self._dq_cmd[:] = v
         if self.config.control_mode == "position":
-            self._apply_command()
+            self._send_position(q, v)
 
     def _apply_command(self) -> None:
-        p, cfg = self._p, self.config
-        if cfg.control_mode == "position":
-            n = len(self._joint_idx)
-            # pybullet's motor constraint ends the step at targetPosition + dt * targetVelocity (measured:
-            # a ramp is otherwise tracked exactly one tick ahead), so shift the position target back one step
-            np.multiply(self._dq_cmd, -self.context.dt_s, out=self._q_motor)
-            self._q_motor += self._q_cmd
-            p.setJointMotorControlArray(
-                self._body, self._joint_idx, p.POSITION_CONTROL,
-                targetPositions=self._q_motor.tolist(), targetVelocities=self._dq_cmd.tolist(),
-                positionGains=[cfg.position_gain] * n, velocityGains=[cfg.velocity_gain] * n,
-                forces=self.effort_max_nm.tolist(), physicsClientId=self._client)
+        if self.config.control_mode == "position":
+            self._send_position(self._q_cmd.tolist(), self._dq_cmd.tolist())
+
+    def _send_position(self, q: list, v: list) -> None:
+        # pybullet's motor constraint ends the step at targetPosition + dt * targetVelocity (measured:
+        # a ramp is otherwise tracked exactly one tick ahead), so shift the position target back one step
+        dt = self.context.dt_s
+        self._p.setJointMotorControlArray(
+            self._body, self._joint_idx, self._p.POSITION_CONTROL,
+            targetPositions=[x - dt * w for x, w in zip(q, v)], targetVelocities=v,
+            positionGains=self._kp_l, velocityGains=self._kv_l, forces=self._effort_l,
+            physicsClientId=self._client)
 
     def _apply_torque(self) -> None:
         """Computed torque: tau = M(q) (kp e + kd de) + C(q, dq) dq + g(q) in one inverse-dynamics call,
@@ -270,9 +278,9 @@ class PybulletSlave(SlaveRobot):
     def read(self, state: SlaveState) -> None:
         """Fill joints, end-effector pose (base frame) and the contact wrench at the end-effector."""
         p, c, b = self._p, self._client, self._body
-        for k, s in enumerate(p.getJointStates(b, self._joint_idx, physicsClientId=c)):
-            state.q_rad[k] = s[0]
-            state.dq_rad_s[k] = s[1]
+        js = p.getJointStates(b, self._joint_idx, physicsClientId=c)
+        state.q_rad[:] = [s[0] for s in js]
+        state.dq_rad_s[:] = [s[1] for s in js]
         ls = p.getLinkState(b, self._ee_link, computeForwardKinematics=1, physicsClientId=c)
         inv_pos, inv_orn = self._world_T_base_inv
         pos, orn = p.multiplyTransforms(inv_pos, inv_orn, ls[4], ls[5])

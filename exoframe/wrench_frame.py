@@ -1,0 +1,30 @@
+"""The slave's contact wrench re-expressed in the master's base frame, compiled (numba).
+
+The slave reports F_ext in its own base frame; the master's force feedback needs it in the exoskeleton's
+base frame, through the mapping's own base rotation: F_m = R_ms^T F_s, M_m = R_ms^T M_s.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+_A2 = nb.types.Array(nb.float64, 2, "A")
+_U1 = nb.types.Array(nb.float64, 1, "A", aligned=False)  # message record fields are unaligned views
+
+
+@nb.njit(nb.boolean(_A2, _U1, _U1), cache=True, nogil=True, boundscheck=False)
+def wrench_to_master(r_ms, w_slave, w_master):
+    """``w_master`` (6,) = [R_ms^T f; R_ms^T m] of ``w_slave`` (6,) [N, N m]; False (and zeros written) if
+    the slave's wrench is not finite."""
+    for i in range(6):
+        if not math.isfinite(w_slave[i]):
+            for k in range(6):
+                w_master[k] = 0.0
+            return False
+    for h in (0, 3):
+        a, b, c = w_slave[h], w_slave[h + 1], w_slave[h + 2]
+        for k in range(3):
+            w_master[h + k] = r_ms[0, k] * a + r_ms[1, k] * b + r_ms[2, k] * c
+    return True
