@@ -13,7 +13,8 @@ import time
 
 import numpy as np
 
-from exoframe.control.impedance import impedance_torque
+from exoframe.control.force_reference import feedback_inputs
+from exoframe.control.impedance import impedance_torque_into
 from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput
 from exoframe.kinds.master import MasterState
 from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, MasterSample,
@@ -177,16 +178,14 @@ class MasterStation:
                         f"no slave report for {self.report_watchdog.age_s(t) * 1e3:.1f} ms; force feedback dropped")
         self.feedback_ok = fresh
         fin = self.fin  # q_h, q_d0, J_p and p_act alias the state and the model (see __init__)
-        np.dot(exo.jac_p, state.dq_rad_s, out=fin.dp_act_m_s)
         if self._latch_p0:
             fin.p_0_m[:] = exo.ee_pos_m
             fin.dp_0_m_s.fill(0.0)
             self._latch_p0 = False
-        valid_wrench = fresh and (rep.flags & FLAG_FEEDBACK_VALID) and self.engaged and not self.slave_faulted
-        if valid_wrench:  # F_ext arrives in the exo base frame (the slave station rotates it by R_ms^T)
-            np.multiply(rep.wrench_n[:3], self.lambda_f, out=fin.f_ref_n)  # eq. (7)
-        else:
-            fin.f_ref_n.fill(0.0)
+        # F_ext arrives in the exo base frame (the slave station rotates it by R_ms^T)
+        valid_wrench = bool(fresh and (rep.flags & FLAG_FEEDBACK_VALID) and self.engaged and not self.slave_faulted)
+        feedback_inputs(exo.jac_p, state.dq_rad_s, fin.dp_act_m_s, rep.wrench_n, self.lambda_f, valid_wrench,
+                        fin.f_ref_n)  # dp_act = J dq, F_ref = lambda_f F_ext (eq. 7)
         fin.feedback_ok = bool(valid_wrench)
         fout = self.fout
         try:
@@ -198,9 +197,8 @@ class MasterStation:
         st[2] += t3 - t2
 
         # control law (eq. 16) and the envelope ------------------------------------------------------
-        impedance_torque(exo.gravity_nm, self.kp, self.kd, fout.q_d_rad, state.q_rad, fout.dq_d_rad_s,
-                         state.dq_rad_s, fout.tau_ff_nm, self.tau_raw, self._tmp)
-        if not math.isfinite(float(np.dot(self.tau_raw, self._zero7))):  # NaN/Inf anywhere -> NaN
+        if not impedance_torque_into(exo.gravity_nm, self.kp, self.kd, fout.q_d_rad, state.q_rad, fout.dq_d_rad_s,
+                                     state.dq_rad_s, fout.tau_ff_nm, self.tau_raw):  # NaN/Inf anywhere
             self._fault(t, f"feedback:{self.feedback.plugin_name}", F.PLUGIN_NONFINITE,
                         "non-finite torque from the control law / strategy output")
         own_stop = self.faults.active or self.estop.active

@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 
@@ -21,3 +22,21 @@ def slave_joint_torque(jac_p_r: np.ndarray, f_ext_n: np.ndarray, out: np.ndarray
     """Eq. (6): ``out`` (n,) = J_p,r^T F_ext,r, N m, from the slave's positional Jacobian (3, n), m/rad."""
     np.dot(f_ext_n, jac_p_r, out=out)  # f^T J == (J^T f)^T without forming the transpose
     return out
+
+
+
+_A1 = nb.types.Array(nb.float64, 1, "A")
+_A2 = nb.types.Array(nb.float64, 2, "A")
+_U1 = nb.types.Array(nb.float64, 1, "A", aligned=False)  # message record fields are unaligned views
+
+
+@nb.njit(nb.void(_A2, _A1, _A1, _U1, nb.float64, nb.boolean, _A1), cache=True, nogil=True, boundscheck=False)
+def feedback_inputs(jac_p, dq_h, dp_act_out, wrench, lambda_f, valid, f_ref_out):
+    """Per tick on the master, compiled: dp_act = J_p,h dq_h (m/s), and eq. (7) F_ref = lambda_f F_ext,r (N)
+    from the slave's wrench (already in the exo base frame), or zero when the wrench is not ``valid``."""
+    for k in range(3):
+        s = 0.0
+        for i in range(dq_h.shape[0]):
+            s += jac_p[k, i] * dq_h[i]
+        dp_act_out[k] = s
+        f_ref_out[k] = lambda_f * wrench[k] if valid else 0.0
