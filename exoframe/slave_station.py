@@ -138,7 +138,8 @@ class SlaveStation:
                 self._fault(t, f"mapping:{self.mapping.plugin_name}", F.PLUGIN_EXCEPTION,
                             f"{type(err).__name__}: {err}")
                 go = False
-            if go and not np.isfinite(res.q_rad).all():
+            chk = float(res.q_rad.sum()) if go else 0.0
+            if chk - chk != 0.0:  # NaN/Inf anywhere (or absurd values > 1e307)
                 self._fault(t, f"mapping:{self.mapping.plugin_name}", F.PLUGIN_NONFINITE,
                             "mapping returned a non-finite joint target")
                 go = False

@@ -178,6 +178,8 @@ class PybulletSlave(SlaveRobot):
                 if j >= 0:
                     p.changeDynamics(b, j, jointDamping=0.0, physicsClientId=c)
         self._world_T_base_inv = self._base_inverse()
+        inv_pos, inv_orn = self._world_T_base_inv
+        self._base_is_world = tuple(inv_pos) == (0.0, 0.0, 0.0) and tuple(inv_orn) == (0.0, 0.0, 0.0, 1.0)
         for ob in self.scene.all_obstacles():
             centre, half, rpy = box_geometry(ob)
             col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
@@ -282,8 +284,11 @@ class PybulletSlave(SlaveRobot):
         state.q_rad[:] = [s[0] for s in js]
         state.dq_rad_s[:] = [s[1] for s in js]
         ls = p.getLinkState(b, self._ee_link, computeForwardKinematics=1, physicsClientId=c)
-        inv_pos, inv_orn = self._world_T_base_inv
-        pos, orn = p.multiplyTransforms(inv_pos, inv_orn, ls[4], ls[5])
+        if self._base_is_world:
+            pos, orn = ls[4], ls[5]
+        else:
+            inv_pos, inv_orn = self._world_T_base_inv
+            pos, orn = p.multiplyTransforms(inv_pos, inv_orn, ls[4], ls[5])
         state.ee_pos_m[:] = pos
         state.ee_quat_xyzw[:] = orn
         self._contact_wrench(ls[4], state.wrench_n)
