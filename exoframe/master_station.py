@@ -8,7 +8,6 @@ torque passes whatever the plugins.
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np

@@ -81,7 +81,6 @@ def run_networked(profile, args) -> int:
     if args.clock != "real":
         print("note: a networked station always runs on the real clock", file=sys.stderr)
     from exoframe.link.zenoh_link import open_zenoh_end
-    from exoframe.safety.estop import Estop
     from exoframe.safety.faults import FaultLog
     from exoframe.session import RunOptions, build_master_station, build_slave_station, make_estop, plugin_names
     from exoframe.cli.common import parse_json_table
@@ -140,7 +139,6 @@ def run_networked(profile, args) -> int:
             c0 = time.perf_counter_ns()
             station.tick(t)
             c1 = time.perf_counter_ns()
-            world = station.stage_ns[3] if role == "slave" else 0
             stats.record((c1 - c0) * 1e-3, late * 1e6)
             trace.record(station, t)
             ticks = i + 1

@@ -7,7 +7,6 @@ a reconnect never becomes a jump.
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np

@@ -12,7 +12,6 @@ from exoframe.calibration import (CalibrationError, FitThresholds, check_fit, fi
                                   repeatability)
 from exoframe.calibration.repeatability import load_repeatability_csv
 from exoframe.calibration.samples import TRUE_LINES, calibration_sample, repeatability_sample, write_samples
-from exoframe.calibration.store import store_fit
 from exoframe.cli import calibrate_cmd
 from exoframe.profile import load_profile, new_profile, save_profile
 

@@ -9,7 +9,6 @@ solution, so the solve is warm-started.
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -18,7 +17,7 @@ from pydantic import Field
 from exoframe.builtin.pose_target import gather_joint_target, pose_residual
 from exoframe.builtin.scaled_pose import PoseTargetConfig, ScaledPoseMapping
 from exoframe.ik.arm_model import locked_joints_of
-from exoframe.kinds.mapping import MappingContext, MappingResult
+from exoframe.kinds.mapping import MappingResult
 
 
 class PlacoConfig(PoseTargetConfig):
