@@ -10,11 +10,10 @@ import math
 
 import numba as nb
 
-_A2 = nb.types.Array(nb.float64, 2, "A")
-_U1 = nb.types.Array(nb.float64, 1, "A", aligned=False)  # message record fields are unaligned views
+from exoframe.compiled import F2, U1
 
 
-@nb.njit(nb.boolean(_A2, _U1, _U1), cache=True, nogil=True, boundscheck=False)
+@nb.njit(nb.boolean(F2, U1, U1), cache=True, nogil=True, boundscheck=False)
 def wrench_to_master(r_ms, w_slave, w_master):
     """``w_master`` (6,) = [R_ms^T f; R_ms^T m] of ``w_slave`` (6,) [N, N m]; False (and zeros written) if
     the slave's wrench is not finite."""

@@ -19,16 +19,10 @@ import math
 import numba as nb
 import numpy as np
 
-from exoframe.ik.rotations import matrix_to_quat_xyzw, quat_xyzw_to_matrix
-
-_A1 = nb.types.Array(nb.float64, 1, "A")
-_A2 = nb.types.Array(nb.float64, 2, "A")
-_U1 = nb.types.Array(nb.float64, 1, "A", aligned=False)  # message record fields are unaligned views
-_mat2quat = nb.njit(cache=True, nogil=True)(matrix_to_quat_xyzw)
-_quat2mat = nb.njit(cache=True, nogil=True)(quat_xyzw_to_matrix)
+from exoframe.compiled import F1, F2, U1, matrix_to_quat_xyzw_c, quat_xyzw_to_matrix_c
 
 
-@nb.njit(nb.void(_U1, _U1, _A2, _A1, _A2, _A2, _A2, nb.boolean, _U1, _A2, _U1, _A2), cache=True, nogil=True,
+@nb.njit(nb.void(U1, U1, F2, F1, F2, F2, F2, nb.boolean, U1, F2, U1, F2), cache=True, nogil=True,
          boundscheck=False)
 def pose_target(pos_h, quat_h, a, b, left, right, fixed, orient, p_out, rot_out, quat_out, work):
     """p_out = a pos_h + b; rot_out = left R(quat_h) right (``orient``) or ``fixed``; quat_out its quaternion.
@@ -39,7 +33,7 @@ def pose_target(pos_h, quat_h, a, b, left, right, fixed, orient, p_out, rot_out,
     if orient:
         rh = work[0:3]
         lr = work[3:6]
-        _quat2mat(quat_h, rh)
+        quat_xyzw_to_matrix_c(quat_h, rh)
         for i in range(3):
             for k in range(3):
                 lr[i, k] = left[i, 0] * rh[0, k] + left[i, 1] * rh[1, k] + left[i, 2] * rh[2, k]
@@ -50,10 +44,10 @@ def pose_target(pos_h, quat_h, a, b, left, right, fixed, orient, p_out, rot_out,
         for i in range(3):
             for k in range(3):
                 rot_out[i, k] = fixed[i, k]
-    _mat2quat(rot_out, quat_out)
+    matrix_to_quat_xyzw_c(rot_out, quat_out)
 
 
-@nb.njit(nb.void(_A1, _A1, nb.float64, _A1), cache=True, nogil=True, boundscheck=False)
+@nb.njit(nb.void(F1, F1, nb.float64, F1), cache=True, nogil=True, boundscheck=False)
 def advance_joint_target(q, q_prev, inv_dt, dq_out):
     """``dq_out`` = (q - q_prev) inv_dt (rad/s), then ``q_prev`` = q."""
     for i in range(q.shape[0]):
@@ -86,7 +80,7 @@ class PoseTarget:
                     p_out, self.rot if rot_out is None else rot_out, quat_out, self._work)
 
 
-@nb.njit(nb.void(_A2, _A2, _A1), cache=True, nogil=True, boundscheck=False)
+@nb.njit(nb.void(F2, F2, F1), cache=True, nogil=True, boundscheck=False)
 def pose_residual(t_a, t_b, out):
     """``out`` (2,) = [position distance (m), rotation angle (rad)] between homogeneous poses ``t_a``,
     ``t_b`` (4, 4); the angle from trace(R_a^T R_b) = sum(R_a * R_b)."""
@@ -100,7 +94,7 @@ def pose_residual(t_a, t_b, out):
     out[1] = math.acos(1.0 if c > 1.0 else (-1.0 if c < -1.0 else c))
 
 
-@nb.njit(nb.boolean(_A1, nb.types.Array(nb.intp, 1, "A"), _A1, _A1, nb.float64, _A1), cache=True, nogil=True,
+@nb.njit(nb.boolean(F1, nb.types.Array(nb.intp, 1, "A"), F1, F1, nb.float64, F1), cache=True, nogil=True,
          boundscheck=False)
 def gather_joint_target(q_full, idx, q_out, q_prev, inv_dt, dq_out):
     """An IK solver's full configuration -> the arm's joint target: ``q_out = q_full[idx]``, then as

@@ -24,14 +24,13 @@ import math
 
 import numba as nb
 
+from exoframe.compiled import F1, F2
 from exoframe.control.pseudo_inverse import _smallest_eig
 
 _smallest_eig_c = nb.njit(nb.float64(*([nb.float64] * 6)), cache=True, nogil=True)(_smallest_eig)
 
-_A1 = nb.types.Array(nb.float64, 1, "A")
-_A2 = nb.types.Array(nb.float64, 2, "A")
-_SIG = nb.void(_A1, _A1, _A1, _A1, _A1, _A2, _A2, _A2, _A1, _A1, nb.float64, nb.boolean, nb.boolean,
-               _A1, _A1, _A1, _A1, _A1, _A2)
+_SIG = nb.void(F1, F1, F1, F1, F1, F2, F2, F2, F1, F1, nb.float64, nb.boolean, nb.boolean,
+               F1, F1, F1, F1, F1, F2)
 
 
 @nb.njit(cache=True, nogil=True, inline="always")

@@ -9,6 +9,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from exoframe.compiled import F1, F2, U1
+
 
 def force_reference(lambda_f: float, f_ext_n: np.ndarray, out: np.ndarray) -> np.ndarray:
     """Eq. (7): ``out`` (3,) = lambda_f * F_ext,r (N). A NaN estimate gives a zero reference (no feedback)."""
@@ -24,13 +26,7 @@ def slave_joint_torque(jac_p_r: np.ndarray, f_ext_n: np.ndarray, out: np.ndarray
     return out
 
 
-
-_A1 = nb.types.Array(nb.float64, 1, "A")
-_A2 = nb.types.Array(nb.float64, 2, "A")
-_U1 = nb.types.Array(nb.float64, 1, "A", aligned=False)  # message record fields are unaligned views
-
-
-@nb.njit(nb.void(_A2, _A1, _A1, _U1, nb.float64, nb.boolean, _A1), cache=True, nogil=True, boundscheck=False)
+@nb.njit(nb.void(F2, F1, F1, U1, nb.float64, nb.boolean, F1), cache=True, nogil=True, boundscheck=False)
 def feedback_inputs(jac_p, dq_h, dp_act_out, wrench, lambda_f, valid, f_ref_out):
     """Per tick on the master, compiled: dp_act = J_p,h dq_h (m/s), and eq. (7) F_ref = lambda_f F_ext,r (N)
     from the slave's wrench (already in the exo base frame), or zero when the wrench is not ``valid``."""

@@ -13,10 +13,10 @@ import math
 import numba as nb
 import numpy as np
 
-_A1 = nb.types.Array(nb.float64, 1, "A")
+from exoframe.compiled import F1
 
 
-@nb.njit(nb.boolean(_A1, _A1, _A1, _A1, _A1, _A1, _A1, _A1, _A1), cache=True, nogil=True, boundscheck=False)
+@nb.njit(nb.boolean(F1, F1, F1, F1, F1, F1, F1, F1, F1), cache=True, nogil=True, boundscheck=False)
 def impedance_torque_into(gravity_nm, kp, kd, q_d, q_h, dq_d, dq_h, tau_ff_nm, out):
     """Eq. (16) into ``out`` (n,), N m, diagonal gains ``kp`` (N m/rad), ``kd`` (N m s/rad); False if any
     entry is not finite (NaN/Inf from an input or a strategy)."""

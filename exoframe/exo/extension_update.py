@@ -14,8 +14,7 @@ from __future__ import annotations
 
 import numba as nb
 
-_A1 = nb.types.Array(nb.float64, 1, "A")
-_A2 = nb.types.Array(nb.float64, 2, "A")
+from exoframe.compiled import F1, F2
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -31,7 +30,7 @@ def _place(length_m, k, r, child_t, lever, b):
     b[1, 2] = b[2, 1] = k[r, 10] - mu_dz * k[r, 11]
 
 
-@nb.njit(nb.void(nb.float64, nb.float64, _A2, _A1, _A1, _A2, _A1, _A1, _A2), cache=True, nogil=True,
+@nb.njit(nb.void(nb.float64, nb.float64, F2, F1, F1, F2, F1, F1, F2), cache=True, nogil=True,
          boundscheck=False)
 def place_extensions(upper_m, forearm_m, k, child_t_u, lever_u, buf_u, child_t_f, lever_f, buf_f):
     """Upper-arm and forearm extensions to ``upper_m`` / ``forearm_m`` (m), in place (layouts above)."""

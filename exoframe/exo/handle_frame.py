@@ -16,24 +16,15 @@ from __future__ import annotations
 
 import numba as nb
 
-from exoframe.ik.rotations import matrix_to_quat_xyzw
-
-_A1 = nb.types.Array(nb.float64, 1, "A")
-_A2 = nb.types.Array(nb.float64, 2, "A")
-_mat2quat = nb.njit(cache=True, nogil=True)(matrix_to_quat_xyzw)
+from exoframe.compiled import F1, F2, matrix_to_quat_xyzw_c, point_velocity_column
 
 
-@nb.njit(nb.void(_A2, _A1, _A2, _A2, _A1), cache=True, nogil=True, boundscheck=False)
+@nb.njit(nb.void(F2, F1, F2, F2, F1), cache=True, nogil=True, boundscheck=False)
 def handle_jacobian_and_quat(j_world, p, rot, jac_out, quat_out):
     """``jac_out`` (6, n) = the LOCAL_WORLD_ALIGNED Jacobian at point ``p`` (3,) from ``j_world`` (6, n);
     ``quat_out`` (4,) = the unit quaternion (x, y, z, w; w >= 0) of ``rot`` (3, 3)."""
     px, py, pz = p[0], p[1], p[2]
     for i in range(j_world.shape[1]):
-        wx, wy, wz = j_world[3, i], j_world[4, i], j_world[5, i]
-        jac_out[0, i] = j_world[0, i] + wy * pz - wz * py
-        jac_out[1, i] = j_world[1, i] + wz * px - wx * pz
-        jac_out[2, i] = j_world[2, i] + wx * py - wy * px
-        jac_out[3, i] = wx
-        jac_out[4, i] = wy
-        jac_out[5, i] = wz
-    _mat2quat(rot, quat_out)
+        jac_out[0, i], jac_out[1, i], jac_out[2, i] = point_velocity_column(j_world, i, px, py, pz)
+        jac_out[3, i], jac_out[4, i], jac_out[5, i] = j_world[3, i], j_world[4, i], j_world[5, i]
+    matrix_to_quat_xyzw_c(rot, quat_out)

@@ -22,14 +22,13 @@ import math
 
 import numba as nb
 
+from exoframe.compiled import F1, F2, point_velocity_column
+
 #: :func:`newton_step` results
 REACHED, STEPPED, STOPPED = 0, 1, 2
 
-_A1 = nb.types.Array(nb.float64, 1, "A")
-_A2 = nb.types.Array(nb.float64, 2, "A")
 
-
-@nb.njit(nb.void(_A2, _A1), cache=True, nogil=True)
+@nb.njit(nb.void(F2, F1), cache=True, nogil=True)
 def log3(rot, out):
     """``out`` (3,) = the rotation vector (axis x angle, rad) of rotation matrix ``rot`` (3, 3), angle in [0, pi]."""
     r00, r11, r22 = rot[0, 0], rot[1, 1], rot[2, 2]
@@ -94,7 +93,7 @@ def _cholesky_solve(a, r, b, y):
     return True
 
 
-@nb.njit(nb.int64(_A2, _A1, _A2, _A1, _A2, _A1, _A1, _A1, _A1, _A1, _A1, _A2, _A2, nb.boolean),
+@nb.njit(nb.int64(F2, F1, F2, F1, F2, F1, F1, F1, F1, F1, F1, F2, F2, nb.boolean),
          cache=True, nogil=True, boundscheck=False)
 def newton_step(j_world, p, rot, p_t, rot_t, q, q_min, q_max, best, par, st, jl, work, may_step):
     """One iteration at the kinematics pinocchio just computed for ``q`` (see the module docstring).
@@ -133,13 +132,8 @@ def newton_step(j_world, p, rot, p_t, rot_t, q, q_min, q_max, best, par, st, jl,
     weighted = orient and cost > par[3]
     wr = par[2] if weighted else 1.0
     for i in range(n):
-        wx, wy, wz = j_world[3, i], j_world[4, i], j_world[5, i]
-        jl[0, i] = j_world[0, i] + wy * pz - wz * py
-        jl[1, i] = j_world[1, i] + wz * px - wx * pz
-        jl[2, i] = j_world[2, i] + wx * py - wy * px
-        jl[3, i] = wx * wr
-        jl[4, i] = wy * wr
-        jl[5, i] = wz * wr
+        jl[0, i], jl[1, i], jl[2, i] = point_velocity_column(j_world, i, px, py, pz)
+        jl[3, i], jl[4, i], jl[5, i] = j_world[3, i] * wr, j_world[4, i] * wr, j_world[5, i] * wr
     if weighted:
         e[3] *= wr
         e[4] *= wr

@@ -15,13 +15,12 @@ import math
 
 import numba as nb
 
+from exoframe.compiled import F1, F2
+
 TORQUE_CLIPPED, SPEED_LIMIT, ACCEL_LIMIT, NONFINITE_TORQUE, NONFINITE_STATE = 1, 2, 4, 8, 16
 
-_A1 = nb.types.Array(nb.float64, 1, "A")
-_A2 = nb.types.Array(nb.float64, 2, "A")
 
-
-@nb.njit(nb.int64(_A1, _A1, _A1, _A1, _A2, _A1, _A1, nb.boolean, nb.float64, nb.float64), cache=True,
+@nb.njit(nb.int64(F1, F1, F1, F1, F2, F1, F1, nb.boolean, nb.float64, nb.float64), cache=True,
          nogil=True, boundscheck=False)
 def envelope_pass(q, dq, tau_in, tau_out, par, ddq, dq_prev, primed, alpha, inv_dt):
     """Enveloped ``tau_in`` into ``tau_out`` (may be the same array); returns the status bits.

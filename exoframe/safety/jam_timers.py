@@ -16,14 +16,12 @@ import math
 
 import numba as nb
 
+from exoframe.compiled import F1, F2, I1
+
 OK, STALL, MISMATCH = 0, 1, 2
 
-_A1 = nb.types.Array(nb.float64, 1, "A")
-_A2 = nb.types.Array(nb.float64, 2, "A")
-_I1 = nb.types.Array(nb.int64, 1, "A")
 
-
-@nb.njit(nb.int64(nb.float64, _A1, _A1, _A1, _A1, nb.boolean, _A1, _A1, nb.boolean, _A2, _A1, _A2, _I1),
+@nb.njit(nb.int64(nb.float64, F1, F1, F1, F1, nb.boolean, F1, F1, nb.boolean, F2, F1, F2, I1),
          cache=True, nogil=True, boundscheck=False)
 def jam_timers(t_s, q, dq, q_d, tau_cmd, has_tau, tau_meas, tau_model, has_mismatch, par, sc, timers, where):
     """Advance the timers at ``t_s`` (see the module docstring)."""

@@ -16,14 +16,12 @@ import math
 
 import numba as nb
 
+from exoframe.compiled import F1, F2, I1
+
 OK, NONFINITE, OUT_OF_RANGE, IMPOSSIBLE_VELOCITY, ARM_LENGTH_JUMP = 0, 1, 2, 3, 4
 
-_A1 = nb.types.Array(nb.float64, 1, "A")
-_A2 = nb.types.Array(nb.float64, 2, "A")
-_I1 = nb.types.Array(nb.int64, 1, "A")
 
-
-@nb.njit(nb.int64(_A1, _A1, _A1, nb.boolean, _A1, _A2, _A1, nb.boolean, _I1), cache=True, nogil=True,
+@nb.njit(nb.int64(F1, F1, F1, nb.boolean, F1, F2, F1, nb.boolean, I1), cache=True, nogil=True,
          boundscheck=False)
 def check_reading(q, dq, arm, has_arm, par, lim, prev, primed, where):
     """0 if the reading is credible, else a code (module constants), the index in ``where[0]``."""

@@ -24,14 +24,14 @@ import math
 
 import numba as nb
 
+from exoframe.compiled import F1, F2
+
 #: status bit (not reported): the QP has to be solved this tick
 NEED_QP = 1 << 8
 
 _VEL_LIMITED, _EE_SPEED_LIMITED, _POS_LIMITED, _WORKSPACE_LIMITED, _NONFINITE = 1, 2, 4, 8, 16
 
-_A1 = nb.types.Array(nb.float64, 1, "A")
-_A2 = nb.types.Array(nb.float64, 2, "A")
-_SIG = nb.int64(_A1, _A2, _A2, _A2, _A2, _A1, _A2, _A2, _A1, nb.boolean, nb.float64, nb.float64, nb.float64,
+_SIG = nb.int64(F1, F2, F2, F2, F2, F1, F2, F2, F1, nb.boolean, nb.float64, nb.float64, nb.float64,
                 nb.float64, nb.boolean, nb.boolean)
 
 

@@ -10,11 +10,10 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-_A1 = nb.types.Array(nb.float64, 1, "A")
-_A2 = nb.types.Array(nb.float64, 2, "A")
+from exoframe.compiled import F1, F2, point_velocity_column
 
 
-@nb.njit(nb.void(_A2, _A1, _A2, _A1, _A2, _A1), cache=True, nogil=True, boundscheck=False)
+@nb.njit(nb.void(F2, F1, F2, F1, F2, F1), cache=True, nogil=True, boundscheck=False)
 def base_frame_jacobian(j_world, p_world, r_bt, p_b, jac_out, pos_out):
     """From pinocchio's world-frame joint Jacobians ``j_world`` (6, n) (every joint supporting the
     end-effector) and the end-effector position ``p_world``: the positional Jacobian of the end-effector
@@ -22,10 +21,7 @@ def base_frame_jacobian(j_world, p_world, r_bt, p_b, jac_out, pos_out):
     The point's velocity is v + w x p, so column i is R_bt (J_v,i + J_w,i x p)."""
     px, py, pz = p_world[0], p_world[1], p_world[2]
     for i in range(j_world.shape[1]):
-        wx, wy, wz = j_world[3, i], j_world[4, i], j_world[5, i]
-        c0 = j_world[0, i] + wy * pz - wz * py
-        c1 = j_world[1, i] + wz * px - wx * pz
-        c2 = j_world[2, i] + wx * py - wy * px
+        c0, c1, c2 = point_velocity_column(j_world, i, px, py, pz)
         for k in range(3):
             jac_out[k, i] = r_bt[k, 0] * c0 + r_bt[k, 1] * c1 + r_bt[k, 2] * c2
     d0, d1, d2 = px - p_b[0], py - p_b[1], pz - p_b[2]

@@ -1,0 +1,34 @@
+"""Shared pieces of the compiled (numba) per-tick passes: argument types and small kernels several use.
+
+Every pass is compiled with an explicit signature (so a wrong dtype is a ``TypeError``, never a recompile
+inside a tick) built from these types:
+
+* ``F1`` / ``F2``: float64 arrays of 1 / 2 dimensions, any layout (views and slices included);
+* ``U1``: a 1-D float64 array that may be unaligned (the fields of the link's message records);
+* ``I1``: a 1-D int64 array.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+
+from exoframe.ik.rotations import matrix_to_quat_xyzw, quat_xyzw_to_matrix
+
+F1 = nb.types.Array(nb.float64, 1, "A")
+F2 = nb.types.Array(nb.float64, 2, "A")
+U1 = nb.types.Array(nb.float64, 1, "A", aligned=False)
+I1 = nb.types.Array(nb.int64, 1, "A")
+
+#: :func:`exoframe.ik.rotations.matrix_to_quat_xyzw` / :func:`~exoframe.ik.rotations.quat_xyzw_to_matrix`,
+#: compiled for use inside the passes
+matrix_to_quat_xyzw_c = nb.njit(cache=True, nogil=True)(matrix_to_quat_xyzw)
+quat_xyzw_to_matrix_c = nb.njit(cache=True, nogil=True)(quat_xyzw_to_matrix)
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def point_velocity_column(j_world, i, px, py, pz):
+    """Column ``i`` of the linear Jacobian of the point p = (px, py, pz), from pinocchio's world-frame joint
+    Jacobians ``j_world`` (6, n) (``data.J``: [v; w] of the point at the world origin): v + w x p."""
+    wx, wy, wz = j_world[3, i], j_world[4, i], j_world[5, i]
+    return (j_world[0, i] + wy * pz - wz * py, j_world[1, i] + wz * px - wx * pz,
+            j_world[2, i] + wx * py - wy * px)
