@@ -1,4 +1,6 @@
-"""Shared pieces of the compiled (numba) per-tick passes: argument types and small kernels several use.
+"""Shared pieces of the compiled (numba) per-tick passes: argument types and a small kernel several use.
+
+(The compiled quaternion conversions sit beside their Python originals in :mod:`exoframe.ik.rotations`.)
 
 Every pass is compiled with an explicit signature (so a wrong dtype is a ``TypeError``, never a recompile
 inside a tick) built from these types:
@@ -12,17 +14,10 @@ from __future__ import annotations
 
 import numba as nb
 
-from exoframe.ik.rotations import matrix_to_quat_xyzw, quat_xyzw_to_matrix
-
 F1 = nb.types.Array(nb.float64, 1, "A")
 F2 = nb.types.Array(nb.float64, 2, "A")
 U1 = nb.types.Array(nb.float64, 1, "A", aligned=False)
 I1 = nb.types.Array(nb.int64, 1, "A")
-
-#: :func:`exoframe.ik.rotations.matrix_to_quat_xyzw` / :func:`~exoframe.ik.rotations.quat_xyzw_to_matrix`,
-#: compiled for use inside the passes
-matrix_to_quat_xyzw_c = nb.njit(cache=True, nogil=True)(matrix_to_quat_xyzw)
-quat_xyzw_to_matrix_c = nb.njit(cache=True, nogil=True)(quat_xyzw_to_matrix)
 
 
 @nb.njit(cache=True, nogil=True, inline="always")

@@ -19,7 +19,8 @@ import math
 import numba as nb
 import numpy as np
 
-from exoframe.compiled import F1, F2, U1, matrix_to_quat_xyzw_c, quat_xyzw_to_matrix_c
+from exoframe.compiled import F1, F2, U1
+from exoframe.ik.rotations import matrix_to_quat_xyzw_c, quat_xyzw_to_matrix_c
 
 
 @nb.njit(nb.void(U1, U1, F2, F1, F2, F2, F2, nb.boolean, U1, F2, U1, F2), cache=True, nogil=True,

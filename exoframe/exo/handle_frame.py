@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import numba as nb
 
-from exoframe.compiled import F1, F2, matrix_to_quat_xyzw_c, point_velocity_column
+from exoframe.compiled import F1, F2, point_velocity_column
+from exoframe.ik.rotations import matrix_to_quat_xyzw_c
 
 
 @nb.njit(nb.void(F2, F1, F2, F2, F1), cache=True, nogil=True, boundscheck=False)

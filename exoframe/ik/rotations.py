@@ -1,9 +1,13 @@
-"""Quaternion (x, y, z, w) <-> rotation matrix conversions that write into preallocated arrays."""
+"""Quaternion (x, y, z, w) <-> rotation matrix conversions that write into preallocated arrays.
+
+The ``*_c`` versions are the same functions compiled (numba), for use inside the compiled per-tick passes.
+"""
 
 from __future__ import annotations
 
 import math
 
+import numba as nb
 import numpy as np
 
 
@@ -50,3 +54,8 @@ def matrix_to_quat_xyzw(m: np.ndarray, out: np.ndarray) -> np.ndarray:
         w, x, y, z = -w, -x, -y, -z
     out[0], out[1], out[2], out[3] = x, y, z, w
     return out
+
+
+#: :func:`matrix_to_quat_xyzw` / :func:`quat_xyzw_to_matrix` compiled, for use inside the compiled passes
+matrix_to_quat_xyzw_c = nb.njit(cache=True, nogil=True)(matrix_to_quat_xyzw)
+quat_xyzw_to_matrix_c = nb.njit(cache=True, nogil=True)(quat_xyzw_to_matrix)
