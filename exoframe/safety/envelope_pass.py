@@ -17,7 +17,13 @@ import numba as nb
 
 from exoframe.compiled import F1, F2
 
-TORQUE_CLIPPED, SPEED_LIMIT, ACCEL_LIMIT, NONFINITE_TORQUE, NONFINITE_STATE = 1, 2, 4, 8, 16
+#: status bits returned by the pass (and by :meth:`MasterEnvelope.apply`, which re-exports them)
+OK = 0
+TORQUE_CLIPPED = 1 << 0
+SPEED_LIMIT = 1 << 1
+ACCEL_LIMIT = 1 << 2
+NONFINITE_TORQUE = 1 << 3
+NONFINITE_STATE = 1 << 4
 
 
 @nb.njit(nb.int64(F1, F1, F1, F1, F2, F1, F1, nb.boolean, nb.float64, nb.float64), cache=True,

@@ -29,20 +29,14 @@ import math
 import numpy as np
 
 from exoframe.exo.geometry import MOTOR_PEAK_NM
-from exoframe.safety.envelope_pass import envelope_pass
+from exoframe.safety.envelope_pass import (  # noqa: F401 - the status bits, re-exported
+    ACCEL_LIMIT, NONFINITE_STATE, NONFINITE_TORQUE, OK, SPEED_LIMIT, TORQUE_CLIPPED, envelope_pass)
 
 #: paper's limits
 TORQUE_FRACTION = 0.8
 SPEED_MAX_RAD_S = math.radians(120.0)
 ACCEL_MAX_RAD_S2 = 3.6
 
-# status bits returned by apply()
-OK = 0
-TORQUE_CLIPPED = 1 << 0
-SPEED_LIMIT = 1 << 1
-ACCEL_LIMIT = 1 << 2
-NONFINITE_TORQUE = 1 << 3
-NONFINITE_STATE = 1 << 4
 STATUS_NAMES = {TORQUE_CLIPPED: "torque_clipped", SPEED_LIMIT: "speed_limit", ACCEL_LIMIT: "accel_limit",
                 NONFINITE_TORQUE: "nonfinite_torque", NONFINITE_STATE: "nonfinite_state"}
 

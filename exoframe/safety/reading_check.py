@@ -18,7 +18,12 @@ import numba as nb
 
 from exoframe.compiled import F1, F2, I1
 
-OK, NONFINITE, OUT_OF_RANGE, IMPOSSIBLE_VELOCITY, ARM_LENGTH_JUMP = 0, 1, 2, 3, 4
+#: the check's result codes (:mod:`exoframe.safety.sensor_check` re-exports them)
+OK = 0
+NONFINITE = 1
+OUT_OF_RANGE = 2
+IMPOSSIBLE_VELOCITY = 3
+ARM_LENGTH_JUMP = 4
 
 
 @nb.njit(nb.int64(F1, F1, F1, nb.boolean, F1, F2, F1, nb.boolean, I1), cache=True, nogil=True,

@@ -13,14 +13,8 @@ import math
 import numpy as np
 
 from exoframe.exo.geometry import FOREARM_RANGE_MM, UPPER_ARM_RANGE_MM
-from exoframe.safety.reading_check import check_reading
-
-OK = 0
-NONFINITE = 1
-OUT_OF_RANGE = 2
-IMPOSSIBLE_VELOCITY = 3
-ARM_LENGTH_JUMP = 4
-
+from exoframe.safety.reading_check import (ARM_LENGTH_JUMP, IMPOSSIBLE_VELOCITY, NONFINITE, OK, OUT_OF_RANGE,
+                                           check_reading)
 
 class MasterSensorCheck:
     """Checks one master reading per tick.

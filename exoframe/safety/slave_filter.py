@@ -36,14 +36,9 @@ import math
 
 import numpy as np
 
-from exoframe.safety.slave_filter_plan import NEED_QP, plan_velocity
+from exoframe.safety.slave_filter_plan import (EE_SPEED_LIMITED, NEED_QP, NONFINITE_REQUEST, OK, POS_LIMITED,
+                                               VEL_LIMITED, WORKSPACE_LIMITED, plan_velocity)
 
-OK = 0
-VEL_LIMITED = 1 << 0  # a constraint changed the request
-EE_SPEED_LIMITED = 1 << 1
-POS_LIMITED = 1 << 2
-WORKSPACE_LIMITED = 1 << 3
-NONFINITE_REQUEST = 1 << 4
 QP_FAILED = 1 << 5
 RUCKIG_ERROR = 1 << 6
 STATUS_NAMES = {VEL_LIMITED: "velocity_limited", EE_SPEED_LIMITED: "ee_speed_limited",

@@ -26,10 +26,15 @@ import numba as nb
 
 from exoframe.compiled import F1, F2
 
+#: status bits of the filter (:mod:`exoframe.safety.slave_filter` re-exports them)
+OK = 0
+VEL_LIMITED = 1 << 0  # a constraint changed the request
+EE_SPEED_LIMITED = 1 << 1
+POS_LIMITED = 1 << 2
+WORKSPACE_LIMITED = 1 << 3
+NONFINITE_REQUEST = 1 << 4
 #: status bit (not reported): the QP has to be solved this tick
 NEED_QP = 1 << 8
-
-_VEL_LIMITED, _EE_SPEED_LIMITED, _POS_LIMITED, _WORKSPACE_LIMITED, _NONFINITE = 1, 2, 4, 8, 16
 
 _SIG = nb.int64(F1, F2, F2, F2, F2, F1, F2, F2, F1, nb.boolean, nb.float64, nb.float64, nb.float64,
                 nb.float64, nb.boolean, nb.boolean)
@@ -51,7 +56,7 @@ def plan_velocity(q_req, x, par, w, J, p, box, wb, out, have_prev, inv_dt, c_nom
         if not math.isfinite(q_req[i]):
             finite = False
     if not finite:
-        status |= _NONFINITE
+        status |= NONFINITE_REQUEST
     breaks = False
     for i in range(n):
         xq = x[0, i]
@@ -135,11 +140,11 @@ def plan_velocity(q_req, x, par, w, J, p, box, wb, out, have_prev, inv_dt, c_nom
             w[1, i] *= f
             if w[1, i] > w[2, i] or w[1, i] < w[3, i]:
                 need = True
-        status |= _EE_SPEED_LIMITED
+        status |= EE_SPEED_LIMITED
     else:
         need = breaks
     if need:
-        status |= _VEL_LIMITED | _POS_LIMITED
+        status |= VEL_LIMITED | POS_LIMITED
     if has_box:
         hit = False
         for k in range(3):
@@ -158,7 +163,7 @@ def plan_velocity(q_req, x, par, w, J, p, box, wb, out, have_prev, inv_dt, c_nom
                 hit = True
         if hit:
             need = True
-            status |= _WORKSPACE_LIMITED
+            status |= WORKSPACE_LIMITED
     if need:
         status |= NEED_QP
     return status
