@@ -38,6 +38,15 @@ class ArmModel:
     ee_frame: str
 
     @property
+    def ee_on_serial_chain(self) -> bool:
+        """True when the joints form one serial chain of 1-DoF joints and the end-effector hangs off the
+        last one: then every column of pinocchio's ``data.J`` supports the end-effector (what the compiled
+        IK and filter kinematics rely on)."""
+        m = self.model
+        return (all(m.parents[i] == i - 1 for i in range(1, m.njoints)) and m.nq == m.nv == self.n_dof
+                and m.frames[self.ee_frame_id].parentJoint == m.njoints - 1)
+
+    @property
     def n_dof(self) -> int:
         """Number of joints in the configuration vector."""
         return len(self.joint_names)

@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from exoframe.ik.arm_model import ArmModel
-from exoframe.ik.newton_step import REACHED, STEPPED
+from exoframe.ik.newton_step import REACHED, STEPPED, newton_step
 
 
 class DampedNewtonIK:
@@ -33,11 +33,13 @@ class DampedNewtonIK:
         max_iter: iteration cap per solve.
         max_step_rad: largest joint step norm per iteration, rad.
         rot_weight_m_per_rad: weight of orientation rows relative to position rows, m/rad.
+        weight_above: the cost (m + rot_weight * rad) above which the rows are weighted; below it both
+            errors vanish together and the plain step is taken.
     """
 
     def __init__(self, arm: ArmModel, orientation: bool = True, damping: float = 1e-3, tol_m: float = 1e-5,
                  tol_rad: float = 1e-4, max_iter: int = 20, max_step_rad: float = 0.3,
-                 rot_weight_m_per_rad: float = 0.2) -> None:
+                 rot_weight_m_per_rad: float = 0.2, weight_above: float = 0.01) -> None:
         import pinocchio as pin
 
         if max_iter < 1:
@@ -61,16 +63,11 @@ class DampedNewtonIK:
         self._base_p = arm.base_pose.translation.copy()
         self._p_t = np.zeros(3)
         self._rot_t = np.zeros((3, 3))
-        #: weighted step only when the cost (m + rot_weight * rad) exceeds this (read at construction)
-        self.weight_above = 0.01
+        self.weight_above = weight_above
         # the compiled iteration reads pinocchio's data.J and the end-effector placement in place
-        model = arm.model
-        serial = all(model.parents[i] == i - 1 for i in range(1, model.njoints))
-        if not serial or model.frames[arm.ee_frame_id].parentJoint != model.njoints - 1 or model.nq != n:
+        if not arm.ee_on_serial_chain:
             raise ValueError("DampedNewtonIK needs a serial chain of 1-DoF joints with the end-effector "
                              "on its last joint")
-        from exoframe.ik.newton_step import newton_step
-
         self._step = newton_step
         self._j_world = arm.data.J
         placement = arm.data.oMf[arm.ee_frame_id]

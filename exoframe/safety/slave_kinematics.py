@@ -42,9 +42,7 @@ class EEKinematics:
         self.n = arm.n_dof
         self._R_bt = np.ascontiguousarray(arm.base_pose.rotation.T)
         self._p_b = np.array(arm.base_pose.translation)
-        model = self.model
-        serial = all(model.parents[i] == i - 1 for i in range(1, model.njoints))
-        if not serial or model.frames[self.fid].parentJoint != model.njoints - 1:
+        if not arm.ee_on_serial_chain:
             raise ValueError("EEKinematics needs a serial chain with the end-effector on its last joint")
         self._j_world = self.data.J  # views of pinocchio's data, filled in place each call
         self._p_world = self.data.oMf[self.fid].translation
