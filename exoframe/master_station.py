@@ -68,13 +68,11 @@ class MasterStation:
         self.fin.jac_p = exo.jac_p
         self.fin.p_act_m = exo.ee_pos_m
         self.fout = FeedbackOutput()
-        self._zero7 = np.zeros(7)
         self.kp = np.array(profile.gains.kp_nm_per_rad, dtype=float)
         self.kd = np.array(profile.gains.kd_nm_s_per_rad, dtype=float)
         self.lambda_f = float(profile.teleop.lambda_f)
         self.tau_raw = np.zeros(7)
         self.tau_cmd = np.zeros(7)
-        self._tmp = np.zeros(7)
         self.report_watchdog = Watchdog(report_timeout_s)
         self.stage_ns = np.zeros(len(STAGES), dtype=np.int64)
         self.engaged = False

@@ -173,10 +173,9 @@ class SlaveStation:
         rep.target_pos_m[:] = res.target_pos_m
         flags = 0
         # expressed in the master's base frame with the mapping's own rotation (R_ms^T F, R_ms^T M)
+        # (a slave without the wrench capability leaves the report's wrench at its initial zeros)
         if self.reports_wrench and wrench_to_master(self.mapping.R_ms, s.wrench_n, rep.wrench_n):
             flags |= FLAG_FEEDBACK_VALID
-        elif not self.reports_wrench:
-            rep.wrench_n.fill(0.0)
         if self.holding:
             flags |= FLAG_HOLDING
         if res.reached:

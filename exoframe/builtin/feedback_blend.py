@@ -8,7 +8,6 @@
 from __future__ import annotations
 
 from exoframe.builtin.feedback_compliance import CompliantStrategyConfig
-from exoframe.control.blending import ForceTriggeredAlpha
 from exoframe.control.compliance_offset import ComplianceOffset
 from exoframe.control.config import resolve_control_config
 from exoframe.kinds.feedback import FeedbackContext, FeedbackInput, FeedbackOutput, FeedbackStrategy
@@ -24,10 +23,8 @@ class ForceBlend(FeedbackStrategy):
 
     def __init__(self, config, context: FeedbackContext) -> None:
         super().__init__(config, context)
-        self.control = c = resolve_control_config(context.profile, config.control)
-        # validates the switch's parameters (the same checks as the reference implementation)
-        ForceTriggeredAlpha(c.f_safe_n, c.alpha_low, c.alpha_high, c.hysteresis_n)
-        self.offset = ComplianceOffset(c, context.dt_s)
+        self.control = resolve_control_config(context.profile, config.control)  # validates the switch too
+        self.offset = ComplianceOffset(self.control, context.dt_s)
 
     def reset(self) -> None:
         self.offset.reset()

@@ -12,7 +12,6 @@ import numpy as np
 from exoframe.control.compliance_tick import compliance_tick
 from exoframe.control.config import ControlConfig
 from exoframe.control.desired_force import DesiredForce
-from exoframe.control.pseudo_inverse import DampedPseudoInverse
 from exoframe.control.virtual_compliance import VirtualCompliance
 from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput
 
@@ -22,36 +21,31 @@ class ComplianceOffset:
 
     After :meth:`update` / :meth:`tick`, ``joint_pair`` (2, n) holds scale * [dq_ff (rad), d(dq_ff)/dt (rad/s)]
     (``dq_ff_rad`` / ``ddq_ff_rad_s`` are views of its rows) and, when asked for, ``tau_ff_nm`` (n,) holds
-    J_p,h^T F_ref (eq. 16). The component objects (``desired_force``, ``compliance``, ``pinv``) supply the
-    coefficients; the per-tick state lives here (``x``, ``e_f``, ``clipped``, ``sigma_min``, ``damping_sq``)
+    J_p,h^T F_ref (eq. 16). The component objects (``desired_force``, ``compliance``) supply the
+    coefficients (the pseudo-inverse's sigma_eps and lambda_max come from ``cfg``); the per-tick state lives here (``x``, ``e_f``, ``clipped``, ``sigma_min``, ``damping_sq``)
     and equals what stepping the components one by one gives (a test checks it).
 
     Args:
         cfg: the control parameters.
         dt_s: tick period, s.
         n: number of master joints.
-        f_safe_n, hysteresis_n, alpha_low, alpha_high: the eq. (14) switch, used by :meth:`tick` with
-            ``blend=True`` (default: the config's).
+
+    The eq. (14) switch that :meth:`tick` applies with ``blend=True`` takes ``cfg``'s F_safe, hysteresis
+    band and alpha values.
     """
 
-    def __init__(self, cfg: ControlConfig, dt_s: float, n: int = 7, *, f_safe_n: float | None = None,
-                 hysteresis_n: float | None = None, alpha_low: float | None = None,
-                 alpha_high: float | None = None) -> None:
+    def __init__(self, cfg: ControlConfig, dt_s: float, n: int = 7) -> None:
         self.cfg = cfg
         self.n = n
         self.desired_force = DesiredForce(cfg.array("k_f_n_per_m"), cfg.array("c_f_n_s_per_m"))
         self.compliance = VirtualCompliance(cfg.array("m_a_kg"), cfg.array("c_a_n_s_per_m"),
                                             cfg.array("k_a_n_per_m"), dt_s, cfg.delta_p_max_m,
                                             cfg.discretisation)
-        self.pinv = DampedPseudoInverse(n, cfg.pinv_sigma_eps, cfg.pinv_lambda_max)
         self.latch_origin = cfg.desired_force_origin == "engage"
         self._kc = np.hstack([self.desired_force.k_f, self.desired_force.c_f])
         self._g = np.hstack([self.compliance.ad, self.compliance.bd])
-        self._par = np.array([cfg.delta_p_max_m, cfg.pinv_sigma_eps, cfg.pinv_lambda_max,
-                              cfg.f_safe_n if f_safe_n is None else f_safe_n,
-                              cfg.hysteresis_n if hysteresis_n is None else hysteresis_n,
-                              cfg.alpha_low if alpha_low is None else alpha_low,
-                              cfg.alpha_high if alpha_high is None else alpha_high], dtype=float)
+        self._par = np.array([cfg.delta_p_max_m, cfg.pinv_sigma_eps, cfg.pinv_lambda_max, cfg.f_safe_n,
+                              cfg.hysteresis_n, cfg.alpha_low, cfg.alpha_high], dtype=float)
         self._st = np.zeros(15)
         self._prod = np.zeros((3, n))
         self.tau_ff_nm = self._prod[0]
@@ -63,7 +57,6 @@ class ComplianceOffset:
         self._dp_0 = np.zeros(3)
         self._latched = False
         self._scratch = np.zeros((5, n))  # q_d0 = 0 and the discarded q_d / dq_d / tau of update()
-        self._f_ref = np.zeros(3)
         self._tick = compliance_tick
 
     # state of the last tick ------------------------------------------------------------------------
@@ -117,18 +110,13 @@ class ComplianceOffset:
             return self.p_0, self._dp_0
         return inp.p_0_m, inp.dp_0_m_s
 
-    def update(self, inp: FeedbackInput, scale: float = 1.0, f_ref=None, tau: bool = False) -> None:
+    def update(self, inp: FeedbackInput, scale: float = 1.0, tau: bool = False) -> None:
         """One tick of eq. (10)-(13) from ``inp``; the joint offsets are multiplied by ``scale``.
 
-        ``f_ref``: F_ref (3,), N, if not ``inp.f_ref_n``. ``tau``: also fill ``tau_ff_nm`` (else zero)."""
-        if f_ref is None:
-            f = inp.f_ref_n
-        else:
-            f = self._f_ref
-            f[:] = f_ref
+        ``tau``: also fill ``tau_ff_nm`` (else zero)."""
         p_0, dp_0 = self._origin(inp)
         z = self._scratch
-        self._tick(f, inp.p_act_m, inp.dp_act_m_s, p_0, dp_0, inp.jac_p, self._kc, self._g, self._par, self._st,
+        self._tick(inp.f_ref_n, inp.p_act_m, inp.dp_act_m_s, p_0, dp_0, inp.jac_p, self._kc, self._g, self._par, self._st,
                    float(scale), False, bool(tau), z[0], z[0], z[1], z[2], z[3], self._prod)
 
     def tick(self, inp: FeedbackInput, out: FeedbackOutput, blend: bool, tau: bool) -> None:

@@ -31,8 +31,8 @@ def impedance_torque_into(gravity_nm, kp, kd, q_d, q_h, dq_d, dq_h, tau_ff_nm, o
 
 def impedance_torque(gravity_nm: np.ndarray, kp: np.ndarray, kd: np.ndarray, q_d: np.ndarray,
                      q_h: np.ndarray, dq_d: np.ndarray, dq_h: np.ndarray, tau_ff_nm: np.ndarray,
-                     out: np.ndarray, tmp: np.ndarray | None = None) -> np.ndarray:
+                     out: np.ndarray) -> np.ndarray:
     """Eq. (16) into ``out`` (7,), N m, with diagonal gains ``kp`` (N m/rad) and ``kd`` (N m s/rad); returns
-    ``out``. (``tmp``: unused, kept for callers that pass a scratch array.)"""
+    ``out``."""
     impedance_torque_into(gravity_nm, kp, kd, q_d, q_h, dq_d, dq_h, tau_ff_nm, out)
     return out

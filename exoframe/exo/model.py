@@ -48,7 +48,9 @@ def load_full_model() -> pin.Model:
 
 
 class _Extension:
-    """One locked prismatic extension in the 7-DOF model, updated in place (no allocation)."""
+    """One locked prismatic extension in the 7-DOF model: views of the reduced model's child placement,
+    body lever and an inertia buffer, and the constants with which
+    :func:`~exoframe.exo.extension_update.place_extensions` applies a length in place."""
 
     def __init__(self, full: pin.Model, red: pin.Model, joint: str, parent: str, child: str) -> None:
         jf = full.getJointId(joint)
@@ -65,49 +67,25 @@ class _Extension:
         # rotational inertia about the COM = Ic_parent + Ic_slider + mu * S(delta(L))  (parallel axis)
         ip, isl = full.inertias[full.getJointId(parent)], full.inertias[jf]
         mp, ms = ip.mass, isl.mass
-        self._m = mp + ms
-        self._mu = mp * ms / self._m
-        self._cp = np.array(ip.lever)
-        self._cs0 = np.array(isl.lever) + x_ext.translation
-        self._ic_sum = np.array(ip.inertia) + np.array(isl.inertia)
+        m = mp + ms
+        mu = mp * ms / m
+        cp = np.array(ip.lever)
+        cs0 = np.array(isl.lever) + x_ext.translation
+        ic = np.array(ip.inertia) + np.array(isl.inertia)
         self._inertia = red.inertias[jp]
         self._lever = self._inertia.lever  # a view into the model
         self._buf = np.array(self._inertia.inertia)
-
-        self._ms = ms
-        self._buf[0, 1] = self._buf[1, 0] = self._ic_sum[0, 1] - self._mu * (self._cs0[0] - self._cp[0]) * (
-            self._cs0[1] - self._cp[1])
-        self._lever[0] = (mp * self._cp[0] + ms * self._cs0[0]) / self._m
-        self._lever[1] = (mp * self._cp[1] + ms * self._cs0[1]) / self._m
-
-        # plain floats for the hot path (numpy scalars are slow in arithmetic)
-        self._k_cp_z, self._k_cs0_z = float(self._cp[2]), float(self._cs0[2])
-        self._k_dx = float(self._cs0[0] - self._cp[0])
-        self._k_dy = float(self._cs0[1] - self._cp[1])
-        self._k_mp_m, self._k_ms_m = float((self._m - ms) / self._m), float(ms / self._m)
-        ic = self._ic_sum
-        self._k_xx = float(ic[0, 0] + self._mu * self._k_dy ** 2)
-        self._k_yy = float(ic[1, 1] + self._mu * self._k_dx ** 2)
-        self._k_xz, self._k_yz = float(ic[0, 2]), float(ic[1, 2])
-        self._k_mu = float(self._mu)
-        self._buf[2, 2] = ic[2, 2] + self._mu * (self._k_dx ** 2 + self._k_dy ** 2)
-        #: the constants row of :func:`exoframe.exo.extension_update.place_extensions`
-        self.k_row = (self._child_z0, self._k_cs0_z, self._k_mp_m, self._k_cp_z, self._k_ms_m, self._k_mu,
-                      self._k_xx, self._k_yy, self._k_xz, self._k_dx, self._k_yz, self._k_dy)
-
-    def set_length_m(self, length_m: float) -> None:
-        """Move the child joint and the slider's mass to extension ``length_m`` (m)."""
-        self._child_t[2] = self._child_z0 + length_m
-        cs_z = self._k_cs0_z + length_m
-        self._lever[2] = self._k_mp_m * self._k_cp_z + self._k_ms_m * cs_z
-        dz = cs_z - self._k_cp_z
-        mu_dz = self._k_mu * dz
-        b = self._buf
-        b[0, 0] = self._k_xx + mu_dz * dz
-        b[1, 1] = self._k_yy + mu_dz * dz
-        b[0, 2] = b[2, 0] = self._k_xz - mu_dz * self._k_dx
-        b[1, 2] = b[2, 1] = self._k_yz - mu_dz * self._k_dy
-        self._inertia.inertia = b
+        # the parts that do not depend on L, set once
+        dx, dy = float(cs0[0] - cp[0]), float(cs0[1] - cp[1])
+        self._buf[0, 1] = self._buf[1, 0] = ic[0, 1] - mu * dx * dy
+        self._buf[2, 2] = ic[2, 2] + mu * (dx ** 2 + dy ** 2)
+        self._lever[0] = (mp * cp[0] + ms * cs0[0]) / m
+        self._lever[1] = (mp * cp[1] + ms * cs0[1]) / m
+        #: the constants row of :func:`exoframe.exo.extension_update.place_extensions`, which moves the
+        #: child joint to z0 + L and the merged body's COM and inertia with the slider (the L-dependent part)
+        self.k_row = (self._child_z0, float(cs0[2]), float((m - ms) / m), float(cp[2]), float(ms / m), float(mu),
+                      float(ic[0, 0] + mu * dy ** 2), float(ic[1, 1] + mu * dx ** 2), float(ic[0, 2]), dx,
+                      float(ic[1, 2]), dy)
 
 
 def _as_vec(x, n: int, what: str) -> np.ndarray:
@@ -192,7 +170,6 @@ class ExoModel:
         self._passive_bytes = self.passive.tobytes()
         self.upper_arm_mm = float(upper_arm_mm)
         self.forearm_mm = float(forearm_mm)
-        self._zero7 = np.zeros(7)
         # IK work arrays
         self._ik_q = np.zeros(7)
         self._ik_e = np.zeros(3)

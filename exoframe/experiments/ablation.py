@@ -77,7 +77,7 @@ def simulate(label: str, p: AblationParams, control_overrides: dict | None = Non
     kp = np.full(7, p.kp_n_per_m)
     kd = np.full(7, p.kd_n_s_per_m)
     gravity = np.zeros(7)  # exactly compensated along the normal
-    tau, tmp = np.zeros(7), np.zeros(7)
+    tau = np.zeros(7)
     n_ticks = int(round(p.duration_s / p.dt_s))
     h = p.dt_s / p.substeps
     w = 2.0 * math.pi * p.frequency_hz
@@ -95,7 +95,7 @@ def simulate(label: str, p: AblationParams, control_overrides: dict | None = Non
         inp.f_ref_n[AXIS] = p.lambda_f * (-f_wall_prev)  # eq. (7), F_ext,r pushes the slave back
         strategy.compute(inp, out)
         impedance_torque(gravity, kp, kd, out.q_d_rad, inp.q_h_rad, out.dq_d_rad_s, inp.dq_h_rad_s,
-                         out.tau_ff_nm, tau, tmp)
+                         out.tau_ff_nm, tau)
         tau_h = float(tau[AXIS])
         # slave command: the scaled master, sampled this tick
         x_cmd, v_cmd = p.scale * x_h, p.scale * v_h

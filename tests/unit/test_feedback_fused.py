@@ -39,7 +39,7 @@ def test_fused_update_matches_components(overrides):
             getattr(inp, name)[:] = rng.normal(size=3) * s
         inp.f_ref_n[:] = rng.normal(size=3) * (10.0 if (k // 50) % 2 else 0.5)
         scale = (0.15, 0.75, 1.0)[k % 3]
-        off.update(inp, scale, None, tau=k % 2 == 0)
+        off.update(inp, scale, tau=k % 2 == 0)
         # the same tick through the components
         if cfg.desired_force_origin == "engage":
             p_0 = inp.p_act_m.tolist() if p_0 is None else p_0
@@ -91,7 +91,7 @@ def test_blend_tick_matches_eq14_15_from_the_components(hysteresis):
         inp.f_ref_n[:] = [0.0, 0.0, 2.0 + 0.5 * np.sin(k * 0.05) + rng.normal(0, 0.2)]  # around F_safe
         off.tick(inp, out, True, True)
         a = alpha.update(inp.f_ref_n)
-        ref.update(inp, 1.0 - a, None, True)
+        ref.update(inp, 1.0 - a, True)
         blend_reference(a, inp.q_d0_rad, ref.dq_ff_rad / (1.0 - a), q_d)
         np.add(inp.dq_d0_rad_s, ref.ddq_ff_rad_s, out=dq_d)
         assert out.alpha == a and off.switches == alpha.switches

@@ -106,12 +106,12 @@ def test_sampled_control_loop_converges(exo):
     rng = np.random.default_rng(9)
     q, dq = random_state(exo, rng)
     q_d, zero = exo.home_q_rad.copy(), np.zeros(7)
-    tau, tmp = np.zeros(7), np.zeros(7)
+    tau = np.zeros(7)
     e0 = np.linalg.norm(q_d - q)
     h = 5e-4
     for _ in range(5000):  # 5 s
         exo.update(q)
-        impedance_torque(exo.gravity_nm, KP, KD, q_d, q, zero, dq, zero, tau, tmp)
+        impedance_torque(exo.gravity_nm, KP, KD, q_d, q, zero, dq, zero, tau)
         for _ in range(2):  # semi-implicit Euler substeps, torque held over the tick
             dq = dq + h * exo.forward_dynamics(q, dq, tau)
             q = q + h * dq
