@@ -50,13 +50,22 @@ class PoseTargetConfig(BaseRotationConfig):
                               "(False: keep the slave's orientation at the latched reference)")
 
 
-class ScaledPoseConfig(PoseTargetConfig):
-    """Scaled-pose mapping settings: the eq. (5) target and the Newton-Raphson IK."""
+class NewtonIKConfig(PluginConfig):
+    """The damped Newton-Raphson IK's settings, shared by the mappings that solve with it."""
 
     damping: float = Field(default=1e-3, ge=0.0, description="damped least-squares lambda (m, rad)")
     max_iter: int = Field(default=10, ge=1, le=200, description="Newton iterations per tick at most")
     tol_m: float = Field(default=1e-5, gt=0.0, description="position tolerance for 'reached', m")
     tol_rad: float = Field(default=1e-4, gt=0.0, description="orientation tolerance for 'reached', rad")
+
+    def newton_ik(self, arm: ArmModel) -> DampedNewtonIK:
+        """The position-and-orientation IK for ``arm`` with these settings."""
+        return DampedNewtonIK(arm, orientation=True, damping=self.damping, tol_m=self.tol_m,
+                              tol_rad=self.tol_rad, max_iter=self.max_iter)
+
+
+class ScaledPoseConfig(NewtonIKConfig, PoseTargetConfig):
+    """Scaled-pose mapping settings: the eq. (5) target and the Newton-Raphson IK."""
 
 
 class ScaledPoseMapping(Mapping):
@@ -89,8 +98,7 @@ class ScaledPoseMapping(Mapping):
 
     def _make_solver(self, config):
         """The IK solver (a subclass may return a different one; it then overrides :meth:`map`)."""
-        return DampedNewtonIK(self.arm, orientation=True, damping=config.damping, tol_m=config.tol_m,
-                              tol_rad=config.tol_rad, max_iter=config.max_iter)
+        return config.newton_ik(self.arm)
 
     # ------------------------------------------------------------------------------------------------
     def reset(self, sample, slave_state) -> None:

@@ -25,15 +25,14 @@ import numpy as np
 from pydantic import Field
 
 from exoframe.builtin.pose_target import PoseTarget, advance_joint_target
-from exoframe.builtin.scaled_pose import BaseRotationConfig
+from exoframe.builtin.scaled_pose import BaseRotationConfig, NewtonIKConfig
 from exoframe.spatial import rpy_to_matrix
 from exoframe.ik.arm_model import ArmModel
-from exoframe.ik.newton import DampedNewtonIK
 from exoframe.ik.rotations import quat_xyzw_to_matrix
 from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult, master_to_slave_rpy
 
 
-class WorkspaceConfig(BaseRotationConfig):
+class WorkspaceConfig(NewtonIKConfig, BaseRotationConfig):
     """Workspace mapping settings."""
 
     offset_m: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3,
@@ -44,10 +43,6 @@ class WorkspaceConfig(BaseRotationConfig):
                                              description="R_off for 'absolute' orientation, roll-pitch-yaw, rad")
     index_on_engage: bool = Field(default=True, description="clutch indexing: re-latch the offset at every "
                                   "engage so the slave never jumps (false: absolute workspace map)")
-    damping: float = Field(default=1e-3, ge=0.0, description="damped least-squares lambda")
-    max_iter: int = Field(default=10, ge=1, le=200, description="Newton iterations per tick at most")
-    tol_m: float = Field(default=1e-5, gt=0.0, description="position tolerance for 'reached', m")
-    tol_rad: float = Field(default=1e-4, gt=0.0, description="orientation tolerance for 'reached', rad")
 
 
 class WorkspaceMapping(Mapping):
@@ -58,8 +53,7 @@ class WorkspaceMapping(Mapping):
     def __init__(self, config: WorkspaceConfig, context: MappingContext) -> None:
         super().__init__(config, context)
         self.arm = ArmModel.from_slave(context.slave)
-        self.ik = DampedNewtonIK(self.arm, damping=config.damping, tol_m=config.tol_m, tol_rad=config.tol_rad,
-                                 max_iter=config.max_iter)
+        self.ik = config.newton_ik(self.arm)
         self.scale = float(config.scale if config.scale is not None else context.scale)
         self.R_ms = rpy_to_matrix(master_to_slave_rpy(config, context))
         self.t_ms = np.array(config.offset_m, dtype=float)
