@@ -11,6 +11,19 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.fixture(scope="module")
+def panda():
+    """A started headless pybullet Panda at a 2 ms tick, one per test module (skipped without the plugin)."""
+    pytest.importorskip("exoframe_pybullet")
+    from exoframe.kinds.slave import SlaveContext
+    from exoframe_pybullet.slave import PybulletSlave
+
+    s = PybulletSlave(PybulletSlave.Config(), SlaveContext(dt_s=0.002))
+    s.start()
+    yield s
+    s.close()
+
+
 @pytest.fixture
 def demo_profile_path() -> Path:
     return ROOT / "profiles" / "demo.toml"

@@ -8,22 +8,13 @@ import pytest
 
 from exoframe import registry
 from exoframe.kinds.mapping import MappingContext
-from exoframe.kinds.slave import SlaveContext, SlaveState
+from exoframe.kinds.slave import SlaveState
 from exoframe.messages import MasterSample
 from exoframe.testing import check_mapping
 
 pytest.importorskip("exoframe_pybullet")
-from exoframe_pybullet.slave import PybulletSlave  # noqa: E402
 
 MAPPINGS = sorted(p.name for p in registry.list_plugins("mappings"))
-
-
-@pytest.fixture(scope="module")
-def panda():
-    s = PybulletSlave(PybulletSlave.Config(), SlaveContext(dt_s=0.002))
-    s.start()
-    yield s
-    s.close()
 
 
 @pytest.mark.parametrize("name", MAPPINGS)

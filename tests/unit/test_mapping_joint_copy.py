@@ -8,19 +8,10 @@ import pytest
 pytest.importorskip("exoframe_pybullet")
 from exoframe.builtin.joint_copy import JointCopyMapping
 from exoframe.kinds.mapping import MappingContext, MappingResult
-from exoframe.kinds.slave import SlaveContext, SlaveState
+from exoframe.kinds.slave import SlaveState
 from exoframe.messages import MasterSample
-from exoframe_pybullet.slave import PybulletSlave
 
 DT = 0.002
-
-
-@pytest.fixture(scope="module")
-def panda():
-    s = PybulletSlave(PybulletSlave.Config(), SlaveContext(dt_s=DT))
-    s.start()
-    yield s
-    s.close()
 
 
 def make(slave, **cfg):

@@ -20,14 +20,6 @@ from exoframe_pybullet.slave import PybulletSlave
 DT = 0.002
 
 
-@pytest.fixture(scope="module")
-def panda():
-    s = PybulletSlave(PybulletSlave.Config(), SlaveContext(dt_s=DT))
-    s.start()
-    yield s
-    s.close()
-
-
 def pybullet_fk(slave, q):
     """End-effector position and rotation from pybullet (a second kinematics implementation)."""
     p = slave._p

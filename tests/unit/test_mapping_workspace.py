@@ -12,20 +12,11 @@ from scipy.spatial.transform import Rotation
 
 from exoframe.builtin.workspace import WorkspaceMapping
 from exoframe.kinds.mapping import MappingContext, MappingResult
-from exoframe.kinds.slave import SlaveContext, SlaveState
+from exoframe.kinds.slave import SlaveState
 from exoframe.messages import MasterSample
 from exoframe.testing import check_mapping
-from exoframe_pybullet.slave import PybulletSlave
 
 DT = 0.002
-
-
-@pytest.fixture(scope="module")
-def panda():
-    s = PybulletSlave(PybulletSlave.Config(), SlaveContext(dt_s=DT))
-    s.start()
-    yield s
-    s.close()
 
 
 def state_of(slave):
