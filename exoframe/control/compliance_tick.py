@@ -25,9 +25,7 @@ import math
 import numba as nb
 
 from exoframe.compiled import F1, F2
-from exoframe.control.pseudo_inverse import _smallest_eig
-
-_smallest_eig_c = nb.njit(nb.float64(*([nb.float64] * 6)), cache=True, nogil=True)(_smallest_eig)
+from exoframe.control.pseudo_inverse import damped_inverse_sym3
 
 _SIG = nb.void(F1, F1, F1, F1, F1, F2, F2, F2, F1, F1, nb.float64, nb.boolean, nb.boolean,
                F1, F1, F1, F1, F1, F2)
@@ -96,37 +94,9 @@ def compliance_tick(f_ref, p_act, dp_act, p_0, dp_0, jac, kc, g, par, st, scale,
         m11 += j1 * j1
         m12 += j1 * j2
         m22 += j2 * j2
-    c00 = m11 * m22 - m12 * m12
-    c01 = m02 * m12 - m01 * m22
-    c02 = m01 * m12 - m02 * m11
-    det = m00 * c00 + m01 * c01 + m02 * c02
-    tr = m00 + m11 + m22
-    bound = 4.0 * det / (tr * tr) if tr > 0.0 else 0.0  # <= lambda_min: skips the eigenvalue when safe
-    eps = par[1]
-    a, ee, ii = m00, m11, m22
-    if bound >= eps * eps:
-        st[11] = math.sqrt(bound)
-        d = 0.0
-    else:
-        lam_min = _smallest_eig_c(m00, m01, m02, m11, m12, m22)
-        sigma = math.sqrt(lam_min) if lam_min > 0.0 else 0.0
-        st[11] = sigma
-        ratio = sigma / eps
-        lm2 = par[2] * par[2]
-        d = 0.0 if ratio >= 1.0 else lm2 * (1.0 - ratio * ratio)
-        for _attempt in range(2):
-            a, ee, ii = m00 + d, m11 + d, m22 + d
-            c00 = ee * ii - m12 * m12
-            c01 = m02 * m12 - m01 * ii
-            c02 = m01 * m12 - m02 * ee
-            det = a * c00 + m01 * c01 + m02 * c02
-            if det > 1e-300:
-                break
-            d = lm2  # a (near) zero Jacobian the rule left undamped: damp fully
+    sigma, d, i00, i01, i02, i11, i12, i22 = damped_inverse_sym3(m00, m01, m02, m11, m12, m22, par[1], par[2])
+    st[11] = sigma
     st[12] = d
-    s = 1.0 / det
-    i00, i01, i02 = c00 * s, c01 * s, c02 * s
-    i11, i12, i22 = (a * ii - m02 * m02) * s, (m01 * m02 - a * m12) * s, (a * ee - m01 * m01) * s
     # rows [F_ref, scale y_p, scale y_v], then one product with J
     a0, a1, a2 = p0 * scale, p1 * scale, p2 * scale
     b0, b1, b2 = v0 * scale, v1 * scale, v2 * scale

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba.extending import register_jitable
 
 
 def smallest_eigenvalue_sym3(a: np.ndarray) -> float:
@@ -22,6 +23,7 @@ def smallest_eigenvalue_sym3(a: np.ndarray) -> float:
     return _smallest_eig(a00, a01, a02, a11, a12, a22)
 
 
+@register_jitable  # plain Python here; callable from compiled code too
 def _smallest_eig(a00: float, a01: float, a02: float, a11: float, a12: float, a22: float) -> float:
     p1 = a01 * a01 + a02 * a02 + a12 * a12
     q = (a00 + a11 + a22) / 3.0
@@ -35,6 +37,46 @@ def _smallest_eig(a00: float, a01: float, a02: float, a11: float, a12: float, a2
     r = det_b / (2.0 * p * p * p)
     r = -1.0 if r < -1.0 else (1.0 if r > 1.0 else r)
     return q + 2.0 * p * math.cos(math.acos(r) / 3.0 + 2.0 * math.pi / 3.0)
+
+
+@register_jitable
+def damped_inverse_sym3(m00: float, m01: float, m02: float, m11: float, m12: float, m22: float,
+                        sigma_eps: float, lambda_max: float) -> tuple:
+    """The damping rule and (J J^T + lambda^2 I)^-1 from the upper triangle of J J^T (3x3, symmetric).
+
+    Returns (sigma_min, lambda^2, i00, i01, i02, i11, i12, i22), the last six the upper triangle of the
+    inverse. ``sigma_min`` is exact whenever damping is active; when the cheap bound
+    lambda_min >= det / (lambda_mid lambda_max) >= 4 det / trace^2 already proves sigma_min >= eps (no
+    damping) it is that lower bound. Plain floats in and out: :class:`DampedPseudoInverse` calls it, and the
+    compiled C2/C3 tick (:mod:`exoframe.control.compliance_tick`) calls it compiled.
+    """
+    c00 = m11 * m22 - m12 * m12
+    c01 = m02 * m12 - m01 * m22
+    c02 = m01 * m12 - m02 * m11
+    det = m00 * c00 + m01 * c01 + m02 * c02
+    tr = m00 + m11 + m22
+    bound = 4.0 * det / (tr * tr) if tr > 0.0 else 0.0
+    if bound >= sigma_eps * sigma_eps:
+        s = 1.0 / det
+        return (math.sqrt(bound), 0.0, c00 * s, c01 * s, c02 * s, (m00 * m22 - m02 * m02) * s,
+                (m01 * m02 - m00 * m12) * s, (m00 * m11 - m01 * m01) * s)
+    lam_min = _smallest_eig(m00, m01, m02, m11, m12, m22)
+    sigma = math.sqrt(lam_min) if lam_min > 0.0 else 0.0
+    ratio = sigma / sigma_eps
+    lm2 = lambda_max * lambda_max
+    d = 0.0 if ratio >= 1.0 else lm2 * (1.0 - ratio * ratio)
+    for _attempt in range(2):
+        a, e, i = m00 + d, m11 + d, m22 + d
+        c00 = e * i - m12 * m12  # symmetric adjugate
+        c01 = m02 * m12 - m01 * i
+        c02 = m01 * m12 - m02 * e
+        det = a * c00 + m01 * c01 + m02 * c02
+        if det > 1e-300:
+            break
+        d = lm2  # only for a (near) zero Jacobian the rule left undamped: damp fully
+    s = 1.0 / det
+    return (sigma, d, c00 * s, c01 * s, c02 * s, (a * i - m02 * m02) * s, (m01 * m02 - a * m12) * s,
+            (a * e - m01 * m01) * s)
 
 
 class DampedPseudoInverse:
@@ -81,43 +123,9 @@ class DampedPseudoInverse:
         self._jac = jac_p  # kept by reference for apply(): the caller's array for this tick
         np.dot(jac_p, jac_p.T, out=self.jjt)
         (m00, m01, m02), (_, m11, m12), (_, _, m22) = self.jjt.tolist()
-        # lambda_min >= det / (lambda_mid lambda_max) >= 4 det / trace^2: skips the eigenvalue when safe
-        c00 = m11 * m22 - m12 * m12
-        c01 = m02 * m12 - m01 * m22
-        c02 = m01 * m12 - m02 * m11
-        det = m00 * c00 + m01 * c01 + m02 * c02
-        tr = m00 + m11 + m22
-        bound = 4.0 * det / (tr * tr) if tr > 0.0 else 0.0
-        if bound >= self.sigma_eps * self.sigma_eps:
-            self.sigma_min = math.sqrt(bound)
-            self.damping_sq = 0.0
-            s = 1.0 / det
-            self._inv = (c00 * s, c01 * s, c02 * s, (m00 * m22 - m02 * m02) * s, (m01 * m02 - m00 * m12) * s,
-                         (m00 * m11 - m01 * m01) * s)
-            return
-        self._factor_damped(m00, m01, m02, m11, m12, m22)
-
-    def _factor_damped(self, m00: float, m01: float, m02: float, m11: float, m12: float, m22: float) -> None:
-        """The (possibly) damped branch of :meth:`update` from the upper triangle of J J^T: exact sigma_min,
-        the damping rule, and (J J^T + lambda^2 I)^-1 into ``_inv``."""
-        lam_min = _smallest_eig(m00, m01, m02, m11, m12, m22)
-        self.sigma_min = sigma = math.sqrt(lam_min) if lam_min > 0.0 else 0.0
-        ratio = sigma / self.sigma_eps
-        lm2 = self.lambda_max * self.lambda_max
-        d = 0.0 if ratio >= 1.0 else lm2 * (1.0 - ratio * ratio)
-        for _attempt in range(2):
-            a, e, i = m00 + d, m11 + d, m22 + d
-            c00 = e * i - m12 * m12  # symmetric adjugate
-            c01 = m02 * m12 - m01 * i
-            c02 = m01 * m12 - m02 * e
-            det = a * c00 + m01 * c01 + m02 * c02
-            if det > 1e-300:
-                break
-            d = lm2  # only for a (near) zero Jacobian the rule left undamped: damp fully
-        self.damping_sq = d
-        s = 1.0 / det
-        self._inv = (c00 * s, c01 * s, c02 * s, (a * i - m02 * m02) * s, (m01 * m02 - a * m12) * s,
-                     (a * e - m01 * m01) * s)
+        self.sigma_min, self.damping_sq, *inv = damped_inverse_sym3(m00, m01, m02, m11, m12, m22,
+                                                                    self.sigma_eps, self.lambda_max)
+        self._inv = tuple(inv)
 
     def _solve(self, v0: float, v1: float, v2: float, k: float) -> tuple[float, float, float]:
         i00, i01, i02, i11, i12, i22 = self._inv
