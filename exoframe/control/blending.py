@@ -14,6 +14,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba.extending import register_jitable
+
+
+@register_jitable  # plain Python here; callable from compiled code too
+def high_force(f_norm_n: float, was_high: bool, f_safe_n: float, hysteresis_n: float) -> bool:
+    """The eq. (14) switch's next state for |F_ref| = ``f_norm_n`` (N): high at or above F_safe; once high,
+    low again only below F_safe - hysteresis."""
+    return (not f_norm_n < f_safe_n - hysteresis_n) if was_high else f_norm_n >= f_safe_n
 
 
 class ForceTriggeredAlpha:
@@ -44,10 +52,7 @@ class ForceTriggeredAlpha:
         """The weight alpha for this tick's force reference ``f_ref_n`` (3,), N (array or 3 floats)."""
         f0, f1, f2 = f_ref_n.tolist() if isinstance(f_ref_n, np.ndarray) else f_ref_n
         f = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
-        if self.high_force:
-            high = not f < self.f_safe_n - self.hysteresis_n
-        else:
-            high = f >= self.f_safe_n
+        high = high_force(f, self.high_force, self.f_safe_n, self.hysteresis_n)
         if high != self.high_force:
             self.switches += 1
             self.high_force = high

@@ -25,7 +25,9 @@ import math
 import numba as nb
 
 from exoframe.compiled import F1, F2
+from exoframe.control.blending import high_force
 from exoframe.control.pseudo_inverse import damped_inverse_sym3
+from exoframe.control.virtual_compliance import bound_offset
 
 _SIG = nb.void(F1, F1, F1, F1, F1, F2, F2, F2, F1, F1, nb.float64, nb.boolean, nb.boolean,
                F1, F1, F1, F1, F1, F2)
@@ -59,25 +61,14 @@ def compliance_tick(f_ref, p_act, dp_act, p_0, dp_0, jac, kc, g, par, st, scale,
     v0 = _row(g, 3, x0, x1, x2, x3, x4, x5, e0, e1, e2)
     v1 = _row(g, 4, x0, x1, x2, x3, x4, x5, e0, e1, e2)
     v2 = _row(g, 5, x0, x1, x2, x3, x4, x5, e0, e1, e2)
-    norm = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
-    lim = par[0]
-    clipped = norm > lim
-    if clipped:  # the bound, and anti-windup: drop the outward velocity
-        k = lim / norm
-        p0, p1, p2 = p0 * k, p1 * k, p2 * k
-        outward = (v0 * p0 + v1 * p1 + v2 * p2) / lim
-        if outward > 0.0:
-            c = outward / lim
-            v0 -= p0 * c
-            v1 -= p1 * c
-            v2 -= p2 * c
+    p0, p1, p2, v0, v1, v2, clipped = bound_offset(p0, p1, p2, v0, v1, v2, par[0])
     st[0], st[1], st[2], st[3], st[4], st[5] = p0, p1, p2, v0, v1, v2
     st[13] = 1.0 if clipped else 0.0
     # eq. (14)-(15)
     if blend:
         fn = math.sqrt(f_ref[0] * f_ref[0] + f_ref[1] * f_ref[1] + f_ref[2] * f_ref[2])
         was = st[6] != 0.0
-        high = (not fn < par[3] - par[4]) if was else fn >= par[3]
+        high = high_force(fn, was, par[3], par[4])
         if high != was:
             st[7] += 1.0
             st[6] = 1.0 if high else 0.0

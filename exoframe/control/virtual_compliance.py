@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba.extending import register_jitable
 
 from exoframe.control.matrix_exp import expm
 
@@ -60,6 +61,24 @@ def discretise(a: np.ndarray, b: np.ndarray, dt_s: float, method: str = "zoh") -
         ad = np.linalg.inv(np.eye(n) - dt_s * a)
         return ad, ad @ (b * dt_s)
     raise ValueError(f"unknown discretisation {method!r}; allowed: {', '.join(METHODS)}")
+
+
+@register_jitable  # plain Python here; callable from compiled code too
+def bound_offset(p0: float, p1: float, p2: float, v0: float, v1: float, v2: float, lim: float) -> tuple:
+    """Keep dp_ff inside the ball |dp_ff| <= ``lim`` (m); when clipped, drop the outward velocity too
+    (anti-windup). Returns (p0, p1, p2, v0, v1, v2, clipped)."""
+    norm = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+    clipped = norm > lim
+    if clipped:
+        k = lim / norm
+        p0, p1, p2 = p0 * k, p1 * k, p2 * k
+        outward = (v0 * p0 + v1 * p1 + v2 * p2) / lim  # along the unit normal p / lim
+        if outward > 0.0:
+            c = outward / lim
+            v0 -= p0 * c
+            v1 -= p1 * c
+            v2 -= p2 * c
+    return p0, p1, p2, v0, v1, v2, clipped
 
 
 def _is_diagonal(m: np.ndarray) -> bool:
@@ -141,17 +160,5 @@ class VirtualCompliance:
             s[8] = e2
             np.dot(self._g, s, out=self._x_next)
             x[:] = self._x_next.tolist()
-        p0, p1, p2 = x[0], x[1], x[2]
-        norm = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
-        lim = self.delta_p_max_m
-        self.clipped = norm > lim
-        if self.clipped:
-            k = lim / norm
-            p0, p1, p2 = p0 * k, p1 * k, p2 * k
-            x[0], x[1], x[2] = p0, p1, p2
-            outward = (x[3] * p0 + x[4] * p1 + x[5] * p2) / lim  # along the unit normal p / lim
-            if outward > 0.0:
-                c = outward / lim
-                x[3] -= p0 * c
-                x[4] -= p1 * c
-                x[5] -= p2 * c
+        p0, p1, p2, v0, v1, v2, self.clipped = bound_offset(*x, self.delta_p_max_m)
+        x[:] = (p0, p1, p2, v0, v1, v2)
