@@ -32,7 +32,6 @@ import numpy as np
 
 from exoframe.control.bench import make_strategy
 from exoframe.control.config import ControlConfig
-from exoframe.control.impedance import impedance_torque
 from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput
 
 #: configuration label -> feedback plugin name (the paper's cumulative ablation)
@@ -67,6 +66,8 @@ class AblationParams:
 
 def simulate(label: str, p: AblationParams, control_overrides: dict | None = None) -> dict:
     """Run one configuration; returns its time series (arrays) and metrics."""
+    from exoframe.control.impedance import impedance_torque  # compiled: loaded when a run starts, not by the CLI
+
     control = dict(p.control)
     control.update(control_overrides or {})
     strategy = make_strategy(CONFIGS[label], dt_s=p.dt_s, config={"control": control}
