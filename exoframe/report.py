@@ -6,19 +6,12 @@ from pathlib import Path
 
 import numpy as np
 
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")  # headless: never needs a display
-    import matplotlib.pyplot as plt
-
-    return plt
+from exoframe.plotting import pyplot, save_figure
 
 
 def plot_tracking(rec, path: str | Path, title: str = "") -> Path:
     """Three panels: path in the plane of largest motion, per-axis position, tracking error (mm) vs time."""
-    plt = _plt()
+    plt = pyplot()
     rows = rec.rows()
     idx = rec.index
     t = rows[:, idx["t_s"]]
@@ -58,16 +51,12 @@ def plot_tracking(rec, path: str | Path, title: str = "") -> Path:
     ax.set_title("tracking error")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)
 
 
 def plot_master(rec, path: str | Path, tau_max_nm=None, title: str = "") -> Path:
     """Master joint angles (deg) and the torque written to each joint (N m) with the envelope bound."""
-    plt = _plt()
+    plt = pyplot()
     rows = rec.rows()
     idx = rec.index
     t = rows[:, idx["t_s"]]
@@ -94,11 +83,7 @@ def plot_master(rec, path: str | Path, tau_max_nm=None, title: str = "") -> Path
         axes[1].set_ylim(-1.3 * max(peak, 1e-3), 1.3 * max(peak, 1e-3))
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)
 
 
 def write_report_md(summary: dict, path: str | Path, plots: list[str]) -> Path:

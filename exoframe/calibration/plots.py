@@ -8,20 +8,12 @@ import numpy as np
 
 from exoframe.calibration.repeatability import RepeatabilityResult
 from exoframe.calibration.rheostat import RheostatFit
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from exoframe.plotting import pyplot, save_figure
 
 
 def plot_calibration(fit: RheostatFit, voltage_v, length_mm, path, segment: str = "") -> Path:
     """Points and the fitted line (top), residuals (bottom); written to ``path`` (png/pdf/svg)."""
-    plt = _plt()
+    plt = pyplot()
     v, L = np.asarray(voltage_v, float), np.asarray(length_mm, float)
     fig, (ax, axr) = plt.subplots(2, 1, figsize=(6, 6), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
     vv = np.linspace(v.min(), v.max(), 50)
@@ -37,17 +29,12 @@ def plot_calibration(fit: RheostatFit, voltage_v, length_mm, path, segment: str 
     axr.set_xlabel("rheostat voltage V (V)")
     axr.set_ylabel("residual (µm)")
     axr.grid(alpha=0.3)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)
 
 
 def plot_repeatability(result: RepeatabilityResult, path) -> Path:
     """dL_i per wearing and segment with the +-bound band."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4))
     for s in result.segments:
         n = np.arange(1, len(s.deviations_mm) + 1)
@@ -60,9 +47,4 @@ def plot_repeatability(result: RepeatabilityResult, path) -> Path:
     ax.set_title("Arm-length repeatability over repeated wearings")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)

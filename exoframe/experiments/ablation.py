@@ -195,11 +195,9 @@ def format_table(result: dict, series: dict) -> str:
 
 def plot(series: dict, params: AblationParams, out_dir: Path) -> list[Path]:
     """Force and position against time, the configurations overlaid; returns the written files."""
-    import matplotlib
+    from exoframe.plotting import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     out_dir.mkdir(parents=True, exist_ok=True)
     fig, (ax_f, ax_x) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
     for label, s in series.items():
@@ -215,11 +213,7 @@ def plot(series: dict, params: AblationParams, out_dir: Path) -> list[Path]:
     ax_f.legend(loc="upper right", fontsize=8)
     ax_x.legend(loc="upper right", fontsize=7, ncol=2)
     ax_f.set_title("1-DoF normal-contact ablation (C0-C3, identical plant and parameters)")
-    fig.tight_layout()
-    path = out_dir / "ablation.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return [path]
+    return [save_figure(fig, out_dir / "ablation.png", dpi=110)]
 
 
 def add_parser(experiment_subparsers) -> None:

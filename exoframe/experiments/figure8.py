@@ -236,11 +236,9 @@ def compare_with_pybullet(slave, targets: np.ndarray, quats: np.ndarray, q0, our
 
 def plot(series: dict, metrics: dict, path: Path) -> None:
     """3-D paths, per-axis tracking and error over time, in one PNG."""
-    import matplotlib
+    from exoframe.plotting import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     t, tg, sl, err = series["t"], series["target"], series["slave"], series["err"]
     fig = plt.figure(figsize=(14, 7.5))
     gs = fig.add_gridspec(3, 3, width_ratios=[1.3, 1.0, 1.0])
@@ -278,9 +276,7 @@ def plot(series: dict, metrics: dict, path: Path) -> None:
     a.set_ylabel("|slave - target| [mm]")
     a.set_title(f"RMS {metrics['tracking_rms_m'] * 1e3:.2f} mm, max {metrics['tracking_max_m'] * 1e3:.2f} mm, "
                 f"lag {metrics['lag_ms']:.1f} ms", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def installed_mappings() -> list[str]:

@@ -91,11 +91,9 @@ def _tracking_error(path, t, ee) -> float:
 
 def plot(series: dict, result: dict, out_dir) -> Path:
     """Fig. 9: G(q) per joint over time with rated / peak motor torque and the 80 % physiological limit."""
-    import matplotlib
+    from exoframe.plotting import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     t, g = series["t_s"], series["gravity_nm"]
     fig, axes = plt.subplots(4, 2, figsize=(10, 10), sharex=True)
     for k, (name, ax) in enumerate(zip(JOINT_NAMES, axes.ravel())):
@@ -125,13 +123,7 @@ def plot(series: dict, result: dict, out_dir) -> Path:
     axes[-2, 1].xaxis.set_tick_params(labelbottom=True)
     fig.suptitle(f"Gravity-compensation torque along the figure-eight — {result['profile']} "
                  f"({result['upper_arm_mm']:g} / {result['forearm_mm']:g} mm)")
-    fig.tight_layout()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "gravity.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, Path(out_dir) / "gravity.png", dpi=110)
 
 
 def add_parser(experiment_subparsers) -> None:
