@@ -25,6 +25,26 @@ def panda():
 
 
 @pytest.fixture
+def raw_zenoh_peer():
+    """``open(port)``: a bare Zenoh peer session connected to a station on 127.0.0.1:port, with no exoframe
+    code on this side (to observe or to intrude). The test closes it."""
+    import json
+
+    zenoh = pytest.importorskip("zenoh")
+
+    def open_peer(port):
+        c = zenoh.Config()
+        for k, v in {"mode": "peer", "connect/endpoints": [f"tcp/127.0.0.1:{port}"], "listen/endpoints": [],
+                     "scouting/multicast/enabled": False, "scouting/gossip/enabled": False,
+                     "transport/shared_memory/enabled": False, "transport/unicast/lowlatency": True,
+                     "transport/unicast/qos/enabled": False}.items():
+            c.insert_json5(k, json.dumps(v))
+        return zenoh.open(c)
+
+    return open_peer
+
+
+@pytest.fixture
 def demo_profile_path() -> Path:
     return ROOT / "profiles" / "demo.toml"
 

@@ -193,13 +193,11 @@ def _run_zenoh(n: int, rate_hz: float, spin: bool) -> dict:
 
 
 def _run_udp(n: int, rate_hz: float, spin: bool) -> dict:
-    from exoframe.link.zenoh_config import free_loopback_port
     from exoframe.messages import MasterSample
 
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:  # a free UDP port on loopback
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
-    del free_loopback_port
     child = _spawn("udp", port, n, spin)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:

@@ -53,17 +53,6 @@ def station(role, profile, port, out, duration_s, session):
                             env={**os.environ, "PYTHONUNBUFFERED": "1"})
 
 
-def observer(port):
-    """A bare Zenoh peer connected to the slave's listener (no exoframe code on this side)."""
-    c = zenoh.Config()
-    for k, v in {"mode": "peer", "connect/endpoints": [f"tcp/127.0.0.1:{port}"], "listen/endpoints": [],
-                 "scouting/multicast/enabled": False, "scouting/gossip/enabled": False,
-                 "transport/shared_memory/enabled": False, "transport/unicast/lowlatency": True,
-                 "transport/unicast/qos/enabled": False}.items():
-        c.insert_json5(k, json.dumps(v))
-    return zenoh.open(c)
-
-
 def wait_teleoperating(z, session, seconds, timeout_s=60.0):
     """Block until the slave has reported 'not holding' (tracking the master) for ``seconds``."""
     sub = z.declare_subscriber(f"exoframe/{session}/s2m", zenoh.handlers.RingChannel(64))
@@ -104,7 +93,7 @@ def trace(d):
     return {h: rows[:, i] for i, h in enumerate(head)}
 
 
-def test_networked_run_tracks_like_in_process_and_shrugs_off_malformed_bytes(profile, tmp_path):
+def test_networked_run_tracks_like_in_process_and_shrugs_off_malformed_bytes(profile, tmp_path, raw_zenoh_peer):
     from exoframe.cli.main import main
 
     dur_master = 3.0
@@ -115,7 +104,7 @@ def test_networked_run_tracks_like_in_process_and_shrugs_off_malformed_bytes(pro
     port = free_loopback_port()
     slave = station("slave", profile, port, tmp_path / "slave", dur_master + 1.5, "net1")
     master = station("master", profile, port, tmp_path / "master", dur_master, "net1")
-    z = observer(port)
+    z = raw_zenoh_peer(port)  # observes the slave's listener with no exoframe code
     try:
         wait_teleoperating(z, "net1", 0.5)
         # mid-run, garbage on the sample stream: 6 wrong-size, 4 right-size wrong-version, 3 bad magic
@@ -157,11 +146,11 @@ def test_networked_run_tracks_like_in_process_and_shrugs_off_malformed_bytes(pro
                                                                                   inproc["tracking_rms_m"])
 
 
-def test_killed_master_leaves_the_slave_holding_within_the_watchdog_time(profile, tmp_path):
+def test_killed_master_leaves_the_slave_holding_within_the_watchdog_time(profile, tmp_path, raw_zenoh_peer):
     port = free_loopback_port()
     slave = station("slave", profile, port, tmp_path / "slave", 3.5, "net2")
     master = station("master", profile, port, tmp_path / "master", 30.0, "net2")
-    z = observer(port)
+    z = raw_zenoh_peer(port)  # observes the slave's listener with no exoframe code
     try:
         wait_teleoperating(z, "net2", 0.7)
         master.send_signal(signal.SIGKILL)  # no goodbye, no e-stop: the process just vanishes
@@ -189,7 +178,8 @@ def test_killed_master_leaves_the_slave_holding_within_the_watchdog_time(profile
     assert np.ptp(q_after, axis=0).max() < 2e-3  # held still (rad), not drifting or replaying old samples
 
 
-def test_killed_slave_leaves_the_master_in_gravity_compensation_without_feedback(profile, tmp_path):
+def test_killed_slave_leaves_the_master_in_gravity_compensation_without_feedback(profile, tmp_path,
+                                                                                   raw_zenoh_peer):
     from exoframe.exo.model import ExoModel
     from exoframe.profile import load_profile
     from exoframe.safety.master_envelope import MasterEnvelope
@@ -197,7 +187,7 @@ def test_killed_slave_leaves_the_master_in_gravity_compensation_without_feedback
     port = free_loopback_port()
     slave = station("slave", profile, port, tmp_path / "slave", 30.0, "net3")
     master = station("master", profile, port, tmp_path / "master", 3.5, "net3")
-    z = observer(port)
+    z = raw_zenoh_peer(port)  # observes the slave's listener with no exoframe code
     try:
         wait_teleoperating(z, "net3", 0.7)
         slave.send_signal(signal.SIGKILL)
@@ -238,12 +228,12 @@ def test_killed_slave_leaves_the_master_in_gravity_compensation_without_feedback
     assert np.abs(exo.gravity_nm).max() > 1.0  # gravity is not trivially zero in this pose
 
 
-def test_restarted_master_is_accepted_and_the_slave_re_latches_without_a_jump(profile, tmp_path):
+def test_restarted_master_is_accepted_and_the_slave_re_latches_without_a_jump(profile, tmp_path, raw_zenoh_peer):
     port = free_loopback_port()
     # the slave outlives both masters' start-up (imports, pybullet: seconds on a loaded 2-core machine)
     slave = station("slave", profile, port, tmp_path / "slave", 15.0, "net4")
     first = station("master", profile, port, tmp_path / "m1", 30.0, "net4")
-    z = observer(port)
+    z = raw_zenoh_peer(port)  # observes the slave's listener with no exoframe code
     second = None
     try:
         wait_teleoperating(z, "net4", 0.5)

@@ -1,6 +1,5 @@
 """Zenoh link ends: two real Zenoh sessions in one process, peer-to-peer over TCP on 127.0.0.1 only."""
 
-import json
 import time
 import warnings
 
@@ -30,17 +29,6 @@ def pair(session="t", **kw):
     m.ready()
     assert m.wait_for_peer(5.0) and s.wait_for_peer(5.0), "stations did not find each other on loopback"
     return m, s, port
-
-
-def intruder(port, session="t"):
-    """A raw third Zenoh session on the same loopback port (no exoframe filtering)."""
-    c = zenoh.Config()
-    for k, v in {"mode": "peer", "connect/endpoints": [f"tcp/127.0.0.1:{port}"], "listen/endpoints": [],
-                 "scouting/multicast/enabled": False, "scouting/gossip/enabled": False,
-                 "transport/shared_memory/enabled": False, "transport/unicast/lowlatency": True,
-                 "transport/unicast/qos/enabled": False}.items():
-        c.insert_json5(k, json.dumps(v))
-    return zenoh.open(c)
 
 
 def poll_until(fn, out, timeout_s=2.0, t_of=time.perf_counter):
@@ -115,9 +103,9 @@ def test_stream_at_1khz_counts_no_loss_and_measures_round_trip_and_offset(link):
     assert ss["latency_one_way_us"]["n"] > 100 and ss["latency_one_way_us"]["p50"] < 50_000
 
 
-def test_malformed_wrong_version_foreign_and_duplicate_bytes_are_dropped_and_counted(link):
+def test_malformed_wrong_version_foreign_and_duplicate_bytes_are_dropped_and_counted(link, raw_zenoh_peer):
     m, s, port = link
-    z = intruder(port)
+    z = raw_zenoh_peer(port)  # an intruder on the same port, no exoframe filtering
     try:
         pub = z.declare_publisher(m.cfg.key_master_to_slave)
         rx = MasterSample()
