@@ -2,9 +2,18 @@
 
 from __future__ import annotations
 
+import math
+import numbers
 from typing import ClassVar
 
 from pydantic import BaseModel, ConfigDict
+
+
+def check_tick_period(context: object) -> None:
+    """A plugin context's ``dt_s`` must be a finite period > 0 s (checked once here for every plugin kind)."""
+    dt = context.dt_s
+    if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt > 0):
+        raise ValueError(f"{type(context).__name__}: dt_s must be a finite period > 0 s, got {dt!r}")
 
 
 class PluginConfig(BaseModel):

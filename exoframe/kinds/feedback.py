@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from exoframe.kinds.base import Plugin
+from exoframe.kinds.base import Plugin, check_tick_period
 
 N = 7
 
@@ -67,6 +67,9 @@ class FeedbackContext:
     dt_s: float
     profile: object = None
     extras: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        check_tick_period(self)
 
 
 class FeedbackStrategy(Plugin, ABC):

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from exoframe.kinds.base import Plugin
+from exoframe.kinds.base import Plugin, check_tick_period
 
 
 class MappingResult:
@@ -55,6 +55,9 @@ class MappingContext:
     dt_s: float
     profile: object = None
     extras: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        check_tick_period(self)
 
 
 def master_to_slave_rpy(config, context: "MappingContext") -> list[float]:

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from exoframe.kinds.base import Plugin
+from exoframe.kinds.base import Plugin, check_tick_period
 
 N_MASTER_JOINTS = 7
 
@@ -55,6 +55,9 @@ class MasterContext:
     exo: object
     clock: object = None
     extras: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        check_tick_period(self)
 
 
 class MasterDevice(Plugin, ABC):

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from exoframe.kinds.base import Plugin
+from exoframe.kinds.base import Plugin, check_tick_period
 
 
 class SlaveState:
@@ -42,6 +42,9 @@ class SlaveContext:
     clock: object = None
     scene: object = None
     extras: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        check_tick_period(self)
 
 
 class SlaveRobot(Plugin, ABC):

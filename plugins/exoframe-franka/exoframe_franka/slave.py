@@ -113,8 +113,6 @@ class FrankaSlave(SlaveRobot):
 
     def __init__(self, config: FrankaConfig, context: SlaveContext) -> None:
         super().__init__(config, context)
-        if not context.dt_s > 0:
-            raise ValueError(f"franka slave: dt_s must be > 0, got {context.dt_s}")
         self.joint_names = list(L.JOINT_NAMES)
         self.q_min_rad = L.Q_MIN_RAD.copy()
         self.q_max_rad = L.Q_MAX_RAD.copy()

@@ -52,8 +52,6 @@ class PybulletSlave(SlaveRobot):
 
     def __init__(self, config: PybulletConfig, context: SlaveContext) -> None:
         super().__init__(config, context)
-        if not context.dt_s > 0:
-            raise ValueError(f"pybullet slave: dt_s must be > 0, got {context.dt_s}")
         self.spec = ROBOTS[config.robot]
         self.urdf_path = urdf_path(config.robot)
         self.ee_frame = self.spec.ee_frame
