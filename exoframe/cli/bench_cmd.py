@@ -16,34 +16,52 @@ def add_parser(subparsers) -> None:
     p.add_argument("--only", action="append", default=None,
                    help="subsystems to include (exo, feedback, safety, mappings, aimech, link); repeatable")
     p.add_argument("--no-subsystems", action="store_true")
+    p.add_argument("--repeat", type=int, default=1,
+                   help="rounds of the back-to-back tick and subsystem benchmarks, interleaved; each statistic is "
+                        "then the median over the rounds, with its [min, max] as 'spread' (the paced run is once)")
     p.add_argument("--json", action="store_true", help="print JSON {total, stages, paced, ...}")
     p.set_defaults(func=run)
 
 
 def _fmt(d: dict) -> str:
-    return f"p50 {d['p50_us']:8.1f} us   p99 {d['p99_us']:8.1f} us"
+    text = f"p50 {d['p50_us']:8.1f} us   p99 {d['p99_us']:8.1f} us"
+    sp = d.get("spread")
+    if sp:  # repeated rounds: the medians above, the rounds' range here
+        text += (f"   (rounds: p50 {sp['p50_us'][0]:.1f}-{sp['p50_us'][1]:.1f}, "
+                 f"p99 {sp['p99_us'][0]:.1f}-{sp['p99_us'][1]:.1f})")
+    return text
 
 
 def run(args) -> int:
     from exoframe.bench import bench_paced, bench_teleop, bench_wait_only, run_subsystem_benches
     from exoframe.profile import load_profile
 
+    from exoframe.bench_rounds import combine_rounds
+
     if args.ticks < 200:
         raise ValueError(f"--ticks {args.ticks}: at least 200 (the first 10 % are warm-up)")
+    if not 1 <= args.repeat <= 100:
+        raise ValueError(f"--repeat {args.repeat}: allowed 1..100 rounds")
     profile = load_profile(args.profile, args.profiles_dir)
-    res = bench_teleop(profile, args.ticks)
+    ticks, subsystems = [], []
+    for _ in range(args.repeat):  # interleaved, so a noisy minute spreads over every benchmark
+        ticks.append(bench_teleop(profile, args.ticks))
+        if not args.no_subsystems:
+            subsystems.append(run_subsystem_benches(args.subsystem_n, args.only))
+    res = combine_rounds(ticks)
     out = {"total": res["total"], "framework_only": res["framework_only"], "stages": res["stages"],
            "physics": res["physics"],
-           "simulated_operator": res["simulated_operator"], "ticks": res["ticks"]}
+           "simulated_operator": res["simulated_operator"], "ticks": res["ticks"], "repeat": args.repeat}
     if args.paced_seconds > 0:
         out["paced"] = bench_paced(profile, args.paced_seconds, args.paced_rate)
         out["pacing_only"] = bench_wait_only(min(5.0, args.paced_seconds), args.paced_rate)
-    if not args.no_subsystems:
-        out["subsystems"] = run_subsystem_benches(args.subsystem_n, args.only)
+    if subsystems:
+        out["subsystems"] = combine_rounds(subsystems)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
-    print(f"teleop tick, back-to-back, sim clock ({res['ticks']} ticks), excluding physics:")
+    rounds = f", median of {args.repeat} rounds" if args.repeat > 1 else ""
+    print(f"teleop tick, back-to-back, sim clock ({res['ticks']} ticks{rounds}), excluding physics:")
     print(f"  total            {_fmt(res['total'])}")
     print(f"  framework only   {_fmt(res['framework_only'])}   (also without the slave's command/read calls)")
     for name, d in res["stages"].items():
