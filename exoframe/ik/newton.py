@@ -14,12 +14,10 @@ computes the kinematics; the arithmetic between two kinematics calls is :func:`e
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from exoframe.ik.arm_model import ArmModel
-from exoframe.ik.newton_step import REACHED, STEPPED, newton_step
+from exoframe.ik.newton_step import REACHED, STEPPED, newton_step, warm_start
 
 
 class DampedNewtonIK:
@@ -99,12 +97,8 @@ class DampedNewtonIK:
             np.dot(self._base_R, target_pos_m, out=p_t)
             p_t += self._base_p
             np.dot(self._base_R, target_rot, out=rot_t)
-        np.minimum(q_init_rad, hi, out=q)
-        np.maximum(q, lo, out=q)
-        if not q.dot(q) < math.inf:  # NaN / inf warm start: restart from mid-range
-            q[:] = 0.5 * (lo + hi)
         st = self._st
-        st[0] = st[1] = st[2] = math.inf
+        warm_start(q_init_rad, lo, hi, q, st)  # clipped; a NaN / inf warm start restarts from mid-range
         step, p, rot, jw, best, par = self._step, self._p, self._rot, self._j_world, self._best, self._par
         jl, work, cap = self._jl, self._work, self.max_iter
         it = 0

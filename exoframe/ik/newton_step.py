@@ -93,6 +93,23 @@ def _cholesky_solve(a, r, b, y):
     return True
 
 
+@nb.njit(nb.void(F1, F1, F1, F1, F1), cache=True, nogil=True, boundscheck=False)
+def warm_start(q_init, q_min, q_max, q, st):
+    """Start a solve: ``q`` = ``q_init`` clipped to the limits (mid-range if any entry is NaN or
+    infinite) and the best-iterate record ``st`` cleared."""
+    n = q.shape[0]
+    finite = True
+    for j in range(n):
+        v = q_init[j]
+        if not math.isfinite(v):
+            finite = False
+        q[j] = q_min[j] if v < q_min[j] else (q_max[j] if v > q_max[j] else v)
+    if not finite:
+        for j in range(n):
+            q[j] = 0.5 * (q_min[j] + q_max[j])
+    st[0] = st[1] = st[2] = math.inf
+
+
 @nb.njit(nb.int64(F2, F1, F2, F1, F2, F1, F1, F1, F1, F1, F1, F2, F2, nb.boolean),
          cache=True, nogil=True, boundscheck=False)
 def newton_step(j_world, p, rot, p_t, rot_t, q, q_min, q_max, best, par, st, jl, work, may_step):

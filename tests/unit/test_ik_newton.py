@@ -160,3 +160,19 @@ def test_compiled_log3_matches_pinocchio_including_near_0_and_pi():
         assert np.linalg.norm(out) <= np.pi + 1e-12
         if np.linalg.norm(w) < np.pi - 1e-6:
             np.testing.assert_allclose(out, pin.log3(R), atol=1e-8)
+
+
+def test_warm_start_clips_to_the_limits_and_restarts_mid_range_on_non_finite(arm):
+    from exoframe.ik.newton_step import warm_start
+
+    lo, hi = arm.q_min_rad, arm.q_max_rad
+    q, st = np.zeros(7), np.zeros(4)
+    q_init = np.array([-9.0, 0.3, 9.0, -1.0, 0.0, 5.0, 0.1])
+    warm_start(q_init, lo, hi, q, st)
+    np.testing.assert_array_equal(q, np.clip(q_init, lo, hi))
+    assert np.isinf(st[:3]).all()
+    for bad in (np.nan, np.inf, -np.inf):
+        q_bad = q_init.copy()
+        q_bad[4] = bad
+        warm_start(q_bad, lo, hi, q, st)
+        np.testing.assert_array_equal(q, 0.5 * (lo + hi))

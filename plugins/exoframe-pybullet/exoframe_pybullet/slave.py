@@ -16,6 +16,7 @@ from pydantic import Field
 
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
+from exoframe_pybullet.position_command import position_command
 from exoframe_pybullet.robots import ROBOTS, urdf_path
 from exoframe_pybullet.scene import box_geometry, parse_scene
 
@@ -73,8 +74,7 @@ class PybulletSlave(SlaveRobot):
         self._dq = np.zeros(n)
         self._tau = np.zeros(n)
         # the same limits and gains as Python lists, for the per-tick command
-        self._qmin_l, self._qmax_l = self.q_min_rad.tolist(), self.q_max_rad.tolist()
-        self._vmax_l = self.dq_max_rad_s.tolist()
+        self._q_target = self._q_cmd.copy()  # what POSITION_CONTROL is given (see position_command)
         self._effort_l = self.effort_max_nm.tolist()
         self._kp_l, self._kv_l = [config.position_gain] * n, [config.velocity_gain] * n
 
@@ -213,26 +213,21 @@ class PybulletSlave(SlaveRobot):
     # per tick ---------------------------------------------------------------------------------------
     def command(self, q_rad: np.ndarray, dq_rad_s: np.ndarray) -> None:
         """Joint position target (clipped to the URDF limits) and velocity feed-forward (clipped to dq_max)."""
-        # 7 joints: a scalar pass on Python floats costs less than the numpy clip calls it replaces
-        lo, hi, vm = self._qmin_l, self._qmax_l, self._vmax_l
-        q = [lo[i] if x < lo[i] else (hi[i] if x > hi[i] else x) for i, x in enumerate(q_rad.tolist())]
-        v = [-vm[i] if x < -vm[i] else (vm[i] if x > vm[i] else x) for i, x in enumerate(dq_rad_s.tolist())]
-        self._q_cmd[:] = q
-        self._dq_cmd[:] = v
+        position_command(q_rad, dq_rad_s, self.q_min_rad, self.q_max_rad, self.dq_max_rad_s, self.context.dt_s,
+                         self._q_cmd, self._dq_cmd, self._q_target)
         if self.config.control_mode == "position":
-            self._send_position(q, v)
+            self._send_position()
 
     def _apply_command(self) -> None:
         if self.config.control_mode == "position":
-            self._send_position(self._q_cmd.tolist(), self._dq_cmd.tolist())
+            position_command(self._q_cmd, self._dq_cmd, self.q_min_rad, self.q_max_rad, self.dq_max_rad_s,
+                             self.context.dt_s, self._q_cmd, self._dq_cmd, self._q_target)
+            self._send_position()
 
-    def _send_position(self, q: list, v: list) -> None:
-        # pybullet's motor constraint ends the step at targetPosition + dt * targetVelocity (measured:
-        # a ramp is otherwise tracked exactly one tick ahead), so shift the position target back one step
-        dt = self.context.dt_s
+    def _send_position(self) -> None:
         self._p.setJointMotorControlArray(
             self._body, self._joint_idx, self._p.POSITION_CONTROL,
-            targetPositions=[x - dt * w for x, w in zip(q, v)], targetVelocities=v,
+            targetPositions=self._q_target.tolist(), targetVelocities=self._dq_cmd.tolist(),
             positionGains=self._kp_l, velocityGains=self._kv_l, forces=self._effort_l,
             physicsClientId=self._client)
 
