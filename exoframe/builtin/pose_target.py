@@ -109,3 +109,20 @@ def gather_joint_target(q_full, idx, q_out, q_prev, inv_dt, dq_out):
         dq_out[i] = (v - q_prev[i]) * inv_dt
         q_prev[i] = v
     return True
+
+
+#: :func:`accept_solution` results
+SOLUTION_REACHED, SOLUTION_NOT_REACHED, SOLUTION_NONFINITE = 0, 1, 2
+
+
+@nb.njit(nb.int64(F1, nb.types.Array(nb.intp, 1, "A"), F2, F2, F1, F1, F1, nb.float64, F1, F1), cache=True,
+         nogil=True, boundscheck=False)
+def accept_solution(q_full, idx, t_ee, t_target, tol, q_out, q_prev, inv_dt, dq_out, res):
+    """After an IK solver's step: :func:`gather_joint_target`, then :func:`pose_residual` of the reached
+    end-effector pose ``t_ee`` against ``t_target`` (4, 4) into ``res`` (2,) [m, rad], judged against
+    ``tol`` (2,) [m, rad]. Returns SOLUTION_REACHED / SOLUTION_NOT_REACHED, or SOLUTION_NONFINITE (nothing
+    written: the caller must keep the previous target)."""
+    if not gather_joint_target(q_full, idx, q_out, q_prev, inv_dt, dq_out):
+        return SOLUTION_NONFINITE
+    pose_residual(t_ee, t_target, res)
+    return SOLUTION_REACHED if res[0] <= tol[0] and res[1] <= tol[1] else SOLUTION_NOT_REACHED

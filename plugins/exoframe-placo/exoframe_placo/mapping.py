@@ -9,12 +9,13 @@ solution, so the solve is warm-started.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 from pydantic import Field
 
-from exoframe.builtin.pose_target import gather_joint_target, pose_residual
+from exoframe.builtin.pose_target import SOLUTION_NONFINITE, SOLUTION_REACHED, accept_solution
 from exoframe.builtin.scaled_pose import PoseTargetConfig, ScaledPoseMapping
 from exoframe.ik.arm_model import locked_joints_of
 from exoframe.kinds.mapping import MappingResult
@@ -77,7 +78,7 @@ class PlacoIKMapping(ScaledPoseMapping):
         self._T = np.eye(4)
         self._T_p, self._T_R = self._T[:3, 3], self._T[:3, :3]
         self._res = np.zeros(2)
-        self._tol_m, self._tol_rad = config.tol_m, config.tol_rad
+        self._tol = np.array([config.tol_m, config.tol_rad])
         return None
 
     def reset(self, sample, slave_state) -> None:
@@ -104,20 +105,22 @@ class PlacoIKMapping(ScaledPoseMapping):
         self._frame_task.T_world_frame = T
         self._solver.solve(True)  # returns the step; True applies it to robot.state.q
         robot.update_kinematics()
-        # (state.q is a view of placo's current buffer, which a solve may reallocate: read it every tick)
-        if not gather_joint_target(robot.state.q, self._q_idx, out.q_rad, self._q_prev, self._inv_dt,
-                                   out.dq_rad_s):
+        # (state.q is a view of placo's current buffer, which a solve may reallocate: read it every tick);
+        # the residual is placo's own FK of the new state against the target
+        res = self._res
+        code = accept_solution(robot.state.q, self._q_idx, robot.get_T_world_frame(self._ee), T, self._tol,
+                               out.q_rad, self._q_prev, self._inv_dt, out.dq_rad_s, res)
+        if code == SOLUTION_NONFINITE:
             # a failed QP must never reach the slave: stay at the previous target
             for j, q in zip(self._names, self._q_prev):
                 robot.set_joint(j, float(q))
             robot.update_kinematics()
             out.q_rad[:] = self._q_prev
             out.dq_rad_s.fill(0.0)
-        # residual from placo's own FK of the new state against the target
-        res = self._res
-        pose_residual(robot.get_T_world_frame(self._ee), T, res)
-        err_m, err_rad = res[0], res[1]
-        out.reached = err_m <= self._tol_m and err_rad <= self._tol_rad
-        out.residual_m = float(err_m)
-        out.residual_rad = float(err_rad)
+            out.reached = False
+            out.residual_m = out.residual_rad = math.inf
+        else:
+            out.reached = code == SOLUTION_REACHED
+            out.residual_m = float(res[0])
+            out.residual_rad = float(res[1])
         out.solve_us = (time.perf_counter() - t0) * 1e6
