@@ -23,17 +23,18 @@ from exoframe.compiled import F1, F2, U1
 from exoframe.ik.rotations import matrix_to_quat_xyzw_c, quat_xyzw_to_matrix_c
 
 
-@nb.njit(nb.void(U1, U1, F2, F1, F2, F2, F2, nb.boolean, U1, F2, U1, F2), cache=True, nogil=True,
-         boundscheck=False)
-def pose_target(pos_h, quat_h, a, b, left, right, fixed, orient, p_out, rot_out, quat_out, work):
+@nb.njit(nb.void(U1, U1, F2, nb.boolean, U1, F2, U1), cache=True, nogil=True, boundscheck=False)
+def pose_target(pos_h, quat_h, mats, orient, p_out, rot_out, quat_out):
     """p_out = a pos_h + b; rot_out = left R(quat_h) right (``orient``) or ``fixed``; quat_out its quaternion.
 
-    ``work`` (2, 3, 3) flattened as (6, 3): scratch for R_h and left R_h."""
+    ``mats`` (19, 3) holds, by rows, a (0-2), b (3), left (4-6), right (7-9), fixed (10-12) and scratch for
+    R_h and left R_h (13-18): one array, so the call checks one argument instead of six."""
+    a, b, left, right, fixed = mats[0:3], mats[3], mats[4:7], mats[7:10], mats[10:13]
     for i in range(3):
         p_out[i] = a[i, 0] * pos_h[0] + a[i, 1] * pos_h[1] + a[i, 2] * pos_h[2] + b[i]
     if orient:
-        rh = work[0:3]
-        lr = work[3:6]
+        rh = mats[13:16]
+        lr = mats[16:19]
         quat_xyzw_to_matrix_c(quat_h, rh)
         for i in range(3):
             for k in range(3):
@@ -59,26 +60,25 @@ def advance_joint_target(q, q_prev, inv_dt, dq_out):
 class PoseTarget:
     """A, b (3, 3), (3,); L, Rr, R_fixed (3, 3) of the module docstring, and :meth:`evaluate`."""
 
-    __slots__ = ("a", "b", "left", "right", "fixed", "orient", "rot", "_work")
+    __slots__ = ("a", "b", "left", "right", "fixed", "orient", "rot", "_mats")
 
     def __init__(self, orient: bool) -> None:
-        self.a = np.eye(3)
-        self.b = np.zeros(3)
-        self.left = np.eye(3)
-        self.right = np.eye(3)
-        self.fixed = np.eye(3)
+        # the five matrices are views of one (19, 3) array (see pose_target); write them in place ([:] =)
+        self._mats = m = np.zeros((19, 3))
+        self.a, self.b, self.left, self.right, self.fixed = m[0:3], m[3], m[4:7], m[7:10], m[10:13]
+        for mat in (self.a, self.left, self.right, self.fixed):
+            mat[:] = np.eye(3)
         self.orient = bool(orient)
         #: R* of the last evaluation (3, 3)
         self.rot = np.eye(3)
-        self._work = np.zeros((6, 3))
 
     def evaluate(self, pos_h_m: np.ndarray, quat_h_xyzw: np.ndarray, p_out: np.ndarray,
                  quat_out: np.ndarray, rot_out: np.ndarray | None = None) -> None:
         """The target for the master pose (p_h (3,) m, quaternion (4,)): p* into ``p_out``, R* into
         ``rot_out`` (default :attr:`rot`; any strided (3, 3) view, e.g. of a 4x4 pose) and its quaternion
         into ``quat_out``."""
-        pose_target(pos_h_m, quat_h_xyzw, self.a, self.b, self.left, self.right, self.fixed, self.orient,
-                    p_out, self.rot if rot_out is None else rot_out, quat_out, self._work)
+        pose_target(pos_h_m, quat_h_xyzw, self._mats, self.orient, p_out, self.rot if rot_out is None else rot_out,
+                    quat_out)
 
 
 @nb.njit(nb.void(F2, F2, F1), cache=True, nogil=True, boundscheck=False)
