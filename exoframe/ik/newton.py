@@ -17,7 +17,8 @@ from __future__ import annotations
 import numpy as np
 
 from exoframe.ik.arm_model import ArmModel
-from exoframe.ik.newton_step import REACHED, STEPPED, newton_step, warm_start
+from exoframe.ik.compiled_chain import chain_from_arm
+from exoframe.ik.newton_step import REACHED, STEPPED, newton_solve_chain, newton_step, warm_start
 
 
 class DampedNewtonIK:
@@ -33,11 +34,14 @@ class DampedNewtonIK:
         rot_weight_m_per_rad: weight of orientation rows relative to position rows, m/rad.
         weight_above: the cost (m + rot_weight * rad) above which the rows are weighted; below it both
             errors vanish together and the plain step is taken.
+        compiled_chain: evaluate the kinematics inside one compiled solve
+            (:mod:`exoframe.ik.compiled_chain`, read from the same pinocchio model) when the arm is a chain
+            of revolute joints; False, or any other arm, calls pinocchio between compiled iterations.
     """
 
     def __init__(self, arm: ArmModel, orientation: bool = True, damping: float = 1e-3, tol_m: float = 1e-5,
                  tol_rad: float = 1e-4, max_iter: int = 20, max_step_rad: float = 0.3,
-                 rot_weight_m_per_rad: float = 0.2, weight_above: float = 0.01) -> None:
+                 rot_weight_m_per_rad: float = 0.2, weight_above: float = 0.01, compiled_chain: bool = True) -> None:
         import pinocchio as pin
 
         if max_iter < 1:
@@ -72,7 +76,10 @@ class DampedNewtonIK:
         self._p, self._rot = placement.translation, placement.rotation
         self._par = np.array([damping * damping, max_step_rad, rot_weight_m_per_rad, self.weight_above, tol_m,
                               tol_rad, 1.0 if orientation else 0.0])
-        self._st = np.zeros(4)
+        self._st = np.zeros(5)
+        self._chain = chain_from_arm(arm) if compiled_chain else None
+        self._kin = np.zeros((6, n + 4))
+        self._scratch = np.zeros((6, n + 8))
         self._jl = np.zeros((6, n))
         self._work = np.zeros((6, 8))
         #: results of the last solve
@@ -97,18 +104,23 @@ class DampedNewtonIK:
             np.dot(self._base_R, target_pos_m, out=p_t)
             p_t += self._base_p
             np.dot(self._base_R, target_rot, out=rot_t)
-        st = self._st
-        warm_start(q_init_rad, lo, hi, q, st)  # clipped; a NaN / inf warm start restarts from mid-range
-        step, p, rot, jw, best, par = self._step, self._p, self._rot, self._j_world, self._best, self._par
-        jl, work, cap = self._jl, self._work, self.max_iter
-        it = 0
-        while True:
-            pin.computeJointJacobians(model, data, q)
-            pin.updateFramePlacement(model, data, fid)  # p, rot are views of this placement
-            code = step(jw, p, rot, p_t, rot_t, q, lo, hi, best, par, st, jl, work, it < cap)
-            if code != STEPPED:
-                break
-            it += 1
+        st, best, par = self._st, self._best, self._par
+        if self._chain is not None:  # the whole solve in one compiled call
+            code = newton_solve_chain(self._chain, p_t, rot_t, q_init_rad, lo, hi, q, best, par, st, self._kin,
+                                      self._scratch, self.max_iter)
+            it = int(st[4])
+        else:
+            warm_start(q_init_rad, lo, hi, q, st)  # clipped; a NaN / inf warm start restarts from mid-range
+            step, p, rot, jw = self._step, self._p, self._rot, self._j_world
+            jl, work, cap = self._jl, self._work, self.max_iter
+            it = 0
+            while True:
+                pin.computeJointJacobians(model, data, q)
+                pin.updateFramePlacement(model, data, fid)  # p, rot are views of this placement
+                code = step(jw, p, rot, p_t, rot_t, q, lo, hi, best, par, st, jl, work, it < cap)
+                if code != STEPPED:
+                    break
+                it += 1
         reached = code == REACHED
         q_out_rad[:] = best
         self.reached = reached

@@ -12,7 +12,7 @@ clipped to a maximum step norm and projected onto the joint limits. Far from the
 position/orientation compromise; close to it both errors vanish together and the plain step is taken.
 
 Layouts: ``par`` (7,) = [lambda^2, max_step (rad), rot_weight (m/rad), weight_above, tol_m, tol_rad,
-orientation (1/0)]; ``st`` (4,), read and written: [best_cost, best_m, best_rad, last step norm];
+orientation (1/0)]; ``st`` (4,) or more, read and written: [best_cost, best_m, best_rad, last step norm];
 ``jl`` (6, n) and ``work`` (6, 8) are scratch.
 """
 
@@ -23,6 +23,7 @@ import math
 import numba as nb
 
 from exoframe.compiled import F1, F2, point_velocity_column
+from exoframe.ik.compiled_chain import chain_kinematics
 
 #: :func:`newton_step` results
 REACHED, STEPPED, STOPPED = 0, 1, 2
@@ -184,3 +185,25 @@ def newton_step(j_world, p, rot, p_t, rot_t, q, q_min, q_max, best, par, st, jl,
         v = q[j] + jl[0, j] * k
         q[j] = q_min[j] if v < q_min[j] else (q_max[j] if v > q_max[j] else v)
     return STEPPED
+
+
+@nb.njit(nb.int64(F2, F1, F2, F1, F1, F1, F1, F1, F1, F1, F2, F2, nb.int64), cache=True, nogil=True,
+         boundscheck=False)
+def newton_solve_chain(chain, p_t, rot_t, q_init, q_min, q_max, q, best, par, st, kin, scratch, max_iter):
+    """A whole solve in one call: :func:`warm_start`, then :func:`newton_step` at the kinematics of the
+    compiled chain (:func:`exoframe.ik.compiled_chain.chain_kinematics`) until it reaches the target, stops,
+    or has taken ``max_iter`` steps. Returns the last step's result; ``st`` (5,) also gets the number of
+    steps taken in ``st[4]``. ``kin`` (6, n + 4) and ``scratch`` (6, n + 8) are work arrays."""
+    n = q.shape[0]
+    jw, rot, p = kin[:, :n], kin[0:3, n:n + 3], kin[3:6, n]
+    jl, work = scratch[:, :n], scratch[:, n:n + 8]
+    warm_start(q_init, q_min, q_max, q, st)
+    it = 0
+    while True:
+        chain_kinematics(chain, q, jw, p, rot)
+        code = newton_step(jw, p, rot, p_t, rot_t, q, q_min, q_max, best, par, st, jl, work, it < max_iter)
+        if code != STEPPED:
+            break
+        it += 1
+    st[4] = it
+    return code

@@ -11,6 +11,7 @@ import numba as nb
 import numpy as np
 
 from exoframe.compiled import F1, F2, point_velocity_column
+from exoframe.ik.compiled_chain import chain_from_arm, chain_kinematics
 
 
 @nb.njit(nb.void(F2, F1, F2, F1, F2, F1), cache=True, nogil=True, boundscheck=False)
@@ -29,10 +30,24 @@ def base_frame_jacobian(j_world, p_world, r_bt, p_b, jac_out, pos_out):
         pos_out[k] = r_bt[k, 0] * d0 + r_bt[k, 1] * d1 + r_bt[k, 2] * d2
 
 
-class EEKinematics:
-    """``__call__(q, jac_out, pos_out)``: positional Jacobian (3, n) m/rad and position (3,) m, base frame."""
+@nb.njit(nb.void(F2, F1, F2, F1, F2, F2, F1), cache=True, nogil=True, boundscheck=False)
+def chain_base_jacobian(chain, q, r_bt, p_b, kin, jac_out, pos_out):
+    """:func:`base_frame_jacobian` at the kinematics of the compiled chain (one call instead of two
+    pinocchio calls and a pass); ``kin`` (6, n + 4) is work space."""
+    n = q.shape[0]
+    jw, rot, p = kin[:, :n], kin[0:3, n:n + 3], kin[3:6, n]
+    chain_kinematics(chain, q, jw, p, rot)
+    base_frame_jacobian(jw, p, r_bt, p_b, jac_out, pos_out)
 
-    def __init__(self, arm) -> None:
+
+class EEKinematics:
+    """``__call__(q, jac_out, pos_out)``: positional Jacobian (3, n) m/rad and position (3,) m, base frame.
+
+    With ``compiled_chain`` (default) a chain of revolute joints is evaluated in one compiled call
+    (:mod:`exoframe.ik.compiled_chain`, read from the same pinocchio model); otherwise pinocchio computes it.
+    """
+
+    def __init__(self, arm, compiled_chain: bool = True) -> None:
         import pinocchio as pin
 
         self._pin = pin
@@ -47,6 +62,8 @@ class EEKinematics:
         self._j_world = self.data.J  # views of pinocchio's data, filled in place each call
         self._p_world = self.data.oMf[self.fid].translation
         self._kernel = base_frame_jacobian
+        self._chain = chain_from_arm(arm) if compiled_chain else None
+        self._kin = np.zeros((6, self.n + 4))
 
     @classmethod
     def from_slave(cls, slave) -> "EEKinematics":
@@ -56,6 +73,9 @@ class EEKinematics:
         return cls(ArmModel.from_slave(slave))
 
     def __call__(self, q_rad: np.ndarray, jac_out: np.ndarray, pos_out: np.ndarray) -> None:
+        if self._chain is not None:
+            chain_base_jacobian(self._chain, q_rad, self._R_bt, self._p_b, self._kin, jac_out, pos_out)
+            return
         pin = self._pin
         pin.computeJointJacobians(self.model, self.data, q_rad)
         pin.updateFramePlacement(self.model, self.data, self.fid)

@@ -193,15 +193,17 @@ def test_bad_backend_and_limits_rejected(arm):
         SlaveMotionFilter(2, [1, 1], [0, 2], 1, 1, 1, DT)
 
 
+@pytest.mark.parametrize("compiled_chain", [True, False])
 @pytest.mark.parametrize("tilted_base", [False, True])
-def test_ee_kinematics_matches_finite_differences_and_fk(tilted_base):
+def test_ee_kinematics_matches_finite_differences_and_fk(tilted_base, compiled_chain):
     """The filter's end-effector Jacobian (built from data.J) against central differences of its own
     position, and the position against the arm model's FK, with an identity and a tilted, offset base."""
     a = ArmModel.from_urdf(URDF, NAMES, "panda_grasptarget", "panda_link0",
                            locked_q={"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02})
     if tilted_base:
         a.base_pose = pin.SE3(pin.exp3(np.array([0.3, -0.2, 0.9])), np.array([0.1, -0.4, 0.25]))
-    kin = EEKinematics(a)
+    kin = EEKinematics(a, compiled_chain=compiled_chain)
+    assert (kin._chain is not None) == compiled_chain
     rng = np.random.default_rng(4)
     J, p, pp, pm = np.zeros((3, 7)), np.zeros(3), np.zeros(3), np.zeros(3)
     Jd = np.zeros((3, 7))

@@ -1,0 +1,120 @@
+"""A serial chain of revolute joints taken from a pinocchio model, evaluated in one compiled pass.
+
+Why: pinocchio's kinematics cost ~1 µs per call here, but an IK solve is a loop of them with compiled
+arithmetic in between, and every Python-level call and every array handed to a compiled pass costs
+dispatch (~0.5 µs + ~0.16 µs per array). Evaluating the same model's chain inside the compiled loop makes a
+whole warm-started solve one call. The chain is read from the pinocchio model (its joint placements, the
+joints' motion subspaces, the end-effector frame's placement), so pinocchio stays the model and the
+reference: the tests check this pass against ``computeJointJacobians`` / ``updateFramePlacement`` and
+against finite differences.
+
+Layout of ``chain`` (4 n + 3, 4), model root frame, n joints:
+
+* rows ``4i .. 4i+2``: joint i's placement in its parent joint's frame at q = 0, ``[R | t]``;
+* row ``4i+3``: joint i's rotation axis in its own frame, ``[a, 0]``;
+* rows ``4n .. 4n+2``: the end-effector frame's placement in the last joint's frame, ``[R | t]``.
+
+Outputs follow pinocchio's conventions: the end-effector position and rotation in the root frame, and the
+joint Jacobians in the WORLD convention of ``data.J`` (column i = [o_i x a_i; a_i], the twist of the point
+at the origin), so the compiled Newton iteration and the filter's Jacobian read them unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from exoframe.compiled import F1, F2
+
+#: the joint types this pass evaluates: 1-DoF revolute joints (pinocchio's RX, RY, RZ, RevoluteUnaligned)
+REVOLUTE_ANGULAR_TOL = 1e-12
+
+
+def chain_from_arm(arm) -> np.ndarray | None:
+    """The ``chain`` array of ``arm`` (:class:`~exoframe.ik.arm_model.ArmModel`), or None if its joints are not
+    one serial chain of 1-DoF revolute joints with the end-effector on the last (then use pinocchio)."""
+    import pinocchio as pin
+
+    if not arm.ee_on_serial_chain:
+        return None
+    m = arm.model
+    d = m.createData()
+    pin.forwardKinematics(m, d, pin.neutral(m))
+    n = m.njoints - 1
+    chain = np.zeros((4 * n + 3, 4))
+    for i in range(n):
+        s = np.array(d.joints[i + 1].S).reshape(6, -1)
+        if s.shape[1] != 1 or np.abs(s[:3, 0]).max() > REVOLUTE_ANGULAR_TOL:
+            return None  # not a revolute joint (prismatic, spherical, ...)
+        axis = s[3:, 0]
+        if abs(np.linalg.norm(axis) - 1.0) > 1e-9:
+            return None
+        pl = m.jointPlacements[i + 1]
+        chain[4 * i:4 * i + 3, :3] = pl.rotation
+        chain[4 * i:4 * i + 3, 3] = pl.translation
+        chain[4 * i + 3, :3] = axis
+    f = m.frames[arm.ee_frame_id].placement
+    chain[4 * n:4 * n + 3, :3] = f.rotation
+    chain[4 * n:4 * n + 3, 3] = f.translation
+    return chain
+
+
+@nb.njit(nb.void(F2, F1, F2, F1, F2), cache=True, nogil=True, boundscheck=False)
+def chain_kinematics(chain, q, j_world, p_out, rot_out):
+    """End-effector position ``p_out`` (3,) m and rotation ``rot_out`` (3, 3), and the WORLD joint
+    Jacobians ``j_world`` (6, n), of ``chain`` at ``q`` (n,) rad -- what pinocchio's
+    ``computeJointJacobians`` + ``updateFramePlacement`` give for the same model."""
+    n = q.shape[0]
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    px, py, pz = 0.0, 0.0, 0.0
+    for i in range(n):
+        b = 4 * i
+        # placement: p += R t; R = R R_i
+        tx, ty, tz = chain[b, 3], chain[b + 1, 3], chain[b + 2, 3]
+        px, py, pz = (px + r00 * tx + r01 * ty + r02 * tz, py + r10 * tx + r11 * ty + r12 * tz,
+                      pz + r20 * tx + r21 * ty + r22 * tz)
+        s00 = r00 * chain[b, 0] + r01 * chain[b + 1, 0] + r02 * chain[b + 2, 0]
+        s01 = r00 * chain[b, 1] + r01 * chain[b + 1, 1] + r02 * chain[b + 2, 1]
+        s02 = r00 * chain[b, 2] + r01 * chain[b + 1, 2] + r02 * chain[b + 2, 2]
+        s10 = r10 * chain[b, 0] + r11 * chain[b + 1, 0] + r12 * chain[b + 2, 0]
+        s11 = r10 * chain[b, 1] + r11 * chain[b + 1, 1] + r12 * chain[b + 2, 1]
+        s12 = r10 * chain[b, 2] + r11 * chain[b + 1, 2] + r12 * chain[b + 2, 2]
+        s20 = r20 * chain[b, 0] + r21 * chain[b + 1, 0] + r22 * chain[b + 2, 0]
+        s21 = r20 * chain[b, 1] + r21 * chain[b + 1, 1] + r22 * chain[b + 2, 1]
+        s22 = r20 * chain[b, 2] + r21 * chain[b + 1, 2] + r22 * chain[b + 2, 2]
+        # the joint's axis in the root frame (unchanged by the rotation about it)
+        ax, ay, az = chain[b + 3, 0], chain[b + 3, 1], chain[b + 3, 2]
+        wx = s00 * ax + s01 * ay + s02 * az
+        wy = s10 * ax + s11 * ay + s12 * az
+        wz = s20 * ax + s21 * ay + s22 * az
+        j_world[0, i] = py * wz - pz * wy  # o x a: the twist of the point at the origin
+        j_world[1, i] = pz * wx - px * wz
+        j_world[2, i] = px * wy - py * wx
+        j_world[3, i], j_world[4, i], j_world[5, i] = wx, wy, wz
+        # R = S Rot(a, q_i), Rodrigues: Rot = c I + s [a]x + (1 - c) a a^T
+        c, s = math.cos(q[i]), math.sin(q[i])
+        v = 1.0 - c
+        m00, m01, m02 = c + v * ax * ax, v * ax * ay - s * az, v * ax * az + s * ay
+        m10, m11, m12 = v * ax * ay + s * az, c + v * ay * ay, v * ay * az - s * ax
+        m20, m21, m22 = v * ax * az - s * ay, v * ay * az + s * ax, c + v * az * az
+        r00 = s00 * m00 + s01 * m10 + s02 * m20
+        r01 = s00 * m01 + s01 * m11 + s02 * m21
+        r02 = s00 * m02 + s01 * m12 + s02 * m22
+        r10 = s10 * m00 + s11 * m10 + s12 * m20
+        r11 = s10 * m01 + s11 * m11 + s12 * m21
+        r12 = s10 * m02 + s11 * m12 + s12 * m22
+        r20 = s20 * m00 + s21 * m10 + s22 * m20
+        r21 = s20 * m01 + s21 * m11 + s22 * m21
+        r22 = s20 * m02 + s21 * m12 + s22 * m22
+    b = 4 * n
+    tx, ty, tz = chain[b, 3], chain[b + 1, 3], chain[b + 2, 3]
+    p_out[0] = px + r00 * tx + r01 * ty + r02 * tz
+    p_out[1] = py + r10 * tx + r11 * ty + r12 * tz
+    p_out[2] = pz + r20 * tx + r21 * ty + r22 * tz
+    for k in range(3):
+        e0, e1, e2 = chain[b, k], chain[b + 1, k], chain[b + 2, k]
+        rot_out[0, k] = r00 * e0 + r01 * e1 + r02 * e2
+        rot_out[1, k] = r10 * e0 + r11 * e1 + r12 * e2
+        rot_out[2, k] = r20 * e0 + r21 * e1 + r22 * e2
