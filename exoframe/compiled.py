@@ -12,6 +12,8 @@ inside a tick) built from these types:
 
 from __future__ import annotations
 
+import math
+
 import numba as nb
 
 F1 = nb.types.Array(nb.float64, 1, "A")
@@ -27,3 +29,12 @@ def point_velocity_column(j_world, i, px, py, pz):
     wx, wy, wz = j_world[3, i], j_world[4, i], j_world[5, i]
     return (j_world[0, i] + wy * pz - wz * py, j_world[1, i] + wz * px - wx * pz,
             j_world[2, i] + wx * py - wy * px)
+
+
+@nb.njit(nb.boolean(F1), cache=True, nogil=True, boundscheck=False)
+def all_finite(a):
+    """True if every entry of ``a`` is finite (no NaN, no +-inf)."""
+    for i in range(a.shape[0]):
+        if not math.isfinite(a[i]):
+            return False
+    return True

@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 
+from exoframe.compiled import all_finite
 from exoframe.kinds.mapping import MappingResult
 from exoframe.kinds.slave import SlaveState
 from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, FLAG_HOLDING,
@@ -137,8 +138,7 @@ class SlaveStation:
                 self._fault(t, f"mapping:{self.mapping.plugin_name}", F.PLUGIN_EXCEPTION,
                             f"{type(err).__name__}: {err}")
                 go = False
-            chk = float(res.q_rad.sum()) if go else 0.0
-            if chk - chk != 0.0:  # NaN/Inf anywhere (or absurd values > 1e307)
+            if go and not all_finite(res.q_rad):  # NaN/Inf anywhere
                 self._fault(t, f"mapping:{self.mapping.plugin_name}", F.PLUGIN_NONFINITE,
                             "mapping returned a non-finite joint target")
                 go = False
