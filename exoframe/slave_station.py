@@ -134,11 +134,12 @@ class SlaveStation:
                     self.filter.reset(self.state.q_rad)
                     self.latched = True
                 self.mapping.map(smp, self.state, res)
+                finite = all_finite(res.q_rad)  # (a plugin that replaced q_rad by a non-float64 array raises here)
             except Exception as err:
                 self._fault(t, f"mapping:{self.mapping.plugin_name}", F.PLUGIN_EXCEPTION,
                             f"{type(err).__name__}: {err}")
                 go = False
-            if go and not all_finite(res.q_rad):  # NaN/Inf anywhere
+            if go and not finite:  # NaN/Inf anywhere
                 self._fault(t, f"mapping:{self.mapping.plugin_name}", F.PLUGIN_NONFINITE,
                             "mapping returned a non-finite joint target")
                 go = False

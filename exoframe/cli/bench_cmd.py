@@ -48,7 +48,7 @@ def run(args) -> int:
         ticks.append(bench_teleop(profile, args.ticks))
         if not args.no_subsystems:
             subsystems.append(run_subsystem_benches(args.subsystem_n, args.only))
-    res = combine_rounds(ticks)
+    res = combine_rounds(ticks) if args.repeat > 1 else ticks[0]
     out = {"total": res["total"], "framework_only": res["framework_only"], "stages": res["stages"],
            "physics": res["physics"],
            "simulated_operator": res["simulated_operator"], "ticks": res["ticks"], "repeat": args.repeat}
@@ -56,7 +56,7 @@ def run(args) -> int:
         out["paced"] = bench_paced(profile, args.paced_seconds, args.paced_rate)
         out["pacing_only"] = bench_wait_only(min(5.0, args.paced_seconds), args.paced_rate)
     if subsystems:
-        out["subsystems"] = combine_rounds(subsystems)
+        out["subsystems"] = combine_rounds(subsystems) if args.repeat > 1 else subsystems[0]
     if args.json:
         print(json.dumps(out, indent=2))
         return 0

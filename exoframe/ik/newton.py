@@ -8,8 +8,10 @@ and the damped least-squares step
 
 clipped to a maximum step norm and then projected onto the joint limits. Warm-started from the previous
 tick's solution, a tracking target converges in one or two iterations. An unreachable target ends at the
-iteration cap with the best iterate found and ``reached = False``; the output is never NaN. Pinocchio
-computes the kinematics; the arithmetic between two kinematics calls is :func:`exoframe.ik.newton_step.newton_step`.
+iteration cap with the best iterate found and ``reached = False``; the output is never NaN. The arithmetic of
+an iteration is :func:`exoframe.ik.newton_step.newton_step`; for a chain of revolute joints the whole solve is
+one compiled call on the chain read from the pinocchio model (:mod:`exoframe.ik.compiled_chain`), otherwise
+pinocchio computes the kinematics between compiled iterations.
 """
 
 from __future__ import annotations

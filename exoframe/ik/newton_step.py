@@ -1,7 +1,8 @@
 """The arithmetic of one damped Newton-Raphson IK iteration, compiled (numba).
 
-Pinocchio does the kinematics (``computeJointJacobians`` + ``updateFramePlacement``); :func:`newton_step`
-does everything between two such calls: the pose error, the end-effector Jacobian, the convergence test,
+The kinematics come from pinocchio (``computeJointJacobians`` + ``updateFramePlacement``) or, inside
+:func:`newton_solve_chain`, from the compiled chain read from the same model; :func:`newton_step` does
+everything between two kinematics evaluations: the pose error, the end-effector Jacobian, the convergence test,
 the best-iterate bookkeeping and the damped least-squares step
 
     e  = [p* - p ; log3(R* R^T)]                        (base frame, m and rad)

@@ -24,26 +24,45 @@ def test_each_percentile_is_the_median_over_rounds_with_its_range():
         got = out
         for k in path:
             got = got[k]
+        vals = {}
         for key in ("p50_us", "p99_us", "max_us"):
-            vals = []
+            vals[key] = []
             for r in rounds:
                 d = r
                 for k in path:
                     d = d[k]
-                vals.append(d[key])
-            assert got[key] == pytest.approx(np.median(vals))
-            assert got["spread"][key] == pytest.approx([min(vals), max(vals)])
+                vals[key].append(d[key])
+        for key in ("p50_us", "p99_us"):
+            assert got[key] == pytest.approx(np.median(vals[key]))
+            assert got["spread"][key] == pytest.approx([min(vals[key]), max(vals[key])])
+        assert got["max_us"] == max(vals["max_us"])  # the worst case stays the worst case
         assert got["rounds"] == 5
-    assert out["ticks"] == 500 and out["note"] == "x"  # other leaves: the first round's
+    assert out["ticks"] == 500 and out["note"] == "x"
 
 
-def test_a_key_missing_from_some_rounds_is_combined_over_the_rounds_that_have_it():
-    rounds = [{"a": {"p50_us": 1.0, "p99_us": 2.0}}, {"b": {"error": "boom"}},
-              {"a": {"p50_us": 3.0, "p99_us": 6.0}}]
+def test_other_numbers_are_medians_and_a_flag_holds_only_if_it_held_every_round():
+    rounds = [{"ratio_p50": r, "meets_target": ok, "lost": n} for r, ok, n in
+              ((2.0, True, 0), (3.0, False, 4), (2.5, True, 0))]
     out = combine_rounds(rounds)
-    assert out["a"]["p50_us"] == 2.0 and out["a"]["rounds"] == 2
-    assert out["a"]["spread"]["p99_us"] == [2.0, 6.0]
-    assert "b" not in out  # only the first round's keys, as the result keeps its shape
+    assert out == {"ratio_p50": 2.5, "meets_target": False, "lost": 0}
+
+
+def test_a_round_that_failed_is_counted_and_left_out_of_the_statistics():
+    ok1, ok2 = {"p50_us": 1.0, "p99_us": 2.0}, {"p50_us": 3.0, "p99_us": 6.0}
+    for rounds in ([{"a": ok1}, {"a": {"error": "boom"}}, {"a": ok2}],
+                   [{"a": {"error": "boom"}}, {"a": ok1}, {"a": ok2}]):  # also when round 1 failed
+        a = combine_rounds(rounds)["a"]
+        assert a["p50_us"] == 2.0 and a["rounds"] == 2 and a["spread"]["p99_us"] == [2.0, 6.0]
+        assert a["failed_rounds"] == 1 and a["error"] == "boom"
+    every = combine_rounds([{"b": {"unavailable": "not installed"}}] * 2)
+    assert every == {"b": {"unavailable": "not installed"}}
+
+
+def test_unmeasured_values_are_left_out():
+    rounds = [{"p50_us": None, "p99_us": None}, {"p50_us": 4.0, "p99_us": 8.0}]
+    out = combine_rounds(rounds)
+    assert out["p50_us"] == 4.0 and out["rounds"] == 1
+    assert combine_rounds([{"p50_us": None}])["p50_us"] is None
 
 
 def test_no_rounds_is_an_error():
@@ -68,3 +87,10 @@ def test_bench_command_rejects_a_repeat_outside_the_allowed_range(bad, capsys):
     assert main(["bench", "--ticks", "200", "--paced-seconds", "0", "--no-subsystems", "--repeat", bad]) == 2
     err = capsys.readouterr().err
     assert f"--repeat {bad}" in err and "1..100" in err
+
+
+def test_a_single_round_is_reported_as_measured(capsys):
+    assert main(["bench", "--ticks", "200", "--paced-seconds", "0", "--no-subsystems", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["repeat"] == 1 and "spread" not in out["total"] and "rounds" not in out["total"]
+    assert 0 < out["total"]["p50_us"] <= out["total"]["p99_us"] <= out["total"]["max_us"]

@@ -9,13 +9,12 @@ solution, so the solve is warm-started.
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
 from pydantic import Field
 
-from exoframe.builtin.pose_target import SOLUTION_NONFINITE, SOLUTION_REACHED, accept_solution
+from exoframe.builtin.pose_target import SOLUTION_NONFINITE, SOLUTION_REACHED, accept_solution, pose_residual
 from exoframe.builtin.scaled_pose import PoseTargetConfig, ScaledPoseMapping
 from exoframe.ik.arm_model import locked_joints_of
 from exoframe.kinds.mapping import MappingResult
@@ -117,10 +116,10 @@ class PlacoIKMapping(ScaledPoseMapping):
             robot.update_kinematics()
             out.q_rad[:] = self._q_prev
             out.dq_rad_s.fill(0.0)
+            pose_residual(robot.get_T_world_frame(self._ee), T, res)  # where it stays, against the target
             out.reached = False
-            out.residual_m = out.residual_rad = math.inf
         else:
             out.reached = code == SOLUTION_REACHED
-            out.residual_m = float(res[0])
-            out.residual_rad = float(res[1])
+        out.residual_m = float(res[0])
+        out.residual_rad = float(res[1])
         out.solve_us = (time.perf_counter() - t0) * 1e6

@@ -113,3 +113,47 @@ def test_joint_target_is_placos_solution_every_tick():
         assert res.residual_m < 1e-3
     finally:
         s.close()
+
+
+class _NaNState:
+    """Stands in for placo's robot for one read of ``state.q``: a solve that produced NaN."""
+
+    def __init__(self, robot):
+        self._robot = robot
+
+    @property
+    def state(self):
+        class _S:
+            q = np.full(len(self._robot.state.q), np.nan)
+        return _S()
+
+    def __getattr__(self, name):
+        return getattr(self._robot, name)
+
+
+def test_a_non_finite_solution_never_reaches_the_slave():
+    s = slave()
+    try:
+        st = state(s)
+        m = make(s)
+        smp = MasterSample()
+        smp.ee_pos_m[:] = [0.3, 0.0, 0.4]
+        m.reset(smp, st)
+        res = MappingResult(s.n_dof)
+        m.map(smp, st, res)
+        q_before = res.q_rad.copy()
+        real = m._robot
+        m._robot = _NaNState(real)
+        smp.ee_pos_m[:] = [0.3, 0.01, 0.4]
+        m.map(smp, st, res)
+        m._robot = real
+        np.testing.assert_array_equal(res.q_rad, q_before)  # stays at the previous target
+        assert (res.dq_rad_s == 0).all() and not res.reached
+        # the residual is where it stays against the new target (1 cm away), finite
+        assert math.isfinite(res.residual_m) and res.residual_m == pytest.approx(0.01, abs=2e-3)
+        np.testing.assert_allclose(real.state.q[m._q_idx], q_before, atol=0)  # placo's state restored too
+        for _ in range(20):  # and the next ticks solve again (a 1 cm step takes a few, velocity-limited)
+            m.map(smp, st, res)
+        assert np.isfinite(res.q_rad).all() and res.residual_m < 1e-3
+    finally:
+        s.close()

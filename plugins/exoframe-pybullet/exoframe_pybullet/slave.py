@@ -219,9 +219,10 @@ class PybulletSlave(SlaveRobot):
             self._send_position()
 
     def _apply_command(self) -> None:
+        """Send the stored command as it is (hold and start: the measured or start position, unclipped)."""
         if self.config.control_mode == "position":
-            position_command(self._q_cmd, self._dq_cmd, self.q_min_rad, self.q_max_rad, self.dq_max_rad_s,
-                             self.context.dt_s, self._q_cmd, self._dq_cmd, self._q_target)
+            np.multiply(self._dq_cmd, -self.context.dt_s, out=self._q_target)
+            self._q_target += self._q_cmd
             self._send_position()
 
     def _send_position(self) -> None:
