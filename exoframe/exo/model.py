@@ -30,8 +30,10 @@ import pinocchio as pin
 
 from exoframe.exo import dh
 from exoframe.exo.geometry import FOREARM_RANGE_MM, JOINT_NAMES, UPPER_ARM_RANGE_MM, check_arm_lengths_mm
+from exoframe.exo.position_ik_step import position_ik_step
 from exoframe.exo.urdf_builder import (FOREARM_EXT_JOINT, HANDLE_FRAME, Q_MAX_RAD, Q_MIN_RAD, UPPER_EXT_JOINT,
                                        URDF_PATH, build_urdf)
+from exoframe.ik.newton_step import REACHED, STEPPED
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _UPPER_LO, _UPPER_HI = UPPER_ARM_RANGE_MM
@@ -172,9 +174,14 @@ class ExoModel:
         self.forearm_mm = float(forearm_mm)
         # IK work arrays
         self._ik_q = np.zeros(7)
-        self._ik_e = np.zeros(3)
-        self._ik_dq = np.zeros(7)
-        self._ik_a = np.zeros((3, 3))
+        self._ik_par = np.zeros(4)
+        self._ik_st = np.zeros(1)
+        self._ik_jp = np.zeros((3, 7))
+        self._ik_z = np.zeros(7)
+        self._ik_a = np.zeros((3, 5))
+        # views into the IK's pinocchio Data, filled in place by each kinematics call
+        self._work_J = self._work.J
+        self._work_p = self._work.oMf[self.frame_id].translation
         self.set_arm_lengths_mm(upper_arm_mm, forearm_mm)
 
     # ------------------------------------------------------------------------------------------------
@@ -259,47 +266,30 @@ class ExoModel:
         joint limits; a step is capped at ``max_step_rad`` (norm). ``out`` (7,) gets the best joint vector found (``q_init`` clamped if nothing better,
         never NaN). Returns True when the position error fell below ``tol_m``.
         """
-        q, e, dq, a = self._ik_q, self._ik_e, self._ik_dq, self._ik_a
+        q = self._ik_q
         np.clip(q_init, self.q_min_rad, self.q_max_rad, out=q)
         if not np.all(np.isfinite(q)) or not np.all(np.isfinite(target_pos_m)):
             np.copyto(out, self.home_q_rad if not np.all(np.isfinite(q)) else q)
             return False
         m, d, fid = self.model, self._work, self.frame_id
-        lam2 = damping * damping
-        best = math.inf
+        par, st = self._ik_par, self._ik_st
+        par[0], par[1], par[2], par[3] = damping * damping, posture_gain, max_step_rad, tol_m
+        st[0] = math.inf
+        step, jw, p = position_ik_step, self._work_J, self._work_p
+        home, lo, hi, jp, z, a = self.home_q_rad, self.q_min_rad, self.q_max_rad, self._ik_jp, self._ik_z, self._ik_a
         ok = False
         for _ in range(max(1, iters)):
             pin.computeJointJacobians(m, d, q)
-            oMf = pin.updateFramePlacement(m, d, fid)
-            np.subtract(target_pos_m, oMf.translation, out=e)
-            err = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
-            if err < best:
-                best = err
-                np.copyto(out, q)
-            if err < tol_m:
-                ok = True
+            pin.updateFramePlacement(m, d, fid)  # p is a view of this placement
+            code = step(jw, p, target_pos_m, q, home, lo, hi, out, par, st, jp, z, a)
+            if code != STEPPED:
+                ok = code == REACHED
                 break
-            jp = pin.getFrameJacobian(m, d, fid, _LWA)[:3]
-            np.matmul(jp, jp.T, out=a)
-            a[0, 0] += lam2
-            a[1, 1] += lam2
-            a[2, 2] += lam2
-            # posture term projected into the (damped) null space of the position task
-            z = posture_gain * (self.home_q_rad - q)
-            rhs = np.column_stack((e, jp @ z))
-            sol = np.linalg.solve(a, rhs)
-            np.matmul(jp.T, sol[:, 0] - sol[:, 1], out=dq)
-            dq += z
-            step = math.sqrt(float(dq @ dq))
-            if step > max_step_rad:  # trust region: no wild jumps near singular postures
-                dq *= max_step_rad / step
-            q += dq
-            np.clip(q, self.q_min_rad, self.q_max_rad, out=q)
         if not ok and np.all(np.isfinite(q)):
             # the last step may have been the best one
             pin.framesForwardKinematics(m, d, q)
             err = float(np.linalg.norm(target_pos_m - d.oMf[fid].translation))
-            if err < best:
+            if err < st[0]:
                 np.copyto(out, q)
                 ok = err < tol_m
         return ok

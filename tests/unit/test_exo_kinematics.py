@@ -151,3 +151,35 @@ def test_ik_position_never_nan(exo):
     assert np.all(np.isfinite(out))
     assert not exo.ik_position(np.array([0.3, 0, 0]), np.full(7, np.nan), out)
     assert np.all(np.isfinite(out))
+
+
+def test_position_ik_step_matches_the_null_space_formula(exo):
+    """The compiled step against numpy: dq = J+ e + (I - J+ J) z, J+ = J^T (J J^T + lambda^2 I)^-1, with J
+    from pinocchio's own getFrameJacobian (LOCAL_WORLD_ALIGNED)."""
+    import pinocchio as pin
+
+    from exoframe.exo.position_ik_step import position_ik_step
+    from exoframe.ik.newton_step import STEPPED
+
+    rng = np.random.default_rng(2)
+    m, d, fid = exo.model, exo.model.createData(), exo.frame_id
+    lam2, k = 1e-3 ** 2, 0.05
+    for _ in range(10):
+        q = np.clip(exo.home_q_rad + rng.uniform(-0.4, 0.4, 7), exo.q_min_rad, exo.q_max_rad)
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacement(m, d, fid)
+        p = d.oMf[fid].translation.copy()
+        target = p + rng.uniform(-0.01, 0.01, 3)
+        jp = pin.getFrameJacobian(m, d, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
+        jplus = jp.T @ np.linalg.inv(jp @ jp.T + lam2 * np.eye(3))
+        z = k * (exo.home_q_rad - q)
+        dq = jplus @ (target - p) + (np.eye(7) - jplus @ jp) @ z
+        expected = np.clip(q + dq * min(1.0, 0.5 / np.linalg.norm(dq)), exo.q_min_rad, exo.q_max_rad)
+        q_step, best, st = q.copy(), np.zeros(7), np.array([np.inf])
+        par = np.array([lam2, k, 0.5, 1e-9])
+        code = position_ik_step(np.array(d.J), p, target, q_step, exo.home_q_rad, exo.q_min_rad, exo.q_max_rad,
+                                best, par, st, np.zeros((3, 7)), np.zeros(7), np.zeros((3, 5)))
+        assert code == STEPPED
+        np.testing.assert_allclose(q_step, expected, atol=1e-12)
+        np.testing.assert_array_equal(best, q)  # the judged iterate is kept as the best so far
+        assert st[0] == pytest.approx(np.linalg.norm(target - p), rel=1e-12)

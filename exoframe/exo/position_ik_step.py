@@ -1,0 +1,73 @@
+"""One step of the exoskeleton's position IK with posture regularisation, compiled (numba).
+
+:meth:`exoframe.exo.model.ExoModel.ik_position` (the simulated operator's arm follows the figure-eight
+through it, every tick) alternates pinocchio's kinematics with this step:
+
+    e  = p* - p                                   (handle position error, m)
+    z  = k (q_home - q)                           (posture pull)
+    dq = J^T (J J^T + lambda^2 I)^-1 (e - J z) + z
+       = J+ e + (I - J+ J) z                      (the posture term in the task's damped null space)
+
+with J the handle's positional LOCAL_WORLD_ALIGNED Jacobian (from pinocchio's ``data.J``), the step norm
+capped and q clipped to the joint limits. ``par`` (4,) = [lambda^2, k, max_step (rad), tol (m)]; ``st`` (1,)
+= the best error so far (its q is kept in ``best``); ``jp`` (3, n), ``z`` (n,), ``a`` (3, 5) are scratch.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+from exoframe.compiled import F1, F2, point_velocity_column
+from exoframe.ik.newton_step import REACHED, STEPPED, STOPPED, _cholesky_solve
+
+
+@nb.njit(nb.int64(F2, F1, F1, F1, F1, F1, F1, F1, F1, F1, F2, F1, F2), cache=True, nogil=True,
+         boundscheck=False)
+def position_ik_step(j_world, p, target, q, q_home, q_min, q_max, best, par, st, jp, z, a):
+    """Judge ``q`` (kinematics just computed: ``j_world`` (6, n), handle position ``p``) against ``target``;
+    keep it in ``best`` if it is the best so far; REACHED within tolerance, else take the step (module
+    docstring) and return STEPPED, or STOPPED if the step is not finite."""
+    n = q.shape[0]
+    e0, e1, e2 = target[0] - p[0], target[1] - p[1], target[2] - p[2]
+    err = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+    if err < st[0]:  # False for NaN
+        st[0] = err
+        for i in range(n):
+            best[i] = q[i]
+    if err < par[3]:
+        return REACHED
+    px, py, pz = p[0], p[1], p[2]
+    k = par[1]
+    for i in range(n):
+        jp[0, i], jp[1, i], jp[2, i] = point_velocity_column(j_world, i, px, py, pz)
+        z[i] = k * (q_home[i] - q[i])
+    rhs, y = a[:, 3], a[:, 4]
+    rhs[0], rhs[1], rhs[2] = e0, e1, e2
+    for r in range(3):
+        s = 0.0
+        for i in range(n):
+            s += jp[r, i] * z[i]
+        rhs[r] -= s
+        for c in range(r + 1):
+            s = 0.0
+            for i in range(n):
+                s += jp[r, i] * jp[c, i]
+            a[r, c] = s
+        a[r, r] += par[0]
+    if not _cholesky_solve(a, 3, rhs, y):
+        return STOPPED
+    s2 = 0.0
+    for i in range(n):
+        d = jp[0, i] * y[0] + jp[1, i] * y[1] + jp[2, i] * y[2] + z[i]
+        z[i] = d  # the step, kept in z
+        s2 += d * d
+    step = math.sqrt(s2)
+    if not step < math.inf:
+        return STOPPED
+    scale = par[2] / step if step > par[2] else 1.0
+    for i in range(n):
+        v = q[i] + z[i] * scale
+        q[i] = q_min[i] if v < q_min[i] else (q_max[i] if v > q_max[i] else v)
+    return STEPPED
