@@ -74,7 +74,8 @@ class MasterStation:
         self.tau_raw = np.zeros(7)
         self.tau_cmd = np.zeros(7)
         self.report_watchdog = Watchdog(report_timeout_s)
-        self.stage_ns = np.zeros(len(STAGES), dtype=np.int64)
+        # per-stage time, ns: Python ints (adding to a numpy element costs ~0.4 us, to a list entry ~0.1)
+        self.stage_ns = [0] * len(STAGES)
         self.engaged = False
         self._latch_p0 = False
         self.safe = False

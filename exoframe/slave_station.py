@@ -56,7 +56,8 @@ class SlaveStation:
         self.dq_cmd = np.zeros(n)
         self.watchdog = Watchdog(sample_timeout_s)
         self.reports_wrench = reports_wrench
-        self.stage_ns = np.zeros(len(STAGES), dtype=np.int64)
+        # per-stage time, ns: Python ints (adding to a numpy element costs ~0.4 us, to a list entry ~0.1)
+        self.stage_ns = [0] * len(STAGES)
         self.latched = False
         self.holding = True
         self.samples_received = 0
@@ -79,9 +80,8 @@ class SlaveStation:
         """True while the robot reports an external force above ``CONTACT_FORCE_N``."""
         if not self.reports_wrench:
             return False
-        w = self.state.wrench_n
-        f2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
-        return f2 > CONTACT_FORCE_N * CONTACT_FORCE_N  # NaN compares False
+        fx, fy, fz, _, _, _ = self.state.wrench_n.tolist()  # Python floats: cheaper than numpy scalar maths
+        return fx * fx + fy * fy + fz * fz > CONTACT_FORCE_N * CONTACT_FORCE_N  # NaN compares False
 
     def _hold(self) -> None:
         if not self.holding:

@@ -64,8 +64,9 @@ class LiveArmLength:
         return self.update_from_lengths_mm(self._a_u * upper_v + self._b_u, self._a_f * forearm_v + self._b_f)
 
     def update_from_lengths_m(self, lengths_m) -> bool:
-        """Per tick, from ``MasterState.arm_lengths_m`` ([upper, forearm], m; NaN where not sensed)."""
-        return self.update_from_lengths_mm(lengths_m[0] * 1000.0, lengths_m[1] * 1000.0)
+        """Per tick, from ``MasterState.arm_lengths_m`` ((2,) array [upper, forearm], m; NaN where not sensed)."""
+        upper_m, forearm_m = lengths_m.tolist()  # Python floats: numpy scalar arithmetic costs ~0.1 us a step
+        return self.update_from_lengths_mm(upper_m * 1000.0, forearm_m * 1000.0)
 
     def update_from_lengths_mm(self, upper_mm: float, forearm_mm: float) -> bool:
         """Per tick: measured lengths, mm. Returns True when the model was updated."""
