@@ -82,6 +82,8 @@ def _is_number(v) -> bool:
 def _combine_leaf(values: list):
     if all(isinstance(v, bool) for v in values):
         return all(values)
+    if all(v == values[0] for v in values):  # (keeps a count an int)
+        return values[0]
     if all(_is_number(v) for v in values):
         return statistics.median(values)
     return values[0]

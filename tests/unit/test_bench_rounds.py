@@ -45,6 +45,8 @@ def test_other_numbers_are_medians_and_a_flag_holds_only_if_it_held_every_round(
               ((2.0, True, 0), (3.0, False, 4), (2.5, True, 0))]
     out = combine_rounds(rounds)
     assert out == {"ratio_p50": 2.5, "meets_target": False, "lost": 0}
+    same = combine_rounds([{"ticks": 300}, {"ticks": 300}])
+    assert same["ticks"] == 300 and isinstance(same["ticks"], int)  # a count stays a count
 
 
 def test_a_round_that_failed_is_counted_and_left_out_of_the_statistics():
