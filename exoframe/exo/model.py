@@ -35,7 +35,6 @@ from exoframe.exo.urdf_builder import (FOREARM_EXT_JOINT, HANDLE_FRAME, Q_MAX_RA
                                        URDF_PATH, build_urdf)
 from exoframe.ik.newton_step import REACHED, STEPPED
 
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _UPPER_LO, _UPPER_HI = UPPER_ARM_RANGE_MM
 _FORE_LO, _FORE_HI = FOREARM_RANGE_MM
 #: the comfortable posture: upper arm 20 deg forward, slightly abducted, elbow 80 deg, wrist neutral

@@ -73,8 +73,8 @@ class PybulletSlave(SlaveRobot):
         self._q = np.zeros(n)
         self._dq = np.zeros(n)
         self._tau = np.zeros(n)
-        # the same limits and gains as Python lists, for the per-tick command
         self._q_target = self._q_cmd.copy()  # what POSITION_CONTROL is given (see position_command)
+        # the effort limits and gains as Python lists, for the per-tick command
         self._effort_l = self.effort_max_nm.tolist()
         self._kp_l, self._kv_l = [config.position_gain] * n, [config.velocity_gain] * n
 
@@ -221,6 +221,7 @@ class PybulletSlave(SlaveRobot):
     def _apply_command(self) -> None:
         """Send the stored command as it is (hold and start: the measured or start position, unclipped)."""
         if self.config.control_mode == "position":
+            # position_command's one-step shift, without its clipping
             np.multiply(self._dq_cmd, -self.context.dt_s, out=self._q_target)
             self._q_target += self._q_cmd
             self._send_position()
