@@ -16,7 +16,9 @@ Layout of ``chain`` (4 n + 3, 4), model root frame, n joints:
 
 Outputs follow pinocchio's conventions: the end-effector position and rotation in the root frame, and the
 joint Jacobians in the WORLD convention of ``data.J`` (column i = [o_i x a_i; a_i], the twist of the point
-at the origin), so the compiled Newton iteration and the filter's Jacobian read them unchanged.
+at the origin), so the compiled Newton iteration and the filter's Jacobian read them unchanged. The passes
+that evaluate the chain keep those outputs in one work array, :func:`kinematics_work` (6, n + 4), split by
+:func:`kinematics_views`.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import math
 
 import numba as nb
 import numpy as np
+from numba.extending import register_jitable
 
 from exoframe.compiled import F1, F2
 
@@ -59,6 +62,18 @@ def chain_from_arm(arm) -> np.ndarray | None:
     chain[4 * n:4 * n + 3, :3] = f.rotation
     chain[4 * n:4 * n + 3, 3] = f.translation
     return chain
+
+
+def kinematics_work(n: int) -> np.ndarray:
+    """The work array (6, n + 4) that holds one chain evaluation for :func:`kinematics_views`."""
+    return np.zeros((6, n + 4))
+
+
+@register_jitable
+def kinematics_views(kin, n):
+    """(``j_world`` (6, n), ``p`` (3,), ``rot`` (3, 3)): the views of ``kin`` (6, n + 4) that
+    :func:`chain_kinematics` fills."""
+    return kin[:, :n], kin[3:6, n], kin[0:3, n:n + 3]
 
 
 @nb.njit(nb.void(F2, F1, F2, F1, F2), cache=True, nogil=True, boundscheck=False)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from exoframe.ik.arm_model import ArmModel
-from exoframe.ik.compiled_chain import chain_from_arm
+from exoframe.ik.compiled_chain import chain_from_arm, kinematics_work
 from exoframe.ik.newton_step import REACHED, STEPPED, newton_solve_chain, newton_step, warm_start
 
 
@@ -80,7 +80,7 @@ class DampedNewtonIK:
                               tol_rad, 1.0 if orientation else 0.0])
         self._st = np.zeros(5)
         self._chain = chain_from_arm(arm) if compiled_chain else None
-        self._kin = np.zeros((6, n + 4))
+        self._kin = kinematics_work(n)
         self._scratch = np.zeros((6, n + 8))
         self._jl = np.zeros((6, n))
         self._work = np.zeros((6, 8))

@@ -24,7 +24,7 @@ import math
 import numba as nb
 
 from exoframe.compiled import F1, F2, point_velocity_column
-from exoframe.ik.compiled_chain import chain_kinematics
+from exoframe.ik.compiled_chain import chain_kinematics, kinematics_views
 
 #: :func:`newton_step` results
 REACHED, STEPPED, STOPPED = 0, 1, 2
@@ -194,9 +194,10 @@ def newton_solve_chain(chain, p_t, rot_t, q_init, q_min, q_max, q, best, par, st
     """A whole solve in one call: :func:`warm_start`, then :func:`newton_step` at the kinematics of the
     compiled chain (:func:`exoframe.ik.compiled_chain.chain_kinematics`) until it reaches the target, stops,
     or has taken ``max_iter`` steps. Returns the last step's result; ``st`` (5,) also gets the number of
-    steps taken in ``st[4]``. ``kin`` (6, n + 4) and ``scratch`` (6, n + 8) are work arrays."""
+    steps taken in ``st[4]``. ``kin`` (:func:`~exoframe.ik.compiled_chain.kinematics_work`) and ``scratch``
+    (6, n + 8) are work arrays."""
     n = q.shape[0]
-    jw, rot, p = kin[:, :n], kin[0:3, n:n + 3], kin[3:6, n]
+    jw, p, rot = kinematics_views(kin, n)
     jl, work = scratch[:, :n], scratch[:, n:n + 8]
     warm_start(q_init, q_min, q_max, q, st)
     it = 0

@@ -11,7 +11,7 @@ import numba as nb
 import numpy as np
 
 from exoframe.compiled import F1, F2, point_velocity_column
-from exoframe.ik.compiled_chain import chain_from_arm, chain_kinematics
+from exoframe.ik.compiled_chain import chain_from_arm, chain_kinematics, kinematics_views, kinematics_work
 
 
 @nb.njit(nb.void(F2, F1, F2, F1, F2, F1), cache=True, nogil=True, boundscheck=False)
@@ -33,9 +33,8 @@ def base_frame_jacobian(j_world, p_world, r_bt, p_b, jac_out, pos_out):
 @nb.njit(nb.void(F2, F1, F2, F1, F2, F2, F1), cache=True, nogil=True, boundscheck=False)
 def chain_base_jacobian(chain, q, r_bt, p_b, kin, jac_out, pos_out):
     """:func:`base_frame_jacobian` at the kinematics of the compiled chain (one call instead of two
-    pinocchio calls and a pass); ``kin`` (6, n + 4) is work space."""
-    n = q.shape[0]
-    jw, rot, p = kin[:, :n], kin[0:3, n:n + 3], kin[3:6, n]
+    pinocchio calls and a pass); ``kin`` (:func:`~exoframe.ik.compiled_chain.kinematics_work`) is work space."""
+    jw, p, rot = kinematics_views(kin, q.shape[0])
     chain_kinematics(chain, q, jw, p, rot)
     base_frame_jacobian(jw, p, r_bt, p_b, jac_out, pos_out)
 
@@ -63,7 +62,7 @@ class EEKinematics:
         self._p_world = self.data.oMf[self.fid].translation
         self._kernel = base_frame_jacobian
         self._chain = chain_from_arm(arm) if compiled_chain else None
-        self._kin = np.zeros((6, self.n + 4))
+        self._kin = kinematics_work(self.n)
 
     @classmethod
     def from_slave(cls, slave) -> "EEKinematics":
