@@ -1,4 +1,4 @@
-"""Shared pieces of the compiled (numba) per-tick passes: argument types and a small kernel several use.
+"""Shared pieces of the compiled (numba) per-tick passes: argument types and small kernels several use.
 
 (The compiled quaternion conversions sit beside their Python originals in :mod:`exoframe.ik.rotations`.)
 
@@ -37,4 +37,34 @@ def all_finite(a):
     for i in range(a.shape[0]):
         if not math.isfinite(a[i]):
             return False
+    return True
+
+
+@nb.njit(cache=True, nogil=True)
+def cholesky_solve(a, r, b, y):
+    """Solve a y = b for symmetric positive-definite a (its leading r x r block; only the lower triangle is
+    read, and overwritten by the Cholesky factor); False (y undefined) if a is not positive definite."""
+    for j in range(r):
+        s = a[j, j]
+        for k in range(j):
+            s -= a[j, k] * a[j, k]
+        if not s > 0.0:
+            return False
+        d = math.sqrt(s)
+        a[j, j] = d
+        for i in range(j + 1, r):
+            s = a[i, j]
+            for k in range(j):
+                s -= a[i, k] * a[j, k]
+            a[i, j] = s / d
+    for i in range(r):  # L z = b
+        s = b[i]
+        for k in range(i):
+            s -= a[i, k] * y[k]
+        y[i] = s / a[i, i]
+    for i in range(r - 1, -1, -1):  # L^T y = z
+        s = y[i]
+        for k in range(i + 1, r):
+            s -= a[k, i] * y[k]
+        y[i] = s / a[i, i]
     return True

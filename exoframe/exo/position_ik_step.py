@@ -19,8 +19,8 @@ import math
 
 import numba as nb
 
-from exoframe.compiled import F1, F2, point_velocity_column
-from exoframe.ik.newton_step import REACHED, STEPPED, STOPPED, _cholesky_solve
+from exoframe.compiled import F1, F2, cholesky_solve, point_velocity_column
+from exoframe.ik.newton_step import REACHED, STEPPED, STOPPED
 
 
 @nb.njit(nb.int64(F2, F1, F1, F1, F1, F1, F1, F1, F1, F1, F2, F1, F2), cache=True, nogil=True,
@@ -56,7 +56,7 @@ def position_ik_step(j_world, p, target, q, q_home, q_min, q_max, best, par, st,
                 s += jp[r, i] * jp[c, i]
             a[r, c] = s
         a[r, r] += par[0]
-    if not _cholesky_solve(a, 3, rhs, y):
+    if not cholesky_solve(a, 3, rhs, y):
         return STOPPED
     s2 = 0.0
     for i in range(n):

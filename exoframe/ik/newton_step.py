@@ -23,7 +23,7 @@ import math
 
 import numba as nb
 
-from exoframe.compiled import F1, F2, point_velocity_column
+from exoframe.compiled import F1, F2, cholesky_solve, point_velocity_column
 from exoframe.ik.compiled_chain import chain_kinematics, kinematics_views
 
 #: :func:`newton_step` results
@@ -64,35 +64,6 @@ def log3(rot, out):
         nx, ny, nz = -nx, -ny, -nz
     s = theta / math.sqrt(nx * nx + ny * ny + nz * nz)
     out[0], out[1], out[2] = s * nx, s * ny, s * nz
-
-
-@nb.njit(cache=True, nogil=True)
-def _cholesky_solve(a, r, b, y):
-    """Solve a y = b for symmetric positive-definite a (r x r, lower factor in place); False if not SPD."""
-    for j in range(r):
-        s = a[j, j]
-        for k in range(j):
-            s -= a[j, k] * a[j, k]
-        if not s > 0.0:
-            return False
-        d = math.sqrt(s)
-        a[j, j] = d
-        for i in range(j + 1, r):
-            s = a[i, j]
-            for k in range(j):
-                s -= a[i, k] * a[j, k]
-            a[i, j] = s / d
-    for i in range(r):  # L z = b
-        s = b[i]
-        for k in range(i):
-            s -= a[i, k] * y[k]
-        y[i] = s / a[i, i]
-    for i in range(r - 1, -1, -1):  # L^T y = z
-        s = y[i]
-        for k in range(i + 1, r):
-            s -= a[k, i] * y[k]
-        y[i] = s / a[i, i]
-    return True
 
 
 @nb.njit(nb.void(F1, F1, F1, F1, F1), cache=True, nogil=True, boundscheck=False)
@@ -168,7 +139,7 @@ def newton_step(j_world, p, rot, p_t, rot_t, q, q_min, q_max, best, par, st, jl,
             a[i, k] = s
         a[i, i] += lam2
     y = work[:, 7]
-    if not _cholesky_solve(a, r, e, y):
+    if not cholesky_solve(a, r, e, y):
         return STOPPED
     s2 = 0.0
     for j in range(n):
