@@ -36,6 +36,14 @@ def state(s):
     return st
 
 
+def engaged(s):
+    """(slave state, placo mapping, sample, result): the mapping engaged with the hand at (0.3, 0, 0.4) m."""
+    st, m, smp = state(s), make(s), MasterSample()
+    smp.ee_pos_m[:] = [0.3, 0.0, 0.4]
+    m.reset(smp, st)
+    return st, m, smp, MappingResult(s.n_dof)
+
+
 def test_no_jump_at_engage():
     s = slave()
     try:
@@ -48,16 +56,12 @@ def test_no_jump_at_engage():
 def test_figure_eight_tracks_within_1mm_and_agrees_with_newton(robot):
     s = slave(robot)
     try:
-        st = state(s)
-        m = make(s)
+        st, m, smp, res = engaged(s)
         nr = make(s, ScaledPoseMapping)
+        nr.reset(smp, st)
+        res_nr = MappingResult(s.n_dof)
         fe = FigureEight(np.array([0.3, 0.0, 0.4]), 0.1, 0.5, "yz", 0.5)
         pos, vel = np.zeros(3), np.zeros(3)
-        smp = MasterSample()
-        smp.ee_pos_m[:] = [0.3, 0.0, 0.4]
-        m.reset(smp, st)
-        nr.reset(smp, st)
-        res, res_nr = MappingResult(s.n_dof), MappingResult(s.n_dof)
         err = []
         for k in range(int(2.0 / DT)):
             fe.sample(k * DT, pos, vel)
@@ -100,12 +104,7 @@ def test_joint_target_is_placos_solution_every_tick():
     its state buffer during a solve, so a view held across ticks would read freed memory)."""
     s = slave()
     try:
-        st = state(s)
-        m = make(s)
-        smp = MasterSample()
-        smp.ee_pos_m[:] = [0.3, 0.0, 0.4]
-        m.reset(smp, st)
-        res = MappingResult(s.n_dof)
+        st, m, smp, res = engaged(s)
         for k in range(50):
             smp.ee_pos_m[:] = [0.3, 0.02 * math.sin(k * 0.1), 0.4 + 0.01 * k / 50]
             m.map(smp, st, res)
@@ -134,12 +133,7 @@ class _NaNState:
 def test_a_non_finite_solution_never_reaches_the_slave():
     s = slave()
     try:
-        st = state(s)
-        m = make(s)
-        smp = MasterSample()
-        smp.ee_pos_m[:] = [0.3, 0.0, 0.4]
-        m.reset(smp, st)
-        res = MappingResult(s.n_dof)
+        st, m, smp, res = engaged(s)
         m.map(smp, st, res)
         q_before = res.q_rad.copy()
         real = m._robot
