@@ -28,10 +28,12 @@ def combine_rounds(rounds: list[dict]) -> dict:
       and gets ``failed_rounds`` and the first ``error`` message; one that failed in every round stays as the
       first failure. ``None`` values (nothing measured) are left out of the statistics.
 
-    Raises ``ValueError`` on an empty list.
+    A single round is returned as it was measured. Raises ``ValueError`` on an empty list.
     """
     if not rounds:
         raise ValueError("combine_rounds needs at least one round")
+    if len(rounds) == 1:
+        return rounds[0]
     return _combine(rounds)
 
 

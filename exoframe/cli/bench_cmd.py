@@ -34,9 +34,8 @@ def _fmt(d: dict) -> str:
 
 def run(args) -> int:
     from exoframe.bench import bench_paced, bench_teleop, bench_wait_only, run_subsystem_benches
-    from exoframe.profile import load_profile
-
     from exoframe.bench_rounds import combine_rounds
+    from exoframe.profile import load_profile
 
     if args.ticks < 200:
         raise ValueError(f"--ticks {args.ticks}: at least 200 (the first 10 % are warm-up)")
@@ -48,7 +47,7 @@ def run(args) -> int:
         ticks.append(bench_teleop(profile, args.ticks))
         if not args.no_subsystems:
             subsystems.append(run_subsystem_benches(args.subsystem_n, args.only))
-    res = combine_rounds(ticks) if args.repeat > 1 else ticks[0]
+    res = combine_rounds(ticks)
     out = {"total": res["total"], "framework_only": res["framework_only"], "stages": res["stages"],
            "physics": res["physics"],
            "simulated_operator": res["simulated_operator"], "ticks": res["ticks"], "repeat": args.repeat}
@@ -56,7 +55,7 @@ def run(args) -> int:
         out["paced"] = bench_paced(profile, args.paced_seconds, args.paced_rate)
         out["pacing_only"] = bench_wait_only(min(5.0, args.paced_seconds), args.paced_rate)
     if subsystems:
-        out["subsystems"] = combine_rounds(subsystems) if args.repeat > 1 else subsystems[0]
+        out["subsystems"] = combine_rounds(subsystems)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0

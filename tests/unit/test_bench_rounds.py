@@ -67,6 +67,11 @@ def test_unmeasured_values_are_left_out():
     assert combine_rounds([{"p50_us": None}])["p50_us"] is None
 
 
+def test_one_round_is_returned_as_measured():
+    r = {"total": {"p50_us": 1.0, "p99_us": 2.0, "max_us": 3.0}}
+    assert combine_rounds([r]) is r
+
+
 def test_no_rounds_is_an_error():
     with pytest.raises(ValueError, match="at least one round"):
         combine_rounds([])
