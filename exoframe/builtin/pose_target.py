@@ -18,9 +18,16 @@ import math
 
 import numba as nb
 import numpy as np
+from numba.extending import register_jitable
 
 from exoframe.compiled import F1, F2, U1
 from exoframe.ik.rotations import matrix_to_quat_xyzw_c, quat_xyzw_to_matrix_c
+
+
+@register_jitable
+def target_matrices(mats):
+    """The views (a, b, left, right, fixed) of the packed (19, 3) array; rows 13-18 are scratch."""
+    return mats[0:3], mats[3], mats[4:7], mats[7:10], mats[10:13]
 
 
 @nb.njit(nb.void(U1, U1, F2, nb.boolean, U1, F2, U1), cache=True, nogil=True, boundscheck=False)
@@ -29,7 +36,7 @@ def pose_target(pos_h, quat_h, mats, orient, p_out, rot_out, quat_out):
 
     ``mats`` (19, 3) holds, by rows, a (0-2), b (3), left (4-6), right (7-9), fixed (10-12) and scratch for
     R_h and left R_h (13-18): one array, so the call checks one argument instead of six."""
-    a, b, left, right, fixed = mats[0:3], mats[3], mats[4:7], mats[7:10], mats[10:13]
+    a, b, left, right, fixed = target_matrices(mats)
     for i in range(3):
         p_out[i] = a[i, 0] * pos_h[0] + a[i, 1] * pos_h[1] + a[i, 2] * pos_h[2] + b[i]
     if orient:
@@ -64,8 +71,8 @@ class PoseTarget:
 
     def __init__(self, orient: bool) -> None:
         # the five matrices are views of one (19, 3) array (see pose_target); write them in place ([:] =)
-        self._mats = m = np.zeros((19, 3))
-        self.a, self.b, self.left, self.right, self.fixed = m[0:3], m[3], m[4:7], m[7:10], m[10:13]
+        self._mats = np.zeros((19, 3))
+        self.a, self.b, self.left, self.right, self.fixed = target_matrices(self._mats)
         for mat in (self.a, self.left, self.right, self.fixed):
             mat[:] = np.eye(3)
         self.orient = bool(orient)
