@@ -24,6 +24,10 @@ from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.master import MasterContext, MasterDevice, MasterState
 
 
+#: ticks of encoder noise drawn at once
+NOISE_BLOCK = 1024
+
+
 class SimExoMaster(MasterDevice):
     """The operator + exoskeleton in simulation. Declares arm-length sensing and a hardware e-stop input."""
 
@@ -63,6 +67,10 @@ class SimExoMaster(MasterDevice):
         self.arm = ExoModel(self.upper_mm, self.fore_mm)
         self.intent = ExoModel(self.upper_mm, self.fore_mm)
         self.rng = np.random.default_rng(config.seed)
+        # encoder noise, drawn NOISE_BLOCK ticks at a time (one generator call per tick costs ~2-5 us):
+        # row k = [q noise (7), dq noise (7)], the order the draws would have had tick by tick
+        self._noise = np.zeros((NOISE_BLOCK, 14))
+        self._noise_row = NOISE_BLOCK
         self.dt = context.dt_s
         self.q = self.arm.home_q_rad.copy()
         self.dq = np.zeros(7)
@@ -138,18 +146,23 @@ class SimExoMaster(MasterDevice):
             self.dq[:] = self.dq_int
         else:
             self._integrate()
-        cfg = self.config
-        state.q_rad[:] = self.q
-        state.dq_rad_s[:] = self.dq
-        if cfg.noise_rad > 0:
-            state.q_rad += self.rng.normal(0.0, cfg.noise_rad, 7)
-        if cfg.noise_rad_s > 0:
-            state.dq_rad_s += self.rng.normal(0.0, cfg.noise_rad_s, 7)
+        if self._noise_row == NOISE_BLOCK:
+            self._draw_noise()
+        row = self._noise[self._noise_row]
+        self._noise_row += 1
+        np.add(self.q, row[:7], out=state.q_rad)
+        np.add(self.dq, row[7:], out=state.dq_rad_s)
         state.tau_measured_nm[:] = self.tau_cmd
         state.arm_lengths_m[0] = self.upper_mm * 1e-3
         state.arm_lengths_m[1] = self.fore_mm * 1e-3
         state.estop = self.estop_pressed
         state.fault_code = 0
+
+    def _draw_noise(self) -> None:
+        self.rng.standard_normal(out=self._noise)
+        self._noise[:, :7] *= self.config.noise_rad
+        self._noise[:, 7:] *= self.config.noise_rad_s
+        self._noise_row = 0
 
     def write(self, tau_nm: np.ndarray) -> None:
         self.tau_cmd[:] = tau_nm
