@@ -17,6 +17,7 @@ from __future__ import annotations
 import numba as nb
 
 from exoframe.compiled import F1, F2, point_velocity_column
+from exoframe.ik.compiled_chain import chain_gravity, chain_kinematics, kinematics_views
 from exoframe.ik.rotations import matrix_to_quat_xyzw_c
 
 
@@ -29,3 +30,15 @@ def handle_jacobian_and_quat(j_world, p, rot, jac_out, quat_out):
         jac_out[0, i], jac_out[1, i], jac_out[2, i] = point_velocity_column(j_world, i, px, py, pz)
         jac_out[3, i], jac_out[4, i], jac_out[5, i] = j_world[3, i], j_world[4, i], j_world[5, i]
     matrix_to_quat_xyzw_c(rot, quat_out)
+
+
+@nb.njit(nb.void(F2, F2, F1, F1, F2, F2, F2, F1, F1), cache=True, nogil=True, boundscheck=False)
+def handle_state(chain, inertial, gravity, q, kin, gwork, jac_out, quat_out, gravity_out):
+    """The exo model's whole per-tick update in one pass: the chain's kinematics at ``q`` into ``kin``
+    (:func:`~exoframe.ik.compiled_chain.kinematics_views`: handle position and rotation), the handle's
+    Jacobian and quaternion (:func:`handle_jacobian_and_quat`) and G(q) (``gravity_out``, N m, from
+    :func:`~exoframe.ik.compiled_chain.chain_gravity` with the bodies ``inertial`` and scratch ``gwork``)."""
+    j_world, p, rot = kinematics_views(kin, q.shape[0])
+    chain_kinematics(chain, q, j_world, p, rot)
+    handle_jacobian_and_quat(j_world, p, rot, jac_out, quat_out)
+    chain_gravity(chain, inertial, gravity, q, gwork, gravity_out)

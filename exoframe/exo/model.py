@@ -30,10 +30,10 @@ import pinocchio as pin
 
 from exoframe.exo import dh
 from exoframe.exo.geometry import FOREARM_RANGE_MM, JOINT_NAMES, UPPER_ARM_RANGE_MM, check_arm_lengths_mm
-from exoframe.exo.position_ik_step import position_ik_step
+from exoframe.exo.position_ik_step import position_ik_solve
 from exoframe.exo.urdf_builder import (FOREARM_EXT_JOINT, HANDLE_FRAME, Q_MAX_RAD, Q_MIN_RAD, UPPER_EXT_JOINT,
                                        URDF_PATH, build_urdf)
-from exoframe.ik.newton_step import REACHED, STEPPED
+from exoframe.ik.compiled_chain import chain_from_model, chain_inertials, kinematics_views, kinematics_work
 
 _UPPER_LO, _UPPER_HI = UPPER_ARM_RANGE_MM
 _FORE_LO, _FORE_HI = FOREARM_RANGE_MM
@@ -61,6 +61,7 @@ class _Extension:
         jc_full = full.getJointId(child)
         self.q_index = full.joints[jf].idx_q
         jp, jc = red.getJointId(parent), red.getJointId(child)
+        self.parent_joint, self.child_joint = jp, jc  # joint ids in the reduced model (1-based)
         # the child's placement is Tz(L) * X: only its z translation depends on L
         self._child_t = red.jointPlacements[jc].translation  # a view into the model
         self._child_z0 = float(x_ext.translation[2] + full.jointPlacements[jc_full].translation[2])
@@ -131,8 +132,7 @@ class ExoModel:
         self.model = pin.buildReducedModel(full, self._locked, self._q_full_ref)
         if tuple(self.model.names[1:]) != JOINT_NAMES:
             raise RuntimeError(f"URDF actuated joints {tuple(self.model.names[1:])} != {JOINT_NAMES}")
-        self.data = self.model.createData()  # update() only: its results are views into this
-        self._work = self.model.createData()  # everything else (IK, pose6, dynamics)
+        self._work = self.model.createData()  # pose6, dynamics (update() and the IK use the compiled chain)
         self._full_data = full.createData()
         self.frame_id = self.model.getFrameId(HANDLE_FRAME)
         self._upper = _Extension(full, self.model, UPPER_EXT_JOINT, "shoulder_rotation", "elbow_flexion")
@@ -153,19 +153,27 @@ class ExoModel:
         self.q_min_rad = np.array(Q_MIN_RAD)
         self.q_max_rad = np.array(Q_MAX_RAD)
         self.home_q_rad = np.array(HOME_Q_RAD)
-        # results of update(): the pose and G(q) are views into pinocchio's own data (no copy per tick)
-        self.ee_pos_m = self.data.oMf[self.frame_id].translation
-        self.ee_rot = self.data.oMf[self.frame_id].rotation
-        self.gravity_nm = self.data.g
-        self.ee_quat_xyzw = np.array([0.0, 0.0, 0.0, 1.0])
-        self.jac = np.zeros((6, 7))
-        from exoframe.exo.handle_frame import handle_jacobian_and_quat
-
-        # the handle is on the last joint of the chain: every column of data.J supports it
+        # the handle is on the last joint of the chain: every joint moves it
         if self.model.frames[self.frame_id].parentJoint != self.model.njoints - 1:
             raise RuntimeError(f"{HANDLE_FRAME} must hang off the last joint of the exo chain")
-        self._handle = handle_jacobian_and_quat
-        self._j_world = self.data.J  # a view of pinocchio's data (filled by computeJointJacobians)
+        # the per-tick kinematics and G(q) run on the model's chain, compiled (exoframe.ik.compiled_chain);
+        # pinocchio stays the model: the chain is read from it and re-read where a length or passive value
+        # moves a joint, and the tests check the pass against pinocchio's own algorithms
+        self._chain = chain_from_model(self.model, self.frame_id)
+        if self._chain is None:
+            raise RuntimeError("the exo's 7 actuated joints must be revolute")
+        self._inertial = chain_inertials(self.model)
+        self._gravity_vec = np.array(self.model.gravity.linear)
+        self._kin = kinematics_work(7)
+        self._gwork = np.zeros((7, 9))
+        from exoframe.exo.handle_frame import handle_state
+
+        self._handle_state = handle_state
+        # results of update(): views of the pass's work array, and preallocated arrays
+        _, self.ee_pos_m, self.ee_rot = kinematics_views(self._kin, 7)
+        self.gravity_nm = np.zeros(7)
+        self.ee_quat_xyzw = np.array([0.0, 0.0, 0.0, 1.0])
+        self.jac = np.zeros((6, 7))
         self.jac_p = self.jac[:3]
         self.passive = np.zeros(6)
         self._passive_bytes = self.passive.tobytes()
@@ -178,9 +186,12 @@ class ExoModel:
         self._ik_jp = np.zeros((3, 7))
         self._ik_z = np.zeros(7)
         self._ik_a = np.zeros((3, 5))
-        # views into the IK's pinocchio Data, filled in place by each kinematics call
-        self._work_J = self._work.J
-        self._work_p = self._work.oMf[self.frame_id].translation
+        self._ik_kin = kinematics_work(7)
+        # the rows of the chain and bodies that a length moves: (chain row of the child joint's z offset,
+        # body row of the merged body), per extension
+        up, fo = self._upper, self._fore
+        self._ext_rows = ((4 * (up.child_joint - 1) + 2, up.parent_joint - 1, up._child_t, up._lever),
+                          (4 * (fo.child_joint - 1) + 2, fo.parent_joint - 1, fo._child_t, fo._lever))
         self.set_arm_lengths_mm(upper_arm_mm, forearm_mm)
 
     # ------------------------------------------------------------------------------------------------
@@ -192,6 +203,10 @@ class ExoModel:
         self._place(upper_arm_mm * 1e-3, forearm_mm * 1e-3, *self._place_args)
         self._upper_inertia.inertia = self._upper_buf
         self._fore_inertia.inertia = self._fore_buf
+        chain, inertial = self._chain, self._inertial
+        for chain_row, body_row, child_t, lever in self._ext_rows:
+            chain[chain_row, 3] = child_t[2]
+            inertial[body_row, 2] = lever[2]
         self.upper_arm_mm = upper_arm_mm
         self.forearm_mm = forearm_mm
 
@@ -204,8 +219,11 @@ class ExoModel:
         self._passive_bytes = self.passive.tobytes()
         self._q_full_ref[self._passive_slice] = self.passive
         pin.forwardKinematics(self.full_model, self._full_data, self._q_full_ref)
-        self.model.jointPlacements[self._j1_placement_index] = (
-            self._full_data.oMi[self._last_passive] * self._x_j1)
+        placement = self._full_data.oMi[self._last_passive] * self._x_j1
+        self.model.jointPlacements[self._j1_placement_index] = placement
+        b = 4 * (self._j1_placement_index - 1)
+        self._chain[b:b + 3, :3] = placement.rotation
+        self._chain[b:b + 3, 3] = placement.translation
 
     def update(self, q_rad: np.ndarray, passive: np.ndarray | None = None) -> None:
         """FK, Jacobian and gravity at ``q_rad`` (7,) rad into the preallocated attributes.
@@ -215,11 +233,8 @@ class ExoModel:
         """
         if passive is not None and passive.tobytes() != self._passive_bytes:  # cheap exact change test
             self.set_passive(passive)
-        m, d = self.model, self.data
-        pin.computeJointJacobians(m, d, q_rad)
-        pin.updateFramePlacement(m, d, self.frame_id)  # fills ee_pos_m / ee_rot (views)
-        self._handle(self._j_world, self.ee_pos_m, self.ee_rot, self.jac, self.ee_quat_xyzw)
-        pin.computeGeneralizedGravity(m, d, q_rad)  # fills gravity_nm (a view of data.g)
+        self._handle_state(self._chain, self._inertial, self._gravity_vec, q_rad, self._kin, self._gwork,
+                           self.jac, self.ee_quat_xyzw, self.gravity_nm)
 
     def pose6(self, q_rad: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """The pose vector [x, y, z, roll, pitch, yaw] (m, rad) of eq. (4)'s text; R = Rz(yaw) Ry(pitch) Rx(roll)."""
@@ -265,33 +280,12 @@ class ExoModel:
         joint limits; a step is capped at ``max_step_rad`` (norm). ``out`` (7,) gets the best joint vector found (``q_init`` clamped if nothing better,
         never NaN). Returns True when the position error fell below ``tol_m``.
         """
-        q = self._ik_q
-        np.clip(q_init, self.q_min_rad, self.q_max_rad, out=q)
-        if not np.all(np.isfinite(q)) or not np.all(np.isfinite(target_pos_m)):
-            np.copyto(out, self.home_q_rad if not np.all(np.isfinite(q)) else q)
-            return False
-        m, d, fid = self.model, self._work, self.frame_id
         par, st = self._ik_par, self._ik_st
         par[0], par[1], par[2], par[3] = damping * damping, posture_gain, max_step_rad, tol_m
         st[0] = math.inf
-        step, jw, p = position_ik_step, self._work_J, self._work_p
-        home, lo, hi, jp, z, a = self.home_q_rad, self.q_min_rad, self.q_max_rad, self._ik_jp, self._ik_z, self._ik_a
-        ok = False
-        for _ in range(max(1, iters)):
-            pin.computeJointJacobians(m, d, q)
-            pin.updateFramePlacement(m, d, fid)  # p is a view of this placement
-            code = step(jw, p, target_pos_m, q, home, lo, hi, out, par, st, jp, z, a)
-            if code != STEPPED:
-                ok = code == REACHED
-                break
-        if not ok and np.all(np.isfinite(q)):
-            # the last step may have been the best one
-            pin.framesForwardKinematics(m, d, q)
-            err = float(np.linalg.norm(target_pos_m - d.oMf[fid].translation))
-            if err < st[0]:
-                np.copyto(out, q)
-                ok = err < tol_m
-        return ok
+        return position_ik_solve(self._chain, target_pos_m, q_init, self._ik_q, self.home_q_rad, self.q_min_rad,
+                                 self.q_max_rad, out, par, st, self._ik_jp, self._ik_z, self._ik_a, self._ik_kin,
+                                 iters)
 
     # --- helpers for tools and tests ----------------------------------------------------------------
     def q_full(self, q_rad) -> np.ndarray:

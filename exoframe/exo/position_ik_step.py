@@ -1,7 +1,8 @@
 """One step of the exoskeleton's position IK with posture regularisation, compiled (numba).
 
 :meth:`exoframe.exo.model.ExoModel.ik_position` (the simulated operator's arm follows the figure-eight
-through it, every tick) alternates pinocchio's kinematics with this step:
+through it, every tick) runs :func:`position_ik_solve`: the exo's compiled chain
+(:mod:`exoframe.ik.compiled_chain`) alternating with this step:
 
     e  = p* - p                                   (handle position error, m)
     z  = k (q_home - q)                           (posture pull)
@@ -19,7 +20,8 @@ import math
 
 import numba as nb
 
-from exoframe.compiled import F1, F2, cholesky_solve, point_velocity_column
+from exoframe.compiled import F1, F2, all_finite, cholesky_solve, point_velocity_column
+from exoframe.ik.compiled_chain import chain_kinematics, kinematics_views
 from exoframe.ik.newton_step import REACHED, STEPPED, STOPPED
 
 
@@ -71,3 +73,43 @@ def position_ik_step(j_world, p, target, q, q_home, q_min, q_max, best, par, st,
         v = q[i] + z[i] * scale
         q[i] = q_min[i] if v < q_min[i] else (q_max[i] if v > q_max[i] else v)
     return STEPPED
+
+
+@nb.njit(nb.boolean(F2, F1, F1, F1, F1, F1, F1, F1, F1, F1, F2, F1, F2, F2, nb.int64), cache=True, nogil=True,
+         boundscheck=False)
+def position_ik_solve(chain, target, q_init, q, q_home, q_min, q_max, best, par, st, jp, z, a, kin, iters):
+    """Up to ``iters`` (>= 1) :func:`position_ik_step` steps from ``q_init`` clipped to the limits (iterated in
+    ``q``), with ``chain``'s kinematics evaluated into ``kin`` (6, n + 4) before each. ``best`` gets the best
+    q found (the clipped start if nothing better; ``q_home`` if the start is not finite, never NaN) and
+    ``st[0]`` its error. True when the error fell below the tolerance ``par[3]``."""
+    n = q.shape[0]
+    for i in range(n):
+        v = q_init[i]
+        q[i] = q_min[i] if v < q_min[i] else (q_max[i] if v > q_max[i] else v)  # NaN stays NaN
+    if not all_finite(q):
+        for i in range(n):
+            best[i] = q_home[i]
+        return False
+    for i in range(n):
+        best[i] = q[i]
+    if not all_finite(target):
+        return False
+    j_world, p, rot = kinematics_views(kin, n)
+    ok = False
+    for _ in range(max(1, iters)):
+        chain_kinematics(chain, q, j_world, p, rot)
+        code = position_ik_step(j_world, p, target, q, q_home, q_min, q_max, best, par, st, jp, z, a)
+        if code != STEPPED:
+            ok = code == REACHED
+            break
+    if not ok and all_finite(q):
+        # the last step may have been the best one
+        chain_kinematics(chain, q, j_world, p, rot)
+        e0, e1, e2 = target[0] - p[0], target[1] - p[1], target[2] - p[2]
+        err = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        if err < st[0]:
+            st[0] = err
+            for i in range(n):
+                best[i] = q[i]
+            ok = err < par[3]
+    return ok

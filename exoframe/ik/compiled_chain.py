@@ -30,6 +30,7 @@ import numpy as np
 from numba.extending import register_jitable
 
 from exoframe.compiled import F1, F2
+from exoframe.ik.rotations import matrix_to_quat_xyzw_c
 
 #: the joint types this pass evaluates: 1-DoF revolute joints (pinocchio's RX, RY, RZ, RevoluteUnaligned)
 REVOLUTE_ANGULAR_TOL = 1e-12
@@ -38,11 +39,20 @@ REVOLUTE_ANGULAR_TOL = 1e-12
 def chain_from_arm(arm) -> np.ndarray | None:
     """The ``chain`` array of ``arm`` (:class:`~exoframe.ik.arm_model.ArmModel`), or None if its joints are not
     one serial chain of 1-DoF revolute joints with the end-effector on the last (then use pinocchio)."""
-    import pinocchio as pin
-
     if not arm.ee_on_serial_chain:
         return None
-    m = arm.model
+    return chain_from_model(arm.model, arm.ee_frame_id)
+
+
+def chain_from_model(model, frame_id: int) -> np.ndarray | None:
+    """The ``chain`` array of a pinocchio ``model`` whose joints 1..n are one serial chain of 1-DoF revolute
+    joints, ending at frame ``frame_id`` (on the last joint); None if the joints are of another kind.
+
+    The caller checks that the chain is serial and the frame on its last joint (an
+    :class:`~exoframe.ik.arm_model.ArmModel` does in ``ee_on_serial_chain``)."""
+    import pinocchio as pin
+
+    m = model
     d = m.createData()
     pin.forwardKinematics(m, d, pin.neutral(m))
     n = m.njoints - 1
@@ -58,10 +68,33 @@ def chain_from_arm(arm) -> np.ndarray | None:
         chain[4 * i:4 * i + 3, :3] = pl.rotation
         chain[4 * i:4 * i + 3, 3] = pl.translation
         chain[4 * i + 3, :3] = axis
-    f = m.frames[arm.ee_frame_id].placement
+    f = m.frames[frame_id].placement
     chain[4 * n:4 * n + 3, :3] = f.rotation
     chain[4 * n:4 * n + 3, 3] = f.translation
     return chain
+
+
+def chain_in_frame(chain: np.ndarray, frame_pose) -> np.ndarray:
+    """A copy of ``chain`` whose root is the fixed frame ``frame_pose`` (pinocchio SE3 of that frame in the
+    model's root; e.g. an :class:`~exoframe.ik.arm_model.ArmModel`'s ``base_pose``): its kinematics come out
+    in that frame. The first joint's placement X_1 becomes frame_pose^-1 X_1."""
+    out = chain.copy()
+    r_inv = np.asarray(frame_pose.rotation).T
+    out[0:3, :3] = r_inv @ chain[0:3, :3]
+    out[0:3, 3] = r_inv @ (chain[0:3, 3] - np.asarray(frame_pose.translation))
+    return out
+
+
+def chain_inertials(model) -> np.ndarray:
+    """(n, 4): each moving body's centre of mass in its joint's frame (m) and its mass (kg), rows in joint
+    order -- what :func:`chain_gravity` needs besides the chain."""
+    n = model.njoints - 1
+    out = np.zeros((n, 4))
+    for i in range(n):
+        inertia = model.inertias[i + 1]
+        out[i, :3] = inertia.lever
+        out[i, 3] = inertia.mass
+    return out
 
 
 def kinematics_work(n: int) -> np.ndarray:
@@ -133,3 +166,77 @@ def chain_kinematics(chain, q, j_world, p_out, rot_out):
         rot_out[0, k] = r00 * e0 + r01 * e1 + r02 * e2
         rot_out[1, k] = r10 * e0 + r11 * e1 + r12 * e2
         rot_out[2, k] = r20 * e0 + r21 * e1 + r22 * e2
+
+
+@nb.njit(nb.void(F2, F2, F1, F1, F2, F1), cache=True, nogil=True, boundscheck=False)
+def chain_gravity(chain, inertial, gravity, q, work, tau_out):
+    """Generalised gravity ``tau_out`` (n,) N m of ``chain`` with the bodies ``inertial`` (n, 4) at ``q`` (n,)
+    rad under the acceleration ``gravity`` (3,) m/s^2 -- pinocchio's ``computeGeneralizedGravity``.
+
+    With V = -sum_k m_k g . c_k, joint i turns every body k >= i about its axis w_i through o_i, so
+    tau_i = dV/dq_i = -sum_{k>=i} m_k g . (w_i x (c_k - o_i)) = -w_i . ((S_i - M_i o_i) x g), where
+    S_i = sum_{k>=i} m_k c_k and M_i = sum_{k>=i} m_k: one pass out for o_i, w_i, c_k and one back.
+    ``work`` (n, 9) is scratch (rows: o_i, w_i, m_k c_k)."""
+    n = q.shape[0]
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    px, py, pz = 0.0, 0.0, 0.0
+    for i in range(n):
+        b = 4 * i
+        tx, ty, tz = chain[b, 3], chain[b + 1, 3], chain[b + 2, 3]
+        px, py, pz = (px + r00 * tx + r01 * ty + r02 * tz, py + r10 * tx + r11 * ty + r12 * tz,
+                      pz + r20 * tx + r21 * ty + r22 * tz)
+        s00 = r00 * chain[b, 0] + r01 * chain[b + 1, 0] + r02 * chain[b + 2, 0]
+        s01 = r00 * chain[b, 1] + r01 * chain[b + 1, 1] + r02 * chain[b + 2, 1]
+        s02 = r00 * chain[b, 2] + r01 * chain[b + 1, 2] + r02 * chain[b + 2, 2]
+        s10 = r10 * chain[b, 0] + r11 * chain[b + 1, 0] + r12 * chain[b + 2, 0]
+        s11 = r10 * chain[b, 1] + r11 * chain[b + 1, 1] + r12 * chain[b + 2, 1]
+        s12 = r10 * chain[b, 2] + r11 * chain[b + 1, 2] + r12 * chain[b + 2, 2]
+        s20 = r20 * chain[b, 0] + r21 * chain[b + 1, 0] + r22 * chain[b + 2, 0]
+        s21 = r20 * chain[b, 1] + r21 * chain[b + 1, 1] + r22 * chain[b + 2, 1]
+        s22 = r20 * chain[b, 2] + r21 * chain[b + 1, 2] + r22 * chain[b + 2, 2]
+        ax, ay, az = chain[b + 3, 0], chain[b + 3, 1], chain[b + 3, 2]
+        work[i, 0], work[i, 1], work[i, 2] = px, py, pz
+        work[i, 3] = s00 * ax + s01 * ay + s02 * az
+        work[i, 4] = s10 * ax + s11 * ay + s12 * az
+        work[i, 5] = s20 * ax + s21 * ay + s22 * az
+        c, s = math.cos(q[i]), math.sin(q[i])
+        v = 1.0 - c
+        m00, m01, m02 = c + v * ax * ax, v * ax * ay - s * az, v * ax * az + s * ay
+        m10, m11, m12 = v * ax * ay + s * az, c + v * ay * ay, v * ay * az - s * ax
+        m20, m21, m22 = v * ax * az - s * ay, v * ay * az + s * ax, c + v * az * az
+        r00 = s00 * m00 + s01 * m10 + s02 * m20
+        r01 = s00 * m01 + s01 * m11 + s02 * m21
+        r02 = s00 * m02 + s01 * m12 + s02 * m22
+        r10 = s10 * m00 + s11 * m10 + s12 * m20
+        r11 = s10 * m01 + s11 * m11 + s12 * m21
+        r12 = s10 * m02 + s11 * m12 + s12 * m22
+        r20 = s20 * m00 + s21 * m10 + s22 * m20
+        r21 = s20 * m01 + s21 * m11 + s22 * m21
+        r22 = s20 * m02 + s21 * m12 + s22 * m22
+        # body i's centre of mass in the root frame, weighted by its mass
+        cx, cy, cz, mass = inertial[i, 0], inertial[i, 1], inertial[i, 2], inertial[i, 3]
+        work[i, 6] = mass * (px + r00 * cx + r01 * cy + r02 * cz)
+        work[i, 7] = mass * (py + r10 * cx + r11 * cy + r12 * cz)
+        work[i, 8] = mass * (pz + r20 * cx + r21 * cy + r22 * cz)
+    gx, gy, gz = gravity[0], gravity[1], gravity[2]
+    sx = sy = sz = 0.0
+    total = 0.0
+    for i in range(n - 1, -1, -1):
+        sx += work[i, 6]
+        sy += work[i, 7]
+        sz += work[i, 8]
+        total += inertial[i, 3]
+        dx, dy, dz = sx - total * work[i, 0], sy - total * work[i, 1], sz - total * work[i, 2]
+        # -w . (d x g)
+        tau_out[i] = -(work[i, 3] * (dy * gz - dz * gy) + work[i, 4] * (dz * gx - dx * gz)
+                       + work[i, 5] * (dx * gy - dy * gx))
+
+
+@nb.njit(nb.void(F2, F1, F2, F1, F1), cache=True, nogil=True, boundscheck=False)
+def chain_pose(chain, q, kin, pos_out, quat_out):
+    """End-effector position ``pos_out`` (3,) m and orientation ``quat_out`` (4,) (x, y, z, w; w >= 0) of
+    ``chain`` at ``q`` (n,) rad, evaluated in the work array ``kin`` (:func:`kinematics_work`)."""
+    j_world, p, rot = kinematics_views(kin, q.shape[0])
+    chain_kinematics(chain, q, j_world, p, rot)
+    pos_out[0], pos_out[1], pos_out[2] = p[0], p[1], p[2]
+    matrix_to_quat_xyzw_c(rot, quat_out)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from exoframe.ik.arm_model import ArmModel
-from exoframe.ik.compiled_chain import chain_from_arm, chain_kinematics
+from exoframe.ik.compiled_chain import chain_from_arm, chain_gravity, chain_inertials, chain_kinematics
 from exoframe.ik.newton import DampedNewtonIK
 
 pytest.importorskip("exoframe_pybullet")
@@ -72,6 +72,45 @@ def test_jacobian_matches_finite_differences_of_its_own_forward_kinematics(arm):
         ang = Rotation.from_matrix(r_plus @ r_minus.T).as_rotvec() / (2 * h)
         np.testing.assert_allclose(lin, jw[:3, i] + np.cross(jw[3:, i], p), atol=1e-7)
         np.testing.assert_allclose(ang, jw[3:, i], atol=1e-7)
+
+
+def _gravity(arm, chain, q):
+    tau = np.zeros(q.shape[0])
+    chain_gravity(chain, chain_inertials(arm.model), np.array(arm.model.gravity.linear), q,
+                  np.zeros((q.shape[0], 9)), tau)
+    return tau
+
+
+def test_gravity_matches_pinocchio(arm):
+    import pinocchio as pin
+
+    chain = chain_from_arm(arm)
+    data = arm.model.createData()
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        q = rng.uniform(arm.q_min_rad, arm.q_max_rad)
+        ref = pin.computeGeneralizedGravity(arm.model, data, q)
+        assert np.abs(ref).max() > 1.0  # a real load, not a trivially zero case
+        np.testing.assert_allclose(_gravity(arm, chain, q), ref, atol=1e-10)
+
+
+def test_gravity_is_the_gradient_of_the_potential_energy(arm):
+    """Independent of pinocchio's dynamics: V(q) = -sum m_k g . c_k(q) from pinocchio's body placements,
+    differentiated numerically."""
+    import pinocchio as pin
+
+    chain = chain_from_arm(arm)
+    m, d = arm.model, arm.model.createData()
+    g = np.array(m.gravity.linear)
+
+    def potential(q):
+        pin.forwardKinematics(m, d, q)
+        return -sum(m.inertias[i].mass * g @ d.oMi[i].act(m.inertias[i].lever) for i in range(1, m.njoints))
+
+    q = 0.5 * (arm.q_min_rad + arm.q_max_rad) + 0.2
+    h = 1e-6
+    fd = np.array([(potential(q + h * e) - potential(q - h * e)) / (2 * h) for e in np.eye(q.shape[0])])
+    np.testing.assert_allclose(_gravity(arm, chain, q), fd, atol=1e-6)
 
 
 def test_one_call_solve_equals_the_pinocchio_driven_loop(arm):

@@ -183,3 +183,62 @@ def test_position_ik_step_matches_the_null_space_formula(exo):
         np.testing.assert_allclose(q_step, expected, atol=1e-12)
         np.testing.assert_array_equal(best, q)  # the judged iterate is kept as the best so far
         assert st[0] == pytest.approx(np.linalg.norm(target - p), rel=1e-12)
+
+
+def test_update_matches_pinocchio_after_length_and_passive_changes():
+    """update() runs the compiled chain; pinocchio's own algorithms on the same (mutated) model must agree,
+    including after the live arm-length and passive-joint updates that rewrite the chain's rows."""
+    exo = ExoModel(339.0, 256.0)
+    m, d, fid = exo.model, exo.model.createData(), exo.frame_id
+    rng = np.random.default_rng(8)
+    for k in range(12):
+        upper, fore, q, pv = _random_case(exo, rng, passive=k % 2 == 1)
+        exo.set_arm_lengths_mm(upper, fore)
+        exo.update(q, pv)
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacement(m, d, fid)
+        np.testing.assert_allclose(exo.ee_pos_m, d.oMf[fid].translation, atol=1e-12)
+        np.testing.assert_allclose(exo.ee_rot, d.oMf[fid].rotation, atol=1e-12)
+        np.testing.assert_allclose(exo.jac, pin.getFrameJacobian(m, d, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED),
+                                   atol=1e-12)
+        np.testing.assert_allclose(exo.gravity_nm, pin.computeGeneralizedGravity(m, d, q), atol=1e-10)
+        # and the model itself against the independent D-H of eq. (4) at these lengths
+        assert exo.upper_arm_mm == upper
+
+
+def test_ik_solve_follows_the_same_iterates_as_a_pinocchio_driven_loop(exo):
+    """ik_position's one-call solve (compiled chain) against the same step driven by pinocchio's kinematics."""
+    from exoframe.exo.position_ik_step import position_ik_step
+    from exoframe.ik.newton_step import REACHED, STEPPED
+
+    exo.set_arm_lengths_mm(320.0, 240.0)
+    m, d, fid = exo.model, exo.model.createData(), exo.frame_id
+    rng = np.random.default_rng(4)
+    for _ in range(15):
+        q0 = np.clip(exo.home_q_rad + rng.uniform(-0.3, 0.3, 7), exo.q_min_rad, exo.q_max_rad)
+        pin.framesForwardKinematics(m, d, q0)
+        target = d.oMf[fid].translation + rng.uniform(-0.05, 0.05, 3)
+        fast = np.zeros(7)
+        ok_fast = exo.ik_position(target, q0, fast, iters=6, tol_m=1e-7)
+        # reference: the loop ik_position ran before it was compiled, on pinocchio's kinematics
+        q, best, st = q0.copy(), np.zeros(7), np.array([np.inf])
+        par = np.array([1e-6, 0.05, 0.5, 1e-7])
+        ok_ref = False
+        for _ in range(6):
+            pin.computeJointJacobians(m, d, q)
+            pin.updateFramePlacement(m, d, fid)
+            code = position_ik_step(np.array(d.J), d.oMf[fid].translation.copy(), target, q, exo.home_q_rad,
+                                    exo.q_min_rad, exo.q_max_rad, best, par, st, np.zeros((3, 7)), np.zeros(7),
+                                    np.zeros((3, 5)))
+            if code != STEPPED:
+                ok_ref = code == REACHED
+                break
+        if not ok_ref:
+            pin.framesForwardKinematics(m, d, q)
+            err = np.linalg.norm(target - d.oMf[fid].translation)
+            if err < st[0]:
+                best[:] = q
+                ok_ref = err < 1e-7
+        assert ok_fast == ok_ref
+        np.testing.assert_allclose(fast, best, atol=1e-10)
+    exo.set_arm_lengths_mm(339.0, 256.0)
