@@ -14,6 +14,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
+from exoframe.ik.compiled_chain import chain_pose
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
 from exoframe_pybullet.position_command import position_command
@@ -175,9 +176,11 @@ class PybulletSlave(SlaveRobot):
                 p.changeDynamics(b, j, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
                 if j >= 0:
                     p.changeDynamics(b, j, jointDamping=0.0, physicsClientId=c)
+        self._world_T_base = self._base_pose_world()  # fixed base: read once
         self._world_T_base_inv = self._base_inverse()
         inv_pos, inv_orn = self._world_T_base_inv
         self._base_is_world = tuple(inv_pos) == (0.0, 0.0, 0.0) and tuple(inv_orn) == (0.0, 0.0, 0.0, 1.0)
+        self._chain = self._measured_pose_chain()
         for ob in self.scene.all_obstacles():
             centre, half, rpy = box_geometry(ob)
             col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
@@ -205,6 +208,21 @@ class PybulletSlave(SlaveRobot):
             return p.multiplyTransforms(pos, orn, ipos, iorn)
         s = p.getLinkState(b, self._base_link, computeForwardKinematics=1, physicsClientId=c)
         return s[4], s[5]
+
+    def _measured_pose_chain(self):
+        """The arm's compiled chain in the base frame (:mod:`exoframe.ik.compiled_chain`), read from the same
+        URDF: the end-effector pose of the measured joints in one compiled pass, as a real arm's driver
+        computes it from its encoders, instead of a ``getLinkState`` forward-kinematics call. None (then
+        ``getLinkState``) for a chain that is not all revolute."""
+        from exoframe.ik.arm_model import ArmModel
+        from exoframe.ik.compiled_chain import chain_from_arm, chain_in_frame, kinematics_work
+
+        arm = ArmModel.from_slave(self)
+        chain = chain_from_arm(arm)
+        if chain is None:
+            return None
+        self._kin = kinematics_work(self.n_dof)
+        return chain_in_frame(chain, arm.base_pose)
 
     def _base_inverse(self):
         pos, orn = self._base_pose_world()
@@ -275,26 +293,28 @@ class PybulletSlave(SlaveRobot):
     def read(self, state: SlaveState) -> None:
         """Fill joints, end-effector pose (base frame) and the contact wrench at the end-effector."""
         p, c, b = self._p, self._client, self._body
-        js = p.getJointStates(b, self._joint_idx, physicsClientId=c)
-        state.q_rad[:] = [s[0] for s in js]
-        state.dq_rad_s[:] = [s[1] for s in js]
-        ls = p.getLinkState(b, self._ee_link, computeForwardKinematics=1, physicsClientId=c)
-        if self._base_is_world:
-            pos, orn = ls[4], ls[5]
+        q, dq, _, _ = zip(*p.getJointStates(b, self._joint_idx, physicsClientId=c))
+        state.q_rad[:] = q
+        state.dq_rad_s[:] = dq
+        if self._chain is not None:
+            chain_pose(self._chain, state.q_rad, self._kin, state.ee_pos_m, state.ee_quat_xyzw)
         else:
+            ls = p.getLinkState(b, self._ee_link, computeForwardKinematics=1, physicsClientId=c)
             inv_pos, inv_orn = self._world_T_base_inv
             pos, orn = p.multiplyTransforms(inv_pos, inv_orn, ls[4], ls[5])
-        state.ee_pos_m[:] = pos
-        state.ee_quat_xyzw[:] = orn
-        self._contact_wrench(ls[4], state.wrench_n)
+            state.ee_pos_m[:] = pos
+            state.ee_quat_xyzw[:] = orn
+        self._contact_wrench(state.ee_pos_m, state.wrench_n)
         state.fault_code = 0
 
-    def _contact_wrench(self, ee_world, out: np.ndarray) -> None:
-        """Sum normal + friction contact forces on the end-effector links (world), moments about the EE,
-        then rotate into the base frame."""
+    def _contact_wrench(self, ee_base, out: np.ndarray) -> None:
+        """Sum normal + friction contact forces on the end-effector links (world), moments about the EE
+        (``ee_base``: its position in the base frame), then rotate into the base frame."""
         fx = fy = fz = mx = my = mz = 0.0
-        ex, ey, ez = ee_world
-        for cp in self._p.getContactPoints(bodyA=self._body, physicsClientId=self._client):
+        contacts = self._p.getContactPoints(bodyA=self._body, physicsClientId=self._client)
+        if contacts:
+            ex, ey, ez = self._to_world(ee_base)
+        for cp in contacts:
             if cp[2] == self._body or cp[3] not in self._wrench_links:
                 continue
             n, fn = cp[7], cp[9]
@@ -319,6 +339,14 @@ class PybulletSlave(SlaveRobot):
         m, _ = p.multiplyTransforms((0, 0, 0), inv_orn, (mx, my, mz), (0, 0, 0, 1))
         out[:3] = f
         out[3:] = m
+
+    def _to_world(self, p_base) -> tuple:
+        """A base-frame point in pybullet's world frame."""
+        x, y, z = p_base.tolist()
+        if self._base_is_world:
+            return x, y, z
+        pos, orn = self._world_T_base
+        return self._p.multiplyTransforms(pos, orn, (x, y, z), (0.0, 0.0, 0.0, 1.0))[0]
 
     def hold(self) -> None:
         """Hold the current measured position with zero velocity. Never raises."""

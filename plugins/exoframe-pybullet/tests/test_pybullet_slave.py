@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from exoframe.ik.arm_model import ArmModel
+from exoframe.ik.rotations import quat_xyzw_to_matrix
 from exoframe.kinds.slave import SlaveContext, SlaveState
 from exoframe.testing import check_slave
 from exoframe_pybullet.scene import SceneConfig, SceneError, parse_scene
@@ -62,6 +63,39 @@ def test_reported_pose_matches_pinocchio_at_random_joints(robot):
             assert np.allclose(st.ee_pos_m, p, atol=1e-6)
             Rq = np.array(s._p.getMatrixFromQuaternion(st.ee_quat_xyzw.tolist())).reshape(3, 3)
             assert np.allclose(Rq, R, atol=1e-6)
+    finally:
+        s.close()
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_reported_pose_matches_pybullets_own_forward_kinematics(robot):
+    """The pose comes from the compiled chain of the URDF; pybullet's getLinkState of the same joints, taken
+    into the base frame, is the independent reference (and the path a non-revolute chain takes)."""
+    s = make(robot)
+    s.start()
+    try:
+        assert s._chain is not None
+        p, c = s._p, s.client_id
+        rng = np.random.default_rng(3)
+        fast, ref = SlaveState(s.n_dof), SlaveState(s.n_dof)
+        for _ in range(5):
+            for j, qj in zip(s._joint_idx, rng.uniform(s.q_min_rad, s.q_max_rad)):
+                p.resetJointState(s.body_id, j, qj, physicsClientId=c)
+            s.read(fast)
+            chain, s._chain = s._chain, None  # the getLinkState path
+            try:
+                s.read(ref)
+            finally:
+                s._chain = chain
+            ls = p.getLinkState(s.body_id, s._ee_link, computeForwardKinematics=1, physicsClientId=c)
+            pos, orn = p.multiplyTransforms(*s._world_T_base_inv, ls[4], ls[5])
+            np.testing.assert_allclose(ref.ee_pos_m, pos, atol=1e-12)
+            np.testing.assert_allclose(fast.ee_pos_m, pos, atol=1e-7)
+            # the same rotation (pybullet agrees with pinocchio to ~1e-7 here)
+            rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+            np.testing.assert_allclose(quat_xyzw_to_matrix(fast.ee_quat_xyzw, np.zeros((3, 3))), rot, atol=1e-6)
+            np.testing.assert_allclose(fast.q_rad, ref.q_rad)
+            np.testing.assert_allclose(fast.wrench_n, ref.wrench_n)
     finally:
         s.close()
 
