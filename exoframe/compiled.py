@@ -8,6 +8,9 @@ inside a tick) built from these types:
 * ``F1`` / ``F2``: float64 arrays of 1 / 2 dimensions, any layout (views and slices included);
 * ``U1``: a 1-D float64 array that may be unaligned (the fields of the link's message records);
 * ``I1``: a 1-D int64 array.
+
+A pass called every tick on arrays whose types are known goes through :func:`entry`, which skips the
+dispatcher's per-call type resolution (see there for when that is allowed).
 """
 
 from __future__ import annotations
@@ -15,11 +18,47 @@ from __future__ import annotations
 import math
 
 import numba as nb
+import numpy as np
 
 F1 = nb.types.Array(nb.float64, 1, "A")
 F2 = nb.types.Array(nb.float64, 2, "A")
 U1 = nb.types.Array(nb.float64, 1, "A", aligned=False)
 I1 = nb.types.Array(nb.int64, 1, "A")
+
+
+def entry(fn):
+    """The machine-code entry of ``fn`` (a numba function compiled for one explicit signature), to call
+    without the dispatcher.
+
+    Why: on every call the dispatcher resolves each argument's numba type before it can pick the compiled
+    version -- ~0.3 us plus ~0.05 us per array on this machine, about 10 us of the teleop tick's ~20
+    compiled calls. The entry only unboxes the arguments by its one signature. Unboxing still refuses a
+    non-array and an array of another item size (a ``TypeError``), so nothing is read out of bounds, but it
+    does not tell float64 from int64, nor check the number of dimensions. So the entry is for call sites
+    whose arrays are known to fit the signature: allocated float64 by the caller or by the framework's
+    records and never replaced, or converted just before (``np.asarray(x, dtype=float)`` plus a shape
+    check). Arrays a plugin hands over are checked first by a dispatcher call (the stations' finite and
+    sensor checks do that each tick).
+    """
+    sigs = getattr(fn, "signatures", None)
+    if not sigs or len(sigs) != 1:
+        raise TypeError(f"entry() needs a numba function compiled for exactly one signature; "
+                        f"{getattr(fn, '__name__', fn)!r} has {len(sigs) if sigs else 'no'} signatures")
+    return fn.overloads[sigs[0]].entry_point
+
+
+_F64 = np.dtype(np.float64)
+
+
+def float64_arrays(a, b=None, c=None, d=None) -> bool:
+    """True if each given argument (up to four; None = not given) is a float64 numpy array: the check a
+    public method makes on the arrays it passes to an :func:`entry` (~0.1 us for four, against the
+    dispatcher's ~0.5 us)."""
+    try:
+        return (a.dtype is _F64 and (b is None or b.dtype is _F64) and (c is None or c.dtype is _F64)
+                and (d is None or d.dtype is _F64))
+    except AttributeError:  # not an array
+        return False
 
 
 @nb.njit(cache=True, nogil=True, inline="always")

@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 
+from exoframe.compiled import entry
 from exoframe.control.force_reference import feedback_inputs
 from exoframe.control.impedance import impedance_torque_into
 from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput
@@ -68,6 +69,9 @@ class MasterStation:
         self.fin.jac_p = exo.jac_p
         self.fin.p_act_m = exo.ee_pos_m
         self.fout = FeedbackOutput()
+        # called on the station's own arrays only (the device's reading is type-checked each tick by the
+        # sensor check first): no per-call type resolution (exoframe.compiled.entry)
+        self._feedback_inputs = entry(feedback_inputs)
         self.kp = np.array(profile.gains.kp_nm_per_rad, dtype=float)
         self.kd = np.array(profile.gains.kd_nm_s_per_rad, dtype=float)
         self.lambda_f = float(profile.teleop.lambda_f)
@@ -182,7 +186,7 @@ class MasterStation:
             self._latch_p0 = False
         # F_ext arrives in the exo base frame (the slave station rotates it by R_ms^T)
         valid_wrench = bool(fresh and (rep.flags & FLAG_FEEDBACK_VALID) and self.engaged and not self.slave_faulted)
-        feedback_inputs(exo.jac_p, state.dq_rad_s, fin.dp_act_m_s, rep.wrench_n, self.lambda_f, valid_wrench,
+        self._feedback_inputs(exo.jac_p, state.dq_rad_s, fin.dp_act_m_s, rep.wrench_n, self.lambda_f, valid_wrench,
                         fin.f_ref_n)  # dp_act = J dq, F_ref = lambda_f F_ext (eq. 7)
         fin.feedback_ok = bool(valid_wrench)
         fout = self.fout

@@ -20,7 +20,7 @@ import numba as nb
 import numpy as np
 from numba.extending import register_jitable
 
-from exoframe.compiled import F1, F2, U1
+from exoframe.compiled import F1, F2, U1, entry, float64_arrays
 from exoframe.ik.rotations import matrix_to_quat_xyzw_c, quat_xyzw_to_matrix_c
 
 
@@ -64,6 +64,10 @@ def advance_joint_target(q, q_prev, inv_dt, dq_out):
         q_prev[i] = q[i]
 
 
+#: evaluate() checks the arrays it is given, then calls the pass without per-call type resolution
+_pose_target = entry(pose_target)
+
+
 class PoseTarget:
     """A, b (3, 3), (3,); L, Rr, R_fixed (3, 3) of the module docstring, and :meth:`evaluate`."""
 
@@ -84,8 +88,10 @@ class PoseTarget:
         """The target for the master pose (p_h (3,) m, quaternion (4,)): p* into ``p_out``, R* into
         ``rot_out`` (default :attr:`rot`; any strided (3, 3) view, e.g. of a 4x4 pose) and its quaternion
         into ``quat_out``."""
-        pose_target(pos_h_m, quat_h_xyzw, self._mats, self.orient, p_out, self.rot if rot_out is None else rot_out,
-                    quat_out)
+        rot = self.rot if rot_out is None else rot_out
+        if not float64_arrays(pos_h_m, quat_h_xyzw, p_out, quat_out) or not float64_arrays(rot):
+            raise TypeError("PoseTarget.evaluate takes float64 numpy arrays")
+        _pose_target(pos_h_m, quat_h_xyzw, self._mats, self.orient, p_out, rot, quat_out)
 
 
 @nb.njit(nb.void(F2, F2, F1), cache=True, nogil=True, boundscheck=False)

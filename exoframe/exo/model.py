@@ -28,6 +28,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from exoframe.compiled import entry, float64_arrays
 from exoframe.exo import dh
 from exoframe.exo.geometry import FOREARM_RANGE_MM, JOINT_NAMES, UPPER_ARM_RANGE_MM, check_arm_lengths_mm
 from exoframe.exo.position_ik_step import position_ik_solve
@@ -168,7 +169,7 @@ class ExoModel:
         self._gwork = np.zeros((7, 9))
         from exoframe.exo.handle_frame import handle_state
 
-        self._handle_state = handle_state
+        self._handle_state = entry(handle_state)  # update() checks its one outside array itself
         # results of update(): views of the pass's work array, and preallocated arrays
         _, self.ee_pos_m, self.ee_rot = kinematics_views(self._kin, 7)
         self.gravity_nm = np.zeros(7)
@@ -231,6 +232,9 @@ class ExoModel:
         ``passive`` (6,) float64 array: the scapular module's encoder values (zero where the device has
         none); omitted = keep the last values set. The shoulder placement is recomputed only when they change.
         """
+        if not float64_arrays(q_rad):
+            raise TypeError(f"q_rad must be a float64 numpy array, got {type(q_rad).__name__} "
+                            f"{getattr(q_rad, 'dtype', '')}")
         if passive is not None and passive.tobytes() != self._passive_bytes:  # cheap exact change test
             self.set_passive(passive)
         self._handle_state(self._chain, self._inertial, self._gravity_vec, q_rad, self._kin, self._gwork,

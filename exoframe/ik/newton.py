@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from exoframe.compiled import entry, float64_arrays
 from exoframe.ik.arm_model import ArmModel
 from exoframe.ik.compiled_chain import chain_from_arm, kinematics_work
 from exoframe.ik.newton_step import REACHED, STEPPED, newton_solve_chain, newton_step, warm_start
@@ -80,6 +81,7 @@ class DampedNewtonIK:
                               tol_rad, 1.0 if orientation else 0.0])
         self._st = np.zeros(5)
         self._chain = chain_from_arm(arm) if compiled_chain else None
+        self._solve_chain = entry(newton_solve_chain)  # solve() checks the arrays it is given
         self._kin = kinematics_work(n)
         self._scratch = np.zeros((6, n + 8))
         self._jl = np.zeros((6, n))
@@ -108,7 +110,10 @@ class DampedNewtonIK:
             np.dot(self._base_R, target_rot, out=rot_t)
         st, best, par = self._st, self._best, self._par
         if self._chain is not None:  # the whole solve in one compiled call
-            code = newton_solve_chain(self._chain, p_t, rot_t, q_init_rad, lo, hi, q, best, par, st, self._kin,
+            if not float64_arrays(p_t, rot_t, q_init_rad):
+                raise TypeError("DampedNewtonIK.solve takes float64 numpy arrays (target_pos_m, target_rot, "
+                                "q_init_rad)")
+            code = self._solve_chain(self._chain, p_t, rot_t, q_init_rad, lo, hi, q, best, par, st, self._kin,
                                       self._scratch, self.max_iter)
             it = int(st[4])
         else:

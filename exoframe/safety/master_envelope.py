@@ -28,6 +28,7 @@ import math
 
 import numpy as np
 
+from exoframe.compiled import entry, float64_arrays
 from exoframe.exo.geometry import MOTOR_PEAK_NM
 from exoframe.safety.envelope_pass import (  # noqa: F401 - the status bits, re-exported
     ACCEL_LIMIT, NONFINITE_STATE, NONFINITE_TORQUE, OK, SPEED_LIMIT, TORQUE_CLIPPED, envelope_pass)
@@ -108,7 +109,7 @@ class MasterEnvelope:
                                self.ddq_max_rad_s2, self.ddq_soft_rad_s2, self._inv_a_band, self.kd_nm_s_per_rad])
         self._ddq = np.zeros(n)
         self._dq_prev = np.zeros(n)
-        self._pass = envelope_pass
+        self._pass = entry(envelope_pass)  # apply() checks the dtypes of the arrays it is given
         self.reset()
 
     def reset(self, dq_rad_s=None) -> None:
@@ -134,6 +135,8 @@ class MasterEnvelope:
         unchanged; see the module constants (``TORQUE_CLIPPED``, ``SPEED_LIMIT``, ``ACCEL_LIMIT``,
         ``NONFINITE_TORQUE``, ``NONFINITE_STATE``).
         """
+        if not float64_arrays(q_rad, dq_rad_s, tau_in_nm, tau_out_nm):
+            raise TypeError("MasterEnvelope.apply takes float64 numpy arrays (q, dq, tau_in, tau_out)")
         status = self._pass(q_rad, dq_rad_s, tau_in_nm, tau_out_nm, self._par, self._ddq, self._dq_prev,
                             self._primed, self._alpha, self._inv_dt)
         self._primed = status != NONFINITE_STATE

@@ -36,6 +36,7 @@ import math
 
 import numpy as np
 
+from exoframe.compiled import entry
 from exoframe.safety.slave_filter_plan import (EE_SPEED_LIMITED, NEED_QP, NONFINITE_REQUEST, OK, POS_LIMITED,
                                                VEL_LIMITED, WORKSPACE_LIMITED, plan_velocity)
 
@@ -160,7 +161,7 @@ class SlaveMotionFilter:
         self._jv = np.zeros(3)
         self._zeros = np.zeros(n)
         self._inv_dt = 1.0 / dt
-        self._plan = plan_velocity
+        self._plan = entry(plan_velocity)  # apply() converts the one outside array (q_request) first
         # QP data (daqp layout: bounds first, then rows: 13 speed directions (+ 3 box axes))
         m = len(SPEED_DIRECTIONS) + (3 if self.has_box else 0)
         self._m = m

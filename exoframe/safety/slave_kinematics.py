@@ -10,7 +10,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from exoframe.compiled import F1, F2, point_velocity_column
+from exoframe.compiled import F1, F2, entry, float64_arrays, point_velocity_column
 from exoframe.ik.compiled_chain import chain_from_arm, chain_kinematics, kinematics_views, kinematics_work
 
 
@@ -62,6 +62,7 @@ class EEKinematics:
         self._p_world = self.data.oMf[self.fid].translation
         self._kernel = base_frame_jacobian
         self._chain = chain_from_arm(arm) if compiled_chain else None
+        self._chain_jacobian = entry(chain_base_jacobian)  # __call__ checks the arrays it is given
         self._kin = kinematics_work(self.n)
 
     @classmethod
@@ -73,7 +74,9 @@ class EEKinematics:
 
     def __call__(self, q_rad: np.ndarray, jac_out: np.ndarray, pos_out: np.ndarray) -> None:
         if self._chain is not None:
-            chain_base_jacobian(self._chain, q_rad, self._R_bt, self._p_b, self._kin, jac_out, pos_out)
+            if not float64_arrays(q_rad, jac_out, pos_out):
+                raise TypeError("EEKinematics takes float64 numpy arrays (q_rad, jac_out, pos_out)")
+            self._chain_jacobian(self._chain, q_rad, self._R_bt, self._p_b, self._kin, jac_out, pos_out)
             return
         pin = self._pin
         pin.computeJointJacobians(self.model, self.data, q_rad)

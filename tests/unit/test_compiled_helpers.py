@@ -30,3 +30,50 @@ def test_cholesky_solve_matches_numpy_and_refuses_an_indefinite_matrix():
         np.testing.assert_allclose(y, np.linalg.solve(spd, b), rtol=1e-9, atol=1e-12)
     indefinite = np.array([[1.0, 0.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, 1.0]])  # [[1, 2], [2, 1]] block
     assert not cholesky_solve(indefinite, 3, np.ones(3), np.zeros(3))
+
+
+def test_entry_computes_what_the_dispatcher_computes_and_refuses_what_it_cannot_take():
+    import numba as nb
+    import pytest
+
+    from exoframe.compiled import all_finite, entry
+    from exoframe.safety.envelope_pass import envelope_pass
+
+    fast = entry(all_finite)
+    a = np.linspace(-1.0, 1.0, 7)
+    assert fast(a) and fast(a[::2])  # strided views too
+    a[3] = np.nan
+    assert not fast(a)
+    # unboxing still refuses a non-array and another item size (never a read out of bounds)
+    for bad in ([0.0, 1.0], np.zeros(3, dtype=np.float32), 1.0):
+        with pytest.raises(TypeError):
+            fast(bad)
+    # a pass with many arguments: the entry and the dispatcher give the same outputs
+    rng = np.random.default_rng(1)
+    args = [rng.normal(size=7), rng.normal(size=7), rng.normal(size=7) * 30]
+    outs = []
+    for fn in (envelope_pass, entry(envelope_pass)):
+        tau_out, ddq, dq_prev = np.zeros(7), np.zeros(7), args[1] * 0.9
+        par = np.vstack([np.full(7, 20.0), np.full(7, 2.0), np.full(7, 1.5), np.full(7, 2.0), np.full(7, 3.6),
+                         np.full(7, 3.0), np.full(7, 1.6), np.full(7, 0.5)])
+        status = fn(*args, tau_out, par, ddq, dq_prev, True, 0.1, 500.0)
+        outs.append((status, tau_out, ddq, dq_prev))
+    assert outs[0][0] == outs[1][0]
+    for x, y in zip(outs[0][1:], outs[1][1:]):
+        np.testing.assert_array_equal(x, y)
+    # only functions compiled for one signature have one entry
+    lazy = nb.njit(lambda x: x + 1)
+    with pytest.raises(TypeError, match="exactly one signature"):
+        entry(lazy)
+    with pytest.raises(TypeError, match="exactly one signature"):
+        entry(np.sum)
+
+
+def test_float64_arrays_accepts_only_float64_arrays():
+    from exoframe.compiled import float64_arrays
+
+    a = np.zeros(3)
+    assert float64_arrays(a) and float64_arrays(a, a[::2], np.zeros((2, 2)), a)
+    for bad in ([0.0], np.zeros(3, dtype=np.int64), np.zeros(3, dtype=np.float32), 0.5):
+        assert not float64_arrays(bad)
+        assert not float64_arrays(a, a, a, bad)

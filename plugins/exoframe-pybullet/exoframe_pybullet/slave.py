@@ -14,12 +14,19 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
+from exoframe.compiled import entry, float64_arrays
 from exoframe.ik.compiled_chain import chain_pose
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
 from exoframe_pybullet.position_command import position_command
 from exoframe_pybullet.robots import ROBOTS, urdf_path
 from exoframe_pybullet.scene import box_geometry, parse_scene
+
+
+#: the per-tick passes on this plugin's own arrays and the state record it fills (command() checks the two
+#: arrays it is handed): no per-call type resolution (exoframe.compiled.entry)
+_position_command = entry(position_command)
+_chain_pose = entry(chain_pose)
 
 
 class PybulletConfig(PluginConfig):
@@ -231,8 +238,10 @@ class PybulletSlave(SlaveRobot):
     # per tick ---------------------------------------------------------------------------------------
     def command(self, q_rad: np.ndarray, dq_rad_s: np.ndarray) -> None:
         """Joint position target (clipped to the URDF limits) and velocity feed-forward (clipped to dq_max)."""
-        position_command(q_rad, dq_rad_s, self.q_min_rad, self.q_max_rad, self.dq_max_rad_s, self.context.dt_s,
-                         self._q_cmd, self._dq_cmd, self._q_target)
+        if not float64_arrays(q_rad, dq_rad_s):
+            raise TypeError("PybulletSlave.command takes float64 numpy arrays (q_rad, dq_rad_s)")
+        _position_command(q_rad, dq_rad_s, self.q_min_rad, self.q_max_rad, self.dq_max_rad_s, self.context.dt_s,
+                          self._q_cmd, self._dq_cmd, self._q_target)
         if self.config.control_mode == "position":
             self._send_position()
 
@@ -297,7 +306,7 @@ class PybulletSlave(SlaveRobot):
         state.q_rad[:] = q
         state.dq_rad_s[:] = dq
         if self._chain is not None:
-            chain_pose(self._chain, state.q_rad, self._kin, state.ee_pos_m, state.ee_quat_xyzw)
+            _chain_pose(self._chain, state.q_rad, self._kin, state.ee_pos_m, state.ee_quat_xyzw)
         else:
             ls = p.getLinkState(b, self._ee_link, computeForwardKinematics=1, physicsClientId=c)
             inv_pos, inv_orn = self._world_T_base_inv

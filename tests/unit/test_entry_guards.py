@@ -1,0 +1,70 @@
+"""The public methods that call their compiled pass through exoframe.compiled.entry (no dispatcher) check the
+arrays they are handed themselves: a wrong dtype or a non-array is a TypeError naming the method, never
+float64 bytes read from an int or float32 array."""
+
+import numpy as np
+import pytest
+
+from exoframe.exo.model import ExoModel
+from exoframe.profile import new_profile
+from exoframe.safety.master_envelope import MasterEnvelope
+
+BAD = (np.zeros(7, dtype=np.float32), np.zeros(7, dtype=np.int64), [0.0] * 7)
+
+
+@pytest.mark.parametrize("bad", BAD, ids=("float32", "int64", "list"))
+def test_exo_update_refuses_a_non_float64_reading(bad):
+    exo = ExoModel(339.0, 256.0)
+    exo.update(exo.home_q_rad)
+    before = exo.jac.copy()
+    with pytest.raises(TypeError, match="float64"):
+        exo.update(bad)
+    np.testing.assert_array_equal(exo.jac, before)  # nothing written
+
+
+@pytest.mark.parametrize("bad", BAD, ids=("float32", "int64", "list"))
+def test_master_envelope_refuses_non_float64_arrays(bad):
+    env = MasterEnvelope(new_profile("t"), 0.001)
+    ok = np.zeros(7)
+    out = np.full(7, 7.0)
+    for args in ((bad, ok, ok, out), (ok, bad, ok, out), (ok, ok, bad, out), (ok, ok, ok, bad)):
+        with pytest.raises(TypeError, match="MasterEnvelope.apply"):
+            env.apply(*args)
+    np.testing.assert_array_equal(out, 7.0)
+    assert env.apply(ok, ok, ok, out) == 0 and np.all(out == 0.0)
+
+
+def test_slave_side_passes_refuse_non_float64_arrays():
+    pytest.importorskip("exoframe_pybullet")
+    from exoframe.builtin.pose_target import PoseTarget
+    from exoframe.ik.arm_model import ArmModel
+    from exoframe.ik.newton import DampedNewtonIK
+    from exoframe.kinds.slave import SlaveContext
+    from exoframe.safety.slave_kinematics import EEKinematics
+    from exoframe_pybullet.slave import PybulletSlave
+
+    s = PybulletSlave(PybulletSlave.Config(robot="panda"), SlaveContext(dt_s=0.002))
+    s.start()
+    try:
+        arm = ArmModel.from_slave(s)
+        q = s.q_start_rad.copy()
+        with pytest.raises(TypeError, match="PybulletSlave.command"):
+            s.command(q.astype(np.float32), np.zeros(7))
+        with pytest.raises(TypeError, match="PybulletSlave.command"):
+            s.command(q, [0.0] * 7)
+        np.testing.assert_array_equal(s._q_cmd, s.q_start_rad)  # the stored command is untouched
+    finally:
+        s.close()
+    p, rot = arm.fk(q)
+    ik, out = DampedNewtonIK(arm), np.zeros(7)
+    with pytest.raises(TypeError, match="DampedNewtonIK.solve"):
+        ik.solve(p.astype(np.float32), rot, q, out)
+    with pytest.raises(TypeError, match="DampedNewtonIK.solve"):
+        ik.solve(p, rot, q.astype(np.int64), out)
+    assert ik.solve(p, rot, q, out)
+    kin = EEKinematics(arm)
+    with pytest.raises(TypeError, match="EEKinematics"):
+        kin(q.tolist(), np.zeros((3, 7)), np.zeros(3))
+    pt = PoseTarget(orient=True)
+    with pytest.raises(TypeError, match="PoseTarget.evaluate"):
+        pt.evaluate(np.zeros(3, dtype=np.float32), np.array([0.0, 0, 0, 1]), np.zeros(3), np.zeros(4))
