@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from exoframe.compiled import entry
+from exoframe.compiled import entry, float64_arrays
 from exoframe.control.force_reference import feedback_inputs
 from exoframe.control.impedance import impedance_torque_into
 from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput
@@ -72,6 +72,7 @@ class MasterStation:
         # called on the station's own arrays only (the device's reading is type-checked each tick by the
         # sensor check first): no per-call type resolution (exoframe.compiled.entry)
         self._feedback_inputs = entry(feedback_inputs)
+        self._impedance = entry(impedance_torque_into)  # after tick() checked the strategy's output arrays
         self.kp = np.array(profile.gains.kp_nm_per_rad, dtype=float)
         self.kd = np.array(profile.gains.kd_nm_s_per_rad, dtype=float)
         self.lambda_f = float(profile.teleop.lambda_f)
@@ -199,8 +200,13 @@ class MasterStation:
         st[2] += t3 - t2
 
         # control law (eq. 16) and the envelope ------------------------------------------------------
-        if not impedance_torque_into(exo.gravity_nm, self.kp, self.kd, fout.q_d_rad, state.q_rad, fout.dq_d_rad_s,
-                                     state.dq_rad_s, fout.tau_ff_nm, self.tau_raw):  # NaN/Inf anywhere
+        # the strategy's output arrays are checked here (the reading was by the sensor check)
+        if not float64_arrays(fout.q_d_rad, fout.dq_d_rad_s, fout.tau_ff_nm):
+            self.tau_raw.fill(0.0)
+            self._fault(t, f"feedback:{self.feedback.plugin_name}", F.PLUGIN_NONFINITE,
+                        "strategy output is not float64 arrays (write into q_d_rad, dq_d_rad_s, tau_ff_nm in place)")
+        elif not self._impedance(exo.gravity_nm, self.kp, self.kd, fout.q_d_rad, state.q_rad, fout.dq_d_rad_s,
+                                 state.dq_rad_s, fout.tau_ff_nm, self.tau_raw):  # NaN/Inf anywhere
             self._fault(t, f"feedback:{self.feedback.plugin_name}", F.PLUGIN_NONFINITE,
                         "non-finite torque from the control law / strategy output")
         own_stop = self.faults.active or self.estop.active

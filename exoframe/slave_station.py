@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from exoframe.compiled import all_finite
+from exoframe.compiled import all_finite, entry, float64_arrays
 from exoframe.kinds.mapping import MappingResult
 from exoframe.kinds.slave import SlaveState
 from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, FLAG_HOLDING,
@@ -66,6 +66,8 @@ class SlaveStation:
         self.rejected_old = 0  # duplicated or out-of-order samples (sequence number not increasing)
         self.last_seq = 0
         self.jam = jam  # JamDetector on the slave joints (commanded vs measured), or None
+        # the plugins' arrays it reads are checked in tick() first (exoframe.compiled.entry)
+        self._wrench_to_master = entry(wrench_to_master)
 
     def start(self, t_s: float) -> None:
         self.slave.read(self.state)
@@ -175,7 +177,8 @@ class SlaveStation:
         flags = 0
         # expressed in the master's base frame with the mapping's own rotation (R_ms^T F, R_ms^T M)
         # (a slave without the wrench capability leaves the report's wrench at its initial zeros)
-        if self.reports_wrench and wrench_to_master(self.mapping.R_ms, s.wrench_n, rep.wrench_n):
+        if (self.reports_wrench and float64_arrays(self.mapping.R_ms, s.wrench_n)
+                and self._wrench_to_master(self.mapping.R_ms, s.wrench_n, rep.wrench_n)):
             flags |= FLAG_FEEDBACK_VALID
         if self.holding:
             flags |= FLAG_HOLDING

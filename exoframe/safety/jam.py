@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from exoframe.compiled import entry, float64_arrays
 from exoframe.safety.jam_timers import MISMATCH, OK, STALL, jam_timers  # noqa: F401 - the codes, re-exported
 
 
@@ -44,7 +45,7 @@ class JamDetector:
         self._timers[1] = 0.0
         self._where = np.zeros(1, dtype=np.int64)
         self._none = np.zeros(self.n)
-        self._update = jam_timers
+        self._update = entry(jam_timers)  # update() checks the arrays it is given
         self.joint = -1
 
     def reset(self) -> None:
@@ -62,6 +63,9 @@ class JamDetector:
         """
         none = self._none
         mis = tau_measured_nm is not None and tau_model_nm is not None
+        if not (float64_arrays(q_rad, dq_rad_s, q_d_rad, tau_cmd_nm)
+                and (not mis or float64_arrays(tau_measured_nm, tau_model_nm))):
+            raise TypeError("JamDetector.update takes float64 numpy arrays (or None for the optional torques)")
         code = self._update(t_s, q_rad, dq_rad_s, q_d_rad, none if tau_cmd_nm is None else tau_cmd_nm,
                             tau_cmd_nm is not None, tau_measured_nm if mis else none,
                             tau_model_nm if mis else none, mis, self._par, self._sc, self._timers, self._where)

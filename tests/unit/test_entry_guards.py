@@ -68,3 +68,47 @@ def test_slave_side_passes_refuse_non_float64_arrays():
     pt = PoseTarget(orient=True)
     with pytest.raises(TypeError, match="PoseTarget.evaluate"):
         pt.evaluate(np.zeros(3, dtype=np.float32), np.array([0.0, 0, 0, 1]), np.zeros(3), np.zeros(4))
+
+
+def test_jam_detector_refuses_non_float64_arrays():
+    from exoframe.safety.config import JamSafety
+    from exoframe.safety.jam import JamDetector
+
+    jam = JamDetector(np.ones(7), JamSafety())
+    ok = np.zeros(7)
+    assert jam.update(0.0, ok, ok, ok, ok) == 0
+    with pytest.raises(TypeError, match="JamDetector.update"):
+        jam.update(0.0, ok, ok.astype(np.int64), ok, ok)
+    with pytest.raises(TypeError, match="JamDetector.update"):
+        jam.update(0.0, ok, ok, ok, ok, np.zeros(7, dtype=np.float32), ok)
+
+
+def test_a_strategy_that_replaces_its_output_arrays_faults_the_master_into_its_safe_state():
+    """The strategy's output is checked before the control law's entry call: a float32 array put in place of
+    tau_ff is a recorded fault and a safe torque, never float32 bytes read as float64."""
+    from pathlib import Path
+
+    from exoframe.profile import load_profile
+    from exoframe.session import RunOptions, build_session
+
+    prof = load_profile(Path(__file__).resolve().parents[2] / "profiles/demo.toml")
+    s = build_session(prof, RunOptions(duration_s=0.2, record=False))
+    s.start()
+    m = s.master
+    real = m.feedback.compute
+
+    def compute_replacing(fin, fout):
+        real(fin, fout)
+        fout.tau_ff_nm = np.full(7, 1e3, dtype=np.float32)
+
+    m.feedback.compute = compute_replacing
+    t = 0.0
+    for _ in range(5):
+        m.tick(t)
+        s.slave.tick(t)
+        t += s.clock.dt_s
+    assert any("not float64" in f.message for f in m.faults.faults)
+    assert m.safe
+    assert np.all(np.abs(m.tau_cmd) <= m.envelope.tau_max_nm + 1e-12)
+    m.shutdown()
+    s.slave.shutdown()
