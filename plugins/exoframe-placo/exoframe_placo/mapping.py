@@ -16,8 +16,14 @@ from pydantic import Field
 
 from exoframe.builtin.pose_target import SOLUTION_NONFINITE, SOLUTION_REACHED, accept_solution, pose_residual
 from exoframe.builtin.scaled_pose import PoseTargetConfig, ScaledPoseMapping
+from exoframe.compiled import entry
 from exoframe.ik.arm_model import locked_joints_of
 from exoframe.kinds.mapping import MappingResult
+
+
+#: on placo's own float64 buffers (its state and frame poses), the result record and this mapping's arrays:
+#: no per-call type resolution (exoframe.compiled.entry)
+_accept_solution = entry(accept_solution)
 
 
 class PlacoConfig(PoseTargetConfig):
@@ -107,7 +113,7 @@ class PlacoIKMapping(ScaledPoseMapping):
         # (state.q is a view of placo's current buffer, which a solve may reallocate: read it every tick);
         # the residual is placo's own FK of the new state against the target
         res = self._res
-        code = accept_solution(robot.state.q, self._q_idx, robot.get_T_world_frame(self._ee), T, self._tol,
+        code = _accept_solution(robot.state.q, self._q_idx, robot.get_T_world_frame(self._ee), T, self._tol,
                                out.q_rad, self._q_prev, self._inv_dt, out.dq_rad_s, res)
         if code == SOLUTION_NONFINITE:
             # a failed QP must never reach the slave: stay at the previous target
