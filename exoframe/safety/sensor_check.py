@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from exoframe.compiled import entry, float64_arrays
 from exoframe.exo.geometry import FOREARM_RANGE_MM, UPPER_ARM_RANGE_MM
 from exoframe.safety.reading_check import (ARM_LENGTH_JUMP, IMPOSSIBLE_VELOCITY, NONFINITE, OK, OUT_OF_RANGE,
                                            check_reading)
@@ -52,7 +53,7 @@ class MasterSensorCheck:
         self._prev[n:] = math.nan
         self._where = np.zeros(1, dtype=np.int64)
         self._no_arm = np.zeros(2)
-        self._check = check_reading
+        self._check = entry(check_reading)  # check() checks the arrays it is given
         self._primed = False
         self.last_code = OK
         self.last_joint = -1
@@ -68,6 +69,9 @@ class MasterSensorCheck:
         A rejected reading does not become the reference for the next step check.
         """
         has_arm = arm_lengths_m is not None
+        if not float64_arrays(q_rad, dq_rad_s, arm_lengths_m):
+            raise TypeError("the master reading must be float64 numpy arrays (q_rad, dq_rad_s, arm_lengths_m), "
+                            "written in place")
         code = self._check(q_rad, dq_rad_s, arm_lengths_m if has_arm else self._no_arm, has_arm, self._par,
                            self._lim, self._prev, self._primed, self._where)
         if code:

@@ -112,3 +112,17 @@ def test_a_strategy_that_replaces_its_output_arrays_faults_the_master_into_its_s
     assert np.all(np.abs(m.tau_cmd) <= m.envelope.tau_max_nm + 1e-12)
     m.shutdown()
     s.slave.shutdown()
+
+
+def test_sensor_check_refuses_a_non_float64_reading():
+    from exoframe.safety.sensor_check import MasterSensorCheck
+
+    exo = ExoModel(339.0, 256.0)
+    chk = MasterSensorCheck(exo.q_min_rad, exo.q_max_rad, 0.002)
+    q, dq = exo.home_q_rad.copy(), np.zeros(7)
+    assert chk.check(q, dq, np.array([0.339, 0.256])) == 0
+    for bad in BAD:
+        with pytest.raises(TypeError, match="float64"):
+            chk.check(bad, dq)
+    with pytest.raises(TypeError, match="float64"):
+        chk.check(q, dq, [0.339, 0.256])

@@ -319,10 +319,12 @@ class PybulletSlave(SlaveRobot):
     def _contact_wrench(self, ee_base, out: np.ndarray) -> None:
         """Sum normal + friction contact forces on the end-effector links (world), moments about the EE
         (``ee_base``: its position in the base frame), then rotate into the base frame."""
-        fx = fy = fz = mx = my = mz = 0.0
         contacts = self._p.getContactPoints(bodyA=self._body, physicsClientId=self._client)
-        if contacts:
-            ex, ey, ez = self._to_world(ee_base)
+        if not contacts:  # the usual tick
+            out.fill(0.0)
+            return
+        fx = fy = fz = mx = my = mz = 0.0
+        ex, ey, ez = self._to_world(ee_base)
         for cp in contacts:
             if cp[2] == self._body or cp[3] not in self._wrench_links:
                 continue
@@ -341,7 +343,7 @@ class PybulletSlave(SlaveRobot):
             mz += rx * gy - ry * gx
         _, inv_orn = self._world_T_base_inv
         if inv_orn == (0.0, 0.0, 0.0, 1.0):
-            out[0], out[1], out[2], out[3], out[4], out[5] = fx, fy, fz, mx, my, mz
+            out[:] = (fx, fy, fz, mx, my, mz)
             return
         p = self._p
         f, _ = p.multiplyTransforms((0, 0, 0), inv_orn, (fx, fy, fz), (0, 0, 0, 1))
