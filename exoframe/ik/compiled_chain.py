@@ -109,6 +109,41 @@ def kinematics_views(kin, n):
     return kin[:, :n], kin[3:6, n], kin[0:3, n:n + 3]
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _joint_step(chain, i, qi, r00, r01, r02, r10, r11, r12, r20, r21, r22, px, py, pz):
+    """Joint ``i`` from its parent's frame (R, p) in the root frame: the joint's origin o_i and axis w_i in
+    the root frame, and its child frame (R X_i Rot(a_i, q_i), o_i), as (o, w, R) flattened."""
+    b = 4 * i
+    # placement: p += R t; S = R R_i
+    tx, ty, tz = chain[b, 3], chain[b + 1, 3], chain[b + 2, 3]
+    px, py, pz = (px + r00 * tx + r01 * ty + r02 * tz, py + r10 * tx + r11 * ty + r12 * tz,
+                  pz + r20 * tx + r21 * ty + r22 * tz)
+    s00 = r00 * chain[b, 0] + r01 * chain[b + 1, 0] + r02 * chain[b + 2, 0]
+    s01 = r00 * chain[b, 1] + r01 * chain[b + 1, 1] + r02 * chain[b + 2, 1]
+    s02 = r00 * chain[b, 2] + r01 * chain[b + 1, 2] + r02 * chain[b + 2, 2]
+    s10 = r10 * chain[b, 0] + r11 * chain[b + 1, 0] + r12 * chain[b + 2, 0]
+    s11 = r10 * chain[b, 1] + r11 * chain[b + 1, 1] + r12 * chain[b + 2, 1]
+    s12 = r10 * chain[b, 2] + r11 * chain[b + 1, 2] + r12 * chain[b + 2, 2]
+    s20 = r20 * chain[b, 0] + r21 * chain[b + 1, 0] + r22 * chain[b + 2, 0]
+    s21 = r20 * chain[b, 1] + r21 * chain[b + 1, 1] + r22 * chain[b + 2, 1]
+    s22 = r20 * chain[b, 2] + r21 * chain[b + 1, 2] + r22 * chain[b + 2, 2]
+    # the joint's axis in the root frame (unchanged by the rotation about it)
+    ax, ay, az = chain[b + 3, 0], chain[b + 3, 1], chain[b + 3, 2]
+    wx = s00 * ax + s01 * ay + s02 * az
+    wy = s10 * ax + s11 * ay + s12 * az
+    wz = s20 * ax + s21 * ay + s22 * az
+    # R = S Rot(a, q_i), Rodrigues: Rot = c I + s [a]x + (1 - c) a a^T
+    c, s = math.cos(qi), math.sin(qi)
+    v = 1.0 - c
+    m00, m01, m02 = c + v * ax * ax, v * ax * ay - s * az, v * ax * az + s * ay
+    m10, m11, m12 = v * ax * ay + s * az, c + v * ay * ay, v * ay * az - s * ax
+    m20, m21, m22 = v * ax * az - s * ay, v * ay * az + s * ax, c + v * az * az
+    return (px, py, pz, wx, wy, wz,
+            s00 * m00 + s01 * m10 + s02 * m20, s00 * m01 + s01 * m11 + s02 * m21, s00 * m02 + s01 * m12 + s02 * m22,
+            s10 * m00 + s11 * m10 + s12 * m20, s10 * m01 + s11 * m11 + s12 * m21, s10 * m02 + s11 * m12 + s12 * m22,
+            s20 * m00 + s21 * m10 + s22 * m20, s20 * m01 + s21 * m11 + s22 * m21, s20 * m02 + s21 * m12 + s22 * m22)
+
+
 @nb.njit(nb.void(F2, F1, F2, F1, F2), cache=True, nogil=True, boundscheck=False)
 def chain_kinematics(chain, q, j_world, p_out, rot_out):
     """End-effector position ``p_out`` (3,) m and rotation ``rot_out`` (3, 3), and the WORLD joint
@@ -118,44 +153,12 @@ def chain_kinematics(chain, q, j_world, p_out, rot_out):
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
     px, py, pz = 0.0, 0.0, 0.0
     for i in range(n):
-        b = 4 * i
-        # placement: p += R t; R = R R_i
-        tx, ty, tz = chain[b, 3], chain[b + 1, 3], chain[b + 2, 3]
-        px, py, pz = (px + r00 * tx + r01 * ty + r02 * tz, py + r10 * tx + r11 * ty + r12 * tz,
-                      pz + r20 * tx + r21 * ty + r22 * tz)
-        s00 = r00 * chain[b, 0] + r01 * chain[b + 1, 0] + r02 * chain[b + 2, 0]
-        s01 = r00 * chain[b, 1] + r01 * chain[b + 1, 1] + r02 * chain[b + 2, 1]
-        s02 = r00 * chain[b, 2] + r01 * chain[b + 1, 2] + r02 * chain[b + 2, 2]
-        s10 = r10 * chain[b, 0] + r11 * chain[b + 1, 0] + r12 * chain[b + 2, 0]
-        s11 = r10 * chain[b, 1] + r11 * chain[b + 1, 1] + r12 * chain[b + 2, 1]
-        s12 = r10 * chain[b, 2] + r11 * chain[b + 1, 2] + r12 * chain[b + 2, 2]
-        s20 = r20 * chain[b, 0] + r21 * chain[b + 1, 0] + r22 * chain[b + 2, 0]
-        s21 = r20 * chain[b, 1] + r21 * chain[b + 1, 1] + r22 * chain[b + 2, 1]
-        s22 = r20 * chain[b, 2] + r21 * chain[b + 1, 2] + r22 * chain[b + 2, 2]
-        # the joint's axis in the root frame (unchanged by the rotation about it)
-        ax, ay, az = chain[b + 3, 0], chain[b + 3, 1], chain[b + 3, 2]
-        wx = s00 * ax + s01 * ay + s02 * az
-        wy = s10 * ax + s11 * ay + s12 * az
-        wz = s20 * ax + s21 * ay + s22 * az
+        (px, py, pz, wx, wy, wz, r00, r01, r02, r10, r11, r12, r20, r21, r22) = _joint_step(
+            chain, i, q[i], r00, r01, r02, r10, r11, r12, r20, r21, r22, px, py, pz)
         j_world[0, i] = py * wz - pz * wy  # o x a: the twist of the point at the origin
         j_world[1, i] = pz * wx - px * wz
         j_world[2, i] = px * wy - py * wx
         j_world[3, i], j_world[4, i], j_world[5, i] = wx, wy, wz
-        # R = S Rot(a, q_i), Rodrigues: Rot = c I + s [a]x + (1 - c) a a^T
-        c, s = math.cos(q[i]), math.sin(q[i])
-        v = 1.0 - c
-        m00, m01, m02 = c + v * ax * ax, v * ax * ay - s * az, v * ax * az + s * ay
-        m10, m11, m12 = v * ax * ay + s * az, c + v * ay * ay, v * ay * az - s * ax
-        m20, m21, m22 = v * ax * az - s * ay, v * ay * az + s * ax, c + v * az * az
-        r00 = s00 * m00 + s01 * m10 + s02 * m20
-        r01 = s00 * m01 + s01 * m11 + s02 * m21
-        r02 = s00 * m02 + s01 * m12 + s02 * m22
-        r10 = s10 * m00 + s11 * m10 + s12 * m20
-        r11 = s10 * m01 + s11 * m11 + s12 * m21
-        r12 = s10 * m02 + s11 * m12 + s12 * m22
-        r20 = s20 * m00 + s21 * m10 + s22 * m20
-        r21 = s20 * m01 + s21 * m11 + s22 * m21
-        r22 = s20 * m02 + s21 * m12 + s22 * m22
     b = 4 * n
     tx, ty, tz = chain[b, 3], chain[b + 1, 3], chain[b + 2, 3]
     p_out[0] = px + r00 * tx + r01 * ty + r02 * tz
@@ -181,38 +184,10 @@ def chain_gravity(chain, inertial, gravity, q, work, tau_out):
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
     px, py, pz = 0.0, 0.0, 0.0
     for i in range(n):
-        b = 4 * i
-        tx, ty, tz = chain[b, 3], chain[b + 1, 3], chain[b + 2, 3]
-        px, py, pz = (px + r00 * tx + r01 * ty + r02 * tz, py + r10 * tx + r11 * ty + r12 * tz,
-                      pz + r20 * tx + r21 * ty + r22 * tz)
-        s00 = r00 * chain[b, 0] + r01 * chain[b + 1, 0] + r02 * chain[b + 2, 0]
-        s01 = r00 * chain[b, 1] + r01 * chain[b + 1, 1] + r02 * chain[b + 2, 1]
-        s02 = r00 * chain[b, 2] + r01 * chain[b + 1, 2] + r02 * chain[b + 2, 2]
-        s10 = r10 * chain[b, 0] + r11 * chain[b + 1, 0] + r12 * chain[b + 2, 0]
-        s11 = r10 * chain[b, 1] + r11 * chain[b + 1, 1] + r12 * chain[b + 2, 1]
-        s12 = r10 * chain[b, 2] + r11 * chain[b + 1, 2] + r12 * chain[b + 2, 2]
-        s20 = r20 * chain[b, 0] + r21 * chain[b + 1, 0] + r22 * chain[b + 2, 0]
-        s21 = r20 * chain[b, 1] + r21 * chain[b + 1, 1] + r22 * chain[b + 2, 1]
-        s22 = r20 * chain[b, 2] + r21 * chain[b + 1, 2] + r22 * chain[b + 2, 2]
-        ax, ay, az = chain[b + 3, 0], chain[b + 3, 1], chain[b + 3, 2]
+        (px, py, pz, wx, wy, wz, r00, r01, r02, r10, r11, r12, r20, r21, r22) = _joint_step(
+            chain, i, q[i], r00, r01, r02, r10, r11, r12, r20, r21, r22, px, py, pz)
         work[i, 0], work[i, 1], work[i, 2] = px, py, pz
-        work[i, 3] = s00 * ax + s01 * ay + s02 * az
-        work[i, 4] = s10 * ax + s11 * ay + s12 * az
-        work[i, 5] = s20 * ax + s21 * ay + s22 * az
-        c, s = math.cos(q[i]), math.sin(q[i])
-        v = 1.0 - c
-        m00, m01, m02 = c + v * ax * ax, v * ax * ay - s * az, v * ax * az + s * ay
-        m10, m11, m12 = v * ax * ay + s * az, c + v * ay * ay, v * ay * az - s * ax
-        m20, m21, m22 = v * ax * az - s * ay, v * ay * az + s * ax, c + v * az * az
-        r00 = s00 * m00 + s01 * m10 + s02 * m20
-        r01 = s00 * m01 + s01 * m11 + s02 * m21
-        r02 = s00 * m02 + s01 * m12 + s02 * m22
-        r10 = s10 * m00 + s11 * m10 + s12 * m20
-        r11 = s10 * m01 + s11 * m11 + s12 * m21
-        r12 = s10 * m02 + s11 * m12 + s12 * m22
-        r20 = s20 * m00 + s21 * m10 + s22 * m20
-        r21 = s20 * m01 + s21 * m11 + s22 * m21
-        r22 = s20 * m02 + s21 * m12 + s22 * m22
+        work[i, 3], work[i, 4], work[i, 5] = wx, wy, wz
         # body i's centre of mass in the root frame, weighted by its mass
         cx, cy, cz, mass = inertial[i, 0], inertial[i, 1], inertial[i, 2], inertial[i, 3]
         work[i, 6] = mass * (px + r00 * cx + r01 * cy + r02 * cz)
