@@ -56,6 +56,10 @@ class MasterStation:
         self.sample = MasterSample()
         self.sample.session_id = session_id
         self.report = SlaveReport()
+        # header values kept as Python ints/floats and written with one stamp() per sample
+        self._seq = 0
+        self._echo_seq, self._echo_t = 0, 0.0  # the newest report's seq and send time, echoed back
+        self._report_flags = 0  # the newest report's flags
         # the device reads straight into the outgoing record, and the strategy reads the same memory: no
         # per-tick copies (the sample is sent only after the reading passed the sensor check)
         self.state = MasterState()
@@ -149,9 +153,8 @@ class MasterStation:
             flags |= FLAG_ESTOP
         if self.faults.active:
             flags |= FLAG_FAULT
-        smp.flags = flags
-        smp.seq = smp.seq + 1
-        smp.t_send_s = t
+        self._seq += 1
+        smp.stamp(self._seq, t, self._echo_seq, self._echo_t, flags)
         if sensor_ok:  # an invalid reading never reaches the slave
             self.link.send_sample(smp, t)
         t2 = ns()
@@ -162,15 +165,15 @@ class MasterStation:
         if self.link.poll_report(rep, t):
             self.report_watchdog.feed(t)
             self.reports_received += 1
-            smp.echo_seq = rep.seq
-            smp.echo_t_s = rep.t_send_s
-            if rep.flags & FLAG_ESTOP and self.estop.trigger("link", t):
+            _, self._echo_seq, self._echo_t, _, _, self._report_flags = rep.header()  # echoed by the next sample
+            if self._report_flags & FLAG_ESTOP and self.estop.trigger("link", t):
                 self._fault(t, "estop:link", F.ESTOP, "e-stop received from the slave station")
+        rep_flags = self._report_flags
         fresh = not self.report_watchdog.expired(t) and self.reports_received > 0
         # the slave's own fault is latched and recorded over there; here it is a condition: while the slave
         # says it is faulted the master holds gravity compensation without feedback, and it resumes when the
         # slave does (latching it here too would deadlock a restart: each side waiting for the other)
-        self.slave_faulted = fresh and bool(rep.flags & FLAG_FAULT)
+        self.slave_faulted = fresh and bool(rep_flags & FLAG_FAULT)
         if fresh and self.link_lost and only_link_faults_latched(self.faults):
             self.faults.reset("slave reports fresh again after link loss", t, source="watchdog")
             self.link_lost = False
@@ -186,7 +189,7 @@ class MasterStation:
             fin.dp_0_m_s.fill(0.0)
             self._latch_p0 = False
         # F_ext arrives in the exo base frame (the slave station rotates it by R_ms^T)
-        valid_wrench = bool(fresh and (rep.flags & FLAG_FEEDBACK_VALID) and self.engaged and not self.slave_faulted)
+        valid_wrench = bool(fresh and (rep_flags & FLAG_FEEDBACK_VALID) and self.engaged and not self.slave_faulted)
         self._feedback_inputs(exo.jac_p, state.dq_rad_s, fin.dp_act_m_s, rep.wrench_n, self.lambda_f, valid_wrench,
                         fin.f_ref_n)  # dp_act = J dq, F_ref = lambda_f F_ext (eq. 7)
         fin.feedback_ok = bool(valid_wrench)

@@ -29,6 +29,12 @@ FLAG_REACHED = 1 << 4  # slave: the mapping reached its target
 FLAG_FEEDBACK_VALID = 1 << 5  # slave: wrench_n is a real estimate
 
 _HEAD = struct.Struct("<HBB")
+#: the header after magic/version/kind (offset 4): session_id, seq, t_send_s, echo_seq, echo_t_s, flags
+_HEADER_FIELDS = struct.Struct("<IQdQdI")
+#: what a sender writes each record (offset 8): seq, t_send_s, echo_seq, echo_t_s, flags (+ the slave's
+#: fault_code, which follows flags)
+_STAMP = struct.Struct("<QdQdI")
+_SLAVE_STAMP = struct.Struct("<QdQdII")
 _HEADER = [("magic", "<u2"), ("version", "u1"), ("kind", "u1"), ("session_id", "<u4"), ("seq", "<u8"),
            ("t_send_s", "<f8"), ("echo_seq", "<u8"), ("echo_t_s", "<f8"), ("flags", "<u4")]
 
@@ -51,6 +57,12 @@ SLAVE_DTYPE = np.dtype(_HEADER + [
 ])
 
 
+# the one-call header read/write above relies on this layout (no padding)
+assert all(MASTER_DTYPE.fields[f][1] == o and SLAVE_DTYPE.fields[f][1] == o for f, o in
+           (("session_id", 4), ("seq", 8), ("t_send_s", 16), ("echo_seq", 24), ("echo_t_s", 32), ("flags", 40)))
+assert SLAVE_DTYPE.fields["fault_code"][1] == 44
+
+
 class MessageError(ValueError):
     """A received byte string is not a valid record of the expected kind and version."""
 
@@ -60,13 +72,14 @@ class _Record:
 
     DTYPE: np.dtype
     KIND: int
-    __slots__ = ("_arr", "_rec", "_raw", "_session_id", "_seq", "_t_send", "_echo_seq", "_echo_t", "_flags")
+    __slots__ = ("_arr", "_rec", "_raw", "_mv", "_session_id", "_seq", "_t_send", "_echo_seq", "_echo_t", "_flags")
 
     def __init__(self) -> None:
         self._arr = np.zeros(1, dtype=self.DTYPE)
         self._rec = self._arr[0]
         # a byte view of the same memory: copying it is ~10x cheaper than a structured assignment
         self._raw = self._arr.view(np.uint8)
+        self._mv = memoryview(self._raw)  # for the header's one-call read and write (header(), stamp())
         # 1-element views of the header scalars: item get/set on these is ~10x cheaper than on the record
         a = self._arr
         self._session_id, self._seq, self._t_send = a["session_id"], a["seq"], a["t_send_s"]
@@ -130,6 +143,11 @@ class _Record:
     def flags(self, v: int) -> None:
         self._flags[0] = v
 
+    def header(self) -> tuple[int, int, float, int, float, int]:
+        """(session_id, seq, t_send_s, echo_seq, echo_t_s, flags) in one read: the receive path's
+        (one unpack costs what one property read does)."""
+        return _HEADER_FIELDS.unpack_from(self._mv, 4)
+
     # serialisation ----------------------------------------------------------------------------------
     @classmethod
     def nbytes(cls) -> int:
@@ -181,6 +199,10 @@ class MasterSample(_Record):
         self.ee_quat_xyzw[3] = 1.0
         self.arm_lengths_m = r["arm_lengths_m"]
 
+    def stamp(self, seq: int, t_send_s: float, echo_seq: int, echo_t_s: float, flags: int) -> None:
+        """Write the per-send header fields in one go (the send path's; five property writes cost ~5x)."""
+        _STAMP.pack_into(self._mv, 8, seq, t_send_s, echo_seq, echo_t_s, flags)
+
 
 class SlaveReport(_Record):
     """Slave → master, once per slave tick.
@@ -205,6 +227,11 @@ class SlaveReport(_Record):
         self.ee_quat_xyzw[3] = 1.0
         self.target_pos_m = r["target_pos_m"]
         self.wrench_n = r["wrench_n"]
+
+    def stamp(self, seq: int, t_send_s: float, echo_seq: int, echo_t_s: float, flags: int,
+              fault_code: int) -> None:
+        """Write the per-send header fields and the fault code in one go (the send path's)."""
+        _SLAVE_STAMP.pack_into(self._mv, 8, seq, t_send_s, echo_seq, echo_t_s, flags, fault_code)
 
     @property
     def n_dof(self) -> int:

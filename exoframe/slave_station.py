@@ -65,6 +65,10 @@ class SlaveStation:
         self.rejected_session = 0
         self.rejected_old = 0  # duplicated or out-of-order samples (sequence number not increasing)
         self.last_seq = 0
+        # header values kept as Python ints/floats and written with one stamp() per report
+        self._rep_seq = 0
+        self._echo_seq, self._echo_t = 0, 0.0  # the newest accepted sample's seq and send time
+        self._sample_flags = 0  # the newest accepted sample's flags (0 after a dropped one)
         self.jam = jam  # JamDetector on the slave joints (commanded vs measured), or None
         # the plugins' arrays it reads are checked in tick() first (exoframe.compiled.entry)
         self._wrench_to_master = entry(wrench_to_master)
@@ -99,24 +103,26 @@ class SlaveStation:
         t0 = ns()
         smp = self.sample
         if self.link.poll_sample(smp, t):
-            if smp.session_id != self.session_id:
+            session_id, seq, t_send, _, _, sflags = smp.header()
+            if session_id != self.session_id:
                 self.rejected_session += 1
-            elif smp.seq <= self.last_seq:
+            elif seq <= self.last_seq:
                 # a duplicate or an out-of-order sample: dropped (it never moves the robot), recorded; the
                 # slave holds until in-order samples resume, then re-latches
                 self.rejected_old += 1
                 self._fault(t, "link", F.LINK_OUT_OF_ORDER,
-                            f"sample seq {smp.seq} after seq {self.last_seq}: dropped")
+                            f"sample seq {seq} after seq {self.last_seq}: dropped")
                 self.link_lost = True
-                smp.flags = 0
+                self._sample_flags = 0
             else:
-                self.last_seq = smp.seq
+                self.last_seq = seq
                 self.watchdog.feed(t)
                 self.samples_received += 1
-                self.report.echo_seq = smp.seq
-                self.report.echo_t_s = smp.t_send_s
-                if smp.flags & FLAG_ESTOP and self.estop.trigger("link", t):
+                self._echo_seq, self._echo_t = seq, t_send
+                self._sample_flags = sflags
+                if sflags & FLAG_ESTOP and self.estop.trigger("link", t):
                     self._fault(t, "estop:link", F.ESTOP, "e-stop received from the master station")
+        sflags = self._sample_flags
         stale = self.watchdog.expired(t)
         if not stale and self.link_lost and only_link_faults_latched(self.faults):
             # the master is back: recorded reset; the mapping re-latches below (no jump)
@@ -126,8 +132,8 @@ class SlaveStation:
             self.link_lost = True
             self._fault(t, "watchdog", F.WATCHDOG_MASTER_STALE,
                         f"no master sample for {self.watchdog.age_s(t) * 1e3:.1f} ms; slave holds")
-        go = (self.samples_received > 0 and not stale and (smp.flags & FLAG_ENGAGED)
-              and not (smp.flags & (FLAG_FAULT | FLAG_ESTOP)) and not self.faults.active and not self.estop.active)
+        go = (self.samples_received > 0 and not stale and (sflags & FLAG_ENGAGED)
+              and not (sflags & (FLAG_FAULT | FLAG_ESTOP)) and not self.faults.active and not self.estop.active)
         res = self.result
         if go:
             try:
@@ -188,10 +194,8 @@ class SlaveStation:
             flags |= FLAG_FAULT
         if self.estop.active:
             flags |= FLAG_ESTOP
-        rep.flags = flags
-        rep.fault_code = s.fault_code
-        rep.seq = rep.seq + 1
-        rep.t_send_s = t
+        self._rep_seq += 1
+        rep.stamp(self._rep_seq, t, self._echo_seq, self._echo_t, flags, s.fault_code)
         self.link.send_report(rep, t)
         st[4] += ns() - t4
 

@@ -64,3 +64,30 @@ def test_copy_from_copies_everything():
     assert b.seq == 3 and np.all(b.q_rad == 1.0)
     a.q_rad[:] = 2.0
     assert np.all(b.q_rad == 1.0)  # a copy, not shared memory
+
+
+def test_header_and_stamp_are_the_properties_in_one_call_and_touch_nothing_else():
+    import numpy as np
+
+    from exoframe.messages import MasterSample, SlaveReport
+
+    m = MasterSample()
+    m.session_id = 0xDEADBEEF
+    m.q_rad[:] = np.arange(7.0)
+    m.arm_lengths_m[:] = (0.3, 0.25)
+    m.stamp(2 ** 63 + 5, 12.5, 41, 12.25, 0b101)
+    assert (m.seq, m.t_send_s, m.echo_seq, m.echo_t_s, m.flags) == (2 ** 63 + 5, 12.5, 41, 12.25, 0b101)
+    assert m.header() == (0xDEADBEEF, 2 ** 63 + 5, 12.5, 41, 12.25, 0b101)
+    np.testing.assert_array_equal(m.q_rad, np.arange(7.0))
+    np.testing.assert_array_equal(m.arm_lengths_m, (0.3, 0.25))
+    copy = MasterSample()
+    copy.from_bytes(m.to_bytes())  # magic, version and kind still valid
+    assert copy.header() == m.header()
+    r = SlaveReport()
+    r.n_dof = 7
+    r.q_rad[:7] = 1.5
+    r.stamp(3, 0.5, 2, 0.25, 0b11, 9)
+    assert (r.seq, r.t_send_s, r.echo_seq, r.echo_t_s, r.flags, r.fault_code, r.n_dof) == (3, 0.5, 2, 0.25, 3, 9, 7)
+    assert np.all(r.q_rad[:7] == 1.5)
+    r.seq = 4  # the properties and the one-call read agree both ways
+    assert r.header()[1] == 4
