@@ -23,6 +23,28 @@ class _Channel:
         self.sent = 0
         self.received = 0
         self.dropped = 0
+        if self.delay == 0:
+            # no delay: only the newest record is ever delivered, so one slot and a count of what is queued
+            # (the same deliveries and counts as the queue, with one copy per record instead of two)
+            self.push, self.pop_latest = self._push_now, self._pop_now
+            self._latest = self.slots[0]
+            self._queued = 0
+
+    def _push_now(self, rec) -> None:
+        if self._queued == len(self.slots):
+            self.dropped += 1  # the oldest queued record
+        else:
+            self._queued += 1
+        self._latest.copy_from(rec)
+        self.sent += 1
+
+    def _pop_now(self, out) -> bool:
+        if not self._queued:
+            return False
+        out.copy_from(self._latest)
+        self.received += self._queued
+        self._queued = 0
+        return True
 
     def push(self, rec) -> None:
         if not self.free:  # receiver not polling: drop the oldest (latest wins, like a real link)
