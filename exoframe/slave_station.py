@@ -72,6 +72,7 @@ class SlaveStation:
         self.jam = jam  # JamDetector on the slave joints (commanded vs measured), or None
         # the plugins' arrays it reads are checked in tick() first (exoframe.compiled.entry)
         self._wrench_to_master = entry(wrench_to_master)
+        self._all_finite = entry(all_finite)
 
     def start(self, t_s: float) -> None:
         self.slave.read(self.state)
@@ -142,7 +143,9 @@ class SlaveStation:
                     self.filter.reset(self.state.q_rad)
                     self.latched = True
                 self.mapping.map(smp, self.state, res)
-                finite = all_finite(res.q_rad)  # (a plugin that replaced q_rad by a non-float64 array raises here)
+                if not float64_arrays(res.q_rad):
+                    raise TypeError("the mapping replaced its result's q_rad; write into it in place")
+                finite = self._all_finite(res.q_rad)
             except Exception as err:
                 self._fault(t, f"mapping:{self.mapping.plugin_name}", F.PLUGIN_EXCEPTION,
                             f"{type(err).__name__}: {err}")

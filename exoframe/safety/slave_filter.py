@@ -181,6 +181,11 @@ class SlaveMotionFilter:
         inp.max_acceleration = self.ddq_max.tolist()
         inp.max_jerk = self.dddq_max.tolist()
         inp.target_acceleration = [0.0] * n
+        # the Jacobian of this tick's command, on the filter's own arrays
+        if self.cartesian and hasattr(kinematics, "bind"):
+            self._kin_now = kinematics.bind(self.q_cmd, self._J, self.ee_pos_m)
+        elif self.cartesian:
+            self._kin_now = lambda: kinematics(self.q_cmd, self._J, self.ee_pos_m)
         self.reset(np.clip(np.zeros(n), self.q_min, self.q_max))
 
     # ------------------------------------------------------------------------------------------------
@@ -218,7 +223,7 @@ class SlaveMotionFilter:
             raise ValueError(f"q_request must have shape ({self.n},), got {q_request.shape}")
         J, p = self._J, self.ee_pos_m
         if self.cartesian:
-            self.kin(self.q_cmd, J, p)
+            self._kin_now()
         status = self._plan(q_request, self._x, self._par, self._w, J, p, self._box, self._wb, self._c,
                             self._have_prev, self._inv_dt, self.margin * self.ee_speed_max_m_s,
                             self.barrier_gain, 0.5 * self.ee_speed_max_m_s, self.cartesian, self.has_box)

@@ -7,6 +7,8 @@ built from the slave's ``urdf_path`` / ``ee_frame`` / ``joint_names``) as the ca
 
 from __future__ import annotations
 
+import functools
+
 import numba as nb
 import numpy as np
 
@@ -71,6 +73,16 @@ class EEKinematics:
         from exoframe.ik.arm_model import ArmModel
 
         return cls(ArmModel.from_slave(slave))
+
+    def bind(self, q_rad: np.ndarray, jac_out: np.ndarray, pos_out: np.ndarray):
+        """A callable of no arguments that evaluates ``self(q_rad, jac_out, pos_out)`` on these arrays, checked
+        once here: for a caller that owns them and calls every tick (no per-call checks or Python frame)."""
+        if not float64_arrays(q_rad, jac_out, pos_out):
+            raise TypeError("EEKinematics takes float64 numpy arrays (q_rad, jac_out, pos_out)")
+        if self._chain is None:
+            return functools.partial(self, q_rad, jac_out, pos_out)
+        return functools.partial(self._chain_jacobian, self._chain, q_rad, self._R_bt, self._p_b, self._kin,
+                                 jac_out, pos_out)
 
     def __call__(self, q_rad: np.ndarray, jac_out: np.ndarray, pos_out: np.ndarray) -> None:
         if self._chain is not None:

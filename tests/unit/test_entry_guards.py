@@ -126,3 +126,54 @@ def test_sensor_check_refuses_a_non_float64_reading():
             chk.check(bad, dq)
     with pytest.raises(TypeError, match="float64"):
         chk.check(q, dq, [0.339, 0.256])
+
+
+def test_bound_kinematics_equals_the_call_and_checks_once():
+    pytest.importorskip("exoframe_pybullet")
+    from exoframe.ik.arm_model import ArmModel
+    from exoframe.kinds.slave import SlaveContext
+    from exoframe.safety.slave_kinematics import EEKinematics
+    from exoframe_pybullet.slave import PybulletSlave
+
+    arm = ArmModel.from_slave(PybulletSlave(PybulletSlave.Config(robot="kuka_iiwa"), SlaveContext(dt_s=0.002)))
+    for compiled in (True, False):
+        kin = EEKinematics(arm, compiled_chain=compiled)
+        q, jac, pos = np.zeros(7), np.zeros((3, 7)), np.zeros(3)
+        run = kin.bind(q, jac, pos)
+        ref_j, ref_p = np.zeros((3, 7)), np.zeros(3)
+        for k in range(3):
+            q[:] = 0.2 * k + np.linspace(-0.5, 0.5, 7)  # the bound arrays are read at each call
+            run()
+            kin(q, ref_j, ref_p)
+            np.testing.assert_array_equal(jac, ref_j)
+            np.testing.assert_array_equal(pos, ref_p)
+        with pytest.raises(TypeError, match="EEKinematics"):
+            kin.bind(q.astype(np.float32), jac, pos)
+
+
+def test_a_mapping_that_replaces_its_result_array_is_a_fault_and_the_slave_holds():
+    from pathlib import Path
+
+    from exoframe.profile import load_profile
+    from exoframe.session import RunOptions, build_session
+
+    prof = load_profile(Path(__file__).resolve().parents[2] / "profiles/demo.toml")
+    s = build_session(prof, RunOptions(duration_s=0.2, record=False))
+    s.start()
+    sl = s.slave
+    real = sl.mapping.map
+
+    def map_replacing(sample, state, out):
+        real(sample, state, out)
+        out.q_rad = out.q_rad.astype(np.float32)
+
+    sl.mapping.map = map_replacing
+    t = 0.0
+    for _ in range(5):
+        s.master.tick(t)
+        sl.tick(t)
+        t += s.clock.dt_s
+    assert any("in place" in f.message for f in sl.faults.faults)
+    assert sl.holding
+    s.master.shutdown()
+    sl.shutdown()
