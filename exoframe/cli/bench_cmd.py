@@ -51,6 +51,11 @@ def run(args) -> int:
     out = {"total": res["total"], "framework_only": res["framework_only"], "stages": res["stages"],
            "physics": res["physics"],
            "simulated_operator": res["simulated_operator"], "ticks": res["ticks"], "repeat": args.repeat}
+    if args.repeat > 1:
+        # each round's tick percentiles beside its physics step: the step is unchanged code, so it shows how
+        # fast the shared machine ran in that round
+        out["tick_rounds"] = [{"physics_p50_us": r["physics"]["p50_us"], "p50_us": r["total"]["p50_us"],
+                               "p99_us": r["total"]["p99_us"]} for r in ticks]
     if args.paced_seconds > 0:
         out["paced"] = bench_paced(profile, args.paced_seconds, args.paced_rate)
         out["pacing_only"] = bench_wait_only(min(5.0, args.paced_seconds), args.paced_rate)

@@ -87,6 +87,11 @@ def test_bench_command_repeats_and_reports_the_spread(capsys):
         assert d["rounds"] == 2 and 0 < lo <= d["p99_us"] <= hi
         assert d["spread"]["p50_us"][0] <= d["p50_us"] <= d["p99_us"] <= d["max_us"]
     assert out["framework_only"]["p50_us"] < out["total"]["p50_us"]
+    # each round's own numbers: the spread's ends are two of them, the physics step beside each
+    rounds = out["tick_rounds"]
+    assert len(rounds) == 2 and all(r["physics_p50_us"] > 0 and 0 < r["p50_us"] <= r["p99_us"] for r in rounds)
+    assert sorted(r["p99_us"] for r in rounds) == out["total"]["spread"]["p99_us"]
+    assert sorted(r["physics_p50_us"] for r in rounds) == out["physics"]["spread"]["p50_us"]
 
 
 @pytest.mark.parametrize("bad", ["0", "101"])
@@ -100,4 +105,5 @@ def test_a_single_round_is_reported_as_measured(capsys):
     assert main(["bench", "--ticks", "200", "--paced-seconds", "0", "--no-subsystems", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["repeat"] == 1 and "spread" not in out["total"] and "rounds" not in out["total"]
+    assert "tick_rounds" not in out
     assert 0 < out["total"]["p50_us"] <= out["total"]["p99_us"] <= out["total"]["max_us"]
