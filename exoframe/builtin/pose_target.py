@@ -66,6 +66,9 @@ def advance_joint_target(q, q_prev, inv_dt, dq_out):
 
 #: evaluate() checks the arrays it is given, then calls the pass without per-call type resolution
 _pose_target = entry(pose_target)
+#: :func:`advance_joint_target` for the pose mappings, on the result record (framework-allocated) and their
+#: own arrays: no per-call type resolution
+advance_joint_target_entry = entry(advance_joint_target)
 
 
 class PoseTarget:

@@ -21,8 +21,7 @@ import time
 import numpy as np
 from pydantic import Field
 
-from exoframe.builtin.pose_target import PoseTarget, advance_joint_target
-from exoframe.compiled import entry
+from exoframe.builtin.pose_target import PoseTarget, advance_joint_target_entry
 from exoframe.ik.arm_model import ArmModel
 from exoframe.ik.newton import DampedNewtonIK
 from exoframe.ik.rotations import quat_xyzw_to_matrix
@@ -31,9 +30,6 @@ from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult, maste
 from exoframe.spatial import rpy_to_matrix
 
 Vec3 = list[float]
-
-#: on the result record (framework-allocated) and this mapping's own arrays: no per-call type resolution
-_advance = entry(advance_joint_target)
 
 
 class BaseRotationConfig(PluginConfig):
@@ -135,7 +131,7 @@ class ScaledPoseMapping(Mapping):
         rot = self.target(sample, out)
         ik = self.ik
         ik.solve(out.target_pos_m, rot, self._q_prev, out.q_rad)
-        _advance(out.q_rad, self._q_prev, self._inv_dt, out.dq_rad_s)
+        advance_joint_target_entry(out.q_rad, self._q_prev, self._inv_dt, out.dq_rad_s)
         out.reached = ik.reached
         out.residual_m = ik.residual_m
         out.residual_rad = ik.residual_rad

@@ -24,16 +24,12 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from exoframe.builtin.pose_target import PoseTarget, advance_joint_target
-from exoframe.compiled import entry
+from exoframe.builtin.pose_target import PoseTarget, advance_joint_target_entry
 from exoframe.builtin.scaled_pose import BaseRotationConfig, NewtonIKConfig
 from exoframe.spatial import rpy_to_matrix
 from exoframe.ik.arm_model import ArmModel
 from exoframe.ik.rotations import quat_xyzw_to_matrix
 from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult, master_to_slave_rpy
-
-#: on the result record (framework-allocated) and this mapping's own arrays: no per-call type resolution
-_advance = entry(advance_joint_target)
 
 
 class WorkspaceConfig(NewtonIKConfig, BaseRotationConfig):
@@ -112,7 +108,7 @@ class WorkspaceMapping(Mapping):
         pt.evaluate(sample.ee_pos_m, sample.ee_quat_xyzw, out.target_pos_m, out.target_quat_xyzw)
         ik = self.ik
         ik.solve(out.target_pos_m, pt.rot, self._q_prev, out.q_rad)
-        _advance(out.q_rad, self._q_prev, self._inv_dt, out.dq_rad_s)
+        advance_joint_target_entry(out.q_rad, self._q_prev, self._inv_dt, out.dq_rad_s)
         out.reached = ik.reached
         out.residual_m = ik.residual_m
         out.residual_rad = ik.residual_rad
