@@ -25,6 +25,19 @@ from exoframe.ik.compiled_chain import chain_kinematics, kinematics_views
 from exoframe.ik.newton_step import REACHED, STEPPED, STOPPED
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _judge(p, target, q, best, st):
+    """The handle's position error (m) at ``q``; ``q`` is kept in ``best`` (and its error in ``st[0]``)
+    if it is the best so far."""
+    e0, e1, e2 = target[0] - p[0], target[1] - p[1], target[2] - p[2]
+    err = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+    if err < st[0]:  # False for NaN
+        st[0] = err
+        for i in range(q.shape[0]):
+            best[i] = q[i]
+    return err
+
+
 @nb.njit(nb.int64(F2, F1, F1, F1, F1, F1, F1, F1, F1, F1, F2, F1, F2), cache=True, nogil=True,
          boundscheck=False)
 def position_ik_step(j_world, p, target, q, q_home, q_min, q_max, best, par, st, jp, z, a):
@@ -32,14 +45,9 @@ def position_ik_step(j_world, p, target, q, q_home, q_min, q_max, best, par, st,
     keep it in ``best`` if it is the best so far; REACHED within tolerance, else take the step (module
     docstring) and return STEPPED, or STOPPED if the step is not finite."""
     n = q.shape[0]
-    e0, e1, e2 = target[0] - p[0], target[1] - p[1], target[2] - p[2]
-    err = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-    if err < st[0]:  # False for NaN
-        st[0] = err
-        for i in range(n):
-            best[i] = q[i]
-    if err < par[3]:
+    if _judge(p, target, q, best, st) < par[3]:
         return REACHED
+    e0, e1, e2 = target[0] - p[0], target[1] - p[1], target[2] - p[2]
     px, py, pz = p[0], p[1], p[2]
     k = par[1]
     for i in range(n):
@@ -105,11 +113,5 @@ def position_ik_solve(chain, target, q_init, q, q_home, q_min, q_max, best, par,
     if not ok and all_finite(q):
         # the last step may have been the best one
         chain_kinematics(chain, q, j_world, p, rot)
-        e0, e1, e2 = target[0] - p[0], target[1] - p[1], target[2] - p[2]
-        err = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-        if err < st[0]:
-            st[0] = err
-            for i in range(n):
-                best[i] = q[i]
-            ok = err < par[3]
+        ok = _judge(p, target, q, best, st) < par[3]
     return ok
