@@ -184,7 +184,7 @@ class PybulletSlave(SlaveRobot):
                 if j >= 0:
                     p.changeDynamics(b, j, jointDamping=0.0, physicsClientId=c)
         self._world_T_base = self._base_pose_world()  # fixed base: read once
-        self._world_T_base_inv = self._base_inverse()
+        self._world_T_base_inv = p.invertTransform(*self._world_T_base)
         inv_pos, inv_orn = self._world_T_base_inv
         self._base_is_world = tuple(inv_pos) == (0.0, 0.0, 0.0) and tuple(inv_orn) == (0.0, 0.0, 0.0, 1.0)
         self._chain = self._measured_pose_chain()
@@ -193,7 +193,7 @@ class PybulletSlave(SlaveRobot):
             col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
             vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.6, 0.6, 0.7, 1.0],
                                       physicsClientId=c)
-            pos, orn = p.multiplyTransforms(*self._base_pose_world(), centre, p.getQuaternionFromEuler(rpy))
+            pos, orn = p.multiplyTransforms(*self._world_T_base, centre, p.getQuaternionFromEuler(rpy))
             oid = p.createMultiBody(0.0, col, vis, basePosition=pos, baseOrientation=orn, physicsClientId=c)
             p.changeDynamics(oid, -1, lateralFriction=ob.lateral_friction, physicsClientId=c)
             if ob.contact_stiffness_n_m is not None:
@@ -230,10 +230,6 @@ class PybulletSlave(SlaveRobot):
             return None
         self._kin = kinematics_work(self.n_dof)
         return chain_in_frame(chain, arm.base_pose)
-
-    def _base_inverse(self):
-        pos, orn = self._base_pose_world()
-        return self._p.invertTransform(pos, orn)
 
     # per tick ---------------------------------------------------------------------------------------
     def command(self, q_rad: np.ndarray, dq_rad_s: np.ndarray) -> None:
