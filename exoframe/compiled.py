@@ -37,8 +37,8 @@ def entry(fn):
     does not tell float64 from int64, nor check the number of dimensions. So the entry is for call sites
     whose arrays are known to fit the signature: allocated float64 by the caller or by the framework's
     records and never replaced, or converted just before (``np.asarray(x, dtype=float)`` plus a shape
-    check). Arrays a plugin hands over are checked first by a dispatcher call (the stations' finite and
-    sensor checks do that each tick).
+    check). Arrays a plugin hands over are checked first, with :func:`float64_arrays` (the public methods
+    and the stations' checks of plugin outputs do that on every call).
     """
     sigs = getattr(fn, "signatures", None)
     if not sigs or len(sigs) != 1:

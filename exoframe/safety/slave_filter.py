@@ -205,7 +205,7 @@ class SlaveMotionFilter:
         inp.current_velocity = [0.0] * self.n
         inp.current_acceleration = [0.0] * self.n
         if self.cartesian:
-            self.kin(self.q_cmd, self._J, self.ee_pos_m)
+            self._kin_now()
 
     @property
     def ee_speed_m_s(self) -> float:

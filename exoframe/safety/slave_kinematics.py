@@ -41,6 +41,11 @@ def chain_base_jacobian(chain, q, r_bt, p_b, kin, jac_out, pos_out):
     base_frame_jacobian(jw, p, r_bt, p_b, jac_out, pos_out)
 
 
+def _check_arrays(q_rad, jac_out, pos_out) -> None:
+    if not float64_arrays(q_rad, jac_out, pos_out):
+        raise TypeError("EEKinematics takes float64 numpy arrays (q_rad, jac_out, pos_out)")
+
+
 class EEKinematics:
     """``__call__(q, jac_out, pos_out)``: positional Jacobian (3, n) m/rad and position (3,) m, base frame.
 
@@ -77,8 +82,7 @@ class EEKinematics:
     def bind(self, q_rad: np.ndarray, jac_out: np.ndarray, pos_out: np.ndarray):
         """A callable of no arguments that evaluates ``self(q_rad, jac_out, pos_out)`` on these arrays, checked
         once here: for a caller that owns them and calls every tick (no per-call checks or Python frame)."""
-        if not float64_arrays(q_rad, jac_out, pos_out):
-            raise TypeError("EEKinematics takes float64 numpy arrays (q_rad, jac_out, pos_out)")
+        _check_arrays(q_rad, jac_out, pos_out)
         if self._chain is None:
             return functools.partial(self, q_rad, jac_out, pos_out)
         return functools.partial(self._chain_jacobian, self._chain, q_rad, self._R_bt, self._p_b, self._kin,
@@ -86,8 +90,7 @@ class EEKinematics:
 
     def __call__(self, q_rad: np.ndarray, jac_out: np.ndarray, pos_out: np.ndarray) -> None:
         if self._chain is not None:
-            if not float64_arrays(q_rad, jac_out, pos_out):
-                raise TypeError("EEKinematics takes float64 numpy arrays (q_rad, jac_out, pos_out)")
+            _check_arrays(q_rad, jac_out, pos_out)
             self._chain_jacobian(self._chain, q_rad, self._R_bt, self._p_b, self._kin, jac_out, pos_out)
             return
         pin = self._pin
