@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 
+from exoframe.bench_replay import DIGEST_KEY, SAMPLES_KEY, digest
 from exoframe.master_station import STAGES as MASTER_STAGES
 from exoframe.slave_station import STAGES as SLAVE_STAGES
 
@@ -26,11 +27,15 @@ SUBSYSTEM_BENCHES = (
 )
 
 
-def _pct(x: np.ndarray) -> dict:
+def _pct(x: np.ndarray, keep: bool = False) -> dict:
+    """p50/p99/max of ``x`` (µs); ``keep``: also the samples, for a replay minimum over rounds."""
     if x.size == 0:
         return {"p50_us": 0.0, "p99_us": 0.0, "max_us": 0.0}
     p50, p99 = np.percentile(x, [50, 99])
-    return {"p50_us": float(p50), "p99_us": float(p99), "max_us": float(x.max())}
+    out = {"p50_us": float(p50), "p99_us": float(p99), "max_us": float(x.max())}
+    if keep:
+        out[SAMPLES_KEY] = np.array(x, dtype=float)
+    return out
 
 
 def _session(profile, ticks: int, clock: str, rate_hz: float):
@@ -70,16 +75,21 @@ def bench_teleop(profile, ticks: int = 5000, rate_hz: float = 500.0) -> dict:
             t += s.clock.dt_s
     finally:
         gc.enable()
+        # what the run computed: the same in every round of the same session (it is deterministic), so
+        # the rounds are replays and each tick's minimum over them is its cost without interference
+        replay = digest(m.state.q_rad, m.tau_cmd, sl.state.q_rad, sl.q_cmd, sl.state.wrench_n)
         m.shutdown()
         sl.shutdown()
     skip = min(100, ticks // 10)  # warm-up
-    stages = {n: _pct(per[skip:, k]) for k, n in enumerate(names) if n != "physics"}
+    stages = {n: _pct(per[skip:, k], keep=True) for k, n in enumerate(names) if n != "physics"}
     # the framework alone: also without the slave plugin's simulator API calls (pybullet command / read)
     sim_io = per[skip:, names.index("slave_command")] + per[skip:, names.index("slave_read")]
     framework = total[skip:] - sim_io
-    return {"total": _pct(total[skip:]), "stages": stages, "physics": _pct(per[skip:, names.index("physics")]),
-            "simulated_operator": _pct(devsim[skip:]), "framework_only": _pct(framework),
-            "ticks": ticks, "rate_hz": rate_hz, "faults": len(s.faults_master) + len(s.faults_slave)}
+    return {"total": _pct(total[skip:], keep=True), "stages": stages,
+            "physics": _pct(per[skip:, names.index("physics")], keep=True),
+            "simulated_operator": _pct(devsim[skip:]), "framework_only": _pct(framework, keep=True),
+            "ticks": ticks, "rate_hz": rate_hz, "faults": len(s.faults_master) + len(s.faults_slave),
+            DIGEST_KEY: replay}
 
 
 def bench_paced(profile, seconds: float = 60.0, rate_hz: float = 1000.0) -> dict:

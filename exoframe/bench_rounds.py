@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import statistics
 
+from exoframe.bench_replay import DIGEST_KEY, SAMPLES_KEY, replay_minimum, strip_samples
+
 #: percentiles: the median over the rounds, with ``spread`` = [min, max]
 PERCENTILE_KEYS = ("p50_us", "p99_us")
 #: keys that mark a round's entry as failed (a subsystem that raised or is not installed)
@@ -26,14 +28,19 @@ def combine_rounds(rounds: list[dict]) -> dict:
       round; anything else (strings): the first round's;
     * an entry that failed in some rounds (``{"error": ...}``) is combined over the rounds where it worked
       and gets ``failed_rounds`` and the first ``error`` message; one that failed in every round stays as the
-      first failure. ``None`` values (nothing measured) are left out of the statistics.
+      first failure. ``None`` values (nothing measured) are left out of the statistics;
+    * an entry whose rounds kept their per-sample times (``samples_us``, see :mod:`exoframe.bench_replay`)
+      gets ``replay_min``: the percentiles of each sample's minimum over the rounds, when the rounds'
+      ``replay_digest`` (at that level or above) shows they computed the same thing; an entry under a
+      digest gets ``identical_replays``.
 
-    A single round is returned as it was measured. Raises ``ValueError`` on an empty list.
+    A single round is returned as it was measured, without its per-sample arrays. Raises ``ValueError`` on
+    an empty list.
     """
     if not rounds:
         raise ValueError("combine_rounds needs at least one round")
     if len(rounds) == 1:
-        return rounds[0]
+        return strip_samples(rounds[0])
     return _combine(rounds)
 
 
@@ -41,13 +48,17 @@ def _failed(d) -> bool:
     return isinstance(d, dict) and any(k in d for k in FAILURE_KEYS)
 
 
-def _combine(items: list):
+def _combine(items: list, identical: bool | None = None):
+    """``identical``: whether the rounds are known to be replays of the same work (None: unknown)."""
     dicts = [d for d in items if isinstance(d, dict)]
     if not dicts:
         return _combine_leaf(items)
     good = [d for d in dicts if not _failed(d)]
     if not good:
-        return dicts[0]
+        return strip_samples(dicts[0])
+    digested = all(DIGEST_KEY in d for d in good)
+    if digested:
+        identical = len({d[DIGEST_KEY] for d in good}) == 1
     keys: list = []
     for d in good:  # the union of keys, in first-seen order
         keys.extend(k for k in d if k not in keys)
@@ -55,6 +66,8 @@ def _combine(items: list):
     spread: dict = {}
     measured = 0
     for key in keys:
+        if key in (SAMPLES_KEY, DIGEST_KEY):
+            continue
         present = [d[key] for d in good if key in d and d[key] is not None]
         if not present:
             out[key] = None
@@ -65,7 +78,12 @@ def _combine(items: list):
         elif key == "max_us" and all(_is_number(v) for v in present):
             out[key] = float(max(present))
         else:
-            out[key] = _combine(present)
+            out[key] = _combine(present, identical)
+    if digested:
+        out["identical_replays"] = identical
+    if len(good) > 1 and all(SAMPLES_KEY in d for d in good) and identical is not None:
+        out["replay_min"] = (replay_minimum([d[SAMPLES_KEY] for d in good]) if identical else
+                             {"error": "the rounds computed different results, so they are not replays"})
     if spread:
         out["spread"] = spread
         out["rounds"] = measured

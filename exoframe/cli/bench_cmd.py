@@ -18,17 +18,29 @@ def add_parser(subparsers) -> None:
     p.add_argument("--no-subsystems", action="store_true")
     p.add_argument("--repeat", type=int, default=1,
                    help="rounds of the back-to-back tick and subsystem benchmarks, interleaved; each statistic is "
-                        "then the median over the rounds, with its [min, max] as 'spread' (the paced run is once)")
+                        "then the median over the rounds, with its [min, max] as 'spread' (the paced run is once); "
+                        "the rounds replay the same work, so each tick's minimum over them is also reported "
+                        "('replay_min': its cost with the host's interference removed)")
     p.add_argument("--json", action="store_true", help="print JSON {total, stages, paced, ...}")
     p.set_defaults(func=run)
 
 
-def _fmt(d: dict) -> str:
+_NO_SIM_IO = "   (also without the slave's command/read calls)"
+_EXCLUDED = "   (excluded from total)"
+
+
+def _fmt(d: dict, note: str = "") -> str:
     text = f"p50 {d['p50_us']:8.1f} us   p99 {d['p99_us']:8.1f} us"
     sp = d.get("spread")
     if sp:  # repeated rounds: the medians above, the rounds' range here
         text += (f"   (rounds: p50 {sp['p50_us'][0]:.1f}-{sp['p50_us'][1]:.1f}, "
                  f"p99 {sp['p99_us'][0]:.1f}-{sp['p99_us'][1]:.1f})")
+    text += note
+    rm = d.get("replay_min")
+    if rm and "error" not in rm:  # each sample's minimum over identical replays: interference removed
+        text += f"\n{'':19s}min over {rm['replays']} replays: p50 {rm['p50_us']:8.1f} us   p99 {rm['p99_us']:8.1f} us"
+    elif rm:
+        text += f"\n{'':19s}no replay minimum: {rm['error']}"
     return text
 
 
@@ -52,6 +64,7 @@ def run(args) -> int:
            "physics": res["physics"],
            "simulated_operator": res["simulated_operator"], "ticks": res["ticks"], "repeat": args.repeat}
     if args.repeat > 1:
+        out["identical_replays"] = res.get("identical_replays")
         # each round's tick percentiles beside its physics step: the step is unchanged code, so it shows how
         # fast the shared machine ran in that round
         out["tick_rounds"] = [{"physics_p50_us": r["physics"]["p50_us"], "p50_us": r["total"]["p50_us"],
@@ -67,11 +80,11 @@ def run(args) -> int:
     rounds = f", median of {args.repeat} rounds" if args.repeat > 1 else ""
     print(f"teleop tick, back-to-back, sim clock ({res['ticks']} ticks{rounds}), excluding physics:")
     print(f"  total            {_fmt(res['total'])}")
-    print(f"  framework only   {_fmt(res['framework_only'])}   (also without the slave's command/read calls)")
+    print(f"  framework only   {_fmt(res['framework_only'], _NO_SIM_IO)}")
     for name, d in res["stages"].items():
         print(f"  {name:16s} {_fmt(d)}")
-    print(f"  physics step     {_fmt(res['physics'])}   (excluded from total)")
-    print(f"  sim. operator    {_fmt(res['simulated_operator'])}   (excluded from total)")
+    print(f"  physics step     {_fmt(res['physics'], _EXCLUDED)}")
+    print(f"  sim. operator    {_fmt(res['simulated_operator'], _EXCLUDED)}")
     if "paced" in out:
         pc = out["paced"]
         print(f"paced at {pc['rate_hz']:g} Hz for {pc['seconds']:g} s ({pc['ticks']} ticks), real clock:")

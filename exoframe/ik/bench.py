@@ -12,11 +12,17 @@ import time
 
 import numpy as np
 
+from exoframe.bench_replay import DIGEST_KEY, SAMPLES_KEY, digest
 
-def _stats(ns: list[int] | np.ndarray) -> dict:
+
+def _stats(ns: list[int] | np.ndarray, keep: bool = False) -> dict:
+    """p50/p99/max µs of the times ``ns``; ``keep``: also the samples, for a replay minimum over rounds."""
     us = np.asarray(ns, dtype=float) * 1e-3
-    return {"p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99)),
-            "max_us": float(us.max()), "n": int(us.size)}
+    out = {"p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99)),
+           "max_us": float(us.max()), "n": int(us.size)}
+    if keep:
+        out[SAMPLES_KEY] = us
+    return out
 
 
 def _panda():
@@ -57,9 +63,10 @@ def bench_newton_ik(n: int = 5000) -> dict:
             iters[i] = ik.iterations
     finally:
         gc.enable()
-    out = _stats(ts)
+    out = _stats(ts, keep=True)
     out["reached_fraction"] = reached / n
     out["mean_iterations"] = float(iters.mean())
+    out[DIGEST_KEY] = digest(q, iters)  # the same solves in every round: the rounds are replays
     return out
 
 
@@ -96,8 +103,9 @@ def bench_one_mapping(name: str, n: int = 5000) -> dict:
             reached += res.reached
     finally:
         gc.enable()
-    out = _stats(ts)
+    out = _stats(ts, keep=True)
     out["reached_fraction"] = reached / n
+    out[DIGEST_KEY] = digest(res.q_rad, st.q_rad, [reached])
     return out
 
 

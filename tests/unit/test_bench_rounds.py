@@ -69,7 +69,10 @@ def test_unmeasured_values_are_left_out():
 
 def test_one_round_is_returned_as_measured():
     r = {"total": {"p50_us": 1.0, "p99_us": 2.0, "max_us": 3.0}}
-    assert combine_rounds([r]) is r
+    assert combine_rounds([r]) == r
+    # without its per-sample arrays and digest (they are not printed)
+    kept = {"total": {**r["total"], "samples_us": np.ones(3)}, "replay_digest": "ab"}
+    assert combine_rounds([kept]) == r
 
 
 def test_no_rounds_is_an_error():
@@ -92,6 +95,13 @@ def test_bench_command_repeats_and_reports_the_spread(capsys):
     assert len(rounds) == 2 and all(r["physics_p50_us"] > 0 and 0 < r["p50_us"] <= r["p99_us"] for r in rounds)
     assert sorted(r["p99_us"] for r in rounds) == out["total"]["spread"]["p99_us"]
     assert sorted(r["physics_p50_us"] for r in rounds) == out["physics"]["spread"]["p50_us"]
+    # the rounds replay the same session (same digest), so each tick's minimum over them is reported; an
+    # element-wise minimum is at most each round's sample, so its percentiles are at most the rounds' lowest
+    assert out["identical_replays"] is True
+    for d in [out["total"], out["framework_only"], out["physics"], *out["stages"].values()]:
+        rm = d["replay_min"]
+        assert rm["replays"] == 2 and 0 < rm["p50_us"] <= rm["p99_us"] <= rm["max_us"] <= d["max_us"]
+        assert rm["p50_us"] <= d["spread"]["p50_us"][0] and rm["p99_us"] <= d["spread"]["p99_us"][0]
 
 
 @pytest.mark.parametrize("bad", ["0", "101"])
@@ -107,3 +117,16 @@ def test_a_single_round_is_reported_as_measured(capsys):
     assert out["repeat"] == 1 and "spread" not in out["total"] and "rounds" not in out["total"]
     assert "tick_rounds" not in out
     assert 0 < out["total"]["p50_us"] <= out["total"]["p99_us"] <= out["total"]["max_us"]
+
+
+def test_the_ik_benchmarks_are_replays_too(capsys):
+    """Newton IK and every mapping solve the same target stream in each round: a replay minimum per solve."""
+    assert main(["bench", "--ticks", "200", "--paced-seconds", "0", "--repeat", "2", "--only", "mappings",
+                 "--subsystem-n", "300", "--json"]) == 0
+    ik = json.loads(capsys.readouterr().out)["subsystems"]["mappings"]
+    entries = {"newton_ik": ik["newton_ik"], **ik["mappings"]}
+    assert {"newton_ik", "scaled-pose", "placo-ik", "workspace"} <= set(entries)
+    for name, d in entries.items():
+        assert d["identical_replays"] is True, name
+        rm = d["replay_min"]
+        assert rm["replays"] == 2 and rm["p99_us"] <= d["spread"]["p99_us"][0], name
