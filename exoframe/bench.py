@@ -13,6 +13,7 @@ import time
 import numpy as np
 
 from exoframe.bench_replay import DIGEST_KEY, SAMPLES_KEY, digest
+from exoframe.clock import DEFAULT_SPIN_S
 from exoframe.master_station import STAGES as MASTER_STAGES
 from exoframe.slave_station import STAGES as SLAVE_STAGES
 
@@ -38,10 +39,10 @@ def _pct(x: np.ndarray, keep: bool = False) -> dict:
     return out
 
 
-def _session(profile, ticks: int, clock: str, rate_hz: float):
+def _session(profile, ticks: int, clock: str, rate_hz: float, spin_s: float = DEFAULT_SPIN_S):
     from exoframe.session import RunOptions, build_session
 
-    opts = RunOptions(duration_s=ticks / rate_hz, rate_hz=rate_hz, clock=clock, record=False)
+    opts = RunOptions(duration_s=ticks / rate_hz, rate_hz=rate_hz, clock=clock, spin_s=spin_s, record=False)
     return build_session(profile, opts)
 
 
@@ -92,14 +93,17 @@ def bench_teleop(profile, ticks: int = 5000, rate_hz: float = 500.0) -> dict:
             DIGEST_KEY: replay}
 
 
-def bench_paced(profile, seconds: float = 60.0, rate_hz: float = 1000.0) -> dict:
-    """The full teleop tick inside a :class:`RealClock` loop: lateness, compute and deadline misses."""
+def bench_paced(profile, seconds: float = 60.0, rate_hz: float = 1000.0, spin_s: float = DEFAULT_SPIN_S) -> dict:
+    """The full teleop tick inside a :class:`RealClock` loop: lateness, compute and deadline misses.
+
+    ``spin_s``: the clock's spin before each deadline, s (>= the period: a busy wait)."""
     ticks = int(seconds * rate_hz)
-    s = _session(profile, ticks, "real", rate_hz)
+    s = _session(profile, ticks, "real", rate_hz, spin_s)
     s.run()
     ts = s.stats.summary()
     k = max(1, s.ticks_done)
-    return {"seconds": seconds, "rate_hz": rate_hz, "ticks": s.ticks_done,
+    return {"seconds": seconds, "rate_hz": rate_hz, "spin_us": spin_s * 1e6, "busy_wait": s.clock.busy_wait,
+            "ticks": s.ticks_done,
             "deadline_misses": ts["deadline_misses"], "clock_misses": getattr(s.clock, "misses", 0),
             "miss_fraction": ts["deadline_misses"] / k,
             "lateness": {"p50_us": ts["lateness_us"]["p50"], "p99_us": ts["lateness_us"]["p99"],

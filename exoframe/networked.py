@@ -92,7 +92,7 @@ def run_networked(profile, args) -> int:
                       mapping_config=parse_json_table(args.mapping_config, "--mapping-config"),
                       feedback_config=parse_json_table(args.feedback_config, "--feedback-config"),
                       duration_s=args.duration, rate_hz=args.rate, clock="real", out_dir=args.out)
-    clock = make_clock("real", args.rate)
+    clock = make_clock("real", args.rate, args.spin_us * 1e-6)
     dt = clock.dt_s
     role = args.role
     faults = FaultLog(role)

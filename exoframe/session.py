@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from exoframe import registry
-from exoframe.clock import Clock, make_clock
+from exoframe.clock import DEFAULT_SPIN_S, Clock, make_clock
 from exoframe.kinds import ReportsWrench
 from exoframe.kinds.feedback import FeedbackContext
 from exoframe.kinds.mapping import MappingContext
@@ -48,6 +48,8 @@ class RunOptions:
     duration_s: float = 10.0
     rate_hz: float = 500.0
     clock: str = "sim"
+    #: the real clock's spin before each deadline, s (>= the period: a busy wait, never sleeps)
+    spin_s: float = DEFAULT_SPIN_S
     out_dir: str | None = None
     link_delay_ticks: int = 0
     record: bool = True
@@ -361,7 +363,7 @@ def build_session(profile, opts: RunOptions, on_fault=None) -> Session:
     """Resolve plugins, build the model, the safety layer, the in-process link and both stations."""
     from exoframe.safety.faults import FaultLog
 
-    clock = make_clock(opts.clock, opts.rate_hz)
+    clock = make_clock(opts.clock, opts.rate_hz, opts.spin_s)
     dt = clock.dt_s
     session_id = zlib.crc32(f"{profile.name}:{time.time_ns()}".encode()) & 0xFFFFFFFF
     faults_m = FaultLog("master", on_fault)

@@ -12,6 +12,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--ticks", type=int, default=5000, help="back-to-back ticks (default 5000)")
     p.add_argument("--paced-seconds", type=float, default=60.0, help="length of the 1 kHz paced run, s (0: skip)")
     p.add_argument("--paced-rate", type=float, default=1000.0, help="paced loop rate, Hz")
+    p.add_argument("--paced-wait", choices=("hybrid", "busy", "both"), default="both",
+                   help="the paced run's wait: sleep then spin 0.5 ms (hybrid, the default clock), a busy wait "
+                        "that never sleeps, or both one after the other (default)")
     p.add_argument("--subsystem-n", type=int, default=5000, help="iterations per subsystem benchmark")
     p.add_argument("--only", action="append", default=None,
                    help="subsystems to include (exo, feedback, safety, mappings, aimech, link); repeatable")
@@ -70,7 +73,11 @@ def run(args) -> int:
         out["tick_rounds"] = [{"physics_p50_us": r["physics"]["p50_us"], "p50_us": r["total"]["p50_us"],
                                "p99_us": r["total"]["p99_us"]} for r in ticks]
     if args.paced_seconds > 0:
-        out["paced"] = bench_paced(profile, args.paced_seconds, args.paced_rate)
+        if args.paced_wait in ("hybrid", "both"):
+            out["paced"] = bench_paced(profile, args.paced_seconds, args.paced_rate)
+        if args.paced_wait in ("busy", "both"):
+            out["paced_busy_wait"] = bench_paced(profile, args.paced_seconds, args.paced_rate,
+                                                 spin_s=1.0 / args.paced_rate)
         out["pacing_only"] = bench_wait_only(min(5.0, args.paced_seconds), args.paced_rate)
     if subsystems:
         out["subsystems"] = combine_rounds(subsystems)
@@ -85,12 +92,16 @@ def run(args) -> int:
         print(f"  {name:16s} {_fmt(d)}")
     print(f"  physics step     {_fmt(res['physics'], _EXCLUDED)}")
     print(f"  sim. operator    {_fmt(res['simulated_operator'], _EXCLUDED)}")
-    if "paced" in out:
-        pc = out["paced"]
-        print(f"paced at {pc['rate_hz']:g} Hz for {pc['seconds']:g} s ({pc['ticks']} ticks), real clock:")
+    for key in ("paced", "paced_busy_wait"):
+        if key not in out:
+            continue
+        pc = out[key]
+        wait = "busy wait" if pc["busy_wait"] else f"sleep, then spin {pc['spin_us']:g} us"
+        print(f"paced at {pc['rate_hz']:g} Hz for {pc['seconds']:g} s ({pc['ticks']} ticks), real clock, {wait}:")
         print(f"  lateness         {_fmt(pc['lateness'])}")
         print(f"  tick compute     {_fmt(pc['total'])}")
         print(f"  deadline misses  {pc['deadline_misses']} ({100 * pc['miss_fraction']:.3f} %)")
+    if "pacing_only" in out:
         po = out["pacing_only"]
         print(f"  empty loop: hybrid wait {_fmt(po['hybrid_sleep_spin'])}; plain sleep {_fmt(po['plain_sleep'])}")
     for label, d in out.get("subsystems", {}).items():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import signal
 import sys
 from pathlib import Path
@@ -22,6 +23,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--duration", type=float, default=10.0, help="session length, s (default 10)")
     p.add_argument("--rate", type=float, default=500.0, help="tick rate, Hz (default 500)")
     p.add_argument("--clock", choices=("sim", "real"), default="sim", help="sim: exact dt, faster than real time")
+    p.add_argument("--spin-us", type=float, default=500.0,
+                   help="real clock: busy-spin this long before each deadline after sleeping, us (default 500; "
+                        "the period or more: a busy wait that never sleeps, steadier on a VM, one core at 100 %%)")
     p.add_argument("--out", default="runs/latest", help="output directory (default runs/latest)")
     p.add_argument("--link-delay-ticks", type=int, default=0, help="in-process link latency, ticks")
     p.add_argument("--role", choices=("both", "master", "slave"), default="both",
@@ -45,9 +49,17 @@ def _scene_arg(text):
     return {"preset": text}
 
 
+def check_spin_us(spin_us: float) -> None:
+    """``--spin-us``: finite and >= 0 (a clear error otherwise)."""
+    if not (math.isfinite(spin_us) and spin_us >= 0):
+        raise ValueError(f"--spin-us must be a finite number >= 0 us (0: sleep only; the period or more: "
+                         f"a busy wait), got {spin_us}")
+
+
 def run(args) -> int:
     from exoframe.profile import load_profile
 
+    check_spin_us(args.spin_us)
     profile = load_profile(args.profile, args.profiles_dir)
     if args.role != "both" or args.link != "inprocess":
         from exoframe.networked import run_networked
@@ -63,7 +75,7 @@ def run(args) -> int:
                       mapping_config=parse_json_table(args.mapping_config, "--mapping-config"),
                       feedback_config=parse_json_table(args.feedback_config, "--feedback-config"),
                       scene=_scene_arg(args.scene), duration_s=args.duration, rate_hz=args.rate, clock=args.clock,
-                      out_dir=args.out, link_delay_ticks=args.link_delay_ticks)
+                      spin_s=args.spin_us * 1e-6, out_dir=args.out, link_delay_ticks=args.link_delay_ticks)
     if not args.duration > 0:
         raise ValueError(f"--duration must be > 0 s, got {args.duration}")
     pm = plugin_manager()

@@ -89,3 +89,21 @@ def test_ctrl_c_stops_cleanly_and_flushes(tmp_path):
     rows = np.loadtxt(out / "trace.csv", delimiter=",", skiprows=1)
     assert rows.shape[0] == s["ticks"]
     assert "report written to" in stdout
+
+
+@pytest.mark.parametrize("bad", ["-5", "nan", "inf"])
+def test_run_rejects_a_bad_spin_before_anything_starts(bad, tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["run", "--clock", "real", "--spin-us", bad, "--duration", "0.1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--spin-us must be a finite number >= 0 us" in err and bad in err
+    assert not out.exists()
+
+
+def test_a_busy_wait_run_paces_in_real_time(tmp_path):
+    out = tmp_path / "busy"
+    t0 = time.perf_counter()
+    assert main(["run", "--profile", str(ROOT / "profiles/demo.toml"), "--clock", "real", "--spin-us", "2000",
+                 "--duration", "0.5", "--out", str(out), "--quiet"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["ticks"] == 250 and s["faults"] == [] and time.perf_counter() - t0 >= 0.5

@@ -130,3 +130,18 @@ def test_the_ik_benchmarks_are_replays_too(capsys):
         assert d["identical_replays"] is True, name
         rm = d["replay_min"]
         assert rm["replays"] == 2 and rm["p99_us"] <= d["spread"]["p99_us"][0], name
+
+
+def test_the_paced_run_is_measured_with_each_wait(capsys):
+    assert main(["bench", "--ticks", "200", "--paced-seconds", "0.3", "--no-subsystems", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    hybrid, busy = out["paced"], out["paced_busy_wait"]
+    assert hybrid["busy_wait"] is False and hybrid["spin_us"] == pytest.approx(500.0)
+    assert busy["busy_wait"] is True and busy["spin_us"] == pytest.approx(1000.0)
+    for pc in (hybrid, busy):
+        assert pc["ticks"] == 300 and 0 <= pc["miss_fraction"] <= 1
+        assert 0 <= pc["lateness"]["p50_us"] <= pc["lateness"]["p99_us"] <= pc["lateness"]["max_us"]
+    assert main(["bench", "--ticks", "200", "--paced-seconds", "0.1", "--paced-wait", "busy", "--no-subsystems",
+                 "--json"]) == 0
+    only = json.loads(capsys.readouterr().out)
+    assert "paced" not in only and only["paced_busy_wait"]["busy_wait"] is True

@@ -56,3 +56,36 @@ def test_tick_stats_counts_misses_and_percentiles():
     assert out["compute_us"]["p50"] == 100.0
     assert out["compute_us"]["max"] == 2500.0
     assert np.isclose(out["compute_us"]["p99"], np.percentile(s.compute_us, 99))
+
+
+def test_a_busy_wait_clock_paces_without_ever_sleeping(monkeypatch):
+    import exoframe.clock as clock_mod
+
+    calls = []
+    monkeypatch.setattr(clock_mod.time, "sleep", lambda s: calls.append(s))
+    busy = RealClock(0.001, spin_s=0.001)
+    assert busy.busy_wait
+    busy.start()
+    w0 = time.perf_counter()
+    lates = [busy.wait_next() for _ in range(50)]
+    assert time.perf_counter() - w0 >= 0.05 - 1e-4 and min(lates) >= 0.0  # still paced at 1 kHz
+    assert calls == []
+    hybrid = RealClock(0.001, spin_s=0.0002)  # sleeps until 0.2 ms before each deadline
+    assert not hybrid.busy_wait
+    hybrid.start()
+    for _ in range(20):
+        hybrid.wait_next()
+    assert len(calls) >= 10 and max(calls) <= 0.001 - 0.0002 + 1e-9
+
+
+@pytest.mark.parametrize("spin", [-1e-4, float("nan"), float("inf")])
+def test_real_clock_rejects_a_bad_spin(spin):
+    with pytest.raises(ValueError, match="spin_s must be finite and >= 0"):
+        RealClock(0.001, spin_s=spin)
+    with pytest.raises(ValueError, match="spin_s"):
+        make_clock("real", 1000, spin)
+
+
+def test_make_clock_passes_the_spin_to_the_real_clock():
+    c = make_clock("real", 500, 0.002)
+    assert isinstance(c, RealClock) and c.spin_s == 0.002 and c.busy_wait
