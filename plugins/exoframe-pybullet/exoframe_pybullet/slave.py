@@ -315,6 +315,9 @@ class PybulletSlave(SlaveRobot):
     def _contact_wrench(self, ee_base, out: np.ndarray) -> None:
         """Sum normal + friction contact forces on the end-effector links (world), moments about the EE
         (``ee_base``: its position in the base frame), then rotate into the base frame."""
+        if not self._obstacles:  # the arm is the world's only body: nothing to touch (self-contacts are
+            out.fill(0.0)        # not external forces), so skip the query (~5 us a tick)
+            return
         contacts = self._p.getContactPoints(bodyA=self._body, physicsClientId=self._client)
         if not contacts:  # the usual tick
             out.fill(0.0)

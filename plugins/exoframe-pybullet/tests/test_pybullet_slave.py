@@ -236,6 +236,35 @@ def test_no_contact_no_wrench():
         s.close()
 
 
+@pytest.mark.parametrize("robot", ["panda", "kuka_iiwa"])
+def test_an_arm_alone_skips_the_contact_query_and_the_query_would_find_nothing(robot, monkeypatch):
+    """With no obstacles the wrench is zero without asking pybullet; asking (forced) gives zero too, even
+    with the arm folded onto itself (its self-contacts are not external forces)."""
+    s = make(robot=robot)
+    s.start()
+    try:
+        calls = []
+        real = s._p.getContactPoints
+        monkeypatch.setattr(s._p, "getContactPoints", lambda *a, **k: calls.append(1) or real(*a, **k))
+        st = SlaveState(s.n_dof)
+        rng = np.random.default_rng(2)
+        for _ in range(30):
+            q = rng.uniform(s.q_min_rad, s.q_max_rad)  # random, folded postures included
+            s.command(q, np.zeros(s.n_dof))
+            for _ in range(5):
+                s.step()
+            s.read(st)
+            assert np.all(st.wrench_n == 0.0)
+            fast = len(calls)
+            s._obstacles.append(-1)  # force the query path
+            s.read(st)
+            s._obstacles.pop()
+            assert len(calls) == fast + 1 and np.all(st.wrench_n == 0.0)
+        assert len(calls) == 30  # only the forced reads queried
+    finally:
+        s.close()
+
+
 def test_presets_expand_and_unknown_preset_lists_them():
     from exoframe_pybullet.scene import PRESETS
 
