@@ -137,8 +137,8 @@ class SlaveMotionFilter:
 
         # state: q_cmd, dq_cmd, ddq_cmd are rows of one (3, n) block the compiled pass reads at once
         self._x = np.zeros((3, n))
+        self._x_flat = self._x.reshape(-1)  # (Ruckig's three output lists are written in one assignment)
         self.q_cmd, self.dq_cmd, self.ddq_cmd = self._x[0], self._x[1], self._x[2]
-        self.v_qp = np.zeros(n)
         self.ee_pos_m = np.zeros(3)
         self.status = OK
         self.qp_solves = 0
@@ -151,6 +151,7 @@ class SlaveMotionFilter:
                                self.ddq_max / self.dddq_max, 0.3 * self.dddq_max, 0.5 / self.dddq_max])
         self._w = np.zeros((4, n))
         self._v, self._ub, self._lb = self._w[1], self._w[2], self._w[3]
+        self.v_qp = self._v  # the solution is the work row the plan and the QP leave it in (no copy)
         self._wb = np.zeros((2, 3))
         self._box_hi, self._box_lo = self._wb[0], self._wb[1]
         self._box = np.zeros((2, 3))
@@ -231,7 +232,6 @@ class SlaveMotionFilter:
         v = self._v
         if status & NEED_QP:
             status = (status ^ NEED_QP) | self._qp(v, self._c[0])
-        self.v_qp[:] = v
         # Ruckig: jerk-limited step toward v*
         inp, out = self._inp, self._out
         inp.target_velocity = v.tolist()
@@ -239,7 +239,7 @@ class SlaveMotionFilter:
             status |= RUCKIG_ERROR
         else:
             out.pass_to_input(inp)
-            self._x[:] = (out.new_position, out.new_velocity, out.new_acceleration)
+            self._x_flat[:] = out.new_position + out.new_velocity + out.new_acceleration
         q_out[:] = self.q_cmd
         dq_out[:] = self.dq_cmd
         self.status = status

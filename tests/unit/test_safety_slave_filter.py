@@ -218,3 +218,24 @@ def test_ee_kinematics_matches_finite_differences_and_fk(tilted_base, compiled_c
             kin(q + dq, Jd, pp)
             kin(q - dq, Jd, pm)
             np.testing.assert_allclose(J[:, i], (pp - pm) / (2 * h), atol=1e-8)
+
+
+def test_the_reported_solution_is_what_ruckig_was_asked_for_and_it_honours_the_limits(arm):
+    """``v_qp`` after each apply: the filter's solution, the target velocity Ruckig received, within the
+    joint speed bounds and (J v) within the Cartesian speed cap."""
+    f = make(arm)
+    qo, dqo = np.zeros(7), np.zeros(7)
+    target = Q0 + np.array([0.6, 0.4, -0.5, 0.5, 0.6, -0.4, 0.5])
+    kin = EEKinematics(arm)
+    J, p = np.zeros((3, 7)), np.zeros(3)
+    solutions = []
+    for k in range(300):
+        q_start = f.q_cmd.copy()
+        f.apply(target if k > 5 else Q0, qo, dqo)
+        v = f.v_qp.copy()
+        solutions.append(v)
+        assert f._inp.target_velocity == pytest.approx(v.tolist(), abs=0.0)
+        assert np.all(np.abs(v) <= VMAX + 1e-9)
+        kin(q_start, J, p)
+        assert np.linalg.norm(J @ v) <= f.ee_speed_max_m_s + 1e-6
+    assert np.ptp(np.array(solutions), axis=0).max() > 0.1  # it changed from tick to tick
