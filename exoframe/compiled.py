@@ -37,8 +37,9 @@ def entry(fn):
     does not tell float64 from int64, nor check the number of dimensions. So the entry is for call sites
     whose arrays are known to fit the signature: allocated float64 by the caller or by the framework's
     records and never replaced, or converted just before (``np.asarray(x, dtype=float)`` plus a shape
-    check). Arrays a plugin hands over are checked first, with :func:`float64_arrays` (the public methods
-    and the stations' checks of plugin outputs do that on every call).
+    check). Arrays from outside are checked first, dtype and shape, with :func:`float64_shaped` (the public
+    methods do that on every call); the stations check that a plugin wrote into the framework's own arrays
+    in place rather than replacing them (an identity test), so those keep their dtype and shape.
     """
     sigs = getattr(fn, "signatures", None)
     if not sigs or len(sigs) != 1:
@@ -51,12 +52,25 @@ _F64 = np.dtype(np.float64)
 
 
 def float64_arrays(a, b=None, c=None, d=None) -> bool:
-    """True if each given argument (up to four; None = not given) is a float64 numpy array: the check a
-    public method makes on the arrays it passes to an :func:`entry` (~0.1 us for four, against the
-    dispatcher's ~0.5 us)."""
+    """True if each given argument (up to four; None = not given) is a float64 numpy array (any shape)."""
     try:
         return (a.dtype is _F64 and (b is None or b.dtype is _F64) and (c is None or c.dtype is _F64)
                 and (d is None or d.dtype is _F64))
+    except AttributeError:  # not an array
+        return False
+
+
+def float64_shaped(shape: tuple, a, b=None, c=None, d=None) -> bool:
+    """True if each given argument (up to four; None = not given) is a float64 numpy array of exactly
+    ``shape``: the check a public method makes on the arrays it passes to an :func:`entry` (~0.15 us for
+    four, against the dispatcher's ~0.5 us). The shape matters as much as the dtype: an entry checks
+    neither the number of dimensions nor the lengths, and the passes run without bounds checks, so a
+    short or 2-D array would be read and written out of bounds."""
+    try:
+        return (a.dtype is _F64 and a.shape == shape
+                and (b is None or (b.dtype is _F64 and b.shape == shape))
+                and (c is None or (c.dtype is _F64 and c.shape == shape))
+                and (d is None or (d.dtype is _F64 and d.shape == shape)))
     except AttributeError:  # not an array
         return False
 

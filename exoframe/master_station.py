@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from exoframe.compiled import entry, float64_arrays
+from exoframe.compiled import entry
 from exoframe.control.force_reference import feedback_inputs
 from exoframe.control.impedance import impedance_torque_into
 from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput
@@ -24,6 +24,9 @@ from exoframe.safety.link_faults import only_link_faults_latched
 
 # stage indices for per-stage timing
 STAGES = ("master_read", "master_model", "master_feedback", "master_control", "master_write")
+#: the master state's arrays the device plugin writes into in place, and the strategy output's arrays
+STATE_ARRAYS = ("q_rad", "dq_rad_s", "arm_lengths_m", "passive", "tau_measured_nm")
+OUTPUT_ARRAYS = ("q_d_rad", "dq_d_rad_s", "tau_ff_nm")
 
 
 class MasterStation:
@@ -73,6 +76,10 @@ class MasterStation:
         self.fin.jac_p = exo.jac_p
         self.fin.p_act_m = exo.ee_pos_m
         self.fout = FeedbackOutput()
+        # plugins write into these arrays in place; tick() checks by identity that none was replaced (a new
+        # array could have any dtype and shape, and the compiled passes check neither) and puts it back
+        self._state_arrays = tuple(getattr(self.state, k) for k in STATE_ARRAYS)
+        self._fout_arrays = tuple(getattr(self.fout, k) for k in OUTPUT_ARRAYS)
         # called on the station's own arrays only (the device's reading is type-checked each tick by the
         # sensor check first): no per-call type resolution (exoframe.compiled.entry)
         self._feedback_inputs = entry(feedback_inputs)
@@ -114,6 +121,14 @@ class MasterStation:
     def _fault(self, t: float, source: str, code: str, message: str) -> None:
         self.faults.raise_fault(t, source, code, message)
 
+    def _put_back(self, t: float, record, names, arrays, source: str, code: str, what: str) -> None:
+        """A plugin replaced arrays of ``record``: put the station's own back (they hold the last values
+        written in place) and record the fault, so the master goes to its safe state."""
+        replaced = [k for k, a in zip(names, arrays) if getattr(record, k) is not a]
+        for k, a in zip(names, arrays):
+            setattr(record, k, a)
+        self._fault(t, source, code, f"{what} {', '.join(replaced)}; write into them in place")
+
     def tick(self, t: float) -> None:
         """One master period at station time ``t`` (s)."""
         ns = time.perf_counter_ns
@@ -125,6 +140,11 @@ class MasterStation:
             self.device.read(t, state)
         except Exception as err:  # a device that raises is a fault, never a crash with motors on
             self._fault(t, f"master:{self.device.plugin_name}", F.PLUGIN_EXCEPTION, f"read(): {type(err).__name__}: {err}")
+        q0, dq0, a0, p0, m0 = self._state_arrays
+        if (state.q_rad is not q0 or state.dq_rad_s is not dq0 or state.arm_lengths_m is not a0
+                or state.passive is not p0 or state.tau_measured_nm is not m0):
+            self._put_back(t, state, STATE_ARRAYS, self._state_arrays, f"master:{self.device.plugin_name}",
+                           F.PLUGIN_EXCEPTION, "read() replaced")
         if state.estop:
             if self.estop.trigger("hardware", t):
                 self._fault(t, "estop:hardware", F.ESTOP, "hardware e-stop pressed")
@@ -204,10 +224,11 @@ class MasterStation:
 
         # control law (eq. 16) and the envelope ------------------------------------------------------
         # the strategy's output arrays are checked here (the reading was by the sensor check)
-        if not float64_arrays(fout.q_d_rad, fout.dq_d_rad_s, fout.tau_ff_nm):
+        o0, o1, o2 = self._fout_arrays
+        if fout.q_d_rad is not o0 or fout.dq_d_rad_s is not o1 or fout.tau_ff_nm is not o2:
             self.tau_raw.fill(0.0)
-            self._fault(t, f"feedback:{self.feedback.plugin_name}", F.PLUGIN_NONFINITE,
-                        "strategy output is not float64 arrays (write into q_d_rad, dq_d_rad_s, tau_ff_nm in place)")
+            self._put_back(t, fout, OUTPUT_ARRAYS, self._fout_arrays, f"feedback:{self.feedback.plugin_name}",
+                           F.PLUGIN_NONFINITE, "the strategy replaced its output")
         elif not self._impedance(exo.gravity_nm, self.kp, self.kd, fout.q_d_rad, state.q_rad, fout.dq_d_rad_s,
                                  state.dq_rad_s, fout.tau_ff_nm, self.tau_raw):  # NaN/Inf anywhere
             self._fault(t, f"feedback:{self.feedback.plugin_name}", F.PLUGIN_NONFINITE,

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from exoframe.compiled import all_finite, entry, float64_arrays
+from exoframe.compiled import all_finite, entry, float64_shaped
 from exoframe.kinds.mapping import MappingResult
 from exoframe.kinds.slave import SlaveState
 from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, FLAG_HOLDING,
@@ -24,6 +24,9 @@ from exoframe.wrench_frame import wrench_to_master
 CONTACT_FORCE_N = 2.0
 
 STAGES = ("slave_map", "slave_filter", "slave_command", "physics", "slave_read")
+#: the slave state's arrays the robot plugin writes into in place
+STATE_ARRAYS = ("q_rad", "dq_rad_s", "ee_pos_m", "ee_quat_xyzw", "wrench_n")
+_M3 = (3, 3)
 
 
 class SlaveStation:
@@ -47,6 +50,10 @@ class SlaveStation:
         self.n = n
         self.state = SlaveState(n)
         self.result = MappingResult(n)
+        # plugins write into these arrays in place; tick() checks by identity that none was replaced (a new
+        # array could have any dtype and shape, and the compiled passes check neither) and puts it back
+        self._state_arrays = tuple(getattr(self.state, k) for k in STATE_ARRAYS)
+        self._res_q = self.result.q_rad
         self.sample = MasterSample()
         self.report = SlaveReport()
         self.report.session_id = session_id
@@ -82,6 +89,15 @@ class SlaveStation:
 
     def _fault(self, t: float, source: str, code: str, message: str) -> None:
         self.faults.raise_fault(t, source, code, message)
+
+    def _restore_state(self, t: float) -> None:
+        """The robot plugin replaced state arrays: put the station's own back (holding the last values
+        written in place) and record the fault, so the slave holds from the next tick."""
+        names = [k for k, a in zip(STATE_ARRAYS, self._state_arrays) if getattr(self.state, k) is not a]
+        for k, a in zip(STATE_ARRAYS, self._state_arrays):
+            setattr(self.state, k, a)
+        self._fault(t, f"slave:{self.slave.plugin_name}", F.PLUGIN_EXCEPTION,
+                    f"read() replaced state.{', state.'.join(names)}; write into them in place")
 
     def _in_contact(self) -> bool:
         """True while the robot reports an external force above ``CONTACT_FORCE_N``."""
@@ -143,7 +159,8 @@ class SlaveStation:
                     self.filter.reset(self.state.q_rad)
                     self.latched = True
                 self.mapping.map(smp, self.state, res)
-                if not float64_arrays(res.q_rad):
+                if res.q_rad is not self._res_q:
+                    res.q_rad = self._res_q
                     raise TypeError("the mapping replaced its result's q_rad; write into it in place")
                 finite = self._all_finite(res.q_rad)
             except Exception as err:
@@ -179,6 +196,10 @@ class SlaveStation:
         self.slave.read(self.state)
         rep = self.report
         s = self.state
+        q0, dq0, p0, o0, w0 = self._state_arrays
+        if (s.q_rad is not q0 or s.dq_rad_s is not dq0 or s.ee_pos_m is not p0 or s.ee_quat_xyzw is not o0
+                or s.wrench_n is not w0):
+            self._restore_state(t)
         rep.q_rad[: self.n] = s.q_rad
         rep.ee_pos_m[:] = s.ee_pos_m
         rep.ee_quat_xyzw[:] = s.ee_quat_xyzw
@@ -186,7 +207,7 @@ class SlaveStation:
         flags = 0
         # expressed in the master's base frame with the mapping's own rotation (R_ms^T F, R_ms^T M)
         # (a slave without the wrench capability leaves the report's wrench at its initial zeros)
-        if (self.reports_wrench and float64_arrays(self.mapping.R_ms, s.wrench_n)
+        if (self.reports_wrench and float64_shaped(_M3, self.mapping.R_ms)
                 and self._wrench_to_master(self.mapping.R_ms, s.wrench_n, rep.wrench_n)):
             flags |= FLAG_FEEDBACK_VALID
         if self.holding:

@@ -20,8 +20,10 @@ import numba as nb
 import numpy as np
 from numba.extending import register_jitable
 
-from exoframe.compiled import F1, F2, U1, entry, float64_arrays
+from exoframe.compiled import F1, F2, U1, entry, float64_shaped
 from exoframe.ik.rotations import matrix_to_quat_xyzw_c, quat_xyzw_to_matrix_c
+
+_V3, _V4, _M3 = (3,), (4,), (3, 3)  # position, quaternion, rotation shapes
 
 
 @register_jitable
@@ -92,8 +94,10 @@ class PoseTarget:
         ``rot_out`` (default :attr:`rot`; any strided (3, 3) view, e.g. of a 4x4 pose) and its quaternion
         into ``quat_out``."""
         rot = self.rot if rot_out is None else rot_out
-        if not float64_arrays(pos_h_m, quat_h_xyzw, p_out, quat_out) or not float64_arrays(rot):
-            raise TypeError("PoseTarget.evaluate takes float64 numpy arrays")
+        if not (float64_shaped(_V3, pos_h_m, p_out) and float64_shaped(_V4, quat_h_xyzw, quat_out)
+                and float64_shaped(_M3, rot)):
+            raise TypeError("PoseTarget.evaluate takes float64 numpy arrays: positions (3,), quaternions (4,), "
+                            "rotation (3, 3)")
         _pose_target(pos_h_m, quat_h_xyzw, self._mats, self.orient, p_out, rot, quat_out)
 
 

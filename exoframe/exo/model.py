@@ -28,7 +28,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from exoframe.compiled import entry, float64_arrays
+from exoframe.compiled import entry, float64_shaped
 from exoframe.exo import dh
 from exoframe.exo.geometry import FOREARM_RANGE_MM, JOINT_NAMES, UPPER_ARM_RANGE_MM, check_arm_lengths_mm
 from exoframe.exo.position_ik_step import position_ik_solve
@@ -38,6 +38,7 @@ from exoframe.ik.compiled_chain import chain_from_model, chain_inertials, kinema
 
 _UPPER_LO, _UPPER_HI = UPPER_ARM_RANGE_MM
 _FORE_LO, _FORE_HI = FOREARM_RANGE_MM
+_Q_SHAPE = (7,)  # the exoskeleton's actuated joints
 #: the comfortable posture: upper arm 20 deg forward, slightly abducted, elbow 80 deg, wrist neutral
 HOME_Q_RAD = (0.35, 0.15, 0.0, 1.40, 0.0, 0.0, 0.0)
 
@@ -232,9 +233,9 @@ class ExoModel:
         ``passive`` (6,) float64 array: the scapular module's encoder values (zero where the device has
         none); omitted = keep the last values set. The shoulder placement is recomputed only when they change.
         """
-        if not float64_arrays(q_rad):
-            raise TypeError(f"q_rad must be a float64 numpy array, got {type(q_rad).__name__} "
-                            f"{getattr(q_rad, 'dtype', '')}")
+        if not float64_shaped(_Q_SHAPE, q_rad):
+            raise TypeError(f"q_rad must be a float64 numpy array of shape (7,), got {type(q_rad).__name__} "
+                            f"{getattr(q_rad, 'dtype', '')} {getattr(q_rad, 'shape', '')}")
         if passive is not None and passive.tobytes() != self._passive_bytes:  # cheap exact change test
             self.set_passive(passive)
         self._handle_state(self._chain, self._inertial, self._gravity_vec, q_rad, self._kin, self._gwork,

@@ -18,10 +18,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from exoframe.compiled import entry, float64_arrays
+from exoframe.compiled import entry, float64_shaped
 from exoframe.ik.arm_model import ArmModel
 from exoframe.ik.compiled_chain import chain_from_arm, kinematics_work
 from exoframe.ik.newton_step import REACHED, STEPPED, newton_solve_chain, newton_step, warm_start
+
+_V3, _M3 = (3,), (3, 3)  # target position and rotation shapes
 
 
 class DampedNewtonIK:
@@ -61,6 +63,7 @@ class DampedNewtonIK:
         self.max_step_rad = max_step_rad
         self.rot_weight = rot_weight_m_per_rad
         n = arm.n_dof
+        self._shape = (n,)
         self._q = np.zeros(n)
         self._best = np.zeros(n)
         self._base_identity = bool(np.allclose(arm.base_pose.homogeneous, np.eye(4)))
@@ -110,9 +113,9 @@ class DampedNewtonIK:
             np.dot(self._base_R, target_rot, out=rot_t)
         st, best, par = self._st, self._best, self._par
         if self._chain is not None:  # the whole solve in one compiled call
-            if not float64_arrays(p_t, rot_t, q_init_rad):
-                raise TypeError("DampedNewtonIK.solve takes float64 numpy arrays (target_pos_m, target_rot, "
-                                "q_init_rad)")
+            if not (float64_shaped(_V3, p_t) and float64_shaped(_M3, rot_t) and float64_shaped(self._shape, q_init_rad)):
+                raise TypeError(f"DampedNewtonIK.solve takes float64 numpy arrays: target_pos_m (3,), target_rot "
+                                f"(3, 3), q_init_rad {self._shape}")
             code = self._solve_chain(self._chain, p_t, rot_t, q_init_rad, lo, hi, q, best, par, st, self._kin,
                                       self._scratch, self.max_iter)
             it = int(st[4])

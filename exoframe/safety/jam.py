@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from exoframe.compiled import entry, float64_arrays
+from exoframe.compiled import entry, float64_shaped
 from exoframe.safety.jam_timers import MISMATCH, OK, STALL, jam_timers  # noqa: F401 - the codes, re-exported
 
 
@@ -36,6 +36,7 @@ class JamDetector:
     def __init__(self, tau_max_nm, config) -> None:
         t = np.asarray(tau_max_nm, dtype=float)
         self.n = t.shape[0]
+        self._shape = (self.n,)
         self._par = np.vstack([config.torque_fraction * t, config.mismatch_fraction * t])
         self._sc = np.array([math.radians(config.still_speed_deg_s), math.radians(config.tracking_error_deg),
                              config.stall_time_s, config.mismatch_time_s])
@@ -63,9 +64,10 @@ class JamDetector:
         """
         none = self._none
         mis = tau_measured_nm is not None and tau_model_nm is not None
-        if not (float64_arrays(q_rad, dq_rad_s, q_d_rad, tau_cmd_nm)
-                and (not mis or float64_arrays(tau_measured_nm, tau_model_nm))):
-            raise TypeError("JamDetector.update takes float64 numpy arrays (or None for the optional torques)")
+        if not (float64_shaped(self._shape, q_rad, dq_rad_s, q_d_rad, none if tau_cmd_nm is None else tau_cmd_nm)
+                and (not mis or float64_shaped(self._shape, tau_measured_nm, tau_model_nm))):
+            raise TypeError(f"JamDetector.update takes float64 numpy arrays of shape {self._shape} (or None for "
+                            f"the optional torques)")
         code = self._update(t_s, q_rad, dq_rad_s, q_d_rad, none if tau_cmd_nm is None else tau_cmd_nm,
                             tau_cmd_nm is not None, tau_measured_nm if mis else none,
                             tau_model_nm if mis else none, mis, self._par, self._sc, self._timers, self._where)

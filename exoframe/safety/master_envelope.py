@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from exoframe.compiled import entry, float64_arrays
+from exoframe.compiled import entry, float64_shaped
 from exoframe.exo.geometry import MOTOR_PEAK_NM
 from exoframe.safety.envelope_pass import (  # noqa: F401 - the status bits, re-exported
     ACCEL_LIMIT, NONFINITE_STATE, NONFINITE_TORQUE, OK, SPEED_LIMIT, TORQUE_CLIPPED, envelope_pass)
@@ -89,6 +89,7 @@ class MasterEnvelope:
         self.tau_max_nm = envelope_torque_max_nm(profile.limits.physiological_max_nm, motor_peak_nm)
         n = self.tau_max_nm.shape[0]
         self.n = n
+        self._shape = (n,)
         self.dq_max_rad_s = np.full(n, math.radians(m.speed_max_deg_s))
         self.ddq_max_rad_s2 = np.full(n, m.accel_max_rad_s2)
         self.dq_soft_rad_s = m.soft_fraction * self.dq_max_rad_s
@@ -135,8 +136,9 @@ class MasterEnvelope:
         unchanged; see the module constants (``TORQUE_CLIPPED``, ``SPEED_LIMIT``, ``ACCEL_LIMIT``,
         ``NONFINITE_TORQUE``, ``NONFINITE_STATE``).
         """
-        if not float64_arrays(q_rad, dq_rad_s, tau_in_nm, tau_out_nm):
-            raise TypeError("MasterEnvelope.apply takes float64 numpy arrays (q, dq, tau_in, tau_out)")
+        if not float64_shaped(self._shape, q_rad, dq_rad_s, tau_in_nm, tau_out_nm):
+            raise TypeError(f"MasterEnvelope.apply takes float64 numpy arrays of shape {self._shape} "
+                            f"(q, dq, tau_in, tau_out)")
         status = self._pass(q_rad, dq_rad_s, tau_in_nm, tau_out_nm, self._par, self._ddq, self._dq_prev,
                             self._primed, self._alpha, self._inv_dt)
         self._primed = status != NONFINITE_STATE

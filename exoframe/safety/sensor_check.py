@@ -12,10 +12,13 @@ import math
 
 import numpy as np
 
-from exoframe.compiled import entry, float64_arrays
+from exoframe.compiled import entry, float64_shaped
 from exoframe.exo.geometry import FOREARM_RANGE_MM, UPPER_ARM_RANGE_MM
 from exoframe.safety.reading_check import (ARM_LENGTH_JUMP, IMPOSSIBLE_VELOCITY, NONFINITE, OK, OUT_OF_RANGE,
                                            check_reading)
+
+_ARM = (2,)  # arm lengths: upper arm, forearm
+
 
 class MasterSensorCheck:
     """Checks one master reading per tick.
@@ -44,6 +47,7 @@ class MasterSensorCheck:
         if not (dt_s > 0 and margin_rad >= 0 and dq_impossible_rad_s > 0 and arm_jump_max_m > 0):
             raise ValueError("dt_s, dq_impossible_rad_s, arm_jump_max_m must be > 0 and margin_rad >= 0")
         self.n = n = lo.shape[0]
+        self._shape = (n,)
         self._par = np.array([float(dq_impossible_rad_s), float(dq_impossible_rad_s) * float(dt_s),
                               float(arm_jump_max_m)])
         # [lo; hi]: the joints (+margin), then the two arm segments (their range +10 mm)
@@ -69,9 +73,9 @@ class MasterSensorCheck:
         A rejected reading does not become the reference for the next step check.
         """
         has_arm = arm_lengths_m is not None
-        if not float64_arrays(q_rad, dq_rad_s, arm_lengths_m):
-            raise TypeError("the master reading must be float64 numpy arrays (q_rad, dq_rad_s, arm_lengths_m), "
-                            "written in place")
+        if not (float64_shaped(self._shape, q_rad, dq_rad_s) and (not has_arm or float64_shaped(_ARM, arm_lengths_m))):
+            raise TypeError(f"the master reading must be float64 numpy arrays, q_rad and dq_rad_s of shape "
+                            f"{self._shape} and arm_lengths_m of shape (2,), written in place")
         code = self._check(q_rad, dq_rad_s, arm_lengths_m if has_arm else self._no_arm, has_arm, self._par,
                            self._lim, self._prev, self._primed, self._where)
         if code:

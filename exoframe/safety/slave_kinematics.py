@@ -12,7 +12,7 @@ import functools
 import numba as nb
 import numpy as np
 
-from exoframe.compiled import F1, F2, entry, float64_arrays, point_velocity_column
+from exoframe.compiled import F1, F2, entry, float64_shaped, point_velocity_column
 from exoframe.ik.compiled_chain import chain_from_arm, chain_kinematics, kinematics_views, kinematics_work
 
 
@@ -41,9 +41,9 @@ def chain_base_jacobian(chain, q, r_bt, p_b, kin, jac_out, pos_out):
     base_frame_jacobian(jw, p, r_bt, p_b, jac_out, pos_out)
 
 
-def _check_arrays(q_rad, jac_out, pos_out) -> None:
-    if not float64_arrays(q_rad, jac_out, pos_out):
-        raise TypeError("EEKinematics takes float64 numpy arrays (q_rad, jac_out, pos_out)")
+def _check_arrays(n: int, q_rad, jac_out, pos_out) -> None:
+    if not (float64_shaped((n,), q_rad) and float64_shaped((3, n), jac_out) and float64_shaped((3,), pos_out)):
+        raise TypeError(f"EEKinematics takes float64 numpy arrays: q_rad ({n},), jac_out (3, {n}), pos_out (3,)")
 
 
 class EEKinematics:
@@ -82,7 +82,7 @@ class EEKinematics:
     def bind(self, q_rad: np.ndarray, jac_out: np.ndarray, pos_out: np.ndarray):
         """A callable of no arguments that evaluates ``self(q_rad, jac_out, pos_out)`` on these arrays, checked
         once here: for a caller that owns them and calls every tick (no per-call checks or Python frame)."""
-        _check_arrays(q_rad, jac_out, pos_out)
+        _check_arrays(self.n, q_rad, jac_out, pos_out)
         if self._chain is None:
             return functools.partial(self, q_rad, jac_out, pos_out)
         return functools.partial(self._chain_jacobian, self._chain, q_rad, self._R_bt, self._p_b, self._kin,
@@ -90,7 +90,7 @@ class EEKinematics:
 
     def __call__(self, q_rad: np.ndarray, jac_out: np.ndarray, pos_out: np.ndarray) -> None:
         if self._chain is not None:
-            _check_arrays(q_rad, jac_out, pos_out)
+            _check_arrays(self.n, q_rad, jac_out, pos_out)
             self._chain_jacobian(self._chain, q_rad, self._R_bt, self._p_b, self._kin, jac_out, pos_out)
             return
         pin = self._pin

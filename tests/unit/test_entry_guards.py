@@ -1,6 +1,8 @@
 """The public methods that call their compiled pass through exoframe.compiled.entry (no dispatcher) check the
-arrays they are handed themselves: a wrong dtype or a non-array is a TypeError naming the method, never
-float64 bytes read from an int or float32 array."""
+arrays they are handed themselves: a wrong dtype, a wrong shape or a non-array is a TypeError naming the
+method, never float64 bytes read from an int or float32 array nor a read past the end of a short or 2-D one.
+The stations check that plugins wrote into the framework's arrays in place: one replaced is a recorded fault
+and the station's own array is put back."""
 
 import numpy as np
 import pytest
@@ -9,10 +11,11 @@ from exoframe.exo.model import ExoModel
 from exoframe.profile import new_profile
 from exoframe.safety.master_envelope import MasterEnvelope
 
-BAD = (np.zeros(7, dtype=np.float32), np.zeros(7, dtype=np.int64), [0.0] * 7)
+BAD = (np.zeros(7, dtype=np.float32), np.zeros(7, dtype=np.int64), [0.0] * 7, np.zeros(6), np.zeros((7, 1)))
+IDS = ("float32", "int64", "list", "too short", "2-D")
 
 
-@pytest.mark.parametrize("bad", BAD, ids=("float32", "int64", "list"))
+@pytest.mark.parametrize("bad", BAD, ids=IDS)
 def test_exo_update_refuses_a_non_float64_reading(bad):
     exo = ExoModel(339.0, 256.0)
     exo.update(exo.home_q_rad)
@@ -22,7 +25,7 @@ def test_exo_update_refuses_a_non_float64_reading(bad):
     np.testing.assert_array_equal(exo.jac, before)  # nothing written
 
 
-@pytest.mark.parametrize("bad", BAD, ids=("float32", "int64", "list"))
+@pytest.mark.parametrize("bad", BAD, ids=IDS)
 def test_master_envelope_refuses_non_float64_arrays(bad):
     env = MasterEnvelope(new_profile("t"), 0.001)
     ok = np.zeros(7)
@@ -52,6 +55,8 @@ def test_slave_side_passes_refuse_non_float64_arrays():
             s.command(q.astype(np.float32), np.zeros(7))
         with pytest.raises(TypeError, match="PybulletSlave.command"):
             s.command(q, [0.0] * 7)
+        with pytest.raises(TypeError, match=r"PybulletSlave.command .*shape \(7,\)"):
+            s.command(q[:6].copy(), np.zeros(7))
         np.testing.assert_array_equal(s._q_cmd, s.q_start_rad)  # the stored command is untouched
     finally:
         s.close()
@@ -61,13 +66,21 @@ def test_slave_side_passes_refuse_non_float64_arrays():
         ik.solve(p.astype(np.float32), rot, q, out)
     with pytest.raises(TypeError, match="DampedNewtonIK.solve"):
         ik.solve(p, rot, q.astype(np.int64), out)
+    with pytest.raises(TypeError, match="DampedNewtonIK.solve"):
+        ik.solve(p, rot[:2].copy(), q, out)  # a (2, 3) rotation
+    with pytest.raises(TypeError, match="DampedNewtonIK.solve"):
+        ik.solve(p, rot, q[:5].copy(), out)
     assert ik.solve(p, rot, q, out)
     kin = EEKinematics(arm)
     with pytest.raises(TypeError, match="EEKinematics"):
         kin(q.tolist(), np.zeros((3, 7)), np.zeros(3))
+    with pytest.raises(TypeError, match=r"EEKinematics .*jac_out \(3, 7\)"):
+        kin(q, np.zeros((3, 6)), np.zeros(3))
     pt = PoseTarget(orient=True)
     with pytest.raises(TypeError, match="PoseTarget.evaluate"):
         pt.evaluate(np.zeros(3, dtype=np.float32), np.array([0.0, 0, 0, 1]), np.zeros(3), np.zeros(4))
+    with pytest.raises(TypeError, match="PoseTarget.evaluate"):
+        pt.evaluate(np.zeros(3), np.array([0.0, 0, 1]), np.zeros(3), np.zeros(4))  # a 3-long quaternion
 
 
 def test_jam_detector_refuses_non_float64_arrays():
@@ -81,11 +94,16 @@ def test_jam_detector_refuses_non_float64_arrays():
         jam.update(0.0, ok, ok.astype(np.int64), ok, ok)
     with pytest.raises(TypeError, match="JamDetector.update"):
         jam.update(0.0, ok, ok, ok, ok, np.zeros(7, dtype=np.float32), ok)
+    with pytest.raises(TypeError, match="JamDetector.update"):
+        jam.update(0.0, ok, ok, np.zeros(4), None)
 
 
-def test_a_strategy_that_replaces_its_output_arrays_faults_the_master_into_its_safe_state():
-    """The strategy's output is checked before the control law's entry call: a float32 array put in place of
-    tau_ff is a recorded fault and a safe torque, never float32 bytes read as float64."""
+@pytest.mark.parametrize("replacement", [np.full(7, 1e3, dtype=np.float32), np.full(3, 1e3), np.full((7, 2), 1e3)],
+                         ids=["float32", "too short", "2-D"])
+def test_a_strategy_that_replaces_its_output_arrays_faults_the_master_into_its_safe_state(replacement):
+    """The strategy's output is checked before the control law's entry call: an array put in place of
+    tau_ff is a recorded fault and a safe torque (never float32 bytes read as float64, nor a read past the
+    end), and the station's own array is put back."""
     from pathlib import Path
 
     from exoframe.profile import load_profile
@@ -95,11 +113,12 @@ def test_a_strategy_that_replaces_its_output_arrays_faults_the_master_into_its_s
     s = build_session(prof, RunOptions(duration_s=0.2, record=False))
     s.start()
     m = s.master
+    own = m.fout.tau_ff_nm
     real = m.feedback.compute
 
     def compute_replacing(fin, fout):
         real(fin, fout)
-        fout.tau_ff_nm = np.full(7, 1e3, dtype=np.float32)
+        fout.tau_ff_nm = replacement
 
     m.feedback.compute = compute_replacing
     t = 0.0
@@ -107,7 +126,8 @@ def test_a_strategy_that_replaces_its_output_arrays_faults_the_master_into_its_s
         m.tick(t)
         s.slave.tick(t)
         t += s.clock.dt_s
-    assert any("not float64" in f.message for f in m.faults.faults)
+    assert any("replaced its output tau_ff_nm; write into them in place" in f.message for f in m.faults.faults)
+    assert m.fout.tau_ff_nm is own
     assert m.safe
     assert np.all(np.abs(m.tau_cmd) <= m.envelope.tau_max_nm + 1e-12)
     m.shutdown()
@@ -126,6 +146,8 @@ def test_sensor_check_refuses_a_non_float64_reading():
             chk.check(bad, dq)
     with pytest.raises(TypeError, match="float64"):
         chk.check(q, dq, [0.339, 0.256])
+    with pytest.raises(TypeError, match=r"arm_lengths_m of shape \(2,\)"):
+        chk.check(q, dq, np.array([0.339]))
 
 
 def test_bound_kinematics_equals_the_call_and_checks_once():
@@ -151,7 +173,9 @@ def test_bound_kinematics_equals_the_call_and_checks_once():
             kin.bind(q.astype(np.float32), jac, pos)
 
 
-def test_a_mapping_that_replaces_its_result_array_is_a_fault_and_the_slave_holds():
+@pytest.mark.parametrize("replace", [lambda q: q.astype(np.float32), lambda q: q[:6].copy(),
+                                     lambda q: np.zeros((7, 1))], ids=["float32", "too short", "2-D"])
+def test_a_mapping_that_replaces_its_result_array_is_a_fault_and_the_slave_holds(replace):
     from pathlib import Path
 
     from exoframe.profile import load_profile
@@ -165,7 +189,7 @@ def test_a_mapping_that_replaces_its_result_array_is_a_fault_and_the_slave_holds
 
     def map_replacing(sample, state, out):
         real(sample, state, out)
-        out.q_rad = out.q_rad.astype(np.float32)
+        out.q_rad = replace(out.q_rad)
 
     sl.mapping.map = map_replacing
     t = 0.0
@@ -175,5 +199,64 @@ def test_a_mapping_that_replaces_its_result_array_is_a_fault_and_the_slave_holds
         t += s.clock.dt_s
     assert any("in place" in f.message for f in sl.faults.faults)
     assert sl.holding
+    s.master.shutdown()
+    sl.shutdown()
+
+
+def _demo_session():
+    from pathlib import Path
+
+    from exoframe.profile import load_profile
+    from exoframe.session import RunOptions, build_session
+
+    prof = load_profile(Path(__file__).resolve().parents[2] / "profiles/demo.toml")
+    s = build_session(prof, RunOptions(duration_s=0.2, record=False))
+    s.start()
+    return s
+
+
+@pytest.mark.parametrize("field", ["q_rad", "dq_rad_s", "arm_lengths_m", "passive", "tau_measured_nm"])
+def test_a_device_that_replaces_a_state_array_is_a_fault_and_its_array_is_put_back(field):
+    s = _demo_session()
+    m = s.master
+    own = getattr(m.state, field)
+    real = m.device.read
+
+    def read_replacing(t, state):
+        real(t, state)
+        setattr(state, field, np.zeros((3, 3)))  # neither its dtype nor shape could be trusted
+
+    m.device.read = read_replacing
+    t = 0.0
+    for _ in range(5):
+        m.tick(t)
+        s.slave.tick(t)
+        t += s.clock.dt_s
+    assert any(f"read() replaced {field}; write into them in place" in f.message for f in m.faults.faults)
+    assert getattr(m.state, field) is own and m.safe
+    assert np.all(np.isfinite(m.tau_cmd)) and np.all(np.abs(m.tau_cmd) <= m.envelope.tau_max_nm + 1e-12)
+    m.shutdown()
+    s.slave.shutdown()
+
+
+@pytest.mark.parametrize("field", ["q_rad", "wrench_n", "ee_quat_xyzw"])
+def test_a_slave_that_replaces_a_state_array_is_a_fault_and_the_slave_holds(field):
+    s = _demo_session()
+    sl = s.slave
+    own = getattr(sl.state, field)
+    real = sl.slave.read
+
+    def read_replacing(state):
+        real(state)
+        setattr(state, field, np.zeros(2, dtype=np.float32))
+
+    sl.slave.read = read_replacing
+    t = 0.0
+    for _ in range(6):
+        s.master.tick(t)
+        sl.tick(t)
+        t += s.clock.dt_s
+    assert any(f"read() replaced state.{field}; write into them in place" in f.message for f in sl.faults.faults)
+    assert getattr(sl.state, field) is own and sl.holding
     s.master.shutdown()
     sl.shutdown()

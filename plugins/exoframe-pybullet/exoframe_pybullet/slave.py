@@ -14,7 +14,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from exoframe.compiled import entry, float64_arrays
+from exoframe.compiled import entry, float64_shaped
 from exoframe.ik.compiled_chain import chain_pose
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
@@ -77,6 +77,7 @@ class PybulletSlave(SlaveRobot):
         self.q_start_rad = np.array(config.q_start_rad if config.q_start_rad is not None else self.spec.ready_rad)
         # preallocated command buffers
         self._q_cmd = self.q_start_rad.copy()
+        self._shape = self._q_cmd.shape  # command()'s arrays: one value per joint
         self._dq_cmd = np.zeros(n)
         self._q = np.zeros(n)
         self._dq = np.zeros(n)
@@ -234,8 +235,9 @@ class PybulletSlave(SlaveRobot):
     # per tick ---------------------------------------------------------------------------------------
     def command(self, q_rad: np.ndarray, dq_rad_s: np.ndarray) -> None:
         """Joint position target (clipped to the URDF limits) and velocity feed-forward (clipped to dq_max)."""
-        if not float64_arrays(q_rad, dq_rad_s):
-            raise TypeError("PybulletSlave.command takes float64 numpy arrays (q_rad, dq_rad_s)")
+        if not float64_shaped(self._shape, q_rad, dq_rad_s):
+            raise TypeError(f"PybulletSlave.command takes float64 numpy arrays of shape {self._shape} "
+                            f"(q_rad, dq_rad_s)")
         _position_command(q_rad, dq_rad_s, self.q_min_rad, self.q_max_rad, self.dq_max_rad_s, self.context.dt_s,
                           self._q_cmd, self._dq_cmd, self._q_target)
         if self.config.control_mode == "position":
