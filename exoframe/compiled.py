@@ -51,15 +51,6 @@ def entry(fn):
 _F64 = np.dtype(np.float64)
 
 
-def float64_arrays(a, b=None, c=None, d=None) -> bool:
-    """True if each given argument (up to four; None = not given) is a float64 numpy array (any shape)."""
-    try:
-        return (a.dtype is _F64 and (b is None or b.dtype is _F64) and (c is None or c.dtype is _F64)
-                and (d is None or d.dtype is _F64))
-    except AttributeError:  # not an array
-        return False
-
-
 def float64_shaped(shape: tuple, a, b=None, c=None, d=None) -> bool:
     """True if each given argument (up to four; None = not given) is a float64 numpy array of exactly
     ``shape``: the check a public method makes on the arrays it passes to an :func:`entry` (~0.15 us for

@@ -69,11 +69,14 @@ def test_entry_computes_what_the_dispatcher_computes_and_refuses_what_it_cannot_
         entry(np.sum)
 
 
-def test_float64_arrays_accepts_only_float64_arrays():
-    from exoframe.compiled import float64_arrays
+def test_float64_shaped_accepts_only_float64_arrays_of_the_shape():
+    from exoframe.compiled import float64_shaped
 
     a = np.zeros(3)
-    assert float64_arrays(a) and float64_arrays(a, a[::2], np.zeros((2, 2)), a)
-    for bad in ([0.0], np.zeros(3, dtype=np.int64), np.zeros(3, dtype=np.float32), 0.5):
-        assert not float64_arrays(bad)
-        assert not float64_arrays(a, a, a, bad)
+    assert float64_shaped((3,), a) and float64_shaped((3,), a, np.zeros(6)[::2], a.copy(), a)
+    assert float64_shaped((2, 2), np.zeros((2, 2)))
+    for bad in ([0.0] * 3, np.zeros(3, dtype=np.int64), np.zeros(3, dtype=np.float32), 0.5, np.zeros(2),
+                np.zeros(4), np.zeros((3, 1)), np.zeros((1, 3))):
+        assert not float64_shaped((3,), bad)
+        assert not float64_shaped((3,), a, a, a, bad)
+        assert not float64_shaped((3,), a, bad)
