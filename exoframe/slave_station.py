@@ -90,6 +90,10 @@ class SlaveStation:
     def _fault(self, t: float, source: str, code: str, message: str) -> None:
         self.faults.raise_fault(t, source, code, message)
 
+    def _plugin_fault(self, t: float, call: str, err: Exception) -> None:
+        self._fault(t, f"slave:{self.slave.plugin_name}", F.PLUGIN_EXCEPTION,
+                    f"{call}(): {type(err).__name__}: {err}")
+
     def _restore_state(self, t: float) -> None:
         """The robot plugin replaced state arrays: put the station's own back (holding the last values
         written in place) and record the fault, so the slave holds from the next tick."""
@@ -183,17 +187,26 @@ class SlaveStation:
                             f"command (error {abs(self.q_cmd[j] - self.state.q_rad[j]):.3f} rad, not moving)")
             t2 = ns()
             st[1] += t2 - t1
-            self.slave.command(self.q_cmd, self.dq_cmd)
+            try:
+                self.slave.command(self.q_cmd, self.dq_cmd)
+            except Exception as err:  # a robot plugin that raises is a fault (the slave holds next tick)
+                self._plugin_fault(t, "command", err)
             self.holding = False
         else:
             t2 = ns()
             self._hold()
         t3 = ns()
         st[2] += t3 - t2
-        self.slave.step()
+        try:
+            self.slave.step()
+        except Exception as err:
+            self._plugin_fault(t, "step", err)
         t4 = ns()
         st[3] += t4 - t3
-        self.slave.read(self.state)
+        try:
+            self.slave.read(self.state)
+        except Exception as err:  # the state keeps the last values read
+            self._plugin_fault(t, "read", err)
         rep = self.report
         s = self.state
         q0, dq0, p0, o0, w0 = self._state_arrays

@@ -260,3 +260,28 @@ def test_a_slave_that_replaces_a_state_array_is_a_fault_and_the_slave_holds(fiel
     assert getattr(sl.state, field) is own and sl.holding
     s.master.shutdown()
     sl.shutdown()
+
+
+@pytest.mark.parametrize("call", ["command", "step", "read"])
+def test_a_slave_plugin_that_raises_is_a_fault_and_the_slave_holds(call):
+    s = _demo_session()
+    sl = s.slave
+    real = getattr(sl.slave, call)
+    raised = []
+
+    def raising(*args):
+        if not raised:
+            raised.append(1)
+            raise RuntimeError("bus timeout")
+        return real(*args)
+
+    setattr(sl.slave, call, raising)
+    t = 0.0
+    for _ in range(6):
+        s.master.tick(t)
+        sl.tick(t)  # never raises out of the tick
+        t += s.clock.dt_s
+    assert raised and any(f"{call}(): RuntimeError: bus timeout" in f.message for f in sl.faults.faults)
+    assert sl.holding
+    s.master.shutdown()
+    sl.shutdown()
