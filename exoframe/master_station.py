@@ -19,6 +19,7 @@ from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput
 from exoframe.kinds.master import MasterState
 from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, MasterSample,
                                SlaveReport)
+from exoframe.plugin_arrays import own_arrays, put_back
 from exoframe.safety import faults as F
 from exoframe.safety.link_faults import only_link_faults_latched
 
@@ -76,12 +77,12 @@ class MasterStation:
         self.fin.jac_p = exo.jac_p
         self.fin.p_act_m = exo.ee_pos_m
         self.fout = FeedbackOutput()
-        # plugins write into these arrays in place; tick() checks by identity that none was replaced (a new
-        # array could have any dtype and shape, and the compiled passes check neither) and puts it back
-        self._state_arrays = tuple(getattr(self.state, k) for k in STATE_ARRAYS)
-        self._fout_arrays = tuple(getattr(self.fout, k) for k in OUTPUT_ARRAYS)
-        # called on the station's own arrays only (the device's reading is type-checked each tick by the
-        # sensor check first): no per-call type resolution (exoframe.compiled.entry)
+        # plugins write into these arrays in place; tick() checks by identity that none was replaced
+        # (exoframe.plugin_arrays) and puts it back
+        self._state_arrays = own_arrays(self.state, STATE_ARRAYS)
+        self._fout_arrays = own_arrays(self.fout, OUTPUT_ARRAYS)
+        # called on the station's own arrays only (tick() checks no plugin replaced one): no per-call type
+        # resolution (exoframe.compiled.entry)
         self._feedback_inputs = entry(feedback_inputs)
         self._impedance = entry(impedance_torque_into)  # after tick() checked the strategy's output arrays
         self.kp = np.array(profile.gains.kp_nm_per_rad, dtype=float)
@@ -122,11 +123,9 @@ class MasterStation:
         self.faults.raise_fault(t, source, code, message)
 
     def _put_back(self, t: float, record, names, arrays, source: str, code: str, what: str) -> None:
-        """A plugin replaced arrays of ``record``: put the station's own back (they hold the last values
-        written in place) and record the fault, so the master goes to its safe state."""
-        replaced = [k for k, a in zip(names, arrays) if getattr(record, k) is not a]
-        for k, a in zip(names, arrays):
-            setattr(record, k, a)
+        """A plugin replaced arrays of ``record``: put the station's own back and record the fault, so the
+        master goes to its safe state."""
+        replaced = put_back(record, names, arrays)
         self._fault(t, source, code, f"{what} {', '.join(replaced)}; write into them in place")
 
     def tick(self, t: float) -> None:
@@ -223,7 +222,7 @@ class MasterStation:
         st[2] += t3 - t2
 
         # control law (eq. 16) and the envelope ------------------------------------------------------
-        # the strategy's output arrays are checked here (the reading was by the sensor check)
+        # the strategy's output arrays are the station's own (the device's were checked after read())
         o0, o1, o2 = self._fout_arrays
         if fout.q_d_rad is not o0 or fout.dq_d_rad_s is not o1 or fout.tau_ff_nm is not o2:
             self.tau_raw.fill(0.0)

@@ -16,6 +16,7 @@ from exoframe.kinds.mapping import MappingResult
 from exoframe.kinds.slave import SlaveState
 from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, FLAG_HOLDING,
                                FLAG_REACHED, MasterSample, SlaveReport)
+from exoframe.plugin_arrays import own_arrays, put_back
 from exoframe.safety import faults as F
 from exoframe.safety.link_faults import only_link_faults_latched
 from exoframe.wrench_frame import wrench_to_master
@@ -50,9 +51,9 @@ class SlaveStation:
         self.n = n
         self.state = SlaveState(n)
         self.result = MappingResult(n)
-        # plugins write into these arrays in place; tick() checks by identity that none was replaced (a new
-        # array could have any dtype and shape, and the compiled passes check neither) and puts it back
-        self._state_arrays = tuple(getattr(self.state, k) for k in STATE_ARRAYS)
+        # plugins write into these arrays in place; tick() checks by identity that none was replaced
+        # (exoframe.plugin_arrays) and puts it back
+        self._state_arrays = own_arrays(self.state, STATE_ARRAYS)
         self._res_q = self.result.q_rad
         self.sample = MasterSample()
         self.report = SlaveReport()
@@ -95,11 +96,9 @@ class SlaveStation:
                     f"{call}(): {type(err).__name__}: {err}")
 
     def _restore_state(self, t: float) -> None:
-        """The robot plugin replaced state arrays: put the station's own back (holding the last values
-        written in place) and record the fault, so the slave holds from the next tick."""
-        names = [k for k, a in zip(STATE_ARRAYS, self._state_arrays) if getattr(self.state, k) is not a]
-        for k, a in zip(STATE_ARRAYS, self._state_arrays):
-            setattr(self.state, k, a)
+        """The robot plugin replaced state arrays: put the station's own back and record the fault, so the
+        slave holds from the next tick."""
+        names = put_back(self.state, STATE_ARRAYS, self._state_arrays)
         self._fault(t, f"slave:{self.slave.plugin_name}", F.PLUGIN_EXCEPTION,
                     f"read() replaced state.{', state.'.join(names)}; write into them in place")
 
