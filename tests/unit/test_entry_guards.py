@@ -15,6 +15,33 @@ BAD = (np.zeros(7, dtype=np.float32), np.zeros(7, dtype=np.int64), [0.0] * 7, np
 IDS = ("float32", "int64", "list", "too short", "2-D")
 
 
+def _demo_session():
+    """The demo profile's in-process session, started (both stations)."""
+    from pathlib import Path
+
+    from exoframe.profile import load_profile
+    from exoframe.session import RunOptions, build_session
+
+    prof = load_profile(Path(__file__).resolve().parents[2] / "profiles/demo.toml")
+    s = build_session(prof, RunOptions(duration_s=0.2, record=False))
+    s.start()
+    return s
+
+
+def _tick(s, n: int) -> None:
+    """``n`` ticks of both stations."""
+    t = 0.0
+    for _ in range(n):
+        s.master.tick(t)
+        s.slave.tick(t)
+        t += s.clock.dt_s
+
+
+def _shutdown(s) -> None:
+    s.master.shutdown()
+    s.slave.shutdown()
+
+
 @pytest.mark.parametrize("bad", BAD, ids=IDS)
 def test_exo_update_refuses_a_non_float64_reading(bad):
     exo = ExoModel(339.0, 256.0)
@@ -104,14 +131,7 @@ def test_a_strategy_that_replaces_its_output_arrays_faults_the_master_into_its_s
     """The strategy's output is checked before the control law's entry call: an array put in place of
     tau_ff is a recorded fault and a safe torque (never float32 bytes read as float64, nor a read past the
     end), and the station's own array is put back."""
-    from pathlib import Path
-
-    from exoframe.profile import load_profile
-    from exoframe.session import RunOptions, build_session
-
-    prof = load_profile(Path(__file__).resolve().parents[2] / "profiles/demo.toml")
-    s = build_session(prof, RunOptions(duration_s=0.2, record=False))
-    s.start()
+    s = _demo_session()
     m = s.master
     own = m.fout.tau_ff_nm
     real = m.feedback.compute
@@ -121,17 +141,12 @@ def test_a_strategy_that_replaces_its_output_arrays_faults_the_master_into_its_s
         fout.tau_ff_nm = replacement
 
     m.feedback.compute = compute_replacing
-    t = 0.0
-    for _ in range(5):
-        m.tick(t)
-        s.slave.tick(t)
-        t += s.clock.dt_s
+    _tick(s, 5)
     assert any("replaced its output tau_ff_nm; write into them in place" in f.message for f in m.faults.faults)
     assert m.fout.tau_ff_nm is own
     assert m.safe
     assert np.all(np.abs(m.tau_cmd) <= m.envelope.tau_max_nm + 1e-12)
-    m.shutdown()
-    s.slave.shutdown()
+    _shutdown(s)
 
 
 def test_sensor_check_refuses_a_non_float64_reading():
@@ -176,14 +191,7 @@ def test_bound_kinematics_equals_the_call_and_checks_once():
 @pytest.mark.parametrize("replace", [lambda q: q.astype(np.float32), lambda q: q[:6].copy(),
                                      lambda q: np.zeros((7, 1))], ids=["float32", "too short", "2-D"])
 def test_a_mapping_that_replaces_its_result_array_is_a_fault_and_the_slave_holds(replace):
-    from pathlib import Path
-
-    from exoframe.profile import load_profile
-    from exoframe.session import RunOptions, build_session
-
-    prof = load_profile(Path(__file__).resolve().parents[2] / "profiles/demo.toml")
-    s = build_session(prof, RunOptions(duration_s=0.2, record=False))
-    s.start()
+    s = _demo_session()
     sl = s.slave
     real = sl.mapping.map
 
@@ -192,27 +200,10 @@ def test_a_mapping_that_replaces_its_result_array_is_a_fault_and_the_slave_holds
         out.q_rad = replace(out.q_rad)
 
     sl.mapping.map = map_replacing
-    t = 0.0
-    for _ in range(5):
-        s.master.tick(t)
-        sl.tick(t)
-        t += s.clock.dt_s
+    _tick(s, 5)
     assert any("in place" in f.message for f in sl.faults.faults)
     assert sl.holding
-    s.master.shutdown()
-    sl.shutdown()
-
-
-def _demo_session():
-    from pathlib import Path
-
-    from exoframe.profile import load_profile
-    from exoframe.session import RunOptions, build_session
-
-    prof = load_profile(Path(__file__).resolve().parents[2] / "profiles/demo.toml")
-    s = build_session(prof, RunOptions(duration_s=0.2, record=False))
-    s.start()
-    return s
+    _shutdown(s)
 
 
 @pytest.mark.parametrize("field", ["q_rad", "dq_rad_s", "arm_lengths_m", "passive", "tau_measured_nm"])
@@ -227,16 +218,11 @@ def test_a_device_that_replaces_a_state_array_is_a_fault_and_its_array_is_put_ba
         setattr(state, field, np.zeros((3, 3)))  # neither its dtype nor shape could be trusted
 
     m.device.read = read_replacing
-    t = 0.0
-    for _ in range(5):
-        m.tick(t)
-        s.slave.tick(t)
-        t += s.clock.dt_s
+    _tick(s, 5)
     assert any(f"read() replaced {field}; write into them in place" in f.message for f in m.faults.faults)
     assert getattr(m.state, field) is own and m.safe
     assert np.all(np.isfinite(m.tau_cmd)) and np.all(np.abs(m.tau_cmd) <= m.envelope.tau_max_nm + 1e-12)
-    m.shutdown()
-    s.slave.shutdown()
+    _shutdown(s)
 
 
 @pytest.mark.parametrize("field", ["q_rad", "wrench_n", "ee_quat_xyzw"])
@@ -251,15 +237,10 @@ def test_a_slave_that_replaces_a_state_array_is_a_fault_and_the_slave_holds(fiel
         setattr(state, field, np.zeros(2, dtype=np.float32))
 
     sl.slave.read = read_replacing
-    t = 0.0
-    for _ in range(6):
-        s.master.tick(t)
-        sl.tick(t)
-        t += s.clock.dt_s
+    _tick(s, 6)
     assert any(f"read() replaced state.{field}; write into them in place" in f.message for f in sl.faults.faults)
     assert getattr(sl.state, field) is own and sl.holding
-    s.master.shutdown()
-    sl.shutdown()
+    _shutdown(s)
 
 
 @pytest.mark.parametrize("call", ["command", "step", "read"])
@@ -276,12 +257,7 @@ def test_a_slave_plugin_that_raises_is_a_fault_and_the_slave_holds(call):
         return real(*args)
 
     setattr(sl.slave, call, raising)
-    t = 0.0
-    for _ in range(6):
-        s.master.tick(t)
-        sl.tick(t)  # never raises out of the tick
-        t += s.clock.dt_s
+    _tick(s, 6)  # never raises out of a tick
     assert raised and any(f"{call}(): RuntimeError: bus timeout" in f.message for f in sl.faults.faults)
     assert sl.holding
-    s.master.shutdown()
-    sl.shutdown()
+    _shutdown(s)
