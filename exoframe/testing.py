@@ -76,7 +76,7 @@ def check_slave(factory: Callable[[SlaveContext], SlaveRobot], dt_s: float = 0.0
         _check_state(name, st, lo, hi, wrench)
         q0 = st.q_rad.copy()
         if check_model:
-            from exoframe.ik.arm_model import ArmModel
+            from exoframe.kinematics.arm_model import ArmModel
 
             arm = ArmModel.from_slave(slave)
             p, _ = arm.fk(q0)

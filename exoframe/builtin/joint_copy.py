@@ -13,7 +13,7 @@ import time
 import numpy as np
 from pydantic import Field
 
-from exoframe.ik.arm_model import ArmModel
+from exoframe.kinematics.arm_model import ArmModel
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult
 

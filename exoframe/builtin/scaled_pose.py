@@ -22,12 +22,12 @@ import numpy as np
 from pydantic import Field
 
 from exoframe.builtin.pose_target import PoseTarget, advance_joint_target_entry
-from exoframe.ik.arm_model import ArmModel
-from exoframe.ik.newton import DampedNewtonIK
-from exoframe.ik.rotations import quat_xyzw_to_matrix
+from exoframe.kinematics.arm_model import ArmModel
+from exoframe.kinematics.newton import DampedNewtonIK
+from exoframe.kinematics.rotations import quat_xyzw_to_matrix
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult, master_to_slave_rpy
-from exoframe.spatial import rpy_to_matrix
+from exoframe.kinematics.rotations import rpy_to_matrix
 
 Vec3 = list[float]
 

@@ -26,9 +26,9 @@ from pydantic import Field
 
 from exoframe.builtin.pose_target import PoseTarget, advance_joint_target_entry
 from exoframe.builtin.scaled_pose import BaseRotationConfig, NewtonIKConfig
-from exoframe.spatial import rpy_to_matrix
-from exoframe.ik.arm_model import ArmModel
-from exoframe.ik.rotations import quat_xyzw_to_matrix
+from exoframe.kinematics.rotations import rpy_to_matrix
+from exoframe.kinematics.arm_model import ArmModel
+from exoframe.kinematics.rotations import quat_xyzw_to_matrix
 from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult, master_to_slave_rpy
 
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from exoframe.calibration.repeatability import RepeatabilityResult
 from exoframe.calibration.rheostat import RheostatFit
-from exoframe.plotting import pyplot, save_figure
+from exoframe.runtime.plotting import pyplot, save_figure
 
 
 def plot_calibration(fit: RheostatFit, voltage_v, length_mm, path, segment: str = "") -> Path:

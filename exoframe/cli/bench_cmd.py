@@ -48,8 +48,8 @@ def _fmt(d: dict, note: str = "") -> str:
 
 
 def run(args) -> int:
-    from exoframe.bench import bench_paced, bench_teleop, bench_wait_only, run_subsystem_benches
-    from exoframe.bench_rounds import combine_rounds
+    from exoframe.bench.teleop import bench_paced, bench_teleop, bench_wait_only, run_subsystem_benches
+    from exoframe.bench.rounds import combine_rounds
     from exoframe.profile import load_profile
 
     if args.ticks < 200:

@@ -71,7 +71,7 @@ def _check(args) -> int:
 
 
 def _bench(args) -> int:
-    from exoframe.link.bench import bench_link
+    from exoframe.bench.link import bench_link
 
     res = bench_link(args.n, args.receiver)
     if args.json:

@@ -62,12 +62,12 @@ def run(args) -> int:
     check_spin_us(args.spin_us)
     profile = load_profile(args.profile, args.profiles_dir)
     if args.role != "both" or args.link != "inprocess":
-        from exoframe.networked import run_networked
+        from exoframe.runtime.networked import run_networked
 
         return run_networked(profile, args)
     from exoframe.cli.progress import ProgressBar
     from exoframe.hooks import plugin_manager
-    from exoframe.session import RunOptions, build_session
+    from exoframe.runtime import RunOptions, build_session
 
     opts = RunOptions(master=args.master, slave=args.slave, mapping=args.mapping, feedback=args.feedback,
                       master_config=parse_json_table(args.master_config, "--master-config"),

@@ -24,7 +24,7 @@ import math
 
 import numba as nb
 
-from exoframe.compiled import F1, F2
+from exoframe._kernels.common import F1, F2
 from exoframe.control.blending import high_force
 from exoframe.control.pseudo_inverse import damped_inverse_sym3
 from exoframe.control.virtual_compliance import bound_offset

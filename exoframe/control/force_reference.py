@@ -9,7 +9,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from exoframe.compiled import F1, F2, U1
+from exoframe._kernels.common import F1, F2, U1
 
 
 def force_reference(lambda_f: float, f_ext_n: np.ndarray, out: np.ndarray) -> np.ndarray:

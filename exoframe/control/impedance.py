@@ -13,7 +13,7 @@ import math
 import numba as nb
 import numpy as np
 
-from exoframe.compiled import F1
+from exoframe._kernels.common import F1
 
 
 @nb.njit(nb.boolean(F1, F1, F1, F1, F1, F1, F1, F1, F1), cache=True, nogil=True, boundscheck=False)

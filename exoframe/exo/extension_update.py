@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numba as nb
 
-from exoframe.compiled import F1, F2
+from exoframe._kernels.common import F1, F2
 
 
 @nb.njit(cache=True, nogil=True, inline="always")

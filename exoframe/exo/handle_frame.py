@@ -8,7 +8,7 @@ the last joint of a serial chain, so every column supports it, and its origin p 
     J_LWA = [J_v + J_w x p ; J_w]     (column by column)
 
 This replaces ``getFrameJacobian`` (which allocates a new 6x7 array each call) plus a copy, and the
-rotation-to-quaternion conversion (:func:`exoframe.ik.rotations.matrix_to_quat_xyzw`, compiled here), with
+rotation-to-quaternion conversion (:func:`exoframe.kinematics.rotations.matrix_to_quat_xyzw`, compiled here), with
 one call. The result is checked against finite differences of the FK in the tests.
 """
 
@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import numba as nb
 
-from exoframe.compiled import F1, F2, point_velocity_column
-from exoframe.ik.compiled_chain import chain_gravity, chain_kinematics, kinematics_views
-from exoframe.ik.rotations import matrix_to_quat_xyzw_c
+from exoframe._kernels.common import F1, F2, point_velocity_column
+from exoframe.kinematics.compiled_chain import chain_gravity, chain_kinematics, kinematics_views
+from exoframe.kinematics.rotations import matrix_to_quat_xyzw_c
 
 
 @nb.njit(nb.void(F2, F1, F2, F2, F1), cache=True, nogil=True, boundscheck=False)
@@ -35,9 +35,9 @@ def handle_jacobian_and_quat(j_world, p, rot, jac_out, quat_out):
 @nb.njit(nb.void(F2, F2, F1, F1, F2, F2, F2, F1, F1), cache=True, nogil=True, boundscheck=False)
 def handle_state(chain, inertial, gravity, q, kin, gwork, jac_out, quat_out, gravity_out):
     """The exo model's whole per-tick update in one pass: the chain's kinematics at ``q`` into ``kin``
-    (:func:`~exoframe.ik.compiled_chain.kinematics_views`: handle position and rotation), the handle's
+    (:func:`~exoframe.kinematics.compiled_chain.kinematics_views`: handle position and rotation), the handle's
     Jacobian and quaternion (:func:`handle_jacobian_and_quat`) and G(q) (``gravity_out``, N m, from
-    :func:`~exoframe.ik.compiled_chain.chain_gravity` with the bodies ``inertial`` and scratch ``gwork``)."""
+    :func:`~exoframe.kinematics.compiled_chain.chain_gravity` with the bodies ``inertial`` and scratch ``gwork``)."""
     j_world, p, rot = kinematics_views(kin, q.shape[0])
     chain_kinematics(chain, q, j_world, p, rot)
     handle_jacobian_and_quat(j_world, p, rot, jac_out, quat_out)

@@ -28,13 +28,13 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from exoframe.compiled import entry, float64_shaped
+from exoframe._kernels.common import entry, float64_shaped
 from exoframe.exo import dh
 from exoframe.exo.geometry import FOREARM_RANGE_MM, JOINT_NAMES, UPPER_ARM_RANGE_MM, check_arm_lengths_mm
 from exoframe.exo.position_ik_step import position_ik_solve
 from exoframe.exo.urdf_builder import (FOREARM_EXT_JOINT, HANDLE_FRAME, Q_MAX_RAD, Q_MIN_RAD, UPPER_EXT_JOINT,
                                        URDF_PATH, build_urdf)
-from exoframe.ik.compiled_chain import chain_from_model, chain_inertials, kinematics_views, kinematics_work
+from exoframe.kinematics.compiled_chain import chain_from_model, chain_inertials, kinematics_views, kinematics_work
 
 _UPPER_LO, _UPPER_HI = UPPER_ARM_RANGE_MM
 _FORE_LO, _FORE_HI = FOREARM_RANGE_MM
@@ -158,7 +158,7 @@ class ExoModel:
         # the handle is on the last joint of the chain: every joint moves it
         if self.model.frames[self.frame_id].parentJoint != self.model.njoints - 1:
             raise RuntimeError(f"{HANDLE_FRAME} must hang off the last joint of the exo chain")
-        # the per-tick kinematics and G(q) run on the model's chain, compiled (exoframe.ik.compiled_chain);
+        # the per-tick kinematics and G(q) run on the model's chain, compiled (exoframe.kinematics.compiled_chain);
         # pinocchio stays the model: the chain is read from it and re-read where a length or passive value
         # moves a joint, and the tests check the pass against pinocchio's own algorithms
         self._chain = chain_from_model(self.model, self.frame_id)

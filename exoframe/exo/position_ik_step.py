@@ -2,7 +2,7 @@
 
 :meth:`exoframe.exo.model.ExoModel.ik_position` (the simulated operator's arm follows the figure-eight
 through it, every tick) runs :func:`position_ik_solve`: the exo's compiled chain
-(:mod:`exoframe.ik.compiled_chain`) alternating with this step:
+(:mod:`exoframe.kinematics.compiled_chain`) alternating with this step:
 
     e  = p* - p                                   (handle position error, m)
     z  = k (q_home - q)                           (posture pull)
@@ -20,9 +20,9 @@ import math
 
 import numba as nb
 
-from exoframe.compiled import F1, F2, all_finite, cholesky_solve, point_velocity_column
-from exoframe.ik.compiled_chain import chain_kinematics, kinematics_views
-from exoframe.ik.newton_step import REACHED, STEPPED, STOPPED
+from exoframe._kernels.common import F1, F2, all_finite, cholesky_solve, point_velocity_column
+from exoframe.kinematics.compiled_chain import chain_kinematics, kinematics_views
+from exoframe.kinematics.newton_step import REACHED, STEPPED, STOPPED
 
 
 @nb.njit(cache=True, nogil=True, inline="always")

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from exoframe.control.bench import make_strategy
+from exoframe.bench.feedback import make_strategy
 from exoframe.control.config import ControlConfig
 from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput
 
@@ -195,7 +195,7 @@ def format_table(result: dict, series: dict) -> str:
 
 def plot(series: dict, params: AblationParams, out_dir: Path) -> list[Path]:
     """Force and position against time, the configurations overlaid; returns the written files."""
-    from exoframe.plotting import pyplot, save_figure
+    from exoframe.runtime.plotting import pyplot, save_figure
 
     plt = pyplot()
     out_dir.mkdir(parents=True, exist_ok=True)

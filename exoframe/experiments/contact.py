@@ -1,6 +1,6 @@
 """Closed-loop 7-DOF contact: the four feedback strategies against a wall, in one table.
 
-Each configuration is a full in-process session (``exoframe.session.build_session``): the simulated
+Each configuration is a full in-process session (``exoframe.runtime.build_session``): the simulated
 exoskeleton in ``dynamic`` mode (pinocchio forward dynamics of the worn arm, the operator an impedance
 pulling the hand along an intended figure-eight drawn in the x-z plane, i.e. towards and away from the
 robot), the scaled-pose mapping, and the pybullet Panda with a rigid wall from the scene config. F_ext from
@@ -35,7 +35,7 @@ def wall_scene(surface_m: float = WALL_X_M) -> dict:
 def run_one(profile, feedback: str, duration_s: float, rate_hz: float, scene: dict, master_config: dict,
             out_dir: Path | None = None, free_margin_m: float = 0.005, wall_x_m: float = WALL_X_M) -> dict:
     """One session with ``feedback``; returns the metrics (and writes the session's files to ``out_dir``)."""
-    from exoframe.session import RunOptions, build_session
+    from exoframe.runtime import RunOptions, build_session
 
     opts = RunOptions(feedback=feedback, feedback_config={}, master_config=dict(master_config), scene=scene,
                       duration_s=duration_s, rate_hz=rate_hz, clock="sim",

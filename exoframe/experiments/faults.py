@@ -9,7 +9,7 @@ master in its safe state (zero torque plus damping) or -- for a silent slave -- 
 ``exoframe experiment faults [--json]`` prints one row per fault; ``--json`` prints a list of
 ``{"fault", "detected_after_ms", "safe_after_ms", "outcome"}`` (plus ``detail``).
 
-Session hooks used (all public attributes of :class:`exoframe.session.Session`): ``run(before_tick=...)``,
+Session hooks used (all public attributes of :class:`exoframe.runtime.session.Session`): ``run(before_tick=...)``,
 ``link.master`` / ``link.slave`` (their ``poll_*`` / ``send_*`` methods are wrapped per instance), ``master.device``,
 ``slave.slave``, ``slave.mapping``, ``master.feedback``, ``estop``, ``faults_master`` / ``faults_slave``,
 ``master.safe``, ``master.feedback_ok``, ``slave.holding``, ``slave.q_cmd`` / ``slave.state``.
@@ -276,7 +276,7 @@ def run_case(profile, case: FaultCase, rate_hz: float = 500.0, t_inject_s: float
 
     Times are measured on the session clock from the injection tick; None when it never happened.
     """
-    from exoframe.session import RunOptions, build_session
+    from exoframe.runtime import RunOptions, build_session
 
     opts = options or RunOptions(duration_s=duration_s or case.duration_s, rate_hz=rate_hz, record=False)
     sess = build_session(profile, opts)

@@ -113,7 +113,7 @@ class PybulletIKReference:
 def run_one(profile, mapping: str | None, slave: str | None, duration_s: float, rate_hz: float,
             compare_pybullet: bool = True) -> tuple[dict, dict]:
     """Run one session; returns (metrics, series) where series holds t, target, slave path arrays."""
-    from exoframe.session import RunOptions, build_session
+    from exoframe.runtime import RunOptions, build_session
 
     opts = RunOptions(mapping=mapping, slave=slave, duration_s=duration_s, rate_hz=rate_hz, clock="sim",
                       record=True)
@@ -236,7 +236,7 @@ def compare_with_pybullet(slave, targets: np.ndarray, quats: np.ndarray, q0, our
 
 def plot(series: dict, metrics: dict, path: Path) -> None:
     """3-D paths, per-axis tracking and error over time, in one PNG."""
-    from exoframe.plotting import pyplot, save_figure
+    from exoframe.runtime.plotting import pyplot, save_figure
 
     plt = pyplot()
     t, tg, sl, err = series["t"], series["target"], series["slave"], series["err"]

@@ -91,7 +91,7 @@ def _tracking_error(path, t, ee) -> float:
 
 def plot(series: dict, result: dict, out_dir) -> Path:
     """Fig. 9: G(q) per joint over time with rated / peak motor torque and the 80 % physiological limit."""
-    from exoframe.plotting import pyplot, save_figure
+    from exoframe.runtime.plotting import pyplot, save_figure
 
     plt = pyplot()
     t, g = series["t_s"], series["gravity_nm"]

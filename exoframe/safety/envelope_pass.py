@@ -15,7 +15,7 @@ import math
 
 import numba as nb
 
-from exoframe.compiled import F1, F2
+from exoframe._kernels.common import F1, F2
 
 #: status bits returned by the pass (and by :meth:`MasterEnvelope.apply`, which re-exports them)
 OK = 0

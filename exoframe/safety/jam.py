@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from exoframe.compiled import entry, float64_shaped
+from exoframe._kernels.common import entry, float64_shaped
 from exoframe.safety.jam_timers import MISMATCH, OK, STALL, jam_timers  # noqa: F401 - the codes, re-exported
 
 

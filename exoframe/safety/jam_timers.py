@@ -16,7 +16,7 @@ import math
 
 import numba as nb
 
-from exoframe.compiled import F1, F2, I1
+from exoframe._kernels.common import F1, F2, I1
 
 OK, STALL, MISMATCH = 0, 1, 2
 

@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from exoframe.compiled import entry, float64_shaped
+from exoframe._kernels.common import entry, float64_shaped
 from exoframe.exo.geometry import MOTOR_PEAK_NM
 from exoframe.safety.envelope_pass import (  # noqa: F401 - the status bits, re-exported
     ACCEL_LIMIT, NONFINITE_STATE, NONFINITE_TORQUE, OK, SPEED_LIMIT, TORQUE_CLIPPED, envelope_pass)

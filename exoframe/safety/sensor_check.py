@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from exoframe.compiled import entry, float64_shaped
+from exoframe._kernels.common import entry, float64_shaped
 from exoframe.exo.geometry import FOREARM_RANGE_MM, UPPER_ARM_RANGE_MM
 from exoframe.safety.reading_check import (ARM_LENGTH_JUMP, IMPOSSIBLE_VELOCITY, NONFINITE, OK, OUT_OF_RANGE,
                                            check_reading)

@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-from exoframe.compiled import entry
+from exoframe._kernels.common import entry
 from exoframe.safety.slave_filter_plan import (EE_SPEED_LIMITED, NEED_QP, NONFINITE_REQUEST, OK, POS_LIMITED,
                                                VEL_LIMITED, WORKSPACE_LIMITED, plan_velocity)
 

@@ -24,7 +24,7 @@ import math
 
 import numba as nb
 
-from exoframe.compiled import F1, F2
+from exoframe._kernels.common import F1, F2
 
 #: status bits of the filter (:mod:`exoframe.safety.slave_filter` re-exports them)
 OK = 0

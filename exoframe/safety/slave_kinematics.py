@@ -1,6 +1,6 @@
 """End-effector position and positional Jacobian of the slave, for the QP safety filter.
 
-:class:`EEKinematics` wraps a pinocchio model of the slave's chain (:class:`exoframe.ik.arm_model.ArmModel`,
+:class:`EEKinematics` wraps a pinocchio model of the slave's chain (:class:`exoframe.kinematics.arm_model.ArmModel`,
 built from the slave's ``urdf_path`` / ``ee_frame`` / ``joint_names``) as the callable the filter expects:
 ``kin(q_rad, jac_out (3, n), pos_out (3,))``, both expressed in the slave's base frame.
 """
@@ -12,8 +12,8 @@ import functools
 import numba as nb
 import numpy as np
 
-from exoframe.compiled import F1, F2, entry, float64_shaped, point_velocity_column
-from exoframe.ik.compiled_chain import chain_from_arm, chain_kinematics, kinematics_views, kinematics_work
+from exoframe._kernels.common import F1, F2, entry, float64_shaped, point_velocity_column
+from exoframe.kinematics.compiled_chain import chain_from_arm, chain_kinematics, kinematics_views, kinematics_work
 
 
 @nb.njit(nb.void(F2, F1, F2, F1, F2, F1), cache=True, nogil=True, boundscheck=False)
@@ -35,7 +35,7 @@ def base_frame_jacobian(j_world, p_world, r_bt, p_b, jac_out, pos_out):
 @nb.njit(nb.void(F2, F1, F2, F1, F2, F2, F1), cache=True, nogil=True, boundscheck=False)
 def chain_base_jacobian(chain, q, r_bt, p_b, kin, jac_out, pos_out):
     """:func:`base_frame_jacobian` at the kinematics of the compiled chain (one call instead of two
-    pinocchio calls and a pass); ``kin`` (:func:`~exoframe.ik.compiled_chain.kinematics_work`) is work space."""
+    pinocchio calls and a pass); ``kin`` (:func:`~exoframe.kinematics.compiled_chain.kinematics_work`) is work space."""
     jw, p, rot = kinematics_views(kin, q.shape[0])
     chain_kinematics(chain, q, jw, p, rot)
     base_frame_jacobian(jw, p, r_bt, p_b, jac_out, pos_out)
@@ -50,7 +50,7 @@ class EEKinematics:
     """``__call__(q, jac_out, pos_out)``: positional Jacobian (3, n) m/rad and position (3,) m, base frame.
 
     With ``compiled_chain`` (default) a chain of revolute joints is evaluated in one compiled call
-    (:mod:`exoframe.ik.compiled_chain`, read from the same pinocchio model); otherwise pinocchio computes it.
+    (:mod:`exoframe.kinematics.compiled_chain`, read from the same pinocchio model); otherwise pinocchio computes it.
     """
 
     def __init__(self, arm, compiled_chain: bool = True) -> None:
@@ -75,7 +75,7 @@ class EEKinematics:
     @classmethod
     def from_slave(cls, slave) -> "EEKinematics":
         """Build from a :class:`~exoframe.kinds.slave.SlaveRobot` (its URDF, frames and joint names)."""
-        from exoframe.ik.arm_model import ArmModel
+        from exoframe.kinematics.arm_model import ArmModel
 
         return cls(ArmModel.from_slave(slave))
 

@@ -61,7 +61,7 @@ def test_observer_hooks_and_cli_extension(tmp_path):
 
 def test_fault_hook_receives_records(tmp_path):
     from exoframe.profile import load_profile
-    from exoframe.session import RunOptions, build_session
+    from exoframe.runtime import RunOptions, build_session
 
     got = []
     prof = load_profile(ROOT / "profiles/demo.toml")

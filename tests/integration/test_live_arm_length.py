@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 
 from exoframe.profile import load_profile
-from exoframe.session import RunOptions, build_session
+from exoframe.runtime import RunOptions, build_session
 
 ROOT = Path(__file__).resolve().parents[2]
 

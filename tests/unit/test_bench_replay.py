@@ -1,10 +1,10 @@
-"""The replay minimum (`exoframe.bench_replay`): each sample's minimum over identical benchmark rounds."""
+"""The replay minimum (`exoframe.bench.replay`): each sample's minimum over identical benchmark rounds."""
 
 import numpy as np
 import pytest
 
-from exoframe.bench_replay import digest, replay_minimum, strip_samples
-from exoframe.bench_rounds import combine_rounds
+from exoframe.bench.replay import digest, replay_minimum, strip_samples
+from exoframe.bench.rounds import combine_rounds
 
 
 def _rounds_with_interference(rng, n=4000, r=5, hit=0.2):

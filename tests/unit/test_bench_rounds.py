@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from exoframe.bench_rounds import combine_rounds
+from exoframe.bench.rounds import combine_rounds
 from exoframe.cli.main import main
 
 

@@ -1,10 +1,10 @@
-"""Shared compiled helpers (exoframe.compiled)."""
+"""Shared compiled helpers (exoframe._kernels.common)."""
 
 import numpy as np
 
 
 def test_all_finite_flags_nan_and_both_infinities():
-    from exoframe.compiled import all_finite
+    from exoframe._kernels.common import all_finite
 
     a = np.linspace(-1e300, 1e300, 7)
     assert all_finite(a)
@@ -16,7 +16,7 @@ def test_all_finite_flags_nan_and_both_infinities():
 
 
 def test_cholesky_solve_matches_numpy_and_refuses_an_indefinite_matrix():
-    from exoframe.compiled import cholesky_solve
+    from exoframe._kernels.common import cholesky_solve
 
     rng = np.random.default_rng(9)
     for r in (3, 6):
@@ -36,7 +36,7 @@ def test_entry_computes_what_the_dispatcher_computes_and_refuses_what_it_cannot_
     import numba as nb
     import pytest
 
-    from exoframe.compiled import all_finite, entry
+    from exoframe._kernels.common import all_finite, entry
     from exoframe.safety.envelope_pass import envelope_pass
 
     fast = entry(all_finite)
@@ -70,7 +70,7 @@ def test_entry_computes_what_the_dispatcher_computes_and_refuses_what_it_cannot_
 
 
 def test_float64_shaped_accepts_only_float64_arrays_of_the_shape():
-    from exoframe.compiled import float64_shaped
+    from exoframe._kernels.common import float64_shaped
 
     a = np.zeros(3)
     assert float64_shaped((3,), a) and float64_shaped((3,), a, np.zeros(6)[::2], a.copy(), a)

@@ -1,4 +1,4 @@
-"""The public methods that call their compiled pass through exoframe.compiled.entry (no dispatcher) check the
+"""The public methods that call their compiled pass through exoframe._kernels.common.entry (no dispatcher) check the
 arrays they are handed themselves: a wrong dtype, a wrong shape or a non-array is a TypeError naming the
 method, never float64 bytes read from an int or float32 array nor a read past the end of a short or 2-D one.
 The stations check that plugins wrote into the framework's arrays in place: one replaced is a recorded fault
@@ -20,7 +20,7 @@ def _demo_session():
     from pathlib import Path
 
     from exoframe.profile import load_profile
-    from exoframe.session import RunOptions, build_session
+    from exoframe.runtime import RunOptions, build_session
 
     prof = load_profile(Path(__file__).resolve().parents[2] / "profiles/demo.toml")
     s = build_session(prof, RunOptions(duration_s=0.2, record=False))
@@ -67,8 +67,8 @@ def test_master_envelope_refuses_non_float64_arrays(bad):
 def test_slave_side_passes_refuse_non_float64_arrays():
     pytest.importorskip("exoframe_pybullet")
     from exoframe.builtin.pose_target import PoseTarget
-    from exoframe.ik.arm_model import ArmModel
-    from exoframe.ik.newton import DampedNewtonIK
+    from exoframe.kinematics.arm_model import ArmModel
+    from exoframe.kinematics.newton import DampedNewtonIK
     from exoframe.kinds.slave import SlaveContext
     from exoframe.safety.slave_kinematics import EEKinematics
     from exoframe_pybullet.slave import PybulletSlave
@@ -167,7 +167,7 @@ def test_sensor_check_refuses_a_non_float64_reading():
 
 def test_bound_kinematics_equals_the_call_and_checks_once():
     pytest.importorskip("exoframe_pybullet")
-    from exoframe.ik.arm_model import ArmModel
+    from exoframe.kinematics.arm_model import ArmModel
     from exoframe.kinds.slave import SlaveContext
     from exoframe.safety.slave_kinematics import EEKinematics
     from exoframe_pybullet.slave import PybulletSlave

@@ -7,7 +7,7 @@ import pytest
 
 from exoframe.exo import dh
 from exoframe.exo.arm_length import LiveArmLength
-from exoframe.exo.bench import bench_exo
+from exoframe.bench.exo import bench_exo
 from exoframe.exo.model import ExoModel
 from exoframe.profile import new_profile, update_profile
 

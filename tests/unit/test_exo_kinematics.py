@@ -159,7 +159,7 @@ def test_position_ik_step_matches_the_null_space_formula(exo):
     import pinocchio as pin
 
     from exoframe.exo.position_ik_step import position_ik_step
-    from exoframe.ik.newton_step import STEPPED
+    from exoframe.kinematics.newton_step import STEPPED
 
     rng = np.random.default_rng(2)
     m, d, fid = exo.model, exo.model.createData(), exo.frame_id
@@ -209,7 +209,7 @@ def test_update_matches_pinocchio_after_length_and_passive_changes():
 def test_ik_solve_follows_the_same_iterates_as_a_pinocchio_driven_loop(exo):
     """ik_position's one-call solve (compiled chain) against the same step driven by pinocchio's kinematics."""
     from exoframe.exo.position_ik_step import position_ik_step
-    from exoframe.ik.newton_step import REACHED, STEPPED
+    from exoframe.kinematics.newton_step import REACHED, STEPPED
 
     exo.set_arm_lengths_mm(320.0, 240.0)
     m, d, fid = exo.model, exo.model.createData(), exo.frame_id

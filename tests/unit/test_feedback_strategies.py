@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from exoframe.control.bench import STRATEGIES, bench_feedback, make_strategy
+from exoframe.bench.feedback import STRATEGIES, bench_feedback, make_strategy
 from exoframe.control.config import ControlConfig
 from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput, FeedbackStrategy
 

@@ -10,7 +10,7 @@ import pybullet as p
 import pybullet_data
 from scipy.spatial.transform import Rotation
 
-from exoframe.ik import ArmModel, DampedNewtonIK, matrix_to_quat_xyzw, quat_xyzw_to_matrix
+from exoframe.kinematics import ArmModel, DampedNewtonIK, matrix_to_quat_xyzw, quat_xyzw_to_matrix
 
 PANDA = f"{pybullet_data.getDataPath()}/franka_panda/panda.urdf"
 JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
@@ -141,7 +141,7 @@ def test_quaternion_helpers_match_scipy():
 def test_compiled_log3_matches_pinocchio_including_near_0_and_pi():
     import pinocchio as pin
 
-    from exoframe.ik.newton_step import log3
+    from exoframe.kinematics.newton_step import log3
 
     rng = np.random.default_rng(11)
     out = np.zeros(3)
@@ -163,7 +163,7 @@ def test_compiled_log3_matches_pinocchio_including_near_0_and_pi():
 
 
 def test_warm_start_clips_to_the_limits_and_restarts_mid_range_on_non_finite(arm):
-    from exoframe.ik.newton_step import warm_start
+    from exoframe.kinematics.newton_step import warm_start
 
     lo, hi = arm.q_min_rad, arm.q_max_rad
     q, st = np.zeros(7), np.zeros(4)

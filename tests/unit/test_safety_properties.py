@@ -85,7 +85,7 @@ def panda_kin():
     pytest.importorskip("pinocchio")
     import pybullet_data
 
-    from exoframe.ik.arm_model import ArmModel
+    from exoframe.kinematics.arm_model import ArmModel
     from exoframe.safety.slave_kinematics import EEKinematics
 
     names = [f"panda_joint{i}" for i in range(1, 8)]

@@ -10,7 +10,7 @@ pin = pytest.importorskip("pinocchio")
 pybullet = pytest.importorskip("pybullet")
 import pybullet_data  # noqa: E402
 
-from exoframe.ik.arm_model import ArmModel  # noqa: E402
+from exoframe.kinematics.arm_model import ArmModel  # noqa: E402
 from exoframe.safety import slave_filter as SF  # noqa: E402
 from exoframe.safety.slave_filter import SlaveMotionFilter  # noqa: E402
 from exoframe.safety.slave_kinematics import EEKinematics  # noqa: E402

@@ -8,7 +8,7 @@ import numpy as np
 
 from exoframe.cli.main import main
 from exoframe.profile import load_profile
-from exoframe.session import RunOptions, build_session
+from exoframe.runtime import RunOptions, build_session
 
 PROFILE = Path(__file__).resolve().parents[3] / "profiles" / "aimech-sim.toml"
 

@@ -139,7 +139,7 @@ class FrankaSlave(SlaveRobot):
 
     def start(self) -> None:
         """Connect (or create the simulated Panda), configure collision behaviour, start the 1 kHz loop."""
-        from exoframe.ik.arm_model import ArmModel
+        from exoframe.kinematics.arm_model import ArmModel
 
         self._arm = ArmModel.from_slave(self)
         cfg = self.config

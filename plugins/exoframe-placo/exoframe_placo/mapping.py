@@ -16,13 +16,13 @@ from pydantic import Field
 
 from exoframe.builtin.pose_target import SOLUTION_NONFINITE, SOLUTION_REACHED, accept_solution, pose_residual
 from exoframe.builtin.scaled_pose import PoseTargetConfig, ScaledPoseMapping
-from exoframe.compiled import entry
-from exoframe.ik.arm_model import locked_joints_of
+from exoframe._kernels.common import entry
+from exoframe.kinematics.arm_model import locked_joints_of
 from exoframe.kinds.mapping import MappingResult
 
 
 #: on placo's own float64 buffers (its state and frame poses), the result record and this mapping's arrays:
-#: no per-call type resolution (exoframe.compiled.entry)
+#: no per-call type resolution (exoframe._kernels.common.entry)
 _accept_solution = entry(accept_solution)
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numba as nb
 
-from exoframe.compiled import F1
+from exoframe._kernels.common import F1
 
 
 @nb.njit(nb.void(F1, F1, F1, F1, F1, nb.float64, F1, F1, F1), cache=True, nogil=True, boundscheck=False)

@@ -14,8 +14,8 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from exoframe.compiled import entry, float64_shaped
-from exoframe.ik.compiled_chain import chain_pose
+from exoframe._kernels.common import entry, float64_shaped
+from exoframe.kinematics.compiled_chain import chain_pose
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
 from exoframe_pybullet.position_command import position_command
@@ -24,7 +24,7 @@ from exoframe_pybullet.scene import box_geometry, parse_scene
 
 
 #: the per-tick passes on this plugin's own arrays and the state record it fills (command() checks the two
-#: arrays it is handed): no per-call type resolution (exoframe.compiled.entry)
+#: arrays it is handed): no per-call type resolution (exoframe._kernels.common.entry)
 _position_command = entry(position_command)
 _chain_pose = entry(chain_pose)
 
@@ -218,12 +218,12 @@ class PybulletSlave(SlaveRobot):
         return s[4], s[5]
 
     def _measured_pose_chain(self):
-        """The arm's compiled chain in the base frame (:mod:`exoframe.ik.compiled_chain`), read from the same
+        """The arm's compiled chain in the base frame (:mod:`exoframe.kinematics.compiled_chain`), read from the same
         URDF: the end-effector pose of the measured joints in one compiled pass, as a real arm's driver
         computes it from its encoders, instead of a ``getLinkState`` forward-kinematics call. None (then
         ``getLinkState``) for a chain that is not all revolute."""
-        from exoframe.ik.arm_model import ArmModel
-        from exoframe.ik.compiled_chain import chain_from_arm, chain_in_frame, kinematics_work
+        from exoframe.kinematics.arm_model import ArmModel
+        from exoframe.kinematics.compiled_chain import chain_from_arm, chain_in_frame, kinematics_work
 
         arm = ArmModel.from_slave(self)
         chain = chain_from_arm(arm)

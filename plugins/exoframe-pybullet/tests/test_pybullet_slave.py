@@ -7,8 +7,8 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from exoframe.ik.arm_model import ArmModel
-from exoframe.ik.rotations import quat_xyzw_to_matrix
+from exoframe.kinematics.arm_model import ArmModel
+from exoframe.kinematics.rotations import quat_xyzw_to_matrix
 from exoframe.kinds.slave import SlaveContext, SlaveState
 from exoframe.testing import check_slave
 from exoframe_pybullet.scene import SceneConfig, SceneError, parse_scene
@@ -156,7 +156,7 @@ def test_scene_validation_names_the_field():
 
 def _push(s, axis, surface_m, depth_m=0.02, ticks=600):
     """Drive the end-effector along ``axis`` (0: +x, 2: -z), ``depth_m`` beyond ``surface_m``, with IK."""
-    from exoframe.ik.newton import DampedNewtonIK
+    from exoframe.kinematics.newton import DampedNewtonIK
 
     arm = ArmModel.from_slave(s)
     ik = DampedNewtonIK(arm)

@@ -56,7 +56,7 @@ class ExampleSlave(SlaveRobot):
 
     def start(self) -> None:
         # a real robot: connect here (with a timeout and a clear error when unreachable)
-        from exoframe.ik.arm_model import ArmModel
+        from exoframe.kinematics.arm_model import ArmModel
 
         self._fk = ArmModel.from_slave(self)
         self._q[:] = np.clip(self.config.q_start_rad, self.q_min_rad, self.q_max_rad)

@@ -9,8 +9,8 @@ and the damped least-squares step
 clipped to a maximum step norm and then projected onto the joint limits. Warm-started from the previous
 tick's solution, a tracking target converges in one or two iterations. An unreachable target ends at the
 iteration cap with the best iterate found and ``reached = False``; the output is never NaN. The arithmetic of
-an iteration is :func:`exoframe.ik.newton_step.newton_step`; for a chain of revolute joints the whole solve is
-one compiled call on the chain read from the pinocchio model (:mod:`exoframe.ik.compiled_chain`), otherwise
+an iteration is :func:`exoframe.kinematics.newton_step.newton_step`; for a chain of revolute joints the whole solve is
+one compiled call on the chain read from the pinocchio model (:mod:`exoframe.kinematics.compiled_chain`), otherwise
 pinocchio computes the kinematics between compiled iterations.
 """
 
@@ -18,10 +18,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from exoframe.compiled import entry, float64_shaped
-from exoframe.ik.arm_model import ArmModel
-from exoframe.ik.compiled_chain import chain_from_arm, kinematics_work
-from exoframe.ik.newton_step import REACHED, STEPPED, newton_solve_chain, newton_step, warm_start
+from exoframe._kernels.common import entry, float64_shaped
+from exoframe.kinematics.arm_model import ArmModel
+from exoframe.kinematics.compiled_chain import chain_from_arm, kinematics_work
+from exoframe.kinematics.newton_step import REACHED, STEPPED, newton_solve_chain, newton_step, warm_start
 
 _V3, _M3 = (3,), (3, 3)  # target position and rotation shapes
 
@@ -40,7 +40,7 @@ class DampedNewtonIK:
         weight_above: the cost (m + rot_weight * rad) above which the rows are weighted; below it both
             errors vanish together and the plain step is taken.
         compiled_chain: evaluate the kinematics inside one compiled solve
-            (:mod:`exoframe.ik.compiled_chain`, read from the same pinocchio model) when the arm is a chain
+            (:mod:`exoframe.kinematics.compiled_chain`, read from the same pinocchio model) when the arm is a chain
             of revolute joints; False, or any other arm, calls pinocchio between compiled iterations.
     """
 

@@ -10,7 +10,7 @@ import math
 
 import numba as nb
 
-from exoframe.compiled import F2, U1
+from exoframe._kernels.common import F2, U1
 
 
 @nb.njit(nb.boolean(F2, U1, U1), cache=True, nogil=True, boundscheck=False)

@@ -23,8 +23,8 @@ import math
 
 import numba as nb
 
-from exoframe.compiled import F1, F2, cholesky_solve, point_velocity_column
-from exoframe.ik.compiled_chain import chain_kinematics, kinematics_views
+from exoframe._kernels.common import F1, F2, cholesky_solve, point_velocity_column
+from exoframe.kinematics.compiled_chain import chain_kinematics, kinematics_views
 
 #: :func:`newton_step` results
 REACHED, STEPPED, STOPPED = 0, 1, 2
@@ -163,9 +163,9 @@ def newton_step(j_world, p, rot, p_t, rot_t, q, q_min, q_max, best, par, st, jl,
          boundscheck=False)
 def newton_solve_chain(chain, p_t, rot_t, q_init, q_min, q_max, q, best, par, st, kin, scratch, max_iter):
     """A whole solve in one call: :func:`warm_start`, then :func:`newton_step` at the kinematics of the
-    compiled chain (:func:`exoframe.ik.compiled_chain.chain_kinematics`) until it reaches the target, stops,
+    compiled chain (:func:`exoframe.kinematics.compiled_chain.chain_kinematics`) until it reaches the target, stops,
     or has taken ``max_iter`` steps. Returns the last step's result; ``st`` (5,) also gets the number of
-    steps taken in ``st[4]``. ``kin`` (:func:`~exoframe.ik.compiled_chain.kinematics_work`) and ``scratch``
+    steps taken in ``st[4]``. ``kin`` (:func:`~exoframe.kinematics.compiled_chain.kinematics_work`) and ``scratch``
     (6, n + 8) are work arrays."""
     n = q.shape[0]
     jw, p, rot = kinematics_views(kin, n)

@@ -11,15 +11,15 @@ import time
 
 import numpy as np
 
-from exoframe.compiled import all_finite, entry, float64_shaped
+from exoframe._kernels.common import all_finite, entry, float64_shaped
 from exoframe.kinds.mapping import MappingResult
 from exoframe.kinds.slave import SlaveState
 from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, FLAG_HOLDING,
                                FLAG_REACHED, MasterSample, SlaveReport)
-from exoframe.plugin_arrays import own_arrays, put_back
+from exoframe.runtime.plugin_arrays import own_arrays, put_back
 from exoframe.safety import faults as F
 from exoframe.safety.link_faults import only_link_faults_latched
-from exoframe.wrench_frame import wrench_to_master
+from exoframe._kernels.wrench_frame import wrench_to_master
 
 #: external force above which the slave counts as in contact (jam detection pauses), N
 CONTACT_FORCE_N = 2.0
@@ -52,7 +52,7 @@ class SlaveStation:
         self.state = SlaveState(n)
         self.result = MappingResult(n)
         # plugins write into these arrays in place; tick() checks by identity that none was replaced
-        # (exoframe.plugin_arrays) and puts it back
+        # (exoframe.runtime.plugin_arrays) and puts it back
         self._state_arrays = own_arrays(self.state, STATE_ARRAYS)
         self._res_q = self.result.q_rad
         self.sample = MasterSample()
@@ -78,7 +78,7 @@ class SlaveStation:
         self._echo_seq, self._echo_t = 0, 0.0  # the newest accepted sample's seq and send time
         self._sample_flags = 0  # the newest accepted sample's flags (0 after a dropped one)
         self.jam = jam  # JamDetector on the slave joints (commanded vs measured), or None
-        # the plugins' arrays it reads are checked in tick() first (exoframe.compiled.entry)
+        # the plugins' arrays it reads are checked in tick() first (exoframe._kernels.common.entry)
         self._wrench_to_master = entry(wrench_to_master)
         self._all_finite = entry(all_finite)
 

@@ -9,6 +9,7 @@ import math
 
 import numba as nb
 import numpy as np
+import pinocchio as pin
 
 
 def quat_xyzw_to_matrix(q: np.ndarray, out: np.ndarray) -> np.ndarray:
@@ -59,3 +60,9 @@ def matrix_to_quat_xyzw(m: np.ndarray, out: np.ndarray) -> np.ndarray:
 #: :func:`matrix_to_quat_xyzw` / :func:`quat_xyzw_to_matrix` compiled, for use inside the compiled passes
 matrix_to_quat_xyzw_c = nb.njit(cache=True, nogil=True)(matrix_to_quat_xyzw)
 quat_xyzw_to_matrix_c = nb.njit(cache=True, nogil=True)(quat_xyzw_to_matrix)
+
+
+def rpy_to_matrix(rpy_rad) -> np.ndarray:
+    """Rotation matrix of roll-pitch-yaw angles (R = Rz(yaw) Ry(pitch) Rx(roll)), rad."""
+    r, p, y = (float(v) for v in rpy_rad)
+    return pin.rpy.rpyToMatrix(r, p, y)

@@ -45,7 +45,7 @@ def bench_slave_filter(n: int, backend: str = "daqp") -> dict:
 
     import pybullet_data
 
-    from exoframe.ik.arm_model import ArmModel
+    from exoframe.kinematics.arm_model import ArmModel
     from exoframe.safety.slave_filter import SlaveMotionFilter
     from exoframe.safety.slave_kinematics import EEKinematics
 

@@ -12,14 +12,14 @@ import time
 
 import numpy as np
 
-from exoframe.compiled import entry
+from exoframe._kernels.common import entry
 from exoframe.control.force_reference import feedback_inputs
 from exoframe.control.impedance import impedance_torque_into
 from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput
 from exoframe.kinds.master import MasterState
 from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, MasterSample,
                                SlaveReport)
-from exoframe.plugin_arrays import own_arrays, put_back
+from exoframe.runtime.plugin_arrays import own_arrays, put_back
 from exoframe.safety import faults as F
 from exoframe.safety.link_faults import only_link_faults_latched
 
@@ -78,11 +78,11 @@ class MasterStation:
         self.fin.p_act_m = exo.ee_pos_m
         self.fout = FeedbackOutput()
         # plugins write into these arrays in place; tick() checks by identity that none was replaced
-        # (exoframe.plugin_arrays) and puts it back
+        # (exoframe.runtime.plugin_arrays) and puts it back
         self._state_arrays = own_arrays(self.state, STATE_ARRAYS)
         self._fout_arrays = own_arrays(self.fout, OUTPUT_ARRAYS)
         # called on the station's own arrays only (tick() checks no plugin replaced one): no per-call type
-        # resolution (exoframe.compiled.entry)
+        # resolution (exoframe._kernels.common.entry)
         self._feedback_inputs = entry(feedback_inputs)
         self._impedance = entry(impedance_torque_into)  # after tick() checked the strategy's output arrays
         self.kp = np.array(profile.gains.kp_nm_per_rad, dtype=float)

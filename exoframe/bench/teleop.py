@@ -12,19 +12,19 @@ import time
 
 import numpy as np
 
-from exoframe.bench_replay import DIGEST_KEY, SAMPLES_KEY, digest
+from exoframe.bench.replay import DIGEST_KEY, SAMPLES_KEY, digest
 from exoframe.clock import DEFAULT_SPIN_S
-from exoframe.master_station import STAGES as MASTER_STAGES
-from exoframe.slave_station import STAGES as SLAVE_STAGES
+from exoframe.runtime.master import STAGES as MASTER_STAGES
+from exoframe.runtime.slave import STAGES as SLAVE_STAGES
 
 #: subsystem benchmarks: (label, module, function); each takes n and returns a dict of stats
 SUBSYSTEM_BENCHES = (
-    ("exo", "exoframe.exo.bench", "bench_exo"),
-    ("feedback", "exoframe.control.bench", "bench_feedback"),
-    ("safety", "exoframe.safety.bench", "bench_safety"),
-    ("mappings", "exoframe.ik.bench", "bench_mappings"),
+    ("exo", "exoframe.bench.exo", "bench_exo"),
+    ("feedback", "exoframe.bench.feedback", "bench_feedback"),
+    ("safety", "exoframe.bench.safety", "bench_safety"),
+    ("mappings", "exoframe.bench.mappings", "bench_mappings"),
     ("aimech", "exoframe_aimech.bench", "bench_aimech"),
-    ("link", "exoframe.link.bench", "bench_link"),
+    ("link", "exoframe.bench.link", "bench_link"),
 )
 
 
@@ -40,7 +40,7 @@ def _pct(x: np.ndarray, keep: bool = False) -> dict:
 
 
 def _session(profile, ticks: int, clock: str, rate_hz: float, spin_s: float = DEFAULT_SPIN_S):
-    from exoframe.session import RunOptions, build_session
+    from exoframe.runtime import RunOptions, build_session
 
     opts = RunOptions(duration_s=ticks / rate_hz, rate_hz=rate_hz, clock=clock, spin_s=spin_s, record=False)
     return build_session(profile, opts)

@@ -129,7 +129,7 @@ def _child_udp(port: int, n: int, spin: bool) -> dict:
 def _spawn(kind: str, port: int, n: int, spin: bool) -> subprocess.Popen:
     env = dict(os.environ)
     env.setdefault("PYTHONUNBUFFERED", "1")
-    p = subprocess.Popen([sys.executable, "-m", "exoframe.link.bench", "--child", kind, str(port), str(n),
+    p = subprocess.Popen([sys.executable, "-m", "exoframe.bench.link", "--child", kind, str(port), str(n),
                           "spin" if spin else "block"],
                          stdout=subprocess.PIPE, text=True, env=env)
     line = p.stdout.readline().strip()

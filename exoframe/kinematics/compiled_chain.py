@@ -29,15 +29,15 @@ import numba as nb
 import numpy as np
 from numba.extending import register_jitable
 
-from exoframe.compiled import F1, F2
-from exoframe.ik.rotations import matrix_to_quat_xyzw_c
+from exoframe._kernels.common import F1, F2
+from exoframe.kinematics.rotations import matrix_to_quat_xyzw_c
 
 #: the joint types this pass evaluates: 1-DoF revolute joints (pinocchio's RX, RY, RZ, RevoluteUnaligned)
 REVOLUTE_ANGULAR_TOL = 1e-12
 
 
 def chain_from_arm(arm) -> np.ndarray | None:
-    """The ``chain`` array of ``arm`` (:class:`~exoframe.ik.arm_model.ArmModel`), or None if its joints are not
+    """The ``chain`` array of ``arm`` (:class:`~exoframe.kinematics.arm_model.ArmModel`), or None if its joints are not
     one serial chain of 1-DoF revolute joints with the end-effector on the last (then use pinocchio)."""
     if not arm.ee_on_serial_chain:
         return None
@@ -49,7 +49,7 @@ def chain_from_model(model, frame_id: int) -> np.ndarray | None:
     joints, ending at frame ``frame_id`` (on the last joint); None if the joints are of another kind.
 
     The caller checks that the chain is serial and the frame on its last joint (an
-    :class:`~exoframe.ik.arm_model.ArmModel` does in ``ee_on_serial_chain``)."""
+    :class:`~exoframe.kinematics.arm_model.ArmModel` does in ``ee_on_serial_chain``)."""
     import pinocchio as pin
 
     m = model
@@ -76,7 +76,7 @@ def chain_from_model(model, frame_id: int) -> np.ndarray | None:
 
 def chain_in_frame(chain: np.ndarray, frame_pose) -> np.ndarray:
     """A copy of ``chain`` whose root is the fixed frame ``frame_pose`` (pinocchio SE3 of that frame in the
-    model's root; e.g. an :class:`~exoframe.ik.arm_model.ArmModel`'s ``base_pose``): its kinematics come out
+    model's root; e.g. an :class:`~exoframe.kinematics.arm_model.ArmModel`'s ``base_pose``): its kinematics come out
     in that frame. The first joint's placement X_1 becomes frame_pose^-1 X_1."""
     out = chain.copy()
     r_inv = np.asarray(frame_pose.rotation).T

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from exoframe.plotting import pyplot, save_figure
+from exoframe.runtime.plotting import pyplot, save_figure
 
 
 def plot_tracking(rec, path: str | Path, title: str = "") -> Path:

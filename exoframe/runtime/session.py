@@ -1,8 +1,8 @@
-"""A teleoperation session: build both stations from a profile, run them on an injected clock, report.
+"""An in-process teleoperation session: both stations on one injected clock, joined by an in-process link.
 
-:func:`build_session` resolves the plugins (registry), validates their configs, builds the exo model, the
-safety layer and the link; :meth:`Session.run` ticks the master then the slave station each period (in-process
-link) and records a trace; :meth:`Session.write_outputs` writes ``summary.json``, ``trace.csv`` and plots.
+:func:`exoframe.runtime.build.build_session` makes one from a profile; :meth:`Session.run` ticks the master then
+the slave station each period and records a trace; :meth:`Session.write_outputs` writes ``summary.json``,
+``trace.csv`` and plots.
 """
 
 from __future__ import annotations
@@ -10,26 +10,18 @@ from __future__ import annotations
 import gc
 import json
 import time
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from exoframe import registry
-from exoframe.clock import DEFAULT_SPIN_S, Clock, make_clock
-from exoframe.kinds import ReportsWrench
-from exoframe.kinds.feedback import FeedbackContext
-from exoframe.kinds.mapping import MappingContext
-from exoframe.kinds.master import MasterContext
-from exoframe.kinds.slave import SlaveContext
-from exoframe.link.inprocess import InProcessLink
-from exoframe.master_station import STAGES as MASTER_STAGES
-from exoframe.master_station import MasterStation
-from exoframe.recorder import Recorder, vector_columns
-from exoframe.slave_station import STAGES as SLAVE_STAGES
-from exoframe.slave_station import SlaveStation
-from exoframe.tick_stats import TickStats
+from exoframe.clock import DEFAULT_SPIN_S, Clock
+from exoframe.runtime.master import STAGES as MASTER_STAGES
+from exoframe.runtime.master import MasterStation
+from exoframe.runtime.trace import Recorder, vector_columns
+from exoframe.runtime.slave import STAGES as SLAVE_STAGES
+from exoframe.runtime.slave import SlaveStation
+from exoframe.runtime.tick_stats import TickStats
 
 
 @dataclass
@@ -54,25 +46,6 @@ class RunOptions:
     link_delay_ticks: int = 0
     record: bool = True
     extras: dict = field(default_factory=dict)
-
-
-def has_capability(obj, proto) -> bool:
-    """True when ``obj`` implements the capability Protocol ``proto`` and its flag is set."""
-    if not isinstance(obj, proto):
-        return False
-    attr = next(iter(a for a in proto.__annotations__))
-    return bool(getattr(obj, attr, False))
-
-
-def _choice(opts: RunOptions, profile, kind: str):
-    key = kind.rstrip("s")  # masters -> master, slaves -> slave, mappings -> mapping, feedback
-    pc = getattr(profile.plugins, key)
-    name = getattr(opts, key) or pc.name
-    cfg = getattr(opts, f"{key}_config")
-    if cfg is None:
-        cfg = pc.config if name == pc.name else {}
-    cls = registry.load_plugin(kind, name)
-    return cls, registry.make_config(kind, cls, cfg)
 
 
 class Session:
@@ -269,7 +242,7 @@ class Session:
         summary = self.summary()
         if self.recorder is not None:
             self.recorder.write_csv(out / "trace.csv")
-            from exoframe.report import plot_master, plot_tracking, write_report_md
+            from exoframe.runtime.report import plot_master, plot_tracking, write_report_md
 
             title = (f"{self.profile.name}: {self.plugin_names['master']} -> {self.plugin_names['slave']} "
                      f"({self.plugin_names['mapping']}, feedback {self.plugin_names['feedback']})")
@@ -286,95 +259,3 @@ def _json_default(o):
     if isinstance(o, (np.floating, np.integer)):
         return o.item()
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end, session_id: int, faults,
-                         estop) -> MasterStation:
-    """The master station: device, the operator's exo model, feedback strategy, safety envelope."""
-    from exoframe.exo.model import ExoModel
-    from exoframe.kinds import TorqueSensing
-    from exoframe.safety.config import safety_config_from_profile
-    from exoframe.safety.jam import JamDetector
-    from exoframe.session_safety import make_master_safety
-
-    m_cls, m_cfg = _choice(opts, profile, "masters")
-    fb_cls, fb_cfg = _choice(opts, profile, "feedback")
-    exo = ExoModel(profile.arm.upper_arm_mm, profile.arm.forearm_mm)
-    device = m_cls(m_cfg, MasterContext(profile=profile, dt_s=dt_s, clock=clock, extras=dict(opts.extras),
-                                        exo=ExoModel(profile.arm.upper_arm_mm, profile.arm.forearm_mm)))
-    try:
-        feedback = fb_cls(fb_cfg, FeedbackContext(dt_s=dt_s, profile=profile))
-        envelope, sensor_check, arm_tracker, report_timeout = make_master_safety(profile, dt_s, exo, device)
-    except BaseException:
-        device.close()
-        raise
-    jam = JamDetector(envelope.tau_max_nm, safety_config_from_profile(profile).jam)
-    return MasterStation(profile, device, exo, feedback, link_end, dt_s, faults, estop, envelope,
-                         sensor_check, report_timeout, session_id, arm_tracker, jam,
-                         has_capability(device, TorqueSensing))
-
-
-def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end, session_id: int, faults,
-                        estop) -> SlaveStation:
-    """The slave station: robot (started), mapping, slave-side motion filter and watchdog."""
-    from exoframe.safety.config import safety_config_from_profile
-    from exoframe.safety.jam import JamDetector
-    from exoframe.session_safety import make_slave_filter
-
-    s_cls, s_cfg = _choice(opts, profile, "slaves")
-    map_cls, map_cfg = _choice(opts, profile, "mappings")
-    scene = opts.scene if opts.scene is not None else profile.scene
-    slave = s_cls(s_cfg, SlaveContext(dt_s=dt_s, clock=clock, scene=scene, extras=dict(opts.extras)))
-    try:
-        slave.start()
-        mapping = map_cls(map_cfg, MappingContext(slave=slave, scale=profile.teleop.scale, dt_s=dt_s,
-                                                  profile=profile))
-        motion_filter, sample_timeout = make_slave_filter(profile, dt_s, slave)
-    except BaseException:
-        slave.close()
-        raise
-    jam = JamDetector(np.ones(slave.n_dof), safety_config_from_profile(profile).jam)
-    return SlaveStation(slave, mapping, link_end, dt_s, faults, estop, motion_filter, sample_timeout,
-                        session_id, has_capability(slave, ReportsWrench), jam)
-
-
-def make_estop(faults):
-    """A latched e-stop whose every trigger (signal, key, link, hardware) is a fault record in ``faults``."""
-    from exoframe.safety import faults as F
-    from exoframe.safety.estop import Estop
-
-    def on_trigger(source: str, t_s: float) -> None:
-        faults.raise_fault(t_s, f"estop:{source}", F.ESTOP, f"e-stop ({source})")
-
-    return Estop(on_trigger=on_trigger)
-
-
-def plugin_names(master: MasterStation | None, slave: SlaveStation | None) -> dict:
-    """The entry-point names of the plugins in use."""
-    out = {}
-    if master is not None:
-        out.update(master=master.device.plugin_name, feedback=master.feedback.plugin_name)
-    if slave is not None:
-        out.update(slave=slave.slave.plugin_name, mapping=slave.mapping.plugin_name)
-    return out
-
-
-def build_session(profile, opts: RunOptions, on_fault=None) -> Session:
-    """Resolve plugins, build the model, the safety layer, the in-process link and both stations."""
-    from exoframe.safety.faults import FaultLog
-
-    clock = make_clock(opts.clock, opts.rate_hz, opts.spin_s)
-    dt = clock.dt_s
-    session_id = zlib.crc32(f"{profile.name}:{time.time_ns()}".encode()) & 0xFFFFFFFF
-    faults_m = FaultLog("master", on_fault)
-    faults_s = FaultLog("slave", on_fault)
-    estop = make_estop(faults_m)  # one button for both stations in one process: reaches both within the tick
-    link = InProcessLink(opts.link_delay_ticks)
-    slave_st = build_slave_station(profile, opts, dt, clock, link.slave, session_id, faults_s, estop)
-    try:
-        master = build_master_station(profile, opts, dt, clock, link.master, session_id, faults_m, estop)
-    except BaseException:
-        slave_st.shutdown()
-        raise
-    return Session(profile, opts, master, slave_st, clock, link, plugin_names(master, slave_st), faults_m,
-                   faults_s, estop)

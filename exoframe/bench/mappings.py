@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from exoframe.bench_replay import DIGEST_KEY, SAMPLES_KEY, digest
+from exoframe.bench.replay import DIGEST_KEY, SAMPLES_KEY, digest
 
 
 def _stats(ns: list[int] | np.ndarray, keep: bool = False) -> dict:
@@ -41,8 +41,8 @@ def _hand_path(n: int, dt: float = 0.002) -> np.ndarray:
 
 def bench_newton_ik(n: int = 5000) -> dict:
     """Warm-started damped Newton-Raphson IK alone (one solve per 500 Hz tick)."""
-    from exoframe.ik.arm_model import ArmModel
-    from exoframe.ik.newton import DampedNewtonIK
+    from exoframe.kinematics.arm_model import ArmModel
+    from exoframe.kinematics.newton import DampedNewtonIK
 
     slave = _panda()
     arm = ArmModel.from_slave(slave)
@@ -114,7 +114,7 @@ def bench_pybullet_ik(n: int = 2000) -> dict:
     import pybullet as p
 
     from exoframe.experiments.figure8 import PybulletIKReference
-    from exoframe.ik.arm_model import ArmModel
+    from exoframe.kinematics.arm_model import ArmModel
 
     slave = _panda()
     arm = ArmModel.from_slave(slave)

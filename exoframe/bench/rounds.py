@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import statistics
 
-from exoframe.bench_replay import DIGEST_KEY, SAMPLES_KEY, replay_minimum, strip_samples
+from exoframe.bench.replay import DIGEST_KEY, SAMPLES_KEY, replay_minimum, strip_samples
 
 #: percentiles: the median over the rounds, with ``spread`` = [min, max]
 PERCENTILE_KEYS = ("p50_us", "p99_us")
@@ -29,7 +29,7 @@ def combine_rounds(rounds: list[dict]) -> dict:
     * an entry that failed in some rounds (``{"error": ...}``) is combined over the rounds where it worked
       and gets ``failed_rounds`` and the first ``error`` message; one that failed in every round stays as the
       first failure. ``None`` values (nothing measured) are left out of the statistics;
-    * an entry whose rounds kept their per-sample times (``samples_us``, see :mod:`exoframe.bench_replay`)
+    * an entry whose rounds kept their per-sample times (``samples_us``, see :mod:`exoframe.bench.replay`)
       gets ``replay_min``: the percentiles of each sample's minimum over the rounds, when the rounds'
       ``replay_digest`` (at that level or above) shows they computed the same thing; an entry under a
       digest gets ``identical_replays``.

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from exoframe.clock import make_clock
-from exoframe.recorder import Recorder, vector_columns
-from exoframe.tick_stats import TickStats
+from exoframe.runtime.trace import Recorder, vector_columns
+from exoframe.runtime.tick_stats import TickStats
 
 
 def link_config_from_args(args, profile):
@@ -82,7 +82,7 @@ def run_networked(profile, args) -> int:
         print("note: a networked station always runs on the real clock", file=sys.stderr)
     from exoframe.link.zenoh_link import open_zenoh_end
     from exoframe.safety.faults import FaultLog
-    from exoframe.session import RunOptions, build_master_station, build_slave_station, make_estop, plugin_names
+    from exoframe.runtime.build import RunOptions, build_master_station, build_slave_station, make_estop, plugin_names
     from exoframe.cli.common import parse_json_table
 
     cfg = link_config_from_args(args, profile)

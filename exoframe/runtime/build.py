@@ -1,0 +1,191 @@
+"""Build stations from a profile: resolve the plugins, the operator's exo model, the safety layer and the link.
+
+Every station is built here, whatever runs it (an in-process :class:`~exoframe.runtime.session.Session`, a
+networked station, the bench), so the safety layer is always part of it: no plugin can skip it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import zlib
+
+import numpy as np
+
+from exoframe import registry
+from exoframe.clock import make_clock
+from exoframe.kinds import ReportsWrench
+from exoframe.kinds.feedback import FeedbackContext
+from exoframe.kinds.mapping import MappingContext
+from exoframe.kinds.master import MasterContext
+from exoframe.kinds.slave import SlaveContext
+from exoframe.link.inprocess import InProcessLink
+from exoframe.runtime.master import MasterStation
+from exoframe.runtime.session import RunOptions, Session
+from exoframe.runtime.slave import SlaveStation
+
+#: slave joint acceleration (rad/s^2) and jerk (rad/s^3) limits for a robot that declares none
+DEFAULT_DDQ_MAX = 10.0
+DEFAULT_DDDQ_MAX = 5000.0
+
+
+def make_master_safety(profile, dt_s: float, exo, device):
+    """(envelope, sensor_check(state) -> code, arm_tracker or None, report_timeout_s) for the master station."""
+    from exoframe.safety.config import safety_config_from_profile
+    from exoframe.safety.master_envelope import MasterEnvelope
+    from exoframe.safety.sensor_check import MasterSensorCheck
+
+    cfg = safety_config_from_profile(profile)
+    envelope = MasterEnvelope(profile, dt_s, config=cfg)
+    sc = cfg.sensor
+    q_min = np.radians(sc.q_min_deg) if sc.q_min_deg is not None else exo.q_min_rad
+    q_max = np.radians(sc.q_max_deg) if sc.q_max_deg is not None else exo.q_max_rad
+    checker = MasterSensorCheck(q_min, q_max, dt_s, margin_rad=math.radians(sc.joint_margin_deg),
+                                dq_impossible_rad_s=math.radians(sc.dq_impossible_deg_s),
+                                arm_jump_max_m=sc.arm_jump_max_mm * 1e-3)
+
+    def sensor_check(state) -> int:
+        return checker.check(state.q_rad, state.dq_rad_s, state.arm_lengths_m)
+
+    sensor_check.checker = checker  # type: ignore[attr-defined]
+    arm_tracker = None
+    from exoframe.kinds import ArmLengthSensing
+
+    if has_capability(device, ArmLengthSensing):
+        from exoframe.exo.arm_length import LiveArmLength
+
+        arm_tracker = LiveArmLength.from_profile(exo, profile)
+    return envelope, sensor_check, arm_tracker, cfg.watchdog.slave_report_timeout_s
+
+
+def make_slave_filter(profile, dt_s: float, slave):
+    """(motion filter, sample_timeout_s) for the slave station, limits from the robot and the profile."""
+    from exoframe.safety.config import safety_config_from_profile
+    from exoframe.safety.slave_filter import SlaveMotionFilter
+
+    cfg = safety_config_from_profile(profile)
+    s = cfg.slave
+    n = slave.n_dof
+    margin = math.radians(s.joint_margin_deg)
+    dq_max = np.minimum(np.asarray(slave.dq_max_rad_s, float), math.radians(s.joint_speed_max_deg_s))
+    # the robot's own acceleration / jerk limits (the operator-side 3.6 rad/s^2 is the master's), capped by
+    # the profile when it asks for less
+    ddq = np.asarray(slave.ddq_max_rad_s2 if slave.ddq_max_rad_s2 is not None else np.full(n, DEFAULT_DDQ_MAX), float)
+    dddq = np.asarray(slave.dddq_max_rad_s3 if slave.dddq_max_rad_s3 is not None else np.full(n, DEFAULT_DDDQ_MAX),
+                      float)
+    if s.joint_accel_max_rad_s2 is not None:
+        ddq = np.minimum(ddq, s.joint_accel_max_rad_s2)
+    if s.joint_jerk_max_rad_s3 is not None:
+        dddq = np.minimum(dddq, s.joint_jerk_max_rad_s3)
+    filt = SlaveMotionFilter(n, np.asarray(slave.q_min_rad) + margin, np.asarray(slave.q_max_rad) - margin,
+                             dq_max, ddq, dddq, dt_s, slave=slave, config=s)
+    return filt, cfg.watchdog.master_sample_timeout_s
+
+
+def has_capability(obj, proto) -> bool:
+    """True when ``obj`` implements the capability Protocol ``proto`` and its flag is set."""
+    if not isinstance(obj, proto):
+        return False
+    attr = next(iter(a for a in proto.__annotations__))
+    return bool(getattr(obj, attr, False))
+
+
+def _choice(opts: RunOptions, profile, kind: str):
+    key = kind.rstrip("s")  # masters -> master, slaves -> slave, mappings -> mapping, feedback
+    pc = getattr(profile.plugins, key)
+    name = getattr(opts, key) or pc.name
+    cfg = getattr(opts, f"{key}_config")
+    if cfg is None:
+        cfg = pc.config if name == pc.name else {}
+    cls = registry.load_plugin(kind, name)
+    return cls, registry.make_config(kind, cls, cfg)
+
+
+def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end, session_id: int, faults,
+                         estop) -> MasterStation:
+    """The master station: device, the operator's exo model, feedback strategy, safety envelope."""
+    from exoframe.exo.model import ExoModel
+    from exoframe.kinds import TorqueSensing
+    from exoframe.safety.config import safety_config_from_profile
+    from exoframe.safety.jam import JamDetector
+
+    m_cls, m_cfg = _choice(opts, profile, "masters")
+    fb_cls, fb_cfg = _choice(opts, profile, "feedback")
+    exo = ExoModel(profile.arm.upper_arm_mm, profile.arm.forearm_mm)
+    device = m_cls(m_cfg, MasterContext(profile=profile, dt_s=dt_s, clock=clock, extras=dict(opts.extras),
+                                        exo=ExoModel(profile.arm.upper_arm_mm, profile.arm.forearm_mm)))
+    try:
+        feedback = fb_cls(fb_cfg, FeedbackContext(dt_s=dt_s, profile=profile))
+        envelope, sensor_check, arm_tracker, report_timeout = make_master_safety(profile, dt_s, exo, device)
+    except BaseException:
+        device.close()
+        raise
+    jam = JamDetector(envelope.tau_max_nm, safety_config_from_profile(profile).jam)
+    return MasterStation(profile, device, exo, feedback, link_end, dt_s, faults, estop, envelope,
+                         sensor_check, report_timeout, session_id, arm_tracker, jam,
+                         has_capability(device, TorqueSensing))
+
+
+def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end, session_id: int, faults,
+                        estop) -> SlaveStation:
+    """The slave station: robot (started), mapping, slave-side motion filter and watchdog."""
+    from exoframe.safety.config import safety_config_from_profile
+    from exoframe.safety.jam import JamDetector
+
+    s_cls, s_cfg = _choice(opts, profile, "slaves")
+    map_cls, map_cfg = _choice(opts, profile, "mappings")
+    scene = opts.scene if opts.scene is not None else profile.scene
+    slave = s_cls(s_cfg, SlaveContext(dt_s=dt_s, clock=clock, scene=scene, extras=dict(opts.extras)))
+    try:
+        slave.start()
+        mapping = map_cls(map_cfg, MappingContext(slave=slave, scale=profile.teleop.scale, dt_s=dt_s,
+                                                  profile=profile))
+        motion_filter, sample_timeout = make_slave_filter(profile, dt_s, slave)
+    except BaseException:
+        slave.close()
+        raise
+    jam = JamDetector(np.ones(slave.n_dof), safety_config_from_profile(profile).jam)
+    return SlaveStation(slave, mapping, link_end, dt_s, faults, estop, motion_filter, sample_timeout,
+                        session_id, has_capability(slave, ReportsWrench), jam)
+
+
+def make_estop(faults):
+    """A latched e-stop whose every trigger (signal, key, link, hardware) is a fault record in ``faults``."""
+    from exoframe.safety import faults as F
+    from exoframe.safety.estop import Estop
+
+    def on_trigger(source: str, t_s: float) -> None:
+        faults.raise_fault(t_s, f"estop:{source}", F.ESTOP, f"e-stop ({source})")
+
+    return Estop(on_trigger=on_trigger)
+
+
+def plugin_names(master: MasterStation | None, slave: SlaveStation | None) -> dict:
+    """The entry-point names of the plugins in use."""
+    out = {}
+    if master is not None:
+        out.update(master=master.device.plugin_name, feedback=master.feedback.plugin_name)
+    if slave is not None:
+        out.update(slave=slave.slave.plugin_name, mapping=slave.mapping.plugin_name)
+    return out
+
+
+def build_session(profile, opts: RunOptions, on_fault=None) -> Session:
+    """Resolve plugins, build the model, the safety layer, the in-process link and both stations."""
+    from exoframe.safety.faults import FaultLog
+
+    clock = make_clock(opts.clock, opts.rate_hz, opts.spin_s)
+    dt = clock.dt_s
+    session_id = zlib.crc32(f"{profile.name}:{time.time_ns()}".encode()) & 0xFFFFFFFF
+    faults_m = FaultLog("master", on_fault)
+    faults_s = FaultLog("slave", on_fault)
+    estop = make_estop(faults_m)  # one button for both stations in one process: reaches both within the tick
+    link = InProcessLink(opts.link_delay_ticks)
+    slave_st = build_slave_station(profile, opts, dt, clock, link.slave, session_id, faults_s, estop)
+    try:
+        master = build_master_station(profile, opts, dt, clock, link.master, session_id, faults_m, estop)
+    except BaseException:
+        slave_st.shutdown()
+        raise
+    return Session(profile, opts, master, slave_st, clock, link, plugin_names(master, slave_st), faults_m,
+                   faults_s, estop)
