@@ -47,40 +47,29 @@ def _session(profile, ticks: int, clock: str, rate_hz: float, spin_s: float = DE
 
 
 def bench_teleop(profile, ticks: int = 5000, rate_hz: float = 500.0) -> dict:
-    """Back-to-back ticks with the sim clock: total (excluding the simulated world: slave physics and the
-    simulated operator), per stage, and the world's own cost; µs."""
+    """Back-to-back ticks with the sim clock, through the one tick loop: total (excluding the simulated
+    world: slave physics and the simulated operator), per stage, and the world's own cost; µs."""
     s = _session(profile, ticks, "sim", rate_hz)
     names = MASTER_STAGES + SLAVE_STAGES
     per = np.zeros((ticks, len(names)))
-    total = np.zeros(ticks)
     devsim = np.zeros(ticks)
     m, sl = s.master, s.slave
-    s.start()
-    t = 0.0
-    gc.collect()
-    gc.disable()  # measure the code, not the collector's pauses (reported separately by the paced loop)
-    try:
-        prev = np.concatenate([m.stage_ns, sl.stage_ns])
-        for i in range(ticks):
-            d0 = m.device.sim_ns
-            c0 = time.perf_counter_ns()
-            m.tick(t)
-            sl.tick(t)
-            c1 = time.perf_counter_ns()
-            devsim[i] = (m.device.sim_ns - d0) * 1e-3
-            cur = np.concatenate([m.stage_ns, sl.stage_ns])
-            per[i] = (cur - prev) * 1e-3
-            per[i, 0] -= devsim[i]  # master_read without the simulated operator
-            prev = cur
-            total[i] = (c1 - c0) * 1e-3 - per[i, len(MASTER_STAGES) + 3] - devsim[i]
-            t += s.clock.dt_s
-    finally:
-        gc.enable()
-        # what the run computed: the same in every round of the same session (it is deterministic), so
-        # the rounds are replays and each tick's minimum over them is its cost without interference
-        replay = digest(m.state.q_rad, m.tau_cmd, sl.state.q_rad, sl.q_cmd, sl.state.wrench_n)
-        m.shutdown()
-        sl.shutdown()
+    last = {"stages": list(m.stage_ns) + list(sl.stage_ns), "dev": m.device.sim_ns}
+
+    def probe(i: int, t: float) -> None:  # after the timed part of tick i: its per-stage time
+        cur = m.stage_ns + sl.stage_ns
+        per[i] = np.subtract(cur, last["stages"]) * 1e-3
+        dev = m.device.sim_ns
+        devsim[i] = (dev - last["dev"]) * 1e-3
+        per[i, 0] -= devsim[i]  # master_read without the simulated operator
+        last["stages"], last["dev"] = cur, dev
+
+    # gc disabled: measure the code, not the collector's pauses (reported separately by the paced loop)
+    s.loop.run(after_tick=probe, gc_mode="disable")
+    # what the run computed: the same in every round of the same session (it is deterministic), so
+    # the rounds are replays and each tick's minimum over them is its cost without interference
+    replay = digest(m.state.q_rad, m.tau_cmd, sl.state.q_rad, sl.q_cmd, sl.state.wrench_n)
+    total = s.loop.stats.compute_us[:ticks]
     skip = min(100, ticks // 10)  # warm-up
     stages = {n: _pct(per[skip:, k], keep=True) for k, n in enumerate(names) if n != "physics"}
     # the framework alone: also without the slave plugin's simulator API calls (pybullet command / read)
@@ -100,7 +89,7 @@ def bench_paced(profile, seconds: float = 60.0, rate_hz: float = 1000.0, spin_s:
     ticks = int(seconds * rate_hz)
     s = _session(profile, ticks, "real", rate_hz, spin_s)
     s.run()
-    ts = s.stats.summary()
+    ts = s.loop.stats.summary()
     k = max(1, s.ticks_done)
     return {"seconds": seconds, "rate_hz": rate_hz, "spin_us": spin_s * 1e6, "busy_wait": s.clock.busy_wait,
             "ticks": s.ticks_done,
@@ -110,7 +99,7 @@ def bench_paced(profile, seconds: float = 60.0, rate_hz: float = 1000.0, spin_s:
                          "max_us": ts["lateness_us"]["max"]},
             "total": {"p50_us": ts["compute_us"]["p50"], "p99_us": ts["compute_us"]["p99"],
                       "max_us": ts["compute_us"]["max"]},
-            "world_sim": _pct(s.physics_us[:k])}
+            "world_sim": _pct(s.loop.world_us[:k])}
 
 
 def bench_wait_only(seconds: float = 5.0, rate_hz: float = 1000.0, spin_s: float = 0.0005) -> dict:

@@ -61,13 +61,7 @@ def run(args) -> int:
 
     check_spin_us(args.spin_us)
     profile = load_profile(args.profile, args.profiles_dir)
-    if args.role != "both" or args.link != "inprocess":
-        from exoframe.runtime.networked import run_networked
-
-        return run_networked(profile, args)
-    from exoframe.cli.progress import ProgressBar
-    from exoframe.hooks import plugin_manager
-    from exoframe.runtime import RunOptions, build_session
+    from exoframe.runtime import RunOptions
 
     opts = RunOptions(master=args.master, slave=args.slave, mapping=args.mapping, feedback=args.feedback,
                       master_config=parse_json_table(args.master_config, "--master-config"),
@@ -78,6 +72,12 @@ def run(args) -> int:
                       spin_s=args.spin_us * 1e-6, out_dir=args.out, link_delay_ticks=args.link_delay_ticks)
     if not args.duration > 0:
         raise ValueError(f"--duration must be > 0 s, got {args.duration}")
+    if args.role != "both" or args.link != "inprocess":
+        return _run_networked(profile, opts, args)
+    from exoframe.cli.progress import ProgressBar
+    from exoframe.hooks import plugin_manager
+    from exoframe.runtime import build_session
+
     pm = plugin_manager()
     session = build_session(profile, opts, on_fault=lambda f: pm.hook.exoframe_fault(fault=f))
     out = Path(args.out)
@@ -121,3 +121,34 @@ def run(args) -> int:
         print(f"  fault t={f['t_s']} {f['station']} {f['source']} {f['code']}: {f['message']}", file=sys.stderr)
     print(f"report written to {out.resolve()}")
     return 0 if not session.stop_reason else 130
+
+
+def link_config_from_args(args, profile):
+    """The :class:`~exoframe.link.zenoh_config.ZenohLinkConfig` from CLI flags (and the link config file)."""
+    from exoframe.link.security import SecurityConfig, load_security
+    from exoframe.link.zenoh_config import ZenohLinkConfig
+
+    if args.link_config:
+        security = load_security(args.link_config)
+    elif args.insecure:
+        security = SecurityConfig(mode="insecure")
+    else:
+        raise ValueError("a networked run needs --link-config FILE (TLS or user/password; see "
+                         "`exoframe link make-certs`), or --insecure for plain TCP")
+    return ZenohLinkConfig(session=args.session, listen=tuple(args.listen or ()), connect=tuple(args.connect or ()),
+                           security=security)
+
+
+def _run_networked(profile, opts, args) -> int:
+    """``--role master|slave --link zenoh``: this process runs one station."""
+    from dataclasses import replace
+
+    from exoframe.runtime.networked import run_networked
+
+    if args.link != "zenoh" or args.role == "both":
+        raise ValueError("--role master|slave needs --link zenoh (and --link zenoh needs --role master|slave)")
+    if args.clock != "real":
+        print("note: a networked station always runs on the real clock", file=sys.stderr)
+    opts = replace(opts, clock="real")
+    return run_networked(profile, opts, args.role, link_config_from_args(args, profile), args.out,
+                         float(getattr(args, "peer_timeout", 10.0) or 10.0))

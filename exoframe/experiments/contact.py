@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from exoframe.runtime.trace import contact_metrics
+
 CONFIGS = {"C0": "none", "C1": "force-reflection", "C2": "virtual-compliance", "C3": "force-blend"}
 #: the wall: robot-facing surface at x = WALL_X_M in the Panda base frame, normal +x (away from the robot)
 WALL_X_M = 0.37
@@ -54,42 +56,9 @@ def run_one(profile, feedback: str, duration_s: float, rate_hz: float, scene: di
 
     session.run(before_tick=before_tick)
     summary = session.write_outputs(out_dir) if out_dir else session.summary()
-    m = contact_metrics(session.recorder.rows(), session.recorder.index, intended, wall_x_m, free_margin_m)
+    m = contact_metrics(session.trace.rows(), session.trace.index, intended, wall_x_m, free_margin_m)
     m["faults"] = len(summary.get("faults", []))
     return m
-
-
-def contact_metrics(rows: np.ndarray, index: dict, intended: np.ndarray | None = None,
-                    wall_x_m: float | None = None, free_margin_m: float = 0.005) -> dict:
-    """Contact and free-space numbers from a session's recorded rows (``Recorder.rows()`` / ``.index``).
-
-    Contact: |F_ext| > 0.5 N. Free space: engaged, not in contact and, when ``wall_x_m`` is given, the slave
-    target at least ``free_margin_m`` in front of the wall. ``intended`` (n, 3): the operator's intended hand
-    points (exo base frame), when known, for the master-side error; the slave-side error (end-effector vs
-    the scaled master target) needs only the rows. A session's summary can call this as it is.
-    """
-    k = rows.shape[0]
-    f = np.nan_to_num(np.linalg.norm(rows[:, index["f_x"]: index["f_x"] + 3], axis=1))
-    contact = f > 0.5
-    free = (~contact) & (rows[:, index["engaged"]] > 0.5)
-    if wall_x_m is not None:
-        free &= rows[:, index["target_x"]] < wall_x_m - free_margin_m
-    target = rows[:, index["target_x"]: index["target_x"] + 3]
-    err_r = np.linalg.norm(rows[:, index["ee_r_x"]: index["ee_r_x"] + 3] - target, axis=1)
-    out = {
-        "peak_force_n": float(f.max()) if k else 0.0,
-        "rms_force_n": float(np.sqrt(np.mean(f[contact] ** 2))) if contact.any() else 0.0,
-        "free_rms_error_m": None,
-        "free_slave_rms_m": float(np.sqrt(np.mean(err_r[free] ** 2))) if free.any() else None,
-        "contact_ticks": int(contact.sum()),
-        "free_ticks": int(free.sum()),
-        "alpha_min": float(rows[:, index["alpha"]].min()) if k else 1.0,
-    }
-    if intended is not None:
-        err_h = np.linalg.norm(intended[:k] - rows[:, index["ee_h_x"]: index["ee_h_x"] + 3], axis=1)
-        ok = free & np.isfinite(err_h)
-        out["free_rms_error_m"] = float(np.sqrt(np.mean(err_h[ok] ** 2))) if ok.any() else None
-    return out
 
 
 def run_contact(profile, duration_s: float = 6.0, rate_hz: float = 500.0, out_dir: Path | None = None,

@@ -128,8 +128,8 @@ def run_one(profile, mapping: str | None, slave: str | None, duration_s: float, 
     session.run(before_tick=grab)
     if session.ticks_done:
         solve_us[session.ticks_done - 1] = session.slave.result.solve_us
-    rows = session.recorder.rows()
-    idx = session.recorder.index
+    rows = session.trace.rows()
+    idx = session.trace.index
     engaged = rows[:, idx["engaged"]] > 0.5
     t = rows[:, idx["t_s"]]
     tgt = rows[:, idx["target_x"]: idx["target_x"] + 3]

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from exoframe.clock import RealClock, SimClock, make_clock
-from exoframe.runtime.tick_stats import TickStats
+from exoframe.runtime.loop import TickStats
 
 
 def test_sim_clock_advances_exactly_dt_and_never_sleeps():
