@@ -114,6 +114,7 @@ def run_one(profile, mapping: str | None, slave: str | None, duration_s: float, 
             compare_pybullet: bool = True) -> tuple[dict, dict]:
     """Run one session; returns (metrics, series) where series holds t, target, slave path arrays."""
     from exoframe.runtime import RunOptions, build_session
+    from exoframe.runtime.trace import tracking_metrics
 
     opts = RunOptions(mapping=mapping, slave=slave, duration_s=duration_s, rate_hz=rate_hz, clock="sim",
                       record=True)
@@ -148,8 +149,7 @@ def run_one(profile, mapping: str | None, slave: str | None, duration_s: float, 
         "slave": session.plugin_names.get("slave", slave),
         "ticks": int(session.ticks_done),
         "engaged_ticks": int(engaged.sum()),
-        "tracking_rms_m": float(math.sqrt(np.mean(err ** 2))) if len(err) else None,
-        "tracking_max_m": float(err.max()) if len(err) else None,
+        **{k: v for k, v in tracking_metrics(rows, idx).items() if k != "engaged_ticks"},
         "lag_ms": lag_s * 1e3,
         "tracking_rms_lag_aligned_m": rms_aligned,
         "path_extent_m": (e_tgt.max(axis=0) - e_tgt.min(axis=0)).tolist() if len(err) else None,
