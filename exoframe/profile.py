@@ -16,7 +16,9 @@ from typing import Annotated, Any
 import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from exoframe.control.config import ControlConfig
 from exoframe.exo.geometry import FOREARM_RANGE_MM, UPPER_ARM_RANGE_MM
+from exoframe.safety.config import SafetyConfig
 
 ENV_PROFILES_DIR = "EXOFRAME_PROFILES_DIR"
 #: 50th-percentile adult physiological joint torque maxima, N m, shoulder to wrist (sources: docs/safety.md)
@@ -143,9 +145,12 @@ class Profile(_Strict):
     teleop: TeleopConfig = TeleopConfig()
     gains: GainsConfig = GainsConfig()
     plugins: PluginsConfig = PluginsConfig()
-    #: free-form tables owned by subsystems (control, safety, scene); each validates its own table
-    control: dict[str, Any] = Field(default_factory=dict, description="control-law parameters, see exoframe.control")
-    safety: dict[str, Any] = Field(default_factory=dict, description="safety thresholds, see exoframe.safety")
+    #: the subsystem tables, typed and validated here at load (an absent table gives the documented defaults)
+    control: ControlConfig = Field(default_factory=ControlConfig,
+                                   description="control-law parameters of eq. (10)-(15), see exoframe.control.config")
+    safety: SafetyConfig = Field(default_factory=SafetyConfig,
+                                 description="safety thresholds, see exoframe.safety.config")
+    #: free-form: the slave plugin validates it
     scene: dict[str, Any] = Field(default_factory=dict, description="slave scene: obstacles, see the slave plugin")
 
 
@@ -208,8 +213,16 @@ def load_profile(name_or_path: str | os.PathLike, directory: str | os.PathLike |
 
 
 def profile_to_toml(profile: Profile) -> str:
-    """Serialise a profile to TOML text (None fields dropped: TOML has no null)."""
-    return tomli_w.dumps(profile.model_dump(mode="json", exclude_none=True))
+    """Serialise a profile to TOML text (None fields dropped: TOML has no null).
+
+    The ``safety`` and ``control`` tables keep only the values that differ from the documented defaults:
+    what the file states is what this operator changed, and the rest follows the defaults when they change.
+    Reading the text back gives an equal profile.
+    """
+    data = profile.model_dump(mode="json", exclude_none=True)
+    for table in ("safety", "control"):
+        data[table] = getattr(profile, table).model_dump(mode="json", exclude_none=True, exclude_defaults=True)
+    return tomli_w.dumps(data)
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
@@ -262,3 +275,20 @@ def update_profile(profile: Profile, **changes: Any) -> Profile:
     data = profile.model_dump(mode="json")
     data.update(changes)
     return profile_from_dict(data, f"<profile {profile.name}>")
+
+
+def resolve_control_config(profile: Profile | None, overrides: dict | None = None,
+                           source: str = "feedback config: control") -> ControlConfig:
+    """The profile's ``control`` table (defaults without a profile) with a strategy's own overrides applied.
+
+    Raises :class:`ProfileError` naming ``source`` and the field when the merged table does not validate.
+    """
+    base = profile.control if profile is not None else ControlConfig()
+    if not overrides:
+        return base
+    merged = base.model_dump()
+    merged.update(overrides)
+    try:
+        return ControlConfig.model_validate(merged)
+    except ValidationError as err:
+        raise ProfileError(format_validation_error(source, err)) from None

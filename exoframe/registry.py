@@ -106,3 +106,22 @@ def make_config(kind: str, cls: type, config: dict, source: str = "profile"):
         raise ProfileError(format_validation_error(f"{source} [plugins.{_singular(kind)}.config] "
                                                    f"for {_singular(kind)} plugin {cls.plugin_name!r}", err)
                            + f"\n(installed {kind}: {others})") from None
+
+
+def check_profile_plugins(profile, source: str = "profile") -> None:
+    """Check that every plugin ``profile`` chooses is installed, loads and accepts its config table.
+
+    The profile's own tables (``safety``, ``control``, ...) were validated when it was loaded; this is the
+    deep check ``exoframe profile validate`` adds. Raises :class:`~exoframe.profile.ProfileError` with one
+    line per bad choice, ``<source>: [plugins.<kind>] <error>``.
+    """
+    problems = []
+    for kind in ("masters", "slaves", "mappings", "feedback"):
+        key = _singular(kind)
+        choice = getattr(profile.plugins, key)
+        try:
+            make_config(kind, load_plugin(kind, choice.name), choice.config, source)
+        except (PluginError, ProfileError) as err:
+            problems.append(f"{source}: [plugins.{key}] {err}")
+    if problems:
+        raise ProfileError("\n".join(problems))

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from exoframe.builtin.feedback_compliance import CompliantStrategyConfig
 from exoframe.control.compliance_offset import ComplianceOffset
-from exoframe.control.config import resolve_control_config
 from exoframe.kinds.feedback import FeedbackContext, FeedbackInput, FeedbackOutput, FeedbackStrategy
+from exoframe.profile import resolve_control_config
 
 
 class ForceBlend(FeedbackStrategy):

@@ -12,9 +12,10 @@ from typing import Any
 from pydantic import Field, field_validator
 
 from exoframe.control.compliance_offset import ComplianceOffset
-from exoframe.control.config import ControlConfig, resolve_control_config
+from exoframe.control.config import ControlConfig
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.feedback import FeedbackContext, FeedbackInput, FeedbackOutput, FeedbackStrategy
+from exoframe.profile import resolve_control_config
 
 
 class CompliantStrategyConfig(PluginConfig):

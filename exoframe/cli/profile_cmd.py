@@ -65,13 +65,13 @@ def cmd_list(args) -> int:
 
 def cmd_validate(args) -> int:
     from exoframe.profile import ProfileError, load_profile
-    from exoframe.profile_check import check_profile_deep
+    from exoframe.registry import check_profile_plugins
 
     bad = 0
     for path in args.paths:
         try:
             prof = load_profile(Path(path))
-            check_profile_deep(prof, path)
+            check_profile_plugins(prof, path)
             print(f"{path}: ok ({prof.name})")
         except ProfileError as err:
             print(str(err), file=sys.stderr)

@@ -1,5 +1,8 @@
 """``ControlConfig``: the profile's ``[control]`` table, the parameters of eq. (10)-(15).
 
+Validated once, at load, as ``Profile.control``; a strategy's own overrides are merged by
+:func:`exoframe.profile.resolve_control_config`.
+
 Matrices (K_f, C_f, M_a, C_a, K_a) may be written in TOML as a scalar (times the identity), a list of three
 (a diagonal) or a 3x3 list of rows; they are stored as 3x3 rows. M_a, C_a, K_a must be symmetric positive
 definite (that is what makes eq. (12) stable); K_f and C_f symmetric positive semi-definite (zero switches a
@@ -13,7 +16,7 @@ from __future__ import annotations
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 Matrix3 = list[list[float]]
 
@@ -109,36 +112,3 @@ class ControlConfig(BaseModel):
     def array(self, name: str) -> np.ndarray:
         """A matrix field as a (3, 3) numpy array."""
         return np.asarray(getattr(self, name), dtype=float)
-
-
-class ControlConfigError(ValueError):
-    """A ``[control]`` table that does not validate; the message names each field and what is allowed."""
-
-
-def control_config_from_dict(data: dict, source: str = "[control]") -> ControlConfig:
-    """Validate a ``[control]`` table, raising :class:`ControlConfigError` with one line per problem."""
-    try:
-        return ControlConfig.model_validate(data or {})
-    except ValidationError as err:
-        from exoframe.profile import format_validation_error
-
-        raise ControlConfigError(format_validation_error(source, err)) from None
-
-
-def control_config_from_profile(profile: object | None) -> ControlConfig:
-    """The validated ``control`` table of ``profile`` (defaults when there is no profile)."""
-    if profile is None:
-        return ControlConfig()
-    name = getattr(profile, "name", "?")
-    return control_config_from_dict(dict(getattr(profile, "control", {}) or {}), f"profile {name}: [control]")
-
-
-def resolve_control_config(profile: object | None, overrides: dict | None = None,
-                           source: str = "feedback config: control") -> ControlConfig:
-    """The profile's ``[control]`` table with a strategy's own ``control`` overrides applied, validated."""
-    base = control_config_from_profile(profile)
-    if not overrides:
-        return base
-    merged = base.model_dump()
-    merged.update(overrides)
-    return control_config_from_dict(merged, source)

@@ -154,10 +154,9 @@ def _jam(s, t, ctx):
         return command
 
     _wrap(s.slave.slave, "command", make)
-    from exoframe.safety.config import safety_config_from_profile
     from exoframe.safety.jam import JamDetector
 
-    cfg = safety_config_from_profile(s.profile).jam
+    cfg = s.profile.safety.jam
     ctx["jam_det"] = JamDetector(np.ones(s.slave.n), cfg)
 
 

@@ -31,11 +31,10 @@ DEFAULT_DDDQ_MAX = 5000.0
 
 def make_master_safety(profile, dt_s: float, exo, device):
     """(envelope, sensor_check(state) -> code, arm_tracker or None, report_timeout_s) for the master station."""
-    from exoframe.safety.config import safety_config_from_profile
     from exoframe.safety.master_envelope import MasterEnvelope
     from exoframe.safety.sensor_check import MasterSensorCheck
 
-    cfg = safety_config_from_profile(profile)
+    cfg = profile.safety
     envelope = MasterEnvelope(profile, dt_s, config=cfg)
     sc = cfg.sensor
     q_min = np.radians(sc.q_min_deg) if sc.q_min_deg is not None else exo.q_min_rad
@@ -60,10 +59,9 @@ def make_master_safety(profile, dt_s: float, exo, device):
 
 def make_slave_filter(profile, dt_s: float, slave):
     """(motion filter, sample_timeout_s) for the slave station, limits from the robot and the profile."""
-    from exoframe.safety.config import safety_config_from_profile
     from exoframe.safety.slave_filter import SlaveMotionFilter
 
-    cfg = safety_config_from_profile(profile)
+    cfg = profile.safety
     s = cfg.slave
     n = slave.n_dof
     margin = math.radians(s.joint_margin_deg)
@@ -106,7 +104,6 @@ def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end
     """The master station: device, the operator's exo model, feedback strategy, safety envelope."""
     from exoframe.exo.model import ExoModel
     from exoframe.kinds import TorqueSensing
-    from exoframe.safety.config import safety_config_from_profile
     from exoframe.safety.jam import JamDetector
 
     m_cls, m_cfg = _choice(opts, profile, "masters")
@@ -120,7 +117,7 @@ def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end
     except BaseException:
         device.close()
         raise
-    jam = JamDetector(envelope.tau_max_nm, safety_config_from_profile(profile).jam)
+    jam = JamDetector(envelope.tau_max_nm, profile.safety.jam)
     return MasterStation(profile, device, exo, feedback, link_end, dt_s, faults, estop, envelope,
                          sensor_check, report_timeout, session_id, arm_tracker, jam,
                          has_capability(device, TorqueSensing))
@@ -129,7 +126,6 @@ def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end
 def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end, session_id: int, faults,
                         estop) -> SlaveStation:
     """The slave station: robot (started), mapping, slave-side motion filter and watchdog."""
-    from exoframe.safety.config import safety_config_from_profile
     from exoframe.safety.jam import JamDetector
 
     s_cls, s_cfg = _choice(opts, profile, "slaves")
@@ -144,7 +140,7 @@ def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end,
     except BaseException:
         slave.close()
         raise
-    jam = JamDetector(np.ones(slave.n_dof), safety_config_from_profile(profile).jam)
+    jam = JamDetector(np.ones(slave.n_dof), profile.safety.jam)
     return SlaveStation(slave, mapping, link_end, dt_s, faults, estop, motion_filter, sample_timeout,
                         session_id, has_capability(slave, ReportsWrench), jam)
 

@@ -1,4 +1,4 @@
-"""The profile's ``[safety]`` table, validated (frozen, unknown keys rejected).
+"""The profile's ``[safety]`` table (``Profile.safety``), validated once at load; frozen, unknown keys rejected.
 
 Every limit may be lowered per operator, never raised past the paper's requirement (joint speed 120 deg/s,
 acceleration 3.6 rad/s^2, end-effector 200 mm/s). Defaults and their justification: docs/safety.md.
@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 
@@ -123,23 +123,3 @@ class SafetyConfig(_Strict):
     slave: SlaveSafety = SlaveSafety()
     watchdog: WatchdogSafety = WatchdogSafety()
     jam: JamSafety = JamSafety()
-
-
-class SafetyConfigError(ValueError):
-    """The profile's ``[safety]`` table is invalid; the message names each field and what is allowed."""
-
-
-def safety_config_from_dict(table: dict | None, source: str = "[safety]") -> SafetyConfig:
-    """Validate a ``[safety]`` table; raise :class:`SafetyConfigError` with one line per problem."""
-    try:
-        return SafetyConfig.model_validate(table or {})
-    except ValidationError as err:
-        from exoframe.profile import format_validation_error
-
-        raise SafetyConfigError(format_validation_error(source, err)) from None
-
-
-def safety_config_from_profile(profile) -> SafetyConfig:
-    """The validated safety config of ``profile`` (its free-form ``safety`` table)."""
-    name = getattr(profile, "name", "?")
-    return safety_config_from_dict(getattr(profile, "safety", None) or {}, f"profile {name}: [safety]")

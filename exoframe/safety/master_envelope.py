@@ -64,10 +64,10 @@ class MasterEnvelope:
 
     Args:
         profile: the operator's :class:`~exoframe.profile.Profile` (``limits.physiological_max_nm``;
-            ``safety`` table read through :class:`exoframe.safety.config.SafetyConfig`).
+            ``safety``, a :class:`exoframe.safety.config.SafetyConfig`).
         dt_s: tick period, s.
         motor_peak_nm: the motors' peak torques, N m (7,).
-        config: a :class:`~exoframe.safety.config.SafetyConfig`; default: validated from ``profile.safety``.
+        config: a :class:`~exoframe.safety.config.SafetyConfig`; default: ``profile.safety``.
 
     Attributes:
         tau_max_nm: per-joint torque bound (7,), N m.
@@ -76,11 +76,11 @@ class MasterEnvelope:
     """
 
     def __init__(self, profile, dt_s: float, motor_peak_nm=MOTOR_PEAK_NM, config=None) -> None:
-        from exoframe.safety.config import SafetyConfig, safety_config_from_profile
+        from exoframe.safety.config import SafetyConfig
 
         if not (dt_s > 0 and math.isfinite(dt_s)):
             raise ValueError(f"dt_s must be a finite period > 0 s, got {dt_s!r}")
-        cfg = config if config is not None else safety_config_from_profile(profile)
+        cfg = config if config is not None else profile.safety
         if not isinstance(cfg, SafetyConfig):
             raise TypeError(f"config must be a SafetyConfig, got {type(cfg).__name__}")
         self.config = cfg

@@ -3,19 +3,26 @@
 import numpy as np
 import pytest
 
-from exoframe.control.config import (ControlConfig, ControlConfigError, control_config_from_dict,
-                                     control_config_from_profile, resolve_control_config)
-from exoframe.profile import new_profile, update_profile
+from exoframe.control.config import ControlConfig
+from exoframe.profile import ProfileError, new_profile, profile_from_dict, resolve_control_config, update_profile
+
+ARM = {"upper_arm_mm": 330.0, "forearm_mm": 255.0}
+
+
+def _control(table: dict, source: str = "bad.toml") -> ControlConfig:
+    """The [control] table as a profile reads it (validated once, at load)."""
+    return profile_from_dict({"name": "ctl", "arm": ARM, "control": table}, source).control
 
 
 def test_matrix_forms_scalar_diagonal_full():
-    c = control_config_from_dict({"m_a_kg": 2.0, "k_a_n_per_m": [100, 200, 300],
-                                  "c_a_n_s_per_m": [[50, 1, 0], [1, 50, 0], [0, 0, 50]]})
+    c = _control({"m_a_kg": 2.0, "k_a_n_per_m": [100, 200, 300],
+                  "c_a_n_s_per_m": [[50, 1, 0], [1, 50, 0], [0, 0, 50]]})
     assert np.array_equal(c.array("m_a_kg"), 2 * np.eye(3))
     assert np.array_equal(c.array("k_a_n_per_m"), np.diag([100.0, 200.0, 300.0]))
     assert c.array("c_a_n_s_per_m")[0, 1] == 1.0
     assert ControlConfig().alpha_low == 0.85 and ControlConfig().alpha_high == 0.25
     assert ControlConfig().hysteresis_n == 0.0  # off by default: exactly eq. (14)
+    assert new_profile("x").control == ControlConfig()  # no [control] table: the documented defaults
 
 
 @pytest.mark.parametrize("table, message", [
@@ -33,8 +40,9 @@ def test_matrix_forms_scalar_diagonal_full():
     ({"k_a": 1.0}, "unknown field"),
 ])
 def test_bad_tables_name_the_field(table, message):
-    with pytest.raises(ControlConfigError, match=message):
-        control_config_from_dict(table)
+    with pytest.raises(ProfileError, match=message) as e:
+        _control(table)
+    assert "bad.toml: field 'control" in str(e.value)
 
 
 def test_frozen():
@@ -44,11 +52,13 @@ def test_frozen():
 
 def test_from_profile_and_overrides():
     prof = update_profile(new_profile("ctl"), control={"f_safe_n": 5.0, "k_a_n_per_m": 800})
-    c = control_config_from_profile(prof)
+    c = prof.control
     assert c.f_safe_n == 5.0 and c.array("k_a_n_per_m")[2, 2] == 800
     r = resolve_control_config(prof, {"hysteresis_n": 1.0})
     assert r.f_safe_n == 5.0 and r.hysteresis_n == 1.0
-    bad = update_profile(new_profile("ctl2"), control={"m_a_kg": -1})
-    with pytest.raises(ControlConfigError, match=r"profile ctl2: \[control\]: field 'm_a_kg'"):
-        control_config_from_profile(bad)
-    assert control_config_from_profile(None) == ControlConfig()
+    assert resolve_control_config(prof) is prof.control  # no overrides: the profile's own, not a copy
+    with pytest.raises(ProfileError, match=r"<profile ctl2>: field 'control.m_a_kg'"):
+        update_profile(new_profile("ctl2"), control={"m_a_kg": -1})
+    with pytest.raises(ProfileError, match=r"strategy x: field 'f_safe_n'"):
+        resolve_control_config(prof, {"f_safe_n": -1.0}, "strategy x")
+    assert resolve_control_config(None) == ControlConfig()

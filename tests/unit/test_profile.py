@@ -26,6 +26,22 @@ def test_round_trip(tmp_path):
     assert q.teleop.scale == 1.5 and q.arm.upper_arm_mm == 320
 
 
+def test_round_trip_keeps_the_typed_safety_and_control_tables(tmp_path):
+    p = update_profile(new_profile("ana", 320, 250),
+                       safety={"master": {"speed_max_deg_s": 90.0},
+                               "slave": {"workspace_min_m": [0.2, -0.4, 0.05], "workspace_max_m": [0.8, 0.4, 0.8]}},
+                       control={"k_a_n_per_m": [400, 500, 600], "f_safe_n": 3.0})
+    text = profile_to_toml(p)
+    # saved: what differs from the documented defaults, nothing else
+    assert "[safety.master]\nspeed_max_deg_s = 90.0\n\n" in text and "f_safe_n = 3.0" in text
+    assert "safety.jam" not in text and "alpha_low" not in text and "qp_backend" not in text
+    q = load_profile(save_profile(p, tmp_path / "ana.toml"))
+    assert q == p
+    assert q.safety.master.speed_max_deg_s == 90.0 and q.safety.slave.workspace_max_m == [0.8, 0.4, 0.8]
+    assert q.safety.jam == p.safety.jam and q.safety.sensor.q_min_deg is None  # None is dropped, read back
+    assert q.control.array("k_a_n_per_m")[1, 1] == 500.0 and q.control.f_safe_n == 3.0
+
+
 def test_load_by_name_from_env_dir(tmp_path, monkeypatch):
     (tmp_path / "ana.toml").write_text(GOOD)
     monkeypatch.setenv("EXOFRAME_PROFILES_DIR", str(tmp_path))
@@ -65,6 +81,12 @@ BAD = [
     ("colour = 'red'\n" + GOOD, "colour", "unknown field"),
     (GOOD.replace('"ana"', '"a/b"'), "name", "pattern"),
     ("name = 'x'\n[arm\n", "", "not valid TOML"),
+    # the subsystem tables are validated at load too, under their own names
+    (GOOD + "[safety.master]\nspeed_max_deg_s = 150.0\n", "safety.master.speed_max_deg_s",
+     "less than or equal to 120"),
+    (GOOD + "[safety.watchdog]\nmaster_sample_timout_s = 0.01\n", "safety.watchdog.master_sample_timout_s",
+     "unknown field"),
+    (GOOD + "[control]\nm_a_kg = -1.0\n", "control.m_a_kg", "positive definite"),
 ]
 
 

@@ -5,15 +5,18 @@ import math
 import numpy as np
 import pytest
 
-from exoframe.profile import new_profile, update_profile
-from exoframe.safety.config import SafetyConfig, SafetyConfigError, safety_config_from_dict, safety_config_from_profile
+from exoframe.profile import ProfileError, load_profile, new_profile, profile_from_dict, update_profile
+from exoframe.safety.config import SafetyConfig
 from exoframe.safety.jam import MISMATCH, OK, STALL, JamDetector
+
+ARM = {"upper_arm_mm": 330.0, "forearm_mm": 255.0}
 
 
 def test_defaults_are_the_papers_limits():
     c = SafetyConfig()
     assert c.master.speed_max_deg_s == 120.0 and c.master.accel_max_rad_s2 == 3.6
     assert c.slave.ee_speed_max_m_s == 0.2 and c.slave.qp_backend == "daqp"
+    assert new_profile("x").safety == c  # no [safety] table: the documented defaults
 
 
 @pytest.mark.parametrize("table, field", [
@@ -27,16 +30,28 @@ def test_defaults_are_the_papers_limits():
     ({"jam": {"stall_time_s": -1}}, "jam.stall_time_s"),
 ])
 def test_bad_tables_name_the_field(table, field):
-    with pytest.raises(SafetyConfigError) as e:
-        safety_config_from_dict(table)
-    assert f"field '{field}'" in str(e.value)
+    # validated once, when the profile is read: the error names the source and the field under [safety]
+    with pytest.raises(ProfileError) as e:
+        profile_from_dict({"name": "x", "arm": ARM, "safety": table}, "bad.toml")
+    assert f"bad.toml: field 'safety.{field}'" in str(e.value)
+
+
+def test_bad_table_in_a_file_names_file_and_field(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("name = 'x'\n[arm]\nupper_arm_mm = 330.0\nforearm_mm = 255.0\n"
+                    "[safety.master]\nspeed_max_deg_s = 150.0\n")
+    with pytest.raises(ProfileError) as e:
+        load_profile(path)
+    assert f"{path}: field 'safety.master.speed_max_deg_s': " in str(e.value) and "120" in str(e.value)
 
 
 def test_profile_table_is_read_and_frozen():
     p = update_profile(new_profile("x"), safety={"master": {"speed_max_deg_s": 90.0},
                                                  "slave": {"qp_backend": "osqp"}})
-    c = safety_config_from_profile(p)
+    c = p.safety
+    assert isinstance(c, SafetyConfig)
     assert c.master.speed_max_deg_s == 90.0 and c.slave.qp_backend == "osqp"
+    assert c.sensor == SafetyConfig().sensor  # tables not given keep their defaults
     with pytest.raises(Exception):
         c.master.speed_max_deg_s = 200.0  # frozen
     from exoframe.safety.master_envelope import MasterEnvelope
