@@ -1,8 +1,10 @@
 """Per-operator profiles: one TOML file per person, validated by pydantic, saved atomically.
 
 A profile is one person: arm lengths and their rheostat calibration, physiological torque maxima, the
-teleoperation scale s and force scale lambda_f, the master gains, and which plugins to use with their
-configs. :func:`load_profile` accepts a path or a name looked up in :func:`profiles_dir`.
+teleoperation scale s and force scale lambda_f, the master gains, which plugins to use with their
+configs, and the typed ``control`` and ``safety`` tables, validated here once so consumers read fields
+(``profile.safety.jam.stall_time_s``). :func:`load_profile` accepts a path or a name looked up in
+:func:`profiles_dir`.
 """
 
 from __future__ import annotations

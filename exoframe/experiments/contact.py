@@ -105,7 +105,7 @@ def run_contact(profile, duration_s: float = 6.0, rate_hz: float = 500.0, out_di
     result["params"] = {"profile": profile.name, "duration_s": duration_s, "rate_hz": rate_hz,
                         "scene": scene, "master_config": mcfg, "configs": configs,
                         "lambda_f": profile.teleop.lambda_f, "scale": profile.teleop.scale,
-                        "control": profile.control.model_dump()}
+                        "control": profile.control.model_dump(mode="json", exclude_defaults=True)}
     return result
 
 
