@@ -6,26 +6,8 @@ import time
 
 import numpy as np
 
-from exoframe.kinds.feedback import FeedbackContext, FeedbackInput, FeedbackOutput
-
-#: entry-point name -> (module, class) of the built-in strategies
-STRATEGIES = {
-    "none": ("exoframe.builtin.feedback_none", "NoFeedback"),
-    "force-reflection": ("exoframe.builtin.feedback_reflection", "ForceReflection"),
-    "virtual-compliance": ("exoframe.builtin.feedback_compliance", "VirtualComplianceFeedback"),
-    "force-blend": ("exoframe.builtin.feedback_blend", "ForceBlend"),
-}
-
-
-def make_strategy(name: str, dt_s: float = 1e-3, profile: object = None, config: dict | None = None):
-    """Instantiate a built-in strategy by entry-point name (without the registry), validating ``config``."""
-    import importlib
-
-    if name not in STRATEGIES:
-        raise ValueError(f"unknown built-in feedback strategy {name!r}; allowed: {', '.join(STRATEGIES)}")
-    mod, cls_name = STRATEGIES[name]
-    cls = getattr(importlib.import_module(mod), cls_name)
-    return cls(cls.Config.model_validate(config or {}), FeedbackContext(dt_s=dt_s, profile=profile))
+from exoframe.builtin.strategies import STRATEGIES, make_strategy
+from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput
 
 
 def _percentiles(samples_ns: np.ndarray) -> dict:

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from exoframe.bench.feedback import STRATEGIES, bench_feedback, make_strategy
+from exoframe.bench.feedback import bench_feedback
+from exoframe.builtin.strategies import STRATEGIES, make_strategy
 from exoframe.control.config import ControlConfig
 from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput, FeedbackStrategy
 
