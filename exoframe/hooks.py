@@ -1,8 +1,9 @@
-"""pluggy hook specifications: observers of a session and CLI extensions.
+"""pluggy hook specifications: observers of a session, CLI extensions, plugin benchmarks and experiments.
 
-Observers (recorders, dashboards, lab loggers) and plugins that add CLI subcommands register under the
-``exoframe.hooks`` entry-point group. Hooks are never on the per-tick control path: telemetry is decimated
-by the session before it reaches them.
+Observers (recorders, dashboards, lab loggers) and plugins that add CLI subcommands, benchmarks or
+experiments register under the ``exoframe.hooks`` entry-point group. Hooks are never on the per-tick control
+path: telemetry is decimated by the session before it reaches them. Plugin benchmarks and experiments join
+``exoframe bench`` and ``exoframe experiment`` through these hooks, so the core names no plugin.
 """
 
 from __future__ import annotations
@@ -40,6 +41,29 @@ class ExoframeSpec:
         """Add CLI subcommands: ``p = subparsers.add_parser(...)``; ``p.set_defaults(func=callable)``.
 
         ``func(args) -> int`` is called with the parsed ``argparse.Namespace`` and returns the exit code.
+        """
+
+    @hookspec
+    def exoframe_benchmarks(self, profile) -> list:
+        """Benchmarks this plugin adds to ``exoframe bench``: a list of ``(label, run)`` pairs.
+
+        ``run(n) -> dict`` times ``n`` iterations of the plugin's own per-tick work and returns its statistics
+        (by convention ``p50_us``/``p99_us``/``max_us`` entries, possibly nested); the result is printed and
+        put under ``subsystems[label]`` of ``exoframe bench --json``. ``profile`` is the operator's profile the
+        bench runs with (None when there is none), for a benchmark that sizes itself to it; an implementation
+        may leave the argument out. Keep the hook itself cheap (import heavy modules inside ``run``): an
+        ``ImportError`` raised by ``run`` is reported as ``unavailable``, any other exception as ``error``,
+        and neither stops the other benchmarks.
+        """
+
+    @hookspec
+    def exoframe_experiments(self) -> list:
+        """Experiments this plugin adds to ``exoframe experiment``: a list of ``(name, help, add_arguments)``.
+
+        For each, ``exoframe experiment <name>`` gets a subparser with ``help``, and ``add_arguments(parser)``
+        adds its flags and calls ``parser.set_defaults(func=callable)``; ``func(args) -> int`` is called with
+        the parsed ``argparse.Namespace`` and returns the exit code. A name that a core experiment already
+        uses is reported, not added.
         """
 
 

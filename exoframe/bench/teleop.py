@@ -7,7 +7,6 @@ timed separately and excluded from the tick total, as it stands in for the real 
 from __future__ import annotations
 
 import gc
-import importlib
 import time
 
 import numpy as np
@@ -16,16 +15,6 @@ from exoframe.bench.replay import DIGEST_KEY, SAMPLES_KEY, digest
 from exoframe.clock import DEFAULT_SPIN_S
 from exoframe.runtime.master import STAGES as MASTER_STAGES
 from exoframe.runtime.slave import STAGES as SLAVE_STAGES
-
-#: subsystem benchmarks: (label, module, function); each takes n and returns a dict of stats
-SUBSYSTEM_BENCHES = (
-    ("exo", "exoframe.bench.exo", "bench_exo"),
-    ("feedback", "exoframe.bench.feedback", "bench_feedback"),
-    ("safety", "exoframe.bench.safety", "bench_safety"),
-    ("mappings", "exoframe.bench.mappings", "bench_mappings"),
-    ("aimech", "exoframe_aimech.bench", "bench_aimech"),
-    ("link", "exoframe.bench.link", "bench_link"),
-)
 
 
 def _pct(x: np.ndarray, keep: bool = False) -> dict:
@@ -134,25 +123,3 @@ def bench_wait_only(seconds: float = 5.0, rate_hz: float = 1000.0, spin_s: float
                                   "misses": int(c.misses)},
             "plain_sleep": {"p50_us": float(np.median(plain)), "p99_us": float(np.percentile(plain, 99)),
                             "misses": int((plain > dt * 1e6).sum())}}
-
-
-def run_subsystem_benches(n: int, only: list[str] | None = None) -> dict:
-    """Each subsystem's own benchmark where installed; a failure is reported, not fatal."""
-    out = {}
-    for label, module, func in SUBSYSTEM_BENCHES:
-        if only and label not in only:
-            continue
-        try:
-            fn = getattr(importlib.import_module(module), func)
-        except (ImportError, AttributeError) as err:
-            out[label] = {"unavailable": f"{type(err).__name__}: {err}"}
-            continue
-        gc.collect()
-        gc.disable()  # the code's own cost; collector pauses show in the paced loop's numbers
-        try:
-            out[label] = fn(n)
-        except Exception as err:
-            out[label] = {"error": f"{type(err).__name__}: {err}"}
-        finally:
-            gc.enable()
-    return out

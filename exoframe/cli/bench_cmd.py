@@ -6,6 +6,7 @@ import json
 
 
 def add_parser(subparsers) -> None:
+    """Add ``exoframe bench``."""
     p = subparsers.add_parser("bench", help="benchmark the teleop tick (medians and p99), not a test")
     p.add_argument("--profile", default="profiles/demo.toml")
     p.add_argument("--profiles-dir", default=None)
@@ -17,7 +18,8 @@ def add_parser(subparsers) -> None:
                         "that never sleeps, or both one after the other (default)")
     p.add_argument("--subsystem-n", type=int, default=5000, help="iterations per subsystem benchmark")
     p.add_argument("--only", action="append", default=None,
-                   help="subsystems to include (exo, feedback, safety, mappings, aimech, link); repeatable")
+                   help="subsystems to include (the core's exo, feedback, safety, mappings, link, and any a plugin "
+                        "adds, e.g. aimech); repeatable")
     p.add_argument("--no-subsystems", action="store_true")
     p.add_argument("--repeat", type=int, default=1,
                    help="rounds of the back-to-back tick and subsystem benchmarks, interleaved; each statistic is "
@@ -48,8 +50,10 @@ def _fmt(d: dict, note: str = "") -> str:
 
 
 def run(args) -> int:
-    from exoframe.bench.teleop import bench_paced, bench_teleop, bench_wait_only, run_subsystem_benches
+    """Run the benchmarks ``args`` ask for and print them (``--json``: one JSON document); exit code."""
     from exoframe.bench.rounds import combine_rounds
+    from exoframe.bench.subsystems import run_subsystem_benches
+    from exoframe.bench.teleop import bench_paced, bench_teleop, bench_wait_only
     from exoframe.profile import load_profile
 
     if args.ticks < 200:
@@ -61,7 +65,7 @@ def run(args) -> int:
     for _ in range(args.repeat):  # interleaved, so a noisy minute spreads over every benchmark
         ticks.append(bench_teleop(profile, args.ticks))
         if not args.no_subsystems:
-            subsystems.append(run_subsystem_benches(args.subsystem_n, args.only))
+            subsystems.append(run_subsystem_benches(args.subsystem_n, args.only, profile))
     res = combine_rounds(ticks)
     out = {"total": res["total"], "framework_only": res["framework_only"], "stages": res["stages"],
            "physics": res["physics"],

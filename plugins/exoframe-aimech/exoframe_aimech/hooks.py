@@ -1,4 +1,5 @@
-"""pluggy hook module (``exoframe.hooks`` entry point ``aimech``): adds the ``exoframe aimech`` tools."""
+"""pluggy hook module (``exoframe.hooks`` entry point ``aimech``): adds the ``exoframe aimech`` tools and the
+``aimech`` benchmark of ``exoframe bench``."""
 
 from __future__ import annotations
 
@@ -11,3 +12,15 @@ def exoframe_add_commands(subparsers) -> None:
     from exoframe_aimech.cli import add_parser
 
     add_parser(subparsers)
+
+
+@hookimpl
+def exoframe_benchmarks() -> list:
+    """``exoframe bench``'s ``aimech`` entry: codec, one 7-motor bus cycle and the bus load."""
+
+    def run(n: int) -> dict:
+        from exoframe_aimech.bench import bench_aimech  # imported when the benchmark runs, not by the hook
+
+        return bench_aimech(n)
+
+    return [("aimech", run)]
