@@ -1,6 +1,6 @@
-"""``exoframe`` entry point: builds the argparse tree from the core commands, the subsystem modules and the
-plugins' ``exoframe_add_commands`` hooks. A subsystem or plugin whose commands fail to load is reported, never
-fatal."""
+"""``exoframe`` entry point: builds the argparse tree from the core commands (``exoframe experiment`` with
+the core's and the plugins' experiments, :mod:`exoframe.cli.experiment_cmd`) and the plugins'
+``exoframe_add_commands`` hooks. A subsystem or plugin whose commands fail to load is reported, never fatal."""
 
 from __future__ import annotations
 
@@ -19,14 +19,7 @@ CORE_COMMANDS = (
     "exoframe.cli.exo_cmd",
     "exoframe.cli.calibrate_cmd",
     "exoframe.cli.link_cmd",
-)
-#: experiment modules, each with add_parser(experiment_subparsers)
-EXPERIMENTS = (
-    "exoframe.experiments.figure8",
-    "exoframe.experiments.gravity",
-    "exoframe.experiments.ablation",
-    "exoframe.experiments.contact",
-    "exoframe.experiments.faults",
+    "exoframe.cli.experiment_cmd",
 )
 
 LOAD_ERRORS: list[tuple[str, str]] = []
@@ -43,16 +36,15 @@ def _add_from(module: str, subparsers) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``exoframe`` parser with every command that loads; the others are listed in ``LOAD_ERRORS``."""
     parser = argparse.ArgumentParser(prog="exoframe", description="Exoskeleton teleoperation of robot arms.")
     parser.add_argument("--version", action="version", version=f"exoframe {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for mod in CORE_COMMANDS:
         _add_from(mod, sub)
-    exp = sub.add_parser("experiment", help="run one of the paper's experiments (full-length by default)")
-    exp_sub = exp.add_subparsers(dest="experiment", metavar="EXPERIMENT")
-    exp.set_defaults(func=lambda args: (exp.print_help(), 2)[1])
-    for mod in EXPERIMENTS:
-        _add_from(mod, exp_sub)
+    experiments = sys.modules.get("exoframe.cli.experiment_cmd")  # loaded above unless it failed to import
+    if experiments is not None:
+        LOAD_ERRORS.extend(experiments.LOAD_ERRORS)  # an experiment that failed to register, by name
     from exoframe.hooks import hook_load_errors, plugin_manager
 
     try:
@@ -64,6 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``exoframe`` with ``argv`` (default: the process's arguments); returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
     func = getattr(args, "func", None)

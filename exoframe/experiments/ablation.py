@@ -23,14 +23,13 @@ beyond the wall or not), so they are the same ticks for every configuration.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from exoframe.bench.feedback import make_strategy
+from exoframe.builtin.strategies import make_strategy
 from exoframe.control.config import ControlConfig
 from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput
 
@@ -216,43 +215,19 @@ def plot(series: dict, params: AblationParams, out_dir: Path) -> list[Path]:
     return [save_figure(fig, out_dir / "ablation.png", dpi=110)]
 
 
-def add_parser(experiment_subparsers) -> None:
-    """``exoframe experiment ablation [--json] [--out DIR] [--duration S]``."""
-    p = experiment_subparsers.add_parser("ablation", help="Table 3: 1-DoF rigid-wall ablation of C0-C3")
-    p.add_argument("--json", action="store_true", help="print the result as JSON (no table)")
-    p.add_argument("--out", default=None, help="directory for ablation.json and ablation.png "
-                                               "(default runs/ablation without --json; none with --json)")
-    p.add_argument("--duration", type=float, default=None, help="simulated time, s (default 4)")
-    p.add_argument("--operator-stiffness", type=float, default=None,
-                   help="operator hand stiffness K_op, N/m (default 400; damping scales with sqrt(K_op))")
-    p.set_defaults(func=_cli)
 
+def ablation_params(duration_s: float | None = None, operator_stiffness_n_per_m: float | None = None) -> AblationParams:
+    """The default :class:`AblationParams` with the run's length (s) and the operator's stiffness K_op (N/m).
 
-def _cli(args) -> int:
-    changes = {}
-    if args.duration is not None:
-        if not args.duration > 0:
-            raise SystemExit(f"--duration must be > 0 s, got {args.duration}")
-        changes["duration_s"] = args.duration
-    if args.operator_stiffness is not None:
-        if not args.operator_stiffness > 0:
-            raise SystemExit(f"--operator-stiffness must be > 0 N/m, got {args.operator_stiffness}")
+    A stiffer hand is also more damped: B_op scales with sqrt(K_op), so the operator's damping ratio stays
+    the default's. None keeps a default.
+    """
+    changes: dict = {}
+    if duration_s is not None:
+        changes["duration_s"] = duration_s
+    if operator_stiffness_n_per_m is not None:
         base = AblationParams()
-        changes["operator_stiffness_n_per_m"] = args.operator_stiffness
+        changes["operator_stiffness_n_per_m"] = operator_stiffness_n_per_m
         changes["operator_damping_n_s_per_m"] = base.operator_damping_n_s_per_m * math.sqrt(
-            args.operator_stiffness / base.operator_stiffness_n_per_m)
-    params = AblationParams(**changes)
-    result, series = run_ablation(params)
-    out = Path(args.out) if args.out else (None if args.json else Path("runs/ablation"))
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "ablation.json").write_text(json.dumps(result, indent=2) + "\n")
-        plot(series, params, out)
-    if args.json:
-        print(json.dumps(result, indent=2))
-    else:
-        print(format_table(result, series))
-        print(f"\nparameters: {json.dumps({k: v for k, v in result['params'].items() if k != 'control'})}")
-        print(f"control: {json.dumps(result['params']['control'])}")
-        print(f"wrote {out / 'ablation.json'} and {out / 'ablation.png'}")
-    return 0
+            operator_stiffness_n_per_m / base.operator_stiffness_n_per_m)
+    return AblationParams(**changes)

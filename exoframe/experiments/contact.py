@@ -16,7 +16,6 @@ Metrics per configuration:
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -121,34 +120,3 @@ def format_table(result: dict) -> str:
                      f"{m['contact_ticks']:13d} {m['faults']:6d}")
     return "\n".join(lines)
 
-
-def add_parser(experiment_subparsers) -> None:
-    """``exoframe experiment contact [--profile P] [--duration S] [--json] [--out DIR]``."""
-    p = experiment_subparsers.add_parser("contact", help="C0-C3 in closed loop: 7-DOF exo + pybullet Panda at a wall")
-    p.add_argument("--profile", default="profiles/demo.toml", help="profile name or path (default the demo's)")
-    p.add_argument("--profiles-dir", default=None, help="directory of named profiles")
-    p.add_argument("--duration", type=float, default=6.0, help="session length per configuration, s")
-    p.add_argument("--rate", type=float, default=500.0, help="tick rate, Hz")
-    p.add_argument("--wall-x", type=float, default=WALL_X_M, help="wall surface, m along the Panda base x")
-    p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.add_argument("--out", default=None, help="directory for contact.json and each session's files "
-                                               "(default runs/contact)")
-    p.set_defaults(func=_cli)
-
-
-def _cli(args) -> int:
-    from exoframe.profile import load_profile
-
-    profile = load_profile(args.profile, args.profiles_dir)
-    if not args.duration > 0:
-        raise SystemExit(f"--duration must be > 0 s, got {args.duration}")
-    out = Path(args.out or "runs/contact")
-    result = run_contact(profile, args.duration, args.rate, out, wall_x_m=args.wall_x)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "contact.json").write_text(json.dumps(result, indent=2) + "\n")
-    if args.json:
-        print(json.dumps(result, indent=2))
-    else:
-        print(format_table(result))
-        print(f"wrote {out / 'contact.json'} and one session directory per configuration")
-    return 0

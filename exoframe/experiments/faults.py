@@ -17,11 +17,8 @@ Session hooks used (all public attributes of :class:`exoframe.runtime.session.Se
 
 from __future__ import annotations
 
-import json
-import math
 import os
 import signal
-import sys
 from dataclasses import dataclass
 from typing import Callable
 
@@ -357,34 +354,3 @@ def format_table(rows: list[dict]) -> str:
                      f"{r['outcome']}")
     return "\n".join(lines)
 
-
-def add_parser(experiment_subparsers) -> None:
-    """``exoframe experiment faults [--profile P] [--rate HZ] [--only NAME ...] [--json]``."""
-    p = experiment_subparsers.add_parser("faults", help="inject every fault into the simulated session; "
-                                         "detection and safe-state times")
-    p.add_argument("--profile", default="profiles/demo.toml", help="profile name or .toml path")
-    p.add_argument("--profiles-dir", default=None)
-    p.add_argument("--rate", type=float, default=500.0, help="tick rate, Hz")
-    p.add_argument("--only", nargs="*", default=None, help="run only faults whose name contains one of these")
-    p.add_argument("--json", action="store_true",
-                   help='print [{"fault", "detected_after_ms", "safe_after_ms", "outcome"}, ...]')
-    p.set_defaults(func=_cli)
-
-
-def _cli(args) -> int:
-    from exoframe.profile import ProfileError, load_profile
-
-    try:
-        profile = load_profile(args.profile, args.profiles_dir)
-    except ProfileError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    if not (args.rate > 0 and math.isfinite(args.rate)):
-        print(f"error: --rate {args.rate}: must be a finite number of Hz > 0", file=sys.stderr)
-        return 2
-    rows = run_faults_experiment(profile, args.rate, args.only)
-    if args.json:
-        print(json.dumps(rows, indent=2))
-    else:
-        print(format_table(rows))
-    return 0 if all(r["outcome"] == "ok" for r in rows) else 1

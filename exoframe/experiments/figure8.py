@@ -79,8 +79,8 @@ class PybulletIKReference:
         for k, m in enumerate(self.pos_in_movable):
             lo[m], hi[m] = float(q_min[k]), float(q_max[k])
         self.lo, self.hi = lo, hi
-        self.ranges = [h - l for l, h in zip(lo, hi)]
-        self.rest = [0.5 * (l + h) for l, h in zip(lo, hi)]
+        self.ranges = [b - a for a, b in zip(lo, hi)]
+        self.rest = [0.5 * (a + b) for a, b in zip(lo, hi)]
         for k, m in enumerate(self.pos_in_movable):
             self.rest[m] = float(q0[k])
         self.q = np.array(q0, dtype=float)
@@ -107,6 +107,7 @@ class PybulletIKReference:
         return us, e_p, e_r
 
     def close(self) -> None:
+        """Disconnect the private pybullet client."""
         self.p.disconnect(physicsClientId=self.cid)
 
 
@@ -215,7 +216,7 @@ def replay_direct(session, rows: np.ndarray, idx: dict, dt_s: float) -> tuple[di
 
 
 def compare_with_pybullet(slave, targets: np.ndarray, quats: np.ndarray, q0, our_solve_us) -> dict:
-    """pybullet's IK on the mapping's target stream: time per solve, pose error, ratio to ours."""
+    """Pybullet's IK on the mapping's target stream: time per solve, pose error, ratio to ours."""
     ref = PybulletIKReference(slave.urdf_path, list(slave.joint_names), slave.ee_frame, slave.q_min_rad,
                               slave.q_max_rad, q0)
     try:
@@ -280,6 +281,7 @@ def plot(series: dict, metrics: dict, path: Path) -> None:
 
 
 def installed_mappings() -> list[str]:
+    """The installed Cartesian mappings (``--mapping all``): every mapping but the joint-space ones."""
     from exoframe import registry
 
     return [p.name for p in registry.list_plugins("mappings") if p.name not in JOINT_SPACE]
@@ -329,37 +331,3 @@ def table(doc: dict) -> str:
             f"{pb.get('pos_err_rms_m', float('nan')) * 1e3:11.3f}")
     return "\n".join(lines)
 
-
-def add_parser(experiment_subparsers) -> None:
-    """``exoframe experiment figure8 [--slave NAME] [--mapping NAME|all] [--out DIR] [--duration S]``."""
-    from exoframe.cli.common import add_profile_args
-
-    p = experiment_subparsers.add_parser("figure8", help="Fig. 8: the slave reproduces the exoskeleton's "
-                                                         "figure-eight; compare mappings and pybullet's IK")
-    add_profile_args(p)
-    p.add_argument("--slave", default=None, help="slave robot plugin (default: the profile's)")
-    p.add_argument("--mapping", default=None, help="mapping plugin, or 'all' (default: the profile's)")
-    p.add_argument("--out", default="runs/figure8", help="output directory (default runs/figure8)")
-    p.add_argument("--duration", type=float, default=10.0, help="simulated time, s (default 10)")
-    p.add_argument("--rate", type=float, default=500.0, help="tick rate, Hz (default 500)")
-    p.add_argument("--no-pybullet-ik", action="store_true", help="skip the pybullet IK comparison")
-    p.add_argument("--json", action="store_true", help="print the result document as JSON")
-    p.set_defaults(func=_cli)
-
-
-def _cli(args) -> int:
-    from exoframe.profile import load_profile
-
-    if not args.duration > 0:
-        raise SystemExit(f"--duration must be > 0 s, got {args.duration}")
-    if not args.rate > 0:
-        raise SystemExit(f"--rate must be > 0 Hz, got {args.rate}")
-    profile = load_profile(args.profile, args.profiles_dir)
-    doc = run_figure8(profile, args.mapping, args.slave, args.duration, args.rate, args.out,
-                      not args.no_pybullet_ik)
-    if args.json:
-        print(json.dumps(doc, indent=2, default=float))
-    else:
-        print(table(doc))
-        print(f"report written to {args.out}")
-    return 1 if any("error" in m for m in doc["results"].values()) else 0

@@ -11,8 +11,6 @@ Outputs (in ``--out DIR``): ``gravity.json`` (peaks and margins per joint) and `
 
 from __future__ import annotations
 
-import json
-import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -26,6 +24,8 @@ PHYSIOLOGICAL_FRACTION = 0.8
 
 @dataclass(frozen=True)
 class GravityParams:
+    """The hand's figure-eight (width m, frequency Hz, plane, ramp-in s) and the sampling (duration s, rate Hz)."""
+
     duration_s: float = 8.0
     rate_hz: float = 200.0
     width_m: float = 0.25
@@ -125,40 +125,3 @@ def plot(series: dict, result: dict, out_dir) -> Path:
                  f"({result['upper_arm_mm']:g} / {result['forearm_mm']:g} mm)")
     return save_figure(fig, Path(out_dir) / "gravity.png", dpi=110)
 
-
-def add_parser(experiment_subparsers) -> None:
-    """``exoframe experiment gravity [--profile P] [--out DIR] [--duration S] [--json]``."""
-    p = experiment_subparsers.add_parser("gravity", help="Fig. 9: gravity-compensation torque along the figure-eight")
-    p.add_argument("--profile", default="profiles/demo.toml", help="profile name or .toml path")
-    p.add_argument("--profiles-dir", default=None)
-    p.add_argument("--out", default="runs/gravity", help="directory for gravity.json and gravity.png")
-    p.add_argument("--duration", type=float, default=GravityParams.duration_s, help="s (default 8: two loops)")
-    p.add_argument("--rate", type=float, default=GravityParams.rate_hz, help="samples per second")
-    p.add_argument("--json", action="store_true", help="print the result JSON")
-    p.set_defaults(func=_cli)
-
-
-def _cli(args) -> int:
-    from exoframe.profile import ProfileError, load_profile
-
-    try:
-        profile = load_profile(args.profile, args.profiles_dir)
-        result, series = run_gravity_experiment(profile, GravityParams(duration_s=args.duration, rate_hz=args.rate))
-    except (ProfileError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "gravity.json").write_text(json.dumps(result, indent=2) + "\n")
-    png = plot(series, result, out)
-    if args.json:
-        print(json.dumps(result, indent=2))
-    else:
-        print(f"{'joint':20s} {'peak|G|':>8s} {'rated':>6s} {'80%phys':>8s} {'margin(rated)':>14s}")
-        for name, j in result["joints"].items():
-            print(f"{name:20s} {j['peak_abs_gravity_nm']:8.3f} {j['motor_rated_nm']:6.1f} "
-                  f"{j['physiological_80pct_nm']:8.1f} {j['margin_to_rated_nm']:14.3f}")
-        print(f"IK converged on {100 * result['ik_converged_fraction']:.1f} % of samples; "
-              f"max hand error {result['max_tracking_error_m'] * 1000:.3f} mm")
-        print(f"wrote {out / 'gravity.json'} and {png}")
-    return 0

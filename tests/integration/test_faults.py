@@ -7,6 +7,7 @@ import pytest
 
 pytest.importorskip("pybullet")
 
+from exoframe.cli import experiment_cmd  # noqa: E402
 from exoframe.experiments import faults as FX  # noqa: E402
 from exoframe.profile import load_profile  # noqa: E402
 
@@ -46,7 +47,7 @@ def test_a_silent_link_is_not_detected_before_its_timeout(profile):
 def test_cli_json_rows(profile, capsys):
     ap = argparse.ArgumentParser()
     sub = ap.add_subparsers()
-    FX.add_parser(sub)
+    experiment_cmd.add_experiments(sub, ["faults"])
     args = ap.parse_args(["faults", "--profile", PROFILE, "--only", "hardware", "--json"])
     assert args.func(args) == 0
     rows = json.loads(capsys.readouterr().out)

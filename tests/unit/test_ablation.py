@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from exoframe.experiments import ablation
+from exoframe.cli import experiment_cmd
 from exoframe.experiments.ablation import AblationParams, run_ablation, simulate
 
 
@@ -69,7 +69,7 @@ def test_trends(full):
 def test_cli_json_and_plot(tmp_path, capsys):
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers()
-    ablation.add_parser(sub)
+    experiment_cmd.add_experiments(sub, ["ablation"])
     args = parser.parse_args(["ablation", "--json", "--out", str(tmp_path), "--duration", "1.2"])
     assert args.func(args) == 0
     printed = json.loads(capsys.readouterr().out)

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from exoframe.cli import experiment_cmd
 from exoframe.exo.geometry import JOINT_NAMES, MOTOR_RATED_NM
 from exoframe.exo.potential import gravity_from_potential_nm
 from exoframe.experiments import gravity as exp
@@ -34,7 +35,7 @@ def test_peaks_and_margins_match_the_potential_gradient():
 
 def test_cli_writes_json_and_plot(tmp_path, capsys):
     parser = argparse.ArgumentParser()
-    exp.add_parser(parser.add_subparsers())
+    experiment_cmd.add_experiments(parser.add_subparsers(), ["gravity"])
     args = parser.parse_args(["gravity", "--profile", str(DEMO), "--out", str(tmp_path), "--duration", "1",
                               "--rate", "20"])
     assert args.func(args) == 0
