@@ -1,5 +1,6 @@
-# Two entry points: `make demo` (set up + run the main job) and `make test` (set up + run the tests).
+# Two entry points: `make demo` (set up + run the main job) and `make test` (set up + lint + run the tests).
 # Both create .venv on first use and are no-ops for set-up the second time (stamp file).
+# `make lint` is ruff alone (configured in pyproject.toml: pyflakes, pycodestyle, import order, docstrings).
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -7,7 +8,7 @@ STAMP := $(VENV)/.exoframe-installed
 PLUGIN_DIRS := $(patsubst %/pyproject.toml,%,$(wildcard plugins/*/pyproject.toml))
 PYTEST_ARGS ?=
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo lint test bench clean
 
 $(STAMP): pyproject.toml $(wildcard plugins/*/pyproject.toml) Makefile
 	@bash .ci/ensure-python.sh "$(PYTHON)"
@@ -21,7 +22,11 @@ setup: $(STAMP)
 demo: setup
 	$(VENV)/bin/exoframe run --profile profiles/demo.toml --duration 10 --clock sim --out runs/demo
 
+lint: setup
+	$(VENV)/bin/ruff check .
+
 test: setup
+	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q $(PYTEST_ARGS)
 
 bench: setup

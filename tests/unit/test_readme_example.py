@@ -31,3 +31,20 @@ def test_readme_feedback_example_runs_and_is_correct():
     inp.feedback_ok = False
     strat.compute(inp, out)
     assert not out.tau_ff_nm.any()
+
+
+def test_readme_pandas_line_loads_a_short_runs_trace(tmp_path):
+    """The README's ``pandas.read_csv(...)`` line, run as written on the trace of a short demo run."""
+    import pandas
+
+    from exoframe.cli.main import main
+
+    line = re.search(r'`(pandas\.read_csv\("runs/demo/trace\.csv"\))`', README.read_text()).group(1)
+    out = tmp_path / "runs" / "demo"
+    root = README.parent
+    assert main(["run", "--profile", str(root / "profiles/demo.toml"), "--duration", "0.2", "--out", str(out),
+                 "--quiet"]) == 0
+    trace = eval(line.replace("runs/demo", str(out)), {"pandas": pandas})
+    assert len(trace) == 100  # 0.2 s at the demo's 500 Hz
+    assert {"t_s", "alpha", "ik_reached", "engaged", "fault"} <= set(trace.columns)
+    assert trace["t_s"].is_monotonic_increasing
