@@ -8,6 +8,7 @@ from pathlib import Path
 
 
 def add_parser(subparsers) -> None:
+    """Add ``exoframe calibrate arm-length|repeatability``."""
     p = subparsers.add_parser("calibrate", help="arm-length sensor calibration and repeatability (Fig. 10)")
     sub = p.add_subparsers(dest="calibrate_cmd", metavar="ACTION")
     a = sub.add_parser("arm-length", help="fit L = a V + b to a rheostat calibration CSV and store it in a profile")
@@ -34,9 +35,15 @@ def add_parser(subparsers) -> None:
 
 
 def cmd_arm_length(args) -> int:
+    """``exoframe calibrate arm-length``: fit L = a V + b, check it, store it in a named profile; exit code."""
     from exoframe.calibration.plots import plot_calibration
-    from exoframe.calibration.rheostat import (CalibrationError, FitThresholds, check_fit, fit_rheostat,
-                                               load_calibration_csv)
+    from exoframe.calibration.rheostat import (
+        CalibrationError,
+        FitThresholds,
+        check_fit,
+        fit_rheostat,
+        load_calibration_csv,
+    )
 
     th = FitThresholds(args.max_one_minus_r2, args.max_ssr_mm2, args.min_points, args.min_span_v)
     try:
@@ -44,8 +51,8 @@ def cmd_arm_length(args) -> int:
         fit = fit_rheostat(v, L, th)
         plot = None
         if not args.no_plot:  # drawn before the check: a refused fit's residual plot shows why
-            plot = plot_calibration(fit, v, L, args.plot or Path(args.data).with_name(Path(args.data).stem + "_fit.png"),
-                                    args.segment)
+            default_png = Path(args.data).with_name(Path(args.data).stem + "_fit.png")
+            plot = plot_calibration(fit, v, L, args.plot or default_png, args.segment)
         check_fit(fit, th)
     except CalibrationError as err:
         print(f"error: {err}", file=sys.stderr)
@@ -75,6 +82,7 @@ def cmd_arm_length(args) -> int:
 
 
 def cmd_repeatability(args) -> int:
+    """``exoframe calibrate repeatability``: each wearing's length deviation from the first vs a bound; exit code."""
     from exoframe.calibration.plots import plot_repeatability
     from exoframe.calibration.repeatability import load_repeatability_csv, repeatability
     from exoframe.calibration.rheostat import CalibrationError
@@ -86,7 +94,8 @@ def cmd_repeatability(args) -> int:
         return 1
     plot = None
     if not args.no_plot:
-        plot = plot_repeatability(res, args.plot or Path(args.data).with_name(Path(args.data).stem + "_repeatability.png"))
+        default_png = Path(args.data).with_name(Path(args.data).stem + "_repeatability.png")
+        plot = plot_repeatability(res, args.plot or default_png)
     if args.json:
         print(json.dumps(res.as_json()))
     else:

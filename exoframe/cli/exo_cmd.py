@@ -22,6 +22,7 @@ def _add_q(p) -> None:
 
 
 def add_parser(subparsers) -> None:
+    """Add ``exoframe exo urdf|fk|gravity``."""
     p = subparsers.add_parser("exo", help="the exoskeleton model: export a URDF, forward kinematics, G(q)")
     sub = p.add_subparsers(dest="exo_cmd", metavar="ACTION")
     u = sub.add_parser("urdf", help="write a standalone URDF with the arm lengths baked in as fixed joints")
@@ -101,6 +102,7 @@ def _guard(fn):
 
 @_guard
 def cmd_urdf(args) -> int:
+    """``exoframe exo urdf``: write the exoskeleton's URDF for the given arm lengths; exit code."""
     from exoframe.exo.urdf_builder import build_urdf
 
     up, fo = lengths_from_args(args)
@@ -117,6 +119,7 @@ def cmd_urdf(args) -> int:
 
 @_guard
 def cmd_fk(args) -> int:
+    """``exoframe exo fk``: the handle's pose at the given joint angles; exit code."""
     exo, q, up, fo = _model_and_q(args)
     pose = exo.pose6(q)
     rec = {"pose": pose.tolist(), "position_m": pose[:3].tolist(), "rpy_rad": pose[3:].tolist(),
@@ -133,6 +136,7 @@ def cmd_fk(args) -> int:
 
 @_guard
 def cmd_gravity(args) -> int:
+    """``exoframe exo gravity``: the gravity torque G(q) per joint at the given joint angles, N m; exit code."""
     exo, q, up, fo = _model_and_q(args)
     g = {n: float(v) for n, v in zip(exo.joint_names, exo.gravity_nm)}
     if args.json:

@@ -6,6 +6,7 @@ import json
 
 
 def add_parser(subparsers) -> None:
+    """Add ``exoframe plugins``."""
     p = subparsers.add_parser("plugins", help="list installed plugins (masters, slaves, mappings, feedback)")
     p.add_argument("--json", action="store_true", help="print JSON {kind: [{name, distribution, version}]}")
     p.add_argument("--check", action="store_true", help="also import each plugin and report load errors")
@@ -13,6 +14,7 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
+    """List the installed plugins of each kind (``--check``: import each); exit code."""
     from exoframe.registry import check_loadable, list_all
 
     table = list_all()

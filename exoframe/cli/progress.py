@@ -15,6 +15,7 @@ class ProgressBar:
         self._last = -1
 
     def __call__(self, i: int, n: int) -> None:
+        """Show ``i`` of ``n`` done (redrawn only when the percentage changes)."""
         pct = int(100 * i / max(1, n))
         if pct == self._last:
             return
@@ -26,6 +27,7 @@ class ProgressBar:
             self.stream.flush()
 
     def close(self) -> None:
+        """End the bar's line."""
         if self.enabled:
             self.stream.write("\n")
             self.stream.flush()

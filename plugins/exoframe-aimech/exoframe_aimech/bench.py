@@ -50,7 +50,7 @@ def bench_codec(n: int) -> dict:
 
 
 def bench_cycle(n: int) -> dict:
-    """write + read of all 7 motors through python-can's virtual bus against the threaded simulator."""
+    """Write + read of all 7 motors through python-can's virtual bus against the threaded simulator."""
     from exoframe_aimech.config import AimechConfig
     from exoframe_aimech.driver import AimechDriver
     from exoframe_aimech.motor_sim import MotorSimulator
