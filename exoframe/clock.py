@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 import time
 
+from exoframe.exceptions import ConfigError
+
 #: default spin before each deadline, s: enough to absorb a sleep's wake-up overshoot here (50-100 µs)
 DEFAULT_SPIN_S = 0.0005
 
@@ -40,7 +42,7 @@ class SimClock(Clock):
 
     def __init__(self, dt_s: float) -> None:
         if not dt_s > 0:
-            raise ValueError(f"dt_s must be > 0, got {dt_s}")
+            raise ConfigError(f"dt_s must be > 0, got {dt_s}")
         self.dt_s = dt_s
         self._tick = 0
 
@@ -75,9 +77,9 @@ class RealClock(Clock):
 
     def __init__(self, dt_s: float, spin_s: float = DEFAULT_SPIN_S) -> None:
         if not dt_s > 0:
-            raise ValueError(f"dt_s must be > 0, got {dt_s}")
+            raise ConfigError(f"dt_s must be > 0, got {dt_s}")
         if not (math.isfinite(spin_s) and spin_s >= 0):
-            raise ValueError(f"spin_s must be finite and >= 0 s (0: sleep only; >= dt_s: busy wait), got {spin_s}")
+            raise ConfigError(f"spin_s must be finite and >= 0 s (0: sleep only; >= dt_s: busy wait), got {spin_s}")
         self.dt_s = dt_s
         self.spin_s = spin_s
         self._t0 = time.perf_counter()
@@ -122,9 +124,9 @@ def make_clock(kind: str, rate_hz: float, spin_s: float = DEFAULT_SPIN_S) -> Clo
     """``"sim"`` or ``"real"`` clock at ``rate_hz`` (``spin_s``: the real clock's spin, s); a clear error
     otherwise."""
     if not (rate_hz > 0 and rate_hz <= 10000):
-        raise ValueError(f"rate {rate_hz} Hz outside (0, 10000]")
+        raise ConfigError(f"rate {rate_hz} Hz outside (0, 10000]")
     if kind == "sim":
         return SimClock(1.0 / rate_hz)
     if kind == "real":
         return RealClock(1.0 / rate_hz, spin_s)
-    raise ValueError(f"unknown clock {kind!r}; allowed: sim, real")
+    raise ConfigError(f"unknown clock {kind!r}; allowed: sim, real")

@@ -13,6 +13,8 @@ import struct
 
 import numpy as np
 
+from exoframe.exceptions import LinkError
+
 MAGIC = 0xEF0F
 VERSION = 1
 KIND_MASTER_SAMPLE = 1
@@ -63,7 +65,7 @@ assert all(MASTER_DTYPE.fields[f][1] == o and SLAVE_DTYPE.fields[f][1] == o for 
 assert SLAVE_DTYPE.fields["fault_code"][1] == 44
 
 
-class MessageError(ValueError):
+class MessageError(LinkError, ValueError):
     """A received byte string is not a valid record of the expected kind and version."""
 
 

@@ -17,6 +17,7 @@ import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from exoframe.exo.geometry import FOREARM_RANGE_MM, UPPER_ARM_RANGE_MM
+from exoframe.exceptions import ConfigError
 
 ENV_PROFILES_DIR = "EXOFRAME_PROFILES_DIR"
 #: 50th-percentile adult physiological joint torque maxima, N m, shoulder to wrist (sources: docs/safety.md)
@@ -25,7 +26,7 @@ DEFAULT_PHYSIOLOGICAL_MAX_NM = (60.0, 55.0, 35.0, 50.0, 8.0, 9.0, 8.0)
 Vec7 = Annotated[list[float], Field(min_length=7, max_length=7)]
 
 
-class ProfileError(ValueError):
+class ProfileError(ConfigError):
     """A profile file that cannot be used; the message names the file, the field and what is allowed."""
 
 

@@ -13,10 +13,7 @@ from pydantic import ValidationError
 
 from exoframe.kinds import BASES, GROUPS
 from exoframe.profile import ProfileError, format_validation_error
-
-
-class PluginError(LookupError):
-    """An unknown, broken or ill-configured plugin; the message lists what is installed."""
+from exoframe.exceptions import PluginError
 
 
 @dataclass(frozen=True)

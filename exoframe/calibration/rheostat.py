@@ -14,8 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
+from exoframe.exceptions import ExoframeError
 
-class CalibrationError(ValueError):
+
+class CalibrationError(ExoframeError, ValueError):
     """A calibration that cannot be accepted; the message gives the numbers and the limits."""
 
 

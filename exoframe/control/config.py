@@ -15,6 +15,8 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from exoframe.exceptions import ConfigError
+
 Matrix3 = list[list[float]]
 
 
@@ -111,7 +113,7 @@ class ControlConfig(BaseModel):
         return np.asarray(getattr(self, name), dtype=float)
 
 
-class ControlConfigError(ValueError):
+class ControlConfigError(ConfigError):
     """A ``[control]`` table that does not validate; the message names each field and what is allowed."""
 
 

@@ -8,12 +8,14 @@ from typing import ClassVar
 
 from pydantic import BaseModel, ConfigDict
 
+from exoframe.exceptions import ConfigError
+
 
 def check_tick_period(context: object) -> None:
     """A plugin context's ``dt_s`` must be a finite period > 0 s (checked once here for every plugin kind)."""
     dt = context.dt_s
     if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt > 0):
-        raise ValueError(f"{type(context).__name__}: dt_s must be a finite period > 0 s, got {dt!r}")
+        raise ConfigError(f"{type(context).__name__}: dt_s must be a finite period > 0 s, got {dt!r}")
 
 
 class PluginConfig(BaseModel):

@@ -33,13 +33,15 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from exoframe.exceptions import ConfigError, LinkError
+
 #: station names ``make_certs`` issues certificates for by default
 DEFAULT_STATIONS = ("master", "slave")
 #: names every station certificate is valid for, besides any ``--host`` given
 DEFAULT_HOSTS = ("localhost", "127.0.0.1", "::1")
 
 
-class SecurityError(ValueError):
+class SecurityError(LinkError, ConfigError):
     """The link security configuration is missing, contradictory or points at unreadable files."""
 
 

@@ -14,12 +14,13 @@ import zlib
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from exoframe.link.security import SecurityConfig
+from exoframe.exceptions import ConfigError, LinkError
 
 _ENDPOINT = re.compile(r"^(?:(?P<proto>tcp|tls)/)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(?P<port>\d{1,5})$")
 _SESSION = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
 
-class LinkConfigError(ValueError):
+class LinkConfigError(LinkError, ConfigError):
     """A Zenoh link setting is malformed; the message names the setting and what is allowed."""
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import time
 
+from exoframe.link.zenoh_config import LinkConfigError
 from exoframe.link.base import MasterLinkEnd, SlaveLinkEnd
 from exoframe.link.health import ACCEPT, STALE, LinkHealth, make_incarnation
 from exoframe.link.zenoh_config import ZenohLinkConfig, build_zenoh_config
@@ -190,4 +191,4 @@ def open_zenoh_end(role: str, cfg: ZenohLinkConfig, incarnation: int | None = No
         return ZenohMasterEnd(cfg, incarnation)
     if role == "slave":
         return ZenohSlaveEnd(cfg, incarnation)
-    raise ValueError(f"link role {role!r}: expected 'master' or 'slave'")
+    raise LinkConfigError(f"link role {role!r}: expected 'master' or 'slave'")

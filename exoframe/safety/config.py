@@ -21,6 +21,8 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from exoframe.exceptions import SafetyConfigError
+
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 
 
@@ -123,10 +125,6 @@ class SafetyConfig(_Strict):
     slave: SlaveSafety = SlaveSafety()
     watchdog: WatchdogSafety = WatchdogSafety()
     jam: JamSafety = JamSafety()
-
-
-class SafetyConfigError(ValueError):
-    """The profile's ``[safety]`` table is invalid; the message names each field and what is allowed."""
 
 
 def safety_config_from_dict(table: dict | None, source: str = "[safety]") -> SafetyConfig:

@@ -18,13 +18,15 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from exoframe.exceptions import ExoframeError
+
 DEFAULT_CAN_ID = 0x0A0
 VOLT_UNIT_V = 100e-6
 FLAG_ESTOP = 0x01
 FLAG_ADC_FAULT = 0x02
 
 
-class ArmLengthFrameError(ValueError):
+class ArmLengthFrameError(ExoframeError, ValueError):
     """A frame that is not a valid ADC-node frame (wrong length or CRC)."""
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from exoframe_aimech.config import MOTOR_PROTOCOL, AimechConfig
+from exoframe.exceptions import ConfigError
 
 
 def frame_bits(n_bytes: int = 8, extended: bool = False, worst_case_stuffing: bool = True) -> int:
@@ -87,7 +88,7 @@ def bus_loads(config: AimechConfig, rate_hz: float) -> list[BusLoad]:
     return out
 
 
-class BusOverloadError(ValueError):
+class BusOverloadError(ConfigError):
     """A configuration whose tick traffic exceeds a bus's capacity; the message has the numbers."""
 
 

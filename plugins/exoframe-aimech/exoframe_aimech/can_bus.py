@@ -8,9 +8,10 @@ from typing import Callable
 import can
 
 from exoframe_aimech.config import BusConfig
+from exoframe.exceptions import ExoframeError
 
 
-class BusError(RuntimeError):
+class BusError(ExoframeError, RuntimeError):
     """A bus that cannot be opened or written; the message names the bus, interface and channel."""
 
 

@@ -33,6 +33,7 @@ from exoframe_aimech import robstride_protocol as rs
 from exoframe_aimech.bus_load import check_bus_load
 from exoframe_aimech.can_bus import CanBus
 from exoframe_aimech.config import MOTOR_PROTOCOL, AimechConfig
+from exoframe import exceptions
 
 RANGE_TOLERANCE_RAD = 0.05
 CODE_FAULT_REPORT = 29
@@ -43,7 +44,7 @@ CODE_ARM_SILENT = 8001
 CODE_ARM_ADC = 8002
 
 
-class StartupError(RuntimeError):
+class StartupError(exceptions.StartupError):
     """Start-up refused; the message names the joint, motor, id and bus and what is wrong."""
 
 

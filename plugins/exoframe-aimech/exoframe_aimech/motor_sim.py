@@ -36,6 +36,8 @@ from exoframe_aimech import damiao_protocol as dm
 from exoframe_aimech import robstride_protocol as rs
 from exoframe_aimech.config import MOTOR_PROTOCOL, AimechConfig, JointConfig
 
+from exoframe.exceptions import ConfigError
+
 #: physical peak torque of each model, N m (datasheets; geometry.MOTOR_PEAK_NM)
 PEAK_NM = {"RS03": 60.0, "DM4340": 28.0, "DM4310": 10.0}
 #: the limits the simulated DAMIAO motors hold in registers 21-23 (DM4340: one of the disagreeing defaults)
@@ -255,7 +257,7 @@ class MotorSimulator:
         """Open one virtual bus per configured bus and start answering."""
         for b in self.config.buses:
             if b.interface != "virtual":
-                raise ValueError(f"the simulator only runs on python-can's 'virtual' interface; bus {b.name} "
+                raise ConfigError(f"the simulator only runs on python-can's 'virtual' interface; bus {b.name} "
                                  f"is {b.interface!r}")
             self._buses[b.name] = can.Bus(interface="virtual", channel=b.channel, receive_own_messages=False)
         for name, bus in self._buses.items():

@@ -19,6 +19,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
+from exoframe.exceptions import StartupError
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
 from exoframe_franka import panda_limits as L
@@ -66,7 +67,7 @@ def _default_urdf() -> str:
     try:
         import pybullet_data
     except ImportError:  # pragma: no cover - pybullet is a declared dependency
-        raise RuntimeError("franka slave: no urdf_path given and pybullet_data (for the Panda URDF) is not "
+        raise StartupError("franka slave: no urdf_path given and pybullet_data (for the Panda URDF) is not "
                            "installed; set urdf_path in the slave config") from None
     return os.path.join(pybullet_data.getDataPath(), "franka_panda", "panda.urdf")
 

@@ -6,6 +6,8 @@ import math
 import os
 from dataclasses import dataclass
 
+from exoframe.exceptions import ConfigError
+
 
 @dataclass(frozen=True)
 class RobotSpec:
@@ -54,5 +56,5 @@ def urdf_path(robot: str) -> str:
     import pybullet_data
 
     if robot not in ROBOTS:
-        raise ValueError(f"unknown robot {robot!r}; allowed: {', '.join(ROBOTS)}")
+        raise ConfigError(f"unknown robot {robot!r}; allowed: {', '.join(ROBOTS)}")
     return os.path.join(pybullet_data.getDataPath(), ROBOTS[robot].urdf)

@@ -16,6 +16,8 @@ from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from exoframe.exceptions import ConfigError
+
 Vec2 = Annotated[list[float], Field(min_length=2, max_length=2)]
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 
@@ -92,7 +94,7 @@ class SceneConfig(_Strict):
         return list(pre) + list(self.obstacles)
 
 
-class SceneError(ValueError):
+class SceneError(ConfigError):
     """The ``[scene]`` table is invalid; the message names the field and what is allowed."""
 
 

@@ -14,6 +14,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
+from exoframe.exceptions import ConfigError, StartupError
 from exoframe._kernels.common import entry, float64_shaped
 from exoframe.kinematics.compiled_chain import chain_pose
 from exoframe.kinds.base import PluginConfig
@@ -72,7 +73,7 @@ class PybulletSlave(SlaveRobot):
         self._read_urdf_joints()
         n = len(self.joint_names)
         if config.q_start_rad is not None and len(config.q_start_rad) != n:
-            raise ValueError(f"pybullet slave: q_start_rad has {len(config.q_start_rad)} entries; "
+            raise ConfigError(f"pybullet slave: q_start_rad has {len(config.q_start_rad)} entries; "
                              f"{config.robot} has {n} joints {self.joint_names}")
         self.q_start_rad = np.array(config.q_start_rad if config.q_start_rad is not None else self.spec.ready_rad)
         # preallocated command buffers
@@ -138,7 +139,7 @@ class PybulletSlave(SlaveRobot):
         cfg = self.config
         self._client = p.connect(p.GUI if cfg.gui else p.DIRECT)
         if self._client < 0:
-            raise RuntimeError("pybullet slave: could not connect a physics client"
+            raise StartupError("pybullet slave: could not connect a physics client"
                                + (" (GUI needs a display; use gui = false)" if cfg.gui else ""))
         c = self._client
         p.setGravity(0.0, 0.0, -cfg.gravity_m_s2, physicsClientId=c)
@@ -151,7 +152,7 @@ class PybulletSlave(SlaveRobot):
         links[root] = -1
         for frame in (self.ee_frame, self.base_frame):
             if frame not in links:
-                raise ValueError(f"pybullet slave: frame {frame!r} not in {self.urdf_path}; links: {sorted(links)}")
+                raise ConfigError(f"pybullet slave: frame {frame!r} not in {self.urdf_path}; links: {sorted(links)}")
         self._ee_link = links[self.ee_frame]
         self._base_link = links[self.base_frame]
         # which robot links' contacts make up F_ext: all of them (a real arm's torque-based estimate also
