@@ -1,5 +1,6 @@
 """Every installed mapping, loaded through its entry point with its default config, engages on the pybullet
-Panda without a jump (exoframe.testing.check_mapping) and reports a finite result."""
+Panda without a jump and reports a finite result (exoframe.testing.check_engage), and passes the whole mapping
+kit (exoframe.testing.check_mapping) on a pybullet Panda it builds."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from exoframe import registry
 from exoframe.kinds.mapping import MappingContext
 from exoframe.kinds.slave import SlaveState
 from exoframe.messages import MasterSample
-from exoframe.testing import check_mapping
+from exoframe.testing import check_engage, check_mapping
 
 pytest.importorskip("exoframe_pybullet")
 
@@ -27,8 +28,19 @@ def test_mapping_engages_without_a_jump(panda, name):
     smp.ee_pos_m[:] = [0.3, 0.1, 0.2]
     smp.ee_quat_xyzw[:] = [0.0, 0.0, np.sin(0.2), np.cos(0.2)]
     smp.q_rad[:] = 0.1
-    out = check_mapping(m, smp, st)
+    out = check_engage(m, smp, st)
     assert out["jump_rad"] < 1e-6
+
+
+@pytest.mark.parametrize("name", MAPPINGS)
+def test_mapping_conforms(name):
+    from exoframe_pybullet.slave import PybulletSlave
+
+    cls = registry.load_plugin("mappings", name)
+    cfg = registry.make_config("mappings", cls, {})
+    out = check_mapping(lambda ctx: cls(cfg, ctx), lambda ctx: PybulletSlave(PybulletSlave.Config(), ctx))
+    assert out["jump_rad"] < 1e-6
+    assert out["tracking_error_m"] < 2e-3
 
 
 def test_the_issue_mappings_are_installed():

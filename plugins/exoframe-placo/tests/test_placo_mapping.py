@@ -52,6 +52,12 @@ def test_no_jump_at_engage():
         s.close()
 
 
+def test_placo_mapping_conforms():
+    out = check_mapping(lambda ctx: PlacoIKMapping(PlacoIKMapping.Config(), ctx),
+                        lambda ctx: PybulletSlave(PybulletSlave.Config(), ctx))
+    assert out["jump_rad"] < 1e-6 and out["tracking_error_m"] < 2e-3
+
+
 @pytest.mark.parametrize("robot", ["panda", "xarm"])
 def test_figure_eight_tracks_within_1mm_and_agrees_with_newton(robot):
     s = slave(robot)

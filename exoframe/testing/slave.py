@@ -1,13 +1,4 @@
-"""Conformance kit for plugin authors: call these from your own plugin's tests.
-
-    from exoframe.testing import check_slave
-
-    def test_my_slave_conforms():
-        check_slave(lambda ctx: MySlave(MySlave.Config(), ctx))
-
-Each check raises ``AssertionError`` with a message naming the broken part of the contract, and returns
-a small dict of what it measured on success.
-"""
+"""The slave robot kit: :func:`check_slave`."""
 
 from __future__ import annotations
 
@@ -16,24 +7,9 @@ from typing import Callable
 
 import numpy as np
 
-from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.capabilities import ReportsWrench
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
-
-
-def _fail(name: str, what: str) -> None:
-    raise AssertionError(f"{name}: {what}")
-
-
-def check_config_class(cls: type, name: str = "") -> None:
-    """``cls.Config`` is a :class:`PluginConfig` subclass: frozen, unknown fields forbidden."""
-    name = name or cls.__name__
-    cfg = getattr(cls, "Config", None)
-    if not (isinstance(cfg, type) and issubclass(cfg, PluginConfig)):
-        _fail(name, f"Config must subclass exoframe.kinds.PluginConfig, got {cfg!r}")
-    mc = cfg.model_config
-    if not mc.get("frozen") or mc.get("extra") != "forbid":
-        _fail(name, f"Config must be frozen with extra='forbid', has {dict(mc)}")
+from exoframe.testing.contract import check_config_class, fail
 
 
 def check_slave(factory: Callable[[SlaveContext], SlaveRobot], dt_s: float = 0.002, settle_steps: int = 150,
@@ -49,24 +25,24 @@ def check_slave(factory: Callable[[SlaveContext], SlaveRobot], dt_s: float = 0.0
     slave = factory(ctx)
     name = type(slave).__name__
     if not isinstance(slave, SlaveRobot):
-        _fail(name, "factory must return a SlaveRobot")
+        fail(name, "factory must return a SlaveRobot")
     check_config_class(type(slave), name)
     n = slave.n_dof
     if n < 1 or len(set(slave.joint_names)) != n or not all(isinstance(j, str) for j in slave.joint_names):
-        _fail(name, f"joint_names must be n >= 1 unique strings, got {slave.joint_names!r}")
+        fail(name, f"joint_names must be n >= 1 unique strings, got {slave.joint_names!r}")
     for attr in ("q_min_rad", "q_max_rad", "dq_max_rad_s"):
         v = np.asarray(getattr(slave, attr))
         if v.shape != (n,) or not np.isfinite(v).all():
-            _fail(name, f"{attr} must be a finite ({n},) array, got {v!r}")
+            fail(name, f"{attr} must be a finite ({n},) array, got {v!r}")
     lo, hi, vmax = np.asarray(slave.q_min_rad), np.asarray(slave.q_max_rad), np.asarray(slave.dq_max_rad_s)
     if not (lo < hi).all():
-        _fail(name, f"q_min_rad must be < q_max_rad joint-wise: {lo} vs {hi}")
+        fail(name, f"q_min_rad must be < q_max_rad joint-wise: {lo} vs {hi}")
     if not (vmax > 0).all():
-        _fail(name, f"dq_max_rad_s must be > 0: {vmax}")
+        fail(name, f"dq_max_rad_s must be > 0: {vmax}")
     if not os.path.isfile(str(slave.urdf_path)):
-        _fail(name, f"urdf_path {slave.urdf_path!r} is not a file")
+        fail(name, f"urdf_path {slave.urdf_path!r} is not a file")
     if not isinstance(slave.ee_frame, str) or not slave.ee_frame:
-        _fail(name, "ee_frame must name a URDF frame")
+        fail(name, "ee_frame must name a URDF frame")
     wrench = isinstance(slave, ReportsWrench) and bool(getattr(slave, "reports_wrench", False))
     out: dict = {"n_dof": n, "reports_wrench": wrench}
     slave.start()
@@ -83,7 +59,7 @@ def check_slave(factory: Callable[[SlaveContext], SlaveRobot], dt_s: float = 0.0
             err = float(np.linalg.norm(p - st.ee_pos_m))
             out["model_error_m"] = err
             if err > 1e-3:
-                _fail(name, f"end-effector position {st.ee_pos_m} differs by {err:.4f} m from the pinocchio model "
+                fail(name, f"end-effector position {st.ee_pos_m} differs by {err:.4f} m from the pinocchio model "
                       f"of {slave.urdf_path} ({slave.base_frame!r} -> {slave.ee_frame!r}) at the same joints")
         # a small move inside the limits is followed
         room = np.minimum(hi - q0, q0 - lo)
@@ -98,7 +74,7 @@ def check_slave(factory: Callable[[SlaveContext], SlaveRobot], dt_s: float = 0.0
         move_err = float(np.abs(st.q_rad - target).max())
         out["move_error_rad"] = move_err
         if move_err > 0.25 * move_rad + 1e-3:
-            _fail(name, f"commanded a {move_rad} rad move; after {settle_steps} steps the error is {move_err:.4f} rad")
+            fail(name, f"commanded a {move_rad} rad move; after {settle_steps} steps the error is {move_err:.4f} rad")
         # hold keeps the current position
         slave.hold()
         q_hold = st.q_rad.copy()
@@ -108,7 +84,7 @@ def check_slave(factory: Callable[[SlaveContext], SlaveRobot], dt_s: float = 0.0
         drift = float(np.abs(st.q_rad - q_hold).max())
         out["hold_drift_rad"] = drift
         if drift > 0.01:
-            _fail(name, f"hold(): joints drifted {drift:.4f} rad in {settle_steps} steps")
+            fail(name, f"hold(): joints drifted {drift:.4f} rad in {settle_steps} steps")
         # a target beyond the limits never drives a joint past them
         beyond = np.where(sign > 0, hi + 0.5, lo - 0.5)
         for _ in range(settle_steps):
@@ -118,7 +94,7 @@ def check_slave(factory: Callable[[SlaveContext], SlaveRobot], dt_s: float = 0.0
         over = float(max(np.max(st.q_rad - hi), np.max(lo - st.q_rad), 0.0))
         out["limit_violation_rad"] = over
         if over > 0.02:
-            _fail(name, f"a target beyond the joint limits drove a joint {over:.4f} rad past its limit")
+            fail(name, f"a target beyond the joint limits drove a joint {over:.4f} rad past its limit")
         slave.hold()
     finally:
         slave.close()
@@ -128,33 +104,13 @@ def check_slave(factory: Callable[[SlaveContext], SlaveRobot], dt_s: float = 0.0
 
 def _check_state(name: str, st: SlaveState, lo, hi, wrench: bool) -> None:
     if not (np.isfinite(st.q_rad).all() and np.isfinite(st.dq_rad_s).all()):
-        _fail(name, f"read(): non-finite joints {st.q_rad} / {st.dq_rad_s}")
+        fail(name, f"read(): non-finite joints {st.q_rad} / {st.dq_rad_s}")
     if (st.q_rad < lo - 0.02).any() or (st.q_rad > hi + 0.02).any():
-        _fail(name, f"read(): joints {st.q_rad} outside limits [{lo}, {hi}]")
+        fail(name, f"read(): joints {st.q_rad} outside limits [{lo}, {hi}]")
     if not np.isfinite(st.ee_pos_m).all():
-        _fail(name, f"read(): non-finite end-effector position {st.ee_pos_m}")
+        fail(name, f"read(): non-finite end-effector position {st.ee_pos_m}")
     qn = float(np.linalg.norm(st.ee_quat_xyzw))
     if abs(qn - 1.0) > 1e-6:
-        _fail(name, f"read(): end-effector quaternion norm {qn}, must be 1")
+        fail(name, f"read(): end-effector quaternion norm {qn}, must be 1")
     if wrench and not np.isfinite(st.wrench_n).all():
-        _fail(name, f"read(): declares reports_wrench but wrench_n = {st.wrench_n}")
-
-
-def check_mapping(mapping, sample, slave_state, n_ticks: int = 5) -> dict:
-    """Check a constructed mapping: ``reset`` then ``map`` of the same sample targets the slave's current
-    pose (no jump at engage), and the result is finite. Returns the jump in rad and m."""
-    from exoframe.kinds.mapping import MappingResult
-
-    name = type(mapping).__name__
-    n = len(slave_state.q_rad)
-    res = MappingResult(n)
-    mapping.reset(sample, slave_state)
-    jump = 0.0
-    for _ in range(n_ticks):
-        mapping.map(sample, slave_state, res)
-        if not (np.isfinite(res.q_rad).all() and np.isfinite(res.target_pos_m).all()):
-            _fail(name, f"map(): non-finite result {res.q_rad}")
-        jump = max(jump, float(np.abs(res.q_rad - slave_state.q_rad).max()))
-    if jump > 1e-3:
-        _fail(name, f"map() right after reset() moved the target {jump:.4g} rad away from the slave's joints")
-    return {"jump_rad": jump, "residual_m": res.residual_m}
+        fail(name, f"read(): declares reports_wrench but wrench_n = {st.wrench_n}")

@@ -1,0 +1,25 @@
+"""Conformance kits for plugin authors: call these from your own plugin's tests.
+
+    from exoframe.testing import check_slave
+
+    def test_my_slave_conforms():
+        check_slave(lambda ctx: MySlave(MySlave.Config(), ctx))
+
+One kit per plugin kind: :func:`check_master`, :func:`check_slave`, :func:`check_mapping` (on a slave the
+caller gives) and :func:`check_feedback`. Each builds the plugin through its public context, checks its
+``Config`` class, runs the per-tick contract on the framework's records, checks that the per-tick calls keep no
+memory per call, and raises :class:`~exoframe.exceptions.ConformanceError` (an ``AssertionError``) with a
+message naming the plugin and the broken part of the contract. On success each returns a small dict of what it
+measured.
+"""
+
+from exoframe.testing.contract import check_config_class
+from exoframe.testing.feedback import check_feedback, operator_input
+from exoframe.testing.mapping import check_engage, check_mapping, operator_sample
+from exoframe.testing.master import check_master, master_context
+from exoframe.testing.slave import check_slave
+
+__all__ = [
+    "check_config_class", "check_master", "check_slave", "check_mapping", "check_engage", "check_feedback",
+    "master_context", "operator_sample", "operator_input",
+]
