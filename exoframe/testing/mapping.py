@@ -50,9 +50,10 @@ def operator_sample(profile=None) -> MasterSample:
     return smp
 
 
-def check_mapping(factory, slave_factory, *engage_args, profile=None, dt_s: float = 0.002,
-                  scale: float = 1.0, move_m: float = 0.01, move_rad: float = 0.02, settle_ticks: int = 250,
-                  tol_m: float = 2e-3, alloc_calls: int = 200) -> dict:
+def check_mapping(factory: Callable[[MappingContext], Mapping] | Mapping,
+                  slave_factory: Callable[[SlaveContext], SlaveRobot] | MasterSample, *engage_args,
+                  profile=None, dt_s: float = 0.002, scale: float = 1.0, move_m: float = 0.01,
+                  move_rad: float = 0.02, settle_ticks: int = 250, tol_m: float = 2e-3, alloc_calls: int = 200) -> dict:
     """Check a mapping against the :class:`~exoframe.kinds.mapping.Mapping` contract on a real slave.
 
     ``factory(context)`` returns a new mapping for a :class:`~exoframe.kinds.mapping.MappingContext` (the

@@ -186,7 +186,7 @@ def allowed(module: str, rules: tuple) -> bool:
     return False
 
 
-def surface_violations(imports: list[Import], rules: tuple, known: set[str]) -> list[str]:
+def surface_violations(imports: list[Import], rules: tuple) -> list[str]:
     """Imports of exoframe beyond ``rules``: a module outside them, or a private name of an allowed one."""
     bad = []
     for imp in imports:
@@ -294,12 +294,11 @@ def test_core_imports_no_plugin():
 
 def test_plugins_import_only_the_public_surface():
     t = read_tree()
-    known = set(t.core)
     bad = []
     for m, src in t.plugins.items():
-        bad += surface_violations(imports_of(src, m, m in t.packages), PUBLIC_SURFACE, known)
+        bad += surface_violations(imports_of(src, m, m in t.packages), PUBLIC_SURFACE)
     for m, src in t.plugin_tests.items():
-        bad += surface_violations(imports_of(src, m), PUBLIC_SURFACE + PLUGIN_TEST_EXTRAS, known)
+        bad += surface_violations(imports_of(src, m), PUBLIC_SURFACE + PLUGIN_TEST_EXTRAS)
     assert not bad, "plugins import exoframe beyond its public surface (docs/plugins.md):\n  " + "\n  ".join(bad)
 
 
@@ -362,7 +361,7 @@ def test_checker_finds_a_plugin_importing_beyond_the_surface():
            "def later():\n"
            "    from exoframe.runtime.session import Session\n"
            "from exoframe.runtime import build_session\n")
-    bad = surface_violations(imports_of(src, "exoframe_demo.slave"), PUBLIC_SURFACE, set())
+    bad = surface_violations(imports_of(src, "exoframe_demo.slave"), PUBLIC_SURFACE)
     assert bad == [
         "exoframe_demo.slave:2 imports private _private_helper from exoframe.kinematics.chain",
         "exoframe_demo.slave:3 imports exoframe.registry, outside the public surface",
@@ -372,6 +371,6 @@ def test_checker_finds_a_plugin_importing_beyond_the_surface():
         "exoframe_demo.slave:8 imports exoframe.runtime (build_session), outside the public surface",
     ]
     # a plugin's tests may use the runtime's package API, not its modules
-    bad = surface_violations(imports_of(src, "demo/tests/test_x.py"), PUBLIC_SURFACE + PLUGIN_TEST_EXTRAS, set())
+    bad = surface_violations(imports_of(src, "demo/tests/test_x.py"), PUBLIC_SURFACE + PLUGIN_TEST_EXTRAS)
     assert [b.split(" ", 1)[0] for b in bad] == ["demo/tests/test_x.py:2", "demo/tests/test_x.py:4",
                                                  "demo/tests/test_x.py:5", "demo/tests/test_x.py:7"]
