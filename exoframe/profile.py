@@ -20,6 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from exoframe.control.config import ControlConfig
 from exoframe.exo.geometry import FOREARM_RANGE_MM, UPPER_ARM_RANGE_MM
+from exoframe.exceptions import ConfigError
 from exoframe.safety.config import SafetyConfig
 
 ENV_PROFILES_DIR = "EXOFRAME_PROFILES_DIR"
@@ -29,7 +30,7 @@ DEFAULT_PHYSIOLOGICAL_MAX_NM = (60.0, 55.0, 35.0, 50.0, 8.0, 9.0, 8.0)
 Vec7 = Annotated[list[float], Field(min_length=7, max_length=7)]
 
 
-class ProfileError(ValueError):
+class ProfileError(ConfigError):
     """A profile file that cannot be used; the message names the file, the field and what is allowed."""
 
 
