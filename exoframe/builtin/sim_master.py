@@ -19,7 +19,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from exoframe.builtin.figure_eight import FigureEight
+from exoframe.exo.figure_eight import FigureEight
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.master import MasterContext, MasterDevice, MasterState
 

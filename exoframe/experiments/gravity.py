@@ -36,7 +36,7 @@ class GravityParams:
 
 def run_gravity_experiment(profile, params: GravityParams | None = None) -> tuple[dict, dict]:
     """(result JSON dict, series {t_s, q_rad, gravity_nm, ee_pos_m, ik_ok}) for ``profile``."""
-    from exoframe.builtin.figure_eight import FigureEight
+    from exoframe.exo.figure_eight import FigureEight
     from exoframe.exo.model import ExoModel
 
     p = params or GravityParams()

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from exoframe.builtin.figure_eight import FigureEight
+from exoframe.exo.figure_eight import FigureEight
 
 
 def _trace(f, t):

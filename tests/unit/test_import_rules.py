@@ -27,6 +27,7 @@ ROOT = Path(__file__).resolve().parents[2]
 PUBLIC_SURFACE = (
     "exoframe.kinds.*",
     "exoframe.kinematics.*",
+    "exoframe.exo.*",
     "exoframe.testing.*",
     "exoframe.hooks",
     "exoframe.exceptions",

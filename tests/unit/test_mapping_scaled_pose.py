@@ -120,7 +120,7 @@ def test_unreachable_target_gives_best_effort_and_flag(panda):
 
 def test_figure_eight_through_the_mapping_tracks_within_1mm(panda):
     """The slave (real pybullet physics) reproduces a 0.1 m, 0.5 Hz figure-eight of the hand."""
-    from exoframe.builtin.figure_eight import FigureEight
+    from exoframe.exo.figure_eight import FigureEight
 
     s = PybulletSlave(PybulletSlave.Config(), SlaveContext(dt_s=DT))
     s.start()

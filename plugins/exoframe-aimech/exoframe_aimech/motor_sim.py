@@ -228,7 +228,7 @@ class MotorSimulator:
         self._t_cached = -1.0
         self.path = None
         if scfg.operator == "figure_eight" and self.exo is not None:
-            from exoframe.builtin.figure_eight import FigureEight
+            from exoframe.exo.figure_eight import FigureEight
 
             self.exo.update(home)
             self.path = FigureEight(self.exo.ee_pos_m.copy(), scfg.width_m, scfg.freq_hz, "yz", 1.0)

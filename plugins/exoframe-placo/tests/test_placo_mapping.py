@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("exoframe_pybullet")
-from exoframe.builtin.figure_eight import FigureEight
+from exoframe.exo.figure_eight import FigureEight
 from exoframe.builtin.scaled_pose import ScaledPoseMapping
 from exoframe.kinds.mapping import MappingContext, MappingResult
 from exoframe.kinds.slave import SlaveContext, SlaveState

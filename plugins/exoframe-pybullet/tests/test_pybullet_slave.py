@@ -293,7 +293,7 @@ def test_presets_start_clear_of_the_robot(preset):
 
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_every_robot_draws_the_figure_eight_through_newton_ik(robot):
-    from exoframe.builtin.figure_eight import FigureEight
+    from exoframe.exo.figure_eight import FigureEight
     from exoframe.builtin.scaled_pose import ScaledPoseMapping
     from exoframe.kinds.mapping import MappingContext, MappingResult
     from exoframe.messages import MasterSample
