@@ -21,7 +21,7 @@ import numpy as np
 from numba.extending import register_jitable
 
 from exoframe._kernels.common import F1, F2, U1, entry, float64_shaped
-from exoframe.kinematics.rotations import matrix_to_quat_xyzw_c, quat_xyzw_to_matrix_c
+from exoframe._kernels.rotations import matrix_to_quat_xyzw_c, quat_xyzw_to_matrix_c
 
 _V3, _V4, _M3 = (3,), (4,), (3, 3)  # position, quaternion, rotation shapes
 

@@ -28,13 +28,16 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from exoframe._kernels.chain import kinematics_views
 from exoframe._kernels.common import entry, float64_shaped
+from exoframe._kernels.exo_model import (HOME, IK_DAMPING2, IK_ITERS, IK_MAX_STEP, IK_PAR_SIZE,
+                                         IK_POSTURE_GAIN, IK_TOL, Q_MAX, Q_MIN, handle_state, ik_scratch,
+                                         place_extensions, position_ik_solve)
 from exoframe.exo import dh
 from exoframe.exo.geometry import FOREARM_RANGE_MM, JOINT_NAMES, UPPER_ARM_RANGE_MM, check_arm_lengths_mm
-from exoframe.exo.position_ik_step import position_ik_solve
 from exoframe.exo.urdf_builder import (FOREARM_EXT_JOINT, HANDLE_FRAME, Q_MAX_RAD, Q_MIN_RAD, UPPER_EXT_JOINT,
                                        URDF_PATH, build_urdf)
-from exoframe.kinematics.compiled_chain import chain_from_model, chain_inertials, kinematics_views, kinematics_work
+from exoframe.kinematics.chain import chain_from_model, chain_inertials, kinematics_work
 
 _UPPER_LO, _UPPER_HI = UPPER_ARM_RANGE_MM
 _FORE_LO, _FORE_HI = FOREARM_RANGE_MM
@@ -53,7 +56,7 @@ def load_full_model() -> pin.Model:
 class _Extension:
     """One locked prismatic extension in the 7-DOF model: views of the reduced model's child placement,
     body lever and an inertia buffer, and the constants with which
-    :func:`~exoframe.exo.extension_update.place_extensions` applies a length in place."""
+    :func:`~exoframe._kernels.exo_model.place_extensions` applies a length in place."""
 
     def __init__(self, full: pin.Model, red: pin.Model, joint: str, parent: str, child: str) -> None:
         jf = full.getJointId(joint)
@@ -85,8 +88,8 @@ class _Extension:
         self._buf[2, 2] = ic[2, 2] + mu * (dx ** 2 + dy ** 2)
         self._lever[0] = (mp * cp[0] + ms * cs0[0]) / m
         self._lever[1] = (mp * cp[1] + ms * cs0[1]) / m
-        #: the constants row of :func:`exoframe.exo.extension_update.place_extensions`, which moves the
-        #: child joint to z0 + L and the merged body's COM and inertia with the slider (the L-dependent part)
+        #: the constants row of :func:`exoframe._kernels.exo_model.place_extensions` (its ``EXT_*`` columns),
+        #: which moves the child joint to z0 + L and the merged body's COM and inertia with the slider
         self.k_row = (self._child_z0, float(cs0[2]), float((m - ms) / m), float(cp[2]), float(ms / m), float(mu),
                       float(ic[0, 0] + mu * dy ** 2), float(ic[1, 1] + mu * dx ** 2), float(ic[0, 2]), dx,
                       float(ic[1, 2]), dy)
@@ -139,11 +142,10 @@ class ExoModel:
         self.frame_id = self.model.getFrameId(HANDLE_FRAME)
         self._upper = _Extension(full, self.model, UPPER_EXT_JOINT, "shoulder_rotation", "elbow_flexion")
         self._fore = _Extension(full, self.model, FOREARM_EXT_JOINT, "wrist_pronation", "wrist_flexion")
-        from exoframe.exo.extension_update import place_extensions
-
         up, fo = self._upper, self._fore
         self._place = place_extensions
-        self._place_args = (np.array([up.k_row, fo.k_row]), up._child_t, up._lever, up._buf,
+        k = np.array([up.k_row, fo.k_row])  # (2, EXT_SIZE)
+        self._place_args = (k, up._child_t, up._lever, up._buf,
                             fo._child_t, fo._lever, fo._buf)
         self._upper_inertia, self._upper_buf = up._inertia, up._buf
         self._fore_inertia, self._fore_buf = fo._inertia, fo._buf
@@ -152,13 +154,16 @@ class ExoModel:
         self._x_j1 = full.jointPlacements[full.getJointId(JOINT_NAMES[0])].copy()
         self._j1_placement_index = self.model.getJointId(JOINT_NAMES[0])
 
-        self.q_min_rad = np.array(Q_MIN_RAD)
-        self.q_max_rad = np.array(Q_MAX_RAD)
-        self.home_q_rad = np.array(HOME_Q_RAD)
+        # the joint table the position IK reads (rows HOME, Q_MIN, Q_MAX); the attributes are its rows
+        self._ik_joints = np.zeros((3, 7))
+        self._ik_joints[HOME], self._ik_joints[Q_MIN], self._ik_joints[Q_MAX] = HOME_Q_RAD, Q_MIN_RAD, Q_MAX_RAD
+        self.q_min_rad = self._ik_joints[Q_MIN]
+        self.q_max_rad = self._ik_joints[Q_MAX]
+        self.home_q_rad = self._ik_joints[HOME]
         # the handle is on the last joint of the chain: every joint moves it
         if self.model.frames[self.frame_id].parentJoint != self.model.njoints - 1:
             raise RuntimeError(f"{HANDLE_FRAME} must hang off the last joint of the exo chain")
-        # the per-tick kinematics and G(q) run on the model's chain, compiled (exoframe.kinematics.compiled_chain);
+        # the per-tick kinematics and G(q) run on the model's chain, compiled (exoframe.kinematics.chain);
         # pinocchio stays the model: the chain is read from it and re-read where a length or passive value
         # moves a joint, and the tests check the pass against pinocchio's own algorithms
         self._chain = chain_from_model(self.model, self.frame_id)
@@ -168,8 +173,6 @@ class ExoModel:
         self._gravity_vec = np.array(self.model.gravity.linear)
         self._kin = kinematics_work(7)
         self._gwork = np.zeros((7, 9))
-        from exoframe.exo.handle_frame import handle_state
-
         self._handle_state = entry(handle_state)  # update() checks its one outside array itself
         # results of update(): views of the pass's work array, and preallocated arrays
         _, self.ee_pos_m, self.ee_rot = kinematics_views(self._kin, 7)
@@ -183,11 +186,9 @@ class ExoModel:
         self.forearm_mm = float(forearm_mm)
         # IK work arrays
         self._ik_q = np.zeros(7)
-        self._ik_par = np.zeros(4)
+        self._ik_par = np.zeros(IK_PAR_SIZE)
         self._ik_st = np.zeros(1)
-        self._ik_jp = np.zeros((3, 7))
-        self._ik_z = np.zeros(7)
-        self._ik_a = np.zeros((3, 5))
+        self._ik_scratch = ik_scratch(7)
         self._ik_kin = kinematics_work(7)
         # the rows of the chain and bodies that a length moves: (chain row of the child joint's z offset,
         # body row of the merged body), per extension
@@ -286,11 +287,12 @@ class ExoModel:
         never NaN). Returns True when the position error fell below ``tol_m``.
         """
         par, st = self._ik_par, self._ik_st
-        par[0], par[1], par[2], par[3] = damping * damping, posture_gain, max_step_rad, tol_m
+        par[IK_DAMPING2], par[IK_POSTURE_GAIN], par[IK_MAX_STEP], par[IK_TOL] = (damping * damping, posture_gain,
+                                                                                max_step_rad, tol_m)
+        par[IK_ITERS] = iters
         st[0] = math.inf
-        return position_ik_solve(self._chain, target_pos_m, q_init, self._ik_q, self.home_q_rad, self.q_min_rad,
-                                 self.q_max_rad, out, par, st, self._ik_jp, self._ik_z, self._ik_a, self._ik_kin,
-                                 iters)
+        return position_ik_solve(self._chain, target_pos_m, q_init, self._ik_q, self._ik_joints, out, par, st,
+                                 self._ik_scratch, self._ik_kin)
 
     # --- helpers for tools and tests ----------------------------------------------------------------
     def q_full(self, q_rad) -> np.ndarray:

@@ -9,9 +9,9 @@ and the damped least-squares step
 clipped to a maximum step norm and then projected onto the joint limits. Warm-started from the previous
 tick's solution, a tracking target converges in one or two iterations. An unreachable target ends at the
 iteration cap with the best iterate found and ``reached = False``; the output is never NaN. The arithmetic of
-an iteration is :func:`exoframe.kinematics.newton_step.newton_step`; for a chain of revolute joints the whole solve is
-one compiled call on the chain read from the pinocchio model (:mod:`exoframe.kinematics.compiled_chain`), otherwise
-pinocchio computes the kinematics between compiled iterations.
+an iteration is compiled (:func:`exoframe._kernels.newton.newton_step`); for a chain of revolute joints the whole
+solve is one compiled call on the chain read from the pinocchio model (:mod:`exoframe.kinematics.chain`),
+otherwise pinocchio computes the kinematics between compiled iterations.
 """
 
 from __future__ import annotations
@@ -19,9 +19,12 @@ from __future__ import annotations
 import numpy as np
 
 from exoframe._kernels.common import entry, float64_shaped
+from exoframe._kernels.newton import (BEST_M, BEST_RAD, DAMPING2, ITERATIONS, MAX_ITER, MAX_STEP, ORIENTATION,
+                                      PAR_SIZE, Q, Q_BEST, Q_MAX, Q_MIN, REACHED, ROT_WEIGHT, ST_SIZE, STEPPED,
+                                      TOL_M, TOL_RAD, WEIGHT_ABOVE, newton_scratch, newton_solve_chain,
+                                      newton_step, warm_start)
 from exoframe.kinematics.arm_model import ArmModel
-from exoframe.kinematics.compiled_chain import chain_from_arm, kinematics_work
-from exoframe.kinematics.newton_step import REACHED, STEPPED, newton_solve_chain, newton_step, warm_start
+from exoframe.kinematics.chain import chain_from_arm, kinematics_work
 
 _V3, _M3 = (3,), (3, 3)  # target position and rotation shapes
 
@@ -40,7 +43,7 @@ class DampedNewtonIK:
         weight_above: the cost (m + rot_weight * rad) above which the rows are weighted; below it both
             errors vanish together and the plain step is taken.
         compiled_chain: evaluate the kinematics inside one compiled solve
-            (:mod:`exoframe.kinematics.compiled_chain`, read from the same pinocchio model) when the arm is a chain
+            (:mod:`exoframe.kinematics.chain`, read from the same pinocchio model) when the arm is a chain
             of revolute joints; False, or any other arm, calls pinocchio between compiled iterations.
     """
 
@@ -64,8 +67,10 @@ class DampedNewtonIK:
         self.rot_weight = rot_weight_m_per_rad
         n = arm.n_dof
         self._shape = (n,)
-        self._q = np.zeros(n)
-        self._best = np.zeros(n)
+        # the limits (read once, here), the iterate and the best iterate, as the compiled pass's joint table
+        self._joints = np.zeros((4, n))
+        self._joints[Q_MIN], self._joints[Q_MAX] = arm.q_min_rad, arm.q_max_rad
+        self._q, self._best = self._joints[Q], self._joints[Q_BEST]
         self._base_identity = bool(np.allclose(arm.base_pose.homogeneous, np.eye(4)))
         self._base_R = arm.base_pose.rotation.copy()
         self._base_p = arm.base_pose.translation.copy()
@@ -80,15 +85,16 @@ class DampedNewtonIK:
         self._j_world = arm.data.J
         placement = arm.data.oMf[arm.ee_frame_id]
         self._p, self._rot = placement.translation, placement.rotation
-        self._par = np.array([damping * damping, max_step_rad, rot_weight_m_per_rad, self.weight_above, tol_m,
-                              tol_rad, 1.0 if orientation else 0.0])
-        self._st = np.zeros(5)
+        self._par = np.zeros(PAR_SIZE)
+        par = self._par
+        par[DAMPING2], par[MAX_STEP], par[ROT_WEIGHT], par[WEIGHT_ABOVE] = (damping * damping, max_step_rad,
+                                                                          rot_weight_m_per_rad, self.weight_above)
+        par[TOL_M], par[TOL_RAD], par[ORIENTATION], par[MAX_ITER] = tol_m, tol_rad, float(orientation), max_iter
+        self._st = np.zeros(ST_SIZE)
         self._chain = chain_from_arm(arm) if compiled_chain else None
         self._solve_chain = entry(newton_solve_chain)  # solve() checks the arrays it is given
         self._kin = kinematics_work(n)
-        self._scratch = np.zeros((6, n + 8))
-        self._jl = np.zeros((6, n))
-        self._work = np.zeros((6, 8))
+        self._scratch = newton_scratch(n)
         #: results of the last solve
         self.reached = False
         self.residual_m = 0.0
@@ -103,7 +109,7 @@ class DampedNewtonIK:
         are left in :attr:`residual_m` / :attr:`residual_rad` and the count in :attr:`iterations`.
         """
         pin, model, data = self._pin, self.arm.model, self.arm.data
-        fid, lo, hi, q = self.arm.ee_frame_id, self.arm.q_min_rad, self.arm.q_max_rad, self._q
+        fid, joints, q = self.arm.ee_frame_id, self._joints, self._q
         if self._base_identity:
             p_t, rot_t = target_pos_m, target_rot
         else:  # into the model's root frame
@@ -111,30 +117,29 @@ class DampedNewtonIK:
             np.dot(self._base_R, target_pos_m, out=p_t)
             p_t += self._base_p
             np.dot(self._base_R, target_rot, out=rot_t)
-        st, best, par = self._st, self._best, self._par
+        st, par = self._st, self._par
         if self._chain is not None:  # the whole solve in one compiled call
             if not (float64_shaped(_V3, p_t) and float64_shaped(_M3, rot_t) and float64_shaped(self._shape, q_init_rad)):
                 raise TypeError(f"DampedNewtonIK.solve takes float64 numpy arrays: target_pos_m (3,), target_rot "
                                 f"(3, 3), q_init_rad {self._shape}")
-            code = self._solve_chain(self._chain, p_t, rot_t, q_init_rad, lo, hi, q, best, par, st, self._kin,
-                                      self._scratch, self.max_iter)
-            it = int(st[4])
+            code = self._solve_chain(self._chain, p_t, rot_t, q_init_rad, joints, par, st, self._kin, self._scratch)
+            it = int(st[ITERATIONS])
         else:
-            warm_start(q_init_rad, lo, hi, q, st)  # clipped; a NaN / inf warm start restarts from mid-range
+            warm_start(q_init_rad, joints, st)  # clipped; a NaN / inf warm start restarts from mid-range
             step, p, rot, jw = self._step, self._p, self._rot, self._j_world
-            jl, work, cap = self._jl, self._work, self.max_iter
+            scratch, cap = self._scratch, self.max_iter
             it = 0
             while True:
                 pin.computeJointJacobians(model, data, q)
                 pin.updateFramePlacement(model, data, fid)  # p, rot are views of this placement
-                code = step(jw, p, rot, p_t, rot_t, q, lo, hi, best, par, st, jl, work, it < cap)
+                code = step(jw, p, rot, p_t, rot_t, joints, par, st, scratch, it < cap)
                 if code != STEPPED:
                     break
                 it += 1
         reached = code == REACHED
-        q_out_rad[:] = best
+        q_out_rad[:] = self._best
         self.reached = reached
-        self.residual_m = st[1]
-        self.residual_rad = st[2]
+        self.residual_m = st[BEST_M]
+        self.residual_rad = st[BEST_RAD]
         self.iterations = it
         return reached

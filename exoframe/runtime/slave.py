@@ -19,7 +19,7 @@ from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBA
 from exoframe.runtime.plugin_arrays import own_arrays, put_back
 from exoframe.safety import faults as F
 from exoframe.safety.link_faults import only_link_faults_latched
-from exoframe._kernels.wrench_frame import wrench_to_master
+from exoframe._kernels.slave_station import wrench_to_master
 
 #: external force above which the slave counts as in contact (jam detection pauses), N
 CONTACT_FORCE_N = 2.0

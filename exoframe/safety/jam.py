@@ -11,7 +11,7 @@ single bad sample does not stop a session):
   commanded torque, or the gravity torque at rest).
 
 :meth:`JamDetector.update` returns 0, :data:`STALL` or :data:`MISMATCH`; ``joint`` names the joint. The
-per-joint pass is compiled (:mod:`exoframe.safety.jam_timers`); no allocation.
+per-joint pass is compiled (:mod:`exoframe._kernels.jam`); no allocation.
 """
 
 from __future__ import annotations
@@ -21,7 +21,9 @@ import math
 import numpy as np
 
 from exoframe._kernels.common import entry, float64_shaped
-from exoframe.safety.jam_timers import MISMATCH, OK, STALL, jam_timers  # noqa: F401 - the codes, re-exported
+from exoframe._kernels.jam import (  # noqa: F401 - the codes, re-exported
+    HAS_MISMATCH, HAS_TAU_CMD, JOINT_ROWS, MISMATCH, MISMATCH_NM, MISMATCH_START, MISMATCH_TIME, OK, SC_SIZE, STALL,
+    STALL_ERROR, STALL_START, STALL_TIME, STILL_SPEED, TORQUE_HIGH, TRACKING_ERROR, jam_timers)
 
 
 class JamDetector:
@@ -37,13 +39,17 @@ class JamDetector:
         t = np.asarray(tau_max_nm, dtype=float)
         self.n = t.shape[0]
         self._shape = (self.n,)
-        self._par = np.vstack([config.torque_fraction * t, config.mismatch_fraction * t])
-        self._sc = np.array([math.radians(config.still_speed_deg_s), math.radians(config.tracking_error_deg),
-                             config.stall_time_s, config.mismatch_time_s])
+        # the per-joint table of the compiled pass: thresholds (N m) and timers (NaN: idle)
+        self._joints = np.full((JOINT_ROWS, self.n), math.nan)
+        self._joints[TORQUE_HIGH] = config.torque_fraction * t
+        self._joints[MISMATCH_NM] = config.mismatch_fraction * t
+        self._joints[STALL_ERROR] = 0.0
+        self._sc = np.zeros(SC_SIZE)
+        self._sc[STILL_SPEED] = math.radians(config.still_speed_deg_s)
+        self._sc[TRACKING_ERROR] = math.radians(config.tracking_error_deg)
+        self._sc[STALL_TIME], self._sc[MISMATCH_TIME] = config.stall_time_s, config.mismatch_time_s
         self.stall_time_s = config.stall_time_s
         self.mismatch_time_s = config.mismatch_time_s
-        self._timers = np.full((3, self.n), math.nan)
-        self._timers[1] = 0.0
         self._where = np.zeros(1, dtype=np.int64)
         self._none = np.zeros(self.n)
         self._update = entry(jam_timers)  # update() checks the arrays it is given
@@ -51,8 +57,8 @@ class JamDetector:
 
     def reset(self) -> None:
         """Clear the timers (after a re-engage)."""
-        self._timers[0] = math.nan
-        self._timers[2] = math.nan
+        self._joints[STALL_START] = math.nan
+        self._joints[MISMATCH_START] = math.nan
         self.joint = -1
 
     def update(self, t_s: float, q_rad, dq_rad_s, q_d_rad, tau_cmd_nm, tau_measured_nm=None,
@@ -68,9 +74,16 @@ class JamDetector:
                 and (not mis or float64_shaped(self._shape, tau_measured_nm, tau_model_nm))):
             raise TypeError(f"JamDetector.update takes float64 numpy arrays of shape {self._shape} (or None for "
                             f"the optional torques)")
-        code = self._update(t_s, q_rad, dq_rad_s, q_d_rad, none if tau_cmd_nm is None else tau_cmd_nm,
-                            tau_cmd_nm is not None, tau_measured_nm if mis else none,
-                            tau_model_nm if mis else none, mis, self._par, self._sc, self._timers, self._where)
+        if tau_cmd_nm is None:
+            tau_cmd_nm, inputs = none, 0
+        else:
+            inputs = HAS_TAU_CMD
+        if mis:
+            inputs |= HAS_MISMATCH
+        else:
+            tau_measured_nm = tau_model_nm = none
+        code = self._update(t_s, q_rad, dq_rad_s, q_d_rad, tau_cmd_nm, tau_measured_nm, tau_model_nm, inputs,
+                            self._joints, self._sc, self._where)
         if code:
             self.joint = int(self._where[0])
         return code

@@ -19,7 +19,7 @@ How the motion limits act (the exoskeleton cannot stop the human, it can only st
   makes the whole output the zero torque (nothing trustworthy to damp against).
 
 Everything runs on preallocated arrays; :meth:`MasterEnvelope.apply` allocates nothing (its per-joint pass is
-compiled: :mod:`exoframe.safety.envelope_pass`).
+compiled: :mod:`exoframe._kernels.master_envelope`).
 """
 
 from __future__ import annotations
@@ -29,9 +29,10 @@ import math
 import numpy as np
 
 from exoframe._kernels.common import entry, float64_shaped
+from exoframe._kernels.master_envelope import (  # noqa: F401 - the status bits, re-exported
+    ACCEL_LIMIT, DDQ_EST, DQ_PREV, NONFINITE_STATE, NONFINITE_TORQUE, OK, SPEED_LIMIT, STATE_ROWS, TORQUE_CLIPPED,
+    envelope_pass)
 from exoframe.exo.geometry import MOTOR_PEAK_NM
-from exoframe.safety.envelope_pass import (  # noqa: F401 - the status bits, re-exported
-    ACCEL_LIMIT, NONFINITE_STATE, NONFINITE_TORQUE, OK, SPEED_LIMIT, TORQUE_CLIPPED, envelope_pass)
 
 #: paper's limits
 TORQUE_FRACTION = 0.8
@@ -105,11 +106,11 @@ class MasterEnvelope:
         self._inv_dt = 1.0 / self.dt_s
         self._neg_tau_max = -self.tau_max_nm
         self._zeros = np.zeros(n)
-        # per-joint constants and the filter state, laid out for the compiled pass
+        # per-joint constants and the filter state, laid out for the compiled pass (rows named there)
         self._par = np.vstack([self.tau_max_nm, self.dq_max_rad_s, self.dq_soft_rad_s, self._inv_v_band,
                                self.ddq_max_rad_s2, self.ddq_soft_rad_s2, self._inv_a_band, self.kd_nm_s_per_rad])
-        self._ddq = np.zeros(n)
-        self._dq_prev = np.zeros(n)
+        self._state = np.zeros((STATE_ROWS, n))
+        self._ddq, self._dq_prev = self._state[DDQ_EST], self._state[DQ_PREV]
         self._pass = entry(envelope_pass)  # apply() checks the dtypes of the arrays it is given
         self.reset()
 
@@ -139,8 +140,8 @@ class MasterEnvelope:
         if not float64_shaped(self._shape, q_rad, dq_rad_s, tau_in_nm, tau_out_nm):
             raise TypeError(f"MasterEnvelope.apply takes float64 numpy arrays of shape {self._shape} "
                             f"(q, dq, tau_in, tau_out)")
-        status = self._pass(q_rad, dq_rad_s, tau_in_nm, tau_out_nm, self._par, self._ddq, self._dq_prev,
-                            self._primed, self._alpha, self._inv_dt)
+        status = self._pass(q_rad, dq_rad_s, tau_in_nm, tau_out_nm, self._par, self._state, self._primed,
+                            self._alpha, self._inv_dt)
         self._primed = status != NONFINITE_STATE
         return status
 

@@ -2,7 +2,7 @@
 
 :meth:`MasterSensorCheck.check` returns 0 for a credible reading or one of the integer codes below
 (``exoframe.safety.faults.SENSOR_CODES`` maps them to fault code strings). It allocates nothing (the
-per-joint pass is compiled: :mod:`exoframe.safety.reading_check`); the session turns a non-zero code into
+per-joint pass is compiled: :mod:`exoframe._kernels.sensor_check`); the session turns a non-zero code into
 a fault and the safe state, so a bad reading is never propagated into a command.
 """
 
@@ -13,9 +13,9 @@ import math
 import numpy as np
 
 from exoframe._kernels.common import entry, float64_shaped
+from exoframe._kernels.sensor_check import (ARM_JUMP_MAX, ARM_LENGTH_JUMP, IMPOSSIBLE_VELOCITY, NONFINITE, OK,
+                                            OUT_OF_RANGE, PAR_SIZE, SPEED_MAX, STEP_MAX, check_reading)
 from exoframe.exo.geometry import FOREARM_RANGE_MM, UPPER_ARM_RANGE_MM
-from exoframe.safety.reading_check import (ARM_LENGTH_JUMP, IMPOSSIBLE_VELOCITY, NONFINITE, OK, OUT_OF_RANGE,
-                                           check_reading)
 
 _ARM = (2,)  # arm lengths: upper arm, forearm
 
@@ -48,8 +48,10 @@ class MasterSensorCheck:
             raise ValueError("dt_s, dq_impossible_rad_s, arm_jump_max_m must be > 0 and margin_rad >= 0")
         self.n = n = lo.shape[0]
         self._shape = (n,)
-        self._par = np.array([float(dq_impossible_rad_s), float(dq_impossible_rad_s) * float(dt_s),
-                              float(arm_jump_max_m)])
+        self._par = np.zeros(PAR_SIZE)
+        self._par[SPEED_MAX] = float(dq_impossible_rad_s)
+        self._par[STEP_MAX] = float(dq_impossible_rad_s) * float(dt_s)
+        self._par[ARM_JUMP_MAX] = float(arm_jump_max_m)
         # [lo; hi]: the joints (+margin), then the two arm segments (their range +10 mm)
         self._lim = np.array([[*(lo - margin_rad), UPPER_ARM_RANGE_MM[0] * 1e-3 - 0.01, FOREARM_RANGE_MM[0] * 1e-3 - 0.01],
                               [*(hi + margin_rad), UPPER_ARM_RANGE_MM[1] * 1e-3 + 0.01, FOREARM_RANGE_MM[1] * 1e-3 + 0.01]])

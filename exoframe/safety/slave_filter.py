@@ -18,7 +18,7 @@ Each tick (:meth:`SlaveMotionFilter.apply`):
    * optional workspace box as a first-order barrier ``(J v)_k <= gamma (x_max_k - p_k)``,
      ``(J v)_k >= gamma (x_min_k - p_k)``: the hand slows linearly to zero at the face.
    When no constraint binds (the usual tick) the clipped request *is* the solution and no QP is solved.
-   Steps 1 and 2's checks run as one compiled pass (:mod:`exoframe.safety.slave_filter_plan`).
+   Steps 1 and 2's checks run as one compiled pass (:mod:`exoframe._kernels.slave_filter`).
    The backend is selectable: ``"daqp"`` is called directly (dense active set, ~10 us); any other installed
    name goes through ``qpsolvers.solve_qp`` (one-shot; OSQP this way costs ~1 ms). A failed solve: ``v* = 0``.
 3. **Ruckig.** The velocity interface moves ``(q_cmd, dq_cmd, ddq_cmd)`` toward ``v*`` within the
@@ -37,8 +37,10 @@ import math
 import numpy as np
 
 from exoframe._kernels.common import entry
-from exoframe.safety.slave_filter_plan import (EE_SPEED_LIMITED, NEED_QP, NONFINITE_REQUEST, OK, POS_LIMITED,
-                                               VEL_LIMITED, WORKSPACE_LIMITED, plan_velocity)
+from exoframe._kernels.slave_filter import (BARRIER_GAIN, BARRIER_HI, BARRIER_LO, BOX_MAX, BOX_MIN, BOX_ROWS,
+                                            C_CAP, C_NOMINAL, CARTESIAN, EE_SPEED_LIMITED, HAS_BOX, HAVE_PREV,
+                                            INV_DT, LB, NEED_QP, NONFINITE_REQUEST, OK, POS_LIMITED, RETURN_SPEED,
+                                            SC_SIZE, UB, V, VEL_LIMITED, W_ROWS, WORKSPACE_LIMITED, plan_velocity)
 
 QP_FAILED = 1 << 5
 RUCKIG_ERROR = 1 << 6
@@ -149,19 +151,23 @@ class SlaveMotionFilter:
         self._par = np.vstack([self.q_min, self.q_max, self.dq_max,
                                2.0 * 0.5 * self.ddq_max,  # 2 a_b, a_b = a_max / 2 (the rest absorbs jerk)
                                self.ddq_max / self.dddq_max, 0.3 * self.dddq_max, 0.5 / self.dddq_max])
-        self._w = np.zeros((4, n))
-        self._v, self._ub, self._lb = self._w[1], self._w[2], self._w[3]
+        self._w = np.zeros((W_ROWS, n))
+        self._v, self._ub, self._lb = self._w[V], self._w[UB], self._w[LB]
         self.v_qp = self._v  # the solution is the work row the plan and the QP leave it in (no copy)
-        self._wb = np.zeros((2, 3))
-        self._box_hi, self._box_lo = self._wb[0], self._wb[1]
-        self._box = np.zeros((2, 3))
+        self._box = np.zeros((BOX_ROWS, 3))
+        self._box_hi, self._box_lo = self._box[BARRIER_HI], self._box[BARRIER_LO]
         if self.has_box:
-            self._box[0], self._box[1] = self.workspace_min_m, self.workspace_max_m
-        self._c = np.zeros(1)
+            self._box[BOX_MIN], self._box[BOX_MAX] = self.workspace_min_m, self.workspace_max_m
+        # the pass's scalars (C_CAP is written by it); flags: which constraints exist (HAVE_PREV added per tick)
+        self._sc = np.zeros(SC_SIZE)
+        self._sc[INV_DT] = 1.0 / dt
+        self._sc[C_NOMINAL] = self.margin * self.ee_speed_max_m_s
+        self._sc[BARRIER_GAIN] = self.barrier_gain
+        self._sc[RETURN_SPEED] = 0.5 * self.ee_speed_max_m_s
+        self._flags = (CARTESIAN if self.cartesian else 0) | (HAS_BOX if self.has_box else 0)
         self._J = np.zeros((3, n))
         self._jv = np.zeros(3)
         self._zeros = np.zeros(n)
-        self._inv_dt = 1.0 / dt
         self._plan = entry(plan_velocity)  # apply() converts the one outside array (q_request) first
         # QP data (daqp layout: bounds first, then rows: 13 speed directions (+ 3 box axes))
         m = len(SPEED_DIRECTIONS) + (3 if self.has_box else 0)
@@ -225,13 +231,12 @@ class SlaveMotionFilter:
         J, p = self._J, self.ee_pos_m
         if self.cartesian:
             self._kin_now()
-        status = self._plan(q_request, self._x, self._par, self._w, J, p, self._box, self._wb, self._c,
-                            self._have_prev, self._inv_dt, self.margin * self.ee_speed_max_m_s,
-                            self.barrier_gain, 0.5 * self.ee_speed_max_m_s, self.cartesian, self.has_box)
+        status = self._plan(q_request, self._x, self._par, self._w, J, p, self._box, self._sc,
+                            self._flags | HAVE_PREV if self._have_prev else self._flags)
         self._have_prev = not status & NONFINITE_REQUEST
         v = self._v
         if status & NEED_QP:
-            status = (status ^ NEED_QP) | self._qp(v, self._c[0])
+            status = (status ^ NEED_QP) | self._qp(v, self._sc[C_CAP])
         # Ruckig: jerk-limited step toward v*
         inp, out = self._inp, self._out
         inp.target_velocity = v.tolist()

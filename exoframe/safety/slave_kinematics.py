@@ -9,36 +9,11 @@ from __future__ import annotations
 
 import functools
 
-import numba as nb
 import numpy as np
 
-from exoframe._kernels.common import F1, F2, entry, float64_shaped, point_velocity_column
-from exoframe.kinematics.compiled_chain import chain_from_arm, chain_kinematics, kinematics_views, kinematics_work
-
-
-@nb.njit(nb.void(F2, F1, F2, F1, F2, F1), cache=True, nogil=True, boundscheck=False)
-def base_frame_jacobian(j_world, p_world, r_bt, p_b, jac_out, pos_out):
-    """From pinocchio's world-frame joint Jacobians ``j_world`` (6, n) (every joint supporting the
-    end-effector) and the end-effector position ``p_world``: the positional Jacobian of the end-effector
-    point, rotated into the base frame (``r_bt`` = R_base^T), and the position in the base frame.
-    The point's velocity is v + w x p, so column i is R_bt (J_v,i + J_w,i x p)."""
-    px, py, pz = p_world[0], p_world[1], p_world[2]
-    for i in range(j_world.shape[1]):
-        c0, c1, c2 = point_velocity_column(j_world, i, px, py, pz)
-        for k in range(3):
-            jac_out[k, i] = r_bt[k, 0] * c0 + r_bt[k, 1] * c1 + r_bt[k, 2] * c2
-    d0, d1, d2 = px - p_b[0], py - p_b[1], pz - p_b[2]
-    for k in range(3):
-        pos_out[k] = r_bt[k, 0] * d0 + r_bt[k, 1] * d1 + r_bt[k, 2] * d2
-
-
-@nb.njit(nb.void(F2, F1, F2, F1, F2, F2, F1), cache=True, nogil=True, boundscheck=False)
-def chain_base_jacobian(chain, q, r_bt, p_b, kin, jac_out, pos_out):
-    """:func:`base_frame_jacobian` at the kinematics of the compiled chain (one call instead of two
-    pinocchio calls and a pass); ``kin`` (:func:`~exoframe.kinematics.compiled_chain.kinematics_work`) is work space."""
-    jw, p, rot = kinematics_views(kin, q.shape[0])
-    chain_kinematics(chain, q, jw, p, rot)
-    base_frame_jacobian(jw, p, r_bt, p_b, jac_out, pos_out)
+from exoframe._kernels.common import entry, float64_shaped
+from exoframe._kernels.slave_kinematics import base_frame_jacobian, chain_base_jacobian
+from exoframe.kinematics.chain import chain_from_arm, kinematics_work
 
 
 def _check_arrays(n: int, q_rad, jac_out, pos_out) -> None:
@@ -50,7 +25,7 @@ class EEKinematics:
     """``__call__(q, jac_out, pos_out)``: positional Jacobian (3, n) m/rad and position (3,) m, base frame.
 
     With ``compiled_chain`` (default) a chain of revolute joints is evaluated in one compiled call
-    (:mod:`exoframe.kinematics.compiled_chain`, read from the same pinocchio model); otherwise pinocchio computes it.
+    (:mod:`exoframe.kinematics.chain`, read from the same pinocchio model); otherwise pinocchio computes it.
     """
 
     def __init__(self, arm, compiled_chain: bool = True) -> None:

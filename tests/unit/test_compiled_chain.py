@@ -4,8 +4,9 @@ one-call Newton solve against the pinocchio-driven loop."""
 import numpy as np
 import pytest
 
+from exoframe._kernels.chain import chain_gravity, chain_kinematics
 from exoframe.kinematics.arm_model import ArmModel
-from exoframe.kinematics.compiled_chain import chain_from_arm, chain_gravity, chain_inertials, chain_kinematics
+from exoframe.kinematics.chain import chain_from_arm, chain_inertials
 from exoframe.kinematics.newton import DampedNewtonIK
 
 pytest.importorskip("exoframe_pybullet")

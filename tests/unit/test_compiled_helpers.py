@@ -37,7 +37,7 @@ def test_entry_computes_what_the_dispatcher_computes_and_refuses_what_it_cannot_
     import pytest
 
     from exoframe._kernels.common import all_finite, entry
-    from exoframe.safety.envelope_pass import envelope_pass
+    from exoframe._kernels.master_envelope import envelope_pass
 
     fast = entry(all_finite)
     a = np.linspace(-1.0, 1.0, 7)
@@ -53,11 +53,11 @@ def test_entry_computes_what_the_dispatcher_computes_and_refuses_what_it_cannot_
     args = [rng.normal(size=7), rng.normal(size=7), rng.normal(size=7) * 30]
     outs = []
     for fn in (envelope_pass, entry(envelope_pass)):
-        tau_out, ddq, dq_prev = np.zeros(7), np.zeros(7), args[1] * 0.9
+        tau_out, state = np.zeros(7), np.vstack([np.zeros(7), args[1] * 0.9])  # rows DDQ_EST, DQ_PREV
         par = np.vstack([np.full(7, 20.0), np.full(7, 2.0), np.full(7, 1.5), np.full(7, 2.0), np.full(7, 3.6),
                          np.full(7, 3.0), np.full(7, 1.6), np.full(7, 0.5)])
-        status = fn(*args, tau_out, par, ddq, dq_prev, True, 0.1, 500.0)
-        outs.append((status, tau_out, ddq, dq_prev))
+        status = fn(*args, tau_out, par, state, True, 0.1, 500.0)
+        outs.append((status, tau_out, state))
     assert outs[0][0] == outs[1][0]
     for x, y in zip(outs[0][1:], outs[1][1:]):
         np.testing.assert_array_equal(x, y)

@@ -158,8 +158,8 @@ def test_position_ik_step_matches_the_null_space_formula(exo):
     from pinocchio's own getFrameJacobian (LOCAL_WORLD_ALIGNED)."""
     import pinocchio as pin
 
-    from exoframe.exo.position_ik_step import position_ik_step
-    from exoframe.kinematics.newton_step import STEPPED
+    from exoframe._kernels.exo_model import ik_scratch, position_ik_step
+    from exoframe._kernels.newton import STEPPED
 
     rng = np.random.default_rng(2)
     m, d, fid = exo.model, exo.model.createData(), exo.frame_id
@@ -176,9 +176,9 @@ def test_position_ik_step_matches_the_null_space_formula(exo):
         dq = jplus @ (target - p) + (np.eye(7) - jplus @ jp) @ z
         expected = np.clip(q + dq * min(1.0, 0.5 / np.linalg.norm(dq)), exo.q_min_rad, exo.q_max_rad)
         q_step, best, st = q.copy(), np.zeros(7), np.array([np.inf])
-        par = np.array([lam2, k, 0.5, 1e-9])
-        code = position_ik_step(np.array(d.J), p, target, q_step, exo.home_q_rad, exo.q_min_rad, exo.q_max_rad,
-                                best, par, st, np.zeros((3, 7)), np.zeros(7), np.zeros((3, 5)))
+        par = np.array([lam2, k, 0.5, 1e-9, 1.0])  # IK_DAMPING2, IK_POSTURE_GAIN, IK_MAX_STEP, IK_TOL, IK_ITERS
+        joints = np.vstack([exo.home_q_rad, exo.q_min_rad, exo.q_max_rad])  # rows HOME, Q_MIN, Q_MAX
+        code = position_ik_step(np.array(d.J), p, target, q_step, joints, best, par, st, ik_scratch(7))
         assert code == STEPPED
         np.testing.assert_allclose(q_step, expected, atol=1e-12)
         np.testing.assert_array_equal(best, q)  # the judged iterate is kept as the best so far
@@ -208,8 +208,8 @@ def test_update_matches_pinocchio_after_length_and_passive_changes():
 
 def test_ik_solve_follows_the_same_iterates_as_a_pinocchio_driven_loop(exo):
     """ik_position's one-call solve (compiled chain) against the same step driven by pinocchio's kinematics."""
-    from exoframe.exo.position_ik_step import position_ik_step
-    from exoframe.kinematics.newton_step import REACHED, STEPPED
+    from exoframe._kernels.exo_model import ik_scratch, position_ik_step
+    from exoframe._kernels.newton import REACHED, STEPPED
 
     exo.set_arm_lengths_mm(320.0, 240.0)
     m, d, fid = exo.model, exo.model.createData(), exo.frame_id
@@ -222,14 +222,14 @@ def test_ik_solve_follows_the_same_iterates_as_a_pinocchio_driven_loop(exo):
         ok_fast = exo.ik_position(target, q0, fast, iters=6, tol_m=1e-7)
         # reference: the loop ik_position ran before it was compiled, on pinocchio's kinematics
         q, best, st = q0.copy(), np.zeros(7), np.array([np.inf])
-        par = np.array([1e-6, 0.05, 0.5, 1e-7])
+        par = np.array([1e-6, 0.05, 0.5, 1e-7, 6.0])
+        joints = np.vstack([exo.home_q_rad, exo.q_min_rad, exo.q_max_rad])
         ok_ref = False
         for _ in range(6):
             pin.computeJointJacobians(m, d, q)
             pin.updateFramePlacement(m, d, fid)
-            code = position_ik_step(np.array(d.J), d.oMf[fid].translation.copy(), target, q, exo.home_q_rad,
-                                    exo.q_min_rad, exo.q_max_rad, best, par, st, np.zeros((3, 7)), np.zeros(7),
-                                    np.zeros((3, 5)))
+            code = position_ik_step(np.array(d.J), d.oMf[fid].translation.copy(), target, q, joints, best, par, st,
+                                    ik_scratch(7))
             if code != STEPPED:
                 ok_ref = code == REACHED
                 break

@@ -141,7 +141,7 @@ def test_quaternion_helpers_match_scipy():
 def test_compiled_log3_matches_pinocchio_including_near_0_and_pi():
     import pinocchio as pin
 
-    from exoframe.kinematics.newton_step import log3
+    from exoframe._kernels.newton import log3
 
     rng = np.random.default_rng(11)
     out = np.zeros(3)
@@ -163,16 +163,18 @@ def test_compiled_log3_matches_pinocchio_including_near_0_and_pi():
 
 
 def test_warm_start_clips_to_the_limits_and_restarts_mid_range_on_non_finite(arm):
-    from exoframe.kinematics.newton_step import warm_start
+    from exoframe._kernels.newton import Q, Q_MAX, Q_MIN, ST_SIZE, warm_start
 
     lo, hi = arm.q_min_rad, arm.q_max_rad
-    q, st = np.zeros(7), np.zeros(4)
+    joints, st = np.zeros((4, 7)), np.zeros(ST_SIZE)
+    joints[Q_MIN], joints[Q_MAX] = lo, hi
+    q = joints[Q]
     q_init = np.array([-9.0, 0.3, 9.0, -1.0, 0.0, 5.0, 0.1])
-    warm_start(q_init, lo, hi, q, st)
+    warm_start(q_init, joints, st)
     np.testing.assert_array_equal(q, np.clip(q_init, lo, hi))
     assert np.isinf(st[:3]).all()
     for bad in (np.nan, np.inf, -np.inf):
         q_bad = q_init.copy()
         q_bad[4] = bad
-        warm_start(q_bad, lo, hi, q, st)
+        warm_start(q_bad, joints, st)
         np.testing.assert_array_equal(q, 0.5 * (lo + hi))

@@ -14,19 +14,11 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from exoframe._kernels.common import entry, float64_shaped
-from exoframe.kinematics.compiled_chain import chain_pose
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
-from exoframe_pybullet.position_command import position_command
+from exoframe_pybullet.position_command import float64_vectors, position_command_fast
 from exoframe_pybullet.robots import ROBOTS, urdf_path
 from exoframe_pybullet.scene import box_geometry, parse_scene
-
-
-#: the per-tick passes on this plugin's own arrays and the state record it fills (command() checks the two
-#: arrays it is handed): no per-call type resolution (exoframe._kernels.common.entry)
-_position_command = entry(position_command)
-_chain_pose = entry(chain_pose)
 
 
 class PybulletConfig(PluginConfig):
@@ -188,7 +180,8 @@ class PybulletSlave(SlaveRobot):
         self._world_T_base_inv = p.invertTransform(*self._world_T_base)
         inv_pos, inv_orn = self._world_T_base_inv
         self._base_is_world = tuple(inv_pos) == (0.0, 0.0, 0.0) and tuple(inv_orn) == (0.0, 0.0, 0.0, 1.0)
-        self._chain = self._measured_pose_chain()
+        self._ee_pose = self._measured_pose()
+        self._pose_bound_to = None  # the (q, pos, quat) arrays the bound pose call reads and writes
         for ob in self.scene.all_obstacles():
             centre, half, rpy = box_geometry(ob)
             col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
@@ -217,28 +210,27 @@ class PybulletSlave(SlaveRobot):
         s = p.getLinkState(b, self._base_link, computeForwardKinematics=1, physicsClientId=c)
         return s[4], s[5]
 
-    def _measured_pose_chain(self):
-        """The arm's compiled chain in the base frame (:mod:`exoframe.kinematics.compiled_chain`), read from the same
-        URDF: the end-effector pose of the measured joints in one compiled pass, as a real arm's driver
-        computes it from its encoders, instead of a ``getLinkState`` forward-kinematics call. None (then
-        ``getLinkState``) for a chain that is not all revolute."""
-        from exoframe.kinematics.arm_model import ArmModel
-        from exoframe.kinematics.compiled_chain import chain_from_arm, chain_in_frame, kinematics_work
+    def _measured_pose(self):
+        """The end-effector pose of the arm's compiled chain in the base frame
+        (:class:`exoframe.kinematics.ChainPose`), read from the same URDF: the pose of the measured joints in
+        one compiled pass, as a real arm's driver computes it from its encoders, instead of a
+        ``getLinkState`` forward-kinematics call. None (then ``getLinkState``) for a chain that is not all
+        revolute."""
+        from exoframe.kinematics import ArmModel, ChainPose, chain_from_arm, chain_in_frame
 
         arm = ArmModel.from_slave(self)
         chain = chain_from_arm(arm)
         if chain is None:
             return None
-        self._kin = kinematics_work(self.n_dof)
-        return chain_in_frame(chain, arm.base_pose)
+        return ChainPose(chain_in_frame(chain, arm.base_pose))
 
     # per tick ---------------------------------------------------------------------------------------
     def command(self, q_rad: np.ndarray, dq_rad_s: np.ndarray) -> None:
         """Joint position target (clipped to the URDF limits) and velocity feed-forward (clipped to dq_max)."""
-        if not float64_shaped(self._shape, q_rad, dq_rad_s):
+        if not float64_vectors(self._shape, q_rad, dq_rad_s):
             raise TypeError(f"PybulletSlave.command takes float64 numpy arrays of shape {self._shape} "
                             f"(q_rad, dq_rad_s)")
-        _position_command(q_rad, dq_rad_s, self.q_min_rad, self.q_max_rad, self.dq_max_rad_s, self.context.dt_s,
+        position_command_fast(q_rad, dq_rad_s, self.q_min_rad, self.q_max_rad, self.dq_max_rad_s, self.context.dt_s,
                           self._q_cmd, self._dq_cmd, self._q_target)
         if self.config.control_mode == "position":
             self._send_position()
@@ -303,8 +295,14 @@ class PybulletSlave(SlaveRobot):
         q, dq, _, _ = zip(*p.getJointStates(b, self._joint_idx, physicsClientId=c))
         state.q_rad[:] = q
         state.dq_rad_s[:] = dq
-        if self._chain is not None:
-            _chain_pose(self._chain, state.q_rad, self._kin, state.ee_pos_m, state.ee_quat_xyzw)
+        if self._ee_pose is not None:
+            q, pos, quat = state.q_rad, state.ee_pos_m, state.ee_quat_xyzw
+            bound = self._pose_bound_to
+            if bound is None or bound[0] is not q or bound[1] is not pos or bound[2] is not quat:
+                # bound once per state record (checked then): the per-tick call has no checks or dispatch
+                self._pose_now = self._ee_pose.bind(q, pos, quat)
+                self._pose_bound_to = (q, pos, quat)
+            self._pose_now()
         else:
             ls = p.getLinkState(b, self._ee_link, computeForwardKinematics=1, physicsClientId=c)
             inv_pos, inv_orn = self._world_T_base_inv

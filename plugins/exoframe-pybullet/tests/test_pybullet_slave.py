@@ -74,7 +74,7 @@ def test_reported_pose_matches_pybullets_own_forward_kinematics(robot):
     s = make(robot)
     s.start()
     try:
-        assert s._chain is not None
+        assert s._ee_pose is not None
         p, c = s._p, s.client_id
         rng = np.random.default_rng(3)
         fast, ref = SlaveState(s.n_dof), SlaveState(s.n_dof)
@@ -82,11 +82,11 @@ def test_reported_pose_matches_pybullets_own_forward_kinematics(robot):
             for j, qj in zip(s._joint_idx, rng.uniform(s.q_min_rad, s.q_max_rad)):
                 p.resetJointState(s.body_id, j, qj, physicsClientId=c)
             s.read(fast)
-            chain, s._chain = s._chain, None  # the getLinkState path
+            pose, s._ee_pose = s._ee_pose, None  # the getLinkState path
             try:
                 s.read(ref)
             finally:
-                s._chain = chain
+                s._ee_pose = pose
             ls = p.getLinkState(s.body_id, s._ee_link, computeForwardKinematics=1, physicsClientId=c)
             pos, orn = p.multiplyTransforms(*s._world_T_base_inv, ls[4], ls[5])
             np.testing.assert_allclose(ref.ee_pos_m, pos, atol=1e-12)

@@ -1,4 +1,5 @@
-"""The slave's contact wrench re-expressed in the master's base frame, compiled (numba).
+"""The compiled (numba) pass of the slave station (:mod:`exoframe.runtime.slave`): the slave's contact
+wrench re-expressed in the master's base frame.
 
 The slave reports F_ext in its own base frame; the master's force feedback needs it in the exoskeleton's
 base frame, through the mapping's own base rotation: F_m = R_ms^T F_s, M_m = R_ms^T M_s.

@@ -1,4 +1,5 @@
-"""The arithmetic of one damped Newton-Raphson IK iteration, compiled (numba).
+"""The compiled (numba) passes of :mod:`exoframe.kinematics.newton`: one damped Newton-Raphson IK iteration,
+and a whole warm-started solve on the compiled chain.
 
 The kinematics come from pinocchio (``computeJointJacobians`` + ``updateFramePlacement``) or, inside
 :func:`newton_solve_chain`, from the compiled chain read from the same model; :func:`newton_step` does
@@ -12,9 +13,15 @@ clipped to a maximum step norm and projected onto the joint limits. Far from the
 ``weight_above``) the rows are weighted (orientation rows by ``rot_weight`` m/rad) to set the
 position/orientation compromise; close to it both errors vanish together and the plain step is taken.
 
-Layouts: ``par`` (7,) = [lambda^2, max_step (rad), rot_weight (m/rad), weight_above, tol_m, tol_rad,
-orientation (1/0)]; ``st`` (4,) or more, read and written: [best_cost, best_m, best_rad, last step norm];
-``jl`` (6, n) and ``work`` (6, 8) are scratch.
+Layouts (the names are module constants, compile-time constants to numba):
+
+* ``par`` (:data:`PAR_SIZE`,): ``DAMPING2`` lambda^2, ``MAX_STEP`` (rad), ``ROT_WEIGHT`` (m/rad),
+  ``WEIGHT_ABOVE`` (cost), ``TOL_M``, ``TOL_RAD``, ``ORIENTATION`` (1/0), ``MAX_ITER`` (a count, as a float);
+* ``joints`` (4, n) rows ``Q_MIN``, ``Q_MAX`` (the limits, rad), ``Q`` (the iterate), ``Q_BEST`` (the best
+  iterate so far), the last two read and written;
+* ``st`` (:data:`ST_SIZE`,), written: ``BEST_COST``, ``BEST_M``, ``BEST_RAD`` (the best iterate's cost and
+  errors), ``STEP_NORM`` (the last step's norm, rad), ``ITERATIONS`` (steps taken by a whole solve);
+* ``scratch`` (6, n + 8): work space (:func:`scratch_views`).
 """
 
 from __future__ import annotations
@@ -22,12 +29,34 @@ from __future__ import annotations
 import math
 
 import numba as nb
+import numpy as np
+from numba.extending import register_jitable
 
+from exoframe._kernels.chain import chain_kinematics, kinematics_views
 from exoframe._kernels.common import F1, F2, cholesky_solve, point_velocity_column
-from exoframe.kinematics.compiled_chain import chain_kinematics, kinematics_views
 
 #: :func:`newton_step` results
 REACHED, STEPPED, STOPPED = 0, 1, 2
+#: ``par`` entries
+DAMPING2, MAX_STEP, ROT_WEIGHT, WEIGHT_ABOVE, TOL_M, TOL_RAD, ORIENTATION, MAX_ITER = range(8)
+PAR_SIZE = 8
+#: ``joints`` rows
+Q_MIN, Q_MAX, Q, Q_BEST = range(4)
+#: ``st`` entries
+BEST_COST, BEST_M, BEST_RAD, STEP_NORM, ITERATIONS = range(5)
+ST_SIZE = 5
+
+
+def newton_scratch(n: int) -> np.ndarray:
+    """The work array (6, n + 8) of :func:`newton_step` (:func:`scratch_views`)."""
+    return np.zeros((6, n + 8))
+
+
+@register_jitable
+def scratch_views(scratch, n):
+    """(``jl`` (6, n): the weighted LOCAL_WORLD_ALIGNED Jacobian, then the step in row 0; ``work`` (6, 8):
+    the normal matrix, the error in column 6 and the solution in column 7) of ``scratch``."""
+    return scratch[:, :n], scratch[:, n:n + 8]
 
 
 @nb.njit(nb.void(F2, F1), cache=True, nogil=True)
@@ -66,35 +95,36 @@ def log3(rot, out):
     out[0], out[1], out[2] = s * nx, s * ny, s * nz
 
 
-@nb.njit(nb.void(F1, F1, F1, F1, F1), cache=True, nogil=True, boundscheck=False)
-def warm_start(q_init, q_min, q_max, q, st):
-    """Start a solve: ``q`` = ``q_init`` clipped to the limits (mid-range if any entry is NaN or
-    infinite) and the best-iterate record ``st`` cleared."""
-    n = q.shape[0]
+@nb.njit(nb.void(F1, F2, F1), cache=True, nogil=True, boundscheck=False)
+def warm_start(q_init, joints, st):
+    """Start a solve: ``joints[Q]`` = ``q_init`` clipped to the limits (mid-range if any entry is NaN or
+    infinite) and the best-iterate record in ``st`` cleared."""
+    n = joints.shape[1]
     finite = True
     for j in range(n):
         v = q_init[j]
         if not math.isfinite(v):
             finite = False
-        q[j] = q_min[j] if v < q_min[j] else (q_max[j] if v > q_max[j] else v)
+        lo, hi = joints[Q_MIN, j], joints[Q_MAX, j]
+        joints[Q, j] = lo if v < lo else (hi if v > hi else v)
     if not finite:
         for j in range(n):
-            q[j] = 0.5 * (q_min[j] + q_max[j])
-    st[0] = st[1] = st[2] = math.inf
+            joints[Q, j] = 0.5 * (joints[Q_MIN, j] + joints[Q_MAX, j])
+    st[BEST_COST] = st[BEST_M] = st[BEST_RAD] = math.inf
 
 
-@nb.njit(nb.int64(F2, F1, F2, F1, F2, F1, F1, F1, F1, F1, F1, F2, F2, nb.boolean),
-         cache=True, nogil=True, boundscheck=False)
-def newton_step(j_world, p, rot, p_t, rot_t, q, q_min, q_max, best, par, st, jl, work, may_step):
-    """One iteration at the kinematics pinocchio just computed for ``q`` (see the module docstring).
+@nb.njit(nb.int64(F2, F1, F2, F1, F2, F2, F1, F1, F2, nb.boolean), cache=True, nogil=True, boundscheck=False)
+def newton_step(j_world, p, rot, p_t, rot_t, joints, par, st, scratch, may_step):
+    """One iteration at the kinematics just computed for ``joints[Q]`` (see the module docstring).
 
     ``j_world`` (6, n): pinocchio's ``data.J``; ``p``, ``rot``: the end-effector placement; ``p_t``,
-    ``rot_t``: the target (same frame). Keeps ``q`` in ``best`` if it is the best iterate so far. Returns
-    REACHED (within tolerance), STEPPED (``q`` moved; recompute the kinematics and call again) or STOPPED
-    (``may_step`` False -- the iteration cap -- or a non-finite step).
+    ``rot_t``: the target (same frame). Keeps the iterate in ``joints[Q_BEST]`` if it is the best so far.
+    Returns REACHED (within tolerance), STEPPED (the iterate moved; recompute the kinematics and call
+    again) or STOPPED (``may_step`` False -- the iteration cap -- or a non-finite step).
     """
-    n = q.shape[0]
-    orient = par[6] != 0.0
+    n = joints.shape[1]
+    jl, work = scratch_views(scratch, n)
+    orient = par[ORIENTATION] != 0.0
     r = 6 if orient else 3
     # error in the base frame: position, and the rotation taking R to R*
     e = work[:, 6]
@@ -108,19 +138,19 @@ def newton_step(j_world, p, rot, p_t, rot_t, q, q_min, q_max, best, par, st, jl,
                 a[i, k] = rot_t[i, 0] * rot[k, 0] + rot_t[i, 1] * rot[k, 1] + rot_t[i, 2] * rot[k, 2]
         log3(a[:3, :3], e[3:6])
         err_rad = math.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5])
-    cost = err_m + par[2] * err_rad
-    if cost < st[0]:  # False for NaN: a NaN iterate is never kept
-        st[0], st[1], st[2] = cost, err_m, err_rad
+    cost = err_m + par[ROT_WEIGHT] * err_rad
+    if cost < st[BEST_COST]:  # False for NaN: a NaN iterate is never kept
+        st[BEST_COST], st[BEST_M], st[BEST_RAD] = cost, err_m, err_rad
         for i in range(n):
-            best[i] = q[i]
-    if err_m <= par[4] and err_rad <= par[5]:
+            joints[Q_BEST, i] = joints[Q, i]
+    if err_m <= par[TOL_M] and err_rad <= par[TOL_RAD]:
         return REACHED
     if not may_step:
         return STOPPED
     # LOCAL_WORLD_ALIGNED Jacobian at the end-effector: linear rows shifted from the world origin to p
     px, py, pz = p[0], p[1], p[2]
-    weighted = orient and cost > par[3]
-    wr = par[2] if weighted else 1.0
+    weighted = orient and cost > par[WEIGHT_ABOVE]
+    wr = par[ROT_WEIGHT] if weighted else 1.0
     for i in range(n):
         jl[0, i], jl[1, i], jl[2, i] = point_velocity_column(j_world, i, px, py, pz)
         jl[3, i], jl[4, i], jl[5, i] = j_world[3, i] * wr, j_world[4, i] * wr, j_world[5, i] * wr
@@ -130,7 +160,7 @@ def newton_step(j_world, p, rot, p_t, rot_t, q, q_min, q_max, best, par, st, jl,
         e[5] *= wr
     # (J J^T + lambda^2 I) y = e, dq = J^T y
     a = work
-    lam2 = par[0]
+    lam2 = par[DAMPING2]
     for i in range(r):
         for k in range(i + 1):
             s = 0.0
@@ -149,34 +179,36 @@ def newton_step(j_world, p, rot, p_t, rot_t, q, q_min, q_max, best, par, st, jl,
         jl[0, j] = d  # the step, kept in row 0 (the Jacobian is no longer needed)
         s2 += d * d
     step = math.sqrt(s2)
-    st[3] = step
+    st[STEP_NORM] = step
     if not step < math.inf:
         return STOPPED
-    k = par[1] / step if step > par[1] else 1.0
+    max_step = par[MAX_STEP]
+    k = max_step / step if step > max_step else 1.0
     for j in range(n):
-        v = q[j] + jl[0, j] * k
-        q[j] = q_min[j] if v < q_min[j] else (q_max[j] if v > q_max[j] else v)
+        v = joints[Q, j] + jl[0, j] * k
+        lo, hi = joints[Q_MIN, j], joints[Q_MAX, j]
+        joints[Q, j] = lo if v < lo else (hi if v > hi else v)
     return STEPPED
 
 
-@nb.njit(nb.int64(F2, F1, F2, F1, F1, F1, F1, F1, F1, F1, F2, F2, nb.int64), cache=True, nogil=True,
-         boundscheck=False)
-def newton_solve_chain(chain, p_t, rot_t, q_init, q_min, q_max, q, best, par, st, kin, scratch, max_iter):
+@nb.njit(nb.int64(F2, F1, F2, F1, F2, F1, F1, F2, F2), cache=True, nogil=True, boundscheck=False)
+def newton_solve_chain(chain, p_t, rot_t, q_init, joints, par, st, kin, scratch):
     """A whole solve in one call: :func:`warm_start`, then :func:`newton_step` at the kinematics of the
-    compiled chain (:func:`exoframe.kinematics.compiled_chain.chain_kinematics`) until it reaches the target, stops,
-    or has taken ``max_iter`` steps. Returns the last step's result; ``st`` (5,) also gets the number of
-    steps taken in ``st[4]``. ``kin`` (:func:`~exoframe.kinematics.compiled_chain.kinematics_work`) and ``scratch``
-    (6, n + 8) are work arrays."""
-    n = q.shape[0]
+    compiled chain (:func:`exoframe._kernels.chain.chain_kinematics`) until it reaches the target, stops,
+    or has taken ``par[MAX_ITER]`` steps. Returns the last step's result; ``st[ITERATIONS]`` gets the number
+    of steps taken. ``kin`` (:func:`~exoframe.kinematics.chain.kinematics_work`) and ``scratch``
+    (:func:`newton_scratch`) are work arrays."""
+    n = joints.shape[1]
     jw, p, rot = kinematics_views(kin, n)
-    jl, work = scratch[:, :n], scratch[:, n:n + 8]
-    warm_start(q_init, q_min, q_max, q, st)
+    q = joints[Q]
+    max_iter = int(par[MAX_ITER])
+    warm_start(q_init, joints, st)
     it = 0
     while True:
         chain_kinematics(chain, q, jw, p, rot)
-        code = newton_step(jw, p, rot, p_t, rot_t, q, q_min, q_max, best, par, st, jl, work, it < max_iter)
+        code = newton_step(jw, p, rot, p_t, rot_t, joints, par, st, scratch, it < max_iter)
         if code != STEPPED:
             break
         it += 1
-    st[4] = it
+    st[ITERATIONS] = it
     return code

@@ -1,24 +1,9 @@
-"""A serial chain of revolute joints taken from a pinocchio model, evaluated in one compiled pass.
+"""The compiled (numba) passes of :mod:`exoframe.kinematics.chain`: a serial chain of revolute joints
+evaluated in one pass -- end-effector pose and ``data.J``-convention Jacobians, generalised gravity.
 
-Why: pinocchio's kinematics cost ~1 µs per call here, but an IK solve is a loop of them with compiled
-arithmetic in between, and every Python-level call and every array handed to a compiled pass costs
-dispatch (~0.5 µs + ~0.16 µs per array). Evaluating the same model's chain inside the compiled loop makes a
-whole warm-started solve one call. The chain is read from the pinocchio model (its joint placements, the
-joints' motion subspaces, the end-effector frame's placement), so pinocchio stays the model and the
-reference: the tests check this pass against ``computeJointJacobians`` / ``updateFramePlacement`` and
-against finite differences.
-
-Layout of ``chain`` (4 n + 3, 4), model root frame, n joints:
-
-* rows ``4i .. 4i+2``: joint i's placement in its parent joint's frame at q = 0, ``[R | t]``;
-* row ``4i+3``: joint i's rotation axis in its own frame, ``[a, 0]``;
-* rows ``4n .. 4n+2``: the end-effector frame's placement in the last joint's frame, ``[R | t]``.
-
-Outputs follow pinocchio's conventions: the end-effector position and rotation in the root frame, and the
-joint Jacobians in the WORLD convention of ``data.J`` (column i = [o_i x a_i; a_i], the twist of the point
-at the origin), so the compiled Newton iteration and the filter's Jacobian read them unchanged. The passes
-that evaluate the chain keep those outputs in one work array, :func:`kinematics_work` (6, n + 4), split by
-:func:`kinematics_views`.
+The ``chain`` layout (4 n + 3, 4) and the work array ``kin`` (6, n + 4) are described in
+:mod:`exoframe.kinematics.chain`, which builds them from a pinocchio model. The named rows below index the
+layout inside the passes (module globals are compile-time constants to numba).
 """
 
 from __future__ import annotations
@@ -26,80 +11,16 @@ from __future__ import annotations
 import math
 
 import numba as nb
-import numpy as np
 from numba.extending import register_jitable
 
 from exoframe._kernels.common import F1, F2
-from exoframe.kinematics.rotations import matrix_to_quat_xyzw_c
+from exoframe._kernels.rotations import matrix_to_quat_xyzw_c
 
-#: the joint types this pass evaluates: 1-DoF revolute joints (pinocchio's RX, RY, RZ, RevoluteUnaligned)
-REVOLUTE_ANGULAR_TOL = 1e-12
-
-
-def chain_from_arm(arm) -> np.ndarray | None:
-    """The ``chain`` array of ``arm`` (:class:`~exoframe.kinematics.arm_model.ArmModel`), or None if its joints are not
-    one serial chain of 1-DoF revolute joints with the end-effector on the last (then use pinocchio)."""
-    if not arm.ee_on_serial_chain:
-        return None
-    return chain_from_model(arm.model, arm.ee_frame_id)
-
-
-def chain_from_model(model, frame_id: int) -> np.ndarray | None:
-    """The ``chain`` array of a pinocchio ``model`` whose joints 1..n are one serial chain of 1-DoF revolute
-    joints, ending at frame ``frame_id`` (on the last joint); None if the joints are of another kind.
-
-    The caller checks that the chain is serial and the frame on its last joint (an
-    :class:`~exoframe.kinematics.arm_model.ArmModel` does in ``ee_on_serial_chain``)."""
-    import pinocchio as pin
-
-    m = model
-    d = m.createData()
-    pin.forwardKinematics(m, d, pin.neutral(m))
-    n = m.njoints - 1
-    chain = np.zeros((4 * n + 3, 4))
-    for i in range(n):
-        s = np.array(d.joints[i + 1].S).reshape(6, -1)
-        if s.shape[1] != 1 or np.abs(s[:3, 0]).max() > REVOLUTE_ANGULAR_TOL:
-            return None  # not a revolute joint (prismatic, spherical, ...)
-        axis = s[3:, 0]
-        if abs(np.linalg.norm(axis) - 1.0) > 1e-9:
-            return None
-        pl = m.jointPlacements[i + 1]
-        chain[4 * i:4 * i + 3, :3] = pl.rotation
-        chain[4 * i:4 * i + 3, 3] = pl.translation
-        chain[4 * i + 3, :3] = axis
-    f = m.frames[frame_id].placement
-    chain[4 * n:4 * n + 3, :3] = f.rotation
-    chain[4 * n:4 * n + 3, 3] = f.translation
-    return chain
-
-
-def chain_in_frame(chain: np.ndarray, frame_pose) -> np.ndarray:
-    """A copy of ``chain`` whose root is the fixed frame ``frame_pose`` (pinocchio SE3 of that frame in the
-    model's root; e.g. an :class:`~exoframe.kinematics.arm_model.ArmModel`'s ``base_pose``): its kinematics come out
-    in that frame. The first joint's placement X_1 becomes frame_pose^-1 X_1."""
-    out = chain.copy()
-    r_inv = np.asarray(frame_pose.rotation).T
-    out[0:3, :3] = r_inv @ chain[0:3, :3]
-    out[0:3, 3] = r_inv @ (chain[0:3, 3] - np.asarray(frame_pose.translation))
-    return out
-
-
-def chain_inertials(model) -> np.ndarray:
-    """(n, 4): each moving body's centre of mass in its joint's frame (m) and its mass (kg), rows in joint
-    order -- what :func:`chain_gravity` needs besides the chain."""
-    n = model.njoints - 1
-    out = np.zeros((n, 4))
-    for i in range(n):
-        inertia = model.inertias[i + 1]
-        out[i, :3] = inertia.lever
-        out[i, 3] = inertia.mass
-    return out
-
-
-def kinematics_work(n: int) -> np.ndarray:
-    """The work array (6, n + 4) that holds one chain evaluation for :func:`kinematics_views`."""
-    return np.zeros((6, n + 4))
+#: rows of joint i's block in ``chain``: placement [R | t] at 4 i .. 4 i + 2, the axis [a, 0] at 4 i + 3
+JOINT_ROWS = 4
+AXIS_ROW = 3
+#: column of a placement's translation t in ``chain``
+T_COL = 3
 
 
 @register_jitable
@@ -113,9 +34,9 @@ def kinematics_views(kin, n):
 def _joint_step(chain, i, qi, r00, r01, r02, r10, r11, r12, r20, r21, r22, px, py, pz):
     """Joint ``i`` from its parent's frame (R, p) in the root frame: the joint's origin o_i and axis w_i in
     the root frame, and its child frame (R X_i Rot(a_i, q_i), o_i), as (o, w, R) flattened."""
-    b = 4 * i
+    b = JOINT_ROWS * i
     # placement: p += R t; S = R R_i
-    tx, ty, tz = chain[b, 3], chain[b + 1, 3], chain[b + 2, 3]
+    tx, ty, tz = chain[b, T_COL], chain[b + 1, T_COL], chain[b + 2, T_COL]
     px, py, pz = (px + r00 * tx + r01 * ty + r02 * tz, py + r10 * tx + r11 * ty + r12 * tz,
                   pz + r20 * tx + r21 * ty + r22 * tz)
     s00 = r00 * chain[b, 0] + r01 * chain[b + 1, 0] + r02 * chain[b + 2, 0]
@@ -128,7 +49,7 @@ def _joint_step(chain, i, qi, r00, r01, r02, r10, r11, r12, r20, r21, r22, px, p
     s21 = r20 * chain[b, 1] + r21 * chain[b + 1, 1] + r22 * chain[b + 2, 1]
     s22 = r20 * chain[b, 2] + r21 * chain[b + 1, 2] + r22 * chain[b + 2, 2]
     # the joint's axis in the root frame (unchanged by the rotation about it)
-    ax, ay, az = chain[b + 3, 0], chain[b + 3, 1], chain[b + 3, 2]
+    ax, ay, az = chain[b + AXIS_ROW, 0], chain[b + AXIS_ROW, 1], chain[b + AXIS_ROW, 2]
     wx = s00 * ax + s01 * ay + s02 * az
     wy = s10 * ax + s11 * ay + s12 * az
     wz = s20 * ax + s21 * ay + s22 * az
@@ -159,8 +80,8 @@ def chain_kinematics(chain, q, j_world, p_out, rot_out):
         j_world[1, i] = pz * wx - px * wz
         j_world[2, i] = px * wy - py * wx
         j_world[3, i], j_world[4, i], j_world[5, i] = wx, wy, wz
-    b = 4 * n
-    tx, ty, tz = chain[b, 3], chain[b + 1, 3], chain[b + 2, 3]
+    b = JOINT_ROWS * n
+    tx, ty, tz = chain[b, T_COL], chain[b + 1, T_COL], chain[b + 2, T_COL]
     p_out[0] = px + r00 * tx + r01 * ty + r02 * tz
     p_out[1] = py + r10 * tx + r11 * ty + r12 * tz
     p_out[2] = pz + r20 * tx + r21 * ty + r22 * tz
@@ -210,7 +131,7 @@ def chain_gravity(chain, inertial, gravity, q, work, tau_out):
 @nb.njit(nb.void(F2, F1, F2, F1, F1), cache=True, nogil=True, boundscheck=False)
 def chain_pose(chain, q, kin, pos_out, quat_out):
     """End-effector position ``pos_out`` (3,) m and orientation ``quat_out`` (4,) (x, y, z, w; w >= 0) of
-    ``chain`` at ``q`` (n,) rad, evaluated in the work array ``kin`` (:func:`kinematics_work`)."""
+    ``chain`` at ``q`` (n,) rad, evaluated in the work array ``kin`` (:func:`~exoframe.kinematics.chain.kinematics_work`)."""
     j_world, p, rot = kinematics_views(kin, q.shape[0])
     chain_kinematics(chain, q, j_world, p, rot)
     pos_out[0], pos_out[1], pos_out[2] = p[0], p[1], p[2]
