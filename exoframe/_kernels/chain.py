@@ -131,7 +131,8 @@ def chain_gravity(chain, inertial, gravity, q, work, tau_out):
 @nb.njit(nb.void(F2, F1, F2, F1, F1), cache=True, nogil=True, boundscheck=False)
 def chain_pose(chain, q, kin, pos_out, quat_out):
     """End-effector position ``pos_out`` (3,) m and orientation ``quat_out`` (4,) (x, y, z, w; w >= 0) of
-    ``chain`` at ``q`` (n,) rad, evaluated in the work array ``kin`` (:func:`~exoframe.kinematics.chain.kinematics_work`)."""
+    ``chain`` at ``q`` (n,) rad, evaluated in the work array ``kin``
+    (:func:`~exoframe.kinematics.chain.kinematics_work`)."""
     j_world, p, rot = kinematics_views(kin, q.shape[0])
     chain_kinematics(chain, q, j_world, p, rot)
     pos_out[0], pos_out[1], pos_out[2] = p[0], p[1], p[2]

@@ -1,6 +1,6 @@
 """Shared pieces of the compiled (numba) per-tick passes: argument types and small kernels several use.
 
-(The compiled quaternion conversions sit beside their Python originals in :mod:`exoframe.kinematics.rotations`.)
+(The compiled quaternion conversions sit beside their Python originals in :mod:`exoframe._kernels.rotations`.)
 
 Every pass is compiled with an explicit signature (so a wrong dtype is a ``TypeError``, never a recompile
 inside a tick) built from these types:

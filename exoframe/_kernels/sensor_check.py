@@ -1,13 +1,13 @@
 """The compiled (numba) pass of :mod:`exoframe.safety.sensor_check`: one master reading checked.
 
-:func:`check_reading` is :meth:`exoframe.safety.sensor_check.SensorCheck.check`'s arithmetic: finite
+:func:`check_reading` is :meth:`exoframe.safety.sensor_check.MasterSensorCheck.check`'s arithmetic: finite
 values, joint range (+margin), speed, position step since the last accepted reading, and the arm lengths
 (range and jump; NaN = not sensed). A rejected reading does not become the next step's reference.
 
 ``par`` (:data:`PAR_SIZE`,) = [``SPEED_MAX`` an impossible speed (rad/s), ``STEP_MAX`` the largest step per
-tick (rad), ``ARM_JUMP_MAX`` the largest arm-length jump (m)]; ``lim`` (2, n + 2) rows ``LO``, ``HI`` for the n joints (rad) then the 2 arm segments (m); ``prev`` (n + 2,) the last
-accepted joints and arm lengths (read and written); ``where`` (1,) int64 receives the failing index
-(joint i, or n + k for arm segment k).
+tick (rad), ``ARM_JUMP_MAX`` the largest arm-length jump (m)]; ``lim`` (2, n + 2) rows ``LO``, ``HI`` for
+the n joints (rad) then the 2 arm segments (m); ``prev`` (n + 2,) the last accepted joints and arm lengths
+(read and written); ``where`` (1,) int64 receives the failing index (joint i, or n + k for arm segment k).
 """
 
 from __future__ import annotations

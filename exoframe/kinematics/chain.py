@@ -101,7 +101,8 @@ def chain_inertials(model) -> np.ndarray:
 
 
 def kinematics_work(n: int) -> np.ndarray:
-    """The work array (6, n + 4) that holds one chain evaluation for :func:`~exoframe._kernels.chain.kinematics_views`."""
+    """The work array (6, n + 4) that holds one chain evaluation (the compiled passes split it into the
+    Jacobians, the position and the rotation)."""
     return np.zeros((6, n + 4))
 
 

@@ -157,3 +157,47 @@ def test_a_chain_with_a_prismatic_joint_is_left_to_pinocchio(tmp_path):
     target = np.array([0.0, 0.35, 0.1])  # j1 = pi/2, j2 = 0.15
     assert ik.solve(target, np.eye(3), np.array([1.2, 0.05]), out)
     np.testing.assert_allclose(out, [np.pi / 2, 0.15], atol=1e-4)
+
+
+def test_chain_pose_in_the_base_frame_matches_the_arms_fk_called_or_bound(arm):
+    """The public ChainPose (what the pybullet plugin reports its pose with) on the chain re-rooted in the
+    arm's base frame against pinocchio's FK (ArmModel.fk); the bound call reads q in place."""
+    from scipy.spatial.transform import Rotation
+
+    from exoframe.kinematics import ChainPose, chain_in_frame
+
+    pose = ChainPose(chain_in_frame(chain_from_arm(arm), arm.base_pose))
+    assert pose.n == arm.n_dof
+    q, pos, quat = np.zeros(arm.n_dof), np.zeros(3), np.zeros(4)
+    bound_pos, bound_quat = np.zeros(3), np.zeros(4)
+    update = pose.bind(q, bound_pos, bound_quat)
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q[:] = rng.uniform(arm.q_min_rad, arm.q_max_rad)
+        p_ref, r_ref = arm.fk(q)
+        pose(q, pos, quat)
+        update()
+        np.testing.assert_allclose(pos, p_ref, atol=1e-12)
+        np.testing.assert_allclose(Rotation.from_quat(quat).as_matrix(), r_ref, atol=1e-12)
+        assert quat[3] >= 0.0
+        np.testing.assert_array_equal(bound_pos, pos)
+        np.testing.assert_array_equal(bound_quat, quat)
+
+
+def test_chain_pose_refuses_arrays_it_cannot_take(arm):
+    from exoframe.kinematics import ChainPose
+
+    chain = chain_from_arm(arm)
+    pose = ChainPose(chain)
+    n = arm.n_dof
+    good = (np.zeros(n), np.zeros(3), np.zeros(4))
+    for bad in ((np.zeros(n, dtype=np.float32), good[1], good[2]), (np.zeros(n + 1), good[1], good[2]),
+                (good[0], np.zeros(4), good[2]), (good[0], good[1], [0.0, 0.0, 0.0, 1.0])):
+        with pytest.raises(TypeError, match="ChainPose takes float64"):
+            pose(*bad)
+        with pytest.raises(TypeError, match="ChainPose takes float64"):
+            pose.bind(*bad)
+    with pytest.raises(ValueError, match="4 n \\+ 3, 4"):
+        ChainPose(chain[:-1])
+    with pytest.raises(TypeError, match="float64"):
+        ChainPose(chain.astype(np.float32))
