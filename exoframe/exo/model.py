@@ -144,9 +144,8 @@ class ExoModel:
         self._fore = _Extension(full, self.model, FOREARM_EXT_JOINT, "wrist_pronation", "wrist_flexion")
         up, fo = self._upper, self._fore
         self._place = place_extensions
-        k = np.array([up.k_row, fo.k_row])  # (2, EXT_SIZE)
-        self._place_args = (k, up._child_t, up._lever, up._buf,
-                            fo._child_t, fo._lever, fo._buf)
+        k = np.array([up.k_row, fo.k_row])  # rows UPPER_ARM, FOREARM; columns EXT_*
+        self._place_args = (k, up._child_t, up._lever, up._buf, fo._child_t, fo._lever, fo._buf)
         self._upper_inertia, self._upper_buf = up._inertia, up._buf
         self._fore_inertia, self._fore_buf = fo._inertia, fo._buf
         # shoulder placement = oMi(last passive joint)(passive) * X_J1
