@@ -7,11 +7,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from exoframe.kinds._arrays import array_field, owned_array
 from exoframe.kinds.base import Plugin, check_tick_period
+
+_IDENTITY_XYZW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
 class MappingResult:
-    """Preallocated output of :meth:`Mapping.map`.
+    """Output of :meth:`Mapping.map`, filled in place.
+
+    The arrays are the framework's, made at construction (or handed in as float64 buffers of the field's
+    shape, used as is): read-only properties a mapping writes into (``out.q_rad[:] = ...``) and cannot
+    rebind (assigning raises :class:`AttributeError`). The scalars are plain attributes.
 
     Attributes:
         q_rad: slave joint target (n,), rad.
@@ -24,14 +31,21 @@ class MappingResult:
         solve_us: time the solve took, µs (filled by the mapping; 0 when not measured).
     """
 
-    __slots__ = ("q_rad", "dq_rad_s", "target_pos_m", "target_quat_xyzw", "reached", "residual_m",
+    __slots__ = ("_q_rad", "_dq_rad_s", "_target_pos_m", "_target_quat_xyzw", "reached", "residual_m",
                  "residual_rad", "solve_us")
 
-    def __init__(self, n: int) -> None:
-        self.q_rad = np.zeros(n)
-        self.dq_rad_s = np.zeros(n)
-        self.target_pos_m = np.zeros(3)
-        self.target_quat_xyzw = np.array([0.0, 0.0, 0.0, 1.0])
+    q_rad = array_field("q_rad", "Slave joint target (n,), rad.", "out")
+    dq_rad_s = array_field("dq_rad_s", "Slave joint velocity target (n,), rad/s.", "out")
+    target_pos_m = array_field("target_pos_m", "End-effector target position, slave base frame (3,), m.", "out")
+    target_quat_xyzw = array_field("target_quat_xyzw", "End-effector target orientation (4,), x, y, z, w.", "out")
+
+    def __init__(self, n: int, *, q_rad: np.ndarray | None = None, dq_rad_s: np.ndarray | None = None,
+                 target_pos_m: np.ndarray | None = None, target_quat_xyzw: np.ndarray | None = None) -> None:
+        self._q_rad = owned_array("MappingResult", "q_rad", q_rad, (n,), 0.0)
+        self._dq_rad_s = owned_array("MappingResult", "dq_rad_s", dq_rad_s, (n,), 0.0)
+        self._target_pos_m = owned_array("MappingResult", "target_pos_m", target_pos_m, (3,), 0.0)
+        self._target_quat_xyzw = owned_array("MappingResult", "target_quat_xyzw", target_quat_xyzw, (4,),
+                                             _IDENTITY_XYZW)
         self.reached = True
         self.residual_m = 0.0
         self.residual_rad = 0.0

@@ -7,13 +7,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from exoframe.kinds._arrays import array_field, owned_array
 from exoframe.kinds.base import Plugin, check_tick_period
 
 N_MASTER_JOINTS = 7
 
 
 class MasterState:
-    """Preallocated per-tick reading of the master device (filled in place by :meth:`MasterDevice.read`).
+    """Per-tick reading of the master device, filled in place by :meth:`MasterDevice.read`.
+
+    The arrays are the framework's, made (or handed in) at construction: read-only properties a device
+    writes into (``state.q_rad[:] = ...``, ``np.copyto(state.q_rad, ...)``) and cannot rebind (assigning
+    raises :class:`AttributeError`). Any array may be passed in as a buffer another record owns (a float64
+    array of the field's shape, used as is): the master station builds its state over the outgoing
+    :class:`~exoframe.messages.MasterSample`'s ``q_rad``, ``dq_rad_s`` and ``arm_lengths_m``, so the device
+    reads straight into the sample. The scalars are plain attributes.
 
     Attributes:
         q_rad: actuated joint angles (7,), rad.
@@ -25,14 +33,22 @@ class MasterState:
         fault_code: device fault code, 0 when healthy.
     """
 
-    __slots__ = ("q_rad", "dq_rad_s", "tau_measured_nm", "passive", "arm_lengths_m", "estop", "fault_code")
+    __slots__ = ("_q_rad", "_dq_rad_s", "_tau_measured_nm", "_passive", "_arm_lengths_m", "estop", "fault_code")
 
-    def __init__(self, n: int = N_MASTER_JOINTS) -> None:
-        self.q_rad = np.zeros(n)
-        self.dq_rad_s = np.zeros(n)
-        self.tau_measured_nm = np.full(n, np.nan)
-        self.passive = np.zeros(6)
-        self.arm_lengths_m = np.full(2, np.nan)
+    q_rad = array_field("q_rad", "Actuated joint angles (7,), rad.")
+    dq_rad_s = array_field("dq_rad_s", "Joint velocities (7,), rad/s.")
+    tau_measured_nm = array_field("tau_measured_nm", "Measured joint torques (7,), N m (NaN: not sensed).")
+    passive = array_field("passive", "Passive scapular-module joint values (6,), m or rad (zero: not sensed).")
+    arm_lengths_m = array_field("arm_lengths_m", "Measured [upper arm, forearm] lengths (2,), m (NaN: not sensed).")
+
+    def __init__(self, n: int = N_MASTER_JOINTS, *, q_rad: np.ndarray | None = None,
+                 dq_rad_s: np.ndarray | None = None, tau_measured_nm: np.ndarray | None = None,
+                 passive: np.ndarray | None = None, arm_lengths_m: np.ndarray | None = None) -> None:
+        self._q_rad = owned_array("MasterState", "q_rad", q_rad, (n,), 0.0)
+        self._dq_rad_s = owned_array("MasterState", "dq_rad_s", dq_rad_s, (n,), 0.0)
+        self._tau_measured_nm = owned_array("MasterState", "tau_measured_nm", tau_measured_nm, (n,), np.nan)
+        self._passive = owned_array("MasterState", "passive", passive, (6,), 0.0)
+        self._arm_lengths_m = owned_array("MasterState", "arm_lengths_m", arm_lengths_m, (2,), np.nan)
         self.estop = False
         self.fault_code = 0
 

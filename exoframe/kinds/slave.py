@@ -7,11 +7,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from exoframe.kinds._arrays import array_field, owned_array
 from exoframe.kinds.base import Plugin, check_tick_period
+
+_IDENTITY_XYZW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
 class SlaveState:
-    """Preallocated per-tick reading of the slave robot (filled in place by :meth:`SlaveRobot.read`).
+    """Per-tick reading of the slave robot, filled in place by :meth:`SlaveRobot.read`.
+
+    The arrays are the framework's, made at construction (or handed in as float64 buffers of the field's
+    shape, used as is): read-only properties a robot writes into (``state.q_rad[:] = ...``) and cannot
+    rebind (assigning raises :class:`AttributeError`). ``fault_code`` is a plain attribute.
 
     Attributes:
         q_rad: joint positions (n,), rad (or m for prismatic joints).
@@ -23,14 +30,23 @@ class SlaveState:
         fault_code: robot fault code, 0 when healthy.
     """
 
-    __slots__ = ("q_rad", "dq_rad_s", "ee_pos_m", "ee_quat_xyzw", "wrench_n", "fault_code")
+    __slots__ = ("_q_rad", "_dq_rad_s", "_ee_pos_m", "_ee_quat_xyzw", "_wrench_n", "fault_code")
 
-    def __init__(self, n: int) -> None:
-        self.q_rad = np.zeros(n)
-        self.dq_rad_s = np.zeros(n)
-        self.ee_pos_m = np.zeros(3)
-        self.ee_quat_xyzw = np.array([0.0, 0.0, 0.0, 1.0])
-        self.wrench_n = np.full(6, np.nan)
+    q_rad = array_field("q_rad", "Joint positions (n,), rad (m for prismatic joints).")
+    dq_rad_s = array_field("dq_rad_s", "Joint velocities (n,), rad/s.")
+    ee_pos_m = array_field("ee_pos_m", "End-effector position in the robot base frame (3,), m.")
+    ee_quat_xyzw = array_field("ee_quat_xyzw", "End-effector orientation in the base frame (4,), x, y, z, w.")
+    wrench_n = array_field("wrench_n", "External end-effector wrench in the base frame (6,), [N, N m]; NaN: "
+                                       "not estimated.")
+
+    def __init__(self, n: int, *, q_rad: np.ndarray | None = None, dq_rad_s: np.ndarray | None = None,
+                 ee_pos_m: np.ndarray | None = None, ee_quat_xyzw: np.ndarray | None = None,
+                 wrench_n: np.ndarray | None = None) -> None:
+        self._q_rad = owned_array("SlaveState", "q_rad", q_rad, (n,), 0.0)
+        self._dq_rad_s = owned_array("SlaveState", "dq_rad_s", dq_rad_s, (n,), 0.0)
+        self._ee_pos_m = owned_array("SlaveState", "ee_pos_m", ee_pos_m, (3,), 0.0)
+        self._ee_quat_xyzw = owned_array("SlaveState", "ee_quat_xyzw", ee_quat_xyzw, (4,), _IDENTITY_XYZW)
+        self._wrench_n = owned_array("SlaveState", "wrench_n", wrench_n, (6,), np.nan)
         self.fault_code = 0
 
 

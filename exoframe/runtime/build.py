@@ -21,6 +21,7 @@ from exoframe.kinds.master import MasterContext
 from exoframe.kinds.slave import SlaveContext
 from exoframe.link.inprocess import InProcessLink
 from exoframe.runtime.master import MasterStation
+from exoframe.runtime.parts import MasterParts, SlaveParts, StationIO
 from exoframe.runtime.session import RunOptions, Session
 from exoframe.runtime.slave import SlaveStation
 
@@ -121,9 +122,11 @@ def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end
         device.close()
         raise
     jam = JamDetector(envelope.tau_max_nm, safety_config_from_profile(profile).jam)
-    return MasterStation(profile, device, exo, feedback, link_end, dt_s, faults, estop, envelope,
-                         sensor_check, report_timeout, session_id, arm_tracker, jam,
-                         has_capability(device, TorqueSensing))
+    parts = MasterParts(device=device, exo=exo, feedback=feedback, envelope=envelope, sensor_check=sensor_check,
+                        report_timeout_s=report_timeout, arm_tracker=arm_tracker, jam=jam,
+                        senses_torque=has_capability(device, TorqueSensing))
+    return MasterStation(profile, parts, StationIO(link=link_end, faults=faults, estop=estop,
+                                                   session_id=session_id, dt_s=dt_s))
 
 
 def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end, session_id: int, faults,
@@ -145,8 +148,10 @@ def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end,
         slave.close()
         raise
     jam = JamDetector(np.ones(slave.n_dof), safety_config_from_profile(profile).jam)
-    return SlaveStation(slave, mapping, link_end, dt_s, faults, estop, motion_filter, sample_timeout,
-                        session_id, has_capability(slave, ReportsWrench), jam)
+    parts = SlaveParts(slave=slave, mapping=mapping, motion_filter=motion_filter, sample_timeout_s=sample_timeout,
+                       reports_wrench=has_capability(slave, ReportsWrench), jam=jam)
+    return SlaveStation(parts, StationIO(link=link_end, faults=faults, estop=estop, session_id=session_id,
+                                         dt_s=dt_s))
 
 
 def make_estop(faults):

@@ -19,78 +19,70 @@ from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput
 from exoframe.kinds.master import MasterState
 from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, MasterSample,
                                SlaveReport)
-from exoframe.runtime.plugin_arrays import own_arrays, put_back
+from exoframe.runtime.parts import MasterParts, StationIO
 from exoframe.safety import faults as F
 from exoframe.safety.link_faults import only_link_faults_latched
 
 # stage indices for per-stage timing
 STAGES = ("master_read", "master_model", "master_feedback", "master_control", "master_write")
-#: the master state's arrays the device plugin writes into in place, and the strategy output's arrays
-STATE_ARRAYS = ("q_rad", "dq_rad_s", "arm_lengths_m", "passive", "tau_measured_nm")
-OUTPUT_ARRAYS = ("q_d_rad", "dq_d_rad_s", "tau_ff_nm")
 
 
 class MasterStation:
     """One master station. ``tick(t)`` runs one control period.
 
     Args:
-        profile: the operator's profile.
-        device, exo, feedback: the master device plugin, the station's exo model, the feedback strategy.
-        link: a :class:`~exoframe.link.base.MasterLinkEnd`.
-        dt_s: tick period, s.
-        faults, estop: this station's :class:`FaultLog` and :class:`Estop`.
-        envelope: the master safety envelope (:class:`exoframe.safety.master_envelope.MasterEnvelope`).
-        sensor_check: callable(state) -> int code (0 ok), allocation-free.
-        report_timeout_s: slave-report watchdog time, s.
-        session_id: written into every sample.
+        profile: the operator's profile (gains, lambda_f).
+        parts: the device, exo model, feedback strategy and master-side safety layer
+            (:class:`~exoframe.runtime.parts.MasterParts`).
+        io: the link end (a :class:`~exoframe.link.base.MasterLinkEnd`), fault log, e-stop, session id and
+            tick period (:class:`~exoframe.runtime.parts.StationIO`).
     """
 
-    def __init__(self, profile, device, exo, feedback, link, dt_s: float, faults, estop, envelope,
-                 sensor_check, report_timeout_s: float, session_id: int, arm_tracker=None, jam=None,
-                 senses_torque: bool = False) -> None:
+    def __init__(self, profile, parts: MasterParts, io: StationIO) -> None:
         from exoframe.safety.watchdog import Watchdog
 
-        self.profile, self.device, self.exo, self.feedback, self.link = profile, device, exo, feedback, link
-        self.dt = dt_s
-        self.faults, self.estop, self.envelope, self.sensor_check = faults, estop, envelope, sensor_check
-        self.arm_tracker = arm_tracker
-        self.jam = jam  # JamDetector on the exoskeleton joints, or None
-        self.senses_torque = senses_torque
+        exo = parts.exo
+        self.profile, self.device, self.exo, self.feedback, self.link = (profile, parts.device, exo, parts.feedback,
+                                                                          io.link)
+        self.dt = io.dt_s
+        self.faults, self.estop, self.envelope, self.sensor_check = (io.faults, io.estop, parts.envelope,
+                                                                     parts.sensor_check)
+        self.arm_tracker = parts.arm_tracker
+        self.jam = parts.jam  # JamDetector on the exoskeleton joints, or None
+        self.senses_torque = parts.senses_torque
         self._tau_prev = np.zeros(7)  # what the motors were asked last tick (the model's prediction)
         self.sample = MasterSample()
-        self.sample.session_id = session_id
+        self.sample.session_id = io.session_id
         self.report = SlaveReport()
         # header values kept as Python ints/floats and written with one stamp() per sample
         self._seq = 0
         self._echo_seq, self._echo_t = 0, 0.0  # the newest report's seq and send time, echoed back
         self._report_flags = 0  # the newest report's flags
-        # the device reads straight into the outgoing record, and the strategy reads the same memory: no
-        # per-tick copies (the sample is sent only after the reading passed the sensor check)
-        self.state = MasterState()
-        self.state.q_rad = self.sample.q_rad
-        self.state.dq_rad_s = self.sample.dq_rad_s
-        self.state.arm_lengths_m = self.sample.arm_lengths_m
-        self.state.arm_lengths_m.fill(np.nan)
-        self.fin = FeedbackInput()
-        self.fin.q_h_rad = self.fin.q_d0_rad = self.state.q_rad  # q_d0: measured by the master sensor (eq. 8)
-        self.fin.dq_h_rad_s = self.fin.dq_d0_rad_s = self.state.dq_rad_s
-        self.fin.jac_p = exo.jac_p
-        self.fin.p_act_m = exo.ee_pos_m
+        # The one place the master's records share memory (no per-tick copies; a plugin cannot rebind a
+        # record's array, so these stay shared):
+        #   sample.q_rad         = state.q_rad         = fin.q_h_rad = fin.q_d0_rad  (q_d0 measured, eq. 8)
+        #   sample.dq_rad_s      = state.dq_rad_s      = fin.dq_h_rad_s = fin.dq_d0_rad_s
+        #   sample.arm_lengths_m = state.arm_lengths_m
+        #   exo.jac_p = fin.jac_p,  exo.ee_pos_m = fin.p_act_m
+        # The device reads straight into the outgoing sample, which is sent only after the reading passed
+        # the sensor check.
+        smp = self.sample
+        self.state = MasterState(q_rad=smp.q_rad, dq_rad_s=smp.dq_rad_s, arm_lengths_m=smp.arm_lengths_m)
+        self.state.arm_lengths_m.fill(np.nan)  # not sensed until the device says otherwise
+        q, dq = self.state.q_rad, self.state.dq_rad_s
+        self.fin = FeedbackInput(q_h_rad=q, q_d0_rad=q, dq_h_rad_s=dq, dq_d0_rad_s=dq, jac_p=exo.jac_p,
+                                 p_act_m=exo.ee_pos_m)
         self.fout = FeedbackOutput()
-        # plugins write into these arrays in place; tick() checks by identity that none was replaced
-        # (exoframe.runtime.plugin_arrays) and puts it back
-        self._state_arrays = own_arrays(self.state, STATE_ARRAYS)
-        self._fout_arrays = own_arrays(self.fout, OUTPUT_ARRAYS)
-        # called on the station's own arrays only (tick() checks no plugin replaced one): no per-call type
-        # resolution (exoframe._kernels.common.entry)
+        # called on the records' own arrays only (a plugin cannot replace one): no per-call type resolution
+        # (exoframe._kernels.common.entry)
         self._feedback_inputs = entry(feedback_inputs)
-        self._impedance = entry(impedance_torque_into)  # after tick() checked the strategy's output arrays
+        self._impedance = entry(impedance_torque_into)
         self.kp = np.array(profile.gains.kp_nm_per_rad, dtype=float)
         self.kd = np.array(profile.gains.kd_nm_s_per_rad, dtype=float)
         self.lambda_f = float(profile.teleop.lambda_f)
         self.tau_raw = np.zeros(7)
         self.tau_cmd = np.zeros(7)
-        self.report_watchdog = Watchdog(report_timeout_s)
+        self.report_watchdog = Watchdog(parts.report_timeout_s)
         # per-stage time, ns: Python ints (adding to a numpy element costs ~0.4 us, to a list entry ~0.1)
         self.stage_ns = [0] * len(STAGES)
         self.engaged = False
@@ -122,12 +114,6 @@ class MasterStation:
     def _fault(self, t: float, source: str, code: str, message: str) -> None:
         self.faults.raise_fault(t, source, code, message)
 
-    def _put_back(self, t: float, record, names, arrays, source: str, code: str, what: str) -> None:
-        """A plugin replaced arrays of ``record``: put the station's own back and record the fault, so the
-        master goes to its safe state."""
-        replaced = put_back(record, names, arrays)
-        self._fault(t, source, code, f"{what} {', '.join(replaced)}; write into them in place")
-
     def tick(self, t: float) -> None:
         """One master period at station time ``t`` (s)."""
         ns = time.perf_counter_ns
@@ -139,11 +125,6 @@ class MasterStation:
             self.device.read(t, state)
         except Exception as err:  # a device that raises is a fault, never a crash with motors on
             self._fault(t, f"master:{self.device.plugin_name}", F.PLUGIN_EXCEPTION, f"read(): {type(err).__name__}: {err}")
-        q0, dq0, a0, p0, m0 = self._state_arrays
-        if (state.q_rad is not q0 or state.dq_rad_s is not dq0 or state.arm_lengths_m is not a0
-                or state.passive is not p0 or state.tau_measured_nm is not m0):
-            self._put_back(t, state, STATE_ARRAYS, self._state_arrays, f"master:{self.device.plugin_name}",
-                           F.PLUGIN_EXCEPTION, "read() replaced")
         if state.estop:
             if self.estop.trigger("hardware", t):
                 self._fault(t, "estop:hardware", F.ESTOP, "hardware e-stop pressed")
@@ -222,14 +203,8 @@ class MasterStation:
         st[2] += t3 - t2
 
         # control law (eq. 16) and the envelope ------------------------------------------------------
-        # the strategy's output arrays are the station's own (the device's were checked after read())
-        o0, o1, o2 = self._fout_arrays
-        if fout.q_d_rad is not o0 or fout.dq_d_rad_s is not o1 or fout.tau_ff_nm is not o2:
-            self.tau_raw.fill(0.0)
-            self._put_back(t, fout, OUTPUT_ARRAYS, self._fout_arrays, f"feedback:{self.feedback.plugin_name}",
-                           F.PLUGIN_NONFINITE, "the strategy replaced its output")
-        elif not self._impedance(exo.gravity_nm, self.kp, self.kd, fout.q_d_rad, state.q_rad, fout.dq_d_rad_s,
-                                 state.dq_rad_s, fout.tau_ff_nm, self.tau_raw):  # NaN/Inf anywhere
+        if not self._impedance(exo.gravity_nm, self.kp, self.kd, fout.q_d_rad, state.q_rad, fout.dq_d_rad_s,
+                               state.dq_rad_s, fout.tau_ff_nm, self.tau_raw):  # NaN/Inf anywhere
             self._fault(t, f"feedback:{self.feedback.plugin_name}", F.PLUGIN_NONFINITE,
                         "non-finite torque from the control law / strategy output")
         own_stop = self.faults.active or self.estop.active

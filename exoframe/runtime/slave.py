@@ -16,7 +16,7 @@ from exoframe.kinds.mapping import MappingResult
 from exoframe.kinds.slave import SlaveState
 from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, FLAG_HOLDING,
                                FLAG_REACHED, MasterSample, SlaveReport)
-from exoframe.runtime.plugin_arrays import own_arrays, put_back
+from exoframe.runtime.parts import SlaveParts, StationIO
 from exoframe.safety import faults as F
 from exoframe.safety.link_faults import only_link_faults_latched
 from exoframe._kernels.wrench_frame import wrench_to_master
@@ -25,36 +25,33 @@ from exoframe._kernels.wrench_frame import wrench_to_master
 CONTACT_FORCE_N = 2.0
 
 STAGES = ("slave_map", "slave_filter", "slave_command", "physics", "slave_read")
-#: the slave state's arrays the robot plugin writes into in place
-STATE_ARRAYS = ("q_rad", "dq_rad_s", "ee_pos_m", "ee_quat_xyzw", "wrench_n")
 _M3 = (3, 3)
 
 
 class SlaveStation:
     """One slave station. ``tick(t)`` runs one period.
 
+    The robot and the mapping fill the station's :class:`~exoframe.kinds.slave.SlaveState` and
+    :class:`~exoframe.kinds.mapping.MappingResult` in place (they cannot rebind their arrays); no memory is
+    shared between the records here.
+
     Args:
-        slave, mapping: the slave robot and mapping plugins (slave already started).
-        link: a :class:`~exoframe.link.base.SlaveLinkEnd`.
-        motion_filter: the slave-side safety filter (``reset(q)``, ``apply(q_req, q_out, dq_out)``).
-        sample_timeout_s: master-sample watchdog time, s.
-        reports_wrench: the slave's wrench capability, checked once at start-up.
+        parts: the robot (already started), the mapping and the slave-side safety layer
+            (:class:`~exoframe.runtime.parts.SlaveParts`).
+        io: the link end (a :class:`~exoframe.link.base.SlaveLinkEnd`), fault log, e-stop, session id and
+            tick period (:class:`~exoframe.runtime.parts.StationIO`).
     """
 
-    def __init__(self, slave, mapping, link, dt_s: float, faults, estop, motion_filter,
-                 sample_timeout_s: float, session_id: int, reports_wrench: bool, jam=None) -> None:
+    def __init__(self, parts: SlaveParts, io: StationIO) -> None:
         from exoframe.safety.watchdog import Watchdog
 
-        self.slave, self.mapping, self.link, self.dt = slave, mapping, link, dt_s
-        self.faults, self.estop, self.filter = faults, estop, motion_filter
-        n = slave.n_dof
+        self.slave, self.mapping, self.link, self.dt = parts.slave, parts.mapping, io.link, io.dt_s
+        self.faults, self.estop, self.filter = io.faults, io.estop, parts.motion_filter
+        session_id = io.session_id
+        n = self.slave.n_dof
         self.n = n
         self.state = SlaveState(n)
         self.result = MappingResult(n)
-        # plugins write into these arrays in place; tick() checks by identity that none was replaced
-        # (exoframe.runtime.plugin_arrays) and puts it back
-        self._state_arrays = own_arrays(self.state, STATE_ARRAYS)
-        self._res_q = self.result.q_rad
         self.sample = MasterSample()
         self.report = SlaveReport()
         self.report.session_id = session_id
@@ -62,8 +59,8 @@ class SlaveStation:
         self.session_id = session_id
         self.q_cmd = np.zeros(n)
         self.dq_cmd = np.zeros(n)
-        self.watchdog = Watchdog(sample_timeout_s)
-        self.reports_wrench = reports_wrench
+        self.watchdog = Watchdog(parts.sample_timeout_s)
+        self.reports_wrench = parts.reports_wrench
         # per-stage time, ns: Python ints (adding to a numpy element costs ~0.4 us, to a list entry ~0.1)
         self.stage_ns = [0] * len(STAGES)
         self.latched = False
@@ -77,8 +74,9 @@ class SlaveStation:
         self._rep_seq = 0
         self._echo_seq, self._echo_t = 0, 0.0  # the newest accepted sample's seq and send time
         self._sample_flags = 0  # the newest accepted sample's flags (0 after a dropped one)
-        self.jam = jam  # JamDetector on the slave joints (commanded vs measured), or None
-        # the plugins' arrays it reads are checked in tick() first (exoframe._kernels.common.entry)
+        self.jam = parts.jam  # JamDetector on the slave joints (commanded vs measured), or None
+        # called on the records' own arrays (a plugin cannot replace one) and on the mapping's R_ms, which
+        # tick() checks first (exoframe._kernels.common.entry)
         self._wrench_to_master = entry(wrench_to_master)
         self._all_finite = entry(all_finite)
 
@@ -94,13 +92,6 @@ class SlaveStation:
     def _plugin_fault(self, t: float, call: str, err: Exception) -> None:
         self._fault(t, f"slave:{self.slave.plugin_name}", F.PLUGIN_EXCEPTION,
                     f"{call}(): {type(err).__name__}: {err}")
-
-    def _restore_state(self, t: float) -> None:
-        """The robot plugin replaced state arrays: put the station's own back and record the fault, so the
-        slave holds from the next tick."""
-        names = put_back(self.state, STATE_ARRAYS, self._state_arrays)
-        self._fault(t, f"slave:{self.slave.plugin_name}", F.PLUGIN_EXCEPTION,
-                    f"read() replaced state.{', state.'.join(names)}; write into them in place")
 
     def _in_contact(self) -> bool:
         """True while the robot reports an external force above ``CONTACT_FORCE_N``."""
@@ -162,9 +153,6 @@ class SlaveStation:
                     self.filter.reset(self.state.q_rad)
                     self.latched = True
                 self.mapping.map(smp, self.state, res)
-                if res.q_rad is not self._res_q:
-                    res.q_rad = self._res_q
-                    raise TypeError("the mapping replaced its result's q_rad; write into it in place")
                 finite = self._all_finite(res.q_rad)
             except Exception as err:
                 self._fault(t, f"mapping:{self.mapping.plugin_name}", F.PLUGIN_EXCEPTION,
@@ -208,17 +196,14 @@ class SlaveStation:
             self._plugin_fault(t, "read", err)
         rep = self.report
         s = self.state
-        q0, dq0, p0, o0, w0 = self._state_arrays
-        if (s.q_rad is not q0 or s.dq_rad_s is not dq0 or s.ee_pos_m is not p0 or s.ee_quat_xyzw is not o0
-                or s.wrench_n is not w0):
-            self._restore_state(t)
         rep.q_rad[: self.n] = s.q_rad
         rep.ee_pos_m[:] = s.ee_pos_m
         rep.ee_quat_xyzw[:] = s.ee_quat_xyzw
         rep.target_pos_m[:] = res.target_pos_m
         flags = 0
         # expressed in the master's base frame with the mapping's own rotation (R_ms^T F, R_ms^T M)
-        # (a slave without the wrench capability leaves the report's wrench at its initial zeros)
+        # (a slave without the wrench capability leaves the report's wrench at its initial zeros); R_ms is
+        # the mapping's own attribute, so its dtype and shape are checked before the entry call
         if (self.reports_wrench and float64_shaped(_M3, self.mapping.R_ms)
                 and self._wrench_to_master(self.mapping.R_ms, s.wrench_n, rep.wrench_n)):
             flags |= FLAG_FEEDBACK_VALID

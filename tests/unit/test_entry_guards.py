@@ -1,14 +1,16 @@
 """The public methods that call their compiled pass through exoframe._kernels.common.entry (no dispatcher) check the
 arrays they are handed themselves: a wrong dtype, a wrong shape or a non-array is a TypeError naming the
 method, never float64 bytes read from an int or float32 array nor a read past the end of a short or 2-D one.
-The stations check that plugins wrote into the framework's arrays in place: one replaced is a recorded fault
-and the station's own array is put back."""
+Plugins write into the framework's records in place: a plugin that tries to rebind a record's array gets an
+AttributeError inside its call, which the station records as a plugin fault (the safe state follows), and the
+array the station reads stays its own."""
 
 import numpy as np
 import pytest
 
 from exoframe.exo.model import ExoModel
 from exoframe.profile import new_profile
+from exoframe.safety import faults as F
 from exoframe.safety.master_envelope import MasterEnvelope
 
 BAD = (np.zeros(7, dtype=np.float32), np.zeros(7, dtype=np.int64), [0.0] * 7, np.zeros(6), np.zeros((7, 1)))
@@ -128,9 +130,9 @@ def test_jam_detector_refuses_non_float64_arrays():
 @pytest.mark.parametrize("replacement", [np.full(7, 1e3, dtype=np.float32), np.full(3, 1e3), np.full((7, 2), 1e3)],
                          ids=["float32", "too short", "2-D"])
 def test_a_strategy_that_replaces_its_output_arrays_faults_the_master_into_its_safe_state(replacement):
-    """The strategy's output is checked before the control law's entry call: an array put in place of
-    tau_ff is a recorded fault and a safe torque (never float32 bytes read as float64, nor a read past the
-    end), and the station's own array is put back."""
+    """The strategy cannot rebind tau_ff: the attempt raises inside compute(), a recorded fault and a safe
+    torque (never float32 bytes read as float64, nor a read past the end), and the control law reads the
+    station's own array."""
     s = _demo_session()
     m = s.master
     own = m.fout.tau_ff_nm
@@ -142,7 +144,8 @@ def test_a_strategy_that_replaces_its_output_arrays_faults_the_master_into_its_s
 
     m.feedback.compute = compute_replacing
     _tick(s, 5)
-    assert any("replaced its output tau_ff_nm; write into them in place" in f.message for f in m.faults.faults)
+    assert any(f.code == F.PLUGIN_EXCEPTION and "compute(): AttributeError" in f.message
+               and "write into it in place: out.tau_ff_nm[:] = ..." in f.message for f in m.faults.faults)
     assert m.fout.tau_ff_nm is own
     assert m.safe
     assert np.all(np.abs(m.tau_cmd) <= m.envelope.tau_max_nm + 1e-12)
@@ -193,6 +196,7 @@ def test_bound_kinematics_equals_the_call_and_checks_once():
 def test_a_mapping_that_replaces_its_result_array_is_a_fault_and_the_slave_holds(replace):
     s = _demo_session()
     sl = s.slave
+    own = sl.result.q_rad
     real = sl.mapping.map
 
     def map_replacing(sample, state, out):
@@ -201,13 +205,14 @@ def test_a_mapping_that_replaces_its_result_array_is_a_fault_and_the_slave_holds
 
     sl.mapping.map = map_replacing
     _tick(s, 5)
-    assert any("in place" in f.message for f in sl.faults.faults)
-    assert sl.holding
+    assert any(f.code == F.PLUGIN_EXCEPTION and "AttributeError" in f.message
+               and "write into it in place: out.q_rad[:] = ..." in f.message for f in sl.faults.faults)
+    assert sl.result.q_rad is own and sl.holding
     _shutdown(s)
 
 
 @pytest.mark.parametrize("field", ["q_rad", "dq_rad_s", "arm_lengths_m", "passive", "tau_measured_nm"])
-def test_a_device_that_replaces_a_state_array_is_a_fault_and_its_array_is_put_back(field):
+def test_a_device_that_replaces_a_state_array_is_a_fault_and_its_array_is_untouched(field):
     s = _demo_session()
     m = s.master
     own = getattr(m.state, field)
@@ -219,7 +224,8 @@ def test_a_device_that_replaces_a_state_array_is_a_fault_and_its_array_is_put_ba
 
     m.device.read = read_replacing
     _tick(s, 5)
-    assert any(f"read() replaced {field}; write into them in place" in f.message for f in m.faults.faults)
+    assert any(f.code == F.PLUGIN_EXCEPTION and "read(): AttributeError" in f.message
+               and f"write into it in place: state.{field}[:] = ..." in f.message for f in m.faults.faults)
     assert getattr(m.state, field) is own and m.safe
     assert np.all(np.isfinite(m.tau_cmd)) and np.all(np.abs(m.tau_cmd) <= m.envelope.tau_max_nm + 1e-12)
     _shutdown(s)
@@ -238,7 +244,8 @@ def test_a_slave_that_replaces_a_state_array_is_a_fault_and_the_slave_holds(fiel
 
     sl.slave.read = read_replacing
     _tick(s, 6)
-    assert any(f"read() replaced state.{field}; write into them in place" in f.message for f in sl.faults.faults)
+    assert any(f.code == F.PLUGIN_EXCEPTION and "read(): AttributeError" in f.message
+               and f"write into it in place: state.{field}[:] = ..." in f.message for f in sl.faults.faults)
     assert getattr(sl.state, field) is own and sl.holding
     _shutdown(s)
 
