@@ -4,9 +4,11 @@ input/output).
 Each array lives in a private slot ``_<name>`` set once at construction and is exposed as a read-only
 property: a plugin fills it in place (``state.q_rad[:] = ...``) and cannot rebind it, so the compiled passes
 the stations call without type checks (``exoframe._kernels.common.entry``) always get the array the record
-was built with, its dtype and shape fixed (assigning a field its own array is a no-op, which is what an
-augmented assignment such as ``out.tau_ff_nm *= k`` does after operating in place). Reading costs one C-level attribute fetch (an
-``operator.attrgetter`` getter, no Python frame); only a rebinding attempt runs Python code, to raise.
+was built with, its dtype and shape fixed. Assigning a field its own array is a no-op: that is what an
+augmented assignment such as ``out.tau_ff_nm *= k`` does after operating in place.
+
+Reading goes through a C getter (``operator.attrgetter``, no Python frame), a few tens of ns more than a
+plain slot; only an assignment runs Python code. A teleop tick reads ~55 of these fields.
 """
 
 from __future__ import annotations
