@@ -1,1 +1,3 @@
-"""The paper's experiments as commands: full-length runs by default, short versions in the tests."""
+"""The paper's experiments as plain functions (typed arguments in, dicts out): full-length runs by default,
+short versions in the tests. ``exoframe experiment ...`` parses their flags in :mod:`exoframe.cli.experiment_cmd`.
+"""
