@@ -16,8 +16,8 @@ from exoframe.kinds.feedback import FeedbackContext, FeedbackInput, FeedbackOutp
 class ForceBlend(FeedbackStrategy):
     """Tracks the operator at low force, yields to the compliant reference at high force.
 
-    ``offset.high_force`` / ``offset.switches`` hold the eq. (14) switch's state (the arithmetic of
-    :class:`~exoframe.control.blending.ForceTriggeredAlpha`, run inside the compiled tick)."""
+    ``offset.high_force`` / ``offset.switches`` hold the eq. (14) switch's state
+    (:func:`~exoframe.control.blending.high_force`, run inside the compiled tick)."""
 
     Config = CompliantStrategyConfig
 

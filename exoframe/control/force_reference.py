@@ -2,14 +2,18 @@
 
     tau_ext,r = J_p,r(q_r)^T F_ext,r      (6)
     F_ref     = lambda_f F_ext,r          (7)
+
+The master station's per-tick form is :func:`feedback_inputs` (compiled; the kernel lives in
+:mod:`exoframe._kernels.force_reference`).
 """
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
-from exoframe._kernels.common import F1, F2, U1
+from exoframe._kernels.force_reference import feedback_inputs
+
+__all__ = ["feedback_inputs", "force_reference", "slave_joint_torque"]
 
 
 def force_reference(lambda_f: float, f_ext_n: np.ndarray, out: np.ndarray) -> np.ndarray:
@@ -24,15 +28,3 @@ def slave_joint_torque(jac_p_r: np.ndarray, f_ext_n: np.ndarray, out: np.ndarray
     """Eq. (6): ``out`` (n,) = J_p,r^T F_ext,r, N m, from the slave's positional Jacobian (3, n), m/rad."""
     np.dot(f_ext_n, jac_p_r, out=out)  # f^T J == (J^T f)^T without forming the transpose
     return out
-
-
-@nb.njit(nb.void(F2, F1, F1, U1, nb.float64, nb.boolean, F1), cache=True, nogil=True, boundscheck=False)
-def feedback_inputs(jac_p, dq_h, dp_act_out, wrench, lambda_f, valid, f_ref_out):
-    """Per tick on the master, compiled: dp_act = J_p,h dq_h (m/s), and eq. (7) F_ref = lambda_f F_ext,r (N)
-    from the slave's wrench (already in the exo base frame), or zero when the wrench is not ``valid``."""
-    for k in range(3):
-        s = 0.0
-        for i in range(dq_h.shape[0]):
-            s += jac_p[k, i] * dq_h[i]
-        dp_act_out[k] = s
-        f_ref_out[k] = lambda_f * wrench[k] if valid else 0.0

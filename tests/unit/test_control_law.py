@@ -1,16 +1,20 @@
-"""Control-law pieces (eq. 6, 7, 10-15) against independent computations."""
+"""Control-law pieces (eq. 6, 7, 10-15) against independent computations: the library's maths functions,
+and the test oracle's per-equation classes (``tests/oracles/control_law.py``) that the compiled tick is
+checked against in ``test_feedback_fused.py``."""
 
 import numpy as np
 import pytest
 import scipy.linalg
 from scipy.integrate import solve_ivp
 
-from exoframe.control.blending import ForceTriggeredAlpha, blend_reference
-from exoframe.control.desired_force import DesiredForce
+from exoframe.control.blending import high_force
+from exoframe.control.desired_force import force_error3, stacked_gains
 from exoframe.control.force_reference import force_reference, slave_joint_torque
 from exoframe.control.matrix_exp import expm
-from exoframe.control.pseudo_inverse import DampedPseudoInverse, smallest_eigenvalue_sym3
-from exoframe.control.virtual_compliance import VirtualCompliance, continuous_matrices, discretise
+from exoframe.control.pseudo_inverse import damped_inverse_sym3, smallest_eigenvalue_sym3
+from exoframe.control.virtual_compliance import bound_offset, continuous_matrices, discrete_matrices, discretise
+from oracles.control_law import (DampedPseudoInverse, DesiredForce, ForceTriggeredAlpha, VirtualCompliance,
+                                 blend_reference)
 
 RNG = np.random.default_rng(1234)
 
@@ -50,6 +54,10 @@ def test_force_error_matches_eq_10_11():
     assert np.allclose(out, expected)
     df.desired(p, v, p0, v0, out)
     assert np.allclose(out, f - expected)
+    # the library's form, as the compiled tick reads it: [K_f | C_f] rows at an offset of a bigger array
+    kc = np.zeros((5, 9))
+    kc[2:5, :6] = stacked_gains(k, c)
+    assert np.allclose(force_error3(kc, 2, f, p, v, p0, v0), expected, rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -196,3 +204,42 @@ def test_blend_is_eq15():
     for alpha in (0.85, 0.25, 0.0, 1.0):
         blend_reference(alpha, q0, dq, out)
         assert np.allclose(out, alpha * q0 + (1 - alpha) * (q0 + dq))
+
+
+def test_discrete_matrices_stack_ad_and_bd():
+    m, c, k = np.eye(3), 30 * np.eye(3), np.diag([100.0, 200.0, 300.0])
+    ad, bd = discretise(*continuous_matrices(m, c, k), 2e-3, "backward-euler")
+    np.testing.assert_array_equal(discrete_matrices(m, c, k, 2e-3, "backward-euler"), np.hstack([ad, bd]))
+
+
+def test_bound_offset_clips_to_the_ball_and_drops_only_outward_velocity():
+    p0, p1, p2, v0, v1, v2, clipped = bound_offset(0.3, 0.4, 0.0, 1.0, 0.0, 0.5, 0.1)  # |p| = 0.5
+    assert clipped and np.hypot(p0, p1) == pytest.approx(0.1) and p2 == 0.0
+    n = np.array([0.6, 0.8, 0.0])
+    assert np.dot([v0, v1, v2], n) == pytest.approx(0.0, abs=1e-15)  # outward part removed
+    assert v2 == 0.5  # the tangential part kept
+    _, _, _, w0, w1, _, _ = bound_offset(0.3, 0.4, 0.0, -1.0, 0.0, 0.0, 0.1)  # moving inward: kept
+    assert (w0, w1) == (-1.0, 0.0)
+    assert bound_offset(0.01, 0.0, 0.0, 1.0, 1.0, 1.0, 0.1) == (0.01, 0.0, 0.0, 1.0, 1.0, 1.0, False)
+
+
+def test_high_force_switch_with_and_without_band():
+    assert not high_force(1.999, False, 2.0, 0.0) and high_force(2.0, False, 2.0, 0.0)
+    assert high_force(1.5, True, 2.0, 0.6)  # inside the band: stays high
+    assert not high_force(1.39, True, 2.0, 0.6)
+
+
+def test_damped_inverse_sym3_inverts_jjt_plus_damping():
+    rng = np.random.default_rng(9)
+    for scale in (1.0, 0.01):  # undamped, then damped
+        j = rng.normal(size=(3, 7)) * scale
+        m = j @ j.T
+        sigma, d, i00, i01, i02, i11, i12, i22 = damped_inverse_sym3(m[0, 0], m[0, 1], m[0, 2], m[1, 1],
+                                                                     m[1, 2], m[2, 2], 0.04, 0.04)
+        inv = np.array([[i00, i01, i02], [i01, i11, i12], [i02, i12, i22]])
+        np.testing.assert_allclose(inv @ (m + d * np.eye(3)), np.eye(3), atol=1e-9)
+        s_min = np.linalg.svd(j, compute_uv=False)[-1]
+        if d > 0:
+            assert sigma == pytest.approx(s_min, rel=1e-9)
+        else:
+            assert 0.04 <= sigma <= s_min * (1 + 1e-12)

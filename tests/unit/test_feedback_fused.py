@@ -1,14 +1,13 @@
-"""The compiled per-tick ComplianceOffset equals its building blocks (eq. 10-15) stepped one by one."""
+"""The compiled per-tick ComplianceOffset (the normative control law) equals the test oracle's building
+blocks (eq. 10-15, ``tests/oracles/control_law.py``) stepped one by one."""
 
 import numpy as np
 import pytest
 
 from exoframe.control.compliance_offset import ComplianceOffset
 from exoframe.control.config import ControlConfig
-from exoframe.control.desired_force import DesiredForce
-from exoframe.control.pseudo_inverse import DampedPseudoInverse
-from exoframe.control.virtual_compliance import VirtualCompliance
 from exoframe.kinds.feedback import FeedbackInput
+from oracles.control_law import DampedPseudoInverse, DesiredForce, VirtualCompliance
 
 
 @pytest.mark.parametrize("overrides", [
@@ -71,8 +70,8 @@ def test_fused_update_matches_components(overrides):
 @pytest.mark.parametrize("hysteresis", [0.0, 0.6])
 def test_blend_tick_matches_eq14_15_from_the_components(hysteresis):
     """C3's compiled tick: alpha from ForceTriggeredAlpha, q_d from blend_reference, tau_ff = J^T F_ref."""
-    from exoframe.control.blending import ForceTriggeredAlpha, blend_reference
     from exoframe.kinds.feedback import FeedbackOutput
+    from oracles.control_law import ForceTriggeredAlpha, blend_reference
 
     cfg = ControlConfig(hysteresis_n=hysteresis)
     off = ComplianceOffset(cfg, 1e-3)

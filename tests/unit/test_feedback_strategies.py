@@ -120,13 +120,13 @@ def test_c3_blends_the_c2_offset_with_eq14_weight(force, alpha):
 
 
 def test_coupled_matrices_take_the_general_path_and_agree():
-    """A non-diagonal (but SPD) M_a goes through the 6x9 product; compare with a hand-rolled ZOH filter."""
+    """A non-diagonal (but SPD) M_a couples the axes; compare with a hand-rolled ZOH filter."""
     from exoframe.control.virtual_compliance import continuous_matrices, discretise
 
     m = [[1.0, 0.2, 0.0], [0.2, 1.0, 0.1], [0.0, 0.1, 1.0]]
     s = make_strategy("virtual-compliance", config={"control": {"m_a_kg": m, "k_f_n_per_m": 0.0,
                                                                 "c_f_n_s_per_m": 0.0}})
-    assert not s.offset.compliance.decoupled
+    assert np.count_nonzero(s.offset.g[:3, 3:6] - np.diag(np.diag(s.offset.g[:3, 3:6]))) > 0  # coupled
     inp, out = FeedbackInput(), FeedbackOutput()
     inp.jac_p[:, :3] = np.eye(3)
     inp.f_ref_n[:] = [1.0, -2.0, 0.5]

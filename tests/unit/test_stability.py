@@ -10,9 +10,9 @@ import pytest
 
 from exoframe.control.impedance import impedance_torque
 from exoframe.control.lyapunov import lyapunov_energy
-from exoframe.control.virtual_compliance import VirtualCompliance
 from exoframe.exo.model import ExoModel
 from exoframe.profile import GainsConfig
+from oracles.control_law import VirtualCompliance
 
 GAINS = GainsConfig()
 KP = np.array(GAINS.kp_nm_per_rad)
