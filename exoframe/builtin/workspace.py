@@ -18,18 +18,15 @@ slave-side safety layer then limits the approach speed.
 
 from __future__ import annotations
 
-import time
 from typing import Literal
 
 import numpy as np
 from pydantic import Field
 
-from exoframe.builtin.pose_target import PoseTarget, advance_joint_target_entry
-from exoframe.builtin.scaled_pose import BaseRotationConfig, NewtonIKConfig
+from exoframe.builtin.scaled_pose import NewtonIKConfig, NewtonPoseMapping
 from exoframe.kinematics.rotations import rpy_to_matrix
-from exoframe.kinematics.arm_model import ArmModel
-from exoframe.kinematics.rotations import quat_xyzw_to_matrix
-from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult, master_to_slave_rpy
+from exoframe.kinds.mapping import MappingContext
+from exoframe.kinds.pose_mapping import BaseRotationConfig, PoseTarget
 
 
 class WorkspaceConfig(NewtonIKConfig, BaseRotationConfig):
@@ -45,48 +42,32 @@ class WorkspaceConfig(NewtonIKConfig, BaseRotationConfig):
                                   "engage so the slave never jumps (false: absolute workspace map)")
 
 
-class WorkspaceMapping(Mapping):
+class WorkspaceMapping(NewtonPoseMapping):
     """Fig. 7 workspace mapping + clutch indexing, solved with the damped Newton-Raphson IK."""
 
     Config = WorkspaceConfig
 
     def __init__(self, config: WorkspaceConfig, context: MappingContext) -> None:
-        super().__init__(config, context)
-        self.arm = ArmModel.from_slave(context.slave)
-        self.ik = config.newton_ik(self.arm)
-        self.scale = float(config.scale if config.scale is not None else context.scale)
-        self.R_ms = rpy_to_matrix(master_to_slave_rpy(config, context))
-        self.t_ms = np.array(config.offset_m, dtype=float)
-        self._sR = self.scale * self.R_ms
-        self.R_off = rpy_to_matrix(config.tool_offset_rpy_rad)
-        self._inv_dt = 1.0 / float(context.dt_s)
-        n = self.arm.n_dof
-        self.delta_m = np.zeros(3)
         # p* = s R_ms p_h + (t_ms + delta);  R* = L R_h Rr with L = D R_ms (absolute) or R_ms (relative), and
         # Rr = R_off (absolute) or R_h0^T R_ms^T R_r0 (relative); R* = R_r0 when orientation is off
-        self._pt = PoseTarget(orient=config.orientation != "off")
-        self._pt.a[:] = self._sR
-        self._q_prev = np.zeros(n)
-        self._latched = False
-        #: number of times the reference was latched (engage + re-clutches)
-        self.latch_count = 0
+        super().__init__(config, context, orient=config.orientation != "off")
+        self.t_ms = np.array(config.offset_m, dtype=float)
+        self._sR = self._R_ms_s
+        self.R_off = rpy_to_matrix(config.tool_offset_rpy_rad)
+        self.delta_m = np.zeros(3)
 
     def workspace_point(self, p_h_m: np.ndarray) -> np.ndarray:
         """W(p_h) = t_ms + s R_ms p_h, the un-indexed workspace image of a master position (allocates)."""
         return self.t_ms + self._sR @ np.asarray(p_h_m, dtype=float)
 
-    def reset(self, sample, slave_state) -> None:
+    def latch_target(self, pt: PoseTarget) -> None:
         """Clutch engage: re-latch the index so the target equals the slave's current pose."""
-        n = self.arm.n_dof
-        self._q_prev[:] = slave_state.q_rad[:n]
-        p_r, R_r = self.arm.fk(self._q_prev)
-        R_h = quat_xyzw_to_matrix(sample.ee_quat_xyzw, np.eye(3))
+        p_r, R_r, R_h = self.p_r0, self.R_r0, self.R_h0
         mode = self.config.orientation
         if self.config.index_on_engage:
-            self.delta_m[:] = p_r - self.workspace_point(sample.ee_pos_m)
+            self.delta_m[:] = p_r - self.workspace_point(self.p_h0)
         else:
             self.delta_m.fill(0.0)
-        pt = self._pt
         pt.b[:] = self.t_ms + self.delta_m
         pt.fixed[:] = R_r
         if mode == "relative":
@@ -96,20 +77,3 @@ class WorkspaceMapping(Mapping):
             D = R_r @ (self.R_ms @ R_h @ self.R_off).T if self.config.index_on_engage else np.eye(3)
             pt.left[:] = D @ self.R_ms
             pt.right[:] = self.R_off
-        self._latched = True
-        self.latch_count += 1
-
-    def map(self, sample, slave_state, out: MappingResult) -> None:
-        """Fill ``out`` with the joint target for ``sample``."""
-        if not self._latched:
-            self.reset(sample, slave_state)
-        t0 = time.perf_counter()
-        pt = self._pt
-        pt.evaluate(sample.ee_pos_m, sample.ee_quat_xyzw, out.target_pos_m, out.target_quat_xyzw)
-        ik = self.ik
-        ik.solve(out.target_pos_m, pt.rot, self._q_prev, out.q_rad)
-        advance_joint_target_entry(out.q_rad, self._q_prev, self._inv_dt, out.dq_rad_s)
-        out.reached = ik.reached
-        out.residual_m = ik.residual_m
-        out.residual_rad = ik.residual_rad
-        out.solve_us = (time.perf_counter() - t0) * 1e6

@@ -66,7 +66,7 @@ def test_master_envelope_refuses_non_float64_arrays(bad):
 
 def test_slave_side_passes_refuse_non_float64_arrays():
     pytest.importorskip("exoframe_pybullet")
-    from exoframe.builtin.pose_target import PoseTarget
+    from exoframe.kinds.pose_mapping import PoseTarget
     from exoframe.kinematics.arm_model import ArmModel
     from exoframe.kinematics.newton import DampedNewtonIK
     from exoframe.kinds.slave import SlaveContext

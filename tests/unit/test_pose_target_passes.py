@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from exoframe.builtin.pose_target import (SOLUTION_NONFINITE, SOLUTION_NOT_REACHED, SOLUTION_REACHED,
-                                          accept_solution)
+from exoframe._kernels.pose_target import (SOLUTION_NONFINITE, SOLUTION_NOT_REACHED, SOLUTION_REACHED,
+                                           accept_solution)
 
 
 def _pose(rotvec, p):
@@ -47,3 +47,25 @@ def test_a_non_finite_solution_writes_nothing(case):
     assert code == SOLUTION_NONFINITE
     for a, b in zip((q_out, q_prev, dq_out, res), before):
         np.testing.assert_array_equal(a, b)
+
+
+def test_an_index_outside_the_configuration_writes_nothing(case):
+    q_full, idx, q_out, q_prev, dq_out, res = case
+    before = (q_out.copy(), q_prev.copy(), dq_out.copy(), res.copy())
+    for bad in (16, -1):
+        idx[3] = bad
+        code = accept_solution(q_full, idx, np.eye(4), np.eye(4), np.array([1.0, 1.0]), q_out, q_prev, 500.0,
+                               dq_out, res)
+        assert code == SOLUTION_NONFINITE
+        for a, b in zip((q_out, q_prev, dq_out, res), before):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_public_pose_residual_checks_its_arrays():
+    from exoframe.kinds.pose_mapping import pose_residual
+
+    t = _pose([0.0, 0.0, 0.3], [0.0, 0.0, 0.1])
+    np.testing.assert_allclose(pose_residual(np.eye(4), t, np.zeros(2)), [0.1, 0.3], rtol=1e-12)
+    for bad in (np.eye(3), np.eye(4, dtype=np.float32), [[1.0] * 4] * 4):
+        with pytest.raises(TypeError, match="pose_residual"):
+            pose_residual(bad, t, np.zeros(2))

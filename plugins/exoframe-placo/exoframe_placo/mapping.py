@@ -1,6 +1,7 @@
 """Scaled-pose mapping (eq. 5) solved as one quadratic program per tick with placo's KinematicsSolver.
 
-The target pose is the same as :class:`exoframe.builtin.scaled_pose.ScaledPoseMapping`'s; the IK differs:
+The target pose is the eq. (5) one of the public base :class:`exoframe.kinds.pose_mapping.PoseMapping` (the
+same as the built-in scaled-pose mapping's); the IK differs:
 each tick solves one QP with the end-effector frame task, a low-weight posture task (regularisation
 towards the pose at engage), and the joint position and velocity limits as hard constraints (the
 velocity limit bounds the per-tick step by dq_max * dt). placo's robot state carries the previous
@@ -9,24 +10,16 @@ solution, so the solve is warm-started.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 from pydantic import Field
 
-from exoframe.builtin.pose_target import SOLUTION_NONFINITE, SOLUTION_REACHED, accept_solution, pose_residual
-from exoframe.builtin.scaled_pose import PoseTargetConfig, ScaledPoseMapping
-from exoframe._kernels.common import entry
 from exoframe.kinematics.arm_model import locked_joints_of
-from exoframe.kinds.mapping import MappingResult
+from exoframe.kinds.mapping import MappingContext, MappingResult
+from exoframe.kinds.pose_mapping import (SOLUTION_NONFINITE, SOLUTION_REACHED, PoseMapping, PoseMappingConfig,
+                                         pose_residual)
 
 
-#: on placo's own float64 buffers (its state and frame poses), the result record and this mapping's arrays:
-#: no per-call type resolution (exoframe._kernels.common.entry)
-_accept_solution = entry(accept_solution)
-
-
-class PlacoConfig(PoseTargetConfig):
+class PlacoConfig(PoseMappingConfig):
     """placo QP IK settings (the target is the scaled-pose mapping's)."""
 
     position_weight: float = Field(default=1.0, gt=0.0, description="frame task position weight")
@@ -38,12 +31,16 @@ class PlacoConfig(PoseTargetConfig):
     tol_rad: float = Field(default=1e-3, gt=0.0, description="orientation tolerance for 'reached', rad")
 
 
-class PlacoIKMapping(ScaledPoseMapping):
+class PlacoIKMapping(PoseMapping):
     """Eq. (5) target + one placo QP per tick (frame task, posture task, joint and velocity limits)."""
 
     Config = PlacoConfig
 
-    def _make_solver(self, config: PlacoConfig):
+    def __init__(self, config: PlacoConfig, context: MappingContext) -> None:
+        super().__init__(config, context)
+        self._make_solver(config)
+
+    def _make_solver(self, config: PlacoConfig) -> None:
         import placo
 
         slave = self.context.slave
@@ -80,30 +77,26 @@ class PlacoIKMapping(ScaledPoseMapping):
         self._names = names
         self._q_idx = np.array([robot.get_joint_offset(j) for j in names], dtype=np.intp)
         self._ee = slave.ee_frame
-        self._T = np.eye(4)
-        self._T_p, self._T_R = self._T[:3, 3], self._T[:3, :3]
+        self._T = np.eye(4)  # the eq. (5) target as the 4x4 pose placo takes
+        self._T_p = self._T[:3, 3]
+        self.target_rot = self._T[:3, :3]  # the base writes R* straight into it
         self._res = np.zeros(2)
         self._tol = np.array([config.tol_m, config.tol_rad])
-        return None
 
     def reset(self, sample, slave_state) -> None:
         """Latch the eq. (5) reference and put placo's state (and the posture target) at the slave's joints."""
         super().reset(sample, slave_state)
         robot = self._robot
-        for j, q in zip(self._names, self._q_prev):
+        for j, q in zip(self._names, self.q_prev_rad):
             robot.set_joint(j, float(q))
         robot.update_kinematics()
         if self._posture is not None:
-            self._posture.set_joints({j: float(q) for j, q in zip(self._names, self._q_prev)})
+            self._posture.set_joints({j: float(q) for j, q in zip(self._names, self.q_prev_rad)})
 
-    def map(self, sample, slave_state, out: MappingResult) -> None:
+    def solve(self, target_pos_m, target_rot, out: MappingResult) -> None:
         """One QP solve towards the eq. (5) target; fills ``out`` in place."""
-        if not self._latched:
-            self.reset(sample, slave_state)
-        t0 = time.perf_counter()
-        T = self._T  # the eq. (5) target written straight into the 4x4 pose placo takes
-        self._pt.evaluate(sample.ee_pos_m, sample.ee_quat_xyzw, self._T_p, out.target_quat_xyzw, self._T_R)
-        out.target_pos_m[:] = self._T_p
+        T = self._T  # its rotation is already the target's (target_rot is a view of it)
+        self._T_p[:] = target_pos_m
         if not self._base_identity:
             T = self._T_world_base @ T
         robot = self._robot
@@ -113,14 +106,14 @@ class PlacoIKMapping(ScaledPoseMapping):
         # (state.q is a view of placo's current buffer, which a solve may reallocate: read it every tick);
         # the residual is placo's own FK of the new state against the target
         res = self._res
-        code = _accept_solution(robot.state.q, self._q_idx, robot.get_T_world_frame(self._ee), T, self._tol,
-                               out.q_rad, self._q_prev, self._inv_dt, out.dq_rad_s, res)
+        code = self.accept_solution(robot.state.q, self._q_idx, robot.get_T_world_frame(self._ee), T, self._tol,
+                                    res, out)
         if code == SOLUTION_NONFINITE:
             # a failed QP must never reach the slave: stay at the previous target
-            for j, q in zip(self._names, self._q_prev):
+            for j, q in zip(self._names, self.q_prev_rad):
                 robot.set_joint(j, float(q))
             robot.update_kinematics()
-            out.q_rad[:] = self._q_prev
+            out.q_rad[:] = self.q_prev_rad
             out.dq_rad_s.fill(0.0)
             pose_residual(robot.get_T_world_frame(self._ee), T, res)  # where it stays, against the target
             out.reached = False
@@ -128,4 +121,3 @@ class PlacoIKMapping(ScaledPoseMapping):
             out.reached = code == SOLUTION_REACHED
         out.residual_m = float(res[0])
         out.residual_rad = float(res[1])
-        out.solve_us = (time.perf_counter() - t0) * 1e6

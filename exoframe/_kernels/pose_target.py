@@ -1,15 +1,8 @@
-"""The pose mappings' per-tick target arithmetic, compiled (numba).
+"""The compiled (numba) per-tick passes of the pose mappings, served by :mod:`exoframe.kinds.pose_mapping`.
 
-Every built-in pose mapping has a target of the same shape:
-
-    p* = A p_h + b                 (A = s R_ms; b = the latched offset)
-    R* = L R_h Rr                  (orientation mapped), or R* = R_fixed (orientation off)
-
-with the master's handle position p_h and orientation R_h (from its quaternion, normalised on the fly).
-The scaled-pose mapping (eq. 5) has L = R_ms, Rr = R_h0^T R_ms^T R_r0; the workspace mapping adds its own
-offsets and index rotation. :class:`PoseTarget` holds A, b, L, Rr, R_fixed and evaluates the target with
-one call; :func:`advance_joint_target` is the step after the IK: the target's joint rate by finite
-difference, and the warm start moved on.
+The target p* = A p_h + b, R* = L R_h Rr (or R_fixed) of :class:`exoframe.kinds.pose_mapping.PoseTarget`
+(its matrices packed in one array), the joint-rate update after an IK solve, and for a solver with its own
+configuration vector (a QP) the joint gather, the pose residual and the reached test in one pass.
 """
 
 from __future__ import annotations
@@ -17,13 +10,13 @@ from __future__ import annotations
 import math
 
 import numba as nb
-import numpy as np
 from numba.extending import register_jitable
 
-from exoframe._kernels.common import F1, F2, U1, entry, float64_shaped
+from exoframe._kernels.common import F1, F2, U1
 from exoframe.kinematics.rotations import matrix_to_quat_xyzw_c, quat_xyzw_to_matrix_c
 
-_V3, _V4, _M3 = (3,), (4,), (3, 3)  # position, quaternion, rotation shapes
+#: rows of the packed target array: a (0-2), b (3), left (4-6), right (7-9), fixed (10-12), scratch (13-18)
+TARGET_ROWS = 19
 
 
 @register_jitable
@@ -66,41 +59,6 @@ def advance_joint_target(q, q_prev, inv_dt, dq_out):
         q_prev[i] = q[i]
 
 
-#: evaluate() checks the arrays it is given, then calls the pass without per-call type resolution
-_pose_target = entry(pose_target)
-#: :func:`advance_joint_target` for the pose mappings, on the result record (framework-allocated) and their
-#: own arrays: no per-call type resolution
-advance_joint_target_entry = entry(advance_joint_target)
-
-
-class PoseTarget:
-    """A, b (3, 3), (3,); L, Rr, R_fixed (3, 3) of the module docstring, and :meth:`evaluate`."""
-
-    __slots__ = ("a", "b", "left", "right", "fixed", "orient", "rot", "_mats")
-
-    def __init__(self, orient: bool) -> None:
-        # the five matrices are views of one (19, 3) array (see pose_target); write them in place ([:] =)
-        self._mats = np.zeros((19, 3))
-        self.a, self.b, self.left, self.right, self.fixed = target_matrices(self._mats)
-        for mat in (self.a, self.left, self.right, self.fixed):
-            mat[:] = np.eye(3)
-        self.orient = bool(orient)
-        #: R* of the last evaluation (3, 3)
-        self.rot = np.eye(3)
-
-    def evaluate(self, pos_h_m: np.ndarray, quat_h_xyzw: np.ndarray, p_out: np.ndarray,
-                 quat_out: np.ndarray, rot_out: np.ndarray | None = None) -> None:
-        """The target for the master pose (p_h (3,) m, quaternion (4,)): p* into ``p_out``, R* into
-        ``rot_out`` (default :attr:`rot`; any strided (3, 3) view, e.g. of a 4x4 pose) and its quaternion
-        into ``quat_out``."""
-        rot = self.rot if rot_out is None else rot_out
-        if not (float64_shaped(_V3, pos_h_m, p_out) and float64_shaped(_V4, quat_h_xyzw, quat_out)
-                and float64_shaped(_M3, rot)):
-            raise TypeError("PoseTarget.evaluate takes float64 numpy arrays: positions (3,), quaternions (4,), "
-                            "rotation (3, 3)")
-        _pose_target(pos_h_m, quat_h_xyzw, self._mats, self.orient, p_out, rot, quat_out)
-
-
 @nb.njit(nb.void(F2, F2, F1), cache=True, nogil=True, boundscheck=False)
 def pose_residual(t_a, t_b, out):
     """``out`` (2,) = [position distance (m), rotation angle (rad)] between homogeneous poses ``t_a``,
@@ -119,9 +77,11 @@ def pose_residual(t_a, t_b, out):
          boundscheck=False)
 def gather_joint_target(q_full, idx, q_out, q_prev, inv_dt, dq_out):
     """An IK solver's full configuration -> the arm's joint target: ``q_out = q_full[idx]``, then as
-    :func:`advance_joint_target`. Returns False (and writes nothing) if any gathered value is not finite."""
-    for i in range(idx.shape[0]):
-        if not math.isfinite(q_full[idx[i]]):
+    :func:`advance_joint_target`. Returns False (and writes nothing) if any gathered value is not finite
+    or an index is outside ``q_full``."""
+    n_full = q_full.shape[0]
+    for i in range(idx.shape[0]):  # an index outside q_full is refused like a non-finite value
+        if not 0 <= idx[i] < n_full or not math.isfinite(q_full[idx[i]]):
             return False
     for i in range(idx.shape[0]):
         v = q_full[idx[i]]
