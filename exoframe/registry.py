@@ -11,9 +11,9 @@ from importlib.metadata import EntryPoint, entry_points
 
 from pydantic import ValidationError
 
+from exoframe.exceptions import PluginError
 from exoframe.kinds import BASES, GROUPS
 from exoframe.profile import ProfileError, format_validation_error
-from exoframe.exceptions import PluginError
 
 
 @dataclass(frozen=True)

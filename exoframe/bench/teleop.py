@@ -6,7 +6,6 @@ timed separately and excluded from the tick total, as it stands in for the real 
 
 from __future__ import annotations
 
-import gc
 import time
 
 import numpy as np

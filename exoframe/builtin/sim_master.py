@@ -23,7 +23,6 @@ from exoframe.exo.figure_eight import FigureEight
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.master import MasterContext, MasterDevice, MasterState
 
-
 #: ticks of encoder noise drawn at once
 NOISE_BLOCK = 1024
 

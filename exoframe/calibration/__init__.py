@@ -8,8 +8,14 @@
 """
 
 from exoframe.calibration.repeatability import RepeatabilityResult, repeatability
-from exoframe.calibration.rheostat import (CalibrationError, FitThresholds, RheostatFit, check_fit, fit_rheostat,
-                                           load_calibration_csv)
+from exoframe.calibration.rheostat import (
+    CalibrationError,
+    FitThresholds,
+    RheostatFit,
+    check_fit,
+    fit_rheostat,
+    load_calibration_csv,
+)
 
 __all__ = ["CalibrationError", "FitThresholds", "RheostatFit", "check_fit", "fit_rheostat", "load_calibration_csv",
            "RepeatabilityResult", "repeatability"]

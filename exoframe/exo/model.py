@@ -30,13 +30,32 @@ import pinocchio as pin
 
 from exoframe._kernels.chain import kinematics_views
 from exoframe._kernels.common import entry, float64_shaped
-from exoframe._kernels.exo_model import (HOME, IK_DAMPING2, IK_ITERS, IK_MAX_STEP, IK_PAR_SIZE,
-                                         IK_POSTURE_GAIN, IK_TOL, Q_MAX, Q_MIN, handle_state, ik_scratch,
-                                         place_extensions, position_ik_solve)
+from exoframe._kernels.exo_model import (
+    HOME,
+    IK_DAMPING2,
+    IK_ITERS,
+    IK_MAX_STEP,
+    IK_PAR_SIZE,
+    IK_POSTURE_GAIN,
+    IK_TOL,
+    Q_MAX,
+    Q_MIN,
+    handle_state,
+    ik_scratch,
+    place_extensions,
+    position_ik_solve,
+)
 from exoframe.exo import dh
 from exoframe.exo.geometry import FOREARM_RANGE_MM, JOINT_NAMES, UPPER_ARM_RANGE_MM, check_arm_lengths_mm
-from exoframe.exo.urdf_builder import (FOREARM_EXT_JOINT, HANDLE_FRAME, Q_MAX_RAD, Q_MIN_RAD, UPPER_EXT_JOINT,
-                                       URDF_PATH, build_urdf)
+from exoframe.exo.urdf_builder import (
+    FOREARM_EXT_JOINT,
+    HANDLE_FRAME,
+    Q_MAX_RAD,
+    Q_MIN_RAD,
+    UPPER_EXT_JOINT,
+    URDF_PATH,
+    build_urdf,
+)
 from exoframe.kinematics.chain import chain_from_model, chain_inertials, kinematics_work
 
 _UPPER_LO, _UPPER_HI = UPPER_ARM_RANGE_MM

@@ -21,8 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from exoframe.exo import dh
-from exoframe.exo.geometry import (FOREARM_RANGE_MM, JOINT_NAMES, MOTOR_PEAK_NM, UPPER_ARM_RANGE_MM,
-                                   check_arm_lengths_mm)
+from exoframe.exo.geometry import FOREARM_RANGE_MM, JOINT_NAMES, MOTOR_PEAK_NM, UPPER_ARM_RANGE_MM, check_arm_lengths_mm
 from exoframe.exo.mass_properties import ARM_BODIES, PASSIVE_BODIES, SHOULDER_BASE_BODY, Body
 
 #: the parametric URDF in the source tree

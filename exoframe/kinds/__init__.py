@@ -1,11 +1,11 @@
 """The four plugin kinds, each an abstract base class, and the optional capabilities they may declare."""
 
 from exoframe.kinds.base import Plugin, PluginConfig
+from exoframe.kinds.capabilities import ArmLengthSensing, HardwareEstop, ReportsWrench, TorqueSensing
+from exoframe.kinds.feedback import FeedbackContext, FeedbackInput, FeedbackOutput, FeedbackStrategy
+from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult
 from exoframe.kinds.master import MasterContext, MasterDevice, MasterState
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
-from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult
-from exoframe.kinds.feedback import FeedbackContext, FeedbackInput, FeedbackOutput, FeedbackStrategy
-from exoframe.kinds.capabilities import ArmLengthSensing, HardwareEstop, ReportsWrench, TorqueSensing
 
 #: entry-point group per kind
 GROUPS = {

@@ -19,10 +19,31 @@ from __future__ import annotations
 import numpy as np
 
 from exoframe._kernels.common import entry, float64_shaped
-from exoframe._kernels.newton import (BEST_M, BEST_RAD, DAMPING2, ITERATIONS, MAX_ITER, MAX_STEP, ORIENTATION,
-                                      PAR_SIZE, Q, Q_BEST, Q_MAX, Q_MIN, REACHED, ROT_WEIGHT, ST_SIZE, STEPPED,
-                                      TOL_M, TOL_RAD, WEIGHT_ABOVE, newton_scratch, newton_solve_chain,
-                                      newton_step, warm_start)
+from exoframe._kernels.newton import (
+    BEST_M,
+    BEST_RAD,
+    DAMPING2,
+    ITERATIONS,
+    MAX_ITER,
+    MAX_STEP,
+    ORIENTATION,
+    PAR_SIZE,
+    Q_BEST,
+    Q_MAX,
+    Q_MIN,
+    REACHED,
+    ROT_WEIGHT,
+    ST_SIZE,
+    STEPPED,
+    TOL_M,
+    TOL_RAD,
+    WEIGHT_ABOVE,
+    Q,
+    newton_scratch,
+    newton_solve_chain,
+    newton_step,
+    warm_start,
+)
 from exoframe.kinematics.arm_model import ArmModel
 from exoframe.kinematics.chain import chain_from_arm, kinematics_work
 

@@ -13,8 +13,8 @@ import zlib
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from exoframe.link.security import SecurityConfig
 from exoframe.exceptions import ConfigError, LinkError
+from exoframe.link.security import SecurityConfig
 
 _ENDPOINT = re.compile(r"^(?:(?P<proto>tcp|tls)/)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(?P<port>\d{1,5})$")
 _SESSION = re.compile(r"^[A-Za-z0-9_-]{1,64}$")

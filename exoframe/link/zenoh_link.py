@@ -20,10 +20,9 @@ from __future__ import annotations
 
 import time
 
-from exoframe.link.zenoh_config import LinkConfigError
 from exoframe.link.base import MasterLinkEnd, SlaveLinkEnd
 from exoframe.link.health import ACCEPT, STALE, LinkHealth, make_incarnation
-from exoframe.link.zenoh_config import ZenohLinkConfig, build_zenoh_config
+from exoframe.link.zenoh_config import LinkConfigError, ZenohLinkConfig, build_zenoh_config
 from exoframe.messages import MasterSample, MessageError, SlaveReport
 
 

@@ -17,8 +17,7 @@ from exoframe.control.force_reference import feedback_inputs
 from exoframe.control.impedance import impedance_torque_into
 from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput
 from exoframe.kinds.master import MasterState
-from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, MasterSample,
-                               SlaveReport)
+from exoframe.messages import FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, MasterSample, SlaveReport
 from exoframe.runtime.parts import MasterParts, StationIO
 from exoframe.safety import faults as F
 from exoframe.safety.link_faults import only_link_faults_latched

@@ -12,14 +12,22 @@ import time
 import numpy as np
 
 from exoframe._kernels.common import all_finite, entry, float64_shaped
+from exoframe._kernels.slave_station import wrench_to_master
 from exoframe.kinds.mapping import MappingResult
 from exoframe.kinds.slave import SlaveState
-from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, FLAG_HOLDING,
-                               FLAG_REACHED, MasterSample, SlaveReport)
+from exoframe.messages import (
+    FLAG_ENGAGED,
+    FLAG_ESTOP,
+    FLAG_FAULT,
+    FLAG_FEEDBACK_VALID,
+    FLAG_HOLDING,
+    FLAG_REACHED,
+    MasterSample,
+    SlaveReport,
+)
 from exoframe.runtime.parts import SlaveParts, StationIO
 from exoframe.safety import faults as F
 from exoframe.safety.link_faults import only_link_faults_latched
-from exoframe._kernels.slave_station import wrench_to_master
 
 #: external force above which the slave counts as in contact (jam detection pauses), N
 CONTACT_FORCE_N = 2.0

@@ -22,8 +22,24 @@ import numpy as np
 
 from exoframe._kernels.common import entry, float64_shaped
 from exoframe._kernels.jam import (  # noqa: F401 - the codes, re-exported
-    HAS_MISMATCH, HAS_TAU_CMD, JOINT_ROWS, MISMATCH, MISMATCH_NM, MISMATCH_START, MISMATCH_TIME, OK, SC_SIZE, STALL,
-    STALL_ERROR, STALL_START, STALL_TIME, STILL_SPEED, TORQUE_HIGH, TRACKING_ERROR, jam_timers)
+    HAS_MISMATCH,
+    HAS_TAU_CMD,
+    JOINT_ROWS,
+    MISMATCH,
+    MISMATCH_NM,
+    MISMATCH_START,
+    MISMATCH_TIME,
+    OK,
+    SC_SIZE,
+    STALL,
+    STALL_ERROR,
+    STALL_START,
+    STALL_TIME,
+    STILL_SPEED,
+    TORQUE_HIGH,
+    TRACKING_ERROR,
+    jam_timers,
+)
 
 
 class JamDetector:

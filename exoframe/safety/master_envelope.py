@@ -30,8 +30,17 @@ import numpy as np
 
 from exoframe._kernels.common import entry, float64_shaped
 from exoframe._kernels.master_envelope import (  # noqa: F401 - the status bits, re-exported
-    ACCEL_LIMIT, DDQ_EST, DQ_PREV, NONFINITE_STATE, NONFINITE_TORQUE, OK, SPEED_LIMIT, STATE_ROWS, TORQUE_CLIPPED,
-    envelope_pass)
+    ACCEL_LIMIT,
+    DDQ_EST,
+    DQ_PREV,
+    NONFINITE_STATE,
+    NONFINITE_TORQUE,
+    OK,
+    SPEED_LIMIT,
+    STATE_ROWS,
+    TORQUE_CLIPPED,
+    envelope_pass,
+)
 from exoframe.exo.geometry import MOTOR_PEAK_NM
 
 #: paper's limits

@@ -13,8 +13,18 @@ import math
 import numpy as np
 
 from exoframe._kernels.common import entry, float64_shaped
-from exoframe._kernels.sensor_check import (ARM_JUMP_MAX, ARM_LENGTH_JUMP, IMPOSSIBLE_VELOCITY, NONFINITE, OK,
-                                            OUT_OF_RANGE, PAR_SIZE, SPEED_MAX, STEP_MAX, check_reading)
+from exoframe._kernels.sensor_check import (
+    ARM_JUMP_MAX,
+    ARM_LENGTH_JUMP,
+    IMPOSSIBLE_VELOCITY,
+    NONFINITE,
+    OK,
+    OUT_OF_RANGE,
+    PAR_SIZE,
+    SPEED_MAX,
+    STEP_MAX,
+    check_reading,
+)
 from exoframe.exo.geometry import FOREARM_RANGE_MM, UPPER_ARM_RANGE_MM
 
 _ARM = (2,)  # arm lengths: upper arm, forearm

@@ -37,10 +37,34 @@ import math
 import numpy as np
 
 from exoframe._kernels.common import entry
-from exoframe._kernels.slave_filter import (BARRIER_GAIN, BARRIER_HI, BARRIER_LO, BOX_MAX, BOX_MIN, BOX_ROWS,
-                                            C_CAP, C_NOMINAL, CARTESIAN, EE_SPEED_LIMITED, HAS_BOX, HAVE_PREV,
-                                            INV_DT, LB, NEED_QP, NONFINITE_REQUEST, OK, POS_LIMITED, RETURN_SPEED,
-                                            SC_SIZE, UB, V, VEL_LIMITED, W_ROWS, WORKSPACE_LIMITED, plan_velocity)
+from exoframe._kernels.slave_filter import (
+    BARRIER_GAIN,
+    BARRIER_HI,
+    BARRIER_LO,
+    BOX_MAX,
+    BOX_MIN,
+    BOX_ROWS,
+    C_CAP,
+    C_NOMINAL,
+    CARTESIAN,
+    EE_SPEED_LIMITED,
+    HAS_BOX,
+    HAVE_PREV,
+    INV_DT,
+    LB,
+    NEED_QP,
+    NONFINITE_REQUEST,
+    OK,
+    POS_LIMITED,
+    RETURN_SPEED,
+    SC_SIZE,
+    UB,
+    VEL_LIMITED,
+    W_ROWS,
+    WORKSPACE_LIMITED,
+    V,
+    plan_velocity,
+)
 
 QP_FAILED = 1 << 5
 RUCKIG_ERROR = 1 << 6

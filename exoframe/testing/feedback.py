@@ -6,9 +6,17 @@ from typing import Callable
 
 import numpy as np
 
-from exoframe.kinds.feedback import N, FeedbackContext, FeedbackInput, FeedbackOutput, FeedbackStrategy
-from exoframe.testing.contract import (arrays_of, check_array, check_config_class, check_finite,
-                                       check_in_place, default_profile, fail, growth_per_call)
+from exoframe.kinds.feedback import FeedbackContext, FeedbackInput, FeedbackOutput, FeedbackStrategy, N
+from exoframe.testing.contract import (
+    arrays_of,
+    check_array,
+    check_config_class,
+    check_finite,
+    check_in_place,
+    default_profile,
+    fail,
+    growth_per_call,
+)
 
 #: the arrays of a FeedbackOutput and their shapes
 OUTPUT_ARRAYS = {"q_d_rad": (N,), "dq_d_rad_s": (N,), "tau_ff_nm": (N,)}

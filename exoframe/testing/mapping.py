@@ -9,8 +9,16 @@ import numpy as np
 from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
 from exoframe.messages import MasterSample
-from exoframe.testing.contract import (arrays_of, check_array, check_config_class, check_finite,
-                                       check_in_place, default_profile, fail, growth_per_call)
+from exoframe.testing.contract import (
+    arrays_of,
+    check_array,
+    check_config_class,
+    check_finite,
+    check_in_place,
+    default_profile,
+    fail,
+    growth_per_call,
+)
 
 #: the arrays of a MappingResult
 RESULT_ARRAYS = ("q_rad", "dq_rad_s", "target_pos_m", "target_quat_xyzw")

@@ -8,8 +8,16 @@ import numpy as np
 
 from exoframe.kinds.capabilities import ArmLengthSensing
 from exoframe.kinds.master import N_MASTER_JOINTS, MasterContext, MasterDevice, MasterState
-from exoframe.testing.contract import (arrays_of, check_array, check_config_class, check_finite,
-                                       check_in_place, default_profile, fail, growth_per_call)
+from exoframe.testing.contract import (
+    arrays_of,
+    check_array,
+    check_config_class,
+    check_finite,
+    check_in_place,
+    default_profile,
+    fail,
+    growth_per_call,
+)
 
 #: the arrays of a MasterState and their shapes
 STATE_ARRAYS = {"q_rad": (N_MASTER_JOINTS,), "dq_rad_s": (N_MASTER_JOINTS,), "tau_measured_nm": (N_MASTER_JOINTS,),

@@ -8,8 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from exoframe.calibration import (CalibrationError, FitThresholds, check_fit, fit_rheostat, load_calibration_csv,
-                                  repeatability)
+from exoframe.calibration import (
+    CalibrationError,
+    FitThresholds,
+    check_fit,
+    fit_rheostat,
+    load_calibration_csv,
+    repeatability,
+)
 from exoframe.calibration.repeatability import load_repeatability_csv
 from exoframe.calibration.samples import TRUE_LINES, calibration_sample, repeatability_sample, write_samples
 from exoframe.cli import calibrate_cmd

@@ -69,9 +69,9 @@ def test_master_envelope_refuses_non_float64_arrays(bad):
 def test_slave_side_passes_refuse_non_float64_arrays():
     pytest.importorskip("exoframe_pybullet")
     from exoframe.builtin.pose_target import PoseTarget
+    from exoframe.kinds.slave import SlaveContext
     from exoframe.kinematics.arm_model import ArmModel
     from exoframe.kinematics.newton import DampedNewtonIK
-    from exoframe.kinds.slave import SlaveContext
     from exoframe.safety.slave_kinematics import EEKinematics
     from exoframe_pybullet.slave import PybulletSlave
 
@@ -170,8 +170,8 @@ def test_sensor_check_refuses_a_non_float64_reading():
 
 def test_bound_kinematics_equals_the_call_and_checks_once():
     pytest.importorskip("exoframe_pybullet")
-    from exoframe.kinematics.arm_model import ArmModel
     from exoframe.kinds.slave import SlaveContext
+    from exoframe.kinematics.arm_model import ArmModel
     from exoframe.safety.slave_kinematics import EEKinematics
     from exoframe_pybullet.slave import PybulletSlave
 

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
+from exoframe.bench.exo import bench_exo
 from exoframe.exo import dh
 from exoframe.exo.arm_length import LiveArmLength
-from exoframe.bench.exo import bench_exo
 from exoframe.exo.model import ExoModel
 from exoframe.profile import new_profile, update_profile
 

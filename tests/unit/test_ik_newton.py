@@ -163,7 +163,7 @@ def test_compiled_log3_matches_pinocchio_including_near_0_and_pi():
 
 
 def test_warm_start_clips_to_the_limits_and_restarts_mid_range_on_non_finite(arm):
-    from exoframe._kernels.newton import Q, Q_MAX, Q_MIN, ST_SIZE, warm_start
+    from exoframe._kernels.newton import Q_MAX, Q_MIN, ST_SIZE, Q, warm_start
 
     lo, hi = arm.q_min_rad, arm.q_max_rad
     joints, st = np.zeros((4, 7)), np.zeros(ST_SIZE)

@@ -6,8 +6,8 @@ pytest.importorskip("zenoh")
 
 from cryptography import x509  # noqa: E402
 
-from exoframe.cli.main import main  # noqa: E402
 from exoframe.bench.link import bench_link  # noqa: E402
+from exoframe.cli.main import main  # noqa: E402
 
 
 def test_make_certs_command_writes_loadable_files_and_refuses_a_second_time(tmp_path, capsys):

@@ -3,8 +3,17 @@
 import numpy as np
 import pytest
 
-from exoframe.link.health import (ACCEPT, DUPLICATE, FOREIGN, OLD_SESSION, REORDERED, STALE, ClockOffset,
-                                  LinkHealth, make_incarnation)
+from exoframe.link.health import (
+    ACCEPT,
+    DUPLICATE,
+    FOREIGN,
+    OLD_SESSION,
+    REORDERED,
+    STALE,
+    ClockOffset,
+    LinkHealth,
+    make_incarnation,
+)
 
 SID = 0xC0FFEE
 INC = 1000

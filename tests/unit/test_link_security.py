@@ -12,8 +12,7 @@ zenoh = pytest.importorskip("zenoh")
 from cryptography import x509  # noqa: E402
 from cryptography.x509.oid import ExtendedKeyUsageOID  # noqa: E402
 
-from exoframe.link.security import (SecurityConfig, SecurityError, load_security, make_certs,  # noqa: E402
-                                    security_from_table)
+from exoframe.link.security import SecurityConfig, SecurityError, load_security, make_certs, security_from_table  # noqa: E402
 from exoframe.link.zenoh_config import ZenohLinkConfig, free_loopback_port  # noqa: E402
 from exoframe.link.zenoh_link import ZenohMasterEnd, ZenohSlaveEnd  # noqa: E402
 from exoframe.messages import MasterSample  # noqa: E402

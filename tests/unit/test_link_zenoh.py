@@ -9,8 +9,7 @@ import pytest
 zenoh = pytest.importorskip("zenoh")
 
 from exoframe.link.security import InsecureLinkWarning, SecurityConfig  # noqa: E402
-from exoframe.link.zenoh_config import (LinkConfigError, ZenohLinkConfig, build_zenoh_config,  # noqa: E402
-                                        free_loopback_port)
+from exoframe.link.zenoh_config import LinkConfigError, ZenohLinkConfig, build_zenoh_config, free_loopback_port  # noqa: E402
 from exoframe.link.zenoh_link import ZenohMasterEnd, ZenohSlaveEnd, open_zenoh_end  # noqa: E402
 from exoframe.messages import MasterSample, SlaveReport  # noqa: E402
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from exoframe.messages import (MAGIC, MAX_SLAVE_DOF, VERSION, MasterSample, MessageError, SlaveReport)
+from exoframe.messages import MAGIC, MAX_SLAVE_DOF, VERSION, MasterSample, MessageError, SlaveReport
 
 
 def test_master_sample_round_trip_is_exact():

@@ -2,9 +2,17 @@ import hashlib
 
 import pytest
 
-from exoframe.profile import (Profile, ProfileError, load_profile, new_profile, profile_to_toml,
-                              resolve_profile_path, save_profile, update_profile)
 from exoframe.cli.main import main
+from exoframe.profile import (
+    Profile,
+    ProfileError,
+    load_profile,
+    new_profile,
+    profile_to_toml,
+    resolve_profile_path,
+    save_profile,
+    update_profile,
+)
 
 GOOD = """name = "ana"
 [arm]

@@ -12,8 +12,14 @@ pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
 from exoframe.safety import faults as F
 from exoframe.safety.estop import Estop
 from exoframe.safety.faults import Fault, FaultLog
-from exoframe.safety.sensor_check import (ARM_LENGTH_JUMP, IMPOSSIBLE_VELOCITY, NONFINITE, OK, OUT_OF_RANGE,
-                                          MasterSensorCheck)
+from exoframe.safety.sensor_check import (
+    ARM_LENGTH_JUMP,
+    IMPOSSIBLE_VELOCITY,
+    NONFINITE,
+    OK,
+    OUT_OF_RANGE,
+    MasterSensorCheck,
+)
 from exoframe.safety.watchdog import Watchdog
 
 

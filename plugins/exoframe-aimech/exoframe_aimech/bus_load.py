@@ -14,8 +14,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from exoframe_aimech.config import MOTOR_PROTOCOL, AimechConfig
 from exoframe.exceptions import ConfigError
+from exoframe_aimech.config import MOTOR_PROTOCOL, AimechConfig
 
 
 def frame_bits(n_bytes: int = 8, extended: bool = False, worst_case_stuffing: bool = True) -> int:

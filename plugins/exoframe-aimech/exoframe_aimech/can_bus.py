@@ -7,8 +7,8 @@ from typing import Callable
 
 import can
 
-from exoframe_aimech.config import BusConfig
 from exoframe.exceptions import ExoframeError
+from exoframe_aimech.config import BusConfig
 
 
 class BusError(ExoframeError, RuntimeError):

@@ -13,11 +13,11 @@ import time
 
 import numpy as np
 
+from exoframe.exceptions import ExoframeError
 from exoframe_aimech import damiao_protocol as dm
 from exoframe_aimech import robstride_protocol as rs
 from exoframe_aimech.config import AimechConfig
 from exoframe_aimech.driver import RANGE_TOLERANCE_RAD, AimechDriver, StartupError, scan_buses
-from exoframe.exceptions import ExoframeError
 
 MOVING_RAD_S = 0.05
 LOADED_NM = 1.0

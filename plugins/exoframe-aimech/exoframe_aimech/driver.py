@@ -27,13 +27,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from exoframe import exceptions
 from exoframe_aimech import arm_length_frame as alf
 from exoframe_aimech import damiao_protocol as dm
 from exoframe_aimech import robstride_protocol as rs
 from exoframe_aimech.bus_load import check_bus_load
 from exoframe_aimech.can_bus import CanBus
 from exoframe_aimech.config import MOTOR_PROTOCOL, AimechConfig
-from exoframe import exceptions
 
 RANGE_TOLERANCE_RAD = 0.05
 CODE_FAULT_REPORT = 29

@@ -31,12 +31,11 @@ import time
 import can
 import numpy as np
 
+from exoframe.exceptions import ConfigError
 from exoframe_aimech import arm_length_frame as alf
 from exoframe_aimech import damiao_protocol as dm
 from exoframe_aimech import robstride_protocol as rs
 from exoframe_aimech.config import MOTOR_PROTOCOL, AimechConfig, JointConfig
-
-from exoframe.exceptions import ConfigError
 
 #: physical peak torque of each model, N m (datasheets; geometry.MOTOR_PEAK_NM)
 PEAK_NM = {"RS03": 60.0, "DM4340": 28.0, "DM4310": 10.0}

@@ -9,7 +9,8 @@ import struct
 from pathlib import Path
 
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from exoframe_aimech import arm_length_frame as alf
 from exoframe_aimech import damiao_protocol as dm

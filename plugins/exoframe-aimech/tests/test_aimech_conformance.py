@@ -13,7 +13,6 @@ from exoframe.profile import load_profile  # noqa: E402
 from exoframe.testing import check_master  # noqa: E402
 from exoframe_aimech.master import AimechMaster  # noqa: E402
 
-
 #: has the rheostat calibration fits the device turns ADC voltages into arm lengths with
 PROFILE = Path(__file__).resolve().parents[3] / "profiles" / "aimech-sim.toml"
 

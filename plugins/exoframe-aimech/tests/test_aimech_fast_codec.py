@@ -4,7 +4,8 @@ reference functions (dm.encode_mit / dm.decode_feedback, rs.encode_motion / rs.d
 from __future__ import annotations
 
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from exoframe_aimech import damiao_protocol as dm
 from exoframe_aimech import robstride_protocol as rs

@@ -7,9 +7,9 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
+from exoframe.kinds.slave import SlaveContext, SlaveState
 from exoframe.kinematics.arm_model import ArmModel
 from exoframe.kinematics.rotations import quat_xyzw_to_matrix
-from exoframe.kinds.slave import SlaveContext, SlaveState
 from exoframe.testing import check_slave
 from exoframe_pybullet.scene import SceneConfig, SceneError, parse_scene
 from exoframe_pybullet.slave import PybulletSlave
@@ -293,8 +293,8 @@ def test_presets_start_clear_of_the_robot(preset):
 
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_every_robot_draws_the_figure_eight_through_newton_ik(robot):
-    from exoframe.exo.figure_eight import FigureEight
     from exoframe.builtin.scaled_pose import ScaledPoseMapping
+    from exoframe.exo.figure_eight import FigureEight
     from exoframe.kinds.mapping import MappingContext, MappingResult
     from exoframe.messages import MasterSample
 

@@ -2,9 +2,9 @@
 
 import numpy as np
 
+from example_slave.slave import ExampleSlave
 from exoframe.kinds.slave import SlaveContext, SlaveState
 from exoframe.testing import check_slave
-from example_slave.slave import ExampleSlave
 
 
 def test_example_slave_conforms():
