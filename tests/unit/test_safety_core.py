@@ -7,8 +7,6 @@ import signal
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
-
 from exoframe.safety import faults as F
 from exoframe.safety.estop import Estop
 from exoframe.safety.faults import Fault, FaultLog
@@ -21,6 +19,8 @@ from exoframe.safety.sensor_check import (
     MasterSensorCheck,
 )
 from exoframe.safety.watchdog import Watchdog
+
+pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
 
 
 def test_fault_log_latches_records_and_never_clears_silently():
@@ -104,17 +104,23 @@ def test_sensor_check_codes():
     dq = np.zeros(7)
     arm = np.array([0.33, 0.25])
     assert c.check(q, dq, arm) == OK
-    bad = q.copy(); bad[3] = np.nan
+    bad = q.copy()
+    bad[3] = np.nan
     assert c.check(bad, dq, arm) == NONFINITE and c.last_joint == 3
-    bad = dq.copy(); bad[1] = np.inf
+    bad = dq.copy()
+    bad[1] = np.inf
     assert c.check(q, bad, arm) == NONFINITE and c.last_joint == 1
-    bad = q.copy(); bad[0] = hi[0] + math.radians(11)
+    bad = q.copy()
+    bad[0] = hi[0] + math.radians(11)
     assert c.check(bad, dq, arm) == OUT_OF_RANGE and c.last_joint == 0
-    ok = q.copy(); ok[0] = q[0] + math.radians(0.5)  # 0.5 deg in 1 ms = 500 deg/s: credible
+    ok = q.copy()
+    ok[0] = q[0] + math.radians(0.5)  # 0.5 deg in 1 ms = 500 deg/s: credible
     assert c.check(ok, dq, arm) == OK
-    bad = ok.copy(); bad[2] += math.radians(2.0)  # 2 deg in one 1 ms tick = 2000 deg/s
+    bad = ok.copy()
+    bad[2] += math.radians(2.0)  # 2 deg in one 1 ms tick = 2000 deg/s
     assert c.check(bad, dq, arm) == IMPOSSIBLE_VELOCITY and c.last_joint == 2
-    bad = dq.copy(); bad[4] = math.radians(1200)
+    bad = dq.copy()
+    bad[4] = math.radians(1200)
     assert c.check(ok, bad, arm) == IMPOSSIBLE_VELOCITY
     jump = np.array([0.33, 0.25 + 0.006])
     assert c.check(ok, dq, jump) == ARM_LENGTH_JUMP and "forearm" in c.describe(ARM_LENGTH_JUMP)

@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
-
 from exoframe.exo.geometry import MOTOR_PEAK_NM
 from exoframe.profile import DEFAULT_PHYSIOLOGICAL_MAX_NM, new_profile, update_profile
 from exoframe.safety import master_envelope as ME
 from exoframe.safety.master_envelope import MasterEnvelope
+
+pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
 
 DT = 0.001
 
@@ -27,13 +27,15 @@ def test_torque_bound_is_80_percent_of_physiological_or_motor_peak():
     expected = [min(0.8 * a, b) for a, b in zip(DEFAULT_PHYSIOLOGICAL_MAX_NM, MOTOR_PEAK_NM)]
     assert e.tau_max_nm.tolist() == pytest.approx(expected)
     # a profile can lower a joint's maximum
-    low = list(DEFAULT_PHYSIOLOGICAL_MAX_NM); low[3] = 10.0
+    low = list(DEFAULT_PHYSIOLOGICAL_MAX_NM)
+    low[3] = 10.0
     assert env(physiological_max_nm=low).tau_max_nm[3] == pytest.approx(8.0)
 
 
 def test_clips_torque_and_passes_small_requests_unchanged():
     e = env()
-    q = np.zeros(7); dq = np.zeros(7)
+    q = np.zeros(7)
+    dq = np.zeros(7)
     small = 0.5 * e.tau_max_nm * np.array([1, -1, 1, -1, 1, -1, 1])
     out = np.zeros(7)
     assert e.apply(q, dq, small, out) == ME.OK
@@ -46,11 +48,14 @@ def test_clips_torque_and_passes_small_requests_unchanged():
 
 def test_nonfinite_torque_entry_zeroed_and_nonfinite_state_gives_zero_torque():
     e = env()
-    tau = np.ones(7); tau[2] = np.nan; tau[4] = -np.inf
+    tau = np.ones(7)
+    tau[2] = np.nan
+    tau[4] = -np.inf
     out = np.full(7, 9.0)
     st = e.apply(np.zeros(7), np.zeros(7), tau, out)
     assert st & ME.NONFINITE_TORQUE and out[2] == 0.0 and out[4] == 0.0 and out[0] == 1.0
-    dq = np.zeros(7); dq[6] = np.nan
+    dq = np.zeros(7)
+    dq[6] = np.nan
     assert e.apply(np.zeros(7), dq, np.ones(7), out) == ME.NONFINITE_STATE
     assert np.all(out == 0.0)
 

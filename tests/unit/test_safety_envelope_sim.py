@@ -33,7 +33,9 @@ def drive(enveloped: bool, seconds: float = 1.0):
         else:
             out[:] = runaway
         dev.write(out)
-        qs.append(st.q_rad.copy()); dqs.append(st.dq_rad_s.copy()); taus.append(out.copy())
+        qs.append(st.q_rad.copy())
+        dqs.append(st.dq_rad_s.copy())
+        taus.append(out.copy())
     return env, np.array(qs), np.array(dqs), np.array(taus), dev
 
 

@@ -133,7 +133,8 @@ def test_joint_limits_respected_with_braking(arm):
     f = make(arm)
     lo, hi = arm.q_min_rad + 0.03, arm.q_max_rad - 0.03
     # joint 7 turns the flange about the axis the grasp point lies on: no Cartesian speed limit on it
-    far = Q0.copy(); far[6] = -10.0  # beyond its lower limit
+    far = Q0.copy()
+    far[6] = -10.0  # beyond its lower limit
     qs = run(f, [far] * 3000)
     assert np.all(qs >= lo - 1e-6) and np.all(qs <= hi + 1e-6)
     assert qs[-1, 6] == pytest.approx(lo[6], abs=1e-3)  # it arrives at the limit ...

@@ -37,7 +37,8 @@ def test_damiao_mit_vectors(v):
     assert (arb, ext, data) == (_arb(v["arb_id"]), False, _hex(v["data"]))
     # the raw packer on hand-quantised fields gives the same bytes (independent of encode_mit's path)
     u = (math.floor((i["q"] + lim[0]) / (2 * lim[0]) * 65535), math.floor((i["dq"] + lim[1]) / (2 * lim[1]) * 4095),
-         math.floor(i["kp"] / 500 * 4095), math.floor(i["kd"] / 5 * 4095), math.floor((i["tau"] + lim[2]) / (2 * lim[2]) * 4095))
+         math.floor(i["kp"] / 500 * 4095), math.floor(i["kd"] / 5 * 4095),
+         math.floor((i["tau"] + lim[2]) / (2 * lim[2]) * 4095))
     assert dm.pack_mit_uints(*u) == _hex(v["data"])
     assert dm.unpack_mit_uints(_hex(v["data"])) == u
 

@@ -85,7 +85,8 @@ def test_torque_moves_joint_and_conventions_match_simulator():
             # driver's joint angle vs the simulator's own joint state: one 16-bit step of the motor (over gear 2)
             assert abs(drv.q_rad[5] - m.q) <= step(-lim[0], lim[0], 16) / 2.0 + 1e-9
             assert m.tau_motor == pytest.approx(-0.5, abs=0.02)
-            assert drv.tau_nm[5] == pytest.approx(1.0 - 2 * m.dq * 0.0, abs=0.05 + 2 * drv.joints[5].kd_motor * abs(m.dq) * 2)
+            assert drv.tau_nm[5] == pytest.approx(1.0 - 2 * m.dq * 0.0,
+                                                  abs=0.05 + 2 * drv.joints[5].kd_motor * abs(m.dq) * 2)
         finally:
             drv.close()
 
