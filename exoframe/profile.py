@@ -53,7 +53,8 @@ class SegmentCalibration(_Strict):
 class ArmConfig(_Strict):
     """The operator's measured segment lengths and the rheostat calibrations behind them."""
 
-    upper_arm_mm: float = Field(description=f"shoulder-elbow length, mm, {UPPER_ARM_RANGE_MM[0]:g}-{UPPER_ARM_RANGE_MM[1]:g}")
+    upper_arm_mm: float = Field(description=f"shoulder-elbow length, mm, "
+                                            f"{UPPER_ARM_RANGE_MM[0]:g}-{UPPER_ARM_RANGE_MM[1]:g}")
     forearm_mm: float = Field(description=f"elbow-wrist length, mm, {FOREARM_RANGE_MM[0]:g}-{FOREARM_RANGE_MM[1]:g}")
     upper_calibration: SegmentCalibration | None = None
     forearm_calibration: SegmentCalibration | None = None

@@ -44,10 +44,14 @@ class SimExoMaster(MasterDevice):
         noise_rad: float = Field(1e-4, ge=0.0, le=0.01, description="encoder noise std, rad")
         noise_rad_s: float = Field(1e-3, ge=0.0, le=0.1, description="velocity noise std, rad/s")
         seed: int = Field(0, description="noise seed (runs are reproducible)")
-        operator_stiffness_n_m: float = Field(400.0, gt=0.0, description="operator hand impedance stiffness, N/m (dynamic mode)")
-        operator_damping_n_s_m: float = Field(40.0, gt=0.0, description="operator hand impedance damping, N s/m (dynamic mode)")
-        posture_stiffness_nm_rad: float = Field(2.0, ge=0.0, description="operator joint posture stiffness, N m/rad (dynamic mode)")
-        posture_damping_nm_s_rad: float = Field(0.3, ge=0.0, description="operator joint damping, N m s/rad (dynamic mode)")
+        operator_stiffness_n_m: float = Field(400.0, gt=0.0,
+                                              description="operator hand impedance stiffness, N/m (dynamic mode)")
+        operator_damping_n_s_m: float = Field(40.0, gt=0.0,
+                                              description="operator hand impedance damping, N s/m (dynamic mode)")
+        posture_stiffness_nm_rad: float = Field(2.0, ge=0.0,
+                                                description="operator joint posture stiffness, N m/rad (dynamic mode)")
+        posture_damping_nm_s_rad: float = Field(0.3, ge=0.0,
+                                                description="operator joint damping, N m s/rad (dynamic mode)")
         substeps: int = Field(4, ge=1, le=50, description="integration substeps per tick (dynamic mode)")
         arm_length_step: list[float] = Field([], max_length=3,
                                              description="[t_s, upper_arm_mm, forearm_mm]: from t_s the wearer slides "

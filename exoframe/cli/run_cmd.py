@@ -31,7 +31,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--role", choices=("both", "master", "slave"), default="both",
                    help="both stations in-process (default), or one station of a networked run")
     p.add_argument("--link", choices=("inprocess", "zenoh"), default="inprocess", help="link between stations")
-    p.add_argument("--listen", action="append", default=None, help="zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447")
+    p.add_argument("--listen", action="append", default=None,
+                   help="zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447")
     p.add_argument("--connect", action="append", default=None, help="zenoh endpoint to connect to")
     p.add_argument("--session", default="exoframe", help="session name (zenoh key prefix)")
     p.add_argument("--link-config", default=None, help="link security/config file (see docs/networking.md)")

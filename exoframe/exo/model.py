@@ -301,8 +301,8 @@ class ExoModel:
         """Damped least-squares position IK with posture regularisation toward ``home_q_rad``.
 
         Each step: dq = J+ e + (I - J+ J) k (q_home - q), J+ = J^T (J J^T + lambda^2 I)^-1, then clamp to the
-        joint limits; a step is capped at ``max_step_rad`` (norm). ``out`` (7,) gets the best joint vector found (``q_init`` clamped if nothing better,
-        never NaN). Returns True when the position error fell below ``tol_m``.
+        joint limits; a step is capped at ``max_step_rad`` (norm). ``out`` (7,) gets the best joint vector found
+        (``q_init`` clamped if nothing better, never NaN). Returns True when the position error fell below ``tol_m``.
         """
         par, st = self._ik_par, self._ik_st
         par[IK_DAMPING2], par[IK_POSTURE_GAIN], par[IK_MAX_STEP], par[IK_TOL] = (damping * damping, posture_gain,

@@ -162,10 +162,9 @@ def run_one(profile, mapping: str | None, slave: str | None, duration_s: float, 
     }
     if compare_pybullet and len(err):
         try:
+            q0_col = idx[f"q_r_{session.slave.slave.joint_names[0]}"]
             out["pybullet_ik"] = compare_with_pybullet(session.slave.slave, e_tgt, e_q,
-                                                       rows[engaged][0, idx[f"q_r_{session.slave.slave.joint_names[0]}"]:
-                                                                     idx[f"q_r_{session.slave.slave.joint_names[0]}"]
-                                                                     + session.slave.slave.n_dof], su)
+                                                       rows[engaged][0, q0_col:q0_col + session.slave.slave.n_dof], su)
         except Exception as err2:  # noqa: BLE001 - the comparison is optional (e.g. a URDF pybullet rejects)
             out["pybullet_ik"] = {"error": f"{type(err2).__name__}: {err2}"}
     series = {"t": e_t, "target": e_tgt, "slave": e_ee, "err": err, "direct_err": None}

@@ -140,7 +140,8 @@ class DampedNewtonIK:
             np.dot(self._base_R, target_rot, out=rot_t)
         st, par = self._st, self._par
         if self._chain is not None:  # the whole solve in one compiled call
-            if not (float64_shaped(_V3, p_t) and float64_shaped(_M3, rot_t) and float64_shaped(self._shape, q_init_rad)):
+            if not (float64_shaped(_V3, p_t) and float64_shaped(_M3, rot_t)
+                    and float64_shaped(self._shape, q_init_rad)):
                 raise TypeError(f"DampedNewtonIK.solve takes float64 numpy arrays: target_pos_m (3,), target_rot "
                                 f"(3, 3), q_init_rad {self._shape}")
             code = self._solve_chain(self._chain, p_t, rot_t, q_init_rad, joints, par, st, self._kin, self._scratch)

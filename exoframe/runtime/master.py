@@ -123,7 +123,8 @@ class MasterStation:
         try:
             self.device.read(t, state)
         except Exception as err:  # a device that raises is a fault, never a crash with motors on
-            self._fault(t, f"master:{self.device.plugin_name}", F.PLUGIN_EXCEPTION, f"read(): {type(err).__name__}: {err}")
+            self._fault(t, f"master:{self.device.plugin_name}", F.PLUGIN_EXCEPTION,
+                        f"read(): {type(err).__name__}: {err}")
         if state.estop:
             if self.estop.trigger("hardware", t):
                 self._fault(t, "estop:hardware", F.ESTOP, "hardware e-stop pressed")
@@ -233,7 +234,8 @@ class MasterStation:
         try:
             self.device.write(self.tau_cmd)
         except Exception as err:
-            self._fault(t, f"master:{self.device.plugin_name}", F.PLUGIN_EXCEPTION, f"write(): {type(err).__name__}: {err}")
+            self._fault(t, f"master:{self.device.plugin_name}", F.PLUGIN_EXCEPTION,
+                        f"write(): {type(err).__name__}: {err}")
             self.device.safe_stop()
         st[4] += ns() - t4
 

@@ -104,7 +104,8 @@ def write_report_md(summary: dict, path: str | Path, plots: list[str]) -> Path:
         lines.append(f"- contact: peak {c['peak_force_n']:.1f} N, RMS {c['rms_force_n']:.1f} N over "
                      f"{c['contact_ticks']} ticks")
     lines.append(f"- faults: {len(summary['faults'])}" + "".join(
-        f"\n  - t={f['t_s']} s {f['station']} {f['source']} `{f['code']}`: {f['message']}" for f in summary["faults"][:10]))
+        f"\n  - t={f['t_s']} s {f['station']} {f['source']} `{f['code']}`: {f['message']}"
+        for f in summary["faults"][:10]))
     lines += ["", "Per-tick trace: `trace.csv` (columns documented in the README); numbers: `summary.json`.", ""]
     lines += [f"![{p}]({p})" for p in plots]
     path = Path(path)

@@ -32,11 +32,13 @@ class MasterSafety(_Strict):
     """Operator-side motion limits and the damping that enforces them."""
 
     speed_max_deg_s: float = Field(120.0, gt=0.0, le=120.0, description="joint speed limit, deg/s (paper: <= 120)")
-    accel_max_rad_s2: float = Field(3.6, gt=0.0, le=3.6, description="joint acceleration limit, rad/s^2 (paper: <= 3.6)")
+    accel_max_rad_s2: float = Field(3.6, gt=0.0, le=3.6,
+                                    description="joint acceleration limit, rad/s^2 (paper: <= 3.6)")
     soft_fraction: float = Field(0.8, ge=0.0, lt=1.0,
                                  description="fraction of a limit where energy cut-off and damping start ramping in")
     damping_fraction: float = Field(0.25, gt=0.0, le=1.0,
-                                    description="limit damping at the speed limit, as a fraction of the joint's torque bound")
+                                    description="limit damping at the speed limit, as a fraction of the joint's "
+                                                "torque bound")
     safe_damping_fraction: float = Field(0.1, ge=0.0, le=1.0,
                                          description="safe-state damping at 120 deg/s, fraction of the torque bound")
     accel_filter_hz: float = Field(15.0, gt=0.0, le=200.0,
@@ -48,16 +50,21 @@ class SensorSafety(_Strict):
     """Validation of master readings."""
 
     joint_margin_deg: float = Field(10.0, ge=0.0, le=45.0, description="allowed excursion past the joint range, deg")
-    q_min_deg: list[float] | None = Field(None, description="override of the lower joint range, deg (default: exo model)")
-    q_max_deg: list[float] | None = Field(None, description="override of the upper joint range, deg (default: exo model)")
-    dq_impossible_deg_s: float = Field(1000.0, gt=0.0, description="speed no worn joint can reach: a sensor glitch, deg/s")
-    arm_jump_max_mm: float = Field(5.0, gt=0.0, description="largest credible arm-length change between two readings, mm")
+    q_min_deg: list[float] | None = Field(None,
+                                          description="override of the lower joint range, deg (default: exo model)")
+    q_max_deg: list[float] | None = Field(None,
+                                          description="override of the upper joint range, deg (default: exo model)")
+    dq_impossible_deg_s: float = Field(1000.0, gt=0.0,
+                                       description="speed no worn joint can reach: a sensor glitch, deg/s")
+    arm_jump_max_mm: float = Field(5.0, gt=0.0,
+                                   description="largest credible arm-length change between two readings, mm")
 
 
 class SlaveSafety(_Strict):
     """Slave target shaping: QP safety filter, then Ruckig."""
 
-    ee_speed_max_m_s: float = Field(0.2, gt=0.0, le=0.2, description="end-effector Cartesian speed limit, m/s (paper: 200 mm/s)")
+    ee_speed_max_m_s: float = Field(0.2, gt=0.0, le=0.2,
+                                    description="end-effector Cartesian speed limit, m/s (paper: 200 mm/s)")
     joint_speed_max_deg_s: float = Field(120.0, gt=0.0, le=120.0,
                                          description="joint speed cap, deg/s (also min'd with the robot's own limit)")
     joint_accel_max_rad_s2: float | None = Field(
@@ -70,7 +77,8 @@ class SlaveSafety(_Strict):
     workspace_min_m: Vec3 | None = Field(None, description="workspace box lower corner in the slave base frame, m")
     workspace_max_m: Vec3 | None = Field(None, description="workspace box upper corner in the slave base frame, m")
     barrier_gain_per_s: float = Field(5.0, gt=0.0, le=1000.0,
-                                      description="workspace barrier: approach speed <= gain * distance to the face, 1/s")
+                                      description="workspace barrier: approach speed <= gain * distance to the "
+                                                  "face, 1/s")
     qp_backend: str = Field("daqp", description="qpsolvers backend (daqp meets the 50 us target; osqp is ~60 us)")
 
     @field_validator("qp_backend")
@@ -98,7 +106,8 @@ class WatchdogSafety(_Strict):
     master_sample_timeout_s: float = Field(0.005, gt=0.0, le=1.0,
                                            description="slave holds when no fresh MasterSample for this long, s")
     slave_report_timeout_s: float = Field(0.02, gt=0.0, le=1.0,
-                                          description="master drops force feedback when no SlaveReport for this long, s")
+                                          description="master drops force feedback when no SlaveReport for this "
+                                                      "long, s")
     device_timeout_s: float = Field(0.01, gt=0.0, le=1.0, description="device reply timeout, s")
 
 

@@ -63,8 +63,10 @@ class MasterSensorCheck:
         self._par[STEP_MAX] = float(dq_impossible_rad_s) * float(dt_s)
         self._par[ARM_JUMP_MAX] = float(arm_jump_max_m)
         # [lo; hi]: the joints (+margin), then the two arm segments (their range +10 mm)
-        self._lim = np.array([[*(lo - margin_rad), UPPER_ARM_RANGE_MM[0] * 1e-3 - 0.01, FOREARM_RANGE_MM[0] * 1e-3 - 0.01],
-                              [*(hi + margin_rad), UPPER_ARM_RANGE_MM[1] * 1e-3 + 0.01, FOREARM_RANGE_MM[1] * 1e-3 + 0.01]])
+        self._lim = np.array([[*(lo - margin_rad),
+                               UPPER_ARM_RANGE_MM[0] * 1e-3 - 0.01, FOREARM_RANGE_MM[0] * 1e-3 - 0.01],
+                              [*(hi + margin_rad),
+                               UPPER_ARM_RANGE_MM[1] * 1e-3 + 0.01, FOREARM_RANGE_MM[1] * 1e-3 + 0.01]])
         self._prev = np.zeros(n + 2)
         self._prev[n:] = math.nan
         self._where = np.zeros(1, dtype=np.int64)

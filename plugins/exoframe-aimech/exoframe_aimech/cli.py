@@ -173,7 +173,8 @@ def cmd_disable(rig: Rig, args) -> int:
             raise Refused(f"{jc.describe()}: holds {s['tau']:.2f} N m; disabling would drop the arm. Support it "
                           f"and pass --force")
     for jc in targets:
-        frame = dm.encode_special(jc.can_id, dm.DISABLE) if jc.protocol == "damiao" else rs.encode_stop(jc.can_id, jc.host_id)
+        frame = (dm.encode_special(jc.can_id, dm.DISABLE) if jc.protocol == "damiao"
+                 else rs.encode_stop(jc.can_id, jc.host_id))
         jc.bus.send_or_raise(frame, f"disable of {jc.describe()}")
         print(f"{jc.describe()}: disabled")
     return 0

@@ -15,8 +15,8 @@ replies, and turns repeated misses or any motor error into a :class:`MotorFault`
 and called on every start-up failure. If the host dies without it, the motors' own CAN timeout stops them.
 
 Fault codes (``fault_code``): 1000 * (joint index + 1) + local code, local code = DAMIAO ERR (8..14), 20 + bit
-for RobStride fault bits (20 under-voltage .. 25 uncalibrated), 29 RobStride type-21 report, 30 motor left run/enable, 40 missed replies,
-41 malformed replies; 8001 arm-length node silent, 8002 arm-length ADC fault.
+for RobStride fault bits (20 under-voltage .. 25 uncalibrated), 29 RobStride type-21 report, 30 motor left
+run/enable, 40 missed replies, 41 malformed replies; 8001 arm-length node silent, 8002 arm-length ADC fault.
 """
 
 from __future__ import annotations
@@ -60,7 +60,8 @@ class MotorFault:
     meaning: str
 
     def __str__(self) -> str:
-        return f"joint {self.joint} ({self.motor} id {self.can_id} on bus {self.bus}): {self.meaning} [code {self.code}]"
+        return (f"joint {self.joint} ({self.motor} id {self.can_id} on bus {self.bus}): {self.meaning} "
+                f"[code {self.code}]")
 
 
 class JointChannel:
@@ -230,10 +231,12 @@ class AimechDriver:
             hit = found.get((jc.cfg.bus, jc.protocol, jc.can_id))
             if hit is None:
                 elsewhere = [f"{b}" for (b, p, i) in found if p == jc.protocol and i == jc.can_id and b != jc.cfg.bus]
-                hint = f"; a {jc.protocol} motor with that id answers on bus {', '.join(elsewhere)}" if elsewhere else ""
+                hint = (f"; a {jc.protocol} motor with that id answers on bus {', '.join(elsewhere)}"
+                        if elsewhere else "")
                 problems.append(f"{jc.describe()}: missing, no answer to a probe{hint}")
             elif jc.protocol == "damiao" and hit["reply_id"] != jc.host_id:
-                problems.append(f"{jc.describe()}: answers on MST_ID 0x{hit['reply_id']:X}, configured 0x{jc.host_id:X}")
+                problems.append(f"{jc.describe()}: answers on MST_ID 0x{hit['reply_id']:X}, "
+                                f"configured 0x{jc.host_id:X}")
             elif jc.protocol == "robstride":
                 jc.uid = hit["uid"]
         for key, hit in found.items():
@@ -254,7 +257,8 @@ class AimechDriver:
 
         msg = jc.bus.request(frame, match, self.config.request_timeout_s, f"register {rid} of {jc.describe()}")
         if msg is None:
-            raise StartupError(f"{jc.describe()}: no answer to register {rid} {'read' if op == dm.OP_READ else 'write'}")
+            raise StartupError(f"{jc.describe()}: no answer to register {rid} "
+                               f"{'read' if op == dm.OP_READ else 'write'}")
         return dm.decode_register(bytes(msg.data)).value
 
     def _dm_read(self, jc: JointChannel, rid: int):
@@ -340,7 +344,8 @@ class AimechDriver:
         if jc.protocol == "damiao":
             fb = self._dm_feedback(jc, dm.encode_special(jc.can_id, dm.ENABLE), "enable")
             if fb.err != dm.ERR_ENABLED:
-                raise StartupError(f"{jc.describe()}: did not enable: ERR 0x{fb.err:X} ({dm.ERR_MEANING.get(fb.err, '?')})")
+                raise StartupError(f"{jc.describe()}: did not enable: ERR 0x{fb.err:X} "
+                                   f"({dm.ERR_MEANING.get(fb.err, '?')})")
             self._update_dm(jc, fb)
         else:
             msg = self._rs_request(jc, rs.encode_enable(jc.can_id, jc.host_id), rs.T_FEEDBACK, "enable")
@@ -410,7 +415,8 @@ class AimechDriver:
             if jc.fault_report is not None and jc.enabled:
                 r = jc.fault_report
                 jc.fault_report = None  # after this tick's type-2 frame, whose fault bits say more
-                self._raise_fault(jc, CODE_FAULT_REPORT, f"fault report: fault 0x{r.fault:08X} warning 0x{r.warning:08X}")
+                self._raise_fault(jc, CODE_FAULT_REPORT,
+                                  f"fault report: fault 0x{r.fault:08X} warning 0x{r.warning:08X}")
             i = jc.index
             self.q_rad[i] = jc.joint_q(jc.q_motor)
             self.dq_rad_s[i] = jc.sign * jc.dq_motor
@@ -449,8 +455,9 @@ class AimechDriver:
                         self._raise_fault(jc, 20 + (jc.err.bit_length() - 1),
                                           f"motor fault: {rs.fault_names(jc.err)}")
                     elif jc.mode != rs.MODE_RUN:
-                        self._raise_fault(jc, CODE_LEFT_ENABLE, f"motor left run mode (now "
-                                                                f"{rs.MODE_NAMES.get(jc.mode, '?')}): CAN timeout or reset")
+                        self._raise_fault(jc, CODE_LEFT_ENABLE,
+                                          f"motor left run mode (now {rs.MODE_NAMES.get(jc.mode, '?')}): "
+                                          f"CAN timeout or reset")
             elif ctype == rs.T_FAULT_REPORT and len(msg.data) == 8:
                 jc.fault_report = rs.decode_fault_report(arb, bytes(msg.data))
             return

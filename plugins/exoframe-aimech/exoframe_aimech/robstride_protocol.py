@@ -342,7 +342,8 @@ def encode_read_param(motor_id: int, index: int, host_id: int = DEFAULT_HOST_ID)
     return make_id(T_READ_PARAM, host_id, motor_id), True, bytes((index & 0xFF, index >> 8, 0, 0, 0, 0, 0, 0))
 
 
-def encode_read_param_reply(motor_id: int, host_id: int, index: int, value: float | int | None) -> tuple[int, bool, bytes]:
+def encode_read_param_reply(motor_id: int, host_id: int, index: int,
+                            value: float | int | None) -> tuple[int, bool, bytes]:
     """Type 17 reply (simulator); ``value`` None answers with the failure flag (unsupported index)."""
     status = 1 if value is None else 0
     raw = bytes(4) if value is None else _param_bytes(index, value)
