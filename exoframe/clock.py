@@ -47,17 +47,21 @@ class SimClock(Clock):
         self._tick = 0
 
     def start(self) -> None:
+        """Mark t = 0 (tick 0)."""
         self._tick = 0
 
     def now(self) -> float:
+        """Simulated time, s: tick index times ``dt_s``."""
         return self._tick * self.dt_s
 
     def wait_next(self) -> float:
+        """Advance one tick without waiting; the lateness is always 0 s."""
         self._tick += 1
         return 0.0
 
     @property
     def tick(self) -> int:
+        """Index of the current tick."""
         return self._tick
 
 
@@ -87,14 +91,18 @@ class RealClock(Clock):
         self.misses = 0
 
     def start(self) -> None:
+        """Mark t = 0 at the current wall-clock time; reset the tick count and misses."""
         self._t0 = time.perf_counter()
         self._tick = 0
         self.misses = 0
 
     def now(self) -> float:
+        """Wall-clock time, s since :meth:`start`."""
         return time.perf_counter() - self._t0
 
     def wait_next(self) -> float:
+        """Wait for the next deadline (sleep, then spin) and return its lateness, s; skip ticks missed by over
+        ``dt_s``."""
         self._tick += 1
         deadline = self._t0 + self._tick * self.dt_s
         remaining = deadline - time.perf_counter()
@@ -112,6 +120,7 @@ class RealClock(Clock):
 
     @property
     def tick(self) -> int:
+        """Index of the current tick (advanced past skipped ticks)."""
         return self._tick
 
     @property

@@ -27,6 +27,7 @@ class PluginInfo:
     version: str
 
     def as_dict(self) -> dict:
+        """The plugin's metadata as a JSON-ready dict."""
         return {"name": self.name, "distribution": self.distribution, "version": self.version,
                 "object": self.value}
 

@@ -34,6 +34,8 @@ class SimExoMaster(MasterDevice):
     has_hardware_estop = True
 
     class Config(PluginConfig):
+        """Settings of the simulated operator and exo: path, noise, operator impedance (dynamic mode)."""
+
         mode: Literal["kinematic", "dynamic"] = Field("kinematic", description="see module docstring")
         width_m: float = Field(0.1, ge=0.0, le=0.4, description="figure-eight width, m")
         freq_hz: float = Field(0.5, ge=0.0, le=2.0, description="figure-eight frequency, Hz")
@@ -94,6 +96,7 @@ class SimExoMaster(MasterDevice):
 
     # ------------------------------------------------------------------------------------------------
     def start(self) -> None:
+        """Put the exo at its home posture, at rest, with the operator's intent there too."""
         self.q[:] = self.arm.home_q_rad
         self.dq.fill(0.0)
         self.q_int[:] = self.q
@@ -136,6 +139,7 @@ class SimExoMaster(MasterDevice):
         np.clip(self.q, arm.q_min_rad, arm.q_max_rad, out=self.q)
 
     def read(self, t_s: float, state: MasterState) -> None:
+        """Advance the simulated operator and exo to ``t_s`` (s) and fill ``state`` with the noisy reading."""
         t0 = time.perf_counter_ns()
         self._read(t_s, state)
         # the operator and the arm are the simulated world, like pybullet's physics: timed apart
@@ -168,7 +172,9 @@ class SimExoMaster(MasterDevice):
         self._noise_row = 0
 
     def write(self, tau_nm: np.ndarray) -> None:
+        """Store the commanded joint torques ``tau_nm`` (7,), N m; they drive the arm in dynamic mode."""
         self.tau_cmd[:] = tau_nm
 
     def safe_stop(self) -> None:
+        """Command zero torque."""
         self.tau_cmd.fill(0.0)

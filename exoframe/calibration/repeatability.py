@@ -30,14 +30,18 @@ class SegmentRepeatability:
 
 @dataclass(frozen=True)
 class RepeatabilityResult:
+    """Repeatability of both segments over the wearings, against the bound ``bound_mm`` (mm)."""
+
     segments: tuple[SegmentRepeatability, ...]
     bound_mm: float
 
     @property
     def ok(self) -> bool:
+        """True when no wearing of any segment deviates by more than the bound."""
         return not any(s.flagged_wearings for s in self.segments)
 
     def as_json(self) -> dict:
+        """The result as a JSON-ready dict: the bound, ``ok`` and per-segment lengths and statistics (mm)."""
         return {"bound_mm": self.bound_mm, "ok": self.ok,
                 "segments": {s.segment: {"lengths_mm": list(s.lengths_mm), "deviations_mm": list(s.deviations_mm),
                                          "mean_mm": s.mean_mm, "std_mm": s.std_mm, "max_abs_mm": s.max_abs_mm,

@@ -35,6 +35,7 @@ def repeatability_sample(n: int = 10, seed: int = 11) -> dict[str, np.ndarray]:
 
 
 def write_samples(directory) -> list[Path]:
+    """Write the sample rheostat calibrations and repeatability CSVs into ``directory``; return their paths."""
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     out = []

@@ -7,6 +7,7 @@ from pathlib import Path
 
 
 def add_parser(subparsers) -> None:
+    """Register ``exoframe profile`` and its actions (new, show, list, validate) on ``subparsers``."""
     p = subparsers.add_parser("profile", help="create, show, list and validate operator profiles")
     p.add_argument("--profiles-dir", default=None, help="default: $EXOFRAME_PROFILES_DIR or the user config dir")
     sub = p.add_subparsers(dest="profile_cmd", metavar="ACTION")
@@ -28,6 +29,7 @@ def add_parser(subparsers) -> None:
 
 
 def cmd_new(args) -> int:
+    """Create and save a profile with default settings; refuse to overwrite without ``--force``."""
     from exoframe.profile import new_profile, profiles_dir, save_profile
 
     prof = new_profile(args.name, args.upper_arm_mm, args.forearm_mm)
@@ -41,6 +43,7 @@ def cmd_new(args) -> int:
 
 
 def cmd_show(args) -> int:
+    """Print a profile as TOML."""
     from exoframe.profile import load_profile, profile_to_toml
 
     print(profile_to_toml(load_profile(args.name, args.profiles_dir)), end="")
@@ -48,6 +51,7 @@ def cmd_show(args) -> int:
 
 
 def cmd_list(args) -> int:
+    """List the profiles in the profiles directory (arm lengths, plugins), marking the invalid ones."""
     from exoframe.profile import ProfileError, load_profile, profiles_dir
 
     d = profiles_dir(args.profiles_dir)
@@ -64,6 +68,7 @@ def cmd_list(args) -> int:
 
 
 def cmd_validate(args) -> int:
+    """Check each profile file and its plugins; exit code 1 when any is invalid."""
     from exoframe.profile import ProfileError, load_profile
     from exoframe.registry import check_profile_plugins
 

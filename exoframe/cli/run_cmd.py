@@ -11,6 +11,7 @@ from exoframe.cli.common import add_profile_args, parse_json_table
 
 
 def add_parser(subparsers) -> None:
+    """Register ``exoframe run`` and its options on ``subparsers``."""
     p = subparsers.add_parser("run", help="run a teleoperation session; writes summary.json, trace.csv, plots")
     add_profile_args(p)
     p.add_argument("--master", help="master device plugin (default: the profile's)")
@@ -58,6 +59,7 @@ def check_spin_us(spin_us: float) -> None:
 
 
 def run(args) -> int:
+    """Run a teleoperation session from the parsed arguments and write its outputs."""
     from exoframe.profile import load_profile
 
     check_spin_us(args.spin_us)

@@ -287,7 +287,8 @@ class ExoModel:
 
     def forward_dynamics(self, q_rad: np.ndarray, dq_rad_s: np.ndarray, tau_nm: np.ndarray,
                          out: np.ndarray | None = None) -> np.ndarray:
-        """ddq (7,), rad/s^2, from pinocchio's ABA with the passive and extension joints held."""
+        """Joint accelerations ddq (7,), rad/s^2, from pinocchio's ABA with the passive and extension joints held;
+        written into ``out`` when given."""
         ddq = pin.aba(self.model, self._work, q_rad, dq_rad_s, tau_nm)
         if out is None:
             return np.array(ddq)

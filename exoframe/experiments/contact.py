@@ -78,6 +78,7 @@ def run_contact(profile, duration_s: float = 6.0, rate_hz: float = 500.0, out_di
 
 
 def format_table(result: dict) -> str:
+    """The contact experiment's result as a text table, one row per configuration."""
     lines = [f"{'config':6s} {'peak F (N)':>10s} {'RMS F (N)':>10s} {'free err master (mm)':>21s} "
              f"{'free err slave (mm)':>20s} {'contact ticks':>13s} {'faults':>6s}"]
     for label, m in result.items():

@@ -109,7 +109,7 @@ def kinematics_work(n: int) -> np.ndarray:
 
 
 def _chain_joints(chain) -> int:
-    """n for a ``chain`` array (4 n + 3, 4) of float64, else TypeError / ValueError."""
+    """The joint count n of a ``chain`` array (4 n + 3, 4) of float64, else TypeError / ValueError."""
     if not (isinstance(chain, np.ndarray) and chain.dtype == np.float64 and chain.ndim == 2):
         raise TypeError(f"chain must be a 2-D float64 numpy array, got {type(chain).__name__} "
                         f"{getattr(chain, 'dtype', '')} {getattr(chain, 'shape', '')}")

@@ -128,6 +128,7 @@ class TickLoop:
             after_tick: ``after_tick(i, t)`` after tick ``i`` was timed and traced (bench probes).
             progress: ``progress(done, n)``, about 20 times a run.
             telemetry: ``telemetry(t, i)`` every ``telemetry_every`` ticks (decimated observers).
+            telemetry_every: the telemetry decimation, ticks (at least 1).
             gc_mode: ``"freeze"``: what was built before the loop moves to the permanent generation, so the
                 collector's passes scan only what the loop allocates; ``"disable"``: no collection during
                 the loop (the bench measures the code, not the collector).

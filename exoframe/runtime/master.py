@@ -97,6 +97,7 @@ class MasterStation:
 
     # ------------------------------------------------------------------------------------------------
     def start(self, t_s: float) -> None:
+        """Start the device, arm the SlaveReport watchdog at ``t_s`` (s) and reset the feedback strategy."""
         self.device.start()
         self.report_watchdog.arm(t_s)
         self.feedback.reset()

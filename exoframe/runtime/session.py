@@ -111,12 +111,14 @@ class Session:
         return {"tracking_rms_m": m["tracking_rms_m"], "tracking_max_m": m["tracking_max_m"]}
 
     def stage_us_per_tick(self) -> dict:
+        """Mean time per tick of each station stage, us."""
         n = max(1, self.ticks_done)
         out = {name: float(v) * 1e-3 / n for name, v in zip(MASTER_STAGES, self.master.stage_ns)}
         out.update({name: float(v) * 1e-3 / n for name, v in zip(SLAVE_STAGES, self.slave.stage_ns)})
         return out
 
     def summary(self) -> dict:
+        """The run's summary (plugins, timing, tracking, faults, link, contact) as a JSON-ready dict."""
         timing = self.loop.timing_summary()
         faults = self.faults_master.to_list() + self.faults_slave.to_list()
         faults.sort(key=lambda f: (f["t_s"] is None, f["t_s"] or 0.0))

@@ -89,6 +89,8 @@ class SlaveStation:
         self._all_finite = entry(all_finite)
 
     def start(self, t_s: float) -> None:
+        """Read the robot, reset the motion filter and command to its measured posture, arm the watchdog at ``t_s``
+        (s)."""
         self.slave.read(self.state)
         self.filter.reset(self.state.q_rad)
         self.q_cmd[:] = self.state.q_rad
@@ -117,6 +119,7 @@ class SlaveStation:
         self.latched = False
 
     def tick(self, t: float) -> None:
+        """One slave tick at ``t`` (s): take the latest sample, map and filter it, drive the robot, send the report."""
         ns = time.perf_counter_ns
         st = self.stage_ns
         t0 = ns()
@@ -229,6 +232,7 @@ class SlaveStation:
         st[4] += ns() - t4
 
     def shutdown(self) -> None:
+        """Hold and close the robot; never raises."""
         for fn in (self.slave.hold, self.slave.close):
             try:
                 fn()

@@ -64,6 +64,8 @@ class EEKinematics:
                                  jac_out, pos_out)
 
     def __call__(self, q_rad: np.ndarray, jac_out: np.ndarray, pos_out: np.ndarray) -> None:
+        """Fill ``jac_out`` (3, n), m/rad, and ``pos_out`` (3,), m, with the end-effector positional Jacobian and
+        position in the base frame at ``q_rad`` (n,), rad."""
         if self._chain is not None:
             _check_arrays(self.n, q_rad, jac_out, pos_out)
             self._chain_jacobian(self._chain, q_rad, self._R_bt, self._p_b, self._kin, jac_out, pos_out)

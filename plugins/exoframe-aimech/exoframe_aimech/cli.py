@@ -41,6 +41,7 @@ class Rig:
         self.drv._open()
 
     def joint(self, name: str):
+        """The joint named ``name`` (or with that index); Refused when there is none."""
         for jc in self.drv.joints:
             if jc.name == name or str(jc.index) == name:
                 return jc
@@ -61,6 +62,7 @@ class Rig:
                 "temp": float("nan")}
 
     def close(self) -> None:
+        """Close the buses and stop the simulator; the motors are left as they are."""
         for bus in self.drv._bus_list:
             bus.close()
         if self.sim is not None:
@@ -80,6 +82,7 @@ def _config(args) -> AimechConfig:
 
 # ------------------------------------------------------------------------------------------------ tools
 def cmd_scan(rig: Rig, args) -> int:
+    """Probe the configured id range on every bus and print what answers, against the configuration."""
     lo, hi = rig.config.scan_ids
     found = scan_buses(rig.drv._bus_list, range(lo, hi + 1), rig.config.request_timeout_s)
     configured = {(j.cfg.bus, j.protocol, j.can_id): j for j in rig.drv.joints}
@@ -106,6 +109,7 @@ def cmd_scan(rig: Rig, args) -> int:
 
 
 def cmd_info(rig: Rig, args) -> int:
+    """Print a joint's registers or parameters (ids, timeout, mode, firmware, limits)."""
     jc = rig.joint(args.joint)
     d = rig.drv
     print(jc.describe())
@@ -165,6 +169,7 @@ def cmd_enable(rig: Rig, args) -> int:
 
 
 def cmd_disable(rig: Rig, args) -> int:
+    """Disable one joint or all; refuse a loaded DAMIAO joint without ``--force``."""
     d = rig.drv
     targets = d.joints if args.joint == "all" else [rig.joint(args.joint)]
     for jc in targets:
@@ -181,6 +186,7 @@ def cmd_disable(rig: Rig, args) -> int:
 
 
 def cmd_zero(rig: Rig, args) -> int:
+    """Set a motor's zero at its current position; refused on a latched fault, an enabled or a moving motor."""
     jc = rig.joint(args.joint)
     d = rig.drv
     _refuse_unless_safe(rig, jc)
@@ -196,6 +202,7 @@ def cmd_zero(rig: Rig, args) -> int:
 
 
 def cmd_monitor(rig: Rig, args) -> int:
+    """Print every joint's q, dq, torque, temperature and fault at ``--hz`` for ``--seconds``."""
     period = 1.0 / args.hz
     n = max(1, int(args.seconds * args.hz))
     print("  ".join(f"{j.name[:14]:>14}" for j in rig.drv.joints))
@@ -211,6 +218,7 @@ def cmd_monitor(rig: Rig, args) -> int:
 
 
 def cmd_set_id(rig: Rig, args) -> int:
+    """Give a motor a new CAN id (1..127) after checking no motor answers on it; DAMIAO saves to flash."""
     jc = rig.joint(args.joint)
     d = rig.drv
     new = args.new_id
@@ -237,6 +245,7 @@ def cmd_set_id(rig: Rig, args) -> int:
 
 
 def cmd_load(rig_or_none, args) -> int:
+    """Print the configured buses' load table."""
     from exoframe_aimech.bus_load import load_table
 
     print(load_table(_config(args)))

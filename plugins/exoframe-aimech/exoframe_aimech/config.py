@@ -96,10 +96,12 @@ class SimulatorConfig(PluginConfig):
 
 
 def default_buses() -> list[BusConfig]:
+    """The default two buses: RobStride on can0, DAMIAO on can1."""
     return [BusConfig(name="rs", channel="can0"), BusConfig(name="dm", channel="can1")]
 
 
 def default_joints() -> list[JointConfig]:
+    """The default configuration of the AIMech's seven joints (ids, ranges, damping)."""
     out = []
     for i, (name, model, (lo, hi), kd) in enumerate(zip(DEFAULT_JOINT_NAMES, DEFAULT_MODELS, DEFAULT_RANGES_RAD,
                                                        DEFAULT_KD)):

@@ -100,6 +100,7 @@ class JointChannel:
     # the per-tick codec (torque frame with this joint's damping, feedback decoder) follows kd and the limits
     @property
     def kd_motor(self) -> float:
+        """Damping in the motor frame, N m s/rad (the joint's damping over gear squared)."""
         return self._kd_motor
 
     @kd_motor.setter
@@ -109,6 +110,7 @@ class JointChannel:
 
     @property
     def limits_dm(self) -> tuple[float, float, float]:
+        """DAMIAO MIT-frame scaling limits (PMAX rad, VMAX rad/s, TMAX N m)."""
         return self._limits_dm
 
     @limits_dm.setter
@@ -118,6 +120,7 @@ class JointChannel:
 
     @property
     def limits_rs(self) -> rs.Limits:
+        """RobStride frame scaling limits."""
         return self._limits_rs
 
     @limits_rs.setter
@@ -143,9 +146,11 @@ class JointChannel:
                 self.encode_torque = lambda can_id, tau: enc(can_id, tau, 0.0, 0.0, 0.0, kd)
 
     def joint_q(self, q_motor: float) -> float:
+        """Joint angle, rad, from the motor angle ``q_motor`` (rad): direction, gear and zero offset."""
         return self.sign * q_motor + self.cfg.zero_offset_rad
 
     def describe(self) -> str:
+        """The joint, motor, CAN id and bus, for messages."""
         bus = self.bus.describe() if self.bus else self.cfg.bus
         return f"joint {self.name} ({self.motor} id {self.can_id} on bus {bus})"
 

@@ -58,6 +58,7 @@ class AimechMaster(MasterDevice):
             raise
 
     def read(self, t_s: float, state: MasterState) -> None:
+        """Read every motor at ``t_s`` (s) and fill ``state`` with the driver's latest joint state."""
         d = self.driver
         d.read(t_s)
         np.copyto(state.q_rad, d.q_rad)
@@ -68,9 +69,11 @@ class AimechMaster(MasterDevice):
         state.fault_code = d.fault_code
 
     def write(self, tau_nm: np.ndarray) -> None:
+        """Send joint torques ``tau_nm`` (7,), N m, to the motors."""
         self.driver.write(tau_nm)
 
     def safe_stop(self) -> None:
+        """Put the motors in the safe state (the driver's safe stop)."""
         self.driver.safe_stop()
 
     def close(self) -> None:

@@ -107,16 +107,20 @@ class SimMotor:
 
     # --- joint <-> motor frame ----------------------------------------------------------------------
     def motor_q(self) -> float:
+        """Motor angle, rad: the joint angle through direction, gear and zero offset, less any zero shift."""
         j = self.joint
         return j.direction * j.gear * (self.q - j.zero_offset_rad) - self.zero_shift
 
     def motor_dq(self) -> float:
+        """Motor speed, rad/s: the joint speed through direction and gear."""
         return self.joint.direction * self.joint.gear * self.dq
 
     def damiao_limits(self) -> tuple[float, float, float]:
+        """The DAMIAO's scaling limits from its registers (PMAX rad, VMAX rad/s, TMAX N m)."""
         return float(self.regs[dm.RID_PMAX]), float(self.regs[dm.RID_VMAX]), float(self.regs[dm.RID_TMAX])
 
     def timeout_s(self) -> float:
+        """The motor's CAN timeout, s, from its DAMIAO register or RobStride parameter."""
         if self.protocol == "damiao":
             return int(self.regs[dm.RID_TIMEOUT]) * dm.TIMEOUT_UNIT_S
         return int(self.params[rs.P_CAN_TIMEOUT]) * rs.CAN_TIMEOUT_UNIT_S
@@ -168,6 +172,7 @@ class SimMotor:
             self.latch(0xC if self.protocol == "damiao" else 1 << 2)
 
     def mos_temp_c(self) -> float:
+        """Driver MOSFET temperature, deg C, modelled as 60 % of the motor's temperature rise above ambient."""
         return AMBIENT_C + 0.6 * (self.temp_c - AMBIENT_C)
 
 

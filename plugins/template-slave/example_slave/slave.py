@@ -55,6 +55,7 @@ class ExampleSlave(SlaveRobot):
         self._fk = None
 
     def start(self) -> None:
+        """Build the kinematics and start at the configured posture (clipped to the limits)."""
         # a real robot: connect here (with a timeout and a clear error when unreachable)
         from exoframe.kinematics.arm_model import ArmModel
 
@@ -63,9 +64,11 @@ class ExampleSlave(SlaveRobot):
         self._target[:] = self._q
 
     def command(self, q_rad: np.ndarray, dq_rad_s: np.ndarray) -> None:
+        """Set the joint target from ``q_rad`` (rad), clipped to the joint limits; ``dq_rad_s`` is unused."""
         np.clip(q_rad, self.q_min_rad, self.q_max_rad, out=self._target)
 
     def step(self) -> None:
+        """Move toward the target by at most ``dq_max_rad_s`` times the tick period."""
         # a real robot: nothing (its controller runs) or wait for the next state
         dt = self.context.dt_s
         np.subtract(self._target, self._q, out=self._step)
@@ -74,6 +77,7 @@ class ExampleSlave(SlaveRobot):
         np.multiply(self._step, 1.0 / dt, out=self._dq)
 
     def read(self, state: SlaveState) -> None:
+        """Fill ``state`` with the joint state and the end-effector pose in the base frame."""
         state.q_rad[:] = self._q
         state.dq_rad_s[:] = self._dq
         p, R = self._fk.fk(self._q)  # a real robot: its own end-effector pose, in the base frame
@@ -82,7 +86,9 @@ class ExampleSlave(SlaveRobot):
         state.fault_code = 0
 
     def hold(self) -> None:
+        """Hold the current position: the target becomes the present posture."""
         self._target[:] = self._q
 
     def close(self) -> None:
+        """Nothing to release in the example."""
         pass  # a real robot: disconnect, leave the brakes engaged
