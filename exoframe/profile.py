@@ -19,8 +19,8 @@ import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from exoframe.control.config import ControlConfig
-from exoframe.exo.geometry import FOREARM_RANGE_MM, UPPER_ARM_RANGE_MM
 from exoframe.exceptions import ConfigError
+from exoframe.exo.geometry import FOREARM_RANGE_MM, UPPER_ARM_RANGE_MM
 from exoframe.safety.config import SafetyConfig
 
 ENV_PROFILES_DIR = "EXOFRAME_PROFILES_DIR"
@@ -53,7 +53,8 @@ class SegmentCalibration(_Strict):
 class ArmConfig(_Strict):
     """The operator's measured segment lengths and the rheostat calibrations behind them."""
 
-    upper_arm_mm: float = Field(description=f"shoulder-elbow length, mm, {UPPER_ARM_RANGE_MM[0]:g}-{UPPER_ARM_RANGE_MM[1]:g}")
+    upper_arm_mm: float = Field(description=f"shoulder-elbow length, mm, "
+                                            f"{UPPER_ARM_RANGE_MM[0]:g}-{UPPER_ARM_RANGE_MM[1]:g}")
     forearm_mm: float = Field(description=f"elbow-wrist length, mm, {FOREARM_RANGE_MM[0]:g}-{FOREARM_RANGE_MM[1]:g}")
     upper_calibration: SegmentCalibration | None = None
     forearm_calibration: SegmentCalibration | None = None

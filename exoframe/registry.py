@@ -11,9 +11,9 @@ from importlib.metadata import EntryPoint, entry_points
 
 from pydantic import ValidationError
 
+from exoframe.exceptions import PluginError
 from exoframe.kinds import BASES, GROUPS
 from exoframe.profile import ProfileError, format_validation_error
-from exoframe.exceptions import PluginError
 
 
 @dataclass(frozen=True)
@@ -27,6 +27,7 @@ class PluginInfo:
     version: str
 
     def as_dict(self) -> dict:
+        """The plugin's metadata as a JSON-ready dict."""
         return {"name": self.name, "distribution": self.distribution, "version": self.version,
                 "object": self.value}
 

@@ -27,9 +27,11 @@ class ForceBlend(FeedbackStrategy):
         self.offset = ComplianceOffset(self.control, context.dt_s)
 
     def reset(self) -> None:
+        """Forget the compliance filter's state (engage, re-clutch)."""
         self.offset.reset()
 
     def compute(self, inp: FeedbackInput, out: FeedbackOutput) -> None:
+        """C3: q_d blended by the force-triggered alpha (eq. 14-15) and tau_ff = J^T F_ref (eq. 16)."""
         if not inp.feedback_ok:  # stale reports: add nothing and forget the filter state
             self.offset.reset()
             out.alpha = 1.0

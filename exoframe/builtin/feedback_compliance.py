@@ -47,9 +47,11 @@ class VirtualComplianceFeedback(FeedbackStrategy):
         self.offset = ComplianceOffset(self.control, context.dt_s)
 
     def reset(self) -> None:
+        """Forget the compliance filter's state (engage, re-clutch)."""
         self.offset.reset()
 
     def compute(self, inp: FeedbackInput, out: FeedbackOutput) -> None:
+        """C2: q_d = q_d0 + the virtual compliance's offset (eq. 10-13, alpha = 0) and tau_ff = J^T F_ref."""
         out.alpha = 0.0
         if not inp.feedback_ok:  # stale reports: add nothing and forget the filter state
             self.offset.reset()

@@ -13,6 +13,7 @@ class NoFeedback(FeedbackStrategy):
         """No parameters."""
 
     def compute(self, inp: FeedbackInput, out: FeedbackOutput) -> None:
+        """C0: q_d = q_d0, no feed-forward torque."""
         out.q_d_rad[:] = inp.q_d0_rad
         out.dq_d_rad_s[:] = inp.dq_d0_rad_s
         out.tau_ff_nm.fill(0.0)

@@ -14,6 +14,7 @@ class ForceReflection(FeedbackStrategy):
         """No parameters: F_ref already carries lambda_f (profile ``teleop.lambda_f``, eq. 7)."""
 
     def compute(self, inp: FeedbackInput, out: FeedbackOutput) -> None:
+        """C1: q_d = q_d0 and tau_ff = J_p^T F_ref (pure force reflection)."""
         out.q_d_rad[:] = inp.q_d0_rad
         out.dq_d_rad_s[:] = inp.dq_d0_rad_s
         out.alpha = 1.0

@@ -13,9 +13,9 @@ import time
 import numpy as np
 from pydantic import Field
 
-from exoframe.kinematics.arm_model import ArmModel
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult
+from exoframe.kinematics.arm_model import ArmModel
 
 N_MASTER = 7
 

@@ -19,11 +19,11 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from exoframe.kinematics.arm_model import ArmModel
-from exoframe.kinematics.newton import DampedNewtonIK
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.mapping import MappingContext, MappingResult
 from exoframe.kinds.pose_mapping import BaseRotationConfig, PoseMapping, PoseMappingConfig
+from exoframe.kinematics.arm_model import ArmModel
+from exoframe.kinematics.newton import DampedNewtonIK
 
 __all__ = ["BaseRotationConfig", "NewtonIKConfig", "NewtonPoseMapping", "PoseTargetConfig", "ScaledPoseConfig",
            "ScaledPoseMapping"]

@@ -23,7 +23,6 @@ from exoframe.exo.figure_eight import FigureEight
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.master import MasterContext, MasterDevice, MasterState
 
-
 #: ticks of encoder noise drawn at once
 NOISE_BLOCK = 1024
 
@@ -35,6 +34,8 @@ class SimExoMaster(MasterDevice):
     has_hardware_estop = True
 
     class Config(PluginConfig):
+        """Settings of the simulated operator and exo: path, noise, operator impedance (dynamic mode)."""
+
         mode: Literal["kinematic", "dynamic"] = Field("kinematic", description="see module docstring")
         width_m: float = Field(0.1, ge=0.0, le=0.4, description="figure-eight width, m")
         freq_hz: float = Field(0.5, ge=0.0, le=2.0, description="figure-eight frequency, Hz")
@@ -45,10 +46,14 @@ class SimExoMaster(MasterDevice):
         noise_rad: float = Field(1e-4, ge=0.0, le=0.01, description="encoder noise std, rad")
         noise_rad_s: float = Field(1e-3, ge=0.0, le=0.1, description="velocity noise std, rad/s")
         seed: int = Field(0, description="noise seed (runs are reproducible)")
-        operator_stiffness_n_m: float = Field(400.0, gt=0.0, description="operator hand impedance stiffness, N/m (dynamic mode)")
-        operator_damping_n_s_m: float = Field(40.0, gt=0.0, description="operator hand impedance damping, N s/m (dynamic mode)")
-        posture_stiffness_nm_rad: float = Field(2.0, ge=0.0, description="operator joint posture stiffness, N m/rad (dynamic mode)")
-        posture_damping_nm_s_rad: float = Field(0.3, ge=0.0, description="operator joint damping, N m s/rad (dynamic mode)")
+        operator_stiffness_n_m: float = Field(400.0, gt=0.0,
+                                              description="operator hand impedance stiffness, N/m (dynamic mode)")
+        operator_damping_n_s_m: float = Field(40.0, gt=0.0,
+                                              description="operator hand impedance damping, N s/m (dynamic mode)")
+        posture_stiffness_nm_rad: float = Field(2.0, ge=0.0,
+                                                description="operator joint posture stiffness, N m/rad (dynamic mode)")
+        posture_damping_nm_s_rad: float = Field(0.3, ge=0.0,
+                                                description="operator joint damping, N m s/rad (dynamic mode)")
         substeps: int = Field(4, ge=1, le=50, description="integration substeps per tick (dynamic mode)")
         arm_length_step: list[float] = Field([], max_length=3,
                                              description="[t_s, upper_arm_mm, forearm_mm]: from t_s the wearer slides "
@@ -91,6 +96,7 @@ class SimExoMaster(MasterDevice):
 
     # ------------------------------------------------------------------------------------------------
     def start(self) -> None:
+        """Put the exo at its home posture, at rest, with the operator's intent there too."""
         self.q[:] = self.arm.home_q_rad
         self.dq.fill(0.0)
         self.q_int[:] = self.q
@@ -133,6 +139,7 @@ class SimExoMaster(MasterDevice):
         np.clip(self.q, arm.q_min_rad, arm.q_max_rad, out=self.q)
 
     def read(self, t_s: float, state: MasterState) -> None:
+        """Advance the simulated operator and exo to ``t_s`` (s) and fill ``state`` with the noisy reading."""
         t0 = time.perf_counter_ns()
         self._read(t_s, state)
         # the operator and the arm are the simulated world, like pybullet's physics: timed apart
@@ -165,7 +172,9 @@ class SimExoMaster(MasterDevice):
         self._noise_row = 0
 
     def write(self, tau_nm: np.ndarray) -> None:
+        """Store the commanded joint torques ``tau_nm`` (7,), N m; they drive the arm in dynamic mode."""
         self.tau_cmd[:] = tau_nm
 
     def safe_stop(self) -> None:
+        """Command zero torque."""
         self.tau_cmd.fill(0.0)

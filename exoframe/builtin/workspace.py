@@ -24,9 +24,9 @@ import numpy as np
 from pydantic import Field
 
 from exoframe.builtin.scaled_pose import NewtonIKConfig, NewtonPoseMapping
-from exoframe.kinematics.rotations import rpy_to_matrix
 from exoframe.kinds.mapping import MappingContext
 from exoframe.kinds.pose_mapping import BaseRotationConfig, PoseTarget
+from exoframe.kinematics.rotations import rpy_to_matrix
 
 
 class WorkspaceConfig(NewtonIKConfig, BaseRotationConfig):

@@ -11,6 +11,7 @@ from exoframe.cli.common import add_profile_args, parse_json_table
 
 
 def add_parser(subparsers) -> None:
+    """Register ``exoframe run`` and its options on ``subparsers``."""
     p = subparsers.add_parser("run", help="run a teleoperation session; writes summary.json, trace.csv, plots")
     add_profile_args(p)
     p.add_argument("--master", help="master device plugin (default: the profile's)")
@@ -31,7 +32,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--role", choices=("both", "master", "slave"), default="both",
                    help="both stations in-process (default), or one station of a networked run")
     p.add_argument("--link", choices=("inprocess", "zenoh"), default="inprocess", help="link between stations")
-    p.add_argument("--listen", action="append", default=None, help="zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447")
+    p.add_argument("--listen", action="append", default=None,
+                   help="zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447")
     p.add_argument("--connect", action="append", default=None, help="zenoh endpoint to connect to")
     p.add_argument("--session", default="exoframe", help="session name (zenoh key prefix)")
     p.add_argument("--link-config", default=None, help="link security/config file (see docs/networking.md)")
@@ -57,6 +59,7 @@ def check_spin_us(spin_us: float) -> None:
 
 
 def run(args) -> int:
+    """Run a teleoperation session from the parsed arguments and write its outputs."""
     from exoframe.profile import load_profile
 
     check_spin_us(args.spin_us)

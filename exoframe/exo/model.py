@@ -30,13 +30,32 @@ import pinocchio as pin
 
 from exoframe._kernels.chain import kinematics_views
 from exoframe._kernels.common import entry, float64_shaped
-from exoframe._kernels.exo_model import (HOME, IK_DAMPING2, IK_ITERS, IK_MAX_STEP, IK_PAR_SIZE,
-                                         IK_POSTURE_GAIN, IK_TOL, Q_MAX, Q_MIN, handle_state, ik_scratch,
-                                         place_extensions, position_ik_solve)
+from exoframe._kernels.exo_model import (
+    HOME,
+    IK_DAMPING2,
+    IK_ITERS,
+    IK_MAX_STEP,
+    IK_PAR_SIZE,
+    IK_POSTURE_GAIN,
+    IK_TOL,
+    Q_MAX,
+    Q_MIN,
+    handle_state,
+    ik_scratch,
+    place_extensions,
+    position_ik_solve,
+)
 from exoframe.exo import dh
 from exoframe.exo.geometry import FOREARM_RANGE_MM, JOINT_NAMES, UPPER_ARM_RANGE_MM, check_arm_lengths_mm
-from exoframe.exo.urdf_builder import (FOREARM_EXT_JOINT, HANDLE_FRAME, Q_MAX_RAD, Q_MIN_RAD, UPPER_EXT_JOINT,
-                                       URDF_PATH, build_urdf)
+from exoframe.exo.urdf_builder import (
+    FOREARM_EXT_JOINT,
+    HANDLE_FRAME,
+    Q_MAX_RAD,
+    Q_MIN_RAD,
+    UPPER_EXT_JOINT,
+    URDF_PATH,
+    build_urdf,
+)
 from exoframe.kinematics.chain import chain_from_model, chain_inertials, kinematics_work
 
 _UPPER_LO, _UPPER_HI = UPPER_ARM_RANGE_MM
@@ -268,7 +287,8 @@ class ExoModel:
 
     def forward_dynamics(self, q_rad: np.ndarray, dq_rad_s: np.ndarray, tau_nm: np.ndarray,
                          out: np.ndarray | None = None) -> np.ndarray:
-        """ddq (7,), rad/s^2, from pinocchio's ABA with the passive and extension joints held."""
+        """Joint accelerations ddq (7,), rad/s^2, from pinocchio's ABA with the passive and extension joints held;
+        written into ``out`` when given."""
         ddq = pin.aba(self.model, self._work, q_rad, dq_rad_s, tau_nm)
         if out is None:
             return np.array(ddq)
@@ -282,8 +302,8 @@ class ExoModel:
         """Damped least-squares position IK with posture regularisation toward ``home_q_rad``.
 
         Each step: dq = J+ e + (I - J+ J) k (q_home - q), J+ = J^T (J J^T + lambda^2 I)^-1, then clamp to the
-        joint limits; a step is capped at ``max_step_rad`` (norm). ``out`` (7,) gets the best joint vector found (``q_init`` clamped if nothing better,
-        never NaN). Returns True when the position error fell below ``tol_m``.
+        joint limits; a step is capped at ``max_step_rad`` (norm). ``out`` (7,) gets the best joint vector found
+        (``q_init`` clamped if nothing better, never NaN). Returns True when the position error fell below ``tol_m``.
         """
         par, st = self._ik_par, self._ik_st
         par[IK_DAMPING2], par[IK_POSTURE_GAIN], par[IK_MAX_STEP], par[IK_TOL] = (damping * damping, posture_gain,

@@ -31,10 +31,10 @@ from pydantic import Field
 
 from exoframe._kernels import pose_target as _k
 from exoframe._kernels.common import entry, float64_shaped
-from exoframe.kinematics.arm_model import ArmModel
-from exoframe.kinematics.rotations import quat_xyzw_to_matrix, rpy_to_matrix
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult, master_to_slave_rpy
+from exoframe.kinematics.arm_model import ArmModel
+from exoframe.kinematics.rotations import quat_xyzw_to_matrix, rpy_to_matrix
 
 __all__ = ["BaseRotationConfig", "PoseMappingConfig", "PoseMapping", "PoseTarget", "pose_residual",
            "SOLUTION_REACHED", "SOLUTION_NOT_REACHED", "SOLUTION_NONFINITE"]

@@ -19,10 +19,31 @@ from __future__ import annotations
 import numpy as np
 
 from exoframe._kernels.common import entry, float64_shaped
-from exoframe._kernels.newton import (BEST_M, BEST_RAD, DAMPING2, ITERATIONS, MAX_ITER, MAX_STEP, ORIENTATION,
-                                      PAR_SIZE, Q, Q_BEST, Q_MAX, Q_MIN, REACHED, ROT_WEIGHT, ST_SIZE, STEPPED,
-                                      TOL_M, TOL_RAD, WEIGHT_ABOVE, newton_scratch, newton_solve_chain,
-                                      newton_step, warm_start)
+from exoframe._kernels.newton import (
+    BEST_M,
+    BEST_RAD,
+    DAMPING2,
+    ITERATIONS,
+    MAX_ITER,
+    MAX_STEP,
+    ORIENTATION,
+    PAR_SIZE,
+    Q_BEST,
+    Q_MAX,
+    Q_MIN,
+    REACHED,
+    ROT_WEIGHT,
+    ST_SIZE,
+    STEPPED,
+    TOL_M,
+    TOL_RAD,
+    WEIGHT_ABOVE,
+    Q,
+    newton_scratch,
+    newton_solve_chain,
+    newton_step,
+    warm_start,
+)
 from exoframe.kinematics.arm_model import ArmModel
 from exoframe.kinematics.chain import chain_from_arm, kinematics_work
 
@@ -119,7 +140,8 @@ class DampedNewtonIK:
             np.dot(self._base_R, target_rot, out=rot_t)
         st, par = self._st, self._par
         if self._chain is not None:  # the whole solve in one compiled call
-            if not (float64_shaped(_V3, p_t) and float64_shaped(_M3, rot_t) and float64_shaped(self._shape, q_init_rad)):
+            if not (float64_shaped(_V3, p_t) and float64_shaped(_M3, rot_t)
+                    and float64_shaped(self._shape, q_init_rad)):
                 raise TypeError(f"DampedNewtonIK.solve takes float64 numpy arrays: target_pos_m (3,), target_rot "
                                 f"(3, 3), q_init_rad {self._shape}")
             code = self._solve_chain(self._chain, p_t, rot_t, q_init_rad, joints, par, st, self._kin, self._scratch)

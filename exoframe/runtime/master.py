@@ -17,8 +17,7 @@ from exoframe.control.force_reference import feedback_inputs
 from exoframe.control.impedance import impedance_torque_into
 from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput
 from exoframe.kinds.master import MasterState
-from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, MasterSample,
-                               SlaveReport)
+from exoframe.messages import FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, MasterSample, SlaveReport
 from exoframe.runtime.parts import MasterParts, StationIO
 from exoframe.safety import faults as F
 from exoframe.safety.link_faults import only_link_faults_latched
@@ -98,6 +97,7 @@ class MasterStation:
 
     # ------------------------------------------------------------------------------------------------
     def start(self, t_s: float) -> None:
+        """Start the device, arm the SlaveReport watchdog at ``t_s`` (s) and reset the feedback strategy."""
         self.device.start()
         self.report_watchdog.arm(t_s)
         self.feedback.reset()
@@ -124,7 +124,8 @@ class MasterStation:
         try:
             self.device.read(t, state)
         except Exception as err:  # a device that raises is a fault, never a crash with motors on
-            self._fault(t, f"master:{self.device.plugin_name}", F.PLUGIN_EXCEPTION, f"read(): {type(err).__name__}: {err}")
+            self._fault(t, f"master:{self.device.plugin_name}", F.PLUGIN_EXCEPTION,
+                        f"read(): {type(err).__name__}: {err}")
         if state.estop:
             if self.estop.trigger("hardware", t):
                 self._fault(t, "estop:hardware", F.ESTOP, "hardware e-stop pressed")
@@ -234,7 +235,8 @@ class MasterStation:
         try:
             self.device.write(self.tau_cmd)
         except Exception as err:
-            self._fault(t, f"master:{self.device.plugin_name}", F.PLUGIN_EXCEPTION, f"write(): {type(err).__name__}: {err}")
+            self._fault(t, f"master:{self.device.plugin_name}", F.PLUGIN_EXCEPTION,
+                        f"write(): {type(err).__name__}: {err}")
             self.device.safe_stop()
         st[4] += ns() - t4
 

@@ -12,14 +12,22 @@ import time
 import numpy as np
 
 from exoframe._kernels.common import all_finite, entry, float64_shaped
+from exoframe._kernels.slave_station import wrench_to_master
 from exoframe.kinds.mapping import MappingResult
 from exoframe.kinds.slave import SlaveState
-from exoframe.messages import (FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, FLAG_HOLDING,
-                               FLAG_REACHED, MasterSample, SlaveReport)
+from exoframe.messages import (
+    FLAG_ENGAGED,
+    FLAG_ESTOP,
+    FLAG_FAULT,
+    FLAG_FEEDBACK_VALID,
+    FLAG_HOLDING,
+    FLAG_REACHED,
+    MasterSample,
+    SlaveReport,
+)
 from exoframe.runtime.parts import SlaveParts, StationIO
 from exoframe.safety import faults as F
 from exoframe.safety.link_faults import only_link_faults_latched
-from exoframe._kernels.slave_station import wrench_to_master
 
 #: external force above which the slave counts as in contact (jam detection pauses), N
 CONTACT_FORCE_N = 2.0
@@ -81,6 +89,8 @@ class SlaveStation:
         self._all_finite = entry(all_finite)
 
     def start(self, t_s: float) -> None:
+        """Read the robot, reset the motion filter and command to its measured posture, arm the watchdog at ``t_s``
+        (s)."""
         self.slave.read(self.state)
         self.filter.reset(self.state.q_rad)
         self.q_cmd[:] = self.state.q_rad
@@ -109,6 +119,7 @@ class SlaveStation:
         self.latched = False
 
     def tick(self, t: float) -> None:
+        """One slave tick at ``t`` (s): take the latest sample, map and filter it, drive the robot, send the report."""
         ns = time.perf_counter_ns
         st = self.stage_ns
         t0 = ns()
@@ -221,6 +232,7 @@ class SlaveStation:
         st[4] += ns() - t4
 
     def shutdown(self) -> None:
+        """Hold and close the robot; never raises."""
         for fn in (self.slave.hold, self.slave.close):
             try:
                 fn()

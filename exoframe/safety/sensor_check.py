@@ -13,8 +13,18 @@ import math
 import numpy as np
 
 from exoframe._kernels.common import entry, float64_shaped
-from exoframe._kernels.sensor_check import (ARM_JUMP_MAX, ARM_LENGTH_JUMP, IMPOSSIBLE_VELOCITY, NONFINITE, OK,
-                                            OUT_OF_RANGE, PAR_SIZE, SPEED_MAX, STEP_MAX, check_reading)
+from exoframe._kernels.sensor_check import (
+    ARM_JUMP_MAX,
+    ARM_LENGTH_JUMP,
+    IMPOSSIBLE_VELOCITY,
+    NONFINITE,
+    OK,
+    OUT_OF_RANGE,
+    PAR_SIZE,
+    SPEED_MAX,
+    STEP_MAX,
+    check_reading,
+)
 from exoframe.exo.geometry import FOREARM_RANGE_MM, UPPER_ARM_RANGE_MM
 
 _ARM = (2,)  # arm lengths: upper arm, forearm
@@ -53,8 +63,10 @@ class MasterSensorCheck:
         self._par[STEP_MAX] = float(dq_impossible_rad_s) * float(dt_s)
         self._par[ARM_JUMP_MAX] = float(arm_jump_max_m)
         # [lo; hi]: the joints (+margin), then the two arm segments (their range +10 mm)
-        self._lim = np.array([[*(lo - margin_rad), UPPER_ARM_RANGE_MM[0] * 1e-3 - 0.01, FOREARM_RANGE_MM[0] * 1e-3 - 0.01],
-                              [*(hi + margin_rad), UPPER_ARM_RANGE_MM[1] * 1e-3 + 0.01, FOREARM_RANGE_MM[1] * 1e-3 + 0.01]])
+        self._lim = np.array([[*(lo - margin_rad),
+                               UPPER_ARM_RANGE_MM[0] * 1e-3 - 0.01, FOREARM_RANGE_MM[0] * 1e-3 - 0.01],
+                              [*(hi + margin_rad),
+                               UPPER_ARM_RANGE_MM[1] * 1e-3 + 0.01, FOREARM_RANGE_MM[1] * 1e-3 + 0.01]])
         self._prev = np.zeros(n + 2)
         self._prev[n:] = math.nan
         self._where = np.zeros(1, dtype=np.int64)

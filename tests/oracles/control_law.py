@@ -76,7 +76,8 @@ class VirtualCompliance:
         self.decoupled = all(_is_diagonal(m) for m in mats)
         # per-axis 2x2 coefficients (pos row, vel row) for the decoupled case
         self._axes = tuple((float(self.ad[i, i]), float(self.ad[i, i + 3]), float(self.ad[i + 3, i]),
-                            float(self.ad[i + 3, i + 3]), float(self.bd[i, i]), float(self.bd[i + 3, i])) for i in range(3))
+                            float(self.ad[i + 3, i + 3]), float(self.bd[i, i]), float(self.bd[i + 3, i]))
+                           for i in range(3))
         self._g = np.hstack([self.ad, self.bd])  # (6, 9) for the coupled case
         self._s = np.zeros(9)
         self._x_next = np.zeros(6)

@@ -5,6 +5,13 @@ checked against in ``test_feedback_fused.py``."""
 import numpy as np
 import pytest
 import scipy.linalg
+from oracles.control_law import (
+    DampedPseudoInverse,
+    DesiredForce,
+    ForceTriggeredAlpha,
+    VirtualCompliance,
+    blend_reference,
+)
 from scipy.integrate import solve_ivp
 
 from exoframe.control.blending import high_force
@@ -13,8 +20,6 @@ from exoframe.control.force_reference import force_reference, slave_joint_torque
 from exoframe.control.matrix_exp import expm
 from exoframe.control.pseudo_inverse import damped_inverse_sym3, smallest_eigenvalue_sym3
 from exoframe.control.virtual_compliance import bound_offset, continuous_matrices, discrete_matrices, discretise
-from oracles.control_law import (DampedPseudoInverse, DesiredForce, ForceTriggeredAlpha, VirtualCompliance,
-                                 blend_reference)
 
 RNG = np.random.default_rng(1234)
 

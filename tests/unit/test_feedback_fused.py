@@ -3,11 +3,11 @@ blocks (eq. 10-15, ``tests/oracles/control_law.py``) stepped one by one."""
 
 import numpy as np
 import pytest
+from oracles.control_law import DampedPseudoInverse, DesiredForce, VirtualCompliance
 
 from exoframe.control.compliance_offset import ComplianceOffset
 from exoframe.control.config import ControlConfig
 from exoframe.kinds.feedback import FeedbackInput
-from oracles.control_law import DampedPseudoInverse, DesiredForce, VirtualCompliance
 
 
 @pytest.mark.parametrize("overrides", [
@@ -70,8 +70,9 @@ def test_fused_update_matches_components(overrides):
 @pytest.mark.parametrize("hysteresis", [0.0, 0.6])
 def test_blend_tick_matches_eq14_15_from_the_components(hysteresis):
     """C3's compiled tick: alpha from ForceTriggeredAlpha, q_d from blend_reference, tau_ff = J^T F_ref."""
-    from exoframe.kinds.feedback import FeedbackOutput
     from oracles.control_law import ForceTriggeredAlpha, blend_reference
+
+    from exoframe.kinds.feedback import FeedbackOutput
 
     cfg = ControlConfig(hysteresis_n=hysteresis)
     off = ComplianceOffset(cfg, 1e-3)

@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from exoframe._kernels.pose_target import (SOLUTION_NONFINITE, SOLUTION_NOT_REACHED, SOLUTION_REACHED,
-                                           accept_solution)
+from exoframe._kernels.pose_target import SOLUTION_NONFINITE, SOLUTION_NOT_REACHED, SOLUTION_REACHED, accept_solution
 
 
 def _pose(rotvec, p):
@@ -36,7 +35,8 @@ def test_gathers_the_joints_their_rate_and_the_residual(case):
     angle = (Rotation.from_matrix(t_ee[:3, :3]).inv() * Rotation.from_matrix(t_target[:3, :3])).magnitude()
     np.testing.assert_allclose(res, [0.005, angle], rtol=1e-9, atol=1e-12)
     tight = np.array([1e-3, 1e-1])  # 5 mm off: not reached under a 1 mm tolerance
-    assert accept_solution(q_full, idx, t_ee, t_target, tight, q_out, q_prev, 500.0, dq_out, res) == SOLUTION_NOT_REACHED
+    code = accept_solution(q_full, idx, t_ee, t_target, tight, q_out, q_prev, 500.0, dq_out, res)
+    assert code == SOLUTION_NOT_REACHED
 
 
 def test_a_non_finite_solution_writes_nothing(case):

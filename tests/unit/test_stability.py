@@ -7,12 +7,12 @@ must be non-increasing along trajectories of pinocchio's forward dynamics, with 
 
 import numpy as np
 import pytest
+from oracles.control_law import VirtualCompliance
 
 from exoframe.control.impedance import impedance_torque
 from exoframe.control.lyapunov import lyapunov_energy
 from exoframe.exo.model import ExoModel
 from exoframe.profile import GainsConfig
-from oracles.control_law import VirtualCompliance
 
 GAINS = GainsConfig()
 KP = np.array(GAINS.kp_nm_per_rad)

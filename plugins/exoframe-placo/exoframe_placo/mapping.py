@@ -13,10 +13,15 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from exoframe.kinematics.arm_model import locked_joints_of
 from exoframe.kinds.mapping import MappingContext, MappingResult
-from exoframe.kinds.pose_mapping import (SOLUTION_NONFINITE, SOLUTION_REACHED, PoseMapping, PoseMappingConfig,
-                                         pose_residual)
+from exoframe.kinds.pose_mapping import (
+    SOLUTION_NONFINITE,
+    SOLUTION_REACHED,
+    PoseMapping,
+    PoseMappingConfig,
+    pose_residual,
+)
+from exoframe.kinematics.arm_model import locked_joints_of
 
 
 class PlacoConfig(PoseMappingConfig):
