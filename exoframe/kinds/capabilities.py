@@ -34,3 +34,11 @@ class TorqueSensing(Protocol):
     """A master that fills ``MasterState.tau_measured_nm`` (motor current or torque sensors)."""
 
     senses_torque: bool
+
+
+def has_capability(obj, proto) -> bool:
+    """True when ``obj`` implements the capability Protocol ``proto`` and its flag is set (checked once, at build time)."""
+    if not isinstance(obj, proto):
+        return False
+    attr = next(iter(a for a in proto.__annotations__))
+    return bool(getattr(obj, attr, False))

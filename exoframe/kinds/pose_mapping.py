@@ -18,7 +18,7 @@ slave pose is computed from the slave's joints with the mapping's own arm model,
 exactly at engage. Other latches (the workspace mapping's index) override :meth:`PoseMapping.latch_target`.
 
 :class:`PoseTarget` holds A, b, L, Rr, R_fixed and evaluates the target in one compiled call; the passes
-themselves are private (``exoframe._kernels.pose_target``).
+themselves are private (``exoframe._kernels.pose_mapping``).
 """
 
 from __future__ import annotations

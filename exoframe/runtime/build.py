@@ -15,6 +15,7 @@ import numpy as np
 from exoframe import registry
 from exoframe.clock import make_clock
 from exoframe.kinds import ReportsWrench
+from exoframe.kinds.capabilities import has_capability
 from exoframe.kinds.feedback import FeedbackContext
 from exoframe.kinds.mapping import MappingContext
 from exoframe.kinds.master import MasterContext
@@ -79,14 +80,6 @@ def make_slave_filter(profile, dt_s: float, slave):
     filt = SlaveMotionFilter(n, np.asarray(slave.q_min_rad) + margin, np.asarray(slave.q_max_rad) - margin,
                              dq_max, ddq, dddq, dt_s, slave=slave, config=s)
     return filt, cfg.watchdog.master_sample_timeout_s
-
-
-def has_capability(obj, proto) -> bool:
-    """True when ``obj`` implements the capability Protocol ``proto`` and its flag is set."""
-    if not isinstance(obj, proto):
-        return False
-    attr = next(iter(a for a in proto.__annotations__))
-    return bool(getattr(obj, attr, False))
 
 
 def _choice(opts: RunOptions, profile, kind: str):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from exoframe._kernels.pose_target import SOLUTION_NONFINITE, SOLUTION_NOT_REACHED, SOLUTION_REACHED, accept_solution
+from exoframe._kernels.pose_mapping import SOLUTION_NONFINITE, SOLUTION_NOT_REACHED, SOLUTION_REACHED, accept_solution
 
 
 def _pose(rotvec, p):
