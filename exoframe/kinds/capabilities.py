@@ -37,7 +37,7 @@ class TorqueSensing(Protocol):
 
 
 def has_capability(obj, proto) -> bool:
-    """True when ``obj`` implements the capability Protocol ``proto`` and its flag is set (checked once, at build time)."""
+    """True when ``obj`` implements the capability Protocol ``proto`` and its flag is set (checked at build)."""
     if not isinstance(obj, proto):
         return False
     attr = next(iter(a for a in proto.__annotations__))
