@@ -29,7 +29,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 from pydantic import Field
 
-from exoframe._kernels import pose_target as _k
+from exoframe._kernels import pose_mapping as _k
 from exoframe._kernels.common import entry, float64_shaped
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult, master_to_slave_rpy
