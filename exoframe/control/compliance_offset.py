@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from exoframe._kernels import compliance_offset as _k
+from exoframe._kernels.common import entry
 from exoframe.control.config import ControlConfig
 from exoframe.control.desired_force import stacked_gains
 from exoframe.control.virtual_compliance import discrete_matrices
@@ -65,6 +66,8 @@ class ComplianceOffset:
         z = np.zeros((5, n))  # q_d0 = 0 and the discarded q_d / dq_d / tau of update()
         self._scratch_joint = (z[0], z[0], z[1], z[2], z[3])
         self._tick = _k.compliance_tick
+        self._tick_entry = entry(_k.compliance_tick)
+        self._bound_inp = self._bound_out = None
 
     # state of the last tick ------------------------------------------------------------------------
     @property
@@ -129,9 +132,27 @@ class ComplianceOffset:
         """A whole C2 (``blend`` False: scale 1) or C3 (``blend`` True) tick straight into ``out``:
         q_d = q_d0 + scale dq_ff, dq_d = dq_d0 + scale ddq_ff, tau_ff = J^T F_ref if ``tau`` else 0, and
         ``out.alpha`` (C3: eq. 14; C2: 0)."""
-        self._tick(self._cartesian(inp), inp.jac_p, self._coef, self._st, 1.0, blend, tau,
-                   (inp.q_d0_rad, inp.dq_d0_rad_s, out.q_d_rad, out.dq_d_rad_s, out.tau_ff_nm), self._prod)
+        if inp is not self._bound_inp or out is not self._bound_out:
+            self._bind(inp, out)
+        if self.latch_origin and not self._latched:
+            self.p_0[:] = inp.p_act_m
+            self._latched = True
+        self._bound_tick(self._bound_cart, self._bound_jac, self._coef, self._st, 1.0, blend, tau,
+                         self._bound_joint, self._prod)
         out.alpha = self._st[_k.ST_ALPHA] if blend else 0.0
+
+    def _bind(self, inp: FeedbackInput, out: FeedbackOutput) -> None:
+        """Bind :meth:`tick` to the arrays of this record pair, once (a strategy is given the same records
+        every tick). The framework's records own float64 arrays of fixed shape that no plugin can rebind, so
+        for them the kernel's machine-code entry is safe (no per-call type resolution, no per-tick tuple);
+        any other object goes through the type-checking dispatcher."""
+        self._bound_inp, self._bound_out = inp, out
+        p_0, dp_0 = (self.p_0, self._dp_0) if self.latch_origin else (inp.p_0_m, inp.dp_0_m_s)
+        self._bound_cart = (inp.f_ref_n, inp.p_act_m, inp.dp_act_m_s, p_0, dp_0)
+        self._bound_jac = inp.jac_p
+        self._bound_joint = (inp.q_d0_rad, inp.dq_d0_rad_s, out.q_d_rad, out.dq_d_rad_s, out.tau_ff_nm)
+        records = isinstance(inp, FeedbackInput) and isinstance(out, FeedbackOutput)
+        self._bound_tick = self._tick_entry if records and inp.jac_p.shape == (3, self.n) else self._tick
 
 
 def force_reflection_torque(jac_p: np.ndarray, f_ref_n: np.ndarray, out: np.ndarray) -> np.ndarray:
