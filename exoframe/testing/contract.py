@@ -42,34 +42,44 @@ def default_profile(profile=None):
 
 
 def growth_per_call(name: str, call: Callable[[], None], what: str, n_calls: int = 300,
-                    max_bytes: float = MAX_GROWTH_BYTES_PER_CALL) -> dict:
-    """Run ``call`` ``3 * n_calls`` times under :mod:`tracemalloc` and fail when the traced memory grows per call.
+                    max_bytes: float = MAX_GROWTH_BYTES_PER_CALL, blocks: int = 3) -> dict:
+    """Run ``call`` in blocks of ``n_calls`` under :mod:`tracemalloc` and fail when the traced memory grows
+    per call in every block.
 
-    The first block warms caches up; the growth is measured between the ends of the second and the third
-    block (net bytes kept per call), the peak over the third (bytes live at once, temporaries included).
-    Returns ``{"growth_bytes_per_call": ..., "peak_bytes": ...}``.
+    A first block warms caches up; then the net bytes kept per call are measured over each of ``blocks``
+    blocks and the smallest counts. A per-call leak grows every block; what a device's own threads hold at
+    a given moment (a CAN reader's queue when the machine is busy) moves up and down between blocks, so the
+    minimum sees the first and not the second. Returns ``{"growth_bytes_per_call": ..., "peak_bytes": ...}``
+    (the peak over the block with the least growth: bytes live at once, temporaries included).
     """
     for _ in range(n_calls):
         call()
     was_tracing = tracemalloc.is_tracing()
     if not was_tracing:
         tracemalloc.start()
+    growth, peak_bytes = float("inf"), 0
     try:
         for _ in range(n_calls):
             call()
-        start, _ = tracemalloc.get_traced_memory()
-        tracemalloc.reset_peak()
-        for _ in range(n_calls):
-            call()
-        end, peak = tracemalloc.get_traced_memory()
+        for _ in range(max(1, blocks)):
+            start, _ = tracemalloc.get_traced_memory()
+            tracemalloc.reset_peak()
+            for _ in range(n_calls):
+                call()
+            end, peak = tracemalloc.get_traced_memory()
+            g = (end - start) / n_calls
+            if g < growth:
+                growth, peak_bytes = g, max(0, peak - start)
+            if growth <= max_bytes:
+                break
     finally:
         if not was_tracing:
             tracemalloc.stop()
-    growth = (end - start) / n_calls
     if growth > max_bytes:
         fail(name, f"{what} allocates: traced memory grew {growth:.1f} bytes per call over {n_calls} calls "
-                   f"(allowed {max_bytes:g}); a per-tick call must reuse preallocated arrays")
-    return {"growth_bytes_per_call": growth, "peak_bytes": max(0, peak - start)}
+                   f"in each of {max(1, blocks)} blocks (allowed {max_bytes:g}); a per-tick call must reuse "
+                   "preallocated arrays")
+    return {"growth_bytes_per_call": growth, "peak_bytes": peak_bytes}
 
 
 def check_finite(name: str, what: str, a: np.ndarray) -> None:

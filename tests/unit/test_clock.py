@@ -34,9 +34,10 @@ def test_real_clock_skips_ahead_after_a_stall_instead_of_bursting():
     c = RealClock(0.001)
     c.start()
     c.wait_next()
+    misses = c.misses  # the first wait may already be late on a busy machine: count the stall's own miss
     time.sleep(0.02)  # a 20-tick stall
     late = c.wait_next()
-    assert c.misses == 1
+    assert c.misses == misses + 1  # one miss for the whole stall, not one per skipped tick
     assert late < 0.001
     assert c.tick >= 20
 
