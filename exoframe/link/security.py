@@ -26,6 +26,8 @@ from __future__ import annotations
 import datetime as _dt
 import ipaddress
 import os
+import shutil
+import tempfile
 import tomllib
 import warnings
 from pathlib import Path
@@ -198,12 +200,97 @@ def load_security(path: str | os.PathLike) -> SecurityConfig:
 
 
 def _write_private(path: Path, data: bytes) -> None:
-    """Write a secret file readable by the owner only (atomically, never leaving a half-written key)."""
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    with os.fdopen(fd, "wb") as f:
+    """Create ``path`` for the owner only (0600) and write ``data``; never opens an existing file or a symlink.
+
+    ``O_EXCL`` refuses any file already at ``path`` (a planted file keeps its own mode and would leak the key),
+    ``O_NOFOLLOW`` refuses a symlink. Callers write into a private (0700) temp dir and rename into place.
+    """
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
+    fd = os.open(path, flags, 0o600)
+    try:
+        os.fchmod(fd, 0o600)  # whatever the umask
+        with os.fdopen(fd, "wb") as f:
+            fd = -1
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+    finally:
+        if fd >= 0:
+            os.close(fd)
+
+
+def _write_public(path: Path, data: bytes) -> None:
+    """Create ``path`` (0644, exclusive, never through a symlink) and write ``data``."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
+    with os.fdopen(os.open(path, flags, 0o644), "wb") as f:
         f.write(data)
-    os.replace(tmp, path)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def _install(staged: Path, out: Path, names: list[str]) -> None:
+    """Move every ``staged/<name>`` to ``out/<name>`` as one unit: on any failure the old files are restored.
+
+    Each file is renamed atomically; files it replaces are first hard-linked (or copied) into
+    ``staged/.old`` so a failure part-way puts every already-replaced file back and removes new ones, and
+    the directory never keeps a CA and certificates of two different runs.
+    """
+    backup = staged / ".old"
+    backup.mkdir(mode=0o700)
+    had_old: dict[str, bool] = {}
+    done: list[str] = []
+    try:
+        for n in names:
+            dst = out / n
+            had_old[n] = os.path.lexists(dst)
+            if had_old[n]:
+                try:
+                    os.link(dst, backup / n, follow_symlinks=False)
+                except OSError:
+                    shutil.copy2(dst, backup / n, follow_symlinks=False)
+            os.replace(staged / n, dst)
+            done.append(n)
+    except BaseException:
+        for n in reversed(done):
+            try:
+                if had_old[n]:
+                    os.replace(backup / n, out / n)
+                else:
+                    os.unlink(out / n)
+            except OSError:  # best effort: report the original error
+                pass
+        raise
+
+
+def _sign_station_cert(ca_key, ca_name, station: str, sans, not_before, not_after) -> tuple[bytes, bytes]:
+    """A fresh P-256 key and a CA-signed TLS server+client certificate for ``station``: (cert PEM, key PEM)."""
+    from cryptography import x509
+    from cryptography.hazmat.primitives import hashes, serialization
+    from cryptography.hazmat.primitives.asymmetric import ec
+    from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
+
+    key = ec.generate_private_key(ec.SECP256R1())
+    cert = (x509.CertificateBuilder()
+            .subject_name(x509.Name([x509.NameAttribute(NameOID.ORGANIZATION_NAME, "exoframe lab"),
+                                     x509.NameAttribute(NameOID.COMMON_NAME, f"exoframe {station}")]))
+            .issuer_name(ca_name).public_key(key.public_key()).serial_number(x509.random_serial_number())
+            .not_valid_before(not_before).not_valid_after(not_after)
+            .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
+            .add_extension(x509.SubjectAlternativeName(sans), critical=False)
+            .add_extension(x509.ExtendedKeyUsage([ExtendedKeyUsageOID.SERVER_AUTH,
+                                                  ExtendedKeyUsageOID.CLIENT_AUTH]), critical=False)
+            .add_extension(x509.AuthorityKeyIdentifier.from_issuer_public_key(ca_key.public_key()),
+                           critical=False)
+            .sign(ca_key, hashes.SHA256()))
+    pem = serialization.Encoding.PEM
+    key_pem = key.private_bytes(pem, serialization.PrivateFormat.PKCS8, serialization.NoEncryption())
+    return cert.public_bytes(pem), key_pem
+
+
+def station_toml(station: str) -> str:
+    """The ``<station>.toml`` security file ``make_certs`` writes (paths relative to its folder)."""
+    return (f'# exoframe link security for station "{station}" (run with --link-config {station}.toml)\n'
+            f'mode = "mtls"\n\n[tls]\nca_cert = "ca.pem"\ncert = "{station}.pem"\nkey = "{station}.key"\n')
 
 
 def make_certs(directory: str | os.PathLike, stations: tuple[str, ...] = DEFAULT_STATIONS,
@@ -212,13 +299,16 @@ def make_certs(directory: str | os.PathLike, stations: tuple[str, ...] = DEFAULT
 
     Each station certificate names ``localhost``, the loopback addresses and every entry of ``hosts`` (host
     names or IP addresses of the station machines), and is usable as both TLS server and client. Keys are
-    ECDSA P-256, written 0600. Existing files are never overwritten unless ``overwrite``. Returns the written
-    paths by name (``ca.pem``, ``ca.key``, ``master.pem``, ...).
+    ECDSA P-256, created 0600 with ``O_EXCL|O_NOFOLLOW``. Everything is generated into a private (0700) temp
+    directory inside ``directory`` and then renamed into place as one unit: a failure (also of an
+    ``overwrite``) leaves the previous set untouched, never a CA and certificates that do not match.
+    Existing files are never overwritten unless ``overwrite``. Returns the written paths by name
+    (``ca.pem``, ``ca.key``, ``master.pem``, ...).
     """
     from cryptography import x509
     from cryptography.hazmat.primitives import hashes, serialization
     from cryptography.hazmat.primitives.asymmetric import ec
-    from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
+    from cryptography.x509.oid import NameOID
 
     out = Path(directory)
     if not stations:
@@ -228,7 +318,7 @@ def make_certs(directory: str | os.PathLike, stations: tuple[str, ...] = DEFAULT
             raise SecurityError(f"make_certs: station name {s!r} must be letters, digits, '-' or '_'")
     names = ["ca.pem", "ca.key"] + [f"{s}{ext}" for s in stations for ext in (".pem", ".key", ".toml")]
     out.mkdir(parents=True, exist_ok=True)
-    existing = [n for n in names if (out / n).exists()]
+    existing = [n for n in names if os.path.lexists(out / n)]
     if existing and not overwrite:
         raise SecurityError(f"make_certs: {out} already holds {', '.join(existing)}; refusing to overwrite "
                             "(pass overwrite=True / --force to replace the lab's certificates)")
@@ -240,49 +330,36 @@ def make_certs(directory: str | os.PathLike, stations: tuple[str, ...] = DEFAULT
     pkcs8 = serialization.PrivateFormat.PKCS8
     nokey = serialization.NoEncryption()
 
-    ca_key = ec.generate_private_key(ec.SECP256R1())
-    ca_name = x509.Name([x509.NameAttribute(NameOID.ORGANIZATION_NAME, "exoframe lab"),
-                         x509.NameAttribute(NameOID.COMMON_NAME, "exoframe lab CA")])
-    ca_cert = (x509.CertificateBuilder().subject_name(ca_name).issuer_name(ca_name)
-               .public_key(ca_key.public_key()).serial_number(x509.random_serial_number())
-               .not_valid_before(not_before).not_valid_after(not_after)
-               .add_extension(x509.BasicConstraints(ca=True, path_length=0), critical=True)
-               .add_extension(x509.KeyUsage(digital_signature=True, key_cert_sign=True, crl_sign=True,
-                                            content_commitment=False, key_encipherment=False,
-                                            data_encipherment=False, key_agreement=False,
-                                            encipher_only=False, decipher_only=False), critical=True)
-               .add_extension(x509.SubjectKeyIdentifier.from_public_key(ca_key.public_key()), critical=False)
-               .sign(ca_key, hashes.SHA256()))
-    written = {"ca.pem": out / "ca.pem", "ca.key": out / "ca.key"}
-    written["ca.pem"].write_bytes(ca_cert.public_bytes(pem))
-    _write_private(written["ca.key"], ca_key.private_bytes(pem, pkcs8, nokey))
+    staged = Path(tempfile.mkdtemp(prefix=".make-certs-", dir=out))  # 0700, unpredictable name
+    try:
+        ca_key = ec.generate_private_key(ec.SECP256R1())
+        ca_name = x509.Name([x509.NameAttribute(NameOID.ORGANIZATION_NAME, "exoframe lab"),
+                             x509.NameAttribute(NameOID.COMMON_NAME, "exoframe lab CA")])
+        ca_cert = (x509.CertificateBuilder().subject_name(ca_name).issuer_name(ca_name)
+                   .public_key(ca_key.public_key()).serial_number(x509.random_serial_number())
+                   .not_valid_before(not_before).not_valid_after(not_after)
+                   .add_extension(x509.BasicConstraints(ca=True, path_length=0), critical=True)
+                   .add_extension(x509.KeyUsage(digital_signature=True, key_cert_sign=True, crl_sign=True,
+                                                content_commitment=False, key_encipherment=False,
+                                                data_encipherment=False, key_agreement=False,
+                                                encipher_only=False, decipher_only=False), critical=True)
+                   .add_extension(x509.SubjectKeyIdentifier.from_public_key(ca_key.public_key()), critical=False)
+                   .sign(ca_key, hashes.SHA256()))
+        _write_public(staged / "ca.pem", ca_cert.public_bytes(pem))
+        _write_private(staged / "ca.key", ca_key.private_bytes(pem, pkcs8, nokey))
 
-    sans: list[x509.GeneralName] = []
-    for h in dict.fromkeys(DEFAULT_HOSTS + tuple(hosts)):
-        try:
-            sans.append(x509.IPAddress(ipaddress.ip_address(h)))
-        except ValueError:
-            sans.append(x509.DNSName(h))
-    for s in stations:
-        key = ec.generate_private_key(ec.SECP256R1())
-        cert = (x509.CertificateBuilder()
-                .subject_name(x509.Name([x509.NameAttribute(NameOID.ORGANIZATION_NAME, "exoframe lab"),
-                                         x509.NameAttribute(NameOID.COMMON_NAME, f"exoframe {s}")]))
-                .issuer_name(ca_name).public_key(key.public_key()).serial_number(x509.random_serial_number())
-                .not_valid_before(not_before).not_valid_after(not_after)
-                .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
-                .add_extension(x509.SubjectAlternativeName(sans), critical=False)
-                .add_extension(x509.ExtendedKeyUsage([ExtendedKeyUsageOID.SERVER_AUTH,
-                                                      ExtendedKeyUsageOID.CLIENT_AUTH]), critical=False)
-                .add_extension(x509.AuthorityKeyIdentifier.from_issuer_public_key(ca_key.public_key()),
-                               critical=False)
-                .sign(ca_key, hashes.SHA256()))
-        written[f"{s}.pem"] = out / f"{s}.pem"
-        written[f"{s}.key"] = out / f"{s}.key"
-        written[f"{s}.toml"] = out / f"{s}.toml"
-        written[f"{s}.pem"].write_bytes(cert.public_bytes(pem))
-        _write_private(written[f"{s}.key"], key.private_bytes(pem, pkcs8, nokey))
-        written[f"{s}.toml"].write_text(
-            f'# exoframe link security for station "{s}" (load with --link-security {s}.toml)\n'
-            f'mode = "mtls"\n\n[tls]\nca_cert = "ca.pem"\ncert = "{s}.pem"\nkey = "{s}.key"\n')
-    return written
+        sans: list[x509.GeneralName] = []
+        for h in dict.fromkeys(DEFAULT_HOSTS + tuple(hosts)):
+            try:
+                sans.append(x509.IPAddress(ipaddress.ip_address(h)))
+            except ValueError:
+                sans.append(x509.DNSName(h))
+        for s in stations:
+            cert_pem, key_pem = _sign_station_cert(ca_key, ca_name, s, sans, not_before, not_after)
+            _write_public(staged / f"{s}.pem", cert_pem)
+            _write_private(staged / f"{s}.key", key_pem)
+            _write_public(staged / f"{s}.toml", station_toml(s).encode())
+        _install(staged, out, names)
+    finally:
+        shutil.rmtree(staged, ignore_errors=True)
+    return {n: out / n for n in names}

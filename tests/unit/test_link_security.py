@@ -172,3 +172,89 @@ def test_security_config_errors_name_what_is_missing(tmp_path):
     (tmp_path / "bad.toml").write_text("mode = [")
     with pytest.raises(SecurityError, match="not valid TOML"):
         load_security(tmp_path / "bad.toml")
+
+
+# ---- issue 16 item 10: make-certs never leaks a key and never leaves a mismatched set -------------------------
+
+
+def _all_keys(d):
+    return sorted(p for p in d.iterdir() if p.suffix == ".key")
+
+
+def test_make_certs_key_never_lands_in_a_planted_tmp_file_or_through_a_symlink(tmp_path):
+    d = tmp_path / "lab"
+    d.mkdir()
+    outside = tmp_path / "attacker.txt"
+    outside.write_text("")
+    planted = d / "ca.key.tmp"  # the old predictable temp name, pre-created world-readable by an attacker
+    planted.write_text("")
+    os.chmod(planted, 0o644)
+    for s in ("master", "slave"):
+        os.symlink(outside, d / f"{s}.key.tmp")
+    make_certs(d)
+    assert outside.read_text() == "", "a private key was written through a planted symlink"
+    assert planted.read_text() == "", "a private key was written into a planted tmp file"
+    keys = _all_keys(d)
+    assert [k.name for k in keys] == ["ca.key", "master.key", "slave.key"]
+    for k in keys:
+        assert not k.is_symlink()
+        assert stat.S_IMODE(os.lstat(k).st_mode) == 0o600, f"{k.name} is not 0600"
+        assert b"PRIVATE KEY" in k.read_bytes()
+    # no temp files of ours are left behind (the attacker's planted ones are not ours to remove)
+    ours = sorted(p.name for p in d.iterdir() if p.name.startswith("."))
+    assert ours == []
+
+
+def test_failed_forced_make_certs_leaves_the_old_lab_intact(tmp_path, monkeypatch):
+    import exoframe.link.security as security
+
+    make_certs(tmp_path)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    calls = {"n": 0}
+    real = security._sign_station_cert if hasattr(security, "_sign_station_cert") else None
+    assert real is not None, "make_certs has no per-station step to fail in"
+
+    def boom(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 2:  # the CA and the first station are done; the second station fails
+            raise OSError("disk full (simulated)")
+        return real(*a, **k)
+
+    monkeypatch.setattr(security, "_sign_station_cert", boom)
+    with pytest.raises(OSError, match="simulated"):
+        make_certs(tmp_path, overwrite=True)
+    after = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert after == before, "a failed --force changed or added files"
+    # the old set still verifies as one chain
+    ca = x509.load_pem_x509_certificate(after["ca.pem"])
+    for s in ("master", "slave"):
+        x509.load_pem_x509_certificate(after[f"{s}.pem"]).verify_directly_issued_by(ca)
+
+
+def test_failed_write_mid_install_leaves_the_old_lab_intact(tmp_path, monkeypatch):
+    make_certs(tmp_path)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    real_replace = os.replace
+    calls = {"n": 0}
+
+    def flaky_replace(src, dst, *a, **k):
+        calls["n"] += 1
+        if calls["n"] == 4:  # some files already generated and staged; fail part-way
+            raise OSError("I/O error (simulated)")
+        return real_replace(src, dst, *a, **k)
+
+    monkeypatch.setattr(os, "replace", flaky_replace)
+    with pytest.raises(OSError, match="simulated"):
+        make_certs(tmp_path, overwrite=True)
+    monkeypatch.setattr(os, "replace", real_replace)
+    after = {p.name: p.read_bytes() for p in tmp_path.iterdir() if not p.name.startswith(".")}
+    assert after == before, "a failure while installing left a CA and certificates that do not match"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")], "temp files left behind"
+    for k in _all_keys(tmp_path):
+        assert stat.S_IMODE(os.lstat(k).st_mode) == 0o600
+
+
+def test_generated_station_toml_names_the_real_cli_flag(tmp_path):
+    make_certs(tmp_path)
+    text = (tmp_path / "slave.toml").read_text()
+    assert "--link-config" in text and "--link-security" not in text
