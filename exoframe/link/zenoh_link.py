@@ -107,17 +107,28 @@ class _ZenohEnd:
                 got = True
 
     # set-up / tear-down --------------------------------------------------------------------------------
-    def wait_for_peer(self, timeout_s: float) -> bool:
-        """Declare this station ready, then block until the other one is (it subscribes to our stream) or
-        ``timeout_s`` passes; True if it did."""
+    def wait_for_peer(self, timeout_s: float, should_stop=None) -> bool:
+        """Declare this station ready, then wait until the other one is (it subscribes to our stream).
+
+        Args:
+            timeout_s: give up after this long, s.
+            should_stop: optional ``should_stop() -> bool``, checked every 10 ms (a signal handler's stop
+                flag): when it returns True the wait ends at once, so Ctrl-C never waits out ``timeout_s``.
+
+        Returns:
+            True if the peer is ready; False on timeout or when stopped.
+        """
         self.ready()
         deadline = time.monotonic() + timeout_s
         while True:
             if self._pub.matching_status.matching:
                 return True
-            if time.monotonic() >= deadline:
+            if should_stop is not None and should_stop():
                 return False
-            time.sleep(0.01)
+            now = time.monotonic()
+            if now >= deadline:
+                return False
+            time.sleep(min(0.01, deadline - now))
 
     def peer_connected(self) -> bool:
         """Whether some subscriber currently receives our stream."""

@@ -58,8 +58,9 @@ def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s
         loop.request_stop(name)
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    peer = end.wait_for_peer(peer_timeout_s)
-    if not peer:
+    # interruptible: a signal during the wait ends it at once (the loop then runs its one stop tick and leaves)
+    peer = end.wait_for_peer(peer_timeout_s, should_stop=lambda: loop.stop_requested)
+    if not peer and not loop.stop_requested:
         print(f"warning: no peer subscribed within {peer_timeout_s:g} s; running anyway (watchdogs hold the "
               "station safe)", file=sys.stderr)
     try:

@@ -264,3 +264,50 @@ def test_restarted_master_is_accepted_and_the_slave_re_latches_without_a_jump(pr
     target = np.stack([tr["target_x"], tr["target_y"], tr["target_z"]], axis=1)
     ee = np.stack([tr["ee_r_x"], tr["ee_r_y"], tr["ee_r_z"]], axis=1)
     assert np.linalg.norm(target[r] - ee[r]) < 0.01  # the new reference starts where the robot is (m)
+
+
+def test_ctrl_c_while_waiting_for_the_peer_exits_at_once(profile, tmp_path, raw_zenoh_peer):
+    """Issue 16 item 6: SIGINT during the (30 s) peer wait ends the station within 2 s, with its summary."""
+    port = free_loopback_port()
+    out = tmp_path / "slave"
+    p = station("slave", profile, port, out, 5.0, "ctrlc")
+    z = None
+    try:
+        deadline = time.monotonic() + 60.0
+        while z is None and time.monotonic() < deadline:  # the slave listens once its link end is open
+            try:
+                z = raw_zenoh_peer(port)
+                if not list(z.info.peers_zid()):
+                    z.close()
+                    z = None
+            except Exception:
+                z = None
+            if z is None:
+                assert p.poll() is None, p.communicate()[0]
+                time.sleep(0.1)
+        assert z is not None, "the slave never listened"
+        # the slave is waiting for its peer once it subscribes to the master's key (ready()); we never
+        # subscribe to its reports, so it keeps waiting (for the 30 s --peer-timeout, on main)
+        pub = z.declare_publisher("exoframe/ctrlc/m2s")
+        while not pub.matching_status.matching:
+            assert time.monotonic() < deadline and p.poll() is None, "the slave never got to its peer wait"
+            time.sleep(0.02)
+        time.sleep(0.2)
+        t0 = time.monotonic()
+        p.send_signal(signal.SIGINT)
+        try:
+            p.wait(timeout=2.0)
+        except subprocess.TimeoutExpired:
+            raise AssertionError("Ctrl-C during the peer wait was ignored for more than 2 s") from None
+        assert time.monotonic() - t0 < 2.0
+        text = p.communicate()[0]
+        assert p.returncode == 130, text
+        s = load(out)
+        assert s["peer_found"] is False and s["stopped_early"] == "sigint"
+        assert "no peer subscribed" not in text
+    finally:
+        if z is not None:
+            z.close()
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
