@@ -9,6 +9,8 @@ and ``poll_*`` drains it on the station's tick, so the control loop is never int
 and never waits on the GIL for one. Each record is parsed into a preallocated record; malformed,
 wrong-version, other-session, older-incarnation, duplicate, out-of-order and stale records are dropped and
 counted (:class:`~exoframe.link.health.LinkHealth`), and the newest accepted one is copied into the caller's.
+A new peer incarnation is adopted only through the handshake of :mod:`exoframe.link.health`; a replaced peer
+that keeps sending records the fault ``link_peer_locked_out`` in the station's fault log (``faults``).
 
 The link owns the wire header: on a private copy of the station's record it writes ``session_id``, ``seq``
 (``incarnation << 32 | counter``), ``t_send_s`` (= the ``t_s`` given) and the echo of the newest record
@@ -21,19 +23,23 @@ from __future__ import annotations
 import time
 
 from exoframe.link.base import MasterLinkEnd, SlaveLinkEnd
-from exoframe.link.health import ACCEPT, STALE, LinkHealth, make_incarnation
+from exoframe.link.health import ACCEPT, OLD_SESSION, STALE, LinkHealth, make_incarnation
 from exoframe.link.zenoh_config import LinkConfigError, ZenohLinkConfig, build_zenoh_config
 from exoframe.messages import MasterSample, MessageError, SlaveReport
+
+#: fault code recorded when a replaced peer incarnation keeps sending (locked out: two senders on one key)
+LINK_PEER_LOCKED_OUT = "link_peer_locked_out"
 
 
 class _ZenohEnd:
     """Shared machinery of both ends: one publisher, one polled subscriber, health, wire buffers."""
 
     def __init__(self, cfg: ZenohLinkConfig, tx_cls, rx_cls, tx_key: str, rx_key: str,
-                 incarnation: int | None = None) -> None:
+                 incarnation: int | None = None, faults=None) -> None:
         import zenoh
 
         self.cfg = cfg
+        self.faults = faults  # the station's FaultLog: a locked-out peer is recorded there
         self.incarnation = make_incarnation() if incarnation is None else int(incarnation) & 0xFFFFFFFF
         self.health = LinkHealth(cfg.session_id, self.incarnation, cfg.stale_after_s)
         self._tx = tx_cls()
@@ -42,6 +48,7 @@ class _ZenohEnd:
         self._seq_base = self.incarnation << 32
         self._session_id = cfg.session_id
         self._closed = False
+        self._lockout_reported = False
         self._zsession = zenoh.open(build_zenoh_config(cfg))
         try:
             self._pub = self._zsession.declare_publisher(
@@ -73,6 +80,7 @@ class _ZenohEnd:
         self._counter += 1
         tx.session_id = self._session_id
         tx.seq = self._seq_base | (self._counter & 0xFFFFFFFF)
+        self.health.last_sent_seq = tx.seq
         tx.t_send_s = t_s
         echo_seq, echo_t = self.health.echo_for_send(t_s)
         tx.echo_seq = echo_seq
@@ -99,12 +107,19 @@ class _ZenohEnd:
                 h.received += 1
                 h.malformed += 1
                 continue
-            verdict = h.classify(rx.session_id, rx.seq, rx.t_send_s, t_s)
+            verdict = h.classify(rx.session_id, rx.seq, rx.t_send_s, t_s, rx.echo_seq, rx.echo_t_s)
             if verdict == ACCEPT or verdict == STALE:
                 h.on_echo(rx.echo_seq, rx.echo_t_s, rx.t_send_s, t_s)
             if verdict == ACCEPT:
                 out.copy_from(rx)
                 got = True
+            elif verdict == OLD_SESSION and h.locked_out and not self._lockout_reported:
+                self._lockout_reported = True  # once per run; the fault stays latched until a reset
+                if self.faults is not None:
+                    self.faults.raise_fault(
+                        t_s, "link", LINK_PEER_LOCKED_OUT,
+                        f"records of a replaced peer incarnation ({rx.seq >> 32:#010x}) keep arriving for more "
+                        f"than {h.lockout_after_s:g} s: two senders on {self.rx_key}")
 
     # set-up / tear-down --------------------------------------------------------------------------------
     def wait_for_peer(self, timeout_s: float, should_stop=None) -> bool:
@@ -166,9 +181,9 @@ class _ZenohEnd:
 class ZenohMasterEnd(_ZenohEnd, MasterLinkEnd):
     """The master station's end: publishes MasterSample on ``m2s``, polls SlaveReport from ``s2m``."""
 
-    def __init__(self, cfg: ZenohLinkConfig, incarnation: int | None = None) -> None:
+    def __init__(self, cfg: ZenohLinkConfig, incarnation: int | None = None, faults=None) -> None:
         super().__init__(cfg, MasterSample, SlaveReport, cfg.key_master_to_slave, cfg.key_slave_to_master,
-                         incarnation)
+                         incarnation, faults)
 
     def send_sample(self, sample: MasterSample, t_s: float) -> None:
         """Publish ``sample`` stamped with the wire header at station time ``t_s`` (s)."""
@@ -182,9 +197,9 @@ class ZenohMasterEnd(_ZenohEnd, MasterLinkEnd):
 class ZenohSlaveEnd(_ZenohEnd, SlaveLinkEnd):
     """The slave station's end: publishes SlaveReport on ``s2m``, polls MasterSample from ``m2s``."""
 
-    def __init__(self, cfg: ZenohLinkConfig, incarnation: int | None = None) -> None:
+    def __init__(self, cfg: ZenohLinkConfig, incarnation: int | None = None, faults=None) -> None:
         super().__init__(cfg, SlaveReport, MasterSample, cfg.key_slave_to_master, cfg.key_master_to_slave,
-                         incarnation)
+                         incarnation, faults)
 
     def send_report(self, report: SlaveReport, t_s: float) -> None:
         """Publish ``report`` stamped with the wire header at station time ``t_s`` (s)."""
@@ -195,10 +210,10 @@ class ZenohSlaveEnd(_ZenohEnd, SlaveLinkEnd):
         return self._poll(out, t_s)
 
 
-def open_zenoh_end(role: str, cfg: ZenohLinkConfig, incarnation: int | None = None):
-    """Open the ``role`` (``"master"`` or ``"slave"``) end of a Zenoh link."""
+def open_zenoh_end(role: str, cfg: ZenohLinkConfig, incarnation: int | None = None, faults=None):
+    """Open the ``role`` (``"master"`` or ``"slave"``) end of a Zenoh link; link faults go to ``faults``."""
     if role == "master":
-        return ZenohMasterEnd(cfg, incarnation)
+        return ZenohMasterEnd(cfg, incarnation, faults)
     if role == "slave":
-        return ZenohSlaveEnd(cfg, incarnation)
+        return ZenohSlaveEnd(cfg, incarnation, faults)
     raise LinkConfigError(f"link role {role!r}: expected 'master' or 'slave'")

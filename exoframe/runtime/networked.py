@@ -35,7 +35,7 @@ def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s
     dt = clock.dt_s
     faults = FaultLog(role)
     estop = make_estop(faults)
-    end = open_zenoh_end(role, cfg)
+    end = open_zenoh_end(role, cfg, faults=faults)
     try:
         if role == "master":
             station = build_master_station(profile, opts, dt, clock, end, cfg.session_id, faults, estop)

@@ -7,6 +7,8 @@ from exoframe.link.health import (
     ACCEPT,
     DUPLICATE,
     FOREIGN,
+    HANDSHAKE,
+    HANDSHAKE_RECORDS,
     OLD_SESSION,
     REORDERED,
     STALE,
@@ -48,12 +50,17 @@ def test_other_session_and_older_incarnation_are_refused():
     h = LinkHealth(SID, 7, 0.1)
     assert h.classify(SID + 1, seq(1), 0.0, 0.0) == FOREIGN
     assert h.classify(SID, seq(5), 0.0, 0.0) == ACCEPT
-    assert h.classify(SID, seq(99, inc=INC - 1), 0.0, 0.0) == OLD_SESSION
-    # a restarted sender: new incarnation, counter back at 1, accepted and counted as a restart
-    assert h.classify(SID, seq(1, inc=INC + 1), 0.0, 0.0) == ACCEPT
+    # another run of the sender without a handshake is held, never used (issue 16 item 5)
+    assert h.classify(SID, seq(99, inc=INC - 1), 0.0, 0.0) == HANDSHAKE
+    # a restarted sender: new incarnation, counter back at 1, accepted once its handshake (records echoing
+    # our stream) completes, and counted as a restart
+    h.last_sent_seq = (7 << 32) | 3
+    for n in range(1, HANDSHAKE_RECORDS + 1):
+        v = h.classify(SID, seq(n, inc=INC + 1), 0.0, 0.0, h.last_sent_seq, 0.0)
+    assert v == ACCEPT
     assert h.peer_restarts == 1 and h.lost == 0
     assert h.classify(SID, seq(6), 0.0, 0.0) == OLD_SESSION  # the previous run is now old
-    assert (h.foreign, h.old_session) == (1, 2)
+    assert (h.foreign, h.old_session) == (1, 1)
 
 
 def test_stale_records_are_refused_once_the_offset_is_known():
@@ -101,10 +108,9 @@ def test_clock_offset_recovers_a_known_offset_under_queueing_noise():
     assert 200e-6 <= est.best_rtt_s < 260e-6
 
 
-def test_incarnation_increases_with_wall_time_and_fits_32_bits():
-    a = make_incarnation(1.75e9)
-    b = make_incarnation(1.75e9 + 0.1)
-    assert b == a + 1 and 0 < a < 2**32
+def test_incarnation_fits_32_bits_and_is_never_zero():
+    # (wall-clock incarnations were replaced by random ones: tests/unit/test_link_incarnation.py)
+    assert all(0 < make_incarnation() < 2**32 for _ in range(100))
 
 
 def test_bad_stale_bound_is_rejected():

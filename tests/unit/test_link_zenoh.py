@@ -39,6 +39,21 @@ def poll_until(fn, out, timeout_s=2.0, t_of=time.perf_counter):
     return False
 
 
+def run_handshake(m, s, sample, rx, timeout_s=5.0):
+    """Both stations tick (slave reports, master samples echoing them) until the slave accepts ``m``'s sample."""
+    rep = SlaveReport()
+    deadline = time.perf_counter() + timeout_s
+    while time.perf_counter() < deadline:
+        s.send_report(SlaveReport(), time.perf_counter())
+        time.sleep(0.002)
+        m.poll_report(rep, time.perf_counter())
+        m.send_sample(sample, time.perf_counter())
+        time.sleep(0.002)
+        if s.poll_sample(rx, time.perf_counter()) and rx.seq >> 32 == m.incarnation:
+            return True
+    return False
+
+
 @pytest.fixture
 def link():
     m, s, port = pair()
@@ -154,8 +169,8 @@ def test_records_of_an_older_master_run_are_refused_after_a_restart():
         assert new.wait_for_peer(5)
         sample = MasterSample()
         sample.q_rad[0] = 1.0
-        new.send_sample(sample, time.perf_counter())
-        assert poll_until(s.poll_sample, rx) and rx.q_rad[0] == 1.0
+        # the new run is adopted through the handshake: its samples echo the slave's reports (issue 16 item 5)
+        assert run_handshake(new, s, sample, rx) and rx.q_rad[0] == 1.0 and rx.seq >> 32 == 501
         sample.q_rad[0] = -1.0
         old.send_sample(sample, time.perf_counter())
         time.sleep(0.2)
@@ -228,3 +243,67 @@ def test_peer_counts_as_ready_only_once_it_declares_itself_ready():
     finally:
         m.close()
         s.close()
+
+
+def test_one_forged_higher_incarnation_neither_reaches_nor_locks_out_the_slave(link, raw_zenoh_peer):
+    """Issue 16 item 5: on main one sample with incarnation 0xFFFFFFFF locked the real master out for good."""
+    m, s, port = link
+    z = raw_zenoh_peer(port)
+    try:
+        pub = z.declare_publisher(m.cfg.key_master_to_slave)
+        rx = MasterSample()
+        m.send_sample(MasterSample(), time.perf_counter())
+        assert poll_until(s.poll_sample, rx)
+        time.sleep(0.2)  # let the intruder's publisher declaration reach the slave
+        forged = MasterSample()
+        forged.copy_from(rx)
+        forged.seq = 0xFFFFFFFF << 32 | 1
+        forged.q_rad[0] = 9.9
+        pub.put(forged.to_bytes())
+        time.sleep(0.1)
+        assert not s.poll_sample(rx, time.perf_counter())
+        for k in range(50):  # the real master goes on and is still obeyed
+            real = MasterSample()
+            real.q_rad[0] = 0.01 * k
+            m.send_sample(real, time.perf_counter())
+            assert poll_until(s.poll_sample, rx) and rx.q_rad[0] == pytest.approx(0.01 * k)
+        st = s.stats()
+        assert st["old_session"] == 0 and st["peer_restarts"] == 0 and st["handshake"] == 1
+        assert st["incarnation"] == s.incarnation and not st["peer_locked_out"]
+    finally:
+        z.close()
+
+
+@pytest.mark.filterwarnings("ignore::exoframe.link.security.InsecureLinkWarning")
+def test_a_replaced_master_that_keeps_sending_records_a_link_fault():
+    from exoframe.link.zenoh_link import LINK_PEER_LOCKED_OUT
+    from exoframe.safety.faults import FaultLog
+
+    port = free_loopback_port()
+    faults = FaultLog("slave")
+    s = ZenohSlaveEnd(ZenohLinkConfig(session="lk", listen=(f"127.0.0.1:{port}",), security=INSECURE),
+                      faults=faults)
+    cfg_m = ZenohLinkConfig(session="lk", connect=(f"127.0.0.1:{port}",), security=INSECURE)
+    rx = MasterSample()
+    s.ready()
+    old = new = None
+    try:
+        old = ZenohMasterEnd(cfg_m, incarnation=0x11)
+        assert old.wait_for_peer(5)
+        old.send_sample(MasterSample(), time.perf_counter())
+        assert poll_until(s.poll_sample, rx)
+        new = ZenohMasterEnd(cfg_m, incarnation=0x22)
+        assert new.wait_for_peer(5)
+        assert run_handshake(new, s, MasterSample(), rx)
+        assert not faults.active
+        t_end = time.perf_counter() + 4 * s.health.lockout_after_s
+        while time.perf_counter() < t_end:  # the replaced run keeps sending
+            old.send_sample(MasterSample(), time.perf_counter())
+            time.sleep(0.002)
+            s.poll_sample(rx, time.perf_counter())
+        assert s.stats()["peer_locked_out"]
+        assert faults.active and [f.code for f in faults.faults] == [LINK_PEER_LOCKED_OUT]
+    finally:
+        for e in (old, new, s):
+            if e is not None:
+                e.close()
