@@ -67,6 +67,9 @@ def _check(args) -> int:
     print(f"security mode {sec.mode} ({sec.protocol} endpoints); files readable")
     for k, v in shown.items():
         print(f"  {k} = {json.dumps(v)}")
+    if sec.tls is not None and sec.tls.peer_common_name is not None:
+        print(f"access control: only the certificate {sec.tls.peer_common_name!r} may reach this station, "
+              f"publishing the {sec.tls.peer_role} stream")
     return 0
 
 

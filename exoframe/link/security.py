@@ -62,6 +62,19 @@ class TlsFiles(_Strict):
     cert: Path = Field(description="PEM certificate of this station, signed by the CA")
     key: Path = Field(description="PEM private key of this station")
     verify_name: bool = Field(default=True, description="check the peer certificate names the host connected to")
+    peer_common_name: str | None = Field(
+        default=None, min_length=1,
+        description="common name the other station's certificate must carry (e.g. 'exoframe master'); with "
+                    "peer_role, Zenoh access control admits only that certificate, and only to its role's stream")
+    peer_role: Literal["master", "slave"] | None = Field(
+        default=None, description="role of the other station: 'master' (publishes m2s) or 'slave' (publishes s2m)")
+
+    @model_validator(mode="after")
+    def _peer_binding_complete(self) -> "TlsFiles":
+        if (self.peer_common_name is None) != (self.peer_role is None):
+            raise ValueError("give both tls.peer_common_name and tls.peer_role (the certificate binding of the "
+                             "other station), or neither")
+        return self
 
 
 class UsrPwd(_Strict):
@@ -160,6 +173,34 @@ class SecurityConfig(_Strict):
                 "transport/auth/usrpwd/dictionary_file": str(u.dictionary_file),
             })
         return out
+
+
+def access_control(tls: TlsFiles, key_prefix: str) -> dict | None:
+    """Zenoh ``access_control`` binding the other station's certificate to its role, or None if not configured.
+
+    Everything is denied except, for a peer presenting ``tls.peer_common_name``: publishing on its role's
+    stream (``<prefix>/*/m2s`` for a master, ``/s2m`` for a slave) and subscribing to the other one; and our
+    own publications and subscriptions under ``<prefix>/**`` towards it. So a slave's certificate cannot
+    publish master samples to the slave station (nor any other certificate of the lab CA).
+    """
+    if tls.peer_common_name is None:
+        return None
+    pub, sub = ("m2s", "s2m") if tls.peer_role == "master" else ("s2m", "m2s")
+    return {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": [
+            {"id": "peer-publishes-its-stream", "permission": "allow", "flows": ["ingress"], "messages": ["put"],
+             "key_exprs": [f"{key_prefix}/*/{pub}"]},
+            {"id": "peer-subscribes-our-stream", "permission": "allow", "flows": ["ingress"],
+             "messages": ["declare_subscriber"], "key_exprs": [f"{key_prefix}/*/{sub}"]},
+            {"id": "our-streams-to-peer", "permission": "allow", "flows": ["egress"],
+             "messages": ["put", "declare_subscriber"], "key_exprs": [f"{key_prefix}/**"]},
+        ],
+        "subjects": [{"id": "peer-certificate", "cert_common_names": [tls.peer_common_name]}],
+        "policies": [{"rules": ["peer-publishes-its-stream", "peer-subscribes-our-stream", "our-streams-to-peer"],
+                      "subjects": ["peer-certificate"]}],
+    }
 
 
 def _resolve_relative(data: dict, base: Path) -> dict:
@@ -272,7 +313,7 @@ def _sign_station_cert(ca_key, ca_name, station: str, sans, not_before, not_afte
     key = ec.generate_private_key(ec.SECP256R1())
     cert = (x509.CertificateBuilder()
             .subject_name(x509.Name([x509.NameAttribute(NameOID.ORGANIZATION_NAME, "exoframe lab"),
-                                     x509.NameAttribute(NameOID.COMMON_NAME, f"exoframe {station}")]))
+                                     x509.NameAttribute(NameOID.COMMON_NAME, common_name(station))]))
             .issuer_name(ca_name).public_key(key.public_key()).serial_number(x509.random_serial_number())
             .not_valid_before(not_before).not_valid_after(not_after)
             .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
@@ -287,10 +328,28 @@ def _sign_station_cert(ca_key, ca_name, station: str, sans, not_before, not_afte
     return cert.public_bytes(pem), key_pem
 
 
-def station_toml(station: str) -> str:
-    """The ``<station>.toml`` security file ``make_certs`` writes (paths relative to its folder)."""
-    return (f'# exoframe link security for station "{station}" (run with --link-config {station}.toml)\n'
+#: the role each default station name is bound to, and the other station's
+_PEER_OF = {"master": "slave", "slave": "master"}
+
+
+def common_name(station: str) -> str:
+    """The certificate common name ``make_certs`` gives ``station``."""
+    return f"exoframe {station}"
+
+
+def station_toml(station: str, stations: tuple[str, ...] = DEFAULT_STATIONS) -> str:
+    """The ``<station>.toml`` security file ``make_certs`` writes (paths relative to its folder).
+
+    For the stations ``master`` and ``slave`` issued together it also binds the other station's certificate
+    to its role (``peer_common_name``, ``peer_role``: enforced by Zenoh access control).
+    """
+    text = (f'# exoframe link security for station "{station}" (run with --link-config {station}.toml)\n'
             f'mode = "mtls"\n\n[tls]\nca_cert = "ca.pem"\ncert = "{station}.pem"\nkey = "{station}.key"\n')
+    peer = _PEER_OF.get(station)
+    if peer is not None and peer in stations:
+        text += (f'# only the {peer} certificate may reach this station, and only on the {peer} stream\n'
+                 f'peer_common_name = "{common_name(peer)}"\npeer_role = "{peer}"\n')
+    return text
 
 
 def make_certs(directory: str | os.PathLike, stations: tuple[str, ...] = DEFAULT_STATIONS,
@@ -358,7 +417,7 @@ def make_certs(directory: str | os.PathLike, stations: tuple[str, ...] = DEFAULT
             cert_pem, key_pem = _sign_station_cert(ca_key, ca_name, s, sans, not_before, not_after)
             _write_public(staged / f"{s}.pem", cert_pem)
             _write_private(staged / f"{s}.key", key_pem)
-            _write_public(staged / f"{s}.toml", station_toml(s).encode())
+            _write_public(staged / f"{s}.toml", station_toml(s, tuple(stations)).encode())
         _install(staged, out, names)
     finally:
         shutil.rmtree(staged, ignore_errors=True)

@@ -14,7 +14,7 @@ import zlib
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from exoframe.exceptions import ConfigError, LinkError
-from exoframe.link.security import SecurityConfig
+from exoframe.link.security import SecurityConfig, access_control
 
 _ENDPOINT = re.compile(r"^(?:(?P<proto>tcp|tls)/)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(?P<port>\d{1,5})$")
 _SESSION = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
@@ -114,6 +114,10 @@ def build_zenoh_config(cfg: ZenohLinkConfig):
         "transport/unicast/qos/enabled": not cfg.low_latency,
     }
     settings.update(cfg.security.zenoh_settings())
+    if cfg.security.tls is not None:
+        acl = access_control(cfg.security.tls, cfg.key_prefix)
+        if acl is not None:
+            settings["access_control"] = acl
     zc = zenoh.Config()
     for key, value in settings.items():
         try:

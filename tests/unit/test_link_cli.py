@@ -22,6 +22,13 @@ def test_make_certs_command_writes_loadable_files_and_refuses_a_second_time(tmp_
     assert "refusing to overwrite" in capsys.readouterr().err
 
 
+def test_check_command_shows_the_certificate_role_binding(tmp_path, capsys):
+    assert main(["link", "make-certs", str(tmp_path)]) == 0
+    assert "--link-config" in capsys.readouterr().out
+    assert main(["link", "check", str(tmp_path / "slave.toml")]) == 0
+    assert "only the certificate 'exoframe master'" in capsys.readouterr().out
+
+
 def test_check_command_rejects_a_bad_security_file(tmp_path, capsys):
     f = tmp_path / "bad.toml"
     f.write_text('mode = "mtls"\n')

@@ -258,3 +258,37 @@ def test_generated_station_toml_names_the_real_cli_flag(tmp_path):
     make_certs(tmp_path)
     text = (tmp_path / "slave.toml").read_text()
     assert "--link-config" in text and "--link-security" not in text
+
+
+# ---- issue 16 item 5: each certificate is bound to one role by Zenoh access control ------------------------------
+
+
+def test_slave_certificate_cannot_publish_master_samples_to_the_slave(lab):
+    """Two real sessions on loopback: the slave station (its generated slave.toml) admits only the master's
+    certificate on the master stream; a session holding the slave's own (valid, lab-CA) certificate is refused."""
+    d = lab / "lab"
+    assert 'peer_common_name = "exoframe master"' in (d / "slave.toml").read_text()
+    port = free_loopback_port()
+    m, s = secure_pair(port, load_security(d / "slave.toml"), load_security(d / "master.toml"))
+    try:
+        tls = {"transport/link/tls/root_ca_certificate": str(d / "ca.pem"),
+               "transport/link/tls/connect_certificate": str(d / "slave.pem"),
+               "transport/link/tls/connect_private_key": str(d / "slave.key"),
+               "transport/link/tls/enable_mtls": True}
+        z = raw_session(port, "tls", tls)
+        try:
+            assert list(z.info.peers_zid()), "positive control: the slave's certificate does open a TLS session"
+            assert_intruder_locked_out(s, m, z)  # ...but neither its samples nor its subscription get through
+        finally:
+            z.close()
+    finally:
+        m.close()
+        s.close()
+
+
+def test_peer_binding_needs_both_fields_and_custom_station_names_get_none(tmp_path):
+    with pytest.raises(SecurityError, match="peer_common_name and tls.peer_role"):
+        security_from_table({"mode": "mtls", "tls": {"ca_cert": "a", "cert": "b", "key": "c",
+                                                      "peer_common_name": "exoframe master"}})
+    make_certs(tmp_path, stations=("exo-pc", "robot-pc"))
+    assert load_security(tmp_path / "robot-pc.toml").tls.peer_common_name is None
