@@ -9,6 +9,7 @@ configs, and the typed ``control`` and ``safety`` tables, validated here once so
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 import tomllib
@@ -26,6 +27,9 @@ from exoframe.safety.config import SafetyConfig
 ENV_PROFILES_DIR = "EXOFRAME_PROFILES_DIR"
 #: 50th-percentile adult physiological joint torque maxima, N m, shoulder to wrist (sources: docs/safety.md)
 DEFAULT_PHYSIOLOGICAL_MAX_NM = (60.0, 55.0, 35.0, 50.0, 8.0, 9.0, 8.0)
+#: the highest physiological maximum a profile may give, N m: the upper end of the healthy-adult ranges in
+#: docs/safety.md (a stronger operator's value may be raised to it, never past it)
+PHYSIOLOGICAL_CEILING_NM = (75.0, 65.0, 50.0, 75.0, 10.0, 13.0, 11.0)
 
 Vec7 = Annotated[list[float], Field(min_length=7, max_length=7)]
 
@@ -35,7 +39,21 @@ class ProfileError(ConfigError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    # NaN and +-inf are refused in every float field (a NaN compares False: it would pass every bound)
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+
+def _check_finite_tree(value: Any, where: str = "") -> None:
+    """Raise ValueError naming the first NaN / inf float in a free-form TOML table (nested dicts and lists)."""
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise ValueError(f"{where or 'value'}: {value!r} is not a finite number; allowed: finite numbers only")
+    elif isinstance(value, dict):
+        for k, v in value.items():
+            _check_finite_tree(v, f"{where}.{k}" if where else str(k))
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            _check_finite_tree(v, f"{where}[{i}]" if where else f"[{i}]")
 
 
 class SegmentCalibration(_Strict):
@@ -60,6 +78,12 @@ class ArmConfig(_Strict):
     forearm_calibration: SegmentCalibration | None = None
     calibration_history: list[dict[str, Any]] = Field(default_factory=list,
                                                       description="earlier fits, newest last")
+
+    @field_validator("calibration_history")
+    @classmethod
+    def _history_finite(cls, v: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        _check_finite_tree(v)
+        return v
 
     @field_validator("upper_arm_mm")
     @classmethod
@@ -87,10 +111,13 @@ class LimitsConfig(_Strict):
     @field_validator("physiological_max_nm")
     @classmethod
     def _positive(cls, v: list[float]) -> list[float]:
-        # the enforced bound is min(0.8 x this, the motor's peak): a profile can never lift it past the motor
-        for i, x in enumerate(v):
-            if not (x > 0 and x < 1000):
-                raise ValueError(f"joint {i}: {x} N m; allowed: a physiological maximum > 0 and < 1000 N m")
+        # the enforced bound is min(0.8 x this, the motor's peak): a profile can never lift it past the motor;
+        # the value itself is at most the strongest healthy adults' (docs/safety.md)
+        for i, (x, ceiling) in enumerate(zip(v, PHYSIOLOGICAL_CEILING_NM)):
+            if not (x > 0 and x <= ceiling):
+                raise ValueError(f"joint {i}: {x} N m; allowed: a physiological maximum > 0 and <= {ceiling:g} N m "
+                                 f"(the ceilings, shoulder to wrist: {list(PHYSIOLOGICAL_CEILING_NM)} N m, "
+                                 "docs/safety.md)")
         return v
 
 
@@ -109,9 +136,9 @@ class GainsConfig(_Strict):
     """Master impedance gains of eq. (9)/(16): diagonal K_p and K_d."""
 
     kp_nm_per_rad: Vec7 = Field(default=[30.0, 30.0, 20.0, 20.0, 4.0, 4.0, 4.0],
-                                description="diagonal of K_p, N m/rad (each > 0: positive definite)")
+                                description="diagonal of K_p, N m/rad (each finite and > 0: positive definite)")
     kd_nm_s_per_rad: Vec7 = Field(default=[1.0, 1.0, 0.6, 0.6, 0.1, 0.1, 0.1],
-                                  description="diagonal of K_d, N m s/rad (each > 0: positive definite)")
+                                  description="diagonal of K_d, N m s/rad (each finite and > 0: positive definite)")
 
     @field_validator("kp_nm_per_rad", "kd_nm_s_per_rad")
     @classmethod
@@ -128,6 +155,12 @@ class PluginChoice(_Strict):
 
     name: str = Field(min_length=1, description="entry-point name, see `exoframe plugins`")
     config: dict[str, Any] = Field(default_factory=dict)
+
+    @field_validator("config")
+    @classmethod
+    def _config_finite(cls, v: dict[str, Any]) -> dict[str, Any]:
+        _check_finite_tree(v)  # the plugin's own Config validates the rest
+        return v
 
 
 class PluginsConfig(_Strict):
@@ -156,6 +189,12 @@ class Profile(_Strict):
                                  description="safety thresholds, see exoframe.safety.config")
     #: free-form: the slave plugin validates it
     scene: dict[str, Any] = Field(default_factory=dict, description="slave scene: obstacles, see the slave plugin")
+
+    @field_validator("scene")
+    @classmethod
+    def _scene_finite(cls, v: dict[str, Any]) -> dict[str, Any]:
+        _check_finite_tree(v)
+        return v
 
 
 # ------------------------------------------------------------------------------------------------------

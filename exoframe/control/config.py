@@ -47,7 +47,8 @@ def _min_eig(m: Matrix3) -> float:
 class ControlConfig(BaseModel):
     """Parameters of the force-feedback control law (eq. 10-15); frozen, unknown fields rejected."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid", validate_default=True)
+    # NaN and +-inf are refused in every float field (a NaN compares False: it would pass every bound)
+    model_config = ConfigDict(frozen=True, extra="forbid", validate_default=True, allow_inf_nan=False)
 
     k_f_n_per_m: Matrix3 = Field(default=[[50.0, 0, 0], [0, 50.0, 0], [0, 0, 50.0]],
                                  description="K_f of eq. (10), desired-force stiffness, N/m (3x3, PSD)")

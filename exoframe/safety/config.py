@@ -1,7 +1,10 @@
 """The profile's ``[safety]`` table (``Profile.safety``), validated once at load; frozen, unknown keys rejected.
 
 Every limit may be lowered per operator, never raised past the paper's requirement (joint speed 120 deg/s,
-acceleration 3.6 rad/s^2, end-effector 200 mm/s). Defaults and their justification: docs/safety.md.
+acceleration 3.6 rad/s^2, end-effector 200 mm/s), and no detector threshold may be loosened past its documented
+default (the sensor check's 1000 deg/s, 5 mm, 10 deg margin and the exo model's joint range; the jam detector's
+50 %, 2 deg/s, 5 deg, 0.3 s, 30 %, 0.1 s): a profile can make a detector more sensitive, never switch it off.
+Every float is finite. Defaults and their justification: docs/safety.md.
 
 TOML example::
 
@@ -17,15 +20,23 @@ TOML example::
 
 from __future__ import annotations
 
+import math
 from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from exoframe.exo.urdf_builder import Q_MAX_RAD, Q_MIN_RAD
+
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+Vec7 = Annotated[list[float], Field(min_length=7, max_length=7)]
+#: the exo model's joint range, deg: the widest range a profile's sensor check may use
+EXO_Q_MIN_DEG = tuple(round(math.degrees(x), 9) for x in Q_MIN_RAD)
+EXO_Q_MAX_DEG = tuple(round(math.degrees(x), 9) for x in Q_MAX_RAD)
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    # NaN and +-inf are refused in every float field (a NaN threshold compares False: the check is off)
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
 
 class MasterSafety(_Strict):
@@ -49,15 +60,48 @@ class MasterSafety(_Strict):
 class SensorSafety(_Strict):
     """Validation of master readings."""
 
-    joint_margin_deg: float = Field(10.0, ge=0.0, le=45.0, description="allowed excursion past the joint range, deg")
-    q_min_deg: list[float] | None = Field(None,
-                                          description="override of the lower joint range, deg (default: exo model)")
-    q_max_deg: list[float] | None = Field(None,
-                                          description="override of the upper joint range, deg (default: exo model)")
-    dq_impossible_deg_s: float = Field(1000.0, gt=0.0,
-                                       description="speed no worn joint can reach: a sensor glitch, deg/s")
-    arm_jump_max_mm: float = Field(5.0, gt=0.0,
-                                   description="largest credible arm-length change between two readings, mm")
+    joint_margin_deg: float = Field(10.0, ge=0.0, le=10.0, description="allowed excursion past the joint range, "
+                                                                       "deg (at most the documented 10)")
+    q_min_deg: Vec7 | None = Field(None, description="override of the lower joint range, 7 values, deg (default and "
+                                                     "lowest allowed: the exo model's)")
+    q_max_deg: Vec7 | None = Field(None, description="override of the upper joint range, 7 values, deg (default and "
+                                                     "highest allowed: the exo model's)")
+    dq_impossible_deg_s: float = Field(1000.0, gt=0.0, le=1000.0,
+                                       description="speed no worn joint can reach: a sensor glitch, deg/s "
+                                                   "(at most the documented 1000)")
+    arm_jump_max_mm: float = Field(5.0, gt=0.0, le=5.0,
+                                   description="largest credible arm-length change between two readings, mm "
+                                               "(at most the documented 5)")
+
+    @field_validator("q_min_deg")
+    @classmethod
+    def _q_min_within_exo(cls, v: list[float] | None) -> list[float] | None:
+        if v is not None:
+            for j, (x, lo) in enumerate(zip(v, EXO_Q_MIN_DEG)):
+                if x < lo:
+                    raise ValueError(f"joint {j}: {x} deg is below the exo model's range; allowed: >= {lo:g} deg "
+                                     f"(the range is {list(EXO_Q_MIN_DEG)} to {list(EXO_Q_MAX_DEG)} deg)")
+        return v
+
+    @field_validator("q_max_deg")
+    @classmethod
+    def _q_max_within_exo(cls, v: list[float] | None) -> list[float] | None:
+        if v is not None:
+            for j, (x, hi) in enumerate(zip(v, EXO_Q_MAX_DEG)):
+                if x > hi:
+                    raise ValueError(f"joint {j}: {x} deg is above the exo model's range; allowed: <= {hi:g} deg "
+                                     f"(the range is {list(EXO_Q_MIN_DEG)} to {list(EXO_Q_MAX_DEG)} deg)")
+        return v
+
+    @model_validator(mode="after")
+    def _q_range(self):
+        lo = self.q_min_deg if self.q_min_deg is not None else EXO_Q_MIN_DEG
+        hi = self.q_max_deg if self.q_max_deg is not None else EXO_Q_MAX_DEG
+        bad = [j for j, (a, b) in enumerate(zip(lo, hi)) if not a < b]
+        if bad:
+            raise ValueError(f"q_min_deg must be < q_max_deg on every joint; not on joint(s) {bad} "
+                             f"(min {list(lo)}, max {list(hi)})")
+        return self
 
 
 class SlaveSafety(_Strict):
@@ -114,14 +158,21 @@ class WatchdogSafety(_Strict):
 class JamSafety(_Strict):
     """Jam (jamming) detector thresholds."""
 
-    torque_fraction: float = Field(0.5, gt=0.0, le=1.0,
-                                   description="'high' commanded torque, as a fraction of the joint's torque bound")
-    still_speed_deg_s: float = Field(2.0, gt=0.0, description="below this a joint counts as not moving, deg/s")
-    tracking_error_deg: float = Field(5.0, gt=0.0, description="tracking error that counts as large, deg")
-    stall_time_s: float = Field(0.3, gt=0.0, le=5.0, description="how long the stall condition must hold, s")
-    mismatch_fraction: float = Field(0.3, gt=0.0, le=2.0,
-                                     description="|measured - model torque| threshold, fraction of the torque bound")
-    mismatch_time_s: float = Field(0.1, gt=0.0, le=5.0, description="how long the mismatch must hold, s")
+    torque_fraction: float = Field(0.5, gt=0.0, le=0.5,
+                                   description="'high' commanded torque, as a fraction of the joint's torque bound "
+                                               "(at most the documented 0.5)")
+    still_speed_deg_s: float = Field(2.0, gt=0.0, le=2.0,
+                                     description="below this a joint counts as not moving, deg/s (at most the "
+                                                 "documented 2)")
+    tracking_error_deg: float = Field(5.0, gt=0.0, le=5.0,
+                                      description="tracking error that counts as large, deg (at most the documented 5)")
+    stall_time_s: float = Field(0.3, gt=0.0, le=0.3,
+                                description="how long the stall condition must hold, s (at most the documented 0.3)")
+    mismatch_fraction: float = Field(0.3, gt=0.0, le=0.3,
+                                     description="|measured - model torque| threshold, fraction of the torque bound "
+                                                 "(at most the documented 0.3)")
+    mismatch_time_s: float = Field(0.1, gt=0.0, le=0.1,
+                                   description="how long the mismatch must hold, s (at most the documented 0.1)")
 
 
 class SafetyConfig(_Strict):
