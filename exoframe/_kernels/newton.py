@@ -18,7 +18,7 @@ Layouts (the names are module constants, compile-time constants to numba):
 * ``par`` (:data:`PAR_SIZE`,): ``DAMPING2`` lambda^2, ``MAX_STEP`` (rad), ``ROT_WEIGHT`` (m/rad),
   ``WEIGHT_ABOVE`` (cost), ``TOL_M``, ``TOL_RAD``, ``ORIENTATION`` (1/0), ``MAX_ITER`` (a count, as a float);
 * ``joints`` (4, n) rows ``Q_MIN``, ``Q_MAX`` (the limits, rad), ``Q`` (the iterate), ``Q_BEST`` (the best
-  iterate so far), the last two read and written;
+  iterate so far; NaN until an iterate with a finite cost is found), the last two read and written;
 * ``st`` (:data:`ST_SIZE`,), written: ``BEST_COST``, ``BEST_M``, ``BEST_RAD`` (the best iterate's cost and
   errors), ``STEP_NORM`` (the last step's norm, rad), ``ITERATIONS`` (steps taken by a whole solve);
 * ``scratch`` (6, n + 8): work space (:func:`scratch_views`).
@@ -98,7 +98,8 @@ def log3(rot, out):
 @nb.njit(nb.void(F1, F2, F1), cache=True, nogil=True, boundscheck=False)
 def warm_start(q_init, joints, st):
     """Start a solve: ``joints[Q]`` = ``q_init`` clipped to the limits (mid-range if any entry is NaN or
-    infinite) and the best-iterate record in ``st`` cleared."""
+    infinite) and the best-iterate record cleared: ``st``'s costs to inf and ``joints[Q_BEST]`` to NaN, so a
+    solve whose every cost is NaN (a NaN target) returns NaN, never an earlier solve's or the initial values."""
     n = joints.shape[1]
     finite = True
     for j in range(n):
@@ -111,6 +112,8 @@ def warm_start(q_init, joints, st):
         for j in range(n):
             joints[Q, j] = 0.5 * (joints[Q_MIN, j] + joints[Q_MAX, j])
     st[BEST_COST] = st[BEST_M] = st[BEST_RAD] = math.inf
+    for j in range(n):
+        joints[Q_BEST, j] = math.nan
 
 
 @nb.njit(nb.int64(F2, F1, F2, F1, F2, F2, F1, F1, F2, nb.boolean), cache=True, nogil=True, boundscheck=False)

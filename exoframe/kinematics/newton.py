@@ -8,7 +8,9 @@ and the damped least-squares step
 
 clipped to a maximum step norm and then projected onto the joint limits. Warm-started from the previous
 tick's solution, a tracking target converges in one or two iterations. An unreachable target ends at the
-iteration cap with the best iterate found and ``reached = False``; the output is never NaN. The arithmetic of
+iteration cap with the best iterate found and ``reached = False``; for a finite target the output is never
+NaN. A non-finite target (no iterate has a finite cost) gives ``reached = False``, NaN joints and infinite
+residuals: a failed result the caller must refuse, never the initial or an earlier solution. The arithmetic of
 an iteration is compiled (:func:`exoframe._kernels.newton.newton_step`); for a chain of revolute joints the whole
 solve is one compiled call on the chain read from the pinocchio model (:mod:`exoframe.kinematics.chain`),
 otherwise pinocchio computes the kinematics between compiled iterations.
@@ -127,7 +129,8 @@ class DampedNewtonIK:
         """Solve for the base-frame target (position (3,) m, rotation (3, 3)) from ``q_init_rad``.
 
         Writes the solution (or the best iterate) into ``q_out_rad`` and returns ``reached``; the residuals
-        are left in :attr:`residual_m` / :attr:`residual_rad` and the count in :attr:`iterations`.
+        are left in :attr:`residual_m` / :attr:`residual_rad` and the count in :attr:`iterations`. A target
+        with a NaN or inf entry writes NaN joints and leaves infinite residuals (``reached`` False).
         """
         pin, model, data = self._pin, self.arm.model, self.arm.data
         fid, joints, q = self.arm.ee_frame_id, self._joints, self._q

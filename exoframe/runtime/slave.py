@@ -3,16 +3,31 @@
 The slave only moves while fresh, engaged, fault-free samples arrive; otherwise it holds. Each (re-)engage
 re-latches the mapping's reference and resets the motion filter to the robot's measured state, so a clutch or
 a reconnect never becomes a jump.
+
+What the station refuses (a fault; the slave holds its last commanded posture, the report's fault flag puts
+the master in its safe torque):
+
+* a mapping result with a NaN / inf joint target, target pose (``target_pos_m``, ``target_quat_xyzw``) or
+  residual;
+* a target out of reach: not ``reached`` with a position residual above :data:`UNREACHED_RESIDUAL_M` for
+  :data:`UNREACHED_TIME_S` in a row. A not-reached tick with a smaller residual is a normal partial step of a
+  warm-started IK (or a joint clipped at its limit) and moves the slave as usual;
+* a robot reading with a NaN / inf ``q_rad``, ``dq_rad_s``, ``ee_pos_m`` or ``ee_quat_xyzw`` (the wrench may be
+  NaN: not estimated). The last finite reading is kept in the state, so nothing downstream (filter, report,
+  trace) sees the bad one; on the first read (:meth:`SlaveStation.start`) it is a
+  :class:`~exoframe.exceptions.StartupError` naming the plugin.
 """
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 
-from exoframe._kernels.common import all_finite, entry, float64_shaped
-from exoframe._kernels.slave_station import wrench_to_master
+from exoframe._kernels.common import entry, float64_shaped
+from exoframe._kernels.slave_station import accept_reading, result_nonfinite, wrench_to_master
+from exoframe.exceptions import StartupError
 from exoframe.kinds.mapping import MappingResult
 from exoframe.kinds.slave import SlaveState
 from exoframe.messages import (
@@ -31,6 +46,17 @@ from exoframe.safety.link_faults import only_link_faults_latched
 
 #: external force above which the slave counts as in contact (jam detection pauses), N
 CONTACT_FORCE_N = 2.0
+#: a target counts as out of reach when the mapping has not reached it and its position residual is above this, m
+UNREACHED_RESIDUAL_M = 0.05
+#: an out-of-reach target for this long in a row is a fault (shorter: a transient the IK closes), s
+UNREACHED_TIME_S = 0.1
+#: fault code of a target out of reach
+MAPPING_UNREACHED = "mapping_target_unreached"
+
+#: what the checks' return codes name (index = code)
+_READING_FIELDS = ("", "q_rad", "dq_rad_s", "ee_pos_m", "ee_quat_xyzw")
+_RESULT_FIELDS = ("", "joint target (q_rad)", "target pose (target_pos_m)", "target pose (target_quat_xyzw)",
+                  "residual (residual_m)", "residual (residual_rad)")
 
 STAGES = ("slave_map", "slave_filter", "slave_command", "physics", "slave_read")
 _M3 = (3, 3)
@@ -86,15 +112,34 @@ class SlaveStation:
         # called on the records' own arrays (a plugin cannot replace one) and on the mapping's R_ms, which
         # tick() checks first (exoframe._kernels.common.entry)
         self._wrench_to_master = entry(wrench_to_master)
-        self._all_finite = entry(all_finite)
+        self._result_nonfinite = entry(result_nonfinite)
+        self._accept_reading = entry(accept_reading)
+        # the last finite reading (restored over a non-finite one) and the out-of-reach timer (inf: in reach)
+        self._last = (np.zeros(n), np.zeros(n), np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]))
+        self._unreached_since = math.inf
 
     def start(self, t_s: float) -> None:
         """Read the robot, reset the motion filter and command to its measured posture, arm the watchdog at ``t_s``
-        (s)."""
+        (s).
+
+        Raises:
+            StartupError: the first reading is not finite (naming the plugin and the field).
+        """
         self.slave.read(self.state)
+        bad = self._check_reading()
+        if bad:
+            raise StartupError(f"slave:{self.slave.plugin_name}: the first read() gave a non-finite "
+                               f"{_READING_FIELDS[bad]}; allowed: finite joint positions (q_rad), velocities "
+                               "(dq_rad_s) and end-effector pose (ee_pos_m, ee_quat_xyzw); the wrench may be NaN")
         self.filter.reset(self.state.q_rad)
         self.q_cmd[:] = self.state.q_rad
         self.watchdog.arm(t_s)
+
+    def _check_reading(self) -> int:
+        """0 if the state's reading is finite (then kept as the last finite one); else the field's code, and
+        the last finite reading is back in the state."""
+        s, (lq, ldq, lp, lquat) = self.state, self._last
+        return self._accept_reading(s.q_rad, s.dq_rad_s, s.ee_pos_m, s.ee_quat_xyzw, lq, ldq, lp, lquat)
 
     def _fault(self, t: float, source: str, code: str, message: str) -> None:
         self.faults.raise_fault(t, source, code, message)
@@ -117,6 +162,7 @@ class SlaveStation:
             if self.jam is not None:
                 self.jam.reset()
         self.latched = False
+        self._unreached_since = math.inf
 
     def tick(self, t: float) -> None:
         """One slave tick at ``t`` (s): take the latest sample, map and filter it, drive the robot, send the report."""
@@ -164,15 +210,31 @@ class SlaveStation:
                     self.filter.reset(self.state.q_rad)
                     self.latched = True
                 self.mapping.map(smp, self.state, res)
-                finite = self._all_finite(res.q_rad)
+                bad = self._result_nonfinite(res.q_rad, res.target_pos_m, res.target_quat_xyzw)
+                r_m = res.residual_m
+                if not bad and not math.isfinite(r_m):
+                    bad = 4
+                elif not bad and not math.isfinite(res.residual_rad):
+                    bad = 5
             except Exception as err:
                 self._fault(t, f"mapping:{self.mapping.plugin_name}", F.PLUGIN_EXCEPTION,
                             f"{type(err).__name__}: {err}")
                 go = False
-            if go and not finite:  # NaN/Inf anywhere
+            if go and bad:  # NaN/Inf anywhere in the target or the result
                 self._fault(t, f"mapping:{self.mapping.plugin_name}", F.PLUGIN_NONFINITE,
-                            "mapping returned a non-finite joint target")
+                            f"mapping returned a non-finite {_RESULT_FIELDS[bad]}; slave holds")
                 go = False
+            if go and not res.reached and r_m > UNREACHED_RESIDUAL_M:
+                if self._unreached_since == math.inf:
+                    self._unreached_since = t
+                elif t - self._unreached_since >= UNREACHED_TIME_S:
+                    self._fault(t, f"mapping:{self.mapping.plugin_name}", MAPPING_UNREACHED,
+                                f"target out of reach: position residual {r_m * 1e3:.0f} mm > "
+                                f"{UNREACHED_RESIDUAL_M * 1e3:g} mm for {(t - self._unreached_since) * 1e3:.0f} ms; "
+                                "slave holds")
+                    go = False
+            elif go:
+                self._unreached_since = math.inf
         t1 = ns()
         st[0] += t1 - t0
         if go:
@@ -205,6 +267,10 @@ class SlaveStation:
             self.slave.read(self.state)
         except Exception as err:  # the state keeps the last values read
             self._plugin_fault(t, "read", err)
+        bad = self._check_reading()
+        if bad:  # the last finite reading is back in the state; the slave holds from the next tick
+            self._fault(t, f"slave:{self.slave.plugin_name}", F.PLUGIN_NONFINITE,
+                        f"read(): non-finite {_READING_FIELDS[bad]}; the last finite reading is kept, slave holds")
         rep = self.report
         s = self.state
         rep.q_rad[: self.n] = s.q_rad
