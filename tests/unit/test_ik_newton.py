@@ -89,7 +89,7 @@ def test_joint_limits_are_respected(arm):
     assert (out >= arm.q_min_rad).all() and (out <= arm.q_max_rad).all()
 
 
-def test_unreachable_returns_best_iterate_never_nan(arm):
+def test_unreachable_returns_best_iterate_never_nan_and_a_nan_target_fails(arm):
     ik = DampedNewtonIK(arm, max_iter=30)
     out = np.zeros(7)
     p0, R0 = arm.fk(READY)
@@ -99,8 +99,10 @@ def test_unreachable_returns_best_iterate_never_nan(arm):
     p_best, _ = arm.fk(out)
     assert np.linalg.norm(p_best - [3.0, 0.0, 0.5]) == pytest.approx(ik.residual_m, abs=1e-9)
     assert ik.residual_m < np.linalg.norm(p0 - [3.0, 0.0, 0.5])  # it got closer than the start
+    # a NaN target is a failed solve with a non-finite result the caller must refuse (issue 16 item 1): never
+    # the previous solve's best iterate nor the initial zeros, which the slave would have driven to
     reached = ik.solve(np.array([np.nan, 0.0, 0.5]), R0, READY, out)
-    assert not reached and np.isfinite(out).all()
+    assert not reached and not np.isfinite(out).any() and not np.isfinite(ik.residual_m)
     reached = ik.solve(p0, R0, np.full(7, np.nan), out)
     assert np.isfinite(out).all()
 
