@@ -31,50 +31,24 @@ def wrench_to_master(r_ms, w_slave, w_master):
     return True
 
 
-@nb.njit(nb.int64(F1, F1, F1, F1, F1, F1, F1, F1), cache=True, nogil=True, boundscheck=False)
-def accept_reading(q, dq, pos, quat, last_q, last_dq, last_pos, last_quat):
-    """Check a slave reading (``q``, ``dq`` (n,), ``pos`` (3,), ``quat`` (4,)): all finite, it is copied into
-    the ``last_*`` arrays (same shapes) and 0 returned; otherwise the last finite reading is copied back over
-    all four and the 1-based index of the first non-finite array is returned (1 q, 2 dq, 3 pos, 4 quat)."""
-    bad = 0
-    for i in range(q.shape[0]):
-        if not (math.isfinite(q[i]) and math.isfinite(dq[i])):
-            bad = 1 if not math.isfinite(q[i]) else 2
-            break
-    if bad == 0:
-        for i in range(3):
-            if not math.isfinite(pos[i]):
-                bad = 3
-                break
-    if bad == 0:
-        for i in range(4):
-            if not math.isfinite(quat[i]):
-                bad = 4
-                break
-    if bad == 0:
-        last_q[:] = q
-        last_dq[:] = dq
-        last_pos[:] = pos
-        last_quat[:] = quat
+
+@nb.njit(nb.int64(F1), cache=True, nogil=True, boundscheck=False)
+def first_nonfinite(a):
+    """The index of the first NaN / inf entry of ``a``, or -1 if every entry is finite."""
+    for i in range(a.shape[0]):
+        if not math.isfinite(a[i]):
+            return i
+    return -1
+
+
+@nb.njit(nb.int64(F1, F1), cache=True, nogil=True, boundscheck=False)
+def accept_reading(reading, last):
+    """Check the robot's packed reading (the station's q, dq, end-effector position and quaternion, one
+    array): all finite, it is copied into ``last`` (same shape) and -1 returned; otherwise ``last`` (the last
+    finite reading) is copied back over it and the index of its first non-finite entry returned."""
+    bad = first_nonfinite(reading)
+    if bad < 0:
+        last[:] = reading
     else:
-        q[:] = last_q
-        dq[:] = last_dq
-        pos[:] = last_pos
-        quat[:] = last_quat
+        reading[:] = last
     return bad
-
-
-@nb.njit(nb.int64(F1, F1, F1), cache=True, nogil=True, boundscheck=False)
-def result_nonfinite(q, target_pos, target_quat):
-    """0 if the mapping's joint target ``q`` (n,) and target pose (``target_pos`` (3,), ``target_quat`` (4,))
-    are finite; else the 1-based index of the first array holding a NaN or an infinity."""
-    for i in range(q.shape[0]):
-        if not math.isfinite(q[i]):
-            return 1
-    for i in range(3):
-        if not math.isfinite(target_pos[i]):
-            return 2
-    for i in range(4):
-        if not math.isfinite(target_quat[i]):
-            return 3
-    return 0

@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 from exoframe._kernels.common import entry, float64_shaped
-from exoframe._kernels.slave_station import accept_reading, result_nonfinite, wrench_to_master
+from exoframe._kernels.slave_station import accept_reading, first_nonfinite, wrench_to_master
 from exoframe.exceptions import StartupError
 from exoframe.kinds.mapping import MappingResult
 from exoframe.kinds.slave import SlaveState
@@ -53,10 +53,25 @@ UNREACHED_TIME_S = 0.1
 #: fault code of a target out of reach
 MAPPING_UNREACHED = "mapping_target_unreached"
 
-#: what the checks' return codes name (index = code)
-_READING_FIELDS = ("", "q_rad", "dq_rad_s", "ee_pos_m", "ee_quat_xyzw")
-_RESULT_FIELDS = ("", "joint target (q_rad)", "target pose (target_pos_m)", "target pose (target_quat_xyzw)",
-                  "residual (residual_m)", "residual (residual_rad)")
+#: the fields packed, in this order, in the station's reading and result buffers (each checked in one call)
+_READING_FIELDS = ("q_rad", "dq_rad_s", "ee_pos_m", "ee_quat_xyzw")
+_RESULT_FIELDS = ("q_rad", "dq_rad_s", "target_pos_m", "target_quat_xyzw")
+
+
+def _packed(n: int) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """One float64 buffer (2n + 7,) and its views (n,), (n,), (3,), (4,): joints, joint rates, a position and a
+    quaternion (initialised to the identity)."""
+    buf = np.zeros(2 * n + 7)
+    buf[-1] = 1.0
+    return buf, (buf[:n], buf[n:2 * n], buf[2 * n:2 * n + 3], buf[2 * n + 3:])
+
+
+def _field_at(index: int, n: int, names: tuple[str, ...]) -> str:
+    """The name of the packed field holding entry ``index`` of a :func:`_packed` buffer."""
+    for name, end in zip(names, (n, 2 * n, 2 * n + 3, 2 * n + 7)):
+        if index < end:
+            return name
+    return names[-1]
 
 STAGES = ("slave_map", "slave_filter", "slave_command", "physics", "slave_read")
 _M3 = (3, 3)
@@ -67,7 +82,7 @@ class SlaveStation:
 
     The robot and the mapping fill the station's :class:`~exoframe.kinds.slave.SlaveState` and
     :class:`~exoframe.kinds.mapping.MappingResult` in place (they cannot rebind their arrays); no memory is
-    shared between the records here.
+    shared between the records here (each record's arrays are views of its own packed buffer).
 
     Args:
         parts: the robot (already started), the mapping and the slave-side safety layer
@@ -84,8 +99,13 @@ class SlaveStation:
         session_id = io.session_id
         n = self.slave.n_dof
         self.n = n
-        self.state = SlaveState(n)
-        self.result = MappingResult(n)
+        # the reading and the mapping's result each live in one packed buffer (the records' arrays are views
+        # of it), so each is checked finite in one compiled call per tick
+        self._reading, (q, dq, pos, quat) = _packed(n)
+        self.state = SlaveState(n, q_rad=q, dq_rad_s=dq, ee_pos_m=pos, ee_quat_xyzw=quat)
+        self._last_reading = self._reading.copy()  # the last finite reading, restored over a non-finite one
+        self._result_buf, (q, dq, pos, quat) = _packed(n)
+        self.result = MappingResult(n, q_rad=q, dq_rad_s=dq, target_pos_m=pos, target_quat_xyzw=quat)
         self.sample = MasterSample()
         self.report = SlaveReport()
         self.report.session_id = session_id
@@ -112,11 +132,9 @@ class SlaveStation:
         # called on the records' own arrays (a plugin cannot replace one) and on the mapping's R_ms, which
         # tick() checks first (exoframe._kernels.common.entry)
         self._wrench_to_master = entry(wrench_to_master)
-        self._result_nonfinite = entry(result_nonfinite)
+        self._first_nonfinite = entry(first_nonfinite)
         self._accept_reading = entry(accept_reading)
-        # the last finite reading (restored over a non-finite one) and the out-of-reach timer (inf: in reach)
-        self._last = (np.zeros(n), np.zeros(n), np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]))
-        self._unreached_since = math.inf
+        self._unreached_since = math.inf  # when the target went out of reach, s (inf: in reach)
 
     def start(self, t_s: float) -> None:
         """Read the robot, reset the motion filter and command to its measured posture, arm the watchdog at ``t_s``
@@ -126,20 +144,15 @@ class SlaveStation:
             StartupError: the first reading is not finite (naming the plugin and the field).
         """
         self.slave.read(self.state)
-        bad = self._check_reading()
-        if bad:
+        bad = self._accept_reading(self._reading, self._last_reading)
+        if bad >= 0:
             raise StartupError(f"slave:{self.slave.plugin_name}: the first read() gave a non-finite "
-                               f"{_READING_FIELDS[bad]}; allowed: finite joint positions (q_rad), velocities "
-                               "(dq_rad_s) and end-effector pose (ee_pos_m, ee_quat_xyzw); the wrench may be NaN")
+                               f"{_field_at(bad, self.n, _READING_FIELDS)}; allowed: finite joint positions (q_rad), "
+                               "velocities (dq_rad_s) and end-effector pose (ee_pos_m, ee_quat_xyzw); the wrench may "
+                               "be NaN")
         self.filter.reset(self.state.q_rad)
         self.q_cmd[:] = self.state.q_rad
         self.watchdog.arm(t_s)
-
-    def _check_reading(self) -> int:
-        """0 if the state's reading is finite (then kept as the last finite one); else the field's code, and
-        the last finite reading is back in the state."""
-        s, (lq, ldq, lp, lquat) = self.state, self._last
-        return self._accept_reading(s.q_rad, s.dq_rad_s, s.ee_pos_m, s.ee_quat_xyzw, lq, ldq, lp, lquat)
 
     def _fault(self, t: float, source: str, code: str, message: str) -> None:
         self.faults.raise_fault(t, source, code, message)
@@ -210,19 +223,17 @@ class SlaveStation:
                     self.filter.reset(self.state.q_rad)
                     self.latched = True
                 self.mapping.map(smp, self.state, res)
-                bad = self._result_nonfinite(res.q_rad, res.target_pos_m, res.target_quat_xyzw)
+                bad = self._first_nonfinite(self._result_buf)
                 r_m = res.residual_m
-                if not bad and not math.isfinite(r_m):
-                    bad = 4
-                elif not bad and not math.isfinite(res.residual_rad):
-                    bad = 5
+                finite = bad < 0 and math.isfinite(r_m) and math.isfinite(res.residual_rad)
             except Exception as err:
                 self._fault(t, f"mapping:{self.mapping.plugin_name}", F.PLUGIN_EXCEPTION,
                             f"{type(err).__name__}: {err}")
                 go = False
-            if go and bad:  # NaN/Inf anywhere in the target or the result
+            if go and not finite:  # NaN/Inf anywhere in the joint target, the target pose or the residuals
+                what = _field_at(bad, self.n, _RESULT_FIELDS) if bad >= 0 else "residual (residual_m, residual_rad)"
                 self._fault(t, f"mapping:{self.mapping.plugin_name}", F.PLUGIN_NONFINITE,
-                            f"mapping returned a non-finite {_RESULT_FIELDS[bad]}; slave holds")
+                            f"mapping returned a non-finite {what}; slave holds")
                 go = False
             if go and not res.reached and r_m > UNREACHED_RESIDUAL_M:
                 if self._unreached_since == math.inf:
@@ -267,10 +278,11 @@ class SlaveStation:
             self.slave.read(self.state)
         except Exception as err:  # the state keeps the last values read
             self._plugin_fault(t, "read", err)
-        bad = self._check_reading()
-        if bad:  # the last finite reading is back in the state; the slave holds from the next tick
+        bad = self._accept_reading(self._reading, self._last_reading)
+        if bad >= 0:  # the last finite reading is back in the state; the slave holds from the next tick
             self._fault(t, f"slave:{self.slave.plugin_name}", F.PLUGIN_NONFINITE,
-                        f"read(): non-finite {_READING_FIELDS[bad]}; the last finite reading is kept, slave holds")
+                        f"read(): non-finite {_field_at(bad, self.n, _READING_FIELDS)}; the last finite reading is "
+                        "kept, slave holds")
         rep = self.report
         s = self.state
         rep.q_rad[: self.n] = s.q_rad

@@ -132,3 +132,18 @@ def test_the_shipped_profiles_still_validate():
 
     for path in sorted((Path(__file__).resolve().parents[2] / "profiles").glob("*.toml")):
         load_profile(path)
+
+
+def test_the_issues_nan_rotation_in_a_toml_file_fails_validation(tmp_path):
+    # TOML has nan and inf literals: `teleop.master_to_slave_rpy_rad = [nan, 0, 0]` passed `profile validate`
+    from exoframe.profile import load_profile
+
+    path = tmp_path / "nan.toml"
+    path.write_text('name = "nan"\n[arm]\nupper_arm_mm = 339.0\nforearm_mm = 256.0\n'
+                    "[teleop]\nmaster_to_slave_rpy_rad = [nan, 0.0, 0.0]\n"
+                    "[safety.sensor]\ndq_impossible_deg_s = inf\n")
+    with pytest.raises(ProfileError) as e:
+        load_profile(path)
+    msg = str(e.value)
+    assert f"{path}: field 'teleop.master_to_slave_rpy_rad.0'" in msg and "finite" in msg
+    assert f"{path}: field 'safety.sensor.dq_impossible_deg_s'" in msg
