@@ -3,16 +3,31 @@
 The slave only moves while fresh, engaged, fault-free samples arrive; otherwise it holds. Each (re-)engage
 re-latches the mapping's reference and resets the motion filter to the robot's measured state, so a clutch or
 a reconnect never becomes a jump.
+
+What the station refuses (a fault; the slave holds its last commanded posture, the report's fault flag puts
+the master in its safe torque):
+
+* a mapping result with a NaN / inf joint target, target pose (``target_pos_m``, ``target_quat_xyzw``) or
+  residual;
+* a target out of reach: not ``reached`` with a position residual above :data:`UNREACHED_RESIDUAL_M` for
+  :data:`UNREACHED_TIME_S` in a row. A not-reached tick with a smaller residual is a normal partial step of a
+  warm-started IK (or a joint clipped at its limit) and moves the slave as usual;
+* a robot reading with a NaN / inf ``q_rad``, ``dq_rad_s``, ``ee_pos_m`` or ``ee_quat_xyzw`` (the wrench may be
+  NaN: not estimated). The last finite reading is kept in the state, so nothing downstream (filter, report,
+  trace) sees the bad one; on the first read (:meth:`SlaveStation.start`) it is a
+  :class:`~exoframe.exceptions.StartupError` naming the plugin.
 """
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 
-from exoframe._kernels.common import all_finite, entry, float64_shaped
-from exoframe._kernels.slave_station import wrench_to_master
+from exoframe._kernels.common import entry, float64_shaped
+from exoframe._kernels.slave_station import accept_reading, first_nonfinite, wrench_to_master
+from exoframe.exceptions import StartupError
 from exoframe.kinds.mapping import MappingResult
 from exoframe.kinds.slave import SlaveState
 from exoframe.messages import (
@@ -31,6 +46,32 @@ from exoframe.safety.link_faults import only_link_faults_latched
 
 #: external force above which the slave counts as in contact (jam detection pauses), N
 CONTACT_FORCE_N = 2.0
+#: a target counts as out of reach when the mapping has not reached it and its position residual is above this, m
+UNREACHED_RESIDUAL_M = 0.05
+#: an out-of-reach target for this long in a row is a fault (shorter: a transient the IK closes), s
+UNREACHED_TIME_S = 0.1
+#: fault code of a target out of reach
+MAPPING_UNREACHED = "mapping_target_unreached"
+
+#: the fields packed, in this order, in the station's reading and result buffers (each checked in one call)
+_READING_FIELDS = ("q_rad", "dq_rad_s", "ee_pos_m", "ee_quat_xyzw")
+_RESULT_FIELDS = ("q_rad", "dq_rad_s", "target_pos_m", "target_quat_xyzw")
+
+
+def _packed(n: int) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """One float64 buffer (2n + 7,) and its views (n,), (n,), (3,), (4,): joints, joint rates, a position and a
+    quaternion (initialised to the identity)."""
+    buf = np.zeros(2 * n + 7)
+    buf[-1] = 1.0
+    return buf, (buf[:n], buf[n:2 * n], buf[2 * n:2 * n + 3], buf[2 * n + 3:])
+
+
+def _field_at(index: int, n: int, names: tuple[str, ...]) -> str:
+    """The name of the packed field holding entry ``index`` of a :func:`_packed` buffer."""
+    for name, end in zip(names, (n, 2 * n, 2 * n + 3, 2 * n + 7)):
+        if index < end:
+            return name
+    return names[-1]
 
 STAGES = ("slave_map", "slave_filter", "slave_command", "physics", "slave_read")
 _M3 = (3, 3)
@@ -41,7 +82,7 @@ class SlaveStation:
 
     The robot and the mapping fill the station's :class:`~exoframe.kinds.slave.SlaveState` and
     :class:`~exoframe.kinds.mapping.MappingResult` in place (they cannot rebind their arrays); no memory is
-    shared between the records here.
+    shared between the records here (each record's arrays are views of its own packed buffer).
 
     Args:
         parts: the robot (already started), the mapping and the slave-side safety layer
@@ -58,8 +99,13 @@ class SlaveStation:
         session_id = io.session_id
         n = self.slave.n_dof
         self.n = n
-        self.state = SlaveState(n)
-        self.result = MappingResult(n)
+        # the reading and the mapping's result each live in one packed buffer (the records' arrays are views
+        # of it), so each is checked finite in one compiled call per tick
+        self._reading, (q, dq, pos, quat) = _packed(n)
+        self.state = SlaveState(n, q_rad=q, dq_rad_s=dq, ee_pos_m=pos, ee_quat_xyzw=quat)
+        self._last_reading = self._reading.copy()  # the last finite reading, restored over a non-finite one
+        self._result_buf, (q, dq, pos, quat) = _packed(n)
+        self.result = MappingResult(n, q_rad=q, dq_rad_s=dq, target_pos_m=pos, target_quat_xyzw=quat)
         self.sample = MasterSample()
         self.report = SlaveReport()
         self.report.session_id = session_id
@@ -86,12 +132,24 @@ class SlaveStation:
         # called on the records' own arrays (a plugin cannot replace one) and on the mapping's R_ms, which
         # tick() checks first (exoframe._kernels.common.entry)
         self._wrench_to_master = entry(wrench_to_master)
-        self._all_finite = entry(all_finite)
+        self._first_nonfinite = entry(first_nonfinite)
+        self._accept_reading = entry(accept_reading)
+        self._unreached_since = math.inf  # when the target went out of reach, s (inf: in reach)
 
     def start(self, t_s: float) -> None:
         """Read the robot, reset the motion filter and command to its measured posture, arm the watchdog at ``t_s``
-        (s)."""
+        (s).
+
+        Raises:
+            StartupError: the first reading is not finite (naming the plugin and the field).
+        """
         self.slave.read(self.state)
+        bad = self._accept_reading(self._reading, self._last_reading)
+        if bad >= 0:
+            raise StartupError(f"slave:{self.slave.plugin_name}: the first read() gave a non-finite "
+                               f"{_field_at(bad, self.n, _READING_FIELDS)}; allowed: finite joint positions (q_rad), "
+                               "velocities (dq_rad_s) and end-effector pose (ee_pos_m, ee_quat_xyzw); the wrench may "
+                               "be NaN")
         self.filter.reset(self.state.q_rad)
         self.q_cmd[:] = self.state.q_rad
         self.watchdog.arm(t_s)
@@ -117,6 +175,7 @@ class SlaveStation:
             if self.jam is not None:
                 self.jam.reset()
         self.latched = False
+        self._unreached_since = math.inf
 
     def tick(self, t: float) -> None:
         """One slave tick at ``t`` (s): take the latest sample, map and filter it, drive the robot, send the report."""
@@ -164,15 +223,29 @@ class SlaveStation:
                     self.filter.reset(self.state.q_rad)
                     self.latched = True
                 self.mapping.map(smp, self.state, res)
-                finite = self._all_finite(res.q_rad)
+                bad = self._first_nonfinite(self._result_buf)
+                r_m = res.residual_m
+                finite = bad < 0 and math.isfinite(r_m) and math.isfinite(res.residual_rad)
             except Exception as err:
                 self._fault(t, f"mapping:{self.mapping.plugin_name}", F.PLUGIN_EXCEPTION,
                             f"{type(err).__name__}: {err}")
                 go = False
-            if go and not finite:  # NaN/Inf anywhere
+            if go and not finite:  # NaN/Inf anywhere in the joint target, the target pose or the residuals
+                what = _field_at(bad, self.n, _RESULT_FIELDS) if bad >= 0 else "residual (residual_m, residual_rad)"
                 self._fault(t, f"mapping:{self.mapping.plugin_name}", F.PLUGIN_NONFINITE,
-                            "mapping returned a non-finite joint target")
+                            f"mapping returned a non-finite {what}; slave holds")
                 go = False
+            if go and not res.reached and r_m > UNREACHED_RESIDUAL_M:
+                if self._unreached_since == math.inf:
+                    self._unreached_since = t
+                elif t - self._unreached_since >= UNREACHED_TIME_S:
+                    self._fault(t, f"mapping:{self.mapping.plugin_name}", MAPPING_UNREACHED,
+                                f"target out of reach: position residual {r_m * 1e3:.0f} mm > "
+                                f"{UNREACHED_RESIDUAL_M * 1e3:g} mm for {(t - self._unreached_since) * 1e3:.0f} ms; "
+                                "slave holds")
+                    go = False
+            elif go:
+                self._unreached_since = math.inf
         t1 = ns()
         st[0] += t1 - t0
         if go:
@@ -205,6 +278,11 @@ class SlaveStation:
             self.slave.read(self.state)
         except Exception as err:  # the state keeps the last values read
             self._plugin_fault(t, "read", err)
+        bad = self._accept_reading(self._reading, self._last_reading)
+        if bad >= 0:  # the last finite reading is back in the state; the slave holds from the next tick
+            self._fault(t, f"slave:{self.slave.plugin_name}", F.PLUGIN_NONFINITE,
+                        f"read(): non-finite {_field_at(bad, self.n, _READING_FIELDS)}; the last finite reading is "
+                        "kept, slave holds")
         rep = self.report
         s = self.state
         rep.q_rad[: self.n] = s.q_rad
