@@ -81,6 +81,12 @@ class MasterStation:
         self.lambda_f = float(profile.teleop.lambda_f)
         self.tau_raw = np.zeros(7)
         self.tau_cmd = np.zeros(7)
+        # the last reading the sensor check accepted (copied only on accepted ticks): a rejected reading feeds
+        # no torque, the safe torque included (its damping uses the last accepted speed, its gravity
+        # compensation the model at the last accepted posture, which exo.update() kept)
+        self.q_ok_rad = np.zeros(7)
+        self.dq_ok_rad_s = np.zeros(7)
+        self.have_ok = False
         self.report_watchdog = Watchdog(parts.report_timeout_s)
         # per-stage time, ns: Python ints (adding to a numpy element costs ~0.4 us, to a list entry ~0.1)
         self.stage_ns = [0] * len(STAGES)
@@ -142,6 +148,9 @@ class MasterStation:
         exo = self.exo
         sensor_ok = code == 0
         if sensor_ok:
+            self.q_ok_rad[:] = state.q_rad
+            self.dq_ok_rad_s[:] = state.dq_rad_s
+            self.have_ok = True
             if self.arm_tracker is not None and self.arm_tracker.update_from_lengths_m(state.arm_lengths_m):
                 # rare (a person re-adjusting the slides): an event record, never a file write in the tick
                 self.events.append((t, "arm_length", self.arm_tracker.upper_arm_mm, self.arm_tracker.forearm_mm))
@@ -210,17 +219,17 @@ class MasterStation:
                         "non-finite torque from the control law / strategy output")
         own_stop = self.faults.active or self.estop.active
         self.safe = own_stop or self.slave_faulted
-        if own_stop:
-            # safe state: zero torque plus damping (gravity compensation only when the readings are sound
-            # and the stop was not an e-stop)
-            self.envelope.safe_torque(state.dq_rad_s, exo.gravity_nm, self.tau_cmd,
-                                      sensor_ok and not self.estop.active)
+        if own_stop or not sensor_ok:
+            # safe state: zero torque plus damping of the last accepted speed (gravity compensation at the
+            # last accepted posture, once there is one, unless the stop was an e-stop)
+            self.envelope.safe_torque(self.dq_ok_rad_s, exo.gravity_nm, self.tau_cmd,
+                                      self.have_ok and not self.estop.active)
         elif not fresh or self.slave_faulted:
             # slave silent, not yet heard, or faulted: gravity compensation without force feedback
-            self.envelope.safe_torque(state.dq_rad_s, exo.gravity_nm, self.tau_cmd, sensor_ok)
+            self.envelope.safe_torque(state.dq_rad_s, exo.gravity_nm, self.tau_cmd, True)
         else:
             self.envelope_status = self.envelope.apply(state.q_rad, state.dq_rad_s, self.tau_raw, self.tau_cmd)
-        if self.jam is not None and not self.safe:
+        if self.jam is not None and not self.safe and sensor_ok:
             code = self.jam.update(t, state.q_rad, state.dq_rad_s, fout.q_d_rad, self.tau_cmd,
                                    state.tau_measured_nm if self.senses_torque else None, self._tau_prev)
             if code:
@@ -228,7 +237,7 @@ class MasterStation:
                 self._fault(t, "jam", F.JAM_STALL if code == 1 else F.JAM_TORQUE_MISMATCH,
                             f"exoskeleton joint {self.exo.joint_names[j]} jammed (code {code}): torque "
                             f"{self.tau_cmd[j]:.2f} N m, speed {state.dq_rad_s[j]:.3f} rad/s")
-                self.envelope.safe_torque(state.dq_rad_s, exo.gravity_nm, self.tau_cmd, False)
+                self.envelope.safe_torque(self.dq_ok_rad_s, exo.gravity_nm, self.tau_cmd, False)
         self._tau_prev[:] = self.tau_cmd
         t4 = ns()
         st[3] += t4 - t3
