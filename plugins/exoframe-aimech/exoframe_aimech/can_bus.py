@@ -30,6 +30,8 @@ class CanBus:
         self.tx_errors = 0
         self.frames_sent = 0
         self.frames_received = 0
+        self.error_frames = 0
+        self.remote_frames = 0
 
     def describe(self) -> str:
         """``name (interface:channel)``."""
@@ -52,11 +54,34 @@ class CanBus:
             raise BusError(f"bus {self.describe()}: could not send {what} (is the bus up and terminated?)")
 
     def recv(self, timeout: float) -> can.Message | None:
-        """One received frame or None after ``timeout`` s."""
+        """One received data frame or None after ``timeout`` s.
+
+        Error frames (``is_error_frame``: a controller's error report, whose id and data are no reply) and
+        remote frames (``is_remote_frame``: a request, no data) are counted in ``error_frames`` /
+        ``remote_frames`` and dropped here, before anything decodes them; the wait goes on for a data frame
+        until ``timeout``.
+        """
         msg = self.bus.recv(timeout=timeout)
-        if msg is not None:
-            self.frames_received += 1
+        if msg is None:
+            return None
+        if msg.is_error_frame or msg.is_remote_frame:
+            return self._skip_non_data(msg, timeout)
+        self.frames_received += 1
         return msg
+
+    def _skip_non_data(self, msg: can.Message, timeout: float) -> can.Message | None:
+        """Count and drop ``msg`` and any further error / remote frames; the next data frame or None."""
+        deadline = time.monotonic() + timeout
+        while msg is not None:
+            if msg.is_error_frame:
+                self.error_frames += 1
+            elif msg.is_remote_frame:
+                self.remote_frames += 1
+            else:
+                self.frames_received += 1
+                return msg
+            msg = self.bus.recv(timeout=max(0.0, deadline - time.monotonic()))
+        return None
 
     def drain(self) -> int:
         """Discard everything queued; returns the number of frames dropped."""

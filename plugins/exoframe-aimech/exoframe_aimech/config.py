@@ -29,6 +29,12 @@ DEFAULT_JOINT_NAMES = ("shoulder_flexion", "shoulder_abduction", "shoulder_rotat
                        "wrist_pronation", "wrist_flexion", "wrist_deviation")
 DEFAULT_MODELS = ("RS03", "RS03", "RS03", "DM4340", "DM4310", "DM4310", "DM4310")
 DEFAULT_KD = (0.3, 0.3, 0.2, 0.1, 0.02, 0.02, 0.02)
+#: host-side limit on the temperatures each motor reports, deg C. shared/reference/can-protocols.md gives the
+#: fields (DAMIAO feedback D6 MOS and D7 rotor temperature in deg C; RobStride type-2 temperature x 10) and the
+#: motors' own latched trips (DAMIAO ERR B / C, RobStride fault bit 18) but no threshold values, so these are
+#: the host's own: 80 deg C, 20 K below the 100 deg C trip the motor simulator models for the motors' own
+#: protection. The host faults first, with the motor still under control. Lower per model as datasheets say.
+DEFAULT_TEMPERATURE_LIMIT_C = {"RS03": 80.0, "DM4340": 80.0, "DM4310": 80.0}
 
 
 class BusConfig(PluginConfig):
@@ -127,6 +133,13 @@ class AimechConfig(PluginConfig):
     reply_timeout_s: float = Field(0.002, gt=0.0, le=0.5, description="wait for a tick's replies, s")
     request_timeout_s: float = Field(0.05, gt=0.0, le=2.0, description="wait for a start-up request's reply, s")
     max_missed_replies: int = Field(5, ge=1, le=1000, description="consecutive missed replies that fault a joint")
+    max_malformed_replies: int = Field(3, ge=1, le=1000,
+                                       description="consecutive malformed replies (wrong length or id nibble) "
+                                                   "that fault a joint")
+    temperature_limit_c: dict[Literal["RS03", "DM4340", "DM4310"], float] = Field(
+        default_factory=lambda: dict(DEFAULT_TEMPERATURE_LIMIT_C),
+        description="host-side limit on each motor's reported temperatures (DAMIAO rotor and MOS, RobStride "
+                    "motor), deg C, per motor model; above it the joint faults (code 42)")
     motor_can_timeout_s: float = Field(0.1, ge=0.0, le=10.0, description="motors' own command timeout, s (0 off)")
     torque_ramp_s: float = Field(1.0, ge=0.0, le=10.0, description="torque ramp-in after enable, s")
     bus_load_check: Literal["worst_case", "nominal"] = Field(
@@ -134,6 +147,17 @@ class AimechConfig(PluginConfig):
                                   "without stuffing")
     scan_ids: list[int] = Field([1, 0x7F], min_length=2, max_length=2,
                                 description="[first, last] ids probed at start-up to find extra motors")
+
+    @field_validator("temperature_limit_c")
+    @classmethod
+    def _temps(cls, v: dict) -> dict:
+        out = dict(DEFAULT_TEMPERATURE_LIMIT_C)
+        for model, limit in v.items():
+            if not (math.isfinite(limit) and 0.0 < limit <= DEFAULT_TEMPERATURE_LIMIT_C[model]):
+                raise ValueError(f"temperature_limit_c[{model!r}] = {limit}: must be finite, > 0 and <= "
+                                 f"{DEFAULT_TEMPERATURE_LIMIT_C[model]:g} deg C (the default; it may be lowered)")
+            out[model] = float(limit)
+        return out
 
     @field_validator("scan_ids")
     @classmethod

@@ -9,19 +9,23 @@ cycles); set the motors' own CAN timeouts; enable; one zero-torque exchange. Tor
 
 Per tick: :meth:`write` sends every joint's torque frame (t_ff = tau, kp = 0, kd = the joint's damping);
 :meth:`read` collects the replies (up to ``reply_timeout_s``), the ADC node's frames, counts missed and bad
-replies, and turns repeated misses or any motor error into a :class:`MotorFault`.
+replies, and turns repeated misses, repeated malformed replies, a reported temperature over the host's limit
+(``temperature_limit_c``, per motor model) or any motor error into a :class:`MotorFault`. CAN error frames and
+remote frames never reach a decoder (:meth:`CanBus.recv` drops and counts them).
 
 :meth:`close` disables every motor and is safe to call any number of times; it is registered with ``atexit``
 and called on every start-up failure. If the host dies without it, the motors' own CAN timeout stops them.
 
 Fault codes (``fault_code``): 1000 * (joint index + 1) + local code, local code = DAMIAO ERR (8..14), 20 + bit
 for RobStride fault bits (20 under-voltage .. 25 uncalibrated), 29 RobStride type-21 report, 30 motor left
-run/enable, 40 missed replies, 41 malformed replies; 8001 arm-length node silent, 8002 arm-length ADC fault.
+run/enable, 40 missed replies, 41 malformed replies, 42 reported temperature over the host limit; 8001 arm-length
+node silent, 8002 arm-length ADC fault.
 """
 
 from __future__ import annotations
 
 import atexit
+import math
 import time
 from dataclasses import dataclass
 
@@ -40,6 +44,7 @@ CODE_FAULT_REPORT = 29
 CODE_LEFT_ENABLE = 30
 CODE_MISSED = 40
 CODE_MALFORMED = 41
+CODE_OVER_TEMPERATURE = 42
 CODE_ARM_SILENT = 8001
 CODE_ARM_ADC = 8002
 
@@ -67,7 +72,7 @@ class MotorFault:
 class JointChannel:
     """Per-joint driver state: ids, conventions, scaling limits and the latest reply."""
 
-    def __init__(self, index: int, cfg) -> None:
+    def __init__(self, index: int, cfg, temp_limit_c: float = math.inf) -> None:
         self.index = index
         self.cfg = cfg
         self.name = cfg.name
@@ -88,11 +93,14 @@ class JointChannel:
         self.pending = False
         self.missed = 0
         self.missed_total = 0
+        self.malformed = 0    # consecutive malformed replies (reset by a good one)
         self.malformed_total = 0
+        self.temp_limit_c = float(temp_limit_c)
         self.q_motor = 0.0
         self.dq_motor = 0.0
         self.tau_motor = 0.0
         self.temp_c = float("nan")
+        self.temp_mos_c = float("nan")  # DAMIAO driver MOSFET temperature (RobStride: NaN, not reported)
         self.err = 0          # DAMIAO ERR nibble or RobStride fault bits of the last reply
         self.mode = 0         # RobStride mode of the last reply
         self.fault_report = None  # RobStride type-21 report not yet turned into a fault
@@ -162,7 +170,7 @@ class AimechDriver:
         """``arm_fits``: ((slope_mm_per_v, intercept_mm) upper, (..) forearm) or None (lengths stay NaN)."""
         self.config = config
         self.dt_s = float(dt_s)
-        self.joints = [JointChannel(i, j) for i, j in enumerate(config.joints)]
+        self.joints = [JointChannel(i, j, config.temperature_limit_c[j.motor]) for i, j in enumerate(config.joints)]
         self.buses: dict[str, CanBus] = {}
         self._bus_list: list[CanBus] = []
         self._dm_by_mst: dict[tuple[str, int], JointChannel] = {}
@@ -422,6 +430,10 @@ class AimechDriver:
                 jc.fault_report = None  # after this tick's type-2 frame, whose fault bits say more
                 self._raise_fault(jc, CODE_FAULT_REPORT,
                                   f"fault report: fault 0x{r.fault:08X} warning 0x{r.warning:08X}")
+            if (jc.temp_c > jc.temp_limit_c or jc.temp_mos_c > jc.temp_limit_c) and jc.enabled:
+                self._raise_fault(jc, CODE_OVER_TEMPERATURE,
+                                  f"reported temperature over the host limit {jc.temp_limit_c:g} degC "
+                                  f"(motor {jc.temp_c:g} degC, MOS {jc.temp_mos_c:g} degC)")
             i = jc.index
             self.q_rad[i] = jc.joint_q(jc.q_motor)
             self.dq_rad_s[i] = jc.sign * jc.dq_motor
@@ -441,6 +453,12 @@ class AimechDriver:
         if jc.missed >= self.config.max_missed_replies and jc.enabled:
             self._raise_fault(jc, CODE_MISSED, f"{jc.missed} consecutive missed replies")
 
+    def _malformed(self, jc: JointChannel) -> None:
+        jc.malformed += 1
+        jc.malformed_total += 1
+        if jc.malformed >= self.config.max_malformed_replies and jc.enabled:
+            self._raise_fault(jc, CODE_MALFORMED, f"{jc.malformed} consecutive malformed replies")
+
     def _handle(self, bus: CanBus, msg, t_s: float) -> None:
         arb = msg.arbitration_id
         if msg.is_extended_id:
@@ -450,11 +468,12 @@ class AimechDriver:
                 return
             if ctype == rs.T_FEEDBACK:
                 if len(msg.data) != 8:
-                    jc.malformed_total += 1
+                    self._malformed(jc)
                     return
                 self._update_rs(jc, jc.decode_fields(arb, msg.data))
                 jc.pending = False
                 jc.missed = 0
+                jc.malformed = 0
                 if jc.enabled:
                     if jc.err:
                         self._raise_fault(jc, 20 + (jc.err.bit_length() - 1),
@@ -474,11 +493,12 @@ class AimechDriver:
             return
         data = bytes(msg.data)
         if len(data) != 8 or (data[0] & 0xF) != (jc.can_id & 0xF):
-            jc.malformed_total += 1
+            self._malformed(jc)
             return
         self._update_dm(jc, jc.decode_fields(data))
         jc.pending = False
         jc.missed = 0
+        jc.malformed = 0
         if jc.enabled:
             if jc.err in dm.FAULT_ERRS:
                 self._raise_fault(jc, jc.err, f"motor error ERR 0x{jc.err:X}: {dm.ERR_MEANING[jc.err]}")
@@ -506,8 +526,9 @@ class AimechDriver:
     @staticmethod
     def _update_dm(jc: JointChannel, fb: tuple) -> None:
         """From a :class:`dm.Feedback` or its fields as a plain tuple (same order)."""
-        err, _, jc.q_motor, jc.dq_motor, jc.tau_motor, _, t_rotor_c = fb
+        err, _, jc.q_motor, jc.dq_motor, jc.tau_motor, t_mos_c, t_rotor_c = fb
         jc.temp_c = float(t_rotor_c)
+        jc.temp_mos_c = float(t_mos_c)
         jc.err = err
 
     @staticmethod

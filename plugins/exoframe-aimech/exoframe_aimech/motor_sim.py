@@ -18,7 +18,11 @@ over-temperature fault. An optional simulated wearer pulls the joints toward the
 
 Fault injection (:meth:`MotorSimulator.inject`): ``over_temperature``, ``over_current``, ``comm_loss`` (the
 motor neither hears nor answers; its own CAN timeout then fires), ``silent`` (acts on commands, never
-answers), ``corrupt`` (next replies arrive with a wrong DLC), ``restore`` (end comm_loss / silent / corrupt).
+answers), ``corrupt`` (next replies arrive with a wrong DLC), ``error_frame`` (next replies go out as CAN error
+frames with the reply's id and ``data``, default the reply's first byte then all ones: a controller's error
+report that a careless decoder takes for a reply at +PMAX / +VMAX / +TMAX),
+``restore`` (end comm_loss / silent / corrupt / error_frame); :meth:`MotorSimulator.heat` sets a motor's
+temperature without tripping its own protection (what the host's temperature check is for).
 """
 
 from __future__ import annotations
@@ -51,7 +55,7 @@ THERMAL_TAU_S = 600.0
 AMBIENT_C = 25.0
 OVER_TEMP_C = 100.0
 END_STOP_MARGIN_RAD = math.radians(3.0)
-FAULT_KINDS = ("over_temperature", "over_current", "comm_loss", "silent", "corrupt", "restore")
+FAULT_KINDS = ("over_temperature", "over_current", "comm_loss", "silent", "corrupt", "error_frame", "restore")
 
 
 class SimMotor:
@@ -84,6 +88,9 @@ class SimMotor:
         self.silent = False
         self.comm_loss = False
         self.corrupt_n = 0
+        self.error_frame_n = 0
+        self.error_frame_data: bytes | None = None
+        self.trip_c = OVER_TEMP_C               # the motor's own over-temperature trip, deg C
         self.flash_writes = 0
         self.operator_k = 0.0
         self.operator_d = 0.0
@@ -168,7 +175,7 @@ class SimMotor:
             self.q, self.dq = q, v
             self.temp_c += h * (HEAT[self.model] * t * t - (self.temp_c - AMBIENT_C) / THERMAL_TAU_S)
         self.t_sim += dt
-        if self.temp_c > OVER_TEMP_C and self.fault == 0:
+        if self.temp_c > self.trip_c and self.fault == 0:
             self.latch(0xC if self.protocol == "damiao" else 1 << 2)
 
     def mos_temp_c(self) -> float:
@@ -294,8 +301,8 @@ class MotorSimulator:
                 return m
         raise KeyError(f"no simulated motor for joint {joint!r}")
 
-    def inject(self, joint: int | str, kind: str, count: int = 1) -> None:
-        """Inject a fault into one motor; ``kind`` one of :data:`FAULT_KINDS`."""
+    def inject(self, joint: int | str, kind: str, count: int = 1, data: bytes | None = None) -> None:
+        """Inject a fault into one motor; ``kind`` one of :data:`FAULT_KINDS` (``data``: an error frame's body)."""
         m = self.motor(joint)
         with self.lock:
             if kind == "over_temperature":
@@ -311,11 +318,22 @@ class MotorSimulator:
                 m.silent = True
             elif kind == "corrupt":
                 m.corrupt_n = count
+            elif kind == "error_frame":
+                m.error_frame_n = count
+                m.error_frame_data = None if data is None else bytes(data)
             elif kind == "restore":
                 m.comm_loss = m.silent = False
-                m.corrupt_n = 0
+                m.corrupt_n = m.error_frame_n = 0
             else:
                 raise ValueError(f"unknown fault kind {kind!r}; allowed: {', '.join(FAULT_KINDS)}")
+
+    def heat(self, joint: int | str, temp_c: float, trip_c: float | None = None) -> None:
+        """Set a motor's temperature to ``temp_c`` (deg C); its own trip moves to ``trip_c`` (default: above
+        ``temp_c``, so the motor keeps running and only the host's check can see it)."""
+        with self.lock:
+            m = self.motor(joint)
+            m.trip_c = max(OVER_TEMP_C, temp_c + 10.0) if trip_c is None else float(trip_c)
+            m.temp_c = float(temp_c)
 
     def cool(self, joint: int | str) -> None:
         """Bring a motor back to ambient temperature (so a latched over-temperature can be cleared)."""
@@ -364,6 +382,15 @@ class MotorSimulator:
             if m.corrupt_n > 0:
                 m.corrupt_n -= 1
                 data = data[:4]
+            elif m.error_frame_n > 0:
+                m.error_frame_n -= 1
+                body = m.error_frame_data if m.error_frame_data is not None else data[:1] + b"\xff" * 7
+                try:
+                    bus.send(can.Message(arbitration_id=arb, is_extended_id=ext, data=body, is_error_frame=True))
+                    self.frames_out += 1
+                except can.CanError:
+                    pass
+                return
         try:
             bus.send(can.Message(arbitration_id=arb, is_extended_id=ext, data=data))
             self.frames_out += 1
