@@ -96,6 +96,7 @@ class JointChannel:
         self.malformed = 0    # consecutive malformed replies (reset by a good one)
         self.malformed_total = 0
         self.temp_limit_c = float(temp_limit_c)
+        self.hot = False
         self.q_motor = 0.0
         self.dq_motor = 0.0
         self.tau_motor = 0.0
@@ -430,7 +431,8 @@ class AimechDriver:
                 jc.fault_report = None  # after this tick's type-2 frame, whose fault bits say more
                 self._raise_fault(jc, CODE_FAULT_REPORT,
                                   f"fault report: fault 0x{r.fault:08X} warning 0x{r.warning:08X}")
-            if (jc.temp_c > jc.temp_limit_c or jc.temp_mos_c > jc.temp_limit_c) and jc.enabled:
+            if (jc.temp_c > jc.temp_limit_c or jc.temp_mos_c > jc.temp_limit_c) and jc.enabled and not jc.hot:
+                jc.hot = True  # recorded once (the fault latches)
                 self._raise_fault(jc, CODE_OVER_TEMPERATURE,
                                   f"reported temperature over the host limit {jc.temp_limit_c:g} degC "
                                   f"(motor {jc.temp_c:g} degC, MOS {jc.temp_mos_c:g} degC)")
@@ -450,13 +452,13 @@ class AimechDriver:
     def _miss(self, jc: JointChannel) -> None:
         jc.missed += 1
         jc.missed_total += 1
-        if jc.missed >= self.config.max_missed_replies and jc.enabled:
+        if jc.missed == self.config.max_missed_replies and jc.enabled:  # once per run of misses
             self._raise_fault(jc, CODE_MISSED, f"{jc.missed} consecutive missed replies")
 
     def _malformed(self, jc: JointChannel) -> None:
         jc.malformed += 1
         jc.malformed_total += 1
-        if jc.malformed >= self.config.max_malformed_replies and jc.enabled:
+        if jc.malformed == self.config.max_malformed_replies and jc.enabled:  # once per run
             self._raise_fault(jc, CODE_MALFORMED, f"{jc.malformed} consecutive malformed replies")
 
     def _handle(self, bus: CanBus, msg, t_s: float) -> None:

@@ -147,3 +147,14 @@ def test_error_frame_as_elbow_feedback_gives_no_torque_pulse():
     step = np.abs(np.diff(taus_a[k_inject - 2:k_inject + 5], axis=0)).max()
     assert step < 2.0, f"torque stepped {step:.2f} N m around the error frame"
     assert dev.driver.buses["dm"].error_frames >= 1
+
+
+def test_a_persisting_fault_is_recorded_once_not_every_tick(rig):
+    """A silent motor kept appending 'N consecutive missed replies' (a new record each tick, unbounded)."""
+    cfg, sim, drv = rig
+    cfg2 = cfg.model_copy(update={"reply_timeout_s": 0.005})
+    drv.config = cfg2
+    sim.inject("wrist_deviation", "silent")
+    sim.heat("elbow_flexion", HOST_LIMIT_C + 5.0)
+    _ticks(drv, cfg.max_missed_replies + 10)
+    assert [f.code for f in drv.faults] == [4000 + CODE_OVER_TEMPERATURE, 7000 + 40], drv.faults
