@@ -6,8 +6,13 @@ watches, tick by tick, for (a) the first new fault record with the expected code
 the first tick after which the stations are in the case's safe state ("safe after"): slave holding, and the
 master in its safe state (zero torque plus damping) or -- for a silent slave -- without force feedback.
 
+The operator-side CAN rows (error frames, malformed replies, a hot motor) run the ``aimech`` master against its
+motor simulator on private virtual buses instead of the profile's master (:attr:`FaultCase.master`); without the
+aimech plugin installed they report ``skipped``. The operator-side rows' budget is 20 ms.
+
 ``exoframe experiment faults [--json]`` prints one row per fault; ``--json`` prints a list of
-``{"fault", "detected_after_ms", "safe_after_ms", "outcome"}`` (plus ``detail``).
+``{"fault", "detected_after_ms", "safe_after_ms", "outcome"}`` (plus ``detail`` and, for the rows that watch
+it, ``master_torque_step_nm``: the largest per-tick change of the master's torque command after the injection).
 
 Session hooks used (all public attributes of :class:`exoframe.runtime.session.Session`): ``run(before_tick=...)``,
 ``link.master`` / ``link.slave`` (their ``poll_*`` / ``send_*`` methods are wrapped per instance), ``master.device``,
@@ -19,6 +24,7 @@ from __future__ import annotations
 
 import os
 import signal
+import uuid
 from dataclasses import dataclass
 from typing import Callable
 
@@ -43,6 +49,8 @@ class FaultCase:
         budget_ms: the detection + safe-state budget the outcome is judged against, ms.
         duration_s: run length, s (a jam needs the motion to pull away from the stuck joint first).
         t_inject_s: when the fault is injected, s of session time.
+        master: run this master plugin instead of the profile's (None: the profile's).
+        master_config: ``master_config() -> dict``, that master's config (fresh per run), or None.
     """
 
     name: str
@@ -53,6 +61,8 @@ class FaultCase:
     budget_ms: float = 10.0
     duration_s: float = 1.2
     t_inject_s: float = 0.4
+    master: str | None = None
+    master_config: Callable | None = None
 
 
 def _both_safe(s) -> bool:
@@ -237,6 +247,100 @@ def _feedback_nan(s, t, ctx):
     _wrap(s.master.feedback, "compute", make)
 
 
+def _sensor_glitch(s, t, ctx, joint: int = 3, jump_rad: float = 0.5):
+    """One reading of the elbow jumps 0.5 rad (250 rad/s over one 2 ms tick: no worn joint moves so fast)."""
+    ctx["glitch"] = True
+
+    def make(orig):
+        def read(ts, state):
+            orig(ts, state)
+            if ctx["glitch"]:
+                ctx["glitch"] = False
+                state.q_rad[joint] += jump_rad
+        return read
+
+    _wrap(s.master.device, "read", make)
+    _watch_torque(s, ctx)
+
+
+def _watch_torque(s, ctx):
+    """Record the largest per-tick change of the master's torque command from the injection on (row detail)."""
+    ctx["tau_prev"] = None
+    ctx["tau_step"] = 0.0
+
+    def make(orig):
+        def write(tau):
+            prev = ctx["tau_prev"]
+            if prev is not None:
+                ctx["tau_step"] = max(ctx["tau_step"], float(np.abs(tau - prev).max()))
+            ctx["tau_prev"] = np.array(tau, dtype=float)
+            orig(tau)
+        return write
+
+    _wrap(s.master.device, "write", make)
+
+
+def _aimech_config() -> dict:
+    """The aimech master on its motor simulator, on virtual buses private to this run."""
+    tag = uuid.uuid4().hex[:8]
+    return {"simulate": True, "reply_timeout_s": 0.02,
+            "buses": [{"name": "rs", "interface": "virtual", "channel": f"faults-rs-{tag}"},
+                      {"name": "dm", "interface": "virtual", "channel": f"faults-dm-{tag}"}],
+            "simulator": {"operator": "figure_eight"}}
+
+
+def _simulator(s):
+    sim = getattr(s.master.device, "simulator", None)
+    if sim is None:
+        raise RuntimeError("this case needs the aimech master with simulate = true")
+    return sim
+
+
+def _can_error_frames(s, t, ctx):
+    """From now on the elbow's replies arrive as CAN error frames (id 0x14, bodies decoding as the elbow at
+    +PMAX = 12.5 rad): the driver drops them before decoding, so the elbow falls silent and faults as missed."""
+    _simulator(s).inject("elbow_flexion", "error_frame", count=1 << 30)
+    _watch_torque(s, ctx)
+
+
+def _malformed_replies(s, t, ctx):
+    """From now on the wrist's replies arrive with a wrong length."""
+    _simulator(s).inject("wrist_flexion", "corrupt", count=1 << 30)
+    _watch_torque(s, ctx)
+
+
+def _motor_hot(s, t, ctx):
+    """The elbow motor reports 90 degC (host limit 80), below its own trip: only the host's check sees it."""
+    _simulator(s).heat("elbow_flexion", 90.0)
+    _watch_torque(s, ctx)
+
+
+def _exo_jam(s, t, ctx, joint: int = 3):
+    """The exoskeleton's elbow locks where it is (a jammed gear) while the wearer pushes on it.
+
+    Its readings stay at the jam angle with zero speed, and its joint torque reads the commanded torque plus
+    the wearer's push against the jam, half the joint's torque bound. The simulated exo is given the joint
+    torque sensing the AIMech has (``senses_torque``), so the station's own jam detector (torque mismatch
+    >= 30 % of the bound for ``mismatch_time_s``) is what must catch it; no detector is added here.
+    """
+    m = s.master
+    ctx["jam_q"] = float(m.state.q_rad[joint])
+    push = 0.5 * float(m.envelope.tau_max_nm[joint])
+    tau_cmd = m.tau_cmd  # the station's command array (written before each device.write)
+
+    def make(orig):
+        def read(ts, state):
+            orig(ts, state)
+            state.q_rad[joint] = ctx["jam_q"]
+            state.dq_rad_s[joint] = 0.0
+            state.tau_measured_nm[:] = tau_cmd
+            state.tau_measured_nm[joint] += push
+        return read
+
+    _wrap(m.device, "read", make)
+    m.senses_torque = True
+
+
 def _link_silent_safe(s) -> bool:
     return bool(s.slave.holding and not s.master.feedback_ok)
 
@@ -262,20 +366,43 @@ CASES = (
     FaultCase("mapping returns NaN", _mapping_nan, (F.PLUGIN_NONFINITE,), _both_safe),
     FaultCase("feedback raises", _feedback_raises, (F.PLUGIN_EXCEPTION,), _both_safe),
     FaultCase("feedback returns NaN", _feedback_nan, (F.PLUGIN_NONFINITE,), _both_safe),
+    # operator side (each within 20 ms)
+    # a jam needs its detector's persistence (mismatch_time_s, 100 ms by default) before it is one: the station
+    # must be safe within 20 ms of that
+    FaultCase("jammed exoskeleton joint", _exo_jam, (F.JAM_TORQUE_MISMATCH, F.JAM_STALL), _both_safe,
+              budget_ms=100.0 + 20.0),
+    FaultCase("sensor glitch (impossible jump)", _sensor_glitch, (F.SENSOR_VELOCITY, F.SENSOR_RANGE), _both_safe,
+              budget_ms=20.0),
+    FaultCase("CAN error frames", _can_error_frames, (F.DEVICE_FAULT,), _both_safe, budget_ms=20.0,
+              master="aimech", master_config=_aimech_config),
+    FaultCase("malformed CAN replies", _malformed_replies, (F.DEVICE_FAULT,), _both_safe, budget_ms=20.0,
+              master="aimech", master_config=_aimech_config),
+    FaultCase("motor over-temperature (host check)", _motor_hot, (F.DEVICE_FAULT,), _both_safe, budget_ms=20.0,
+              master="aimech", master_config=_aimech_config),
 )
 
 
 # ---- running -------------------------------------------------------------------------------------------
 def run_case(profile, case: FaultCase, rate_hz: float = 500.0, t_inject_s: float | None = None,
              duration_s: float | None = None, options=None) -> dict:
-    """Run one case; return ``{"fault", "detected_after_ms", "safe_after_ms", "outcome", "detail"}``.
+    """Run one case; return ``{"fault", "detected_after_ms", "safe_after_ms", "outcome", "detail",
+    "master_torque_step_nm"}`` (the last None unless the case watches the torque).
 
     Times are measured on the session clock from the injection tick; None when it never happened.
     """
+    from exoframe.exceptions import PluginError
     from exoframe.runtime import RunOptions, build_session
 
-    opts = options or RunOptions(duration_s=duration_s or case.duration_s, rate_hz=rate_hz, record=False)
-    sess = build_session(profile, opts)
+    opts = options or RunOptions(duration_s=duration_s or case.duration_s, rate_hz=rate_hz, record=False,
+                                 master=case.master,
+                                 master_config=case.master_config() if case.master_config else None)
+    try:
+        sess = build_session(profile, opts)
+    except PluginError as err:
+        if case.master is None:
+            raise
+        return {"fault": case.name, "detected_after_ms": None, "safe_after_ms": None,
+                "outcome": f"skipped ({err})", "detail": f"needs the {case.master} master plugin"}
     dt = sess.clock.dt_s
     t_inject_s = case.t_inject_s if t_inject_s is None else t_inject_s
     st = {"t_inj": None, "detected": None, "safe": None, "ctx": {}, "n0": 0, "prev_t": None,
@@ -328,8 +455,13 @@ def run_case(profile, case: FaultCase, rate_hz: float = 500.0, t_inject_s: float
     detail = f"tick {dt * 1e3:g} ms"
     if other:
         detail += f"; also: {', '.join(other)}"
+    if "tau_step" in st["ctx"]:
+        detail += f"; largest master torque step {st['ctx']['tau_step']:.2f} N m"
+    code = getattr(sess.master.device, "fault_message", "")
+    if case.master is not None and code:
+        detail += f"; device: {code}"
     return {"fault": case.name, "detected_after_ms": det, "safe_after_ms": safe, "outcome": outcome,
-            "detail": detail}
+            "detail": detail, "master_torque_step_nm": st["ctx"].get("tau_step")}
 
 
 def run_faults_experiment(profile, rate_hz: float = 500.0, names: list[str] | None = None) -> list[dict]:

@@ -64,3 +64,31 @@ def test_every_fault_row(profile):
                  "e-stop: link message", "mapping raises", "feedback returns NaN"):
         assert by[name]["outcome"] == "ok", by[name]
     assert by["jammed slave joint"]["detected_after_ms"] <= 2500.0
+
+
+OPERATOR_MS = 20.0  # the operator-side rows' budget
+
+
+def _aimech_or_skip(c):
+    if c.master is not None:
+        pytest.importorskip("exoframe_aimech")
+
+
+@pytest.mark.parametrize("name", ["sensor glitch (impossible jump)", "CAN error frames", "malformed CAN replies",
+                                  "motor over-temperature (host check)"])
+def test_operator_side_reading_faults_end_safe_within_20_ms(profile, name):
+    c = case(name)
+    _aimech_or_skip(c)
+    row = FX.run_case(profile, c)
+    assert row["outcome"] == "ok", row
+    assert row["detected_after_ms"] <= OPERATOR_MS + 1e-6 and row["safe_after_ms"] <= OPERATOR_MS + 1e-6, row
+    # the rejected / dropped reading never became a torque: no pulse on the way to the safe state
+    assert row["master_torque_step_nm"] is not None and row["master_torque_step_nm"] < 1.0, row
+
+
+def test_jammed_exoskeleton_joint_is_caught_by_the_master_jam_detector(profile):
+    row = FX.run_case(profile, case("jammed exoskeleton joint"))
+    assert row["outcome"] == "ok", row
+    persist_ms = profile.safety.jam.mismatch_time_s * 1e3
+    assert persist_ms <= row["detected_after_ms"] <= persist_ms + TICK_MS + 1e-6, row
+    assert row["safe_after_ms"] - row["detected_after_ms"] <= OPERATOR_MS, row
