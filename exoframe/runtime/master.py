@@ -81,11 +81,12 @@ class MasterStation:
         self.lambda_f = float(profile.teleop.lambda_f)
         self.tau_raw = np.zeros(7)
         self.tau_cmd = np.zeros(7)
-        # the last reading the sensor check accepted (copied only on accepted ticks): a rejected reading feeds
-        # no torque, the safe torque included (its damping uses the last accepted speed, its gravity
-        # compensation the model at the last accepted posture, which exo.update() kept)
-        self.q_ok_rad = np.zeros(7)
+        # the last reading the sensor check accepted: a rejected reading feeds no torque, the safe torque
+        # included. Its damping uses the last accepted speed (copied here on accepted ticks only); its gravity
+        # compensation the exo model, which holds the last accepted posture (exo.update() runs only on
+        # accepted readings, so exo.gravity_nm is G(q_ok) and q_ok needs no second copy)
         self.dq_ok_rad_s = np.zeros(7)
+        self._dq_read = self.state.dq_rad_s  # the reading's array, bound once (the record's is fixed)
         self.have_ok = False
         self.report_watchdog = Watchdog(parts.report_timeout_s)
         # per-stage time, ns: Python ints (adding to a numpy element costs ~0.4 us, to a list entry ~0.1)
@@ -148,8 +149,7 @@ class MasterStation:
         exo = self.exo
         sensor_ok = code == 0
         if sensor_ok:
-            self.q_ok_rad[:] = state.q_rad
-            self.dq_ok_rad_s[:] = state.dq_rad_s
+            self.dq_ok_rad_s[:] = self._dq_read
             self.have_ok = True
             if self.arm_tracker is not None and self.arm_tracker.update_from_lengths_m(state.arm_lengths_m):
                 # rare (a person re-adjusting the slides): an event record, never a file write in the tick
