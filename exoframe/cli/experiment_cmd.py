@@ -75,6 +75,7 @@ def _gravity_arguments(p) -> None:
 def _gravity(args) -> int:
     from exoframe.experiments.gravity import GravityParams, plot, run_gravity_experiment
     from exoframe.profile import ProfileError, load_profile
+    from exoframe.runtime.outputs import write_json_atomic
 
     try:
         profile = load_profile(args.profile, args.profiles_dir)
@@ -84,7 +85,7 @@ def _gravity(args) -> int:
         return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "gravity.json").write_text(json.dumps(result, indent=2) + "\n")
+    write_json_atomic(out / "gravity.json", result)
     png = plot(series, result, out)
     if args.json:
         print(json.dumps(result, indent=2))
@@ -115,6 +116,7 @@ def _ablation_arguments(p) -> None:
 
 def _ablation(args) -> int:
     from exoframe.experiments.ablation import ablation_params, format_table, plot, run_ablation
+    from exoframe.runtime.outputs import write_json_atomic
 
     if args.duration is not None and not args.duration > 0:
         raise SystemExit(f"--duration must be > 0 s, got {args.duration}")
@@ -125,7 +127,7 @@ def _ablation(args) -> int:
     out = Path(args.out) if args.out else (None if args.json else Path("runs/ablation"))
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        (out / "ablation.json").write_text(json.dumps(result, indent=2) + "\n")
+        write_json_atomic(out / "ablation.json", result)
         plot(series, params, out)
     if args.json:
         print(json.dumps(result, indent=2))
@@ -158,6 +160,7 @@ def _contact_arguments(p) -> None:
 def _contact(args) -> int:
     from exoframe.experiments.contact import format_table, run_contact
     from exoframe.profile import load_profile
+    from exoframe.runtime.outputs import write_json_atomic
 
     profile = load_profile(args.profile, args.profiles_dir)
     if not args.duration > 0:
@@ -165,7 +168,7 @@ def _contact(args) -> int:
     out = Path(args.out or "runs/contact")
     result = run_contact(profile, args.duration, args.rate, out, wall_x_m=args.wall_x)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "contact.json").write_text(json.dumps(result, indent=2) + "\n")
+    write_json_atomic(out / "contact.json", result)
     if args.json:
         print(json.dumps(result, indent=2))
     else:

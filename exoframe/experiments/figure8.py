@@ -14,7 +14,6 @@ every installed mapping on the same trajectory.
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from pathlib import Path
@@ -305,7 +304,9 @@ def run_figure8(profile, mapping: str | None = None, slave: str | None = None, d
             plot(series, m, out / f"figure8_{m['mapping']}.png")
     doc = {"duration_s": duration_s, "rate_hz": rate_hz, "profile": profile.name, "results": results}
     if out:
-        (out / "figure8.json").write_text(json.dumps(doc, indent=2, default=float) + "\n")
+        from exoframe.runtime.outputs import write_json_atomic
+
+        write_json_atomic(out / "figure8.json", doc)
     return doc
 
 

@@ -18,6 +18,10 @@ from typing import Callable
 
 import numpy as np
 
+#: per-tick timing kept for the percentiles: the last this many ticks (35 min at 500 Hz), so a long run's
+#: memory stays bounded (the deadline-miss count covers the whole run)
+TIMING_CAPACITY = 1 << 20
+
 
 class TickStats:
     """Fixed-capacity ring of per-tick compute time (µs) and start lateness (µs); counts deadline misses.
@@ -96,9 +100,10 @@ class TickLoop:
         self.engage = engage
         self.trace = trace
         self.final_tick_on_stop = final_tick_on_stop
-        self.stats = TickStats(self.n_ticks, clock.dt_s)
-        #: per-tick simulated-world time, µs
-        self.world_us = np.zeros(max(1, self.n_ticks))
+        cap = max(1, min(self.n_ticks, TIMING_CAPACITY))
+        self.stats = TickStats(cap, clock.dt_s)
+        #: per-tick simulated-world time, µs (a ring of the last :data:`TIMING_CAPACITY` ticks)
+        self.world_us = np.zeros(cap)
         self.ticks_done = 0
         self.wall_s = 0.0
         self.stop_requested = False
@@ -139,6 +144,7 @@ class TickLoop:
         trace = self.trace
         ns = time.perf_counter_ns
         n = self.n_ticks
+        wcap = world_us.shape[0]
         every = max(1, n // 20)
         decim = max(1, int(telemetry_every))
         wall0 = time.perf_counter()
@@ -164,7 +170,7 @@ class TickLoop:
                     tick(t)
                 c1 = ns()
                 w = world_ns() - w0
-                world_us[i] = w * 1e-3
+                world_us[i % wcap] = w * 1e-3
                 stats.record((c1 - c0 - w) * 1e-3, late * 1e6)
                 if trace is not None:
                     trace.record(t)
@@ -189,6 +195,6 @@ class TickLoop:
     def timing_summary(self) -> dict:
         """Deadline misses, compute and lateness percentiles (µs), and the simulated world's own time."""
         ts = self.stats.summary()
-        k = max(1, self.ticks_done)
+        k = max(1, min(self.ticks_done, self.world_us.shape[0]))
         return {"deadline_misses": ts["deadline_misses"], "tick_compute_us": ts["compute_us"],
                 "tick_lateness_us": ts["lateness_us"], "world_sim_us": TickStats.percentiles(self.world_us[:k])}

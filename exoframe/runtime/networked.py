@@ -2,18 +2,20 @@
 
 Each process builds only its own station (a station never imports the other side's plugins), opens its end
 of the Zenoh link, waits for the peer, then ticks on the real clock. Each side writes its own ``summary.json``
-(with the link health) and ``trace.csv``.
+(with the link health) and ``trace.csv``: the output directory is checked and cleared of a previous run's
+files before the station is built, the trace streams to it during the run (a killed station leaves its
+prefix), and the summary is written atomically at the end with null for non-finite numbers.
 """
 
 from __future__ import annotations
 
-import json
 import signal
 import sys
 from pathlib import Path
 
 from exoframe.clock import make_clock
 from exoframe.runtime.loop import TickLoop, world_ns_of
+from exoframe.runtime.outputs import prepare_out_dir, write_json_atomic
 from exoframe.runtime.trace import TraceWriter, tracking_metrics
 
 
@@ -31,6 +33,7 @@ def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s
     if role not in ("master", "slave"):
         raise ValueError(f"a networked station's role is 'master' or 'slave', got {role!r}")
     cfg = link_config
+    out = prepare_out_dir(out_dir)
     clock = make_clock("real", opts.rate_hz, opts.spin_s)
     dt = clock.dt_s
     faults = FaultLog(role)
@@ -47,7 +50,12 @@ def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s
     n_ticks = int(round(opts.duration_s * opts.rate_hz))
     master_st = station if role == "master" else None
     slave_st = station if role == "slave" else None
-    trace = TraceWriter(n_ticks, master_st, slave_st)
+    try:
+        trace = TraceWriter(n_ticks, master_st, slave_st, path=out / "trace.csv")
+    except BaseException:
+        station.shutdown()
+        end.close()
+        raise
     # one more tick after a stop carries the e-stop flag across the link
     loop = TickLoop((station,), clock, n_ticks, world_ns=world_ns_of(master_st, slave_st), engage=master_st,
                     trace=trace, final_tick_on_stop=True)
@@ -65,13 +73,12 @@ def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s
     try:
         loop.run()
     finally:
+        trace.flush()
         for s, h in old.items():
             signal.signal(s, h)
         link_stats = end.stats()
         end.close()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    trace.write_csv(out / "trace.csv")
+    trace.close()
     timing = loop.timing_summary()
     summary = {"role": role, "profile": profile.name, "plugins": plugin_names(master_st, slave_st),
                "ticks": loop.ticks_done, "rate_hz": opts.rate_hz, "clock": "real", "wall_time_s": loop.wall_s,
@@ -79,7 +86,12 @@ def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s
                "stopped_early": loop.stop_reason or None, "link": link_stats}
     if role == "slave":
         summary.update(tracking_metrics(trace.rows(), trace.index))
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    write_station_summary(out, summary)
     print(f"{role}: {loop.ticks_done} ticks, deadline misses {timing['deadline_misses']}, faults "
           f"{len(faults.faults)}; report written to {out.resolve()}")
     return 0 if not loop.stop_reason else 130
+
+
+def write_station_summary(out_dir: str | Path, summary: dict) -> Path:
+    """Write a station's ``summary.json`` into ``out_dir`` atomically, non-finite numbers as null."""
+    return write_json_atomic(Path(out_dir) / "summary.json", summary)

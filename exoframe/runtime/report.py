@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from exoframe.runtime.outputs import write_text_atomic
 from exoframe.runtime.plotting import pyplot, save_figure
 
 
@@ -87,7 +88,7 @@ def plot_master(rec, path: str | Path, tau_max_nm=None, title: str = "") -> Path
 
 
 def write_report_md(summary: dict, path: str | Path, plots: list[str]) -> Path:
-    """A one-page Markdown report: the run's key numbers and its plots."""
+    """A one-page Markdown report: the run's key numbers and its plots (written atomically)."""
     tc = summary["tick_compute_us"]
     lines = [f"# exoframe run: {summary['profile']}", "",
              f"- plugins: master `{summary['plugins']['master']}`, slave `{summary['plugins']['slave']}`, "
@@ -108,6 +109,4 @@ def write_report_md(summary: dict, path: str | Path, plots: list[str]) -> Path:
         for f in summary["faults"][:10]))
     lines += ["", "Per-tick trace: `trace.csv` (columns documented in the README); numbers: `summary.json`.", ""]
     lines += [f"![{p}]({p})" for p in plots]
-    path = Path(path)
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return write_text_atomic(path, "\n".join(lines) + "\n")

@@ -12,18 +12,37 @@ a networked station its own side. The columns (units in the README's ``trace.csv
   ``ik_reached``, ``ik_residual_m``, ``engaged``;
 * always ``fault`` (1 while any recorded station is faulted).
 
-:class:`TraceWriter` preallocates ``(ticks, columns)`` floats and copies each tick's values into one row
-(no allocation in the tick); when full it stops recording and counts the overflow rather than growing.
+:class:`TraceWriter` copies each tick's values into one preallocated row (no allocation in the tick). Two modes:
+
+* **streamed** (``path`` given: every ``exoframe run``, networked stations, sessions with ``RunOptions.out_dir``):
+  the rows live in a block of :data:`BLOCK_ROWS` rows; each time it is full, :meth:`TraceWriter.record` (called
+  by the loop after the tick's timed part) appends the block to ``path`` (``trace.csv``, ``%.9g``) as whole
+  lines in one unbuffered ``write``, and to an anonymous spill file (the exact float64 rows, one more
+  ``write``; an unlinked temp file in the same directory, so it is never seen and vanishes with the process).
+  Memory is one block whatever the run's length; a run killed with SIGKILL leaves ``trace.csv`` with every
+  block written so far, whole rows only. The metrics (:func:`tracking_metrics`, :func:`contact_metrics`) and
+  the report plots read :meth:`TraceWriter.rows`, a read-only memory map of the spill file: the very float64
+  values recorded, so the numbers are exactly those of an in-memory trace, with no re-parsing of the CSV.
+* **in memory** (no ``path``: experiments and tests that read the rows themselves): ``(capacity, columns)``
+  floats preallocated; when full it stops recording and counts the overflow rather than growing.
 """
 
 from __future__ import annotations
 
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
 #: |F_ext| above which a tick counts as in contact in the metrics, N
 CONTACT_METRIC_N = 0.5
+#: rows a streamed trace holds in memory and writes to disk at once: 20 ms at 500 Hz, ~600 numbers whose
+#: formatting (a fraction of a millisecond, after the tick's timed part) fits in a tick's slack on the real
+#: clock, so streaming adds no deadline miss; a killed run loses at most this many rows
+BLOCK_ROWS = 10
+#: the CSV number format (``np.savetxt``'s ``fmt``)
+CSV_FMT = "%.9g"
 _POSE = ("x", "y", "z", "qx", "qy", "qz", "qw")
 
 
@@ -55,25 +74,47 @@ def trace_columns(master_joints=None, slave_joints=None) -> list[str]:
 
 
 class TraceWriter:
-    """Records the stations of one run, one row per tick, into a preallocated array.
+    """Records the stations of one run, one row per tick: streamed to ``path`` or kept in memory.
 
     Args:
-        capacity: rows to preallocate (the run's tick count).
+        capacity: rows to preallocate when kept in memory (the run's tick count); unused when streamed.
         master: the :class:`~exoframe.runtime.master.MasterStation` to record, or None.
         slave: the :class:`~exoframe.runtime.slave.SlaveStation` to record, or None.
+        path: the ``trace.csv`` to stream to (its directory must exist), or None to keep the rows in memory.
+        block_rows: rows per block written at once when streamed.
     """
 
-    def __init__(self, capacity: int, master=None, slave=None) -> None:
+    def __init__(self, capacity: int, master=None, slave=None, path: str | Path | None = None,
+                 block_rows: int = BLOCK_ROWS) -> None:
         if master is None and slave is None:
             raise ValueError("a trace records at least one station")
         self.master, self.slave = master, slave
         self.columns = trace_columns(master.exo.joint_names if master is not None else None,
                                      slave.slave.joint_names if slave is not None else None)
         self.index = {c: i for i, c in enumerate(self.columns)}
-        self.data = np.full((max(1, int(capacity)), len(self.columns)), np.nan)
+        self.path = Path(path) if path is not None else None
+        self._stream = self.path is not None
+        rows = max(1, int(block_rows)) if self._stream else max(1, int(capacity))
+        #: the preallocated rows (streamed: the current block)
+        self.buffer = np.full((rows, len(self.columns)), np.nan)
+        self.data = self.buffer
         self.n = 0
         self.overflow = 0
-        self.row = self.data[0]
+        self.row = self.buffer[0]
+        self._k = 0  # streamed: rows of the current block recorded
+        self._block = rows
+        self._csv = self._spill = None
+        self._map = None
+        if self._stream:
+            self._block_rows = tuple(self.buffer[i] for i in range(rows))
+            self._rowfmt = ",".join([CSV_FMT] * len(self.columns)) + "\n"
+            self._spill = tempfile.TemporaryFile(dir=self.path.parent, buffering=0)
+            try:
+                self._csv = open(self.path, "wb", buffering=0)  # noqa: SIM115 - open for the run, closed in close()
+                self._csv.write((",".join(self.columns) + "\n").encode())
+            except BaseException:
+                self._spill.close()
+                raise
         self._copies = self._bind()
         ix = self.index
         self._c_fault = ix["fault"]
@@ -105,7 +146,8 @@ class TraceWriter:
         return tuple(pairs)
 
     def record(self, t_s: float) -> None:
-        """Copy the stations' values of this tick (time ``t_s``, s) into the next row."""
+        """Copy the stations' values of this tick (time ``t_s``, s) into the next row (streamed: a full block
+        is written to disk here, once per :data:`BLOCK_ROWS` ticks)."""
         row = self.row
         row[0] = t_s
         for dst, src in self._copies:
@@ -123,16 +165,51 @@ class TraceWriter:
             row[self._c_engaged] = 1.0 if s.latched else 0.0
             fault = fault or s.faults.active
         row[self._c_fault] = 1.0 if fault else 0.0
-        if self.n + 1 < self.data.shape[0]:
+        if self._stream:
+            self.n += 1
+            self._k += 1
+            if self._k < self._block:
+                self.row = self._block_rows[self._k]
+            else:
+                self.flush()
+        elif self.n + 1 < self.data.shape[0]:
             self.n += 1
             self.row = self.data[self.n]
         else:
             self.overflow += 1
             self.n = self.data.shape[0]
 
+    def flush(self) -> None:
+        """Streamed: write the rows of the current block (whole lines, one write per file) and start a new one."""
+        k = self._k
+        if not self._stream or k == 0:
+            return
+        blk = self.buffer[:k]
+        if self._csv is not None:
+            self._csv.write((self._rowfmt * k % tuple(blk.ravel().tolist())).encode())
+        self._spill.write(blk.tobytes())
+        self._k = 0
+        self.row = self._block_rows[0]
+        self._map = None
+
+    def close(self) -> None:
+        """Streamed: write the last partial block and close ``trace.csv`` (the rows stay readable)."""
+        if self._stream and self._csv is not None:
+            self.flush()
+            self._csv.close()
+            self._csv = None
+
     def rows(self) -> np.ndarray:
-        """The recorded rows (a view)."""
-        return self.data[: min(self.n, self.data.shape[0])]
+        """The recorded rows (in memory: a view; streamed: a read-only map of the exact rows written)."""
+        if not self._stream:
+            return self.data[: min(self.n, self.data.shape[0])]
+        self.flush()
+        if self._map is None or self._map.shape[0] != self.n:
+            if self.n == 0:
+                self._map = np.empty((0, len(self.columns)))
+            else:
+                self._map = np.memmap(self._spill, dtype=np.float64, mode="r", shape=(self.n, len(self.columns)))
+        return self._map
 
     def column(self, name: str) -> np.ndarray:
         """One recorded column by name (a view)."""
@@ -143,10 +220,26 @@ class TraceWriter:
         return self.rows()[:, self._span(first, count)]
 
     def write_csv(self, path: str | Path) -> Path:
-        """Write a header line and the rows (``%.9g``), loadable by ``pandas.read_csv``."""
+        """Write a header line and the rows (``%.9g``), loadable by ``pandas.read_csv``.
+
+        Streamed: finishes the streamed file (and copies it when ``path`` is another file).
+        """
         path = Path(path)
-        np.savetxt(path, self.rows(), delimiter=",", header=",".join(self.columns), comments="", fmt="%.9g")
+        if self._stream:
+            self.close()
+            if path.resolve() != self.path.resolve():
+                shutil.copyfile(self.path, path)
+            return path
+        np.savetxt(path, self.rows(), delimiter=",", header=",".join(self.columns), comments="", fmt=CSV_FMT)
         return path
+
+    def __del__(self) -> None:
+        for f in (getattr(self, "_csv", None), getattr(self, "_spill", None)):
+            if f is not None:
+                try:
+                    f.close()
+                except Exception:
+                    pass
 
 
 def tracking_metrics(rows: np.ndarray, index: dict) -> dict:
