@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import traceback
 
 from exoframe import __version__
 
@@ -39,6 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``exoframe`` parser with every command that loads; the others are listed in ``LOAD_ERRORS``."""
     parser = argparse.ArgumentParser(prog="exoframe", description="Exoskeleton teleoperation of robot arms.")
     parser.add_argument("--version", action="version", version=f"exoframe {__version__}")
+    parser.add_argument("--debug", action="store_true", help="on an error, show the full traceback")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for mod in CORE_COMMANDS:
         _add_from(mod, sub)
@@ -73,11 +75,17 @@ def main(argv: list[str] | None = None) -> int:
         print("interrupted", file=sys.stderr)
         return 130
     except Exception as err:
-        from exoframe.profile import ProfileError
-        from exoframe.registry import PluginError
+        from exoframe.exceptions import ExoframeError, StartupError
 
-        if isinstance(err, (ProfileError, PluginError, ValueError, FileNotFoundError)):
-            print(f"error: {err}", file=sys.stderr)
+        # an error exoframe raised on purpose, a bad value, or the system refusing a file operation anywhere in
+        # the CLI: one line (--debug: the traceback first); anything else is a bug and keeps its traceback
+        if isinstance(err, (ExoframeError, ValueError, OSError)):
+            if getattr(args, "debug", False):
+                traceback.print_exc()
+            text = str(err) or type(err).__name__
+            if isinstance(err, (StartupError, OSError)):  # a plugin's or the system's text: keep it to one line
+                text = " ".join(text.split())
+            print(f"error: {text}", file=sys.stderr)
             return 2
         raise
 

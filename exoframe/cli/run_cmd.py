@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
+import argparse
 import math
 import signal
 import sys
 from pathlib import Path
 
 from exoframe.cli.common import add_profile_args, parse_json_table
+from exoframe.exceptions import ConfigError
+
+#: the longest session ``exoframe run`` accepts, s (24 h)
+MAX_DURATION_S = 24 * 3600.0
+#: the largest in-process link latency ``exoframe run`` accepts, ticks
+MAX_LINK_DELAY_TICKS = 10_000
 
 
 def add_parser(subparsers) -> None:
@@ -21,14 +28,16 @@ def add_parser(subparsers) -> None:
     for k in ("master", "slave", "mapping", "feedback"):
         p.add_argument(f"--{k}-config", help=f"JSON object replacing the {k} plugin's config table")
     p.add_argument("--scene", help="slave scene: a preset name (e.g. 'wall') or a JSON object (default: profile's)")
-    p.add_argument("--duration", type=float, default=10.0, help="session length, s (default 10)")
+    p.add_argument("--duration", type=float, default=10.0,
+                   help="session length, s (default 10; allowed: one tick, 1/--rate, to 86400 s = 24 h)")
     p.add_argument("--rate", type=float, default=500.0, help="tick rate, Hz (default 500)")
     p.add_argument("--clock", choices=("sim", "real"), default="sim", help="sim: exact dt, faster than real time")
     p.add_argument("--spin-us", type=float, default=500.0,
                    help="real clock: busy-spin this long before each deadline after sleeping, us (default 500; "
                         "the period or more: a busy wait that never sleeps, steadier on a VM, one core at 100 %%)")
     p.add_argument("--out", default="runs/latest", help="output directory (default runs/latest)")
-    p.add_argument("--link-delay-ticks", type=int, default=0, help="in-process link latency, ticks")
+    p.add_argument("--link-delay-ticks", type=int, default=0,
+                   help=f"in-process link latency, ticks (default 0; allowed: 0..{MAX_LINK_DELAY_TICKS})")
     p.add_argument("--role", choices=("both", "master", "slave"), default="both",
                    help="both stations in-process (default), or one station of a networked run")
     p.add_argument("--link", choices=("inprocess", "zenoh"), default="inprocess", help="link between stations")
@@ -40,6 +49,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--insecure", action="store_true", help="allow plain TCP without authentication (warns)")
     p.add_argument("--peer-timeout", type=float, default=10.0, help="networked: wait this long for the peer, s")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                   help="on an error, show the full traceback (same as `exoframe --debug run ...`)")
     p.set_defaults(func=run)
 
 
@@ -58,12 +69,38 @@ def check_spin_us(spin_us: float) -> None:
                          f"a busy wait), got {spin_us}")
 
 
+def check_duration(duration_s: float, rate_hz: float) -> None:
+    """``--duration``: finite, at least one tick at ``rate_hz`` and at most :data:`MAX_DURATION_S`."""
+    allowed = f"allowed: one tick (1/--rate s) to {MAX_DURATION_S:g} s (24 h)"
+    if not (math.isfinite(duration_s) and 0 < duration_s <= MAX_DURATION_S):
+        raise ConfigError(f"--duration must be a number of seconds > 0 and <= {MAX_DURATION_S:g}, got "
+                          f"{duration_s:g}; {allowed}")
+    if math.isfinite(rate_hz) and rate_hz > 0 and duration_s * rate_hz < 1.0 - 1e-9:
+        raise ConfigError(f"--duration {duration_s:g} s is shorter than one tick at {rate_hz:g} Hz "
+                          f"({1.0 / rate_hz:g} s); {allowed}")
+
+
+def check_link_delay_ticks(ticks: int) -> None:
+    """``--link-delay-ticks``: a whole number of ticks in 0..:data:`MAX_LINK_DELAY_TICKS`."""
+    if not 0 <= ticks <= MAX_LINK_DELAY_TICKS:
+        raise ConfigError(f"--link-delay-ticks must be a whole number of ticks, got {ticks}; allowed: "
+                          f"0..{MAX_LINK_DELAY_TICKS}")
+
+
 def run(args) -> int:
-    """Run a teleoperation session from the parsed arguments and write its outputs."""
+    """Run a teleoperation session from the parsed arguments and write its outputs.
+
+    The arguments are checked, then the profile loaded, then the output directory created, proven writable
+    and cleared of a previous run's files, all before any plugin is built or any motor enabled.
+    """
     from exoframe.profile import load_profile
+    from exoframe.runtime.outputs import prepare_out_dir
 
     check_spin_us(args.spin_us)
+    check_duration(args.duration, args.rate)
+    check_link_delay_ticks(args.link_delay_ticks)
     profile = load_profile(args.profile, args.profiles_dir)
+    prepare_out_dir(args.out)
     from exoframe.runtime import RunOptions
 
     opts = RunOptions(master=args.master, slave=args.slave, mapping=args.mapping, feedback=args.feedback,
@@ -73,8 +110,6 @@ def run(args) -> int:
                       feedback_config=parse_json_table(args.feedback_config, "--feedback-config"),
                       scene=_scene_arg(args.scene), duration_s=args.duration, rate_hz=args.rate, clock=args.clock,
                       spin_s=args.spin_us * 1e-6, out_dir=args.out, link_delay_ticks=args.link_delay_ticks)
-    if not args.duration > 0:
-        raise ValueError(f"--duration must be > 0 s, got {args.duration}")
     if args.role != "both" or args.link != "inprocess":
         return _run_networked(profile, opts, args)
     from exoframe.cli.progress import ProgressBar

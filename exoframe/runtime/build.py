@@ -14,6 +14,7 @@ import numpy as np
 
 from exoframe import registry
 from exoframe.clock import make_clock
+from exoframe.exceptions import StartupError
 from exoframe.kinds import ReportsWrench
 from exoframe.kinds.capabilities import has_capability
 from exoframe.kinds.feedback import FeedbackContext
@@ -82,6 +83,15 @@ def make_slave_filter(profile, dt_s: float, slave):
     return filt, cfg.watchdog.master_sample_timeout_s
 
 
+def _bring_up(what: str, fn, *args):
+    """``fn(*args)`` (a plugin's constructor or ``start``); an error names the plugin: a :class:`StartupError`
+    ``"<what> failed: <Type>: <message>"`` chained to the plugin's own exception."""
+    try:
+        return fn(*args)
+    except Exception as err:
+        raise StartupError(f"{what} failed: {type(err).__name__}: {err}") from err
+
+
 def _choice(opts: RunOptions, profile, kind: str):
     key = kind.rstrip("s")  # masters -> master, slaves -> slave, mappings -> mapping, feedback
     pc = getattr(profile.plugins, key)
@@ -103,10 +113,12 @@ def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end
     m_cls, m_cfg = _choice(opts, profile, "masters")
     fb_cls, fb_cfg = _choice(opts, profile, "feedback")
     exo = ExoModel(profile.arm.upper_arm_mm, profile.arm.forearm_mm)
-    device = m_cls(m_cfg, MasterContext(profile=profile, dt_s=dt_s, clock=clock, extras=dict(opts.extras),
-                                        exo=ExoModel(profile.arm.upper_arm_mm, profile.arm.forearm_mm)))
+    device = _bring_up(f"master device {m_cls.plugin_name!r}", m_cls, m_cfg,
+                       MasterContext(profile=profile, dt_s=dt_s, clock=clock, extras=dict(opts.extras),
+                                     exo=ExoModel(profile.arm.upper_arm_mm, profile.arm.forearm_mm)))
     try:
-        feedback = fb_cls(fb_cfg, FeedbackContext(dt_s=dt_s, profile=profile))
+        feedback = _bring_up(f"feedback strategy {fb_cls.plugin_name!r}", fb_cls, fb_cfg,
+                             FeedbackContext(dt_s=dt_s, profile=profile))
         envelope, sensor_check, arm_tracker, report_timeout = make_master_safety(profile, dt_s, exo, device)
     except BaseException:
         device.close()
@@ -127,11 +139,12 @@ def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end,
     s_cls, s_cfg = _choice(opts, profile, "slaves")
     map_cls, map_cfg = _choice(opts, profile, "mappings")
     scene = opts.scene if opts.scene is not None else profile.scene
-    slave = s_cls(s_cfg, SlaveContext(dt_s=dt_s, clock=clock, scene=scene, extras=dict(opts.extras)))
+    slave = _bring_up(f"slave robot {s_cls.plugin_name!r}", s_cls, s_cfg,
+                      SlaveContext(dt_s=dt_s, clock=clock, scene=scene, extras=dict(opts.extras)))
     try:
-        slave.start()
-        mapping = map_cls(map_cfg, MappingContext(slave=slave, scale=profile.teleop.scale, dt_s=dt_s,
-                                                  profile=profile))
+        _bring_up(f"slave robot {s_cls.plugin_name!r} start()", slave.start)
+        mapping = _bring_up(f"mapping {map_cls.plugin_name!r}", map_cls, map_cfg,
+                            MappingContext(slave=slave, scale=profile.teleop.scale, dt_s=dt_s, profile=profile))
         motion_filter, sample_timeout = make_slave_filter(profile, dt_s, slave)
     except BaseException:
         slave.close()
@@ -165,8 +178,19 @@ def plugin_names(master: MasterStation | None, slave: SlaveStation | None) -> di
 
 
 def build_session(profile, opts: RunOptions, on_fault=None) -> Session:
-    """Resolve plugins, build the model, the safety layer, the in-process link and both stations."""
+    """Resolve plugins, build the model, the safety layer, the in-process link and both stations.
+
+    With ``opts.out_dir`` (and recording) the output directory is created, checked writable and cleared of a
+    previous run's files first, before any plugin is built (:func:`~exoframe.runtime.outputs.prepare_out_dir`).
+    A plugin that fails to construct or start is a :class:`~exoframe.exceptions.StartupError` naming it; every
+    plugin already started is stopped.
+    """
     from exoframe.safety.faults import FaultLog
+
+    if opts.out_dir is not None and opts.record:
+        from exoframe.runtime.outputs import prepare_out_dir
+
+        prepare_out_dir(opts.out_dir)
 
     clock = make_clock(opts.clock, opts.rate_hz, opts.spin_s)
     dt = clock.dt_s
@@ -181,5 +205,10 @@ def build_session(profile, opts: RunOptions, on_fault=None) -> Session:
     except BaseException:
         slave_st.shutdown()
         raise
-    return Session(profile, opts, master, slave_st, clock, link, plugin_names(master, slave_st), faults_m,
-                   faults_s, estop)
+    try:
+        return Session(profile, opts, master, slave_st, clock, link, plugin_names(master, slave_st), faults_m,
+                       faults_s, estop)
+    except BaseException:
+        master.shutdown()
+        slave_st.shutdown()
+        raise

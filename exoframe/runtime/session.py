@@ -3,20 +3,25 @@
 :func:`exoframe.runtime.build.build_session` makes one from a profile; :meth:`Session.run` ticks the master then
 the slave station each period and records a trace; :meth:`Session.write_outputs` writes ``summary.json``,
 ``trace.csv`` and plots.
+
+With ``RunOptions.out_dir`` the trace streams to ``out_dir/trace.csv`` during the run
+(:mod:`exoframe.runtime.trace`); the directory was checked and cleared of a previous run's files before any
+plugin was built (:func:`exoframe.runtime.outputs.prepare_out_dir`, called by ``build_session``), and the
+summary and report are written atomically at the end, ``summary.json`` last: a directory with a
+``summary.json`` holds one complete run, one without it a killed run's trace prefix.
 """
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from exoframe.clock import DEFAULT_SPIN_S, Clock
+from exoframe.exceptions import StartupError
 from exoframe.runtime.loop import TickLoop, world_ns_of
 from exoframe.runtime.master import STAGES as MASTER_STAGES
 from exoframe.runtime.master import MasterStation
+from exoframe.runtime.outputs import write_json_atomic
 from exoframe.runtime.slave import STAGES as SLAVE_STAGES
 from exoframe.runtime.slave import SlaveStation
 from exoframe.runtime.trace import TraceWriter, contact_metrics, tracking_metrics
@@ -56,8 +61,12 @@ class Session:
         self.plugin_names = plugin_names
         self.faults_master, self.faults_slave, self.estop = faults_m, faults_s, estop
         self.n_ticks = int(round(opts.duration_s * opts.rate_hz))
-        self.trace = TraceWriter(self.n_ticks, master, slave) if opts.record else None
-        self.loop = TickLoop((master, slave), clock, self.n_ticks, world_ns=world_ns_of(master, slave),
+        path = Path(opts.out_dir) / "trace.csv" if opts.out_dir is not None else None
+        self.trace = TraceWriter(self.n_ticks, master, slave, path=path) if opts.record else None
+        stations = (_NamedStart(master, f"master device {plugin_names.get('master')!r} (feedback "
+                                        f"{plugin_names.get('feedback')!r})"),
+                    _NamedStart(slave, f"slave robot {plugin_names.get('slave')!r}"))
+        self.loop = TickLoop(stations, clock, self.n_ticks, world_ns=world_ns_of(master, slave),
                              engage=master, trace=self.trace)
 
     @property
@@ -95,8 +104,12 @@ class Session:
         stations' control path."""
         bt = (lambda i, t: before_tick(self, i, t)) if before_tick is not None else None
         tm = (lambda t, i: telemetry(t, i, self.telemetry_values())) if telemetry is not None else None
-        self.loop.run(before_tick=bt, progress=progress, telemetry=tm,
-                      telemetry_every=max(1, int(round(self.opts.rate_hz / telemetry_hz))))
+        try:
+            self.loop.run(before_tick=bt, progress=progress, telemetry=tm,
+                          telemetry_every=max(1, int(round(self.opts.rate_hz / telemetry_hz))))
+        finally:
+            if self.trace is not None:
+                self.trace.flush()
 
     def request_stop(self, reason: str) -> None:
         """Stop after the current tick (Ctrl-C): the slave holds, files are still written."""
@@ -150,7 +163,8 @@ class Session:
         return out
 
     def write_outputs(self, out_dir: str | Path) -> dict:
-        """Write ``summary.json``, ``trace.csv`` and ``tracking.png`` into ``out_dir``; returns the summary."""
+        """Write ``trace.csv``, the plots, ``report.md`` and ``summary.json`` (last) into ``out_dir``; returns
+        the summary. The report and the summary are written atomically; JSON has null for non-finite numbers."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         summary = self.summary()
@@ -165,11 +179,22 @@ class Session:
             summary["files"] = {"trace": "trace.csv", "plot": "tracking.png", "master_plot": "master.png",
                                 "report": "report.md"}
             write_report_md(summary, out / "report.md", ["tracking.png", "master.png"])
-        (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False, default=_json_default))
+        write_json_atomic(out / "summary.json", summary)
         return summary
 
 
-def _json_default(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+class _NamedStart:
+    """A station as the loop sees it, whose ``start`` failure names the plugins (``tick`` and ``shutdown`` are
+    the station's own bound methods: nothing is added to the tick)."""
+
+    def __init__(self, station, what: str) -> None:
+        self.station, self.what = station, what
+        self.tick = station.tick
+        self.shutdown = station.shutdown
+
+    def start(self, t_s: float) -> None:
+        try:
+            self.station.start(t_s)
+        except Exception as err:
+            raise StartupError(f"{self.what} failed to start: {type(err).__name__}: {err}") from err
+
