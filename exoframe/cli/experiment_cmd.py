@@ -17,6 +17,13 @@ from typing import Callable
 
 from exoframe.cli.common import add_profile_args
 
+
+def dumps_json(doc) -> str:
+    """``doc`` as the JSON exoframe prints and writes: indented, null for non-finite numbers, final newline."""
+    from exoframe.runtime.outputs import dumps_json as dumps
+
+    return dumps(doc)
+
 #: (source, error) for every experiment that could not be registered by the last :func:`add_parser`
 LOAD_ERRORS: list[tuple[str, str]] = []
 
@@ -49,7 +56,7 @@ def _figure8(args) -> int:
     doc = run_figure8(profile, args.mapping, args.slave, args.duration, args.rate, args.out,
                       not args.no_pybullet_ik)
     if args.json:
-        print(json.dumps(doc, indent=2, default=float))
+        print(dumps_json(doc), end="")
     else:
         print(table(doc))
         print(f"report written to {args.out}")
@@ -88,7 +95,7 @@ def _gravity(args) -> int:
     write_json_atomic(out / "gravity.json", result)
     png = plot(series, result, out)
     if args.json:
-        print(json.dumps(result, indent=2))
+        print(dumps_json(result), end="")
     else:
         print(f"{'joint':20s} {'peak|G|':>8s} {'rated':>6s} {'80%phys':>8s} {'margin(rated)':>14s}")
         for name, j in result["joints"].items():
@@ -130,7 +137,7 @@ def _ablation(args) -> int:
         write_json_atomic(out / "ablation.json", result)
         plot(series, params, out)
     if args.json:
-        print(json.dumps(result, indent=2))
+        print(dumps_json(result), end="")
     else:
         print(format_table(result, series))
         print(f"\nparameters: {json.dumps({k: v for k, v in result['params'].items() if k != 'control'})}")
@@ -170,7 +177,7 @@ def _contact(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "contact.json", result)
     if args.json:
-        print(json.dumps(result, indent=2))
+        print(dumps_json(result), end="")
     else:
         print(format_table(result))
         print(f"wrote {out / 'contact.json'} and one session directory per configuration")
@@ -205,7 +212,7 @@ def _faults(args) -> int:
         return 2
     rows = run_faults_experiment(profile, args.rate, args.only)
     if args.json:
-        print(json.dumps(rows, indent=2))
+        print(dumps_json(rows), end="")
     else:
         print(format_table(rows))
     return 0 if all(r["outcome"] == "ok" for r in rows) else 1
