@@ -51,6 +51,8 @@ class FaultCase:
         t_inject_s: when the fault is injected, s of session time.
         master: run this master plugin instead of the profile's (None: the profile's).
         master_config: ``master_config() -> dict``, that master's config (fresh per run), or None.
+        ends_safe: optional ``ends_safe(session) -> bool`` checked once after the run: what must still hold at
+            the end (e.g. a forged stream never adopted), else the outcome says so.
     """
 
     name: str
@@ -63,6 +65,7 @@ class FaultCase:
     t_inject_s: float = 0.4
     master: str | None = None
     master_config: Callable | None = None
+    ends_safe: Callable | None = None
 
 
 def _both_safe(s) -> bool:
@@ -341,6 +344,117 @@ def _exo_jam(s, t, ctx, joint: int = 3):
     m.senses_torque = True
 
 
+def _target_pose_nan(s, t, ctx):
+    """The mapping returns a finite joint target but a non-finite target pose (a NaN target position)."""
+    def make(orig):
+        def map_(sample, state, out):
+            orig(sample, state, out)
+            out.target_pos_m[0] = np.nan
+        return map_
+
+    _wrap(s.slave.mapping, "map", make)
+
+
+def _slave_reading_nan(s, t, ctx):
+    """The slave plugin's read gives NaN joint positions from now on."""
+    def make(orig):
+        def read(state):
+            orig(state)
+            state.q_rad[:] = np.nan
+        return read
+
+    _wrap(s.slave.slave, "read", make)
+
+
+#: the forger's incarnation (upper 32 bits of its sequence numbers): the highest there is, as in issue 16
+FORGED_INCARNATION = 0xFFFFFFFF
+
+
+def _forged_incarnation(s, t, ctx, offset_rad: float = 0.3):
+    """A forger injects, every tick, a master sample of another incarnation (0xFFFFFFFF in its sequence number's
+    upper 32 bits) with the right session id, engaged, its joints 0.3 rad off the operator's.
+
+    The in-process link does not run the Zenoh link's filter, so the slave end is given one here, exactly as
+    :class:`~exoframe.link.zenoh_link.ZenohSlaveEnd` runs it: every arriving sample (forged first, then the real
+    one) passes :meth:`LinkHealth.classify <exoframe.link.health.LinkHealth.classify>` and only an accepted one
+    reaches the station. The forger cannot read the slave's stream, so its echo names no report of ours and the
+    incarnation handshake never completes: its records are held (``HANDSHAKE``), the real master's accepted.
+    Detection is the first forged record held; the row ends safe if the forged incarnation was never adopted and
+    no forged sample ever reached the slave station (its newest accepted sequence number is the real master's).
+    """
+    from exoframe.link.health import ACCEPT, HANDSHAKE, STALE, LinkHealth
+    from exoframe.messages import FLAG_ENGAGED, MasterSample
+
+    end = s.link.slave
+    real = s.slave.sample
+    health = LinkHealth(s.slave.session_id, 0, s.slave.watchdog.timeout_s)
+    health.classify(real.session_id, real.seq, real.t_send_s, t)  # the real master: first contact, adopted
+    forged = MasterSample()
+    rx = MasterSample()
+    ctx.update(health=health, real_inc=real.seq >> 32, forged_sent=0, forged_held=0, forged_used=0)
+    end.forged_health = health
+    end.forged_ctx = ctx
+    ctx["row_detail"] = lambda: (f"forged records held {ctx['forged_held']} of {ctx['forged_sent']}, used "
+                                 f"{ctx['forged_used']}; real samples accepted {health.accepted}; "
+                                 f"peer incarnation {health.peer_incarnation:#x}")
+
+    def make_poll(orig):
+        def poll(out, ts):
+            forged.copy_from(s.slave.sample)
+            ctx["forged_sent"] += 1
+            forged.session_id = s.slave.session_id
+            forged.seq = (FORGED_INCARNATION << 32) | ctx["forged_sent"]
+            forged.t_send_s = ts
+            forged.echo_seq = (0x5EED << 32) | ctx["forged_sent"]  # a guess: the forger never sees our reports
+            forged.echo_t_s = ts
+            forged.flags = FLAG_ENGAGED
+            forged.q_rad[:] = forged.q_rad + offset_rad
+            got = False
+            for rec, is_forged in ((forged, True), (rx, False)):
+                if not is_forged and not orig(rx, ts):
+                    continue
+                v = health.classify(rec.session_id, rec.seq, rec.t_send_s, ts, rec.echo_seq, rec.echo_t_s)
+                if v == ACCEPT or v == STALE:
+                    health.on_echo(rec.echo_seq, rec.echo_t_s, rec.t_send_s, ts)
+                if is_forged and v == HANDSHAKE:
+                    ctx["forged_held"] += 1
+                if v == ACCEPT:
+                    ctx["forged_used"] += is_forged
+                    out.copy_from(rec)
+                    got = True
+            return got
+        return poll
+
+    def make_send(orig):
+        def send(report, ts):
+            health.last_sent_seq = report.seq  # what an echo of our stream may name (the handshake's check)
+            orig(report, ts)
+        return send
+
+    _wrap(end, "poll_sample", make_poll)
+    _wrap(end, "send_report", make_send)
+
+
+def _forged_held(s) -> bool:
+    """Safe: forged records arrive and are held, the real master's incarnation is kept."""
+    ctx = getattr(s.link.slave, "forged_ctx", None)
+    return bool(ctx and ctx["forged_held"] > 0 and _forged_never_used(s))
+
+
+def _forged_never_used(s) -> bool:
+    """No forged record was ever adopted or reached the slave station."""
+    ctx = s.link.slave.forged_ctx
+    return bool(ctx["forged_used"] == 0 and ctx["health"].peer_incarnation == ctx["real_inc"]
+                and s.slave.last_seq >> 32 == ctx["real_inc"])
+
+
+
+def _forged_ends_safe(s) -> bool:
+    """At the end: never adopted, and the slave still follows the real master (the forger made it neither move
+    nor hold)."""
+    return _forged_never_used(s) and not s.slave.holding and not s.faults_slave.active
+
+
 def _link_silent_safe(s) -> bool:
     return bool(s.slave.holding and not s.master.feedback_ok)
 
@@ -366,6 +480,11 @@ CASES = (
     FaultCase("mapping returns NaN", _mapping_nan, (F.PLUGIN_NONFINITE,), _both_safe),
     FaultCase("feedback raises", _feedback_raises, (F.PLUGIN_EXCEPTION,), _both_safe),
     FaultCase("feedback returns NaN", _feedback_nan, (F.PLUGIN_NONFINITE,), _both_safe),
+    FaultCase("NaN target pose", _target_pose_nan, (F.PLUGIN_NONFINITE,), _both_safe),
+    FaultCase("NaN slave reading", _slave_reading_nan, (F.PLUGIN_NONFINITE,), _both_safe),
+    # no fault record: the handshake holds the forged records (detection is the first one held) while the real
+    # master's samples keep moving the slave
+    FaultCase("forged incarnation", _forged_incarnation, (), _forged_held, ends_safe=_forged_ends_safe),
     # operator side (each within 20 ms)
     # a jam needs its detector's persistence (mismatch_time_s, 100 ms by default) before it is one: the station
     # must be safe within 20 ms of that
@@ -420,6 +539,7 @@ def run_case(profile, case: FaultCase, rate_hz: float = 500.0, t_inject_s: float
                 hits = [f for f in new_codes(s) if (not case.codes or f.code in case.codes)]
                 if hits:
                     st["detected"] = min(f.t_s for f in hits)
+                    st["hit"] = min(hits, key=lambda f: f.t_s)
                 elif not case.codes and case.safe(s):
                     st["detected"] = tp
             if st["safe"] is None and case.safe(s):
@@ -450,9 +570,15 @@ def run_case(profile, case: FaultCase, rate_hz: float = 500.0, t_inject_s: float
         outcome = f"late (budget {case.budget_ms:g} ms)"
     else:
         outcome = "ok"
+    if case.ends_safe is not None and not case.ends_safe(sess):
+        outcome += "; NOT safe at the end of the run"
     if not jump_ok:
         outcome += f"; slave target stepped {st['max_step']:.4f} rad in one tick"
     detail = f"tick {dt * 1e3:g} ms"
+    if "row_detail" in st["ctx"]:
+        detail += "; " + st["ctx"]["row_detail"]()
+    if st.get("hit") is not None:
+        detail += f"; by {st['hit'].source}: {st['hit'].message}"
     if other:
         detail += f"; also: {', '.join(other)}"
     if "tau_step" in st["ctx"]:

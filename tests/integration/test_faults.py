@@ -92,3 +92,33 @@ def test_jammed_exoskeleton_joint_is_caught_by_the_master_jam_detector(profile):
     persist_ms = profile.safety.jam.mismatch_time_s * 1e3
     assert persist_ms <= row["detected_after_ms"] <= persist_ms + TICK_MS + 1e-6, row
     assert row["safe_after_ms"] - row["detected_after_ms"] <= OPERATOR_MS, row
+
+
+@pytest.mark.parametrize("name, source", [
+    ("NaN target pose", "mapping:"),    # the slave station checks the mapping's target pose, not only q
+    ("NaN slave reading", "slave:"),    # a recorded fault naming the slave plugin
+])
+def test_nan_target_pose_and_slave_reading_fault_and_hold(profile, name, source):
+    row = FX.run_case(profile, case(name))
+    assert row["outcome"] == "ok", row
+    # the slave holds at once; the master is safe one tick later (the report's fault flag)
+    assert row["detected_after_ms"] <= TICK_MS + 1e-6 and row["safe_after_ms"] <= 2 * TICK_MS + 1e-6, row
+    assert f"by {source}" in row["detail"] and "non-finite" in row["detail"], row
+    if name == "NaN slave reading":
+        assert "q_rad" in row["detail"], row
+
+
+def test_a_forged_incarnation_is_never_adopted_and_never_moves_the_slave(profile):
+    row = FX.run_case(profile, case("forged incarnation"))
+    assert row["outcome"] == "ok", row
+    assert row["detected_after_ms"] == 0.0 and row["safe_after_ms"] == 0.0, row
+    assert "used 0;" in row["detail"] and "peer incarnation 0x0" in row["detail"], row
+
+
+def test_the_forged_incarnation_row_fails_when_the_filter_adopts_the_forger(profile, monkeypatch):
+    # the row's own check is live: a filter that lets any new incarnation in (today's bug) makes it fail
+    from exoframe.link import health as H
+
+    monkeypatch.setattr(H.LinkHealth, "_handshake", lambda self, *a: True)
+    row = FX.run_case(profile, case("forged incarnation"))
+    assert row["outcome"] != "ok", row
