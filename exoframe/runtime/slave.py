@@ -187,9 +187,12 @@ class SlaveStation:
             session_id, seq, t_send, _, _, sflags = smp.header()
             if session_id != self.session_id:
                 self.rejected_session += 1
-            elif seq <= self.last_seq:
-                # a duplicate or an out-of-order sample: dropped (it never moves the robot), recorded; the
-                # slave holds until in-order samples resume, then re-latches
+            elif seq <= self.last_seq and (seq >> 32) == (self.last_seq >> 32):
+                # a duplicate or an out-of-order sample of the same sender run (a sequence number carries
+                # the sender's incarnation in its upper 32 bits): dropped (it never moves the robot),
+                # recorded; the slave holds until in-order samples resume, then re-latches. A sample of
+                # another incarnation reaches the station only after the link adopted that incarnation
+                # (exoframe.link.health's handshake), and incarnations are random, so it may be lower.
                 self.rejected_old += 1
                 self._fault(t, "link", F.LINK_OUT_OF_ORDER,
                             f"sample seq {seq} after seq {self.last_seq}: dropped")
