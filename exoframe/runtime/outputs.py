@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from exoframe.exceptions import ConfigError
+from exoframe.profile import atomic_write_text
 
 #: the files a run writes into its output directory (and removes from it before it starts)
 RUN_FILES = ("summary.json", "report.md", "trace.csv", "tracking.png", "master.png", ".trace.f64")
@@ -70,22 +71,9 @@ def prepare_out_dir(path: str | Path, what: str = "--out") -> Path:
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temp file in the same directory and ``os.replace``."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.remove(tmp)
-        except OSError:
-            pass
-        raise
-    return path
+    """Write ``text`` to ``path`` atomically (the profile saver's temp file, fsync and rename); returns ``path``."""
+    atomic_write_text(path, text)
+    return Path(path)
 
 
 def json_safe(obj):
