@@ -228,7 +228,9 @@ class MasterStation:
             # slave silent, not yet heard, or faulted: gravity compensation without force feedback
             self.envelope.safe_torque(state.dq_rad_s, exo.gravity_nm, self.tau_cmd, True)
         else:
-            self.envelope_status = self.envelope.apply(state.q_rad, state.dq_rad_s, self.tau_raw, self.tau_cmd)
+            # the limits shape what the controller adds beyond the device's gravity compensation, never G
+            self.envelope_status = self.envelope.apply(state.q_rad, state.dq_rad_s, self.tau_raw, self.tau_cmd,
+                                                       exo.gravity_nm)
         if self.jam is not None and not self.safe and sensor_ok:
             code = self.jam.update(t, state.q_rad, state.dq_rad_s, fout.q_d_rad, self.tau_cmd,
                                    state.tau_measured_nm if self.senses_torque else None, self._tau_prev)

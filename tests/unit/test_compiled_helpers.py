@@ -49,15 +49,20 @@ def test_entry_computes_what_the_dispatcher_computes_and_refuses_what_it_cannot_
         with pytest.raises(TypeError):
             fast(bad)
     # a pass with many arguments: the entry and the dispatcher give the same outputs
-    rng = np.random.default_rng(1)
-    args = [rng.normal(size=7), rng.normal(size=7), rng.normal(size=7) * 30]
+    args = [np.random.default_rng(1).normal(size=7), np.random.default_rng(2).normal(size=7),
+            np.random.default_rng(3).normal(size=7) * 30]
     outs = []
     for fn in (envelope_pass, entry(envelope_pass)):
-        tau_out, state = np.zeros(7), np.vstack([np.zeros(7), args[1] * 0.9])  # rows DDQ_EST, DQ_PREV
+        rng = np.random.default_rng(4)  # the same compensation for both
+        # rows DDQ_EST, DQ_PREV, W_V, W_A; a 5-speed fit window
+        tau_out, state = np.zeros(7), np.vstack([np.zeros(7), args[1] * 0.9, np.full(7, 0.5), np.full(7, 0.2)])
+        hist = np.outer(np.linspace(0.5, 0.9, 5), args[1])
+        coef, ring = np.linspace(100.0, -100.0, 5), np.array([2], dtype=np.int64)
         par = np.vstack([np.full(7, 20.0), np.full(7, 2.0), np.full(7, 1.5), np.full(7, 2.0), np.full(7, 3.6),
                          np.full(7, 3.0), np.full(7, 1.6), np.full(7, 0.5)])
-        status = fn(*args, tau_out, par, state, True, 0.1, 500.0)
-        outs.append((status, tau_out, state))
+        status = fn(*args, rng.normal(size=7), tau_out, par, state, hist, coef, ring, True, 0.2, 0.04,
+                    500.0)
+        outs.append((status, tau_out, state, hist, ring))
     assert outs[0][0] == outs[1][0]
     for x, y in zip(outs[0][1:], outs[1][1:]):
         np.testing.assert_array_equal(x, y)

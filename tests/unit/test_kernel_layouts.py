@@ -25,6 +25,12 @@ def test_master_envelope_rows():
     env.reset(np.full(7, 0.1))
     np.testing.assert_array_equal(env._state[K.DQ_PREV], 0.1)
     assert np.shares_memory(env._ddq, env._state[K.DDQ_EST])
+    assert np.shares_memory(env._w_v, env._state[K.W_V]) and np.shares_memory(env._w_a, env._state[K.W_A])
+    np.testing.assert_array_equal(env._hist, 0.1)  # the fit window starts at the reset speed
+    # the fit's weights: the slope of a line through the window (newest first) is exact for a ramp
+    ramp = 3.0 - 2.5 * env.dt_s * np.arange(env.accel_window_n)  # dq(t - k dt) for ddq = 2.5 rad/s^2
+    assert float(env._coef @ ramp) == pytest.approx(2.5, rel=1e-12)
+    assert float(env._coef.sum()) == pytest.approx(0.0, abs=1e-9)
 
 
 def test_sensor_check_entries():
