@@ -15,7 +15,7 @@ How the motion limits act (the exoskeleton cannot stop the human, it can only st
   envelope.
 * Speed: a weight ``w_v`` follows a linear ramp from 0 at ``soft_fraction * 120 deg/s`` to 1 at 120 deg/s,
   rising by at most :data:`WEIGHT_RISE_PER_S` and falling by at most :data:`WEIGHT_FALL_PER_S` per second (so
-  a limit never toggles a torque from one tick to the next: engaging takes 10 ms, releasing 50 ms), and is 1
+  a limit never toggles a torque from one tick to the next: engaging takes 50 ms, releasing 200 ms), and is 1
   whenever the speed is at or above the limit, whatever its history. The part of the
   addition that does positive work along the motion (``tau_i * dq_i > 0``) is scaled by ``1 - w_v`` -- at and
   above the limit the controller adds no energy in the direction of motion -- and a viscous torque
@@ -67,10 +67,11 @@ SPEED_MAX_RAD_S = math.radians(120.0)
 ACCEL_MAX_RAD_S2 = 3.6
 #: the acceleration estimate's fit window, s (its lag is half of it)
 ACCEL_WINDOW_S = 0.05
-#: the fastest a speed / acceleration weight may rise / fall, 1/s: a full rise takes 10 ms (a runaway is cut
-#: within a few ticks), a full fall 50 ms (so noise on an estimate can never switch a limit off and on again)
-WEIGHT_RISE_PER_S = 100.0
-WEIGHT_FALL_PER_S = 20.0
+#: the fastest a speed / acceleration weight may rise / fall, 1/s: a full rise takes 50 ms, a full fall 200 ms.
+#: The slow fall matters: the limit's own damping changes the acceleration it reacts to, and a weight that
+#: could fall as fast as it rises would pulse on and off at ~25 Hz (felt as a buzz) through that loop
+WEIGHT_RISE_PER_S = 20.0
+WEIGHT_FALL_PER_S = 5.0
 
 STATUS_NAMES = {TORQUE_CLIPPED: "torque_clipped", SPEED_LIMIT: "speed_limit", ACCEL_LIMIT: "accel_limit",
                 NONFINITE_TORQUE: "nonfinite_torque", NONFINITE_STATE: "nonfinite_state"}
