@@ -8,6 +8,7 @@ from typing import Callable
 import can
 
 from exoframe.exceptions import ExoframeError
+from exoframe_aimech import loopback_bus
 from exoframe_aimech.config import BusConfig
 
 
@@ -22,8 +23,11 @@ class CanBus:
         self.cfg = cfg
         self.name = cfg.name
         try:
-            kwargs = {"receive_own_messages": False} if cfg.interface == "virtual" else {"bitrate": cfg.bitrate}
-            self.bus = can.Bus(interface=cfg.interface, channel=cfg.channel, **kwargs)
+            if cfg.interface == loopback_bus.INTERFACE:  # this plugin's own: a simulator process's end
+                self.bus = loopback_bus.LoopbackBus(cfg.channel)
+            else:
+                kwargs = {"receive_own_messages": False} if cfg.interface == "virtual" else {"bitrate": cfg.bitrate}
+                self.bus = can.Bus(interface=cfg.interface, channel=cfg.channel, **kwargs)
         except Exception as err:  # python-can raises many types (OSError, CanInterfaceNotImplementedError, ...)
             raise BusError(f"bus {cfg.name}: cannot open {cfg.interface}:{cfg.channel} at {cfg.bitrate} bit/s: "
                            f"{type(err).__name__}: {err}") from None

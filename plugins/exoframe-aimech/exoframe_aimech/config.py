@@ -86,7 +86,7 @@ class ArmSensorConfig(PluginConfig):
 
 
 class SimulatorConfig(PluginConfig):
-    """The in-process motor simulator used when ``simulate = true``."""
+    """The motor simulator used when ``simulate = true``."""
 
     operator: Literal["none", "figure_eight"] = Field("figure_eight",
                                                       description="simulated wearer: none, or a hand drawing the "
@@ -98,6 +98,10 @@ class SimulatorConfig(PluginConfig):
                                                    description="wearer's joint stiffness toward the intended "
                                                                "posture, N m/rad")
     gravity: bool = Field(True, description="load each joint with the exo model's gravity torque")
+    process: bool = Field(False, description="run the simulator in a process of its own, on UDP loopback buses "
+                                             "(127.0.0.1, SocketCAN frame layout), so the stations' timing holds "
+                                             "only the driver; false: threads in the stations' process on "
+                                             "python-can's virtual bus")
     seed: int = Field(0, description="seed for UIDs and serial numbers")
 
 

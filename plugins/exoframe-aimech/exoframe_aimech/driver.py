@@ -4,8 +4,11 @@ Start-up (:meth:`AimechDriver.start`): check the bus load at the tick rate; open
 (probe ``scan_ids`` with both protocols on every bus: a missing or an extra motor is an error naming the id
 and bus); read each motor's registers (DAMIAO PMAX/VMAX/TMAX, MST_ID, mode, firmware; RobStride run_mode,
 torque limit, UID); check each joint's position lies inside its range (multi-turn position is lost at power
-cycles); set the motors' own CAN timeouts; enable; one zero-torque exchange. Torque then ramps in over
-``torque_ramp_s`` of ticks.
+cycles); set the motors' own CAN timeouts; enable; one exchange holding the posture read before enable
+(``hold_fn(q)``, the device's gravity torque there; zero torque without one). The torque then ramps in over
+``torque_ramp_s`` of ticks: what is ramped is the request beyond the hold torque :meth:`write` is given, so
+the device's own weight is carried from the first frame after enable (a ramped gravity compensation drops
+the exoskeleton onto the operator's arm).
 
 Per tick: :meth:`write` sends every joint's torque frame (t_ff = tau, kp = 0, kd = the joint's damping);
 :meth:`read` collects the replies (up to ``reply_timeout_s``), the ADC node's frames, counts missed and bad
@@ -199,8 +202,12 @@ class AimechDriver:
         self.loads = []
 
     # ============================================================================================ start
-    def start(self) -> None:
-        """Run the start-up sequence; on any failure every motor is disabled and the error re-raised."""
+    def start(self, hold_fn=None) -> None:
+        """Run the start-up sequence; on any failure every motor is disabled and the error re-raised.
+
+        ``hold_fn(q_rad) -> tau_nm`` (7,) -> (7,): the torque that holds the posture read before enable
+        (the device's gravity torque); the first torque frame after enable carries it. None: zero torque.
+        """
         self.loads = check_bus_load(self.config, 1.0 / self.dt_s)
         atexit.register(self.close)
         try:
@@ -208,10 +215,17 @@ class AimechDriver:
             self._discover()
             for jc in self.joints:
                 self._configure(jc)
+            for jc in self.joints:  # the posture the motors report while still disabled
+                self.q_rad[jc.index] = jc.joint_q(jc.q_motor)
+            hold = np.zeros(7)
+            if hold_fn is not None:
+                hold[:] = hold_fn(self.q_rad.copy())
+                if not np.all(np.isfinite(hold)):
+                    raise StartupError(f"hold torque at the start posture is not finite: {hold.tolist()}")
             for jc in self.joints:
                 self._enable(jc)
             self._wait_arm_sensor()
-            self.write(np.zeros(7))
+            self.write(hold, hold)
             self.read(0.0)
             if self.fault is not None:
                 raise StartupError(f"first exchange failed: {self.fault}")
@@ -383,18 +397,30 @@ class AimechDriver:
             raise StartupError(f"arm-length node (id 0x{self.arm_id:03X}) silent on bus {bus.describe()}")
 
     # ============================================================================================ tick
-    def write(self, tau_joint_nm: np.ndarray) -> None:
-        """Send every joint's torque frame. Ramped in after start; zero plus damping once faulted or safe."""
+    def write(self, tau_joint_nm: np.ndarray, hold_nm: np.ndarray | None = None) -> None:
+        """Send every joint's torque frame; zero plus damping once faulted or safe.
+
+        After start the part of ``tau_joint_nm`` beyond ``hold_nm`` (7,), N m (the device's gravity torque at
+        the measured posture; None: zero) ramps in over ``torque_ramp_s``; ``hold_nm`` itself is sent whole.
+        """
         ramp_s = self.config.torque_ramp_s
         k = 1.0 if ramp_s <= 0 else min(1.0, self.ticks * self.dt_s / ramp_s)
-        if self.safe or self.fault is not None:
+        stop = self.safe or self.fault is not None
+        if stop:
             k = 0.0
+        ramped = k < 1.0 and hold_nm is not None and not stop
         self.ticks += 1
         for jc in self.joints:
             if not jc.enabled:
                 continue
+            tau = float(tau_joint_nm[jc.index])
+            if ramped:
+                h = float(hold_nm[jc.index])
+                tau = h + k * (tau - h)
+            else:
+                tau *= k
             # == dm.encode_mit(id, 0, 0, 0, kd, t, limits) / rs.encode_motion(id, t, 0, 0, 0, kd, limits)
-            frame = jc.encode_torque(jc.can_id, k * jc.tau_sign * float(tau_joint_nm[jc.index]))
+            frame = jc.encode_torque(jc.can_id, jc.tau_sign * tau)
             jc.pending = jc.bus.send(frame)
             if not jc.pending:
                 self._miss(jc)

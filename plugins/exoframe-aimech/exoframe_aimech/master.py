@@ -1,11 +1,15 @@
 """``aimech``: the AIMech exoskeleton over CAN as an exoframe master device.
 
-With ``simulate = true`` (and every bus on python-can's ``virtual`` interface) the plugin starts the in-process
-:class:`~exoframe_aimech.motor_sim.MotorSimulator` on the same channels first, so the real driver runs against
-simulated motors frame for frame: ``exoframe run --master aimech --profile profiles/aimech-sim.toml``.
+With ``simulate = true`` (and every bus on python-can's ``virtual`` interface) the plugin starts the
+:class:`~exoframe_aimech.motor_sim.MotorSimulator` first, so the real driver runs against simulated motors frame
+for frame: in the stations' process on the virtual channels, or (``simulator.process = true``) in a process of
+its own on UDP loopback buses (:mod:`exoframe_aimech.sim_process`), as real motors sit on the far side of the
+bus: ``exoframe run --master aimech --profile profiles/aimech-sim.toml``.
 """
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 
@@ -26,6 +30,11 @@ def profile_arm_fits(profile):
 class AimechMaster(MasterDevice):
     """RobStride RS03 shoulder + DAMIAO DM4340/DM4310 elbow and wrist, arm-length rheostats, e-stop button.
 
+    With the simulator in its own process (``simulator.process``), ``sim_ns`` accumulates the time the driver
+    waits for the simulated motors' replies (wall time less this thread's CPU time): the loop excludes it from
+    tick compute, as it excludes pybullet's physics step. On hardware ``sim_ns`` stays 0: the bus's real round
+    trip is part of the tick.
+
     Capabilities: arm-length sensing (the ADC node, through the profile's calibration fit), a hardware e-stop
     (wired to the same node; a silent node also asserts it) and torque sensing (the motors' reported torque).
     """
@@ -40,6 +49,8 @@ class AimechMaster(MasterDevice):
         self.fits = profile_arm_fits(context.profile)
         self.driver = AimechDriver(config, context.dt_s, self.fits)
         self.simulator = None
+        self._exo = None
+        self._sim_apart = False  # the simulator runs in its own process: its time is the world's
 
     def start(self) -> None:
         """Start the simulator (when configured), then the driver's start-up sequence."""
@@ -49,10 +60,20 @@ class AimechMaster(MasterDevice):
             prof = self.context.profile
             upper = prof.arm.upper_arm_mm if prof is not None else 339.0
             fore = prof.arm.forearm_mm if prof is not None else 256.0
-            kw = {"fits": self.fits} if self.fits is not None else {}
-            self.simulator = MotorSimulator(self.config, self.context.dt_s, upper, fore, **kw).start()
+            if self.config.simulator.process:  # on the far side of the bus, in its own process
+                from exoframe_aimech.sim_process import SimulatorProcess
+
+                self.simulator = SimulatorProcess(self.config, self.context.dt_s, upper, fore, self.fits).start()
+                self.driver = AimechDriver(self.simulator.bus_config(), self.context.dt_s, self.fits)
+                self._sim_apart = True
+            else:
+                kw = {"fits": self.fits} if self.fits is not None else {}
+                self.simulator = MotorSimulator(self.config, self.context.dt_s, upper, fore, **kw).start()
+        exo = self.context.exo
+        self._exo = exo
         try:
-            self.driver.start()
+            # the first torque frame after enable holds the device's weight at the posture read before enable
+            self.driver.start(self._gravity_at if exo is not None else None)
         except BaseException:
             self._stop_simulator()
             raise
@@ -60,7 +81,12 @@ class AimechMaster(MasterDevice):
     def read(self, t_s: float, state: MasterState) -> None:
         """Read every motor at ``t_s`` (s) and fill ``state`` with the driver's latest joint state."""
         d = self.driver
-        d.read(t_s)
+        if self._sim_apart:
+            c0, w0 = time.thread_time_ns(), time.perf_counter_ns()
+            d.read(t_s)
+            self._blocked(c0, w0)
+        else:
+            d.read(t_s)
         np.copyto(state.q_rad, d.q_rad)
         np.copyto(state.dq_rad_s, d.dq_rad_s)
         np.copyto(state.tau_measured_nm, d.tau_nm)
@@ -68,9 +94,32 @@ class AimechMaster(MasterDevice):
         state.estop = d.estop
         state.fault_code = d.fault_code
 
+    def _gravity_at(self, q_rad: np.ndarray) -> np.ndarray:
+        """The device's gravity torque (7,), N m, at ``q_rad`` (its own exo model; the live G is in there)."""
+        self._exo.update(q_rad)
+        return self._exo.gravity_nm
+
     def write(self, tau_nm: np.ndarray) -> None:
-        """Send joint torques ``tau_nm`` (7,), N m, to the motors."""
-        self.driver.write(tau_nm)
+        """Send joint torques ``tau_nm`` (7,), N m, to the motors.
+
+        During the driver's torque ramp-in the device's gravity torque at the latest reading is the part sent
+        whole (only the rest ramps), so enabling never drops the exoskeleton's weight onto the operator.
+        """
+        d = self.driver
+        if self._sim_apart:
+            c0, w0 = time.thread_time_ns(), time.perf_counter_ns()
+        if self._exo is not None and d.ticks * d.dt_s < self.config.torque_ramp_s:
+            d.write(tau_nm, self._gravity_at(d.q_rad))  # the ramp's first second only
+        else:
+            d.write(tau_nm)
+        if self._sim_apart:
+            self._blocked(c0, w0)
+
+    def _blocked(self, cpu0_ns: int, wall0_ns: int) -> None:
+        """Add the wall time this thread spent waiting (not computing) since ``wall0_ns`` to ``sim_ns``: with
+        the simulator in its own process that wait is the simulated motors' and the bus's, the world's time
+        (as pybullet's physics step is), so the stations' tick compute holds the driver's own cost."""
+        self.sim_ns += max(0, (time.perf_counter_ns() - wall0_ns) - (time.thread_time_ns() - cpu0_ns))
 
     def safe_stop(self) -> None:
         """Put the motors in the safe state (the driver's safe stop)."""

@@ -5,16 +5,23 @@ every request gets its reply, enable/disable (DAMIAO) and reset/run mode (RobStr
 clearing, DAMIAO registers (PMAX/VMAX/TMAX, TIMEOUT, ids, ...) and RobStride parameters, set-zero, set-id, save,
 and the motor's own CAN timeout (wall-clock time, as on the hardware).
 
-Dynamics are per joint, in joint space, advanced by one session tick ``dt_s`` per motion command received (so a
-faster-than-real-time sim-clock session and a real-time one see the same physics)::
+Dynamics are the exoskeleton's own, coupled: all joints advance together by one session tick ``dt_s`` once
+every motor driven in the previous tick has received this tick's motion command (so a faster-than-real-time
+sim-clock session and a real-time one see the same physics), by the forward dynamics of the exo model the
+master uses (``exoframe.exo.model.ExoModel``, pinocchio's ABA: the full M(q), Coriolis and gravity
+coupling)::
 
-    J_i ddq_i = tau_motor,i + tau_operator,i - G_i(q) - b_i dq_i - c_i sign(dq_i)
+    (M(q) + diag(J_rotor)) ddq + C(q, dq) dq + G(q) = tau_motor + tau_operator - b dq - c sign(dq)
 
-with J_i the diagonal of the exo model's M(q) at home plus the reflected rotor inertia, G(q) the exoskeleton
-model's gravity (``exoframe.exo.model.ExoModel``), the motor's MIT law T = kp (p_des - p) + kd (v_des - v) + t_ff
-saturated at its peak torque, Coulomb friction applied implicitly (sticks when it can), mechanical end stops 3
-degrees beyond the joint range, and a first-order thermal model (rise ~ T^2, decay to 25 degC) that trips the
-over-temperature fault. An optional simulated wearer pulls the joints toward the demo's figure-eight posture.
+with J_rotor the reflected rotor inertia (pinocchio's armature), the motor's MIT law
+T = kp (p_des - p) + kd (v_des - v) + t_ff saturated at its peak torque, Coulomb friction applied implicitly per
+joint (sticks when it can), mechanical end stops 3 degrees beyond the joint range, and a first-order thermal
+model (rise ~ T^2, decay to 25 degC) that trips the over-temperature fault. The operator's arm is the load: a
+joint-space spring-damper pulling toward the demo's figure-eight posture (when a simulated wearer is set), so a
+torque error at one joint shows in the others as it would on the device. The replies to a tick's motion
+commands go out after that tick's step, so every joint's reply reports the same instant. A batch that stays
+incomplete (a motor that stopped hearing, a tool driving one motor) is stepped after :data:`BATCH_WAIT_S` of
+wall time, or when a motor's next command arrives.
 
 Fault injection (:meth:`MotorSimulator.inject`): ``over_temperature``, ``over_current``, ``comm_loss`` (the
 motor neither hears nor answers; its own CAN timeout then fires), ``silent`` (acts on commands, never
@@ -55,6 +62,10 @@ THERMAL_TAU_S = 600.0
 AMBIENT_C = 25.0
 OVER_TEMP_C = 100.0
 END_STOP_MARGIN_RAD = math.radians(3.0)
+#: the longest a tick's batch of motion commands waits for a motor that stays silent, s (wall time)
+BATCH_WAIT_S = 0.005
+#: integration substeps per tick (semi-implicit Euler)
+SUBSTEPS = 4
 FAULT_KINDS = ("over_temperature", "over_current", "comm_loss", "silent", "corrupt", "error_frame", "restore")
 
 
@@ -228,6 +239,40 @@ class MotorSimulator:
                                host_id=0xFD if proto == "robstride" else cid + 0x10, q_min_rad=-3.0, q_max_rad=3.0)
             self.motors.append(SimMotor(-1, fake, 0.05, self.rng.getrandbits(64)))
         self.by_index = {m.index: m for m in self.motors if m.index >= 0}
+        # coupled dynamics: the exo model's ABA with the rotors' reflected inertia as armature
+        self._coupled = self.exo is not None
+        self._batch: set[int] = set()         # joints commanded since the last step
+        self._expected: set[int] = set(self.by_index)  # joints the driver commanded in the last step
+        self._replies: list = []              # (bus, motor) replies waiting for this tick's step
+        self._batch_t0 = 0.0
+        self._tau_j = np.zeros(7)
+        self._ddq = np.zeros(7)
+        self._qv = home.copy()
+        self._dqv = np.zeros(7)
+        self._visc = np.zeros(7)
+        # per-joint constants of the coupled step (joints without a motor stay put)
+        self._joint_motors = [self.by_index[i] for i in sorted(self.by_index)]
+        self._cmd = np.zeros((5, 7))
+        self._on, self._zshift, self._temp, self._t_motor = np.zeros(7), np.zeros(7), np.full(7, AMBIENT_C), np.zeros(7)
+        self._moving = np.zeros(7)
+        self._sign, self._zoff, self._peak = np.ones(7), np.zeros(7), np.zeros(7)
+        self._heat, self._coulomb_per_j = np.zeros(7), np.zeros(7)
+        self._lo, self._hi = np.full(7, -np.inf), np.full(7, np.inf)
+        for i, j in enumerate(config.joints):
+            self._sign[i], self._zoff[i] = j.direction * j.gear, j.zero_offset_rad
+            self._lo[i], self._hi[i] = j.q_min_rad - END_STOP_MARGIN_RAD, j.q_max_rad + END_STOP_MARGIN_RAD
+        for m in self._joint_motors:
+            i = m.index
+            self._moving[i] = 1.0
+            self._peak[i], self._visc[i], self._heat[i] = m.peak, m.viscous, HEAT[m.model]
+            self._coulomb_per_j[i] = m.coulomb / m.inertia
+        if self._coupled:
+            arm = np.zeros(7)
+            for i, j in enumerate(config.joints):
+                arm[i] = ROTOR_INERTIA[j.motor] * j.gear ** 2
+            self.exo.model.armature = arm
+            if not scfg.gravity:
+                self.exo.model.gravity.linear = np.zeros(3)
         self.q_all = home.copy()
         self.gravity_all = np.zeros(7)
         self.operator_all = np.zeros(7)
@@ -238,6 +283,7 @@ class MotorSimulator:
         self._vel = np.zeros(3)
         self._t_cached = -1.0
         self.path = None
+        self._op_k, self._op_d = np.zeros(7), np.zeros(7)
         if scfg.operator == "figure_eight" and self.exo is not None:
             from exoframe.exo.figure_eight import FigureEight
 
@@ -247,6 +293,7 @@ class MotorSimulator:
                 if m.index >= 0:
                     m.operator_k = scfg.operator_stiffness_nm_rad[m.index]
                     m.operator_d = 1.4 * math.sqrt(m.operator_k * m.inertia)
+                    self._op_k[m.index], self._op_d[m.index] = m.operator_k, m.operator_d
         self.fits = fits
         self.upper_arm_mm = upper_arm_mm
         self.forearm_mm = forearm_mm
@@ -262,11 +309,16 @@ class MotorSimulator:
         self._stop = threading.Event()
         self.frames_in = 0
         self.frames_out = 0
+        self.busy_ns = 0  # time spent answering frames and stepping the physics (the simulator's own cost)
+        self.steps = 0    # coupled dynamics steps
 
     # --- lifecycle ----------------------------------------------------------------------------------
-    def start(self) -> "MotorSimulator":
-        """Open one virtual bus per configured bus and start answering."""
+    def start(self, buses: dict | None = None) -> "MotorSimulator":
+        """Open one virtual bus per configured bus (or serve ``buses``, {name: python-can bus}) and answer."""
         for b in self.config.buses:
+            if buses is not None:
+                self._buses[b.name] = buses[b.name]
+                continue
             if b.interface != "virtual":
                 raise ConfigError(f"the simulator only runs on python-can's 'virtual' interface; bus {b.name} "
                                  f"is {b.interface!r}")
@@ -359,6 +411,7 @@ class MotorSimulator:
                 return
             now = time.monotonic()
             with self.lock:
+                t0 = time.perf_counter_ns()
                 if msg is not None:
                     self.frames_in += 1
                     self._dispatch(bus, mine, msg, now)
@@ -371,8 +424,11 @@ class MotorSimulator:
                             m.rs_mode = rs.MODE_RESET
                             m.enabled = False
                             m.tau_motor = 0.0
+                if self._batch and now - self._batch_t0 > BATCH_WAIT_S:
+                    self._step_all()  # a motor stayed silent this tick: the others' replies go out anyway
                 if adc:
                     self._maybe_send_adc(bus, mine, now)
+                self.busy_ns += time.perf_counter_ns() - t0
 
     def _send(self, bus: can.BusABC, m: SimMotor | None, frame: tuple[int, bool, bytes]) -> None:
         arb, ext, data = frame
@@ -448,7 +504,8 @@ class MotorSimulator:
         if offset == 0 and len(data) == 8 and int(m.regs[dm.RID_CTRL_MODE]) == 1:
             c = dm.decode_mit(data, m.damiao_limits())
             m.cmd = (c.q_rad, c.dq_rad_s, c.kp, c.kd, c.tau_nm)
-            self._advance(m)
+            if self._command(bus, m):
+                return  # answered after this tick's step
         self._damiao_feedback(bus, m)
 
     def _damiao_register(self, bus, m: SimMotor, data: bytes) -> None:
@@ -488,8 +545,8 @@ class MotorSimulator:
         elif ctype == rs.T_MOTION:
             c = rs.decode_motion(msg.arbitration_id, data, m.rs_limits)
             m.cmd = (c.q_rad, c.dq_rad_s, c.kp, c.kd, c.torque_nm)
-            self._advance(m)
-            self._rs_feedback(bus, m)
+            if not self._command(bus, m):
+                self._rs_feedback(bus, m)
         elif ctype == rs.T_ENABLE:
             if m.fault == 0:
                 m.rs_mode = rs.MODE_RUN
@@ -531,6 +588,84 @@ class MotorSimulator:
             self._send(self._buses[m.bus], m, rs.encode_fault_report(m.can_id, m.host_id, m.fault, 0))
 
     # --- physics --------------------------------------------------------------------------------------
+    def _command(self, bus, m: SimMotor) -> bool:
+        """A motion command for ``m`` arrived: join this tick's batch. True when the reply is deferred."""
+        if not self._coupled:
+            self._advance(m)
+            return False
+        if m.index < 0:
+            return False  # an unexpected motor drives no joint of the model
+        if m.index in self._batch:  # its next tick began before the batch filled: step what there is
+            self._step_all()
+        if not self._batch:
+            self._batch_t0 = time.monotonic()
+        self._batch.add(m.index)
+        self._replies.append((bus, m))
+        if self._batch >= self._expected:
+            self._step_all()
+        return True
+
+    def _reply(self, bus, m: SimMotor) -> None:
+        if m.protocol == "damiao":
+            self._damiao_feedback(bus, m)
+        else:
+            self._rs_feedback(bus, m)
+
+    def _step_all(self) -> None:
+        """Advance every joint one tick by the exo's forward dynamics; answer the tick's commands."""
+        motors = self._joint_motors
+        t_now = max(m.t_sim for m in motors)
+        if t_now > self._t_cached + 0.5 * self.dt_s:
+            self._refresh_shared(t_now)
+        h = self.dt_s / SUBSTEPS
+        qv, dqv, tau, ddq = self._qv, self._dqv, self._tau_j, self._ddq
+        c = self._cmd  # rows p_des, v_des, kp, kd, t_ff (motor frame); per-step copies of the motors' state
+        for m in motors:
+            i = m.index
+            qv[i], dqv[i] = m.q, m.dq
+            c[:, i] = m.cmd
+            self._on[i] = 1.0 if m.active else 0.0
+            self._zshift[i] = m.zero_shift
+            self._temp[i] = m.temp_c
+        sign, zoff, peak = self._sign, self._zoff, self._peak
+        t = self._t_motor
+        for _ in range(SUBSTEPS):
+            # the motors' MIT law in the motor frame, saturated; zero while disabled or faulted
+            np.multiply(c[2], c[0] - (sign * (qv - zoff) - self._zshift), out=t)
+            t += c[3] * (c[1] - sign * dqv) + c[4]
+            np.clip(t, -peak, peak, out=t)
+            t *= self._on
+            np.multiply(sign, t, out=tau)
+            if self.path is not None:  # the operator's arm: a spring-damper toward the intended posture
+                tau += self._op_k * (self._q_int - qv) - self._op_d * (dqv - self._dq_int)
+            tau -= self._visc * dqv
+            self._temp += h * (self._heat * t * t - (self._temp - AMBIENT_C) / THERMAL_TAU_S)
+            self.exo.forward_dynamics(qv, dqv, tau, ddq)
+            v = dqv + h * ddq
+            imp = h * self._coulomb_per_j  # Coulomb friction, implicit: sticks when it can
+            v = np.where(np.abs(v) <= imp, 0.0, v - np.copysign(imp, v))
+            v *= self._moving  # a joint without a motor (absent) stays where it is
+            q = qv + h * v
+            low, high = q < self._lo, q > self._hi  # mechanical end stops
+            q = np.where(low, self._lo, np.where(high, self._hi, q))
+            v = np.where(low, np.maximum(v, 0.0), np.where(high, np.minimum(v, 0.0), v))
+            qv[:], dqv[:] = q, v
+        for m in motors:
+            i = m.index
+            m.q, m.dq = float(qv[i]), float(dqv[i])
+            m.tau_motor = float(t[i])
+            m.temp_c = float(self._temp[i])
+            self.q_all[i] = m.q
+            m.t_sim = t_now + self.dt_s
+            if m.temp_c > m.trip_c and m.fault == 0:
+                m.latch(0xC if m.protocol == "damiao" else 1 << 2)
+        self.steps += 1
+        self._expected = set(self._batch)
+        self._batch.clear()
+        replies, self._replies = self._replies, []
+        for bus, m in replies:
+            self._reply(bus, m)
+
     def _advance(self, m: SimMotor) -> None:
         if m.index < 0:
             return
@@ -548,7 +683,7 @@ class MotorSimulator:
         self._t_cached = t
         if self.exo is None:
             return
-        if self.config.simulator.gravity:
+        if self.config.simulator.gravity and not self._coupled:  # coupled: gravity is inside the ABA
             np.copyto(self.gravity_all, self.exo.gravity(self.q_all))
         if self.path is not None:
             self.path.sample(t, self._pos, self._vel)

@@ -1,0 +1,113 @@
+"""A python-can bus over a UDP socket pair on 127.0.0.1: the driver and a motor simulator in another process.
+
+python-can's ``virtual`` interface does not cross processes, and its ``udp_multicast`` one joins a multicast
+group every process on the host shares (another user's run on the same group would answer). This bus is point
+to point: one end binds ``127.0.0.1`` on a free port and answers whoever sent it the last frame; the other end
+connects to that port. Nothing leaves the loopback interface (both addresses are 127.0.0.1; no multicast).
+
+Each datagram is one classic CAN frame in SocketCAN's ``struct can_frame`` layout (16 bytes: the 32-bit id
+word with the EFF / RTR / ERR flag bits, the length, three pad bytes, eight data bytes), so what crosses is the
+frame the motors' protocols define, id, flags and payload, and nothing else.
+"""
+
+from __future__ import annotations
+
+import select
+import socket
+import struct
+
+import can
+
+#: SocketCAN id-word flags
+CAN_EFF_FLAG = 0x80000000
+CAN_RTR_FLAG = 0x40000000
+CAN_ERR_FLAG = 0x20000000
+CAN_EFF_MASK = 0x1FFFFFFF
+CAN_SFF_MASK = 0x7FF
+_FRAME = struct.Struct("<IB3x8s")
+LOOPBACK = "127.0.0.1"
+#: the interface name a bus configuration uses for this bus (channel: the simulator's port)
+INTERFACE = "aimech-udp-loopback"
+
+
+def pack_frame(msg: can.Message) -> bytes:
+    """``msg`` as a 16-byte SocketCAN ``can_frame``."""
+    cid = msg.arbitration_id & (CAN_EFF_MASK if msg.is_extended_id else CAN_SFF_MASK)
+    if msg.is_extended_id:
+        cid |= CAN_EFF_FLAG
+    if msg.is_remote_frame:
+        cid |= CAN_RTR_FLAG
+    if msg.is_error_frame:
+        cid |= CAN_ERR_FLAG
+    data = bytes(msg.data)
+    if len(data) > 8:
+        raise can.CanError(f"classic CAN carries at most 8 data bytes, got {len(data)}")
+    return _FRAME.pack(cid, msg.dlc if msg.is_remote_frame else len(data), data.ljust(8, b"\0"))
+
+
+def unpack_frame(buf: bytes, timestamp: float = 0.0, channel=None) -> can.Message:
+    """A 16-byte SocketCAN ``can_frame`` as a :class:`can.Message`."""
+    cid, dlc, data = _FRAME.unpack(buf)
+    ext = bool(cid & CAN_EFF_FLAG)
+    rtr = bool(cid & CAN_RTR_FLAG)
+    dlc = min(dlc, 8)
+    return can.Message(timestamp=timestamp, arbitration_id=cid & (CAN_EFF_MASK if ext else CAN_SFF_MASK),
+                       is_extended_id=ext, is_remote_frame=rtr, is_error_frame=bool(cid & CAN_ERR_FLAG),
+                       dlc=dlc, data=None if rtr else data[:dlc], channel=channel)
+
+
+class LoopbackBus(can.BusABC):
+    """One end of a point-to-point CAN link over UDP on 127.0.0.1.
+
+    Args:
+        channel: the peer's port (int or decimal string) to connect to, or None to bind a free port and answer
+            the last sender (the simulator's end; its port is :attr:`port`).
+    """
+
+    def __init__(self, channel=None, **kwargs) -> None:
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        self._sock.bind((LOOPBACK, 0))
+        self.port = self._sock.getsockname()[1]
+        self._peer = None
+        if channel is not None:
+            self._peer = (LOOPBACK, int(channel))
+            self._sock.connect(self._peer)
+        self._sock.setblocking(False)
+        self.channel_info = f"udp {LOOPBACK}:{self.port} -> {channel if channel is not None else 'last sender'}"
+        super().__init__(channel=channel, **kwargs)
+
+    def _recv_internal(self, timeout):
+        try:
+            buf, addr = self._sock.recvfrom(64)
+        except BlockingIOError:
+            if timeout is not None and timeout <= 0:
+                return None, False
+            r, _, _ = select.select([self._sock], [], [], timeout)
+            if not r:
+                return None, False
+            try:
+                buf, addr = self._sock.recvfrom(64)
+            except BlockingIOError:
+                return None, False
+        except ConnectionRefusedError:  # the peer's socket closed: nothing to read
+            return None, False
+        if len(buf) != _FRAME.size or addr[0] != LOOPBACK:
+            return None, False
+        if self._peer is None or self._peer != addr:
+            self._peer = addr  # the answering end replies to whoever spoke last
+        return unpack_frame(buf), False
+
+    def send(self, msg: can.Message, timeout=None) -> None:
+        """Send one frame to the peer; a peer not yet known or gone is a :class:`can.CanError`."""
+        if self._peer is None:
+            raise can.CanError(f"{self.channel_info}: no peer yet")
+        try:
+            self._sock.sendto(pack_frame(msg), self._peer)
+        except OSError as err:
+            raise can.CanError(f"{self.channel_info}: {err}") from None
+
+    def shutdown(self) -> None:
+        """Close the socket."""
+        super().shutdown()
+        self._sock.close()
