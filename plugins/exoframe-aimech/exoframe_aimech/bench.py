@@ -1,5 +1,6 @@
-"""``bench_aimech(n)``: codec cost, one 7-motor command/reply cycle through the virtual bus and simulator,
-and the real buses' load. A benchmark, not a test."""
+"""``bench_aimech(n)``: codec cost, one 7-motor command/reply cycle through the virtual bus and simulator, the
+driver's own per-tick cost against the simulator in its own process, and the real buses' load. A benchmark,
+not a test."""
 
 from __future__ import annotations
 
@@ -77,6 +78,46 @@ def bench_cycle(n: int) -> dict:
     return _stats(out) | {"missed_replies": missed}
 
 
+def bench_driver_tick(n: int) -> dict:
+    """The driver's own per-tick cost: 7 motors on two buses, the motor simulator in its own process.
+
+    Per tick, :meth:`AimechDriver.write` then :meth:`AimechDriver.read` (what the master station calls):
+    ``wall`` is the whole exchange, the wait for the other process's replies included; ``driver_cpu`` is this
+    thread's CPU time over it (encode, send, receive, decode, fault checks: the driver's own cost, what it
+    would also cost against real motors); ``simulator_busy_per_tick_us`` is the simulator process's own time
+    (frames and coupled dynamics) per tick, measured there.
+    """
+    from exoframe_aimech.config import AimechConfig
+    from exoframe_aimech.driver import AimechDriver
+    from exoframe_aimech.sim_process import SimulatorProcess
+
+    cfg = AimechConfig.model_validate({
+        "simulate": True, "reply_timeout_s": 0.05, "scan_ids": [1, 12], "motor_can_timeout_s": 0.5,
+        "simulator": {"operator": "figure_eight"},
+        "buses": [{"name": "rs", "interface": "virtual", "channel": "bench-rs"},
+                  {"name": "dm", "interface": "virtual", "channel": "bench-dm"}]})
+    tau = np.zeros(7)
+    wall, cpu = [], []
+    perf, thread = time.perf_counter, time.thread_time
+    with SimulatorProcess(cfg, 0.002, fits=((20.0, 280.0), (16.0, 220.0))) as proc:
+        drv = AimechDriver(proc.bus_config(), 0.002, ((20.0, 280.0), (16.0, 220.0)))
+        try:
+            drv.start()
+            for k in range(n):
+                s, c = perf(), thread()
+                drv.write(tau)
+                drv.read(k * 0.002)
+                cpu.append(thread() - c)
+                wall.append(perf() - s)
+            missed = sum(j.missed_total for j in drv.joints)
+        finally:
+            drv.close()
+    skip = min(20, n // 10)  # warm-up
+    return {"wall": _stats(wall[skip:]), "driver_cpu": _stats(cpu[skip:]), "missed_replies": missed,
+            "simulator_busy_per_tick_us": round(1e6 * proc.busy_s / max(1, proc.steps), 1),
+            "simulator_steps": proc.steps}
+
+
 def bench_bus_load() -> dict:
     """Worst-case and nominal load of the default two buses and of one bus, at 500 Hz and 1 kHz."""
     from exoframe_aimech.bus_load import bus_loads
@@ -97,9 +138,15 @@ def bench_bus_load() -> dict:
 
 
 def bench_aimech(n: int = 2000) -> dict:
-    """{"codec": {p50_us, p99_us}, "cycle_7_motors": {p50_us, p99_us, missed_replies}, "bus_load": {...}}."""
+    """{"codec": {p50_us, p99_us}, "cycle_7_motors": {p50_us, p99_us, missed_replies},
+    "driver_tick": {wall, driver_cpu, simulator_busy_per_tick_us, ...}, "bus_load": {...}}.
+
+    The AIMech path's whole tick with the simulator out of the stations' timing is ``exoframe bench --profile
+    profiles/aimech-sim.toml`` (its ``total`` and ``master_read``, next to ``profiles/demo.toml``'s simulated
+    exo): the device's ``sim_ns`` there holds the wait for the simulator's process.
+    """
     return {"codec": bench_codec(max(n, 100)), "cycle_7_motors": bench_cycle(max(n // 10, 20)),
-            "bus_load": bench_bus_load()}
+            "driver_tick": bench_driver_tick(max(n // 4, 50)), "bus_load": bench_bus_load()}
 
 
 if __name__ == "__main__":
