@@ -62,8 +62,9 @@ THERMAL_TAU_S = 600.0
 AMBIENT_C = 25.0
 OVER_TEMP_C = 100.0
 END_STOP_MARGIN_RAD = math.radians(3.0)
-#: the longest a tick's batch of motion commands waits for a motor that stays silent, s (wall time)
-BATCH_WAIT_S = 0.005
+#: the longest a tick's batch of motion commands waits for a motor that stopped hearing, s (wall time; the
+#: batch then learns to do without it)
+BATCH_WAIT_S = 0.02
 #: integration substeps per tick (semi-implicit Euler)
 SUBSTEPS = 4
 FAULT_KINDS = ("over_temperature", "over_current", "comm_loss", "silent", "corrupt", "error_frame", "restore")
@@ -412,9 +413,16 @@ class MotorSimulator:
             now = time.monotonic()
             with self.lock:
                 t0 = time.perf_counter_ns()
-                if msg is not None:
+                while msg is not None:
                     self.frames_in += 1
                     self._dispatch(bus, mine, msg, now)
+                    # everything already queued first: frames that waited out a pause of this process were
+                    # on the wire in time, and a motor's own timeout must not fire on them
+                    try:
+                        msg = bus.recv(timeout=0.0)
+                    except can.CanError:
+                        return
+                now = time.monotonic()
                 for m in mine:  # the motors' own CAN timeout
                     to = m.timeout_s()
                     if to > 0 and m.active and now - m.last_rx > to:
@@ -425,7 +433,7 @@ class MotorSimulator:
                             m.enabled = False
                             m.tau_motor = 0.0
                 if self._batch and now - self._batch_t0 > BATCH_WAIT_S:
-                    self._step_all()  # a motor stayed silent this tick: the others' replies go out anyway
+                    self._step_all(timed_out=True)  # a motor stayed silent this tick: the others' replies go out anyway
                 if adc:
                     self._maybe_send_adc(bus, mine, now)
                 self.busy_ns += time.perf_counter_ns() - t0
@@ -611,8 +619,10 @@ class MotorSimulator:
         else:
             self._rs_feedback(bus, m)
 
-    def _step_all(self) -> None:
-        """Advance every joint one tick by the exo's forward dynamics; answer the tick's commands."""
+    def _step_all(self, timed_out: bool = False) -> None:
+        """Advance every joint one tick by the exo's forward dynamics; answer the tick's commands.
+
+        ``timed_out``: the batch waited :data:`BATCH_WAIT_S` for a motor that did not hear its command."""
         motors = self._joint_motors
         t_now = max(m.t_sim for m in motors)
         if t_now > self._t_cached + 0.5 * self.dt_s:
@@ -660,7 +670,10 @@ class MotorSimulator:
             if m.temp_c > m.trip_c and m.fault == 0:
                 m.latch(0xC if m.protocol == "damiao" else 1 << 2)
         self.steps += 1
-        self._expected = set(self._batch)
+        if timed_out:  # a motor stopped hearing: the next batches do without it until it is commanded again
+            self._expected = set(self._batch)
+        else:
+            self._expected |= self._batch
         self._batch.clear()
         replies, self._replies = self._replies, []
         for bus, m in replies:

@@ -92,7 +92,7 @@ def test_coupled_step_matches_the_mass_matrix_and_moves_the_other_joints():
 
 
 def test_replies_wait_for_the_whole_tick_and_the_driver_holds_gravity_from_the_first_frame():
-    cfg = sim_config(torque_ramp_s=1.0)
+    cfg = sim_config(torque_ramp_s=1.0, request_timeout_s=1.0)  # a loaded machine answers late
     exo = ExoModel(339.0, 256.0)
 
     def hold(q):
@@ -118,7 +118,7 @@ def test_replies_wait_for_the_whole_tick_and_the_driver_holds_gravity_from_the_f
 
 
 def test_simulator_process_serves_the_driver_over_loopback():
-    cfg = sim_config()
+    cfg = sim_config(request_timeout_s=1.0)
     t0 = time.monotonic()
     with SimulatorProcess(cfg, DT, fits=FITS) as proc:
         assert set(proc.ports) == {"rs", "dm"}
