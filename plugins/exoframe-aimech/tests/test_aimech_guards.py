@@ -121,7 +121,11 @@ def test_error_frame_as_elbow_feedback_gives_no_torque_pulse():
     from exoframe.profile import load_profile
     from exoframe.runtime import RunOptions, build_session
 
-    s = build_session(load_profile(PROFILE), RunOptions(duration_s=0.5, record=False))
+    prof = load_profile(PROFILE)
+    # the simulator in the stations' process (the profile's runs it in its own), so the test can inject into it
+    in_process = dict(prof.plugins.master.config)
+    in_process["simulator"] = dict(in_process["simulator"], process=False)
+    s = build_session(prof, RunOptions(duration_s=0.5, record=False, master_config=in_process))
     dev = s.master.device
     taus: list[np.ndarray] = []
     orig_write = dev.write
