@@ -19,7 +19,7 @@ from exoframe.runtime import RunOptions, build_session
 PROFILE = Path(__file__).resolve().parents[3] / "profiles" / "aimech-sim.toml"
 RATE_HZ = 500.0
 #: the issue asks for 10 s (five periods of the 0.5 Hz figure-eight); 10 s of this run take ~50 s of wall time on
-#: the shared 2-core machine, so the test runs the shortest run that covers the path's 1 s start ramp and one
+#: the shared, loaded 2-core machine, so the test runs the shortest run that covers the path's 1 s start ramp and one
 #: whole period after it (the left lobe's tip at t = 1 s and 3 s, where the acceleration limit engages, the
 #: right one at 2 s): 3.2 s. `exoframe run --profile profiles/aimech-sim.toml --duration 10` is the long run.
 DURATION_S = 3.2
@@ -29,7 +29,12 @@ ELBOW = 3  # elbow_flexion
 @pytest.fixture(scope="module")
 def run():
     prof = load_profile(PROFILE)
-    s = build_session(prof, RunOptions(duration_s=DURATION_S, rate_hz=RATE_HZ, record=True))
+    # the same driver, frames and simulator, with the simulator's threads in this process (the profile runs it
+    # in a process of its own, which costs twice the wall time on a loaded machine: the test-time budget)
+    in_process = dict(prof.plugins.master.config)
+    in_process["simulator"] = dict(in_process["simulator"], process=False)
+    s = build_session(prof, RunOptions(duration_s=DURATION_S, rate_hz=RATE_HZ, record=True,
+                                       master_config=in_process))
     s.run()
     summary = s.summary()
     t = s.trace
