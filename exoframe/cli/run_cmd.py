@@ -48,6 +48,12 @@ def add_parser(subparsers) -> None:
     p.add_argument("--link-config", default=None, help="link security/config file (see docs/networking.md)")
     p.add_argument("--insecure", action="store_true", help="allow plain TCP without authentication (warns)")
     p.add_argument("--peer-timeout", type=float, default=10.0, help="networked: wait this long for the peer, s")
+    p.add_argument("--view", nargs="?", type=int, const=8080, default=None, metavar="PORT",
+                   help="serve a live 3-D view of the session on http://127.0.0.1:PORT (default 8080; 0: any free "
+                        "port); its only control is an e-stop button")
+    p.add_argument("--view-host", default=None, metavar="ADDRESS",
+                   help="bind the view to ADDRESS instead of 127.0.0.1 (warns: anyone who reaches it sees the "
+                        "session and can e-stop it)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                    help="on an error, show the full traceback (same as `exoframe --debug run ...`)")
@@ -99,6 +105,7 @@ def run(args) -> int:
     check_spin_us(args.spin_us)
     check_duration(args.duration, args.rate)
     check_link_delay_ticks(args.link_delay_ticks)
+    view_port, view_host = _view_args(args)
     profile = load_profile(args.profile, args.profiles_dir)
     prepare_out_dir(args.out)
     from exoframe.runtime import RunOptions
@@ -136,7 +143,16 @@ def run(args) -> int:
     def on_key() -> None:
         session.estop.trigger("key", session.clock.now())
 
+    def on_view_estop() -> None:  # the page's button: the same e-stop path as the key, source "view"
+        session.estop.trigger("view", session.clock.now())
+
+    view = None
     try:
+        if view_port is not None:
+            from exoframe.view.live import LiveView
+
+            view = LiveView(session, on_view_estop, port=view_port, host=view_host).start()
+            print(f"view: {view.url} (its only control is the e-stop)", flush=True)
         wants = bool(pm.hook.exoframe_telemetry.get_hookimpls())
         with EstopKeyListener(on_key):
             session.run(progress=bar, telemetry=(lambda t, i, v: pm.hook.exoframe_telemetry(t_s=t, tick=i, values=v))
@@ -144,6 +160,8 @@ def run(args) -> int:
     finally:
         if bar is not None:
             bar.close()
+        if view is not None:
+            view.stop(out)  # the last picture goes with the report as view.png when a browser shows it
         for s, h in old.items():
             signal.signal(s, h)
     summary = session.write_outputs(out)
@@ -159,6 +177,28 @@ def run(args) -> int:
         print(f"  fault t={f['t_s']} {f['station']} {f['source']} {f['code']}: {f['message']}", file=sys.stderr)
     print(f"report written to {out.resolve()}")
     return 0 if not session.stop_reason else 130
+
+
+def _view_args(args) -> tuple[int | None, str]:
+    """``--view [PORT]`` and ``--view-host``: the port (None: no view) and the address to bind (loopback unless
+    given explicitly, with a warning)."""
+    from exoframe.view.live import LOOPBACK, check_port
+
+    port, host = getattr(args, "view", None), getattr(args, "view_host", None)
+    if port is None:
+        if host is not None:
+            raise ValueError("--view-host needs --view [PORT]")
+        return None, LOOPBACK
+    check_port(port)
+    if args.role != "both" or args.link != "inprocess":
+        raise ValueError("--view shows an in-process run (--role both --link inprocess); a networked station "
+                         "has no view yet")
+    if host is None:
+        return port, LOOPBACK
+    if host != LOOPBACK:
+        print(f"warning: the view binds {host}: anyone who can reach it sees the session and can e-stop it "
+              f"(no authentication)", file=sys.stderr)
+    return port, host
 
 
 def link_config_from_args(args, profile):

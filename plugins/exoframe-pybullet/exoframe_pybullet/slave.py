@@ -113,6 +113,11 @@ class PybulletSlave(SlaveRobot):
             self.ddq_max_rad_s2 = np.array(self.spec.ddq_max)
             self.dddq_max_rad_s3 = np.array(self.spec.dddq_max)
 
+    def obstacle_boxes(self) -> list[tuple[list[float], list[float], list[float]]]:
+        """The scene's obstacles as ``(centre_m, half_extents_m, rpy_rad)`` boxes in the base frame (what a
+        viewer draws: ``exoframe run --view``)."""
+        return [box_geometry(ob) for ob in self.scene.all_obstacles()]
+
     @property
     def client_id(self) -> int:
         """This instance's pybullet physics client id (-1 before :meth:`start`)."""
