@@ -1,0 +1,95 @@
+"""The live view's scene without a browser: the exo drawn from the model's own URDF (its handle where the
+exo model's FK puts it, for the live arm lengths), the slave's links from its URDF, the frame reader."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from exoframe.exo.model import HOME_Q_RAD, ExoModel
+from exoframe.exo.urdf_builder import build_urdf
+from exoframe.view.exo_visual import exo_view_urdf
+from exoframe.view.frame import ViewFrame
+from exoframe.view.scene import force_colour
+
+viser = pytest.importorskip("viser")
+
+
+def test_view_urdf_keeps_the_models_chain():
+    a, b = pin.buildModelFromXML(build_urdf()), pin.buildModelFromXML(exo_view_urdf())
+    assert list(a.names) == list(b.names)
+    for pa, pb in zip(a.jointPlacements, b.jointPlacements):
+        assert np.allclose(pa.homogeneous, pb.homogeneous, atol=0.0)
+    assert exo_view_urdf().count("<visual>") >= 10
+
+
+@pytest.mark.parametrize("upper_mm, fore_mm", [(300.0, 240.0), (370.0, 290.0)])
+def test_drawn_handle_is_where_the_exo_model_puts_it(upper_mm, fore_mm):
+    from exoframe.view.scene import _load_urdf
+
+    urdf = _load_urdf(text=exo_view_urdf())
+    names = list(urdf.actuated_joint_names)
+    model = ExoModel(upper_mm, fore_mm)
+    q = np.array(HOME_Q_RAD) + np.array([0.2, -0.1, 0.3, -0.4, 0.2, 0.1, -0.1])
+    model.update(q)
+    cfg = np.zeros(len(names))
+    for n, v in zip(model.joint_names, q):
+        cfg[names.index(n)] = v
+    cfg[names.index("upper_arm_extension")] = upper_mm * 1e-3
+    cfg[names.index("forearm_extension")] = fore_mm * 1e-3
+    urdf.update_cfg(cfg)
+    t = urdf.get_transform("handle")  # yourdfpy's FK of the drawn URDF vs pinocchio's of the model
+    assert np.allclose(t[:3, 3], model.ee_pos_m, atol=1e-9)
+    assert np.allclose(t[:3, :3], model.ee_rot, atol=1e-9)
+
+
+def test_scene_nodes_hold_both_robots_links(panda):
+    from exoframe.view.scene import TeleopScene
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        scene = TeleopScene(server, panda.urdf_path, panda.joint_names, [([0.5, 0.0, 0.3], [0.02, 0.3, 0.3],
+                                                                          [0.0, 0.0, 0.0])])
+        nodes = {h.name.rsplit("/", 1)[-1] for h in scene.exo._joint_frames + scene.slave._joint_frames}
+        assert {"link_3", "upper_arm_slider", "forearm_slider", "handle"} <= nodes
+        assert {"panda_link1", "panda_link7", "panda_hand"} <= nodes
+        f = ViewFrame(panda.n_dof)
+        f.arm_lengths_mm[:] = (339.0, 256.0)
+        f.q_r_rad[:] = panda.q_start_rad
+        f.wrench_n[:] = (3.0, 0.0, 4.0, 0.0, 0.0, 0.0)
+        f.ee_r_pos_m[:] = (0.3, 0.0, 0.5)
+        scene.show(f)
+        # the arrow: from the end-effector along F, 1 cm per N
+        assert np.allclose(scene.wrench.points[0, 1] - scene.wrench.points[0, 0], [0.03, 0.0, 0.04], atol=1e-6)
+        assert scene.wrench.visible
+    finally:
+        server.stop()
+
+
+def test_force_colour_runs_green_to_red():
+    assert force_colour(0.0) == (0, 255, 40)
+    assert force_colour(15.0) == (255, 255, 40)
+    assert force_colour(100.0) == (255, 0, 40)
+
+
+def test_reader_copies_the_stations_records():
+    from pathlib import Path
+
+    from exoframe.profile import load_profile
+    from exoframe.runtime import RunOptions, build_session
+    from exoframe.view.live import SessionReader
+
+    pytest.importorskip("exoframe_pybullet")
+    prof = load_profile(Path(__file__).resolve().parents[2] / "profiles" / "demo.toml")
+    s = build_session(prof, RunOptions(duration_s=0.2, rate_hz=500.0))
+    s.run()
+    f = ViewFrame(s.slave.n)
+    SessionReader(s).read(f)
+    assert np.array_equal(f.q_h_rad, s.master.state.q_rad) and np.array_equal(f.q_r_rad, s.slave.state.q_rad)
+    assert np.array_equal(f.target_pos_m, s.slave.result.target_pos_m)
+    assert tuple(f.arm_lengths_mm) == (339.0, 256.0)
+    assert f.ticks == 100 and f.engaged and not f.estop_active
+    assert f.tick_compute_us == pytest.approx(float(np.median(s.loop.stats.compute_us[:100])))
+    f.q_h_rad[0] += 1.0  # a copy, not a view: the picture never writes into a station
+    assert f.q_h_rad[0] != s.master.state.q_rad[0]
