@@ -123,7 +123,7 @@ class TeleopScene:
                                        head_length=0.03, visible=False)
         for i, (centre, half, rpy) in enumerate(obstacles):
             scene.add_box(f"/obstacles/{i}", color=OBSTACLE_RGB, dimensions=tuple(2.0 * float(h) for h in half),
-                          position=tuple(float(c) for c in centre), wxyz=_rpy_wxyz(rpy), opacity=0.6)
+                          position=tuple(float(c) for c in centre), wxyz=_rpy_wxyz(rpy), opacity=0.35)
         self._last_exo = np.full(self._exo_cfg.shape, np.nan)
         self._last_slave = np.full(self._slave_cfg.shape, np.nan)
         self._arrow = np.zeros((1, 2, 3), dtype=np.float32)
