@@ -32,6 +32,9 @@ DEFAULT_PORT = 8080
 LOOPBACK = "127.0.0.1"
 #: the picture of the scene saved with the run's report
 VIEW_PNG = "view.png"
+#: the interpreter's thread switch interval while the view runs, s (Python's default is 5 ms): the loop waits
+#: at most about this long for the view's thread to hand back the GIL when it wakes for a tick
+SWITCH_INTERVAL_S = 2e-4
 #: ticks over which the tick-compute median of the panel is taken
 TIMING_WINDOW_TICKS = 500
 
@@ -134,6 +137,8 @@ class LiveView:
         self.scene = TeleopScene(self.server, slave.urdf_path, slave.joint_names, slave_obstacles(slave))
         self.panels = StatusPanels(self.server, self._estop_clicked, self.rate_hz)
         self._draw()  # the first picture before any client connects
+        self._old_switch_s = sys.getswitchinterval()
+        sys.setswitchinterval(min(self._old_switch_s, SWITCH_INTERVAL_S))
         self._thread = threading.Thread(target=self._loop, name="exoframe-view", daemon=True)
         self._thread.start()
         return self
@@ -195,6 +200,7 @@ class LiveView:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
+            sys.setswitchinterval(self._old_switch_s)
         saved = False
         if self.server is not None:
             try:

@@ -93,3 +93,28 @@ def test_reader_copies_the_stations_records():
     assert f.tick_compute_us == pytest.approx(float(np.median(s.loop.stats.compute_us[:100])))
     f.q_h_rad[0] += 1.0  # a copy, not a view: the picture never writes into a station
     assert f.q_h_rad[0] != s.master.state.q_rad[0]
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--view-host", "0.0.0.0"], "--view-host needs --view"),
+    (["--view", "70000"], "0 (any free port) or 1..65535"),
+    (["--view", "--role", "master", "--link", "zenoh"], "in-process run"),
+])
+def test_bad_view_flags_are_refused_before_anything_starts(tmp_path, capsys, argv, words):
+    from exoframe.cli.main import main
+
+    code = main(["run", "--profile", "profiles/demo.toml", "--out", str(tmp_path / "o"), *argv])
+    assert code == 2 and words in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()  # refused before the output directory or any plugin
+
+
+def test_view_host_other_than_loopback_warns(capsys):
+    import argparse
+
+    from exoframe.cli.run_cmd import _view_args
+
+    ns = argparse.Namespace(view=0, view_host="0.0.0.0", role="both", link="inprocess")
+    assert _view_args(ns) == (0, "0.0.0.0")
+    assert "can e-stop it" in capsys.readouterr().err
+    assert _view_args(argparse.Namespace(view=8080, view_host=None, role="both", link="inprocess")) == (8080,
+                                                                                                     "127.0.0.1")
