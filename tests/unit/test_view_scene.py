@@ -101,9 +101,12 @@ def test_reader_copies_the_stations_records():
     (["--view", "--role", "master", "--link", "zenoh"], "in-process run"),
 ])
 def test_bad_view_flags_are_refused_before_anything_starts(tmp_path, capsys, argv, words):
+    from pathlib import Path
+
     from exoframe.cli.main import main
 
-    code = main(["run", "--profile", "profiles/demo.toml", "--out", str(tmp_path / "o"), *argv])
+    demo = str(Path(__file__).resolve().parents[2] / "profiles" / "demo.toml")
+    code = main(["run", "--profile", demo, "--out", str(tmp_path / "o"), *argv])
     assert code == 2 and words in capsys.readouterr().err
     assert not (tmp_path / "o").exists()  # refused before the output directory or any plugin
 
