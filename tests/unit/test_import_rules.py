@@ -28,6 +28,7 @@ PUBLIC_SURFACE = (
     "exoframe.kinds.*",
     "exoframe.kinematics.*",
     "exoframe.exo.*",
+    "exoframe.slave_control.*",
     "exoframe.testing.*",
     "exoframe.hooks",
     "exoframe.exceptions",
