@@ -17,6 +17,8 @@ from pydantic import Field
 from exoframe.exceptions import ConfigError, StartupError
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
+from exoframe.slave_control import PANDA_TORQUE_RATE_MAX_NM_S, ImpedanceConfig
+from exoframe_pybullet.impedance_drive import ImpedanceDrive
 from exoframe_pybullet.position_command import float64_vectors, position_command_fast
 from exoframe_pybullet.robots import ROBOTS, urdf_path
 from exoframe_pybullet.scene import box_geometry, parse_scene
@@ -27,8 +29,13 @@ class PybulletConfig(PluginConfig):
 
     robot: Literal["panda", "kuka_iiwa", "xarm"] = Field(default="panda", description="which arm")
     gui: bool = Field(default=False, description="open pybullet's GUI instead of headless DIRECT mode")
-    control_mode: Literal["position", "torque"] = Field(
-        default="position", description="position: pybullet's joint motors; torque: PD + gravity torques")
+    control_mode: Literal["position", "torque", "impedance"] = Field(
+        default="position", description="position: pybullet's joint motors; torque: joint-space computed "
+        "torque; impedance: the shared Cartesian impedance law (exoframe.slave_control) around the commanded "
+        "joints' pose, gravity and Coriolis from pybullet's inverse dynamics (the mode for contact work)")
+    impedance: ImpedanceConfig | None = Field(
+        default=None, description="impedance mode's gains and limits (default: ImpedanceConfig's Franka example "
+        "gains; torque limits from the URDF's effort limits unless given)")
     position_gain: float = Field(default=0.1, gt=0.0, le=1.0,
                                  description="pybullet motor position gain: the fraction of a position error "
                                  "closed per step (1 tracks fastest but rings on target steps)")
@@ -167,7 +174,7 @@ class PybulletSlave(SlaveRobot):
         self._movable = sorted(self._joint_idx + self._locked_idx)
         self._arm_in_movable = [self._movable.index(j) for j in self._joint_idx]
         self._zeros_all = [0.0] * len(self._movable)
-        if cfg.control_mode == "torque":
+        if cfg.control_mode in ("torque", "impedance"):
             # switch the default velocity motors off so applied torques act alone
             p.setJointMotorControlArray(b, self._joint_idx, p.VELOCITY_CONTROL,
                                         forces=[0.0] * len(self._joint_idx), physicsClientId=c)
@@ -182,6 +189,11 @@ class PybulletSlave(SlaveRobot):
         inv_pos, inv_orn = self._world_T_base_inv
         self._base_is_world = tuple(inv_pos) == (0.0, 0.0, 0.0) and tuple(inv_orn) == (0.0, 0.0, 0.0, 1.0)
         self._ee_pose = self._measured_pose()
+        self._drive = None
+        if cfg.control_mode == "impedance":
+            rot = np.array(p.getMatrixFromQuaternion(self._world_T_base_inv[1])).reshape(3, 3)
+            self._drive = ImpedanceDrive(p, c, b, self._joint_idx, self._movable, self._ee_link, self._ee_pose, rot,
+                                         self.impedance_config(), self.context.dt_s)
         self._pose_bound_to = None  # the (q, pos, quat) arrays the bound pose call reads and writes
         for ob in self.scene.all_obstacles():
             centre, half, rpy = box_geometry(ob)
@@ -198,6 +210,20 @@ class PybulletSlave(SlaveRobot):
         self._q_cmd[:] = self.q_start_rad
         self._dq_cmd.fill(0.0)
         self._apply_command()
+        if self._drive is not None:
+            self._drive.start(self._q_cmd)
+
+    def impedance_config(self) -> ImpedanceConfig:
+        """The impedance mode's config: the profile's, with the URDF's effort limits (and the Panda's 1000 N m/s
+        torque rate) when it gives none for this arm's joints."""
+        cfg = self.config.impedance or ImpedanceConfig()
+        n = len(self.joint_names)
+        update = {}
+        if "torque_max_nm" not in cfg.model_fields_set:
+            update["torque_max_nm"] = self.effort_max_nm.tolist()
+        if "torque_rate_max_nm_s" not in cfg.model_fields_set:
+            update["torque_rate_max_nm_s"] = [PANDA_TORQUE_RATE_MAX_NM_S[0]] * n
+        return cfg.model_copy(update=update) if update else cfg
 
     def _base_pose_world(self):
         p, c, b = self._p, self._client, self._body
@@ -286,7 +312,12 @@ class PybulletSlave(SlaveRobot):
 
     def step(self) -> None:
         """One physics step of ``dt_s``."""
-        if self.config.control_mode == "torque":
+        mode = self.config.control_mode
+        if mode == "impedance":
+            tau = self._drive.compute(self._q_cmd)
+            self._p.setJointMotorControlArray(self._body, self._joint_idx, self._p.TORQUE_CONTROL,
+                                              forces=tau.tolist(), physicsClientId=self._client)
+        elif mode == "torque":
             self._apply_torque()
         self._p.stepSimulation(physicsClientId=self._client)
 
