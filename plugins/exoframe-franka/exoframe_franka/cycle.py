@@ -6,7 +6,9 @@ of the cycle (so a 500 Hz stream becomes a continuous 1 kHz reference) and hande
 state, each joint on its own (no synchronisation: joints track their own targets). Ruckig's next state
 (q_d, dq_d) is jerk-, acceleration- and velocity-limited, so the robot never sees a discontinuity that would
 trigger libfranka's reflexes.
-Joint impedance mode commands
+Cartesian impedance mode (the default) commands the shared law of :mod:`exoframe.slave_control` around the
+end-effector pose of (q_d) with posture q_d (:class:`~exoframe_franka.cartesian_torque.CartesianTorque`);
+joint impedance mode commands
 
     tau = K (q_d - q) + D (dq_d - dq) + coriolis(q, dq)        (libfranka adds gravity itself)
 
@@ -37,17 +39,22 @@ class TeleopCycle:
 
     Args:
         stiffness_nm_per_rad, damping_nm_s_per_rad: joint impedance gains K, D (7,).
-        mode: ``"impedance"`` (torque out) or ``"position"`` (q_d out).
+        mode: ``"cartesian-impedance"`` (torque out, from ``cartesian``), ``"impedance"`` (joint impedance,
+            torque out) or ``"position"`` (q_d out).
         max_target_age_s: a target older than this is not extrapolated further (the last one is held).
         limit_scale: fraction of the datasheet velocity/acceleration/jerk limits Ruckig may use.
+        cartesian: the :class:`~exoframe_franka.cartesian_torque.CartesianTorque` of the cartesian mode.
     """
 
     def __init__(self, stiffness_nm_per_rad, damping_nm_s_per_rad, mode: str = "impedance",
-                 max_target_age_s: float = 0.004, limit_scale: float = 0.5) -> None:
+                 max_target_age_s: float = 0.004, limit_scale: float = 0.5, cartesian=None) -> None:
         from ruckig import InputParameter, OutputParameter, Ruckig, Synchronization
 
-        if mode not in ("impedance", "position"):
-            raise ValueError(f"mode {mode!r}; allowed: impedance, position")
+        if mode not in ("cartesian-impedance", "impedance", "position"):
+            raise ValueError(f"mode {mode!r}; allowed: cartesian-impedance, impedance, position")
+        if mode == "cartesian-impedance" and cartesian is None:
+            raise ValueError("mode 'cartesian-impedance' needs its CartesianTorque (cartesian=...)")
+        self.cartesian = cartesian
         if not 0 < limit_scale <= 1:
             raise ValueError(f"limit_scale must be in (0, 1], got {limit_scale}")
         self.K = np.asarray(stiffness_nm_per_rad, dtype=float).copy()
@@ -90,6 +97,8 @@ class TeleopCycle:
         self.q_d[:] = q
         self.dq_d[:] = dq
         self.target_age_s = 0.0
+        if self.cartesian is not None:
+            self.cartesian.reset()
 
     def set_target(self, q_rad: np.ndarray, dq_rad_s: np.ndarray) -> bool:
         """Latest teleop target. Non-finite or out-of-limit targets are rejected (False) and the last kept."""
@@ -142,7 +151,11 @@ class TeleopCycle:
         self.q_d[:] = out.new_position
         self.dq_d[:] = out.new_velocity
         self.target_age_s += L.CYCLE_S
-        if self.mode == "impedance":
+        if self.mode == "cartesian-impedance":
+            # the shared law clamps torque rate and torque (datasheet limits) and repeats its last command
+            # on a non-finite input
+            self.cartesian.compute(state.q, state.dq, state.coriolis, self.q_d, self.tau)
+        elif self.mode == "impedance":
             np.subtract(self.q_d, state.q, out=self.tau)
             self.tau *= self.K
             self.tau += self.D * (self.dq_d - state.dq)

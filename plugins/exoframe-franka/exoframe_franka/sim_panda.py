@@ -1,9 +1,12 @@
 """A simulated Panda state stream with libfranka's shape: read a state, write torques (or positions), 1 kHz.
 
 For tests and dry runs without a robot. The arm is gravity-compensated (as libfranka's torque interface is)
-and each joint is a rigid inertia with viscous friction, integrated semi-implicitly at 1 kHz; an external
-wrench applied at the end-effector acts through J^T and is reported as ``O_F_ext_hat_K`` (the robot's
-estimate) like the real controller does.
+and each joint is a rigid inertia with viscous friction, integrated semi-implicitly at 1 kHz. An external
+wrench ``external_wrench`` -- the wrench the environment applies ON the robot's end-effector, base frame (a
+push on the robot) -- acts through J^T and is reported as ``O_F_ext_hat_K`` with libfranka's documented sign
+(``franka/robot_state.h``: "Estimated external wrench (force, torque) acting on stiffness frame, expressed
+relative to the base frame. Forces applied by the robot to the environment are positive, while forces applied
+by the environment on the robot are negative."), i.e. as ``-external_wrench``.
 """
 
 from __future__ import annotations
@@ -30,12 +33,13 @@ class SimulatedPanda:
         self.max_tau_seen = np.zeros(7)
 
     def read_once(self) -> CycleState:
-        """The state at the current cycle."""
-        self.state.wrench[:] = self.external_wrench
+        """The state at the current cycle (``wrench``: libfranka's O_F_ext_hat_K, the robot-on-environment sign)."""
+        np.negative(self.external_wrench, out=self.state.wrench)
         return self.state
 
     def write_once(self, tau_nm: np.ndarray | None = None, q_d_rad: np.ndarray | None = None) -> None:
-        """Apply one cycle of torque (impedance mode) or track ``q_d_rad`` exactly (position mode)."""
+        """Apply one cycle of torque (impedance modes) or track ``q_d_rad`` exactly (position mode); the
+        external wrench on the robot adds J^T external_wrench to the joint torques."""
         s = self.state
         if q_d_rad is not None:
             dq_new = (q_d_rad - s.q) / L.CYCLE_S

@@ -6,8 +6,16 @@ or joint position command. With ``backend = "libfranka"`` the loop is a dedicate
 active control interface and :meth:`step` is a no-op; with ``backend = "simulated"`` :meth:`step` runs the
 same loop synchronously on :class:`~exoframe_franka.sim_panda.SimulatedPanda` (deterministic, no network).
 
+The default ``control_mode = "cartesian-impedance"`` runs the shared Cartesian impedance law
+(:mod:`exoframe.slave_control`, the one the pybullet slave runs) through libfranka's torque interface.
+
 The end-effector pose is the pinocchio FK of the measured joints on the same URDF a mapping uses, so mapping
-and slave agree exactly; the external wrench is libfranka's estimate ``O_F_ext_hat_K`` (base frame).
+and slave agree exactly. The external wrench is libfranka's estimate ``O_F_ext_hat_K`` (base frame),
+NEGATED: libfranka documents it as "Estimated external wrench (force, torque) acting on stiffness frame,
+expressed relative to the base frame. Forces applied by the robot to the environment are positive, while
+forces applied by the environment on the robot are negative." (``franka/robot_state.h``), whereas
+``SlaveState.wrench_n`` is the wrench acting ON the robot (as pybullet's contact forces). Passed through
+unchanged, force feedback would push the operator into the contact.
 """
 
 from __future__ import annotations
@@ -22,6 +30,7 @@ from pydantic import Field
 from exoframe.exceptions import StartupError
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
+from exoframe.slave_control import ImpedanceConfig
 from exoframe_franka import panda_limits as L
 from exoframe_franka.cycle import CycleState, TeleopCycle
 
@@ -38,8 +47,13 @@ class FrankaConfig(PluginConfig):
     robot_ip: str = Field(default="172.16.0.2", description="the robot controller's address (FCI enabled)")
     backend: Literal["libfranka", "simulated"] = Field(
         default="libfranka", description="libfranka: the real robot; simulated: a simulated Panda, no network")
-    control_mode: Literal["impedance", "position"] = Field(
-        default="impedance", description="joint impedance (torque) or libfranka joint position control")
+    control_mode: Literal["cartesian-impedance", "impedance", "position"] = Field(
+        default="cartesian-impedance", description="cartesian-impedance: the shared Cartesian impedance law "
+        "(exoframe.slave_control) through the torque interface; impedance: joint impedance (torque); position: "
+        "libfranka joint position control")
+    cartesian: ImpedanceConfig = Field(
+        default_factory=ImpedanceConfig, description="cartesian-impedance gains and limits (default: Franka's "
+        "example controller gains, the Panda datasheet torque and torque-rate limits)")
     stiffness_nm_per_rad: Vec7 = Field(default=[600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0],
                                        min_length=7, max_length=7, description="joint stiffness K, N m/rad")
     damping_nm_s_per_rad: Vec7 = Field(default=[50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0],
@@ -107,7 +121,7 @@ def connect_with_timeout(connect, address: str, timeout_s: float):
 
 
 class FrankaSlave(SlaveRobot):
-    """Franka Panda slave: 500 Hz targets, Ruckig-shaped 1 kHz joint impedance, external wrench estimate."""
+    """Franka Panda slave: 500 Hz targets, Ruckig-shaped 1 kHz Cartesian (or joint) impedance, external wrench."""
 
     Config = FrankaConfig
     reports_wrench = True
@@ -125,8 +139,10 @@ class FrankaSlave(SlaveRobot):
         self.base_frame = "panda_link0"
         self.locked_joints = {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02}
         self.cycles_per_step = max(1, round(context.dt_s / L.CYCLE_S))
-        self.cycle = TeleopCycle(config.stiffness_nm_per_rad, config.damping_nm_s_per_rad, config.control_mode,
-                                 max_target_age_s=2.0 * context.dt_s, limit_scale=config.limit_scale)
+        self.cycle = None  # built in start(): the cartesian mode needs the arm model
+        self._cycle_args = dict(stiffness_nm_per_rad=config.stiffness_nm_per_rad,
+                                damping_nm_s_per_rad=config.damping_nm_s_per_rad, mode=config.control_mode,
+                                max_target_age_s=2.0 * context.dt_s, limit_scale=config.limit_scale)
         self._lock = threading.Lock()
         self._state = CycleState()  # latest state, copied out under the lock
         self._stop = threading.Event()
@@ -144,6 +160,12 @@ class FrankaSlave(SlaveRobot):
 
         self._arm = ArmModel.from_slave(self)
         cfg = self.config
+        cartesian = None
+        if cfg.control_mode == "cartesian-impedance":
+            from exoframe_franka.cartesian_torque import CartesianTorque
+
+            cartesian = CartesianTorque(ArmModel.from_slave(self), cfg.cartesian)
+        self.cycle = TeleopCycle(cartesian=cartesian, **self._cycle_args)
         if cfg.backend == "simulated":
             from exoframe_franka.sim_panda import SimulatedPanda
 
@@ -185,7 +207,8 @@ class FrankaSlave(SlaveRobot):
         cs = CycleState()
         while not self._stop.is_set():
             try:
-                ctrl = (robot.start_torque_control() if cfg.control_mode == "impedance"
+                torque = cfg.control_mode != "position"
+                ctrl = (robot.start_torque_control() if torque
                         else robot.start_joint_position_control(franka.ControllerMode.JointImpedance))
                 while not self._stop.is_set():
                     s, _period = ctrl.readOnce()
@@ -196,7 +219,7 @@ class FrankaSlave(SlaveRobot):
                     with self._lock:
                         self.cycle.step(cs)
                         self._copy_state(cs)
-                        cmd = (franka.Torques(self.cycle.tau.tolist()) if cfg.control_mode == "impedance"
+                        cmd = (franka.Torques(self.cycle.tau.tolist()) if torque
                                else franka.JointPositions(self.cycle.q_d.tolist()))
                     ctrl.writeOnce(cmd)
                 break
@@ -235,7 +258,7 @@ class FrankaSlave(SlaveRobot):
         sim = self._sim
         if sim is None:
             return
-        impedance = self.config.control_mode == "impedance"
+        impedance = self.config.control_mode != "position"
         for _ in range(self.cycles_per_step):
             st = sim.read_once()
             self.cycle.step(st)
@@ -246,13 +269,14 @@ class FrankaSlave(SlaveRobot):
         self._copy_state(sim.read_once())
 
     def read(self, state: SlaveState) -> None:
-        """Latest joints, FK end-effector pose (base frame) and the robot's external wrench estimate."""
+        """Latest joints, FK end-effector pose (base frame) and the external wrench ON the robot (libfranka's
+        O_F_ext_hat_K negated: see the module docstring)."""
         import pinocchio as pin
 
         with self._lock:
             state.q_rad[:] = self._state.q
             state.dq_rad_s[:] = self._state.dq
-            state.wrench_n[:] = self._state.wrench
+            np.negative(self._state.wrench, out=state.wrench_n)
         arm = self._arm
         pin.framesForwardKinematics(arm.model, arm.data, state.q_rad)
         m = arm.base_pose.actInv(arm.data.oMf[arm.ee_frame_id])

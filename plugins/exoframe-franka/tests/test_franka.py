@@ -28,6 +28,14 @@ def test_conformance(mode):
     assert out["model_error_m"] == 0.0
 
 
+def test_conformance_cartesian_impedance():
+    """The kit's joint-space move under the compliant Cartesian law (its redundant joint follows only the
+    null-space posture: 20 N m/rad, inside Franka's example range 0-100), given 2 s to settle."""
+    cfg = FrankaSlave.Config(backend="simulated", cartesian={"nullspace_stiffness_nm_rad": 20.0})
+    out = check_slave(lambda ctx: FrankaSlave(cfg, ctx), settle_steps=1000)
+    assert out["model_error_m"] == 0.0
+
+
 def test_step_target_is_shaped_within_the_limits():
     """A 0.5 rad target step at 500 Hz: the 1 kHz reference must respect the (scaled) velocity and
     acceleration limits, checked by finite differences of the emitted q_d stream."""
@@ -75,7 +83,7 @@ def test_500hz_stream_becomes_a_continuous_1khz_reference():
 
 
 def test_tracks_a_joint_sinusoid_in_impedance_mode():
-    s = sim_slave()
+    s = sim_slave(control_mode="impedance")
     try:
         st = SlaveState(7)
         s.read(st)
@@ -113,8 +121,9 @@ def test_non_finite_target_is_rejected_and_the_robot_holds():
 
 
 def test_external_wrench_is_reported_and_deflects_as_the_stiffness_says():
-    """A static 10 N push: the robot reports it as O_F_ext_hat_K and settles at dq = K^-1 J^T F (closed form)."""
-    s = sim_slave()
+    """A static push in joint impedance mode: the slave reports it (the wrench on the robot) and settles at
+    dq = K^-1 J^T F (closed form)."""
+    s = sim_slave(control_mode="impedance")
     try:
         st = SlaveState(7)
         s.read(st)
@@ -130,6 +139,51 @@ def test_external_wrench_is_reported_and_deflects_as_the_stiffness_says():
         K = np.array(s.config.stiffness_nm_per_rad)
         expected = q0 + (J.T @ F) / K
         assert np.allclose(st.q_rad, expected, atol=2e-4)
+    finally:
+        s.close()
+
+
+def test_a_push_on_the_robot_reads_with_libfranka_sign_in_the_state_and_the_opposite_in_wrench_n():
+    """libfranka, franka/robot_state.h, on O_F_ext_hat_K: "Estimated external wrench (force, torque) acting on
+    stiffness frame, expressed relative to the base frame. Forces applied by the robot to the environment are
+    positive, while forces applied by the environment on the robot are negative." A hand pushing the robot's
+    end-effector along +x (the environment on the robot) therefore reads O_F_ext_hat_K[0] < 0 in the simulated
+    libfranka state, and SlaveState.wrench_n -- the wrench acting ON the robot, the pybullet convention --
+    reads +x: the plugin negates libfranka's estimate."""
+    s = sim_slave()
+    try:
+        push_on_robot = np.array([8.0, 0.0, -3.0, 0.0, 0.5, 0.0])
+        s._sim.external_wrench[:] = push_on_robot
+        s.step()
+        np.testing.assert_array_equal(s._sim.read_once().wrench, -push_on_robot)  # libfranka's sign
+        st = SlaveState(7)
+        s.read(st)
+        np.testing.assert_array_equal(st.wrench_n, push_on_robot)
+        assert st.wrench_n[0] > 0
+    finally:
+        s.close()
+
+
+def test_cartesian_impedance_push_settles_at_force_over_stiffness():
+    """The default mode runs the shared CartesianImpedance through the torque interface of the 1 kHz cycle:
+    a static 10 N push along base y on the simulated Panda moves the hand F / K = 50 mm (Franka example
+    stiffness 200 N/m), closed form, within 5 %; every torque stays inside the datasheet limits."""
+    from exoframe.slave_control import ImpedanceConfig
+
+    s = sim_slave(cartesian=ImpedanceConfig(nullspace_stiffness_nm_rad=10.0))
+    try:
+        st = SlaveState(7)
+        s.read(st)
+        q0, p0 = st.q_rad.copy(), st.ee_pos_m.copy()
+        s._sim.external_wrench[:] = [0.0, 10.0, 0.0, 0.0, 0.0, 0.0]
+        for _ in range(4000):
+            s.command(q0, np.zeros(7))
+            s.step()
+        s.read(st)
+        d = st.ee_pos_m - p0
+        assert d[1] == pytest.approx(10.0 / 200.0, rel=0.05)
+        assert abs(d[0]) < 0.0025 and abs(d[2]) < 0.0025
+        assert (s._sim.max_tau_seen <= L.TAU_MAX_NM + 1e-9).all()
     finally:
         s.close()
 
