@@ -142,17 +142,19 @@ def _finite(a):
 
 @nb.njit(nb.int64(F1, F1, F1, F1, F1, F1, F1, F2, F1, F1, F1, F1, F1, F1, F1, F2, F1, F1, F1),
          cache=True, nogil=True, boundscheck=False)
-def impedance_tick(q, dq, ee_pos, ee_quat, target_pos, target_quat, q_posture, jac, bias, par, kd6, tau_max,
-                   dtau_max, tau_prev, e6, work66, work6, work_n, out):
+def impedance_tick(q, dq, ee_pos, ee_quat, target_pos, target_quat, q_posture, jac, bias, dq_target, par,
+                   tau_max, dtau_max, tau_prev, e6, work66, work6, work_n, out):
     """One Cartesian impedance tick into ``out`` (n,), N m; returns status bits.
 
-    tau = J^T (K e - D J dq) + N (k_ns (q_posture - q) - d_ns dq) + bias, then torque-rate and torque clamps.
-    ``par`` = [K (6,), k_ns, d_ns, damping2, dt]; ``kd6`` = D (6,). ``tau_prev`` (n,) is the last command and
-    is updated. A non-finite input repeats the last command (STATUS_NONFINITE).
+    tau = J^T (K e + D J (dq_target - dq)) + N (k_ns (q_posture - q) - d_ns dq) + bias, then torque-rate and
+    torque clamps (``dq_target`` zero: Franka's example law, damping on the measured velocity).
+    ``par`` = [K (6,), D (6,), k_ns, d_ns, damping2, dt] (19 arguments at most: the entry's argument tuple then
+    comes from CPython's free list, not the heap). ``tau_prev`` (n,) is the last command and is updated. A
+    non-finite input repeats the last command (STATUS_NONFINITE).
     """
     n = q.shape[0]
-    ok = (_finite(q) and _finite(dq) and _finite(ee_pos) and _finite(ee_quat) and _finite(target_pos)
-          and _finite(target_quat) and _finite(q_posture) and _finite(bias))
+    ok = (_finite(q) and _finite(dq) and _finite(dq_target) and _finite(ee_pos) and _finite(ee_quat)
+          and _finite(target_pos) and _finite(target_quat) and _finite(q_posture) and _finite(bias))
     for i in range(6):
         for k in range(n):
             if not math.isfinite(jac[i, k]):
@@ -163,12 +165,12 @@ def impedance_tick(q, dq, ee_pos, ee_quat, target_pos, target_quat, q_posture, j
         return STATUS_NONFINITE
     st = 0
     pose_error_into(ee_pos, ee_quat, target_pos, target_quat, e6)
-    for i in range(6):  # task wrench K e - D J dq, into e6
+    for i in range(6):  # task wrench K e + D J (dq_target - dq), into e6
         v = 0.0
         for k in range(n):
-            v += jac[i, k] * dq[k]
-        e6[i] = par[i] * e6[i] - kd6[i] * v
-    k_ns, d_ns, damping2, dt = par[6], par[7], par[8], par[9]
+            v += jac[i, k] * (dq_target[k] - dq[k])
+        e6[i] = par[i] * e6[i] + par[6 + i] * v
+    k_ns, d_ns, damping2, dt = par[12], par[13], par[14], par[15]
     for k in range(n):
         work_n[k] = k_ns * (q_posture[k] - q[k]) - d_ns * dq[k]
     if _factor_jjt(jac, damping2, work66):

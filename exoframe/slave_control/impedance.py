@@ -1,13 +1,17 @@
 """The one Cartesian impedance law every torque-controlled slave runs (pybullet, Franka, MuJoCo).
 
-    tau = J^T (K e - D J dq) + N (k_ns (q_posture - q) - d_ns dq) + bias,   then torque-rate and torque clamps
+    tau = J^T (K e + D J (dq_target - dq)) + N (k_ns (q_posture - q) - d_ns dq) + bias,
+                                                                      then torque-rate and torque clamps
 
 ``e`` = [target_pos - ee_pos; log(q_target q_ee^-1)] is the pose error in the base frame (m, rad: a rotation
 vector from a proper quaternion log), ``J`` the 6 x n base-frame Jacobian of the end-effector (linear rows on
 top), ``N = I - J^T (J J^T + d I)^-1 J`` the null-space projector and ``bias`` what the engine compensates
 from its own model (pybullet: gravity + Coriolis from inverse dynamics; Franka: Coriolis only, libfranka adds
 gravity itself). The law is Franka's ``cartesian_impedance_example_controller`` (franka_ros), with the
-quaternion log instead of its small-angle ``(x, y, z)`` part and a damped null-space projector.
+quaternion log instead of its small-angle ``(x, y, z)`` part, a damped null-space projector and, optionally,
+the damping acting on the velocity error against the target's joint rate ``dq_target`` (J dq_target: the
+target's twist to first order), so a moving target is followed without the lag ``D v / K`` that damping on
+the measured velocity alone costs (``dq_target`` omitted: zero, Franka's example exactly).
 
 The engine supplies J and the bias, so the law knows nothing of pybullet or libfranka. Built once for n
 joints with its buffers; :meth:`CartesianImpedance.compute` is one compiled call per tick.
@@ -181,7 +185,9 @@ class CartesianImpedance:
         self.stiffness6 = config.stiffness6()
         self.damping6 = config.damping6()
         k_ns = config.nullspace_stiffness_nm_rad
-        self._par = np.concatenate([self.stiffness6, [k_ns, 2.0 * math.sqrt(k_ns), NULLSPACE_DAMPING, self.dt_s]])
+        self._par = np.concatenate([self.stiffness6, self.damping6,
+                                    [k_ns, 2.0 * math.sqrt(k_ns), NULLSPACE_DAMPING, self.dt_s]])
+        self.stiffness6, self.damping6 = self._par[:6], self._par[6:12]  # views: what the tick uses
         self.torque_max_nm = np.array(config.torque_max_nm, dtype=float)
         self.torque_rate_max_nm_s = np.array(config.torque_rate_max_nm_s, dtype=float)
         self.tau_prev_nm = np.zeros(n)
@@ -189,13 +195,15 @@ class CartesianImpedance:
         self._w66 = np.zeros((6, 6))
         self._w6 = np.zeros(6)
         self._wn = np.zeros(n)
+        self._zero_n = np.zeros(n)
         self._tick = entry(impedance_tick)
         self._n_shape = (n,)
         self._j_shape = (6, n)
 
     @property
     def task_wrench6(self) -> np.ndarray:
-        """The last tick's task wrench K e - D J dq (6,), N and N m (a view, overwritten every tick)."""
+        """The last tick's task wrench K e + D J (dq_target - dq) (6,), N and N m (a view, overwritten every
+        tick)."""
         return self._e6
 
     def set_stiffness(self, stiffness6) -> None:
@@ -211,7 +219,7 @@ class CartesianImpedance:
         self.tau_prev_nm[:] = tau_nm
 
     def compute(self, q_rad, dq_rad_s, ee_pos_m, ee_quat_xyzw, target_pos_m, target_quat_xyzw, q_posture_rad,
-                jacobian_6xn, bias_torque_nm, out_tau_nm) -> int:
+                jacobian_6xn, bias_torque_nm, out_tau_nm, dq_target_rad_s=None) -> int:
         """One tick: joint torques into ``out_tau_nm`` (n,), N m; returns the status bits (``STATUS_*``).
 
         Args:
@@ -225,6 +233,8 @@ class CartesianImpedance:
             jacobian_6xn: base-frame end-effector Jacobian (6, n), linear rows first.
             bias_torque_nm: torque the engine compensates (n,), N m (gravity + Coriolis, or Coriolis only).
             out_tau_nm: output (n,), N m.
+            dq_target_rad_s: the target's joint rate (n,), rad/s: damping acts on J (dq_target - dq); None:
+                zero (damping on the measured velocity, as Franka's example).
 
         Returns:
             0 (``STATUS_OK``) or a sum of ``STATUS_RATE_LIMITED``, ``STATUS_TORQUE_LIMITED``,
@@ -235,13 +245,16 @@ class CartesianImpedance:
             TypeError: an argument is not a float64 array of its shape.
         """
         ns, js = self._n_shape, self._j_shape
-        if not (float64_shaped(ns, q_rad, dq_rad_s, q_posture_rad, bias_torque_nm) and float64_shaped(ns, out_tau_nm)
+        if dq_target_rad_s is None:
+            dq_target_rad_s = self._zero_n
+        if not (float64_shaped(ns, q_rad, dq_rad_s, q_posture_rad, bias_torque_nm)
+                and float64_shaped(ns, out_tau_nm, dq_target_rad_s)
                 and float64_shaped((3,), ee_pos_m, target_pos_m) and float64_shaped((4,), ee_quat_xyzw,
                                                                                     target_quat_xyzw)
                 and float64_shaped(js, jacobian_6xn)):
             raise TypeError(f"CartesianImpedance.compute takes float64 arrays: joints {ns}, positions (3,), "
                             f"quaternions (4,), the Jacobian {js}")
         return self._tick(q_rad, dq_rad_s, ee_pos_m, ee_quat_xyzw, target_pos_m, target_quat_xyzw, q_posture_rad,
-                          jacobian_6xn, bias_torque_nm, self._par, self.damping6, self.torque_max_nm,
+                          jacobian_6xn, bias_torque_nm, dq_target_rad_s, self._par, self.torque_max_nm,
                           self.torque_rate_max_nm_s, self.tau_prev_nm, self._e6, self._w66, self._w6, self._wn,
                           out_tau_nm)

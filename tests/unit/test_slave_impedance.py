@@ -136,6 +136,12 @@ def test_full_law_matches_the_formula_with_damping_nullspace_and_bias(arm, panda
     ref = jac.T @ (K * e - D * (jac @ dq)) + proj @ tau0 + bias
     np.testing.assert_allclose(out, ref, rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(law.task_wrench6, K * e - D * (jac @ dq), rtol=1e-9)
+    # with the target's joint rate, the damping acts on the velocity error J (dq_target - dq)
+    law2 = _law(**cfg)
+    dq_t = RNG.normal(scale=0.3, size=7)
+    law2.compute(q, dq, p, quat, tgt_p, tgt_quat, q_post, jac, bias, out, dq_t)
+    ref2 = jac.T @ (K * e + D * (jac @ (dq_t - dq))) + proj @ tau0 + bias
+    np.testing.assert_allclose(out, ref2, rtol=1e-6, atol=1e-6)
 
 
 def test_limits_nonfinite_inputs_and_bad_config():

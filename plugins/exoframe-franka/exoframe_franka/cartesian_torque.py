@@ -53,14 +53,15 @@ class CartesianTorque:
         np.matmul(self._r_base, jw[3:], out=self.jac[3:])
         return self.jac
 
-    def compute(self, q: np.ndarray, dq: np.ndarray, coriolis: np.ndarray, q_d: np.ndarray,
+    def compute(self, q: np.ndarray, dq: np.ndarray, coriolis: np.ndarray, q_d: np.ndarray, dq_d: np.ndarray,
                 out: np.ndarray) -> int:
-        """One cycle: torques into ``out`` (7,), N m, without gravity; returns the law's status bits."""
+        """One cycle: torques into ``out`` (7,), N m, without gravity, around the reference (q_d, dq_d: the
+        damping acts on the velocity error against dq_d); returns the law's status bits."""
         self.q[:] = q
         self.q_d[:] = q_d
         self._pose_measured()
         self._pose_target()
         self.jacobian(self.q)
         self.status = self.law.compute(self.q, dq, self.ee_pos, self.ee_quat, self.target_pos, self.target_quat,
-                                       self.q_d, self.jac, coriolis, out)
+                                       self.q_d, self.jac, coriolis, out, dq_d)
         return self.status

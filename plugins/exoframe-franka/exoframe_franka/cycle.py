@@ -154,7 +154,7 @@ class TeleopCycle:
         if self.mode == "cartesian-impedance":
             # the shared law clamps torque rate and torque (datasheet limits) and repeats its last command
             # on a non-finite input
-            self.cartesian.compute(state.q, state.dq, state.coriolis, self.q_d, self.tau)
+            self.cartesian.compute(state.q, state.dq, state.coriolis, self.q_d, self.dq_d, self.tau)
         elif self.mode == "impedance":
             np.subtract(self.q_d, state.q, out=self.tau)
             self.tau *= self.K

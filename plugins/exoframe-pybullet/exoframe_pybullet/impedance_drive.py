@@ -4,7 +4,8 @@ Per physics step: the joint states, the end-effector pose of the measured joints
 (the target: the safety-shaped joint command, through the arm's compiled chain), pybullet's own end-effector
 Jacobian (``calculateJacobian``, rotated into the base frame) and its inverse dynamics at zero acceleration
 as the bias (gravity + Coriolis, ``calculateInverseDynamics``), then one compiled impedance call and one
-``TORQUE_CONTROL`` write. The commanded joints are also the null-space posture.
+``TORQUE_CONTROL`` write. The commanded joints are also the null-space posture, and their rate the target
+velocity the damping acts against.
 """
 
 from __future__ import annotations
@@ -63,8 +64,9 @@ class ImpedanceDrive:
         self.compute(q_cmd)  # fills bias; the clamp then starts from it
         self.law.reset(self.bias)
 
-    def compute(self, q_cmd: np.ndarray) -> np.ndarray:
-        """The torques (n,), N m, for the commanded joints ``q_cmd`` (n,), rad, at the current physics state."""
+    def compute(self, q_cmd: np.ndarray, dq_cmd: np.ndarray | None = None) -> np.ndarray:
+        """The torques (n,), N m, for the commanded joints ``q_cmd`` (n,), rad, and their rate ``dq_cmd`` (n,),
+        rad/s (the damping acts on the velocity error against it; None: zero), at the current physics state."""
         p, c, b = self._p, self._c, self._b
         states = p.getJointStates(b, self._movable, physicsClientId=c)
         q_all = [s[0] for s in states]
@@ -95,5 +97,5 @@ class ImpedanceDrive:
         for k, m in enumerate(arm):
             self.bias[k] = bias_all[m]
         self.status = self.law.compute(q, dq, self.ee_pos, self.ee_quat, self.target_pos, self.target_quat,
-                                       self.q_target, jac, self.bias, self.tau)
+                                       self.q_target, jac, self.bias, self.tau, dq_cmd)
         return self.tau

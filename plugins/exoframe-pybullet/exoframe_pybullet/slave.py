@@ -314,7 +314,7 @@ class PybulletSlave(SlaveRobot):
         """One physics step of ``dt_s``."""
         mode = self.config.control_mode
         if mode == "impedance":
-            tau = self._drive.compute(self._q_cmd)
+            tau = self._drive.compute(self._q_cmd, self._dq_cmd)
             self._p.setJointMotorControlArray(self._body, self._joint_idx, self._p.TORQUE_CONTROL,
                                               forces=tau.tolist(), physicsClientId=self._client)
         elif mode == "torque":
