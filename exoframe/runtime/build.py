@@ -134,6 +134,7 @@ def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end
 def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end, session_id: int, faults,
                         estop) -> SlaveStation:
     """The slave station: robot (started), mapping, slave-side motion filter and watchdog."""
+    from exoframe.safety.contact_reflex import ContactReflex
     from exoframe.safety.jam import JamDetector
 
     s_cls, s_cfg = _choice(opts, profile, "slaves")
@@ -151,7 +152,8 @@ def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end,
         raise
     jam = JamDetector(np.ones(slave.n_dof), profile.safety.jam)
     parts = SlaveParts(slave=slave, mapping=mapping, motion_filter=motion_filter, sample_timeout_s=sample_timeout,
-                       reports_wrench=has_capability(slave, ReportsWrench), jam=jam)
+                       reports_wrench=has_capability(slave, ReportsWrench), jam=jam,
+                       contact_reflex=ContactReflex(profile.safety.contact_reflex))
     return SlaveStation(parts, StationIO(link=link_end, faults=faults, estop=estop, session_id=session_id,
                                          dt_s=dt_s))
 

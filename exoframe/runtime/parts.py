@@ -71,6 +71,8 @@ class SlaveParts:
         sample_timeout_s: master-sample watchdog time, s (no sample for longer: the slave holds).
         reports_wrench: the robot's wrench capability (its ``wrench_n`` is a real estimate), checked once.
         jam: :class:`~exoframe.safety.jam.JamDetector` on the slave joints (commanded vs measured), or None.
+        contact_reflex: :class:`~exoframe.safety.contact_reflex.ContactReflex` from the profile (None: its
+            documented defaults; a slave that reports a wrench always has one).
     """
 
     slave: object
@@ -79,3 +81,4 @@ class SlaveParts:
     sample_timeout_s: float
     reports_wrench: bool = False
     jam: object = None
+    contact_reflex: object = None

@@ -42,6 +42,7 @@ from exoframe.messages import (
 )
 from exoframe.runtime.parts import SlaveParts, StationIO
 from exoframe.safety import faults as F
+from exoframe.safety.contact_reflex import ContactReflex
 from exoframe.safety.link_faults import only_link_faults_latched
 
 #: external force above which the slave counts as in contact (jam detection pauses), N
@@ -129,6 +130,9 @@ class SlaveStation:
         self._echo_seq, self._echo_t = 0, 0.0  # the newest accepted sample's seq and send time
         self._sample_flags = 0  # the newest accepted sample's flags (0 after a dropped one)
         self.jam = parts.jam  # JamDetector on the slave joints (commanded vs measured), or None
+        # the contact reflex on the measured wrench: every slave that reports one has it (safety layer)
+        self.reflex = (parts.contact_reflex or ContactReflex()) if self.reports_wrench else None
+        self._reflexed = False  # the reflex fault is latched (its message is not rebuilt every tick)
         # called on the records' own arrays (a plugin cannot replace one) and on the mapping's R_ms, which
         # tick() checks first (exoframe._kernels.common.entry)
         self._wrench_to_master = entry(wrench_to_master)
@@ -286,6 +290,12 @@ class SlaveStation:
             self._fault(t, f"slave:{self.slave.plugin_name}", F.PLUGIN_NONFINITE,
                         f"read(): non-finite {_field_at(bad, self.n, _READING_FIELDS)}; the last finite reading is "
                         "kept, slave holds")
+        if self.reflex is not None and self.reflex.check(self.state.wrench_n):
+            if not (self._reflexed and self.faults.active):
+                self._fault(t, "contact_reflex", F.CONTACT_REFLEX, self.reflex.message())
+                self._reflexed = True
+            self.holding = False
+            self._hold()  # stop pushing now: hold at the measured pose (re-taken while the force stays high)
         rep = self.report
         s = self.state
         rep.q_rad[: self.n] = s.q_rad

@@ -175,6 +175,24 @@ class JamSafety(_Strict):
                                    description="how long the mismatch must hold, s (at most the documented 0.1)")
 
 
+class ContactReflexSafety(_Strict):
+    """Slave-side contact reflex (:mod:`exoframe.safety.contact_reflex`): thresholds on the measured wrench.
+
+    Defaults (docs/safety.md): 60 N is below the lowest permissible quasi-static contact force of ISO/TS
+    15066:2016 Table A.2 (65 N, face; every other body region 110-210 N, the transient limits twice those)
+    (libfranka's example ``setDefaultBehavior``, examples_common.cpp, trips the Panda's own reflex at 20 N:
+    stricter, for motion without intended contact); 25 N m is that example's upper Cartesian moment threshold.
+    A profile may lower both, never raise them.
+    """
+
+    force_max_n: float = Field(60.0, gt=0.0, le=60.0,
+                               description="reflex above this contact force magnitude |F|, N (at most the "
+                                           "documented 60)")
+    torque_max_nm: float = Field(25.0, gt=0.0, le=25.0,
+                                 description="reflex above this contact moment magnitude |M| about the "
+                                             "end-effector, N m (at most the documented 25)")
+
+
 class SafetyConfig(_Strict):
     """The whole ``[safety]`` table."""
 
@@ -183,3 +201,4 @@ class SafetyConfig(_Strict):
     slave: SlaveSafety = SlaveSafety()
     watchdog: WatchdogSafety = WatchdogSafety()
     jam: JamSafety = JamSafety()
+    contact_reflex: ContactReflexSafety = ContactReflexSafety()

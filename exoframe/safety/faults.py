@@ -29,6 +29,7 @@ DEVICE_FAULT = "device_fault_code"
 PLUGIN_EXCEPTION = "plugin_exception"
 PLUGIN_NONFINITE = "plugin_nonfinite_output"
 LINK_OUT_OF_ORDER = "link_out_of_order"
+CONTACT_REFLEX = "contact_reflex"
 RESET = "reset"
 
 #: integer codes returned by the allocation-free per-tick checks, mapped to the string codes above
