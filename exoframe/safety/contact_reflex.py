@@ -28,19 +28,31 @@ class ContactReflex:
         self.config = config if config is not None else ContactReflexSafety()
         self._f2 = self.config.force_max_n ** 2
         self._m2 = self.config.torque_max_nm ** 2
-        self.force_n = 0.0
-        self.torque_nm = 0.0
-        self.peak_force_n = 0.0
+        self._f2_now = self._m2_now = self._f2_peak = 0.0  # squared magnitudes: no square root per tick
+
+    @property
+    def force_n(self) -> float:
+        """|F| of the last check, N."""
+        return self._f2_now ** 0.5
+
+    @property
+    def torque_nm(self) -> float:
+        """|M| of the last check, N m."""
+        return self._m2_now ** 0.5
+
+    @property
+    def peak_force_n(self) -> float:
+        """The largest |F| checked, N."""
+        return self._f2_peak ** 0.5
 
     def check(self, wrench_n) -> bool:
         """True if the wrench (6,) [N, N m] is above either threshold (NaN entries compare False)."""
         fx, fy, fz, mx, my, mz = wrench_n.tolist()
         f2 = fx * fx + fy * fy + fz * fz
         m2 = mx * mx + my * my + mz * mz
-        self.force_n = f2 ** 0.5
-        self.torque_nm = m2 ** 0.5
-        if self.force_n > self.peak_force_n:
-            self.peak_force_n = self.force_n
+        self._f2_now, self._m2_now = f2, m2
+        if f2 > self._f2_peak:
+            self._f2_peak = f2
         return f2 > self._f2 or m2 > self._m2
 
     def message(self) -> str:
