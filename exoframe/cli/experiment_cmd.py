@@ -150,14 +150,16 @@ def _ablation(args) -> int:
 
 
 def _contact_arguments(p) -> None:
-    """``exoframe experiment contact [--profile P] [--duration S] [--json] [--out DIR]``."""
-    from exoframe.experiments.contact import WALL_X_M
+    """``exoframe experiment contact [--profile P] [--duration S] [--slave NAME] [--json] [--out DIR]``."""
+    from exoframe.experiments.contact import DEFAULT_SLAVE, WALL_X_M
 
     p.add_argument("--profile", default="profiles/demo.toml", help="profile name or path (default the demo's)")
     p.add_argument("--profiles-dir", default=None, help="directory of named profiles")
     p.add_argument("--duration", type=float, default=6.0, help="session length per configuration, s")
     p.add_argument("--rate", type=float, default=500.0, help="tick rate, Hz")
     p.add_argument("--wall-x", type=float, default=WALL_X_M, help="wall surface, m along the Panda base x")
+    p.add_argument("--slave", default=DEFAULT_SLAVE,
+                   help=f"slave plugin (any registered slave plugin name; default {DEFAULT_SLAVE})")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--out", default=None, help="directory for contact.json and each session's files "
                                                "(default runs/contact)")
@@ -165,7 +167,7 @@ def _contact_arguments(p) -> None:
 
 
 def _contact(args) -> int:
-    from exoframe.experiments.contact import format_table, run_contact
+    from exoframe.experiments.contact import format_table, plot, run_contact
     from exoframe.profile import load_profile
     from exoframe.runtime.outputs import write_json_atomic
 
@@ -173,14 +175,26 @@ def _contact(args) -> int:
     if not args.duration > 0:
         raise SystemExit(f"--duration must be > 0 s, got {args.duration}")
     out = Path(args.out or "runs/contact")
-    result = run_contact(profile, args.duration, args.rate, out, wall_x_m=args.wall_x)
+    from exoframe.exceptions import PluginError
+    from exoframe.registry import list_plugins
+
+    names = sorted(info.name for info in list_plugins("slaves"))
+    if args.slave not in names:
+        raise SystemExit(f"--slave {args.slave!r} is not a registered slave plugin; installed: {', '.join(names)}")
+    series: dict = {}
+    try:
+        result = run_contact(profile, args.duration, args.rate, out, wall_x_m=args.wall_x, slave=args.slave,
+                             series=series)
+    except PluginError as err:
+        raise SystemExit(f"--slave {args.slave!r}: {err}") from None
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "contact.json", result)
+    plot(series, out, args.wall_x)
     if args.json:
         print(dumps_json(result), end="")
     else:
         print(format_table(result))
-        print(f"wrote {out / 'contact.json'} and one session directory per configuration")
+        print(f"wrote {out / 'contact.json'}, {out / 'contact.png'} and one session directory per configuration")
     return 0
 
 

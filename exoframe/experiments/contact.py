@@ -26,6 +26,9 @@ CONFIGS = {"C0": "none", "C1": "force-reflection", "C2": "virtual-compliance", "
 #: the wall: robot-facing surface at x = WALL_X_M in the Panda base frame, normal +x (away from the robot)
 WALL_X_M = 0.37
 DEFAULT_MASTER = {"mode": "dynamic", "plane": "xz", "width_m": 0.1, "freq_hz": 0.5}
+#: the slave plugin of the experiment (``--slave``: any registered slave plugin); its config is the profile's
+#: when the profile names that plugin, else the plugin's defaults, unless ``slave_config`` is given
+DEFAULT_SLAVE = "pybullet"
 
 
 def wall_scene(surface_m: float = WALL_X_M) -> dict:
@@ -33,12 +36,23 @@ def wall_scene(surface_m: float = WALL_X_M) -> dict:
     return {"obstacles": [{"kind": "wall", "axis": "x", "surface_m": surface_m}]}
 
 
+def slave_config_for(profile, slave: str, slave_config: dict | None = None) -> dict:
+    """The slave plugin config the experiment uses for ``slave`` (a registered slave plugin name)."""
+    if slave_config is not None:
+        return dict(slave_config)
+    pc = profile.plugins.slave
+    return dict(pc.config) if pc.name == slave else {}
+
+
 def run_one(profile, feedback: str, duration_s: float, rate_hz: float, scene: dict, master_config: dict,
-            out_dir: Path | None = None, free_margin_m: float = 0.005, wall_x_m: float = WALL_X_M) -> dict:
-    """One session with ``feedback``; returns the metrics (and writes the session's files to ``out_dir``)."""
+            out_dir: Path | None = None, free_margin_m: float = 0.005, wall_x_m: float = WALL_X_M,
+            slave: str = DEFAULT_SLAVE, slave_config: dict | None = None, series: dict | None = None) -> dict:
+    """One session with ``feedback``; returns the metrics (and writes the session's files to ``out_dir``).
+    ``series``: when given, filled with the run's time (s), |F_ext| (N), intended, master and slave hand paths."""
     from exoframe.runtime import RunOptions, build_session
 
     opts = RunOptions(feedback=feedback, feedback_config={}, master_config=dict(master_config), scene=scene,
+                      slave=slave, slave_config=slave_config_for(profile, slave, slave_config),
                       duration_s=duration_s, rate_hz=rate_hz, clock="sim",
                       out_dir=str(out_dir) if out_dir else None)
     session = build_session(profile, opts)
@@ -55,23 +69,39 @@ def run_one(profile, feedback: str, duration_s: float, rate_hz: float, scene: di
 
     session.run(before_tick=before_tick)
     summary = session.write_outputs(out_dir) if out_dir else session.summary()
-    m = contact_metrics(session.trace.rows(), session.trace.index, intended, wall_x_m, free_margin_m)
+    rows, idx = session.trace.rows(), session.trace.index
+    m = contact_metrics(rows, idx, intended, wall_x_m, free_margin_m)
     m["faults"] = len(summary.get("faults", []))
+    if series is not None:
+        k = rows.shape[0]
+        series.update(t_s=np.arange(k) / rate_hz,
+                      force_n=np.nan_to_num(np.linalg.norm(rows[:, idx["f_x"]: idx["f_x"] + 3], axis=1)),
+                      intended_m=intended[:k].copy(), master_m=rows[:, idx["ee_h_x"]: idx["ee_h_x"] + 3].copy(),
+                      slave_m=rows[:, idx["ee_r_x"]: idx["ee_r_x"] + 3].copy(),
+                      target_m=rows[:, idx["target_x"]: idx["target_x"] + 3].copy())
     return m
 
 
 def run_contact(profile, duration_s: float = 6.0, rate_hz: float = 500.0, out_dir: Path | None = None,
-                configs: dict | None = None, wall_x_m: float = WALL_X_M, master_config: dict | None = None) -> dict:
-    """Every configuration in ``configs`` (default C0-C3); {label: metrics, "params": {...}}."""
+                configs: dict | None = None, wall_x_m: float = WALL_X_M, master_config: dict | None = None,
+                slave: str = DEFAULT_SLAVE, slave_config: dict | None = None,
+                series: dict | None = None) -> dict:
+    """Every configuration in ``configs`` (default C0-C3); {label: metrics, "params": {...}}.
+    ``series``: when given, filled per label with the run's time series (see :func:`run_one`)."""
     configs = configs or CONFIGS
     scene = wall_scene(wall_x_m)
     mcfg = dict(DEFAULT_MASTER, **(master_config or {}))
     result = {}
     for label, name in configs.items():
         sub = (out_dir / label) if out_dir else None
-        result[label] = run_one(profile, name, duration_s, rate_hz, scene, mcfg, sub, wall_x_m=wall_x_m)
+        one = {} if series is not None else None
+        result[label] = run_one(profile, name, duration_s, rate_hz, scene, mcfg, sub, wall_x_m=wall_x_m,
+                                slave=slave, slave_config=slave_config, series=one)
+        if series is not None:
+            series[label] = one
     result["params"] = {"profile": profile.name, "duration_s": duration_s, "rate_hz": rate_hz,
-                        "scene": scene, "master_config": mcfg, "configs": configs,
+                        "scene": scene, "master_config": mcfg, "configs": configs, "slave": slave,
+                        "slave_config": slave_config_for(profile, slave, slave_config),
                         "lambda_f": profile.teleop.lambda_f, "scale": profile.teleop.scale,
                         "control": profile.control.model_dump(mode="json", exclude_defaults=True)}
     return result
@@ -90,3 +120,28 @@ def format_table(result: dict) -> str:
                      f"{m['contact_ticks']:13d} {m['faults']:6d}")
     return "\n".join(lines)
 
+
+
+def plot(series: dict, out_dir: Path, wall_x_m: float = WALL_X_M) -> list[Path]:
+    """Force against time for every configuration on one figure, and the slave's hand paths (x-z, base frame)
+    beside the wall; ``series`` from :func:`run_contact`. Returns the written files."""
+    from exoframe.runtime.plotting import pyplot, save_figure
+
+    plt = pyplot()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fig, (ax_f, ax_p) = plt.subplots(1, 2, figsize=(12, 4.5))
+    for label, s in series.items():
+        ax_f.plot(s["t_s"], s["force_n"], lw=1.1, label=label)
+        ax_p.plot(s["slave_m"][:, 0] * 1e3, s["slave_m"][:, 2] * 1e3, lw=1.0, label=f"{label} slave")
+    first = next(iter(series.values()))
+    ax_p.plot(first["target_m"][:, 0] * 1e3, first["target_m"][:, 2] * 1e3, "k:", lw=0.8, label="C0 target")
+    ax_p.axvline(wall_x_m * 1e3, color="grey", lw=1.0, label="wall")
+    ax_f.set_xlabel("time (s)")
+    ax_f.set_ylabel("|F_ext| (N)")
+    ax_f.set_title("contact force, C0-C3")
+    ax_f.legend(fontsize=8)
+    ax_p.set_xlabel("x (mm, slave base)")
+    ax_p.set_ylabel("z (mm)")
+    ax_p.set_title("slave hand paths")
+    ax_p.legend(fontsize=7)
+    return [save_figure(fig, out_dir / "contact.png", dpi=110)]
