@@ -139,9 +139,9 @@ def plot(series: dict, out_dir: Path, wall_x_m: float = WALL_X_M) -> list[Path]:
     ax_f.set_xlabel("time (s)")
     ax_f.set_ylabel("|F_ext| (N)")
     ax_f.set_title("contact force, C0-C3")
-    ax_f.legend(fontsize=8)
+    ax_f.legend(loc="upper right", fontsize=8)
     ax_p.set_xlabel("x (mm, slave base)")
     ax_p.set_ylabel("z (mm)")
     ax_p.set_title("slave hand paths")
-    ax_p.legend(fontsize=7)
+    ax_p.legend(loc="upper right", fontsize=7)
     return [save_figure(fig, out_dir / "contact.png", dpi=110)]
