@@ -124,11 +124,11 @@ def test_torque_rate_and_torque_limits_hold_on_a_target_step():
 
 
 def test_the_bench_entry_reports_each_mode_through_the_hook():
-    from exoframe.bench.subsystems import subsystem_benches
+    from exoframe.hooks import plugin_manager
 
-    benches, failed = subsystem_benches()
-    run = dict(benches)["pybullet"]
-    assert not any(k.startswith("pybullet") for k in failed)
+    impls = [i for i in plugin_manager().hook.exoframe_benchmarks.get_hookimpls() if i.plugin_name == "pybullet"]
+    assert len(impls) == 1
+    run = dict(impls[0].function())["pybullet"]
     out = run(20)
     assert set(out) == {"position", "torque", "impedance"}
     assert out["impedance"]["impedance_law"]["n"] == 20
