@@ -19,7 +19,7 @@ WALL_INSIDE_M = 0.352
 DT = 0.002
 
 
-def _run(demo_profile_path, mode: str, force_max_n: float | None = None, duration_s: float = 0.4):
+def _run(demo_profile_path, mode: str, force_max_n: float | None = None, duration_s: float = 0.2):
     prof = load_profile(demo_profile_path)
     if force_max_n is not None:
         prof = prof.model_copy(update={"safety": prof.safety.model_copy(

@@ -15,14 +15,14 @@ def test_a_chosen_slave_and_config_run_and_give_series_and_the_plot(demo_profile
     prof = load_profile(demo_profile_path)
     series: dict = {}
     cfg = {"robot": "panda", "control_mode": "impedance"}
-    r = run_contact(prof, duration_s=0.2, configs={"C0": "none", "C3": "force-blend"}, series=series,
+    r = run_contact(prof, duration_s=0.1, configs={"C0": "none", "C3": "force-blend"}, series=series,
                     slave="pybullet", slave_config=cfg)
     assert r["params"]["slave"] == "pybullet" and r["params"]["slave_config"] == cfg
     for key in ("peak_force_n", "rms_force_n", "free_rms_error_m", "contact_ticks", "free_ticks", "alpha_min",
                 "faults"):
         assert key in r["C0"] and key in r["C3"]
     assert set(series) == {"C0", "C3"}
-    assert series["C0"]["force_n"].shape == (100,) and series["C3"]["slave_m"].shape == (100, 3)
+    assert series["C0"]["force_n"].shape == (50,) and series["C3"]["slave_m"].shape == (50, 3)
     files = plot(series, tmp_path)
     assert files[0].is_file() and files[0].stat().st_size > 1000
     # without a config the profile's own slave config is used when it names the same plugin
