@@ -1,0 +1,138 @@
+"""Rigid obstacles placed around a simulated slave, validated from the profile's ``[scene]`` table.
+
+Engine-agnostic: a simulated slave (pybullet, MuJoCo, a lab's own) reads the same presets and obstacle
+tables through :func:`parse_scene` and builds each obstacle as the box :func:`box_geometry` gives. The
+contact fields say what the surface is like; each engine states how it realises them.
+
+Example profile table (positions in the robot base frame, m)::
+
+    [scene]
+    obstacles = [
+      { kind = "wall", axis = "x", surface_m = 0.55 },        # a wall facing the robot at x = 0.55 m
+      { kind = "table", top_m = 0.05, center_xy_m = [0.5, 0.0] },
+      { kind = "box", center_m = [0.5, 0.3, 0.2], half_extents_m = [0.05, 0.05, 0.05] },
+    ]
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from exoframe.exceptions import ConfigError
+
+Vec2 = Annotated[list[float], Field(min_length=2, max_length=2)]
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class _Surface(_Strict):
+    """Contact properties every obstacle has."""
+
+    lateral_friction: float = Field(default=0.5, ge=0.0, description="Coulomb friction coefficient")
+    contact_stiffness_n_m: float | None = Field(default=None, gt=0.0, le=1e8,
+                                                description="surface stiffness, N/m (None: the engine's rigid contact)")
+    contact_damping_n_s_m: float | None = Field(default=None, ge=0.0, le=1e6,
+                                                description="surface damping, N s/m (with contact_stiffness_n_m)")
+
+
+class Wall(_Surface):
+    """A vertical slab whose robot-facing surface is the plane ``axis = surface_m`` (base frame)."""
+
+    kind: Literal["wall"]
+    axis: Literal["x", "y", "-x", "-y"] = Field(default="x", description="wall normal direction away from robot")
+    surface_m: float = Field(gt=0.0, description="distance of the robot-facing surface from the base, m")
+    thickness_m: float = Field(default=0.05, gt=0.0, description="slab thickness, m")
+    width_m: float = Field(default=2.0, gt=0.0, description="extent along the wall, m")
+    height_m: float = Field(default=1.5, gt=0.0, description="extent upwards from z = 0, m")
+
+
+class Table(_Surface):
+    """A horizontal slab whose top surface is at height ``top_m`` (base frame z)."""
+
+    kind: Literal["table"]
+    top_m: float = Field(description="height of the table top, m")
+    center_xy_m: Vec2 = Field(default=[0.6, 0.0], description="table centre in the base x-y plane, m")
+    half_size_xy_m: Vec2 = Field(default=[0.3, 0.5], description="half lengths along x and y, m")
+    thickness_m: float = Field(default=0.04, gt=0.0, description="slab thickness, m")
+
+
+class Box(_Surface):
+    """A box with centre ``center_m``, half extents ``half_extents_m`` and orientation ``rpy_rad``."""
+
+    kind: Literal["box"]
+    center_m: Vec3 = Field(description="box centre in the base frame, m")
+    half_extents_m: Vec3 = Field(description="half side lengths, m")
+    rpy_rad: Vec3 = Field(default=[0.0, 0.0, 0.0], description="roll, pitch, yaw, rad")
+
+
+Obstacle = Annotated[Union[Wall, Table, Box], Field(discriminator="kind")]
+
+
+#: named scenes (``exoframe run --scene wall``), positions for the Panda in its ready pose (end-effector at
+#: about x = 0.31 m, z = 0.49 m): each obstacle is within reach of the figure-eight so the robot touches it
+PRESETS: dict[str, list[dict]] = {
+    # a compliant surface (50 kN/m, like a padded board): contact forces follow penetration instead of
+    # single-step impulses of a perfectly rigid contact
+    "wall": [{"kind": "wall", "axis": "x", "surface_m": 0.37, "contact_stiffness_n_m": 5e4,
+              "contact_damping_n_s_m": 500.0}],
+    "table": [{"kind": "table", "top_m": 0.45, "center_xy_m": [0.45, 0.0], "half_size_xy_m": [0.3, 0.4]}],
+    "box": [{"kind": "box", "center_m": [0.31, 0.085, 0.45], "half_extents_m": [0.04, 0.03, 0.04]}],
+}
+
+
+class SceneConfig(_Strict):
+    """The profile's ``[scene]`` table for a simulated slave: a ``preset`` name and/or ``obstacles``."""
+
+    preset: Literal["wall", "table", "box"] | None = Field(default=None, description="a named scene, added "
+                                                            "before the listed obstacles")
+    obstacles: list[Obstacle] = Field(default_factory=list, description="rigid static obstacles")
+
+    def all_obstacles(self) -> list:
+        """The preset's obstacles (validated) followed by the listed ones."""
+        pre = SceneConfig.model_validate({"obstacles": PRESETS[self.preset]}).obstacles if self.preset else []
+        return list(pre) + list(self.obstacles)
+
+
+class SceneError(ConfigError):
+    """The ``[scene]`` table is invalid; the message names the field and what is allowed."""
+
+
+def parse_scene(scene: object) -> SceneConfig:
+    """A :class:`SceneConfig` from ``None``, a dict (the profile's table) or a ``SceneConfig``."""
+    if scene is None:
+        return SceneConfig()
+    if isinstance(scene, SceneConfig):
+        return scene
+    if not isinstance(scene, dict):
+        raise SceneError(f"scene: expected a table (dict), got {type(scene).__name__}")
+    try:
+        return SceneConfig.model_validate(scene)
+    except ValidationError as err:
+        lines = []
+        for e in err.errors():
+            loc = ".".join(str(x) for x in e["loc"])
+            msg = "unknown field (not allowed here)" if e["type"] == "extra_forbidden" else e["msg"]
+            lines.append(f"scene.{loc}: {msg}")
+        raise SceneError("invalid [scene] table:\n" + "\n".join(lines)
+                         + f"\nallowed obstacle kinds: wall, table, box; presets: {', '.join(PRESETS)}") from None
+
+
+def box_geometry(ob: Wall | Table | Box) -> tuple[list[float], list[float], list[float]]:
+    """(centre_m, half_extents_m, rpy_rad) of the box that realises obstacle ``ob``."""
+    if isinstance(ob, Box):
+        return list(ob.center_m), list(ob.half_extents_m), list(ob.rpy_rad)
+    if isinstance(ob, Table):
+        c = [ob.center_xy_m[0], ob.center_xy_m[1], ob.top_m - ob.thickness_m / 2]
+        return c, [ob.half_size_xy_m[0], ob.half_size_xy_m[1], ob.thickness_m / 2], [0.0, 0.0, 0.0]
+    sign = -1.0 if ob.axis.startswith("-") else 1.0
+    ax = 0 if ob.axis.endswith("x") else 1
+    c = [0.0, 0.0, ob.height_m / 2]
+    c[ax] = sign * (ob.surface_m + ob.thickness_m / 2)
+    half = [ob.width_m / 2, ob.width_m / 2, ob.height_m / 2]
+    half[ax] = ob.thickness_m / 2
+    return c, half, [0.0, 0.0, 0.0]
