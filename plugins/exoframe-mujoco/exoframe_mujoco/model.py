@@ -1,0 +1,198 @@
+"""The MuJoCo model of one slave arm and its scene: ``pybullet_data``'s URDF compiled by MuJoCo's own URDF
+importer, the obstacles of :mod:`exoframe.kinds.scene` added as static boxes.
+
+What the model states beyond the URDF (and why):
+
+- mesh paths: ``package://`` and relative file names resolved against the URDF's folder (pybullet's rule);
+- locked joints (the Panda's fingers): welded at their locked position (a fixed joint whose origin is moved
+  along the joint axis), so the model's degrees of freedom are exactly the arm's joints;
+- fixed links kept as bodies (``fusestatic="false"``): the end-effector frame (``panda_grasptarget``) is a
+  body whose pose MuJoCo computes; visual meshes dropped (headless);
+- joint damping and armature from :class:`~exoframe_mujoco.robots.RobotSpec`, no Coulomb friction;
+- contacts: the arm's geoms touch obstacles only (no self-collision, as pybullet's default), with the
+  obstacles' parameters (higher ``priority``): friction from the obstacle, ``condim`` 3, a near-rigid
+  ``solref``/``solimp`` (see :class:`ContactModel`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+import numpy as np
+
+from exoframe.exceptions import ConfigError
+from exoframe.kinds.scene import SceneConfig, box_geometry
+from exoframe_mujoco.robots import RobotSpec
+
+#: the arm's geoms collide with obstacles (contype 1 & conaffinity 1) but not with each other (conaffinity 0)
+ARM_CONTYPE, ARM_CONAFFINITY = 1, 0
+OBSTACLE_CONTYPE, OBSTACLE_CONAFFINITY = 0, 1
+
+
+@dataclass(frozen=True)
+class ContactModel:
+    """MuJoCo contact parameters of an obstacle surface.
+
+    Attributes:
+        timeconst_s: ``solref[0]``, the constraint's time constant, s (MuJoCo: at least twice the timestep
+            for a stable contact; smaller is stiffer).
+        dampratio: ``solref[1]``, damping ratio (1: critical, no bounce).
+        solimp: (d0, dwidth, width_m, midpoint, power): the impedance 0.99 -> 0.999 over 1 mm of penetration
+            makes the constraint nearly hard (MuJoCo's default is 0.9 -> 0.95).
+    """
+
+    timeconst_s: float
+    dampratio: float = 1.0
+    solimp: tuple[float, float, float, float, float] = (0.99, 0.999, 0.001, 0.5, 2.0)
+
+    @property
+    def solref(self) -> list[float]:
+        """MuJoCo's ``solref`` pair for this surface."""
+        return [self.timeconst_s, self.dampratio]
+
+
+def compliant_contact(stiffness_n_m: float, damping_n_s_m: float, m_eff_kg: float, solimp) -> ContactModel:
+    """MuJoCo's ``solref`` for a surface of ``stiffness_n_m`` (N/m) and ``damping_n_s_m`` (N s/m) touched by a
+    body of effective mass ``m_eff_kg``.
+
+    MuJoCo has no N/m contact stiffness: its constraint is a spring-damper in acceleration units with time
+    constant ``tau`` and damping ratio ``zeta`` (stiffness ``d / (dmax tau zeta)^2``, damping ``2 / (dmax
+    tau)`` per unit mass, ``d`` ~ ``dmax``). The surface's natural frequency with the arm on it, ``omega =
+    sqrt(K / m_eff)``, and damping ratio ``zeta = B / (2 sqrt(K m_eff))`` give ``tau = 1 / (sqrt(dmax) omega
+    zeta)``: the arm rings on the surface as on a K spring (so impact duration and peak follow), while the
+    static penetration is MuJoCo's (set by ``solimp``).
+    """
+    import math
+
+    omega = math.sqrt(stiffness_n_m / m_eff_kg)
+    zeta = max(damping_n_s_m / (2.0 * math.sqrt(stiffness_n_m * m_eff_kg)), 1e-3)
+    dmax = solimp[1]
+    return ContactModel(1.0 / (math.sqrt(dmax) * omega * zeta), zeta, tuple(solimp))
+
+
+def _rpy_matrix(rpy) -> np.ndarray:
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def _floats(text: str | None, default: str) -> list[float]:
+    return [float(x) for x in (text or default).split()]
+
+
+def prepared_urdf(urdf_file: str, spec: RobotSpec) -> tuple[str, ET.Element]:
+    """(URDF text MuJoCo can compile, the original parsed root) for ``urdf_file`` with ``spec``'s locks."""
+    folder = os.path.dirname(os.path.abspath(urdf_file))
+    root = ET.parse(urdf_file).getroot()
+    original = ET.parse(urdf_file).getroot()
+    joints = {j.get("name"): j for j in root.findall("joint")}
+    for name, q0 in spec.locked:
+        j = joints.get(name)
+        if j is None:
+            raise ConfigError(f"mujoco slave: locked joint {name!r} not in {urdf_file}")
+        origin = j.find("origin")
+        if origin is None:
+            origin = ET.SubElement(j, "origin")
+        xyz = np.array(_floats(origin.get("xyz"), "0 0 0"))
+        axis = np.array(_floats(j.find("axis").get("xyz") if j.find("axis") is not None else None, "1 0 0"))
+        if j.get("type") == "prismatic":
+            xyz = xyz + _rpy_matrix(_floats(origin.get("rpy"), "0 0 0")) @ (axis * q0)
+        elif q0 != 0.0:  # a locked revolute joint would rotate the child frame; none of the arms has one
+            raise ConfigError(f"mujoco slave: locking revolute joint {name!r} away from 0 is not supported")
+        origin.set("xyz", " ".join(repr(float(v)) for v in xyz))
+        j.set("type", "fixed")
+        for tag in ("axis", "limit", "dynamics", "safety_controller", "mimic"):
+            for el in j.findall(tag):
+                j.remove(el)
+    for el in list(root):
+        if el.tag in ("transmission", "gazebo"):
+            root.remove(el)
+    for mesh in root.iter("mesh"):
+        fn = mesh.get("filename", "")
+        fn = fn[len("package://"):] if fn.startswith("package://") else fn
+        mesh.set("filename", fn if os.path.isabs(fn) else os.path.join(folder, fn))
+    ext = ET.SubElement(root, "mujoco")
+    ET.SubElement(ext, "compiler", fusestatic="false", discardvisual="true",
+                  balanceinertia="true" if spec.balance_inertia else "false", strippath="false")
+    return ET.tostring(root, encoding="unicode"), original
+
+
+def urdf_limits(root: ET.Element, names: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(lower, upper, velocity, effort) limits of the named URDF joints, from their ``<limit>`` tags."""
+    by_name = {j.get("name"): j for j in root.findall("joint")}
+    rows = []
+    for n in names:
+        lim = by_name[n].find("limit")
+        rows.append([float(lim.get(k)) for k in ("lower", "upper", "velocity", "effort")])
+    a = np.array(rows)
+    return a[:, 0].copy(), a[:, 1].copy(), a[:, 2].copy(), a[:, 3].copy()
+
+
+def _quat_wxyz(R: np.ndarray) -> list[float]:
+    import mujoco
+
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).ravel())
+    return q.tolist()
+
+
+def build_spec(urdf_text: str, spec: RobotSpec, timestep_s: float, integrator: str, gravity_m_s2: float):
+    """The arm's ``MjSpec``: URDF compiled with the stated joint dynamics and contact filter, no obstacles."""
+    import mujoco
+
+    ms = mujoco.MjSpec.from_string(urdf_text)
+    ms.option.timestep = timestep_s
+    ms.option.integrator = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+                            "euler": mujoco.mjtIntegrator.mjINT_EULER}[integrator]
+    ms.option.gravity = [0.0, 0.0, -gravity_m_s2]
+    arm = [j for j in ms.joints]
+    if len(arm) != len(spec.ready_rad):
+        raise ConfigError(f"mujoco slave: {len(arm)} movable joints in the model, the robot table has "
+                          f"{len(spec.ready_rad)}")
+    for j, damping, armature in zip(arm, spec.damping_nm_s_rad, spec.armature_kg_m2):
+        j.damping = [damping, 0.0, 0.0]  # MuJoCo 4: (linear, higher-order terms) of the damping law
+        j.armature = armature
+        j.frictionloss = 0.0
+    for g in ms.geoms:
+        g.contype, g.conaffinity, g.condim = ARM_CONTYPE, ARM_CONAFFINITY, 3
+    return ms
+
+
+def add_obstacles(ms, scene: SceneConfig, world_R_base: np.ndarray, world_p_base: np.ndarray,
+                  contact: ContactModel, m_eff_kg: float) -> list[str]:
+    """Add ``scene``'s obstacles as static boxes on the world body; returns their geom names.
+
+    An obstacle with ``contact_stiffness_n_m`` (N/m) and ``contact_damping_n_s_m`` (N s/m) gets
+    :func:`compliant_contact` with ``m_eff_kg`` (the arm's effective mass at its end-effector, kg); the others
+    the near-rigid ``contact``.
+    """
+    import mujoco
+
+    names = []
+    for k, ob in enumerate(scene.all_obstacles()):
+        centre, half, rpy = box_geometry(ob)
+        pos = world_R_base @ np.asarray(centre) + world_p_base
+        R = world_R_base @ _rpy_matrix(rpy)
+        g = ms.worldbody.add_geom()
+        g.name = f"obstacle_{k}_{ob.kind}"
+        g.type = mujoco.mjtGeom.mjGEOM_BOX
+        g.size = list(half)
+        g.pos = pos.tolist()
+        g.quat = _quat_wxyz(R)
+        g.contype, g.conaffinity, g.condim, g.priority = OBSTACLE_CONTYPE, OBSTACLE_CONAFFINITY, 3, 1
+        g.friction = [ob.lateral_friction, 0.005, 0.0001]
+        surface = contact
+        if ob.contact_stiffness_n_m is not None:
+            surface = compliant_contact(ob.contact_stiffness_n_m, ob.contact_damping_n_s_m or 0.0, m_eff_kg,
+                                        contact.solimp)
+        g.solref = surface.solref
+        g.solimp = list(surface.solimp)
+        g.rgba = [0.6, 0.6, 0.7, 1.0]
+        names.append(g.name)
+    return names
+

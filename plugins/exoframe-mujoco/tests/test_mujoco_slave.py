@@ -1,0 +1,210 @@
+"""The MuJoCo slave against the conformance kit, its URDF, pinocchio, and the joint-torque balance."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from exoframe_mujoco.slave import MujocoSlave
+
+from exoframe.exceptions import ConfigError
+from exoframe.kinds.slave import SlaveContext, SlaveState
+from exoframe.kinematics.arm_model import ArmModel
+from exoframe.kinematics.rotations import quat_xyzw_to_matrix
+from exoframe.testing import check_slave
+
+ROBOTS = ["panda", "kuka_iiwa", "xarm"]
+
+
+def make(robot="panda", scene=None, dt=0.002, **kw):
+    return MujocoSlave(MujocoSlave.Config(robot=robot, **kw), SlaveContext(dt_s=dt, scene=scene))
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_conformance_position_mode(robot):
+    out = check_slave(lambda ctx: MujocoSlave(MujocoSlave.Config(robot=robot), ctx))
+    assert out["model_error_m"] < 1e-9  # MuJoCo's kinematics of the URDF = pinocchio's
+    assert out["reports_wrench"] and out["hold_drift_rad"] < 1e-6
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_pose_matches_pinocchio_at_random_joints(robot):
+    s = make(robot)
+    s.start()
+    try:
+        arm = ArmModel.from_slave(s)
+        st = SlaveState(s.n_dof)
+        for q in np.random.default_rng(1).uniform(s.q_min_rad, s.q_max_rad, (5, s.n_dof)):
+            s.data.qpos[:] = q
+            s.read(st)
+            p, R = arm.fk(q)
+            np.testing.assert_allclose(st.ee_pos_m, p, atol=1e-9)
+            np.testing.assert_allclose(quat_xyzw_to_matrix(st.ee_quat_xyzw, np.zeros((3, 3))), R, atol=1e-9)
+    finally:
+        s.close()
+
+
+def test_timestep_and_substeps():
+    s = make(substeps=4)
+    s.start()
+    assert s.model.opt.timestep == pytest.approx(0.0005)
+    t0 = s.data.time
+    s.step()
+    assert s.data.time - t0 == pytest.approx(0.002)  # one tick = dt of simulated time
+    assert make(substeps=4, timestep_s=0.0005).timestep_s == pytest.approx(0.0005)
+    with pytest.raises(ConfigError, match=r"timestep_s = 0.001 s but dt / substeps .* = 0.0005 s"):
+        make(substeps=4, timestep_s=0.001)
+
+
+def test_joint_dynamics_are_the_stated_ones():
+    from exoframe_mujoco.robots import ROBOTS as SPECS
+
+    for robot in ROBOTS:
+        s = make(robot)
+        s.start()
+        np.testing.assert_array_equal(s.model.dof_damping, SPECS[robot].damping_nm_s_rad)
+        np.testing.assert_array_equal(s.model.dof_armature, SPECS[robot].armature_kg_m2)
+        assert not s.model.dof_frictionloss.any()
+        assert s.model.nv == s.n_dof  # the fingers are welded, not simulated
+
+
+def test_deterministic_on_the_sim_clock():
+    runs = []
+    for _ in range(2):
+        s = make(scene={"preset": "wall"})
+        s.start()
+        st = SlaveState(7)
+        q = s.q_start_rad.copy()
+        for k in range(300):
+            q[1] = s.q_start_rad[1] + 0.4 * np.sin(k * 0.01)
+            s.command(q, np.zeros(7))
+            s.step()
+        s.read(st)
+        runs.append(np.r_[st.q_rad, st.ee_pos_m, st.wrench_n])
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def _push(s, axis, surface_m, depth_m=0.02, ticks=600):
+    """Drive the end-effector along ``axis`` (0: +x, 2: -z) to ``depth_m`` beyond ``surface_m`` through IK."""
+    from exoframe.kinematics.newton import DampedNewtonIK
+
+    arm = ArmModel.from_slave(s)
+    ik = DampedNewtonIK(arm)
+    st = SlaveState(s.n_dof)
+    s.read(st)
+    p0, R0 = arm.fk(st.q_rad)
+    q = st.q_rad.copy()
+    goal = surface_m + depth_m if axis == 0 else surface_m - depth_m
+    for k in range(ticks):
+        target = p0.copy()
+        target[axis] = p0[axis] + min(1.0, k / (0.6 * ticks)) * (goal - p0[axis])
+        ik.solve(target, R0, q, q)
+        s.command(q, np.zeros(s.n_dof))
+        s.step()
+    s.read(st)
+    return st
+
+
+def test_wall_pushes_back_on_the_robot():
+    s = make(scene={"obstacles": [{"kind": "wall", "surface_m": 0.45}]})
+    s.start()
+    st = _push(s, 0, 0.45)
+    w = st.wrench_n
+    assert w[0] < -5.0, f"the wall pushes the robot along -x: {w}"
+    # Coulomb: the friction along the wall is at most mu = 0.5 of the normal force (a joint servo pressed into
+    # a wall also drags its fingertips along it, so the cone's edge is reached)
+    assert np.hypot(w[1], w[2]) <= 0.5 * abs(w[0]) * (1 + 1e-6)
+
+
+def test_table_contact_wrench_balances_the_joint_torques():
+    """Static push down onto a table: F_ext from the contacts (normal + friction) must satisfy
+    tau = g(q) - J^T F_ext, with tau the torques the servo applied and g, J from pinocchio, independent of
+    MuJoCo's contact computation (a sign or frame error is off by 2 |J^T F|)."""
+    import pinocchio as pin
+
+    s = make(scene={"obstacles": [{"kind": "table", "top_m": 0.40}]}, servo_stiffness_per_s2=400.0,
+             servo_damping_per_s=40.0)
+    s.start()
+    st = _push(s, 2, 0.40, depth_m=0.01, ticks=1500)
+    w = st.wrench_n.copy()
+    assert w[2] > 5.0, f"the table pushes up: {w}"
+    assert np.abs(st.dq_rad_s).max() < 1e-3, "static"
+    tau = s.data.qfrc_applied.copy()
+    full = pin.buildModelFromUrdf(s.urdf_path)
+    fdata = full.createData()
+    q_full = np.r_[st.q_rad, 0.02, 0.02]
+    g = pin.computeGeneralizedGravity(full, fdata, q_full)[:7]
+    pin.computeJointJacobians(full, fdata, q_full)
+    pin.framesForwardKinematics(full, fdata, q_full)
+    J = pin.getFrameJacobian(full, fdata, full.getFrameId(s.ee_frame), pin.LOCAL_WORLD_ALIGNED)[:, :7]
+    scale = np.abs(J.T @ w).max()
+    assert scale > 5.0
+    # the only other joint torques at rest: MuJoCo's joint-limit constraints (none here) and damping (dq ~ 0)
+    assert not s.data.qfrc_constraint[:0].any()
+    np.testing.assert_allclose(tau, g - J.T @ w, atol=0.01 * scale)
+
+
+def test_no_contact_no_wrench_and_presets_start_clear():
+    for preset in ("wall", "table", "box"):
+        s = make(scene={"preset": preset})
+        s.start()
+        st = SlaveState(7)
+        for _ in range(50):
+            s.step()
+        s.read(st)
+        assert len(s.obstacle_geoms) == 1
+        assert np.all(st.wrench_n == 0.0), preset
+
+
+def test_compliant_wall_rings_at_the_stated_stiffness():
+    """The wall preset's 50 kN/m, 500 N s/m surface: its solref makes MuJoCo's contact spring (per unit mass,
+    k = d / (dmax tau zeta)^2) equal K / m_eff at the arm's effective mass (closed form), and it gives way
+    more than the rigid wall under the same push."""
+    from exoframe_mujoco.model import compliant_contact
+
+    depths = {}
+    for name, wall in (("rigid", {"kind": "wall", "surface_m": 0.37}), ("preset", None)):
+        s = make(scene={"preset": "wall"} if wall is None else {"obstacles": [wall]},
+                 servo_stiffness_per_s2=400.0, servo_damping_per_s=40.0)
+        s.start()
+        m_eff = s._effective_mass_kg(s.model, s.data, s._ee)  # at the start posture, as the slave took it
+        st = _push(s, 0, 0.37, depth_m=0.01, ticks=1500)
+        assert -st.wrench_n[0] > 5.0
+        depths[name] = max(-s.data.contact.dist[i] for i in range(s.data.ncon))
+        wall_geom = s.model.geom(s.obstacle_geoms[0])
+        tau, zeta = wall_geom.solref
+        dmax = wall_geom.solimp[1]
+    k_per_kg = dmax / (dmax * tau * zeta) ** 2
+    assert k_per_kg * m_eff == pytest.approx(5e4, rel=1e-6)
+    assert 2.0 / (dmax * tau) * m_eff == pytest.approx(500.0, rel=1e-3)  # b = 2 zeta omega, per unit mass
+    assert compliant_contact(5e4, 500.0, m_eff, (0.99, 0.999, 0.001, 0.5, 2.0)).timeconst_s == pytest.approx(tau)
+    assert depths["preset"] > 1.5 * depths["rigid"], depths
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_every_robot_draws_the_figure_eight_through_newton_ik(robot):
+    from exoframe.builtin.scaled_pose import ScaledPoseMapping
+    from exoframe.exo.figure_eight import FigureEight
+    from exoframe.kinds.mapping import MappingContext, MappingResult
+    from exoframe.messages import MasterSample
+
+    s = make(robot)
+    s.start()
+    st = SlaveState(s.n_dof)
+    s.read(st)
+    m = ScaledPoseMapping(ScaledPoseMapping.Config(), MappingContext(slave=s, scale=1.0, dt_s=0.002))
+    fe = FigureEight(np.zeros(3), 0.1, 0.5, "yz", 0.5)
+    smp = MasterSample()
+    pos, vel = np.zeros(3), np.zeros(3)
+    m.reset(smp, st)
+    res = MappingResult(s.n_dof)
+    err = []
+    for k in range(1000):
+        fe.sample(k * 0.002, pos, vel)
+        smp.ee_pos_m[:] = pos
+        m.map(smp, st, res)
+        s.command(res.q_rad, res.dq_rad_s)
+        s.step()
+        s.read(st)
+        err.append(np.linalg.norm(st.ee_pos_m - res.target_pos_m))
+    err = np.array(err)
+    assert np.sqrt(np.mean(err ** 2)) < 1e-3 and err.max() < 3e-3
