@@ -22,6 +22,8 @@ from exoframe.exceptions import ConfigError, StartupError
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.scene import parse_scene
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
+from exoframe.slave_control import ImpedanceConfig
+from exoframe_mujoco.impedance_drive import ImpedanceDrive, impedance_config
 from exoframe_mujoco.model import ContactModel, add_obstacles, build_spec, prepared_urdf, urdf_limits
 from exoframe_mujoco.robots import ROBOTS, urdf_path
 from exoframe_mujoco.servo import clip_command_fast, servo_acceleration_fast, servo_torque_fast
@@ -33,8 +35,13 @@ class MujocoConfig(PluginConfig):
     """Configuration of the MuJoCo slave."""
 
     robot: Literal["panda", "kuka_iiwa", "xarm"] = Field(default="panda", description="which arm")
-    control_mode: Literal["position"] = Field(
-        default="position", description="position: a joint servo, M(q) (kp e + kd de) + bias, per physics step")
+    control_mode: Literal["position", "impedance"] = Field(
+        default="position", description="position: a joint servo, M(q) (kp e + kd de) + bias, per physics "
+        "step; impedance: the shared Cartesian impedance law (exoframe.slave_control) around the commanded "
+        "joints' pose, gravity and Coriolis from MuJoCo's qfrc_bias (the mode for contact work)")
+    impedance: ImpedanceConfig | None = Field(
+        default=None, description="impedance mode's gains and limits (default: ImpedanceConfig's Franka example "
+        "gains; torque limits from the URDF's effort limits unless given)")
     substeps: int = Field(default=2, ge=1, le=50, description="MuJoCo steps per tick (timestep = dt / substeps)")
     timestep_s: float | None = Field(default=None, gt=0.0, le=0.01,
                                      description="MuJoCo timestep, s; must equal dt / substeps (None: derived)")
@@ -94,6 +101,7 @@ class MujocoSlave(SlaveRobot):
         self.model = None
         self.data = None
         self.obstacle_geoms: list[str] = []
+        self._drive: ImpedanceDrive | None = None
         # preallocated per-tick buffers
         self._shape = (n,)
         self._q_cmd = self.q_start_rad.copy()
@@ -153,8 +161,24 @@ class MujocoSlave(SlaveRobot):
         self._ee_xpos, self._ee_xquat = d.xpos[self._ee], d.xquat[self._ee]
         self._q_cmd[:] = self.q_start_rad
         self._dq_cmd.fill(0.0)
+        self._drive = None
+        if cfg.control_mode == "impedance":
+            from exoframe.kinematics import ArmModel, ChainPose, chain_from_arm, chain_in_frame
+
+            arm = ArmModel.from_slave(self)
+            chain = chain_from_arm(arm)
+            pose = None if chain is None else ChainPose(chain_in_frame(chain, arm.base_pose))
+            # the law runs every physics step (the rate limit's step is the timestep, 1 ms by default: Franka's)
+            self._drive = ImpedanceDrive(m, d, self._ee, pose, world_R_base.T, self.damping_nm_s_rad,
+                                         self.impedance_config(), self.timestep_s)
+            mujoco.mj_forward(m, d)
+            self._drive.start(self._q_cmd)
         self._step1, self._step2, self._mulM = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_mulM
         self._kinematics, self._contact_force = mujoco.mj_kinematics, mujoco.mj_contactForce
+
+    def impedance_config(self) -> ImpedanceConfig:
+        """The impedance mode's gains and limits: the config's, the URDF's effort limits unless it gives some."""
+        return impedance_config(self.config.impedance, self.effort_max_nm)
 
     @staticmethod
     def _body_id(m, name: str) -> int:
@@ -198,6 +222,8 @@ class MujocoSlave(SlaveRobot):
                             f"(q_rad, dq_rad_s)")
         clip_command_fast(q_rad, dq_rad_s, self.q_min_rad, self.q_max_rad, self.dq_max_rad_s, self._q_cmd,
                           self._dq_cmd)
+        if self._drive is not None:
+            self._drive.set_target(self._q_cmd)
 
     def _servo(self) -> None:
         """Joint servo: tau = M(q) kd (v - dq) + bias(q, dq) + damping dq, v = dq* + clip(kp/kd e, +-dq_max),
@@ -211,10 +237,13 @@ class MujocoSlave(SlaveRobot):
 
     def step(self) -> None:
         """One tick: ``substeps`` MuJoCo steps, the control law inside each."""
-        m, d = self.model, self.data
+        m, d, drive = self.model, self.data, self._drive
         for _ in range(self.substeps):
             self._step1(m, d)
-            self._servo()
+            if drive is None:
+                self._servo()
+            else:
+                drive.compute(self._qfrc_applied)
             self._step2(m, d)
 
     def read(self, state: SlaveState) -> None:
@@ -287,6 +316,8 @@ class MujocoSlave(SlaveRobot):
         try:
             self._q_cmd[:] = self._qpos
             self._dq_cmd.fill(0.0)
+            if self._drive is not None:
+                self._drive.set_target(self._q_cmd)
         except Exception:  # noqa: BLE001 - the safe state must not raise
             pass
 
