@@ -61,7 +61,7 @@ def bench_mode(mode: str, n: int, dt_s: float = 0.002) -> dict:
                 drive.compute(tau)
                 comp[i] = ns() - t0
             args = (drive._qpos, drive._qvel, drive.ee_pos, drive.ee_quat, drive.target_pos, drive.target_quat,
-                    drive.q_target, drive.jac, drive.bias, drive.tau)
+                    drive.q_target, drive.jac, drive.bias, drive.tau, drive.dq_target)
             for i in range(n):
                 t0 = ns()
                 drive.law.compute(*args)

@@ -5,7 +5,8 @@ of the current joints), its Jacobian (``mj_jacBody``, linear and angular rows, r
 the bias ``qfrc_bias`` (gravity + Coriolis from MuJoCo's recursive Newton-Euler) plus the stated joint
 damping, one compiled impedance call, the torques into ``qfrc_applied``. The target is the commanded joints'
 pose (the safety-shaped joint command, through the arm's compiled chain; once a tick), which is also the
-null-space posture: the same law, gains and limits as the pybullet slave's impedance mode.
+null-space posture, and the damping acts against the commanded joint rate: the same law, gains and limits as
+the pybullet slave's impedance mode.
 """
 
 from __future__ import annotations
@@ -50,6 +51,7 @@ class ImpedanceDrive:
         n = model.nv
         self.law = CartesianImpedance(config, n, dt_s)
         self.q_target = np.zeros(n)
+        self.dq_target = np.zeros(n)
         self.ee_pos = np.zeros(3)
         self.ee_quat = np.array([0.0, 0.0, 0.0, 1.0])
         self.target_pos = np.zeros(3)
@@ -70,9 +72,14 @@ class ImpedanceDrive:
         self._wq = np.zeros(4)
         self._jac_body, self._mul_quat = mujoco.mj_jacBody, mujoco.mju_mulQuat
 
-    def set_target(self, q_cmd: np.ndarray) -> None:
-        """The commanded joints (n,), rad: the target pose and the null-space posture (once a tick)."""
+    def set_target(self, q_cmd: np.ndarray, dq_cmd: np.ndarray | None = None) -> None:
+        """The commanded joints (n,), rad: the target pose and the null-space posture, and their rate (n,),
+        rad/s (None: at rest), once a tick."""
         self.q_target[:] = q_cmd
+        if dq_cmd is None:
+            self.dq_target.fill(0.0)
+        else:
+            self.dq_target[:] = dq_cmd
         self._pose_target()
 
     def start(self, q_cmd: np.ndarray) -> None:
@@ -105,5 +112,6 @@ class ImpedanceDrive:
         """The torques into ``out_tau_nm`` (n,), N m, at the state ``mj_step1`` just computed."""
         self._measure()
         self.status = self.law.compute(self._qpos, self._qvel, self.ee_pos, self.ee_quat, self.target_pos,
-                                       self.target_quat, self.q_target, self.jac, self.bias, self.tau)
+                                       self.target_quat, self.q_target, self.jac, self.bias, self.tau,
+                                       self.dq_target)
         out_tau_nm[:] = self.tau

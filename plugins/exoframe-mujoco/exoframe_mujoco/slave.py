@@ -8,7 +8,9 @@ constraints, integration).
 
 The external wrench (F_ext of eq. 6-7) is the sum of MuJoCo's contact forces on the arm's bodies
 (``mj_contactForce``: normal and friction), expressed in the base frame, moments about the end-effector: the
-wrench acting on the robot, as every slave reports it.
+wrench acting on the robot, as every slave reports it. It is the mean over the tick's physics steps (the
+tick's contact impulse over dt, as a force sensor averaging over its sample period): a contact resolved
+within one step still shows.
 """
 
 from __future__ import annotations
@@ -110,6 +112,8 @@ class MujocoSlave(SlaveRobot):
         self._tau = np.zeros(n)
         self._kp, self._kd = float(config.servo_stiffness_per_s2), float(config.servo_damping_per_s)
         self._f6 = np.zeros(6)
+        self._w6 = np.zeros(6)
+        self._wrench_sum = np.zeros(6)  # the tick's contact wrench, summed over its physics steps
         self._quat = np.zeros(4)
         self._vec = np.zeros(3)
 
@@ -223,7 +227,7 @@ class MujocoSlave(SlaveRobot):
         clip_command_fast(q_rad, dq_rad_s, self.q_min_rad, self.q_max_rad, self.dq_max_rad_s, self._q_cmd,
                           self._dq_cmd)
         if self._drive is not None:
-            self._drive.set_target(self._q_cmd)
+            self._drive.set_target(self._q_cmd, self._dq_cmd)
 
     def _servo(self) -> None:
         """Joint servo: tau = M(q) kd (v - dq) + bias(q, dq) + damping dq, v = dq* + clip(kp/kd e, +-dq_max),
@@ -238,6 +242,8 @@ class MujocoSlave(SlaveRobot):
     def step(self) -> None:
         """One tick: ``substeps`` MuJoCo steps, the control law inside each."""
         m, d, drive = self.model, self.data, self._drive
+        acc, w = self._wrench_sum, self._w6
+        acc.fill(0.0)
         for _ in range(self.substeps):
             self._step1(m, d)
             if drive is None:
@@ -245,6 +251,11 @@ class MujocoSlave(SlaveRobot):
             else:
                 drive.compute(self._qfrc_applied)
             self._step2(m, d)
+            if d.ncon:  # the step's contact forces, about the end-effector where the step found it
+                self._contact_wrench(w)
+                acc += w
+        if acc.any():
+            acc *= 1.0 / self.substeps
 
     def read(self, state: SlaveState) -> None:
         """Fill joints, end-effector pose (base frame, MuJoCo's kinematics) and the contact wrench."""
@@ -265,11 +276,12 @@ class MujocoSlave(SlaveRobot):
         quat[1] = wxyz[2]
         quat[2] = wxyz[3]
         quat[3] = wxyz[0]
-        self._contact_wrench(state.wrench_n)
+        state.wrench_n[:] = self._wrench_sum
         state.fault_code = 0
 
     def _contact_wrench(self, out: np.ndarray) -> None:
-        """Sum the contact forces on the arm (world), moments about the end-effector, into the base frame."""
+        """Sum the contact forces on the arm (world), moments about the end-effector, into the base frame;
+        called after a physics step (its contacts, forces and the end-effector position of its ``mj_step1``)."""
         d = self.data
         ncon = d.ncon
         if ncon == 0:  # the usual tick
