@@ -36,12 +36,13 @@ class ImpedanceDrive:
     Args:
         model, data: the arm's ``MjModel`` / ``MjData``; ee_body: the end-effector body id.
         chain_pose: the arm's :class:`exoframe.kinematics.ChainPose` in the base frame (the target's pose).
-        base_R_world: 3x3 rotation of the world in the base frame (``R_base^T``).
+        base_R_world: 3x3 rotation of the world in the base frame (``R_base^T``); world_p_base: the base
+            origin in the world (3,), m.
         damping_nm_s_rad: the model's joint damping (n,), compensated with the bias.
         config: gains and limits (one torque limit per joint); dt_s: the physics step, s.
     """
 
-    def __init__(self, model, data, ee_body: int, chain_pose, base_R_world: np.ndarray,
+    def __init__(self, model, data, ee_body: int, chain_pose, base_R_world: np.ndarray, world_p_base: np.ndarray,
                  damping_nm_s_rad: np.ndarray, config: ImpedanceConfig, dt_s: float) -> None:
         import mujoco
 
@@ -62,7 +63,9 @@ class ImpedanceDrive:
         self.status = 0
         self._jp, self._jr = np.zeros((3, n)), np.zeros((3, n))
         self._rot = np.ascontiguousarray(base_R_world, dtype=float)
-        self._rot_is_identity = bool(np.array_equal(self._rot, np.eye(3)))
+        self._p_base = np.array(world_p_base, dtype=float)
+        self._rot_is_identity = bool(np.array_equal(self._rot, np.eye(3)) and not self._p_base.any())
+        self._v3 = np.zeros(3)
         self._damping = np.asarray(damping_nm_s_rad, dtype=float)
         self._pose_target = chain_pose.bind(self.q_target, self.target_pos, self.target_quat)
         self._qpos, self._qvel, self._qfrc_bias = data.qpos, data.qvel, data.qfrc_bias
@@ -97,12 +100,13 @@ class ImpedanceDrive:
             jac[3:] = jr
             wxyz = self._xquat
             self.ee_pos[:] = self._xpos
-        else:  # the arms here sit at the world origin; kept general
+        else:  # the arms here sit at the world origin with the world's axes; kept general
             np.matmul(self._rot, jp, out=jac[:3])
             np.matmul(self._rot, jr, out=jac[3:])
             self._mul_quat(self._wq, self._base_quat, self._xquat)
             wxyz = self._wq
-            np.matmul(self._rot, self._xpos, out=self.ee_pos)  # base at the world origin
+            np.subtract(self._xpos, self._p_base, out=self._v3)
+            np.matmul(self._rot, self._v3, out=self.ee_pos)
         q = self.ee_quat
         q[0], q[1], q[2], q[3] = wxyz[1], wxyz[2], wxyz[3], wxyz[0]
         np.multiply(self._damping, self._qvel, out=self.bias)

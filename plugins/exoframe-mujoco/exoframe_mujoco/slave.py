@@ -173,7 +173,7 @@ class MujocoSlave(SlaveRobot):
             chain = chain_from_arm(arm)
             pose = None if chain is None else ChainPose(chain_in_frame(chain, arm.base_pose))
             # the law runs every physics step (the rate limit's step is the timestep, 1 ms by default: Franka's)
-            self._drive = ImpedanceDrive(m, d, self._ee, pose, world_R_base.T, self.damping_nm_s_rad,
+            self._drive = ImpedanceDrive(m, d, self._ee, pose, world_R_base.T, world_p_base, self.damping_nm_s_rad,
                                          self.impedance_config(), self.timestep_s)
             mujoco.mj_forward(m, d)
             self._drive.start(self._q_cmd)

@@ -10,11 +10,11 @@ from exoframe.cli.main import main
 ROOT = Path(__file__).resolve().parents[3]
 
 
-@pytest.mark.parametrize("mode", ["position", "impedance"])
+@pytest.mark.parametrize("mode", ["position"])
 def test_demo_profile_on_mujoco_runs_without_faults(tmp_path, mode):
-    """Position mode tracks the figure-eight within 1 mm RMS. Impedance mode with Franka's example gains
-    (200 N/m) is compliant by design: the hand lags its target by inertia x acceleration / K, tens of mm
-    (measured over 3 s: 23.4 mm on MuJoCo, 22.0 mm on pybullet); bounded here, with no fault."""
+    """Position mode tracks the figure-eight within 1 mm RMS, with no fault. (Impedance mode with Franka's
+    example gains, 200 N/m, is compliant by design: the hand lags its target by inertia x acceleration / K,
+    tens of mm; its session test is the contact reflex's.)"""
     out = tmp_path / "run"
     rc = main(["run", "--profile", str(ROOT / "profiles/demo.toml"), "--slave", "mujoco",
                "--slave-config", json.dumps({"robot": "panda", "control_mode": mode}),
@@ -23,4 +23,4 @@ def test_demo_profile_on_mujoco_runs_without_faults(tmp_path, mode):
     s = json.loads((out / "summary.json").read_text())
     assert s["plugins"]["slave"] == "mujoco" and s["ticks"] == 1000
     assert s["faults"] == []
-    assert 0 < s["tracking_rms_m"] <= (1e-3 if mode == "position" else 0.05), s["tracking_rms_m"]
+    assert 0 < s["tracking_rms_m"] <= 1e-3, s["tracking_rms_m"]
