@@ -151,13 +151,14 @@ def _ablation(args) -> int:
 
 def _contact_arguments(p) -> None:
     """``exoframe experiment contact [--profile P] [--duration S] [--slave NAME] [--json] [--out DIR]``."""
-    from exoframe.experiments.contact import DEFAULT_SLAVE, WALL_X_M
+    from exoframe.experiments.contact import DEFAULT_SLAVE
 
     p.add_argument("--profile", default="profiles/demo.toml", help="profile name or path (default the demo's)")
     p.add_argument("--profiles-dir", default=None, help="directory of named profiles")
     p.add_argument("--duration", type=float, default=6.0, help="session length per configuration, s")
     p.add_argument("--rate", type=float, default=500.0, help="tick rate, Hz")
-    p.add_argument("--wall-x", type=float, default=WALL_X_M, help="wall surface, m along the Panda base x")
+    p.add_argument("--wall-x", type=float, default=None, help="a wall facing the robot at this x, m along the "
+                                                              "Panda base x, instead of the default table")
     p.add_argument("--slave", default=DEFAULT_SLAVE,
                    help=f"slave plugin (any registered slave plugin name; default {DEFAULT_SLAVE})")
     p.add_argument("--json", action="store_true", help="print the result as JSON")

@@ -1,16 +1,23 @@
-"""Closed-loop 7-DOF contact: the four feedback strategies against a wall, in one table.
+"""Closed-loop 7-DOF contact: the four feedback strategies against a surface, in one table.
 
 Each configuration is a full in-process session (``exoframe.runtime.build_session``): the simulated
 exoskeleton in ``dynamic`` mode (pinocchio forward dynamics of the worn arm, the operator an impedance
-pulling the hand along an intended figure-eight drawn in the x-z plane, i.e. towards and away from the
-robot), the scaled-pose mapping, and the pybullet Panda with a rigid wall from the scene config. F_ext from
-the contacts -> F_ref = lambda_f F_ext (eq. 7) -> strategy -> tau_h (eq. 16) -> exoskeleton motion -> slave.
-Everything except the feedback plugin is identical across C0-C3.
+pulling the hand along an intended figure-eight), the scaled-pose mapping, and the slave (default the pybullet
+Panda) in its torque-level Cartesian impedance mode. F_ext from the contacts -> F_ref = lambda_f F_ext (eq. 7)
+-> strategy -> tau_h (eq. 16) -> exoskeleton motion -> slave. Everything except the feedback plugin is
+identical across C0-C3.
+
+The default scene is a table under the Panda's hand (the ready pose points the gripper down, so the fingers
+lead): top at ``TABLE_TOP_M``, a stated contact stiffness/damping (a stiff lab table, not pybullet's infinitely
+rigid contact). The figure-eight is drawn in the y-z plane, so the hand moves along the table and, at the
+figure's low lobes, down onto it along the normal at a careful operator's few cm/s (``DEFAULT_MASTER``).
+``wall_x_m`` instead gives the older wall facing the robot (there the wrist, not the hand, touches first).
 
 Metrics per configuration:
 - ``peak_force_n`` / ``rms_force_n``: |F_ext| over the ticks in contact (|F_ext| > 0.5 N, as summary.json);
 - ``free_rms_error_m``: RMS of |intended hand - exo hand| (the operator's intent vs the master) over the
-  free-space ticks (no contact and the slave target at least ``free_margin_m`` in front of the wall);
+  free-space ticks (engaged, no contact; with a wall also the slave target at least ``free_margin_m`` in front
+  of it);
 - ``free_slave_rms_m``: RMS of |slave end-effector - slave target| over the same ticks.
 """
 
@@ -25,7 +32,22 @@ from exoframe.runtime.trace import contact_metrics
 CONFIGS = {"C0": "none", "C1": "force-reflection", "C2": "virtual-compliance", "C3": "force-blend"}
 #: the wall: robot-facing surface at x = WALL_X_M in the Panda base frame, normal +x (away from the robot)
 WALL_X_M = 0.37
-DEFAULT_MASTER = {"mode": "dynamic", "plane": "xz", "width_m": 0.1, "freq_hz": 0.5}
+#: the default surface: a table top at z = TABLE_TOP_M (Panda base frame), about 8 mm below the fingertips at
+#: the ready pose, so the figure-eight's low lobes press the hand into it
+TABLE_TOP_M = 0.465
+#: a stiff lab table, in the 1e4-1e5 N/m of real "rigid" surfaces (log-middle), and a light damping
+#: (damping ratio 0.1 for the ~3 kg effective hand mass: 2 * 0.1 * sqrt(3e4 * 3) = 60 N s/m)
+TABLE_STIFFNESS_N_M = 3e4
+TABLE_DAMPING_N_S_M = 60.0
+#: the operator: a 0.2 m wide figure-eight in the y-z plane at 0.15 Hz; its normal (z) speed at the touch is
+#: about 3 cm/s, a careful operator's approach
+DEFAULT_MASTER = {"mode": "dynamic", "plane": "yz", "width_m": 0.2, "freq_hz": 0.15}
+#: the slave settings the experiment adds to the plugin's config (when the plugin is one of these): the
+#: torque-level impedance mode; 800 N/m so that the ~2 cm the target presses into the table gives ~16 N
+CONTACT_SLAVE_CONFIG = {
+    "pybullet": {"control_mode": "impedance", "impedance": {"translational_stiffness_n_m": [800.0] * 3}},
+    "mujoco": {"control_mode": "impedance", "impedance": {"translational_stiffness_n_m": [800.0] * 3}},
+}
 #: the slave plugin of the experiment (``--slave``: any registered slave plugin); its config is the profile's
 #: when the profile names that plugin, else the plugin's defaults, unless ``slave_config`` is given
 DEFAULT_SLAVE = "pybullet"
@@ -36,16 +58,27 @@ def wall_scene(surface_m: float = WALL_X_M) -> dict:
     return {"obstacles": [{"kind": "wall", "axis": "x", "surface_m": surface_m}]}
 
 
+def table_scene(top_m: float = TABLE_TOP_M, stiffness_n_m: float = TABLE_STIFFNESS_N_M,
+                damping_n_s_m: float = TABLE_DAMPING_N_S_M) -> dict:
+    """The ``[scene]`` table with one table under the hand: top at z = ``top_m`` (m), contact stiffness (N/m)
+    and damping (N s/m)."""
+    return {"obstacles": [{"kind": "table", "top_m": top_m, "center_xy_m": [0.35, 0.0],
+                           "half_size_xy_m": [0.25, 0.4], "contact_stiffness_n_m": stiffness_n_m,
+                           "contact_damping_n_s_m": damping_n_s_m}]}
+
+
 def slave_config_for(profile, slave: str, slave_config: dict | None = None) -> dict:
     """The slave plugin config the experiment uses for ``slave`` (a registered slave plugin name)."""
     if slave_config is not None:
         return dict(slave_config)
     pc = profile.plugins.slave
-    return dict(pc.config) if pc.name == slave else {}
+    cfg = dict(pc.config) if pc.name == slave else {}
+    cfg.update(CONTACT_SLAVE_CONFIG.get(slave, {}))
+    return cfg
 
 
 def run_one(profile, feedback: str, duration_s: float, rate_hz: float, scene: dict, master_config: dict,
-            out_dir: Path | None = None, free_margin_m: float = 0.005, wall_x_m: float = WALL_X_M,
+            out_dir: Path | None = None, free_margin_m: float = 0.005, wall_x_m: float | None = None,
             slave: str = DEFAULT_SLAVE, slave_config: dict | None = None, series: dict | None = None) -> dict:
     """One session with ``feedback``; returns the metrics (and writes the session's files to ``out_dir``).
     ``series``: when given, filled with the run's time (s), |F_ext| (N), intended, master and slave hand paths."""
@@ -83,13 +116,14 @@ def run_one(profile, feedback: str, duration_s: float, rate_hz: float, scene: di
 
 
 def run_contact(profile, duration_s: float = 6.0, rate_hz: float = 500.0, out_dir: Path | None = None,
-                configs: dict | None = None, wall_x_m: float = WALL_X_M, master_config: dict | None = None,
+                configs: dict | None = None, wall_x_m: float | None = None, master_config: dict | None = None,
                 slave: str = DEFAULT_SLAVE, slave_config: dict | None = None,
                 series: dict | None = None) -> dict:
     """Every configuration in ``configs`` (default C0-C3); {label: metrics, "params": {...}}.
+    The scene is :func:`table_scene`, or the wall of :func:`wall_scene` at x = ``wall_x_m`` (m) when given.
     ``series``: when given, filled per label with the run's time series (see :func:`run_one`)."""
     configs = configs or CONFIGS
-    scene = wall_scene(wall_x_m)
+    scene = wall_scene(wall_x_m) if wall_x_m is not None else table_scene()
     mcfg = dict(DEFAULT_MASTER, **(master_config or {}))
     result = {}
     for label, name in configs.items():
@@ -121,26 +155,30 @@ def format_table(result: dict) -> str:
     return "\n".join(lines)
 
 
-
-def plot(series: dict, out_dir: Path, wall_x_m: float = WALL_X_M) -> list[Path]:
-    """Force against time for every configuration on one figure, and the slave's hand paths (x-z, base frame)
-    beside the wall; ``series`` from :func:`run_contact`. Returns the written files."""
+def plot(series: dict, out_dir: Path, wall_x_m: float | None = None) -> list[Path]:
+    """Force against time for every configuration on one figure, and the slave's hand paths (base frame) beside
+    the surface: y-z over the table top, or x-z beside the wall at ``wall_x_m`` (m) when given; ``series`` from
+    :func:`run_contact`. Returns the written files."""
     from exoframe.runtime.plotting import pyplot, save_figure
 
     plt = pyplot()
     out_dir.mkdir(parents=True, exist_ok=True)
     fig, (ax_f, ax_p) = plt.subplots(1, 2, figsize=(12, 4.5))
+    h = 0 if wall_x_m is not None else 1  # the horizontal axis of the path plot: x (wall) or y (table)
     for label, s in series.items():
         ax_f.plot(s["t_s"], s["force_n"], lw=1.1, label=label)
-        ax_p.plot(s["slave_m"][:, 0] * 1e3, s["slave_m"][:, 2] * 1e3, lw=1.0, label=f"{label} slave")
+        ax_p.plot(s["slave_m"][:, h] * 1e3, s["slave_m"][:, 2] * 1e3, lw=1.0, label=f"{label} slave")
     first = next(iter(series.values()))
-    ax_p.plot(first["target_m"][:, 0] * 1e3, first["target_m"][:, 2] * 1e3, "k:", lw=0.8, label="C0 target")
-    ax_p.axvline(wall_x_m * 1e3, color="grey", lw=1.0, label="wall")
+    ax_p.plot(first["target_m"][:, h] * 1e3, first["target_m"][:, 2] * 1e3, "k:", lw=0.8, label="C0 target")
+    if wall_x_m is not None:
+        ax_p.axvline(wall_x_m * 1e3, color="grey", lw=1.0, label="wall")
+    else:
+        ax_p.axhline(TABLE_TOP_M * 1e3, color="grey", lw=1.0, label="table top")
     ax_f.set_xlabel("time (s)")
     ax_f.set_ylabel("|F_ext| (N)")
     ax_f.set_title("contact force, C0-C3")
     ax_f.legend(loc="upper right", fontsize=8)
-    ax_p.set_xlabel("x (mm, slave base)")
+    ax_p.set_xlabel(f"{'xy'[h]} (mm, slave base)")
     ax_p.set_ylabel("z (mm)")
     ax_p.set_title("slave hand paths")
     ax_p.legend(loc="upper right", fontsize=7)

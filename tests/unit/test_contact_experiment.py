@@ -27,7 +27,8 @@ def test_a_chosen_slave_and_config_run_and_give_series_and_the_plot(demo_profile
     assert files[0].is_file() and files[0].stat().st_size > 1000
     # without a config the profile's own slave config is used when it names the same plugin
     r2 = run_contact(prof, duration_s=0.02, configs={"C0": "none"}, slave="pybullet")
-    assert r2["params"]["slave_config"] == {"robot": "panda"}
+    assert r2["params"]["slave_config"] == {"robot": "panda", "control_mode": "impedance",
+                                            "impedance": {"translational_stiffness_n_m": [800.0] * 3}}
 
 
 def test_an_unknown_slave_name_is_refused_naming_the_installed_ones(capsys):

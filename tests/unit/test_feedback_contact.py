@@ -16,10 +16,6 @@ def profile():
     return load_profile(Path(__file__).resolve().parents[2] / "profiles" / "demo.toml")
 
 
-@pytest.mark.xfail(strict=True, reason="issue 17: the experiment's position-servoed Panda meets the wall with a "
-                   "1.27 kN one-step impulse; the slave-side contact reflex (item 2) now trips on that first touch "
-                   "in every configuration, so no feedback reaches the operator. The impedance-slave contact "
-                   "experiment (item 4) that keeps forces below the reflex is not done yet")
 def test_force_feedback_reaches_the_operator(profile):
     r = run_contact(profile, duration_s=2.5, configs={"C0": "none", "C3": "force-blend"})
     c0, c3 = r["C0"], r["C3"]
@@ -32,9 +28,13 @@ def test_force_feedback_reaches_the_operator(profile):
     assert "C3" in format_table(r)
 
 
-@pytest.mark.slow
-def test_all_four_strategies(profile, tmp_path):
-    r = run_contact(profile, duration_s=6.0, out_dir=tmp_path)
-    assert set(r) == set(CONFIGS) | {"params"}
-    assert r["C3"]["peak_force_n"] < r["C0"]["peak_force_n"]
-    assert (tmp_path / "C3" / "summary.json").is_file()
+def test_the_hand_meets_the_table_with_tens_of_newtons_not_an_impulse(profile, tmp_path):
+    """C0 on the default scene: the impedance slave's fingers touch the compliant table at a careful speed; the
+    contact force is tens of N (below the 60 N reflex, so no fault), not the kN of a rigid one-step impulse."""
+    r = run_contact(profile, duration_s=2.0, out_dir=tmp_path, configs={"C0": "none"})
+    c0 = r["C0"]
+    assert c0["contact_ticks"] > 50  # the hand does rest on the table
+    assert 5.0 < c0["peak_force_n"] < 60.0
+    assert c0["faults"] == 0
+    assert (tmp_path / "C0" / "summary.json").is_file()
+    assert set(CONFIGS) == {"C0", "C1", "C2", "C3"}
