@@ -40,6 +40,8 @@ def _figure8_arguments(p) -> None:
     p.add_argument("--duration", type=float, default=10.0, help="simulated time, s (default 10)")
     p.add_argument("--rate", type=float, default=500.0, help="tick rate, Hz (default 500)")
     p.add_argument("--no-pybullet-ik", action="store_true", help="skip the pybullet IK comparison")
+    p.add_argument("--link-delay-ticks", type=int, default=0,
+                   help="delay the in-process link by this many ticks each way (default 0)")
     p.add_argument("--json", action="store_true", help="print the result document as JSON")
     p.set_defaults(func=_figure8)
 
@@ -53,8 +55,11 @@ def _figure8(args) -> int:
     if not args.rate > 0:
         raise SystemExit(f"--rate must be > 0 Hz, got {args.rate}")
     profile = load_profile(args.profile, args.profiles_dir)
+    from exoframe.cli.run_cmd import check_link_delay_ticks
+
+    check_link_delay_ticks(args.link_delay_ticks)
     doc = run_figure8(profile, args.mapping, args.slave, args.duration, args.rate, args.out,
-                      not args.no_pybullet_ik)
+                      not args.no_pybullet_ik, args.link_delay_ticks)
     if args.json:
         print(dumps_json(doc), end="")
     else:

@@ -1,11 +1,15 @@
 """The figure-eight experiment (paper Fig. 8): the simulated exoskeleton draws a figure-eight, the slave
 reproduces it through a mapping, in a full session (master station, link, mapping, slave safety, slave).
 
-Per mapping it reports, over the engaged ticks: ``tracking_rms_m`` / ``tracking_max_m`` (slave end-effector vs
-the mapping's scaled target, same tick), ``lag_ms`` (the delay that best aligns the slave path to the target
-path, sub-tick by parabolic interpolation) with ``tracking_rms_lag_aligned_m``, and the IK ``solve_us``
-p50/p99. On the same target stream it runs pybullet's own ``calculateInverseKinematics`` (warm-started from
-its previous solution, same joint limits) and reports its time per solve, its pose error, and the ratio to
+Per mapping it reports, over the engaged ticks, the servo tracking: ``tracking_rms_m`` / ``tracking_max_m``
+(slave end-effector vs the mapping's scaled target, same tick), ``lag_ms`` (the delay that best aligns the
+slave path to that target path, sub-tick by parabolic interpolation) with ``tracking_rms_lag_aligned_m``;
+beside it the operator's view, ``end_to_end`` (the slave end-effector vs the scaled master pose at the same
+instant, and the lag between them, which includes the link: :mod:`exoframe.runtime.end_to_end`) and
+``haptic_round_trip_ms`` (master sample to the torque computed from its answer, p50 / p99), both as in the
+run's ``summary.json``; and the IK ``solve_us`` p50/p99. ``link_delay_ticks`` delays the in-process link.
+On the same target stream it runs pybullet's own ``calculateInverseKinematics`` (warm-started from its
+previous solution, same joint limits) and reports its time per solve, its pose error, and the ratio to
 the mapping's solve time. ``direct`` replays the same recorded master poses straight into a fresh mapping +
 slave (no link, no slave safety layer), separating what the mapping and slave achieve from the limits the
 safety layer imposes (end-effector speed cap, joint acceleration/jerk limits). ``--mapping all`` compares
@@ -20,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from exoframe.runtime.end_to_end import best_lag
+
 #: mappings that do not track a Cartesian target (skipped by ``--mapping all`` unless the slave copies joints)
 JOINT_SPACE = {"joint-copy"}
 
@@ -29,25 +35,6 @@ def _pct(x) -> dict:
     if x.size == 0:
         return {"p50": None, "p99": None, "max": None}
     return {"p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)), "max": float(x.max())}
-
-
-def best_lag(target: np.ndarray, actual: np.ndarray, dt_s: float, max_lag_s: float = 0.2) -> tuple[float, float]:
-    """(lag_s, rms_m): the delay d minimising RMS |actual(t) - target(t - d)|, refined between ticks by a
-    parabola through the three best integer lags."""
-    n = len(target)
-    kmax = int(min(max_lag_s / dt_s, n // 2))
-    rms = np.empty(kmax + 1)
-    for k in range(kmax + 1):
-        d = actual[k:] - target[: n - k]
-        rms[k] = math.sqrt(float(np.mean(np.sum(d * d, axis=1))))
-    k = int(np.argmin(rms))
-    frac = 0.0
-    if 0 < k < kmax:
-        a, b, c = rms[k - 1], rms[k], rms[k + 1]
-        den = a - 2 * b + c
-        if den > 0:
-            frac = 0.5 * (a - c) / den
-    return (k + frac) * dt_s, float(rms[k])
 
 
 class PybulletIKReference:
@@ -111,13 +98,14 @@ class PybulletIKReference:
 
 
 def run_one(profile, mapping: str | None, slave: str | None, duration_s: float, rate_hz: float,
-            compare_pybullet: bool = True) -> tuple[dict, dict]:
-    """Run one session; returns (metrics, series) where series holds t, target, slave path arrays."""
+            compare_pybullet: bool = True, link_delay_ticks: int = 0) -> tuple[dict, dict]:
+    """Run one session (link delayed by ``link_delay_ticks`` ticks each way); returns (metrics, series) where
+    series holds t, target, slave path arrays."""
     from exoframe.runtime import RunOptions, build_session
     from exoframe.runtime.trace import tracking_metrics
 
     opts = RunOptions(mapping=mapping, slave=slave, duration_s=duration_s, rate_hz=rate_hz, clock="sim",
-                      record=True)
+                      record=True, link_delay_ticks=link_delay_ticks)
     session = build_session(profile, opts)
     n = session.n_ticks
     solve_us = np.full(n, np.nan)
@@ -155,6 +143,8 @@ def run_one(profile, mapping: str | None, slave: str | None, duration_s: float, 
         "path_extent_m": (e_tgt.max(axis=0) - e_tgt.min(axis=0)).tolist() if len(err) else None,
         "ik_residual_max_m": float(resid[engaged].max()) if len(err) else None,
         "ik_unreached_ticks": summary.get("ik_unreached_ticks"),
+        "end_to_end": summary["end_to_end"],
+        "haptic_round_trip_ms": summary["haptic_round_trip_ms"],
         "solve_us": _pct(su),
         "faults": summary["faults"],
         "wall_time_s": summary["wall_time_s"],
@@ -273,8 +263,11 @@ def plot(series: dict, metrics: dict, path: Path) -> None:
         a.legend(fontsize=8)
     a.set_xlabel("t [s]")
     a.set_ylabel("|slave - target| [mm]")
-    a.set_title(f"RMS {metrics['tracking_rms_m'] * 1e3:.2f} mm, max {metrics['tracking_max_m'] * 1e3:.2f} mm, "
-                f"lag {metrics['lag_ms']:.1f} ms", fontsize=9)
+    e2e = metrics.get("end_to_end") or {}
+    e2e_txt = (f"\nend to end RMS {e2e['tracking_rms_m'] * 1e3:.2f} mm, lag {e2e['lag_ms']:.1f} ms"
+               if e2e.get("tracking_rms_m") is not None and e2e.get("lag_ms") is not None else "")
+    a.set_title(f"servo RMS {metrics['tracking_rms_m'] * 1e3:.2f} mm, max {metrics['tracking_max_m'] * 1e3:.2f} mm, "
+                f"lag {metrics['lag_ms']:.1f} ms{e2e_txt}", fontsize=9)
     save_figure(fig, path, dpi=110)
 
 
@@ -286,7 +279,8 @@ def installed_mappings() -> list[str]:
 
 
 def run_figure8(profile, mapping: str | None = None, slave: str | None = None, duration_s: float = 10.0,
-                rate_hz: float = 500.0, out_dir: str | Path | None = None, compare_pybullet: bool = True) -> dict:
+                rate_hz: float = 500.0, out_dir: str | Path | None = None, compare_pybullet: bool = True,
+                link_delay_ticks: int = 0) -> dict:
     """Run the experiment for one mapping or ``"all"``; writes figure8.json (+ one PNG per mapping) to out_dir."""
     names = installed_mappings() if mapping == "all" else [mapping]
     results = {}
@@ -295,14 +289,15 @@ def run_figure8(profile, mapping: str | None = None, slave: str | None = None, d
         out.mkdir(parents=True, exist_ok=True)
     for name in names:
         try:
-            m, series = run_one(profile, name, slave, duration_s, rate_hz, compare_pybullet)
+            m, series = run_one(profile, name, slave, duration_s, rate_hz, compare_pybullet, link_delay_ticks)
         except Exception as err:  # noqa: BLE001 - one broken mapping does not hide the others
             results[name or "profile"] = {"error": f"{type(err).__name__}: {err}"}
             continue
         results[m["mapping"]] = m
         if out:
             plot(series, m, out / f"figure8_{m['mapping']}.png")
-    doc = {"duration_s": duration_s, "rate_hz": rate_hz, "profile": profile.name, "results": results}
+    doc = {"duration_s": duration_s, "rate_hz": rate_hz, "link_delay_ticks": link_delay_ticks, "profile": profile.name,
+           "results": results}
     if out:
         from exoframe.runtime.outputs import write_json_atomic
 
@@ -310,9 +305,14 @@ def run_figure8(profile, mapping: str | None = None, slave: str | None = None, d
     return doc
 
 
+def _or_nan(x) -> float:
+    return float("nan") if x is None else float(x)
+
+
 def table(doc: dict) -> str:
     """A fixed-width comparison table of the results."""
-    hdr = (f"{'mapping':<14}{'RMS mm':>8}{'max mm':>8}{'lag ms':>8}{'RMS@lag':>9}{'direct RMS':>11}"
+    hdr = (f"{'mapping':<14}{'RMS mm':>8}{'max mm':>8}{'lag ms':>8}{'RMS@lag':>9}{'e2e RMS':>9}{'e2e lag':>8}"
+           f"{'RT p50':>7}{'RT p99':>7}{'direct RMS':>11}"
            f"{'dir max':>8}{'solve p50':>10}{'p99 us':>8}{'pyb p50':>9}{'ratio':>7}{'pyb err mm':>11}")
     lines = [hdr, "-" * len(hdr)]
     for name, m in doc["results"].items():
@@ -322,9 +322,15 @@ def table(doc: dict) -> str:
         pb = m.get("pybullet_ik", {})
         ratio = pb.get("time_ratio_pybullet_over_mapping_p50")
         d = m.get("direct", {})
+        e2e = m.get("end_to_end") or {}
+        rt = m.get("haptic_round_trip_ms") or {}
+        nan = float("nan")
         lines.append(
             f"{name:<14}{m['tracking_rms_m'] * 1e3:8.3f}{m['tracking_max_m'] * 1e3:8.3f}{m['lag_ms']:8.1f}"
-            f"{m['tracking_rms_lag_aligned_m'] * 1e3:9.3f}{d.get('tracking_rms_m', float('nan')) * 1e3:11.4f}"
+            f"{m['tracking_rms_lag_aligned_m'] * 1e3:9.3f}"
+            f"{_or_nan(e2e.get('tracking_rms_m')) * 1e3:9.3f}{_or_nan(e2e.get('lag_ms')):8.1f}"
+            f"{_or_nan(rt.get('p50')):7.2f}{_or_nan(rt.get('p99')):7.2f}"
+            f"{d.get('tracking_rms_m', nan) * 1e3:11.4f}"
             f"{d.get('tracking_max_m', float('nan')) * 1e3:8.4f}{m['solve_us']['p50']:10.1f}{m['solve_us']['p99']:8.1f}"
             f"{(pb.get('solve_us') or {}).get('p50', float('nan')):9.1f}"
             f"{ratio if ratio is not None else float('nan'):7.2f}"

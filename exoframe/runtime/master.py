@@ -18,12 +18,16 @@ from exoframe.control.impedance import impedance_torque_into
 from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput
 from exoframe.kinds.master import MasterState
 from exoframe.messages import FLAG_ENGAGED, FLAG_ESTOP, FLAG_FAULT, FLAG_FEEDBACK_VALID, MasterSample, SlaveReport
+from exoframe.runtime.end_to_end import round_trip_percentiles
 from exoframe.runtime.parts import MasterParts, StationIO
 from exoframe.safety import faults as F
 from exoframe.safety.link_faults import only_link_faults_latched
 
 # stage indices for per-stage timing
 STAGES = ("master_read", "master_model", "master_feedback", "master_control", "master_write")
+#: the haptic round-trip histogram's bin (round trips are rounded to it), s, and its bins (range 0-1 s)
+ROUND_TRIP_BIN_S = 1e-5
+ROUND_TRIP_BINS = 100_000
 
 
 class MasterStation:
@@ -98,6 +102,12 @@ class MasterStation:
         self.feedback_ok = False
         self.envelope_status = 0
         self.reports_received = 0
+        # haptic round trip: from a sample's send time to the tick whose torque uses the report answering it
+        # (the report echoes that sample's send time), counted into a preallocated histogram, never a list
+        self.round_trip_hist = np.zeros(ROUND_TRIP_BINS, dtype=np.int64)
+        self.round_trip_over = 0  # round trips outside 0 .. ROUND_TRIP_BINS bins
+        self._rt_per_bin = 1.0 / ROUND_TRIP_BIN_S
+        self._rt_seq = 0  # the sample whose answer was counted last (a repeated answer is not a new round trip)
         self.link_lost = False
         self.events: list[tuple] = []  # (t_s, kind, ...) non-fault events, e.g. live arm-length updates
         self.t = 0.0
@@ -175,7 +185,15 @@ class MasterStation:
         if self.link.poll_report(rep, t):
             self.report_watchdog.feed(t)
             self.reports_received += 1
-            _, self._echo_seq, self._echo_t, _, _, self._report_flags = rep.header()  # echoed by the next sample
+            _, self._echo_seq, self._echo_t, answered_seq, answered_t, self._report_flags = rep.header()
+            if answered_seq and answered_seq != self._rt_seq:
+                # the first report answering our sample sent at answered_t: this tick's torque is computed from it
+                self._rt_seq = answered_seq
+                k = int((t - answered_t) * self._rt_per_bin + 0.5)
+                if 0 <= k < ROUND_TRIP_BINS:
+                    self.round_trip_hist[k] += 1
+                else:
+                    self.round_trip_over += 1
             if self._report_flags & FLAG_ESTOP and self.estop.trigger("link", t):
                 self._fault(t, "estop:link", F.ESTOP, "e-stop received from the slave station")
         rep_flags = self._report_flags
@@ -248,6 +266,12 @@ class MasterStation:
                         f"write(): {type(err).__name__}: {err}")
             self.device.safe_stop()
         st[4] += ns() - t4
+
+    def haptic_round_trip_ms(self) -> dict:
+        """The round trips so far, from a sample's send time to the tick whose torque used the first report
+        answering it: ``{"p50", "p99", "max", "count", "resolution_ms", "over_range"}``, ms
+        (:func:`~exoframe.runtime.end_to_end.round_trip_percentiles`)."""
+        return round_trip_percentiles(self.round_trip_hist, ROUND_TRIP_BIN_S, self.round_trip_over)
 
     def shutdown(self) -> None:
         """Safe stop and release the device; never raises."""

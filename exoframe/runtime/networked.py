@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from exoframe.clock import make_clock
+from exoframe.runtime.end_to_end import end_to_end_metrics
 from exoframe.runtime.loop import TickLoop, world_ns_of
 from exoframe.runtime.outputs import prepare_out_dir, write_json_atomic
 from exoframe.runtime.trace import TraceWriter, tracking_metrics
@@ -87,6 +88,10 @@ def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s
                "stopped_early": loop.stop_reason or None, "link": link_stats}
     if role == "slave":
         summary.update(tracking_metrics(trace.rows(), trace.index))
+        # the master's send times put on this clock by the fastest delivery (two processes share no epoch)
+        summary["end_to_end"] = end_to_end_metrics(trace.rows(), trace.index, dt, one_clock=False)
+    else:
+        summary["haptic_round_trip_ms"] = station.haptic_round_trip_ms()
     write_station_summary(out, summary)
     print(f"{role}: {loop.ticks_done} ticks, deadline misses {timing['deadline_misses']}, faults "
           f"{len(faults.faults)}; report written to {out.resolve()}")

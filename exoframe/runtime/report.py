@@ -100,6 +100,16 @@ def write_report_md(summary: dict, path: str | Path, plots: list[str]) -> Path:
     if summary.get("tracking_rms_m") is not None:
         lines.append(f"- slave tracking of the scaled master target: RMS {summary['tracking_rms_m'] * 1e3:.3f} mm, "
                      f"max {summary['tracking_max_m'] * 1e3:.3f} mm")
+    e2e = summary.get("end_to_end") or {}
+    if e2e.get("tracking_rms_m") is not None:
+        lag = e2e.get("lag_ms")
+        lines.append(f"- end to end (slave end-effector vs the scaled master pose at the same instant): RMS "
+                     f"{e2e['tracking_rms_m'] * 1e3:.3f} mm, max {e2e['tracking_max_m'] * 1e3:.3f} mm, lag "
+                     + (f"{lag:.1f} ms" if lag is not None else "n/a"))
+    rt = summary.get("haptic_round_trip_ms") or {}
+    if rt.get("p50") is not None:
+        lines.append(f"- haptic round trip (master sample to the torque computed from its answer): p50 "
+                     f"{rt['p50']:.2f} ms, p99 {rt['p99']:.2f} ms over {rt['count']} reports")
     c = summary.get("contact")
     if c:
         lines.append(f"- contact: peak {c['peak_force_n']:.1f} N, RMS {c['rms_force_n']:.1f} N over "

@@ -16,8 +16,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from exoframe.clock import DEFAULT_SPIN_S, Clock
 from exoframe.exceptions import StartupError
+from exoframe.runtime.end_to_end import end_to_end_metrics
 from exoframe.runtime.loop import TickLoop, world_ns_of
 from exoframe.runtime.master import STAGES as MASTER_STAGES
 from exoframe.runtime.master import MasterStation
@@ -123,6 +126,12 @@ class Session:
         m = tracking_metrics(self.trace.rows(), self.trace.index)
         return {"tracking_rms_m": m["tracking_rms_m"], "tracking_max_m": m["tracking_max_m"]}
 
+    def end_to_end(self) -> dict:
+        """The slave end-effector against the scaled master pose at the same instant, and the lag between them
+        (:func:`~exoframe.runtime.end_to_end.end_to_end_metrics`; one clock)."""
+        rows = self.trace.rows() if self.trace is not None else np.empty((0, 0))
+        return end_to_end_metrics(rows, self.trace.index if self.trace is not None else {}, 1.0 / self.opts.rate_hz)
+
     def stage_us_per_tick(self) -> dict:
         """Mean time per tick of each station stage, us."""
         n = max(1, self.ticks_done)
@@ -146,6 +155,8 @@ class Session:
             **timing,
             "stage_mean_us": self.stage_us_per_tick(),
             **self.tracking(),
+            "end_to_end": self.end_to_end(),
+            "haptic_round_trip_ms": self.master.haptic_round_trip_ms(),
             "faults": faults,
             "events": [{"t_s": e[0], "kind": e[1], "upper_arm_mm": e[2], "forearm_mm": e[3]}
                        for e in self.master.events],

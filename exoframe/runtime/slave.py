@@ -136,6 +136,12 @@ class SlaveStation:
         self._accept_reading = entry(accept_reading)
         self._unreached_since = math.inf  # when the target went out of reach, s (inf: in reach)
 
+    @property
+    def sample_t_s(self) -> float:
+        """The master's send time (s, master clock) of the newest accepted sample: the one the target is mapped
+        from."""
+        return self._echo_t
+
     def start(self, t_s: float) -> None:
         """Read the robot, reset the motion filter and command to its measured posture, arm the watchdog at ``t_s``
         (s).

@@ -9,7 +9,8 @@ a networked station its own side. The columns (units in the README's ``trace.csv
   ``alpha`` (eq. 14 weight), ``feedback_ok``;
 * slave group: ``target_x..target_qw`` (scaled target, slave base frame), ``q_r_<joint>``,
   ``ee_r_x..ee_r_qw`` (slave end-effector), ``f_x..m_z`` (wrench on the robot, N and N m, slave base frame),
-  ``ik_reached``, ``ik_residual_m``, ``engaged``;
+  ``ik_reached``, ``ik_residual_m``, ``engaged``, ``sample_t_s`` (the master's send time of the sample the
+  target was mapped from, s of the master clock: ``target_*`` is the scaled master pose at that instant);
 * always ``fault`` (1 while any recorded station is faulted).
 
 :class:`TraceWriter` copies each tick's values into one preallocated row (no allocation in the tick). Two modes:
@@ -60,7 +61,7 @@ def master_columns(joint_names) -> list[str]:
 def slave_columns(joint_names) -> list[str]:
     """The slave group's columns for a robot with ``joint_names``."""
     return (vector_columns("target_", _POSE) + vector_columns("q_r_", joint_names) + vector_columns("ee_r_", _POSE)
-            + ["f_x", "f_y", "f_z", "m_x", "m_y", "m_z", "ik_reached", "ik_residual_m", "engaged"])
+            + ["f_x", "f_y", "f_z", "m_x", "m_y", "m_z", "ik_reached", "ik_residual_m", "engaged", "sample_t_s"])
 
 
 def trace_columns(master_joints=None, slave_joints=None) -> list[str]:
@@ -122,6 +123,7 @@ class TraceWriter:
             self._c_alpha, self._c_fb = ix["alpha"], ix["feedback_ok"]
         if slave is not None:
             self._c_reached, self._c_resid, self._c_engaged = ix["ik_reached"], ix["ik_residual_m"], ix["engaged"]
+            self._c_sample_t = ix["sample_t_s"]
 
     def _span(self, first: str, count: int) -> slice:
         i = self.index[first]
@@ -163,6 +165,7 @@ class TraceWriter:
             row[self._c_reached] = 1.0 if res.reached else 0.0
             row[self._c_resid] = res.residual_m
             row[self._c_engaged] = 1.0 if s.latched else 0.0
+            row[self._c_sample_t] = s.sample_t_s
             fault = fault or s.faults.active
         row[self._c_fault] = 1.0 if fault else 0.0
         if self._stream:
