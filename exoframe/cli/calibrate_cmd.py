@@ -9,6 +9,8 @@ from pathlib import Path
 
 def add_parser(subparsers) -> None:
     """Add ``exoframe calibrate arm-length|repeatability``."""
+    from exoframe.calibration.rheostat import ONE_MINUS_R2_FLOOR, PAPER_ONE_MINUS_R2, PAPER_SSR_MM2
+
     p = subparsers.add_parser("calibrate", help="arm-length sensor calibration and repeatability (Fig. 10)")
     sub = p.add_subparsers(dest="calibrate_cmd", metavar="ACTION")
     a = sub.add_parser("arm-length", help="fit L = a V + b to a rheostat calibration CSV and store it in a profile")
@@ -16,8 +18,12 @@ def add_parser(subparsers) -> None:
     a.add_argument("--segment", required=True, choices=("upper", "forearm"))
     a.add_argument("--profile", default=None, help="profile name or .toml path to store the fit in (omit: fit only)")
     a.add_argument("--profiles-dir", default=None)
-    a.add_argument("--max-one-minus-r2", type=float, default=5e-5, help="acceptance: 1 - R^2 below this (5e-5)")
-    a.add_argument("--max-ssr-mm2", type=float, default=0.002, help="acceptance: SSR below this, mm^2 (0.002)")
+    a.add_argument("--max-one-minus-r2", type=float, default=ONE_MINUS_R2_FLOOR,
+                   help=f"refuse a fit with 1 - R^2 above this (default {ONE_MINUS_R2_FLOOR:g}: R^2 below 0.999 is "
+                        f"unusable; the paper reports < {PAPER_ONE_MINUS_R2:g})")
+    a.add_argument("--max-ssr-mm2", type=float, default=None,
+                   help=f"refuse a fit whose sum of squared residuals is above this, mm^2 (default: no limit; the "
+                        f"paper reports < {PAPER_SSR_MM2:g}, which a lab may require)")
     a.add_argument("--min-points", type=int, default=5)
     a.add_argument("--min-span-v", type=float, default=0.5, help="minimum voltage span, V")
     a.add_argument("--plot", default=None, help="Fig. 10a output (default: next to the data, <data>_fit.png)")
@@ -74,6 +80,11 @@ def cmd_arm_length(args) -> int:
         print(f"{args.segment}: L = {fit.slope_mm_per_v:.6f} mm/V * V + {fit.intercept_mm:.4f} mm  "
               f"(n = {fit.n}, R^2 = {fit.r2:.8f}, SSR = {fit.ssr_mm2:.3g} mm^2, max |res| = "
               f"{fit.max_residual_mm:.3g} mm)")
+        cmp = fit.paper_comparison()
+        print(f"  beside the paper's results (Fig. 10a: 1 - R^2 < {cmp['paper_one_minus_r2_below']:g}, SSR < "
+              f"{cmp['paper_ssr_mm2_below']:g} mm^2): 1 - R^2 = {cmp['one_minus_r2']:.3g} "
+              f"({'within' if cmp['within_paper_one_minus_r2'] else 'above'}), SSR = {cmp['ssr_mm2']:.3g} mm^2 "
+              f"({'within' if cmp['within_paper_ssr'] else 'above'})")
         if plot:
             print(f"plot: {plot}")
         if stored:
