@@ -2,13 +2,16 @@
 
 :func:`jam_timers` is :meth:`exoframe.safety.jam.JamDetector.update`'s arithmetic: per joint, a stall timer
 (commanded torque high -- or unknown -- while the joint does not move and its tracking error stays large;
-restarted while the error shrinks) and a model-mismatch timer (measured minus model torque beyond a
-threshold; NaN never counts). Timers hold the start time, NaN when idle.
+restarted while the error shrinks) and two model-mismatch timers (measured minus model torque beyond a
+threshold; NaN never counts): one for the mismatch alone (``MISMATCH_TIME``) and one for the mismatch while the
+joint does not move (``STILL_MISMATCH_TIME``, shorter: the torque goes into something rigid). Timers hold the
+start time, NaN when idle.
 
 ``joints`` (:data:`JOINT_ROWS`, n) is the per-joint table: the thresholds ``TORQUE_HIGH``, ``MISMATCH``
 (N m, constant) and the timers ``STALL_START`` (s), ``STALL_ERROR`` (rad, the error when the stall timer
-started), ``MISMATCH_START`` (s), read and written. ``sc`` (:data:`SC_SIZE`,) = [``STILL_SPEED`` (rad/s),
-``TRACKING_ERROR`` (rad), ``STALL_TIME`` (s), ``MISMATCH_TIME`` (s)]. ``inputs`` says which optional torques
+started), ``MISMATCH_START`` (s), ``STILL_MISMATCH_START`` (s), read and written. ``sc`` (:data:`SC_SIZE`,) =
+[``STILL_SPEED`` (rad/s), ``TRACKING_ERROR`` (rad), ``STALL_TIME`` (s), ``MISMATCH_TIME`` (s),
+``STILL_MISMATCH_TIME`` (s)]. ``inputs`` says which optional torques
 were given (``HAS_TAU_CMD``, ``HAS_MISMATCH`` bits). Returns 0, 1 (stall) or 2 (mismatch), the joint in
 ``where[0]``.
 """
@@ -23,11 +26,11 @@ from exoframe._kernels.common import F1, F2, I1
 
 OK, STALL, MISMATCH = 0, 1, 2
 #: rows of ``joints``
-TORQUE_HIGH, MISMATCH_NM, STALL_START, STALL_ERROR, MISMATCH_START = range(5)
-JOINT_ROWS = 5
+TORQUE_HIGH, MISMATCH_NM, STALL_START, STALL_ERROR, MISMATCH_START, STILL_MISMATCH_START = range(6)
+JOINT_ROWS = 6
 #: entries of ``sc``
-STILL_SPEED, TRACKING_ERROR, STALL_TIME, MISMATCH_TIME = range(4)
-SC_SIZE = 4
+STILL_SPEED, TRACKING_ERROR, STALL_TIME, MISMATCH_TIME, STILL_MISMATCH_TIME = range(5)
+SC_SIZE = 5
 #: bits of ``inputs``: the commanded torque is known; the measured and model torques are given
 HAS_TAU_CMD, HAS_MISMATCH = 1, 2
 
@@ -62,6 +65,15 @@ def jam_timers(t_s, q, dq, q_d, tau_cmd, tau_meas, tau_model, inputs, joints, sc
                 elif t_s - joints[MISMATCH_START, i] >= sc[MISMATCH_TIME]:
                     where[0] = i
                     return MISMATCH
+                if abs(dq[i]) < sc[STILL_SPEED]:  # the torque moves nothing: the shorter timer
+                    if joints[STILL_MISMATCH_START, i] != joints[STILL_MISMATCH_START, i]:
+                        joints[STILL_MISMATCH_START, i] = t_s
+                    elif t_s - joints[STILL_MISMATCH_START, i] >= sc[STILL_MISMATCH_TIME]:
+                        where[0] = i
+                        return MISMATCH
+                else:
+                    joints[STILL_MISMATCH_START, i] = math.nan
             else:
                 joints[MISMATCH_START, i] = math.nan
+                joints[STILL_MISMATCH_START, i] = math.nan
     return OK

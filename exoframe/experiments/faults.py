@@ -324,7 +324,8 @@ def _exo_jam(s, t, ctx, joint: int = 3):
     Its readings stay at the jam angle with zero speed, and its joint torque reads the commanded torque plus
     the wearer's push against the jam, half the joint's torque bound. The simulated exo is given the joint
     torque sensing the AIMech has (``senses_torque``), so the station's own jam detector (torque mismatch
-    >= 30 % of the bound for ``mismatch_time_s``) is what must catch it; no detector is added here.
+    >= 30 % of the bound on a joint that does not move, for ``STILL_MISMATCH_TIME_S``) is what must catch it; no
+    detector is added here.
     """
     m = s.master
     ctx["jam_q"] = float(m.state.q_rad[joint])
@@ -486,10 +487,9 @@ CASES = (
     # master's samples keep moving the slave
     FaultCase("forged incarnation", _forged_incarnation, (), _forged_held, ends_safe=_forged_ends_safe),
     # operator side (each within 20 ms)
-    # a jam needs its detector's persistence (mismatch_time_s, 100 ms by default) before it is one: the station
-    # must be safe within 20 ms of that
+    # the torque goes into a joint that does not move: the jam detector's still-joint timer (10 ms) catches it
     FaultCase("jammed exoskeleton joint", _exo_jam, (F.JAM_TORQUE_MISMATCH, F.JAM_STALL), _both_safe,
-              budget_ms=100.0 + 20.0),
+              budget_ms=20.0),
     FaultCase("sensor glitch (impossible jump)", _sensor_glitch, (F.SENSOR_VELOCITY, F.SENSOR_RANGE), _both_safe,
               budget_ms=20.0),
     FaultCase("CAN error frames", _can_error_frames, (F.DEVICE_FAULT,), _both_safe, budget_ms=20.0,

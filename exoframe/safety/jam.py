@@ -8,7 +8,14 @@ single bad sample does not stop a session):
   shrinking, for ``stall_time_s``.
 * **Torque mismatch** (devices with torque sensing): ``|tau_measured - tau_model| >= mismatch_fraction *
   tau_max`` for ``mismatch_time_s``, ``tau_model`` being what the model predicts the joint needs (e.g. the
-  commanded torque, or the gravity torque at rest).
+  commanded torque, or the gravity torque at rest);
+* **Torque into a still joint** (the same residual, while ``|dq| < still_speed``) for
+  :data:`STILL_MISMATCH_TIME_S` (10 ms): the measured torque departs from the model by 30 % of the bound and
+  moves nothing, which is what a jammed gear does. The threshold is set against the torque reading's noise
+  (:data:`TORQUE_NOISE_FRACTION`: 0.3 of the bound is 15 sigma, so noise alone never crosses it; five
+  consecutive 500 Hz readings must); the short persistence rejects only what is shorter still: one corrupt
+  reply, a current loop settling after a torque step (< 2 ms on these drives). The longer timer remains
+  for a moving joint, where a large residual can be the wearer's own push on the link.
 
 :meth:`JamDetector.update` returns 0, :data:`STALL` or :data:`MISMATCH`; ``joint`` names the joint. The
 per-joint pass is compiled (:mod:`exoframe._kernels.jam`); no allocation.
@@ -35,11 +42,19 @@ from exoframe._kernels.jam import (  # noqa: F401 - the codes, re-exported
     STALL_ERROR,
     STALL_START,
     STALL_TIME,
+    STILL_MISMATCH_START,
+    STILL_MISMATCH_TIME,
     STILL_SPEED,
     TORQUE_HIGH,
     TRACKING_ERROR,
     jam_timers,
 )
+
+#: how long the torque residual must hold on a joint that does not move before it is a jam, s (module docstring)
+STILL_MISMATCH_TIME_S = 0.01
+#: the torque reading's noise the thresholds are set against, fraction of the joint's torque bound, 1 sigma (a
+#: 12-bit torque reply quantises to 0.05 % of the motor's range; current sensing adds ~1 %; 2 % is the margin)
+TORQUE_NOISE_FRACTION = 0.02
 
 
 class JamDetector:
@@ -64,6 +79,7 @@ class JamDetector:
         self._sc[STILL_SPEED] = math.radians(config.still_speed_deg_s)
         self._sc[TRACKING_ERROR] = math.radians(config.tracking_error_deg)
         self._sc[STALL_TIME], self._sc[MISMATCH_TIME] = config.stall_time_s, config.mismatch_time_s
+        self._sc[STILL_MISMATCH_TIME] = min(STILL_MISMATCH_TIME_S, config.mismatch_time_s)
         self.stall_time_s = config.stall_time_s
         self.mismatch_time_s = config.mismatch_time_s
         self._where = np.zeros(1, dtype=np.int64)
@@ -75,6 +91,7 @@ class JamDetector:
         """Clear the timers (after a re-engage)."""
         self._joints[STALL_START] = math.nan
         self._joints[MISMATCH_START] = math.nan
+        self._joints[STILL_MISMATCH_START] = math.nan
         self.joint = -1
 
     def update(self, t_s: float, q_rad, dq_rad_s, q_d_rad, tau_cmd_nm, tau_measured_nm=None,

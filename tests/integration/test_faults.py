@@ -10,6 +10,7 @@ pytest.importorskip("pybullet")
 from exoframe.cli import experiment_cmd  # noqa: E402
 from exoframe.experiments import faults as FX  # noqa: E402
 from exoframe.profile import load_profile  # noqa: E402
+from exoframe.safety.jam import STILL_MISMATCH_TIME_S  # noqa: E402
 
 PROFILE = "profiles/demo.toml"
 TICK_MS = 2.0  # 500 Hz
@@ -89,9 +90,10 @@ def test_operator_side_reading_faults_end_safe_within_20_ms(profile, name):
 def test_jammed_exoskeleton_joint_is_caught_by_the_master_jam_detector(profile):
     row = FX.run_case(profile, case("jammed exoskeleton joint"))
     assert row["outcome"] == "ok", row
-    persist_ms = profile.safety.jam.mismatch_time_s * 1e3
+    # the still-joint timer: the jammed joint's torque moves nothing (issue 16: operator side within 20 ms)
+    persist_ms = STILL_MISMATCH_TIME_S * 1e3
     assert persist_ms <= row["detected_after_ms"] <= persist_ms + TICK_MS + 1e-6, row
-    assert row["safe_after_ms"] - row["detected_after_ms"] <= OPERATOR_MS, row
+    assert row["safe_after_ms"] <= OPERATOR_MS, row
 
 
 @pytest.mark.parametrize("name, source", [

@@ -7,7 +7,7 @@ import pytest
 
 from exoframe.profile import ProfileError, load_profile, new_profile, profile_from_dict, update_profile
 from exoframe.safety.config import SafetyConfig
-from exoframe.safety.jam import MISMATCH, OK, STALL, JamDetector
+from exoframe.safety.jam import MISMATCH, OK, STALL, STILL_MISMATCH_TIME_S, TORQUE_NOISE_FRACTION, JamDetector
 
 ARM = {"upper_arm_mm": 330.0, "forearm_mm": 255.0}
 
@@ -82,10 +82,45 @@ def test_stall_needs_high_torque_no_motion_and_large_error_for_the_stall_time():
 def test_torque_mismatch_after_its_time_and_nan_never_counts():
     d = jam()
     z = np.zeros(3)
+    moving = np.full(3, math.radians(10.0))  # 10 deg/s: above the still speed, the wearer may be pushing the link
     meas, model = np.array([0.0, 0.0, 4.0]), np.zeros(3)  # 4 N m off: 40 % of the bound (threshold 30 %)
-    assert d.update(0.0, z, z, z, z, meas, model) == OK
-    assert d.update(0.05, z, z, z, z, meas, model) == OK
-    assert d.update(0.11, z, z, z, z, meas, model) == MISMATCH and d.joint == 2
+    assert d.update(0.0, z, moving, z, z, meas, model) == OK
+    assert d.update(0.05, z, moving, z, z, meas, model) == OK
+    assert d.update(0.11, z, moving, z, z, meas, model) == MISMATCH and d.joint == 2
     d = jam()
     nan = np.full(3, np.nan)
     assert all(d.update(k * 0.05, z, z, z, z, nan, model) == OK for k in range(10))
+
+
+def test_torque_into_a_still_joint_is_a_jam_after_the_short_timer():
+    d = jam()
+    z = np.zeros(3)
+    meas, model = np.array([0.0, 4.0, 0.0]), np.zeros(3)  # 40 % of the bound, joint 1 not moving
+    dt = 0.002
+    k = 0
+    while k * dt < STILL_MISMATCH_TIME_S - 1e-9:
+        assert d.update(k * dt, z, z, z, z, meas, model) == OK
+        k += 1
+    assert d.update(k * dt, z, z, z, z, meas, model) == MISMATCH and d.joint == 1
+    # one tick of motion restarts the still timer (the long timer keeps running)
+    d = jam()
+    assert d.update(0.0, z, z, z, z, meas, model) == OK
+    assert d.update(0.006, z, np.full(3, 0.1), z, z, meas, model) == OK
+    assert d.update(0.012, z, z, z, z, meas, model) == OK
+    assert d.update(0.021, z, z, z, z, meas, model) == OK  # 9 ms since it was still again
+    assert d.update(0.023, z, z, z, z, meas, model) == MISMATCH
+    # a residual below the threshold on a still joint never counts, however long
+    d = jam()
+    small = np.array([0.0, 2.9, 0.0])
+    assert all(d.update(k * dt, z, z, z, z, small, model) == OK for k in range(500))
+
+
+def test_still_joint_threshold_is_far_above_the_stated_torque_noise():
+    """Noise at TORQUE_NOISE_FRACTION of the bound on every joint for 10^5 ticks of a still arm: no jam."""
+    tau_max = np.full(3, 10.0)
+    d = JamDetector(tau_max, SafetyConfig().jam)
+    rng = np.random.default_rng(5)
+    z = np.zeros(3)
+    noise = rng.normal(0.0, TORQUE_NOISE_FRACTION * 10.0, (100_000, 3))
+    assert SafetyConfig().jam.mismatch_fraction / TORQUE_NOISE_FRACTION >= 15.0
+    assert all(d.update(k * 0.002, z, z, z, z, noise[k], z) == OK for k in range(len(noise)))
