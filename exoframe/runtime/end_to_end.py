@@ -15,11 +15,13 @@ master pose at that instant, compared with the slave end-effector ``ee_r`` of th
   between ticks by the parabola through the mean squared distances at the three best integer lags (exact for
   a path of constant velocity over those ticks);
 * ``lag_aligned_rms_m``: the RMS distance at the best integer lag (what remains once the delay is taken out);
-* ``ticks``: the ticks compared; ``lag_basis``: ``"one_clock"`` when master and slave share the clock (an
-  in-process session), ``"fastest_delivery"`` for a networked slave station, whose master times are put on the
-  slave clock by the smallest observed ``t - sample_t_s`` (two processes' clocks share no epoch): its lag is
-  then what exceeds the fastest sample's delivery (the transport minimum and the stations' tick phase are not
-  in it).
+* ``ticks``: the ticks compared; ``lag_basis``: how the master's send times were put on the slave's clock:
+  ``"one_clock"`` when master and slave share the clock (an in-process session); ``"round_trip_offset"`` for a
+  networked slave station, by the link's NTP-style clock offset (:class:`exoframe.link.health.ClockOffset`,
+  master minus slave clock, from the smallest round trip: good to half that round trip's asymmetry);
+  ``"fastest_delivery"`` when no offset estimate exists, by the smallest observed ``t - sample_t_s``: the lag
+  is then what exceeds the fastest sample's delivery (the transport minimum and the stations' tick phase are
+  not in it).
 
 :func:`round_trip_percentiles` turns the master station's round-trip histogram (``haptic_round_trip_ms``) into
 its p50 / p99.
@@ -70,12 +72,18 @@ def _segments(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 def end_to_end_metrics(rows: np.ndarray, index: dict, dt_s: float, one_clock: bool = True,
-                       max_lag_s: float = MAX_LAG_S) -> dict:
+                       clock_offset_s: float | None = None, max_lag_s: float = MAX_LAG_S) -> dict:
     """The end-to-end metrics (module docstring) from a trace's rows (:meth:`TraceWriter.rows` / ``.index``;
     needs the slave group). ``one_clock``: master and slave times share the clock (in-process session);
-    False for a networked slave station. Values are None when no engaged tick can be compared."""
+    False for a networked slave station, with ``clock_offset_s`` its link's estimate of the master's clock minus
+    its own, s (None: none yet). Values are None when no engaged tick can be compared."""
+    if one_clock:
+        basis = "one_clock"
+    else:
+        basis = "round_trip_offset" if clock_offset_s is not None and math.isfinite(clock_offset_s) else \
+            "fastest_delivery"
     empty = {"tracking_rms_m": None, "tracking_max_m": None, "lag_ms": None, "lag_aligned_rms_m": None,
-             "ticks": 0, "lag_basis": "one_clock" if one_clock else "fastest_delivery"}
+             "ticks": 0, "lag_basis": basis}
     if rows.shape[0] == 0 or "sample_t_s" not in index:
         return empty
     t = rows[:, index["t_s"]]
@@ -86,7 +94,12 @@ def end_to_end_metrics(rows: np.ndarray, index: dict, dt_s: float, one_clock: bo
           & np.isfinite(target).all(axis=1) & np.isfinite(ee).all(axis=1))
     if not ok.any():
         return empty
-    offset = 0.0 if one_clock else float(np.min(t[ok] - tau[ok]))
+    if basis == "one_clock":
+        offset = 0.0
+    elif basis == "round_trip_offset":
+        offset = -float(clock_offset_s)  # master time -> slave time
+    else:
+        offset = float(np.min(t[ok] - tau[ok]))
     errs, best = [], None
     for a, b in _segments(ok):  # one latch per engaged stretch: S is continuous only inside one
         tau_s, first = np.unique(tau[a:b] + offset, return_index=True)  # a sample mapped on several ticks: once
@@ -115,9 +128,11 @@ def end_to_end_metrics(rows: np.ndarray, index: dict, dt_s: float, one_clock: bo
 
 def round_trip_percentiles(hist: np.ndarray, bin_s: float, overflow: int = 0) -> dict:
     """``{"p50", "p99", "max", "count", "resolution_ms", "over_range"}`` (ms) of a histogram of round trips whose
-    bin ``i`` counts round trips rounded to ``i * bin_s``; ``over_range``: round trips beyond the last bin (the
-    percentiles count them as the last bin). None values without any round trip."""
-    counts = np.asarray(hist, dtype=np.int64).copy()
+    bin ``i`` counts round trips rounded to ``i * bin_s``; ``over_range``: round trips outside the histogram's
+    range (the percentiles count them as its last bin; ``max`` is the largest one inside it). None values
+    without any round trip."""
+    inside = np.asarray(hist, dtype=np.int64)
+    counts = inside.copy()
     counts[-1] += int(overflow)
     total = int(counts.sum())
     out = {"p50": None, "p99": None, "max": None, "count": total, "resolution_ms": bin_s * 1e3,
@@ -128,5 +143,6 @@ def round_trip_percentiles(hist: np.ndarray, bin_s: float, overflow: int = 0) ->
     for name, q in (("p50", 0.50), ("p99", 0.99)):
         # the smallest round trip with at least q of them at or below it (nearest-rank percentile)
         out[name] = float(np.searchsorted(cum, math.ceil(q * total)) * bin_s * 1e3)
-    out["max"] = float(np.flatnonzero(counts)[-1] * bin_s * 1e3)
+    nz = np.flatnonzero(inside)
+    out["max"] = float(nz[-1] * bin_s * 1e3) if nz.size else None
     return out

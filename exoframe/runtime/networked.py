@@ -88,8 +88,10 @@ def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s
                "stopped_early": loop.stop_reason or None, "link": link_stats}
     if role == "slave":
         summary.update(tracking_metrics(trace.rows(), trace.index))
-        # the master's send times put on this clock by the fastest delivery (two processes share no epoch)
-        summary["end_to_end"] = end_to_end_metrics(trace.rows(), trace.index, dt, one_clock=False)
+        # the master's send times put on this clock by the link's round-trip clock offset (two processes'
+        # clocks share no epoch)
+        summary["end_to_end"] = end_to_end_metrics(trace.rows(), trace.index, dt, one_clock=False,
+                                                   clock_offset_s=link_stats.get("clock_offset_s"))
     else:
         summary["haptic_round_trip_ms"] = station.haptic_round_trip_ms()
     write_station_summary(out, summary)

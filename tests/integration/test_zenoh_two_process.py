@@ -140,6 +140,12 @@ def test_networked_run_tracks_like_in_process_and_shrugs_off_malformed_bytes(pro
     # no faults while both were up: the slave's only fault is its watchdog after the master's clean exit
     assert [f["code"] for f in ms["faults"]] == []
     assert all(f["code"] in ("watchdog_master_samples_stale", "reset") for f in ss["faults"])
+    # the operator's view (issue 17): end to end on the slave (master times through the link's clock offset), the
+    # haptic round trip on the master (a sample's answer is used at a later master tick: > 0)
+    e2e, rt = ss["end_to_end"], ms["haptic_round_trip_ms"]
+    assert e2e["lag_basis"] == "round_trip_offset" and e2e["ticks"] >= 0.9 * ss["engaged_ticks"]
+    assert 0.0 <= e2e["lag_ms"] < 200.0 and e2e["tracking_rms_m"] is not None
+    assert rt["count"] > 0.3 * ms["ticks"] and 0.0 < rt["p50"] <= rt["p99"] < 100.0
     # tracking within the stated margin of the in-process run over the engaged ticks
     assert ss["engaged_ticks"] >= 0.8 * ms["ticks"]
     assert ss["tracking_rms_m"] <= inproc["tracking_rms_m"] + TRACKING_MARGIN_M, (ss["tracking_rms_m"],

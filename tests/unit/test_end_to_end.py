@@ -61,11 +61,15 @@ def test_a_link_delay_shows_end_to_end_but_not_in_servo_tracking():
     assert m["tracking_rms_m"] > 1e-3 and m["lag_aligned_rms_m"] < 1e-9
 
 
-def test_networked_slave_puts_master_times_on_its_clock_by_the_fastest_delivery():
+def test_networked_slave_puts_master_times_on_its_clock():
     rows, idx, _ = rows_for(1500, 10, 0.0013)
-    rows[:, idx["sample_t_s"]] += 123.456  # the master's clock started at another instant
-    m = end_to_end_metrics(rows, idx, DT, one_clock=False)
-    # every delivery took the same 10 ticks here, so only the servo lag remains beyond the fastest one
+    theta = 123.456
+    rows[:, idx["sample_t_s"]] += theta  # the master's clock started earlier: master minus slave = theta
+    m = end_to_end_metrics(rows, idx, DT, one_clock=False, clock_offset_s=theta)
+    assert m["lag_ms"] == pytest.approx(21.3, abs=0.02) and m["lag_basis"] == "round_trip_offset"
+    # no offset estimate: every delivery took the same 10 ticks here, so only the servo lag remains beyond the
+    # fastest one
+    m = end_to_end_metrics(rows, idx, DT, one_clock=False, clock_offset_s=None)
     assert m["lag_ms"] == pytest.approx(1.3, abs=0.02) and m["lag_basis"] == "fastest_delivery"
 
 
