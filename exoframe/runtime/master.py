@@ -103,8 +103,9 @@ class MasterStation:
         self.envelope_status = 0
         self.reports_received = 0
         # haptic round trip: from a sample's send time to the tick whose torque uses the report answering it
-        # (the report echoes that sample's send time), counted into a preallocated histogram, never a list
-        self.round_trip_hist = np.zeros(ROUND_TRIP_BINS, dtype=np.int64)
+        # (the report echoes that sample's send time), counted into a histogram preallocated here (bounded
+        # memory for any run length); Python ints, as stage_ns, since a numpy element += costs ~4x more
+        self.round_trip_hist = [0] * ROUND_TRIP_BINS
         self.round_trip_over = 0  # round trips outside 0 .. ROUND_TRIP_BINS bins
         self._rt_per_bin = 1.0 / ROUND_TRIP_BIN_S
         self._rt_seq = 0  # the sample whose answer was counted last (a repeated answer is not a new round trip)

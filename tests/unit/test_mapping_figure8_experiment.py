@@ -27,7 +27,7 @@ def test_short_run_writes_json_and_plot(tmp_path, mapping):
     from exoframe.profile import load_profile
 
     profile = load_profile("profiles/demo.toml")
-    doc = run_figure8(profile, mapping, None, duration_s=1.5, rate_hz=500.0, out_dir=tmp_path)
+    doc = run_figure8(profile, mapping, None, duration_s=1.5, rate_hz=500.0, out_dir=tmp_path, link_delay_ticks=5)
     m = doc["results"][mapping]
     assert m["engaged_ticks"] > 500 and not m["faults"]
     for key in ("tracking_rms_m", "tracking_max_m", "lag_ms", "solve_us"):
@@ -41,4 +41,9 @@ def test_short_run_writes_json_and_plot(tmp_path, mapping):
     saved = json.loads((tmp_path / "figure8.json").read_text())
     assert saved["results"][mapping]["ticks"] == m["ticks"]
     assert (tmp_path / f"figure8_{mapping}.png").stat().st_size > 10_000
-    assert mapping in table(doc)
+    assert mapping in table(doc) and "e2e lag" in table(doc)
+    # beside the servo tracking, the operator's view: the 5-tick link delay shows in the end-to-end lag (within a
+    # tick) and the haptic round trip is the in-process link's (2 d + 1) ticks
+    assert saved["link_delay_ticks"] == 5
+    assert abs(m["end_to_end"]["lag_ms"] - 10.0) <= 2.0 and m["lag_ms"] < 2.0
+    assert m["haptic_round_trip_ms"]["p50"] == pytest.approx(22.0)
