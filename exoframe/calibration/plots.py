@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from exoframe.calibration.repeatability import RepeatabilityResult
-from exoframe.calibration.rheostat import RheostatFit
+from exoframe.calibration.rheostat import PAPER_ONE_MINUS_R2, PAPER_SSR_MM2, RheostatFit
 from exoframe.runtime.plotting import pyplot, save_figure
 
 
@@ -21,7 +21,7 @@ def plot_calibration(fit: RheostatFit, voltage_v, length_mm, path, segment: str 
     ax.plot(vv, fit.length_mm(vv), "-", label=f"L = {fit.slope_mm_per_v:.4f} V + {fit.intercept_mm:.3f}")
     ax.set_ylabel("length L (mm)")
     ax.set_title(f"Sliding-rheostat calibration {segment}\n1-R² = {1 - fit.r2:.2e}, SSR = {fit.ssr_mm2:.2e} mm², "
-                 f"n = {fit.n}", fontsize=10)
+                 f"n = {fit.n} (paper: 1-R² < {PAPER_ONE_MINUS_R2:g}, SSR < {PAPER_SSR_MM2:g} mm²)", fontsize=9)
     ax.legend()
     ax.grid(alpha=0.3)
     axr.axhline(0, color="k", lw=0.8)
