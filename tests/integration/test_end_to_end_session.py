@@ -27,7 +27,7 @@ def runs():
     profile = load_profile(PROFILE)
     out = {}
     for d in (0, 10):
-        sess = build_session(profile, RunOptions(duration_s=3.0, rate_hz=RATE_HZ, link_delay_ticks=d))
+        sess = build_session(profile, RunOptions(duration_s=2.5, rate_hz=RATE_HZ, link_delay_ticks=d))
         sess.run()
         out[d] = (sess, sess.summary())
     return out

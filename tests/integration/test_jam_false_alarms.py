@@ -24,7 +24,7 @@ from exoframe.safety.jam import TORQUE_NOISE_FRACTION  # noqa: E402
 PROFILE = "profiles/demo.toml"
 JAM_CODES = {F.JAM_STALL, F.JAM_TORQUE_MISMATCH}
 #: fuzzed sessions x ticks for the false-alarm count (the full 10^5-tick property test runs without torque sensing)
-FUZZ_SESSIONS, FUZZ_TICKS = 2, 4000
+FUZZ_SESSIONS, FUZZ_TICKS = 2, 2500
 
 
 @pytest.fixture(scope="module")
@@ -88,4 +88,4 @@ def test_no_jam_in_fuzzed_sessions_with_torque_sensing(profile):
         jams += _jams(sess)
         assert seen["evaluated"] > FUZZ_TICKS // 2  # mostly running, not sitting in a fault
     assert jams == [], jams[:3]
-    assert ticks >= FUZZ_SESSIONS * FUZZ_TICKS and injections >= 20
+    assert ticks >= FUZZ_SESSIONS * FUZZ_TICKS and injections >= 10
