@@ -81,9 +81,13 @@ class MasterDevice(Plugin, ABC):
 
     A simulated device accumulates the time it spends simulating the world (operator, arm dynamics) in
     ``sim_ns``, so benchmarks can exclude it the way they exclude the slave's physics step.
+
+    A device whose input runs out (a replayed recording) sets ``finished`` to True in the :meth:`read` that
+    returned its last reading: the run ends normally after that tick (a live device never sets it).
     """
 
     sim_ns: int = 0
+    finished: bool = False
 
     def __init__(self, config, context: MasterContext) -> None:
         self.config = config

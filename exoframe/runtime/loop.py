@@ -89,10 +89,12 @@ class TickLoop:
         trace: a :class:`~exoframe.runtime.trace.TraceWriter` recorded after each tick, or None.
         final_tick_on_stop: on a stop request run one more tick before leaving (a networked station: it
             carries the e-stop flag across the link), else leave at once.
+        source: the master device, whose ``finished`` (:attr:`~exoframe.kinds.master.MasterDevice.finished`)
+            ends the run after the tick that set it, or None.
     """
 
     def __init__(self, stations, clock, n_ticks: int, world_ns: Callable[[], int] | None = None, engage=None,
-                 trace=None, final_tick_on_stop: bool = False) -> None:
+                 trace=None, final_tick_on_stop: bool = False, source=None) -> None:
         self.stations = tuple(stations)
         self.clock = clock
         self.n_ticks = int(n_ticks)
@@ -100,6 +102,7 @@ class TickLoop:
         self.engage = engage
         self.trace = trace
         self.final_tick_on_stop = final_tick_on_stop
+        self.source = source
         cap = max(1, min(self.n_ticks, TIMING_CAPACITY))
         self.stats = TickStats(cap, clock.dt_s)
         #: per-tick simulated-world time, µs (a ring of the last :data:`TIMING_CAPACITY` ticks)
@@ -142,6 +145,7 @@ class TickLoop:
         clock, stats, world_ns, world_us = self.clock, self.stats, self.world_ns, self.world_us
         ticks = tuple(st.tick for st in self.stations)
         trace = self.trace
+        source = self.source
         ns = time.perf_counter_ns
         n = self.n_ticks
         wcap = world_us.shape[0]
@@ -171,9 +175,10 @@ class TickLoop:
                 c1 = ns()
                 w = world_ns() - w0
                 world_us[i % wcap] = w * 1e-3
-                stats.record((c1 - c0 - w) * 1e-3, late * 1e6)
+                cu, lu = (c1 - c0 - w) * 1e-3, late * 1e6
+                stats.record(cu, lu)
                 if trace is not None:
-                    trace.record(t)
+                    trace.record(t, cu, lu)
                 if after_tick is not None:
                     after_tick(i, t)
                 if telemetry is not None and i % decim == 0:
@@ -181,6 +186,8 @@ class TickLoop:
                 self.ticks_done = i + 1
                 if progress is not None and (i % every == 0 or i == n - 1):
                     progress(i + 1, n)
+                if source is not None and source.finished:  # a replayed recording ran out: a normal end
+                    break
                 late = clock.wait_next()
                 t = clock.now()
         finally:

@@ -24,7 +24,7 @@ from exoframe.exceptions import ConfigError
 from exoframe.profile import atomic_write_text
 
 #: the files a run writes into its output directory (and removes from it before it starts)
-RUN_FILES = ("summary.json", "report.md", "trace.csv", "tracking.png", "master.png", ".trace.f64")
+RUN_FILES = ("summary.json", "report.md", "trace.csv", "tracking.png", "master.png", ".trace.f64", "run.mcap")
 
 
 def prepare_out_dir(path: str | Path, what: str = "--out") -> Path:

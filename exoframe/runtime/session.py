@@ -24,7 +24,7 @@ from exoframe.runtime.master import MasterStation
 from exoframe.runtime.outputs import write_json_atomic
 from exoframe.runtime.slave import STAGES as SLAVE_STAGES
 from exoframe.runtime.slave import SlaveStation
-from exoframe.runtime.trace import TraceWriter, contact_metrics, tracking_metrics
+from exoframe.runtime.trace import BLOCK_ROWS, TraceWriter, contact_metrics, tracking_metrics
 
 
 @dataclass
@@ -48,6 +48,8 @@ class RunOptions:
     out_dir: str | None = None
     link_delay_ticks: int = 0
     record: bool = True
+    #: with ``out_dir`` and ``record``: also stream the MCAP log ``out_dir/run.mcap`` (``--no-record``: off)
+    mcap: bool = True
     extras: dict = field(default_factory=dict)
 
 
@@ -62,12 +64,19 @@ class Session:
         self.faults_master, self.faults_slave, self.estop = faults_m, faults_s, estop
         self.n_ticks = int(round(opts.duration_s * opts.rate_hz))
         path = Path(opts.out_dir) / "trace.csv" if opts.out_dir is not None else None
-        self.trace = TraceWriter(self.n_ticks, master, slave, path=path) if opts.record else None
+        # a block spans at most 50 ms, so the MCAP sink can flush every 100 ms of session time at any rate
+        block = max(1, min(BLOCK_ROWS, int(opts.rate_hz * 0.05)))
+        self.trace = TraceWriter(self.n_ticks, master, slave, path=path, block_rows=block) if opts.record else None
+        self.recorder = None  # the MCAP log's sink (exoframe.recording), fed by the trace
+        if self.trace is not None and path is not None and opts.mcap:
+            from exoframe.recording.session_record import open_recorder
+
+            self.recorder = open_recorder(opts.out_dir, self.trace, profile, opts, master, slave, (faults_m, faults_s))
         stations = (_NamedStart(master, f"master device {plugin_names.get('master')!r} (feedback "
                                         f"{plugin_names.get('feedback')!r})"),
                     _NamedStart(slave, f"slave robot {plugin_names.get('slave')!r}"))
         self.loop = TickLoop(stations, clock, self.n_ticks, world_ns=world_ns_of(master, slave),
-                             engage=master, trace=self.trace)
+                             engage=master, trace=self.trace, source=master.device)
 
     @property
     def ticks_done(self) -> int:
@@ -178,6 +187,10 @@ class Session:
             plot_master(self.trace, out / "master.png", self.master.envelope.tau_max_nm, title=title)
             summary["files"] = {"trace": "trace.csv", "plot": "tracking.png", "master_plot": "master.png",
                                 "report": "report.md"}
+            if self.recorder is not None:
+                summary["files"]["recording"] = self.recorder.path.name
+                summary["recording"] = {"messages": self.recorder.messages,
+                                        "dropped_blocks": self.recorder.dropped_blocks}
             write_report_md(summary, out / "report.md", ["tracking.png", "master.png"])
         write_json_atomic(out / "summary.json", summary)
         return summary

@@ -6,11 +6,18 @@ a networked station its own side. The columns (units in the README's ``trace.csv
 * always ``t_s``;
 * master group: ``q_h_<joint>`` (rad), ``ee_h_x..ee_h_qw`` (exo end-effector, m + quaternion xyzw, exo base
   frame), ``tau_h_<joint>`` (torque written, N m), ``f_ref_x..f_ref_z`` (eq. 7's F_ref, N, exo base frame),
-  ``alpha`` (eq. 14 weight), ``feedback_ok``;
+  ``alpha`` (eq. 14 weight), ``feedback_ok``, then ``dq_h_<joint>`` (rad/s), ``passive_<joint>`` (the passive
+  scapular joints, m or rad), ``arm_upper_m`` / ``arm_fore_m`` (sensed arm lengths, NaN: not sensed),
+  ``fb_f_x..fb_m_z`` (the slave's wrench as the master received it, exo base frame) and ``q_d_<joint>``
+  (the strategy's desired posture, eq. 10-15);
 * slave group: ``target_x..target_qw`` (scaled target, slave base frame), ``q_r_<joint>``,
   ``ee_r_x..ee_r_qw`` (slave end-effector), ``f_x..m_z`` (wrench on the robot, N and N m, slave base frame),
-  ``ik_reached``, ``ik_residual_m``, ``engaged``;
-* always ``fault`` (1 while any recorded station is faulted).
+  ``ik_reached``, ``ik_residual_m``, ``engaged``, then ``dq_r_<joint>`` (rad/s);
+* always ``fault`` (1 while any recorded station is faulted), ``compute_us`` and ``late_us`` (the tick's
+  compute time and start lateness, µs, as :class:`~exoframe.runtime.loop.TickStats` counts them).
+
+The MCAP log (:mod:`exoframe.recording`) is a sink of the same rows: every full block is handed to the sinks
+given to :meth:`TraceWriter.add_sink` after it is written to the CSV and the spill file.
 
 :class:`TraceWriter` copies each tick's values into one preallocated row (no allocation in the tick). Two modes:
 
@@ -35,6 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
+from exoframe.exo.dh import PASSIVE_JOINT_NAMES
+
 #: |F_ext| above which a tick counts as in contact in the metrics, N
 CONTACT_METRIC_N = 0.5
 #: rows a streamed trace holds in memory and writes to disk at once: 20 ms at 500 Hz, ~600 numbers whose
@@ -44,6 +53,7 @@ BLOCK_ROWS = 10
 #: the CSV number format (``np.savetxt``'s ``fmt``)
 CSV_FMT = "%.9g"
 _POSE = ("x", "y", "z", "qx", "qy", "qz", "qw")
+_WRENCH = ("f_x", "f_y", "f_z", "m_x", "m_y", "m_z")
 
 
 def vector_columns(prefix: str, names) -> list[str]:
@@ -54,13 +64,16 @@ def vector_columns(prefix: str, names) -> list[str]:
 def master_columns(joint_names) -> list[str]:
     """The master group's columns for an exoskeleton with ``joint_names``."""
     return (vector_columns("q_h_", joint_names) + vector_columns("ee_h_", _POSE)
-            + vector_columns("tau_h_", joint_names) + ["f_ref_x", "f_ref_y", "f_ref_z", "alpha", "feedback_ok"])
+            + vector_columns("tau_h_", joint_names) + ["f_ref_x", "f_ref_y", "f_ref_z", "alpha", "feedback_ok"]
+            + vector_columns("dq_h_", joint_names) + vector_columns("passive_", PASSIVE_JOINT_NAMES)
+            + ["arm_upper_m", "arm_fore_m"] + vector_columns("fb_", _WRENCH) + vector_columns("q_d_", joint_names))
 
 
 def slave_columns(joint_names) -> list[str]:
     """The slave group's columns for a robot with ``joint_names``."""
     return (vector_columns("target_", _POSE) + vector_columns("q_r_", joint_names) + vector_columns("ee_r_", _POSE)
-            + ["f_x", "f_y", "f_z", "m_x", "m_y", "m_z", "ik_reached", "ik_residual_m", "engaged"])
+            + ["f_x", "f_y", "f_z", "m_x", "m_y", "m_z", "ik_reached", "ik_residual_m", "engaged"]
+            + vector_columns("dq_r_", joint_names))
 
 
 def trace_columns(master_joints=None, slave_joints=None) -> list[str]:
@@ -70,7 +83,7 @@ def trace_columns(master_joints=None, slave_joints=None) -> list[str]:
         cols += master_columns(master_joints)
     if slave_joints is not None:
         cols += slave_columns(slave_joints)
-    return cols + ["fault"]
+    return cols + ["fault", "compute_us", "late_us"]
 
 
 class TraceWriter:
@@ -117,7 +130,8 @@ class TraceWriter:
                 raise
         self._copies = self._bind()
         ix = self.index
-        self._c_fault = ix["fault"]
+        self._c_fault, self._c_compute, self._c_late = ix["fault"], ix["compute_us"], ix["late_us"]
+        self._sinks: tuple = ()
         if master is not None:
             self._c_alpha, self._c_fb = ix["alpha"], ix["feedback_ok"]
         if slave is not None:
@@ -135,21 +149,37 @@ class TraceWriter:
             jn = m.exo.joint_names
             pairs += [(self._span(f"q_h_{jn[0]}", len(jn)), m.state.q_rad),
                       (self._span("ee_h_x", 3), m.exo.ee_pos_m), (self._span("ee_h_qx", 4), m.exo.ee_quat_xyzw),
-                      (self._span(f"tau_h_{jn[0]}", len(jn)), m.tau_cmd), (self._span("f_ref_x", 3), m.fin.f_ref_n)]
+                      (self._span(f"tau_h_{jn[0]}", len(jn)), m.tau_cmd), (self._span("f_ref_x", 3), m.fin.f_ref_n),
+                      (self._span(f"dq_h_{jn[0]}", len(jn)), m.state.dq_rad_s),
+                      (self._span(f"passive_{PASSIVE_JOINT_NAMES[0]}", 6), m.state.passive),
+                      (self._span("arm_upper_m", 2), m.state.arm_lengths_m),
+                      (self._span("fb_f_x", 6), m.report.wrench_n),
+                      (self._span(f"q_d_{jn[0]}", len(jn)), m.fout.q_d_rad)]
         if s is not None:
             sn = s.slave.joint_names
             pairs += [(self._span("target_x", 3), s.result.target_pos_m),
                       (self._span("target_qx", 4), s.result.target_quat_xyzw),
                       (self._span(f"q_r_{sn[0]}", len(sn)), s.state.q_rad),
                       (self._span("ee_r_x", 3), s.state.ee_pos_m), (self._span("ee_r_qx", 4), s.state.ee_quat_xyzw),
-                      (self._span("f_x", 6), s.state.wrench_n)]
+                      (self._span("f_x", 6), s.state.wrench_n),
+                      (self._span(f"dq_r_{sn[0]}", len(sn)), s.state.dq_rad_s)]
         return tuple(pairs)
 
-    def record(self, t_s: float) -> None:
-        """Copy the stations' values of this tick (time ``t_s``, s) into the next row (streamed: a full block
-        is written to disk here, once per :data:`BLOCK_ROWS` ticks)."""
+    def add_sink(self, sink) -> None:
+        """Hand every block written from now on to ``sink.write_block(rows)`` (rows: a (k, columns) view, valid
+        during the call only), after the CSV and the spill file; ``sink.close()`` is called by :meth:`close`.
+        Streamed traces only."""
+        if not self._stream:
+            raise ValueError("only a streamed trace (one with a path) feeds sinks")
+        self._sinks = (*self._sinks, sink)
+
+    def record(self, t_s: float, compute_us: float = np.nan, late_us: float = np.nan) -> None:
+        """Copy the stations' values of this tick (time ``t_s``, s; its compute time and start lateness, µs)
+        into the next row (streamed: a full block is written to disk here, once per :data:`BLOCK_ROWS` ticks)."""
         row = self.row
         row[0] = t_s
+        row[self._c_compute] = compute_us
+        row[self._c_late] = late_us
         for dst, src in self._copies:
             row[dst] = src
         m, s = self.master, self.slave
@@ -188,16 +218,21 @@ class TraceWriter:
         if self._csv is not None:
             self._csv.write((self._rowfmt * k % tuple(blk.ravel().tolist())).encode())
         self._spill.write(blk.tobytes())
+        for sink in self._sinks:
+            sink.write_block(blk)
         self._k = 0
         self.row = self._block_rows[0]
         self._map = None
 
     def close(self) -> None:
-        """Streamed: write the last partial block and close ``trace.csv`` (the rows stay readable)."""
+        """Streamed: write the last partial block, close ``trace.csv`` (the rows stay readable) and the sinks."""
         if self._stream and self._csv is not None:
             self.flush()
             self._csv.close()
             self._csv = None
+            sinks, self._sinks = self._sinks, ()
+            for sink in sinks:
+                sink.close()
 
     def rows(self) -> np.ndarray:
         """The recorded rows (in memory: a view; streamed: a read-only map of the exact rows written)."""

@@ -1,0 +1,82 @@
+"""What a run writes into its MCAP log besides the rows: the session description and the attachments, and
+:func:`open_recorder`, which a session or a networked station calls to add the MCAP sink to its trace."""
+
+from __future__ import annotations
+
+import importlib.metadata
+from pathlib import Path
+
+from exoframe import __version__
+from exoframe.recording import channels as C
+
+#: the recording's file name in a run's output directory
+RUN_MCAP = "run.mcap"
+
+
+def _version_of(obj) -> str | None:
+    """The installed version of the distribution that ships ``obj``'s class (None when unknown)."""
+    top = type(obj).__module__.split(".")[0]
+    for dist in importlib.metadata.packages_distributions().get(top, ()):
+        try:
+            return importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            continue
+    return None
+
+
+def _plugin(obj) -> dict:
+    cfg = getattr(obj, "config", None)
+    return {"name": obj.plugin_name, "version": _version_of(obj),
+            "config": cfg.model_dump(mode="json") if hasattr(cfg, "model_dump") else {}}
+
+
+def session_description(profile, opts, master=None, slave=None) -> dict:
+    """The JSON-ready ``/session`` record of a run: format version, profile, plugins (names, versions,
+    configs), rate, clock, scene, arm lengths and the joint names of each recorded side."""
+    plugins = {}
+    if master is not None:
+        plugins["master"] = _plugin(master.device)
+        plugins["feedback"] = _plugin(master.feedback)
+    if slave is not None:
+        plugins["slave"] = _plugin(slave.slave)
+        plugins["mapping"] = _plugin(slave.mapping)
+    scene = opts.scene if opts.scene is not None else profile.scene
+    return {"format_version": C.FORMAT_VERSION, "exoframe_version": __version__, "profile": profile.name,
+            "plugins": plugins, "rate_hz": float(opts.rate_hz), "clock": opts.clock,
+            "link_delay_ticks": int(opts.link_delay_ticks), "scene": scene,
+            "arm_lengths_mm": {"upper_arm": profile.arm.upper_arm_mm, "forearm": profile.arm.forearm_mm},
+            "exo_joints": list(master.exo.joint_names) if master is not None else None,
+            "passive_joints": list(master.exo.passive_joint_names) if master is not None else None,
+            "slave_joints": list(slave.slave.joint_names) if slave is not None else None,
+            "stations": [s for s, st in (("master", master), ("slave", slave)) if st is not None]}
+
+
+def attachments(profile, master=None, slave=None) -> dict:
+    """``{name: (media type, bytes)}``: the profile, the exported (parametric) exo URDF, the slave's URDF."""
+    from exoframe.profile import profile_to_toml
+
+    out = {"profile.toml": ("application/toml", profile_to_toml(profile).encode())}
+    if master is not None:
+        from exoframe.exo.urdf_builder import build_urdf
+
+        out["exo.urdf"] = ("application/xml", build_urdf().encode())
+    if slave is not None:
+        urdf = getattr(slave.slave, "urdf_path", None)
+        if urdf and Path(urdf).is_file():
+            out["slave.urdf"] = ("application/xml", Path(urdf).read_bytes())
+    return out
+
+
+def open_recorder(out_dir, trace, profile, opts, master=None, slave=None, fault_logs=()):
+    """Create ``out_dir/run.mcap`` and add its :class:`~exoframe.recording.writer.McapRecorder` to ``trace``
+    (a streamed :class:`~exoframe.runtime.trace.TraceWriter`); returns the recorder."""
+    from exoframe.recording.writer import McapRecorder
+
+    rec = McapRecorder(Path(out_dir) / RUN_MCAP, trace.index, trace.buffer.shape[0],
+                       session_description(profile, opts, master, slave), attachments(profile, master, slave),
+                       exo_joints=tuple(master.exo.joint_names) if master is not None else None,
+                       passive_joints=tuple(master.exo.passive_joint_names) if master is not None else (),
+                       slave_joints=tuple(slave.slave.joint_names) if slave is not None else None,
+                       fault_logs=fault_logs, events=master.events if master is not None else None)
+    trace.add_sink(rec)
+    return rec
