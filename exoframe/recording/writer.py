@@ -298,6 +298,8 @@ class McapRecorder:
                 self._log(C.EVENTS, e[0], 2, str(e[1]), " ".join(str(x) for x in e[2:]))
             self._logged_events = len(ev)
         if final:
+            n = sum(self._logged_faults)
+            self._log(C.FAULTS, t_now_s, 4 if n else 2, "session", f"run ended; {n} fault and reset records")
             msg = "recording ended"
             if self.dropped_blocks:
                 msg += f"; {self.dropped_blocks} blocks dropped (the writer fell behind)"

@@ -1,0 +1,1 @@
+"""exoframe master device that replays the operator of an exoframe MCAP recording."""
