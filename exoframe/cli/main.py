@@ -21,6 +21,8 @@ CORE_COMMANDS = (
     "exoframe.cli.calibrate_cmd",
     "exoframe.cli.link_cmd",
     "exoframe.cli.experiment_cmd",
+    "exoframe.cli.record_cmd",
+    "exoframe.cli.replay_cmd",
 )
 
 LOAD_ERRORS: list[tuple[str, str]] = []

@@ -49,6 +49,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--insecure", action="store_true", help="allow plain TCP without authentication (warns)")
     p.add_argument("--peer-timeout", type=float, default=10.0, help="networked: wait this long for the peer, s")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-record", action="store_true", help="do not write the MCAP log DIR/run.mcap")
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                    help="on an error, show the full traceback (same as `exoframe --debug run ...`)")
     p.set_defaults(func=run)
@@ -109,7 +110,8 @@ def run(args) -> int:
                       mapping_config=parse_json_table(args.mapping_config, "--mapping-config"),
                       feedback_config=parse_json_table(args.feedback_config, "--feedback-config"),
                       scene=_scene_arg(args.scene), duration_s=args.duration, rate_hz=args.rate, clock=args.clock,
-                      spin_s=args.spin_us * 1e-6, out_dir=args.out, link_delay_ticks=args.link_delay_ticks)
+                      spin_s=args.spin_us * 1e-6, out_dir=args.out, link_delay_ticks=args.link_delay_ticks,
+                      mcap=not getattr(args, "no_record", False))
     if args.role != "both" or args.link != "inprocess":
         return _run_networked(profile, opts, args)
     from exoframe.cli.progress import ProgressBar

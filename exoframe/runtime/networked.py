@@ -2,7 +2,8 @@
 
 Each process builds only its own station (a station never imports the other side's plugins), opens its end
 of the Zenoh link, waits for the peer, then ticks on the real clock. Each side writes its own ``summary.json``
-(with the link health) and ``trace.csv``: the output directory is checked and cleared of a previous run's
+(with the link health), ``trace.csv`` and MCAP log ``run.mcap`` (its own side's channels, docs/recording.md):
+the output directory is checked and cleared of a previous run's
 files before the station is built, the trace streams to it during the run (a killed station leaves its
 prefix), and the summary is written atomically at the end with null for non-finite numbers.
 """
@@ -16,7 +17,7 @@ from pathlib import Path
 from exoframe.clock import make_clock
 from exoframe.runtime.loop import TickLoop, world_ns_of
 from exoframe.runtime.outputs import prepare_out_dir, write_json_atomic
-from exoframe.runtime.trace import TraceWriter, tracking_metrics
+from exoframe.runtime.trace import BLOCK_ROWS, TraceWriter, tracking_metrics
 
 
 def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s: float = 10.0) -> int:
@@ -51,14 +52,20 @@ def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s
     master_st = station if role == "master" else None
     slave_st = station if role == "slave" else None
     try:
-        trace = TraceWriter(n_ticks, master_st, slave_st, path=out / "trace.csv")
+        trace = TraceWriter(n_ticks, master_st, slave_st, path=out / "trace.csv",
+                            block_rows=max(1, min(BLOCK_ROWS, int(opts.rate_hz * 0.05))))
+        if opts.mcap:  # the MCAP log of this station, a sink of its trace
+            from exoframe.recording.session_record import open_recorder
+
+            open_recorder(out, trace, profile, opts, master_st, slave_st, (faults,))
     except BaseException:
         station.shutdown()
         end.close()
         raise
     # one more tick after a stop carries the e-stop flag across the link
     loop = TickLoop((station,), clock, n_ticks, world_ns=world_ns_of(master_st, slave_st), engage=master_st,
-                    trace=trace, final_tick_on_stop=True)
+                    trace=trace, final_tick_on_stop=True,
+                    source=master_st.device if master_st is not None else None)
 
     def on_signal(signum, frame):  # noqa: ARG001
         name = signal.Signals(signum).name.lower()
