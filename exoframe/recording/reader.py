@@ -106,6 +106,19 @@ class Recording:
         except Exception as err:
             raise RecordingError(f"{self.path}: corrupt MCAP recording: {_one_line(err)}") from err
 
+    def verify(self) -> int:
+        """Read every message once (every chunk's CRC checked); returns the message count."""
+        from mcap.reader import make_reader
+
+        n = 0
+        try:
+            with open(self.path, "rb") as f:
+                for _ in make_reader(f, validate_crcs=True).iter_messages():
+                    n += 1
+        except Exception as err:
+            raise RecordingError(f"{self.path}: corrupt MCAP recording: {_one_line(err)}") from err
+        return n
+
     def attachment(self, name: str) -> bytes:
         """The bytes of one attachment (``profile.toml``, ``exo.urdf``, ``slave.urdf``)."""
         from mcap.reader import make_reader
@@ -117,7 +130,8 @@ class Recording:
         raise RecordingError(f"{self.path}: no attachment {name!r} (has: {', '.join(self.attachment_names)})")
 
     def info(self) -> dict:
-        """Duration, channels (schema, encoding, message count), plugins and faults."""
+        """Duration, channels (schema, encoding, message count), plugins and faults (every chunk checked)."""
+        self.verify()
         s = self.summary
         counts = s.statistics.channel_message_counts if s.statistics else {}
         chans = {c.topic: {"schema": s.schemas[c.schema_id].name if c.schema_id in s.schemas else None,
