@@ -1,0 +1,82 @@
+"""The replay master: a recorded operator replayed through the normal master station (issue 19)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from exoframe_replay.master import ReplayMaster
+from mcap.reader import make_reader
+from mcap.writer import Writer
+from mcap_protobuf.decoder import DecoderFactory
+
+from exoframe.exceptions import ConfigError, StartupError
+from exoframe.profile import load_profile
+from exoframe.runtime import RunOptions, build_session
+from exoframe.testing import check_master
+
+ROOT = Path(__file__).resolve().parents[3]
+DEMO = str(ROOT / "profiles/demo.toml")
+TICKS = 250
+
+
+def _slave_q(path):
+    with open(path, "rb") as f:
+        r = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        return np.array([[j.position for j in d.joints]
+                         for _, _, _, d in r.iter_decoded_messages(topics=["/slave/joint_states"])])
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    """A 0.5 s sim-clock demo run (sim-exo -> pybullet Panda) and its run.mcap."""
+    out = tmp_path_factory.mktemp("orig")
+    s = build_session(load_profile(DEMO), RunOptions(duration_s=TICKS / 500.0, out_dir=str(out)))
+    s.run()
+    s.write_outputs(out)
+    return out / "run.mcap"
+
+
+def _replay(recording, out, duration_s=2.0, **kw):
+    opts = RunOptions(master="replay", master_config={"file": str(recording)}, duration_s=duration_s,
+                      out_dir=str(out), **kw)
+    s = build_session(load_profile(DEMO), opts)
+    s.run()
+    return s, s.write_outputs(out)
+
+
+def test_same_slave_replay_reproduces_the_slave_trajectory_and_ends_at_the_end_of_file(recording, tmp_path):
+    s, summary = _replay(recording, tmp_path)  # asked for 2 s: the file's end (0.5 s) ends the session
+    assert s.ticks_done == TICKS and summary["stopped_early"] is None and summary["faults"] == []
+    q0, q1 = _slave_q(recording), _slave_q(tmp_path / "run.mcap")
+    assert q0.shape == q1.shape == (TICKS, 7)
+    assert np.abs(q1 - q0).max() <= 1e-9
+    assert np.ptp(q0, axis=0).max() > 1e-3  # the operator moved the arm: not a trivial match of rest poses
+
+
+def test_replay_into_the_iiwa_runs_without_faults(recording, tmp_path):
+    s, summary = _replay(recording, tmp_path, slave_config={"robot": "kuka_iiwa"})
+    assert s.ticks_done == TICKS and summary["faults"] == []
+    q = _slave_q(tmp_path / "run.mcap")
+    assert q.shape == (TICKS, 7) and np.ptp(q, axis=0).max() > 1e-3  # it drives the iiwa
+
+
+def test_replay_master_conformance(recording):
+    check_master(lambda ctx: ReplayMaster(ReplayMaster.Config(file=str(recording)), ctx))
+
+
+def test_bad_recordings_name_the_file(recording, tmp_path):
+    data = recording.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    future = tmp_path / "future.mcap"
+    with open(future, "wb") as f:
+        w = Writer(f)
+        w.start(profile="exoframe", library="test")
+        w.add_metadata("exoframe.session", {"format_version": "7", "session": "{}"})
+        w.finish()
+    for path, what in ((cut, "truncated"), (future, "format version 7 is newer"), (tmp_path / "none.mcap", "no such")):
+        with pytest.raises(StartupError) as err:
+            _replay(path, tmp_path / "r")
+        text = str(err.value)
+        assert str(path) in text and what in text and "\n" not in text
+        assert isinstance(err.value.__cause__, ConfigError)
