@@ -4,7 +4,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from exoframe_replay.master import ReplayMaster
 from mcap.reader import make_reader
 from mcap.writer import Writer
 from mcap_protobuf.decoder import DecoderFactory
@@ -13,6 +12,7 @@ from exoframe.exceptions import ConfigError, StartupError
 from exoframe.profile import load_profile
 from exoframe.runtime import RunOptions, build_session
 from exoframe.testing import check_master
+from exoframe_replay.master import ReplayMaster
 
 ROOT = Path(__file__).resolve().parents[3]
 DEMO = str(ROOT / "profiles/demo.toml")
