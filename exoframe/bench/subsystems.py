@@ -19,9 +19,10 @@ CORE_BENCHES = (
     ("safety", "exoframe.bench.safety", "bench_safety"),
     ("mappings", "exoframe.bench.mappings", "bench_mappings"),
     ("link", "exoframe.bench.link", "bench_link"),
+    ("recording", "exoframe.bench.recording", "bench_recording"),
 )
 #: core benchmarks that need the operator's profile as a second argument
-NEEDS_PROFILE = ("mappings",)
+NEEDS_PROFILE = ("mappings", "recording")
 
 
 def _failure(err: BaseException) -> dict:
