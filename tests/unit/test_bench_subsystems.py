@@ -33,7 +33,7 @@ class BadHook:
 
 def test_core_benches_name_no_plugin():
     labels = [label for label, _, _ in CORE_BENCHES]
-    assert labels == ["exo", "feedback", "safety", "mappings", "link"]
+    assert labels == ["exo", "feedback", "safety", "mappings", "link", "recording"]
     assert all(module.startswith("exoframe.bench.") for _, module, _ in CORE_BENCHES)
     # no bench module imports a plugin distribution or names one as a string
     for path in (ROOT / "exoframe" / "bench").glob("*.py"):
@@ -52,7 +52,7 @@ def test_core_benches_name_no_plugin():
 def test_aimech_registers_its_benchmark_through_the_hook():
     benches, failed = subsystem_benches()
     labels = [label for label, _ in benches]
-    assert labels[:5] == ["exo", "feedback", "safety", "mappings", "link"]
+    assert labels[:6] == ["exo", "feedback", "safety", "mappings", "link", "recording"]
     assert "aimech" in labels and not failed
 
 
