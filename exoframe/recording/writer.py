@@ -139,14 +139,15 @@ class McapRecorder:
         self._queue.put(slot)
 
     def close(self, timeout_s: float = 30.0) -> None:
-        """Write what is queued, the last faults and events, and finish the file (its summary and footer)."""
+        """Write what is queued, the last faults and events, and finish the file (its summary and footer).
+
+        A recorder that failed never fails the run's other outputs: the error stays in :attr:`error` (the
+        session's summary reports it)."""
         if self._closed:
             return
         self._closed = True
         self._queue.put(None)
         self._thread.join(timeout_s)
-        if self.error is not None:
-            raise RuntimeError(f"{self.path}: the MCAP recorder failed: {self.error}") from self.error
 
     # the writer thread -------------------------------------------------------------------------------
     def _run(self) -> None:

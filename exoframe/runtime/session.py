@@ -189,8 +189,10 @@ class Session:
                                 "report": "report.md"}
             if self.recorder is not None:
                 summary["files"]["recording"] = self.recorder.path.name
+                err = self.recorder.error
                 summary["recording"] = {"messages": self.recorder.messages,
-                                        "dropped_blocks": self.recorder.dropped_blocks}
+                                        "dropped_blocks": self.recorder.dropped_blocks,
+                                        "error": f"{type(err).__name__}: {err}" if err is not None else None}
             write_report_md(summary, out / "report.md", ["tracking.png", "master.png"])
         write_json_atomic(out / "summary.json", summary)
         return summary

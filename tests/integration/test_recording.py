@@ -139,10 +139,12 @@ def test_export_gives_the_trace_csv_and_info_lists_the_channels(recorded, tmp_pa
 
 
 def test_no_record_writes_no_mcap(tmp_path):
-    s = build_session(load_profile(DEMO), RunOptions(duration_s=0.02, out_dir=str(tmp_path), mcap=False))
+    # the template's ideal arm: no physics to build for a check of the output files
+    s = build_session(load_profile(DEMO), RunOptions(duration_s=0.02, out_dir=str(tmp_path), mcap=False,
+                                                     slave="example-slave", mapping="joint-copy"))
     s.run()
-    s.write_outputs(tmp_path)
-    assert (tmp_path / "trace.csv").exists() and not (tmp_path / "run.mcap").exists()
+    s.trace.close()
+    assert s.recorder is None and (tmp_path / "trace.csv").exists() and not (tmp_path / "run.mcap").exists()
 
 
 def test_sigkilled_run_leaves_a_readable_recording(tmp_path):

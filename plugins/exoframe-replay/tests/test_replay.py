@@ -8,7 +8,9 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 from mcap_protobuf.decoder import DecoderFactory
 
-from exoframe.exceptions import ConfigError, StartupError
+from exoframe.exceptions import ConfigError
+from exoframe.exo.model import ExoModel
+from exoframe.kinds.master import MasterContext
 from exoframe.profile import load_profile
 from exoframe.runtime import RunOptions, build_session
 from exoframe.testing import check_master
@@ -74,9 +76,16 @@ def test_bad_recordings_name_the_file(recording, tmp_path):
         w.start(profile="exoframe", library="test")
         w.add_metadata("exoframe.session", {"format_version": "7", "session": "{}"})
         w.finish()
-    for path, what in ((cut, "truncated"), (future, "format version 7 is newer"), (tmp_path / "none.mcap", "no such")):
-        with pytest.raises(StartupError) as err:
-            _replay(path, tmp_path / "r")
+    bad = tmp_path / "bad.mcap"
+    flipped = bytearray(data)
+    for k in range(len(data) // 3, len(data) // 3 + 64):  # inside a chunk of joint states: its CRC fails
+        flipped[k] ^= 0x5A
+    bad.write_bytes(bytes(flipped))
+    prof = load_profile(DEMO)
+    ctx = MasterContext(profile=prof, dt_s=0.002, exo=ExoModel(prof.arm.upper_arm_mm, prof.arm.forearm_mm))
+    for path, what in ((cut, "truncated"), (bad, "corrupt"), (future, "format version 7 is newer"),
+                       (tmp_path / "none.mcap", "no such")):
+        with pytest.raises(ConfigError) as err:
+            ReplayMaster(ReplayMaster.Config(file=str(path)), ctx)
         text = str(err.value)
         assert str(path) in text and what in text and "\n" not in text
-        assert isinstance(err.value.__cause__, ConfigError)
