@@ -47,8 +47,8 @@ def recorded(tmp_path_factory):
     s = build_session(load_profile(DEMO), RunOptions(duration_s=DURATION_S, rate_hz=RATE_HZ, out_dir=str(out)))
     s.run()
     rows = np.array(s.trace.rows())
-    summary = s.write_outputs(out)
-    return out, s, rows, summary
+    s.trace.close()  # finishes trace.csv and run.mcap (the plots of write_outputs are not needed here)
+    return out, s, rows, s.summary()
 
 
 def _decoded(path, topics=None):
@@ -80,7 +80,7 @@ def test_channels_schemas_counts_and_timestamps(recorded):
             times[ch.topic].append((m.log_time, m.publish_time))
         meta = {m.name: m.metadata for m in r.iter_metadata()}
         att = {a.name: a.data for a in r.iter_attachments()}
-    assert s.ticks_done == TICKS and summary["recording"]["dropped_blocks"] == 0
+    assert s.ticks_done == TICKS and s.recorder.dropped_blocks == 0 and s.recorder.error is None
     dt_ns = round(1e9 / RATE_HZ)
     for topic in PER_TICK:
         assert counts[topic] == TICKS, topic

@@ -34,7 +34,7 @@ def recording(tmp_path_factory):
     out = tmp_path_factory.mktemp("orig")
     s = build_session(load_profile(DEMO), RunOptions(duration_s=TICKS / 500.0, out_dir=str(out)))
     s.run()
-    s.write_outputs(out)
+    s.trace.close()  # finishes run.mcap
     return out / "run.mcap"
 
 
@@ -43,7 +43,8 @@ def _replay(recording, out, duration_s=2.0, **kw):
                       out_dir=str(out), **kw)
     s = build_session(load_profile(DEMO), opts)
     s.run()
-    return s, s.write_outputs(out)
+    s.trace.close()
+    return s, s.summary()
 
 
 def test_same_slave_replay_reproduces_the_slave_trajectory_and_ends_at_the_end_of_file(recording, tmp_path):
