@@ -75,6 +75,9 @@ def test_channels_schemas_counts_and_timestamps(recorded):
         assert found == {**PER_TICK, **OTHER}
         counts = {summ.channels[k].topic: v for k, v in summ.statistics.channel_message_counts.items()}
         assert summ.statistics.chunk_count >= 2  # flushed during the run, not once at the end
+        # a chunk is closed (and the file flushed) before the unflushed messages span 100 ms of session time
+        ends = sorted(ci.message_end_time for ci in summ.chunk_indexes)
+        assert max(np.diff([0] + ends)) <= 100_000_000, np.diff([0] + ends)
         times = {t: [] for t in found}
         for _, ch, m in r.iter_messages(log_time_order=False):
             times[ch.topic].append((m.log_time, m.publish_time))
