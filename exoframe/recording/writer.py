@@ -22,7 +22,19 @@ import threading
 import time
 from pathlib import Path
 
+import foxglove
 import numpy as np
+from foxglove.messages import (
+    FrameTransform,
+    FrameTransforms,
+    JointState,
+    JointStates,
+    Log,
+    LogLevel,
+    Quaternion,
+    Timestamp,
+    Vector3,
+)
 
 from exoframe.recording import channels as C
 
@@ -30,6 +42,9 @@ from exoframe.recording import channels as C
 RING_BLOCKS = 128
 #: the longest span of session time the file may hold unflushed, s
 FLUSH_PERIOD_S = 0.1
+#: ``time.sleep(0)`` gives the interpreter lock back: the writer calls it after each row, so the tick waits for
+#: one row's serialisation at most, never for a block's
+_yield = time.sleep
 
 
 def _ns(t_s: float) -> int:
@@ -72,7 +87,6 @@ class McapRecorder:
 
     def __init__(self, path: str | Path, index: dict, block_rows: int, session: dict, attachments: dict,
                  exo_joints=None, passive_joints=(), slave_joints=None, fault_logs=(), events=None) -> None:
-        import foxglove
         from foxglove.channels import FrameTransformsChannel, JointStatesChannel, LogChannel
         from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
@@ -118,8 +132,6 @@ class McapRecorder:
         self._thread.start()
 
     def _json_channel(self, topic: str):
-        import foxglove
-
         name, _ = C.JSON_SCHEMAS[topic]
         return foxglove.Channel(topic, schema=foxglove.Schema(name=name, encoding="jsonschema",
                                                                data=C.schema_bytes(topic)),
@@ -161,7 +173,7 @@ class McapRecorder:
                     self._start(float(rows[0, 0]))
                 for row in rows:
                     self._write_row(row.tolist())
-                    time.sleep(0)  # give the interpreter lock back: the tick waits for one row at most
+                    _yield(0)
                 self._done += 1
                 self._log_new(self._t_last)
                 if rows.shape[0] > 1:
@@ -222,13 +234,11 @@ class McapRecorder:
         self._i_compute, self._i_late, self._i_fault = ix["compute_us"], ix["late_us"], ix["fault"]
 
     def _write_row(self, r: list) -> None:
-        from foxglove.messages import FrameTransform, FrameTransforms, JointState, JointStates, Quaternion, Vector3
-
         t_s = r[0]
         t = _ns(t_s)
         ts = _stamp(t)
         sec, nsec = divmod(t, 1_000_000_000)
-        stamp = _timestamp(sec, nsec)
+        stamp = Timestamp(sec=sec, nsec=nsec)
         tf = []
         ch = self._ch
         if self.has_master:
@@ -276,12 +286,10 @@ class McapRecorder:
         self._t_last = t_s
 
     def _log(self, topic: str, t_s: float, level: int, name: str, message: str) -> None:
-        from foxglove.messages import Log, LogLevel
-
         t = _ns(t_s) if math.isfinite(t_s) else _ns(self._t_last)
         sec, nsec = divmod(t, 1_000_000_000)
         lv = {2: LogLevel.Info, 3: LogLevel.Warning, 4: LogLevel.Error}[level]
-        self._ch[topic].log(Log(timestamp=_timestamp(sec, nsec), level=lv, message=message, name=name, file="",
+        self._ch[topic].log(Log(timestamp=Timestamp(sec=sec, nsec=nsec), level=lv, message=message, name=name, file="",
                                 line=0), log_time=t)
 
     def _log_new(self, t_now_s: float, final: bool = False) -> None:
@@ -311,14 +319,6 @@ def _bool(x: float) -> str:
     return "true" if x > 0.5 else "false"
 
 
-def _timestamp(sec: int, nsec: int):
-    from foxglove.messages import Timestamp
-
-    return Timestamp(sec=sec, nsec=nsec)
-
-
 def _identity(stamp, parent: str, child: str):
-    from foxglove.messages import FrameTransform, Quaternion, Vector3
-
     return FrameTransform(timestamp=stamp, parent_frame_id=parent, child_frame_id=child,
                           translation=Vector3(x=0.0, y=0.0, z=0.0), rotation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))
