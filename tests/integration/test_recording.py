@@ -158,7 +158,7 @@ def test_sigkilled_run_leaves_a_readable_recording(tmp_path):
     try:
         line = proc.stdout.readline()  # "running ...": the session is built and about to tick
         assert line.startswith("running"), (line, proc.stderr.read() if proc.poll() is not None else "")
-        time.sleep(2.0)
+        t_run = _ticked_s(out / "trace.csv", until_s=2.0, timeout_s=60.0)  # 2 s of ticks (the tick thread's CSV)
         proc.send_signal(signal.SIGKILL)
         proc.wait(10)
     finally:
@@ -177,9 +177,23 @@ def test_sigkilled_run_leaves_a_readable_recording(tmp_path):
         pass  # the cut-off record at the end
     assert times, "nothing readable"
     span_s = (max(times) - min(times)) * 1e-9
-    assert span_s >= 1.5, f"only {span_s:.3f} s of ticks readable after a kill 2 s into the run"
+    assert span_s >= 1.5, f"only {span_s:.3f} s of ticks readable after a kill {t_run:.3f} s into the run"
     with pytest.raises(RecordingError, match="truncated"):
         Recording(out / "run.mcap")
+
+
+def _ticked_s(trace_csv, until_s, timeout_s):
+    """Wait until the streamed trace's last whole row is at ``until_s`` of session time or later; that time."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if trace_csv.exists():
+            lines = trace_csv.read_bytes().splitlines()
+            if len(lines) > 1:
+                t = float(lines[-1].split(b",")[0])
+                if t >= until_s:
+                    return t
+        time.sleep(0.02)
+    raise AssertionError(f"the run did not tick {until_s} s within {timeout_s} s")
 
 
 def _future_file(path):
