@@ -19,10 +19,11 @@ CORE_BENCHES = (
     ("safety", "exoframe.bench.safety", "bench_safety"),
     ("mappings", "exoframe.bench.mappings", "bench_mappings"),
     ("link", "exoframe.bench.link", "bench_link"),
+    ("recording", "exoframe.bench.recording", "bench_recording"),
     ("view", "exoframe.bench.view", "bench_view"),
 )
 #: core benchmarks that need the operator's profile as a second argument
-NEEDS_PROFILE = ("mappings", "view")
+NEEDS_PROFILE = ("mappings", "recording", "view")
 
 
 def _failure(err: BaseException) -> dict:
