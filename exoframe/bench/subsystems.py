@@ -20,9 +20,10 @@ CORE_BENCHES = (
     ("mappings", "exoframe.bench.mappings", "bench_mappings"),
     ("link", "exoframe.bench.link", "bench_link"),
     ("view", "exoframe.bench.view", "bench_view"),
+    ("recording", "exoframe.bench.recording", "bench_recording"),
 )
 #: core benchmarks that need the operator's profile as a second argument
-NEEDS_PROFILE = ("mappings", "view")
+NEEDS_PROFILE = ("mappings", "view", "recording")
 
 
 def _failure(err: BaseException) -> dict:
