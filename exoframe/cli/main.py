@@ -23,6 +23,7 @@ CORE_COMMANDS = (
     "exoframe.cli.experiment_cmd",
     "exoframe.cli.record_cmd",
     "exoframe.cli.replay_cmd",
+    "exoframe.cli.view_cmd",
 )
 
 LOAD_ERRORS: list[tuple[str, str]] = []
