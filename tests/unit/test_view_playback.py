@@ -72,7 +72,7 @@ def test_bad_runs_are_refused_by_name():
 def test_a_real_recording_plays_back_the_ticks_the_loop_recorded(tmp_path):
     """A 0.4 s sim-clock demo run: the frame at any time is the loop's own trace row of that tick."""
     s = build_session(load_profile(str(ROOT / "profiles/demo.toml")),
-                      RunOptions(duration_s=0.4, rate_hz=RATE_HZ, out_dir=str(tmp_path), scene="wall"))
+                      RunOptions(duration_s=0.4, rate_hz=RATE_HZ, out_dir=str(tmp_path), scene={"preset": "wall"}))
     s.run()
     rows = np.array(s.trace.rows())
     s.trace.close()
