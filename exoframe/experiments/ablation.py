@@ -36,6 +36,9 @@ from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput
 #: configuration label -> feedback plugin name (the paper's cumulative ablation)
 CONFIGS = {"C0": "none", "C1": "force-reflection", "C2": "virtual-compliance", "C3": "force-blend"}
 AXIS = 2  # the normal axis is z / joint 3 of the embedding
+#: the operator's hand-arm damping ratio: a well-damped postural response (see docs/control.md, "operator");
+#: the default B_op is 2 zeta sqrt(K_op m_h)
+OPERATOR_DAMPING_RATIO = 0.7
 
 
 @dataclass(frozen=True)
@@ -48,7 +51,8 @@ class AblationParams:
     amplitude_m: float = 0.04
     frequency_hz: float = 0.5
     operator_stiffness_n_per_m: float = 400.0
-    operator_damping_n_s_per_m: float = 20.0
+    #: 2 zeta sqrt(K_op m_h) with zeta = OPERATOR_DAMPING_RATIO: 2 * 0.7 * sqrt(400 * 2) = 39.6 N s/m
+    operator_damping_n_s_per_m: float = 39.6
     master_mass_kg: float = 2.0
     kp_n_per_m: float = 200.0
     kd_n_s_per_m: float = 10.0
@@ -219,8 +223,8 @@ def plot(series: dict, params: AblationParams, out_dir: Path) -> list[Path]:
 def ablation_params(duration_s: float | None = None, operator_stiffness_n_per_m: float | None = None) -> AblationParams:
     """The default :class:`AblationParams` with the run's length (s) and the operator's stiffness K_op (N/m).
 
-    A stiffer hand is also more damped: B_op scales with sqrt(K_op), so the operator's damping ratio stays
-    the default's. None keeps a default.
+    A stiffer hand is also more damped: B_op = 2 zeta sqrt(K_op m_h) with zeta = ``OPERATOR_DAMPING_RATIO``,
+    the default's damping ratio. None keeps a default.
     """
     changes: dict = {}
     if duration_s is not None:
@@ -228,6 +232,6 @@ def ablation_params(duration_s: float | None = None, operator_stiffness_n_per_m:
     if operator_stiffness_n_per_m is not None:
         base = AblationParams()
         changes["operator_stiffness_n_per_m"] = operator_stiffness_n_per_m
-        changes["operator_damping_n_s_per_m"] = base.operator_damping_n_s_per_m * math.sqrt(
-            operator_stiffness_n_per_m / base.operator_stiffness_n_per_m)
+        changes["operator_damping_n_s_per_m"] = 2.0 * OPERATOR_DAMPING_RATIO * math.sqrt(
+            operator_stiffness_n_per_m * base.master_mass_kg)
     return AblationParams(**changes)

@@ -66,6 +66,34 @@ def test_trends(full):
     assert r["C2"]["rms_force_n"] < r["C1"]["rms_force_n"] < r["C0"]["rms_force_n"]
 
 
+def test_table3_directions_with_the_default_operator(full):
+    """Table 3's directions with the default operator (K_op 400 N/m, damping ratio 0.7), each by a margin far
+    above the model's numerics (the 1-DoF model is deterministic; the old under-damped operator, zeta 0.35,
+    gave C1 +30 % free-space error and fails the first assertion):
+    C1 = C0 in free space (within 5 %; measured +1 %) with a lower peak (< 0.8 C0; measured -29 %);
+    C2 a lower peak (< 0.8 C0; -34 %) at worse free-space tracking (> 1.3 C0; +58 %);
+    C3 a lower peak (< 0.8 C0; -30 %) with free-space tracking close to C0 (< 1.1 C0; +5 %), far better than C2
+    (< 0.8 C2). Not asserted: C3's peak is 5 % above C2's (the impact spike; see docs/control.md)."""
+    r, _ = full
+    c0, c1, c2, c3 = (r[k] for k in ("C0", "C1", "C2", "C3"))
+    assert abs(c1["free_rms_error_m"] / c0["free_rms_error_m"] - 1.0) < 0.05
+    assert c1["peak_force_n"] < 0.8 * c0["peak_force_n"]
+    assert c2["peak_force_n"] < 0.8 * c0["peak_force_n"]
+    assert c2["free_rms_error_m"] > 1.3 * c0["free_rms_error_m"]
+    assert c3["peak_force_n"] < 0.8 * c0["peak_force_n"]
+    assert c3["free_rms_error_m"] < 1.1 * c0["free_rms_error_m"]
+    assert c3["free_rms_error_m"] < 0.8 * c2["free_rms_error_m"]
+
+
+def test_operator_damping_is_the_stated_damping_ratio():
+    """B_op = 2 zeta sqrt(K_op m_h), for the default and for a stiffer hand (--operator-stiffness)."""
+    from exoframe.experiments.ablation import OPERATOR_DAMPING_RATIO, ablation_params
+
+    for p in (AblationParams(), ablation_params(operator_stiffness_n_per_m=1500.0)):
+        zeta = p.operator_damping_n_s_per_m / (2.0 * np.sqrt(p.operator_stiffness_n_per_m * p.master_mass_kg))
+        assert zeta == pytest.approx(OPERATOR_DAMPING_RATIO, rel=1e-3)
+
+
 def test_cli_json_and_plot(tmp_path, capsys):
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers()
