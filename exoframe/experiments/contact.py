@@ -67,6 +67,34 @@ def table_scene(top_m: float = TABLE_TOP_M, stiffness_n_m: float = TABLE_STIFFNE
                            "contact_damping_n_s_m": damping_n_s_m}]}
 
 
+def force_loop_numbers(k_slave_n_m: float = 800.0, k_surface_n_m: float = TABLE_STIFFNESS_N_M,
+                       lambda_f: float = 0.5, scale: float = 1.0, k_op_n_m: float = 400.0,
+                       b_op_n_s_m: float = 40.0, hand_mass_kg: float | None = None) -> dict:
+    """The quasi-static force loop of the position-forward / force-feedback scheme, in closed form.
+
+    In contact the slave's impedance spring K_s and the surface k in series press with K_eff = K_s k / (K_s + k)
+    on the scaled master displacement, and F_ref = lambda_f F comes back to the hand: an extra stiffness
+    lambda_f s K_eff in parallel with the operator's K_op. The loop gain at low frequency is
+    L0 = lambda_f s K_eff / K_op (< 1: the small-gain condition holds while the hand's admittance peaks at
+    DC, i.e. for a hand damping ratio >= 1/sqrt(2)). ``hand_mass_kg`` (default: the exo model's Cartesian
+    mass along z at the home posture, from pinocchio) gives the damping ratios free and in contact.
+    Returns {"k_eff_n_m", "reflected_stiffness_n_m", "loop_gain", "hand_mass_kg", "zeta_free", "zeta_contact"}.
+    """
+    if hand_mass_kg is None:
+        from exoframe.exo.model import ExoModel
+
+        arm = ExoModel(339.0, 256.0)
+        arm.update(arm.home_q_rad)
+        jp = arm.jac_p
+        hand_mass_kg = float(np.linalg.inv(jp @ np.linalg.solve(arm.mass_matrix(arm.home_q_rad), jp.T))[2, 2])
+    k_eff = k_slave_n_m * k_surface_n_m / (k_slave_n_m + k_surface_n_m)
+    k_ref = lambda_f * scale * k_eff
+    return {"k_eff_n_m": k_eff, "reflected_stiffness_n_m": k_ref, "loop_gain": k_ref / k_op_n_m,
+            "hand_mass_kg": hand_mass_kg,
+            "zeta_free": b_op_n_s_m / (2.0 * np.sqrt(k_op_n_m * hand_mass_kg)),
+            "zeta_contact": b_op_n_s_m / (2.0 * np.sqrt((k_op_n_m + k_ref) * hand_mass_kg))}
+
+
 def slave_config_for(profile, slave: str, slave_config: dict | None = None) -> dict:
     """The slave plugin config the experiment uses for ``slave`` (a registered slave plugin name)."""
     if slave_config is not None:
