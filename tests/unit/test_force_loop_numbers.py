@@ -35,3 +35,15 @@ def test_hand_mass_is_the_inverse_of_the_operational_space_inertia():
     assert np.allclose(j @ dq, v)
     assert 0.5 * dq @ m @ dq == pytest.approx(0.5 * v @ lam @ v, rel=1e-9)
     assert force_loop_numbers()["hand_mass_kg"] == pytest.approx(lam[2, 2], rel=1e-9)
+
+
+def test_ablation_loop_gain_is_above_one():
+    """The 1-DoF ablation (docs/control.md): 2000 N/m servo and 5e4 N/m wall in series, lambda_f 0.5, K_op 400."""
+    from exoframe.experiments.ablation import AblationParams
+
+    p = AblationParams()
+    r = force_loop_numbers(p.slave_kp_n_per_m, p.wall_stiffness_n_per_m, p.lambda_f, p.scale,
+                           p.operator_stiffness_n_per_m, p.operator_damping_n_s_per_m, p.master_mass_kg)
+    assert r["loop_gain"] == pytest.approx(2.40, abs=0.01)
+    assert np.sqrt((p.operator_stiffness_n_per_m + r["reflected_stiffness_n_m"]) / p.master_mass_kg) / (
+        2 * np.pi) == pytest.approx(4.2, abs=0.1)  # the ~4 Hz contact mode, Hz
