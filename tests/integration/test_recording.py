@@ -2,6 +2,7 @@
 
 import io
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -227,3 +228,31 @@ def test_truncated_corrupt_and_future_recordings_are_refused_in_one_line(recorde
         assert main(["replay", str(path), "--out", str(tmp_path / "r")]) == 2
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and str(path) in err and what in err, err
+
+
+def test_a_stalled_writer_process_drops_blocks_and_never_stalls_the_loop(tmp_path):
+    """The writer process stopped (SIGSTOP) for a whole run: the ring fills, the loop's further blocks are
+    dropped and counted, every tick still runs, and the file holds exactly the blocks the ring took."""
+    from exoframe.recording.writer import RING_BLOCKS
+
+    ticks = 1500  # 150 blocks of 10 rows at 500 Hz: 22 more than the ring holds
+    s = build_session(load_profile(DEMO), RunOptions(duration_s=ticks / RATE_HZ, rate_hz=RATE_HZ,
+                                                     out_dir=str(tmp_path)))
+    block_rows = s.trace.buffer.shape[0]
+    os.kill(s.recorder.pid, signal.SIGSTOP)
+    try:
+        s.run()
+        assert s.ticks_done == ticks
+        assert s.recorder.dropped_blocks == ticks // block_rows - RING_BLOCKS
+    finally:
+        os.kill(s.recorder.pid, signal.SIGCONT)
+    s.trace.close()  # sends the end: the resumed writer finishes the file (summary.json reports the counts)
+    assert s.recorder.error is None and s.recorder.dropped_blocks == ticks // block_rows - RING_BLOCKS
+    with open(tmp_path / "run.mcap", "rb") as f:
+        r = make_reader(f, validate_crcs=True)
+        summ = r.get_summary()
+        counts = {summ.channels[k].topic: v for k, v in summ.statistics.channel_message_counts.items()}
+        events = [m.data for _, ch, m in r.iter_messages(topics=["/events"])]
+    for topic in PER_TICK:
+        assert counts[topic] == RING_BLOCKS * block_rows, topic
+    assert any(f"{ticks // block_rows - RING_BLOCKS} blocks dropped".encode() in e for e in events), events

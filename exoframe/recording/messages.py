@@ -1,0 +1,223 @@
+"""The MCAP serialisation of the trace's rows, run by the writer process (:mod:`exoframe.recording.writer_process`),
+never in the loop's process: foxglove messages built from each float64 row and written by the foxglove SDK's
+MCAP writer (chunked, lz4-compressed, with CRCs)."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import foxglove
+from foxglove.messages import (
+    FrameTransform,
+    FrameTransforms,
+    JointState,
+    JointStates,
+    Log,
+    LogLevel,
+    Quaternion,
+    Timestamp,
+    Vector3,
+)
+
+from exoframe.recording import channels as C
+
+
+def _ns(t_s: float) -> int:
+    return int(round(t_s * 1e9))
+
+
+def _json_num(x: float) -> str:
+    return repr(x) if math.isfinite(x) else "null"
+
+
+def _fmt(template: str, vals: list) -> bytes:
+    """``template % vals`` with ``%r`` numbers; a non-finite value (JSON has none) becomes null."""
+    s = sum(vals)
+    if s - s == 0.0:  # all finite (a NaN or an inf anywhere makes this NaN)
+        return (template % tuple(vals)).encode()
+    return (template.replace("%r", "%s") % tuple(_json_num(v) for v in vals)).encode()
+
+
+def _stamp(t_ns: int) -> str:
+    sec, nsec = divmod(t_ns, 1_000_000_000)
+    return '{"sec":%d,"nsec":%d}' % (sec, nsec)
+
+
+class McapMessageWriter:
+    """Writes rows of one run's trace to ``path`` as the channels of :mod:`exoframe.recording.channels`.
+
+    Args:
+        path: the MCAP file to create (overwritten).
+        index: the trace's column index (:attr:`TraceWriter.index`).
+        session: the JSON-ready session description (``/session`` and the ``exoframe.session`` metadata).
+        attachments: ``{name: (media type, bytes)}`` stored in the file (profile, URDFs).
+        exo_joints: the exo's actuated joint names (None: no master station in this run).
+        passive_joints: the exo's passive joint names.
+        slave_joints: the slave's joint names (None: no slave station).
+    """
+
+    def __init__(self, path: str | Path, index: dict, session: dict, attachments: dict,
+                 exo_joints=None, passive_joints=(), slave_joints=None) -> None:
+        from foxglove.channels import FrameTransformsChannel, JointStatesChannel, LogChannel
+        from foxglove.mcap import MCAPCompression, MCAPWriteOptions
+
+        self.path = Path(path)
+        self._ctx = foxglove.Context()
+        opts = MCAPWriteOptions(compression=MCAPCompression.Lz4, profile=C.PROFILE, chunk_size=None,
+                                compression_threads=0)
+        self._mcap = foxglove.open_mcap(self.path, allow_overwrite=True, context=self._ctx, writer_options=opts)
+        ctx = self._ctx
+        self.has_master, self.has_slave = exo_joints is not None, slave_joints is not None
+        self._ch = {C.TF: FrameTransformsChannel(C.TF, context=ctx), C.FAULTS: LogChannel(C.FAULTS, context=ctx),
+                    C.EVENTS: LogChannel(C.EVENTS, context=ctx), C.TIMING: self._json_channel(C.TIMING),
+                    C.SESSION: self._json_channel(C.SESSION)}
+        if self.has_master:
+            self._ch[C.EXO_JOINT_STATES] = JointStatesChannel(C.EXO_JOINT_STATES, context=ctx)
+            self._ch[C.MASTER_FEEDBACK] = self._json_channel(C.MASTER_FEEDBACK)
+        if self.has_slave:
+            self._ch[C.SLAVE_JOINT_STATES] = JointStatesChannel(C.SLAVE_JOINT_STATES, context=ctx)
+            self._ch[C.SLAVE_WRENCH] = self._json_channel(C.SLAVE_WRENCH)
+            self._ch[C.SLAVE_STATUS] = self._json_channel(C.SLAVE_STATUS)
+        self._ix = index
+        self._exo_joints, self._passive, self._slave_joints = exo_joints, tuple(passive_joints), slave_joints
+        self._templates()
+        self._session, self._attachments = session, attachments
+        self.messages = 0
+        self.faults = 0  # fault and reset records written to /faults
+        self.started = False
+        self.t_last = 0.0
+
+    def _json_channel(self, topic: str):
+        name, _ = C.JSON_SCHEMAS[topic]
+        return foxglove.Channel(topic, schema=foxglove.Schema(name=name, encoding="jsonschema",
+                                                               data=C.schema_bytes(topic)),
+                                message_encoding="json", context=self._ctx)
+
+
+    def start(self, t0_s: float) -> None:
+        """Write the session metadata, the attachments and ``/session`` at the first row's time ``t0_s``."""
+        self.started = True
+        t0 = _ns(t0_s)
+        meta = {"format_version": str(C.FORMAT_VERSION), "session": json.dumps(self._session)}
+        self._mcap.write_metadata(C.SESSION_METADATA, meta)
+        for name, (media, data) in self._attachments.items():
+            self._mcap.attach(log_time=t0, create_time=time.time_ns(), name=name, media_type=media, data=data)
+        self._ch[C.SESSION].log(json.dumps({"timestamp": {"sec": t0 // 10**9, "nsec": t0 % 10**9},
+                                            **self._session}).encode(), log_time=t0)
+        self.log(C.EVENTS, t0_s, 2, "session", f"recording started (format {C.FORMAT_VERSION})")
+
+    def _templates(self) -> None:
+        ix = self._ix
+        self._t_fb = self._t_status = self._t_wrench = None
+        if self.has_master:
+            n = len(self._exo_joints)
+            j0 = self._exo_joints[0]
+            self._i_qh, self._i_dqh, self._i_tau = ix[f"q_h_{j0}"], ix[f"dq_h_{j0}"], ix[f"tau_h_{j0}"]
+            self._i_pas = ix[f"passive_{self._passive[0]}"]
+            self._i_arm = ix["arm_upper_m"]
+            self._i_eeh, self._i_fb, self._i_fref = ix["ee_h_x"], ix["fb_f_x"], ix["f_ref_x"]
+            self._i_qd, self._i_alpha, self._i_fbok = ix[f"q_d_{self._exo_joints[0]}"], ix["alpha"], ix["feedback_ok"]
+            self._t_fb = ('{"timestamp":%s,"frame_id":"exo_base","force":{"x":%r,"y":%r,"z":%r},'
+                          '"torque":{"x":%r,"y":%r,"z":%r},"f_ref":{"x":%r,"y":%r,"z":%r},"alpha":%r,'
+                          '"feedback_ok":%s,"dq_ff_rad":[' + ",".join(["%r"] * n) + "]}")
+        if self.has_slave:
+            self._i_qr, self._i_dqr = ix[f"q_r_{self._slave_joints[0]}"], ix[f"dq_r_{self._slave_joints[0]}"]
+            self._i_eer, self._i_tgt, self._i_w = ix["ee_r_x"], ix["target_x"], ix["f_x"]
+            self._i_reached, self._i_resid, self._i_eng = ix["ik_reached"], ix["ik_residual_m"], ix["engaged"]
+            self._i_sample_t = ix["sample_t_s"]
+            self._t_wrench = ('{"timestamp":%s,"frame_id":"slave_base","force":{"x":%r,"y":%r,"z":%r},'
+                              '"torque":{"x":%r,"y":%r,"z":%r}}')
+            self._t_status = '{"timestamp":%s,"engaged":%s,"ik_reached":%s,"ik_residual_m":%r,"sample_t_s":%r}'
+        self._t_timing = '{"timestamp":%s,"compute_us":%r,"lateness_us":%r,"fault":%s}'
+        self._i_compute, self._i_late, self._i_fault = ix["compute_us"], ix["late_us"], ix["fault"]
+
+    def write_row(self, r: list) -> None:
+        """One trace row (a list of floats) as one message on every per-tick channel."""
+        t_s = r[0]
+        t = _ns(t_s)
+        ts = _stamp(t)
+        sec, nsec = divmod(t, 1_000_000_000)
+        stamp = Timestamp(sec=sec, nsec=nsec)
+        tf = []
+        ch = self._ch
+        if self.has_master:
+            q, dq, tau = self._i_qh, self._i_dqh, self._i_tau
+            joints = [JointState(name=name, position=r[q + j], velocity=r[dq + j], effort=r[tau + j])
+                      for j, name in enumerate(self._exo_joints)]
+            p = self._i_pas
+            joints += [JointState(name=name, position=r[p + j]) for j, name in enumerate(self._passive)]
+            a = self._i_arm
+            joints += [JointState(name=C.ARM_LENGTH_JOINTS[0], position=r[a]),
+                       JointState(name=C.ARM_LENGTH_JOINTS[1], position=r[a + 1])]
+            ch[C.EXO_JOINT_STATES].log(JointStates(timestamp=stamp, joints=joints), log_time=t)
+            e = self._i_eeh
+            tf.append(_identity(stamp, "world", "exo_base"))
+            tf.append(FrameTransform(timestamp=stamp, parent_frame_id="exo_base", child_frame_id="exo_ee",
+                                     translation=Vector3(x=r[e], y=r[e + 1], z=r[e + 2]),
+                                     rotation=Quaternion(x=r[e + 3], y=r[e + 4], z=r[e + 5], w=r[e + 6])))
+            fb, fr, qd = self._i_fb, self._i_fref, self._i_qd
+            dq_ff = [r[qd + j] - r[q + j] for j in range(len(self._exo_joints))]
+            vals = r[fb: fb + 6] + r[fr: fr + 3] + [r[self._i_alpha]]
+            body = _fmt(self._t_fb.replace("%s", ts, 1).replace('"feedback_ok":%s',
+                                                                  '"feedback_ok":' + _bool(r[self._i_fbok])),
+                        vals + dq_ff)
+            ch[C.MASTER_FEEDBACK].log(body, log_time=t)
+        if self.has_slave:
+            q, dq = self._i_qr, self._i_dqr
+            joints = [JointState(name=name, position=r[q + j], velocity=r[dq + j])
+                      for j, name in enumerate(self._slave_joints)]
+            ch[C.SLAVE_JOINT_STATES].log(JointStates(timestamp=stamp, joints=joints), log_time=t)
+            tf.append(_identity(stamp, "world", "slave_base"))
+            for first, child in ((self._i_eer, "slave_ee"), (self._i_tgt, "target")):
+                e = first
+                tf.append(FrameTransform(timestamp=stamp, parent_frame_id="slave_base", child_frame_id=child,
+                                         translation=Vector3(x=r[e], y=r[e + 1], z=r[e + 2]),
+                                         rotation=Quaternion(x=r[e + 3], y=r[e + 4], z=r[e + 5], w=r[e + 6])))
+            w = self._i_w
+            ch[C.SLAVE_WRENCH].log(_fmt(self._t_wrench.replace("%s", ts, 1), r[w: w + 6]), log_time=t)
+            st = (self._t_status.replace("%s", ts, 1).replace("%s", _bool(r[self._i_eng]), 1)
+                  .replace("%s", _bool(r[self._i_reached]), 1))
+            ch[C.SLAVE_STATUS].log(_fmt(st, [r[self._i_resid], r[self._i_sample_t]]), log_time=t)
+        ch[C.TF].log(FrameTransforms(transforms=tf), log_time=t)
+        tm = self._t_timing.replace("%s", ts, 1).replace("%s", _bool(r[self._i_fault]), 1)
+        ch[C.TIMING].log(_fmt(tm, [r[self._i_compute], r[self._i_late]]), log_time=t)
+        self.messages += 3 + 3 * self.has_slave + 2 * self.has_master
+        self.t_last = t_s
+
+    def log(self, topic: str, t_s: float, level: int, name: str, message: str) -> None:
+        """A ``foxglove.Log`` on ``topic`` at session time ``t_s`` (not finite: the last row's); level 2/3/4:
+        info/warning/error."""
+        t = _ns(t_s) if math.isfinite(t_s) else _ns(self.t_last)
+        sec, nsec = divmod(t, 1_000_000_000)
+        lv = {2: LogLevel.Info, 3: LogLevel.Warning, 4: LogLevel.Error}[level]
+        self._ch[topic].log(Log(timestamp=Timestamp(sec=sec, nsec=nsec), level=lv, message=message, name=name, file="",
+                                line=0), log_time=t)
+        self.faults += topic == C.FAULTS
+
+    def flush(self) -> None:
+        """Finish the open chunk and write it to the file."""
+        self._mcap.flush()
+
+    def close(self, dropped_blocks: int = 0) -> None:
+        """The end records (``/faults``, ``/events``) and the file's summary and footer."""
+        if not self.started:
+            self.start(0.0)
+        n = self.faults
+        self.log(C.FAULTS, self.t_last, 4 if n else 2, "session", f"run ended; {n} fault and reset records")
+        msg = "recording ended"
+        if dropped_blocks:
+            msg += f"; {dropped_blocks} blocks dropped (the writer fell behind)"
+        self.log(C.EVENTS, self.t_last, 3 if dropped_blocks else 2, "session", msg)
+        self._mcap.close()
+
+
+def _bool(x: float) -> str:
+    return "true" if x > 0.5 else "false"
+
+
+def _identity(stamp, parent: str, child: str):
+    return FrameTransform(timestamp=stamp, parent_frame_id=parent, child_frame_id=child,
+                          translation=Vector3(x=0.0, y=0.0, z=0.0), rotation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))
