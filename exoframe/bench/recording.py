@@ -1,8 +1,9 @@
 """``exoframe bench`` entry ``recording``: the MCAP log's cost on the tick, recording on against off.
 
 The same session (the profile's plugins, with an output directory so the trace streams) is run with the MCAP
-sink off and on: back-to-back on the sim clock (tick compute p50 / p99; the writer thread runs beside the loop,
-so what it takes from the tick shows here) and paced at 1 kHz on the real clock (deadline misses, lateness).
+sink off and on: back-to-back on the sim clock (tick compute p50 / p99; the writer process runs beside the
+loop, so what it takes from the tick shows here) and paced at 1 kHz on the real clock (deadline misses,
+lateness).
 Numbers are reported, never asserted; the issue's goal is at most +10 % on the p50 and no added misses.
 """
 
