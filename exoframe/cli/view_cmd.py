@@ -7,6 +7,7 @@ exoframe recording stops it with the reader's one-line error naming the file.
 
 from __future__ import annotations
 
+import signal
 import threading
 
 
@@ -27,8 +28,21 @@ def run(args) -> int:
     view.start()
     print(f"view: {view.url} ({view.run.n} ticks, {view.run.start_s:.3f}..{view.run.end_s:.3f} s; Ctrl-C ends)",
           flush=True)
+    # explicit handlers: a process started with SIGINT ignored (a shell's background job) still stops on
+    # Ctrl-C / SIGINT, and SIGTERM stops it cleanly too
+    stop = threading.Event()
+    received: list[int] = []
+
+    def on_signal(signum, frame):  # noqa: ARG001
+        received.append(signum)
+        stop.set()
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        threading.Event().wait()
+        while not stop.wait(0.2):
+            pass
     finally:
+        for s, h in old.items():
+            signal.signal(s, h)
         view.stop()
-    return 0
+    return 130 if received and received[0] == signal.SIGINT else 0

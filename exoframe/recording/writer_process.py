@@ -20,6 +20,7 @@ import sys
 
 import numpy as np
 
+from exoframe.exceptions import ExoframeError
 from exoframe.recording import writer as W
 
 
@@ -75,7 +76,7 @@ def main(argv: list[str]) -> int:
     return 0
 
 
-class _ParentLost(Exception):
+class _ParentLost(ExoframeError):
     """The channel ended without the end frame."""
 
 

@@ -36,7 +36,12 @@ def finish(proc: subprocess.Popen, sig: int | None = None, timeout_s: float = 90
     """Send ``sig`` (if any), wait for the process and return its exit code and the rest of its output."""
     if sig is not None:
         proc.send_signal(sig)
-    out, _ = proc.communicate(timeout=timeout_s)
+    try:
+        out, _ = proc.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:  # never leave a server running after the test
+        proc.kill()
+        out, _ = proc.communicate()
+        out += f"\n[killed: still running {timeout_s} s after the signal]"
     return proc.returncode, out
 
 

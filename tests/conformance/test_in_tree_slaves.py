@@ -10,12 +10,17 @@ import pytest
 from exoframe import registry
 from exoframe.testing import check_slave
 
-#: in-tree slave entry points and the config to check them with
+#: in-tree slave entry points and the config to check them with (their defaults)
 IN_TREE = {
     "pybullet": {},
+    "mujoco": {},
     "franka": {"backend": "simulated"},
     "example-slave": {},
 }
+#: steps the kit's small joint move may take to settle, where the default differs from the kit's 150 (0.3 s):
+#: the Franka's default mode is the Cartesian impedance at Franka's example gains (200 N/m on the Panda's
+#: ~3 kg effective hand mass: a natural period of ~0.8 s), as the plugins' own impedance tests allow
+SETTLE_STEPS = {"franka": 1000}
 
 
 def installed() -> set[str]:
@@ -28,7 +33,7 @@ def test_in_tree_slave_conforms(name):
         pytest.skip(f"slave plugin {name!r} is not installed in this environment")
     cls = registry.load_plugin("slaves", name)
     cfg = registry.make_config("slaves", cls, IN_TREE[name])
-    out = check_slave(lambda ctx: cls(cfg, ctx))
+    out = check_slave(lambda ctx: cls(cfg, ctx), settle_steps=SETTLE_STEPS.get(name, 150))
     assert out["model_error_m"] < 1e-4
     assert out["limit_violation_rad"] <= 0.02
 

@@ -80,6 +80,7 @@ def test_estop_latches_until_explicit_reset_and_keeps_first_source():
 
 def test_estop_from_sigterm_and_sigint():
     e = Estop()
+    before = signal.getsignal(signal.SIGINT)  # default_int_handler, or SIG_IGN when started as a background job
     e.install_signal_handlers(clock=lambda: 42.0)
     try:
         os.kill(os.getpid(), signal.SIGTERM)
@@ -89,7 +90,7 @@ def test_estop_from_sigterm_and_sigint():
         assert e.active and e.source == "sigint"
     finally:
         e.restore_signal_handlers()
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
 
 
 def _check():
