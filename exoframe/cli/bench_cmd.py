@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import sys
 
 
 def add_parser(subparsers) -> None:
@@ -51,9 +54,6 @@ def _fmt(d: dict, note: str = "") -> str:
 
 def run(args) -> int:
     """Run the benchmarks ``args`` ask for and print them (``--json``: one JSON document); exit code."""
-    from exoframe.bench.rounds import combine_rounds
-    from exoframe.bench.subsystems import run_subsystem_benches
-    from exoframe.bench.teleop import bench_paced, bench_teleop, bench_wait_only
     from exoframe.profile import load_profile
 
     if args.ticks < 200:
@@ -61,6 +61,38 @@ def run(args) -> int:
     if not 1 <= args.repeat <= 100:
         raise ValueError(f"--repeat {args.repeat}: allowed 1..100 rounds")
     profile = load_profile(args.profile, args.profiles_dir)
+    if args.json:  # stdout carries only the JSON document: what libraries print (pybullet's C banner, viser's)
+        with _stdout_to_stderr():  # goes to stderr while the benchmarks run
+            out = _measure(args, profile)
+        print(json.dumps(out, indent=2))
+        return 0
+    out = _measure(args, profile)
+    _print_text(out)
+    return 0
+
+
+@contextlib.contextmanager
+def _stdout_to_stderr():
+    """Point file descriptor 1 (and ``sys.stdout``) at stderr for the block, at the descriptor level so C
+    libraries' prints move too."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        os.dup2(2, 1)
+        with contextlib.redirect_stdout(sys.stderr):
+            yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _measure(args, profile) -> dict:
+    """Run the benchmarks ``args`` ask for; the result document."""
+    from exoframe.bench.rounds import combine_rounds
+    from exoframe.bench.subsystems import run_subsystem_benches
+    from exoframe.bench.teleop import bench_paced, bench_teleop, bench_wait_only
+
     ticks, subsystems = [], []
     for _ in range(args.repeat):  # interleaved, so a noisy minute spreads over every benchmark
         ticks.append(bench_teleop(profile, args.ticks))
@@ -85,10 +117,13 @@ def run(args) -> int:
         out["pacing_only"] = bench_wait_only(min(5.0, args.paced_seconds), args.paced_rate)
     if subsystems:
         out["subsystems"] = combine_rounds(subsystems)
-    if args.json:
-        print(json.dumps(out, indent=2))
-        return 0
-    rounds = f", median of {args.repeat} rounds" if args.repeat > 1 else ""
+    return out
+
+
+def _print_text(out: dict) -> None:
+    """The human-readable form of the result document."""
+    res = out
+    rounds = f", median of {out['repeat']} rounds" if out["repeat"] > 1 else ""
     print(f"teleop tick, back-to-back, sim clock ({res['ticks']} ticks{rounds}), excluding physics:")
     print(f"  total            {_fmt(res['total'])}")
     print(f"  framework only   {_fmt(res['framework_only'], _NO_SIM_IO)}")
@@ -110,4 +145,3 @@ def run(args) -> int:
         print(f"  empty loop: hybrid wait {_fmt(po['hybrid_sleep_spin'])}; plain sleep {_fmt(po['plain_sleep'])}")
     for label, d in out.get("subsystems", {}).items():
         print(f"{label}: {json.dumps(d)}")
-    return 0
