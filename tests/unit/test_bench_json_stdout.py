@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_bench_json_stdout_is_one_document():
     p = subprocess.run([sys.executable, "-m", "exoframe.cli.main", "bench", "--profile", "profiles/demo.toml",
-                        "--ticks", "200", "--no-subsystems", "--paced-seconds", "0", "--json"],
+                        "--ticks", "200", "--only", "view", "--subsystem-n", "100", "--paced-seconds", "0", "--json"],
                        cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     doc = json.loads(p.stdout)  # raises on any stray line
