@@ -71,7 +71,7 @@ def test_remote_frames_are_neither_replies_nor_malformed(rig):
         for k in range(MAX_MALFORMED + 2):
             bus.send(can.Message(arbitration_id=0x14, is_extended_id=False, is_remote_frame=True, dlc=8))
             drv.write(np.zeros(7))
-            drv.read(0.1 + k * DT)
+            drv.read((3 + k) * DT)  # the timeline continues: no jump that the node-silence check could see
     assert drv.joints[ELBOW].malformed_total == 0 and drv.fault is None
     assert drv.buses["dm"].remote_frames == MAX_MALFORMED + 2
 
