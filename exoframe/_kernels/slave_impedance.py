@@ -10,7 +10,7 @@ import math
 
 import numba as nb
 
-from exoframe._kernels.common import F1, F2
+from exoframe._kernels.common import F1, F2, cholesky_solve
 
 #: status bits of :func:`impedance_tick`
 STATUS_OK = 0
@@ -45,55 +45,28 @@ def pose_error_into(ee_pos, ee_quat, target_pos, target_quat, out):
 
 
 @nb.njit(cache=True, nogil=True, boundscheck=False)
-def _factor_jjt(jac, damping2, a):
-    """Cholesky factor (lower, in ``a``) of J J^T + damping2 I; False if not positive definite."""
+def _project_damped(jac, damping2, a, tau0, y, out):
+    """``out`` = tau0 - J^T (J J^T + damping2 I)^-1 J tau0 (``a`` (6, 6), ``y`` (6,): scratch), through the
+    shared :func:`~exoframe._kernels.common.cholesky_solve`; False if J J^T + damping2 I is not factorable."""
     n = jac.shape[1]
-    for i in range(6):
+    for i in range(6):  # the lower triangle of J J^T + damping2 I, and y = J tau0
         for j in range(i + 1):
             s = damping2 if i == j else 0.0
             for k in range(n):
                 s += jac[i, k] * jac[j, k]
             a[i, j] = s
-    for j in range(6):
-        s = a[j, j]
-        for k in range(j):
-            s -= a[j, k] * a[j, k]
-        if not s > 0.0:
-            return False
-        d = math.sqrt(s)
-        a[j, j] = d
-        for i in range(j + 1, 6):
-            s = a[i, j]
-            for k in range(j):
-                s -= a[i, k] * a[j, k]
-            a[i, j] = s / d
-    return True
-
-
-@nb.njit(cache=True, nogil=True, boundscheck=False)
-def _project_factored(jac, a, tau0, y, out):
-    """``out`` = tau0 - J^T (J J^T + d I)^-1 J tau0, with ``a`` the factor from :func:`_factor_jjt`."""
-    n = jac.shape[1]
-    for i in range(6):  # y = J tau0, then L z = y, L^T y = z in place
         s = 0.0
         for k in range(n):
             s += jac[i, k] * tau0[k]
         y[i] = s
-    for i in range(6):
-        s = y[i]
-        for k in range(i):
-            s -= a[i, k] * y[k]
-        y[i] = s / a[i, i]
-    for i in range(5, -1, -1):
-        s = y[i]
-        for k in range(i + 1, 6):
-            s -= a[k, i] * y[k]
-        y[i] = s / a[i, i]
+    if not cholesky_solve(a, 6, y, y):  # in place: each b[i] is read before y[i] is written
+        return False
     for r in range(n):
         s = 0.0
         for i in range(6):
             s += jac[i, r] * y[i]
         out[r] = tau0[r] - s
+    return True
 
 
 @nb.njit(nb.boolean(F2, nb.float64, F1, F2, F1, F1), cache=True, nogil=True, boundscheck=False)
@@ -101,10 +74,7 @@ def nullspace_project_into(jac, damping2, tau0, work66, work6, out):
     """``out`` (n,) = (I - J^T (J J^T + damping2 I)^-1 J) tau0 for ``jac`` (6, n): the part of the torque
     ``tau0`` that produces no end-effector force (Franka's ``I - J^T J^T#`` with a damped pseudo-inverse, so it
     stays bounded near singularities). ``work66`` (6, 6), ``work6`` (6,): scratch. False: not factorable."""
-    if not _factor_jjt(jac, damping2, work66):
-        return False
-    _project_factored(jac, work66, tau0, work6, out)
-    return True
+    return _project_damped(jac, damping2, work66, tau0, work6, out)
 
 
 @nb.njit(nb.int64(F1, F1, F1, nb.float64, F1), cache=True, nogil=True, boundscheck=False)
@@ -173,9 +143,8 @@ def impedance_tick(q, dq, ee_pos, ee_quat, target_pos, target_quat, q_posture, j
     k_ns, d_ns, damping2, dt = par[12], par[13], par[14], par[15]
     for k in range(n):
         work_n[k] = k_ns * (q_posture[k] - q[k]) - d_ns * dq[k]
-    if _factor_jjt(jac, damping2, work66):
-        _project_factored(jac, work66, work_n, work6, out)
-    else:  # no usable projector: drop the posture torque rather than let it act on the task
+    # no usable projector: drop the posture torque rather than let it act on the task
+    if not _project_damped(jac, damping2, work66, work_n, work6, out):
         st |= STATUS_SINGULAR
         for k in range(n):
             out[k] = 0.0
