@@ -1,34 +1,13 @@
 """Slave-side control shared by every torque-controlled slave plugin (public surface).
 
-:class:`CartesianImpedance` is the one Cartesian impedance law; its gains are an :class:`ImpedanceConfig`.
+:class:`CartesianImpedance` is the one Cartesian impedance law; its gains are an :class:`ImpedanceConfig`
+(:mod:`exoframe.slave_control.impedance`). :class:`ImpedanceDrive` is the engine-independent half of a
+slave's impedance mode around it: the target, the buffers, the start; an engine subclasses it with its own
+measurement (:mod:`exoframe.slave_control.drive`). Each module's ``__all__`` is the package's.
 """
 
-from exoframe.slave_control.impedance import (
-    PANDA_TORQUE_MAX_NM,
-    PANDA_TORQUE_RATE_MAX_NM_S,
-    STATUS_NONFINITE,
-    STATUS_OK,
-    STATUS_RATE_LIMITED,
-    STATUS_SINGULAR,
-    STATUS_TORQUE_LIMITED,
-    CartesianImpedance,
-    ImpedanceConfig,
-    limit_torque,
-    nullspace_project,
-    pose_error,
-)
+from exoframe.slave_control import drive, impedance
+from exoframe.slave_control.drive import *  # noqa: F403 - the modules' __all__ are the package's names
+from exoframe.slave_control.impedance import *  # noqa: F403
 
-__all__ = [
-    "PANDA_TORQUE_MAX_NM",
-    "PANDA_TORQUE_RATE_MAX_NM_S",
-    "STATUS_NONFINITE",
-    "STATUS_OK",
-    "STATUS_RATE_LIMITED",
-    "STATUS_SINGULAR",
-    "STATUS_TORQUE_LIMITED",
-    "CartesianImpedance",
-    "ImpedanceConfig",
-    "limit_torque",
-    "nullspace_project",
-    "pose_error",
-]
+__all__ = [*impedance.__all__, *drive.__all__]

@@ -24,8 +24,8 @@ from exoframe.exceptions import ConfigError, StartupError
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.scene import parse_scene
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
-from exoframe.slave_control import ImpedanceConfig
-from exoframe_mujoco.impedance_drive import ImpedanceDrive, impedance_config
+from exoframe.slave_control import ImpedanceConfig, impedance_config_for
+from exoframe_mujoco.impedance_drive import MujocoImpedanceDrive
 from exoframe_mujoco.model import ContactModel, add_obstacles, build_spec, prepared_urdf, urdf_limits
 from exoframe_mujoco.robots import ROBOTS, urdf_path
 from exoframe_mujoco.servo import clip_command_fast, servo_acceleration_fast, servo_torque_fast
@@ -103,7 +103,7 @@ class MujocoSlave(SlaveRobot):
         self.model = None
         self.data = None
         self.obstacle_geoms: list[str] = []
-        self._drive: ImpedanceDrive | None = None
+        self._drive: MujocoImpedanceDrive | None = None
         # preallocated per-tick buffers
         self._shape = (n,)
         self._q_cmd = self.q_start_rad.copy()
@@ -173,16 +173,23 @@ class MujocoSlave(SlaveRobot):
             chain = chain_from_arm(arm)
             pose = None if chain is None else ChainPose(chain_in_frame(chain, arm.base_pose))
             # the law runs every physics step (the rate limit's step is the timestep, 1 ms by default: Franka's)
-            self._drive = ImpedanceDrive(m, d, self._ee, pose, world_R_base.T, world_p_base, self.damping_nm_s_rad,
-                                         self.impedance_config(), self.timestep_s)
+            self._drive = MujocoImpedanceDrive(m, d, self._ee, pose, world_R_base.T, world_p_base,
+                                               self.damping_nm_s_rad, self.impedance_config(), self.timestep_s)
             mujoco.mj_forward(m, d)
             self._drive.start(self._q_cmd)
         self._step1, self._step2, self._mulM = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_mulM
         self._kinematics, self._contact_force = mujoco.mj_kinematics, mujoco.mj_contactForce
 
     def impedance_config(self) -> ImpedanceConfig:
-        """The impedance mode's gains and limits: the config's, the URDF's effort limits unless it gives some."""
-        return impedance_config(self.config.impedance, self.effort_max_nm)
+        """The impedance mode's gains and limits: the config's, the URDF's effort limits unless it gives some
+        (:func:`exoframe.slave_control.impedance_config_for`, as the pybullet slave)."""
+        return impedance_config_for(self.config.impedance, self.effort_max_nm)
+
+    @property
+    def impedance_drive(self) -> MujocoImpedanceDrive | None:
+        """The impedance mode's :class:`exoframe.slave_control.ImpedanceDrive` (after :meth:`start`; None in the
+        position mode): its law, gains and limits and the last torques, for tests and the conformance kit."""
+        return self._drive
 
     @staticmethod
     def _body_id(m, name: str) -> int:
@@ -249,7 +256,7 @@ class MujocoSlave(SlaveRobot):
             if drive is None:
                 self._servo()
             else:
-                drive.compute(self._qfrc_applied)
+                self._qfrc_applied[:] = drive.compute()
             self._step2(m, d)
             if d.ncon:  # the step's contact forces, about the end-effector where the step found it
                 self._contact_wrench(w)

@@ -17,8 +17,8 @@ from pydantic import Field
 from exoframe.exceptions import ConfigError, StartupError
 from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
-from exoframe.slave_control import PANDA_TORQUE_RATE_MAX_NM_S, ImpedanceConfig
-from exoframe_pybullet.impedance_drive import ImpedanceDrive
+from exoframe.slave_control import ImpedanceConfig, impedance_config_for
+from exoframe_pybullet.impedance_drive import PybulletImpedanceDrive
 from exoframe_pybullet.position_command import float64_vectors, position_command_fast
 from exoframe_pybullet.robots import ROBOTS, urdf_path
 from exoframe_pybullet.scene import box_geometry, parse_scene
@@ -69,6 +69,7 @@ class PybulletSlave(SlaveRobot):
         self._client = -1
         self._body = -1
         self._obstacles: list[int] = []
+        self._drive: PybulletImpedanceDrive | None = None
         self._read_urdf_joints()
         n = len(self.joint_names)
         if config.q_start_rad is not None and len(config.q_start_rad) != n:
@@ -197,8 +198,8 @@ class PybulletSlave(SlaveRobot):
         self._drive = None
         if cfg.control_mode == "impedance":
             rot = np.array(p.getMatrixFromQuaternion(self._world_T_base_inv[1])).reshape(3, 3)
-            self._drive = ImpedanceDrive(p, c, b, self._joint_idx, self._movable, self._ee_link, self._ee_pose, rot,
-                                         self.impedance_config(), self.context.dt_s)
+            self._drive = PybulletImpedanceDrive(p, c, b, self._joint_idx, self._movable, self._ee_link,
+                                                 self._ee_pose, rot, self.impedance_config(), self.context.dt_s)
         self._pose_bound_to = None  # the (q, pos, quat) arrays the bound pose call reads and writes
         for ob in self.scene.all_obstacles():
             centre, half, rpy = box_geometry(ob)
@@ -220,15 +221,14 @@ class PybulletSlave(SlaveRobot):
 
     def impedance_config(self) -> ImpedanceConfig:
         """The impedance mode's config: the profile's, with the URDF's effort limits (and the Panda's 1000 N m/s
-        torque rate) when it gives none for this arm's joints."""
-        cfg = self.config.impedance or ImpedanceConfig()
-        n = len(self.joint_names)
-        update = {}
-        if "torque_max_nm" not in cfg.model_fields_set:
-            update["torque_max_nm"] = self.effort_max_nm.tolist()
-        if "torque_rate_max_nm_s" not in cfg.model_fields_set:
-            update["torque_rate_max_nm_s"] = [PANDA_TORQUE_RATE_MAX_NM_S[0]] * n
-        return cfg.model_copy(update=update) if update else cfg
+        torque rate) when it gives none for this arm's joints (:func:`exoframe.slave_control.impedance_config_for`)."""
+        return impedance_config_for(self.config.impedance, self.effort_max_nm)
+
+    @property
+    def impedance_drive(self) -> PybulletImpedanceDrive | None:
+        """The impedance mode's :class:`exoframe.slave_control.ImpedanceDrive` (after :meth:`start`; None in the
+        other modes): its law, gains and limits and the last torques, for tests and the conformance kit."""
+        return self._drive
 
     def _base_pose_world(self):
         p, c, b = self._p, self._client, self._body
@@ -264,8 +264,11 @@ class PybulletSlave(SlaveRobot):
                             f"(q_rad, dq_rad_s)")
         position_command_fast(q_rad, dq_rad_s, self.q_min_rad, self.q_max_rad, self.dq_max_rad_s, self.context.dt_s,
                           self._q_cmd, self._dq_cmd, self._q_target)
-        if self.config.control_mode == "position":
+        mode = self.config.control_mode
+        if mode == "position":
             self._send_position()
+        elif mode == "impedance":
+            self._drive.set_target(self._q_cmd, self._dq_cmd)
 
     def _apply_command(self) -> None:
         """Send the stored command as it is (hold and start: the measured or start position, unclipped)."""
@@ -274,6 +277,8 @@ class PybulletSlave(SlaveRobot):
             np.multiply(self._dq_cmd, -self.context.dt_s, out=self._q_target)
             self._q_target += self._q_cmd
             self._send_position()
+        elif self._drive is not None:
+            self._drive.set_target(self._q_cmd, self._dq_cmd)
 
     def _send_position(self) -> None:
         self._p.setJointMotorControlArray(
@@ -319,7 +324,7 @@ class PybulletSlave(SlaveRobot):
         """One physics step of ``dt_s``."""
         mode = self.config.control_mode
         if mode == "impedance":
-            tau = self._drive.compute(self._q_cmd, self._dq_cmd)
+            tau = self._drive.compute()
             self._p.setJointMotorControlArray(self._body, self._joint_idx, self._p.TORQUE_CONTROL,
                                               forces=tau.tolist(), physicsClientId=self._client)
         elif mode == "torque":
