@@ -37,6 +37,9 @@ def test_the_robot_tables_agree(robot):
     assert (a.urdf, a.base_frame, a.ee_frame, a.ready_rad, a.locked) == (b.urdf, b.base_frame, b.ee_frame,
                                                                           b.ready_rad, b.locked)
     assert (a.ddq_max, a.dddq_max) == (b.ddq_max, b.dddq_max)
+    # the same motors: pybullet adds MuJoCo's armature to the links, except on the Panda, whose pybullet URDF
+    # already gives every link 0.1 kg m^2 (MuJoCo's armature there)
+    assert b.armature_kg_m2 == (() if robot == "panda" else a.armature_kg_m2)
     mj, pb = _pair(robot)
     assert mj.joint_names == pb.joint_names and mj.urdf_path == pb.urdf_path
     for attr in ("q_min_rad", "q_max_rad", "dq_max_rad_s", "effort_max_nm"):

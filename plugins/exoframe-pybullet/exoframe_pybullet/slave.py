@@ -166,6 +166,9 @@ class PybulletSlave(SlaveRobot):
         self._wrench_links = frozenset(j for j in range(-1, p.getNumJoints(b, physicsClientId=c)) if j >= first)
         for j, q0 in zip(self._joint_idx, self.q_start_rad):
             p.resetJointState(b, j, q0, 0.0, physicsClientId=c)
+        for j, a in zip(self._joint_idx, self.spec.armature_kg_m2):  # the motors' inertia (robots.ROBOTS)
+            inertia = p.getDynamicsInfo(b, j, physicsClientId=c)[2]
+            p.changeDynamics(b, j, localInertiaDiagonal=[x + a for x in inertia], physicsClientId=c)
         self._locked_idx, self._locked_q = [], []
         for name, q0 in self.spec.locked:
             j = next(j for j in range(p.getNumJoints(b, physicsClientId=c))
