@@ -52,8 +52,10 @@ class MasterSafety(_Strict):
                                                 "torque bound")
     safe_damping_fraction: float = Field(0.1, ge=0.0, le=1.0,
                                          description="safe-state damping at 120 deg/s, fraction of the torque bound")
-    accel_filter_hz: float = Field(15.0, gt=0.0, le=200.0,
-                                   description="cut-off of the low-pass on the finite-difference acceleration, Hz")
+    accel_window_s: float = Field(0.05, ge=0.01, le=0.2,
+                                  description="window of the least-squares acceleration estimate, s (its lag is "
+                                              "half of it; long enough to average the encoders' speed "
+                                              "quantisation, short enough to catch a 3.6 rad/s^2 onset)")
     estop_gravity_comp: bool = Field(False, description="add gravity compensation in the e-stop safe state")
 
 

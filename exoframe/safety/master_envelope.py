@@ -65,7 +65,7 @@ from exoframe.exo.geometry import MOTOR_PEAK_NM
 TORQUE_FRACTION = 0.8
 SPEED_MAX_RAD_S = math.radians(120.0)
 ACCEL_MAX_RAD_S2 = 3.6
-#: the acceleration estimate's fit window, s (its lag is half of it)
+#: the acceleration estimate's default fit window, s (its lag is half of it; ``[safety.master] accel_window_s``)
 ACCEL_WINDOW_S = 0.05
 #: the fastest a speed / acceleration weight may rise / fall, 1/s: a full rise takes 50 ms, a full fall 200 ms.
 #: The slow fall matters: the limit's own damping changes the acceleration it reacts to, and a weight that
@@ -135,7 +135,7 @@ class MasterEnvelope:
         self._inv_v_band = 1.0 / (self.dq_max_rad_s - self.dq_soft_rad_s)
         self._inv_a_band = 1.0 / (self.ddq_max_rad_s2 - self.ddq_soft_rad_s2)
         # least-squares slope over the window: ddq = sum_k coef[k] dq[t - k dt], newest first
-        nh = max(3, int(round(ACCEL_WINDOW_S / self.dt_s)))
+        nh = max(3, int(round(m.accel_window_s / self.dt_s)))
         x = np.arange(nh, dtype=float)[::-1]  # time of each age, in ticks, oldest = 0
         self._coef = (x - x.mean()) / (np.sum((x - x.mean()) ** 2) * self.dt_s)
         self.accel_window_n = nh
