@@ -140,3 +140,20 @@ def test_a_static_10_n_push_gives_the_same_wrench_on_both_engines():
     assert results["mujoco"][0] == pytest.approx(results["pybullet"][0], rel=0.05), results
     # the same hand stops at the same place on both (the same meshes)
     assert abs(results["mujoco"][3] - results["pybullet"][3]) < 2e-3, results
+
+
+@pytest.mark.parametrize("robot", ["panda", "kuka_iiwa", "xarm"])
+def test_both_engines_run_the_same_impedance_gains_and_limits(robot):
+    """One rule (exoframe.slave_control.impedance_config_for) on both: the profile's gains, the URDF's effort
+    limits and the Panda's 1000 N m/s rate wherever the profile sets none; a limit the profile sets is kept."""
+    given = {"translational_stiffness_n_m": [300.0, 300.0, 100.0]}
+    mj, pb = _pair(robot, control_mode="impedance", impedance=given)
+    a, b = mj.impedance_config(), pb.impedance_config()
+    assert a == b
+    assert a.translational_stiffness_n_m == given["translational_stiffness_n_m"]
+    assert a.torque_max_nm == mj.effort_max_nm.tolist() and a.torque_rate_max_nm_s == [1000.0] * mj.n_dof
+    n = mj.n_dof
+    own = {"torque_max_nm": [5.0] * n, "torque_rate_max_nm_s": [50.0] * n}
+    mj, pb = _pair(robot, control_mode="impedance", impedance=own)
+    assert mj.impedance_config() == pb.impedance_config()
+    assert mj.impedance_config().torque_max_nm == [5.0] * n
