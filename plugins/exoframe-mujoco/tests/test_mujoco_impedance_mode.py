@@ -36,7 +36,7 @@ def test_conformance_impedance_mode(robot):
     assert out["model_error_m"] < 1e-9
 
 
-@pytest.mark.parametrize("robot", ["panda"])
+@pytest.mark.parametrize("robot", ROBOTS)
 def test_impedance_kit(robot):
     """A 10 N push settles at F / K, the torque limits hold on a joint step, a wall balances K x penetration."""
     out = check_impedance_slave(_factory(robot), push_at_hand)
