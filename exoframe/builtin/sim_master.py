@@ -25,6 +25,15 @@ from exoframe.kinds.master import MasterContext, MasterDevice, MasterState
 
 #: ticks of encoder noise drawn at once
 NOISE_BLOCK = 1024
+#: the operator's hand, which grips the handle and so moves with the exo's last link (de Leva 1996, "Adjustments
+#: to Zatsiorsky-Seluyanov's segment inertia parameters", J. Biomech. 29(9), Table 4, male): mass 0.61 % of the
+#: 73.0 kg reference body, length 86.2 mm (wrist joint centre to the third metacarpale), centre of mass at 79.0 %
+#: of it, radii of gyration about the centre of mass 62.8 % (sagittal axis: the palm normal, here the deviation
+#: axis), 51.3 % (transverse: the flexion axis) and 40.1 % (longitudinal) of the length
+HAND_MASS_KG = 0.0061 * 73.0
+HAND_LENGTH_M = 0.0862
+HAND_COM_FRACTION = 0.790
+HAND_GYRATION_FRACTIONS = (0.401, 0.513, 0.628)  # about the link-7 x (longitudinal), y (flexion), z (deviation)
 
 
 class SimExoMaster(MasterDevice):
@@ -54,6 +63,10 @@ class SimExoMaster(MasterDevice):
                                                 description="operator joint posture stiffness, N m/rad (dynamic mode)")
         posture_damping_nm_s_rad: float = Field(0.3, ge=0.0,
                                                 description="operator joint damping, N m s/rad (dynamic mode)")
+        hand_mass_kg: float = Field(HAND_MASS_KG, ge=0.0, le=2.0,
+                                    description="the operator's hand mass, kg, carried by the exo's last link in the "
+                                                "dynamics (de Leva 1996; its weight is the operator's own, its "
+                                                "inertia is not); 0: a massless operator (dynamic mode)")
         substeps: int = Field(4, ge=1, le=50, description="integration substeps per tick (dynamic mode)")
         arm_length_step: list[float] = Field([], max_length=3,
                                              description="[t_s, upper_arm_mm, forearm_mm]: from t_s the wearer slides "
@@ -70,6 +83,8 @@ class SimExoMaster(MasterDevice):
         self.fore_mm = prof.arm.forearm_mm
         # the device's own copy of the arm (the station's model is the controller's, kept separate)
         self.arm = ExoModel(self.upper_mm, self.fore_mm)
+        add_operator_hand(self.arm, config.hand_mass_kg)
+        self._hand_weight = np.zeros(7)  # the hand's gravity torque, which the operator's own muscles carry
         self.intent = ExoModel(self.upper_mm, self.fore_mm)
         self.rng = np.random.default_rng(config.seed)
         # encoder noise, drawn NOISE_BLOCK ticks at a time (one generator call per tick costs ~2-5 us):
@@ -133,10 +148,21 @@ class SimExoMaster(MasterDevice):
             self.tau_op += cfg.posture_stiffness_nm_rad * (self.q_int - self.q)
             self.tau_op -= cfg.posture_damping_nm_s_rad * self.dq
             self.tau_op += self.tau_cmd
+            if self.config.hand_mass_kg > 0.0:  # pinocchio's G(q) has the hand, the compiled chain's does not
+                np.subtract(arm.gravity(self.q), arm.gravity_nm, out=self._hand_weight)
+                self.tau_op += self._hand_weight
             arm.forward_dynamics(self.q, self.dq, self.tau_op, self.ddq)
             self.dq += h * self.ddq
             self.q += h * self.dq
-        np.clip(self.q, arm.q_min_rad, arm.q_max_rad, out=self.q)
+            # the mechanical joint stops: a joint at a stop keeps no speed into it (a clipped position with
+            # the speed left in would report a joint moving at full speed while it stands at the stop)
+            for k in range(7):
+                if self.q[k] < arm.q_min_rad[k]:
+                    self.q[k] = arm.q_min_rad[k]
+                    self.dq[k] = max(self.dq[k], 0.0)
+                elif self.q[k] > arm.q_max_rad[k]:
+                    self.q[k] = arm.q_max_rad[k]
+                    self.dq[k] = min(self.dq[k], 0.0)
 
     def read(self, t_s: float, state: MasterState) -> None:
         """Advance the simulated operator and exo to ``t_s`` (s) and fill ``state`` with the noisy reading."""
@@ -178,3 +204,20 @@ class SimExoMaster(MasterDevice):
     def safe_stop(self) -> None:
         """Command zero torque."""
         self.tau_cmd.fill(0.0)
+
+
+def add_operator_hand(arm, mass_kg: float) -> None:
+    """Add the operator's hand (``mass_kg``, with de Leva's proportions, see :data:`HAND_MASS_KG`) to the last
+    body of ``arm``'s pinocchio model, which its forward dynamics and :meth:`~exoframe.exo.model.ExoModel.gravity`
+    use (the compiled chain behind ``update()`` keeps the exo's own links). The hand's long axis is the last
+    link's x axis, along which the handle sits; its centre of mass lies at 79 % of its length from the wrist,
+    about where the fist closes on the handle."""
+    if mass_kg <= 0.0:
+        return
+    import pinocchio as pin
+
+    model = arm.model
+    j = model.njoints - 1
+    r = np.array(HAND_GYRATION_FRACTIONS) * HAND_LENGTH_M
+    hand = pin.Inertia(mass_kg, np.array([HAND_COM_FRACTION * HAND_LENGTH_M, 0.0, 0.0]), np.diag(mass_kg * r**2))
+    model.inertias[j] = model.inertias[j] + hand
