@@ -63,10 +63,11 @@ class SimExoMaster(MasterDevice):
                                                 description="operator joint posture stiffness, N m/rad (dynamic mode)")
         posture_damping_nm_s_rad: float = Field(0.3, ge=0.0,
                                                 description="operator joint damping, N m s/rad (dynamic mode)")
-        hand_mass_kg: float = Field(HAND_MASS_KG, ge=0.0, le=2.0,
+        hand_mass_kg: float = Field(0.0, ge=0.0, le=2.0,
                                     description="the operator's hand mass, kg, carried by the exo's last link in the "
-                                                "dynamics (de Leva 1996; its weight is the operator's own, its "
-                                                "inertia is not); 0: a massless operator (dynamic mode)")
+                                                "dynamics (HAND_MASS_KG = 0.445: de Leva 1996's male hand; its "
+                                                "weight is the operator's own, its inertia is not); 0: a massless "
+                                                "operator (dynamic mode)")
         substeps: int = Field(4, ge=1, le=50, description="integration substeps per tick (dynamic mode)")
         arm_length_step: list[float] = Field([], max_length=3,
                                              description="[t_s, upper_arm_mm, forearm_mm]: from t_s the wearer slides "
@@ -154,15 +155,7 @@ class SimExoMaster(MasterDevice):
             arm.forward_dynamics(self.q, self.dq, self.tau_op, self.ddq)
             self.dq += h * self.ddq
             self.q += h * self.dq
-            # the mechanical joint stops: a joint at a stop keeps no speed into it (a clipped position with
-            # the speed left in would report a joint moving at full speed while it stands at the stop)
-            for k in range(7):
-                if self.q[k] < arm.q_min_rad[k]:
-                    self.q[k] = arm.q_min_rad[k]
-                    self.dq[k] = max(self.dq[k], 0.0)
-                elif self.q[k] > arm.q_max_rad[k]:
-                    self.q[k] = arm.q_max_rad[k]
-                    self.dq[k] = min(self.dq[k], 0.0)
+        np.clip(self.q, arm.q_min_rad, arm.q_max_rad, out=self.q)
 
     def read(self, t_s: float, state: MasterState) -> None:
         """Advance the simulated operator and exo to ``t_s`` (s) and fill ``state`` with the noisy reading."""

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from exoframe.builtin.sim_master import HAND_MASS_KG
 from exoframe.runtime.trace import contact_metrics
 
 CONFIGS = {"C0": "none", "C1": "force-reflection", "C2": "virtual-compliance", "C3": "force-blend"}
@@ -40,8 +41,10 @@ TABLE_TOP_M = 0.465
 TABLE_STIFFNESS_N_M = 3e4
 TABLE_DAMPING_N_S_M = 60.0
 #: the operator: a 0.2 m wide figure-eight in the y-z plane at 0.15 Hz; its normal (z) speed at the touch is
-#: about 3 cm/s, a careful operator's approach
-DEFAULT_MASTER = {"mode": "dynamic", "plane": "yz", "width_m": 0.2, "freq_hz": 0.15}
+#: about 3 cm/s, a careful operator's approach. The operator's hand (de Leva 1996, ``sim_master.HAND_MASS_KG``)
+#: is part of the worn arm's dynamics: without it the exo's wrist (5e-4 kg m^2) under the envelope's limit
+#: damping (0.76 N m s/rad) has kd dt / I = 2.6-3.0 > 2 at 500 Hz and rings at 250 Hz once the limit engages
+DEFAULT_MASTER = {"mode": "dynamic", "plane": "yz", "width_m": 0.2, "freq_hz": 0.15, "hand_mass_kg": HAND_MASS_KG}
 #: the slave settings the experiment adds to the plugin's config (when the plugin is one of these): the
 #: torque-level impedance mode; 800 N/m so that the ~2 cm the target presses into the table gives ~16 N
 CONTACT_SLAVE_CONFIG = {

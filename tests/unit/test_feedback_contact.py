@@ -38,3 +38,26 @@ def test_the_hand_meets_the_table_with_tens_of_newtons_not_an_impulse(profile, t
     assert c0["faults"] == 0
     assert (tmp_path / "C0" / "summary.json").is_file()
     assert set(CONFIGS) == {"C0", "C1", "C2", "C3"}
+
+
+def test_table3_directions_on_the_7dof_loop(profile):
+    """Table 3's directions with the default scene and operator, pybullet, 2.4 s (one contact lobe and a release).
+
+    The contact force that feedback can shape is the sustained one (RMS over the contact ticks); the first-touch
+    peak is the contact solver's response in the first 2-4 ms, before a reflected force can act, and is the same
+    order for C0-C3 (tens of N, below the 60 N reflex). Margins (docs/control.md, "7-DOF closed loop"):
+    C1: RMS < 0.7 x C0's, free-space excess over C0 < 0.25 x C2's; C2: RMS < 0.7 x C0's, free-space error
+    > 2 x C0's; C3: RMS within 10 % of C2's and < 0.7 x C0's, free-space error < 0.6 x C2's."""
+    r = run_contact(profile, duration_s=2.4)
+    c0, c1, c2, c3 = (r[k] for k in ("C0", "C1", "C2", "C3"))
+    rms = {k: r[k]["rms_force_n"] for k in CONFIGS}
+    free = {k: r[k]["free_rms_error_m"] for k in CONFIGS}
+    for m in (c0, c1, c2, c3):
+        assert m["faults"] == 0 and m["contact_ticks"] > 300 and m["free_ticks"] > 300
+        assert 10.0 < m["peak_force_n"] < 60.0  # tens of N, an impedance-controlled Panda's, not an impulse
+    assert rms["C1"] < 0.7 * rms["C0"]
+    assert free["C1"] - free["C0"] < 0.25 * (free["C2"] - free["C0"])
+    assert rms["C2"] < 0.7 * rms["C0"]
+    assert free["C2"] > 2.0 * free["C0"]
+    assert rms["C3"] < 1.1 * rms["C2"] and rms["C3"] < 0.7 * rms["C0"]
+    assert free["C3"] < 0.6 * free["C2"]
