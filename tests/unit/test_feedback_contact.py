@@ -61,3 +61,16 @@ def test_table3_directions_on_the_7dof_loop(profile):
     assert free["C2"] > 2.0 * free["C0"]
     assert rms["C3"] < 1.1 * rms["C2"] and rms["C3"] < 0.7 * rms["C0"]
     assert free["C3"] < 0.6 * free["C2"]
+
+
+def test_pybullets_first_touch_does_not_follow_the_table_stiffness(profile):
+    """C0, first touch only: a spring contact would peak at v sqrt(k m), sqrt(10) = 3.2 times higher on a 1e5 N/m
+    table than on a 1e4 N/m one. pybullet's peak is the same within 10 %: its contact solver removes the
+    approach speed in a few steps (the stiffness only acts on penetration), so the first touch is the arm's
+    momentum over a few ticks, and feedback, which acts a tick later, cannot lower it (docs/control.md)."""
+    from exoframe.experiments.contact import DEFAULT_MASTER, run_one, table_scene
+
+    peaks = [run_one(profile, "none", 0.8, 500.0, table_scene(stiffness_n_m=k), DEFAULT_MASTER)["peak_force_n"]
+             for k in (1e4, 1e5)]
+    assert min(peaks) > 10.0
+    assert abs(peaks[1] / peaks[0] - 1.0) < 0.1
