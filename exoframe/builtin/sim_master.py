@@ -17,6 +17,7 @@ import time
 from typing import Literal
 
 import numpy as np
+import pinocchio as pin
 from pydantic import Field
 
 from exoframe.exo.figure_eight import FigureEight
@@ -86,6 +87,7 @@ class SimExoMaster(MasterDevice):
         self.arm = ExoModel(self.upper_mm, self.fore_mm)
         add_operator_hand(self.arm, config.hand_mass_kg)
         self._hand_weight = np.zeros(7)  # the hand's gravity torque, which the operator's own muscles carry
+        self._hand_data = self.arm.model.createData()
         self.intent = ExoModel(self.upper_mm, self.fore_mm)
         self.rng = np.random.default_rng(config.seed)
         # encoder noise, drawn NOISE_BLOCK ticks at a time (one generator call per tick costs ~2-5 us):
@@ -150,7 +152,8 @@ class SimExoMaster(MasterDevice):
             self.tau_op -= cfg.posture_damping_nm_s_rad * self.dq
             self.tau_op += self.tau_cmd
             if self.config.hand_mass_kg > 0.0:  # pinocchio's G(q) has the hand, the compiled chain's does not
-                np.subtract(arm.gravity(self.q), arm.gravity_nm, out=self._hand_weight)
+                g_worn = pin.computeGeneralizedGravity(arm.model, self._hand_data, self.q)
+                np.subtract(g_worn, arm.gravity_nm, out=self._hand_weight)
                 self.tau_op += self._hand_weight
             arm.forward_dynamics(self.q, self.dq, self.tau_op, self.ddq)
             self.dq += h * self.ddq
@@ -207,8 +210,6 @@ def add_operator_hand(arm, mass_kg: float) -> None:
     about where the fist closes on the handle."""
     if mass_kg <= 0.0:
         return
-    import pinocchio as pin
-
     model = arm.model
     j = model.njoints - 1
     r = np.array(HAND_GYRATION_FRACTIONS) * HAND_LENGTH_M
