@@ -11,7 +11,8 @@ What the model states beyond the URDF (and why):
 - joint damping and armature from :class:`~exoframe_mujoco.robots.RobotSpec`, no Coulomb friction;
 - contacts: the arm's geoms touch obstacles only (no self-collision, as pybullet's default), with the
   obstacles' parameters (higher ``priority``): friction from the obstacle, ``condim`` 3, a near-rigid
-  ``solref``/``solimp`` (see :class:`ContactModel`).
+  ``solref``/``solimp`` (see :class:`ContactModel`); an obstacle with a stated stiffness and damping touches
+  through explicit pairs whose normal force is that spring and damper (:func:`spring_contact`).
 """
 
 from __future__ import annotations
@@ -54,23 +55,61 @@ class ContactModel:
         return [self.timeconst_s, self.dampratio]
 
 
-def compliant_contact(stiffness_n_m: float, damping_n_s_m: float, m_eff_kg: float, solimp) -> ContactModel:
-    """MuJoCo's ``solref`` for a surface of ``stiffness_n_m`` (N/m) and ``damping_n_s_m`` (N s/m) touched by a
-    body of effective mass ``m_eff_kg``.
+#: the impedance ``d`` (``solimp`` dmin = dmax) of a compliant obstacle's contact: MuJoCo's soft contact force is
+#: ``f = K r + B v - a / R`` (``R = (1 - d) / d * A_hat``), a spring-damper plus an added mass ``d / (1 - d)``
+#: of the contacting body's; 0.01 makes that mass 1 % of the body's (0.99, the rigid table's, makes it 99 x)
+COMPLIANT_IMPEDANCE = 0.01
 
-    MuJoCo has no N/m contact stiffness: its constraint is a spring-damper in acceleration units with time
-    constant ``tau`` and damping ratio ``zeta`` (stiffness ``d / (dmax tau zeta)^2``, damping ``2 / (dmax
-    tau)`` per unit mass, ``d`` ~ ``dmax``). The surface's natural frequency with the arm on it, ``omega =
-    sqrt(K / m_eff)``, and damping ratio ``zeta = B / (2 sqrt(K m_eff))`` give ``tau = 1 / (sqrt(dmax) omega
-    zeta)``: the arm rings on the surface as on a K spring (so impact duration and peak follow), while the
-    static penetration is MuJoCo's (set by ``solimp``).
+
+@dataclass(frozen=True)
+class SpringContact:
+    """MuJoCo contact parameters that realise a spring of ``K`` N/m and a damper of ``B`` N s/m.
+
+    Attributes:
+        solref: ``(-S, -D)``: MuJoCo's direct stiffness and damping (negative ``solref``).
+        solimp: ``(d, d, width, 0.5, 2)``: a constant impedance ``d`` (the width does not matter).
     """
-    import math
 
-    omega = math.sqrt(stiffness_n_m / m_eff_kg)
-    zeta = max(damping_n_s_m / (2.0 * math.sqrt(stiffness_n_m * m_eff_kg)), 1e-3)
-    dmax = solimp[1]
-    return ContactModel(1.0 / (math.sqrt(dmax) * omega * zeta), zeta, tuple(solimp))
+    solref: tuple[float, float]
+    solimp: tuple[float, float, float, float, float]
+
+
+def spring_contact(stiffness_n_m: float, damping_n_s_m: float, friction: float, inv_mass_per_kg: float,
+                   impedance: float = COMPLIANT_IMPEDANCE) -> SpringContact:
+    """The ``solref``/``solimp`` of a pyramidal ``condim`` 3 contact whose normal force is ``K r + B v``.
+
+    MuJoCo (documentation, "Computation: soft constraints" and "solref"): a negative ``solref = (-S, -D)``
+    gives the reference acceleration ``aref = -b v - k d r`` with ``b = D / dmax``, ``k = S / dmax^2``; the
+    constraint force of a row solves ``(A + R) f = aref - a0`` with the regulariser ``R = (1 - d) / d * A_hat``
+    (``A_hat``: MuJoCo's diagonal approximation of the inverse inertia, from ``body_invweight0``). Rewritten,
+    ``f = (aref - a1) / R``: at rest (``a1 = 0``) exactly ``-aref / R``, whatever the arm's true inertia. With
+    ``dmin = dmax = d`` one row gives ``f = S / ((1 - d) A_hat) r + D / ((1 - d) A_hat) v``. A pyramidal cone
+    (MuJoCo's default) has 4 edge rows of ``A_hat_e = (1 + mu^2) A_hat`` and ``R_e = 2 mu^2 (1 - d) / d * A_hat_e``
+    whose normal components add up, so the contact's normal stiffness and damping are
+    ``(S, D) * 2 / (mu^2 (1 + mu^2) (1 - d) A_hat)`` and
+
+        S = K mu^2 (1 + mu^2) (1 - d) A_hat / 2,   D = B mu^2 (1 + mu^2) (1 - d) A_hat / 2.
+
+    The rest of the force, ``-a1 / R``, is an added mass ``d / (1 - d)`` of ``1 / A_hat``'s: 1 % at ``d = 0.01``.
+
+    Args:
+        stiffness_n_m: the surface's K, N/m (> 0).
+        damping_n_s_m: the surface's B, N s/m (>= 0).
+        friction: the contact's sliding friction coefficient mu (> 0; the pyramid needs it).
+        inv_mass_per_kg: ``A_hat`` of the contact's normal, 1/kg: the sum of the two bodies' translational
+            ``body_invweight0`` (a static obstacle's is 0).
+        impedance: the constant ``d`` in (0, 1).
+
+    Raises:
+        ConfigError: a value out of the ranges above.
+    """
+    if not (stiffness_n_m > 0.0 and damping_n_s_m >= 0.0 and friction > 0.0 and inv_mass_per_kg > 0.0
+            and 0.0 < impedance < 1.0):
+        raise ConfigError(f"mujoco slave: a spring contact needs K > 0 N/m (got {stiffness_n_m}), B >= 0 N s/m "
+                          f"(got {damping_n_s_m}), friction > 0 (got {friction}), A_hat > 0 1/kg (got "
+                          f"{inv_mass_per_kg}) and 0 < d < 1 (got {impedance})")
+    scale = friction ** 2 * (1.0 + friction ** 2) * (1.0 - impedance) * inv_mass_per_kg / 2.0
+    return SpringContact((-stiffness_n_m * scale, -damping_n_s_m * scale), (impedance, impedance, 0.001, 0.5, 2.0))
 
 
 def _rpy_matrix(rpy) -> np.ndarray:
@@ -158,18 +197,29 @@ def build_spec(urdf_text: str, spec: RobotSpec, timestep_s: float, integrator: s
         j.damping = [damping, 0.0, 0.0]  # MuJoCo 4: (linear, higher-order terms) of the damping law
         j.armature = armature
         j.frictionloss = 0.0
-    for g in ms.geoms:
+    for i, g in enumerate(ms.geoms):
         g.contype, g.conaffinity, g.condim = ARM_CONTYPE, ARM_CONAFFINITY, 3
+        if not g.name:  # explicit contact pairs (compliant obstacles) name their geoms
+            g.name = f"arm_geom_{i}"
     return ms
 
 
+def arm_inverse_masses(m) -> dict[str, float]:
+    """MuJoCo's ``A_hat`` of each colliding arm geom's body (translational ``body_invweight0``, 1/kg) in the
+    compiled arm model ``m``: the figure MuJoCo's contact regulariser uses (:func:`spring_contact`). Geoms of
+    bodies welded to the world (the base link: ``A_hat`` 0) are left out: they cannot press on anything."""
+    return {m.geom(g).name: float(m.body_invweight0[m.geom_bodyid[g], 0]) for g in range(m.ngeom)
+            if m.geom_contype[g] and m.body_invweight0[m.geom_bodyid[g], 0] > 0.0}
+
+
 def add_obstacles(ms, scene: SceneConfig, world_R_base: np.ndarray, world_p_base: np.ndarray,
-                  contact: ContactModel, m_eff_kg: float) -> list[str]:
+                  contact: ContactModel, arm_inverse_mass: dict[str, float]) -> list[str]:
     """Add ``scene``'s obstacles as static boxes on the world body; returns their geom names.
 
-    An obstacle with ``contact_stiffness_n_m`` (N/m) and ``contact_damping_n_s_m`` (N s/m) gets
-    :func:`compliant_contact` with ``m_eff_kg`` (the arm's effective mass at its end-effector, kg); the others
-    the near-rigid ``contact``.
+    An obstacle with ``contact_stiffness_n_m`` (N/m) and ``contact_damping_n_s_m`` (N s/m) touches the arm
+    through one explicit contact pair per arm geom (``arm_inverse_mass``: :func:`arm_inverse_masses`) with
+    :func:`spring_contact`'s parameters, so its normal force is ``K r + B v`` whichever link touches it; the
+    others collide by ``contype``/``conaffinity`` with the near-rigid ``contact``.
     """
     import mujoco
 
@@ -185,14 +235,21 @@ def add_obstacles(ms, scene: SceneConfig, world_R_base: np.ndarray, world_p_base
         g.pos = pos.tolist()
         g.quat = _quat_wxyz(R)
         g.contype, g.conaffinity, g.condim, g.priority = OBSTACLE_CONTYPE, OBSTACLE_CONAFFINITY, 3, 1
-        g.friction = [ob.lateral_friction, 0.005, 0.0001]
-        surface = contact
-        if ob.contact_stiffness_n_m is not None:
-            surface = compliant_contact(ob.contact_stiffness_n_m, ob.contact_damping_n_s_m or 0.0, m_eff_kg,
-                                        contact.solimp)
-        g.solref = surface.solref
-        g.solimp = list(surface.solimp)
+        friction = [ob.lateral_friction, 0.005, 0.0001]
+        g.friction = friction
+        g.solref = contact.solref
+        g.solimp = list(contact.solimp)
         g.rgba = [0.6, 0.6, 0.7, 1.0]
+        if ob.contact_stiffness_n_m is not None:
+            g.conaffinity = 0  # its contacts are the explicit pairs only (no duplicates from the filter)
+            for arm_geom, inv_mass in arm_inverse_mass.items():
+                spring = spring_contact(ob.contact_stiffness_n_m, ob.contact_damping_n_s_m or 0.0,
+                                        ob.lateral_friction, inv_mass)
+                pair = ms.add_pair()
+                pair.geomname1, pair.geomname2 = g.name, arm_geom
+                pair.condim = 3
+                pair.friction = [friction[0], friction[0], friction[1], friction[2], friction[2]]
+                pair.solref = list(spring.solref)
+                pair.solimp = list(spring.solimp)
         names.append(g.name)
     return names
-

@@ -26,7 +26,14 @@ from exoframe.kinds.scene import parse_scene
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
 from exoframe.slave_control import ImpedanceConfig, impedance_config_for
 from exoframe_mujoco.impedance_drive import MujocoImpedanceDrive
-from exoframe_mujoco.model import ContactModel, add_obstacles, build_spec, prepared_urdf, urdf_limits
+from exoframe_mujoco.model import (
+    ContactModel,
+    add_obstacles,
+    arm_inverse_masses,
+    build_spec,
+    prepared_urdf,
+    urdf_limits,
+)
 from exoframe_mujoco.robots import ROBOTS, urdf_path
 from exoframe_mujoco.servo import clip_command_fast, servo_acceleration_fast, servo_torque_fast
 
@@ -139,10 +146,9 @@ class MujocoSlave(SlaveRobot):
         world_R_base = d.xmat[base].reshape(3, 3).copy()
         world_p_base = d.xpos[base].copy()
         if self.scene.all_obstacles():
-            ee = self._body_id(m, self.ee_frame)
             contact = ContactModel(cfg.contact_timeconst_s or 2.0 * self.timestep_s, cfg.contact_dampratio)
             self.obstacle_geoms = add_obstacles(ms, self.scene, world_R_base, world_p_base, contact,
-                                                self._effective_mass_kg(m, d, ee))
+                                                arm_inverse_masses(m))
             m = ms.compile()
             d = mujoco.MjData(m)
             d.qpos[:] = self.q_start_rad
@@ -208,17 +214,6 @@ class MujocoSlave(SlaveRobot):
                 return True
             b = int(m.body_parentid[b])
         return root == 0
-
-    @staticmethod
-    def _effective_mass_kg(m, d, body: int) -> float:
-        """The arm's translational effective mass at ``body``'s origin, kg: 3 / trace(J M^-1 J^T)."""
-        import mujoco
-
-        jac = np.zeros((3, m.nv))
-        mujoco.mj_jacBody(m, d, jac, None, body)
-        minv_j = np.zeros((3, m.nv))
-        mujoco.mj_solveM(m, d, minv_j, jac)  # each row: M^-1 times a row of J
-        return float(3.0 / np.trace(jac @ minv_j.T))
 
     # per tick ---------------------------------------------------------------------------------------
     def command(self, q_rad: np.ndarray, dq_rad_s: np.ndarray) -> None:

@@ -155,28 +155,25 @@ def test_no_contact_no_wrench_and_presets_start_clear():
         assert np.all(st.wrench_n == 0.0), preset
 
 
-def test_compliant_wall_rings_at_the_stated_stiffness():
-    """The wall preset's 50 kN/m, 500 N s/m surface: its solref makes MuJoCo's contact spring (per unit mass,
-    k = d / (dmax tau zeta)^2) equal K / m_eff at the arm's effective mass (closed form), and it gives way
-    more than the rigid wall under the same push."""
-    from exoframe_mujoco.model import compliant_contact
+def test_compliant_wall_is_the_stated_spring():
+    """The wall preset's 50 kN/m surface: under a push each contact's normal force is 5e4 N/m times its
+    penetration (closed form, ``exoframe_mujoco.model.spring_contact``; the hand nearly at rest), and it gives
+    way far more than the rigid wall under the same push."""
+    import mujoco
 
     depths = {}
     for name, wall in (("rigid", {"kind": "wall", "surface_m": 0.37}), ("preset", None)):
         s = make(scene={"preset": "wall"} if wall is None else {"obstacles": [wall]},
                  servo_stiffness_per_s2=400.0, servo_damping_per_s=40.0)
         s.start()
-        m_eff = s._effective_mass_kg(s.model, s.data, s._ee)  # at the start posture, as the slave took it
         st = _push(s, 0, 0.37, depth_m=0.01, ticks=1500)
         assert -st.wrench_n[0] > 5.0
         depths[name] = max(-s.data.contact.dist[i] for i in range(s.data.ncon))
-        wall_geom = s.model.geom(s.obstacle_geoms[0])
-        tau, zeta = wall_geom.solref
-        dmax = wall_geom.solimp[1]
-    k_per_kg = dmax / (dmax * tau * zeta) ** 2
-    assert k_per_kg * m_eff == pytest.approx(5e4, rel=1e-6)
-    assert 2.0 / (dmax * tau) * m_eff == pytest.approx(500.0, rel=1e-3)  # b = 2 zeta omega, per unit mass
-    assert compliant_contact(5e4, 500.0, m_eff, (0.99, 0.999, 0.001, 0.5, 2.0)).timeconst_s == pytest.approx(tau)
+        if name == "preset":
+            f6 = np.zeros(6)
+            for i in range(s.data.ncon):
+                mujoco.mj_contactForce(s.model, s.data, i, f6)
+                assert f6[0] == pytest.approx(5e4 * -s.data.contact.dist[i], rel=0.1)
     assert depths["preset"] > 1.5 * depths["rigid"], depths
 
 

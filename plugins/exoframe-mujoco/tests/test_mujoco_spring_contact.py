@@ -1,0 +1,132 @@
+"""A compliant obstacle's MuJoCo contact is the stated spring and damper (``exoframe_mujoco.model.spring_contact``):
+closed forms for a ball resting and ringing on it, and the Panda pressing the experiment's table."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from exoframe_mujoco.model import (
+    ARM_CONAFFINITY,
+    ARM_CONTYPE,
+    ContactModel,
+    add_obstacles,
+    arm_inverse_masses,
+    spring_contact,
+)
+
+from exoframe.exceptions import ConfigError
+from exoframe.kinds.scene import parse_scene
+
+G = 9.81
+
+
+def _ball_on_table(k_n_m, b_n_s_m, mu, mass_kg=2.0, radius_m=0.02, top_m=0.5):
+    import mujoco
+
+    ms = mujoco.MjSpec()
+    ms.option.timestep = 0.001
+    ms.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    body = ms.worldbody.add_body()
+    body.pos = [0.5, 0.0, top_m + radius_m - 1e-7]  # touching (0.1 um: MuJoCo finds the contact), at rest
+    body.add_freejoint()
+    g = body.add_geom()
+    g.name, g.type, g.size, g.mass = "ball", mujoco.mjtGeom.mjGEOM_SPHERE, [radius_m, 0, 0], mass_kg
+    g.contype, g.conaffinity = ARM_CONTYPE, ARM_CONAFFINITY
+    scene = parse_scene({"obstacles": [{"kind": "table", "top_m": top_m, "lateral_friction": mu,
+                                        "contact_stiffness_n_m": k_n_m, "contact_damping_n_s_m": b_n_s_m}]})
+    add_obstacles(ms, scene, np.eye(3), np.zeros(3), ContactModel(0.002), arm_inverse_masses(ms.compile()))
+    m = ms.compile()
+    return m, mujoco.MjData(m)
+
+
+@pytest.mark.parametrize("k_n_m,mu", [(1e4, 0.5), (3e4, 0.5), (1e5, 0.5), (3e4, 0.2), (3e4, 1.0)])
+def test_a_ball_rests_at_its_weight_over_the_stiffness(k_n_m, mu):
+    """Static: penetration m g / K and normal force m g, for any K and friction (the pyramid's mu is in the
+    mapping); the contact never vanishes once made."""
+    import mujoco
+
+    mass = 2.0
+    m, d = _ball_on_table(k_n_m, 2.0 * math.sqrt(k_n_m * mass), mu, mass)  # critically damped: settles fast
+    f6 = np.zeros(6)
+    for _ in range(1000):
+        mujoco.mj_step(m, d)
+        assert d.ncon == 1
+    mujoco.mj_contactForce(m, d, 0, f6)
+    assert -d.contact[0].dist == pytest.approx(mass * G / k_n_m, rel=0.01)
+    assert f6[0] == pytest.approx(mass * G, rel=1e-6)
+
+
+def test_a_ball_rings_with_the_stated_damping():
+    """Dynamic: put down at rest on the 3e4 N/m, 60 N s/m table (the experiment's), the ball overshoots its rest
+    depth by exp(-pi zeta / sqrt(1 - zeta^2)), zeta = B / (2 sqrt(K m)), and rings at the damped frequency."""
+    import mujoco
+
+    k, b, mass = 3e4, 60.0, 2.0
+    m, d = _ball_on_table(k, b, 0.5, mass)
+    depth = []
+    for _ in range(400):
+        mujoco.mj_step(m, d)
+        depth.append(-d.contact[0].dist if d.ncon else 0.0)
+    depth = np.array(depth)
+    zeta = b / (2.0 * math.sqrt(k * mass))
+    rest = mass * G / k
+    first_peak = int(np.argmax(depth[:200]))
+    wd = math.sqrt(k / mass) * math.sqrt(1.0 - zeta ** 2)
+    assert depth[first_peak] / rest - 1.0 == pytest.approx(math.exp(-math.pi * zeta / math.sqrt(1 - zeta ** 2)),
+                                                           rel=0.1)
+    assert (first_peak + 1) * m.opt.timestep == pytest.approx(math.pi / wd, rel=0.1)
+
+
+def test_spring_contact_rejects_what_it_cannot_realise():
+    with pytest.raises(ConfigError, match="friction > 0"):
+        spring_contact(3e4, 60.0, 0.0, 1.0)
+    with pytest.raises(ConfigError, match="K > 0"):
+        spring_contact(-1.0, 60.0, 0.5, 1.0)
+
+
+def test_the_panda_presses_the_table_as_its_spring():
+    """The experiment's table (3e4 N/m) under the impedance-mode Panda whose target is 20 mm into it: at rest every
+    contact's normal force is K times its penetration (within 10 %), the reported wrench is their sum, and while
+    the hand is held pressed the reported force never drops to zero (it did for 1-3 ticks every few ticks with the
+    near-hard contact). The first touch may bounce: the arm on a 3e4 N/m, 60 N s/m spring is underdamped."""
+    import mujoco
+    from exoframe_mujoco.slave import MujocoSlave
+
+    from exoframe.experiments.contact import TABLE_STIFFNESS_N_M, table_scene
+    from exoframe.kinds.slave import SlaveContext, SlaveState
+
+    s = MujocoSlave(MujocoSlave.Config(robot="panda", control_mode="impedance",
+                                       impedance={"translational_stiffness_n_m": [800.0] * 3}),
+                    SlaveContext(dt_s=0.002, scene=table_scene()))
+    s.start()
+    st = SlaveState(s.n_dof)
+    s.read(st)
+    from exoframe.kinematics.arm_model import ArmModel
+    from exoframe.kinematics.newton import DampedNewtonIK
+
+    arm = ArmModel.from_slave(s)
+    ik = DampedNewtonIK(arm)
+    p0, R0 = arm.fk(st.q_rad)
+    top = table_scene()["obstacles"][0]["top_m"]
+    q = st.q_rad.copy()
+    forces = []
+    for k in range(800):  # 0.6 s down to 20 mm below the top, then held
+        target = p0.copy()
+        target[2] = p0[2] + min(1.0, k / 300.0) * (top - 0.02 - p0[2])
+        ik.solve(target, R0, q, q)
+        s.command(q, np.zeros(s.n_dof))
+        s.step()
+        s.read(st)
+        forces.append(float(np.linalg.norm(st.wrench_n[:3])))
+    forces = np.array(forces)
+    assert forces[0] == 0.0 and forces[-1] > 5.0
+    assert forces[400:].min() > 0.5 * forces[-1]  # held (from 0.2 s after the target stops): never zero
+    d, f6, total = s.data, np.zeros(6), 0.0
+    assert d.ncon > 0
+    for i in range(d.ncon):
+        mujoco.mj_contactForce(s.model, d, i, f6)
+        assert f6[0] == pytest.approx(TABLE_STIFFNESS_N_M * -d.contact[i].dist, rel=0.1)
+        total += f6[0]
+    assert st.wrench_n[2] == pytest.approx(total, rel=0.05)  # the table pushes the hand up (+z, base = world)
