@@ -9,10 +9,11 @@ What the model states beyond the URDF (and why):
 - fixed links kept as bodies (``fusestatic="false"``): the end-effector frame (``panda_grasptarget``) is a
   body whose pose MuJoCo computes; visual meshes dropped (headless);
 - joint damping and armature from :class:`~exoframe_mujoco.robots.RobotSpec`, no Coulomb friction;
-- contacts: the arm's geoms touch obstacles only (no self-collision, as pybullet's default), with the
-  obstacles' parameters (higher ``priority``): friction from the obstacle, ``condim`` 3, a near-rigid
-  ``solref``/``solimp`` (see :class:`ContactModel`); an obstacle with a stated stiffness and damping touches
-  through explicit pairs whose normal force is that spring and damper (:func:`spring_contact`).
+- contacts (elliptic cones, ``impratio`` :data:`IMPRATIO`): the arm's geoms touch obstacles only (no
+  self-collision, as pybullet's default), with the obstacles' parameters (higher ``priority``): friction from
+  the obstacle, ``condim`` 3, a near-rigid ``solref``/``solimp`` (see :class:`ContactModel`); an obstacle with a
+  stated stiffness and damping touches through explicit pairs whose normal force is that spring and damper
+  (:func:`spring_contact`).
 """
 
 from __future__ import annotations
@@ -60,6 +61,11 @@ class ContactModel:
 #: of the contacting body's; 0.01 makes that mass 1 % of the body's (0.99, the rigid table's, makes it 99 x)
 COMPLIANT_IMPEDANCE = 0.01
 
+#: MuJoCo's ``impratio`` (elliptic cones: the friction rows' regulariser is the normal's over it): ``(1 - d) / d``
+#: of the compliant impedance gives a compliant contact's friction rows the regulariser of a ``d = 0.5``
+#: constraint (``R = A_hat``), so friction holds (no creep below mu F_n) while the normal row is the soft spring
+IMPRATIO = (1.0 - COMPLIANT_IMPEDANCE) / COMPLIANT_IMPEDANCE
+
 
 @dataclass(frozen=True)
 class SpringContact:
@@ -74,28 +80,24 @@ class SpringContact:
     solimp: tuple[float, float, float, float, float]
 
 
-def spring_contact(stiffness_n_m: float, damping_n_s_m: float, friction: float, inv_mass_per_kg: float,
+def spring_contact(stiffness_n_m: float, damping_n_s_m: float, inv_mass_per_kg: float,
                    impedance: float = COMPLIANT_IMPEDANCE) -> SpringContact:
-    """The ``solref``/``solimp`` of a pyramidal ``condim`` 3 contact whose normal force is ``K r + B v``.
+    """The ``solref``/``solimp`` of an elliptic-cone contact whose normal force is ``K r + B v``.
 
     MuJoCo (documentation, "Computation: soft constraints" and "solref"): a negative ``solref = (-S, -D)``
     gives the reference acceleration ``aref = -b v - k d r`` with ``b = D / dmax``, ``k = S / dmax^2``; the
     constraint force of a row solves ``(A + R) f = aref - a0`` with the regulariser ``R = (1 - d) / d * A_hat``
     (``A_hat``: MuJoCo's diagonal approximation of the inverse inertia, from ``body_invweight0``). Rewritten,
     ``f = (aref - a1) / R``: at rest (``a1 = 0``) exactly ``-aref / R``, whatever the arm's true inertia. With
-    ``dmin = dmax = d`` one row gives ``f = S / ((1 - d) A_hat) r + D / ((1 - d) A_hat) v``. A pyramidal cone
-    (MuJoCo's default) has 4 edge rows of ``A_hat_e = (1 + mu^2) A_hat`` and ``R_e = 2 mu^2 (1 - d) / d * A_hat_e``
-    whose normal components add up, so the contact's normal stiffness and damping are
-    ``(S, D) * 2 / (mu^2 (1 + mu^2) (1 - d) A_hat)`` and
+    ``dmin = dmax = d`` the normal row (an elliptic cone has one) is
 
-        S = K mu^2 (1 + mu^2) (1 - d) A_hat / 2,   D = B mu^2 (1 + mu^2) (1 - d) A_hat / 2.
+        f = S / ((1 - d) A_hat) r + D / ((1 - d) A_hat) v,   so   S = K (1 - d) A_hat,   D = B (1 - d) A_hat.
 
     The rest of the force, ``-a1 / R``, is an added mass ``d / (1 - d)`` of ``1 / A_hat``'s: 1 % at ``d = 0.01``.
 
     Args:
         stiffness_n_m: the surface's K, N/m (> 0).
         damping_n_s_m: the surface's B, N s/m (>= 0).
-        friction: the contact's sliding friction coefficient mu (> 0; the pyramid needs it).
         inv_mass_per_kg: ``A_hat`` of the contact's normal, 1/kg: the sum of the two bodies' translational
             ``body_invweight0`` (a static obstacle's is 0).
         impedance: the constant ``d`` in (0, 1).
@@ -103,12 +105,11 @@ def spring_contact(stiffness_n_m: float, damping_n_s_m: float, friction: float, 
     Raises:
         ConfigError: a value out of the ranges above.
     """
-    if not (stiffness_n_m > 0.0 and damping_n_s_m >= 0.0 and friction > 0.0 and inv_mass_per_kg > 0.0
-            and 0.0 < impedance < 1.0):
+    if not (stiffness_n_m > 0.0 and damping_n_s_m >= 0.0 and inv_mass_per_kg > 0.0 and 0.0 < impedance < 1.0):
         raise ConfigError(f"mujoco slave: a spring contact needs K > 0 N/m (got {stiffness_n_m}), B >= 0 N s/m "
-                          f"(got {damping_n_s_m}), friction > 0 (got {friction}), A_hat > 0 1/kg (got "
-                          f"{inv_mass_per_kg}) and 0 < d < 1 (got {impedance})")
-    scale = friction ** 2 * (1.0 + friction ** 2) * (1.0 - impedance) * inv_mass_per_kg / 2.0
+                          f"(got {damping_n_s_m}), A_hat > 0 1/kg (got {inv_mass_per_kg}) and 0 < d < 1 (got "
+                          f"{impedance})")
+    scale = (1.0 - impedance) * inv_mass_per_kg
     return SpringContact((-stiffness_n_m * scale, -damping_n_s_m * scale), (impedance, impedance, 0.001, 0.5, 2.0))
 
 
@@ -189,6 +190,10 @@ def build_spec(urdf_text: str, spec: RobotSpec, timestep_s: float, integrator: s
     ms.option.integrator = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
                             "euler": mujoco.mjtIntegrator.mjINT_EULER}[integrator]
     ms.option.gravity = [0.0, 0.0, -gravity_m_s2]
+    # elliptic friction cones: one normal row per contact (spring_contact's mapping), friction rows stiffened
+    # by impratio
+    ms.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    ms.option.impratio = IMPRATIO
     arm = [j for j in ms.joints]
     if len(arm) != len(spec.ready_rad):
         raise ConfigError(f"mujoco slave: {len(arm)} movable joints in the model, the robot table has "
@@ -243,8 +248,7 @@ def add_obstacles(ms, scene: SceneConfig, world_R_base: np.ndarray, world_p_base
         if ob.contact_stiffness_n_m is not None:
             g.conaffinity = 0  # its contacts are the explicit pairs only (no duplicates from the filter)
             for arm_geom, inv_mass in arm_inverse_mass.items():
-                spring = spring_contact(ob.contact_stiffness_n_m, ob.contact_damping_n_s_m or 0.0,
-                                        ob.lateral_friction, inv_mass)
+                spring = spring_contact(ob.contact_stiffness_n_m, ob.contact_damping_n_s_m or 0.0, inv_mass)
                 pair = ms.add_pair()
                 pair.geomname1, pair.geomname2 = g.name, arm_geom
                 pair.condim = 3

@@ -156,9 +156,9 @@ def test_no_contact_no_wrench_and_presets_start_clear():
 
 
 def test_compliant_wall_is_the_stated_spring():
-    """The wall preset's 50 kN/m surface: under a push each contact's normal force is 5e4 N/m times its
-    penetration (closed form, ``exoframe_mujoco.model.spring_contact``; the hand nearly at rest), and it gives
-    way far more than the rigid wall under the same push."""
+    """The wall preset's 50 kN/m, 500 N s/m surface: under a push each contact's normal force is the spring and
+    damper ``K r + B dr/dt`` (closed form, ``exoframe_mujoco.model.spring_contact``; the rest, under 0.5 N, is the
+    1 % added mass), and it gives way far more than the rigid wall under the same push."""
     import mujoco
 
     depths = {}
@@ -173,7 +173,9 @@ def test_compliant_wall_is_the_stated_spring():
             f6 = np.zeros(6)
             for i in range(s.data.ncon):
                 mujoco.mj_contactForce(s.model, s.data, i, f6)
-                assert f6[0] == pytest.approx(5e4 * -s.data.contact.dist[i], rel=0.1)
+                c = s.data.contact[i]
+                spring_damper = 5e4 * -c.dist - 500.0 * s.data.efc_vel[c.efc_address]  # efc_vel > 0: separating
+                assert f6[0] == pytest.approx(spring_damper, rel=0.1, abs=0.5)
     assert depths["preset"] > 1.5 * depths["rigid"], depths
 
 

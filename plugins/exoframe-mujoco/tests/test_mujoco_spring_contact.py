@@ -10,6 +10,7 @@ import pytest
 from exoframe_mujoco.model import (
     ARM_CONAFFINITY,
     ARM_CONTYPE,
+    IMPRATIO,
     ContactModel,
     add_obstacles,
     arm_inverse_masses,
@@ -22,17 +23,20 @@ from exoframe.kinds.scene import parse_scene
 G = 9.81
 
 
-def _ball_on_table(k_n_m, b_n_s_m, mu, mass_kg=2.0, radius_m=0.02, top_m=0.5):
+def _ball_on_table(k_n_m, b_n_s_m, mu, mass_kg=2.0, radius_m=0.02, top_m=0.5, box=False):
     import mujoco
 
     ms = mujoco.MjSpec()
     ms.option.timestep = 0.001
     ms.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    ms.option.cone, ms.option.impratio = mujoco.mjtCone.mjCONE_ELLIPTIC, IMPRATIO  # as build_spec sets them
     body = ms.worldbody.add_body()
     body.pos = [0.5, 0.0, top_m + radius_m - 1e-7]  # touching (0.1 um: MuJoCo finds the contact), at rest
     body.add_freejoint()
     g = body.add_geom()
-    g.name, g.type, g.size, g.mass = "ball", mujoco.mjtGeom.mjGEOM_SPHERE, [radius_m, 0, 0], mass_kg
+    g.name, g.mass = "ball", mass_kg
+    g.type = mujoco.mjtGeom.mjGEOM_BOX if box else mujoco.mjtGeom.mjGEOM_SPHERE
+    g.size = [radius_m] * 3 if box else [radius_m, 0, 0]
     g.contype, g.conaffinity = ARM_CONTYPE, ARM_CONAFFINITY
     scene = parse_scene({"obstacles": [{"kind": "table", "top_m": top_m, "lateral_friction": mu,
                                         "contact_stiffness_n_m": k_n_m, "contact_damping_n_s_m": b_n_s_m}]})
@@ -43,8 +47,8 @@ def _ball_on_table(k_n_m, b_n_s_m, mu, mass_kg=2.0, radius_m=0.02, top_m=0.5):
 
 @pytest.mark.parametrize("k_n_m,mu", [(1e4, 0.5), (3e4, 0.5), (1e5, 0.5), (3e4, 0.2), (3e4, 1.0)])
 def test_a_ball_rests_at_its_weight_over_the_stiffness(k_n_m, mu):
-    """Static: penetration m g / K and normal force m g, for any K and friction (the pyramid's mu is in the
-    mapping); the contact never vanishes once made."""
+    """Static: penetration m g / K and normal force m g, for any K and friction; the contact never vanishes
+    once made."""
     import mujoco
 
     mass = 2.0
@@ -79,11 +83,37 @@ def test_a_ball_rings_with_the_stated_damping():
     assert (first_peak + 1) * m.opt.timestep == pytest.approx(math.pi / wd, rel=0.1)
 
 
+@pytest.mark.parametrize("push_over_mu_mg,holds", [(0.6, True), (1.2, False)])
+def test_friction_on_the_compliant_table_holds_below_mu_times_the_normal_force(push_over_mu_mg, holds):
+    """A 2 kg box (4 corner contacts, each the 3e4 N/m spring) pushed sideways for 1 s: below mu m g it stays
+    (it creeps at 1.4 mm/s, MuJoCo's soft friction; 24.5 mm/s with impratio 1), above it slides off at
+    (F - mu m g) / m (impratio keeps the friction rows stiff while the normal rows are soft)."""
+    import mujoco
+
+    mass, mu = 2.0, 0.5
+    m, d = _ball_on_table(3e4, 60.0, mu, mass, box=True)
+    for _ in range(500):
+        mujoco.mj_step(m, d)
+    assert d.ncon == 4 and -d.contact[0].dist == pytest.approx(mass * G / (4 * 3e4), rel=0.01)
+    d.xfrc_applied[1, 0] = push_over_mu_mg * mu * mass * G
+    x0 = d.qpos[0]
+    for _ in range(500):
+        mujoco.mj_step(m, d)
+    x_half = d.qpos[0]
+    for _ in range(500):
+        mujoco.mj_step(m, d)
+    slid = d.qpos[0] - x0
+    if holds:
+        assert abs(d.qpos[0] - x_half) / 0.5 < 2e-3  # m/s, creep
+    else:  # sliding: (F - mu m g) / m = 0.2 mu g, over 1 s about 0.5 m
+        assert slid == pytest.approx(0.5 * 0.2 * mu * G, rel=0.1)
+
+
 def test_spring_contact_rejects_what_it_cannot_realise():
-    with pytest.raises(ConfigError, match="friction > 0"):
-        spring_contact(3e4, 60.0, 0.0, 1.0)
+    with pytest.raises(ConfigError, match="A_hat > 0"):
+        spring_contact(3e4, 60.0, 0.0)
     with pytest.raises(ConfigError, match="K > 0"):
-        spring_contact(-1.0, 60.0, 0.5, 1.0)
+        spring_contact(-1.0, 60.0, 1.0)
 
 
 def test_the_panda_presses_the_table_as_its_spring():
