@@ -1,5 +1,6 @@
 """What a run writes into its MCAP log besides the rows: the session description and the attachments, and
-:func:`open_recorder`, which a session or a networked station calls to add the MCAP sink to its trace."""
+:func:`mcap_spec`, which a session or a networked station gives its streamed trace, whose writer process then
+also writes the MCAP log."""
 
 from __future__ import annotations
 
@@ -67,16 +68,14 @@ def attachments(profile, master=None, slave=None) -> dict:
     return out
 
 
-def open_recorder(out_dir, trace, profile, opts, master=None, slave=None, fault_logs=()):
-    """Create ``out_dir/run.mcap`` and add its :class:`~exoframe.recording.writer.McapRecorder` to ``trace``
-    (a streamed :class:`~exoframe.runtime.trace.TraceWriter`); returns the recorder."""
-    from exoframe.recording.writer import McapRecorder
+def mcap_spec(out_dir, profile, opts, master=None, slave=None, fault_logs=()):
+    """The :class:`~exoframe.recording.writer.McapSpec` of ``out_dir/run.mcap`` for a run's stations, given to
+    the streamed :class:`~exoframe.runtime.trace.TraceWriter` whose writer process writes it."""
+    from exoframe.recording.writer import McapSpec
 
-    rec = McapRecorder(Path(out_dir) / RUN_MCAP, trace.index, trace.buffer.shape[0],
-                       session_description(profile, opts, master, slave), attachments(profile, master, slave),
-                       exo_joints=tuple(master.exo.joint_names) if master is not None else None,
-                       passive_joints=tuple(master.exo.passive_joint_names) if master is not None else (),
-                       slave_joints=tuple(slave.slave.joint_names) if slave is not None else None,
-                       fault_logs=fault_logs, events=master.events if master is not None else None)
-    trace.add_sink(rec)
-    return rec
+    return McapSpec(Path(out_dir) / RUN_MCAP, session_description(profile, opts, master, slave),
+                    attachments(profile, master, slave),
+                    exo_joints=tuple(master.exo.joint_names) if master is not None else None,
+                    passive_joints=tuple(master.exo.passive_joint_names) if master is not None else (),
+                    slave_joints=tuple(slave.slave.joint_names) if slave is not None else None,
+                    fault_logs=tuple(fault_logs), events=master.events if master is not None else None)

@@ -1,15 +1,22 @@
-"""The MCAP sink of the trace, loop side: every block of rows the :class:`~exoframe.runtime.trace.TraceWriter`
-writes is copied (bytes only) into a shared-memory ring read by a writer process
-(:mod:`exoframe.recording.writer_process`), which builds the foxglove messages and writes the file.
+"""The run's writer process, loop side: every block of rows the :class:`~exoframe.runtime.trace.TraceWriter`
+records is copied (bytes only) into a shared-memory ring read by one writer process per run
+(:mod:`exoframe.recording.writer_process`), which formats ``trace.csv`` and, unless ``--no-record``, builds the
+foxglove messages of ``run.mcap``: the streamed trace and the MCAP log are one mechanism.
 
-* **Off the loop's process**: :meth:`McapRecorder.write_block` (called after the tick's timed part, once per
-  block) is a copy into the ring and one small non-blocking write of the block's frame on the channel (a
-  pipe, the child's standard input); the serialisation never holds this process's interpreter lock.
-* **Never blocks**: if the child is a whole ring behind (or the pipe is full), the block is dropped and
-  counted (``dropped_blocks``: summary.json ``recording.dropped_blocks``, and an ``/events`` warning).
-* **Crash-safe**: the child finishes a chunk and flushes the file before the unflushed part spans
-  :data:`FLUSH_PERIOD_S` of session time. If this process is killed, the child sees the channel's end, writes
-  what it was handed, flushes and exits (no footer: a reader reports the cut-off recording as truncated).
+* **Off the loop's process**: :meth:`TraceWriterProcess.write_block` (called after the tick's timed part, once
+  per block) is a copy into the ring and one small non-blocking write of the block's frame on the channel (a
+  pipe, the child's standard input); no text is formatted in this process and nothing holds its interpreter lock.
+* **Never blocks**: if the child is a whole ring behind (or the pipe is full), the block is not handed over and
+  is counted (``dropped_blocks``: summary.json ``recording.dropped_blocks``, and an ``/events`` warning in the
+  MCAP, which lacks those rows). ``trace.csv`` never lacks them: the child reads the rows it was not handed from
+  the trace's spill file (the exact float64 rows, written before the ring) when the next block arrives, and at
+  the end, so the CSV is complete and in order.
+* **Out of the loop's way**: the child lowers its priority (:data:`WRITER_NICE`, ``SCHED_BATCH``) and wakes at
+  most every :data:`BATCH_PERIOD_S` to take what arrived in one go, not once per block.
+* **Crash-safe**: the child finishes a chunk and flushes the MCAP before the unflushed part spans
+  :data:`FLUSH_PERIOD_S` of session time, and appends each block to ``trace.csv`` as whole lines. If the loop's
+  process is killed, the child sees the channel's end, writes what it was handed (``trace.csv``: every row in
+  the spill file), flushes and exits (no MCAP footer: a reader reports the cut-off recording as truncated).
 * **Memory bounded**: the ring holds :data:`RING_BLOCKS` blocks; the SDK's chunk buffer one flush period.
 """
 
@@ -25,6 +32,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -35,15 +43,20 @@ from exoframe.recording import channels as C
 RING_BLOCKS = 128
 #: the longest span of session time the file may hold unflushed, s
 FLUSH_PERIOD_S = 0.1
+#: the writer process sleeps this long after each batch of frames, s: at 1 kHz and 10 rows a block it then
+#: takes ~5 blocks per wake-up instead of waking 100 times a second beside the loop
+BATCH_PERIOD_S = 0.05
+#: the writer process's nice value (19: the lowest priority; it never preempts the loop)
+WRITER_NICE = 19
 #: the longest wait for the writer process to start (before the loop runs) and to finish (at close), s
 START_TIMEOUT_S = 60.0
 #: a frame on the channel: kind (1 byte), payload length (bytes)
 FRAME = struct.Struct("<cI")
 START, ATTACHMENT, BLOCK, LOG, END = b"S", b"A", b"B", b"L", b"E"
-#: a block frame's payload: ring slot, rows
-BLOCK_PAYLOAD = struct.Struct("<II")
-#: the end frame's payload: blocks dropped
-END_PAYLOAD = struct.Struct("<Q")
+#: a block frame's payload: ring slot, rows, index of its first row in the trace
+BLOCK_PAYLOAD = struct.Struct("<IIQ")
+#: the end frame's payload: blocks dropped, rows in the trace
+END_PAYLOAD = struct.Struct("<QQ")
 #: the shared ring starts after a header whose first int64 is the child's count of blocks read
 RING_OFFSET = 64
 #: pipe writes up to this size are atomic (POSIX PIPE_BUF on Linux): a non-blocking frame is whole or not sent
@@ -55,14 +68,12 @@ def ring_bytes(ring_blocks: int, block_rows: int, columns: int) -> int:
     return RING_OFFSET + 8 * ring_blocks * block_rows * columns
 
 
-class McapRecorder:
-    """Writes the rows of one run's trace to ``path`` (``DIR/run.mcap``) as the channels of
-    :mod:`exoframe.recording.channels`, through a writer process.
+@dataclass
+class McapSpec:
+    """What the writer process needs to write a run's MCAP log (``DIR/run.mcap``) besides the rows.
 
     Args:
         path: the MCAP file to create (overwritten).
-        index: the trace's column index (:attr:`TraceWriter.index`).
-        block_rows: rows per block the trace hands over.
         session: the JSON-ready session description (``/session`` and the ``exoframe.session`` metadata).
         attachments: ``{name: (media type, bytes)}`` stored in the file (profile, URDFs).
         exo_joints: the exo's actuated joint names (None: no master station in this run).
@@ -72,21 +83,50 @@ class McapRecorder:
         events: the master station's event list (``(t_s, kind, ...)`` tuples), written to ``/events``.
     """
 
-    def __init__(self, path: str | Path, index: dict, block_rows: int, session: dict, attachments: dict,
-                 exo_joints=None, passive_joints=(), slave_joints=None, fault_logs=(), events=None) -> None:
-        self.path = Path(path)
+    path: Path
+    session: dict
+    attachments: dict
+    exo_joints: tuple | None = None
+    passive_joints: tuple = ()
+    slave_joints: tuple | None = None
+    fault_logs: tuple = ()
+    events: list | None = field(default=None, repr=False)
+
+
+class TraceWriterProcess:
+    """The writer process of one run's streamed trace: ``trace.csv`` always, ``run.mcap`` when ``mcap`` is given
+    (the channels of :mod:`exoframe.recording.channels`).
+
+    Args:
+        csv_path: the ``trace.csv`` to append the rows to (its header already written).
+        spill_fd: the trace's spill file (the exact float64 rows, in order), read by the child for the rows it
+            was not handed.
+        columns: the trace's column index (:attr:`TraceWriter.index`).
+        block_rows: rows per block the trace hands over.
+        row_format: one CSV line's ``%`` format (``%.9g`` per column).
+        mcap: the MCAP log to write, or None (``--no-record``).
+    """
+
+    def __init__(self, csv_path: str | Path, spill_fd: int, columns: dict, block_rows: int, row_format: str,
+                 mcap: McapSpec | None = None) -> None:
+        self.csv_path = Path(csv_path)
+        self.path = Path(mcap.path) if mcap is not None else None
         self.dropped_blocks = 0
         self.messages = 0
+        #: rows the child wrote to ``trace.csv`` (None until it reported at close)
+        self.csv_rows: int | None = None
+        self.csv_error: str | None = None
         self.error: str | BaseException | None = None
         self._closed = False
-        self._fault_logs, self._events = tuple(fault_logs), events
+        self._fault_logs = tuple(mcap.fault_logs) if mcap is not None else ()
+        self._events = mcap.events if mcap is not None else None
         self._logged_faults = [0] * len(self._fault_logs)
         self._logged_events = 0
         self._put = 0  # blocks handed over
-        rows, ncol = max(1, int(block_rows)), len(index)
+        rows, ncol = max(1, int(block_rows)), len(columns)
         # the ring: an unnamed shared file (memfd), mapped here and in the child; freed when both are gone
         if hasattr(os, "memfd_create"):
-            ring_fd = os.memfd_create("exoframe-mcap-ring")
+            ring_fd = os.memfd_create("exoframe-trace-ring")
         else:  # pragma: no cover - non-Linux
             ring_fd = os.dup(tempfile.TemporaryFile().fileno())
         size = ring_bytes(RING_BLOCKS, rows, ncol)
@@ -97,24 +137,27 @@ class McapRecorder:
         self._frame = bytearray(FRAME.size + BLOCK_PAYLOAD.size)
         FRAME.pack_into(self._frame, 0, BLOCK, BLOCK_PAYLOAD.size)
         self._stderr = tempfile.TemporaryFile()
-        self._proc = subprocess.Popen([sys.executable, "-m", "exoframe.recording.writer_process", str(ring_fd)],
+        self._proc = subprocess.Popen([sys.executable, "-m", "exoframe.recording.writer_process", str(ring_fd),
+                                       str(spill_fd)],
                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._stderr,
-                                      pass_fds=(ring_fd,), close_fds=True)
+                                      pass_fds=(ring_fd, spill_fd), close_fds=True)
         os.close(ring_fd)
         self.pid = self._proc.pid
         self._fd = self._proc.stdin.fileno()
         try:
             # rare records (blocking: the loop has not started); the child reads them while they are written
-            cfg = {"path": str(self.path), "index": dict(index), "block_rows": rows, "columns": ncol,
-                   "ring_blocks": RING_BLOCKS, "session": session, "exo_joints": exo_joints,
-                   "passive_joints": tuple(passive_joints), "slave_joints": slave_joints,
-                   "attachments": len(attachments)}
+            cfg = {"csv_path": str(self.csv_path), "row_format": row_format, "index": dict(columns),
+                   "block_rows": rows, "columns": ncol, "ring_blocks": RING_BLOCKS,
+                   "mcap": None if mcap is None else {
+                       "path": str(mcap.path), "session": mcap.session, "exo_joints": mcap.exo_joints,
+                       "passive_joints": tuple(mcap.passive_joints), "slave_joints": mcap.slave_joints,
+                       "attachments": len(mcap.attachments)}}
             self._send_blocking(START, pickle.dumps(cfg))
-            for name, (media, data) in attachments.items():
+            for name, (media, data) in (mcap.attachments.items() if mcap is not None else ()):
                 self._send_blocking(ATTACHMENT, pickle.dumps((name, media, data)))
             line = self._readline(START_TIMEOUT_S)
             if line != "ready":
-                raise RuntimeError(f"the MCAP writer process did not start: {line or self._child_error()}")
+                raise RuntimeError(f"the trace writer process did not start: {line or self._child_error()}")
         except BaseException as err:
             self.error = err
             self._closed = True
@@ -124,8 +167,9 @@ class McapRecorder:
         os.set_blocking(self._fd, False)  # from here on the loop never waits on the channel
 
     # the loop's process: after the tick's timed part ------------------------------------------------
-    def write_block(self, rows: np.ndarray) -> None:
-        """Copy a block of trace rows into the ring and tell the writer (no waiting; a full ring drops it)."""
+    def write_block(self, rows: np.ndarray, first_row: int) -> None:
+        """Copy a block of trace rows (the trace's rows ``first_row ..``, already in the spill file) into the
+        ring and tell the writer (no waiting; a full ring drops it from the MCAP, the CSV reads the spill)."""
         if self._closed:
             return
         if self._put - int(self._done[0]) >= RING_BLOCKS:
@@ -134,32 +178,36 @@ class McapRecorder:
         slot = self._put % RING_BLOCKS
         k = rows.shape[0]
         self._ring[slot, :k] = rows
-        BLOCK_PAYLOAD.pack_into(self._frame, FRAME.size, slot, k)
+        BLOCK_PAYLOAD.pack_into(self._frame, FRAME.size, slot, k, first_row)
         if not self._send(self._frame):
             self.dropped_blocks += 1
             return
         self._put += 1
         self._send_new_logs()
 
-    def close(self, timeout_s: float = 30.0) -> None:
-        """Send the last faults and events and the end, and wait (at most ``timeout_s``) for the writer process
-        to finish the file (its summary and footer).
+    def close(self, n_rows: int, timeout_s: float = 30.0) -> None:
+        """Send the last faults and events and the end (the trace's ``n_rows``), and wait (at most
+        ``timeout_s``) for the writer process to finish ``trace.csv`` and the MCAP file (summary and footer).
 
-        A recorder that failed never fails the run's other outputs: the error stays in :attr:`error` (the
-        session's summary reports it)."""
+        A writer that failed never fails the run's other outputs: the error stays in :attr:`error` (the MCAP's;
+        the session's summary reports it) or :attr:`csv_error`, and :attr:`csv_rows` tells the trace whether
+        ``trace.csv`` is complete."""
         if self._closed:
             return
         self._closed = True
         os.set_blocking(self._fd, True)
         try:
             self._send_new_logs(blocking=True)
-            self._send_blocking(END, END_PAYLOAD.pack(self.dropped_blocks))
+            self._send_blocking(END, END_PAYLOAD.pack(self.dropped_blocks, n_rows))
             self._proc.stdin.close()
             line = self._readline(timeout_s)
             result = json.loads(line) if line.startswith("{") else None
             if result is None:
-                raise RuntimeError(f"the MCAP writer process ended without a result: {line or self._child_error()}")
+                raise RuntimeError(f"the trace writer process ended without a result: "
+                                   f"{line or self._child_error()}")
             self.messages = int(result["messages"])
+            self.csv_rows = result["csv_rows"]
+            self.csv_error = result["csv_error"]
             if result["error"]:
                 self.error = result["error"]
             self._proc.wait(timeout_s)
@@ -172,6 +220,16 @@ class McapRecorder:
             self._stderr.close()
             self._proc.stdout.close()
 
+    def abandon(self) -> None:
+        """Close the channel without the end (the trace was never closed): the child writes what it has, as
+        after a kill of this process, and exits."""
+        if not self._closed:
+            self._closed = True
+            try:
+                self._proc.stdin.close()
+            except OSError:
+                pass
+
     # the channel ----------------------------------------------------------------------------------
     def _send(self, data) -> bool:
         """One non-blocking write of a whole frame (<= PIPE_BUF bytes: atomic); False if the pipe is full."""
@@ -179,8 +237,10 @@ class McapRecorder:
             return os.write(self._fd, data) == len(data)
         except BlockingIOError:
             return False
-        except OSError:  # the child is gone: stop feeding it (close reports its error)
+        except OSError as err:  # the child is gone: stop feeding it (the trace writes its CSV from the spill)
             self._closed = True
+            self.error = self.error or RuntimeError(f"the trace writer process ended during the run ({err}): "
+                                                    f"{self._child_error()}")
             return False
 
     def _send_blocking(self, kind: bytes, payload: bytes) -> None:

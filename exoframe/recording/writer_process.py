@@ -1,13 +1,16 @@
-"""The MCAP writer process: ``python -m exoframe.recording.writer_process RING_FD``, started by
-:class:`~exoframe.recording.writer.McapRecorder`. It owns the foxglove MCAP writer and does all the
-serialisation and flushing, so the loop's process only copies bytes.
+"""The trace writer process: ``python -m exoframe.recording.writer_process RING_FD SPILL_FD``, started by
+:class:`~exoframe.recording.writer.TraceWriterProcess`, one per run. It formats ``trace.csv`` and owns the
+foxglove MCAP writer (when the run records one), so the loop's process only copies bytes.
 
 Its standard input is the channel from the loop (frames, :mod:`exoframe.recording.writer`'s ``FRAME``): the
 start record, the attachments, one frame per block of rows (the rows themselves are in the shared ring, the
-file ``RING_FD``), fault and event records, and the end. It writes ``ready`` and, at the end, one JSON result
-line (messages written, error) to its standard output. If the channel ends without the end frame (the loop's
-process was killed) it writes every block it was handed, flushes, and exits without the footer: the file reads
-as the interrupted recording it is (``mcap recover`` rewrites it whole).
+file ``RING_FD``), fault and event records, and the end. ``SPILL_FD`` is the trace's spill file (every row, in
+order): the rows of a block the loop could not hand over (a full ring) are read from it, so ``trace.csv`` is
+whole and in order. It writes ``ready`` and, at the end, one JSON result line (messages written, the MCAP's
+error, rows in ``trace.csv``, the CSV's error) to its standard output. If the channel ends without the end frame
+(the loop's process was killed) it writes every block it was handed and every whole row of the spill file to
+``trace.csv``, flushes the MCAP and exits without its footer: the file reads as the interrupted recording it is
+(``mcap recover`` rewrites it whole).
 """
 
 from __future__ import annotations
@@ -16,104 +19,214 @@ import json
 import mmap
 import os
 import pickle
+import signal
 import sys
+import time
 
 import numpy as np
 
 from exoframe.exceptions import ExoframeError
 from exoframe.recording import writer as W
 
-
-def _read_exact(f, n: int) -> bytes | None:
-    b = f.read(n)
-    return b if len(b) == n else None
-
-
-def main(argv: list[str]) -> int:
-    """Run the writer on stdin (the loop's frames) and the shared ring file descriptor ``argv[0]``."""
-    inp = os.fdopen(sys.stdin.fileno(), "rb", buffering=1 << 16)
-    out = sys.stdout
-    ring_fd = int(argv[0])
-    result = {"messages": 0, "error": None}
-    writer = None
-    try:
-        head = _read_exact(inp, W.FRAME.size)
-        kind, n = W.FRAME.unpack(head)
-        if kind != W.START:
-            raise RuntimeError(f"the writer process expected the start frame, got {kind!r}")
-        cfg = pickle.loads(_read_exact(inp, n))
-        attachments = {}
-        for _ in range(cfg["attachments"]):
-            kind, n = W.FRAME.unpack(_read_exact(inp, W.FRAME.size))
-            name, media, data = pickle.loads(_read_exact(inp, n))
-            attachments[name] = (media, data)
-        shape = (cfg["ring_blocks"], cfg["block_rows"], cfg["columns"])
-        mm = mmap.mmap(ring_fd, W.ring_bytes(*shape))
-        done = np.ndarray((1,), np.int64, mm, 0)
-        ring = np.ndarray(shape, np.float64, mm, W.RING_OFFSET)
-        from exoframe.recording.messages import McapMessageWriter
-
-        writer = McapMessageWriter(cfg["path"], cfg["index"], cfg["session"], attachments,
-                                   cfg["exo_joints"], cfg["passive_joints"], cfg["slave_joints"])
-        out.write("ready\n")
-        out.flush()
-        _serve(inp, writer, ring, done)
-    except _ParentLost:
-        if writer is not None and writer.started:
-            writer.flush()
-        os._exit(3)  # no footer: the recording was cut off with the loop
-    except BaseException as err:  # reported to the loop's process (summary.json recording.error)
-        result["error"] = f"{type(err).__name__}: {err}"
-        if writer is not None and writer.started:
-            try:
-                writer.close()
-            except BaseException:  # the first error is the one reported
-                pass
-    if writer is not None:
-        result["messages"] = writer.messages
-    out.write(json.dumps(result) + "\n")
-    out.flush()
-    return 0
+#: rows read from the spill file at once when filling a gap of ``trace.csv``
+_SPILL_CHUNK_ROWS = 1000
 
 
 class _ParentLost(ExoframeError):
     """The channel ended without the end frame."""
 
 
-def _serve(inp, writer, ring, done) -> None:
+class _Frames:
+    """The frames on the channel, read in batches: all that arrived is parsed at once."""
+
+    def __init__(self, fd: int) -> None:
+        self.fd = fd
+        self.buf = bytearray()
+        self.pos = 0
+
+    def next(self) -> tuple[bytes, bytes] | None:
+        """The next whole frame already read ``(kind, payload)``, or None."""
+        buf, pos = self.buf, self.pos
+        if len(buf) - pos < W.FRAME.size:
+            return None
+        kind, n = W.FRAME.unpack_from(buf, pos)
+        end = pos + W.FRAME.size + n
+        if len(buf) < end:
+            return None
+        self.pos = end
+        return kind, bytes(buf[pos + W.FRAME.size: end])
+
+    def read(self) -> None:
+        """Wait for more bytes on the channel (raises :class:`_ParentLost` at its end)."""
+        del self.buf[: self.pos]
+        self.pos = 0
+        chunk = os.read(self.fd, 1 << 16)
+        if not chunk:
+            raise _ParentLost
+        self.buf += chunk
+
+    def wait(self) -> tuple[bytes, bytes]:
+        """The next frame, waiting for it."""
+        while (f := self.next()) is None:
+            self.read()
+        return f
+
+
+class CsvAppender:
+    """Appends rows to ``trace.csv`` with the trace's line format, whole lines per write, in order: a row
+    missing from the blocks handed over is read from the spill file first."""
+
+    def __init__(self, path: str, row_format: str, columns: int, spill_fd: int) -> None:
+        self.f = open(path, "ab", buffering=0)  # noqa: SIM115 - open for the run, closed in close()
+        self.rowfmt = row_format
+        self.row_bytes = 8 * columns
+        self.spill_fd = spill_fd
+        self.rows = 0  # rows written so far
+        self.error: str | None = None
+
+    def write(self, flat: list, k: int) -> None:
+        """``k`` rows given as one flat list of floats."""
+        if self.error is None:
+            try:
+                self.f.write((self.rowfmt * k % tuple(flat)).encode())
+            except OSError as err:  # e.g. a full disk: the loop's process rewrites the file from the spill
+                self.error = f"{type(err).__name__}: {err}"
+        self.rows += k
+
+    def fill_to(self, upto: int | None) -> None:
+        """Write the spill file's rows from the last written one up to row ``upto`` (None: every whole row)."""
+        while upto is None or self.rows < upto:
+            want = _SPILL_CHUNK_ROWS if upto is None else min(_SPILL_CHUNK_ROWS, upto - self.rows)
+            data = os.pread(self.spill_fd, want * self.row_bytes, self.rows * self.row_bytes)
+            k = len(data) // self.row_bytes
+            if k == 0:
+                return
+            self.write(np.frombuffer(data, np.float64, k * self.row_bytes // 8).tolist(), k)
+
+    def close(self) -> None:
+        """Close the file."""
+        self.f.close()
+
+
+def lower_priority() -> None:
+    """Yield the CPU to the loop: the lowest nice value and the batch policy (no wake-up preemption)."""
+    try:
+        os.nice(W.WRITER_NICE)
+    except OSError:
+        pass
+    if hasattr(os, "sched_setscheduler") and hasattr(os, "SCHED_BATCH"):
+        try:
+            os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+        except OSError:
+            pass
+
+
+def main(argv: list[str]) -> int:
+    """Run the writer on stdin (the loop's frames), the shared ring ``argv[0]`` and the spill file ``argv[1]``."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the loop, which then ends this process
+    out = sys.stdout
+    ring_fd, spill_fd = int(argv[0]), int(argv[1])
+    frames = _Frames(sys.stdin.fileno())
+    result = {"messages": 0, "error": None, "csv_rows": None, "csv_error": None}
+    writer = csv = None
+    try:
+        kind, payload = frames.wait()
+        if kind != W.START:
+            raise RuntimeError(f"the writer process expected the start frame, got {kind!r}")
+        cfg = pickle.loads(payload)
+        mcfg = cfg["mcap"]
+        attachments = {}
+        for _ in range(mcfg["attachments"] if mcfg else 0):
+            kind, payload = frames.wait()
+            name, media, data = pickle.loads(payload)
+            attachments[name] = (media, data)
+        shape = (cfg["ring_blocks"], cfg["block_rows"], cfg["columns"])
+        mm = mmap.mmap(ring_fd, W.ring_bytes(*shape))
+        done = np.ndarray((1,), np.int64, mm, 0)
+        ring = np.ndarray(shape, np.float64, mm, W.RING_OFFSET)
+        csv = CsvAppender(cfg["csv_path"], cfg["row_format"], cfg["columns"], spill_fd)
+        if mcfg is not None:
+            from exoframe.recording.messages import McapMessageWriter
+
+            writer = McapMessageWriter(mcfg["path"], cfg["index"], mcfg["session"], attachments,
+                                       mcfg["exo_joints"], mcfg["passive_joints"], mcfg["slave_joints"])
+        lower_priority()
+        out.write("ready\n")
+        out.flush()
+        _serve(frames, csv, writer, ring, done, result)
+    except _ParentLost:
+        if csv is not None:
+            csv.fill_to(None)
+        if writer is not None and writer.started and result["error"] is None:
+            writer.flush()
+        os._exit(3)  # no footer: the recording was cut off with the loop
+    except BaseException as err:  # reported to the loop's process (summary.json recording.error)
+        result["error"] = f"{type(err).__name__}: {err}"
+        _close_mcap(writer, 0)
+    if writer is not None:
+        result["messages"] = writer.messages
+    if csv is not None:
+        csv.close()
+        result["csv_rows"], result["csv_error"] = csv.rows, csv.error
+    out.write(json.dumps(result) + "\n")
+    out.flush()
+    return 0
+
+
+def _close_mcap(writer, dropped: int) -> None:
+    if writer is not None and writer.started:
+        try:
+            writer.close(dropped)
+        except BaseException:  # the first error is the one reported
+            pass
+
+
+def _serve(frames: _Frames, csv: CsvAppender, writer, ring, done, result: dict) -> None:
+    """Take the frames in batches until the end frame; an MCAP error stops the MCAP, never the CSV."""
     t_flushed = None
     block_span_s = 0.0
     while True:
-        head = _read_exact(inp, W.FRAME.size)
-        if head is None:
-            raise _ParentLost
-        kind, n = W.FRAME.unpack(head)
-        payload = _read_exact(inp, n)
-        if payload is None:
-            raise _ParentLost
-        if kind == W.BLOCK:
-            slot, k = W.BLOCK_PAYLOAD.unpack(payload)
-            rows = ring[slot, :k].tolist()
-            done[0] += 1  # the slot is copied out: the loop may reuse it
-            if not writer.started:
-                writer.start(rows[0][0])
-                t_flushed = rows[0][0]
-            for r in rows:
-                writer.write_row(r)
-            if k > 1:
-                block_span_s = (rows[-1][0] - rows[0][0]) * k / (k - 1)
-            # flush before the unflushed span could pass FLUSH_PERIOD_S with the next block
-            if writer.t_last - t_flushed + block_span_s >= W.FLUSH_PERIOD_S - 1e-9:
-                writer.flush()
-                t_flushed = writer.t_last
-        elif kind == W.LOG:
-            writer.log(*pickle.loads(payload))
-        elif kind == W.END:
-            (dropped,) = W.END_PAYLOAD.unpack(payload)
-            writer.close(dropped)
-            return
-        else:
-            raise RuntimeError(f"unknown frame kind {kind!r} from the loop")
+        while (f := frames.next()) is not None:
+            kind, payload = f
+            if kind == W.BLOCK:
+                slot, k, first = W.BLOCK_PAYLOAD.unpack(payload)
+                csv.fill_to(first)  # rows the loop could not hand over, from the spill
+                blk = ring[slot, :k]
+                flat = blk.ravel().tolist()
+                rows = blk.tolist() if writer is not None else None
+                done[0] += 1  # the slot is copied out: the loop may reuse it
+                csv.write(flat, k)
+                if writer is None:
+                    continue
+                try:
+                    if not writer.started:
+                        writer.start(rows[0][0])
+                        t_flushed = rows[0][0]
+                    for r in rows:
+                        writer.write_row(r)
+                    if k > 1:
+                        block_span_s = (rows[-1][0] - rows[0][0]) * k / (k - 1)
+                    # flush before the unflushed span could pass FLUSH_PERIOD_S with the next block
+                    if writer.t_last - t_flushed + block_span_s >= W.FLUSH_PERIOD_S - 1e-9:
+                        writer.flush()
+                        t_flushed = writer.t_last
+                except Exception as err:
+                    result["error"] = f"{type(err).__name__}: {err}"
+                    _close_mcap(writer, 0)
+                    writer = None
+            elif kind == W.LOG:
+                if writer is not None:
+                    writer.log(*pickle.loads(payload))
+            elif kind == W.END:
+                dropped, n_rows = W.END_PAYLOAD.unpack(payload)
+                csv.fill_to(n_rows)
+                if writer is not None:
+                    writer.close(dropped)
+                return
+            else:
+                raise RuntimeError(f"unknown frame kind {kind!r} from the loop")
+        time.sleep(W.BATCH_PERIOD_S)  # coarse batching: let the next blocks gather before taking them
+        frames.read()
 
 
 if __name__ == "__main__":

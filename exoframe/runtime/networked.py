@@ -53,12 +53,13 @@ def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s
     master_st = station if role == "master" else None
     slave_st = station if role == "slave" else None
     try:
-        trace = TraceWriter(n_ticks, master_st, slave_st, path=out / "trace.csv",
-                            block_rows=max(1, min(BLOCK_ROWS, int(opts.rate_hz * 0.05))))
-        if opts.mcap:  # the MCAP log of this station, a sink of its trace
-            from exoframe.recording.session_record import open_recorder
+        spec = None
+        if opts.mcap:  # the MCAP log of this station, written by its trace's writer process
+            from exoframe.recording.session_record import mcap_spec
 
-            open_recorder(out, trace, profile, opts, master_st, slave_st, (faults,))
+            spec = mcap_spec(out, profile, opts, master_st, slave_st, (faults,))
+        trace = TraceWriter(n_ticks, master_st, slave_st, path=out / "trace.csv",
+                            block_rows=max(1, min(BLOCK_ROWS, int(opts.rate_hz * 0.05))), mcap=spec)
     except BaseException:
         station.shutdown()
         end.close()

@@ -69,12 +69,16 @@ class Session:
         path = Path(opts.out_dir) / "trace.csv" if opts.out_dir is not None else None
         # a block spans at most 50 ms, so the MCAP sink can flush every 100 ms of session time at any rate
         block = max(1, min(BLOCK_ROWS, int(opts.rate_hz * 0.05)))
-        self.trace = TraceWriter(self.n_ticks, master, slave, path=path, block_rows=block) if opts.record else None
-        self.recorder = None  # the MCAP log's sink (exoframe.recording), fed by the trace
-        if self.trace is not None and path is not None and opts.mcap:
-            from exoframe.recording.session_record import open_recorder
+        spec = None
+        if opts.record and path is not None and opts.mcap:
+            from exoframe.recording.session_record import mcap_spec
 
-            self.recorder = open_recorder(opts.out_dir, self.trace, profile, opts, master, slave, (faults_m, faults_s))
+            spec = mcap_spec(opts.out_dir, profile, opts, master, slave, (faults_m, faults_s))
+        # streamed: one writer process writes trace.csv and (spec) run.mcap from the trace's blocks
+        self.trace = (TraceWriter(self.n_ticks, master, slave, path=path, block_rows=block, mcap=spec)
+                      if opts.record else None)
+        #: the writer process of the MCAP log (exoframe.recording), None without one
+        self.recorder = self.trace.writer if spec is not None else None
         stations = (_NamedStart(master, f"master device {plugin_names.get('master')!r} (feedback "
                                         f"{plugin_names.get('feedback')!r})"),
                     _NamedStart(slave, f"slave robot {plugin_names.get('slave')!r}"))

@@ -18,20 +18,25 @@ a networked station its own side. The columns (units in the README's ``trace.csv
 * always ``fault`` (1 while any recorded station is faulted), ``compute_us`` and ``late_us`` (the tick's
   compute time and start lateness, µs, as :class:`~exoframe.runtime.loop.TickStats` counts them).
 
-The MCAP log (:mod:`exoframe.recording`) is a sink of the same rows: every full block is handed to the sinks
-given to :meth:`TraceWriter.add_sink` after it is written to the CSV and the spill file.
+One writer process per run (:class:`~exoframe.recording.writer.TraceWriterProcess`) writes ``trace.csv`` and,
+unless ``--no-record``, the MCAP log (:mod:`exoframe.recording`) from the same blocks: the streamed trace and the
+log are one mechanism, and the loop's process never formats text.
 
 :class:`TraceWriter` copies each tick's values into one preallocated row (no allocation in the tick). Two modes:
 
 * **streamed** (``path`` given: every ``exoframe run``, networked stations, sessions with ``RunOptions.out_dir``):
   the rows live in a block of :data:`BLOCK_ROWS` rows; each time it is full, :meth:`TraceWriter.record` (called
-  by the loop after the tick's timed part) appends the block to ``path`` (``trace.csv``, ``%.9g``) as whole
-  lines in one unbuffered ``write``, and to an anonymous spill file (the exact float64 rows, one more
-  ``write``; an unlinked temp file in the same directory, so it is never seen and vanishes with the process).
-  Memory is one block whatever the run's length; a run killed with SIGKILL leaves ``trace.csv`` with every
-  block written so far, whole rows only. The metrics (:func:`tracking_metrics`, :func:`contact_metrics`) and
-  the report plots read :meth:`TraceWriter.rows`, a read-only memory map of the spill file: the very float64
-  values recorded, so the numbers are exactly those of an in-memory trace, with no re-parsing of the CSV.
+  by the loop after the tick's timed part) appends the block's exact float64 rows to an anonymous spill file
+  (one unbuffered ``write``; an unlinked temp file in the same directory, so it is never seen and vanishes with
+  the processes) and copies it into the writer process's shared ring (no waiting). The writer process appends
+  it to ``path`` (``trace.csv``, ``%.9g``) as whole lines, at a low priority and in batches; a block the ring
+  could not take is read back from the spill file, so ``trace.csv`` is whole and in order at the end (and if
+  the writer process failed, :meth:`TraceWriter.close` writes it from the spill file itself). Memory is one
+  block whatever the run's length; a run killed with SIGKILL leaves ``trace.csv`` with every row the spill file
+  got, whole rows only (the writer process outlives the loop's to write them). The metrics
+  (:func:`tracking_metrics`, :func:`contact_metrics`) and the report plots read :meth:`TraceWriter.rows`, a
+  read-only memory map of the spill file: the very float64 values recorded, so the numbers are exactly those of
+  an in-memory trace, with no re-parsing of the CSV.
 * **in memory** (no ``path``: experiments and tests that read the rows themselves): ``(capacity, columns)``
   floats preallocated; when full it stops recording and counts the overflow rather than growing.
 """
@@ -48,9 +53,8 @@ from exoframe.exo.dh import PASSIVE_JOINT_NAMES
 
 #: |F_ext| above which a tick counts as in contact in the metrics, N
 CONTACT_METRIC_N = 0.5
-#: rows a streamed trace holds in memory and writes to disk at once: 20 ms at 500 Hz, ~600 numbers whose
-#: formatting (a fraction of a millisecond, after the tick's timed part) fits in a tick's slack on the real
-#: clock, so streaming adds no deadline miss; a killed run loses at most this many rows
+#: rows a streamed trace holds in memory and hands to the writer process at once: 20 ms at 500 Hz (a copy of
+#: ~13 kB after the tick's timed part); a killed run loses at most this many rows
 BLOCK_ROWS = 10
 #: the CSV number format (``np.savetxt``'s ``fmt``)
 CSV_FMT = "%.9g"
@@ -97,10 +101,13 @@ class TraceWriter:
         slave: the :class:`~exoframe.runtime.slave.SlaveStation` to record, or None.
         path: the ``trace.csv`` to stream to (its directory must exist), or None to keep the rows in memory.
         block_rows: rows per block written at once when streamed.
+        mcap: streamed only: the MCAP log the same writer process writes
+            (:class:`~exoframe.recording.writer.McapSpec`, e.g. from
+            :func:`~exoframe.recording.session_record.mcap_spec`), or None for ``trace.csv`` alone.
     """
 
     def __init__(self, capacity: int, master=None, slave=None, path: str | Path | None = None,
-                 block_rows: int = BLOCK_ROWS) -> None:
+                 block_rows: int = BLOCK_ROWS, mcap=None) -> None:
         if master is None and slave is None:
             raise ValueError("a trace records at least one station")
         self.master, self.slave = master, slave
@@ -118,22 +125,30 @@ class TraceWriter:
         self.row = self.buffer[0]
         self._k = 0  # streamed: rows of the current block recorded
         self._block = rows
-        self._csv = self._spill = None
+        self._spill = None
         self._map = None
+        #: streamed: the run's :class:`~exoframe.recording.writer.TraceWriterProcess` (None: in memory)
+        self.writer = None
+        self._open = False
+        if mcap is not None and not self._stream:
+            raise ValueError("only a streamed trace (one with a path) writes an MCAP log")
         if self._stream:
+            from exoframe.recording.writer import TraceWriterProcess
+
             self._block_rows = tuple(self.buffer[i] for i in range(rows))
             self._rowfmt = ",".join([CSV_FMT] * len(self.columns)) + "\n"
             self._spill = tempfile.TemporaryFile(dir=self.path.parent, buffering=0)
             try:
-                self._csv = open(self.path, "wb", buffering=0)  # noqa: SIM115 - open for the run, closed in close()
-                self._csv.write((",".join(self.columns) + "\n").encode())
+                self._write_header()
+                self.writer = TraceWriterProcess(self.path, self._spill.fileno(), self.index, rows, self._rowfmt,
+                                                 mcap)
             except BaseException:
                 self._spill.close()
                 raise
+            self._open = True
         self._copies = self._bind()
         ix = self.index
         self._c_fault, self._c_compute, self._c_late = ix["fault"], ix["compute_us"], ix["late_us"]
-        self._sinks: tuple = ()
         if master is not None:
             self._c_alpha, self._c_fb = ix["alpha"], ix["feedback_ok"]
         if slave is not None:
@@ -168,17 +183,13 @@ class TraceWriter:
                       (self._span(f"dq_r_{sn[0]}", len(sn)), s.state.dq_rad_s)]
         return tuple(pairs)
 
-    def add_sink(self, sink) -> None:
-        """Hand every block written from now on to ``sink.write_block(rows)`` (rows: a (k, columns) view, valid
-        during the call only), after the CSV and the spill file; ``sink.close()`` is called by :meth:`close`.
-        Streamed traces only."""
-        if not self._stream:
-            raise ValueError("only a streamed trace (one with a path) feeds sinks")
-        self._sinks = (*self._sinks, sink)
+    def _write_header(self) -> None:
+        with open(self.path, "wb") as f:
+            f.write((",".join(self.columns) + "\n").encode())
 
     def record(self, t_s: float, compute_us: float = np.nan, late_us: float = np.nan) -> None:
         """Copy the stations' values of this tick (time ``t_s``, s; its compute time and start lateness, µs)
-        into the next row (streamed: a full block is written to disk here, once per :data:`BLOCK_ROWS` ticks)."""
+        into the next row (streamed: a full block is handed over here, once per :data:`BLOCK_ROWS` ticks)."""
         row = self.row
         row[0] = t_s
         row[self._c_compute] = compute_us
@@ -214,29 +225,39 @@ class TraceWriter:
             self.n = self.data.shape[0]
 
     def flush(self) -> None:
-        """Streamed: write the rows of the current block (whole lines, one write per file) and start a new one."""
+        """Streamed: append the rows of the current block to the spill file (one write), hand them to the writer
+        process (a copy into its ring, no waiting, no formatting) and start a new block."""
         k = self._k
         if not self._stream or k == 0:
             return
         blk = self.buffer[:k]
-        if self._csv is not None:
-            self._csv.write((self._rowfmt * k % tuple(blk.ravel().tolist())).encode())
-        self._spill.write(blk.tobytes())
-        for sink in self._sinks:
-            sink.write_block(blk)
+        self._spill.write(blk)  # the exact rows first: the writer process reads a block it missed from here
+        if self._open:
+            self.writer.write_block(blk, self.n - k)
         self._k = 0
         self.row = self._block_rows[0]
         self._map = None
 
     def close(self) -> None:
-        """Streamed: write the last partial block, close ``trace.csv`` (the rows stay readable) and the sinks."""
-        if self._stream and self._csv is not None:
-            self.flush()
-            self._csv.close()
-            self._csv = None
-            sinks, self._sinks = self._sinks, ()
-            for sink in sinks:
-                sink.close()
+        """Streamed: hand over the last partial block and wait for the writer process to finish ``trace.csv``
+        (every row, in order) and the MCAP log; the rows stay readable. Should the writer process have failed
+        to write the CSV whole, it is written here from the spill file (after the run: off the tick)."""
+        if not (self._stream and self._open):
+            return
+        self.flush()
+        self._open = False
+        self.writer.close(self.n)
+        if self.writer.csv_rows != self.n or self.writer.csv_error is not None:
+            self._rewrite_csv()
+
+    def _rewrite_csv(self) -> None:
+        """Write ``trace.csv`` whole from the spill file (the writer process did not)."""
+        rows = self.rows()
+        self._write_header()
+        with open(self.path, "ab") as f:
+            for i in range(0, rows.shape[0], 1000):
+                blk = rows[i: i + 1000]
+                f.write((self._rowfmt * blk.shape[0] % tuple(blk.ravel().tolist())).encode())
 
     def rows(self) -> np.ndarray:
         """The recorded rows (in memory: a view; streamed: a read-only map of the exact rows written)."""
@@ -273,12 +294,15 @@ class TraceWriter:
         return path
 
     def __del__(self) -> None:
-        for f in (getattr(self, "_csv", None), getattr(self, "_spill", None)):
-            if f is not None:
-                try:
-                    f.close()
-                except Exception:
-                    pass
+        w = getattr(self, "writer", None)
+        if w is not None and getattr(self, "_open", False):
+            w.abandon()  # never closed: the writer process finishes trace.csv from the spill file and exits
+        f = getattr(self, "_spill", None)
+        if f is not None:
+            try:
+                f.close()
+            except Exception:
+                pass
 
 
 def tracking_metrics(rows: np.ndarray, index: dict) -> dict:

@@ -256,3 +256,7 @@ def test_a_stalled_writer_process_drops_blocks_and_never_stalls_the_loop(tmp_pat
     for topic in PER_TICK:
         assert counts[topic] == RING_BLOCKS * block_rows, topic
     assert any(f"{ticks // block_rows - RING_BLOCKS} blocks dropped".encode() in e for e in events), events
+    # trace.csv, written by the same writer process, lacks none of them: read back from the spill file
+    csv = pd.read_csv(tmp_path / "trace.csv")
+    assert s.recorder.csv_rows == ticks and len(csv) == ticks
+    np.testing.assert_array_equal(csv["t_s"].to_numpy(), np.arange(ticks) / RATE_HZ)

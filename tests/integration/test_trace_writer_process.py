@@ -1,0 +1,97 @@
+"""Issue 19 item: the streamed trace.csv is written by the run's one writer process (the MCAP's), never formatted
+in the loop's process, and is whole and in order at the end even when the writer process fell behind."""
+
+import io
+import os
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+
+from exoframe.profile import load_profile
+from exoframe.recording.writer import RING_BLOCKS, WRITER_NICE
+from exoframe.runtime import RunOptions, build_session
+from exoframe.runtime.trace import CSV_FMT
+
+DEMO = str(Path(__file__).resolve().parents[2] / "profiles/demo.toml")
+RATE_HZ = 500.0
+
+
+def _session(tmp_path, ticks, mcap=False):
+    # the template's ideal arm: the test is about the files, not the physics
+    return build_session(load_profile(DEMO), RunOptions(duration_s=ticks / RATE_HZ, rate_hz=RATE_HZ,
+                                                        out_dir=str(tmp_path), mcap=mcap,
+                                                        slave="example-slave", mapping="joint-copy"))
+
+
+def _expected_csv(trace) -> bytes:
+    """The trace as numpy's own writer formats it (``%.9g``, the CSV's format): the independent reference."""
+    buf = io.BytesIO()
+    np.savetxt(buf, np.asarray(trace.rows()), delimiter=",", header=",".join(trace.columns), comments="",
+               fmt=CSV_FMT)
+    return buf.getvalue()
+
+
+def _wait_drained(writer, timeout_s=30.0):
+    deadline = time.monotonic() + timeout_s
+    while int(writer._done[0]) < writer._put:
+        assert time.monotonic() < deadline, "the resumed writer process did not drain its ring"
+        time.sleep(0.01)
+
+
+def test_a_stalled_writer_leaves_no_gap_in_trace_csv(tmp_path):
+    """The writer process stopped for the first 1400 ticks (140 blocks, 12 more than the ring holds): meanwhile
+    the loop's process writes no CSV text at all; resumed, the writer reads the 12 blocks it missed from the spill
+    file in their place, and the finished trace.csv is byte-identical to numpy's formatting of the rows."""
+    ticks, resume_at = 2000, 1400
+    s = _session(tmp_path, ticks)
+    w = s.trace.writer
+    block_rows = s.trace.buffer.shape[0]
+    header = (",".join(s.trace.columns) + "\n").encode()
+    seen = {}
+
+    def before_tick(sess, i, t):  # noqa: ARG001
+        if i == resume_at:
+            seen["csv_while_stopped"] = (tmp_path / "trace.csv").read_bytes()
+            seen["dropped"] = w.dropped_blocks
+            os.kill(w.pid, signal.SIGCONT)
+            _wait_drained(w)  # every later block is handed over: the missed ones are a gap in the middle
+
+    os.kill(w.pid, signal.SIGSTOP)
+    try:
+        s.run(before_tick=before_tick)
+    finally:
+        os.kill(w.pid, signal.SIGCONT)
+    assert seen["csv_while_stopped"] == header  # the loop's process formatted nothing
+    assert seen["dropped"] == resume_at // block_rows - RING_BLOCKS == w.dropped_blocks
+    s.trace.close()
+    assert w.csv_rows == ticks and w.csv_error is None and w.error is None
+    data = (tmp_path / "trace.csv").read_bytes()
+    assert data == _expected_csv(s.trace)
+    t = np.loadtxt(io.BytesIO(data), delimiter=",", skiprows=1, usecols=0)
+    np.testing.assert_array_equal(t, np.arange(ticks) / RATE_HZ)  # every row, in order
+
+
+def test_a_dead_writer_process_still_gives_the_whole_trace_csv(tmp_path):
+    """The writer process killed mid-run: the loop runs on, and close writes trace.csv whole from the spill."""
+    ticks = 600
+    s = _session(tmp_path, ticks)
+    w = s.trace.writer
+    s.run(before_tick=lambda sess, i, t: os.kill(w.pid, signal.SIGKILL) if i == 200 else None)
+    assert s.ticks_done == ticks
+    s.trace.close()
+    assert w.csv_rows is None and w.error is not None  # it never reported
+    assert (tmp_path / "trace.csv").read_bytes() == _expected_csv(s.trace)
+
+
+def test_the_writer_process_yields_the_cpu_to_the_loop(tmp_path):
+    own = os.getpriority(os.PRIO_PROCESS, 0), os.sched_getscheduler(0)
+    s = _session(tmp_path, 20)
+    pid = s.trace.writer.pid
+    assert os.getpriority(os.PRIO_PROCESS, pid) == WRITER_NICE == 19
+    assert os.sched_getscheduler(pid) == os.SCHED_BATCH
+    assert (os.getpriority(os.PRIO_PROCESS, 0), os.sched_getscheduler(0)) == own  # the loop's is left alone
+    s.run()
+    s.trace.close()
+    assert (tmp_path / "trace.csv").read_bytes() == _expected_csv(s.trace)
