@@ -4,6 +4,7 @@ also writes the MCAP log."""
 
 from __future__ import annotations
 
+import functools
 import importlib.metadata
 from pathlib import Path
 
@@ -14,10 +15,16 @@ from exoframe.recording import channels as C
 RUN_MCAP = "run.mcap"
 
 
+@functools.lru_cache(maxsize=1)
+def _packages_distributions() -> dict:
+    """Top-level package -> distributions, read once per process (scanning every installed one takes ~1 s)."""
+    return importlib.metadata.packages_distributions()
+
+
 def _version_of(obj) -> str | None:
     """The installed version of the distribution that ships ``obj``'s class (None when unknown)."""
     top = type(obj).__module__.split(".")[0]
-    for dist in importlib.metadata.packages_distributions().get(top, ()):
+    for dist in _packages_distributions().get(top, ()):
         try:
             return importlib.metadata.version(dist)
         except importlib.metadata.PackageNotFoundError:

@@ -67,7 +67,7 @@ class Session:
         self.faults_master, self.faults_slave, self.estop = faults_m, faults_s, estop
         self.n_ticks = int(round(opts.duration_s * opts.rate_hz))
         path = Path(opts.out_dir) / "trace.csv" if opts.out_dir is not None else None
-        # a block spans at most 50 ms, so the MCAP sink can flush every 100 ms of session time at any rate
+        # a block spans at most 50 ms, so the writer process can flush the MCAP every 100 ms of session time at any rate
         block = max(1, min(BLOCK_ROWS, int(opts.rate_hz * 0.05)))
         spec = None
         if opts.record and path is not None and opts.mcap:
