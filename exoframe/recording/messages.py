@@ -209,7 +209,7 @@ class McapMessageWriter:
         self.log(C.FAULTS, self.t_last, 4 if n else 2, "session", f"run ended; {n} fault and reset records")
         msg = "recording ended"
         if dropped_blocks:
-            msg += f"; {dropped_blocks} blocks dropped (the writer fell behind)"
+            msg += f"; {dropped_blocks} blocks read back from the spill file (the writer fell behind)"
         self.log(C.EVENTS, self.t_last, 3 if dropped_blocks else 2, "session", msg)
         self._mcap.close()
 

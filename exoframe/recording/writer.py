@@ -6,11 +6,11 @@ foxglove messages of ``run.mcap``: the streamed trace and the MCAP log are one m
 * **Off the loop's process**: :meth:`TraceWriterProcess.write_block` (called after the tick's timed part, once
   per block) is a copy into the ring and one small non-blocking write of the block's frame on the channel (a
   pipe, the child's standard input); no text is formatted in this process and nothing holds its interpreter lock.
-* **Never blocks**: if the child is a whole ring behind (or the pipe is full), the block is not handed over and
-  is counted (``dropped_blocks``: summary.json ``recording.dropped_blocks``, and an ``/events`` warning in the
-  MCAP, which lacks those rows). ``trace.csv`` never lacks them: the child reads the rows it was not handed from
-  the trace's spill file (the exact float64 rows, written before the ring) when the next block arrives, and at
-  the end, so the CSV is complete and in order.
+* **Never blocks, never loses a row**: if the child is a whole ring behind (or the pipe is full), the block is
+  not handed over and is counted (``dropped_blocks``: summary.json ``recording.dropped_blocks``, and an
+  ``/events`` warning). Neither file lacks those rows: the child reads the rows it was not handed from the
+  trace's spill file (the exact float64 rows, written before the ring) when the next block arrives, and at the
+  end, so ``trace.csv`` and the MCAP's per-tick channels are complete and in order.
 * **Out of the loop's way**: the child lowers its priority (:data:`WRITER_NICE`, ``SCHED_BATCH``) and wakes at
   most every :data:`BATCH_PERIOD_S` to take what arrived in one go, not once per block.
 * **Crash-safe**: the child finishes a chunk and flushes the MCAP before the unflushed part spans
@@ -169,7 +169,7 @@ class TraceWriterProcess:
     # the loop's process: after the tick's timed part ------------------------------------------------
     def write_block(self, rows: np.ndarray, first_row: int) -> None:
         """Copy a block of trace rows (the trace's rows ``first_row ..``, already in the spill file) into the
-        ring and tell the writer (no waiting; a full ring drops it from the MCAP, the CSV reads the spill)."""
+        ring and tell the writer (no waiting; on a full ring the writer reads the block from the spill later)."""
         if self._closed:
             return
         if self._put - int(self._done[0]) >= RING_BLOCKS:

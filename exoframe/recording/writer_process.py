@@ -5,11 +5,11 @@ foxglove MCAP writer (when the run records one), so the loop's process only copi
 Its standard input is the channel from the loop (frames, :mod:`exoframe.recording.writer`'s ``FRAME``): the
 start record, the attachments, one frame per block of rows (the rows themselves are in the shared ring, the
 file ``RING_FD``), fault and event records, and the end. ``SPILL_FD`` is the trace's spill file (every row, in
-order): the rows of a block the loop could not hand over (a full ring) are read from it, so ``trace.csv`` is
-whole and in order. It writes ``ready`` and, at the end, one JSON result line (messages written, the MCAP's
+order): the rows of a block the loop could not hand over (a full ring) are read from it, so ``trace.csv`` and
+the MCAP are whole and in order. It writes ``ready`` and, at the end, one JSON result line (messages written, the MCAP's
 error, rows in ``trace.csv``, the CSV's error) to its standard output. If the channel ends without the end frame
-(the loop's process was killed) it writes every block it was handed and every whole row of the spill file to
-``trace.csv``, flushes the MCAP and exits without its footer: the file reads as the interrupted recording it is
+(the loop's process was killed) it writes every whole row of the spill file (the blocks it was handed and any
+it was not), flushes the MCAP and exits without its footer: the file reads as the interrupted recording it is
 (``mcap recover`` rewrites it whole).
 """
 
@@ -30,6 +30,38 @@ from exoframe.recording import writer as W
 
 #: rows read from the spill file at once when filling a gap of ``trace.csv``
 _SPILL_CHUNK_ROWS = 1000
+
+
+class _Mcap:
+    """The MCAP side: rows block by block on its flush schedule; an error stops the MCAP, never the CSV."""
+
+    def __init__(self, writer, result: dict) -> None:
+        self.writer, self.result = writer, result
+        self.t_flushed = 0.0
+        self.block_span_s = 0.0
+
+    def rows(self, rows: list) -> None:
+        """One block's rows (a list of row lists) as the channels' messages."""
+        w = self.writer
+        if w is None or not rows:
+            return
+        try:
+            if not w.started:
+                w.start(rows[0][0])
+                self.t_flushed = rows[0][0]
+            for r in rows:
+                w.write_row(r)
+            k = len(rows)
+            if k > 1:
+                self.block_span_s = (rows[-1][0] - rows[0][0]) * k / (k - 1)
+            # flush before the unflushed span could pass FLUSH_PERIOD_S with the next block
+            if w.t_last - self.t_flushed + self.block_span_s >= W.FLUSH_PERIOD_S - 1e-9:
+                w.flush()
+                self.t_flushed = w.t_last
+        except Exception as err:
+            self.result["error"] = f"{type(err).__name__}: {err}"
+            _close_mcap(w, 0)
+            self.writer = None
 
 
 class _ParentLost(ExoframeError):
@@ -93,15 +125,21 @@ class CsvAppender:
                 self.error = f"{type(err).__name__}: {err}"
         self.rows += k
 
-    def fill_to(self, upto: int | None) -> None:
-        """Write the spill file's rows from the last written one up to row ``upto`` (None: every whole row)."""
+    def fill_to(self, upto: int | None, also=None, block_rows: int = 10) -> None:
+        """Write the spill file's rows from the last written one up to row ``upto`` (None: every whole row);
+        ``also(rows)`` (a list of row lists, ``block_rows`` at a time) gets them too (the MCAP)."""
         while upto is None or self.rows < upto:
             want = _SPILL_CHUNK_ROWS if upto is None else min(_SPILL_CHUNK_ROWS, upto - self.rows)
             data = os.pread(self.spill_fd, want * self.row_bytes, self.rows * self.row_bytes)
             k = len(data) // self.row_bytes
             if k == 0:
                 return
-            self.write(np.frombuffer(data, np.float64, k * self.row_bytes // 8).tolist(), k)
+            arr = np.frombuffer(data, np.float64, k * self.row_bytes // 8)
+            self.write(arr.tolist(), k)
+            if also is not None:
+                arr = arr.reshape(k, -1)
+                for i in range(0, k, block_rows):
+                    also(arr[i: i + block_rows].tolist())
 
     def close(self) -> None:
         """Close the file."""
@@ -128,7 +166,7 @@ def main(argv: list[str]) -> int:
     ring_fd, spill_fd = int(argv[0]), int(argv[1])
     frames = _Frames(sys.stdin.fileno())
     result = {"messages": 0, "error": None, "csv_rows": None, "csv_error": None}
-    writer = csv = None
+    writer = csv = mcap = None
     try:
         kind, payload = frames.wait()
         if kind != W.START:
@@ -150,15 +188,16 @@ def main(argv: list[str]) -> int:
 
             writer = McapMessageWriter(mcfg["path"], cfg["index"], mcfg["session"], attachments,
                                        mcfg["exo_joints"], mcfg["passive_joints"], mcfg["slave_joints"])
+        mcap = _Mcap(writer, result)
         lower_priority()
         out.write("ready\n")
         out.flush()
-        _serve(frames, csv, writer, ring, done, result)
+        _serve(frames, csv, mcap, ring, done, cfg["block_rows"])
     except _ParentLost:
-        if csv is not None:
-            csv.fill_to(None)
-        if writer is not None and writer.started and result["error"] is None:
-            writer.flush()
+        if csv is not None:  # every row the loop recorded, from the spill file
+            csv.fill_to(None, mcap.rows if mcap is not None else None, cfg["block_rows"])
+        if mcap is not None and mcap.writer is not None and mcap.writer.started:
+            mcap.writer.flush()
         os._exit(3)  # no footer: the recording was cut off with the loop
     except BaseException as err:  # reported to the loop's process (summary.json recording.error)
         result["error"] = f"{type(err).__name__}: {err}"
@@ -181,47 +220,30 @@ def _close_mcap(writer, dropped: int) -> None:
             pass
 
 
-def _serve(frames: _Frames, csv: CsvAppender, writer, ring, done, result: dict) -> None:
-    """Take the frames in batches until the end frame; an MCAP error stops the MCAP, never the CSV."""
-    t_flushed = None
-    block_span_s = 0.0
+def _serve(frames: _Frames, csv: CsvAppender, mcap: _Mcap, ring, done, block_rows: int) -> None:
+    """Take the frames in batches until the end frame. Rows the loop could not hand over (a full ring) are read
+    from the spill file, in their place, for both files."""
     while True:
         while (f := frames.next()) is not None:
             kind, payload = f
             if kind == W.BLOCK:
                 slot, k, first = W.BLOCK_PAYLOAD.unpack(payload)
-                csv.fill_to(first)  # rows the loop could not hand over, from the spill
+                csv.fill_to(first, mcap.rows, block_rows)
                 blk = ring[slot, :k]
                 flat = blk.ravel().tolist()
-                rows = blk.tolist() if writer is not None else None
+                rows = blk.tolist() if mcap.writer is not None else None
                 done[0] += 1  # the slot is copied out: the loop may reuse it
                 csv.write(flat, k)
-                if writer is None:
-                    continue
-                try:
-                    if not writer.started:
-                        writer.start(rows[0][0])
-                        t_flushed = rows[0][0]
-                    for r in rows:
-                        writer.write_row(r)
-                    if k > 1:
-                        block_span_s = (rows[-1][0] - rows[0][0]) * k / (k - 1)
-                    # flush before the unflushed span could pass FLUSH_PERIOD_S with the next block
-                    if writer.t_last - t_flushed + block_span_s >= W.FLUSH_PERIOD_S - 1e-9:
-                        writer.flush()
-                        t_flushed = writer.t_last
-                except Exception as err:
-                    result["error"] = f"{type(err).__name__}: {err}"
-                    _close_mcap(writer, 0)
-                    writer = None
+                if rows is not None:
+                    mcap.rows(rows)
             elif kind == W.LOG:
-                if writer is not None:
-                    writer.log(*pickle.loads(payload))
+                if mcap.writer is not None:
+                    mcap.writer.log(*pickle.loads(payload))
             elif kind == W.END:
                 dropped, n_rows = W.END_PAYLOAD.unpack(payload)
-                csv.fill_to(n_rows)
-                if writer is not None:
-                    writer.close(dropped)
+                csv.fill_to(n_rows, mcap.rows, block_rows)
+                if mcap.writer is not None:
+                    mcap.writer.close(dropped)
                 return
             else:
                 raise RuntimeError(f"unknown frame kind {kind!r} from the loop")

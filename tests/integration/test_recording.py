@@ -232,7 +232,8 @@ def test_truncated_corrupt_and_future_recordings_are_refused_in_one_line(recorde
 
 def test_a_stalled_writer_process_drops_blocks_and_never_stalls_the_loop(tmp_path):
     """The writer process stopped (SIGSTOP) for a whole run: the ring fills, the loop's further blocks are
-    dropped and counted, every tick still runs, and the file holds exactly the blocks the ring took."""
+    dropped from the ring and counted, every tick still runs, and the resumed writer reads the dropped blocks
+    from the spill file: the MCAP and trace.csv hold every tick, in order."""
     from exoframe.recording.writer import RING_BLOCKS
 
     ticks = 1500  # 150 blocks of 10 rows at 500 Hz: 22 more than the ring holds
@@ -253,10 +254,13 @@ def test_a_stalled_writer_process_drops_blocks_and_never_stalls_the_loop(tmp_pat
         summ = r.get_summary()
         counts = {summ.channels[k].topic: v for k, v in summ.statistics.channel_message_counts.items()}
         events = [m.data for _, ch, m in r.iter_messages(topics=["/events"])]
+        lt = np.array([m.log_time for _, ch, m in r.iter_messages(topics=["/timing"], log_time_order=False)])
     for topic in PER_TICK:
-        assert counts[topic] == RING_BLOCKS * block_rows, topic
-    assert any(f"{ticks // block_rows - RING_BLOCKS} blocks dropped".encode() in e for e in events), events
-    # trace.csv, written by the same writer process, lacks none of them: read back from the spill file
+        assert counts[topic] == ticks, topic
+    np.testing.assert_array_equal(lt, np.round(np.arange(ticks) * (1.0 / RATE_HZ) * 1e9).astype(np.int64))
+    assert any(f"{ticks // block_rows - RING_BLOCKS} blocks read back from the spill file".encode() in e
+               for e in events), events
+    # trace.csv, written by the same writer process, lacks none of them either
     csv = pd.read_csv(tmp_path / "trace.csv")
     assert s.recorder.csv_rows == ticks and len(csv) == ticks
     np.testing.assert_array_equal(csv["t_s"].to_numpy(), np.arange(ticks) / RATE_HZ)

@@ -2,12 +2,14 @@
 in the loop's process, and is whole and in order at the end even when the writer process fell behind."""
 
 import io
+import json
 import os
 import signal
 import time
 from pathlib import Path
 
 import numpy as np
+from mcap.reader import make_reader
 
 from exoframe.profile import load_profile
 from exoframe.recording.writer import RING_BLOCKS, WRITER_NICE
@@ -40,12 +42,13 @@ def _wait_drained(writer, timeout_s=30.0):
         time.sleep(0.01)
 
 
-def test_a_stalled_writer_leaves_no_gap_in_trace_csv(tmp_path):
+def test_a_stalled_writer_leaves_no_gap_in_trace_csv_or_the_mcap(tmp_path):
     """The writer process stopped for the first 1400 ticks (140 blocks, 12 more than the ring holds): meanwhile
     the loop's process writes no CSV text at all; resumed, the writer reads the 12 blocks it missed from the spill
-    file in their place, and the finished trace.csv is byte-identical to numpy's formatting of the rows."""
+    file in their place (later blocks came through the ring), the finished trace.csv is byte-identical to numpy's
+    formatting of the rows, and the MCAP has every tick in file order."""
     ticks, resume_at = 2000, 1400
-    s = _session(tmp_path, ticks)
+    s = _session(tmp_path, ticks, mcap=True)
     w = s.trace.writer
     block_rows = s.trace.buffer.shape[0]
     header = (",".join(s.trace.columns) + "\n").encode()
@@ -71,6 +74,13 @@ def test_a_stalled_writer_leaves_no_gap_in_trace_csv(tmp_path):
     assert data == _expected_csv(s.trace)
     t = np.loadtxt(io.BytesIO(data), delimiter=",", skiprows=1, usecols=0)
     np.testing.assert_array_equal(t, np.arange(ticks) / RATE_HZ)  # every row, in order
+    with open(tmp_path / "run.mcap", "rb") as f:
+        r = make_reader(f, validate_crcs=True)
+        lt = [m.log_time for _, _, m in r.iter_messages(topics=["/timing"], log_time_order=False)]
+        compute = [json.loads(m.data)["compute_us"] for _, _, m in r.iter_messages(topics=["/timing"],
+                                                                                  log_time_order=False)]
+    np.testing.assert_array_equal(lt, np.round(np.arange(ticks) * (1.0 / RATE_HZ) * 1e9).astype(np.int64))
+    np.testing.assert_array_equal(np.array(compute, float), np.asarray(s.trace.column("compute_us")))
 
 
 def test_a_dead_writer_process_still_gives_the_whole_trace_csv(tmp_path):
