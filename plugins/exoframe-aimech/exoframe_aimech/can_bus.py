@@ -31,6 +31,8 @@ class CanBus:
         except Exception as err:  # python-can raises many types (OSError, CanInterfaceNotImplementedError, ...)
             raise BusError(f"bus {cfg.name}: cannot open {cfg.interface}:{cfg.channel} at {cfg.bitrate} bit/s: "
                            f"{type(err).__name__}: {err}") from None
+        #: the interface sends several frames at once (the simulator's loopback bus: one datagram)
+        self.bursts = callable(getattr(self.bus, "send_burst", None))
         self.tx_errors = 0
         self.frames_sent = 0
         self.frames_received = 0
@@ -47,6 +49,37 @@ class CanBus:
         try:
             self.bus.send(can.Message(arbitration_id=arb, is_extended_id=ext, data=data), timeout=0.01)
             self.frames_sent += 1
+            return True
+        except can.CanError:
+            self.tx_errors += 1
+            return False
+
+    def send_message(self, msg: can.Message) -> bool:
+        """Send a preallocated message (the per-tick path: the caller rewrites its id and data in place).
+
+        python-can's interfaces turn the message into their own frame at ``send`` (SocketCAN packs a
+        ``can_frame``, ``virtual`` sends a copy, the loopback bus packs into its own buffer), so one message
+        per joint serves every tick. Returns False (and counts a tx error) when the interface refuses it.
+        """
+        try:
+            self.bus.send(msg, timeout=0.01)
+            self.frames_sent += 1
+            return True
+        except can.CanError:
+            self.tx_errors += 1
+            return False
+
+    def send_burst(self, msgs: list[can.Message]) -> bool:
+        """Send ``msgs`` (preallocated, as for :meth:`send_message`) in one write where the interface takes
+        several frames at once (:attr:`bursts`), else one by one; True when all went out."""
+        if not self.bursts:
+            ok = True
+            for m in msgs:
+                ok = self.send_message(m) and ok
+            return ok
+        try:
+            self.bus.send_burst(msgs)
+            self.frames_sent += len(msgs)
             return True
         except can.CanError:
             self.tx_errors += 1

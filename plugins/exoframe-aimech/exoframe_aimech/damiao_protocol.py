@@ -240,6 +240,38 @@ class MitCodec:
 
         return encode_torque
 
+    def torque_writer(self, kd: float, q_rad: float = 0.0, dq_rad_s: float = 0.0, kp: float = 0.0):
+        """``f(buf, can_id, tau_nm) -> arbitration_id``: :meth:`torque_encoder`'s frame written in place.
+
+        The 8 data bytes go into ``buf`` (a preallocated ``bytearray(8)``, e.g. a reused ``can.Message``'s
+        ``data``); the return value is the frame's (standard) id. Bit-identical to ``torque_encoder`` (same
+        errors), without building a tuple or a bytes object per frame.
+        """
+        encode = self.encode
+        pmax, vmax, tmax = self.limits
+        ntmax, t2 = -tmax, 2.0 * tmax
+        _, _, fixed = encode(0, q_rad, dq_rad_s, kp, kd, 0.0)  # validates the fixed fields
+        p_u, w1, w2, w3 = _MIT_STRUCT.unpack(fixed)
+        if p_u == 0xFFFF and w1 == 0xFFFF and w2 >= 0xFFFE:
+            def write_general(buf: bytearray, can_id: int, tau_nm: float) -> int:
+                buf[:] = encode(can_id, q_rad, dq_rad_s, kp, kd, tau_nm)[2]
+                return can_id
+
+            return write_general
+        kd_lo = w3 & 0xF000
+        pack_into = _MIT_STRUCT.pack_into
+
+        def write_torque(buf: bytearray, can_id: int, tau_nm: float) -> int:
+            tau = ntmax if tau_nm < ntmax else (tmax if tau_nm > tmax else tau_nm)
+            try:
+                t_u = int((tau + tmax) / t2 * 4095)
+            except ValueError:
+                raise ValueError("DAMIAO MIT: cannot encode NaN") from None
+            pack_into(buf, 0, p_u, w1, w2, kd_lo | t_u)
+            return can_id
+
+        return write_torque
+
     def __repr__(self) -> str:
         return f"MitCodec({self.limits!r})"
 

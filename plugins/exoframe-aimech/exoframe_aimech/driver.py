@@ -32,6 +32,7 @@ import math
 import time
 from dataclasses import dataclass
 
+import can
 import numpy as np
 
 from exoframe import exceptions
@@ -92,6 +93,9 @@ class JointChannel:
         self.firmware = ""
         self.uid = 0
         self.bus: CanBus | None = None
+        self.route: BusRoute | None = None
+        # this joint's torque frame, rewritten in place every tick (id and data): no message built per tick
+        self.tx = can.Message(arbitration_id=0, is_extended_id=self.protocol == "robstride", data=bytearray(8))
         self.enabled = False
         self.pending = False
         self.missed = 0
@@ -150,12 +154,14 @@ class JointChannel:
         self.decode_fields = codec.decode_fields  # the protocol's Feedback fields as a plain tuple
         try:
             self.encode_torque = codec.torque_encoder(kd)
+            self.write_torque = codec.torque_writer(kd)  # the same frame, into the joint's reused message
         except ValueError:  # invalid damping: raise from write(), as encoding it always did
             enc = codec.encode
             if self.protocol == "damiao":
                 self.encode_torque = lambda can_id, tau: enc(can_id, 0.0, 0.0, 0.0, kd, tau)
             else:
                 self.encode_torque = lambda can_id, tau: enc(can_id, tau, 0.0, 0.0, 0.0, kd)
+            self.write_torque = lambda buf, can_id, tau: self.encode_torque(can_id, tau)[0]
 
     def joint_q(self, q_motor: float) -> float:
         """Joint angle, rad, from the motor angle ``q_motor`` (rad): direction, gear and zero offset."""
@@ -167,8 +173,30 @@ class JointChannel:
         return f"joint {self.name} ({self.motor} id {self.can_id} on bus {bus})"
 
 
+class BusRoute:
+    """Where a bus's frames go, by id, without a dict per frame: RobStride joints by motor id (extended ids,
+    bits 15..8), DAMIAO joints by MST_ID (standard ids); ``pending``: this tick's replies still awaited."""
+
+    __slots__ = ("bus", "ext", "std", "arm", "pending", "joints", "tx")
+
+    def __init__(self, bus: CanBus, arm: bool) -> None:
+        self.bus = bus
+        self.ext: list[JointChannel | None] = [None] * 256
+        self.std: list[JointChannel | None] = [None] * 2048
+        self.arm = arm  # the arm-length / e-stop node talks on this bus
+        self.pending = 0
+        self.joints: list[JointChannel] = []  # the joints on this bus, in configuration order
+        self.tx: list[can.Message] = []       # their reused torque messages, sent as one burst where it can
+
+
 class AimechDriver:
-    """All seven motors of the AIMech on their buses. Per-tick methods allocate only python-can messages."""
+    """All seven motors of the AIMech on their buses.
+
+    Per tick each joint's torque frame is written into its own preallocated ``can.Message`` and sent through
+    python-can (the same code for SocketCAN, ``virtual`` and the simulator's loopback bus); the replies are
+    awaited bus by bus with the interface's blocking receive (its own ``select`` / queue wait, no polling).
+    What remains allocated per frame is python-can's: the received ``Message`` objects.
+    """
 
     def __init__(self, config: AimechConfig, dt_s: float, arm_fits=None) -> None:
         """``arm_fits``: ((slope_mm_per_v, intercept_mm) upper, (..) forearm) or None (lengths stay NaN)."""
@@ -177,8 +205,7 @@ class AimechDriver:
         self.joints = [JointChannel(i, j, config.temperature_limit_c[j.motor]) for i, j in enumerate(config.joints)]
         self.buses: dict[str, CanBus] = {}
         self._bus_list: list[CanBus] = []
-        self._dm_by_mst: dict[tuple[str, int], JointChannel] = {}
-        self._rs_by_id: dict[tuple[str, int], JointChannel] = {}
+        self._routes: list[BusRoute] = []
         self.arm_fits = arm_fits
         self.arm_bus = config.arm_sensor.bus if config.arm_sensor else None
         self.arm_id = config.arm_sensor.can_id if config.arm_sensor else -1
@@ -240,14 +267,19 @@ class AimechDriver:
             bus = CanBus(b)
             self.buses[b.name] = bus
             self._bus_list.append(bus)
+            self._routes.append(BusRoute(bus, b.name == self.arm_bus))
         for bus in self._bus_list:
             bus.drain()
+        route_of = {r.bus.name: r for r in self._routes}
         for jc in self.joints:
             jc.bus = self.buses[jc.cfg.bus]
+            jc.route = route_of[jc.cfg.bus]
+            jc.route.joints.append(jc)
+            jc.route.tx.append(jc.tx)
             if jc.protocol == "damiao":
-                self._dm_by_mst[(jc.cfg.bus, jc.host_id)] = jc
+                jc.route.std[jc.host_id & 0x7FF] = jc
             else:
-                self._rs_by_id[(jc.cfg.bus, jc.can_id)] = jc
+                jc.route.ext[jc.can_id & 0xFF] = jc
 
     def _discover(self) -> None:
         """Probe every id with both protocols; compare who answered with the configuration."""
@@ -388,11 +420,12 @@ class AimechDriver:
         if self.arm_bus is None:
             return
         bus = self.buses[self.arm_bus]
+        route = next(r for r in self._routes if r.bus is bus)
         deadline = time.monotonic() + max(0.25, 3.0 / self.config.arm_sensor.rate_hz)
         while not self._arm_seen and time.monotonic() < deadline:
             msg = bus.recv(0.01)
             if msg is not None:
-                self._handle(bus, msg, 0.0)
+                self._handle(route, msg, 0.0)
         if not self._arm_seen:
             raise StartupError(f"arm-length node (id 0x{self.arm_id:03X}) silent on bus {bus.describe()}")
 
@@ -402,6 +435,7 @@ class AimechDriver:
 
         After start the part of ``tau_joint_nm`` beyond ``hold_nm`` (7,), N m (the device's gravity torque at
         the measured posture; None: zero) ramps in over ``torque_ramp_s``; ``hold_nm`` itself is sent whole.
+        Each frame is written into the joint's own reused message (:attr:`JointChannel.tx`).
         """
         ramp_s = self.config.torque_ramp_s
         k = 1.0 if ramp_s <= 0 else min(1.0, self.ticks * self.dt_s / ramp_s)
@@ -410,44 +444,63 @@ class AimechDriver:
             k = 0.0
         ramped = k < 1.0 and hold_nm is not None and not stop
         self.ticks += 1
-        for jc in self.joints:
-            if not jc.enabled:
-                continue
-            tau = float(tau_joint_nm[jc.index])
-            if ramped:
-                h = float(hold_nm[jc.index])
-                tau = h + k * (tau - h)
+        for route in self._routes:
+            every = True
+            for jc in route.joints:
+                if not jc.enabled:
+                    every = False
+                    continue
+                tau = float(tau_joint_nm[jc.index])
+                if ramped:
+                    h = float(hold_nm[jc.index])
+                    tau = h + k * (tau - h)
+                else:
+                    tau *= k
+                # == dm.encode_mit(id, 0, 0, 0, kd, t, limits) / rs.encode_motion(id, t, 0, 0, 0, kd, limits)
+                msg = jc.tx
+                msg.arbitration_id = jc.write_torque(msg.data, jc.can_id, jc.tau_sign * tau)
+            bus = route.bus
+            if every and bus.bursts:  # the bus's frames in one write
+                sent = bus.send_burst(route.tx)
+                for jc in route.joints:
+                    self._sent(jc, sent)
             else:
-                tau *= k
-            # == dm.encode_mit(id, 0, 0, 0, kd, t, limits) / rs.encode_motion(id, t, 0, 0, 0, kd, limits)
-            frame = jc.encode_torque(jc.can_id, jc.tau_sign * tau)
-            jc.pending = jc.bus.send(frame)
-            if not jc.pending:
-                self._miss(jc)
+                for jc in route.joints:
+                    if jc.enabled:
+                        self._sent(jc, bus.send_message(jc.tx))
+
+    def _sent(self, jc: JointChannel, sent: bool) -> None:
+        if sent != jc.pending:  # a joint still pending from an unread write is awaited once
+            jc.route.pending += 1 if sent else -1
+        jc.pending = sent
+        if not sent:
+            self._miss(jc)
 
     def read(self, t_s: float) -> None:
-        """Collect this tick's replies (up to ``reply_timeout_s``) and the ADC frames; update arrays and faults."""
+        """Collect this tick's replies (up to ``reply_timeout_s``) and the ADC frames; update arrays and faults.
+
+        The wait is bus by bus, one blocking receive per frame while the bus still owes replies (the
+        interface's own ``select`` on its socket, or its queue's wait): the thread sleeps until a frame
+        arrives and never polls. Frames of the other buses queue meanwhile and are read after.
+        """
         deadline = time.monotonic() + self.config.reply_timeout_s
-        buses = self._bus_list
-        while True:
-            waiting = None
-            for bus in buses:
-                msg = bus.recv(0.0)
-                while msg is not None:
-                    self._handle(bus, msg, t_s)
-                    msg = bus.recv(0.0)
-            for jc in self.joints:
-                if jc.pending:
-                    waiting = jc.bus
+        for route in self._routes:
+            bus = route.bus
+            while route.pending > 0:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
                     break
-            if waiting is None:
-                break
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                break
-            msg = waiting.recv(min(remaining, 0.0005))
-            if msg is not None:
-                self._handle(waiting, msg, t_s)
+                msg = bus.recv(remaining)
+                if msg is None:
+                    break
+                self._handle(route, msg, t_s)
+        for route in self._routes:  # what else arrived (the ADC node's frames, stray replies); never waits
+            bus = route.bus
+            msg = bus.recv(0.0)
+            while msg is not None:
+                self._handle(route, msg, t_s)
+                msg = bus.recv(0.0)
+            route.pending = 0
         for jc in self.joints:
             if jc.pending:
                 jc.pending = False
@@ -487,19 +540,22 @@ class AimechDriver:
         if jc.malformed == self.config.max_malformed_replies and jc.enabled:  # once per run
             self._raise_fault(jc, CODE_MALFORMED, f"{jc.malformed} consecutive malformed replies")
 
-    def _handle(self, bus: CanBus, msg, t_s: float) -> None:
+    def _handle(self, route: BusRoute, msg, t_s: float) -> None:
         arb = msg.arbitration_id
+        data = msg.data  # decoded in place (no copy)
         if msg.is_extended_id:
-            ctype = (arb >> 24) & 0x1F
-            jc = self._rs_by_id.get((bus.name, (arb >> 8) & 0xFF))
+            jc = route.ext[(arb >> 8) & 0xFF]
             if jc is None:
                 return
+            ctype = (arb >> 24) & 0x1F
             if ctype == rs.T_FEEDBACK:
-                if len(msg.data) != 8:
+                if len(data) != 8:
                     self._malformed(jc)
                     return
-                self._update_rs(jc, jc.decode_fields(arb, msg.data))
-                jc.pending = False
+                self._update_rs(jc, jc.decode_fields(arb, data))
+                if jc.pending:
+                    jc.pending = False
+                    route.pending -= 1
                 jc.missed = 0
                 jc.malformed = 0
                 if jc.enabled:
@@ -510,21 +566,22 @@ class AimechDriver:
                         self._raise_fault(jc, CODE_LEFT_ENABLE,
                                           f"motor left run mode (now {rs.MODE_NAMES.get(jc.mode, '?')}): "
                                           f"CAN timeout or reset")
-            elif ctype == rs.T_FAULT_REPORT and len(msg.data) == 8:
-                jc.fault_report = rs.decode_fault_report(arb, bytes(msg.data))
+            elif ctype == rs.T_FAULT_REPORT and len(data) == 8:
+                jc.fault_report = rs.decode_fault_report(arb, bytes(data))
             return
-        if arb == self.arm_id and bus.name == self.arm_bus:
-            self._handle_arm(bytes(msg.data), t_s)
+        if arb == self.arm_id and route.arm:
+            self._handle_arm(bytes(data), t_s)
             return
-        jc = self._dm_by_mst.get((bus.name, arb))
+        jc = route.std[arb & 0x7FF]
         if jc is None:
             return
-        data = bytes(msg.data)
         if len(data) != 8 or (data[0] & 0xF) != (jc.can_id & 0xF):
             self._malformed(jc)
             return
         self._update_dm(jc, jc.decode_fields(data))
-        jc.pending = False
+        if jc.pending:
+            jc.pending = False
+            route.pending -= 1
         jc.missed = 0
         jc.malformed = 0
         if jc.enabled:
@@ -602,9 +659,10 @@ class AimechDriver:
             for _ in range(2):
                 bus.send(frame)
             jc.enabled = False
-        for bus in self._bus_list:
+        for route in self._routes:
             try:
-                bus.collect(min(0.02, self.config.request_timeout_s), lambda m, b=bus: self._handle(b, m, 0.0))
+                route.bus.collect(min(0.02, self.config.request_timeout_s),
+                                  lambda m, r=route: self._handle(r, m, 0.0))
             except Exception:  # noqa: BLE001
                 pass
         for jc in self.joints:

@@ -7,7 +7,9 @@ connects to that port. Nothing leaves the loopback interface (both addresses are
 
 Each datagram is one classic CAN frame in SocketCAN's ``struct can_frame`` layout (16 bytes: the 32-bit id
 word with the EFF / RTR / ERR flag bits, the length, three pad bytes, eight data bytes), so what crosses is the
-frame the motors' protocols define, id, flags and payload, and nothing else.
+frame the motors' protocols define, id, flags and payload, and nothing else; or (:meth:`LoopbackBus.send_burst`)
+up to :data:`MAX_BURST` such frames back to back, received one by one in their order: what a CAN adapter hands
+its host when several frames came in since the last read, so the host wakes once for them.
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ CAN_ERR_FLAG = 0x20000000
 CAN_EFF_MASK = 0x1FFFFFFF
 CAN_SFF_MASK = 0x7FF
 _FRAME = struct.Struct("<IB3x8s")
+#: most frames one datagram carries (:meth:`LoopbackBus.send_burst`)
+MAX_BURST = 16
 LOOPBACK = "127.0.0.1"
 #: the interface name a bus configuration uses for this bus (channel: the simulator's port)
 INTERFACE = "aimech-udp-loopback"
@@ -43,6 +47,24 @@ def pack_frame(msg: can.Message) -> bytes:
     if len(data) > 8:
         raise can.CanError(f"classic CAN carries at most 8 data bytes, got {len(data)}")
     return _FRAME.pack(cid, msg.dlc if msg.is_remote_frame else len(data), data.ljust(8, b"\0"))
+
+
+def _pack_into(buf: bytearray, offset: int, msg: can.Message) -> None:
+    """:func:`pack_frame` into ``buf`` at ``offset`` (no bytes object built; '8s' pads short data with zeros)."""
+    cid = msg.arbitration_id
+    ext = msg.is_extended_id
+    cid &= CAN_EFF_MASK if ext else CAN_SFF_MASK
+    if ext:
+        cid |= CAN_EFF_FLAG
+    if msg.is_remote_frame:
+        cid |= CAN_RTR_FLAG
+    if msg.is_error_frame:
+        cid |= CAN_ERR_FLAG
+    data = msg.data
+    n = len(data)
+    if n > 8:
+        raise can.CanError(f"classic CAN carries at most 8 data bytes, got {n}")
+    _FRAME.pack_into(buf, offset, cid, msg.dlc if msg.is_remote_frame else n, data)
 
 
 def unpack_frame(buf: bytes, timestamp: float = 0.0, channel=None) -> can.Message:
@@ -74,12 +96,23 @@ class LoopbackBus(can.BusABC):
             self._peer = (LOOPBACK, int(channel))
             self._sock.connect(self._peer)
         self._sock.setblocking(False)
+        self._tx = bytearray(MAX_BURST * _FRAME.size)  # the datagram, packed in place at every send
+        self._txv = memoryview(self._tx)
+        self._rx = b""   # the last datagram received and the offset of its next frame not yet returned
+        self._rx_off = 0
         self.channel_info = f"udp {LOOPBACK}:{self.port} -> {channel if channel is not None else 'last sender'}"
         super().__init__(channel=channel, **kwargs)
 
     def _recv_internal(self, timeout):
+        off = self._rx_off
+        if off:  # the rest of a burst: no system call
+            buf = self._rx
+            nxt = off + _FRAME.size
+            self._rx_off = nxt if nxt < len(buf) else 0
+            return unpack_frame(buf[off:nxt]), False
+        size = MAX_BURST * _FRAME.size
         try:
-            buf, addr = self._sock.recvfrom(64)
+            buf, addr = self._sock.recvfrom(size)
         except BlockingIOError:
             if timeout is not None and timeout <= 0:
                 return None, False
@@ -87,25 +120,49 @@ class LoopbackBus(can.BusABC):
             if not r:
                 return None, False
             try:
-                buf, addr = self._sock.recvfrom(64)
+                buf, addr = self._sock.recvfrom(size)
             except BlockingIOError:
                 return None, False
         except ConnectionRefusedError:  # the peer's socket closed: nothing to read
             return None, False
-        if len(buf) != _FRAME.size or addr[0] != LOOPBACK:
+        n = len(buf)
+        if n == 0 or n % _FRAME.size or addr[0] != LOOPBACK:
             return None, False
         if self._peer is None or self._peer != addr:
             self._peer = addr  # the answering end replies to whoever spoke last
+        if n > _FRAME.size:
+            self._rx, self._rx_off = buf, _FRAME.size
+            return unpack_frame(buf[:_FRAME.size]), False
         return unpack_frame(buf), False
 
     def send(self, msg: can.Message, timeout=None) -> None:
         """Send one frame to the peer; a peer not yet known or gone is a :class:`can.CanError`."""
         if self._peer is None:
             raise can.CanError(f"{self.channel_info}: no peer yet")
+        _pack_into(self._tx, 0, msg)
         try:
-            self._sock.sendto(pack_frame(msg), self._peer)
+            self._sock.sendto(self._txv[:_FRAME.size], self._peer)
         except OSError as err:
             raise can.CanError(f"{self.channel_info}: {err}") from None
+
+    def send_burst(self, msgs) -> None:
+        """Send up to :data:`MAX_BURST` frames as one datagram (received one by one, in this order)."""
+        if self._peer is None:
+            raise can.CanError(f"{self.channel_info}: no peer yet")
+        if not 0 < len(msgs) <= MAX_BURST:
+            raise can.CanError(f"{self.channel_info}: a burst carries 1 to {MAX_BURST} frames, got {len(msgs)}")
+        off = 0
+        for m in msgs:
+            _pack_into(self._tx, off, m)
+            off += _FRAME.size
+        try:
+            self._sock.sendto(self._txv[:off], self._peer)
+        except OSError as err:
+            raise can.CanError(f"{self.channel_info}: {err}") from None
+
+    def fileno(self) -> int:
+        """The UDP socket's file descriptor (readable when a frame is waiting)."""
+        return self._sock.fileno()
 
     def shutdown(self) -> None:
         """Close the socket."""

@@ -47,6 +47,7 @@ from exoframe_aimech import arm_length_frame as alf
 from exoframe_aimech import damiao_protocol as dm
 from exoframe_aimech import robstride_protocol as rs
 from exoframe_aimech.config import MOTOR_PROTOCOL, AimechConfig, JointConfig
+from exoframe_aimech.loopback_bus import MAX_BURST
 
 #: physical peak torque of each model, N m (datasheets; geometry.MOTOR_PEAK_NM)
 PEAK_NM = {"RS03": 60.0, "DM4340": 28.0, "DM4310": 10.0}
@@ -310,6 +311,7 @@ class MotorSimulator:
         self._stop = threading.Event()
         self.frames_in = 0
         self.frames_out = 0
+        self._outbox: list | None = None  # (bus, message) held back while a tick's replies are built
         self.busy_ns = 0  # time spent answering frames and stepping the physics (the simulator's own cost)
         self.steps = 0    # coupled dynamics steps
 
@@ -449,14 +451,34 @@ class MotorSimulator:
             elif m.error_frame_n > 0:
                 m.error_frame_n -= 1
                 body = m.error_frame_data if m.error_frame_data is not None else data[:1] + b"\xff" * 7
-                try:
-                    bus.send(can.Message(arbitration_id=arb, is_extended_id=ext, data=body, is_error_frame=True))
-                    self.frames_out += 1
-                except can.CanError:
-                    pass
+                self._put(bus, can.Message(arbitration_id=arb, is_extended_id=ext, data=body, is_error_frame=True))
                 return
+        self._put(bus, can.Message(arbitration_id=arb, is_extended_id=ext, data=data))
+
+    def _flush(self, out: list) -> None:
+        """Send held (bus, message) pairs: one burst per bus where the bus carries bursts (the loopback bus),
+        else one by one."""
+        for bus in {id(b): b for b, _ in out}.values():
+            msgs = [m for b, m in out if b is bus]
+            burst = getattr(bus, "send_burst", None)
+            try:
+                if burst is not None:
+                    for i in range(0, len(msgs), MAX_BURST):
+                        burst(msgs[i:i + MAX_BURST])
+                        self.frames_out += len(msgs[i:i + MAX_BURST])
+                    continue
+            except can.CanError:
+                continue
+            for msg in msgs:
+                self._put(bus, msg)
+
+    def _put(self, bus: can.BusABC, msg: can.Message) -> None:
+        """Send ``msg`` now, or hold it for the burst of this tick's replies."""
+        if self._outbox is not None:
+            self._outbox.append((bus, msg))
+            return
         try:
-            bus.send(can.Message(arbitration_id=arb, is_extended_id=ext, data=data))
+            bus.send(msg)
             self.frames_out += 1
         except can.CanError:
             pass
@@ -676,8 +698,16 @@ class MotorSimulator:
             self._expected |= self._batch
         self._batch.clear()
         replies, self._replies = self._replies, []
-        for bus, m in replies:
-            self._reply(bus, m)
+        # every reply built first, then sent back to back: the tick's replies reach the driver as one burst
+        # (as a CAN adapter hands its host the frames it received since the last read), not spread over the
+        # time it takes this interpreter to encode each of them
+        out = self._outbox = []
+        try:
+            for bus, m in replies:
+                self._reply(bus, m)
+        finally:
+            self._outbox = None
+        self._flush(out)
 
     def _advance(self, m: SimMotor) -> None:
         if m.index < 0:

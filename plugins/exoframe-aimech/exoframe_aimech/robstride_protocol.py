@@ -265,6 +265,30 @@ class MotionCodec:
 
         return encode_torque
 
+    def torque_writer(self, kd: float, q_rad: float = 0.0, dq_rad_s: float = 0.0, kp: float = 0.0):
+        """``f(buf, motor_id, torque_nm) -> arbitration_id``: :meth:`torque_encoder`'s frame written in place.
+
+        The 8 fixed data bytes go into ``buf`` (a preallocated ``bytearray(8)``, e.g. a reused ``can.Message``'s
+        ``data``); the return value is the frame's extended id, which carries the torque. Bit-identical to
+        ``torque_encoder`` (same errors), without building a tuple per frame.
+        """
+        _, _, data = self.encode(0, 0.0, q_rad, dq_rad_s, kp, kd)
+        t_hi = self.limits.t_max
+        t_lo = -t_hi
+        t_sp = t_hi - t_lo
+
+        def write_torque(buf: bytearray, motor_id: int, torque_nm: float) -> int:
+            t = t_lo if torque_nm < t_lo else (t_hi if torque_nm > t_hi else torque_nm)
+            try:
+                t_u = int((t - t_lo) / t_sp * 65535)
+            except ValueError:
+                float_to_uint(torque_nm, t_lo, t_hi, 16)  # raises the exact error
+                raise
+            buf[:] = data
+            return 0x1000000 | (t_u << 8) | (motor_id & 0xFF)
+
+        return write_torque
+
     def __repr__(self) -> str:
         return f"MotionCodec({self.limits!r})"
 
