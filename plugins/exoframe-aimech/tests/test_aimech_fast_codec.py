@@ -116,3 +116,50 @@ def test_motion_codec_decode_matches_reference(lim, arb, data):
     assert codec.decode_feedback(arb, bytearray(data)) == ref
     fields = codec.decode_fields(arb, data)
     assert type(fields) is tuple and fields == tuple(ref)
+
+
+# ------------------------------------------------------------------------- in-place torque writers
+def _written(writer, can_id, tau):
+    """(id, extended, data) of a writer's frame, as the encoders give it; the buffer starts as garbage."""
+    buf = bytearray(b"\xa5" * 8)
+    arb = writer(buf, can_id, tau)
+    return arb, buf
+
+
+@settings(max_examples=300, deadline=None)
+@given(DM_LIMITS, st.integers(1, 0x7FF), SAFE, SAFE, SAFE, SAFE, VALUES)
+def test_mit_torque_writer_writes_the_encoders_frame_in_place(lim, can_id, q, dq, kp, kd, tau):
+    codec = dm.MitCodec(lim)
+    made = _outcome(codec.torque_encoder, kd, q, dq, kp)
+    if made[0] != "ok":
+        assert _outcome(codec.torque_writer, kd, q, dq, kp) == made
+        return
+    ref = _outcome(made[1], can_id, tau)
+    got = _outcome(_written, codec.torque_writer(kd, q, dq, kp), can_id, tau)
+    if ref[0] != "ok":
+        assert got == ref
+        return
+    assert got[0] == "ok" and got[1][0] == ref[1][0] and bytes(got[1][1]) == ref[1][2]
+
+
+def test_mit_torque_writer_special_command_corner():
+    """Every field at its top: the writer takes the general path and lowers kp exactly like encode_mit."""
+    lim = (12.5, 30.0, 10.0)
+    w = dm.MitCodec(lim).torque_writer(dm.KD_MAX, lim[0], lim[1], dm.KP_MAX)
+    for u in range(0xFF8, 0x1000):
+        tau = uint_to_float(u, -lim[2], lim[2], 12)
+        arb, buf = _written(w, 3, tau)
+        assert (arb, False, bytes(buf)) == dm.encode_mit(3, lim[0], lim[1], dm.KP_MAX, dm.KD_MAX, tau, lim)
+        assert dm.special_code(bytes(buf)) is None
+
+
+@settings(max_examples=300, deadline=None)
+@given(RS_LIMITS, st.integers(0, 0xFF), VALUES, SAFE, SAFE, SAFE, SAFE)
+def test_motion_torque_writer_writes_the_encoders_frame_in_place(lim, motor_id, tau, q, dq, kp, kd):
+    codec = rs.MotionCodec(lim)
+    ref = _outcome(rs.encode_motion, motor_id, tau, q, dq, kp, kd, lim)
+    got = _outcome(_written, codec.torque_writer(kd, q, dq, kp), motor_id, tau)
+    if ref[0] != "ok":
+        assert got == ref
+        return
+    assert got[0] == "ok" and got[1][0] == ref[1][0] and bytes(got[1][1]) == ref[1][2]
