@@ -83,9 +83,12 @@ def bench_driver_tick(n: int) -> dict:
 
     Per tick, :meth:`AimechDriver.write` then :meth:`AimechDriver.read` (what the master station calls):
     ``wall`` is the whole exchange, the wait for the other process's replies included; ``driver_cpu`` is this
-    thread's CPU time over it (encode, send, receive, decode, fault checks: the driver's own cost, what it
-    would also cost against real motors); ``simulator_busy_per_tick_us`` is the simulator process's own time
-    (frames and coupled dynamics) per tick, measured there.
+    thread's CPU time over it (encode, send, receive, decode, fault checks and the kernel's share of its system
+    calls and wake-ups: the driver's own cost, what it would also cost against real motors), split into
+    ``write_cpu`` and ``read_cpu``; ``simulator_busy_per_tick_us`` is the simulator process's own time (frames
+    and coupled dynamics) per tick, measured there. The wait itself (``wall`` less ``driver_cpu``) is the
+    simulator's reply time here; against real motors it is the bus's wire time and the motors' response, a
+    physical latency (``bus_load``'s ``wire_us_per_tick``) that the tick must budget for.
     """
     from exoframe_aimech.config import AimechConfig
     from exoframe_aimech.driver import AimechDriver
@@ -97,7 +100,7 @@ def bench_driver_tick(n: int) -> dict:
         "buses": [{"name": "rs", "interface": "virtual", "channel": "bench-rs"},
                   {"name": "dm", "interface": "virtual", "channel": "bench-dm"}]})
     tau = np.zeros(7)
-    wall, cpu = [], []
+    wall, cpu, w_cpu = [], [], []
     perf, thread = time.perf_counter, time.thread_time
     with SimulatorProcess(cfg, 0.002, fits=((20.0, 280.0), (16.0, 220.0))) as proc:
         drv = AimechDriver(proc.bus_config(), 0.002, ((20.0, 280.0), (16.0, 220.0)))
@@ -106,14 +109,18 @@ def bench_driver_tick(n: int) -> dict:
             for k in range(n):
                 s, c = perf(), thread()
                 drv.write(tau)
+                c1 = thread()
                 drv.read(k * 0.002)
                 cpu.append(thread() - c)
+                w_cpu.append(c1 - c)
                 wall.append(perf() - s)
             missed = sum(j.missed_total for j in drv.joints)
         finally:
             drv.close()
     skip = min(20, n // 10)  # warm-up
-    return {"wall": _stats(wall[skip:]), "driver_cpu": _stats(cpu[skip:]), "missed_replies": missed,
+    r_cpu = np.subtract(cpu, w_cpu)
+    return {"wall": _stats(wall[skip:]), "driver_cpu": _stats(cpu[skip:]), "write_cpu": _stats(w_cpu[skip:]),
+            "read_cpu": _stats(r_cpu[skip:]), "missed_replies": missed,
             "simulator_busy_per_tick_us": round(1e6 * proc.busy_s / max(1, proc.steps), 1),
             "simulator_steps": proc.steps}
 
@@ -139,7 +146,7 @@ def bench_bus_load() -> dict:
 
 def bench_aimech(n: int = 2000) -> dict:
     """{"codec": {p50_us, p99_us}, "cycle_7_motors": {p50_us, p99_us, missed_replies},
-    "driver_tick": {wall, driver_cpu, simulator_busy_per_tick_us, ...}, "bus_load": {...}}.
+    "driver_tick": {wall, driver_cpu, write_cpu, read_cpu, simulator_busy_per_tick_us, ...}, "bus_load": {...}}.
 
     The AIMech path's whole tick with the simulator out of the stations' timing is ``exoframe bench --profile
     profiles/aimech-sim.toml`` (its ``total`` and ``master_read``, next to ``profiles/demo.toml``'s simulated

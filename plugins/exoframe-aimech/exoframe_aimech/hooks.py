@@ -16,7 +16,8 @@ def exoframe_add_commands(subparsers) -> None:
 
 @hookimpl
 def exoframe_benchmarks() -> list:
-    """``exoframe bench``'s ``aimech`` entry: codec, one 7-motor bus cycle and the bus load."""
+    """``exoframe bench``'s ``aimech`` entry: codec, one 7-motor bus cycle, the driver's own per-tick cost against
+    the simulator in its own process, and the bus load."""
 
     def run(n: int) -> dict:
         from exoframe_aimech.bench import bench_aimech  # imported when the benchmark runs, not by the hook
