@@ -540,6 +540,15 @@ class AimechDriver:
         if jc.malformed == self.config.max_malformed_replies and jc.enabled:  # once per run
             self._raise_fault(jc, CODE_MALFORMED, f"{jc.malformed} consecutive malformed replies")
 
+    def _malformed_reply(self, route: BusRoute, jc: JointChannel) -> None:
+        """The joint answered, garbled: counted malformed and missed now (no good reading this tick), and the
+        tick stops waiting for it (no reply_timeout_s spent on a reply that already came)."""
+        self._malformed(jc)
+        if jc.pending:
+            jc.pending = False
+            route.pending -= 1
+            self._miss(jc)
+
     def _handle(self, route: BusRoute, msg, t_s: float) -> None:
         arb = msg.arbitration_id
         data = msg.data  # decoded in place (no copy)
@@ -550,7 +559,7 @@ class AimechDriver:
             ctype = (arb >> 24) & 0x1F
             if ctype == rs.T_FEEDBACK:
                 if len(data) != 8:
-                    self._malformed(jc)
+                    self._malformed_reply(route, jc)
                     return
                 self._update_rs(jc, jc.decode_fields(arb, data))
                 if jc.pending:
@@ -576,7 +585,7 @@ class AimechDriver:
         if jc is None:
             return
         if len(data) != 8 or (data[0] & 0xF) != (jc.can_id & 0xF):
-            self._malformed(jc)
+            self._malformed_reply(route, jc)
             return
         self._update_dm(jc, jc.decode_fields(data))
         if jc.pending:
