@@ -19,7 +19,8 @@ joint (sticks when it can), mechanical end stops 3 degrees beyond the joint rang
 model (rise ~ T^2, decay to 25 degC) that trips the over-temperature fault. The operator's arm is the load: a
 joint-space spring-damper pulling toward the demo's figure-eight posture (when a simulated wearer is set), so a
 torque error at one joint shows in the others as it would on the device. The replies to a tick's motion
-commands go out after that tick's step, so every joint's reply reports the same instant. A batch that stays
+commands go out after that tick's step, so every joint's reply reports the same instant (built first, then sent
+back to back: one burst per bus on a bus that carries bursts). A batch that stays
 incomplete (a motor that stopped hearing, a tool driving one motor) is stepped after :data:`BATCH_WAIT_S` of
 wall time, or when a motor's next command arrives.
 
@@ -460,17 +461,17 @@ class MotorSimulator:
         else one by one."""
         for bus in {id(b): b for b, _ in out}.values():
             msgs = [m for b, m in out if b is bus]
-            burst = getattr(bus, "send_burst", None)
-            try:
-                if burst is not None:
-                    for i in range(0, len(msgs), MAX_BURST):
-                        burst(msgs[i:i + MAX_BURST])
-                        self.frames_out += len(msgs[i:i + MAX_BURST])
-                    continue
-            except can.CanError:
+            if not callable(getattr(bus, "send_burst", None)):
+                for msg in msgs:
+                    self._put(bus, msg)
                 continue
-            for msg in msgs:
-                self._put(bus, msg)
+            for i in range(0, len(msgs), MAX_BURST):
+                chunk = msgs[i:i + MAX_BURST]
+                try:
+                    bus.send_burst(chunk)
+                    self.frames_out += len(chunk)
+                except can.CanError:
+                    pass
 
     def _put(self, bus: can.BusABC, msg: can.Message) -> None:
         """Send ``msg`` now, or hold it for the burst of this tick's replies."""
