@@ -97,7 +97,8 @@ class JointChannel:
         # this joint's torque frame, rewritten in place every tick (id and data): no message built per tick
         self.tx = can.Message(arbitration_id=0, is_extended_id=self.protocol == "robstride", data=bytearray(8))
         self.enabled = False
-        self.pending = False
+        self.pending = False  # a frame went out this tick and no reply came yet
+        self.awaited = False  # counted in its bus's BusRoute.pending (the tick waits for it)
         self.missed = 0
         self.missed_total = 0
         self.malformed = 0    # consecutive malformed replies (reset by a good one)
@@ -470,8 +471,13 @@ class AimechDriver:
                         self._sent(jc, bus.send_message(jc.tx))
 
     def _sent(self, jc: JointChannel, sent: bool) -> None:
-        if sent != jc.pending:  # a joint still pending from an unread write is awaited once
-            jc.route.pending += 1 if sent else -1
+        # awaited: counted in its bus's replies still owed this tick. A joint that fell silent (its missed-reply
+        # fault raised) is no longer waited for: its frames still go out and a reply, when one comes, is read,
+        # but the other joints' ticks do not each spend reply_timeout_s on it
+        awaited = sent and jc.missed < self.config.max_missed_replies
+        if awaited != jc.awaited:  # a joint still awaited from an unread write is awaited once
+            jc.route.pending += 1 if awaited else -1
+            jc.awaited = awaited
         jc.pending = sent
         if not sent:
             self._miss(jc)
@@ -501,6 +507,8 @@ class AimechDriver:
                 self._handle(route, msg, t_s)
                 msg = bus.recv(0.0)
             route.pending = 0
+            for jc in route.joints:
+                jc.awaited = False
         for jc in self.joints:
             if jc.pending:
                 jc.pending = False
@@ -540,13 +548,20 @@ class AimechDriver:
         if jc.malformed == self.config.max_malformed_replies and jc.enabled:  # once per run
             self._raise_fault(jc, CODE_MALFORMED, f"{jc.malformed} consecutive malformed replies")
 
+    @staticmethod
+    def _answered(route: BusRoute, jc: JointChannel) -> None:
+        """``jc`` answered this tick: no longer pending, and no longer owed on its bus if it was awaited."""
+        jc.pending = False
+        if jc.awaited:
+            jc.awaited = False
+            route.pending -= 1
+
     def _malformed_reply(self, route: BusRoute, jc: JointChannel) -> None:
         """The joint answered, garbled: counted malformed and missed now (no good reading this tick), and the
         tick stops waiting for it (no reply_timeout_s spent on a reply that already came)."""
         self._malformed(jc)
         if jc.pending:
-            jc.pending = False
-            route.pending -= 1
+            self._answered(route, jc)
             self._miss(jc)
 
     def _handle(self, route: BusRoute, msg, t_s: float) -> None:
@@ -562,9 +577,7 @@ class AimechDriver:
                     self._malformed_reply(route, jc)
                     return
                 self._update_rs(jc, jc.decode_fields(arb, data))
-                if jc.pending:
-                    jc.pending = False
-                    route.pending -= 1
+                self._answered(route, jc)
                 jc.missed = 0
                 jc.malformed = 0
                 if jc.enabled:
@@ -588,9 +601,7 @@ class AimechDriver:
             self._malformed_reply(route, jc)
             return
         self._update_dm(jc, jc.decode_fields(data))
-        if jc.pending:
-            jc.pending = False
-            route.pending -= 1
+        self._answered(route, jc)
         jc.missed = 0
         jc.malformed = 0
         if jc.enabled:

@@ -164,6 +164,31 @@ def test_silent_motor_faults_after_repeated_misses_corrupt_frame_is_counted(rig)
     assert drv.fault.code == 7000 + 40 and "missed replies" in drv.fault.meaning
 
 
+def test_a_motor_that_fell_silent_is_no_longer_waited_for_and_is_read_again_when_it_answers(rig):
+    cfg, sim, drv = rig
+    drv.start()
+    dm_route = drv.joints[6].route
+    sim.inject("wrist_deviation", "silent")
+    for k in range(cfg.max_missed_replies):
+        drv.write(np.zeros(7))
+        assert dm_route.pending == 4  # still awaited while its misses are counted
+        drv.read(k * DT)
+    assert drv.fault.code == 7000 + 40 and drv.joints[6].missed == cfg.max_missed_replies
+    drv.write(np.zeros(7))
+    # its frame still goes out, but the tick waits only for the three DAMIAO joints that answer
+    assert drv.joints[6].pending and dm_route.pending == 3
+    drv.read(0.0)
+    assert drv.joints[6].missed == cfg.max_missed_replies + 1 and drv.joints[5].missed == 0
+    sim.inject("wrist_deviation", "restore")
+    deadline = time.monotonic() + 2.0
+    while drv.joints[6].missed and time.monotonic() < deadline:  # its next reply is read (possibly a tick late)
+        drv.write(np.zeros(7))
+        drv.read(0.0)
+    assert drv.joints[6].missed == 0
+    drv.write(np.zeros(7))
+    assert dm_route.pending == 4  # answering again: awaited again
+
+
 def test_motor_can_timeout_stops_motors_when_host_goes_quiet(rig):
     cfg, sim, drv = rig
     drv.start()
