@@ -286,13 +286,16 @@ def _watch_torque(s, ctx):
 def _aimech_config() -> dict:
     """The aimech master on its motor simulator, on virtual buses private to this run.
 
-    The simulator's threads share this process and the machine: start-up requests get 0.5 s (not 0.05 s) for
-    their replies and the simulated motors' own CAN timeout is 2 s (not 0.1 s), both wall time, so a loaded
-    machine's pause of a thread fails neither the start-up nor the motors before the injection; what the rows
-    judge (detection and safe state in session time) does not depend on either.
+    The simulator's threads share this process and the machine, and every timeout below is wall time: a tick's
+    replies get 0.2 s (not 0.02 s: five ticks of a simulator thread starved 20 ms each faulted the motors as
+    silent before the injection), start-up requests 0.5 s (not 0.05 s: probes went unanswered) and the simulated
+    motors' own CAN timeout is 2 s (not 0.1 s), so a loaded machine's pause of a thread fails neither the
+    start-up nor the motors before the injection. What the rows judge (detection and safe state in session
+    time, the sim clock's) does not depend on any of them; a motor that fell silent is not waited for once its
+    missed-reply fault is raised, so the silent rows do not spend 0.2 s a tick after it.
     """
     tag = uuid.uuid4().hex[:8]
-    return {"simulate": True, "reply_timeout_s": 0.02, "request_timeout_s": 0.5, "motor_can_timeout_s": 2.0,
+    return {"simulate": True, "reply_timeout_s": 0.2, "request_timeout_s": 0.5, "motor_can_timeout_s": 2.0,
             "buses": [{"name": "rs", "interface": "virtual", "channel": f"faults-rs-{tag}"},
                       {"name": "dm", "interface": "virtual", "channel": f"faults-dm-{tag}"}],
             "simulator": {"operator": "figure_eight"}}
