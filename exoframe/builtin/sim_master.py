@@ -17,6 +17,7 @@ import time
 from typing import Literal
 
 import numpy as np
+import pinocchio as pin
 from pydantic import Field
 
 from exoframe.exo.figure_eight import FigureEight
@@ -25,6 +26,15 @@ from exoframe.kinds.master import MasterContext, MasterDevice, MasterState
 
 #: ticks of encoder noise drawn at once
 NOISE_BLOCK = 1024
+#: the operator's hand, which grips the handle and so moves with the exo's last link (de Leva 1996, "Adjustments
+#: to Zatsiorsky-Seluyanov's segment inertia parameters", J. Biomech. 29(9), Table 4, male): mass 0.61 % of the
+#: 73.0 kg reference body, length 86.2 mm (wrist joint centre to the third metacarpale), centre of mass at 79.0 %
+#: of it, radii of gyration about the centre of mass 62.8 % (sagittal axis: the palm normal, here the deviation
+#: axis), 51.3 % (transverse: the flexion axis) and 40.1 % (longitudinal) of the length
+HAND_MASS_KG = 0.0061 * 73.0
+HAND_LENGTH_M = 0.0862
+HAND_COM_FRACTION = 0.790
+HAND_GYRATION_FRACTIONS = (0.401, 0.513, 0.628)  # about the link-7 x (longitudinal), y (flexion), z (deviation)
 
 
 class SimExoMaster(MasterDevice):
@@ -54,6 +64,11 @@ class SimExoMaster(MasterDevice):
                                                 description="operator joint posture stiffness, N m/rad (dynamic mode)")
         posture_damping_nm_s_rad: float = Field(0.3, ge=0.0,
                                                 description="operator joint damping, N m s/rad (dynamic mode)")
+        hand_mass_kg: float = Field(0.0, ge=0.0, le=2.0,
+                                    description="the operator's hand mass, kg, carried by the exo's last link in the "
+                                                "dynamics (HAND_MASS_KG = 0.445: de Leva 1996's male hand; its "
+                                                "weight is the operator's own, its inertia is not); 0: a massless "
+                                                "operator (dynamic mode)")
         substeps: int = Field(4, ge=1, le=50, description="integration substeps per tick (dynamic mode)")
         arm_length_step: list[float] = Field([], max_length=3,
                                              description="[t_s, upper_arm_mm, forearm_mm]: from t_s the wearer slides "
@@ -70,6 +85,9 @@ class SimExoMaster(MasterDevice):
         self.fore_mm = prof.arm.forearm_mm
         # the device's own copy of the arm (the station's model is the controller's, kept separate)
         self.arm = ExoModel(self.upper_mm, self.fore_mm)
+        add_operator_hand(self.arm, config.hand_mass_kg)
+        self._hand_weight = np.zeros(7)  # the hand's gravity torque, which the operator's own muscles carry
+        self._hand_data = self.arm.model.createData()
         self.intent = ExoModel(self.upper_mm, self.fore_mm)
         self.rng = np.random.default_rng(config.seed)
         # encoder noise, drawn NOISE_BLOCK ticks at a time (one generator call per tick costs ~2-5 us):
@@ -133,6 +151,10 @@ class SimExoMaster(MasterDevice):
             self.tau_op += cfg.posture_stiffness_nm_rad * (self.q_int - self.q)
             self.tau_op -= cfg.posture_damping_nm_s_rad * self.dq
             self.tau_op += self.tau_cmd
+            if self.config.hand_mass_kg > 0.0:  # pinocchio's G(q) has the hand, the compiled chain's does not
+                g_worn = pin.computeGeneralizedGravity(arm.model, self._hand_data, self.q)
+                np.subtract(g_worn, arm.gravity_nm, out=self._hand_weight)
+                self.tau_op += self._hand_weight
             arm.forward_dynamics(self.q, self.dq, self.tau_op, self.ddq)
             self.dq += h * self.ddq
             self.q += h * self.dq
@@ -178,3 +200,18 @@ class SimExoMaster(MasterDevice):
     def safe_stop(self) -> None:
         """Command zero torque."""
         self.tau_cmd.fill(0.0)
+
+
+def add_operator_hand(arm, mass_kg: float) -> None:
+    """Add the operator's hand (``mass_kg``, with de Leva's proportions, see :data:`HAND_MASS_KG`) to the last
+    body of ``arm``'s pinocchio model, which its forward dynamics and :meth:`~exoframe.exo.model.ExoModel.gravity`
+    use (the compiled chain behind ``update()`` keeps the exo's own links). The hand's long axis is the last
+    link's x axis, along which the handle sits; its centre of mass lies at 79 % of its length from the wrist,
+    about where the fist closes on the handle."""
+    if mass_kg <= 0.0:
+        return
+    model = arm.model
+    j = model.njoints - 1
+    r = np.array(HAND_GYRATION_FRACTIONS) * HAND_LENGTH_M
+    hand = pin.Inertia(mass_kg, np.array([HAND_COM_FRACTION * HAND_LENGTH_M, 0.0, 0.0]), np.diag(mass_kg * r**2))
+    model.inertias[j] = model.inertias[j] + hand

@@ -37,6 +37,9 @@ def test_the_robot_tables_agree(robot):
     assert (a.urdf, a.base_frame, a.ee_frame, a.ready_rad, a.locked) == (b.urdf, b.base_frame, b.ee_frame,
                                                                           b.ready_rad, b.locked)
     assert (a.ddq_max, a.dddq_max) == (b.ddq_max, b.dddq_max)
+    # the same motors: pybullet adds MuJoCo's armature to the links, except on the Panda, whose pybullet URDF
+    # already gives every link 0.1 kg m^2 (MuJoCo's armature there)
+    assert b.armature_kg_m2 == (() if robot == "panda" else a.armature_kg_m2)
     mj, pb = _pair(robot)
     assert mj.joint_names == pb.joint_names and mj.urdf_path == pb.urdf_path
     for attr in ("q_min_rad", "q_max_rad", "dq_max_rad_s", "effort_max_nm"):
@@ -137,3 +140,20 @@ def test_a_static_10_n_push_gives_the_same_wrench_on_both_engines():
     assert results["mujoco"][0] == pytest.approx(results["pybullet"][0], rel=0.05), results
     # the same hand stops at the same place on both (the same meshes)
     assert abs(results["mujoco"][3] - results["pybullet"][3]) < 2e-3, results
+
+
+@pytest.mark.parametrize("robot", ["panda", "kuka_iiwa", "xarm"])
+def test_both_engines_run_the_same_impedance_gains_and_limits(robot):
+    """One rule (exoframe.slave_control.impedance_config_for) on both: the profile's gains, the URDF's effort
+    limits and the Panda's 1000 N m/s rate wherever the profile sets none; a limit the profile sets is kept."""
+    given = {"translational_stiffness_n_m": [300.0, 300.0, 100.0]}
+    mj, pb = _pair(robot, control_mode="impedance", impedance=given)
+    a, b = mj.impedance_config(), pb.impedance_config()
+    assert a == b
+    assert a.translational_stiffness_n_m == given["translational_stiffness_n_m"]
+    assert a.torque_max_nm == mj.effort_max_nm.tolist() and a.torque_rate_max_nm_s == [1000.0] * mj.n_dof
+    n = mj.n_dof
+    own = {"torque_max_nm": [5.0] * n, "torque_rate_max_nm_s": [50.0] * n}
+    mj, pb = _pair(robot, control_mode="impedance", impedance=own)
+    assert mj.impedance_config() == pb.impedance_config()
+    assert mj.impedance_config().torque_max_nm == [5.0] * n
