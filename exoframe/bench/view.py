@@ -1,13 +1,16 @@
 """``exoframe bench`` entry ``view``: the paced 1 kHz teleop loop with the live view drawing beside it vs
 without it (tick compute p50 / p99, deadline misses).
 
-The view runs as in ``exoframe run --view``: its own thread reading the stations at its drawing rate and
-updating the viser scene (the server keeps and serialises every update whether or not a browser is
-connected; a connected browser adds only the socket sends). Off and on alternate over ``rounds`` so slow
-drift of a shared machine falls on both.
+The view runs as in ``exoframe run --view``: its own process (viser server, scene, drawing at its rate,
+lower priority; the server keeps and serialises every update whether or not a browser is connected), fed by
+the loop's process through the feed's shared-memory block, written after each publishing tick's timed part.
+Off and on alternate over ``rounds`` so slow drift of a shared machine falls on both. ``publish_us`` is the
+median cost of one publication into the block, measured in the loop's process, µs.
 """
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 
@@ -25,14 +28,28 @@ def _paced(profile, ticks: int, with_view: bool) -> dict:
 
         view = LiveView(s, lambda: s.estop.trigger("view", s.clock.now()), port=0).start()
     try:
-        s.run()
+        s.run(after_tick=view.after_tick if view is not None else None)
     finally:
-        frames = view.frames_drawn if view is not None else 0
         if view is not None:
             view.stop()
     ts = s.loop.stats.summary()
-    return {"p50_us": ts["compute_us"]["p50"], "p99_us": ts["compute_us"]["p99"],
-            "deadline_misses": ts["deadline_misses"], "ticks": s.ticks_done, "view_frames": frames}
+    out = {"p50_us": ts["compute_us"]["p50"], "p99_us": ts["compute_us"]["p99"],
+           "deadline_misses": ts["deadline_misses"], "ticks": s.ticks_done,
+           "view_frames": view.frames_drawn if view is not None else 0}
+    if view is not None:
+        out["publish_us"] = publish_cost_us(view.writer)
+    return out
+
+
+def publish_cost_us(writer, n: int = 2000) -> float:
+    """Median wall time of one :meth:`~exoframe.view.feed.FeedWriter.publish`, µs (``n`` timed calls)."""
+    dt = np.empty(n)
+    ns = time.perf_counter_ns
+    for k in range(n):
+        t0 = ns()
+        writer.publish()
+        dt[k] = ns() - t0
+    return float(np.median(dt)) * 1e-3
 
 
 def bench_view(n: int = 3000, profile=None, rounds: int = 2) -> dict:
@@ -53,5 +70,7 @@ def bench_view(n: int = 3000, profile=None, rounds: int = 2) -> dict:
                     "tick_p99_us": float(np.median([r["p99_us"] for r in rs])),
                     "deadline_misses": int(sum(r["deadline_misses"] for r in rs)),
                     "ticks": int(sum(r["ticks"] for r in rs)), "view_frames": int(sum(r["view_frames"] for r in rs))}
+        if arm == "on":
+            out[arm]["publish_us"] = float(np.median([r["publish_us"] for r in rs]))
     out["p50_increase_fraction"] = out["on"]["tick_p50_us"] / out["off"]["tick_p50_us"] - 1.0
     return out

@@ -158,7 +158,7 @@ def run(args) -> int:
         wants = bool(pm.hook.exoframe_telemetry.get_hookimpls())
         with EstopKeyListener(on_key):
             session.run(progress=bar, telemetry=(lambda t, i, v: pm.hook.exoframe_telemetry(t_s=t, tick=i, values=v))
-                        if wants else None)
+                        if wants else None, after_tick=view.after_tick if view is not None else None)
     finally:
         if bar is not None:
             bar.close()

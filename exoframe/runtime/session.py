@@ -109,15 +109,16 @@ class Session:
                 "ee_r_m": s.state.ee_pos_m.tolist(), "wrench_n": s.state.wrench_n.tolist(),
                 "alpha": m.fout.alpha, "fault": bool(self.faults_master.active or self.faults_slave.active)}
 
-    def run(self, progress=None, before_tick=None, telemetry=None, telemetry_hz: float = 5.0) -> None:
+    def run(self, progress=None, before_tick=None, telemetry=None, telemetry_hz: float = 5.0,
+            after_tick=None) -> None:
         """Run ``n_ticks`` periods (or until :meth:`request_stop`). ``progress(i, n)`` is called ~20 times;
         ``before_tick(session, i, t)`` lets tests and the fault experiment inject events;
         ``telemetry(t, i, values)`` (the pluggy hook) is called at ``telemetry_hz``, decimated, off the
-        stations' control path."""
+        stations' control path; ``after_tick(i, t)`` after each tick's timed part (the live view's feed)."""
         bt = (lambda i, t: before_tick(self, i, t)) if before_tick is not None else None
         tm = (lambda t, i: telemetry(t, i, self.telemetry_values())) if telemetry is not None else None
         try:
-            self.loop.run(before_tick=bt, progress=progress, telemetry=tm,
+            self.loop.run(before_tick=bt, after_tick=after_tick, progress=progress, telemetry=tm,
                           telemetry_every=max(1, int(round(self.opts.rate_hz / telemetry_hz))))
         finally:
             if self.trace is not None:

@@ -1,10 +1,12 @@
 """The live view of a running in-process session: ``exoframe run --view [PORT]``.
 
-Off the tick: :class:`LiveView` has its own thread that, at most :data:`MAX_RATE_HZ` times a second, copies
-the stations' latest records into a :class:`~exoframe.view.frame.ViewFrame` (:class:`SessionReader`) and
-draws it. The loop never calls the view and never waits for it; a read torn across two records only
-affects one picture. The page's e-stop button calls the e-stop callback the CLI gives (the same
-``Estop.trigger`` path as the space bar, with source ``view``).
+Off the loop's interpreter: :class:`LiveView` starts the view's own process
+(:mod:`exoframe.view.view_process`: the viser server, the scene and the drawing, at most :data:`MAX_RATE_HZ`
+pictures a second, at a lower priority). The loop's process only publishes the latest state into a small
+shared-memory block (:mod:`exoframe.view.feed`) after a tick's timed part, and never waits for the view. The
+page's e-stop button comes back as one message on a pipe, which a thread blocked on it turns into the e-stop
+callback the CLI gives (the same ``Estop.trigger`` path as the space bar, with source ``view``); nothing
+else comes back.
 
 Binding: 127.0.0.1 unless a host is given explicitly (``--view-host``, with a warning: the page shows the
 session and can e-stop it, and viser has no authentication).
@@ -12,16 +14,17 @@ session and can e-stop it, and viser has no authentication).
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import subprocess
 import sys
 import threading
 import time
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
-
-from exoframe.view.frame import ViewFrame
+from exoframe.view.view_process import ESTOP_MESSAGE
 
 #: the view's highest drawing rate, Hz
 MAX_RATE_HZ = 30.0
@@ -32,11 +35,11 @@ DEFAULT_PORT = 8080
 LOOPBACK = "127.0.0.1"
 #: the picture of the scene saved with the run's report
 VIEW_PNG = "view.png"
-#: the interpreter's thread switch interval while the view runs, s (Python's default is 5 ms): the loop waits
-#: at most about this long for the view's thread to hand back the GIL when it wakes for a tick
-SWITCH_INTERVAL_S = 2e-4
-#: ticks over which the tick-compute median of the panel is taken
-TIMING_WINDOW_TICKS = 500
+#: how long :meth:`LiveView.start` waits for the view's process to serve the page, s
+START_TIMEOUT_S = 120.0
+#: how long :meth:`LiveView.stop` waits for the view's process to save its picture and end, s (a browser
+#: answers a render request within 10 s or not at all)
+STOP_TIMEOUT_S = 20.0
 
 
 def check_view_rate(rate_hz: float) -> float:
@@ -53,38 +56,6 @@ def check_port(port: int) -> int:
     return port
 
 
-class SessionReader:
-    """Copies an in-process session's latest records into a :class:`ViewFrame` (called off the tick)."""
-
-    def __init__(self, session) -> None:
-        self.session = session
-        self.master, self.slave = session.master, session.slave
-        self.stats = session.loop.stats
-
-    def read(self, f: ViewFrame) -> None:
-        """Fill ``f`` from the stations' current records (array copies; scalars read once)."""
-        m, s, st, ses = self.master, self.slave, self.stats, self.session
-        np.copyto(f.q_h_rad, m.state.q_rad)
-        f.arm_lengths_mm[0], f.arm_lengths_mm[1] = m.exo.upper_arm_mm, m.exo.forearm_mm
-        np.copyto(f.q_r_rad, s.state.q_rad)
-        np.copyto(f.target_pos_m, s.result.target_pos_m)
-        np.copyto(f.target_quat_xyzw, s.result.target_quat_xyzw)
-        np.copyto(f.ee_r_pos_m, s.state.ee_pos_m)
-        np.copyto(f.wrench_n, s.state.wrench_n)
-        f.t_s = float(m.t)
-        f.alpha = float(m.fout.alpha)
-        f.engaged, f.holding = bool(m.engaged), bool(s.holding)
-        faults = [x for log in (ses.faults_master, ses.faults_slave) if log.active for x in log.entries]
-        f.fault_lines = tuple(f"{x.station} {x.source} {x.code}" for x in faults[-5:])
-        f.estop_active, f.estop_source = bool(ses.estop.active), str(ses.estop.source)
-        n = st.n
-        if n:
-            k = min(n, st.capacity, TIMING_WINDOW_TICKS)
-            idx = (np.arange(n - k, n) % st.capacity)
-            f.tick_compute_us = float(np.median(st.compute_us[idx]))
-        f.deadline_misses, f.ticks = int(st.misses), int(n)
-
-
 def slave_obstacles(slave) -> list:
     """The slave's scene obstacles as ``(centre_m, half_extents_m, rpy_rad)`` boxes, when the slave plugin
     says (an optional ``obstacle_boxes()`` method); else none."""
@@ -93,123 +64,166 @@ def slave_obstacles(slave) -> list:
 
 
 class LiveView:
-    """A viser server showing ``session`` live, drawn by its own thread. Use :meth:`start` / :meth:`stop`.
+    """The live view of ``session``, served and drawn by its own process. Use :meth:`start`, pass
+    :meth:`after_tick` to the session's run, then :meth:`stop`.
+
+    The loop's process only publishes the stations' latest state into the feed's shared-memory block
+    (:class:`~exoframe.view.feed.FeedWriter`, after a tick's timed part, every few ticks) and keeps one thread
+    blocked on the e-stop channel, which calls ``on_estop`` when the page's button is clicked. When the view's
+    process dies, the run goes on (one warning).
 
     Args:
         session: an in-process :class:`~exoframe.runtime.session.Session` (built, not necessarily running).
-        on_estop: what the page's e-stop button calls (the CLI's e-stop path, source ``view``).
+        on_estop: what the page's e-stop button calls (the CLI's e-stop path, source ``view``), from the
+            e-stop channel's thread.
         port: the TCP port, 0 for any free one (viser takes the next free port when it is taken).
         host: the address to bind (default loopback).
         rate_hz: drawing rate, Hz (<= :data:`MAX_RATE_HZ`).
+        start_timeout_s: how long :meth:`start` waits for the page to be served (loading meshes takes seconds).
     """
 
     def __init__(self, session, on_estop: Callable[[], None], port: int = DEFAULT_PORT, host: str = LOOPBACK,
-                 rate_hz: float = DEFAULT_RATE_HZ) -> None:
+                 rate_hz: float = DEFAULT_RATE_HZ, start_timeout_s: float = START_TIMEOUT_S) -> None:
+        from exoframe.view.feed import FeedBlock, FeedLayout, FeedWriter
+
         self.session = session
         self.on_estop = on_estop
         self.port = check_port(port)
         self.host = host
         self.rate_hz = check_view_rate(rate_hz)
-        self.reader = SessionReader(session)
-        self.frame = ViewFrame(session.slave.n)
-        self.server = None
+        self.start_timeout_s = float(start_timeout_s)
+        layout = FeedLayout(session.slave.n)
+        self.block = FeedBlock(layout.nbytes)
+        self.writer = FeedWriter(session, self.block.buffer, layout)
+        self.process = None
+        self.bound_port: int | None = None
         self.frames_drawn = 0
-        self.draw_s_total = 0.0
-        self.errors = 0
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        self.saved = False
+        self.estops_received = 0
+        self._stopping = False
+        self._warned = False
+        self._estop_thread: threading.Thread | None = None
 
     @property
     def url(self) -> str:
         """The page's address."""
         host = "127.0.0.1" if self.host in ("", "0.0.0.0") else self.host
-        return f"http://{host}:{self.server.get_port() if self.server is not None else self.port}"
+        return f"http://{host}:{self.bound_port if self.bound_port is not None else self.port}"
+
+    @property
+    def after_tick(self) -> Callable[[int, float], None]:
+        """The loop's ``after_tick(i, t)``: publishes the latest state every few ticks."""
+        return self.writer.after_tick
 
     def start(self) -> "LiveView":
-        """Serve the scene and start drawing (returns at once)."""
-        import viser
+        """Start the view's process and return once it serves the page (its first picture drawn from the
+        state published now). Raises ``RuntimeError`` when it fails to start or takes longer than
+        ``start_timeout_s``."""
+        from multiprocessing.connection import Connection
 
-        from exoframe.view.panels import StatusPanels
-        from exoframe.view.scene import TeleopScene
+        import exoframe
 
-        self.server = viser.ViserServer(host=self.host, port=self.port, verbose=False)
         slave = self.session.slave.slave
-        self.scene = TeleopScene(self.server, slave.urdf_path, slave.joint_names, slave_obstacles(slave))
-        self.panels = StatusPanels(self.server, self._estop_clicked, self.rate_hz)
-        self._draw()  # the first picture before any client connects
-        self._old_switch_s = sys.getswitchinterval()
-        sys.setswitchinterval(min(self._old_switch_s, SWITCH_INTERVAL_S))
-        self._thread = threading.Thread(target=self._loop, name="exoframe-view", daemon=True)
-        self._thread.start()
+        obstacles = [[[float(x) for x in c], [float(x) for x in h], [float(x) for x in r]]
+                     for c, h, r in slave_obstacles(slave)]
+        self.writer.publish()
+        estop_r, estop_w = os.pipe()
+        status_r, status_w = os.pipe()
+        control_r, control_w = os.pipe()
+        spec = {"spec": {"slave_urdf": str(slave.urdf_path), "slave_joint_names": list(slave.joint_names),
+                         "obstacles": obstacles, "host": self.host, "port": self.port, "rate_hz": self.rate_hz},
+                "feed_fd": self.block.fd, "feed_bytes": self.block.nbytes, "estop_fd": estop_w,
+                "status_fd": status_w, "control_fd": control_r}
+        env = dict(os.environ)  # the child imports this exoframe, installed or not
+        src = str(Path(exoframe.__file__).resolve().parents[1])
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (src, env.get("PYTHONPATH", "")) if p)
+        try:
+            self.process = subprocess.Popen([sys.executable, "-m", "exoframe.view.view_process", json.dumps(spec)],
+                                            pass_fds=(self.block.fd, estop_w, status_w, control_r), env=env,
+                                            stdin=subprocess.DEVNULL)
+        finally:
+            for fd in (estop_w, status_w, control_r):  # the child's ends: closed here, so its exit is an EOF
+                os.close(fd)
+        self._estop_r = Connection(estop_r, writable=False)
+        self._status_r = Connection(status_r, writable=False)
+        self._control_w = Connection(control_w, readable=False)
+        msg = self._wait_status(self.start_timeout_s)
+        if msg is None or msg[0] != "ready":
+            why = f"it said: {msg[1]}" if msg is not None and msg[0] == "error" else (
+                f"exit code {self.process.poll()}" if self.process.poll() is not None
+                else f"no page after {self.start_timeout_s:g} s")
+            self._end_process()
+            raise RuntimeError(f"view: the view's process did not start ({why})")
+        self.bound_port = int(msg[1])
+        self._estop_thread = threading.Thread(target=self._read_estop, name="exoframe-view-estop", daemon=True)
+        self._estop_thread.start()
         return self
 
-    def _estop_clicked(self) -> None:
-        self.on_estop()
+    def _wait_status(self, timeout_s: float):
+        """The next status message, or None when the process ended or ``timeout_s`` passed first."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self._status_r.poll(0.1):
+                try:
+                    return self._status_r.recv()
+                except (EOFError, OSError):
+                    return None
+            if self.process.poll() is not None and not self._status_r.poll(0):
+                return None
+        return None
 
-    def _draw(self) -> None:
-        t0 = time.perf_counter()
-        self.reader.read(self.frame)
-        self.scene.show(self.frame)
-        self.panels.show(self.frame, plots=self.frames_drawn % 2 == 0)  # plots at half the rate
-        self.frames_drawn += 1
-        self.draw_s_total += time.perf_counter() - t0
-
-    def _loop(self) -> None:
-        period = 1.0 / self.rate_hz
-        nxt = time.perf_counter()
-        while not self._stop.is_set():
-            try:
-                self._draw()
-            except Exception as err:  # the picture may fail; the session never does
-                self.errors += 1
-                if self.errors == 1:
-                    print(f"view: drawing failed ({type(err).__name__}: {err}); the session goes on",
-                          file=sys.stderr)
-            nxt += period
-            delay = nxt - time.perf_counter()
-            if delay < 0:  # fell behind: skip, never burst
-                nxt = time.perf_counter()
-                delay = 0.0
-            self._stop.wait(delay)
-
-    def save_render(self, path: str | Path, width: int = 1280, height: int = 800, timeout_s: float = 10.0) -> bool:
-        """Ask a connected browser for a picture of the scene and write it to ``path`` (PNG); False when no
-        browser is connected or none answered within ``timeout_s``."""
-        if self.server is None:
-            return False
-        clients = list(self.server.get_clients().values())
-        if not clients:
-            return False
-        import imageio.v3 as iio
-
+    def _read_estop(self) -> None:
+        """The e-stop channel's thread: blocked on the pipe; the one message it acts on is the e-stop."""
         try:
-            image = clients[0].get_render(height=height, width=width, transport_format="png", timeout=timeout_s)
-        except Exception as err:  # a closed tab or a slow renderer: no picture, never an error of the run
-            print(f"view: no picture from the browser ({type(err).__name__}: {err})", file=sys.stderr)
-            return False
-        rgb = image[..., :3] if image.shape[-1] == 4 else image
-        if image.shape[-1] == 4:  # transparent background: put it on white, as the page shows it
-            a = image[..., 3:4].astype(np.float64) / 255.0
-            rgb = (rgb * a + 255.0 * (1.0 - a)).astype(np.uint8)
-        iio.imwrite(str(path), rgb)
-        return True
+            while True:
+                if self._estop_r.recv_bytes(maxlength=64) == ESTOP_MESSAGE:
+                    self.estops_received += 1
+                    self.on_estop()
+        except (EOFError, OSError):  # the view's process ended (or the channel was closed at stop)
+            pass
+        if not self._stopping:
+            try:
+                code = self.process.wait(timeout=1.0)
+            except subprocess.TimeoutExpired:
+                code = None
+            self._warn(f"view: the view's process ended (exit code {code}); the session goes on without a view")
+
+    def _warn(self, text: str) -> None:
+        if not self._warned:
+            self._warned = True
+            print(text, file=sys.stderr, flush=True)
 
     def stop(self, out_dir: str | Path | None = None) -> bool:
-        """Stop drawing, draw one last picture (how the session ended), save it as ``out_dir/view.png`` when a
-        browser is connected (returns whether it did), then stop the server."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-            sys.setswitchinterval(self._old_switch_s)
-        saved = False
-        if self.server is not None:
+        """Publish the final state, stop the view's process (it draws one last picture and, when a browser is
+        connected and ``out_dir`` given, saves it as ``out_dir/view.png``); returns whether it saved one."""
+        if self.process is None:
+            return False
+        self._stopping = True
+        self.writer.publish()  # how the session ended
+        png = str(Path(out_dir) / VIEW_PNG) if out_dir is not None else None
+        try:
+            self._control_w.send(("stop", png))
+        except OSError:  # already gone
+            pass
+        msg = self._wait_status(STOP_TIMEOUT_S)
+        if msg is not None and msg[0] == "done":
+            self.frames_drawn, self.saved = int(msg[1]), bool(msg[2])
+        self._end_process()
+        return self.saved
+
+    def _end_process(self) -> None:
+        p = self.process
+        try:
+            p.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            p.terminate()
             try:
-                self._draw()
-            except Exception:
-                self.errors += 1
-            if out_dir is not None:
-                time.sleep(2.0 / self.rate_hz)  # let the browser draw the last picture first
-                saved = self.save_render(Path(out_dir) / VIEW_PNG)
-            self.server.stop()
-            self.server = None
-        return saved
+                p.wait(timeout=2.0)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        for end in (self._estop_r, self._status_r, self._control_w):
+            end.close()
+        if self._estop_thread is not None:
+            self._estop_thread.join(timeout=1.0)
+        self.process = None

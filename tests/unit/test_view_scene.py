@@ -73,26 +73,46 @@ def test_force_colour_runs_green_to_red():
     assert force_colour(100.0) == (255, 0, 40)
 
 
-def test_reader_copies_the_stations_records():
+def test_feed_carries_the_stations_records():
+    """The loop's process publishes through the shared block; the view's side reads what the stations hold."""
     from pathlib import Path
 
     from exoframe.profile import load_profile
     from exoframe.runtime import RunOptions, build_session
-    from exoframe.view.live import SessionReader
+    from exoframe.view.feed import FeedBlock, FeedLayout, FeedReader, FeedWriter
 
     pytest.importorskip("exoframe_pybullet")
     prof = load_profile(Path(__file__).resolve().parents[2] / "profiles" / "demo.toml")
     s = build_session(prof, RunOptions(duration_s=0.2, rate_hz=500.0))
-    s.run()
+    layout = FeedLayout(s.slave.n)
+    block = FeedBlock(layout.nbytes)
+    writer, reader = FeedWriter(s, block.buffer, layout), FeedReader(block.buffer, layout)
     f = ViewFrame(s.slave.n)
-    SessionReader(s).read(f)
+    assert not reader.read(f)  # nothing published yet: the frame stays as it was
+    s.run(after_tick=writer.after_tick)
+    assert writer.every == 2 and writer.published == 50  # 500 Hz: every 2nd tick, at most 250 Hz
+    assert reader.read(f)
+    # the last publication was after tick 98 (0-based): the stations moved on by one tick since
+    writer.publish()
+    assert reader.read(f)
     assert np.array_equal(f.q_h_rad, s.master.state.q_rad) and np.array_equal(f.q_r_rad, s.slave.state.q_rad)
     assert np.array_equal(f.target_pos_m, s.slave.result.target_pos_m)
+    assert np.array_equal(f.target_quat_xyzw, s.slave.result.target_quat_xyzw)
+    assert np.array_equal(f.ee_r_pos_m, s.slave.state.ee_pos_m)
+    assert np.array_equal(f.wrench_n, s.slave.state.wrench_n, equal_nan=True)
+    assert f.t_s == s.master.t and f.alpha == s.master.fout.alpha
     assert tuple(f.arm_lengths_mm) == (339.0, 256.0)
-    assert f.ticks == 100 and f.engaged and not f.estop_active
+    assert f.ticks == 100 and f.engaged and not f.estop_active and f.fault_lines == ()
     assert f.tick_compute_us == pytest.approx(float(np.median(s.loop.stats.compute_us[:100])))
     f.q_h_rad[0] += 1.0  # a copy, not a view: the picture never writes into a station
     assert f.q_h_rad[0] != s.master.state.q_rad[0]
+    # an e-stop (the view's path) and a fault reach the panel's text; only then is the text rewritten
+    s.estop.trigger("view", s.clock.now())
+    s.faults_slave.raise_fault(s.clock.now(), "watchdog", "stale_master", "test")
+    writer.publish()
+    assert reader.read(f)
+    assert f.estop_active and f.estop_source == "view"
+    assert "master estop:view estop" in f.fault_lines and "slave watchdog stale_master" in f.fault_lines
 
 
 @pytest.mark.parametrize("argv, words", [
