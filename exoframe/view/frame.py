@@ -1,6 +1,6 @@
 """What one picture of the view shows: a copy of the stations' latest records, taken off the tick.
 
-A :class:`ViewFrame` is filled by a source (the live session's :class:`~exoframe.view.live.SessionReader`,
+A :class:`ViewFrame` is filled by a source (the live feed's :class:`~exoframe.view.feed.FeedReader`,
 or a recording) and drawn by :class:`~exoframe.view.scene.TeleopScene` and
 :class:`~exoframe.view.panels.StatusPanels`. Its arrays are preallocated once; a source copies into them.
 """

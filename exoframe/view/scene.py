@@ -76,6 +76,83 @@ def _rpy_wxyz(rpy) -> tuple[float, float, float, float]:
             cr * cp * sy - sr * sp * cy)
 
 
+def _quat_mul(a, b) -> tuple[float, float, float, float]:
+    """Hamilton product of two w-x-y-z quaternions."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+def _matrix_wxyz(r: np.ndarray) -> tuple[float, float, float, float]:
+    """A rotation matrix as a w-x-y-z quaternion."""
+    from viser import transforms
+
+    w, x, y, z = (float(v) for v in transforms.SO3.from_matrix(r).wxyz)
+    return (w, x, y, z)
+
+
+class UrdfPoser:
+    """Poses a ``viser.extras.ViserUrdf``'s joint frames from a configuration, cheaply.
+
+    Each joint frame holds its joint's parent-to-child transform, which only a movable joint's own value
+    changes: the origin turned by ``q`` about the axis (revolute) or slid ``q`` along it (prismatic), a
+    closed form. The first :meth:`update` goes through ``ViserUrdf.update_cfg`` (yourdfpy's forward
+    kinematics, every frame, the fixed joints too); later ones set only the movable joints' frames whose
+    value changed, without forward kinematics. ``tests/unit/test_view_scene.py`` checks the frames against
+    ``update_cfg``'s.
+    """
+
+    _MOVABLE = ("revolute", "continuous", "prismatic")
+
+    def __init__(self, viser_urdf) -> None:
+        self.urdf = viser_urdf
+        names = list(viser_urdf.get_actuated_joint_names())
+        joints = getattr(viser_urdf, "_joint_map_values", None)
+        frames = getattr(viser_urdf, "_joint_frames", None)
+        self.joints: list | None = None  # None: this viser's ViserUrdf is not the one known; update_cfg only
+        if joints is not None and frames is not None and len(joints) == len(frames):
+            scale = float(getattr(viser_urdf, "_scale", 1.0))
+            self.joints = []
+            for joint, frame in zip(joints, frames):
+                if joint.type not in self._MOVABLE:
+                    continue
+                src, mult, off = joint.name, 1.0, 0.0
+                if joint.mimic is not None:
+                    src = joint.mimic.joint
+                    mult = 1.0 if joint.mimic.multiplier is None else float(joint.mimic.multiplier)
+                    off = 0.0 if joint.mimic.offset is None else float(joint.mimic.offset)
+                origin = np.eye(4) if joint.origin is None else np.asarray(joint.origin, dtype=float)
+                axis = np.asarray(joint.axis if joint.axis is not None else (1.0, 0.0, 0.0), dtype=float)
+                axis = axis / np.linalg.norm(axis)
+                self.joints.append((frame, joint.type == "prismatic", names.index(src), mult, off,
+                                    _matrix_wxyz(origin[:3, :3]), origin[:3, 3] * scale,
+                                    origin[:3, :3] @ axis * scale, tuple(float(a) for a in axis)))
+            self._last = np.full(len(self.joints), np.nan)
+        self._first = True
+
+    def update(self, cfg: np.ndarray) -> None:
+        """Pose the frames for the actuated-joint configuration ``cfg`` (``get_actuated_joint_names`` order)."""
+        if self.joints is None or self._first:
+            self.urdf.update_cfg(cfg)
+            self._first = False
+            if self.joints is not None:
+                for k, (_, _, idx, mult, off, *_rest) in enumerate(self.joints):
+                    self._last[k] = mult * cfg[idx] + off
+            return
+        last = self._last
+        for k, (frame, prismatic, idx, mult, off, q0, t0, axis_parent, axis) in enumerate(self.joints):
+            q = mult * float(cfg[idx]) + off
+            if q == last[k]:
+                continue
+            last[k] = q
+            if prismatic:
+                frame.position = t0 + axis_parent * q
+            else:
+                c, s = math.cos(0.5 * q), math.sin(0.5 * q)
+                frame.wxyz = _quat_mul(q0, (c, s * axis[0], s * axis[1], s * axis[2]))
+
+
 class TeleopScene:
     """The robots, target, wrench and obstacles on a viser server; :meth:`show` poses them from a frame.
 
@@ -105,6 +182,7 @@ class TeleopScene:
         names = self.exo.get_actuated_joint_names()
         from exoframe.exo.geometry import JOINT_NAMES
 
+        self._exo_poser = UrdfPoser(self.exo)
         self._exo_cfg = np.zeros(len(names))
         self._exo_q_idx = np.array([names.index(n) for n in JOINT_NAMES])
         self._exo_ext_idx = np.array([names.index(n) for n in EXTENSION_JOINTS])
@@ -115,6 +193,7 @@ class TeleopScene:
         missing = [n for n in slave_joint_names if n not in snames]
         if missing:
             raise ValueError(f"view: slave joints {missing} are not in {slave_urdf} (its joints: {snames})")
+        self._slave_poser = UrdfPoser(self.slave)
         self._slave_cfg = np.zeros(len(snames))
         self._slave_q_idx = np.array([snames.index(n) for n in slave_joint_names])
         self.target = scene.add_frame("/target", axes_length=0.08, axes_radius=0.004)
@@ -135,12 +214,12 @@ class TeleopScene:
         if np.all(np.isfinite(f.arm_lengths_mm)):
             cfg[self._exo_ext_idx] = f.arm_lengths_mm * 1e-3  # the extension joints' unit: m
         if not np.array_equal(cfg, self._last_exo) and np.all(np.isfinite(cfg)):
-            self.exo.update_cfg(cfg)
+            self._exo_poser.update(cfg)
             self._last_exo[:] = cfg
         scfg = self._slave_cfg
         scfg[self._slave_q_idx] = f.q_r_rad
         if not np.array_equal(scfg, self._last_slave) and np.all(np.isfinite(scfg)):
-            self.slave.update_cfg(scfg)
+            self._slave_poser.update(scfg)
             self._last_slave[:] = scfg
         if np.all(np.isfinite(f.target_pos_m)) and np.all(np.isfinite(f.target_quat_xyzw)):
             self.target.position = tuple(float(x) for x in f.target_pos_m)

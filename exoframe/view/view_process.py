@@ -119,8 +119,9 @@ def serve(spec: ViewSpec, raw, estop, status, control) -> None:
     def draw() -> None:
         nonlocal frames
         if reader.read(frame):
-            scene.show(frame)
-            panels.show(frame, plots=frames % 2 == 0)  # plots at half the rate
+            with server.atomic():  # one picture, one wake-up of viser's event loop (not one per message)
+                scene.show(frame)
+                panels.show(frame, plots=frames % 2 == 0)  # plots at half the rate
             frames += 1
 
     while True:

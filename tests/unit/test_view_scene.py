@@ -141,3 +141,30 @@ def test_view_host_other_than_loopback_warns(capsys):
     assert "can e-stop it" in capsys.readouterr().err
     assert _view_args(argparse.Namespace(view=8080, view_host=None, role="both", link="inprocess")) == (8080,
                                                                                                      "127.0.0.1")
+
+
+def test_fast_poser_puts_every_frame_where_viser_urdf_puts_it(panda):
+    """The closed-form joint poses equal ViserUrdf.update_cfg's (yourdfpy's forward kinematics), both robots."""
+    from exoframe.view.scene import TeleopScene
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        scene = TeleopScene(server, panda.urdf_path, panda.joint_names)
+        rng = np.random.default_rng(7)
+        for poser in (scene._exo_poser, scene._slave_poser):
+            assert poser.joints, "no movable joint found: the fast path is not exercised"
+            n = len(poser.urdf.get_actuated_joint_names())
+            frames = poser.urdf._joint_frames
+            poser.update(np.zeros(n))  # the first update: update_cfg, fixed joints too
+            yu = poser.urdf._urdf  # the yourdfpy model: its forward kinematics is the reference
+            for _ in range(3):
+                cfg = rng.uniform(-1.0, 1.0, n) * 0.3
+                poser.update(cfg)
+                yu.update_cfg(cfg)
+                for joint, f in zip(poser.urdf._joint_map_values, frames):
+                    t = yu.get_transform(joint.child, joint.parent)
+                    want = viser.transforms.SO3.from_matrix(t[:3, :3]).wxyz
+                    same_rot = np.allclose(f.wxyz, want, atol=1e-9) or np.allclose(f.wxyz, -want, atol=1e-9)
+                    assert same_rot and np.allclose(f.position, t[:3, 3], atol=1e-12), joint.name
+    finally:
+        server.stop()
