@@ -178,7 +178,11 @@ class LiveView:
             while True:
                 if self._estop_r.recv_bytes(maxlength=64) == ESTOP_MESSAGE:
                     self.estops_received += 1
-                    self.on_estop()
+                    try:
+                        self.on_estop()
+                    except Exception as err:  # say so loudly; the space bar and Ctrl-C still e-stop
+                        print(f"view: the page's e-stop failed ({type(err).__name__}: {err}); use the space bar",
+                              file=sys.stderr, flush=True)
         except (EOFError, OSError):  # the view's process ended (or the channel was closed at stop)
             pass
         if not self._stopping:
