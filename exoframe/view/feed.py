@@ -7,7 +7,9 @@ arm lengths, the slave's joints, the target pose, the end-effector, the wrench, 
 the fault and e-stop flags, deadline misses and ticks, the compute time of the last
 :data:`TIMING_WINDOW_TICKS` ticks) and a short UTF-8 text (the e-stop source and the latched fault lines),
 rewritten only when a fault or the e-stop changes. A reader copies the block and keeps the copy only when the
-counter was even and unchanged across it, so it never shows half of a write; the writer never waits.
+counter was even and unchanged across it, so it never shows half of a write; the writer never waits. (The
+stores of one process reach the other in program order on x86-64; on a weakly ordered CPU a torn copy can
+slip through, and it only affects one picture: the view never writes back.)
 
 Independent of the trace (streamed or in memory): the writer reads the stations' own records.
 """
