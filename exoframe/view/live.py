@@ -37,9 +37,9 @@ LOOPBACK = "127.0.0.1"
 VIEW_PNG = "view.png"
 #: how long :meth:`LiveView.start` waits for the view's process to serve the page, s
 START_TIMEOUT_S = 120.0
-#: how long :meth:`LiveView.stop` waits for the view's process to save its picture and end, s (a browser
-#: answers a render request within 10 s or not at all)
-STOP_TIMEOUT_S = 20.0
+#: how long :meth:`LiveView.stop` waits for the view's process to save its picture and end, s (the browser's
+#: render has :data:`~exoframe.view.view_process.RENDER_TIMEOUT_S`; then the PNG is written)
+STOP_TIMEOUT_S = 60.0
 
 
 def check_view_rate(rate_hz: float) -> float:

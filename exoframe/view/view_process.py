@@ -32,6 +32,9 @@ import numpy as np
 
 #: the one message the view's process sends to the loop's process on its e-stop channel
 ESTOP_MESSAGE = b"estop"
+#: how long the last picture may take the browser to render and send, s (a software-rendered page on a busy
+#: machine is slow)
+RENDER_TIMEOUT_S = 25.0
 #: how much the view's process lowers its priority (``os.nice``): the loop's process is served first
 NICE_INCREMENT = 10
 
@@ -56,7 +59,8 @@ class ViewSpec:
     rate_hz: float
 
 
-def save_render(server, path: str | Path, width: int = 1280, height: int = 800, timeout_s: float = 10.0) -> bool:
+def save_render(server, path: str | Path, width: int = 1280, height: int = 800,
+                timeout_s: float = RENDER_TIMEOUT_S) -> bool:
     """Ask a connected browser for a picture of the scene and write it to ``path`` (PNG); False when no
     browser is connected or none answered within ``timeout_s``."""
     clients = list(server.get_clients().values())
@@ -81,10 +85,6 @@ def serve(spec: ViewSpec, raw, estop, status, control) -> None:
     """The view process's body: serve the page, draw the feed until told to stop (or the loop's process is
     gone), save the last picture when asked, report and leave."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the loop's: it stops the view when the run ends
-    try:
-        os.nice(NICE_INCREMENT)
-    except OSError:  # a platform without priorities: the view still runs
-        pass
     try:
         import viser
 
@@ -112,6 +112,12 @@ def serve(spec: ViewSpec, raw, estop, status, control) -> None:
     except Exception as err:
         status.send(("error", " ".join(f"{type(err).__name__}: {err}".split())))
         raise
+    # loading the meshes ran at the caller's priority (the loop is not running yet); drawing runs below it
+    start_nice = os.getpriority(os.PRIO_PROCESS, 0)
+    try:
+        os.nice(NICE_INCREMENT)
+    except OSError:  # a platform without priorities: the view still runs
+        pass
     status.send(("ready", int(server.get_port())))
     frames, errors, png = 0, 0, None
     period = 1.0 / spec.rate_hz
@@ -140,6 +146,10 @@ def serve(spec: ViewSpec, raw, estop, status, control) -> None:
                 print(f"view: drawing failed ({type(err).__name__}: {err}); the session goes on", file=sys.stderr)
     saved = False
     try:
+        try:  # the run is over: its last picture no longer competes with the loop (allowed to root only)
+            os.setpriority(os.PRIO_PROCESS, 0, start_nice)
+        except OSError:
+            pass
         draw()  # how the session ended
         if png is not None:
             time.sleep(2.0 / spec.rate_hz)  # let the browser draw the last picture first

@@ -74,5 +74,6 @@ def test_live_view_shows_the_session_and_its_estop_stops_it(browser_page, tmp_pa
     assert summary["estop"] == {"active": True, "source": "view"}, summary["estop"]
     assert any(f["source"] == "estop:view" and f["code"] == "estop" for f in summary["faults"]), summary["faults"]
     # the view's last picture went with the report
+    assert (out / "view.png").exists(), log
     render = iio.imread(out / "view.png")
     check_robots_drawn(render, "view.png")
