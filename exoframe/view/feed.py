@@ -151,6 +151,11 @@ class FeedWriter:
         self._tp, self._tq = v[sl["target_pos_m"]], v[sl["target_quat_xyzw"]]
         self._ee, self._w = v[sl["ee_r_pos_m"]], v[sl["wrench_n"]]
         self._ring = v[sl["compute_us"]]
+        # the scalars and the counter through memoryviews: a store costs a fraction of a numpy item store
+        mv = memoryview(raw)
+        self._seq_mv = mv[:8].cast("q")
+        self._s = mv[8:8 + 8 * layout.n_values].cast("d")
+        self._i_arm, self._i_ring = sl["arm_lengths_mm"].start, sl["compute_us"].start
         self._ring[:] = math.nan
         (self._i_t, self._i_alpha, self._i_eng, self._i_hold, self._i_fault, self._i_estop, self._i_miss,
          self._i_ticks, self._i_tver, self._i_tlen) = (ix[n] for n in _SCALARS)
@@ -168,46 +173,47 @@ class FeedWriter:
 
     def publish(self) -> None:
         """Write the stations' current records into the block (a seqlock write: counter odd, data, even)."""
-        m, s, st, v = self.master, self.slave, self.stats, self._v
+        m, s, st = self.master, self.slave, self.stats
         fm, fs = self.faults
         es = self.estop
         if (len(fm) != self._text_key[0] or len(fs) != self._text_key[1] or fm.active != self._text_key[2]
                 or fs.active != self._text_key[3] or es.active != self._text_key[4]):
             self._new_text()  # a fault or the e-stop changed: rare, the one place a string is built
         self.seq += 1
-        self._seq_arr[0] = self.seq  # odd: a write is under way
-        v[self._i_t] = m.t
+        sv = self._s
+        self._seq_mv[0] = self.seq  # odd: a write is under way
+        sv[self._i_t] = m.t
         self._q_h[:] = m.state.q_rad
-        self._arms[0] = m.exo.upper_arm_mm
-        self._arms[1] = m.exo.forearm_mm
+        sv[self._i_arm] = m.exo.upper_arm_mm
+        sv[self._i_arm + 1] = m.exo.forearm_mm
         self._q_r[:] = s.state.q_rad
         self._tp[:] = s.result.target_pos_m
         self._tq[:] = s.result.target_quat_xyzw
         self._ee[:] = s.state.ee_pos_m
         self._w[:] = s.state.wrench_n
-        v[self._i_alpha] = m.fout.alpha
-        v[self._i_eng] = 1.0 if m.engaged else 0.0
-        v[self._i_hold] = 1.0 if s.holding else 0.0
-        v[self._i_fault] = 1.0 if (fm.active or fs.active) else 0.0
-        v[self._i_estop] = 1.0 if es.active else 0.0
+        sv[self._i_alpha] = m.fout.alpha
+        sv[self._i_eng] = 1.0 if m.engaged else 0.0
+        sv[self._i_hold] = 1.0 if s.holding else 0.0
+        sv[self._i_fault] = 1.0 if (fm.active or fs.active) else 0.0
+        sv[self._i_estop] = 1.0 if es.active else 0.0
         n = st.n
-        v[self._i_miss] = st.misses
-        v[self._i_ticks] = n
+        sv[self._i_miss] = st.misses
+        sv[self._i_ticks] = n
         # the compute times of the ticks since the last publication, into the ring (tick j at j % window)
-        cap, ring, comp = st.capacity, self._ring, st.compute_us
+        cap, r0, comp = st.capacity, self._i_ring, st.compute_us
         j = max(self._ring_done, n - min(cap, TIMING_WINDOW_TICKS))
         while j < n:
-            ring[j % TIMING_WINDOW_TICKS] = comp[j % cap]
+            sv[r0 + j % TIMING_WINDOW_TICKS] = comp[j % cap]
             j += 1
         self._ring_done = n
         if self._pending_text is not None:
             data = self._pending_text
             self._text[:len(data)] = np.frombuffer(data, dtype=np.uint8)
-            v[self._i_tlen] = len(data)
-            v[self._i_tver] = self._text_version
+            sv[self._i_tlen] = len(data)
+            sv[self._i_tver] = self._text_version
             self._pending_text = None
         self.seq += 1
-        self._seq_arr[0] = self.seq  # even: the block is whole
+        self._seq_mv[0] = self.seq  # even: the block is whole
         self.published += 1
 
     _pending_text: bytes | None = None
