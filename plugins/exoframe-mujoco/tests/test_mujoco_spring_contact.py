@@ -21,6 +21,12 @@ from exoframe.exceptions import ConfigError
 from exoframe.kinds.scene import parse_scene
 
 G = 9.81
+#: the contact experiment's table (exoframe.experiments.contact.table_scene), stated here: plugins' tests import
+#: only the public surface (tests/unit/test_import_rules.py)
+TABLE_K_N_M = 3e4
+_TABLE_SCENE = {"obstacles": [{"kind": "table", "top_m": 0.465, "center_xy_m": [0.35, 0.0],
+                               "half_size_xy_m": [0.25, 0.4], "contact_stiffness_n_m": TABLE_K_N_M,
+                               "contact_damping_n_s_m": 60.0}]}
 
 
 def _ball_on_table(k_n_m, b_n_s_m, mu, mass_kg=2.0, radius_m=0.02, top_m=0.5, box=False):
@@ -124,12 +130,11 @@ def test_the_panda_presses_the_table_as_its_spring():
     import mujoco
     from exoframe_mujoco.slave import MujocoSlave
 
-    from exoframe.experiments.contact import TABLE_STIFFNESS_N_M, table_scene
     from exoframe.kinds.slave import SlaveContext, SlaveState
 
     s = MujocoSlave(MujocoSlave.Config(robot="panda", control_mode="impedance",
                                        impedance={"translational_stiffness_n_m": [800.0] * 3}),
-                    SlaveContext(dt_s=0.002, scene=table_scene()))
+                    SlaveContext(dt_s=0.002, scene=_TABLE_SCENE))
     s.start()
     st = SlaveState(s.n_dof)
     s.read(st)
@@ -139,7 +144,7 @@ def test_the_panda_presses_the_table_as_its_spring():
     arm = ArmModel.from_slave(s)
     ik = DampedNewtonIK(arm)
     p0, R0 = arm.fk(st.q_rad)
-    top = table_scene()["obstacles"][0]["top_m"]
+    top = _TABLE_SCENE["obstacles"][0]["top_m"]
     q = st.q_rad.copy()
     forces = []
     for k in range(800):  # 0.6 s down to 20 mm below the top, then held
@@ -157,6 +162,6 @@ def test_the_panda_presses_the_table_as_its_spring():
     assert d.ncon > 0
     for i in range(d.ncon):
         mujoco.mj_contactForce(s.model, d, i, f6)
-        assert f6[0] == pytest.approx(TABLE_STIFFNESS_N_M * -d.contact[i].dist, rel=0.1)
+        assert f6[0] == pytest.approx(TABLE_K_N_M * -d.contact[i].dist, rel=0.1)
         total += f6[0]
     assert st.wrench_n[2] == pytest.approx(total, rel=0.05)  # the table pushes the hand up (+z, base = world)
