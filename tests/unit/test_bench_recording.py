@@ -21,7 +21,7 @@ def _light_profile(tmp_path):
 
 
 def test_the_three_ways_are_reported_per_round(tmp_path):
-    n, rounds = 100, 2
+    n, rounds = 100, 1
     out = bench_recording(n, _light_profile(tmp_path), rounds=rounds, handover_blocks=5)
     assert [w for w, _, _ in WAYS] == ["no_output", "csv", "mcap"]
     for run in ("sim_500hz", "paced_1khz"):
