@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from exoframe.recording import channels as C
+from exoframe.runtime.side_process import side_process_env
 
 #: blocks the ring holds (at 10 rows a block and 500 Hz: 2.6 s of backlog)
 RING_BLOCKS = 128
@@ -140,7 +141,7 @@ class TraceWriterProcess:
         self._proc = subprocess.Popen([sys.executable, "-m", "exoframe.recording.writer_process", str(ring_fd),
                                        str(spill_fd)],
                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._stderr,
-                                      pass_fds=(ring_fd, spill_fd), close_fds=True)
+                                      pass_fds=(ring_fd, spill_fd), close_fds=True, env=side_process_env())
         os.close(ring_fd)
         self.pid = self._proc.pid
         self._fd = self._proc.stdin.fileno()

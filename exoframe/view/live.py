@@ -121,7 +121,7 @@ class LiveView:
         ``start_timeout_s``."""
         from multiprocessing.connection import Connection
 
-        import exoframe
+        from exoframe.runtime.side_process import side_process_env
 
         slave = self.session.slave.slave
         obstacles = [[[float(x) for x in c], [float(x) for x in h], [float(x) for x in r]]
@@ -134,9 +134,7 @@ class LiveView:
                          "obstacles": obstacles, "host": self.host, "port": self.port, "rate_hz": self.rate_hz},
                 "feed_fd": self.block.fd, "feed_bytes": self.block.nbytes, "estop_fd": estop_w,
                 "status_fd": status_w, "control_fd": control_r}
-        env = dict(os.environ)  # the child imports this exoframe, installed or not
-        src = str(Path(exoframe.__file__).resolve().parents[1])
-        env["PYTHONPATH"] = os.pathsep.join(p for p in (src, env.get("PYTHONPATH", "")) if p)
+        env = side_process_env()
         try:
             self.process = subprocess.Popen([sys.executable, "-m", "exoframe.view.view_process", json.dumps(spec)],
                                             pass_fds=(self.block.fd, estop_w, status_w, control_r), env=env,
