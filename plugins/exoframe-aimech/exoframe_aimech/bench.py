@@ -22,29 +22,31 @@ def bench_codec(n: int) -> dict:
     """Encode + decode of one frame (alternating DAMIAO MIT/feedback and RobStride motion/feedback).
 
     Through the per-motor codecs (:class:`~exoframe_aimech.damiao_protocol.MitCodec`,
-    :class:`~exoframe_aimech.robstride_protocol.MotionCodec`) and their torque encoders (torque + fixed kd,
-    q = dq = kp = 0) and plain-tuple feedback decoders, the path the driver takes every tick; bit-identical to
-    ``dm.encode_mit`` / ``dm.decode_feedback`` and ``rs.encode_motion`` / ``rs.decode_feedback``.
+    :class:`~exoframe_aimech.robstride_protocol.MotionCodec`): their in-place torque writers (torque + fixed kd,
+    q = dq = kp = 0, into a reused buffer) and plain-tuple feedback decoders, the path the driver takes every
+    tick; bit-identical to ``dm.encode_mit`` / ``dm.decode_feedback`` and ``rs.encode_motion`` /
+    ``rs.decode_feedback``.
     """
     lim = (12.5, 10.0, 28.0)
     _, _, fb_dm = dm.encode_feedback(0x14, 1, 4, 0.3, 0.1, 1.0, 30, 31, lim)
     fb_id, _, fb_rs = rs.encode_feedback(1, 0xFD, 2, 0, 0.3, 0.1, 1.0, 30.0)
     dmc = dm.MitCodec(lim)
     rsc = rs.MotionCodec(rs.RS03_LIMITS)
-    dm_encode, dm_decode = dmc.torque_encoder(0.1), dmc.decode_fields
-    rs_encode, rs_decode = rsc.torque_encoder(0.3), rsc.decode_fields
+    dm_write, dm_decode = dmc.torque_writer(0.1), dmc.decode_fields
+    rs_write, rs_decode = rsc.torque_writer(0.3), rsc.decode_fields
+    buf = bytearray(8)
     out = [0.0] * n
     perf = time.perf_counter
     for i in range(n):
         t = 0.001 * (i % 100)
         if i & 1:
             s = perf()
-            rs_encode(1, t)
+            rs_write(buf, 1, t)
             rs_decode(fb_id, fb_rs)
             out[i] = perf() - s
         else:
             s = perf()
-            dm_encode(4, t)
+            dm_write(buf, 4, t)
             dm_decode(fb_dm)
             out[i] = perf() - s
     return _stats(out)

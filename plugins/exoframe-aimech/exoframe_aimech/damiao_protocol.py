@@ -216,36 +216,26 @@ class MitCodec:
     def torque_encoder(self, kd: float, q_rad: float = 0.0, dq_rad_s: float = 0.0, kp: float = 0.0):
         """``f(can_id, tau_nm)`` giving exactly ``self.encode(can_id, q_rad, dq_rad_s, kp, kd, tau_nm)``.
 
-        The fixed fields are quantised once, so a call only maps the torque (what the driver sends every tick:
-        torque plus damping). Raises here the NaN / kp-without-kd ``ValueError`` that ``encode`` would raise.
+        :meth:`torque_writer`'s frame as a tuple (a new buffer per call; the driver writes in place). Raises here
+        the NaN / kp-without-kd ``ValueError`` that ``encode`` would raise.
         """
-        encode = self.encode
-        pmax, vmax, tmax = self.limits
-        ntmax, t2 = -tmax, 2.0 * tmax
-        _, _, fixed = encode(0, q_rad, dq_rad_s, kp, kd, 0.0)  # validates the fixed fields
-        p_u, w1, w2, w3 = _MIT_STRUCT.unpack(fixed)
-        if p_u == 0xFFFF and w1 == 0xFFFF and w2 >= 0xFFFE:
-            # the special-command guard may apply (it depends on the torque): take the general path
-            return lambda can_id, tau_nm: encode(can_id, q_rad, dq_rad_s, kp, kd, tau_nm)
-        kd_lo = w3 & 0xF000
-        pack = _MIT_STRUCT.pack
+        write = self.torque_writer(kd, q_rad, dq_rad_s, kp)
 
         def encode_torque(can_id: int, tau_nm: float) -> tuple[int, bool, bytes]:
-            tau = ntmax if tau_nm < ntmax else (tmax if tau_nm > tmax else tau_nm)
-            try:
-                t_u = int((tau + tmax) / t2 * 4095)
-            except ValueError:
-                raise ValueError("DAMIAO MIT: cannot encode NaN") from None
-            return can_id, False, pack(p_u, w1, w2, kd_lo | t_u)
+            buf = bytearray(8)
+            return write(buf, can_id, tau_nm), False, bytes(buf)
 
         return encode_torque
 
     def torque_writer(self, kd: float, q_rad: float = 0.0, dq_rad_s: float = 0.0, kp: float = 0.0):
-        """``f(buf, can_id, tau_nm) -> arbitration_id``: :meth:`torque_encoder`'s frame written in place.
+        """``f(buf, can_id, tau_nm) -> arbitration_id``: ``self.encode(can_id, q_rad, dq_rad_s, kp, kd, tau_nm)``'s
+        frame written in place.
 
-        The 8 data bytes go into ``buf`` (a preallocated ``bytearray(8)``, e.g. a reused ``can.Message``'s
-        ``data``); the return value is the frame's (standard) id. Bit-identical to ``torque_encoder`` (same
-        errors), without building a tuple or a bytes object per frame.
+        The fixed fields are quantised once, so a call only maps the torque (what the driver sends every tick:
+        torque plus damping). The 8 data bytes go into ``buf`` (a preallocated ``bytearray(8)``, e.g. a reused
+        ``can.Message``'s ``data``); the return value is the frame's (standard) id. Bit-identical to ``encode``
+        (same errors), without building a tuple or a bytes object per frame. Raises here the NaN /
+        kp-without-kd ``ValueError`` that ``encode`` would raise.
         """
         encode = self.encode
         pmax, vmax, tmax = self.limits

@@ -245,32 +245,26 @@ class MotionCodec:
     def torque_encoder(self, kd: float, q_rad: float = 0.0, dq_rad_s: float = 0.0, kp: float = 0.0):
         """``f(motor_id, torque_nm)`` giving exactly ``self.encode(motor_id, torque_nm, q_rad, dq_rad_s, kp, kd)``.
 
-        The data bytes (position, velocity, gains) are quantised once; a call only maps the torque into the id
-        (what the driver sends every tick). Raises here the NaN ``ValueError`` of a fixed field.
+        :meth:`torque_writer`'s frame as a tuple (a new buffer per call; the driver writes in place). Raises here
+        the NaN ``ValueError`` of a fixed field.
         """
-        _, _, data = self.encode(0, 0.0, q_rad, dq_rad_s, kp, kd)
-        lim = self.limits
-        t_hi = lim.t_max
-        t_lo = -t_hi
-        t_sp = t_hi - t_lo
+        write = self.torque_writer(kd, q_rad, dq_rad_s, kp)
 
         def encode_torque(motor_id: int, torque_nm: float) -> tuple[int, bool, bytes]:
-            t = t_lo if torque_nm < t_lo else (t_hi if torque_nm > t_hi else torque_nm)
-            try:
-                t_u = int((t - t_lo) / t_sp * 65535)
-            except ValueError:
-                float_to_uint(torque_nm, t_lo, t_hi, 16)  # raises the exact error
-                raise
-            return 0x1000000 | (t_u << 8) | (motor_id & 0xFF), True, data
+            buf = bytearray(8)
+            return write(buf, motor_id, torque_nm), True, bytes(buf)
 
         return encode_torque
 
     def torque_writer(self, kd: float, q_rad: float = 0.0, dq_rad_s: float = 0.0, kp: float = 0.0):
-        """``f(buf, motor_id, torque_nm) -> arbitration_id``: :meth:`torque_encoder`'s frame written in place.
+        """``f(buf, motor_id, torque_nm) -> arbitration_id``: ``self.encode(motor_id, torque_nm, q_rad, dq_rad_s,
+        kp, kd)``'s frame written in place.
 
-        The 8 fixed data bytes go into ``buf`` (a preallocated ``bytearray(8)``, e.g. a reused ``can.Message``'s
-        ``data``); the return value is the frame's extended id, which carries the torque. Bit-identical to
-        ``torque_encoder`` (same errors), without building a tuple per frame.
+        The data bytes (position, velocity, gains) are quantised once; a call only maps the torque into the id
+        (what the driver sends every tick). The 8 fixed data bytes go into ``buf`` (a preallocated
+        ``bytearray(8)``, e.g. a reused ``can.Message``'s ``data``); the return value is the frame's extended id,
+        which carries the torque. Bit-identical to ``encode`` (same errors). Raises here the NaN ``ValueError`` of
+        a fixed field.
         """
         _, _, data = self.encode(0, 0.0, q_rad, dq_rad_s, kp, kd)
         t_hi = self.limits.t_max

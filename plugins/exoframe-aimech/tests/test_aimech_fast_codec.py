@@ -128,13 +128,14 @@ def _written(writer, can_id, tau):
 
 @settings(max_examples=300, deadline=None)
 @given(DM_LIMITS, st.integers(1, 0x7FF), SAFE, SAFE, SAFE, SAFE, VALUES)
-def test_mit_torque_writer_writes_the_encoders_frame_in_place(lim, can_id, q, dq, kp, kd, tau):
+def test_mit_torque_writer_writes_the_reference_frame_in_place(lim, can_id, q, dq, kp, kd, tau):
+    """Against encode_mit itself (torque_encoder is built on the writer, so it is no independent reference)."""
     codec = dm.MitCodec(lim)
-    made = _outcome(codec.torque_encoder, kd, q, dq, kp)
-    if made[0] != "ok":
-        assert _outcome(codec.torque_writer, kd, q, dq, kp) == made
+    fixed = _outcome(dm.encode_mit, can_id, q, dq, kp, kd, 0.0, lim)
+    if fixed[0] != "ok":
+        assert _outcome(codec.torque_writer, kd, q, dq, kp) == fixed
         return
-    ref = _outcome(made[1], can_id, tau)
+    ref = _outcome(dm.encode_mit, can_id, q, dq, kp, kd, tau, lim)
     got = _outcome(_written, codec.torque_writer(kd, q, dq, kp), can_id, tau)
     if ref[0] != "ok":
         assert got == ref
@@ -155,7 +156,7 @@ def test_mit_torque_writer_special_command_corner():
 
 @settings(max_examples=300, deadline=None)
 @given(RS_LIMITS, st.integers(0, 0xFF), VALUES, SAFE, SAFE, SAFE, SAFE)
-def test_motion_torque_writer_writes_the_encoders_frame_in_place(lim, motor_id, tau, q, dq, kp, kd):
+def test_motion_torque_writer_writes_the_reference_frame_in_place(lim, motor_id, tau, q, dq, kp, kd):
     codec = rs.MotionCodec(lim)
     ref = _outcome(rs.encode_motion, motor_id, tau, q, dq, kp, kd, lim)
     got = _outcome(_written, codec.torque_writer(kd, q, dq, kp), motor_id, tau)
