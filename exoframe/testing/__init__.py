@@ -13,6 +13,9 @@ the per-tick calls keep no memory per call, and raises :class:`~exoframe.excepti
 ``AssertionError``) with a message naming the plugin and the broken part of the contract. On success each
 returns a small dict of what it measured.
 
+:func:`figure_eight_errors_m` drives a slave along a figure-eight through the built-in mapping (its tracking
+error per tick, for the caller to assert on).
+
 :func:`time_slave_ticks`, :func:`time_calls` and :func:`timing_stats` (:mod:`exoframe.testing.timing`) are the
 timing loop and statistics a plugin's ``exoframe bench`` entry uses: numbers reported, never asserted.
 """
@@ -20,7 +23,7 @@ timing loop and statistics a plugin's ``exoframe bench`` entry uses: numbers rep
 from exoframe.testing.contract import check_config_class
 from exoframe.testing.feedback import check_feedback, operator_input
 from exoframe.testing.impedance import check_impedance_slave
-from exoframe.testing.mapping import check_engage, check_mapping, operator_sample
+from exoframe.testing.mapping import check_engage, check_mapping, figure_eight_errors_m, operator_sample
 from exoframe.testing.master import check_master, master_context
 from exoframe.testing.slave import check_slave
 from exoframe.testing.timing import time_calls, time_slave_ticks, timing_stats
@@ -28,5 +31,6 @@ from exoframe.testing.timing import time_calls, time_slave_ticks, timing_stats
 __all__ = [
     "check_config_class", "check_master", "check_slave", "check_impedance_slave", "check_mapping", "check_engage",
     "check_feedback",
-    "master_context", "operator_sample", "operator_input", "time_calls", "time_slave_ticks", "timing_stats",
+    "master_context", "operator_sample", "operator_input", "figure_eight_errors_m", "time_calls", "time_slave_ticks",
+    "timing_stats",
 ]

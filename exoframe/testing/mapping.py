@@ -139,3 +139,32 @@ def _check_result(name: str, res: MappingResult, n: int) -> None:
     qn = float(np.linalg.norm(res.target_quat_xyzw))
     if abs(qn - 1.0) > 1e-6:
         fail(name, f"map(): MappingResult.target_quat_xyzw has norm {qn}, must be 1")
+
+
+def figure_eight_errors_m(slave: SlaveRobot, ticks: int = 1000, dt_s: float = 0.002, width_m: float = 0.1,
+                          freq_hz: float = 0.5) -> np.ndarray:
+    """Drive a started ``slave`` through the built-in ``scaled-pose`` mapping (scale 1) along a figure-eight of
+    the hand in the y-z plane (``width_m`` wide, ``freq_hz``, from the slave's pose at the call), one
+    ``command`` / ``step`` / ``read`` per tick of ``dt_s`` s; returns the per-tick distance between the slave's
+    end-effector and the mapping's target (``ticks``,), m. The caller asserts on it and closes the slave."""
+    from exoframe.builtin.scaled_pose import ScaledPoseMapping
+    from exoframe.exo.figure_eight import FigureEight
+
+    st = SlaveState(slave.n_dof)
+    slave.read(st)
+    m = ScaledPoseMapping(ScaledPoseMapping.Config(), MappingContext(slave=slave, scale=1.0, dt_s=dt_s))
+    fe = FigureEight(np.zeros(3), width_m, freq_hz, "yz", 0.5)
+    smp = MasterSample()
+    pos, vel = np.zeros(3), np.zeros(3)
+    m.reset(smp, st)
+    res = MappingResult(slave.n_dof)
+    err = np.empty(int(ticks))
+    for k in range(err.size):
+        fe.sample(k * dt_s, pos, vel)
+        smp.ee_pos_m[:] = pos
+        m.map(smp, st, res)
+        slave.command(res.q_rad, res.dq_rad_s)
+        slave.step()
+        slave.read(st)
+        err[k] = np.linalg.norm(st.ee_pos_m - res.target_pos_m)
+    return err

@@ -10,7 +10,7 @@ import pytest
 from exoframe.kinds.slave import SlaveContext, SlaveState
 from exoframe.kinematics.arm_model import ArmModel
 from exoframe.kinematics.rotations import quat_xyzw_to_matrix
-from exoframe.testing import check_slave
+from exoframe.testing import check_slave, figure_eight_errors_m
 from exoframe_pybullet.scene import SceneConfig, SceneError, parse_scene
 from exoframe_pybullet.slave import PybulletSlave
 
@@ -293,32 +293,10 @@ def test_presets_start_clear_of_the_robot(preset):
 
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_every_robot_draws_the_figure_eight_through_newton_ik(robot):
-    from exoframe.builtin.scaled_pose import ScaledPoseMapping
-    from exoframe.exo.figure_eight import FigureEight
-    from exoframe.kinds.mapping import MappingContext, MappingResult
-    from exoframe.messages import MasterSample
-
     s = make(robot)
     s.start()
     try:
-        st = SlaveState(s.n_dof)
-        s.read(st)
-        m = ScaledPoseMapping(ScaledPoseMapping.Config(), MappingContext(slave=s, scale=1.0, dt_s=0.002))
-        fe = FigureEight(np.zeros(3), 0.1, 0.5, "yz", 0.5)
-        smp = MasterSample()
-        pos, vel = np.zeros(3), np.zeros(3)
-        m.reset(smp, st)
-        res = MappingResult(s.n_dof)
-        err = []
-        for k in range(1000):
-            fe.sample(k * 0.002, pos, vel)
-            smp.ee_pos_m[:] = pos
-            m.map(smp, st, res)
-            s.command(res.q_rad, res.dq_rad_s)
-            s.step()
-            s.read(st)
-            err.append(np.linalg.norm(st.ee_pos_m - res.target_pos_m))
-        err = np.array(err)
+        err = figure_eight_errors_m(s)
         assert np.sqrt(np.mean(err ** 2)) < 1e-3 and err.max() < 3e-3
     finally:
         s.close()
