@@ -13,7 +13,8 @@ What the model states beyond the URDF (and why):
   self-collision, as pybullet's default), with the obstacles' parameters (higher ``priority``): friction from
   the obstacle, ``condim`` 3, a near-rigid ``solref``/``solimp`` (see :class:`ContactModel`); an obstacle with a
   stated stiffness and damping touches through explicit pairs whose normal force is that spring and damper
-  (:func:`spring_contact`).
+  (:func:`spring_contact`) and whose friction rows damp slip at MuJoCo's hard-constraint rate
+  (:func:`friction_reference`).
 """
 
 from __future__ import annotations
@@ -111,6 +112,32 @@ def spring_contact(stiffness_n_m: float, damping_n_s_m: float, inv_mass_per_kg: 
                           f"{impedance})")
     scale = (1.0 - impedance) * inv_mass_per_kg
     return SpringContact((-stiffness_n_m * scale, -damping_n_s_m * scale), (impedance, impedance, 0.001, 0.5, 2.0))
+
+
+def friction_reference(impedance: float, timestep_s: float) -> tuple[float, float]:
+    """The ``solreffriction`` of a compliant pair: its friction rows' damping ``b = 1 / h`` (``h``: the timestep).
+
+    Without it the friction rows take the pair's ``solref``: the normal's damping ``b = D / d`` with ``D = B (1 - d)
+    A_hat`` (:func:`spring_contact`), 99 B A_hat at ``d = 0.01``. MuJoCo's reference acceleration is explicit
+    (``aref = -b v`` from the step's starting velocity), and ``IMPRATIO`` leaves a friction row the regulariser
+    ``R = A_hat``: a sticking contact's slip velocity is multiplied each step by ``1 - h b A / (A + R)``, which
+    is below -1 (the slip reverses and grows until the cone clips it) once ``h b`` is above about 4: at
+    ``B = 60`` N s/m on the Panda's fingers (``A_hat`` about 0.4 1/kg, h = 1 ms) ``h b`` is 2.4, at 790 N s/m
+    31, and the fingers stick and slip every step. ``b = 1 / h`` is MuJoCo's own damping of a hard constraint
+    (``solref = (2 h, 1)``, ``d`` near 1: ``b = 2 / (d 2 h)``): the slip is removed in one step, never reversed,
+    whatever ``A`` (``h b A / (A + R) < 1``). Friction rows have no position term, so only ``b`` matters.
+
+    Args:
+        impedance: the pair's constant ``d`` (``solimp`` dmin = dmax), in (0, 1).
+        timestep_s: MuJoCo's timestep ``h``, s (> 0).
+
+    Returns:
+        ``(0, -d / h)``: MuJoCo's direct form, ``b = -solreffriction[1] / d``.
+    """
+    if not (0.0 < impedance < 1.0 and timestep_s > 0.0):
+        raise ConfigError(f"mujoco slave: friction rows need 0 < d < 1 (got {impedance}) and a timestep > 0 s "
+                          f"(got {timestep_s})")
+    return 0.0, -impedance / timestep_s
 
 
 def _rpy_matrix(rpy) -> np.ndarray:
@@ -255,5 +282,6 @@ def add_obstacles(ms, scene: SceneConfig, world_R_base: np.ndarray, world_p_base
                 pair.friction = [friction[0], friction[0], friction[1], friction[2], friction[2]]
                 pair.solref = list(spring.solref)
                 pair.solimp = list(spring.solimp)
+                pair.solreffriction = list(friction_reference(spring.solimp[0], ms.option.timestep))
         names.append(g.name)
     return names

@@ -14,6 +14,7 @@ from exoframe_mujoco.model import (
     ContactModel,
     add_obstacles,
     arm_inverse_masses,
+    friction_reference,
     spring_contact,
 )
 
@@ -92,7 +93,7 @@ def test_a_ball_rings_with_the_stated_damping():
 @pytest.mark.parametrize("push_over_mu_mg,holds", [(0.6, True), (1.2, False)])
 def test_friction_on_the_compliant_table_holds_below_mu_times_the_normal_force(push_over_mu_mg, holds):
     """A 2 kg box (4 corner contacts, each the 3e4 N/m spring) pushed sideways for 1 s: below mu m g it stays
-    (it creeps at 1.4 mm/s, MuJoCo's soft friction; 24.5 mm/s with impratio 1), above it slides off at
+    (it creeps at 0.7 mm/s, MuJoCo's soft friction; 24.5 mm/s with impratio 1), above it slides off at
     (F - mu m g) / m (impratio keeps the friction rows stiff while the normal rows are soft)."""
     import mujoco
 
@@ -115,11 +116,39 @@ def test_friction_on_the_compliant_table_holds_below_mu_times_the_normal_force(p
         assert slid == pytest.approx(0.5 * 0.2 * mu * G, rel=0.1)
 
 
+@pytest.mark.parametrize("damping_n_s_m", [60.0, 790.0])
+def test_friction_rows_do_not_take_the_normal_damping(damping_n_s_m):
+    """The pair's friction rows damp slip at MuJoCo's hard-constraint rate ``1 / h`` (``friction_reference``), not
+    at the normal row's ``D / d`` (99 B A_hat): the 2 kg box pushed at 0.6 mu m g creeps at the same speed on the
+    60 and on the 790 N s/m table, and its slip never reverses. With the normal's damping it reversed 222 times
+    in 0.4 s at 60 N s/m (the explicit damper overshooting each step), and at 790 N s/m the box slid off at
+    0.6 m/s, lifting corners off the table: the stick-slip that made the Panda's fingers chatter."""
+    import mujoco
+
+    mass, mu = 2.0, 0.5
+    m, d = _ball_on_table(3e4, damping_n_s_m, mu, mass, box=True)
+    assert m.pair_solreffriction[0][1] == pytest.approx(-0.01 / m.opt.timestep)
+    for _ in range(300):
+        mujoco.mj_step(m, d)
+    d.xfrc_applied[1, 0] = 0.6 * mu * mass * G
+    slip = []
+    for _ in range(500):
+        mujoco.mj_step(m, d)
+        assert d.ncon == 4
+        slip.append(d.qvel[0])
+    slip = np.array(slip[100:])  # after the push's first 0.1 s
+    assert 0.0 < slip.min() and slip.max() < 2e-3  # m/s: the same creep, one direction
+    mujoco.mj_forward(m, d)
+    assert d.efc_KBIP[1, 1] == pytest.approx(1.0 / m.opt.timestep)  # a friction row's b, 1/s
+
+
 def test_spring_contact_rejects_what_it_cannot_realise():
     with pytest.raises(ConfigError, match="A_hat > 0"):
         spring_contact(3e4, 60.0, 0.0)
     with pytest.raises(ConfigError, match="K > 0"):
         spring_contact(-1.0, 60.0, 1.0)
+    with pytest.raises(ConfigError, match="timestep > 0"):
+        friction_reference(0.01, 0.0)
 
 
 def test_the_panda_presses_the_table_as_its_spring():
