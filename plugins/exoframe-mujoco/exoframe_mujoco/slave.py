@@ -36,6 +36,7 @@ from exoframe_mujoco.model import (
 )
 from exoframe_mujoco.robots import ROBOTS, urdf_path
 from exoframe_mujoco.servo import clip_command_fast, servo_acceleration_fast, servo_torque_fast
+from exoframe_mujoco.surface_law import SurfaceContactLaw, surface_contact_law
 
 _F64 = np.dtype(np.float64)
 
@@ -111,6 +112,7 @@ class MujocoSlave(SlaveRobot):
         self.data = None
         self.obstacle_geoms: list[str] = []
         self._drive: MujocoImpedanceDrive | None = None
+        self._surface_law: SurfaceContactLaw | None = None
         # preallocated per-tick buffers
         self._shape = (n,)
         self._q_cmd = self.q_start_rad.copy()
@@ -153,6 +155,7 @@ class MujocoSlave(SlaveRobot):
             d = mujoco.MjData(m)
             d.qpos[:] = self.q_start_rad
             mujoco.mj_forward(m, d)
+        self._surface_law = surface_contact_law(m, self.scene.all_obstacles(), self.obstacle_geoms, self.timestep_s)
         self.model, self.data = m, d
         self._ee = self._body_id(m, self.ee_frame)
         self._base_R = world_R_base
@@ -242,12 +245,15 @@ class MujocoSlave(SlaveRobot):
                           self._qfrc_applied)
 
     def step(self) -> None:
-        """One tick: ``substeps`` MuJoCo steps, the control law inside each."""
-        m, d, drive = self.model, self.data, self._drive
+        """One tick: ``substeps`` MuJoCo steps, the control law inside each (and the compliant surfaces' contact
+        law, :mod:`exoframe_mujoco.surface_law`)."""
+        m, d, drive, law = self.model, self.data, self._drive, self._surface_law
         acc, w = self._wrench_sum, self._w6
         acc.fill(0.0)
         for _ in range(self.substeps):
             self._step1(m, d)
+            if law is not None and d.ncon:
+                law.apply(d)
             if drive is None:
                 self._servo()
             else:
