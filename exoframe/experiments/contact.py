@@ -8,9 +8,10 @@ Panda) in its torque-level Cartesian impedance mode. F_ext from the contacts -> 
 identical across C0-C3.
 
 The default scene is a table under the Panda's hand (the ready pose points the gripper down, so the fingers
-lead): top at ``TABLE_TOP_M``, a stated contact stiffness/damping (a stiff lab table, not pybullet's infinitely
-rigid contact). The figure-eight is drawn in the y-z plane, so the hand moves along the table and, at the
-figure's low lobes, down onto it along the normal at a careful operator's few cm/s (``DEFAULT_MASTER``).
+lead): top at ``TABLE_TOP_M``, a stated contact law (a stiff lab table, not pybullet's infinitely rigid contact,
+nearly inelastic at the touch: ``TABLE_DISSIPATION_S_M``). The figure-eight is drawn in the y-z plane, so the
+hand moves along the table and, at the figure's low lobes, down onto it along the normal at a careful
+operator's few cm/s (``DEFAULT_MASTER``).
 ``wall_x_m`` instead gives the older wall facing the robot (there the wrist, not the hand, touches first).
 
 Metrics per configuration:
@@ -37,9 +38,19 @@ WALL_X_M = 0.37
 #: the ready pose, so the figure-eight's low lobes press the hand into it
 TABLE_TOP_M = 0.465
 #: a stiff lab table, in the 1e4-1e5 N/m of real "rigid" surfaces (log-middle), and a light damping
-#: (damping ratio 0.1 for the ~3 kg effective hand mass: 2 * 0.1 * sqrt(3e4 * 3) = 60 N s/m)
+#: (damping ratio 0.1 for the ~3 kg effective hand mass: 2 * 0.1 * sqrt(3e4 * 3) = 60 N s/m; no measured source)
 TABLE_STIFFNESS_N_M = 3e4
 TABLE_DAMPING_N_S_M = 60.0
+#: the table's restitution at the operator's approach speed: a torque-controlled Panda's impact on a rigid
+#: surface is inelastic (Aouaj, Padois, Saccon 2021, arXiv:2010.08220; van Steen et al. 2024, arXiv:2411.06319:
+#: the rigid inelastic impact map predicts measured post-impact velocities within 3.1 %); a finite Hunt-Crossley
+#: damping cannot give exactly 0, so "nearly": 0.05 at 3 cm/s
+TABLE_RESTITUTION = 0.05
+TABLE_APPROACH_M_S = 0.03
+#: the Hunt-Crossley damping factor (F = K x + (B + alpha K x) dx/dt, ``exoframe.kinds.scene``) that gives it:
+#: for alpha v_in >> 1 the restitution is 1 / (alpha v_in) (Marhefka and Orin 1999; the law's energy balance,
+#: ``plugins/exoframe-mujoco/tests/test_mujoco_hunt_crossley.py``): 1 / (0.05 * 0.03) = 667 s/m
+TABLE_DISSIPATION_S_M = 1.0 / (TABLE_RESTITUTION * TABLE_APPROACH_M_S)
 #: the operator: a 0.2 m wide figure-eight in the y-z plane at 0.15 Hz; its normal (z) speed at the touch is
 #: about 3 cm/s, a careful operator's approach. The operator's hand (de Leva 1996, ``sim_master.HAND_MASS_KG``)
 #: is part of the worn arm's dynamics: without it the exo's wrist (5e-4 kg m^2) under the envelope's limit
@@ -62,12 +73,16 @@ def wall_scene(surface_m: float = WALL_X_M) -> dict:
 
 
 def table_scene(top_m: float = TABLE_TOP_M, stiffness_n_m: float = TABLE_STIFFNESS_N_M,
-                damping_n_s_m: float = TABLE_DAMPING_N_S_M) -> dict:
-    """The ``[scene]`` table with one table under the hand: top at z = ``top_m`` (m), contact stiffness (N/m)
-    and damping (N s/m)."""
-    return {"obstacles": [{"kind": "table", "top_m": top_m, "center_xy_m": [0.35, 0.0],
-                           "half_size_xy_m": [0.25, 0.4], "contact_stiffness_n_m": stiffness_n_m,
-                           "contact_damping_n_s_m": damping_n_s_m}]}
+                damping_n_s_m: float = TABLE_DAMPING_N_S_M,
+                dissipation_s_m: float | None = TABLE_DISSIPATION_S_M) -> dict:
+    """The ``[scene]`` table with one table under the hand: top at z = ``top_m`` (m), contact stiffness (N/m),
+    damping (N s/m) and Hunt-Crossley damping factor (s/m; None: a Kelvin-Voigt table). pybullet realises the
+    stiffness and damping (its plugin has no Hunt-Crossley term), MuJoCo all three (docs/control.md)."""
+    ob = {"kind": "table", "top_m": top_m, "center_xy_m": [0.35, 0.0], "half_size_xy_m": [0.25, 0.4],
+          "contact_stiffness_n_m": stiffness_n_m, "contact_damping_n_s_m": damping_n_s_m}
+    if dissipation_s_m is not None:
+        ob["contact_dissipation_s_m"] = dissipation_s_m
+    return {"obstacles": [ob]}
 
 
 def force_loop_numbers(k_slave_n_m: float = 800.0, k_surface_n_m: float = TABLE_STIFFNESS_N_M,

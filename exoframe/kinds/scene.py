@@ -33,16 +33,20 @@ class _Strict(BaseModel):
 class _Surface(_Strict):
     """Contact properties every obstacle has.
 
-    A compliant surface (``contact_stiffness_n_m`` K) presses back with a normal force of one of two laws of
-    the penetration x (m) and its rate (m/s), never pulling (clamped at 0):
+    A compliant surface (``contact_stiffness_n_m`` K) presses back with a normal force of the penetration x (m)
+    and its rate (m/s), never pulling (clamped at 0):
 
-    - Kelvin-Voigt, ``contact_damping_n_s_m`` B: ``F = K x + B dx/dt``. The damper jumps to ``B v`` at the
-      touch and lets go while the surface is still pressed (``dx/dt < -K x / B``);
+        F = K x + (B + alpha K x) dx/dt
+
+    - Kelvin-Voigt, ``contact_damping_n_s_m`` B alone: the damper jumps to ``B v`` at the touch and lets go while
+      the surface is still pressed (``dx/dt < -K x / B``);
     - Hunt-Crossley (Hunt and Crossley 1975, J. Appl. Mech. 42(2):440-445; exponent 1, as in Marhefka and Orin
-      1999, IEEE Trans. SMC-A 29(6):566-572), ``contact_dissipation_s_m`` alpha: ``F = K x (1 + alpha dx/dt)``,
-      a damping proportional to the penetration: no jump at the touch, and no release while pressed unless the
-      body leaves faster than ``1 / alpha``. A body meeting it at ``v_in`` comes back at a restitution that
-      falls with ``alpha v_in``, towards ``1 / (alpha v_in)`` once that is above about 3.
+      1999, IEEE Trans. SMC-A 29(6):566-572), ``contact_dissipation_s_m`` alpha (s/m): a damping proportional to
+      the penetration, so no jump at the touch and no release while pressed unless the body leaves faster than
+      ``1 / alpha``. A body meeting it at ``v_in`` comes back at a restitution that falls with ``alpha v_in``,
+      towards ``1 / (alpha v_in)`` once that is above about 3. A B stated with it adds a linear damper.
+
+    Each engine states which terms it realises (pybullet: K and B; MuJoCo: all three).
     """
 
     lateral_friction: float = Field(default=0.5, ge=0.0, description="Coulomb friction coefficient")
@@ -53,17 +57,14 @@ class _Surface(_Strict):
                                                 "the Kelvin-Voigt law")
     contact_dissipation_s_m: float | None = Field(
         default=None, gt=0.0, le=1e5, description="Hunt-Crossley damping factor alpha, s/m (with "
-        "contact_stiffness_n_m, instead of contact_damping_n_s_m): F = K x (1 + alpha dx/dt)")
+        "contact_stiffness_n_m): F = K x + (B + alpha K x) dx/dt")
 
     @model_validator(mode="after")
-    def _one_law(self):
+    def _law_has_a_stiffness(self):
         if self.contact_dissipation_s_m is not None:
             if self.contact_stiffness_n_m is None:
                 raise ValueError("contact_dissipation_s_m (Hunt-Crossley, s/m) needs contact_stiffness_n_m (N/m): "
-                                 "the law is F = K x (1 + alpha dx/dt)")
-            if self.contact_damping_n_s_m is not None:
-                raise ValueError("contact_damping_n_s_m (Kelvin-Voigt, N s/m) and contact_dissipation_s_m "
-                                 "(Hunt-Crossley, s/m) are two contact laws; give one of them")
+                                 "the law is F = K x + (B + alpha K x) dx/dt")
         return self
 
 

@@ -59,8 +59,11 @@ class ContactModel:
 
 #: the impedance ``d`` (``solimp`` dmin = dmax) of a compliant obstacle's contact: MuJoCo's soft contact force is
 #: ``f = K r + B v - a / R`` (``R = (1 - d) / d * A_hat``), a spring-damper plus an added mass ``d / (1 - d)``
-#: of the contacting body's; 0.01 makes that mass 1 % of the body's (0.99, the rigid table's, makes it 99 x)
-COMPLIANT_IMPEDANCE = 0.01
+#: of the contacting body's (0.1 % here; 0.99, the rigid table's, makes it 99 x). A sliding contact's normal
+#: force also carries ``D0 mu_f v_t / h`` (``D0 = 1 / R``; MuJoCo's elliptic cone, see
+#: :mod:`exoframe_mujoco.surface_law`): at 0.01 that lifted a Panda finger sliding at 0.1 m/s with about 5 N,
+#: at 0.001 it is 0.5 N (a 2 kg body sliding at 67 mm/s sits 0.3 % above ``m g / K`` instead of 3 %)
+COMPLIANT_IMPEDANCE = 0.001
 
 #: MuJoCo's ``impratio`` (elliptic cones: the friction rows' regulariser is the normal's over it): ``(1 - d) / d``
 #: of the compliant impedance gives a compliant contact's friction rows the regulariser of a ``d = 0.5``
@@ -94,7 +97,8 @@ def spring_contact(stiffness_n_m: float, damping_n_s_m: float, inv_mass_per_kg: 
 
         f = S / ((1 - d) A_hat) r + D / ((1 - d) A_hat) v,   so   S = K (1 - d) A_hat,   D = B (1 - d) A_hat.
 
-    The rest of the force, ``-a1 / R``, is an added mass ``d / (1 - d)`` of ``1 / A_hat``'s: 1 % at ``d = 0.01``.
+    The rest of the force, ``-a1 / R``, is an added mass ``d / (1 - d)`` of ``1 / A_hat``'s: 0.1 % at the default
+    ``d``.
 
     Args:
         stiffness_n_m: the surface's K, N/m (> 0).
@@ -118,14 +122,15 @@ def friction_reference(impedance: float, timestep_s: float) -> tuple[float, floa
     """The ``solreffriction`` of a compliant pair: its friction rows' damping ``b = 1 / h`` (``h``: the timestep).
 
     Without it the friction rows take the pair's ``solref``: the normal's damping ``b = D / d`` with ``D = B (1 - d)
-    A_hat`` (:func:`spring_contact`), 99 B A_hat at ``d = 0.01``. MuJoCo's reference acceleration is explicit
+    A_hat`` (:func:`spring_contact`), 99 B A_hat at ``d = 0.01``, 999 B A_hat at 0.001. MuJoCo's reference
+    acceleration is explicit
     (``aref = -b v`` from the step's starting velocity), and ``IMPRATIO`` leaves a friction row the regulariser
     ``R = A_hat``: a sticking contact's slip velocity is multiplied each step by ``1 - h b A / (A + R)``, which
     is below -1 (the slip reverses and grows until the cone clips it) once ``h b`` is above about 4: at
-    ``B = 60`` N s/m on the Panda's fingers (``A_hat`` about 0.4 1/kg, h = 1 ms) ``h b`` is 2.4, at 790 N s/m
-    31, and the fingers stick and slip every step. ``b = 1 / h`` is MuJoCo's own damping of a hard constraint
-    (``solref = (2 h, 1)``, ``d`` near 1: ``b = 2 / (d 2 h)``): the slip is removed in one step, never reversed,
-    whatever ``A`` (``h b A / (A + R) < 1``). Friction rows have no position term, so only ``b`` matters.
+    ``B = 60`` N s/m on the Panda's fingers (``A_hat`` about 0.4 1/kg, h = 1 ms, ``d = 0.01``) ``h b`` is 2.4, at
+    790 N s/m 31, and the fingers stuck and slipped every step. ``b = 1 / h`` is MuJoCo's own damping of a hard
+    constraint (``solref = (2 h, 1)``, ``d`` near 1: ``b = 2 / (d 2 h)``): the slip is removed in one step, never
+    reversed, whatever ``A`` (``h b A / (A + R) < 1``). Friction rows have no position term, so only ``b`` matters.
 
     Args:
         impedance: the pair's constant ``d`` (``solimp`` dmin = dmax), in (0, 1).

@@ -25,7 +25,8 @@ K_N_M = 3e4
 MASS_KG = 2.0
 
 
-def _ball(alpha_s_m: float, gravity: bool):
+def _ball(alpha_s_m: float, gravity: bool, box: bool = False, translate_only: bool = False, mu: float = 0.5):
+    """A 2 kg ball (or 4 cm box) resting on a Hunt-Crossley table (3e4 N/m), free or on three slide joints."""
     import mujoco
 
     ms = mujoco.MjSpec()
@@ -35,12 +36,19 @@ def _ball(alpha_s_m: float, gravity: bool):
     ms.option.gravity = [0.0, 0.0, -9.81 if gravity else 0.0]
     body = ms.worldbody.add_body()
     body.pos = [0.5, 0.0, 0.5 + 0.02 - 1e-7]
-    body.add_freejoint()
+    if translate_only:
+        for axis in ([1, 0, 0], [0, 1, 0], [0, 0, 1]):
+            j = body.add_joint()
+            j.type, j.axis = mujoco.mjtJoint.mjJNT_SLIDE, axis
+    else:
+        body.add_freejoint()
     g = body.add_geom()
-    g.name, g.mass, g.type, g.size = "ball", MASS_KG, mujoco.mjtGeom.mjGEOM_SPHERE, [0.02, 0, 0]
+    g.name, g.mass = "ball", MASS_KG
+    g.type = mujoco.mjtGeom.mjGEOM_BOX if box else mujoco.mjtGeom.mjGEOM_SPHERE
+    g.size = [0.02] * 3 if box else [0.02, 0, 0]
     g.contype, g.conaffinity = ARM_CONTYPE, ARM_CONAFFINITY
-    scene = parse_scene({"obstacles": [{"kind": "table", "top_m": 0.5, "contact_stiffness_n_m": K_N_M,
-                                        "contact_dissipation_s_m": alpha_s_m}]})
+    scene = parse_scene({"obstacles": [{"kind": "table", "top_m": 0.5, "lateral_friction": mu,
+                                        "contact_stiffness_n_m": K_N_M, "contact_dissipation_s_m": alpha_s_m}]})
     names = add_obstacles(ms, scene, np.eye(3), np.zeros(3), ContactModel(0.002), arm_inverse_masses(ms.compile()))
     m = ms.compile()
     return m, mujoco.MjData(m), surface_contact_law(m, scene.all_obstacles(), names, m.opt.timestep)
@@ -105,3 +113,51 @@ def test_a_ball_rests_on_it_at_its_weight_over_the_stiffness():
     mujoco.mj_contactForce(m, d, 0, f6)
     assert -d.contact[0].dist == pytest.approx(MASS_KG * 9.81 / K_N_M, rel=0.01)
     assert f6[0] == pytest.approx(MASS_KG * 9.81, rel=1e-3)
+
+
+@pytest.mark.parametrize("slip_m_s", [0.01, 0.067])
+def test_a_sliding_ball_is_held_at_its_weight_over_the_stiffness(slip_m_s):
+    """A 2 kg ball on slide joints dragged along the 667 s/m surface at the Panda's hand speeds (1 and 6.7 cm/s)
+    sits at ``m g / K`` within 1 % and is held by ``m g``: MuJoCo's sliding zone adds ``D0 mu_f |aref_t|`` to the
+    normal force, and the friction rows' scaling with the normal's ``D`` keeps that at MuJoCo's own small
+    ``D0`` (without it 17.5 of the 19.6 N at 6.7 cm/s on 250 s/m, at a tenth of the depth)."""
+    import mujoco
+
+    m, d, law = _ball(667.0, gravity=True, translate_only=True)
+    for _ in range(3000):
+        _step(m, d, law)
+    f6, depth, normal = np.zeros(6), [], []
+    for k in range(2000):
+        d.qfrc_applied[0] = 2000.0 * (slip_m_s - d.qvel[0]) + 0.5 * MASS_KG * 9.81  # a speed servo along x
+        _step(m, d, law)
+        if k >= 1000:
+            assert d.ncon == 1
+            mujoco.mj_contactForce(m, d, 0, f6)
+            depth.append(-d.contact[0].dist)
+            normal.append(f6[0])
+    assert d.qvel[0] == pytest.approx(slip_m_s, rel=0.02)  # sliding
+    assert np.mean(depth) == pytest.approx(MASS_KG * 9.81 / K_N_M, rel=0.01)
+    assert np.mean(normal) == pytest.approx(MASS_KG * 9.81, rel=1e-3)
+
+
+@pytest.mark.parametrize("push_over_mu_mg,holds", [(0.6, True), (1.2, False)])
+def test_friction_on_the_hunt_crossley_table_is_coulombs(push_over_mu_mg, holds):
+    """The 2 kg box pushed sideways for 1 s on the 667 s/m surface: below mu m g it stays (creep under 2 mm/s),
+    above it slides off at (F - mu m g) / m within 10 %: the friction rows scaled with the normal's ``D`` keep
+    MuJoCo's friction cone (scaling them by more held the box against 10 x mu m g)."""
+    mu = 0.5
+    m, d, law = _ball(667.0, gravity=True, box=True, mu=mu)
+    for _ in range(1500):
+        _step(m, d, law)
+    assert d.ncon == 4
+    d.xfrc_applied[1, 0] = push_over_mu_mg * mu * MASS_KG * 9.81
+    x0 = d.qpos[0]
+    for _ in range(500):
+        _step(m, d, law)
+    x_half = d.qpos[0]
+    for _ in range(500):
+        _step(m, d, law)
+    if holds:
+        assert abs(d.qpos[0] - x_half) / 0.5 < 2e-3  # m/s, creep
+    else:  # sliding: (F - mu m g) / m = 0.2 mu g, over 1 s about 0.5 m
+        assert d.qpos[0] - x0 == pytest.approx(0.5 * 0.2 * mu * 9.81, rel=0.1)

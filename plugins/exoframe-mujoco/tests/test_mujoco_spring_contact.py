@@ -10,6 +10,7 @@ import pytest
 from exoframe_mujoco.model import (
     ARM_CONAFFINITY,
     ARM_CONTYPE,
+    COMPLIANT_IMPEDANCE,
     IMPRATIO,
     ContactModel,
     add_obstacles,
@@ -119,15 +120,15 @@ def test_friction_on_the_compliant_table_holds_below_mu_times_the_normal_force(p
 @pytest.mark.parametrize("damping_n_s_m", [60.0, 790.0])
 def test_friction_rows_do_not_take_the_normal_damping(damping_n_s_m):
     """The pair's friction rows damp slip at MuJoCo's hard-constraint rate ``1 / h`` (``friction_reference``), not
-    at the normal row's ``D / d`` (99 B A_hat): the 2 kg box pushed at 0.6 mu m g creeps at the same speed on the
-    60 and on the 790 N s/m table, and its slip never reverses. With the normal's damping it reversed 222 times
+    at the normal row's ``D / d`` ((1 - d) / d B A_hat): the 2 kg box pushed at 0.6 mu m g creeps at the same speed
+    on the 60 and on the 790 N s/m table, and its slip never reverses. With the normal's damping it reversed 222 times
     in 0.4 s at 60 N s/m (the explicit damper overshooting each step), and at 790 N s/m the box slid off at
     0.6 m/s, lifting corners off the table: the stick-slip that made the Panda's fingers chatter."""
     import mujoco
 
     mass, mu = 2.0, 0.5
     m, d = _ball_on_table(3e4, damping_n_s_m, mu, mass, box=True)
-    assert m.pair_solreffriction[0][1] == pytest.approx(-0.01 / m.opt.timestep)
+    assert m.pair_solreffriction[0][1] == pytest.approx(-COMPLIANT_IMPEDANCE / m.opt.timestep)
     for _ in range(300):
         mujoco.mj_step(m, d)
     d.xfrc_applied[1, 0] = 0.6 * mu * mass * G
