@@ -34,10 +34,18 @@ DEPTH_M = 0.028  # how far below the start the target goes (20 mm below the tabl
 IMPEDANCE = {"translational_stiffness_n_m": [800.0] * 3}  # the contact experiment's slave
 
 
-def _table(damping_n_s_m: float) -> dict:
-    """The contact experiment's table (its top 8 mm below the Panda's fingertips at the ready pose)."""
-    return {"obstacles": [{"kind": "table", "top_m": 0.465, "center_xy_m": [0.35, 0.0], "half_size_xy_m": [0.25, 0.4],
-                           "contact_stiffness_n_m": 3e4, "contact_damping_n_s_m": damping_n_s_m}]}
+#: the contact experiment's Hunt-Crossley damping factor (exoframe/experiments/contact.py: restitution 0.05 at 3 cm/s)
+TABLE_DISSIPATION_S_M = 1.0 / (0.05 * 0.03)
+
+
+def _table(damping_n_s_m: float, dissipation_s_m: float | None = None) -> dict:
+    """The contact experiment's table (its top 8 mm below the Panda's fingertips at the ready pose); without a
+    Hunt-Crossley term, a Kelvin-Voigt one."""
+    ob = {"kind": "table", "top_m": 0.465, "center_xy_m": [0.35, 0.0], "half_size_xy_m": [0.25, 0.4],
+          "contact_stiffness_n_m": 3e4, "contact_damping_n_s_m": damping_n_s_m}
+    if dissipation_s_m is not None:
+        ob["contact_dissipation_s_m"] = dissipation_s_m
+    return {"obstacles": [ob]}
 
 
 def _mass_matrix(slave) -> np.ndarray:
@@ -51,12 +59,12 @@ def _mass_matrix(slave) -> np.ndarray:
     return m_all[np.ix_(slave._arm_in_movable, slave._arm_in_movable)]
 
 
-def _first_touch(cls, damping_n_s_m: float, duration_s: float = 0.6) -> dict:
+def _first_touch(cls, damping_n_s_m: float, duration_s: float = 0.6, dissipation_s_m: float | None = None) -> dict:
     """Drive ``cls``'s impedance Panda onto the table; per tick the hand's vertical speed, the reported wrench,
     the Jacobian, the mass matrix before the step, the joint rates before and after it and the drive's net
     torque (applied minus the compensated bias)."""
     s = cls(cls.Config(robot="panda", control_mode="impedance", impedance=IMPEDANCE),
-            SlaveContext(dt_s=DT, scene=_table(damping_n_s_m)))
+            SlaveContext(dt_s=DT, scene=_table(damping_n_s_m, dissipation_s_m)))
     arm = ArmModel.from_slave(s)
     ik = DampedNewtonIK(arm)
     s.start()
@@ -95,8 +103,11 @@ def _first_touch(cls, damping_n_s_m: float, duration_s: float = 0.6) -> dict:
 
 @pytest.fixture(scope="module")
 def touches() -> dict:
-    return {(name, b): _first_touch(cls, b) for name, cls in (("mujoco", MujocoSlave), ("pybullet", PybulletSlave))
-            for b in (60.0, 600.0)}
+    engines = (("mujoco", MujocoSlave), ("pybullet", PybulletSlave))
+    kelvin_voigt = {(name, b): _first_touch(cls, b) for name, cls in engines for b in (60.0, 600.0)}
+    hunt_crossley = {(name, "hc"): _first_touch(cls, 60.0, dissipation_s_m=TABLE_DISSIPATION_S_M)
+                     for name, cls in engines}
+    return {**kelvin_voigt, **hunt_crossley}
 
 
 @pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
@@ -130,3 +141,16 @@ def test_mujocos_touch_is_the_stated_damper_and_pybullets_is_inelastic(touches):
     # tens of N on both, not impulses: the hand's 5.2 kg at 30 mm/s stopped within a few ticks
     for r in touches.values():
         assert 10.0 < r["peak_n"] < 60.0, r["peak_n"]
+
+
+def test_on_the_experiments_table_neither_hand_comes_back(touches):
+    """The contact experiment's table (3e4 N/m, 60 N s/m and the Hunt-Crossley 667 s/m): MuJoCo realises the
+    Hunt-Crossley term, and its hand comes back at 0.03 of the approach speed (a free body's would at about
+    1 / (alpha v_in) = 0.05; the impedance holds the hand down), against 0.54 from the same table without it;
+    pybullet, which realises K and B only, at 0.001 as before. The first touches' peaks are within 1.5 x of each
+    other (38 and 34 N)."""
+    mj, pb = touches[("mujoco", "hc")], touches[("pybullet", "hc")]
+    assert mj["v_in_m_s"] == pytest.approx(-APPROACH_M_S, rel=0.1)
+    assert 0.0 <= mj["restitution"] < 1.0 / (TABLE_DISSIPATION_S_M * -mj["v_in_m_s"]), mj["restitution"]
+    assert abs(pb["restitution"]) < 0.02
+    assert max(mj["peak_n"], pb["peak_n"]) < 1.5 * min(mj["peak_n"], pb["peak_n"])
