@@ -144,7 +144,7 @@ def test_a_sliding_ball_is_held_at_its_weight_over_the_stiffness(slip_m_s):
 def test_friction_on_the_hunt_crossley_table_is_coulombs(push_over_mu_mg, holds):
     """The 2 kg box pushed sideways for 1 s on the 667 s/m surface: below mu m g it stays (creep under 2 mm/s),
     above it slides off at (F - mu m g) / m within 10 %: the friction rows scaled with the normal's ``D`` keep
-    MuJoCo's friction cone (scaling them by more held the box against 10 x mu m g)."""
+    MuJoCo's friction cone (scaled 1000 x more, the box did not slide at 1.2 mu m g)."""
     mu = 0.5
     m, d, law = _ball(667.0, gravity=True, box=True, mu=mu)
     for _ in range(1500):
