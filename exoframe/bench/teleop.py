@@ -11,6 +11,8 @@ import time
 import numpy as np
 
 from exoframe.bench.cpu_wait import CpuWaitProbe
+from exoframe.bench.host_baseline import host_baseline
+from exoframe.bench.host_baseline import summarise as summarise_baseline
 from exoframe.bench.replay import DIGEST_KEY, SAMPLES_KEY, digest
 from exoframe.clock import DEFAULT_SPIN_S
 from exoframe.runtime.master import STAGES as MASTER_STAGES
@@ -75,13 +77,18 @@ def bench_teleop(profile, ticks: int = 5000, rate_hz: float = 500.0) -> dict:
 
 def bench_paced(profile, seconds: float = 60.0, rate_hz: float = 1000.0, spin_s: float = DEFAULT_SPIN_S,
                 realtime: str = "auto") -> dict:
-    """The full teleop tick inside a :class:`RealClock` loop: lateness, compute and deadline misses, and how
-    many of those the loop's thread waiting for a CPU caused (:mod:`exoframe.bench.cpu_wait`).
+    """The full teleop tick inside a :class:`RealClock` loop: lateness, compute and deadline misses, how many of
+    those the loop's thread waiting for a CPU caused (:mod:`exoframe.bench.cpu_wait`), the first tick's compute
+    (the slave's latch), and the machine's own floor (:mod:`exoframe.bench.host_baseline`): an empty loop on the
+    same clock and scheduling for as long, just before, and the periods in which it alone started so late that
+    a tick of this run's compute p50 would have missed.
 
     ``spin_s``: the clock's spin before each deadline, s (>= the period: a busy wait); ``realtime``: the loop
     thread's scheduling, as ``exoframe run --realtime``."""
     ticks = int(seconds * rate_hz)
     s = _session(profile, ticks, "real", rate_hz, spin_s, realtime)
+    # the machine's own floor, measured just before for as long, on the same clock and scheduling
+    base = host_baseline(seconds, rate_hz, spin_s, realtime)
     probe = CpuWaitProbe(ticks)
     try:
         s.run(after_tick=probe.sample)
@@ -100,7 +107,9 @@ def bench_paced(profile, seconds: float = 60.0, rate_hz: float = 1000.0, spin_s:
                          "max_us": ts["lateness_us"]["max"]},
             "total": {"p50_us": ts["compute_us"]["p50"], "p99_us": ts["compute_us"]["p99"],
                       "max_us": ts["compute_us"]["max"]},
-            "world_sim": _pct(s.loop.world_us[:k])}
+            "first_tick_us": float(s.loop.stats.compute_us[0]),
+            "world_sim": _pct(s.loop.world_us[:k]),
+            "host_baseline": summarise_baseline(base, ts["compute_us"]["p50"])}
 
 
 def bench_wait_only(seconds: float = 5.0, rate_hz: float = 1000.0, spin_s: float = 0.0005) -> dict:

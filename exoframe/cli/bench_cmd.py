@@ -144,6 +144,11 @@ def _print_text(out: dict) -> None:
                  f"; {pc['misses_from_cpu_wait']} of them from waiting, runnable, for a CPU"
                  f" ({pc['cpu_wait_ms']:.1f} ms of waiting in all)")
         print(f"  deadline misses  {pc['deadline_misses']} ({100 * pc['miss_fraction']:.3f} %){cause}")
+        print(f"  first tick       {pc['first_tick_us']:.0f} us (the slave latches the master's pose)")
+        hb = pc["host_baseline"]
+        print(f"  the machine alone: an empty loop just before ({hb['ticks']} ticks, {hb['loop_policy']}) started "
+              f"{hb['periods_lost']} ticks ({100 * hb['fraction']:.3f} %) too late for a {hb['compute_us']:.0f} us "
+              f"tick; lateness p99 {hb['lateness_us']['p99']:.0f} us, max {hb['lateness_us']['max']:.0f} us")
     if "pacing_only" in out:
         po = out["pacing_only"]
         print(f"  empty loop: hybrid wait {_fmt(po['hybrid_sleep_spin'])}; plain sleep {_fmt(po['plain_sleep'])}")

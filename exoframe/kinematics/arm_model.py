@@ -100,8 +100,12 @@ class ArmModel:
             lo = np.maximum(lo, np.asarray(q_min_rad, dtype=float))
         if q_max_rad is not None:
             hi = np.minimum(hi, np.asarray(q_max_rad, dtype=float))
-        return cls(model, data, model.getFrameId(ee_frame), list(joint_names), lo, hi, base, str(urdf_path),
-                   ee_frame)
+        arm = cls(model, data, model.getFrameId(ee_frame), list(joint_names), lo, hi, base, str(urdf_path),
+                  ee_frame)
+        # warm-up: pinocchio's first SE3 action and oMf lookup cost ~0.6 ms (its bindings resolve the overloads
+        # once); without this the slave's first latch pays it inside a paced loop's first tick and misses it
+        arm.fk(pin.neutral(model))
+        return arm
 
     @classmethod
     def from_slave(cls, slave) -> "ArmModel":

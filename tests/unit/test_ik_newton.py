@@ -180,3 +180,15 @@ def test_warm_start_clips_to_the_limits_and_restarts_mid_range_on_non_finite(arm
         q_bad[4] = bad
         warm_start(q_bad, joints, st)
         np.testing.assert_array_equal(q, 0.5 * (lo + hi))
+
+
+def test_a_new_arm_model_has_already_placed_its_frames(bullet):
+    """from_urdf runs one FK (pinocchio's bindings resolve their overloads on the first call, ~0.6 ms, which
+    would otherwise land in a paced loop's first tick, the slave's latch): a fresh model's frames already
+    hold the neutral posture's end-effector pose, which pybullet's FK of the same URDF gives independently."""
+    fresh = ArmModel.from_urdf(PANDA, JOINTS, "panda_grasptarget", "panda_link0",
+                               locked_q={"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02})
+    placed = fresh.data.oMf[fresh.ee_frame_id]
+    pos, rot = bullet_fk(bullet, np.zeros(7))
+    assert np.linalg.norm(pos) > 0.5  # not the identity pose of untouched data
+    assert np.allclose(placed.translation, pos, atol=1e-6) and np.allclose(placed.rotation, rot, atol=1e-6)
