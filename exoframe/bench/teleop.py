@@ -100,6 +100,8 @@ def bench_paced(profile, seconds: float = 60.0, rate_hz: float = 1000.0, spin_s:
     return {"seconds": seconds, "rate_hz": rate_hz, "spin_us": spin_s * 1e6, "busy_wait": s.clock.busy_wait,
             "ticks": s.ticks_done,
             "deadline_misses": ts["deadline_misses"], "clock_misses": getattr(s.clock, "misses", 0),
+            # the periods that got no tick at all: the clock skips ahead after a stall of over a period
+            "periods_skipped": max(0, s.clock.tick - s.ticks_done),
             "miss_fraction": ts["deadline_misses"] / k,
             "misses_from_cpu_wait": causes["misses_from_cpu_wait"], "cpu_wait_ms": causes["cpu_wait_ms"],
             "loop_policy": s.loop.scheduling["policy"],

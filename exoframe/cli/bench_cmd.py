@@ -144,6 +144,8 @@ def _print_text(out: dict) -> None:
                  f"; {pc['misses_from_cpu_wait']} of them from waiting, runnable, for a CPU"
                  f" ({pc['cpu_wait_ms']:.1f} ms of waiting in all)")
         print(f"  deadline misses  {pc['deadline_misses']} ({100 * pc['miss_fraction']:.3f} %){cause}")
+        print(f"  skipped          {pc['periods_skipped']} periods without a tick, in {pc['clock_misses']} stalls of "
+              "over a period (the clock skips ahead instead of bursting)")
         print(f"  first tick       {pc['first_tick_us']:.0f} us (the slave latches the master's pose)")
         hb = pc["host_baseline"]
         print(f"  the machine alone: an empty loop just before ({hb['ticks']} ticks, {hb['loop_policy']}) started "

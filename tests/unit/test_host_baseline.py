@@ -52,4 +52,4 @@ def test_the_paced_bench_reports_the_floor_beside_its_misses():
     hb = r["host_baseline"]
     assert hb["ticks"] == 300 == r["ticks"] and hb["loop_policy"] == r["loop_policy"]
     assert hb["compute_us"] == r["total"]["p50_us"] and 0 <= hb["periods_lost"] <= hb["ticks"]
-    assert r["first_tick_us"] > 0.0
+    assert r["first_tick_us"] > 0.0 and r["periods_skipped"] >= 0
