@@ -7,8 +7,9 @@ descheduled vCPU shows as lateness or as compute that jumps to milliseconds; no 
 loop thread's scheduling (:class:`~exoframe.runtime.realtime.RealtimeScheduling`), and keeps every period's
 lateness. :func:`periods_lost` then counts the periods in which the machine alone started a tick so late that
 a tick of a given compute could not have finished in time: the floor under any loop's deadline misses on this
-machine at that moment. ``exoframe bench`` runs it right before each paced run, for as long, and reports the
-floor for the paced run's own compute p50 beside its misses.
+machine at that moment, for a tick of the paced run's own compute and wall time (p50s), with the run of misses
+a stall causes when the tick fills most of the period. ``exoframe bench`` runs it right before each paced run,
+for as long, and reports that floor beside the run's misses.
 """
 
 from __future__ import annotations
@@ -51,16 +52,36 @@ def host_baseline(seconds: float, rate_hz: float = 1000.0, spin_s: float = DEFAU
             "lateness_us": {"p50": float(p50), "p99": float(p99), "max": float(late.max())}, "late_us": late}
 
 
-def periods_lost(late_us: np.ndarray, compute_us: float, period_us: float) -> int:
-    """Periods of an empty loop's ``late_us`` in which a tick of ``compute_us`` would have missed its deadline
-    (lateness + compute > period, the loop's own rule)."""
-    return int((np.asarray(late_us) + compute_us > period_us).sum())
+def periods_lost(late_us: np.ndarray, compute_us: float, period_us: float, wall_us: float | None = None) -> int:
+    """Ticks of an empty loop's ``late_us`` in which a tick of ``compute_us`` would have missed its deadline
+    (lateness + compute > period, the loop's own rule).
+
+    ``wall_us`` (>= ``compute_us``): the tick's whole wall time, with the simulated world the loop times apart.
+    A tick that ends past the next deadline makes the next one start late by the excess, so one stall costs a
+    loop whose tick fills most of the period several misses in a row: the next tick's lateness is the larger
+    of the machine's and the carried excess, and after a lateness of over a period the clock skips ahead
+    (:class:`~exoframe.clock.RealClock`), keeping only the remainder. Without it, each tick is on its own.
+    """
+    late = np.asarray(late_us, dtype=float)
+    if wall_us is None:
+        return int((late + compute_us > period_us).sum())
+    lost, carry = 0, 0.0
+    for x in late.tolist():
+        start = max(x, carry)
+        if start > period_us:
+            start %= period_us
+        if start + compute_us > period_us:
+            lost += 1
+        carry = start + wall_us - period_us
+    return lost
 
 
-def summarise(base: dict, compute_p50_us: float) -> dict:
-    """The JSON-ready part of :func:`host_baseline`'s result with the floor for a tick of ``compute_p50_us``:
-    ``periods_lost`` and its ``fraction``."""
-    lost = periods_lost(base["late_us"], compute_p50_us, 1e6 / base["rate_hz"])
+def summarise(base: dict, compute_p50_us: float, wall_p50_us: float | None = None) -> dict:
+    """The JSON-ready part of :func:`host_baseline`'s result with the floor for a tick of ``compute_p50_us``
+    (and ``wall_p50_us`` of wall time with the world, see :func:`periods_lost`): ``periods_lost`` and its
+    ``fraction``."""
+    lost = periods_lost(base["late_us"], compute_p50_us, 1e6 / base["rate_hz"], wall_p50_us)
     out = {k: v for k, v in base.items() if k != "late_us"}
-    out.update(compute_us=float(compute_p50_us), periods_lost=lost, fraction=lost / base["ticks"])
+    out.update(compute_us=float(compute_p50_us), wall_us=None if wall_p50_us is None else float(wall_p50_us),
+               periods_lost=lost, fraction=lost / base["ticks"])
     return out

@@ -111,7 +111,8 @@ def bench_paced(profile, seconds: float = 60.0, rate_hz: float = 1000.0, spin_s:
                       "max_us": ts["compute_us"]["max"]},
             "first_tick_us": float(s.loop.stats.compute_us[0]),
             "world_sim": _pct(s.loop.world_us[:k]),
-            "host_baseline": summarise_baseline(base, ts["compute_us"]["p50"])}
+            "host_baseline": summarise_baseline(base, ts["compute_us"]["p50"],
+                                                ts["compute_us"]["p50"] + float(np.median(s.loop.world_us[:k])))}
 
 
 def bench_wait_only(seconds: float = 5.0, rate_hz: float = 1000.0, spin_s: float = 0.0005) -> dict:

@@ -149,8 +149,9 @@ def _print_text(out: dict) -> None:
         print(f"  first tick       {pc['first_tick_us']:.0f} us (the slave latches the master's pose)")
         hb = pc["host_baseline"]
         print(f"  the machine alone: an empty loop just before ({hb['ticks']} ticks, {hb['loop_policy']}) started "
-              f"{hb['periods_lost']} ticks ({100 * hb['fraction']:.3f} %) too late for a {hb['compute_us']:.0f} us "
-              f"tick; lateness p99 {hb['lateness_us']['p99']:.0f} us, max {hb['lateness_us']['max']:.0f} us")
+              f"{hb['periods_lost']} ticks ({100 * hb['fraction']:.3f} %) too late for this run's tick "
+              f"({hb['compute_us']:.0f} us, {hb['wall_us']:.0f} us with the world); lateness p99 "
+              f"{hb['lateness_us']['p99']:.0f} us, max {hb['lateness_us']['max']:.0f} us")
     if "pacing_only" in out:
         po = out["pacing_only"]
         print(f"  empty loop: hybrid wait {_fmt(po['hybrid_sleep_spin'])}; plain sleep {_fmt(po['plain_sleep'])}")

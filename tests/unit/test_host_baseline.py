@@ -53,3 +53,16 @@ def test_the_paced_bench_reports_the_floor_beside_its_misses():
     assert hb["ticks"] == 300 == r["ticks"] and hb["loop_policy"] == r["loop_policy"]
     assert hb["compute_us"] == r["total"]["p50_us"] and 0 <= hb["periods_lost"] <= hb["ticks"]
     assert r["first_tick_us"] > 0.0 and r["periods_skipped"] >= 0
+
+
+def test_a_tick_that_fills_the_period_carries_a_stall_into_the_next_ticks():
+    """Worked by hand, 1 kHz: one 900 µs late start. A 200 µs tick of 800 µs wall misses once (the next two
+    start 700 and 500 µs late and fit); a 400 µs tick of 800 µs wall misses twice (700 + 400 > 1000); without
+    the carry each tick is alone and it is one miss either way. A 2500 µs stall: the clock skips two periods
+    and the tick starts 500 µs late."""
+    late = np.array([0.0, 900.0, 0.0, 0.0, 0.0])
+    assert periods_lost(late, 200.0, 1000.0, wall_us=800.0) == 1
+    assert periods_lost(late, 400.0, 1000.0, wall_us=800.0) == 2
+    assert periods_lost(late, 400.0, 1000.0) == 1
+    assert periods_lost(np.array([2500.0]), 400.0, 1000.0, wall_us=400.0) == 0
+    assert periods_lost(np.array([2500.0]), 600.0, 1000.0, wall_us=600.0) == 1
