@@ -75,20 +75,40 @@ class RealClock(Clock):
 
     Deadlines are absolute (tick k is due at k*dt), so lateness never accumulates; a tick that starts more than
     ``dt_s`` late counts as a deadline miss and the schedule skips ahead rather than bursting to catch up.
+
+    ``duty_max`` (set by the loop while its thread runs at real-time priority): the most of each period the
+    thread may be on the CPU, tick and spin together; the spin is shortened to keep to it. Linux lets real-time
+    threads have at most ``sched_rt_runtime_us`` / ``sched_rt_period_us`` (95 %) of a CPU per second and then
+    takes the CPU away for the rest of the second (RT throttling, or the fair server of kernels >= 6.12): a
+    loop that spins through all its idle time is stopped for up to 50 ms at a time, tens of deadlines at once.
     """
 
     paced = True
 
-    def __init__(self, dt_s: float, spin_s: float = DEFAULT_SPIN_S) -> None:
+    def __init__(self, dt_s: float, spin_s: float = DEFAULT_SPIN_S, duty_max: float | None = None) -> None:
         if not dt_s > 0:
             raise ConfigError(f"dt_s must be > 0, got {dt_s}")
         if not (math.isfinite(spin_s) and spin_s >= 0):
             raise ConfigError(f"spin_s must be finite and >= 0 s (0: sleep only; >= dt_s: busy wait), got {spin_s}")
         self.dt_s = dt_s
         self.spin_s = spin_s
+        self.duty_max = duty_max
         self._t0 = time.perf_counter()
         self._tick = 0
         self.misses = 0
+
+    @property
+    def duty_max(self) -> float | None:
+        """The most of each period the loop's thread may spend on the CPU, in (0, 1], or None (no cap)."""
+        return self._duty_max
+
+    @duty_max.setter
+    def duty_max(self, value: float | None) -> None:
+        if value is not None and not (math.isfinite(value) and 0.0 < value <= 1.0):
+            raise ConfigError(f"duty_max must be in (0, 1] (the share of a period on the CPU) or None, got {value}")
+        self._duty_max = value
+        # the most of a period on the CPU, tick and spin, s
+        self._on_cpu_max_s = math.inf if value is None else value * self.dt_s
 
     def start(self) -> None:
         """Mark t = 0 at the current wall-clock time; reset the tick count and misses."""
@@ -105,9 +125,13 @@ class RealClock(Clock):
         ``dt_s``."""
         self._tick += 1
         deadline = self._t0 + self._tick * self.dt_s
-        remaining = deadline - time.perf_counter()
-        if remaining > self.spin_s:  # (never true for a busy wait: spin_s >= dt_s)
-            time.sleep(remaining - self.spin_s)
+        now = time.perf_counter()
+        remaining = deadline - now
+        # the duty cap: spin at most what is left of duty_max * dt after this period's start (the thread has
+        # been on the CPU since then, ticking); the rest of the period it sleeps
+        spin = min(self.spin_s, max(0.0, self._on_cpu_max_s - (self.dt_s - remaining)))
+        if remaining > spin:  # (never true for a busy wait without a cap: spin_s >= dt_s)
+            time.sleep(remaining - spin)
         while time.perf_counter() < deadline:
             pass
         lateness = time.perf_counter() - deadline

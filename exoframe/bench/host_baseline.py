@@ -37,6 +37,7 @@ def host_baseline(seconds: float, rate_hz: float = 1000.0, spin_s: float = DEFAU
     late = np.zeros(n)
     rt = RealtimeScheduling(realtime)
     info = rt.enter()
+    clock.duty_max = rt.duty_max  # as the loop does
     try:
         clock.start()
         for i in range(n):

@@ -45,6 +45,12 @@ def check_mode(mode: str, priority: int) -> None:
         raise ConfigError(f"realtime priority {priority!r}: SCHED_FIFO priorities are integers from 1 to 99")
 
 
+#: the most of each period a paced loop's thread spends on the CPU while it runs at real-time priority
+#: (:attr:`RealClock.duty_max <exoframe.clock.RealClock.duty_max>`): below the kernel's 95 % real-time share of
+#: a second with room for a slow tick, so the kernel never has to throttle the loop for the rest of a second
+DUTY_MAX = 0.85
+
+
 class RealtimeScheduling:
     """Put the calling thread on ``SCHED_FIFO`` for the length of a paced loop (:meth:`enter` / :meth:`exit`).
 
@@ -88,6 +94,11 @@ class RealtimeScheduling:
             raise StartupError(f"--realtime require: {why}")
         self.info = {"policy": "normal", "priority": 0, "mode": self.mode, "why": why}
         return self.info
+
+    @property
+    def duty_max(self) -> float | None:
+        """:data:`DUTY_MAX` while the thread holds SCHED_FIFO (the clock's cap on its spin), else None."""
+        return DUTY_MAX if self._saved is not None else None
 
     def exit(self) -> None:
         """Put the thread's previous policy back (never raises)."""

@@ -90,3 +90,40 @@ def test_real_clock_rejects_a_bad_spin(spin):
 def test_make_clock_passes_the_spin_to_the_real_clock():
     c = make_clock("real", 500, 0.002)
     assert isinstance(c, RealClock) and c.spin_s == 0.002 and c.busy_wait
+
+
+def test_a_duty_cap_turns_spin_into_sleep_past_its_share_of_the_period(monkeypatch):
+    """duty_max d: the thread is on the CPU at most d of each period, tick and spin together, so the clock
+    sleeps (1 - d) dt of every period whatever the tick's work below d dt (closed form: sleep = remaining -
+    spin with spin = d dt - (dt - remaining)). Even a busy wait then sleeps; a real thread's CPU time follows."""
+    import exoframe.clock as clock_mod
+
+    calls = []
+    real_sleep = time.sleep
+    monkeypatch.setattr(clock_mod.time, "sleep", lambda s: calls.append(s))
+    busy = RealClock(0.001, spin_s=0.001, duty_max=0.6)
+    busy.start()
+    for k in range(40):
+        t_end = time.perf_counter() + (0.0003 if k % 2 else 0.0)  # a tick of 0 or 0.3 ms of work
+        while time.perf_counter() < t_end:
+            pass
+        busy.wait_next()
+    assert len(calls) >= 30 and max(calls) <= 0.0004 + 1e-9  # shorter only after a tick that overran d dt
+    assert np.median(calls) == pytest.approx(0.0004, abs=1e-6)
+    monkeypatch.setattr(clock_mod.time, "sleep", real_sleep)
+    capped = RealClock(0.001, spin_s=0.001, duty_max=0.5)
+    capped.start()
+    c0, w0 = time.thread_time(), time.perf_counter()
+    for _ in range(200):
+        capped.wait_next()
+    assert (time.thread_time() - c0) / (time.perf_counter() - w0) < 0.7  # a busy wait's would be about 1
+
+
+@pytest.mark.parametrize("duty", [0.0, -0.5, 1.5, float("nan")])
+def test_a_bad_duty_cap_is_refused_by_range(duty):
+    with pytest.raises(ValueError, match=r"duty_max must be in \(0, 1\]"):
+        RealClock(0.001, duty_max=duty)
+    c = RealClock(0.001)
+    with pytest.raises(ValueError, match="duty_max"):
+        c.duty_max = duty
+    assert c.duty_max is None

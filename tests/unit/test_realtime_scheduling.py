@@ -15,7 +15,7 @@ import pytest
 from exoframe.exceptions import ConfigError
 from exoframe.profile import load_profile
 from exoframe.runtime import RunOptions, build_session
-from exoframe.runtime.realtime import DEFAULT_PRIORITY, RealtimeScheduling, check_mode
+from exoframe.runtime.realtime import DEFAULT_PRIORITY, DUTY_MAX, RealtimeScheduling, check_mode
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.skipif(not hasattr(os, "SCHED_FIFO"), reason="Linux scheduling policies")
@@ -41,15 +41,18 @@ def _run(clock: str, mode: str = "auto", ticks: int = 40):
                                        realtime=mode))
     seen = []
     child = []
+    caps = set()
 
     def after_tick(i: int, t: float) -> None:
         seen.append((_policy(), os.sched_getparam(0).sched_priority))
+        caps.add(getattr(s.clock, "duty_max", None))
         if i == 5:  # a process the loop's thread starts mid-run
             r = subprocess.run([sys.executable, "-c", "import os; print(os.sched_getscheduler(0))"],
                                capture_output=True, text=True, check=True)
             child.append(int(r.stdout))
 
     s.run(after_tick=after_tick)
+    s.duty_caps_seen = caps
     return s, seen, child
 
 
@@ -63,6 +66,9 @@ def test_a_paced_run_holds_fifo_and_gives_it_back():
     assert (_policy(), os.sched_getparam(0).sched_priority) == before
     assert s.summary()["scheduling"] == {"policy": "SCHED_FIFO", "priority": DEFAULT_PRIORITY, "mode": "auto",
                                          "why": ""}
+    # on SCHED_FIFO the clock spins at most to DUTY_MAX of each period (clear of the kernel's RT throttling),
+    # and the cap goes with the policy
+    assert s.duty_caps_seen == {DUTY_MAX} and s.clock.duty_max is None
 
 
 def test_a_sim_clock_run_and_off_leave_the_thread_alone():
@@ -73,6 +79,7 @@ def test_a_sim_clock_run_and_off_leave_the_thread_alone():
     s, seen, _ = _run("real", mode="off", ticks=10)
     assert {p for p, _ in seen} == {before}
     assert s.summary()["scheduling"]["policy"] == "normal"
+    assert s.duty_caps_seen == {None}  # a normal thread is never throttled: its spin is as asked
 
 
 def test_refused_where_not_permitted_auto_says_why_and_require_does_not_start(tmp_path):
