@@ -104,7 +104,7 @@ def bench_paced(profile, seconds: float = 60.0, rate_hz: float = 1000.0, spin_s:
             "periods_skipped": max(0, s.clock.tick - s.ticks_done),
             "miss_fraction": ts["deadline_misses"] / k,
             "misses_from_cpu_wait": causes["misses_from_cpu_wait"], "cpu_wait_ms": causes["cpu_wait_ms"],
-            "loop_policy": s.loop.scheduling["policy"],
+            "loop_policy": s.loop.scheduling["policy"], "duty_max": s.loop.scheduling.get("duty_max"),
             "lateness": {"p50_us": ts["lateness_us"]["p50"], "p99_us": ts["lateness_us"]["p99"],
                          "max_us": ts["lateness_us"]["max"]},
             "total": {"p50_us": ts["compute_us"]["p50"], "p99_us": ts["compute_us"]["p99"],

@@ -136,6 +136,8 @@ def _print_text(out: dict) -> None:
             continue
         pc = out[key]
         wait = "busy wait" if pc["busy_wait"] else f"sleep, then spin {pc['spin_us']:g} us"
+        if pc.get("duty_max"):
+            wait += f" (at most {100 * pc['duty_max']:.0f} % of a period on the CPU: clear of RT throttling)"
         print(f"paced at {pc['rate_hz']:g} Hz for {pc['seconds']:g} s ({pc['ticks']} ticks), real clock, {wait}, "
               f"loop thread {pc.get('loop_policy', 'normal')}:")
         print(f"  lateness         {_fmt(pc['lateness'])}")

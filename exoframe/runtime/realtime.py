@@ -59,7 +59,8 @@ class RealtimeScheduling:
         priority: the SCHED_FIFO priority, 1-99.
 
     After :meth:`enter`, :attr:`info` is ``{"policy": "SCHED_FIFO" | "normal", "priority": int, "mode": str,
-    "why": str}`` (``why``: empty when the mode was honoured, else the reason scheduling stayed normal).
+    "why": str}`` (``why``: empty when the mode was honoured, else the reason scheduling stayed normal), and on
+    SCHED_FIFO also ``"duty_max"``: the clock's cap on the loop's share of each period (:data:`DUTY_MAX`).
     """
 
     def __init__(self, mode: str = "auto", priority: int = DEFAULT_PRIORITY) -> None:
@@ -88,7 +89,8 @@ class RealtimeScheduling:
                        f"{self.priority} (ulimit -r; /etc/security/limits.conf)")
             else:
                 self._saved = saved
-                self.info = {"policy": "SCHED_FIFO", "priority": self.priority, "mode": self.mode, "why": ""}
+                self.info = {"policy": "SCHED_FIFO", "priority": self.priority, "mode": self.mode, "why": "",
+                             "duty_max": DUTY_MAX}
                 return self.info
         if self.mode == "require":
             raise StartupError(f"--realtime require: {why}")

@@ -65,7 +65,7 @@ def test_a_paced_run_holds_fifo_and_gives_it_back():
     assert child == [os.SCHED_OTHER]  # SCHED_RESET_ON_FORK: nothing the loop starts runs at its priority
     assert (_policy(), os.sched_getparam(0).sched_priority) == before
     assert s.summary()["scheduling"] == {"policy": "SCHED_FIFO", "priority": DEFAULT_PRIORITY, "mode": "auto",
-                                         "why": ""}
+                                         "why": "", "duty_max": DUTY_MAX}
     # on SCHED_FIFO the clock spins at most to DUTY_MAX of each period (clear of the kernel's RT throttling),
     # and the cap goes with the policy
     assert s.duty_caps_seen == {DUTY_MAX} and s.clock.duty_max is None
