@@ -69,7 +69,8 @@ class RealClock(Clock):
     """Wall-clock pacing at 1/dt_s Hz with a hybrid wait: ``time.sleep`` until ``spin_s`` before the deadline,
     then busy-spin on ``perf_counter``. Plain sleeps overshoot by 50-100 µs here and miss 1 kHz deadlines.
 
-    ``spin_s >= dt_s`` never sleeps: a busy wait, one core at 100 % for the whole run. On a virtual machine
+    ``spin_s >= dt_s`` never sleeps (unless ``duty_max`` caps it): a busy wait, one core at 100 % for the whole
+    run. On a virtual machine
     that is the steadier choice at 1 kHz: a vCPU that sleeps is idle, the host may run something else on
     its core, and the wake-up then comes late by up to a time slice (``exoframe bench`` measures both).
 
