@@ -136,6 +136,8 @@ def _print_text(out: dict) -> None:
             continue
         pc = out[key]
         wait = "busy wait" if pc["busy_wait"] else f"sleep, then spin {pc['spin_us']:g} us"
+        if pc.get("duty_max"):
+            wait += f" (at most {100 * pc['duty_max']:.0f} % of a period on the CPU: clear of RT throttling)"
         print(f"paced at {pc['rate_hz']:g} Hz for {pc['seconds']:g} s ({pc['ticks']} ticks), real clock, {wait}, "
               f"loop thread {pc.get('loop_policy', 'normal')}:")
         print(f"  lateness         {_fmt(pc['lateness'])}")
@@ -144,6 +146,14 @@ def _print_text(out: dict) -> None:
                  f"; {pc['misses_from_cpu_wait']} of them from waiting, runnable, for a CPU"
                  f" ({pc['cpu_wait_ms']:.1f} ms of waiting in all)")
         print(f"  deadline misses  {pc['deadline_misses']} ({100 * pc['miss_fraction']:.3f} %){cause}")
+        print(f"  skipped          {pc['periods_skipped']} periods without a tick, in {pc['clock_misses']} stalls of "
+              "over a period (the clock skips ahead instead of bursting)")
+        print(f"  first tick       {pc['first_tick_us']:.0f} us (the slave latches the master's pose)")
+        hb = pc["host_baseline"]
+        print(f"  the machine alone: an empty loop just before ({hb['ticks']} ticks, {hb['loop_policy']}) started "
+              f"{hb['periods_lost']} ticks ({100 * hb['fraction']:.3f} %) too late for this run's tick "
+              f"({hb['compute_us']:.0f} us, {hb['wall_us']:.0f} us with the world); lateness p99 "
+              f"{hb['lateness_us']['p99']:.0f} us, max {hb['lateness_us']['max']:.0f} us")
     if "pacing_only" in out:
         po = out["pacing_only"]
         print(f"  empty loop: hybrid wait {_fmt(po['hybrid_sleep_spin'])}; plain sleep {_fmt(po['plain_sleep'])}")
