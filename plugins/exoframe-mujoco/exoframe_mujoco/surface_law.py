@@ -35,11 +35,53 @@ COMPLIANT_IMPEDANCE`) keeps it small.
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 #: the inverse regulariser (kg) of a row with no damping at all (Hunt-Crossley at zero penetration): a force of
 #: ``K x - 1e-9 kg a1``, the spring alone
 _D_FLOOR_KG = 1e-9
+
+
+_F1 = nb.types.Array(nb.float64, 1, "A")
+_I1 = nb.types.Array(nb.int32, 1, "A")
+_I2 = nb.types.Array(nb.int32, 2, "A")
+
+
+@nb.njit(nb.void(nb.int64, _I2, _I1, _I1, _F1, _F1, _F1, _F1, _F1, _F1, _F1, _F1, nb.float64), cache=True,
+         nogil=True, boundscheck=False)
+def set_contact_rows(ncon, geom, adr, dim, pos, vel, dd, rr, aref, stiffness, damping, dissipation, h):
+    """Set the rows of the Hunt-Crossley contacts among ``ncon`` (see the module): ``geom`` (ncon, 2), ``adr`` and
+    ``dim`` (ncon,) from ``d.contact``; ``pos``, ``vel``, ``dd``, ``rr``, ``aref`` MuJoCo's ``efc_*`` (nefc,);
+    ``stiffness`` (N/m), ``damping`` (N s/m), ``dissipation`` (s/m) per geom (stiffness 0: not such a surface);
+    ``h`` the timestep, s."""
+    for i in range(ncon):
+        g = geom[i, 0]
+        k = stiffness[g]
+        if k == 0.0:
+            g = geom[i, 1]
+            k = stiffness[g]
+            if k == 0.0:  # not a Hunt-Crossley surface's contact
+                continue
+        r = adr[i]
+        n = dim[i]
+        x = -pos[r]  # penetration, m
+        if x <= 0.0:  # within a margin, not touching: no force on any row
+            for j in range(n):
+                dd[r + j] = _D_FLOOR_KG
+                rr[r + j] = 1.0 / _D_FLOOR_KG
+                aref[r + j] = 0.0
+            continue
+        c = damping[g] + dissipation[g] * k * x  # the damper's coefficient at this penetration, N s/m
+        d_row = c * h + _D_FLOOR_KG
+        scale = d_row / dd[r]  # the friction rows keep impratio's ratio to the normal and their D aref
+        for j in range(1, n):
+            dd[r + j] *= scale
+            rr[r + j] = 1.0 / dd[r + j]
+            aref[r + j] /= scale
+        dd[r] = d_row
+        rr[r] = 1.0 / d_row
+        aref[r] = (k * x - c * vel[r]) / d_row  # efc_vel: the rate away from the surface, -dx/dt
 
 
 class SurfaceContactLaw:
@@ -65,36 +107,9 @@ class SurfaceContactLaw:
         if ncon == 0:
             return
         contacts = d.contact
-        geom, adr, dim = contacts.geom, contacts.efc_address, contacts.dim
-        pos, vel, dd, rr, aref = d.efc_pos, d.efc_vel, d.efc_D, d.efc_R, d.efc_aref
-        kk, bb, aa, h = self.stiffness_n_m, self.damping_n_s_m, self.dissipation_s_m, self.timestep_s
-        for i in range(ncon):
-            g = geom[i][0]
-            k = kk[g]
-            if k == 0.0:
-                g = geom[i][1]
-                k = kk[g]
-                if k == 0.0:  # not a Hunt-Crossley surface's contact
-                    continue
-            r = adr[i]
-            n = dim[i]
-            x = -pos[r]  # penetration, m
-            if x <= 0.0:  # within a margin, not touching: no force on any row
-                for j in range(n):
-                    dd[r + j] = _D_FLOOR_KG
-                    rr[r + j] = 1.0 / _D_FLOOR_KG
-                    aref[r + j] = 0.0
-                continue
-            c = bb[g] + aa[g] * k * x  # the damper's coefficient at this penetration, N s/m
-            d_row = c * h + _D_FLOOR_KG
-            scale = d_row / dd[r]  # the friction rows keep impratio's ratio to the normal and their D aref
-            for j in range(1, n):
-                dd[r + j] *= scale
-                rr[r + j] = 1.0 / dd[r + j]
-                aref[r + j] /= scale
-            dd[r] = d_row
-            rr[r] = 1.0 / d_row
-            aref[r] = (k * x - c * vel[r]) / d_row  # efc_vel: the rate away from the surface, -dx/dt
+        set_contact_rows(ncon, contacts.geom, contacts.efc_address, contacts.dim, d.efc_pos, d.efc_vel, d.efc_D,
+                         d.efc_R, d.efc_aref, self.stiffness_n_m, self.damping_n_s_m, self.dissipation_s_m,
+                         self.timestep_s)
 
 
 def surface_contact_law(m, obstacles, geom_names: list[str], timestep_s: float) -> SurfaceContactLaw | None:
