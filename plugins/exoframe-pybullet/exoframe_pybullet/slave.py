@@ -9,6 +9,7 @@ base frame, with moments about the end-effector.
 
 from __future__ import annotations
 
+import warnings
 from typing import Literal
 
 import numpy as np
@@ -22,6 +23,12 @@ from exoframe_pybullet.impedance_drive import PybulletImpedanceDrive
 from exoframe_pybullet.position_command import float64_vectors, position_command_fast
 from exoframe_pybullet.robots import ROBOTS, urdf_path
 from exoframe_pybullet.scene import box_geometry, parse_scene
+
+#: what a Hunt-Crossley surface becomes here (pybullet's contact takes a stiffness and a damping only)
+SURFACE_LAW_NOTE = ("pybullet slave: obstacle {k} ({kind}) states contact_dissipation_s_m (Hunt-Crossley alpha), which "
+                    "pybullet cannot realise: its contact takes contact_stiffness_n_m and contact_damping_n_s_m only "
+                    "(its solver is itself nearly inelastic: a restitution below 0.01, docs/control.md); alpha is "
+                    "not applied")
 
 
 class PybulletConfig(PluginConfig):
@@ -215,6 +222,9 @@ class PybulletSlave(SlaveRobot):
             if ob.contact_stiffness_n_m is not None:
                 p.changeDynamics(oid, -1, contactStiffness=ob.contact_stiffness_n_m,
                                  contactDamping=ob.contact_damping_n_s_m or 0.0, physicsClientId=c)
+            if ob.contact_dissipation_s_m is not None:
+                warnings.warn(SURFACE_LAW_NOTE.format(k=len(self._obstacles), kind=ob.kind), UserWarning,
+                              stacklevel=2)
             self._obstacles.append(oid)
         self._q_cmd[:] = self.q_start_rad
         self._dq_cmd.fill(0.0)

@@ -300,3 +300,18 @@ def test_every_robot_draws_the_figure_eight_through_newton_ik(robot):
         assert np.sqrt(np.mean(err ** 2)) < 1e-3 and err.max() < 3e-3
     finally:
         s.close()
+
+
+def test_a_hunt_crossley_surface_is_reported_as_not_realised():
+    """pybullet's contact has a stiffness and a damping only: a scene that states the Hunt-Crossley alpha gets a
+    warning naming the obstacle and the field (the MuJoCo slave realises it), and K and B still apply."""
+    table = {"kind": "table", "top_m": 0.40, "contact_stiffness_n_m": 3e4, "contact_damping_n_s_m": 60.0}
+    s = make(scene={"obstacles": [dict(table), dict(table, top_m=0.2, contact_dissipation_s_m=667.0)]})
+    with pytest.warns(UserWarning, match=r"obstacle 1 \(table\) states contact_dissipation_s_m") as seen:
+        s.start()
+    try:
+        assert len([w for w in seen if "contact_dissipation_s_m" in str(w.message)]) == 1
+        dyn = s._p.getDynamicsInfo(s._obstacles[1], -1, physicsClientId=s._client)
+        assert dyn[9] == pytest.approx(3e4) and dyn[8] == pytest.approx(60.0)  # contactStiffness, contactDamping
+    finally:
+        s.close()
