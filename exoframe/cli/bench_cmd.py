@@ -14,7 +14,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--profile", default="profiles/demo.toml")
     p.add_argument("--profiles-dir", default=None)
     p.add_argument("--ticks", type=int, default=5000, help="back-to-back ticks (default 5000)")
-    p.add_argument("--paced-seconds", type=float, default=60.0, help="length of the 1 kHz paced run, s (0: skip)")
+    p.add_argument("--paced-seconds", type=float, default=60.0,
+                   help="length of the 1 kHz paced run, s (0: skip); each paced run is preceded by an empty loop "
+                        "as long, the machine's own floor (host_baseline)")
     p.add_argument("--paced-rate", type=float, default=1000.0, help="paced loop rate, Hz")
     p.add_argument("--paced-wait", choices=("hybrid", "busy", "both"), default="both",
                    help="the paced run's wait: sleep then spin 0.5 ms (hybrid, the default clock), a busy wait "
