@@ -13,6 +13,9 @@ the per-tick calls keep no memory per call, and raises :class:`~exoframe.excepti
 ``AssertionError``) with a message naming the plugin and the broken part of the contract. On success each
 returns a small dict of what it measured.
 
+:func:`check_table3_directions` checks a contact experiment's result (any slave engine) against Table 3's
+directions with the force-loop margins.
+
 :func:`figure_eight_errors_m` drives a slave along a figure-eight through the built-in mapping (its tracking
 error per tick, for the caller to assert on).
 
@@ -26,11 +29,12 @@ from exoframe.testing.impedance import check_impedance_slave
 from exoframe.testing.mapping import check_engage, check_mapping, figure_eight_errors_m, operator_sample
 from exoframe.testing.master import check_master, master_context
 from exoframe.testing.slave import check_slave
+from exoframe.testing.table3 import check_table3_directions
 from exoframe.testing.timing import time_calls, time_slave_ticks, timing_stats
 
 __all__ = [
     "check_config_class", "check_master", "check_slave", "check_impedance_slave", "check_mapping", "check_engage",
-    "check_feedback",
+    "check_feedback", "check_table3_directions",
     "master_context", "operator_sample", "operator_input", "figure_eight_errors_m", "time_calls", "time_slave_ticks",
     "timing_stats",
 ]

@@ -7,6 +7,7 @@ pytest.importorskip("exoframe_pybullet")
 
 from exoframe.experiments.contact import CONFIGS, format_table, run_contact  # noqa: E402
 from exoframe.profile import load_profile  # noqa: E402
+from exoframe.testing import check_table3_directions  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -49,26 +50,7 @@ def test_table3_directions_on_the_7dof_loop(profile):
     C1: RMS < 0.7 x C0's, free-space excess over C0 < 0.25 x C2's; C2: RMS < 0.7 x C0's, free-space error
     > 2 x C0's; C3: RMS within 10 % of C2's and < 0.7 x C0's, free-space error < 0.6 x C2's; the sustained
     peak: C1 < 0.7 x C0's, C2 < 0.6 x C0's, C3 within 10 % of C2's and < 0.6 x C0's."""
-    r = run_contact(profile, duration_s=2.4)
-    c0, c1, c2, c3 = (r[k] for k in ("C0", "C1", "C2", "C3"))
-    rms = {k: r[k]["rms_force_n"] for k in CONFIGS}
-    free = {k: r[k]["free_rms_error_m"] for k in CONFIGS}
-    for m in (c0, c1, c2, c3):
-        assert m["faults"] == 0 and m["contact_ticks"] > 300 and m["free_ticks"] > 300
-        assert 10.0 < m["peak_force_n"] < 60.0  # tens of N, an impedance-controlled Panda's, not an impulse
-    assert rms["C1"] < 0.7 * rms["C0"]
-    assert free["C1"] - free["C0"] < 0.25 * (free["C2"] - free["C0"])
-    assert rms["C2"] < 0.7 * rms["C0"]
-    assert free["C2"] > 2.0 * free["C0"]
-    assert rms["C3"] < 1.1 * rms["C2"] and rms["C3"] < 0.7 * rms["C0"]
-    assert free["C3"] < 0.6 * free["C2"]
-    # the peaks: the sustained contact's (after each touch's first 50 ms) is what C1-C3 lower, and C3's is as low
-    # as C2's; the first touch's is the surface stopping the approach, the same order for all four
-    sus = {k: r[k]["sustained_peak_n"] for k in CONFIGS}
-    assert sus["C1"] < 0.7 * sus["C0"] and sus["C2"] < 0.6 * sus["C0"]
-    assert sus["C3"] < 1.1 * sus["C2"] and sus["C3"] < 0.6 * sus["C0"]
-    touch = [r[k]["first_touch_peak_n"] for k in CONFIGS]
-    assert max(touch) < 1.5 * min(touch)
+    check_table3_directions(run_contact(profile, duration_s=2.4), "pybullet contact experiment")
 
 
 def test_pybullets_first_touch_does_not_follow_the_table_stiffness(profile):

@@ -10,8 +10,7 @@ from pathlib import Path
 import pytest
 
 from exoframe.cli.main import main
-
-CONFIGS = ("C0", "C1", "C2", "C3")
+from exoframe.testing import check_table3_directions
 
 
 @pytest.fixture(scope="module")
@@ -32,20 +31,4 @@ def test_table3_directions_on_the_7dof_loop_on_mujoco(table3):
     r = table3
     assert r["params"]["slave"] == "mujoco"
     assert r["params"]["scene"]["obstacles"][0]["contact_dissipation_s_m"] > 0.0
-    rms = {k: r[k]["rms_force_n"] for k in CONFIGS}
-    free = {k: r[k]["free_rms_error_m"] for k in CONFIGS}
-    for k in CONFIGS:
-        m = r[k]
-        assert m["faults"] == 0 and m["contact_ticks"] > 300 and m["free_ticks"] > 300
-        assert 10.0 < m["peak_force_n"] < 60.0  # tens of N, an impedance-controlled Panda's, not an impulse
-    assert rms["C1"] < 0.7 * rms["C0"]
-    assert free["C1"] - free["C0"] < 0.25 * (free["C2"] - free["C0"])
-    assert rms["C2"] < 0.7 * rms["C0"]
-    assert free["C2"] > 2.0 * free["C0"]
-    assert rms["C3"] < 1.1 * rms["C2"] and rms["C3"] < 0.7 * rms["C0"]
-    assert free["C3"] < 0.6 * free["C2"]
-    sus = {k: r[k]["sustained_peak_n"] for k in CONFIGS}
-    assert sus["C1"] < 0.7 * sus["C0"] and sus["C2"] < 0.6 * sus["C0"]
-    assert sus["C3"] < 1.1 * sus["C2"] and sus["C3"] < 0.6 * sus["C0"]
-    touch = [r[k]["first_touch_peak_n"] for k in CONFIGS]
-    assert max(touch) < 1.5 * min(touch)
+    check_table3_directions(r, "mujoco contact experiment")
