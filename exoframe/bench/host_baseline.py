@@ -36,8 +36,7 @@ def host_baseline(seconds: float, rate_hz: float = 1000.0, spin_s: float = DEFAU
     clock = RealClock(dt, spin_s)
     late = np.zeros(n)
     rt = RealtimeScheduling(realtime)
-    info = rt.enter()
-    clock.duty_max = rt.duty_max  # as the loop does
+    info = rt.enter(clock)  # the loop's scheduling and duty cap
     try:
         clock.start()
         for i in range(n):

@@ -163,8 +163,7 @@ class TickLoop:
         rt = self.realtime if clock.paced else None
         try:
             if rt is not None:
-                rt.enter()  # before anything starts: a refused ``require`` leaves every motor off
-                clock.duty_max = rt.duty_max  # on SCHED_FIFO: spin no longer than keeps clear of RT throttling
+                rt.enter(clock)  # before anything starts: a refused ``require`` leaves every motor off
             t = clock.now() if started else self.start()
             late = 0.0
             for i in range(n):
@@ -200,7 +199,6 @@ class TickLoop:
         finally:
             if rt is not None:
                 rt.exit()
-                clock.duty_max = None
             if gc_mode == "freeze":
                 gc.unfreeze()
             else:

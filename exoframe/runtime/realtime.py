@@ -68,9 +68,13 @@ class RealtimeScheduling:
         self.mode, self.priority = mode, priority
         self.info = {"policy": "normal", "priority": 0, "mode": mode, "why": "not entered"}
         self._saved = None
+        self._capped = None  # the clock whose spin this holds to DUTY_MAX
 
-    def enter(self) -> dict:
-        """Switch the calling thread; raises :class:`StartupError` in ``require`` mode when not allowed."""
+    def enter(self, clock=None) -> dict:
+        """Switch the calling thread; raises :class:`StartupError` in ``require`` mode when not allowed.
+
+        ``clock``: the loop's :class:`~exoframe.clock.RealClock`; while the thread holds SCHED_FIFO its
+        ``duty_max`` is :data:`DUTY_MAX` (clear of the kernel's RT throttling), and :meth:`exit` lifts it."""
         if self.mode == "off":
             self.info = {"policy": "normal", "priority": 0, "mode": "off", "why": "--realtime off"}
             return self.info
@@ -91,19 +95,20 @@ class RealtimeScheduling:
                 self._saved = saved
                 self.info = {"policy": "SCHED_FIFO", "priority": self.priority, "mode": self.mode, "why": "",
                              "duty_max": DUTY_MAX}
+                if clock is not None:
+                    clock.duty_max = DUTY_MAX
+                    self._capped = clock
                 return self.info
         if self.mode == "require":
             raise StartupError(f"--realtime require: {why}")
         self.info = {"policy": "normal", "priority": 0, "mode": self.mode, "why": why}
         return self.info
 
-    @property
-    def duty_max(self) -> float | None:
-        """:data:`DUTY_MAX` while the thread holds SCHED_FIFO (the clock's cap on its spin), else None."""
-        return DUTY_MAX if self._saved is not None else None
-
     def exit(self) -> None:
-        """Put the thread's previous policy back (never raises)."""
+        """Put the thread's previous policy back and lift the clock's cap (never raises)."""
+        capped, self._capped = self._capped, None
+        if capped is not None:
+            capped.duty_max = None
         saved, self._saved = self._saved, None
         if saved is None:
             return
