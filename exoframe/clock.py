@@ -70,9 +70,9 @@ class RealClock(Clock):
     then busy-spin on ``perf_counter``. Plain sleeps overshoot by 50-100 µs here and miss 1 kHz deadlines.
 
     ``spin_s >= dt_s`` never sleeps (unless ``duty_max`` caps it): a busy wait, one core at 100 % for the whole
-    run. On a virtual machine
-    that is the steadier choice at 1 kHz: a vCPU that sleeps is idle, the host may run something else on
-    its core, and the wake-up then comes late by up to a time slice (``exoframe bench`` measures both).
+    run. On a virtual machine that is the steadier choice at 1 kHz: a vCPU that sleeps is idle, the host may run
+    something else on its core, and the wake-up then comes late by up to a time slice (``exoframe bench``
+    measures both).
 
     Deadlines are absolute (tick k is due at k*dt), so lateness never accumulates; a tick that starts more than
     ``dt_s`` late counts as a deadline miss and the schedule skips ahead rather than bursting to catch up.
@@ -126,8 +126,7 @@ class RealClock(Clock):
         ``dt_s``."""
         self._tick += 1
         deadline = self._t0 + self._tick * self.dt_s
-        now = time.perf_counter()
-        remaining = deadline - now
+        remaining = deadline - time.perf_counter()
         # the duty cap: spin at most what is left of duty_max * dt after this period's start (the thread has
         # been on the CPU since then, ticking); the rest of the period it sleeps
         spin = min(self.spin_s, max(0.0, self._on_cpu_max_s - (self.dt_s - remaining)))

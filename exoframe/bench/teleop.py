@@ -97,6 +97,7 @@ def bench_paced(profile, seconds: float = 60.0, rate_hz: float = 1000.0, spin_s:
     ts = s.loop.stats.summary()
     k = max(1, s.ticks_done)
     causes = probe.split_misses(s.loop.stats, k)
+    world = _pct(s.loop.world_us[:k])
     return {"seconds": seconds, "rate_hz": rate_hz, "spin_us": spin_s * 1e6, "busy_wait": s.clock.busy_wait,
             "ticks": s.ticks_done,
             "deadline_misses": ts["deadline_misses"], "clock_misses": getattr(s.clock, "misses", 0),
@@ -110,9 +111,9 @@ def bench_paced(profile, seconds: float = 60.0, rate_hz: float = 1000.0, spin_s:
             "total": {"p50_us": ts["compute_us"]["p50"], "p99_us": ts["compute_us"]["p99"],
                       "max_us": ts["compute_us"]["max"]},
             "first_tick_us": float(s.loop.stats.compute_us[0]),
-            "world_sim": _pct(s.loop.world_us[:k]),
+            "world_sim": world,
             "host_baseline": summarise_baseline(base, ts["compute_us"]["p50"],
-                                                ts["compute_us"]["p50"] + float(np.median(s.loop.world_us[:k])))}
+                                                ts["compute_us"]["p50"] + world["p50_us"])}
 
 
 def bench_wait_only(seconds: float = 5.0, rate_hz: float = 1000.0, spin_s: float = 0.0005) -> dict:
