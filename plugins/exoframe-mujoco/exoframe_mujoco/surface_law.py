@@ -102,12 +102,10 @@ class SurfaceContactLaw:
         self.timestep_s = float(timestep_s)
 
     def apply(self, d) -> None:
-        """Set the normal rows of ``d``'s Hunt-Crossley contacts (call between ``mj_step1`` and ``mj_step2``)."""
-        ncon = d.ncon
-        if ncon == 0:
-            return
+        """Set the normal rows of ``d``'s Hunt-Crossley contacts (call between ``mj_step1`` and ``mj_step2``;
+        the slave calls it only when there are contacts)."""
         contacts = d.contact
-        set_contact_rows(ncon, contacts.geom, contacts.efc_address, contacts.dim, d.efc_pos, d.efc_vel, d.efc_D,
+        set_contact_rows(d.ncon, contacts.geom, contacts.efc_address, contacts.dim, d.efc_pos, d.efc_vel, d.efc_D,
                          d.efc_R, d.efc_aref, self.stiffness_n_m, self.damping_n_s_m, self.dissipation_s_m,
                          self.timestep_s)
 
