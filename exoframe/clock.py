@@ -1,6 +1,10 @@
 """Injected clocks: :class:`SimClock` (exact dt per tick) and :class:`RealClock` (paced, sleep-then-spin).
 
-Nothing in a station reads wall time directly; it asks the clock it was given.
+Nothing in a station reads wall time directly; it asks the clock it was given. The clock also says how a tick's
+compute is measured (:attr:`Clock.compute_ns`, :attr:`Clock.compute_basis`): on the real clock in wall time, since a
+deadline is wall time; on the sim clock, by default, in the loop thread's CPU time, so that what the host or another
+process (the motor simulator's, a browser) took of the core while the tick waited for it is not charged to the
+tick: there a deadline miss means the stations' own work did not fit in the period.
 """
 
 from __future__ import annotations
@@ -12,6 +16,9 @@ from exoframe.exceptions import ConfigError
 
 #: default spin before each deadline, s: enough to absorb a sleep's wake-up overshoot here (50-100 µs)
 DEFAULT_SPIN_S = 0.0005
+#: how a tick's compute can be measured: ``"wall"`` (``time.perf_counter_ns``) or ``"cpu"`` (the calling thread's
+#: CPU time, ``time.thread_time_ns``: excludes the time it was off the CPU, waiting, preempted or stolen)
+COMPUTE_BASES = {"wall": time.perf_counter_ns, "cpu": time.thread_time_ns}
 
 
 class Clock:
@@ -19,6 +26,10 @@ class Clock:
 
     dt_s: float
     paced: bool = False
+    #: how the loop, the stations' stage timers and the simulated world's counters measure time, ns
+    #: (:data:`COMPUTE_BASES`); one basis per run, so the world's time subtracts from the tick's like for like
+    compute_basis: str = "wall"
+    compute_ns = staticmethod(time.perf_counter_ns)
 
     def start(self) -> None:
         """Mark t = 0."""
@@ -38,12 +49,22 @@ class Clock:
 
 
 class SimClock(Clock):
-    """Simulated time: each :meth:`wait_next` advances by exactly ``dt_s``; never sleeps."""
+    """Simulated time: each :meth:`wait_next` advances by exactly ``dt_s``; never sleeps.
 
-    def __init__(self, dt_s: float) -> None:
+    ``compute_basis``: ``"cpu"`` (default: a tick's compute is the loop thread's CPU time, so a core taken by the
+    host or another process is not counted; a tick that waits off the CPU, e.g. for a simulator process's reply,
+    costs only what the waiting itself costs the thread) or ``"wall"`` (wall time, as the real clock; what the
+    benchmark's replays use, whose per-tick minimum removes the host's share instead).
+    """
+
+    def __init__(self, dt_s: float, compute_basis: str = "cpu") -> None:
         if not dt_s > 0:
             raise ConfigError(f"dt_s must be > 0, got {dt_s}")
+        if compute_basis not in COMPUTE_BASES:
+            raise ConfigError(f"compute_basis {compute_basis!r} unknown; allowed: {', '.join(COMPUTE_BASES)}")
         self.dt_s = dt_s
+        self.compute_basis = compute_basis
+        self.compute_ns = COMPUTE_BASES[compute_basis]
         self._tick = 0
 
     def start(self) -> None:
@@ -153,13 +174,16 @@ class RealClock(Clock):
         return self.spin_s >= self.dt_s
 
 
-def make_clock(kind: str, rate_hz: float, spin_s: float = DEFAULT_SPIN_S) -> Clock:
-    """``"sim"`` or ``"real"`` clock at ``rate_hz`` (``spin_s``: the real clock's spin, s); a clear error
-    otherwise."""
+def make_clock(kind: str, rate_hz: float, spin_s: float = DEFAULT_SPIN_S, compute_basis: str | None = None) -> Clock:
+    """``"sim"`` or ``"real"`` clock at ``rate_hz`` (``spin_s``: the real clock's spin, s; ``compute_basis``: the
+    sim clock's, None for its default ``"cpu"``; the real clock's is always wall time); a clear error otherwise."""
     if not (rate_hz > 0 and rate_hz <= 10000):
         raise ConfigError(f"rate {rate_hz} Hz outside (0, 10000]")
     if kind == "sim":
-        return SimClock(1.0 / rate_hz)
+        return SimClock(1.0 / rate_hz, compute_basis or "cpu")
     if kind == "real":
+        if compute_basis not in (None, "wall"):
+            raise ConfigError(f"the real clock measures compute in wall time (a deadline is wall time); "
+                              f"compute_basis {compute_basis!r} is for the sim clock (allowed here: wall)")
         return RealClock(1.0 / rate_hz, spin_s)
     raise ConfigError(f"unknown clock {kind!r}; allowed: sim, real")

@@ -35,7 +35,7 @@ def _run(profile, ticks: int, clock: str, rate_hz: float, out_dir: bool, mcap: b
 
     with tempfile.TemporaryDirectory() as tmp:
         opts = RunOptions(duration_s=ticks / rate_hz, rate_hz=rate_hz, clock=clock, spin_s=DEFAULT_SPIN_S,
-                          out_dir=tmp if out_dir else None, mcap=mcap)
+                          out_dir=tmp if out_dir else None, mcap=mcap, compute_basis="wall")
         s = build_session(profile, opts)
         s.run()
         if out_dir:

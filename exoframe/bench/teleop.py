@@ -34,8 +34,10 @@ def _session(profile, ticks: int, clock: str, rate_hz: float, spin_s: float = DE
              realtime: str = "auto"):
     from exoframe.runtime import RunOptions, build_session
 
+    # wall time on both clocks: the back-to-back rounds' per-tick minimum removes the host's share (and a CPU
+    # clock read costs a system call per stage timer here, which the tick's timing would then include)
     opts = RunOptions(duration_s=ticks / rate_hz, rate_hz=rate_hz, clock=clock, spin_s=spin_s, record=False,
-                      realtime=realtime)
+                      realtime=realtime, compute_basis="wall")
     return build_session(profile, opts)
 
 

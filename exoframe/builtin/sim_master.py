@@ -111,6 +111,8 @@ class SimExoMaster(MasterDevice):
         self.path = FigureEight(centre, config.width_m, config.freq_hz, config.plane, config.ramp_s)
         self.estop_pressed = False  # set by tests / fault injection to emulate the button
         self.sim_ns = 0  # time spent simulating the operator and the arm (excluded from tick compute)
+        clock = context.clock  # timed on the session's compute basis, to subtract like for like
+        self._ns = clock.compute_ns if clock is not None else time.perf_counter_ns
 
     # ------------------------------------------------------------------------------------------------
     def start(self) -> None:
@@ -162,10 +164,11 @@ class SimExoMaster(MasterDevice):
 
     def read(self, t_s: float, state: MasterState) -> None:
         """Advance the simulated operator and exo to ``t_s`` (s) and fill ``state`` with the noisy reading."""
-        t0 = time.perf_counter_ns()
+        ns = self._ns
+        t0 = ns()
         self._read(t_s, state)
         # the operator and the arm are the simulated world, like pybullet's physics: timed apart
-        self.sim_ns += time.perf_counter_ns() - t0
+        self.sim_ns += ns() - t0
 
     def _read(self, t_s: float, state: MasterState) -> None:
         self._maybe_change_arm(t_s)

@@ -178,7 +178,8 @@ def run(args) -> int:
     pm.hook.exoframe_session_stop(summary=summary)
     rms = summary.get("tracking_rms_m")
     print(f"ticks {summary['ticks']} at {summary['rate_hz']:g} Hz ({summary['clock']} clock), wall "
-          f"{summary['wall_time_s']:.2f} s; tick compute p50 {summary['tick_compute_us']['p50']:.0f} us, "
+          f"{summary['wall_time_s']:.2f} s; tick compute ({summary['tick_compute_basis']} time) p50 "
+          f"{summary['tick_compute_us']['p50']:.0f} us, "
           f"p99 {summary['tick_compute_us']['p99']:.0f} us; deadline misses {summary['deadline_misses']}")
     sched = summary.get("scheduling", {})
     if summary["clock"] == "real":

@@ -80,7 +80,9 @@ class MasterDevice(Plugin, ABC):
     """A master device. Per-tick calls fill/consume preallocated arrays and never allocate.
 
     A simulated device accumulates the time it spends simulating the world (operator, arm dynamics) in
-    ``sim_ns``, so benchmarks can exclude it the way they exclude the slave's physics step.
+    ``sim_ns``, so benchmarks can exclude it the way they exclude the slave's physics step. It measures with the
+    session clock's ``compute_ns`` (``context.clock``: wall time, or the thread's CPU time on the sim clock),
+    so the world's time subtracts from the tick's like for like.
 
     A device whose input runs out (a replayed recording) sets ``finished`` to True in the :meth:`read` that
     returned its last reading: the run ends normally after that tick (a live device never sets it).

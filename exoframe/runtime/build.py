@@ -128,7 +128,7 @@ def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end
                         report_timeout_s=report_timeout, arm_tracker=arm_tracker, jam=jam,
                         senses_torque=has_capability(device, TorqueSensing))
     return MasterStation(profile, parts, StationIO(link=link_end, faults=faults, estop=estop,
-                                                   session_id=session_id, dt_s=dt_s))
+                                                   session_id=session_id, dt_s=dt_s, compute_ns=clock.compute_ns))
 
 
 def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end, session_id: int, faults,
@@ -155,7 +155,7 @@ def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end,
                        reports_wrench=has_capability(slave, ReportsWrench), jam=jam,
                        contact_reflex=ContactReflex(profile.safety.contact_reflex))
     return SlaveStation(parts, StationIO(link=link_end, faults=faults, estop=estop, session_id=session_id,
-                                         dt_s=dt_s))
+                                         dt_s=dt_s, compute_ns=clock.compute_ns))
 
 
 def make_estop(faults):
@@ -196,7 +196,7 @@ def build_session(profile, opts: RunOptions, on_fault=None) -> Session:
 
         prepare_out_dir(opts.out_dir)
 
-    clock = make_clock(opts.clock, opts.rate_hz, opts.spin_s)
+    clock = make_clock(opts.clock, opts.rate_hz, opts.spin_s, opts.compute_basis)
     dt = clock.dt_s
     session_id = zlib.crc32(f"{profile.name}:{time.time_ns()}".encode()) & 0xFFFFFFFF
     faults_m = FaultLog("master", on_fault)

@@ -3,7 +3,8 @@
 Each period the loop ticks its stations in order (master before slave: the sample the master sends is the
 one the slave maps in the same period), times them, subtracts the simulated world's own time (the slave's
 physics step, the simulated operator: stand-ins for the real robot and the real person, not framework
-compute), records the tick's compute and start lateness in :class:`TickStats`, lets the observers see the
+compute), records the tick's compute (in the clock's :attr:`~exoframe.clock.Clock.compute_basis`: wall time, or
+the thread's CPU time on the sim clock) and start lateness in :class:`TickStats`, lets the observers see the
 tick (trace, probe, decimated telemetry, progress), and waits on the injected clock for the next period.
 
 Observers run after the timed part and never inside it; ``before_tick`` (fault injection, tests) runs
@@ -149,7 +150,7 @@ class TickLoop:
         ticks = tuple(st.tick for st in self.stations)
         trace = self.trace
         source = self.source
-        ns = time.perf_counter_ns
+        ns = clock.compute_ns  # wall time, or the thread's CPU time on the sim clock (Clock.compute_basis)
         n = self.n_ticks
         wcap = world_us.shape[0]
         every = max(1, n // 20)
@@ -222,5 +223,6 @@ class TickLoop:
         ts = self.stats.summary()
         k = max(1, min(self.ticks_done, self.world_us.shape[0]))
         return {"deadline_misses": ts["deadline_misses"], "tick_compute_us": ts["compute_us"],
+                "tick_compute_basis": self.clock.compute_basis,
                 "tick_lateness_us": ts["lateness_us"], "world_sim_us": TickStats.percentiles(self.world_us[:k]),
                 "scheduling": self.scheduling}

@@ -8,8 +8,6 @@ torque passes whatever the plugins.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from exoframe._kernels.common import entry
@@ -48,6 +46,7 @@ class MasterStation:
         self.profile, self.device, self.exo, self.feedback, self.link = (profile, parts.device, exo, parts.feedback,
                                                                           io.link)
         self.dt = io.dt_s
+        self._compute_ns = io.compute_ns  # the stage timers' clock (wall, or CPU time on the sim clock)
         self.faults, self.estop, self.envelope, self.sensor_check = (io.faults, io.estop, parts.envelope,
                                                                      parts.sensor_check)
         self.arm_tracker = parts.arm_tracker
@@ -134,7 +133,7 @@ class MasterStation:
 
     def tick(self, t: float) -> None:
         """One master period at station time ``t`` (s)."""
-        ns = time.perf_counter_ns
+        ns = self._compute_ns
         st = self.stage_ns
         self.t = t
         t0 = ns()

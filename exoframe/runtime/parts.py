@@ -7,7 +7,9 @@ constructor. Frozen: a station's parts do not change while it runs.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
+from typing import Callable
 
 
 @dataclass(frozen=True)
@@ -22,6 +24,8 @@ class StationIO:
         session_id: the session's identifier (u32), written into every record sent and checked on every
             record received.
         dt_s: tick period, s.
+        compute_ns: the stage timers' clock, ns (the session clock's :attr:`~exoframe.clock.Clock.compute_ns`:
+            wall time, or on the sim clock the thread's CPU time).
     """
 
     link: object
@@ -29,6 +33,7 @@ class StationIO:
     estop: object
     session_id: int
     dt_s: float
+    compute_ns: Callable[[], int] = time.perf_counter_ns
 
 
 @dataclass(frozen=True)

@@ -95,7 +95,8 @@ def write_report_md(summary: dict, path: str | Path, plots: list[str]) -> Path:
              f"mapping `{summary['plugins']['mapping']}`, feedback `{summary['plugins']['feedback']}`",
              f"- {summary['ticks']} ticks at {summary['rate_hz']:g} Hz ({summary['clock']} clock), "
              f"wall time {summary['wall_time_s']:.2f} s",
-             f"- tick compute (excluding the simulated world) p50 {tc['p50']:.0f} us, p99 {tc['p99']:.0f} us, "
+             f"- tick compute ({summary.get('tick_compute_basis', 'wall')} time, excluding the simulated world) "
+             f"p50 {tc['p50']:.0f} us, p99 {tc['p99']:.0f} us, "
              f"max {tc['max']:.0f} us; deadline misses {summary['deadline_misses']}"]
     if summary.get("tracking_rms_m") is not None:
         lines.append(f"- slave tracking of the scaled master target: RMS {summary['tracking_rms_m'] * 1e3:.3f} mm, "

@@ -49,6 +49,9 @@ class RunOptions:
     clock: str = "sim"
     #: the real clock's spin before each deadline, s (>= the period: a busy wait, never sleeps)
     spin_s: float = DEFAULT_SPIN_S
+    #: how the sim clock measures a tick's compute: None / ``"cpu"`` (the loop thread's CPU time) or ``"wall"``
+    #: (:class:`~exoframe.clock.SimClock`); the real clock's is wall time
+    compute_basis: str | None = None
     out_dir: str | None = None
     link_delay_ticks: int = 0
     record: bool = True

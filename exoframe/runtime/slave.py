@@ -21,7 +21,6 @@ the master in its safe torque):
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
@@ -96,6 +95,7 @@ class SlaveStation:
         from exoframe.safety.watchdog import Watchdog
 
         self.slave, self.mapping, self.link, self.dt = parts.slave, parts.mapping, io.link, io.dt_s
+        self._compute_ns = io.compute_ns  # the stage timers' clock (wall, or CPU time on the sim clock)
         self.faults, self.estop, self.filter = io.faults, io.estop, parts.motion_filter
         session_id = io.session_id
         n = self.slave.n_dof
@@ -189,7 +189,7 @@ class SlaveStation:
 
     def tick(self, t: float) -> None:
         """One slave tick at ``t`` (s): take the latest sample, map and filter it, drive the robot, send the report."""
-        ns = time.perf_counter_ns
+        ns = self._compute_ns
         st = self.stage_ns
         t0 = ns()
         smp = self.sample

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from exoframe.clock import RealClock, SimClock, make_clock
+from exoframe.exceptions import ConfigError
 from exoframe.runtime.loop import TickStats
 
 
@@ -127,3 +128,64 @@ def test_a_bad_duty_cap_is_refused_by_range(duty):
     with pytest.raises(ValueError, match="duty_max"):
         c.duty_max = duty
     assert c.duty_max is None
+
+
+# --- how a tick's compute is measured (Clock.compute_basis) --------------------------------------------------
+
+class _Station:
+    """A stand-in station whose tick either waits off the CPU (sleeps) or works on it, for ``tick_s``."""
+
+    def __init__(self, tick_s: float, on_cpu: bool) -> None:
+        self.tick_s, self.on_cpu = tick_s, on_cpu
+
+    def tick(self, t: float) -> None:
+        if self.on_cpu:  # burn this thread's own CPU time (not wall time: a stolen slice would not count)
+            end = time.thread_time() + self.tick_s
+            while time.thread_time() < end:
+                pass
+        else:
+            time.sleep(self.tick_s)
+
+    def start(self, t: float) -> None:
+        pass
+
+    def shutdown(self) -> None:
+        pass
+
+
+def _misses(clock, station, n: int = 12) -> dict:
+    from exoframe.runtime.loop import TickLoop
+
+    loop = TickLoop((station,), clock, n)
+    loop.run()
+    return loop.timing_summary()
+
+
+def test_the_sim_clock_charges_a_tick_its_cpu_time_not_its_waits():
+    # a tick that waits 3 ms off the CPU (a simulator process's reply, a core taken by another process) fits
+    # a 2 ms period on the CPU basis; the same tick on the wall basis misses every deadline
+    cpu = _misses(SimClock(0.002), _Station(0.003, on_cpu=False))
+    wall = _misses(SimClock(0.002, "wall"), _Station(0.003, on_cpu=False))
+    assert cpu["tick_compute_basis"] == "cpu" and wall["tick_compute_basis"] == "wall"
+    assert cpu["deadline_misses"] == 0
+    assert cpu["tick_compute_us"]["p50"] < 1000.0  # the sleep call's own cost, not its 3000 us
+    assert wall["deadline_misses"] == 12
+    assert wall["tick_compute_us"]["p50"] >= 3000.0
+
+
+def test_the_cpu_basis_still_counts_a_tick_whose_own_work_overruns():
+    s = _misses(SimClock(0.002), _Station(0.003, on_cpu=True), n=5)
+    assert s["deadline_misses"] == 5
+    assert s["tick_compute_us"]["p50"] >= 2900.0
+
+
+def test_compute_bases_are_validated_and_the_real_clock_keeps_wall_time():
+    assert SimClock(0.002).compute_ns is time.thread_time_ns
+    assert SimClock(0.002, "wall").compute_ns is time.perf_counter_ns
+    assert RealClock(0.001).compute_basis == "wall" and RealClock(0.001).compute_ns is time.perf_counter_ns
+    assert make_clock("sim", 500.0, compute_basis="wall").compute_basis == "wall"
+    assert make_clock("sim", 500.0).compute_basis == "cpu"
+    with pytest.raises(ConfigError, match=r"compute_basis 'gpu' unknown; allowed: wall, cpu"):
+        SimClock(0.002, "gpu")
+    with pytest.raises(ConfigError, match=r"real clock measures compute in wall time.*allowed here: wall"):
+        make_clock("real", 1000.0, compute_basis="cpu")

@@ -30,10 +30,12 @@ def profile_arm_fits(profile):
 class AimechMaster(MasterDevice):
     """RobStride RS03 shoulder + DAMIAO DM4340/DM4310 elbow and wrist, arm-length rheostats, e-stop button.
 
-    With the simulator in its own process (``simulator.process``), ``sim_ns`` accumulates the time the driver
-    waits for the simulated motors' replies (wall time less this thread's CPU time): the loop excludes it from
-    tick compute, as it excludes pybullet's physics step. On hardware ``sim_ns`` stays 0: the bus's real round
-    trip is part of the tick.
+    With the simulator in its own process (``simulator.process``) and a session clock that measures compute in
+    wall time, ``sim_ns`` accumulates the time the driver waits for the simulated motors' replies (wall time
+    less this thread's CPU time): the loop excludes it from tick compute, as it excludes pybullet's physics
+    step. On a clock that measures compute in CPU time (the sim clock's default) the wait is off the CPU and
+    already out of the tick's compute, so nothing is added. On hardware ``sim_ns`` stays 0: the bus's real
+    round trip is part of the tick.
 
     Capabilities: arm-length sensing (the ADC node, through the profile's calibration fit), a hardware e-stop
     (wired to the same node; a silent node also asserts it) and torque sensing (the motors' reported torque).
@@ -50,7 +52,8 @@ class AimechMaster(MasterDevice):
         self.driver = AimechDriver(config, context.dt_s, self.fits)
         self.simulator = None
         self._exo = None
-        self._sim_apart = False  # the simulator runs in its own process: its time is the world's
+        self._sim_apart = False  # the simulator runs in its own process and the tick is timed in wall time:
+        # the wait for its replies is the world's
 
     def start(self) -> None:
         """Start the simulator (when configured), then the driver's start-up sequence."""
@@ -65,7 +68,8 @@ class AimechMaster(MasterDevice):
 
                 self.simulator = SimulatorProcess(self.config, self.context.dt_s, upper, fore, self.fits).start()
                 self.driver = AimechDriver(self.simulator.bus_config(), self.context.dt_s, self.fits)
-                self._sim_apart = True
+                clock = self.context.clock
+                self._sim_apart = getattr(clock, "compute_basis", "wall") == "wall"  # a CPU basis skips the wait
             else:
                 kw = {"fits": self.fits} if self.fits is not None else {}
                 self.simulator = MotorSimulator(self.config, self.context.dt_s, upper, fore, **kw).start()

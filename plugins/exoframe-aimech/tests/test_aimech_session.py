@@ -43,3 +43,19 @@ def test_session_frames_and_motors_disabled_at_the_end():
     assert sum(j.missed_total for j in dev.driver.joints) < 0.05 * 7 * 200
     assert all(not m.enabled for m in sim.motors)  # shutdown disabled every motor
     assert not s.faults_master.faults
+
+
+def test_the_wait_for_the_simulator_process_is_subtracted_once_on_either_compute_basis():
+    # wall basis: the wait for the other process's replies is the world's time (sim_ns), taken out of the tick;
+    # CPU basis (the sim clock's default): the wait is off the CPU, so already out, and must not be taken twice
+    prof = load_profile(PROFILE)
+    got = {}
+    for basis in ("wall", "cpu"):
+        s = build_session(prof, RunOptions(duration_s=0.4, record=False, compute_basis=basis))
+        s.run()
+        got[basis] = (s.master.device.sim_ns, s.loop.stats.compute_us[:s.loop.ticks_done].copy(),
+                      s.summary()["tick_compute_basis"])
+    assert got["wall"][2] == "wall" and got["cpu"][2] == "cpu"
+    assert got["wall"][0] > 0 and got["cpu"][0] == 0
+    for basis, (_, compute, _) in got.items():
+        assert compute.min() > 0.0, f"{basis}: a tick's compute came out negative (a wait subtracted twice)"
