@@ -180,7 +180,7 @@ def make_clock(kind: str, rate_hz: float, spin_s: float = DEFAULT_SPIN_S, comput
     if not (rate_hz > 0 and rate_hz <= 10000):
         raise ConfigError(f"rate {rate_hz} Hz outside (0, 10000]")
     if kind == "sim":
-        return SimClock(1.0 / rate_hz, compute_basis or "cpu")
+        return SimClock(1.0 / rate_hz) if compute_basis is None else SimClock(1.0 / rate_hz, compute_basis)
     if kind == "real":
         if compute_basis not in (None, "wall"):
             raise ConfigError(f"the real clock measures compute in wall time (a deadline is wall time); "

@@ -52,8 +52,9 @@ class AimechMaster(MasterDevice):
         self.driver = AimechDriver(config, context.dt_s, self.fits)
         self.simulator = None
         self._exo = None
-        self._sim_apart = False  # the simulator runs in its own process and the tick is timed in wall time:
-        # the wait for its replies is the world's
+        # the simulator runs in its own process and the tick is timed in wall time: the wait for its replies
+        # is the world's, added to sim_ns
+        self._wait_is_world = False
 
     def start(self) -> None:
         """Start the simulator (when configured), then the driver's start-up sequence."""
@@ -69,7 +70,7 @@ class AimechMaster(MasterDevice):
                 self.simulator = SimulatorProcess(self.config, self.context.dt_s, upper, fore, self.fits).start()
                 self.driver = AimechDriver(self.simulator.bus_config(), self.context.dt_s, self.fits)
                 clock = self.context.clock
-                self._sim_apart = getattr(clock, "compute_basis", "wall") == "wall"  # a CPU basis skips the wait
+                self._wait_is_world = getattr(clock, "compute_basis", "wall") == "wall"  # CPU time: already out
             else:
                 kw = {"fits": self.fits} if self.fits is not None else {}
                 self.simulator = MotorSimulator(self.config, self.context.dt_s, upper, fore, **kw).start()
@@ -85,7 +86,7 @@ class AimechMaster(MasterDevice):
     def read(self, t_s: float, state: MasterState) -> None:
         """Read every motor at ``t_s`` (s) and fill ``state`` with the driver's latest joint state."""
         d = self.driver
-        if self._sim_apart:
+        if self._wait_is_world:
             c0, w0 = time.thread_time_ns(), time.perf_counter_ns()
             d.read(t_s)
             self._blocked(c0, w0)
@@ -110,13 +111,13 @@ class AimechMaster(MasterDevice):
         whole (only the rest ramps), so enabling never drops the exoskeleton's weight onto the operator.
         """
         d = self.driver
-        if self._sim_apart:
+        if self._wait_is_world:
             c0, w0 = time.thread_time_ns(), time.perf_counter_ns()
         if self._exo is not None and d.ticks * d.dt_s < self.config.torque_ramp_s:
             d.write(tau_nm, self._gravity_at(d.q_rad))  # the ramp's first second only
         else:
             d.write(tau_nm)
-        if self._sim_apart:
+        if self._wait_is_world:
             self._blocked(c0, w0)
 
     def _blocked(self, cpu0_ns: int, wall0_ns: int) -> None:
