@@ -90,9 +90,12 @@ def bench_driver_tick(n: int) -> dict:
     ``write_cpu`` and ``read_cpu``; ``simulator_busy_per_tick_us`` is the simulator process's own time (frames
     and coupled dynamics) per tick over the timed ticks, measured there (wall time while it works, so a share
     of the core lost to another process counts in it), ``simulator_busy_cpu_per_tick_us`` its CPU time over the
-    same spans. The wait itself (``wall`` less ``driver_cpu``) is the simulator's reply time here; against real
-    motors it is the bus's wire time and the motors' response, a physical latency (``bus_load``'s
-    ``wire_us_per_tick``) that the tick must budget for.
+    same spans. ``read_cpu`` is the driver's receive from the buses' raw frame sockets (``receive_path``);
+    ``read_cpu_python_can`` the same receive through python-can's ``recv`` (a ``Message`` per frame), timed
+    after the main ticks in blocks of 25 ticks alternating with the raw path's (``read_cpu_raw_alternating``),
+    so the host's drift falls on both alike. The wait itself (``wall`` less ``driver_cpu``) is the simulator's
+    reply time here; against real motors it is the bus's wire time and the motors' response, a physical latency
+    (``bus_load``'s ``wire_us_per_tick``) that the tick must budget for.
     """
     from exoframe_aimech.config import AimechConfig
     from exoframe_aimech.driver import AimechDriver
@@ -123,13 +126,26 @@ def bench_driver_tick(n: int) -> dict:
                 w_cpu.append(c1 - c)
                 wall.append(perf() - s)
             c1 = proc.counters()
+            paths = {"raw": [], "python_can": []}
+            raw = all(b.use_raw_frames(True) for b in drv.buses.values())
+            for k in range(n if raw else 0):  # the receive alone, raw and through python-can in turns
+                path = "python_can" if (k // 25) % 2 else "raw"
+                for b in drv.buses.values():
+                    b.use_raw_frames(path == "raw")
+                drv.write(tau)
+                c = thread()
+                drv.read((n + k) * 0.002)
+                paths[path].append(thread() - c)
             missed = sum(j.missed_total for j in drv.joints)
         finally:
             drv.close()
     steps = max(1, c1["steps"] - c0["steps"])
     r_cpu = np.subtract(cpu, w_cpu)
+    turns = {} if not raw else {"read_cpu_raw_alternating": _stats(paths["raw"]),
+                                "read_cpu_python_can": _stats(paths["python_can"])}
     return {"wall": _stats(wall[skip:]), "driver_cpu": _stats(cpu[skip:]), "write_cpu": _stats(w_cpu[skip:]),
-            "read_cpu": _stats(r_cpu[skip:]), "missed_replies": missed,
+            "read_cpu": _stats(r_cpu[skip:]), "receive_path": "raw frames" if raw else "python-can",
+            **turns, "missed_replies": missed,
             "simulator_busy_per_tick_us": round(1e6 * (c1["busy_s"] - c0["busy_s"]) / steps, 1),
             "simulator_busy_cpu_per_tick_us": round(1e6 * (c1["busy_cpu_s"] - c0["busy_cpu_s"]) / steps, 1),
             "simulator_steps": steps}

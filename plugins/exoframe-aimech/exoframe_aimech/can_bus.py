@@ -1,7 +1,10 @@
-"""The bus layer: python-can buses opened from :class:`BusConfig`, and request/reply helpers for start-up."""
+"""The bus layer: python-can buses opened from :class:`BusConfig`, request/reply helpers for start-up, and the
+per-tick receive of raw SocketCAN frames (:meth:`CanBus.recv_frames`)."""
 
 from __future__ import annotations
 
+import select
+import socket
 import time
 from typing import Callable
 
@@ -16,8 +19,31 @@ class BusError(ExoframeError, RuntimeError):
     """A bus that cannot be opened or written; the message names the bus, interface and channel."""
 
 
+#: size of one classic SocketCAN ``struct can_frame`` record, bytes (:data:`loopback_bus.FRAME`)
+FRAME_SIZE = loopback_bus.FRAME.size
+
+
+def frame_socket(bus: can.BusABC, interface: str) -> socket.socket | None:
+    """The datagram socket that delivers ``bus``'s frames as SocketCAN ``struct can_frame`` records, or None.
+
+    SocketCAN's raw socket (python-can's ``socketcan`` interface, its ``socket``) delivers one record per frame;
+    the simulator's loopback bus one or more per datagram. Reading them there costs about a quarter of
+    python-can's ``recv`` per frame (no ``Message``, no timestamp ancillary data, no wrapper layers), which is the
+    driver's per-tick receive. Any other interface (``virtual``, a vendor's adapter library) has no such
+    socket: its frames come through python-can's ``recv``.
+    """
+    if isinstance(bus, loopback_bus.LoopbackBus):
+        return bus._sock
+    sock = getattr(bus, "socket", None) if interface == "socketcan" else None
+    return sock if isinstance(sock, socket.socket) else None
+
+
 class CanBus:
-    """One configured CAN bus. ``send`` takes codec frames ``(arbitration_id, is_extended, data)``."""
+    """One configured CAN bus. ``send`` takes codec frames ``(arbitration_id, is_extended, data)``.
+
+    Per tick the driver receives with :meth:`recv_frames` into :attr:`rx`; start-up and the tools use
+    :meth:`recv` / :meth:`request` (python-can ``Message`` objects).
+    """
 
     def __init__(self, cfg: BusConfig) -> None:
         self.cfg = cfg
@@ -33,6 +59,12 @@ class CanBus:
                            f"{type(err).__name__}: {err}") from None
         #: the interface sends several frames at once (the simulator's loopback bus: one datagram)
         self.bursts = callable(getattr(self.bus, "send_burst", None))
+        #: the socket :meth:`recv_frames` reads raw frames from (None: python-can's ``recv``)
+        self.raw_socket = self._frame_socket = frame_socket(self.bus, cfg.interface)
+        #: the frames :meth:`recv_frames` received last, ``struct can_frame`` records back to back (reused)
+        self.rx = bytearray(loopback_bus.MAX_BURST * FRAME_SIZE)
+        self._buffered = getattr(self.bus, "take_buffered", None) if self.raw_socket is not None else None
+        self.bad_datagrams = 0  # raw reads that were no whole number of classic frames (e.g. a CAN FD frame)
         self.tx_errors = 0
         self.frames_sent = 0
         self.frames_received = 0
@@ -105,6 +137,54 @@ class CanBus:
             return self._skip_non_data(msg, timeout)
         self.frames_received += 1
         return msg
+
+    def use_raw_frames(self, on: bool) -> bool:
+        """Receive per tick from the interface's frame socket (``on``, the default where it has one) or through
+        python-can's ``recv`` (the benchmark compares the two); True when the raw path is now in use."""
+        self.raw_socket = self._frame_socket if on else None
+        self._buffered = getattr(self.bus, "take_buffered", None) if self.raw_socket is not None else None
+        return self.raw_socket is not None
+
+    def recv_frames(self, timeout: float) -> int:
+        """Receive the next frames into :attr:`rx`; how many ``struct can_frame`` records are there (16 bytes
+        each: id word with the EFF / RTR / ERR flags, length, pad, 8 data bytes), 0 when none came within
+        ``timeout`` s (0: do not wait).
+
+        Error and remote frames are passed on as received (their flags are in the id word): the caller counts
+        and drops them. From the raw socket (:attr:`raw_socket`) one read is one datagram: one frame on
+        SocketCAN, up to :data:`loopback_bus.MAX_BURST` from the simulator's loopback bus; anything else is
+        read through python-can's ``recv`` and written into :attr:`rx` as one record.
+        """
+        sock = self.raw_socket
+        if sock is None:
+            msg = self.bus.recv(timeout=timeout)
+            if msg is None:
+                return 0
+            loopback_bus.pack_into(self.rx, 0, msg)
+            return 1
+        rx = self.rx
+        if self._buffered is not None:  # frames start-up's recv() left of the loopback bus's last datagram
+            k = self._buffered(rx)
+            if k:
+                return k
+        while True:
+            try:
+                n = sock.recv_into(rx, 0, socket.MSG_DONTWAIT)
+            except BlockingIOError:
+                if timeout <= 0:
+                    return 0
+                t0 = time.monotonic()
+                if not select.select((sock,), (), (), timeout)[0]:
+                    return 0
+                timeout -= time.monotonic() - t0
+                continue
+            except ConnectionRefusedError:  # the loopback peer's socket closed: nothing to read
+                return 0
+            if n and not n % FRAME_SIZE:
+                return n // FRAME_SIZE
+            self.bad_datagrams += 1  # not classic frames: dropped, and the wait goes on
+            if timeout <= 0:
+                return 0
 
     def _skip_non_data(self, msg: can.Message, timeout: float) -> can.Message | None:
         """Count and drop ``msg`` and any further error / remote frames; the next data frame or None."""

@@ -14,7 +14,7 @@ Per tick: :meth:`write` sends every joint's torque frame (t_ff = tau, kp = 0, kd
 :meth:`read` collects the replies (up to ``reply_timeout_s``), the ADC node's frames, counts missed and bad
 replies, and turns repeated misses, repeated malformed replies, a reported temperature over the host's limit
 (``temperature_limit_c``, per motor model) or any motor error into a :class:`MotorFault`. CAN error frames and
-remote frames never reach a decoder (:meth:`CanBus.recv` drops and counts them).
+remote frames never reach a decoder (dropped and counted on their bus, per tick and at start-up alike).
 
 :meth:`close` disables every motor and is safe to call any number of times; it is registered with ``atexit``
 and called on every start-up failure. If the host dies without it, the motors' own CAN timeout stops them.
@@ -40,10 +40,14 @@ from exoframe_aimech import arm_length_frame as alf
 from exoframe_aimech import damiao_protocol as dm
 from exoframe_aimech import robstride_protocol as rs
 from exoframe_aimech.bus_load import check_bus_load
+from exoframe_aimech.can_bus import FRAME_SIZE as _FRAME_SIZE
 from exoframe_aimech.can_bus import CanBus
 from exoframe_aimech.config import MOTOR_PROTOCOL, AimechConfig
+from exoframe_aimech.loopback_bus import CAN_EFF_FLAG, CAN_EFF_MASK, CAN_ERR_FLAG, CAN_RTR_FLAG, CAN_SFF_MASK, FRAME
 
 RANGE_TOLERANCE_RAD = 0.05
+_NOT_DATA = CAN_ERR_FLAG | CAN_RTR_FLAG  # id-word flags of frames that carry no reply
+_unpack_frame = FRAME.unpack_from
 CODE_FAULT_REPORT = 29
 CODE_LEFT_ENABLE = 30
 CODE_MISSED = 40
@@ -485,9 +489,10 @@ class AimechDriver:
     def read(self, t_s: float) -> None:
         """Collect this tick's replies (up to ``reply_timeout_s``) and the ADC frames; update arrays and faults.
 
-        The wait is bus by bus, one blocking receive per frame while the bus still owes replies (the
-        interface's own ``select`` on its socket, or its queue's wait): the thread sleeps until a frame
-        arrives and never polls. Frames of the other buses queue meanwhile and are read after.
+        The wait is bus by bus while the bus still owes replies, one blocking receive per datagram
+        (:meth:`CanBus.recv_frames`: a ``select`` on the interface's socket, or python-can's own wait): the
+        thread sleeps until frames arrive and never polls. Frames of the other buses queue meanwhile and are
+        read after. Frames are decoded from the received ``struct can_frame`` records, no ``Message`` built.
         """
         deadline = time.monotonic() + self.config.reply_timeout_s
         for route in self._routes:
@@ -496,16 +501,16 @@ class AimechDriver:
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     break
-                msg = bus.recv(remaining)
-                if msg is None:
+                n = bus.recv_frames(remaining)
+                if not n:
                     break
-                self._handle(route, msg, t_s)
+                self._frames(route, n, t_s)
         for route in self._routes:  # what else arrived (the ADC node's frames, stray replies); never waits
             bus = route.bus
-            msg = bus.recv(0.0)
-            while msg is not None:
-                self._handle(route, msg, t_s)
-                msg = bus.recv(0.0)
+            n = bus.recv_frames(0.0)
+            while n:
+                self._frames(route, n, t_s)
+                n = bus.recv_frames(0.0)
             route.pending = 0
             for jc in route.joints:
                 jc.awaited = False
@@ -564,16 +569,39 @@ class AimechDriver:
             self._answered(route, jc)
             self._miss(jc)
 
+    def _frames(self, route: BusRoute, n: int, t_s: float) -> None:
+        """Handle the ``n`` frames its bus's :meth:`CanBus.recv_frames` put in its ``rx``: error and remote
+        frames counted and dropped (never decoded), data frames dispatched by id."""
+        bus = route.bus
+        rx = bus.rx
+        for off in range(0, n * _FRAME_SIZE, _FRAME_SIZE):
+            cid, dlc, data = _unpack_frame(rx, off)
+            if cid & _NOT_DATA:
+                if cid & CAN_ERR_FLAG:
+                    bus.error_frames += 1
+                else:
+                    bus.remote_frames += 1
+                continue
+            bus.frames_received += 1
+            self._frame(route, cid, dlc, data, t_s)
+
     def _handle(self, route: BusRoute, msg, t_s: float) -> None:
-        arb = msg.arbitration_id
-        data = msg.data  # decoded in place (no copy)
-        if msg.is_extended_id:
+        """:meth:`_frame` for a python-can data frame (start-up and shutdown read through python-can)."""
+        cid = msg.arbitration_id | CAN_EFF_FLAG if msg.is_extended_id else msg.arbitration_id
+        data = bytes(msg.data)
+        self._frame(route, cid, len(data), data.ljust(8, b"\0"), t_s)
+
+    def _frame(self, route: BusRoute, cid: int, dlc: int, data: bytes, t_s: float) -> None:
+        """One received data frame: SocketCAN id word ``cid`` (EFF flag and id), length ``dlc``, ``data`` (its
+        8 data bytes, zero padded)."""
+        if cid & CAN_EFF_FLAG:
+            arb = cid & CAN_EFF_MASK
             jc = route.ext[(arb >> 8) & 0xFF]
             if jc is None:
                 return
             ctype = (arb >> 24) & 0x1F
             if ctype == rs.T_FEEDBACK:
-                if len(data) != 8:
+                if dlc != 8:
                     self._malformed_reply(route, jc)
                     return
                 self._update_rs(jc, jc.decode_fields(arb, data))
@@ -588,16 +616,17 @@ class AimechDriver:
                         self._raise_fault(jc, CODE_LEFT_ENABLE,
                                           f"motor left run mode (now {rs.MODE_NAMES.get(jc.mode, '?')}): "
                                           f"CAN timeout or reset")
-            elif ctype == rs.T_FAULT_REPORT and len(data) == 8:
-                jc.fault_report = rs.decode_fault_report(arb, bytes(data))
+            elif ctype == rs.T_FAULT_REPORT and dlc == 8:
+                jc.fault_report = rs.decode_fault_report(arb, data)
             return
+        arb = cid & CAN_SFF_MASK
         if arb == self.arm_id and route.arm:
-            self._handle_arm(bytes(data), t_s)
+            self._handle_arm(data if dlc == 8 else data[:dlc], t_s)
             return
-        jc = route.std[arb & 0x7FF]
+        jc = route.std[arb]
         if jc is None:
             return
-        if len(data) != 8 or (data[0] & 0xF) != (jc.can_id & 0xF):
+        if dlc != 8 or (data[0] & 0xF) != (jc.can_id & 0xF):
             self._malformed_reply(route, jc)
             return
         self._update_dm(jc, jc.decode_fields(data))

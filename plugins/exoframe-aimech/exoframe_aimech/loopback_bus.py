@@ -27,7 +27,8 @@ CAN_RTR_FLAG = 0x40000000
 CAN_ERR_FLAG = 0x20000000
 CAN_EFF_MASK = 0x1FFFFFFF
 CAN_SFF_MASK = 0x7FF
-_FRAME = struct.Struct("<IB3x8s")
+#: a SocketCAN ``struct can_frame``: id word, length, 3 pad bytes, 8 data bytes
+FRAME = struct.Struct("<IB3x8s")
 #: most frames one datagram carries (:meth:`LoopbackBus.send_burst`)
 MAX_BURST = 16
 LOOPBACK = "127.0.0.1"
@@ -47,10 +48,10 @@ def pack_frame(msg: can.Message) -> bytes:
     data = bytes(msg.data)
     if len(data) > 8:
         raise can.CanError(f"classic CAN carries at most 8 data bytes, got {len(data)}")
-    return _FRAME.pack(cid, msg.dlc if msg.is_remote_frame else len(data), data.ljust(8, b"\0"))
+    return FRAME.pack(cid, msg.dlc if msg.is_remote_frame else len(data), data.ljust(8, b"\0"))
 
 
-def _pack_into(buf: bytearray, offset: int, msg: can.Message) -> None:
+def pack_into(buf: bytearray, offset: int, msg: can.Message) -> None:
     """:func:`pack_frame` into ``buf`` at ``offset`` (no bytes object built; '8s' pads short data with zeros)."""
     cid = msg.arbitration_id
     ext = msg.is_extended_id
@@ -65,12 +66,12 @@ def _pack_into(buf: bytearray, offset: int, msg: can.Message) -> None:
     n = len(data)
     if n > 8:
         raise can.CanError(f"classic CAN carries at most 8 data bytes, got {n}")
-    _FRAME.pack_into(buf, offset, cid, msg.dlc if msg.is_remote_frame else n, data)
+    FRAME.pack_into(buf, offset, cid, msg.dlc if msg.is_remote_frame else n, data)
 
 
 def unpack_frame(buf: bytes, timestamp: float = 0.0, channel=None) -> can.Message:
     """A 16-byte SocketCAN ``can_frame`` as a :class:`can.Message`."""
-    cid, dlc, data = _FRAME.unpack(buf)
+    cid, dlc, data = FRAME.unpack(buf)
     ext = bool(cid & CAN_EFF_FLAG)
     rtr = bool(cid & CAN_RTR_FLAG)
     dlc = min(dlc, 8)
@@ -97,7 +98,7 @@ class LoopbackBus(can.BusABC):
             self._peer = (LOOPBACK, int(channel))
             self._sock.connect(self._peer)
         self._sock.setblocking(False)
-        self._tx = bytearray(MAX_BURST * _FRAME.size)  # the datagram, packed in place at every send
+        self._tx = bytearray(MAX_BURST * FRAME.size)  # the datagram, packed in place at every send
         self._txv = memoryview(self._tx)
         self._rx = b""   # the last datagram received and the offset of its next frame not yet returned
         self._rx_off = 0
@@ -113,7 +114,7 @@ class LoopbackBus(can.BusABC):
         off = self._rx_off
         if off:  # the rest of a burst: no system call
             buf = self._rx
-            nxt = off + _FRAME.size
+            nxt = off + FRAME.size
             self._rx_off = nxt if nxt < len(buf) else 0
             return unpack_frame(buf[off:nxt])
         msg = self._recv_internal(timeout)[0]
@@ -132,10 +133,10 @@ class LoopbackBus(can.BusABC):
         off = self._rx_off
         if off:  # the rest of a burst: no system call
             buf = self._rx
-            nxt = off + _FRAME.size
+            nxt = off + FRAME.size
             self._rx_off = nxt if nxt < len(buf) else 0
             return unpack_frame(buf[off:nxt]), False
-        size = MAX_BURST * _FRAME.size
+        size = MAX_BURST * FRAME.size
         try:
             buf, addr = self._sock.recvfrom(size)
         except BlockingIOError:
@@ -151,22 +152,22 @@ class LoopbackBus(can.BusABC):
         except ConnectionRefusedError:  # the peer's socket closed: nothing to read
             return None, False
         n = len(buf)
-        if n == 0 or n % _FRAME.size or addr[0] != LOOPBACK:
+        if n == 0 or n % FRAME.size or addr[0] != LOOPBACK:
             return None, False
         if self._peer is None or self._peer != addr:
             self._peer = addr  # the answering end replies to whoever spoke last
-        if n > _FRAME.size:
-            self._rx, self._rx_off = buf, _FRAME.size
-            return unpack_frame(buf[:_FRAME.size]), False
+        if n > FRAME.size:
+            self._rx, self._rx_off = buf, FRAME.size
+            return unpack_frame(buf[:FRAME.size]), False
         return unpack_frame(buf), False
 
     def send(self, msg: can.Message, timeout=None) -> None:
         """Send one frame to the peer; a peer not yet known or gone is a :class:`can.CanError`."""
         if self._peer is None:
             raise can.CanError(f"{self.channel_info}: no peer yet")
-        _pack_into(self._tx, 0, msg)
+        pack_into(self._tx, 0, msg)
         try:
-            self._sock.sendto(self._txv[:_FRAME.size], self._peer)
+            self._sock.sendto(self._txv[:FRAME.size], self._peer)
         except OSError as err:
             raise can.CanError(f"{self.channel_info}: {err}") from None
 
@@ -178,8 +179,8 @@ class LoopbackBus(can.BusABC):
             raise can.CanError(f"{self.channel_info}: a burst carries 1 to {MAX_BURST} frames, got {len(msgs)}")
         off = 0
         for m in msgs:
-            _pack_into(self._tx, off, m)
-            off += _FRAME.size
+            pack_into(self._tx, off, m)
+            off += FRAME.size
         try:
             self._sock.sendto(self._txv[:off], self._peer)
         except OSError as err:
@@ -200,12 +201,24 @@ class LoopbackBus(can.BusABC):
             cid = (arb & CAN_EFF_MASK) | CAN_EFF_FLAG if ext else arb & CAN_SFF_MASK
             if err:
                 cid |= CAN_ERR_FLAG
-            _FRAME.pack_into(self._tx, off, cid, n, data)
-            off += _FRAME.size
+            FRAME.pack_into(self._tx, off, cid, n, data)
+            off += FRAME.size
         try:
             self._sock.sendto(self._txv[:off], self._peer)
         except OSError as err:
             raise can.CanError(f"{self.channel_info}: {err}") from None
+
+    def take_buffered(self, into: bytearray) -> int:
+        """Move the frames of a burst that :meth:`recv` has not returned yet into ``into`` (records back to
+        back, from offset 0); how many (0: none). A reader switching to the raw socket calls this first, so no
+        frame of a datagram half read through ``recv`` is lost."""
+        off = self._rx_off
+        if not off:
+            return 0
+        rest = self._rx[off:]
+        self._rx, self._rx_off = b"", 0
+        into[:len(rest)] = rest
+        return len(rest) // FRAME.size
 
     def fileno(self) -> int:
         """The UDP socket's file descriptor (readable when a frame is waiting)."""
