@@ -199,8 +199,10 @@ class AimechDriver:
 
     Per tick each joint's torque frame is written into its own preallocated ``can.Message`` and sent through
     python-can (the same code for SocketCAN, ``virtual`` and the simulator's loopback bus); the replies are
-    awaited bus by bus with the interface's blocking receive (its own ``select`` / queue wait, no polling).
-    What remains allocated per frame is python-can's: the received ``Message`` objects.
+    awaited bus by bus with a blocking receive (``select`` on the interface's socket, or python-can's own wait;
+    no polling) and read as SocketCAN ``can_frame`` records into each bus's reused buffer
+    (:meth:`CanBus.recv_frames`: raw from SocketCAN's or the loopback bus's socket, no ``Message`` built; through
+    python-can's ``recv`` on other interfaces).
     """
 
     def __init__(self, config: AimechConfig, dt_s: float, arm_fits=None) -> None:
