@@ -156,12 +156,19 @@ class CanBus:
         read through python-can's ``recv`` and written into :attr:`rx` as one record.
         """
         sock = self.raw_socket
+        deadline = None  # taken only when the call has to wait (a clock read less on the common path)
         if sock is None:
-            msg = self.bus.recv(timeout=timeout)
-            if msg is None:
-                return 0
-            loopback_bus.pack_into(self.rx, 0, msg)
-            return 1
+            while True:
+                msg = self.bus.recv(timeout=timeout)
+                if msg is None:
+                    return 0
+                if len(msg.data) <= 8:
+                    loopback_bus.pack_into(self.rx, 0, msg)
+                    return 1
+                self.bad_datagrams += 1  # a CAN FD frame: none of the motors' frames; the wait goes on
+                if deadline is None:
+                    deadline = time.monotonic() + timeout
+                timeout = max(0.0, deadline - time.monotonic())
         rx = self.rx
         if self._buffered is not None:  # frames start-up's recv() left of the loopback bus's last datagram
             k = self._buffered(rx)
@@ -173,18 +180,17 @@ class CanBus:
             except BlockingIOError:
                 if timeout <= 0:
                     return 0
-                t0 = time.monotonic()
-                if not select.select((sock,), (), (), timeout)[0]:
+                if deadline is None:
+                    deadline = time.monotonic() + timeout
+                left = deadline - time.monotonic()
+                if left <= 0 or not select.select((sock,), (), (), left)[0]:
                     return 0
-                timeout -= time.monotonic() - t0
                 continue
             except ConnectionRefusedError:  # the loopback peer's socket closed: nothing to read
                 return 0
             if n and not n % FRAME_SIZE:
                 return n // FRAME_SIZE
-            self.bad_datagrams += 1  # not classic frames: dropped, and the wait goes on
-            if timeout <= 0:
-                return 0
+            self.bad_datagrams += 1  # no whole number of classic frames: dropped, and the read goes on
 
     def _skip_non_data(self, msg: can.Message, timeout: float) -> can.Message | None:
         """Count and drop ``msg`` and any further error / remote frames; the next data frame or None."""

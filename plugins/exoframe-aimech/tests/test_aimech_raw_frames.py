@@ -57,12 +57,13 @@ def test_a_datagram_of_frames_lands_in_rx_as_the_records_sent(link):
 def test_what_is_not_whole_classic_frames_is_dropped_and_the_wait_goes_on(link):
     server, bus = link
     peer = server._peer
-    server._sock.sendto(bytes(72), peer)  # a CAN FD frame's record (canfd_frame, 72 bytes): not ours
-    server._sock.sendto(b"", peer)
-    good = _frames(1)[0]
-    server.send(good)
-    assert bus.recv_frames(1.0) == 1 and bytes(bus.rx[:FRAME_SIZE]) == pack_frame(good)
-    assert bus.bad_datagrams == 2
+    good = _frames(2)
+    for timeout in (0.0, 1.0):  # queued already (a drain), or waited for
+        server._sock.sendto(bytes(72), peer)  # a CAN FD frame's record (canfd_frame, 72 bytes): not ours
+        server._sock.sendto(b"", peer)
+        server.send(good[int(timeout)])
+        assert bus.recv_frames(timeout) == 1 and bytes(bus.rx[:FRAME_SIZE]) == pack_frame(good[int(timeout)])
+    assert bus.bad_datagrams == 4 and bus.recv_frames(0.0) == 0
 
 
 def test_frames_a_recv_left_of_a_burst_come_first(link):
@@ -83,11 +84,12 @@ def test_an_interface_without_a_frame_socket_goes_through_python_can():
     try:
         assert bus.raw_socket is None
         err = can.Message(arbitration_id=0x14, is_extended_id=False, is_error_frame=True, data=bytes(8))
+        peer.send(can.Message(arbitration_id=0x14, is_extended_id=False, is_fd=True, data=bytes(64)))  # skipped
         peer.send(err)
         assert bus.recv_frames(1.0) == 1
         assert bytes(bus.rx[:FRAME_SIZE]) == pack_frame(err)
         assert int.from_bytes(bus.rx[:4], "little") & CAN_ERR_FLAG  # the caller sees the flag and drops it
-        assert bus.recv_frames(0.0) == 0
+        assert bus.recv_frames(0.0) == 0 and bus.bad_datagrams == 1
     finally:
         peer.shutdown()
         bus.close()
