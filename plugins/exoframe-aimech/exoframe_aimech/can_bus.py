@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import select
 import socket
+import sys
 import time
 from typing import Callable
 
@@ -21,6 +22,9 @@ class BusError(ExoframeError, RuntimeError):
 
 #: size of one classic SocketCAN ``struct can_frame`` record, bytes (:data:`loopback_bus.FRAME`)
 FRAME_SIZE = loopback_bus.FRAME.size
+#: the host stores SocketCAN's id word little-endian, as :data:`loopback_bus.FRAME` reads it (the kernel's
+#: struct is in host order: on a big-endian host SocketCAN's frames come through python-can instead)
+HOST_LITTLE_ENDIAN = sys.byteorder == "little"
 
 
 def frame_socket(bus: can.BusABC, interface: str) -> socket.socket | None:
@@ -34,7 +38,7 @@ def frame_socket(bus: can.BusABC, interface: str) -> socket.socket | None:
     """
     if isinstance(bus, loopback_bus.LoopbackBus):
         return bus._sock
-    sock = getattr(bus, "socket", None) if interface == "socketcan" else None
+    sock = getattr(bus, "socket", None) if interface == "socketcan" and HOST_LITTLE_ENDIAN else None
     return sock if isinstance(sock, socket.socket) else None
 
 

@@ -17,6 +17,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from aimech_helpers import FITS, sim_config  # noqa: E402
 from test_aimech_guards import ELBOW, elbow_feedback_bytes  # noqa: E402
 
+from exoframe_aimech import can_bus  # noqa: E402
 from exoframe_aimech.can_bus import FRAME_SIZE, CanBus, frame_socket  # noqa: E402
 from exoframe_aimech.config import BusConfig  # noqa: E402
 from exoframe_aimech.driver import AimechDriver  # noqa: E402
@@ -95,15 +96,18 @@ def test_an_interface_without_a_frame_socket_goes_through_python_can():
         bus.close()
 
 
-def test_socketcan_frames_are_read_from_its_raw_socket_and_nothing_else_is():
+def test_socketcan_frames_are_read_from_its_raw_socket_and_nothing_else_is(monkeypatch):
     """python-can's SocketCAN bus keeps its CAN_RAW socket as ``socket``; no SocketCAN here, so a stand-in
-    carries a real datagram socket: the one the per-tick read then uses."""
+    carries a real datagram socket: the one the per-tick read then uses (on a little-endian host, whose id word
+    the records' little-endian layout reads)."""
     a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
     try:
         standin = type("SocketcanBus", (), {"socket": a})()
         assert frame_socket(standin, "socketcan") is a
         assert frame_socket(standin, "pcan") is None  # another interface's attribute of that name is not taken
         assert frame_socket(type("X", (), {"socket": "not a socket"})(), "socketcan") is None
+        monkeypatch.setattr(can_bus, "HOST_LITTLE_ENDIAN", False)  # the kernel's struct in big-endian order
+        assert frame_socket(standin, "socketcan") is None
     finally:
         a.close()
         b.close()
