@@ -25,6 +25,8 @@ FRAME_SIZE = loopback_bus.FRAME.size
 #: the host stores SocketCAN's id word little-endian, as :data:`loopback_bus.FRAME` reads it (the kernel's
 #: struct is in host order: on a big-endian host SocketCAN's frames come through python-can instead)
 HOST_LITTLE_ENDIAN = sys.byteorder == "little"
+#: a drain (``recv_frames(0)``) stops after this many datagrams in a row that were no classic frames
+MAX_BAD_IN_A_DRAIN = 64
 
 
 def frame_socket(bus: can.BusABC, interface: str) -> socket.socket | None:
@@ -160,41 +162,43 @@ class CanBus:
         read through python-can's ``recv`` and written into :attr:`rx` as one record.
         """
         sock = self.raw_socket
-        deadline = None  # taken only when the call has to wait (a clock read less on the common path)
+        deadline = time.monotonic() + timeout if timeout > 0 else 0.0
         if sock is None:
             while True:
                 msg = self.bus.recv(timeout=timeout)
                 if msg is None:
                     return 0
-                if len(msg.data) <= 8:
+                if not msg.is_fd and len(msg.data) <= 8:
                     loopback_bus.pack_into(self.rx, 0, msg)
                     return 1
                 self.bad_datagrams += 1  # a CAN FD frame: none of the motors' frames; the wait goes on
-                if deadline is None:
-                    deadline = time.monotonic() + timeout
                 timeout = max(0.0, deadline - time.monotonic())
         rx = self.rx
         if self._buffered is not None:  # frames start-up's recv() left of the loopback bus's last datagram
             k = self._buffered(rx)
             if k:
                 return k
+        bad = 0
         while True:
             try:
                 n = sock.recv_into(rx, 0, socket.MSG_DONTWAIT)
             except BlockingIOError:
-                if timeout <= 0:
-                    return 0
-                if deadline is None:
-                    deadline = time.monotonic() + timeout
-                left = deadline - time.monotonic()
+                left = deadline - time.monotonic() if timeout > 0 else 0.0
                 if left <= 0 or not select.select((sock,), (), (), left)[0]:
                     return 0
                 continue
-            except ConnectionRefusedError:  # the loopback peer's socket closed: nothing to read
+            except ConnectionRefusedError:  # an earlier send found the loopback peer's port closed: wait on
+                n = 0
+            else:
+                if n and not n % FRAME_SIZE:
+                    return n // FRAME_SIZE
+                self.bad_datagrams += 1  # no whole number of classic frames: dropped, and the read goes on
+            bad += 1
+            if timeout > 0:  # a wait reads on until its deadline
+                if time.monotonic() >= deadline:
+                    return 0
+            elif bad > MAX_BAD_IN_A_DRAIN:  # a drain through what is queued, bounded should bad datagrams keep coming
                 return 0
-            if n and not n % FRAME_SIZE:
-                return n // FRAME_SIZE
-            self.bad_datagrams += 1  # no whole number of classic frames: dropped, and the read goes on
 
     def _skip_non_data(self, msg: can.Message, timeout: float) -> can.Message | None:
         """Count and drop ``msg`` and any further error / remote frames; the next data frame or None."""

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import socket
 import sys
+import threading
 import uuid
 from pathlib import Path
 
@@ -161,3 +162,63 @@ def test_the_bench_times_the_receive_both_ways_against_the_simulator_process():
     assert r["receive_path"] == "raw frames" and r["missed_replies"] == 0
     assert r["read_cpu_raw_alternating"]["n"] == r["read_cpu_python_can"]["n"] == 50
     assert 0 < r["read_cpu"]["p50_us"] <= r["driver_cpu"]["p50_us"] <= r["wall"]["p50_us"]
+
+
+def test_a_drain_through_a_flood_of_bad_datagrams_stops_and_the_next_read_goes_on(link):
+    from exoframe_aimech.can_bus import MAX_BAD_IN_A_DRAIN
+
+    server, bus = link
+    good = _frames(1)[0]
+    for _ in range(MAX_BAD_IN_A_DRAIN + 5):
+        server._sock.sendto(bytes(72), server._peer)
+    server.send(good)
+    assert bus.recv_frames(0.0) == 0 and bus.bad_datagrams == MAX_BAD_IN_A_DRAIN + 1  # bounded, not endless
+    assert bus.recv_frames(0.0) == 1 and bytes(bus.rx[:FRAME_SIZE]) == pack_frame(good)
+    assert bus.bad_datagrams == MAX_BAD_IN_A_DRAIN + 5
+
+
+def test_a_refused_earlier_send_does_not_end_the_wait_for_the_reply():
+    """A send to the peer's port while nothing listened there leaves an ICMP error on the socket; the next read
+    raises it. The wait goes on for the reply instead of returning empty (replies counted missed)."""
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()  # nobody on the port now
+    bus = CanBus(BusConfig(name="a", interface=INTERFACE, channel=str(port)))
+    peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        bus.send((0x1, False, b"\x00"))  # refused: the error waits on the bus's socket
+        peer.bind(("127.0.0.1", port))
+        good = _frames(1)[0]
+        reply = threading.Timer(0.05, peer.sendto, (pack_frame(good), ("127.0.0.1", bus.bus.port)))
+        reply.start()
+        assert bus.recv_frames(2.0) == 1 and bytes(bus.rx[:FRAME_SIZE]) == pack_frame(good)
+        reply.join()
+    finally:
+        peer.close()
+        bus.close()
+
+
+def test_python_cans_path_keeps_one_deadline_across_skipped_frames():
+    """A skipped CAN FD frame does not restart the wait: the next receive gets what is left of it."""
+    tag = uuid.uuid4().hex[:8]
+    bus = CanBus(BusConfig(name="v", interface="virtual", channel=f"dl-{tag}"))
+    peer = can.Bus(interface="virtual", channel=f"dl-{tag}", receive_own_messages=False)
+    asked = []
+    recv = bus.bus.recv
+
+    def recording_recv(timeout=None):
+        asked.append(timeout)
+        return recv(timeout=timeout)
+
+    bus.bus.recv = recording_recv
+    fd = can.Message(arbitration_id=0x14, is_extended_id=False, is_fd=True, data=bytes(8))
+    later = threading.Timer(0.1, peer.send, (fd,))
+    try:
+        later.start()
+        assert bus.recv_frames(0.3) == 0 and bus.bad_datagrams == 1
+        assert asked[0] == 0.3 and asked[1] <= 0.3 - 0.05, asked  # 0.1 s of the wait was spent before the FD frame
+    finally:
+        later.join()
+        peer.shutdown()
+        bus.close()
