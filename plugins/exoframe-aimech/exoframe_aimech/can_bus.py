@@ -65,11 +65,13 @@ class CanBus:
                            f"{type(err).__name__}: {err}") from None
         #: the interface sends several frames at once (the simulator's loopback bus: one datagram)
         self.bursts = callable(getattr(self.bus, "send_burst", None))
+        self._frame_socket = frame_socket(self.bus, cfg.interface)
         #: the socket :meth:`recv_frames` reads raw frames from (None: python-can's ``recv``)
-        self.raw_socket = self._frame_socket = frame_socket(self.bus, cfg.interface)
+        self.raw_socket: socket.socket | None = None
+        self._buffered = None
+        self.use_raw_frames(True)
         #: the frames :meth:`recv_frames` received last, ``struct can_frame`` records back to back (reused)
         self.rx = bytearray(loopback_bus.MAX_BURST * FRAME_SIZE)
-        self._buffered = getattr(self.bus, "take_buffered", None) if self.raw_socket is not None else None
         self.bad_datagrams = 0  # raw reads that were no whole number of classic frames (e.g. a CAN FD frame)
         self.tx_errors = 0
         self.frames_sent = 0
