@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import tomli_w
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from exoframe.control.config import ControlConfig
 from exoframe.exceptions import ConfigError
@@ -148,6 +148,16 @@ class GainsConfig(_Strict):
                 raise ValueError(f"joint {i}: {x}; a diagonal gain matrix is positive definite only if every "
                                  "entry is > 0")
         return v
+
+    @model_validator(mode="after")
+    def _stable(self):
+        # the sampled law's stability region on the lightest worn joint (exoframe.safety.gain_bounds)
+        from exoframe.safety.gain_bounds import PROFILE_RATE_HZ, gain_errors
+
+        errors = gain_errors(self.kp_nm_per_rad, self.kd_nm_s_per_rad, PROFILE_RATE_HZ)
+        if errors:
+            raise ValueError("; ".join(errors))
+        return self
 
 
 class PluginChoice(_Strict):

@@ -160,7 +160,12 @@ class SimExoMaster(MasterDevice):
             arm.forward_dynamics(self.q, self.dq, self.tau_op, self.ddq)
             self.dq += h * self.ddq
             self.q += h * self.dq
-        np.clip(self.q, arm.q_min_rad, arm.q_max_rad, out=self.q)
+            # the end stops are hard and inelastic: a joint that reaches one stops there (its speed into the
+            # stop is gone), as a real joint's does; a clipped angle with its speed kept would read as motion
+            lo, hi = self.q < arm.q_min_rad, self.q > arm.q_max_rad
+            if lo.any() or hi.any():
+                self.dq[(lo & (self.dq < 0)) | (hi & (self.dq > 0))] = 0.0
+                np.clip(self.q, arm.q_min_rad, arm.q_max_rad, out=self.q)
 
     def read(self, t_s: float, state: MasterState) -> None:
         """Advance the simulated operator and exo to ``t_s`` (s) and fill ``state`` with the noisy reading."""

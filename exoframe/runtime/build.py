@@ -106,10 +106,15 @@ def _choice(opts: RunOptions, profile, kind: str):
 def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end, session_id: int, faults,
                          estop) -> MasterStation:
     """The master station: device, the operator's exo model, feedback strategy, safety envelope."""
+    from exoframe.exceptions import ConfigError
     from exoframe.exo.model import ExoModel
     from exoframe.kinds import TorqueSensing
+    from exoframe.safety.gain_bounds import gain_errors
     from exoframe.safety.jam import JamDetector
 
+    unstable = gain_errors(profile.gains.kp_nm_per_rad, profile.gains.kd_nm_s_per_rad, 1.0 / dt_s)
+    if unstable:  # the profile was checked at 500 Hz; a slower run has a narrower stable range
+        raise ConfigError(f"profile {profile.name}: " + "; ".join(unstable))
     m_cls, m_cfg = _choice(opts, profile, "masters")
     fb_cls, fb_cfg = _choice(opts, profile, "feedback")
     exo = ExoModel(profile.arm.upper_arm_mm, profile.arm.forearm_mm)

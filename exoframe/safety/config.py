@@ -50,8 +50,9 @@ class MasterSafety(_Strict):
     damping_fraction: float = Field(0.25, gt=0.0, le=1.0,
                                     description="limit damping at the speed limit, as a fraction of the joint's "
                                                 "torque bound")
-    safe_damping_fraction: float = Field(0.1, ge=0.0, le=1.0,
-                                         description="safe-state damping at 120 deg/s, fraction of the torque bound")
+    safe_damping_fraction: float = Field(0.1, gt=0.0, le=1.0,
+                                         description="safe-state damping at 120 deg/s, fraction of the torque bound "
+                                                     "(> 0: a safe state without damping would not bleed off speed)")
     accel_window_s: float = Field(0.05, ge=0.01, le=0.2,
                                   description="window of the least-squares acceleration estimate, s (its lag is "
                                               "half of it; long enough to average the encoders' speed "

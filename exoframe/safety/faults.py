@@ -30,6 +30,8 @@ PLUGIN_EXCEPTION = "plugin_exception"
 PLUGIN_NONFINITE = "plugin_nonfinite_output"
 LINK_OUT_OF_ORDER = "link_out_of_order"
 CONTACT_REFLEX = "contact_reflex"
+MASTER_OVERSPEED = "master_overspeed"
+RECORDING_FAILED = "recording_failed"
 RESET = "reset"
 
 #: integer codes returned by the allocation-free per-tick checks, mapped to the string codes above

@@ -130,8 +130,16 @@ class MasterEnvelope:
         self.dq_soft_rad_s = m.soft_fraction * self.dq_max_rad_s
         self.ddq_soft_rad_s2 = m.soft_fraction * self.ddq_max_rad_s2
         # damping that, at the speed limit, equals damping_fraction of the joint's torque bound
-        self.kd_nm_s_per_rad = m.damping_fraction * self.tau_max_nm / self.dq_max_rad_s
-        self.kd_safe_nm_s_per_rad = m.safe_damping_fraction * self.tau_max_nm / self.dq_max_rad_s
+        # ... capped where the sampled loop would ring on the lightest worn joint (exoframe.safety.gain_bounds):
+        # the limit damping on top of the law's own kd, the safe state's alone
+        from exoframe.safety.gain_bounds import envelope_damping_cap, safe_damping_cap
+
+        gains = getattr(profile, "gains", None)
+        kd_law = gains.kd_nm_s_per_rad if gains is not None else np.zeros(n)
+        self.kd_nm_s_per_rad = np.minimum(m.damping_fraction * self.tau_max_nm / self.dq_max_rad_s,
+                                          envelope_damping_cap(self.dt_s, kd_law)[:n])
+        self.kd_safe_nm_s_per_rad = np.minimum(m.safe_damping_fraction * self.tau_max_nm / self.dq_max_rad_s,
+                                               safe_damping_cap(self.dt_s)[:n])
         self._inv_v_band = 1.0 / (self.dq_max_rad_s - self.dq_soft_rad_s)
         self._inv_a_band = 1.0 / (self.ddq_max_rad_s2 - self.ddq_soft_rad_s2)
         # least-squares slope over the window: ddq = sum_k coef[k] dq[t - k dt], newest first
@@ -154,6 +162,10 @@ class MasterEnvelope:
         self._ddq, self._dq_prev = self._state[DDQ_EST], self._state[DQ_PREV]
         self._w_v, self._w_a = self._state[W_V], self._state[W_A]
         self._pass = entry(envelope_pass)  # apply() checks the dtypes of the arrays it is given
+        from exoframe.safety.overspeed import OverspeedWatch
+
+        #: the measured speed, watched against the same limits (master_overspeed, exoframe.safety.overspeed)
+        self.overspeed = OverspeedWatch(self.dq_max_rad_s, self.dt_s)
         self.reset()
 
     def reset(self, dq_rad_s=None) -> None:

@@ -53,13 +53,17 @@ def test_hand_weight_is_what_pinocchio_adds_to_gravity():
     assert np.allclose(worn.gravity(q) - worn.gravity_nm, HAND_MASS_KG * g * grad, atol=1e-6)
 
 
-def test_the_envelope_damping_is_discretely_stable_on_the_worn_wrist_only_with_the_hand():
+def test_the_envelope_damping_is_discretely_stable_on_the_bare_wrist_too():
     """The limit damping kd acts through a torque held for one tick: on a joint of inertia I it is stable only for
-    kd dt / I < 2. The bare exo wrist fails it (the 7-DOF loop rang at 250 Hz at 12 rad/s); with the hand it holds."""
+    kd dt / I < 2. Uncapped, the bare exo wrist failed it (the 7-DOF loop rang at 250 Hz at 12 rad/s); the envelope
+    now caps it (with the law's own kd on top) at the lightest posture's bound, so it holds with or without a hand."""
     bare, worn = _arms()
-    kd = MasterEnvelope(load_profile("profiles/demo.toml"), DT).kd_nm_s_per_rad
+    prof = load_profile("profiles/demo.toml")
+    kd = MasterEnvelope(prof, DT).kd_nm_s_per_rad + np.asarray(prof.gains.kd_nm_s_per_rad)
     q = bare.home_q_rad
+    uncapped = 0.25 * MasterEnvelope(prof, DT).tau_max_nm / np.radians(120.0)
+    assert np.any(uncapped[4:] * DT / np.diag(bare.mass_matrix(q))[4:] > 2.0)  # what the cap prevents
     ratio_bare = kd * DT / np.diag(bare.mass_matrix(q))
     ratio_worn = kd * DT / np.diag(worn.mass_matrix(q))
-    assert np.any(ratio_bare[4:] > 2.0)
+    assert np.all(ratio_bare < 2.0)
     assert np.all(ratio_worn < 1.5)

@@ -45,9 +45,17 @@ def test_runaway_torque_is_bounded_and_never_adds_energy_above_120_deg_s():
     assert np.all(np.abs(tau) <= env.tau_max_nm + 1e-12)
     fast = np.abs(dq) > math.radians(120.0)
     assert np.all(tau[fast] * dq[fast] <= 0.0)  # only removes energy above the limit
-    # against the same runaway without the envelope the joints end up much slower: the shoulder and elbow
-    # (human-scale inertia) stay near the limit; the simulated wrist links are so light that one 2 ms tick of
-    # full torque, emitted before any speed is measured, already exceeds it (the envelope then only brakes)
+    # against the same runaway without the envelope the joints end up much slower. The shaping alone does not
+    # hold the limit: its damping is capped where the sampled loop stays stable on the lightest posture
+    # (exoframe.safety.gain_bounds), and the simulated wrist links are so light that one 2 ms tick of full
+    # torque, emitted before any speed is measured, already exceeds it. What ends a runaway is the measured-speed
+    # watch (master_overspeed), which trips on this trace within a few ticks of the first excess
     _, q0, dq0, _, _ = drive(False)
-    assert np.degrees(np.abs(dq[:, :4]).max()) < 250.0 < 800.0 < np.degrees(np.abs(dq0[:, :4]).max())
+    assert np.degrees(np.abs(dq[:, :4]).max()) < 400.0 < 800.0 < np.degrees(np.abs(dq0[:, :4]).max())
     assert np.all(np.abs(dq).max(axis=0) < np.abs(dq0).max(axis=0))
+    from exoframe.safety.overspeed import OverspeedWatch
+
+    watch = OverspeedWatch(env.dq_max_rad_s, DT)
+    first_over = int(np.argmax((np.abs(dq) > env.dq_max_rad_s).any(axis=1)))
+    trip = next(k for k in range(len(dq)) if watch.check(np.ascontiguousarray(dq[k])))
+    assert trip - first_over <= 5  # 10 ms at 500 Hz

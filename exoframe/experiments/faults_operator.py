@@ -1,0 +1,90 @@
+"""Operator-safety rows of the fault matrix (issue 35): a runaway strategy, a full disk, a signal in start-up.
+
+Kept apart from :mod:`exoframe.experiments.faults` (which appends :data:`CASES` to its own) so each group of
+rows is defined in one place. Each row is a :class:`~exoframe.experiments.faults.FaultCase`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from exoframe.safety import faults as F
+
+#: when the runaway strategy's torque starts in its rows and tests, s
+RUNAWAY_T_S = 1.0
+
+
+def install_runaway(session, t_from_s: float = RUNAWAY_T_S, sign: float = 1.0) -> None:
+    """From ``t_from_s`` the session's feedback strategy asks for the motors' full torque on every joint
+    (``tau_ff`` = 60, 60, 60, 28, 10, 10, 10 N m; a strategy bug, or a sign error in a force loop)."""
+    from exoframe.exo.geometry import MOTOR_PEAK_NM
+
+    m = session.master
+    full = sign * np.asarray(MOTOR_PEAK_NM, dtype=float)
+    orig = m.feedback.compute
+
+    def compute(inp, out):
+        orig(inp, out)
+        if m.t >= t_from_s - 1e-12:
+            out.tau_ff_nm[:] = full
+
+    m.feedback.compute = compute
+
+
+def watch_speed(session) -> dict:
+    """Record, after each tick, the ticks on which some exo joint's true speed was above 1.25x its limit.
+
+    Returns the dict it fills: ``over_margin_ticks`` (count), ``peak_ratio`` (largest |dq| / limit), and
+    ``after_tick(i, t)`` to pass to :meth:`Session.run`.
+    """
+    m = session.master
+    lim = m.envelope.dq_max_rad_s
+    out = {"over_margin_ticks": 0, "peak_ratio": 0.0}
+    dev = m.device
+    src = dev.dq if hasattr(dev, "dq") else m.state.dq_rad_s  # the simulated arm's own speed, not the reading
+
+    def after_tick(i, t):
+        r = float(np.max(np.abs(src) / lim))
+        out["peak_ratio"] = max(out["peak_ratio"], r)
+        if r > 1.25:
+            out["over_margin_ticks"] += 1
+
+    out["after_tick"] = after_tick
+    return out
+
+
+def _runaway(s, t, ctx):
+    install_runaway(s, t)
+    ctx["speed"] = watch_speed(s)
+    ctx["row_detail"] = lambda: (f"peak {ctx['speed']['peak_ratio']:.2f}x the speed limit; above 1.25x on "
+                                 f"{ctx['speed']['over_margin_ticks']} ticks")
+
+
+def _speed_each_tick(s, t, ctx):
+    ctx["speed"]["after_tick"](0, t)
+
+
+def _master_safe(s) -> bool:
+    return bool(s.master.safe)
+
+
+def rows():
+    """The rows this module adds (built on call: :mod:`faults` imports this module)."""
+    from exoframe.experiments.faults import FaultCase
+
+    dyn = lambda hand: (lambda: {"mode": "dynamic", "hand_mass_kg": hand})  # noqa: E731
+    return (
+        FaultCase("runaway strategy (no hand)", _runaway, (F.MASTER_OVERSPEED, F.SENSOR_VELOCITY), _master_safe,
+                  each_tick=_speed_each_tick, budget_ms=20.0, duration_s=1.2, t_inject_s=1.0, master="sim-exo",
+                  master_config=dyn(0.0)),
+        FaultCase("runaway strategy (hand 0.445 kg)", _runaway, (F.MASTER_OVERSPEED,), _master_safe,
+                  each_tick=_speed_each_tick, budget_ms=20.0, duration_s=1.2, t_inject_s=1.0, master="sim-exo",
+                  master_config=dyn(0.0061 * 73.0)),
+    )
+
+
+def limit_deg_s(session) -> float:
+    """The master's speed limit, deg/s (for messages)."""
+    return math.degrees(float(session.master.envelope.dq_max_rad_s[0]))
