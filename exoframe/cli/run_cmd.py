@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
 from pathlib import Path
 
@@ -106,16 +105,30 @@ def run(args) -> int:
     The arguments are checked, then the profile loaded, then the output directory created, proven writable
     and cleared of a previous run's files, all before any plugin is built or any motor enabled.
     """
+    from exoframe.runtime.signals import RunSignals
+
+    signals = RunSignals().install()  # before anything is checked or built (exoframe.runtime.signals)
+    try:
+        return _run(args, signals)
+    finally:
+        signals.restore()
+
+
+def _run(args, signals) -> int:
     from exoframe.profile import load_profile
     from exoframe.runtime.outputs import prepare_out_dir
+    from exoframe.runtime.signals import checkpoint
 
+    checkpoint("args")
     check_spin_us(args.spin_us)
     check_mode(args.realtime, args.realtime_priority)
     check_duration(args.duration, args.rate)
     check_link_delay_ticks(args.link_delay_ticks)
     view_port, view_host = _view_args(args)
     profile = load_profile(args.profile, args.profiles_dir)
+    checkpoint("profile")
     prepare_out_dir(args.out)
+    checkpoint("out_dir")
     from exoframe.runtime import RunOptions
 
     opts = RunOptions(master=args.master, slave=args.slave, mapping=args.mapping, feedback=args.feedback,
@@ -136,13 +149,7 @@ def run(args) -> int:
     pm = plugin_manager()
     session = build_session(profile, opts, on_fault=lambda f: pm.hook.exoframe_fault(fault=f))
     out = Path(args.out)
-
-    def on_signal(signum, frame):  # noqa: ARG001 - Ctrl-C / SIGTERM: e-stop, then a clean stop
-        name = signal.Signals(signum).name.lower()
-        session.estop.trigger(name, session.clock.now())
-        session.request_stop(name)
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    signals.running(session)  # Ctrl-C / SIGTERM from here: e-stop, then a clean stop
     pm.hook.exoframe_session_start(info={"profile": profile.name, "plugins": session.plugin_names,
                                          "rate_hz": args.rate, "clock": args.clock, "out": str(out)})
     print(f"running {profile.name}: {session.plugin_names['master']} -> {session.plugin_names['slave']}, "
@@ -170,10 +177,10 @@ def run(args) -> int:
     finally:
         if bar is not None:
             bar.close()
+        signals.shutdown()  # a signal from here lets the outputs finish (exoframe.runtime.signals)
         if view is not None:
             view.stop(out)  # the last picture goes with the report as view.png when a browser shows it
-        for s, h in old.items():
-            signal.signal(s, h)
+    checkpoint("shutdown")
     summary = session.write_outputs(out)
     pm.hook.exoframe_session_stop(summary=summary)
     rms = summary.get("tracking_rms_m")

@@ -164,6 +164,8 @@ class TraceWriterProcess:
             self._closed = True
             self._proc.kill()
             self._proc.wait()
+            if not isinstance(err, Exception):  # Ctrl-C / SIGTERM while starting: the run ends, never swallowed
+                raise
             return
         os.set_blocking(self._fd, False)  # from here on the loop never waits on the channel
 

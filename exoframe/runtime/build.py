@@ -25,6 +25,7 @@ from exoframe.link.inprocess import InProcessLink
 from exoframe.runtime.master import MasterStation
 from exoframe.runtime.parts import MasterParts, SlaveParts, StationIO
 from exoframe.runtime.session import RunOptions, Session
+from exoframe.runtime.signals import checkpoint
 from exoframe.runtime.slave import SlaveStation
 
 #: slave joint acceleration (rad/s^2) and jerk (rad/s^3) limits for a robot that declares none
@@ -122,9 +123,12 @@ def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end
                        MasterContext(profile=profile, dt_s=dt_s, clock=clock, extras=dict(opts.extras),
                                      exo=ExoModel(profile.arm.upper_arm_mm, profile.arm.forearm_mm)))
     try:
+        checkpoint("build:master_device")
         feedback = _bring_up(f"feedback strategy {fb_cls.plugin_name!r}", fb_cls, fb_cfg,
                              FeedbackContext(dt_s=dt_s, profile=profile))
+        checkpoint("build:feedback")
         envelope, sensor_check, arm_tracker, report_timeout = make_master_safety(profile, dt_s, exo, device)
+        checkpoint("build:master_safety")
     except BaseException:
         device.close()
         raise
@@ -148,9 +152,12 @@ def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end,
     slave = _bring_up(f"slave robot {s_cls.plugin_name!r}", s_cls, s_cfg,
                       SlaveContext(dt_s=dt_s, clock=clock, scene=scene, extras=dict(opts.extras)))
     try:
+        checkpoint("build:slave")
         _bring_up(f"slave robot {s_cls.plugin_name!r} start()", slave.start)
+        checkpoint("build:slave_started")
         mapping = _bring_up(f"mapping {map_cls.plugin_name!r}", map_cls, map_cfg,
                             MappingContext(slave=slave, scale=profile.teleop.scale, dt_s=dt_s, profile=profile))
+        checkpoint("build:mapping")
         motion_filter, sample_timeout = make_slave_filter(profile, dt_s, slave)
     except BaseException:
         slave.close()
@@ -202,6 +209,7 @@ def build_session(profile, opts: RunOptions, on_fault=None) -> Session:
         prepare_out_dir(opts.out_dir)
 
     clock = make_clock(opts.clock, opts.rate_hz, opts.spin_s, opts.compute_basis)
+    checkpoint("build:clock")
     dt = clock.dt_s
     session_id = zlib.crc32(f"{profile.name}:{time.time_ns()}".encode()) & 0xFFFFFFFF
     faults_m = FaultLog("master", on_fault)
@@ -215,8 +223,15 @@ def build_session(profile, opts: RunOptions, on_fault=None) -> Session:
         slave_st.shutdown()
         raise
     try:
-        return Session(profile, opts, master, slave_st, clock, link, plugin_names(master, slave_st), faults_m,
-                       faults_s, estop, realtime)
+        session = Session(profile, opts, master, slave_st, clock, link, plugin_names(master, slave_st), faults_m,
+                          faults_s, estop, realtime)
+        try:
+            checkpoint("build:recorder")
+        except BaseException:
+            if session.recorder is not None:
+                session.recorder.abandon()  # its process writes what it has and exits
+            raise
+        return session
     except BaseException:
         master.shutdown()
         slave_st.shutdown()

@@ -127,6 +127,9 @@ class TickLoop:
         t = self.clock.now()
         for st in self.stations:
             st.start(t)
+        from exoframe.runtime.signals import checkpoint
+
+        checkpoint("loop:started")  # motors enabled, no tick yet
         if self.engage is not None:
             self.engage.engage()
         return t

@@ -80,7 +80,8 @@ def plot_master(rec, path: str | Path, tau_max_nm=None, title: str = "") -> Path
     axes[1].set_title("master torque (gravity compensation + feedback)")
     axes[1].legend(fontsize=7, ncol=2)
     if tau_max_nm is not None:
-        peak = float(np.nanmax(np.abs(rows[:, [idx[c] for c in tn]])))
+        cols = rows[:, [idx[c] for c in tn]]
+        peak = float(np.nanmax(np.abs(cols))) if cols.size else 0.0  # a run stopped before its first tick
         axes[1].set_ylim(-1.3 * max(peak, 1e-3), 1.3 * max(peak, 1e-3))
     if title:
         fig.suptitle(title)

@@ -115,6 +115,8 @@ class SimMotor:
         self.zero_shift = 0.0                   # motor-frame angle subtracted by set-zero
         self.t_sim = 0.0
         self.enabled = False
+        self.disable_commands = 0               # disable (DAMIAO) / stop (RobStride) requests received
+        self.enable_commands = 0                # enable requests received
         self.fault = 0                          # DAMIAO ERR code or RobStride fault bits; 0 = healthy
         self.last_rx = time.monotonic()
         self.cmd = (0.0, 0.0, 0.0, 0.0, 0.0)    # p_des, v_des, kp, kd, t_ff (motor frame)
@@ -603,8 +605,10 @@ class MotorSimulator:
         code = dm.special_code(data)
         if code is not None:  # accepted on CAN_ID and on every mode's command id, like the vendor SDK
             if code == dm.ENABLE:
+                m.enable_commands += 1
                 m.enabled = m.fault == 0
             elif code == dm.DISABLE:
+                m.disable_commands += 1
                 m.enabled = False
                 m.tau_motor = 0.0
             elif code == dm.SET_ZERO:
@@ -663,10 +667,12 @@ class MotorSimulator:
             if not self._command(bus, m):
                 self._rs_feedback(bus, m)
         elif ctype == rs.T_ENABLE:
+            m.enable_commands += 1
             if m.fault == 0:
                 m.rs_mode = rs.MODE_RUN
             self._rs_feedback(bus, m)
         elif ctype == rs.T_STOP:
+            m.disable_commands += 1
             m.rs_mode = rs.MODE_RESET
             m.tau_motor = 0.0
             if data[:1] == b"\x01" and not (m.fault & (1 << 2) and m.temp_c > OVER_TEMP_C - 10.0):
