@@ -197,7 +197,12 @@ def _run(args, signals) -> int:
               f"faults {len(summary['faults'])}")
     for f in summary["faults"][:5]:
         print(f"  fault t={f['t_s']} {f['station']} {f['source']} {f['code']}: {f['message']}", file=sys.stderr)
+    for r in summary.get("recording_failed", []):
+        print(f"error: recording_failed: writing {r['file']} failed: [{r['errno_name'] or r['errno']}] "
+              f"{r['error']}", file=sys.stderr)
     print(f"report written to {out.resolve()}")
+    if summary.get("recording_failed"):
+        return 1
     return 0 if not session.stop_reason else 130
 
 

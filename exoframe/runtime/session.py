@@ -88,6 +88,12 @@ class Session:
                       if opts.record else None)
         #: the writer process of the MCAP log (exoframe.recording), None without one
         self.recorder = self.trace.writer if spec is not None else None
+        from exoframe.recording.failures import RecordingFailures
+
+        #: output writes that failed (exoframe.recording.failures): each a recording_failed fault
+        self.recording_failures = RecordingFailures()
+        if self.trace is not None:
+            self.trace.on_failure = self._recording_failed
         stations = (_NamedStart(master, f"master device {plugin_names.get('master')!r} (feedback "
                                         f"{plugin_names.get('feedback')!r})"),
                     _NamedStart(slave, f"slave robot {plugin_names.get('slave')!r}"))
@@ -197,20 +203,35 @@ class Session:
             out["ik_unreached_ticks"] = int((rows[:, idx["ik_reached"]] < 0.5).sum())
         return out
 
+    def _recording_failed(self, what: str, err: BaseException) -> None:
+        """A write during the run failed: recording_failed on both stations (their safe state), unless the
+        profile's ``[safety.recording] on_failure`` is ``"run_on"`` (then only reported)."""
+        from exoframe.safety import faults as F
+
+        rec = self.recording_failures.add(what, err)
+        if self.profile.safety.recording.on_failure == "safe_state":
+            t = self.clock.now()
+            for log in (self.faults_master, self.faults_slave):
+                log.raise_fault(t, "recording", F.RECORDING_FAILED, rec["message"])
+
     def write_outputs(self, out_dir: str | Path) -> dict:
         """Write ``trace.csv``, the plots, ``report.md`` and ``summary.json`` (last) into ``out_dir``; returns
         the summary. The report and the summary are written atomically; JSON has null for non-finite numbers."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
+        fails = self.recording_failures  # every write is tried; each failure is named (recording_failed)
         summary = self.summary()
         if self.trace is not None:
-            self.trace.write_csv(out / "trace.csv")
+            with fails.guard(out / "trace.csv"):
+                self.trace.write_csv(out / "trace.csv")
             from exoframe.runtime.report import plot_master, plot_tracking, write_report_md
 
             title = (f"{self.profile.name}: {self.plugin_names['master']} -> {self.plugin_names['slave']} "
                      f"({self.plugin_names['mapping']}, feedback {self.plugin_names['feedback']})")
-            plot_tracking(self.trace, out / "tracking.png", title=title)
-            plot_master(self.trace, out / "master.png", self.master.envelope.tau_max_nm, title=title)
+            with fails.guard(out / "tracking.png"):
+                plot_tracking(self.trace, out / "tracking.png", title=title)
+            with fails.guard(out / "master.png"):
+                plot_master(self.trace, out / "master.png", self.master.envelope.tau_max_nm, title=title)
             summary["files"] = {"trace": "trace.csv", "plot": "tracking.png", "master_plot": "master.png",
                                 "report": "report.md"}
             if self.recorder is not None:
@@ -219,9 +240,35 @@ class Session:
                 summary["recording"] = {"messages": self.recorder.messages,
                                         "dropped_blocks": self.recorder.dropped_blocks,
                                         "error": f"{type(err).__name__}: {err}" if err is not None else None}
-            write_report_md(summary, out / "report.md", ["tracking.png", "master.png"])
-        write_json_atomic(out / "summary.json", summary)
+                if err is not None and "Errno" in str(err) and not any(
+                        r["file"] == str(self.recorder.path) for r in fails.records):
+                    import errno as _errno
+                    import re
+
+                    m = re.search(r"Errno (\d+)", str(err))
+                    no = int(m.group(1)) if m else None
+                    fails.add(self.recorder.path, OSError(no, _errno.errorcode.get(no, str(err))))
+        self._report_recording_failures(summary)
+        if self.trace is not None:
+            with fails.guard(out / "report.md"):
+                write_report_md(summary, out / "report.md", ["tracking.png", "master.png"])
+        with fails.guard(out / "summary.json"):
+            self._report_recording_failures(summary)
+            write_json_atomic(out / "summary.json", summary)
+        self._report_recording_failures(summary)
         return summary
+
+    def _report_recording_failures(self, summary: dict) -> None:
+        """Put the failed writes into ``summary`` (``recording_failed``, and a fault record each)."""
+        from exoframe.safety import faults as F
+
+        recs = self.recording_failures.records
+        summary["recording_failed"] = [{k: r[k] for k in ("file", "errno", "errno_name", "error")} for r in recs]
+        listed = {f["message"] for f in summary["faults"] if f["code"] == F.RECORDING_FAILED}
+        for r in recs:
+            if r["message"] not in listed:
+                summary["faults"].append({"t_s": None, "station": "session", "source": "recording",
+                                          "code": F.RECORDING_FAILED, "message": r["message"]})
 
 
 class _NamedStart:

@@ -43,6 +43,7 @@ log are one mechanism, and the loop's process never formats text.
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 from pathlib import Path
@@ -131,6 +132,11 @@ class TraceWriter:
         self._block = rows
         self._spill = None
         self._map = None
+        #: the OSError that stopped the streamed trace (a full disk), or None; ``on_failure(what, err)`` is called
+        #: once with it (the session raises ``recording_failed``)
+        self.failed = None
+        self.on_failure = None
+        self._writer_reported = False
         #: streamed: the run's :class:`~exoframe.recording.writer.TraceWriterProcess` (None: in memory)
         self.writer = None
         self._open = False
@@ -235,9 +241,34 @@ class TraceWriter:
         if not self._stream or k == 0:
             return
         blk = self.buffer[:k]
-        self._spill.write(blk)  # the exact rows first: the writer process reads a block it missed from here
+        if self.failed is not None:  # a write already failed: the trace ends there (its rows stay readable)
+            self.n -= k
+            self._k = 0
+            self.row = self._block_rows[0]
+            return
+        try:  # the exact rows first: the writer process reads a block it missed from here
+            wrote = self._spill.write(blk)
+        except OSError as err:
+            wrote, self.failed = 0, err
+        if wrote != blk.nbytes:  # a full disk: keep the whole rows written, report, record no more
+            row_bytes = blk.shape[1] * 8
+            self.n -= k - (wrote or 0) // row_bytes
+            try:
+                self._spill.truncate(self.n * row_bytes)
+            except OSError:
+                pass
+            self.failed = self.failed or OSError(28, os.strerror(28))
+            self._k = 0
+            self.row = self._block_rows[0]
+            self._map = None
+            if self.on_failure is not None:
+                self.on_failure(f"{self.path.parent / '(trace spill file)'}", self.failed)
+            return
         if self._open:
             self.writer.write_block(blk, self.n - k)
+            if self.writer.error is not None and self.on_failure is not None and not self._writer_reported:
+                self._writer_reported = True  # the writer process is gone (its own error: at close)
+                self.on_failure(str(self.writer.path), self.writer.error)
         self._k = 0
         self.row = self._block_rows[0]
         self._map = None

@@ -21,7 +21,7 @@ TOML example::
 from __future__ import annotations
 
 import math
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -196,8 +196,18 @@ class ContactReflexSafety(_Strict):
                                              "end-effector, N m (at most the documented 25)")
 
 
+class RecordingSafety(_Strict):
+    """What a failed output write during the run does (exoframe.recording.failures)."""
+
+    on_failure: Literal["safe_state", "run_on"] = Field(
+        "safe_state", description="safe_state: the recording_failed fault puts both stations in their safe state; "
+                                  "run_on: the session runs on without recording (the failure is still reported)")
+
+
 class SafetyConfig(_Strict):
     """The whole ``[safety]`` table."""
+
+    recording: RecordingSafety = RecordingSafety()
 
     master: MasterSafety = MasterSafety()
     sensor: SensorSafety = SensorSafety()
