@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import stat
 import tempfile
 import tomllib
 from pathlib import Path
@@ -250,14 +251,39 @@ def profile_from_dict(data: dict, source: str = "<profile>") -> Profile:
         raise ProfileError(format_validation_error(source, err)) from None
 
 
+#: the largest profile file read, bytes (1 MiB: a profile is a few kB; a larger file is not one)
+MAX_PROFILE_BYTES = 1 << 20
+
+
+def _file_kind(mode: int) -> str:
+    for test, name in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
 def load_profile(name_or_path: str | os.PathLike, directory: str | os.PathLike | None = None) -> Profile:
-    """Load and validate a profile by path or by name. Never writes to the file."""
+    """Load and validate a profile by path or by name. Never writes to the file.
+
+    Only a regular file (a symlink is followed to its target) of at most :data:`MAX_PROFILE_BYTES` is read."""
     path = resolve_profile_path(name_or_path, directory)
-    if not path.is_file():
+    try:
+        st = os.stat(path)
+    except OSError:
+        st = None
+    if st is None:
         where = path.parent
         known = sorted(p.stem for p in where.glob("*.toml")) if where.is_dir() else []
         raise ProfileError(f"{path}: no such profile file; profiles in {where}: {', '.join(known) or '(none)'}")
-    raw = path.read_bytes()
+    if not stat.S_ISREG(st.st_mode):
+        raise ProfileError(f"{path}: is {_file_kind(st.st_mode)}, not a profile file; give a regular TOML file")
+    if st.st_size > MAX_PROFILE_BYTES:
+        raise ProfileError(f"{path}: {st.st_size} bytes; a profile file is at most {MAX_PROFILE_BYTES} bytes (1 MiB)")
+    with open(path, "rb") as f:
+        raw = f.read(MAX_PROFILE_BYTES + 1)
+    if len(raw) > MAX_PROFILE_BYTES:  # it grew while being read
+        raise ProfileError(f"{path}: more than {MAX_PROFILE_BYTES} bytes; a profile file is at most 1 MiB")
     try:
         data = tomllib.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
@@ -278,15 +304,33 @@ def profile_to_toml(profile: Profile) -> str:
     return tomli_w.dumps(data)
 
 
+def _new_file_mode(path: Path) -> int:
+    """The mode the written file gets: an existing file's own (it keeps what the user gave it), else what the
+    umask leaves of 0666 (as ``open()`` would create it)."""
+    try:
+        return stat.S_IMODE(os.stat(path).st_mode)
+    except OSError:
+        mask = os.umask(0)
+        os.umask(mask)
+        return 0o666 & ~mask
+
+
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     """Write ``text`` to ``path`` atomically: temp file in the same directory, fsync, rename.
 
-    A crash at any point leaves either the old file or the new one, never a torn mix.
+    A crash at any point leaves either the old file or the new one, never a torn mix. The file keeps the mode
+    of the file it replaces (a new one follows the umask, as ``open()``). A symlink is written through: its
+    target is replaced (in the target's directory) and the link stays a link, so a profile kept elsewhere and
+    linked in (a dotfiles repository) is the file that changes.
     """
     path = Path(path)
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
     path.parent.mkdir(parents=True, exist_ok=True)
+    mode = _new_file_mode(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, mode)
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
             f.flush()
