@@ -35,6 +35,9 @@ def run(args) -> int:
     from exoframe.recording.reader import Recording
 
     rec = Recording(args.file)  # a truncated, corrupt or newer-format file stops here, naming the file
+    from exoframe.recording.model_check import check_model_joints
+
+    check_model_joints(rec)  # a recording of another model's joints: one line naming the joint and the file
     sess = rec.session
     plugins = sess.get("plugins", {})
     if "master" not in plugins:

@@ -151,8 +151,10 @@ class Recording:
 
     def trace_rows(self) -> tuple[list[str], np.ndarray]:
         """The trace's columns and rows rebuilt from the messages (``q_d`` as q_h + dq_ff, to rounding)."""
+        from exoframe.recording.model_check import check_model_joints, missing_in_message
         from exoframe.runtime.trace import trace_columns
 
+        check_model_joints(self)
         sess = self.session
         exo, slave = sess.get("exo_joints"), sess.get("slave_joints")
         cols = trace_columns(exo, slave)
@@ -179,6 +181,9 @@ class Recording:
             passive = sess.get("passive_joints") or []
             for k, (_, d) in enumerate(per[C.EXO_JOINT_STATES][:n]):
                 js = {j.name: j for j in d.joints}
+                for name in (*exo, *passive):
+                    if name not in js:
+                        raise missing_in_message(self, name, C.EXO_JOINT_STATES)
                 for name in exo:
                     rows[k, ix[f"q_h_{name}"]] = js[name].position
                     rows[k, ix[f"dq_h_{name}"]] = js[name].velocity

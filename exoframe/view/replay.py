@@ -64,6 +64,9 @@ class ReplayView:
         self.port = check_port(port)
         self.rate_hz = check_view_rate(rate_hz)
         self.recording = Recording(path)
+        from exoframe.recording.model_check import check_model_joints
+
+        check_model_joints(self.recording)  # one line naming a foreign joint and the file
         self.run = RecordedRun.from_recording(self.recording)
         self.slave = recorded_slave(self.recording)
         self.frame = ViewFrame(self.run.n_slave_joints)
