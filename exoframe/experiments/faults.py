@@ -509,6 +509,12 @@ CASES = (
               master="aimech", master_config=_aimech_config),
 )
 
+# issue 35's operator-safety rows (runaway strategy -> master_overspeed, a full disk -> recording_failed), defined
+# in their own module
+from exoframe.experiments.faults_operator import rows as _operator_rows  # noqa: E402
+
+CASES = CASES + _operator_rows()
+
 
 # ---- running -------------------------------------------------------------------------------------------
 def run_case(profile, case: FaultCase, rate_hz: float = 500.0, t_inject_s: float | None = None,

@@ -70,6 +70,20 @@ def _master_safe(s) -> bool:
     return bool(s.master.safe)
 
 
+def _disk_full(s, t, ctx):
+    """The output disk is full: the trace's spill write fails with ENOSPC. The rows run without a trace
+    (``record=False``), so the failure is handed to the session exactly as :meth:`TraceWriter.flush` hands its
+    own (``Session._recording_failed``); tests/integration/test_recording_failed.py fills a real 64 KiB tmpfs."""
+    import errno
+    import os
+
+    s._recording_failed("runs/latest/(trace spill file)", OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)))
+
+
+def _both_safe(s) -> bool:
+    return bool(s.master.safe and s.slave.holding)
+
+
 def rows():
     """The rows this module adds (built on call: :mod:`faults` imports this module)."""
     from exoframe.experiments.faults import FaultCase
@@ -82,6 +96,7 @@ def rows():
         FaultCase("runaway strategy (hand 0.445 kg)", _runaway, (F.MASTER_OVERSPEED,), _master_safe,
                   each_tick=_speed_each_tick, budget_ms=20.0, duration_s=1.2, t_inject_s=1.0, master="sim-exo",
                   master_config=dyn(0.0061 * 73.0)),
+        FaultCase("recording_failed (disk full)", _disk_full, (F.RECORDING_FAILED,), _both_safe, budget_ms=10.0),
     )
 
 
