@@ -76,7 +76,7 @@ class LiveView:
         session: an in-process :class:`~exoframe.runtime.session.Session` (built, not necessarily running).
         on_estop: what the page's e-stop button calls (the CLI's e-stop path, source ``view``), from the
             e-stop channel's thread.
-        port: the TCP port, 0 for any free one (viser takes the next free port when it is taken).
+        port: the TCP port, 0 for any free one (a taken port is an error naming it).
         host: the address to bind (default loopback).
         rate_hz: drawing rate, Hz (<= :data:`MAX_RATE_HZ`).
         start_timeout_s: how long :meth:`start` waits for the page to be served (loading meshes takes seconds).
@@ -95,6 +95,11 @@ class LiveView:
         layout = FeedLayout(session.slave.n)
         self.block = FeedBlock(layout.nbytes)
         self.writer = FeedWriter(session, self.block.buffer, layout)
+        from exoframe.view.access import check_port_free, new_token
+
+        check_port_free(host, self.port)  # a taken port is an error naming it, before anything starts
+        #: the session's token: the page and its websocket need it (exoframe.view.access)
+        self.token = new_token()
         self.process = None
         self.bound_port: int | None = None
         self.frames_drawn = 0
@@ -106,9 +111,10 @@ class LiveView:
 
     @property
     def url(self) -> str:
-        """The page's address."""
-        host = "127.0.0.1" if self.host in ("", "0.0.0.0") else self.host
-        return f"http://{host}:{self.bound_port if self.bound_port is not None else self.port}"
+        """The page's address, with the session's token (:mod:`exoframe.view.access`), on the port served."""
+        from exoframe.view.access import view_url
+
+        return view_url(self.host, self.bound_port if self.bound_port is not None else self.port, self.token)
 
     @property
     def after_tick(self) -> Callable[[int, float], None]:
@@ -135,6 +141,9 @@ class LiveView:
                 "feed_fd": self.block.fd, "feed_bytes": self.block.nbytes, "estop_fd": estop_w,
                 "status_fd": status_w, "control_fd": control_r}
         env = side_process_env()
+        from exoframe.view.access import TOKEN_ENV
+
+        env = {**env, TOKEN_ENV: self.token}
         try:
             self.process = subprocess.Popen([sys.executable, "-m", "exoframe.view.view_process", json.dumps(spec)],
                                             pass_fds=(self.block.fd, estop_w, status_w, control_r), env=env,
@@ -151,6 +160,10 @@ class LiveView:
                 f"exit code {self.process.poll()}" if self.process.poll() is not None
                 else f"no page after {self.start_timeout_s:g} s")
             self._end_process()
+            if msg is not None and msg[0] == "error" and "is taken" in msg[1]:
+                from exoframe.view.access import PortTaken
+
+                raise PortTaken(msg[1].removeprefix("PortTaken: "))
             raise RuntimeError(f"view: the view's process did not start ({why})")
         self.bound_port = int(msg[1])
         self._estop_thread = threading.Thread(target=self._read_estop, name="exoframe-view-estop", daemon=True)

@@ -71,6 +71,7 @@ class ReplayView:
         self.slave = recorded_slave(self.recording)
         self.frame = ViewFrame(self.run.n_slave_joints)
         self.server = None
+        self.token = ""
         self.playing = False
         self.frames_drawn = 0
         self._shown = -1
@@ -79,18 +80,21 @@ class ReplayView:
 
     @property
     def url(self) -> str:
-        """The page's address."""
-        return f"http://{LOOPBACK}:{self.server.get_port() if self.server is not None else self.port}"
+        """The page's address with its token, on the port served (exoframe.view.access)."""
+        from exoframe.view.access import view_url
+
+        return view_url(LOOPBACK, self.server.get_port() if self.server is not None else self.port, self.token)
 
     def start(self) -> "ReplayView":
         """Serve the scene at the recording's first tick and start the playback thread (returns at once)."""
-        import viser
-
         from exoframe.view.panels import StatusPanels
         from exoframe.view.scene import TeleopScene
 
         run = self.run
-        self.server = viser.ViserServer(host=LOOPBACK, port=self.port, verbose=False)
+        from exoframe.view.access import new_token, start_viser
+
+        self.token = new_token()
+        self.server, self.gate = start_viser(LOOPBACK, self.port, self.token)  # token + Origin; a taken port: error
         s = self.slave
         self.scene = TeleopScene(self.server, s.urdf_path, s.joint_names, slave_obstacles(s))
         gui = self.server.gui

@@ -86,8 +86,6 @@ def serve(spec: ViewSpec, raw, estop, status, control) -> None:
     gone), save the last picture when asked, report and leave."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the loop's: it stops the view when the run ends
     try:
-        import viser
-
         from exoframe.view.feed import FeedLayout, FeedReader
         from exoframe.view.frame import ViewFrame
         from exoframe.view.panels import StatusPanels
@@ -96,7 +94,10 @@ def serve(spec: ViewSpec, raw, estop, status, control) -> None:
         layout = FeedLayout(len(spec.slave_joint_names))
         reader = FeedReader(raw, layout)
         frame = ViewFrame(layout.n_slave_joints)
-        server = viser.ViserServer(host=spec.host, port=spec.port, verbose=False)
+        from exoframe.view.access import TOKEN_ENV, start_viser
+
+        # gated: the session's token and the page's own Origin only, on exactly the port asked for
+        server, _gate = start_viser(spec.host, spec.port, os.environ.pop(TOKEN_ENV, ""))
         scene = TeleopScene(server, spec.slave_urdf, spec.slave_joint_names, spec.obstacles)
         sent = threading.Event()
 

@@ -25,7 +25,7 @@ def start_exoframe(args: list[str]) -> tuple[subprocess.Popen, str]:
         if not line:
             break
         lines.append(line)
-        m = re.search(r"view: (http://127\.0\.0\.1:\d+)", line)
+        m = re.search(r"view: (http://127\.0\.0\.1:\d+/\?token=[\w-]+)", line)  # the session's token
         if m:
             return proc, m.group(1)
     proc.kill()
