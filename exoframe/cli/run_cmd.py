@@ -220,6 +220,9 @@ def _view_args(args) -> tuple[int | None, str]:
     if args.role != "both" or args.link != "inprocess":
         raise ValueError("--view shows an in-process run (--role both --link inprocess); a networked station "
                          "has no view yet")
+    from exoframe.view.access import check_port_free
+
+    check_port_free(host or LOOPBACK, port)  # a taken port: an error naming it, before anything is built
     if host is None:
         return port, LOOPBACK
     if host != LOOPBACK:

@@ -71,3 +71,15 @@ def test_taken_port_is_an_error_naming_it():
             check_port_free("127.0.0.1", port)
         with pytest.raises(PortTaken, match=f"port {port}"):
             start_viser("127.0.0.1", port, new_token())
+
+
+def test_run_view_on_a_taken_port_is_one_line_before_anything_starts(capsys):
+    from exoframe.cli.main import main
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        rc = main(["run", "--profile", "profiles/demo.toml", "--duration", "0.01", "--view", str(port)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and f"port {port} on 127.0.0.1 is taken" in err[0], err
