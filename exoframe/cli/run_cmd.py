@@ -197,6 +197,9 @@ def _run(args, signals) -> int:
               f"faults {len(summary['faults'])}")
     for f in summary["faults"][:5]:
         print(f"  fault t={f['t_s']} {f['station']} {f['source']} {f['code']}: {f['message']}", file=sys.stderr)
+    for e in summary.get("events", []):  # a device's warnings (e.g. a CAN bus's error-frame rate)
+        if e["kind"] not in ("arm_length", "device_diagnostics"):
+            print(f"warning: {e.get('text', e['kind'])}", file=sys.stderr)
     for r in summary.get("recording_failed", []):
         print(f"error: recording_failed: writing {r['file']} failed: [{r['errno_name'] or r['errno']}] "
               f"{r['error']}", file=sys.stderr)

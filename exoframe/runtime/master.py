@@ -110,12 +110,17 @@ class MasterStation:
         self._rt_seq = 0  # the sample whose answer was counted last (a repeated answer is not a new round trip)
         self.link_lost = False
         self.events: list[tuple] = []  # (t_s, kind, ...) non-fault events, e.g. live arm-length updates
+        self._device_events = None
+        self._n_device_events = 0
         self.t = 0.0
 
     # ------------------------------------------------------------------------------------------------
     def start(self, t_s: float) -> None:
         """Start the device, arm the SlaveReport watchdog at ``t_s`` (s) and reset the feedback strategy."""
         self.device.start()
+        # a device's own warnings (e.g. the AIMech CAN error-frame rate), copied into events as they appear
+        self._device_events = getattr(self.device, "events", None)
+        self._n_device_events = 0
         self.report_watchdog.arm(t_s)
         self.feedback.reset()
 
@@ -148,6 +153,10 @@ class MasterStation:
                 self._fault(t, "estop:hardware", F.ESTOP, "hardware e-stop pressed")
         if state.fault_code:
             self._fault(t, f"master:{self.device.plugin_name}", F.DEVICE_FAULT, f"device fault code {state.fault_code}")
+        dev_events = self._device_events
+        if dev_events is not None and len(dev_events) > self._n_device_events:  # rare: a device warning
+            self.events.extend(dev_events[self._n_device_events:])
+            self._n_device_events = len(dev_events)
         code = self.sensor_check(state)
         if code:
             self._fault(t, "sensor_check", F.SENSOR_CODES.get(code, F.SENSOR_NONFINITE),
@@ -279,7 +288,16 @@ class MasterStation:
         return round_trip_percentiles(self.round_trip_hist, ROUND_TRIP_BIN_S, self.round_trip_over)
 
     def shutdown(self) -> None:
-        """Safe stop and release the device; never raises."""
+        """Safe stop and release the device; never raises. A device's diagnostics (``diagnostics()``, e.g. the
+        CAN buses' counts) close the events (so the MCAP's ``/events`` has them too)."""
+        diag = getattr(self.device, "diagnostics", None)
+        if callable(diag):
+            try:
+                import json
+
+                self.events.append((self.t, "device_diagnostics", json.dumps(diag(), separators=(",", ":"))))
+            except Exception:
+                pass
         for fn in (self.device.safe_stop, self.device.close):
             try:
                 fn()

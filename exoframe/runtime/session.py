@@ -188,13 +188,15 @@ class Session:
             "end_to_end": self.end_to_end(),
             "haptic_round_trip_ms": self.master.haptic_round_trip_ms(),
             "faults": faults,
-            "events": [{"t_s": e[0], "kind": e[1], "upper_arm_mm": e[2], "forearm_mm": e[3]}
-                       for e in self.master.events],
+            "events": [_event_dict(e) for e in self.master.events],
             "estop": {"active": self.estop.active, "source": self.estop.source},
             "stopped_early": self.stop_reason or None,
             "link": {"kind": "inprocess", "delay_ticks": self.opts.link_delay_ticks,
                      "master_end": self.link.master.stats(), "slave_end": self.link.slave.stats()},
         }
+        diag = getattr(self.master.device, "diagnostics", None)
+        if callable(diag):  # e.g. the AIMech CAN buses' error frames, bus-off reports, transmit errors
+            out["device"] = diag()
         if self.trace is not None and self.trace.n:
             rows = self.trace.rows()
             idx = self.trace.index
@@ -269,6 +271,13 @@ class Session:
             if r["message"] not in listed:
                 summary["faults"].append({"t_s": None, "station": "session", "source": "recording",
                                           "code": F.RECORDING_FAILED, "message": r["message"]})
+
+
+def _event_dict(e: tuple) -> dict:
+    """A master event for summary.json: an arm-length update names its lengths, any other its text."""
+    if e[1] == "arm_length":
+        return {"t_s": e[0], "kind": e[1], "upper_arm_mm": e[2], "forearm_mm": e[3]}
+    return {"t_s": e[0], "kind": e[1], "text": " ".join(str(x) for x in e[2:])}
 
 
 class _NamedStart:

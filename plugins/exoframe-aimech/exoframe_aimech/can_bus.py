@@ -77,6 +77,7 @@ class CanBus:
         self.frames_sent = 0
         self.frames_received = 0
         self.error_frames = 0
+        self.bus_off_reports = 0  # error frames reporting bus-off (CAN_ERR_BUSOFF: exoframe_aimech.can_diagnostics)
         self.remote_frames = 0
 
     def describe(self) -> str:
@@ -208,6 +209,8 @@ class CanBus:
         while msg is not None:
             if msg.is_error_frame:
                 self.error_frames += 1
+                if msg.arbitration_id & 0x40:  # CAN_ERR_BUSOFF
+                    self.bus_off_reports += 1
             elif msg.is_remote_frame:
                 self.remote_frames += 1
             else:

@@ -46,6 +46,8 @@ from exoframe_aimech.config import MOTOR_PROTOCOL, AimechConfig
 from exoframe_aimech.loopback_bus import CAN_EFF_FLAG, CAN_EFF_MASK, CAN_ERR_FLAG, CAN_RTR_FLAG, CAN_SFF_MASK, FRAME
 
 RANGE_TOLERANCE_RAD = 0.05
+from exoframe_aimech.can_diagnostics import CAN_ERR_BUSOFF  # noqa: E402
+
 _NOT_DATA = CAN_ERR_FLAG | CAN_RTR_FLAG  # id-word flags of frames that carry no reply
 _unpack_frame = FRAME.unpack_from
 CODE_FAULT_REPORT = 29
@@ -211,6 +213,10 @@ class AimechDriver:
         self.dt_s = float(dt_s)
         self.joints = [JointChannel(i, j, config.temperature_limit_c[j.motor]) for i, j in enumerate(config.joints)]
         self.buses: dict[str, CanBus] = {}
+        from exoframe_aimech.can_diagnostics import CanDiagnostics
+
+        #: per-bus error frames, bus-off reports and transmit errors (filled as the buses open)
+        self.can_diagnostics = CanDiagnostics(self.buses)
         self._bus_list: list[CanBus] = []
         self._routes: list[BusRoute] = []
         self.arm_fits = arm_fits
@@ -516,6 +522,7 @@ class AimechDriver:
             route.pending = 0
             for jc in route.joints:
                 jc.awaited = False
+        self.can_diagnostics.tick(t_s)  # error-frame rate per bus (a warning event above the threshold)
         for jc in self.joints:
             if jc.pending:
                 jc.pending = False
@@ -547,7 +554,10 @@ class AimechDriver:
         jc.missed += 1
         jc.missed_total += 1
         if jc.missed == self.config.max_missed_replies and jc.enabled:  # once per run of misses
-            self._raise_fault(jc, CODE_MISSED, f"{jc.missed} consecutive missed replies")
+            if self.can_diagnostics.bus_off(jc.cfg.bus):  # the controller said why: the bus is off
+                self._raise_fault(jc, CODE_MISSED, self.can_diagnostics.describe_bus_off(jc.cfg.bus))
+            else:
+                self._raise_fault(jc, CODE_MISSED, f"{jc.missed} consecutive missed replies")
 
     def _malformed(self, jc: JointChannel) -> None:
         jc.malformed += 1
@@ -581,6 +591,8 @@ class AimechDriver:
             if cid & _NOT_DATA:
                 if cid & CAN_ERR_FLAG:
                     bus.error_frames += 1
+                    if cid & CAN_ERR_BUSOFF:
+                        bus.bus_off_reports += 1
                 else:
                     bus.remote_frames += 1
                 continue

@@ -142,6 +142,15 @@ class AimechMaster(MasterDevice):
             self.simulator.close()
             self.simulator = None
 
+    def diagnostics(self) -> dict:
+        """The CAN buses' counts for ``summary.json`` (``device``; :mod:`exoframe_aimech.can_diagnostics`)."""
+        return {"can": self.driver.can_diagnostics.summary()}
+
+    @property
+    def events(self) -> list:
+        """Warnings as ``(t_s, kind, text)``, appended as they happen (the station copies them to its events)."""
+        return self.driver.can_diagnostics.events
+
     @property
     def fault_message(self) -> str:
         """The first fault in words ('' while healthy)."""

@@ -80,7 +80,10 @@ END_STOP_MARGIN_RAD = math.radians(3.0)
 BATCH_WAIT_S = 0.02
 #: integration substeps per tick (semi-implicit Euler)
 SUBSTEPS = 4
-FAULT_KINDS = ("over_temperature", "over_current", "comm_loss", "silent", "corrupt", "error_frame", "restore")
+FAULT_KINDS = ("over_temperature", "over_current", "comm_loss", "silent", "corrupt", "error_frame", "error_burst",
+               "bus_off", "restore")
+#: SocketCAN's bus-off error class in an error frame's id (linux/can/error.h)
+CAN_ERR_BUSOFF = 0x00000040
 
 
 def _has_fileno(bus) -> bool:
@@ -125,6 +128,8 @@ class SimMotor:
         self.corrupt_n = 0
         self.error_frame_n = 0
         self.error_frame_data: bytes | None = None
+        self.error_burst_n = 0                  # error frames still to send, one after each reply
+        self.bus_off = False                    # its bus went off: nothing it sends arrives
         self.trip_c = OVER_TEMP_C               # the motor's own over-temperature trip, deg C
         self.flash_writes = 0
         self.operator_k = 0.0
@@ -419,9 +424,17 @@ class MotorSimulator:
             elif kind == "error_frame":
                 m.error_frame_n = count
                 m.error_frame_data = None if data is None else bytes(data)
+            elif kind == "error_burst":  # the reply still arrives, followed by an error frame (a noisy bus)
+                m.error_burst_n = count
+            elif kind == "bus_off":  # its bus's controller goes bus-off: one report, then every motor on it silent
+                m.error_burst_n = 0
+                m.bus_off_report = True
+                for other in self.motors:
+                    if other.bus == m.bus:
+                        other.bus_off = True
             elif kind == "restore":
                 m.comm_loss = m.silent = False
-                m.corrupt_n = m.error_frame_n = 0
+                m.corrupt_n = m.error_frame_n = m.error_burst_n = 0
             else:
                 raise ValueError(f"unknown fault kind {kind!r}; allowed: {', '.join(FAULT_KINDS)}")
 
@@ -523,7 +536,11 @@ class MotorSimulator:
     def _send(self, bus: can.BusABC, m: SimMotor | None, frame: tuple[int, bool, bytes]) -> None:
         arb, ext, data = frame
         if m is not None:
-            if m.silent or m.comm_loss:
+            if getattr(m, "bus_off_report", False):  # the controller's report, once, in place of the reply
+                m.bus_off_report = False
+                self._put(bus, CAN_ERR_BUSOFF, False, b"\0" * 8, True)
+                return
+            if m.silent or m.comm_loss or m.bus_off:
                 return
             if m.corrupt_n > 0:
                 m.corrupt_n -= 1
@@ -534,6 +551,9 @@ class MotorSimulator:
                 self._put(bus, arb, ext, body, True)
                 return
         self._put(bus, arb, ext, data, False)
+        if m is not None and m.error_burst_n > 0:
+            m.error_burst_n -= 1
+            self._put(bus, arb, ext, data[:1] + b"\xff" * 7, True)
 
     def _flush(self, out: list) -> None:
         """Send held (bus, id, extended, data, error) frames: one burst per bus where the bus carries bursts
