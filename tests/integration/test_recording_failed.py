@@ -49,24 +49,36 @@ def test_full_disk_exit_code_and_one_line_each(small_fs, capsys):
     assert "recording_failed: writing " in err and "[ENOSPC]" in err and "trace spill" in err
 
 
+@pytest.fixture(scope="module")
+def ran(tmp_path_factory):
+    """One short recorded session whose outputs each test writes again (a write faked to fail in each)."""
+    out = tmp_path_factory.mktemp("ran")
+    s = build_session(load_profile("profiles/demo.toml"), RunOptions(duration_s=0.1, rate_hz=500, out_dir=str(out)))
+    s.run()
+    return s
+
+
 @pytest.mark.parametrize("where, name", [("exoframe.runtime.report.plot_tracking", "tracking.png"),
                                          ("exoframe.runtime.report.plot_master", "master.png"),
                                          ("exoframe.runtime.report.write_report_md", "report.md"),
                                          ("exoframe.runtime.session.write_json_atomic", "summary.json")])
-def test_enospc_at_each_writer_is_named_and_the_rest_written(tmp_path, monkeypatch, capsys, where, name):
+def test_enospc_at_each_writer_is_named_and_the_rest_written(ran, tmp_path, monkeypatch, where, name):
+    from exoframe.recording.failures import RecordingFailures
+
     mod, fn = where.rsplit(".", 1)
 
     def full(path, *a, **k):
-        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr(f"{mod}.{fn}", full)
+    ran.recording_failures = RecordingFailures()
     out = tmp_path / "o"
-    rc = main(["run", "--profile", "profiles/demo.toml", "--duration", "0.1", "--quiet", "--out", str(out)])
-    err = capsys.readouterr().err
-    assert rc == 1
-    assert f"writing {out / name} failed: [ENOSPC]" in err
+    summary = ran.write_outputs(out)  # never raises
+    assert [(r["file"], r["errno"], r["errno_name"]) for r in summary["recording_failed"]] == [
+        (str(out / name), errno.ENOSPC, "ENOSPC")]
+    assert any(f["code"] == "recording_failed" and f"writing {out / name} failed: [ENOSPC]" in f["message"]
+               for f in summary["faults"])
     if name != "summary.json":  # the rest is written, and the summary names the failure
         doc = json.loads((out / "summary.json").read_text())
         assert [r["file"] for r in doc["recording_failed"]] == [str(out / name)]
-        assert any(f["code"] == "recording_failed" for f in doc["faults"])
         assert (out / "trace.csv").exists()
