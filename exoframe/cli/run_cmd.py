@@ -229,8 +229,8 @@ def _view_args(args) -> tuple[int | None, str]:
     if host is None:
         return port, LOOPBACK
     if host != LOOPBACK:
-        print(f"warning: the view binds {host}: anyone who can reach it sees the session and can e-stop it "
-              f"(no authentication)", file=sys.stderr)
+        print(f"warning: the view binds {host}: anyone who can reach it and has the printed URL (its token) sees "
+              f"the session and can e-stop it", file=sys.stderr)
     return port, host
 
 

@@ -9,7 +9,8 @@ callback the CLI gives (the same ``Estop.trigger`` path as the space bar, with s
 else comes back.
 
 Binding: 127.0.0.1 unless a host is given explicitly (``--view-host``, with a warning: the page shows the
-session and can e-stop it, and viser has no authentication).
+session and can e-stop it). Viser has no authentication of its own: the page and its websocket need the
+session's token and the websocket the page's own Origin (:mod:`exoframe.view.access`).
 """
 
 from __future__ import annotations
