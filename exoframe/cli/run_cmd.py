@@ -141,7 +141,7 @@ def _run(args, signals) -> int:
                       mcap=not getattr(args, "no_record", False), realtime=args.realtime,
                       realtime_priority=args.realtime_priority)
     if args.role != "both" or args.link != "inprocess":
-        return _run_networked(profile, opts, args)
+        return _run_networked(profile, opts, args, signals)
     from exoframe.cli.progress import ProgressBar
     from exoframe.hooks import plugin_manager
     from exoframe.runtime import build_session
@@ -250,7 +250,7 @@ def link_config_from_args(args, profile):
                            security=security)
 
 
-def _run_networked(profile, opts, args) -> int:
+def _run_networked(profile, opts, args, signals=None) -> int:
     """``--role master|slave --link zenoh``: this process runs one station."""
     from dataclasses import replace
 
@@ -262,4 +262,5 @@ def _run_networked(profile, opts, args) -> int:
         print("note: a networked station always runs on the real clock", file=sys.stderr)
     opts = replace(opts, clock="real")
     return run_networked(profile, opts, args.role, link_config_from_args(args, profile), args.out,
-                         float(getattr(args, "peer_timeout", 10.0) or 10.0))
+                         float(getattr(args, "peer_timeout", 10.0) or 10.0),
+                         after_loop=signals.shutdown if signals is not None else None)

@@ -22,9 +22,11 @@ from exoframe.runtime.realtime import RealtimeScheduling
 from exoframe.runtime.trace import BLOCK_ROWS, TraceWriter, tracking_metrics
 
 
-def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s: float = 10.0) -> int:
+def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s: float = 10.0,
+                  after_loop=None) -> int:
     """Run one station (``role``: ``"master"`` or ``"slave"``) over the Zenoh link until ``opts.duration_s``
     or a signal; write its ``summary.json`` and ``trace.csv`` into ``out_dir``; 0, or 130 when stopped early.
+    ``after_loop()`` (optional) is called once the loop has ended and this function's signal handlers are gone.
 
     ``opts`` is the run's :class:`~exoframe.runtime.session.RunOptions` (a networked station always runs on
     the real clock); ``link_config`` the :class:`~exoframe.link.zenoh_config.ZenohLinkConfig`.
@@ -89,6 +91,8 @@ def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s
         trace.flush()
         for s, h in old.items():
             signal.signal(s, h)
+        if after_loop is not None:  # the caller's handlers again, in their shutdown phase (exoframe.runtime.signals)
+            after_loop()
         link_stats = end.stats()
         end.close()
     trace.close()
