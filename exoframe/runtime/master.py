@@ -174,7 +174,7 @@ class MasterStation:
                 # rare (a person re-adjusting the slides): an event record, never a file write in the tick
                 self.events.append((t, "arm_length", self.arm_tracker.upper_arm_mm, self.arm_tracker.forearm_mm))
             exo.update(state.q_rad, state.passive)
-            if self.envelope.overspeed.check(self._dq_read):  # the measured speed, not the shaped torque
+            if self.envelope.overspeed.check_record(self._dq_read):  # the measured speed, not the shaped torque
                 self._fault(t, "overspeed", F.MASTER_OVERSPEED,
                             self.envelope.overspeed.describe(self._dq_read, self.exo.joint_names))
         smp = self.sample  # q, dq and arm lengths are already in it (shared memory with the state)

@@ -74,6 +74,14 @@ class OverspeedWatch:
             self.joint = hit - 1
         return hit
 
+    def check_record(self, dq_rad_s: np.ndarray) -> int:
+        """:meth:`check` for the station's own reading array (float64 (n,), allocated by the framework and
+        never replaced: :func:`~exoframe._kernels.common.entry`'s rule), without the per-call dtype check."""
+        hit = self._pass(dq_rad_s, self._par, self._count, self.over_readings, MARGIN_UP, MARGIN_TRIP)
+        if hit:
+            self.joint = hit - 1
+        return hit
+
     def describe(self, dq_rad_s: np.ndarray, joint_names=None) -> str:
         """The fault message for the tripped joint: its speed, the limit, the rule that tripped."""
         j = self.joint
