@@ -513,7 +513,7 @@ CASES = (
 # in their own module
 from exoframe.experiments.faults_operator import rows as _operator_rows  # noqa: E402
 
-CASES = CASES + _operator_rows()
+CASES = CASES + _operator_rows(FaultCase)
 
 
 # ---- running -------------------------------------------------------------------------------------------

@@ -84,10 +84,8 @@ def _both_safe(s) -> bool:
     return bool(s.master.safe and s.slave.holding)
 
 
-def rows():
-    """The rows this module adds (built on call: :mod:`faults` imports this module)."""
-    from exoframe.experiments.faults import FaultCase
-
+def rows(FaultCase):  # noqa: N803 - the class, given by exoframe.experiments.faults (no import circle)
+    """The rows this module adds, as ``FaultCase`` (:class:`exoframe.experiments.faults.FaultCase`) records."""
     dyn = lambda hand: (lambda: {"mode": "dynamic", "hand_mass_kg": hand})  # noqa: E731
     return (
         FaultCase("runaway strategy (no hand)", _runaway, (F.MASTER_OVERSPEED, F.SENSOR_VELOCITY), _master_safe,

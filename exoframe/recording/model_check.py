@@ -6,12 +6,18 @@ another exo model (or edited, or from another tool) would otherwise fail deep in
 
 from __future__ import annotations
 
+from exoframe.exceptions import ExoframeError
+
+
+class RecordingError(ExoframeError, ValueError):
+    """A recording that cannot be read: one line naming the file and what is wrong
+    (:class:`exoframe.recording.reader.RecordingError` is this class)."""
+
 
 def check_model_joints(rec) -> None:
     """Raise :class:`~exoframe.recording.reader.RecordingError` naming the first joint of ``rec`` (a
     :class:`~exoframe.recording.reader.Recording`) that the exo model does not have, and the file."""
     from exoframe.exo.model import ExoModel
-    from exoframe.recording.reader import RecordingError
 
     recorded = rec.session.get("exo_joints")
     if recorded is None:
@@ -28,7 +34,5 @@ def check_model_joints(rec) -> None:
 
 def missing_in_message(rec, name: str, channel: str):
     """The one-line error for a joint ``name`` the session lists but a ``channel`` message lacks."""
-    from exoframe.recording.reader import RecordingError
-
     return RecordingError(f"{rec.path}: joint {name!r} is missing from its {channel} messages (the recording's "
                           "joint names do not match its session record)")

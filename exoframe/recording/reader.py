@@ -15,15 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from exoframe.exceptions import ExoframeError
 from exoframe.recording import channels as C
+from exoframe.recording.model_check import RecordingError  # noqa: E402,F401 - defined beside the joint check
 
 #: the MCAP magic that opens and closes a complete file
 MAGIC = b"\x89MCAP0\r\n"
-
-
-class RecordingError(ExoframeError, ValueError):
-    """A recording that cannot be read: the message is one line naming the file and what is wrong."""
 
 
 def _json_factory():

@@ -5,8 +5,12 @@ import pytest
 pytest.importorskip("pybullet")
 
 from exoframe.experiments import faults as FX  # noqa: E402
-from exoframe.experiments.faults_operator import rows  # noqa: E402
+from exoframe.experiments.faults_operator import rows as _rows  # noqa: E402
 from exoframe.profile import load_profile  # noqa: E402
+
+
+def rows():
+    return _rows(FX.FaultCase)
 
 
 def test_matrix_has_25_rows_or_more():

@@ -2,15 +2,24 @@
 summary.json and warned about; a bus-off report makes the silent joints' fault say bus-off."""
 
 import json
+import uuid
 
 import pytest
 
 pytest.importorskip("pybullet")
 
-from exoframe.experiments.faults import _aimech_config  # noqa: E402
 from exoframe.profile import load_profile  # noqa: E402
 from exoframe.runtime import RunOptions, build_session  # noqa: E402
 from exoframe_aimech.can_diagnostics import ERROR_FRAME_WARN_PER_S  # noqa: E402
+
+
+def _aimech_config() -> dict:
+    """The simulated AIMech master on private virtual buses, timeouts long enough for a loaded machine."""
+    tag = uuid.uuid4().hex[:8]
+    return {"simulate": True, "reply_timeout_s": 0.2, "request_timeout_s": 0.5, "motor_can_timeout_s": 2.0,
+            "buses": [{"name": "rs", "interface": "virtual", "channel": f"diag-rs-{tag}"},
+                      {"name": "dm", "interface": "virtual", "channel": f"diag-dm-{tag}"}],
+            "simulator": {"operator": "figure_eight"}}
 
 
 def _session(tmp_path, seconds):
@@ -39,10 +48,12 @@ def test_500_error_frames_in_one_second_are_counted_and_warned(tmp_path):
     assert warned and f"bus {bus}" in warned[0]["text"] and f"{ERROR_FRAME_WARN_PER_S:g} /s" in warned[0]["text"]
     assert 0.2 < warned[0]["t_s"] < 0.2 + 0.3  # within the window that passed the threshold
     assert not summary["faults"], summary["faults"]  # the replies still arrive: a warning, not a fault
-    from exoframe.recording.reader import Recording
+    from mcap.reader import make_reader
 
-    texts = [str(dec.message) for topic, _, _, dec in Recording(tmp_path / "run.mcap").messages(["/events"])]
-    assert any("CAN error frames" in t for t in texts) and any('"error_frames":500' in t for t in texts)
+    with open(tmp_path / "run.mcap", "rb") as f:  # the MCAP's /events: the warning and the final counts
+        texts = [m.data for _, ch, m in make_reader(f).iter_messages(topics=["/events"])]
+    assert any(b"CAN error frames" in t for t in texts) and any(b'\\"error_frames\\":500' in t or
+                                                                  b'"error_frames":500' in t for t in texts)
 
 
 def test_bus_off_is_reported_as_bus_off(tmp_path):
