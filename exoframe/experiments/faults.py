@@ -66,6 +66,9 @@ class FaultCase:
     master: str | None = None
     master_config: Callable | None = None
     ends_safe: Callable | None = None
+    #: ``runner(profile, case) -> row``: a row that is not an injection into a running session (e.g. a signal
+    #: during start-up) runs itself; None: the usual injection
+    runner: Callable | None = None
 
 
 def _both_safe(s) -> bool:
@@ -513,7 +516,7 @@ CASES = (
 # in their own module
 from exoframe.experiments.faults_operator import rows as _operator_rows  # noqa: E402
 
-CASES = CASES + _operator_rows(FaultCase)
+CASES = CASES + _operator_rows(FaultCase, _aimech_config)
 
 
 # ---- running -------------------------------------------------------------------------------------------
@@ -526,6 +529,9 @@ def run_case(profile, case: FaultCase, rate_hz: float = 500.0, t_inject_s: float
     """
     from exoframe.exceptions import PluginError
     from exoframe.runtime import RunOptions, build_session
+
+    if case.runner is not None:
+        return case.runner(profile, case)
 
     opts = options or RunOptions(duration_s=duration_s or case.duration_s, rate_hz=rate_hz, record=False,
                                  master=case.master,

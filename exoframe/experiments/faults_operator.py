@@ -84,8 +84,64 @@ def _both_safe(s) -> bool:
     return bool(s.master.safe and s.slave.holding)
 
 
-def rows(FaultCase):  # noqa: N803 - the class, given by exoframe.experiments.faults (no import circle)
-    """The rows this module adds, as ``FaultCase`` (:class:`exoframe.experiments.faults.FaultCase`) records."""
+def _signal_in_startup(profile, case) -> dict:
+    """SIGINT once the AIMech motors are enabled, before the first tick (``EXOFRAME_SIGNAL_AT=loop:started``), in
+    a whole ``exoframe run``: the run must end with exit code 130 and no tick, and every motor the simulator saw
+    enabled must have been sent its disable (tests/integration/test_startup_signals.py covers 12 start-up steps)."""
+    import contextlib
+    import io
+    import json
+    import os
+    import tempfile
+    from pathlib import Path
+
+    from exoframe.cli.main import main
+    from exoframe.runtime.signals import SIGNAL_AT_ENV
+
+    try:
+        from exoframe_aimech.motor_sim import MotorSimulator
+    except ImportError as err:
+        return {"fault": case.name, "detected_after_ms": None, "safe_after_ms": None, "outcome": f"skipped ({err})",
+                "detail": "needs the aimech master plugin"}
+    seen = []
+    orig_close = MotorSimulator.close
+
+    def close(sim):
+        orig_close(sim)
+        seen.append([(m.enable_commands, m.disable_commands, m.enabled) for m in sim.motors if m.index >= 0])
+
+    old_env = os.environ.get(SIGNAL_AT_ENV)
+    os.environ[SIGNAL_AT_ENV] = "loop:started:SIGINT"
+    MotorSimulator.close = close
+    with tempfile.TemporaryDirectory() as d:
+        try:
+            with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+                from exoframe.profile import save_profile
+
+                prof_path = save_profile(profile, Path(d) / "profile.toml")  # the row's profile, as a file
+                rc = main(["run", "--profile", str(prof_path), "--duration", "0.2", "--quiet", "--out",
+                           str(Path(d) / "out"), "--master", "aimech",
+                           "--master-config", json.dumps(case.master_config())])
+        finally:
+            MotorSimulator.close = orig_close
+            if old_env is None:
+                os.environ.pop(SIGNAL_AT_ENV, None)
+            else:
+                os.environ[SIGNAL_AT_ENV] = old_env
+        p = Path(d) / "out" / "summary.json"
+        ticks = json.loads(p.read_text())["ticks"] if p.exists() else None
+    motors = seen[-1] if seen else []
+    disabled = sum(1 for en, dis, on in motors if en and dis and not on)
+    enabled = sum(1 for en, _, _ in motors if en)
+    ok = rc == 130 and ticks == 0 and enabled > 0 and disabled == enabled
+    return {"fault": case.name, "detected_after_ms": 0.0 if ok else None, "safe_after_ms": 0.0 if ok else None,
+            "outcome": "ok" if ok else "NOT safe", "master_torque_step_nm": None,
+            "detail": f"exit code {rc}; ticks run {ticks}; motors enabled {enabled}, sent their disable {disabled}"}
+
+
+def rows(FaultCase, aimech_config=None):  # noqa: N803 - the class, given by exoframe.experiments.faults
+    """The rows this module adds, as ``FaultCase`` (:class:`exoframe.experiments.faults.FaultCase`) records;
+    ``aimech_config()``: the AIMech simulator's config for the start-up signal row (None: no such row)."""
     dyn = lambda hand: (lambda: {"mode": "dynamic", "hand_mass_kg": hand})  # noqa: E731
     return (
         FaultCase("runaway strategy (no hand)", _runaway, (F.MASTER_OVERSPEED, F.SENSOR_VELOCITY), _master_safe,
@@ -95,7 +151,8 @@ def rows(FaultCase):  # noqa: N803 - the class, given by exoframe.experiments.fa
                   each_tick=_speed_each_tick, budget_ms=20.0, duration_s=1.2, t_inject_s=1.0, master="sim-exo",
                   master_config=dyn(0.0061 * 73.0)),
         FaultCase("recording_failed (disk full)", _disk_full, (F.RECORDING_FAILED,), _both_safe, budget_ms=10.0),
-    )
+    ) + ((FaultCase("SIGINT in start-up (motors enabled)", None, (), _both_safe, budget_ms=0.0, master="aimech",
+                    master_config=aimech_config, runner=_signal_in_startup),) if aimech_config is not None else ())
 
 
 def limit_deg_s(session) -> float:

@@ -10,7 +10,7 @@ from exoframe.profile import load_profile  # noqa: E402
 
 
 def rows():
-    return _rows(FX.FaultCase)
+    return _rows(FX.FaultCase, FX._aimech_config)
 
 
 def test_matrix_has_25_rows_or_more():
@@ -20,6 +20,8 @@ def test_matrix_has_25_rows_or_more():
 
 @pytest.mark.parametrize("case", rows(), ids=lambda c: c.name)
 def test_operator_row_is_safe_in_time(case):
+    if case.master == "aimech":
+        pytest.importorskip("exoframe_aimech")
     row = FX.run_case(load_profile("profiles/demo.toml"), case)
     assert row["outcome"] == "ok", row
     assert row["safe_after_ms"] <= case.budget_ms
