@@ -140,11 +140,21 @@ class AimechMaster(MasterDevice):
     def _stop_simulator(self) -> None:
         if self.simulator is not None:
             self.simulator.close()
+            # what the simulated motors saw (an in-process simulator): each one's enables, disables, and
+            # whether it was left enabled, for the record (``diagnostics()``) once the simulator is gone
+            motors = getattr(self.simulator, "motors", None)
+            if motors is not None:
+                self.simulated_motors = [{"index": m.index, "enables": m.enable_commands,
+                                          "disables": m.disable_commands, "enabled": bool(m.enabled)}
+                                         for m in motors if m.index >= 0]
             self.simulator = None
 
     def diagnostics(self) -> dict:
         """The CAN buses' counts for ``summary.json`` (``device``; :mod:`exoframe_aimech.can_diagnostics`)."""
-        return {"can": self.driver.can_diagnostics.summary()}
+        out = {"can": self.driver.can_diagnostics.summary()}
+        if getattr(self, "simulated_motors", None) is not None:
+            out["simulated_motors"] = self.simulated_motors
+        return out
 
     @property
     def events(self) -> list:
