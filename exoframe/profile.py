@@ -21,6 +21,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from exoframe.control.config import ControlConfig
 from exoframe.exceptions import ConfigError
+from exoframe.exo.device_config import DeviceConfig
 from exoframe.exo.geometry import FOREARM_RANGE_MM, UPPER_ARM_RANGE_MM
 from exoframe.safety.config import SafetyConfig
 
@@ -187,6 +188,8 @@ class Profile(_Strict):
                                    description="control-law parameters of eq. (10)-(15), see exoframe.control.config")
     safety: SafetyConfig = Field(default_factory=SafetyConfig,
                                  description="safety thresholds, see exoframe.safety.config")
+    #: the exoskeleton worn: its id or simulated seed, and its dynamics calibration (exoframe.exo.device_config)
+    device: DeviceConfig = Field(default_factory=DeviceConfig)
     #: free-form: the slave plugin validates it
     scene: dict[str, Any] = Field(default_factory=dict, description="slave scene: obstacles, see the slave plugin")
 
@@ -263,7 +266,7 @@ def profile_to_toml(profile: Profile) -> str:
     Reading the text back gives an equal profile.
     """
     data = profile.model_dump(mode="json", exclude_none=True)
-    for table in ("safety", "control"):
+    for table in ("safety", "control", "device"):
         data[table] = getattr(profile, table).model_dump(mode="json", exclude_none=True, exclude_defaults=True)
     return tomli_w.dumps(data)
 

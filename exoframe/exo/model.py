@@ -72,6 +72,16 @@ def load_full_model() -> pin.Model:
     return pin.buildModelFromXML(build_urdf())
 
 
+def set_body_inertias(full: pin.Model, inertias: dict) -> None:
+    """Replace bodies of the full model: ``inertias`` {carrying joint name: pinocchio.Inertia}; an unknown
+    name is a ValueError naming it."""
+    for name, inertia in inertias.items():
+        jid = full.getJointId(name)
+        if jid >= full.njoints:
+            raise ValueError(f"no joint {name!r} in the exo model; joints: {', '.join(full.names[1:])}")
+        full.inertias[jid] = inertia
+
+
 class _Extension:
     """One locked prismatic extension in the 7-DOF model: views of the reduced model's child placement,
     body lever and an inertia buffer, and the constants with which
@@ -140,10 +150,12 @@ class ExoModel:
     joint_names: tuple[str, ...] = JOINT_NAMES
     passive_joint_names: tuple[str, ...] = dh.PASSIVE_JOINT_NAMES
 
-    def __init__(self, upper_arm_mm: float, forearm_mm: float) -> None:
+    def __init__(self, upper_arm_mm: float, forearm_mm: float, inertias: dict | None = None) -> None:
         check_arm_lengths_mm(upper_arm_mm, forearm_mm)
         self.full_model = load_full_model()
         full = self.full_model
+        if inertias:  # an as-built or identified arm (exoframe.exo.as_built, exoframe.identification)
+            set_body_inertias(full, inertias)
         self._passive_idx = [full.joints[full.getJointId(n)].idx_q for n in dh.PASSIVE_JOINT_NAMES]
         if self._passive_idx != list(range(6)):
             raise RuntimeError(f"passive joints expected first in the URDF chain, got q indices {self._passive_idx}")

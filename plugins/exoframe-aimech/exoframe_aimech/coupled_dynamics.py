@@ -12,8 +12,9 @@ lose to it.
 The tick (:func:`coupled_tick`) is, per substep of ``h = dt / substeps`` (semi-implicit Euler)::
 
     t_motor = clip(kp (p_des - p) + kd (v_des - v) + t_ff, -peak, peak) * on      (motor frame)
-    tau = sign t_motor + k_op (q_int - q) - d_op (dq - dq_int) - b dq             (joint frame)
-    ddq = ABA(q, dq, tau);  v = dq + h ddq;  Coulomb friction implicit (sticks when |v| <= h c / I)
+    tau = sign t_motor + k_op (q_int - q) - d_op (dq - dq_int) - b dq - c sign(dq)  (joint frame)
+    ddq = ABA(q, dq, tau);  v = dq + h ddq;  a sliding joint whose speed would change sign sticks (v = 0);
+    a stuck joint breaks away only when |v| > h c / I (static friction, implicit per joint inertia I)
     q = q + h v, held at the end stops;  temp += h (heat t_motor^2 - (temp - ambient) / tau_thermal)
 """
 
@@ -30,8 +31,8 @@ _F2 = nb.types.Array(nb.float64, 2, "A")
 _F3 = nb.types.Array(nb.float64, 3, "A")
 
 #: rows of the per-joint parameter table :func:`coupled_tick` reads (``par[ROW, joint]``)
-SIGN, ZERO_OFFSET, PEAK, VISCOUS, HEAT, COULOMB_PER_INERTIA, MOVING, LOW, HIGH, OP_K, OP_D = range(11)
-PAR_ROWS = 11
+SIGN, ZERO_OFFSET, PEAK, VISCOUS, HEAT, COULOMB_PER_INERTIA, MOVING, LOW, HIGH, OP_K, OP_D, COULOMB = range(12)
+PAR_ROWS = 12
 #: rows of the command table (``cmd[ROW, joint]``, motor frame): the MIT frame's fields
 P_DES, V_DES, KP, KD, T_FF = range(5)
 
@@ -257,15 +258,23 @@ def coupled_tick(placement, axis, inertia, armature, gravity, work, par, cmd, on
             if has_load:  # the operator's arm: a spring-damper toward the intended posture
                 f += par[OP_K, i] * (q_int[i] - q[i]) - par[OP_D, i] * (dq[i] - dq_int[i])
             tau[i] = f - par[VISCOUS, i] * dq[i]
+            if dq[i] > 0.0:  # sliding: Coulomb friction is a joint torque (what a sweep at speed measures)
+                tau[i] -= par[COULOMB, i]
+            elif dq[i] < 0.0:
+                tau[i] += par[COULOMB, i]
             temp_c[i] += h * (par[HEAT, i] * t * t - (temp_c[i] - ambient_c) / thermal_tau_s)
         aba(placement, axis, inertia, armature, gravity, q, dq, tau, work, ddq)
         for i in range(n):
             v = dq[i] + h * ddq[i]
-            imp = h * par[COULOMB_PER_INERTIA, i]  # Coulomb friction, implicit: sticks when it can
-            if abs(v) <= imp:
-                v = 0.0
-            else:
-                v -= imp if v > 0.0 else -imp
+            if dq[i] != 0.0:
+                if v * dq[i] <= 0.0:  # the sliding friction stopped the joint within the substep: it sticks
+                    v = 0.0
+            else:  # stuck: breaks away only if the rest of the torque beats the friction (implicit, per inertia)
+                imp = h * par[COULOMB_PER_INERTIA, i]
+                if abs(v) <= imp:
+                    v = 0.0
+                else:
+                    v -= imp if v > 0.0 else -imp
             v *= par[MOVING, i]  # a joint without a motor (absent) stays where it is
             qi = q[i] + h * v
             if qi < par[LOW, i]:  # mechanical end stops

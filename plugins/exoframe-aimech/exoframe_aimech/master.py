@@ -64,15 +64,22 @@ class AimechMaster(MasterDevice):
             prof = self.context.profile
             upper = prof.arm.upper_arm_mm if prof is not None else 339.0
             fore = prof.arm.forearm_mm if prof is not None else 256.0
+            # the as-built device the profile names (its seed), not the controller's nominal model
+            seed = prof.device.seed if prof is not None and hasattr(prof, "device") else None
             if self.config.simulator.process:  # on the far side of the bus, in its own process
                 from exoframe_aimech.sim_process import SimulatorProcess
 
-                self.simulator = SimulatorProcess(self.config, self.context.dt_s, upper, fore, self.fits).start()
+                self.simulator = SimulatorProcess(self.config, self.context.dt_s, upper, fore, self.fits,
+                                                  device_seed=seed).start()
                 self.driver = AimechDriver(self.simulator.bus_config(), self.context.dt_s, self.fits)
                 clock = self.context.clock
                 self._wait_is_world = getattr(clock, "compute_basis", "wall") == "wall"  # CPU time: already out
             else:
                 kw = {"fits": self.fits} if self.fits is not None else {}
+                if seed is not None:
+                    from exoframe.exo.as_built import AsBuiltDevice
+
+                    kw["device"] = AsBuiltDevice.from_seed(seed)
                 self.simulator = MotorSimulator(self.config, self.context.dt_s, upper, fore, **kw).start()
         exo = self.context.exo
         self._exo = exo

@@ -226,21 +226,25 @@ class MotorSimulator:
         fits: ((slope_mm_per_v, intercept_mm) upper, (..) forearm): the rheostats' true calibration.
         absent: joint names whose motor is not on the bus; extra: (bus, model, can_id) of unexpected motors.
         initial_q_rad: start posture (7,), default the exo model's home posture.
+        device: the as-built arm (:class:`exoframe.exo.as_built.AsBuiltDevice`): its masses, centres of mass
+            and friction are what the simulator integrates; None: the nominal model and the motor tables.
     """
 
     def __init__(self, config: AimechConfig, dt_s: float = 0.002, upper_arm_mm: float = 339.0,
                  forearm_mm: float = 256.0, fits=((20.0, 280.0), (16.0, 220.0)), absent=(), extra=(),
-                 initial_q_rad=None) -> None:
+                 initial_q_rad=None, device=None) -> None:
         self.config = config
         self.dt_s = float(dt_s)
         scfg = config.simulator
+        self.device = device
         self.rng = random.Random(scfg.seed)
         self.exo = None
         self.intent = None
         try:
             from exoframe.exo.model import ExoModel
 
-            self.exo = ExoModel(upper_arm_mm, forearm_mm)
+            self.exo = ExoModel(upper_arm_mm, forearm_mm,
+                                inertias=device.inertias() if device is not None else None)
         except ImportError:  # model not installed: per-joint constants, no gravity
             pass
         home = np.array(initial_q_rad if initial_q_rad is not None else
@@ -254,6 +258,8 @@ class MotorSimulator:
             m = SimMotor(i, j, float(m_diag[i]) + ROTOR_INERTIA[j.motor] * j.gear ** 2,
                          self.rng.getrandbits(64))
             m.q = float(home[i])
+            if device is not None:  # the as-built joint's own friction
+                m.coulomb, m.viscous = float(device.coulomb_nm[i]), float(device.viscous_nm_s[i])
             self.motors.append(m)
         for bus, model, cid in extra:
             proto = MOTOR_PROTOCOL[model]
@@ -296,6 +302,7 @@ class MotorSimulator:
             self._moving[i] = 1.0
             self._peak[i], self._visc[i], self._heat[i] = m.peak, m.viscous, HEAT[m.model]
             self._coulomb_per_j[i] = m.coulomb / m.inertia
+            par[cd.COULOMB, i] = m.coulomb
         if self._coupled:
             arm = np.zeros(7)
             for i, j in enumerate(config.joints):

@@ -40,6 +40,10 @@ def serve(stdin=None, stdout=None) -> None:
     buses = {b.name: LoopbackBus(None) for b in cfg.buses}
     fits = args["fits"]
     kw = {"fits": tuple(tuple(f) for f in fits)} if fits is not None else {}
+    if args.get("device_seed") is not None:
+        from exoframe.exo.as_built import AsBuiltDevice
+
+        kw["device"] = AsBuiltDevice.from_seed(int(args["device_seed"]))
     sim = MotorSimulator(cfg, args["dt_s"], args["upper_arm_mm"], args["forearm_mm"], **kw)
     sim.start(buses=buses)
     stdout.write(json.dumps({name: bus.port for name, bus in buses.items()}) + "\n")
@@ -70,6 +74,7 @@ class SimulatorProcess:
     Args:
         config: the master's configuration (its buses' names; their interfaces are replaced).
         dt_s, upper_arm_mm, forearm_mm, fits: as for :class:`~exoframe_aimech.motor_sim.MotorSimulator`.
+        device_seed: the as-built device's seed (:class:`exoframe.exo.as_built.AsBuiltDevice`), None: nominal.
 
     After :meth:`close`: ``frames_in``, ``frames_out``, ``busy_s`` (the simulator's own compute time, s: the
     wall time it spent answering frames and stepping), ``busy_cpu_s`` (its CPU time over the same spans),
@@ -77,11 +82,11 @@ class SimulatorProcess:
     """
 
     def __init__(self, config: AimechConfig, dt_s: float, upper_arm_mm: float = 339.0, forearm_mm: float = 256.0,
-                 fits=None) -> None:
+                 fits=None, device_seed: int | None = None) -> None:
         self.config = config
         self._args = {"config": config.model_dump(mode="json"), "dt_s": float(dt_s),
                       "upper_arm_mm": float(upper_arm_mm), "forearm_mm": float(forearm_mm),
-                      "fits": None if fits is None else [list(f) for f in fits]}
+                      "fits": None if fits is None else [list(f) for f in fits], "device_seed": device_seed}
         self.ports: dict[str, int] = {}
         self._proc = None
         self.frames_in = self.frames_out = self.steps = 0
