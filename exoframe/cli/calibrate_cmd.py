@@ -11,7 +11,7 @@ def add_parser(subparsers) -> None:
     """Add ``exoframe calibrate arm-length|repeatability``."""
     from exoframe.calibration.rheostat import ONE_MINUS_R2_FLOOR, PAPER_ONE_MINUS_R2, PAPER_SSR_MM2
 
-    p = subparsers.add_parser("calibrate", help="arm-length sensor calibration and repeatability (Fig. 10)")
+    p = subparsers.add_parser("calibrate", help="arm-length sensor calibration and repeatability (Fig. 10); the device's dynamics")
     sub = p.add_subparsers(dest="calibrate_cmd", metavar="ACTION")
     a = sub.add_parser("arm-length", help="fit L = a V + b to a rheostat calibration CSV and store it in a profile")
     a.add_argument("--data", required=True, help="CSV with header voltage_v,length_mm")
@@ -37,6 +37,9 @@ def add_parser(subparsers) -> None:
     r.add_argument("--no-plot", action="store_true")
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=cmd_repeatability)
+    from exoframe.identification.command import add_parser as add_dynamics
+
+    add_dynamics(sub)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 

@@ -44,9 +44,15 @@ def cmd_new(args) -> int:
 
 def cmd_show(args) -> int:
     """Print a profile as TOML."""
+    from exoframe.identification.calfile import CalibrationFileError, active_model
     from exoframe.profile import load_profile, profile_to_toml
 
-    print(profile_to_toml(load_profile(args.name, args.profiles_dir)), end="")
+    prof = load_profile(args.name, args.profiles_dir)
+    print(profile_to_toml(prof), end="")
+    try:  # a TOML comment: the output stays a valid profile
+        print(f"# dynamics model: {active_model(prof)[0]}")
+    except CalibrationFileError as err:
+        print(f"# dynamics model: UNUSABLE calibration: {err}")
     return 0
 
 

@@ -37,8 +37,8 @@ class DeviceConfig(BaseModel):
     seed: int | None = Field(None, ge=0, description="simulated devices: seed of the as-built perturbation "
                                                      "(none: the simulator integrates the nominal model)")
     calibration: str | None = Field(None, min_length=1,
-                                    description="device calibration file (exoframe calibrate dynamics), relative "
-                                                "to the profile's folder or absolute")
+                                    description="device calibration file (exoframe calibrate dynamics writes its "
+                                                "absolute path here); a relative path is from the working directory")
     friction_ff: FrictionFeedForward = Field(default_factory=FrictionFeedForward)
 
     def device_id(self) -> str:

@@ -121,23 +121,43 @@ def structural_base(exo, regressor: StaticRegressor, seed: int = 12345) -> BaseS
     return base_set(regressor.stack(qs))
 
 
-def calibrate(rig, nominal_exo, device_id: str, plan: Plan = Plan(), true_exo=None, progress=None,
-              poses=None) -> CalibrationResult:
-    """Run the calibration on ``rig``; ``true_exo`` (simulation only) adds the true model to the drift
-    comparison; ``poses`` (N, 7) replaces the generated training poses (then checked the same way)."""
-    from exoframe.exo.model import ExoModel
+@dataclass
+class Prepared:
+    """The poses and the base set, computed before the device is enabled (a motor's own CAN timeout would
+    stop it while the host thinks)."""
 
-    say = progress or (lambda msg: None)
+    regressor: StaticRegressor
+    base: BaseSet
+    train: np.ndarray
+    heldout: np.ndarray
+    condition_number: float
+
+
+def prepare(nominal_exo, plan: Plan = Plan(), poses=None) -> Prepared:
+    """Choose the training poses (or check ``poses`` (N, 7)) and draw the held-out ones. A pose set whose
+    cond(W_b) exceeds ``plan.max_condition_number`` is refused (:class:`CalibrationError`) before anything
+    moves."""
     reg = StaticRegressor(nominal_exo)
     base = structural_base(nominal_exo, reg)
     rng = np.random.default_rng(plan.seed)
     train = (well_conditioned_poses(nominal_exo, reg, base, plan.n_train, rng) if poses is None
              else np.asarray(poses, dtype=float))
     cond = condition_number(base.columns(reg.stack(train)))
-    if not cond <= plan.max_condition_number:  # refused before the device moves
+    if not cond <= plan.max_condition_number:
         raise CalibrationError(f"degenerate pose set: the stacked base regressor's condition number is {cond:.4g} "
                                f"(allowed at most {plan.max_condition_number:g}); choose poses that differ")
-    heldout = envelope_poses(nominal_exo, plan.n_heldout, rng)
+    return Prepared(reg, base, train, envelope_poses(nominal_exo, plan.n_heldout, rng), cond)
+
+
+def calibrate(rig, nominal_exo, device_id: str, plan: Plan = Plan(), true_exo=None, progress=None,
+              prepared: Prepared | None = None) -> CalibrationResult:
+    """Run the calibration on ``rig`` (a started device); ``true_exo`` (simulation only) adds the true model
+    to the comparisons; ``prepared``: from :func:`prepare` (computed here when None)."""
+    from exoframe.exo.model import ExoModel
+
+    say = progress or (lambda msg: None)
+    pr = prepared if prepared is not None else prepare(nominal_exo, plan)
+    reg, base, train, heldout = pr.regressor, pr.base, pr.train, pr.heldout
     theta_nom = parameters_of(nominal_exo.full_model)
 
     home = nominal_exo.home_q_rad.copy()

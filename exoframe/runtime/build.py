@@ -106,16 +106,18 @@ def _choice(opts: RunOptions, profile, kind: str):
 def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end, session_id: int, faults,
                          estop) -> MasterStation:
     """The master station: device, the operator's exo model, feedback strategy, safety envelope."""
-    from exoframe.exo.model import ExoModel
     from exoframe.kinds import TorqueSensing
     from exoframe.safety.jam import JamDetector
 
     m_cls, m_cfg = _choice(opts, profile, "masters")
     fb_cls, fb_cfg = _choice(opts, profile, "feedback")
-    exo = ExoModel(profile.arm.upper_arm_mm, profile.arm.forearm_mm)
+    from exoframe.identification.calfile import station_exo_model
+
+    # the controller's model: the device calibration the profile names, else the nominal model
+    exo = station_exo_model(profile)
     device = _bring_up(f"master device {m_cls.plugin_name!r}", m_cls, m_cfg,
                        MasterContext(profile=profile, dt_s=dt_s, clock=clock, extras=dict(opts.extras),
-                                     exo=ExoModel(profile.arm.upper_arm_mm, profile.arm.forearm_mm)))
+                                     exo=station_exo_model(profile)))
     try:
         feedback = _bring_up(f"feedback strategy {fb_cls.plugin_name!r}", fb_cls, fb_cfg,
                              FeedbackContext(dt_s=dt_s, profile=profile))
