@@ -11,7 +11,8 @@ def add_parser(subparsers) -> None:
     """Add ``exoframe calibrate arm-length|repeatability``."""
     from exoframe.calibration.rheostat import ONE_MINUS_R2_FLOOR, PAPER_ONE_MINUS_R2, PAPER_SSR_MM2
 
-    p = subparsers.add_parser("calibrate", help="arm-length sensor calibration and repeatability (Fig. 10); the device's dynamics")
+    p = subparsers.add_parser("calibrate", help="arm-length sensor calibration and repeatability (Fig. 10); the "
+                                                "exoskeleton's gravity and friction (dynamics)")
     sub = p.add_subparsers(dest="calibrate_cmd", metavar="ACTION")
     a = sub.add_parser("arm-length", help="fit L = a V + b to a rheostat calibration CSV and store it in a profile")
     a.add_argument("--data", required=True, help="CSV with header voltage_v,length_mm")
