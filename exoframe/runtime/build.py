@@ -115,6 +115,9 @@ def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end
 
     # the controller's model: the device calibration the profile names, else the nominal model
     exo = station_exo_model(profile)
+    from exoframe.control.friction_ff import from_profile as friction_ff_from_profile
+
+    friction_ff = friction_ff_from_profile(profile)  # checked before the device is brought up
     device = _bring_up(f"master device {m_cls.plugin_name!r}", m_cls, m_cfg,
                        MasterContext(profile=profile, dt_s=dt_s, clock=clock, extras=dict(opts.extras),
                                      exo=station_exo_model(profile)))
@@ -129,8 +132,10 @@ def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end
     parts = MasterParts(device=device, exo=exo, feedback=feedback, envelope=envelope, sensor_check=sensor_check,
                         report_timeout_s=report_timeout, arm_tracker=arm_tracker, jam=jam,
                         senses_torque=has_capability(device, TorqueSensing))
-    return MasterStation(profile, parts, StationIO(link=link_end, faults=faults, estop=estop,
+    station = MasterStation(profile, parts, StationIO(link=link_end, faults=faults, estop=estop,
                                                    session_id=session_id, dt_s=dt_s, compute_ns=clock.compute_ns))
+    station.friction_ff = friction_ff  # None unless the profile enables it
+    return station
 
 
 def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end, session_id: int, faults,

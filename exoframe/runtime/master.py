@@ -84,6 +84,8 @@ class MasterStation:
         self.lambda_f = float(profile.teleop.lambda_f)
         self.tau_raw = np.zeros(7)
         self.tau_cmd = np.zeros(7)
+        #: the optional friction feed-forward (exoframe.control.friction_ff), added before the envelope
+        self.friction_ff = None
         # the last reading the sensor check accepted: a rejected reading feeds no torque, the safe torque
         # included. Its damping uses the last accepted speed (copied here on accepted ticks only); its gravity
         # compensation the exo model, which holds the last accepted posture (exo.update() runs only on
@@ -235,6 +237,8 @@ class MasterStation:
                                state.dq_rad_s, fout.tau_ff_nm, self.tau_raw):  # NaN/Inf anywhere
             self._fault(t, f"feedback:{self.feedback.plugin_name}", F.PLUGIN_NONFINITE,
                         "non-finite torque from the control law / strategy output")
+        if self.friction_ff is not None:
+            self.friction_ff.add(state.dq_rad_s, self.tau_raw)
         own_stop = self.faults.active or self.estop.active
         self.safe = own_stop or self.slave_faulted
         if own_stop or not sensor_ok:
