@@ -83,8 +83,14 @@ class SimExoMaster(MasterDevice):
         prof = context.profile
         self.upper_mm = prof.arm.upper_arm_mm
         self.fore_mm = prof.arm.forearm_mm
-        # the device's own copy of the arm (the station's model is the controller's, kept separate)
-        self.arm = ExoModel(self.upper_mm, self.fore_mm)
+        # the device's own copy of the arm (the station's model is the controller's, kept separate): the
+        # as-built device of the profile's [device] seed (exoframe.exo.as_built) when it names one
+        device = prof.device.as_built() if hasattr(prof, "device") else None
+        self.arm = ExoModel(self.upper_mm, self.fore_mm, inertias=device.inertias() if device is not None else None)
+        self._coulomb = device.coulomb_nm.copy() if device is not None else np.zeros(7)
+        self._viscous = device.viscous_nm_s.copy() if device is not None else np.zeros(7)
+        self._dq_before = np.zeros(7)
+        self._has_friction = device is not None
         add_operator_hand(self.arm, config.hand_mass_kg)
         self._hand_weight = np.zeros(7)  # the hand's gravity torque, which the operator's own muscles carry
         self._hand_data = self.arm.model.createData()
@@ -157,8 +163,14 @@ class SimExoMaster(MasterDevice):
                 g_worn = pin.computeGeneralizedGravity(arm.model, self._hand_data, self.q)
                 np.subtract(g_worn, arm.gravity_nm, out=self._hand_weight)
                 self.tau_op += self._hand_weight
+            # the joints' own friction (as-built device): viscous, and Coulomb while sliding
+            if self._has_friction:
+                self.tau_op -= self._viscous * self.dq + self._coulomb * np.sign(self.dq)
             arm.forward_dynamics(self.q, self.dq, self.tau_op, self.ddq)
+            self._dq_before[:] = self.dq
             self.dq += h * self.ddq
+            if self._has_friction:  # a sliding joint whose speed would reverse sticks
+                self.dq[(self._dq_before * self.dq < 0.0) & (self._coulomb > 0.0)] = 0.0
             self.q += h * self.dq
         np.clip(self.q, arm.q_min_rad, arm.q_max_rad, out=self.q)
 

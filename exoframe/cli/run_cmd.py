@@ -29,6 +29,8 @@ def add_parser(subparsers) -> None:
     for k in ("master", "slave", "mapping", "feedback"):
         p.add_argument(f"--{k}-config", help=f"JSON object replacing the {k} plugin's config table")
     p.add_argument("--scene", help="slave scene: a preset name (e.g. 'wall') or a JSON object (default: profile's)")
+    p.add_argument("--device-seed", type=int, default=None,
+                   help="simulated master: the as-built device's seed (default: the profile's [device] seed)")
     p.add_argument("--duration", type=float, default=10.0,
                    help="session length, s (default 10; allowed: one tick, 1/--rate, to 86400 s = 24 h)")
     p.add_argument("--rate", type=float, default=500.0, help="tick rate, Hz (default 500)")
@@ -115,6 +117,10 @@ def run(args) -> int:
     check_link_delay_ticks(args.link_delay_ticks)
     view_port, view_host = _view_args(args)
     profile = load_profile(args.profile, args.profiles_dir)
+    if getattr(args, "device_seed", None) is not None:  # exoframe.exo.device_config
+        from exoframe.exo.device_config import with_device_seed
+
+        profile = with_device_seed(profile, args.device_seed)
     prepare_out_dir(args.out)
     from exoframe.runtime import RunOptions
 
