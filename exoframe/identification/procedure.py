@@ -26,7 +26,7 @@ class CalibrationError(ValueError):
 class Plan:
     """What the calibration does, session seconds: stated so a run's length is known before it starts."""
 
-    n_train: int = 14
+    n_train: int = 12
     n_heldout: int = 20
     start_s: float = 1.0                  # the driver's torque ramp-in, held still
     move_s: float = 0.3                   # quintic move between poses
@@ -34,9 +34,10 @@ class Plan:
     cycles: int = 2                       # dither cycles averaged
     dither_hz: float = 2.5
     dither_rad: tuple = (0.012, 0.012, 0.012, 0.012, 0.03, 0.03, 0.03)
-    sweep_half_rad: float = 0.10          # each joint sweeps home +- this
+    sweep_half_rad: float = 0.08          # each joint sweeps home +- this
     sweep_speeds_rad_s: tuple = (0.15, 0.3)
-    sweep_skip_s: float = 0.3             # the speed step's transient, not sampled
+    sweep_accel_s: float = 0.2            # the speed eases up (and down) over this
+    sweep_skip_s: float = 0.1             # not sampled after the easing
     drift_s: float = 10.0                 # hands off
     drift_settle_s: float = 0.4
     max_condition_number: float = 100.0   # refuse a pose set whose cond(W_b) is above this
@@ -45,7 +46,7 @@ class Plan:
     def seconds(self, n_models: int = 2) -> float:
         """Session time of a whole calibration with ``n_models`` hands-off drift runs, s."""
         hold = self.move_s + self.settle_s + self.cycles / self.dither_hz
-        sweep = sum(2 * (2 * self.sweep_half_rad / v) for v in self.sweep_speeds_rad_s) + 3 * 0.3
+        sweep = sum(2 * (2 * self.sweep_half_rad / v + self.sweep_accel_s) for v in self.sweep_speeds_rad_s) + 3 * 0.3
         return (self.start_s + (self.n_train + self.n_heldout) * hold + 7 * sweep
                 + n_models * (self.drift_s + self.drift_settle_s + 0.3))
 
@@ -193,8 +194,8 @@ def calibrate(rig, nominal_exo, device_id: str, plan: Plan = Plan(), true_exo=No
         rig.move_to(start, 0.3)
         pts = []
         for v in plan.sweep_speeds_rad_s:
-            fwd = rig.sweep(j, home[j] - a, home[j] + a, v, plan.sweep_skip_s)
-            bwd = rig.sweep(j, home[j] + a, home[j] - a, v, plan.sweep_skip_s)
+            fwd = rig.sweep(j, home[j] - a, home[j] + a, v, plan.sweep_accel_s, plan.sweep_skip_s)
+            bwd = rig.sweep(j, home[j] + a, home[j] - a, v, plan.sweep_accel_s, plan.sweep_skip_s)
             pts.append(half_difference(fwd, bwd)[::-1])  # (speed, friction)
         sweeps[j] = pts
         coulomb[j], viscous[j] = fit_coulomb_viscous([p[0] for p in pts], [p[1] for p in pts])

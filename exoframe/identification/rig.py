@@ -139,19 +139,27 @@ class Rig:
         y = None if regressor is None else sum(u[1] for u in used) / n
         return tau, y, sum(u[2] for u in used) / n
 
-    def sweep(self, joint: int, q_from: float, q_to: float, speed_rad_s: float, skip_s: float):
-        """Move ``joint``'s reference from ``q_from`` to ``q_to`` at constant ``speed_rad_s`` (the others held);
-        returns (q, dq, tau) of that joint, sampled after the first ``skip_s`` (the speed's transient)."""
-        dur = abs(q_to - q_from) / speed_rad_s
+    def sweep(self, joint: int, q_from: float, q_to: float, speed_rad_s: float, accel_s: float, skip_s: float):
+        """Move ``joint``'s reference from ``q_from`` to ``q_to`` (the others held): the speed eases up to
+        ``speed_rad_s`` over ``accel_s`` (smoothstep; a step in the reference speed would kick the joint with
+        K_d v, whose decay biases the sweep), runs constant, eases down over the last ``accel_s``. Returns
+        (q, dq, tau) of that joint sampled in the constant part, from ``skip_s`` after it begins."""
+        dist = abs(q_to - q_from)
         v = math.copysign(speed_rad_s, q_to - q_from)
+        dur = dist / speed_rad_s + accel_s  # each easing covers v accel_s / 2
         n = int(round(dur / self.dt))
-        skip = int(round(skip_s / self.dt))
         out = []
+        q = q_from
         for k in range(n):
-            self.q_ref[joint] = q_from + v * (k + 1) * self.dt
-            self.dq_ref[joint] = v
+            tt = (k + 1) * self.dt
+            s_up = min(1.0, tt / accel_s)
+            s_dn = min(1.0, max(0.0, (dur - tt) / accel_s))
+            vel = v * min(3 * s_up**2 - 2 * s_up**3, 3 * s_dn**2 - 2 * s_dn**3)
+            q += vel * self.dt
+            self.q_ref[joint] = q
+            self.dq_ref[joint] = vel
             st = self.pd_tick()
-            if k >= skip:
+            if accel_s + skip_s <= tt <= dur - accel_s:
                 out.append((st.q_rad[joint], st.dq_rad_s[joint], st.tau_measured_nm[joint]))
         self.dq_ref[joint] = 0.0
         self.q_ref[joint] = q_to

@@ -291,6 +291,7 @@ class MotorSimulator:
         self._sign, self._zoff, self._peak = par[cd.SIGN], par[cd.ZERO_OFFSET], par[cd.PEAK]
         self._heat, self._coulomb_per_j = par[cd.HEAT], par[cd.COULOMB_PER_INERTIA]
         self._lo, self._hi = par[cd.LOW], par[cd.HIGH]
+        self._coulomb_nm = par[cd.COULOMB]  # sliding Coulomb friction, N m (the stuck joint's: _coulomb_per_j)
         self._sign[:] = 1.0
         self._lo[:], self._hi[:] = -np.inf, np.inf
         self._tau_work = np.zeros(7)
@@ -302,7 +303,7 @@ class MotorSimulator:
             self._moving[i] = 1.0
             self._peak[i], self._visc[i], self._heat[i] = m.peak, m.viscous, HEAT[m.model]
             self._coulomb_per_j[i] = m.coulomb / m.inertia
-            par[cd.COULOMB, i] = m.coulomb
+            self._coulomb_nm[i] = m.coulomb
         if self._coupled:
             arm = np.zeros(7)
             for i, j in enumerate(config.joints):

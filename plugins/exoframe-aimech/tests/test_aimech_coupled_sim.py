@@ -72,6 +72,7 @@ def test_coupled_step_matches_the_mass_matrix_and_moves_the_other_joints():
         m.rs_mode = 2  # run
         m.cmd = (0.0, 0.0, 0.0, 0.0, 0.0)
     sim._coulomb_per_j[:] = 0.0
+    sim._coulomb_nm[:] = 0.0
     sim._visc[:] = 0.0
     elbow = sim.motor("elbow_flexion")
     elbow.cmd = (0.0, 0.0, 0.0, 0.0, 2.0)  # 2 N m at the motor (gear 1, direction +1 by default)
