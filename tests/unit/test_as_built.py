@@ -91,3 +91,23 @@ def test_the_motor_simulator_sags_under_nominal_compensation_and_holds_under_the
         moved[name] = float(np.abs(np.array([m.q for m in sim.motors]) - q0).max())
     assert moved["nominal"] > 0.05  # rad: a sag the operator would feel
     assert moved["true"] < 1e-6
+
+
+def test_sim_exo_integrates_the_profiles_device_and_the_seed_flag_overrides_it():
+    from exoframe.builtin.sim_master import SimExoMaster
+    from exoframe.exo.device_config import with_device_seed
+    from exoframe.kinds.master import MasterContext
+    from exoframe.profile import ProfileError, new_profile, update_profile
+
+    prof = update_profile(new_profile("op", 339.0, 256.0), device={"seed": 4})
+    prof = with_device_seed(prof, 9)  # --device-seed 9
+    assert prof.device.seed == 9 and prof.device.device_id() == "aimech-sim/seed-9"
+    master = SimExoMaster(SimExoMaster.Config(mode="dynamic"), MasterContext(profile=prof, dt_s=0.002,
+                                                                             exo=ExoModel(339.0, 256.0)))
+    q = master.arm.home_q_rad.copy()
+    true = ExoModel(339.0, 256.0, inertias=ab.AsBuiltDevice.from_seed(9).inertias())
+    np.testing.assert_allclose(master.arm.gravity(q), true.gravity(q), atol=1e-12)
+    assert np.abs(master.arm.gravity(q) - ExoModel(339.0, 256.0).gravity(q)).max() > 0.05
+    np.testing.assert_allclose(master._coulomb, ab.AsBuiltDevice.from_seed(9).coulomb_nm)
+    with pytest.raises(ProfileError, match="--device-seed -1"):
+        with_device_seed(prof, -1)
