@@ -62,6 +62,19 @@ def _hw_master(profile):
                                   exo=ExoModel(profile.arm.upper_arm_mm, profile.arm.forearm_mm)))
 
 
+def _guide(label: str, q_rad, rig) -> None:
+    """Hardware: show the next pose (degrees) and wait for the operator's Enter before the motors move there,
+    the rig ticking meanwhile (holding the last pose: the motors' own CAN timeout must not fire)."""
+    import math
+    import select
+
+    deg = ", ".join(f"{math.degrees(x):.0f}" for x in q_rad)
+    print(f"{label}: joints [{deg}] deg; clear the arm's path and press Enter", file=sys.stderr)
+    while not select.select([sys.stdin], [], [], 0.0)[0]:
+        rig.run(0.02)
+    sys.stdin.readline()
+
+
 def cmd_dynamics(args) -> int:
     """Run the calibration; exit 0 on success, 1 when refused (degenerate poses, a fault), 2 on bad input."""
     from exoframe.exo.model import ExoModel
@@ -101,7 +114,8 @@ def cmd_dynamics(args) -> int:
         master.start()
         try:
             res = calibrate(Rig(master, ExoModel(prof.arm.upper_arm_mm, prof.arm.forearm_mm), DT_S), nominal,
-                            device_id, plan, true_exo=true_exo, progress=progress, prepared=prepared)
+                            device_id, plan, true_exo=true_exo, progress=progress, prepared=prepared,
+                            guide=None if args.device == "aimech-sim" else _guide)
         finally:
             master.close()
     except (CalibrationError, RuntimeError) as err:

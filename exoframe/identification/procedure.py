@@ -30,16 +30,16 @@ class Plan:
     n_heldout: int = 20
     start_s: float = 1.0                  # the driver's torque ramp-in, held still
     move_s: float = 0.3                   # quintic move between poses
-    settle_s: float = 0.4                 # hold before averaging (the dither eases in over its first half)
+    settle_s: float = 0.35                # hold before averaging (the dither eases in over its first half)
     cycles: int = 2                       # dither cycles averaged
-    dither_hz: float = 2.5
+    dither_hz: float = 3.0
     dither_rad: tuple = (0.012, 0.012, 0.012, 0.012, 0.03, 0.03, 0.03)
     sweep_half_rad: float = 0.08          # each joint sweeps home +- this
     sweep_speeds_rad_s: tuple = (0.15, 0.3)
-    sweep_accel_s: float = 0.2            # the speed eases up (and down) over this
+    sweep_accel_s: float = 0.15           # the speed eases up (and down) over this
     sweep_skip_s: float = 0.1             # not sampled after the easing
     drift_s: float = 10.0                 # hands off
-    drift_settle_s: float = 0.4
+    drift_settle_s: float = 0.3
     max_condition_number: float = 100.0   # refuse a pose set whose cond(W_b) is above this
     seed: int = 0                         # the pose draw's seed
 
@@ -151,9 +151,11 @@ def prepare(nominal_exo, plan: Plan = Plan(), poses=None) -> Prepared:
 
 
 def calibrate(rig, nominal_exo, device_id: str, plan: Plan = Plan(), true_exo=None, progress=None,
-              prepared: Prepared | None = None) -> CalibrationResult:
+              prepared: Prepared | None = None, guide=None) -> CalibrationResult:
     """Run the calibration on ``rig`` (a started device); ``true_exo`` (simulation only) adds the true model
-    to the comparisons; ``prepared``: from :func:`prepare` (computed here when None)."""
+    to the comparisons; ``prepared``: from :func:`prepare` (computed here when None). ``guide(label, q_rad, rig)``,
+    on hardware, is called before each pose (the wearer or an assistant is shown the pose and confirms; the
+    rig then drives it); None in simulation."""
     from exoframe.exo.model import ExoModel
 
     say = progress or (lambda msg: None)
@@ -169,6 +171,8 @@ def calibrate(rig, nominal_exo, device_id: str, plan: Plan = Plan(), true_exo=No
         taus, ys, qms = [], [], []
         for i, q in enumerate(qs):
             say(f"{label} pose {i + 1}/{len(qs)}")
+            if guide is not None:
+                guide(f"{label} pose {i + 1}/{len(qs)}", q, rig)
             rig.move_to(q, plan.move_s)
             tau, y, qm = rig.hold(q, plan.settle_s, plan.cycles, plan.dither_rad, plan.dither_hz, reg)
             taus.append(tau)
