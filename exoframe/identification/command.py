@@ -26,6 +26,9 @@ def add_parser(sub) -> None:
     d.add_argument("--profiles-dir", default=None)
     d.add_argument("--out", required=True, help="output directory (calibration file, report.md, plots)")
     d.add_argument("--train-poses", type=int, default=None, help="training poses (default 14)")
+    d.add_argument("--true-drift", action="store_true",
+                   help="aimech-sim: also the hands-off drift under the device's true model (10.6 s more; the "
+                        "held-out residuals always include it)")
     d.add_argument("--json", action="store_true", help="print the summary as JSON")
     d.set_defaults(func=cmd_dynamics)
 
@@ -107,7 +110,7 @@ def cmd_dynamics(args) -> int:
     nominal = ExoModel(prof.arm.upper_arm_mm, prof.arm.forearm_mm)
     progress = None if args.json else (lambda msg: print(f"  {msg}", file=sys.stderr))
     if not args.json:
-        print(f"calibrating {device_id}: about {plan.seconds(3 if true_exo else 2):.0f} s of session time",
+        print(f"calibrating {device_id}: about {plan.seconds(3 if args.true_drift else 2):.0f} s of session time",
               file=sys.stderr)
     try:
         prepared = prepare(nominal, plan)  # before the motors are enabled
@@ -115,7 +118,7 @@ def cmd_dynamics(args) -> int:
         try:
             res = calibrate(Rig(master, ExoModel(prof.arm.upper_arm_mm, prof.arm.forearm_mm), DT_S), nominal,
                             device_id, plan, true_exo=true_exo, progress=progress, prepared=prepared,
-                            guide=None if args.device == "aimech-sim" else _guide)
+                            guide=None if args.device == "aimech-sim" else _guide, true_drift=args.true_drift)
         finally:
             master.close()
     except (CalibrationError, RuntimeError) as err:

@@ -35,7 +35,9 @@ class Plan:
     dither_hz: float = 3.0
     dither_rad: tuple = (0.012, 0.012, 0.012, 0.012, 0.03, 0.03, 0.03)
     sweep_half_rad: float = 0.08          # each joint sweeps home +- this
-    sweep_speeds_rad_s: tuple = (0.15, 0.3)
+    sweep_speeds_rad_s: tuple = (0.15, 0.3)   # the wrist's
+    #: the shoulder's and elbow's (joints 1-4): slower, their heavier closed loop needs longer at speed
+    sweep_speeds_proximal_rad_s: tuple = (0.1, 0.2)
     sweep_accel_s: float = 0.15           # the speed eases up (and down) over this
     sweep_skip_s: float = 0.1             # not sampled after the easing
     drift_s: float = 10.0                 # hands off
@@ -44,11 +46,15 @@ class Plan:
     seed: int = 0                         # the pose draw's seed
 
     def seconds(self, n_models: int = 2) -> float:
-        """Session time of a whole calibration with ``n_models`` hands-off drift runs, s."""
+        """Session time of a whole calibration with ``n_models`` hands-off drift runs, s (each hold's extra
+        cycle, when its transient asks for one, comes on top)."""
         hold = self.move_s + self.settle_s + self.cycles / self.dither_hz
-        sweep = sum(2 * (2 * self.sweep_half_rad / v + self.sweep_accel_s) for v in self.sweep_speeds_rad_s) + 3 * 0.3
-        return (self.start_s + (self.n_train + self.n_heldout) * hold + 7 * sweep
-                + n_models * (self.drift_s + self.drift_settle_s + 0.3))
+        def sweep(speeds):
+            return sum(2 * (2 * self.sweep_half_rad / v + self.sweep_accel_s) for v in speeds) + 0.6
+
+        sweeps = 4 * sweep(self.sweep_speeds_proximal_rad_s) + 3 * sweep(self.sweep_speeds_rad_s)
+        return (self.start_s + 0.5 + (self.n_train + self.n_heldout) * hold + 0.5 + sweeps
+                + n_models * (self.drift_s + self.drift_settle_s + 0.3) + 0.3)
 
 
 @dataclass
@@ -151,11 +157,11 @@ def prepare(nominal_exo, plan: Plan = Plan(), poses=None) -> Prepared:
 
 
 def calibrate(rig, nominal_exo, device_id: str, plan: Plan = Plan(), true_exo=None, progress=None,
-              prepared: Prepared | None = None, guide=None) -> CalibrationResult:
+              prepared: Prepared | None = None, guide=None, true_drift: bool = False) -> CalibrationResult:
     """Run the calibration on ``rig`` (a started device); ``true_exo`` (simulation only) adds the true model
     to the comparisons; ``prepared``: from :func:`prepare` (computed here when None). ``guide(label, q_rad, rig)``,
     on hardware, is called before each pose (the wearer or an assistant is shown the pose and confirms; the
-    rig then drives it); None in simulation."""
+    rig then drives it); None in simulation. ``true_drift``: the hands-off drift of ``true_exo`` too (+10.6 s)."""
     from exoframe.exo.model import ExoModel
 
     say = progress or (lambda msg: None)
@@ -187,7 +193,10 @@ def calibrate(rig, nominal_exo, device_id: str, plan: Plan = Plan(), true_exo=No
     if true_exo is not None:
         preds["true"] = y_ho @ parameters_of(true_exo.full_model)
 
-    # friction: each joint swept home +- a stretch, both ways, at each speed; the others held at home
+    identified_exo = ExoModel(nominal_exo.upper_arm_mm, nominal_exo.forearm_mm,
+                              inertias=inertias_from_parameters(fit.theta, nominal_exo.full_model))
+    # friction: each joint swept home +- a stretch, both ways, at each speed; the others held at home; the
+    # identified G taken off each sample (the half difference then removes what is left)
     rig.move_to(home, 0.5)
     coulomb, viscous, sweeps = np.zeros(7), np.zeros(7), {}
     a = plan.sweep_half_rad
@@ -197,18 +206,16 @@ def calibrate(rig, nominal_exo, device_id: str, plan: Plan = Plan(), true_exo=No
         start[j] -= a
         rig.move_to(start, 0.3)
         pts = []
-        for v in plan.sweep_speeds_rad_s:
-            fwd = rig.sweep(j, home[j] - a, home[j] + a, v, plan.sweep_accel_s, plan.sweep_skip_s)
-            bwd = rig.sweep(j, home[j] + a, home[j] - a, v, plan.sweep_accel_s, plan.sweep_skip_s)
+        for v in (plan.sweep_speeds_proximal_rad_s if j < 4 else plan.sweep_speeds_rad_s):
+            fwd = rig.sweep(j, home[j] - a, home[j] + a, v, plan.sweep_accel_s, plan.sweep_skip_s, identified_exo)
+            bwd = rig.sweep(j, home[j] + a, home[j] - a, v, plan.sweep_accel_s, plan.sweep_skip_s, identified_exo)
             pts.append(half_difference(fwd, bwd)[::-1])  # (speed, friction)
         sweeps[j] = pts
         coulomb[j], viscous[j] = fit_coulomb_viscous([p[0] for p in pts], [p[1] for p in pts])
         rig.move_to(home, 0.3)
 
-    identified_exo = ExoModel(nominal_exo.upper_arm_mm, nominal_exo.forearm_mm,
-                              inertias=inertias_from_parameters(fit.theta, nominal_exo.full_model))
     models = {"nominal": nominal_exo, "identified": identified_exo}
-    if true_exo is not None:
+    if true_exo is not None and true_drift:
         models["true"] = true_exo
     drift_m, drift_q = {}, {}
     kin = ExoModel(nominal_exo.upper_arm_mm, nominal_exo.forearm_mm)

@@ -139,11 +139,14 @@ class Rig:
         y = None if regressor is None else sum(u[1] for u in used) / n
         return tau, y, sum(u[2] for u in used) / n
 
-    def sweep(self, joint: int, q_from: float, q_to: float, speed_rad_s: float, accel_s: float, skip_s: float):
+    def sweep(self, joint: int, q_from: float, q_to: float, speed_rad_s: float, accel_s: float, skip_s: float,
+              gravity_exo=None):
         """Move ``joint``'s reference from ``q_from`` to ``q_to`` (the others held): the speed eases up to
         ``speed_rad_s`` over ``accel_s`` (smoothstep; a step in the reference speed would kick the joint with
         K_d v, whose decay biases the sweep), runs constant, eases down over the last ``accel_s``. Returns
-        (q, dq, tau) of that joint sampled in the constant part, from ``skip_s`` after it begins."""
+        (q, dq, tau) of that joint sampled in the constant part, from ``skip_s`` after it begins; with
+        ``gravity_exo`` its G(q) at each sample's full posture is taken off tau (the held joints stick at slightly
+        different places each way, which moves this joint's gravity)."""
         dist = abs(q_to - q_from)
         v = math.copysign(speed_rad_s, q_to - q_from)
         dur = dist / speed_rad_s + accel_s  # each easing covers v accel_s / 2
@@ -160,7 +163,11 @@ class Rig:
             self.dq_ref[joint] = vel
             st = self.pd_tick()
             if accel_s + skip_s <= tt <= dur - accel_s:
-                out.append((st.q_rad[joint], st.dq_rad_s[joint], st.tau_measured_nm[joint]))
+                tau = st.tau_measured_nm[joint]
+                if gravity_exo is not None:
+                    gravity_exo.update(st.q_rad.copy())
+                    tau -= gravity_exo.gravity_nm[joint]
+                out.append((st.q_rad[joint], st.dq_rad_s[joint], tau))
         self.dq_ref[joint] = 0.0
         self.q_ref[joint] = q_to
         return np.array(out)

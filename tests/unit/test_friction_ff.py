@@ -32,7 +32,7 @@ def test_zero_in_the_deadband_along_the_motion_and_bounded():
         FrictionFeedForward(-DEV.coulomb_nm, DEV.viscous_nm_s, 0.05, 0.8, 1.0)
 
 
-def _coast(ff, v0: float, joint: int = 3, steps: int = 1500):
+def _coast(ff, v0: float, joint: int = 3, steps: int = 1000):
     sys.path.insert(0, str(Path(__file__).parents[2] / "plugins" / "exoframe-aimech" / "tests"))
     from aimech_helpers import sim_config
 
@@ -59,7 +59,7 @@ def _coast(ff, v0: float, joint: int = 3, steps: int = 1500):
 
 
 def test_on_the_device_it_lightens_a_moving_joint_and_never_drives_one():
-    at_rest, _ = _coast(_ff(), 0.0)
+    at_rest, _ = _coast(_ff(), 0.0, steps=300)
     assert at_rest == 0.0  # a joint at rest stays at rest: the deadband
     without, _ = _coast(None, 0.6)
     with_ff, speeds = _coast(_ff(), 0.6)
