@@ -22,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from exoframe.control.config import ControlConfig
 from exoframe.exceptions import ConfigError
 from exoframe.exo.geometry import FOREARM_RANGE_MM, UPPER_ARM_RANGE_MM
+from exoframe.realtime_config import RealtimeConfig
 from exoframe.safety.config import SafetyConfig
 
 ENV_PROFILES_DIR = "EXOFRAME_PROFILES_DIR"
@@ -187,6 +188,8 @@ class Profile(_Strict):
                                    description="control-law parameters of eq. (10)-(15), see exoframe.control.config")
     safety: SafetyConfig = Field(default_factory=SafetyConfig,
                                  description="safety thresholds, see exoframe.safety.config")
+    realtime: RealtimeConfig = Field(default_factory=RealtimeConfig,
+                                     description="scheduling, CPU placement, mlock, gc: exoframe.realtime_config")
     #: free-form: the slave plugin validates it
     scene: dict[str, Any] = Field(default_factory=dict, description="slave scene: obstacles, see the slave plugin")
 

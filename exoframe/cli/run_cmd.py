@@ -9,8 +9,9 @@ import sys
 from pathlib import Path
 
 from exoframe.cli.common import add_profile_args, parse_json_table
+from exoframe.cli.realtime_args import add_realtime_args, realtime_options
 from exoframe.exceptions import ConfigError
-from exoframe.runtime.realtime import DEFAULT_PRIORITY, check_mode
+from exoframe.runtime.realtime import DEFAULT_PRIORITY
 
 #: the longest session ``exoframe run`` accepts, s (24 h)
 MAX_DURATION_S = 24 * 3600.0
@@ -36,11 +37,13 @@ def add_parser(subparsers) -> None:
     p.add_argument("--spin-us", type=float, default=500.0,
                    help="real clock: busy-spin this long before each deadline after sleeping, us (default 500; "
                         "the period or more: a busy wait that never sleeps, steadier on a VM, one core at 100 %%)")
-    p.add_argument("--realtime", choices=("auto", "require", "off"), default="auto",
+    p.add_argument("--realtime", choices=("auto", "require", "off"), default=None,
                    help="real clock: the loop's thread on SCHED_FIFO (auto: where allowed, else normal scheduling, "
-                        "said in summary.json; require: do not start without it; off: normal)")
-    p.add_argument("--realtime-priority", type=int, default=DEFAULT_PRIORITY, metavar="1-99",
+                        "said in summary.json; require: do not start without it, nor without the CPU placement "
+                        "asked; off: normal) (default: the profile's [realtime] mode, else auto)")
+    p.add_argument("--realtime-priority", type=int, default=None, metavar="1-99",
                    help=f"its SCHED_FIFO priority (default {DEFAULT_PRIORITY})")
+    add_realtime_args(p)
     p.add_argument("--out", default="runs/latest", help="output directory (default runs/latest)")
     p.add_argument("--link-delay-ticks", type=int, default=0,
                    help=f"in-process link latency, ticks (default 0; allowed: 0..{MAX_LINK_DELAY_TICKS})")
@@ -110,11 +113,11 @@ def run(args) -> int:
     from exoframe.runtime.outputs import prepare_out_dir
 
     check_spin_us(args.spin_us)
-    check_mode(args.realtime, args.realtime_priority)
     check_duration(args.duration, args.rate)
     check_link_delay_ticks(args.link_delay_ticks)
     view_port, view_host = _view_args(args)
     profile = load_profile(args.profile, args.profiles_dir)
+    rt_opts = realtime_options(args, profile)
     prepare_out_dir(args.out)
     from exoframe.runtime import RunOptions
 
@@ -125,8 +128,7 @@ def run(args) -> int:
                       feedback_config=parse_json_table(args.feedback_config, "--feedback-config"),
                       scene=_scene_arg(args.scene), duration_s=args.duration, rate_hz=args.rate, clock=args.clock,
                       spin_s=args.spin_us * 1e-6, out_dir=args.out, link_delay_ticks=args.link_delay_ticks,
-                      mcap=not getattr(args, "no_record", False), realtime=args.realtime,
-                      realtime_priority=args.realtime_priority)
+                      mcap=not getattr(args, "no_record", False), **rt_opts)
     if args.role != "both" or args.link != "inprocess":
         return _run_networked(profile, opts, args)
     from exoframe.cli.progress import ProgressBar
@@ -181,10 +183,15 @@ def run(args) -> int:
           f"{summary['wall_time_s']:.2f} s; tick compute ({summary['tick_compute_basis']} time) p50 "
           f"{summary['tick_compute_us']['p50']:.0f} us, "
           f"p99 {summary['tick_compute_us']['p99']:.0f} us; deadline misses {summary['deadline_misses']}")
+    from exoframe.runtime.report import placement_line
+
     sched = summary.get("scheduling", {})
     if summary["clock"] == "real":
         prio = f" priority {sched['priority']}" if sched.get("priority") else ""
         print(f"loop thread: {sched.get('policy')}{prio}" + (f" ({sched['why']})" if sched.get("why") else ""))
+    pl = summary.get("placement") or {}
+    if pl.get("loop_cpu") is not None or (pl.get("why") and pl.get("why") != "no loop CPU asked (--loop-cpu N)"):
+        print(placement_line(summary)[2:])
     if rms is not None:
         print(f"tracking RMS {rms * 1e3:.3f} mm, max {summary['tracking_max_m'] * 1e3:.3f} mm; "
               f"faults {len(summary['faults'])}")

@@ -38,6 +38,20 @@ def _plugin(obj) -> dict:
             "config": cfg.model_dump(mode="json") if hasattr(cfg, "model_dump") else {}}
 
 
+def requested_placement(opts) -> dict:
+    """The run's CPU placement as asked and as it stands when the log starts (the loop has not started:
+    ``mlock`` and ``gc_frozen`` say what was asked; ``summary.json`` says what the loop got)."""
+    from exoframe.runtime.placement import process_cpus
+
+    loop_cpu = getattr(opts, "loop_cpu", None)
+    side = getattr(opts, "side_cpus", None)
+    if loop_cpu is not None and side is None:
+        side = sorted(process_cpus() - {loop_cpu})
+    return {"loop_cpu": loop_cpu, "side_cpus": list(side) if side is not None else None,
+            "mlock": bool(getattr(opts, "mlock", True)) and opts.clock == "real" and opts.realtime != "off",
+            "gc_frozen": bool(getattr(opts, "gc_freeze", True)), "realtime": opts.realtime}
+
+
 def session_description(profile, opts, master=None, slave=None) -> dict:
     """The JSON-ready ``/session`` record of a run: format version, profile, plugins (names, versions,
     configs), rate, clock, scene, arm lengths and the joint names of each recorded side."""
@@ -56,7 +70,8 @@ def session_description(profile, opts, master=None, slave=None) -> dict:
             "exo_joints": list(master.exo.joint_names) if master is not None else None,
             "passive_joints": list(master.exo.passive_joint_names) if master is not None else None,
             "slave_joints": list(slave.slave.joint_names) if slave is not None else None,
-            "stations": [s for s, st in (("master", master), ("slave", slave)) if st is not None]}
+            "stations": [s for s, st in (("master", master), ("slave", slave)) if st is not None],
+            "placement": requested_placement(opts)}
 
 
 def attachments(profile, master=None, slave=None) -> dict:

@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from exoframe.recording import channels as C
+from exoframe.runtime.placement import place_side_process
 from exoframe.runtime.side_process import side_process_env
 
 #: blocks the ring holds (at 10 rows a block and 500 Hz: 2.6 s of backlog)
@@ -144,6 +145,7 @@ class TraceWriterProcess:
                                       pass_fds=(ring_fd, spill_fd), close_fds=True, env=side_process_env())
         os.close(ring_fd)
         self.pid = self._proc.pid
+        place_side_process(self.pid)  # off the loop's CPU (exoframe.runtime.placement)
         self._fd = self._proc.stdin.fileno()
         try:
             # rare records (blocking: the loop has not started); the child reads them while they are written

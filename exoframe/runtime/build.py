@@ -187,10 +187,22 @@ def build_session(profile, opts: RunOptions, on_fault=None) -> Session:
     A plugin that fails to construct or start is a :class:`~exoframe.exceptions.StartupError` naming it; every
     plugin already started is stopped.
     """
+    from exoframe.runtime.placement import CpuPlacement
     from exoframe.runtime.realtime import RealtimeScheduling
-    from exoframe.safety.faults import FaultLog
 
     realtime = RealtimeScheduling(opts.realtime, opts.realtime_priority)  # a bad mode is refused before any plugin
+    placement = CpuPlacement.from_options(opts)
+    placement.enter_side()  # a refused ``require``: before any plugin; children spawned from here are placed
+    try:
+        return _build_session(profile, opts, on_fault, realtime, placement)
+    except BaseException:
+        placement.exit()
+        raise
+
+
+def _build_session(profile, opts, on_fault, realtime, placement) -> Session:
+    from exoframe.safety.faults import FaultLog
+
     if opts.out_dir is not None and opts.record:
         from exoframe.runtime.outputs import prepare_out_dir
 
@@ -211,7 +223,7 @@ def build_session(profile, opts: RunOptions, on_fault=None) -> Session:
         raise
     try:
         return Session(profile, opts, master, slave_st, clock, link, plugin_names(master, slave_st), faults_m,
-                       faults_s, estop, realtime)
+                       faults_s, estop, realtime, placement)
     except BaseException:
         master.shutdown()
         slave_st.shutdown()

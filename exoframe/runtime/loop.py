@@ -94,10 +94,12 @@ class TickLoop:
             ends the run after the tick that set it, or None.
         realtime: the :class:`~exoframe.runtime.realtime.RealtimeScheduling` the loop's thread takes for a
             paced clock's run (None: the thread's scheduling is left alone); its ``info`` says what it got.
+        placement: the run's :class:`~exoframe.runtime.placement.CpuPlacement` (loop CPU, mlock, the collector
+            frozen and disabled), entered at the loop's start and left on every exit path, or None.
     """
 
     def __init__(self, stations, clock, n_ticks: int, world_ns: Callable[[], int] | None = None, engage=None,
-                 trace=None, final_tick_on_stop: bool = False, source=None, realtime=None) -> None:
+                 trace=None, final_tick_on_stop: bool = False, source=None, realtime=None, placement=None) -> None:
         self.stations = tuple(stations)
         self.clock = clock
         self.n_ticks = int(n_ticks)
@@ -107,6 +109,7 @@ class TickLoop:
         self.final_tick_on_stop = final_tick_on_stop
         self.source = source
         self.realtime = realtime
+        self.placement = placement
         cap = max(1, min(self.n_ticks, TIMING_CAPACITY))
         self.stats = TickStats(cap, clock.dt_s)
         #: per-tick simulated-world time, µs (a ring of the last :data:`TIMING_CAPACITY` ticks)
@@ -156,15 +159,20 @@ class TickLoop:
         every = max(1, n // 20)
         decim = max(1, int(telemetry_every))
         wall0 = time.perf_counter()
-        gc.collect()
-        if gc_mode == "freeze":
-            gc.freeze()
-        else:
-            gc.disable()
+        placement = self.placement
+        own_gc = placement is None or not placement.gc_freeze  # else the placement freezes and disables it
+        if own_gc:
+            gc.collect()
+            if gc_mode == "freeze":
+                gc.freeze()
+            else:
+                gc.disable()
         rt = self.realtime if clock.paced else None
         try:
             if rt is not None:
                 rt.enter(clock)  # before anything starts: a refused ``require`` leaves every motor off
+            if placement is not None:
+                placement.enter_loop(clock.paced)  # the loop CPU, mlockall, the collector frozen
             t = clock.now() if started else self.start()
             late = 0.0
             for i in range(n):
@@ -200,10 +208,13 @@ class TickLoop:
         finally:
             if rt is not None:
                 rt.exit()
-            if gc_mode == "freeze":
-                gc.unfreeze()
-            else:
-                gc.enable()
+            if placement is not None:
+                placement.exit()
+            if own_gc:
+                if gc_mode == "freeze":
+                    gc.unfreeze()
+                else:
+                    gc.enable()
             self.wall_s = time.perf_counter() - wall0
             for st in self.stations:
                 st.shutdown()
@@ -225,4 +236,13 @@ class TickLoop:
         return {"deadline_misses": ts["deadline_misses"], "tick_compute_us": ts["compute_us"],
                 "tick_compute_basis": self.clock.compute_basis,
                 "tick_lateness_us": ts["lateness_us"], "world_sim_us": TickStats.percentiles(self.world_us[:k]),
-                "scheduling": self.scheduling}
+                "scheduling": self.scheduling,
+                "placement": self.placement_info}
+
+    @property
+    def placement_info(self) -> dict:
+        """The run's CPU placement (:attr:`CpuPlacement.info <exoframe.runtime.placement.CpuPlacement.info>`):
+        ``loop_cpu``, ``side_cpus``, ``mlock``, ``gc_frozen`` and why any was not had."""
+        if self.placement is None:
+            return {"loop_cpu": None, "side_cpus": None, "mlock": False, "gc_frozen": False, "why": "not asked"}
+        return dict(self.placement.info)

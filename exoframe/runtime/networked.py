@@ -31,18 +31,29 @@ def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s
     """
     from exoframe.link.zenoh_link import open_zenoh_end
     from exoframe.runtime.build import build_master_station, build_slave_station, make_estop, plugin_names
+    from exoframe.runtime.placement import CpuPlacement
     from exoframe.safety.faults import FaultLog
 
     if role not in ("master", "slave"):
         raise ValueError(f"a networked station's role is 'master' or 'slave', got {role!r}")
     cfg = link_config
     realtime = RealtimeScheduling(opts.realtime, opts.realtime_priority)  # a bad mode is refused first
-    out = prepare_out_dir(out_dir)
+    placement = CpuPlacement.from_options(opts)
+    placement.enter_side()  # a refused require: before the link opens; its threads inherit the side CPUs
+    try:
+        out = prepare_out_dir(out_dir)
+    except BaseException:
+        placement.exit()
+        raise
     clock = make_clock("real", opts.rate_hz, opts.spin_s)
     dt = clock.dt_s
     faults = FaultLog(role)
     estop = make_estop(faults)
-    end = open_zenoh_end(role, cfg, faults=faults)
+    try:
+        end = open_zenoh_end(role, cfg, faults=faults)
+    except BaseException:
+        placement.exit()
+        raise
     try:
         if role == "master":
             station = build_master_station(profile, opts, dt, clock, end, cfg.session_id, faults, estop)
@@ -50,6 +61,7 @@ def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s
             station = build_slave_station(profile, opts, dt, clock, end, cfg.session_id, faults, estop)
     except BaseException:
         end.close()
+        placement.exit()
         raise
     n_ticks = int(round(opts.duration_s * opts.rate_hz))
     master_st = station if role == "master" else None
@@ -65,12 +77,13 @@ def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s
     except BaseException:
         station.shutdown()
         end.close()
+        placement.exit()
         raise
     # one more tick after a stop carries the e-stop flag across the link
     loop = TickLoop((station,), clock, n_ticks, world_ns=world_ns_of(master_st, slave_st), engage=master_st,
                     trace=trace, final_tick_on_stop=True,
                     source=master_st.device if master_st is not None else None,
-                    realtime=realtime)
+                    realtime=realtime, placement=placement)
 
     def on_signal(signum, frame):  # noqa: ARG001
         name = signal.Signals(signum).name.lower()

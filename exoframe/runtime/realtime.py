@@ -30,6 +30,7 @@ from __future__ import annotations
 import os
 
 from exoframe.exceptions import ConfigError, StartupError
+from exoframe.runtime.placement import process_cpus
 
 MODES = ("auto", "require", "off")
 #: the loop thread's SCHED_FIFO priority unless told (1-99; libfranka's control thread takes the maximum, 99;
@@ -80,7 +81,7 @@ class RealtimeScheduling:
             return self.info
         if not hasattr(os, "SCHED_FIFO"):
             why = "this platform has no SCHED_FIFO"
-        elif self.mode == "auto" and len(os.sched_getaffinity(0)) < 2:
+        elif self.mode == "auto" and len(process_cpus()) < 2:  # the process's CPUs, not a placed thread's
             # on one CPU a real-time loop would leave the e-stop key's thread and the side processes only the
             # kernel's throttling share (5 %); require still takes it
             why = "one usable CPU: the e-stop listener and the side processes need it (--realtime require takes it)"

@@ -87,6 +87,15 @@ def plot_master(rec, path: str | Path, tau_max_nm=None, title: str = "") -> Path
     return save_figure(fig, path, dpi=100)
 
 
+def placement_line(summary: dict) -> str:
+    """The report's line on the loop thread's CPU placement, locked memory and the collector."""
+    pl = summary.get("placement") or {}
+    cpus = (f"loop on CPU {pl['loop_cpu']}, side processes on {pl.get('side_cpus')}" if pl.get("loop_cpu") is not None
+            else "loop not placed" + (f" ({pl['why']})" if pl.get("why") else ""))
+    return (f"- placement: {cpus}; memory locked: {'yes' if pl.get('mlock') else 'no'}; collector frozen during the "
+            f"loop: {'yes' if pl.get('gc_frozen') else 'no'}")
+
+
 def write_report_md(summary: dict, path: str | Path, plots: list[str]) -> Path:
     """A one-page Markdown report: the run's key numbers and its plots (written atomically)."""
     tc = summary["tick_compute_us"]
@@ -115,6 +124,7 @@ def write_report_md(summary: dict, path: str | Path, plots: list[str]) -> Path:
     if c:
         lines.append(f"- contact: peak {c['peak_force_n']:.1f} N, RMS {c['rms_force_n']:.1f} N over "
                      f"{c['contact_ticks']} ticks")
+    lines.append(placement_line(summary))
     lines.append(f"- faults: {len(summary['faults'])}" + "".join(
         f"\n  - t={f['t_s']} s {f['station']} {f['source']} `{f['code']}`: {f['message']}"
         for f in summary["faults"][:10]))

@@ -62,6 +62,12 @@ class RunOptions:
     realtime: str = "auto"
     #: its SCHED_FIFO priority, 1-99
     realtime_priority: int = DEFAULT_PRIORITY
+    #: the loop thread's CPU (None: not placed) and the side processes' CPUs (None: all the others), memory
+    #: locked on a paced clock, the collector frozen during the loop (:mod:`exoframe.runtime.placement`)
+    loop_cpu: int | None = None
+    side_cpus: tuple[int, ...] | None = None
+    mlock: bool = True
+    gc_freeze: bool = True
     extras: dict = field(default_factory=dict)
 
 
@@ -69,7 +75,8 @@ class Session:
     """Both stations on one clock, joined by an in-process link, run by the one :class:`TickLoop`."""
 
     def __init__(self, profile, opts: RunOptions, master: MasterStation, slave: SlaveStation, clock: Clock,
-                 link, plugin_names: dict, faults_m, faults_s, estop, realtime: RealtimeScheduling) -> None:
+                 link, plugin_names: dict, faults_m, faults_s, estop, realtime: RealtimeScheduling,
+                 placement=None) -> None:
         self.profile, self.opts, self.master, self.slave, self.clock = profile, opts, master, slave, clock
         self.link = link
         self.plugin_names = plugin_names
@@ -93,7 +100,7 @@ class Session:
                     _NamedStart(slave, f"slave robot {plugin_names.get('slave')!r}"))
         self.loop = TickLoop(stations, clock, self.n_ticks, world_ns=world_ns_of(master, slave),
                              engage=master, trace=self.trace, source=master.device,
-                             realtime=realtime)
+                             realtime=realtime, placement=placement)
 
     @property
     def ticks_done(self) -> int:

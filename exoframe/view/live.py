@@ -139,6 +139,9 @@ class LiveView:
             self.process = subprocess.Popen([sys.executable, "-m", "exoframe.view.view_process", json.dumps(spec)],
                                             pass_fds=(self.block.fd, estop_w, status_w, control_r), env=env,
                                             stdin=subprocess.DEVNULL)
+            from exoframe.runtime.placement import place_side_process
+
+            place_side_process(self.process.pid)  # off the loop's CPU (exoframe.runtime.placement)
         finally:
             for fd in (estop_w, status_w, control_r):  # the child's ends: closed here, so its exit is an EOF
                 os.close(fd)
