@@ -24,6 +24,7 @@ CORE_COMMANDS = (
     "exoframe.cli.record_cmd",
     "exoframe.cli.replay_cmd",
     "exoframe.cli.view_cmd",
+    "exoframe.cli.doctor_cmd",
 )
 
 LOAD_ERRORS: list[tuple[str, str]] = []
