@@ -16,6 +16,7 @@ from exoframe.bench.host_baseline import summarise as summarise_baseline
 from exoframe.bench.replay import DIGEST_KEY, SAMPLES_KEY, digest
 from exoframe.clock import DEFAULT_SPIN_S
 from exoframe.runtime.master import STAGES as MASTER_STAGES
+from exoframe.runtime.placement import on_loop_cpu
 from exoframe.runtime.slave import STAGES as SLAVE_STAGES
 
 
@@ -31,13 +32,13 @@ def _pct(x: np.ndarray, keep: bool = False) -> dict:
 
 
 def _session(profile, ticks: int, clock: str, rate_hz: float, spin_s: float = DEFAULT_SPIN_S,
-             realtime: str = "auto"):
+             realtime: str = "auto", loop_cpu: int | None = None):
     from exoframe.runtime import RunOptions, build_session
 
     # wall time on both clocks: the back-to-back rounds' per-tick minimum removes the host's share (and a CPU
     # clock read costs a system call per stage timer here, which the tick's timing would then include)
     opts = RunOptions(duration_s=ticks / rate_hz, rate_hz=rate_hz, clock=clock, spin_s=spin_s, record=False,
-                      realtime=realtime, compute_basis="wall")
+                      realtime=realtime, compute_basis="wall", loop_cpu=loop_cpu)
     return build_session(profile, opts)
 
 
@@ -78,7 +79,7 @@ def bench_teleop(profile, ticks: int = 5000, rate_hz: float = 500.0) -> dict:
 
 
 def bench_paced(profile, seconds: float = 60.0, rate_hz: float = 1000.0, spin_s: float = DEFAULT_SPIN_S,
-                realtime: str = "auto") -> dict:
+                realtime: str = "auto", loop_cpu: int | None = None) -> dict:
     """The full teleop tick inside a :class:`RealClock` loop: lateness, compute and deadline misses, how many of
     those the loop's thread waiting for a CPU caused (:mod:`exoframe.bench.cpu_wait`), the first tick's compute
     (the slave's latch), and the machine's own floor (:mod:`exoframe.bench.host_baseline`): an empty loop on the
@@ -86,11 +87,13 @@ def bench_paced(profile, seconds: float = 60.0, rate_hz: float = 1000.0, spin_s:
     a tick of this run's compute p50 would have missed.
 
     ``spin_s``: the clock's spin before each deadline, s (>= the period: a busy wait); ``realtime``: the loop
-    thread's scheduling, as ``exoframe run --realtime``."""
+    thread's scheduling, as ``exoframe run --realtime``; ``loop_cpu``: the run's and the empty loop's CPU
+    (``--loop-cpu``, :mod:`exoframe.runtime.placement`), None: not placed."""
     ticks = int(seconds * rate_hz)
-    s = _session(profile, ticks, "real", rate_hz, spin_s, realtime)
-    # the machine's own floor, measured just before for as long, on the same clock and scheduling
-    base = host_baseline(seconds, rate_hz, spin_s, realtime)
+    s = _session(profile, ticks, "real", rate_hz, spin_s, realtime, loop_cpu)
+    # the machine's own floor, measured just before for as long, on the same clock, scheduling and CPU
+    with on_loop_cpu(s.loop.placement):
+        base = host_baseline(seconds, rate_hz, spin_s, realtime)
     probe = CpuWaitProbe(ticks)
     try:
         s.run(after_tick=probe.sample)
@@ -100,12 +103,14 @@ def bench_paced(profile, seconds: float = 60.0, rate_hz: float = 1000.0, spin_s:
     k = max(1, s.ticks_done)
     causes = probe.split_misses(s.loop.stats, k)
     world = _pct(s.loop.world_us[:k])
+    hb = summarise_baseline(base, ts["compute_us"]["p50"], ts["compute_us"]["p50"] + world["p50_us"])
     return {"seconds": seconds, "rate_hz": rate_hz, "spin_us": spin_s * 1e6, "busy_wait": s.clock.busy_wait,
             "ticks": s.ticks_done,
             "deadline_misses": ts["deadline_misses"], "clock_misses": getattr(s.clock, "misses", 0),
             # the periods that got no tick at all: the clock skips ahead after a stall of over a period
             "periods_skipped": max(0, s.clock.tick - s.ticks_done),
-            "miss_fraction": ts["deadline_misses"] / k,
+            "miss_fraction": ts["deadline_misses"] / k, "empty_loop_miss_fraction": hb["fraction"],
+            "placement": s.loop.placement_info,
             "misses_from_cpu_wait": causes["misses_from_cpu_wait"], "cpu_wait_ms": causes["cpu_wait_ms"],
             "loop_policy": s.loop.scheduling["policy"], "duty_max": s.loop.scheduling.get("duty_max"),
             "lateness": {"p50_us": ts["lateness_us"]["p50"], "p99_us": ts["lateness_us"]["p99"],
@@ -114,8 +119,7 @@ def bench_paced(profile, seconds: float = 60.0, rate_hz: float = 1000.0, spin_s:
                       "max_us": ts["compute_us"]["max"]},
             "first_tick_us": float(s.loop.stats.compute_us[0]),
             "world_sim": world,
-            "host_baseline": summarise_baseline(base, ts["compute_us"]["p50"],
-                                                ts["compute_us"]["p50"] + world["p50_us"])}
+            "host_baseline": hb}
 
 
 def bench_wait_only(seconds: float = 5.0, rate_hz: float = 1000.0, spin_s: float = 0.0005) -> dict:

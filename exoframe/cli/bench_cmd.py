@@ -32,6 +32,9 @@ def add_parser(subparsers) -> None:
                         "the rounds replay the same work, so each tick's minimum over them is also reported "
                         "('replay_min': its cost with the host's interference removed)")
     p.add_argument("--json", action="store_true", help="print JSON {total, stages, paced, ...}")
+    from exoframe.bench.realtime_entries import add_args as add_realtime_args
+
+    add_realtime_args(p)
     p.set_defaults(func=run)
 
 
@@ -112,13 +115,16 @@ def _measure(args, profile) -> dict:
                                "p99_us": r["total"]["p99_us"]} for r in ticks]
     if args.paced_seconds > 0:
         if args.paced_wait in ("hybrid", "both"):
-            out["paced"] = bench_paced(profile, args.paced_seconds, args.paced_rate)
+            out["paced"] = bench_paced(profile, args.paced_seconds, args.paced_rate, loop_cpu=args.loop_cpu)
         if args.paced_wait in ("busy", "both"):
             out["paced_busy_wait"] = bench_paced(profile, args.paced_seconds, args.paced_rate,
-                                                 spin_s=1.0 / args.paced_rate)
+                                                 spin_s=1.0 / args.paced_rate, loop_cpu=args.loop_cpu)
         out["pacing_only"] = bench_wait_only(min(5.0, args.paced_seconds), args.paced_rate)
     if subsystems:
         out["subsystems"] = combine_rounds(subsystems)
+    from exoframe.bench.realtime_entries import measure as measure_realtime
+
+    measure_realtime(args, profile, out)
     return out
 
 
@@ -147,7 +153,8 @@ def _print_text(out: dict) -> None:
         cause = ("" if pc.get("misses_from_cpu_wait") is None else
                  f"; {pc['misses_from_cpu_wait']} of them from waiting, runnable, for a CPU"
                  f" ({pc['cpu_wait_ms']:.1f} ms of waiting in all)")
-        print(f"  deadline misses  {pc['deadline_misses']} ({100 * pc['miss_fraction']:.3f} %){cause}")
+        print(f"  deadline misses  {pc['deadline_misses']} ({100 * pc['miss_fraction']:.3f} %; the empty loop before "
+              f"{100 * pc['empty_loop_miss_fraction']:.3f} %){cause}")
         print(f"  skipped          {pc['periods_skipped']} periods without a tick, in {pc['clock_misses']} stalls of "
               "over a period (the clock skips ahead instead of bursting)")
         print(f"  first tick       {pc['first_tick_us']:.0f} us (the slave latches the master's pose)")
@@ -161,3 +168,6 @@ def _print_text(out: dict) -> None:
         print(f"  empty loop: hybrid wait {_fmt(po['hybrid_sleep_spin'])}; plain sleep {_fmt(po['plain_sleep'])}")
     for label, d in out.get("subsystems", {}).items():
         print(f"{label}: {json.dumps(d)}")
+    from exoframe.bench.realtime_entries import print_text as print_realtime
+
+    print_realtime(out)

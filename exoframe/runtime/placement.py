@@ -27,6 +27,7 @@ the run goes on unplaced and ``info["why"]`` says why.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
 import gc
@@ -116,6 +117,21 @@ def place_side_process(pid: int) -> None:
     one). Called right after each spawn; threads the child starts later inherit its main thread's CPUs."""
     if _SIDE_CPUS is not None:
         _set_threads(pid, _SIDE_CPUS)
+
+
+@contextlib.contextmanager
+def on_loop_cpu(placement):
+    """The calling thread on ``placement``'s loop CPU for the block (an empty loop measured where the run's loop
+    will be), then back; no-op when ``placement`` is None or not in force."""
+    if placement is None or placement._saved is None:
+        yield
+        return
+    saved = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {placement.loop_cpu})
+    try:
+        yield
+    finally:
+        os.sched_setaffinity(0, saved)
 
 
 def _libc():

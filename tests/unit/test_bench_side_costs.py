@@ -1,0 +1,65 @@
+"""``exoframe bench``'s real-time entries: side_costs (loop-thread CPU on/off per feature, the side processes'
+own CPU) and paced_placement (misses beside the same run's empty loop, placed vs unplaced), on short runs.
+Numbers are reported by the bench, never asserted here beyond what could not be otherwise."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+from exoframe.bench.side_costs import children_cpu_s
+
+DEMO = Path(__file__).resolve().parents[2] / "profiles" / "demo.toml"
+
+
+def test_children_cpu_reads_a_busy_child():
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-c", "import time\nt=time.process_time()\nwhile time.process_time()-t<0.3:"
+                          " pass\ntime.sleep(30)"])
+    try:
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            got = children_cpu_s().get(p.pid)
+            if got is not None and got[1] >= 0.29:
+                break
+            time.sleep(0.05)
+        assert got is not None and 0.29 <= got[1] < 5.0, got
+    finally:
+        p.kill()
+        p.wait()
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="placement needs two CPUs")
+def test_bench_json_side_costs_and_paced_placement(capsys):
+    pytest.importorskip("exoframe_pybullet")
+    from exoframe.cli.main import main
+
+    cpu = sorted(os.sched_getaffinity(0))[-1]
+    assert main(["bench", "--profile", str(DEMO), "--ticks", "200", "--paced-seconds", "0.2", "--paced-wait", "hybrid",
+                 "--no-subsystems", "--json", "--side-cost-ticks", "150", "--side-cost-rounds", "1",
+                 "--side-feature", "recording", "--loop-cpu", str(cpu)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    rec = doc["side_costs"]["recording"]
+    assert rec["loop_cpu_ratio"] == pytest.approx(rec["loop_cpu_us_on"] / rec["loop_cpu_us_off"])
+    assert rec["loop_cpu_us_off"] > 0 and rec["loop_cpu"] == cpu
+    writers = [p for p in rec["side_processes_on"] if "writer_process" in p["process"]]
+    assert writers and writers[0]["cpu_us_per_tick"] >= 0  # the writer process, found among the children
+    assert not any("writer_process" in p["process"] for p in rec["side_processes_off"])
+    paced = doc["paced"]
+    assert 0 <= paced["empty_loop_miss_fraction"] <= 1 and "miss_fraction" in paced
+    assert paced["placement"]["loop_cpu"] == cpu
+    assert "paced_placement" not in doc  # a short bench skips it unless asked
+    from exoframe.bench.paced_placement import bench_paced_placement
+    from exoframe.profile import load_profile
+
+    pp = bench_paced_placement(load_profile(DEMO), 0.2, rounds=1, loop_cpu=cpu, view=False)
+    assert pp["placed"]["rounds"][0]["loop_cpu"] == cpu and pp["unplaced"]["rounds"][0]["loop_cpu"] is None
+    for arm in ("placed", "unplaced"):
+        a = pp[arm]
+        assert a["excess_miss_fraction"] == pytest.approx(a["miss_fraction"] - a["empty_loop_miss_fraction"])
