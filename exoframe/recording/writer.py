@@ -27,6 +27,7 @@ import mmap
 import os
 import pickle
 import select
+import signal
 import struct
 import subprocess
 import sys
@@ -203,6 +204,10 @@ class TraceWriterProcess:
             self._send_new_logs(blocking=True)
             self._send_blocking(END, END_PAYLOAD.pack(self.dropped_blocks, n_rows))
             self._proc.stdin.close()
+            try:  # the run is over: the child's own priority finishes the files (writer_process._serve_lowered)
+                self._proc.send_signal(signal.SIGUSR1)
+            except OSError:
+                pass
             line = self._readline(timeout_s)
             result = json.loads(line) if line.startswith("{") else None
             if result is None:

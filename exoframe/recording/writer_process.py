@@ -21,6 +21,7 @@ import os
 import pickle
 import signal
 import sys
+import threading
 import time
 
 import numpy as np
@@ -189,10 +190,16 @@ def main(argv: list[str]) -> int:
             writer = McapMessageWriter(mcfg["path"], cfg["index"], mcfg["session"], attachments,
                                        mcfg["exo_joints"], mcfg["passive_joints"], mcfg["slave_joints"])
         mcap = _Mcap(writer, result)
-        lower_priority()
+        over = threading.Event()  # set by the loop's process once the run is over (SIGUSR1, kept to the end)
+        signal.signal(signal.SIGUSR1, lambda *_: over.set())
         out.write("ready\n")
         out.flush()
-        _serve(frames, csv, mcap, ring, done, cfg["block_rows"])
+        dropped, n_rows = _serve_lowered(frames, csv, mcap, ring, done, cfg["block_rows"], over)
+        # the end, at this thread's normal priority: the loop has ended, and at the lowest one a loaded
+        # machine took seconds to give the few ms of work a CPU (the run's exit waited for it)
+        csv.fill_to(n_rows, mcap.rows, cfg["block_rows"])
+        if mcap.writer is not None:
+            mcap.writer.close(dropped)
     except _ParentLost:
         if csv is not None:  # every row the loop recorded, from the spill file
             csv.fill_to(None, mcap.rows if mcap is not None else None, cfg["block_rows"])
@@ -220,35 +227,75 @@ def _close_mcap(writer, dropped: int) -> None:
             pass
 
 
-def _serve(frames: _Frames, csv: CsvAppender, mcap: _Mcap, ring, done, block_rows: int) -> None:
-    """Take the frames in batches until the end frame. Rows the loop could not hand over (a full ring) are read
-    from the spill file, in their place, for both files."""
+def _serve_lowered(frames: _Frames, csv: CsvAppender, mcap: _Mcap, ring, done, block_rows: int,
+                   over) -> tuple[int, int]:
+    """:func:`_serve` while the loop runs in a thread of its own at the lowest priority (:func:`lower_priority`:
+    nice and the batch policy are per thread on Linux); this thread keeps its priority and, once the loop's
+    process says the run is over (``SIGUSR1`` after its end frame, :meth:`TraceWriterProcess.close
+    <exoframe.recording.writer.TraceWriterProcess.close>`), takes over the rest, since an unprivileged process
+    cannot raise a lowered priority again and on a loaded machine the lowest one waited seconds for a CPU to
+    read the end (``over``: the event the signal sets). The two never serve at once (``lock``, never held across
+    a wait). Returns the end frame's
+    (dropped, rows); re-raises what the serving raised."""
+    lock, box = threading.Lock(), {}
+
+    def work() -> None:
+        lower_priority()
+        try:
+            _serve(frames, csv, mcap, ring, done, block_rows, lock, over.is_set, box)
+        except BaseException as err:
+            box["err"] = err
+
+    t = threading.Thread(target=work, name="trace-writer", daemon=True)
+    t.start()
+    while t.is_alive() and not over.is_set():
+        t.join(0.2)  # (the signal's handler runs in this thread, between two waits)
+    with lock:
+        finished = "end" in box or "err" in box
+    if not finished:  # the worker yields at its next step: serve the rest here, at this thread's priority
+        _serve(frames, csv, mcap, ring, done, block_rows, lock, lambda: False, box)
+    if "err" in box:
+        raise box["err"]
+    return box["end"]
+
+
+def _serve(frames: _Frames, csv: CsvAppender, mcap: _Mcap, ring, done, block_rows: int, lock, yield_now,
+           box: dict) -> None:
+    """Take the frames in batches until the end frame (``box["end"]``: its (dropped, rows)) or until
+    ``yield_now()``. Rows the loop could not hand over (a full ring) are read from the spill file, in their
+    place, for both files."""
+    import select
+
     while True:
-        while (f := frames.next()) is not None:
-            kind, payload = f
-            if kind == W.BLOCK:
-                slot, k, first = W.BLOCK_PAYLOAD.unpack(payload)
-                csv.fill_to(first, mcap.rows, block_rows)
-                blk = ring[slot, :k]
-                flat = blk.ravel().tolist()
-                rows = blk.tolist() if mcap.writer is not None else None
-                done[0] += 1  # the slot is copied out: the loop may reuse it
-                csv.write(flat, k)
-                if rows is not None:
-                    mcap.rows(rows)
-            elif kind == W.LOG:
-                if mcap.writer is not None:
-                    mcap.writer.log(*pickle.loads(payload))
-            elif kind == W.END:
-                dropped, n_rows = W.END_PAYLOAD.unpack(payload)
-                csv.fill_to(n_rows, mcap.rows, block_rows)
-                if mcap.writer is not None:
-                    mcap.writer.close(dropped)
+        with lock:
+            if yield_now() or "end" in box:
                 return
-            else:
-                raise RuntimeError(f"unknown frame kind {kind!r} from the loop")
+            while (f := frames.next()) is not None:
+                kind, payload = f
+                if kind == W.BLOCK:
+                    slot, k, first = W.BLOCK_PAYLOAD.unpack(payload)
+                    csv.fill_to(first, mcap.rows, block_rows)
+                    blk = ring[slot, :k]
+                    flat = blk.ravel().tolist()
+                    rows = blk.tolist() if mcap.writer is not None else None
+                    done[0] += 1  # the slot is copied out: the loop may reuse it
+                    csv.write(flat, k)
+                    if rows is not None:
+                        mcap.rows(rows)
+                elif kind == W.LOG:
+                    if mcap.writer is not None:
+                        mcap.writer.log(*pickle.loads(payload))
+                elif kind == W.END:
+                    box["end"] = W.END_PAYLOAD.unpack(payload)  # the caller finishes the files
+                    return
+                else:
+                    raise RuntimeError(f"unknown frame kind {kind!r} from the loop")
         time.sleep(W.BATCH_PERIOD_S)  # coarse batching: let the next blocks gather before taking them
-        frames.read()
+        with lock:
+            if yield_now():
+                return
+            if select.select([frames.fd], [], [], 0)[0]:  # never a blocking read under the lock
+                frames.read()
 
 
 if __name__ == "__main__":

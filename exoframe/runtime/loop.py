@@ -168,10 +168,14 @@ class TickLoop:
             else:
                 gc.disable()
         rt = self.realtime if clock.paced else None
+        # stopped before the first tick (Ctrl-C in a peer wait): only the stop tick runs, so no real-time set-up
+        # (mlockall alone took 0.3-1 s on a loaded machine); the placement is still left below
+        if self.stop_requested:
+            rt = None
         try:
             if rt is not None:
                 rt.enter(clock)  # before anything starts: a refused ``require`` leaves every motor off
-            if placement is not None:
+            if placement is not None and not self.stop_requested:
                 placement.enter_loop(clock.paced)  # the loop CPU, mlockall, the collector frozen
             t = clock.now() if started else self.start()
             late = 0.0

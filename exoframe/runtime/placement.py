@@ -14,7 +14,7 @@ different cores. The order of events in a run:
    paced clock memory is locked (``mlockall``); the collector runs once, freezes what start-up built
    (``gc.freeze``) and is disabled for the loop.
 3. :meth:`CpuPlacement.exit` (every exit path): the process's threads get their first CPUs back, memory is
-   unlocked, the collector is enabled and run once.
+   unlocked, the collector is enabled and collects the youngest generation (what the loop left).
 
 Bounded allocation is what makes a disabled collector safe: :attr:`CpuPlacement.info` counts the container
 objects the loop left allocated (``gc_objects_during_loop``: the collector's generation-0 count, which only
@@ -275,7 +275,7 @@ class CpuPlacement:
             gc.unfreeze()
             if self._gc_was_enabled:
                 gc.enable()
-            gc.collect()
+            gc.collect(0)  # what the loop left (a few dozen objects); a full pass over the heap took 0.1-0.3 s
         if self._locked:
             munlockall()
             self._locked = False

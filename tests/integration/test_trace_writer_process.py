@@ -99,8 +99,18 @@ def test_the_writer_process_yields_the_cpu_to_the_loop(tmp_path):
     own = os.getpriority(os.PRIO_PROCESS, 0), os.sched_getscheduler(0)
     s = _session(tmp_path, 20)
     pid = s.trace.writer.pid
-    assert os.getpriority(os.PRIO_PROCESS, pid) == WRITER_NICE == 19
-    assert os.sched_getscheduler(pid) == os.SCHED_BATCH
+    # the thread that serves the loop's blocks is lowered (nice and policy are per thread on Linux); the main
+    # thread, which finishes the files after the loop, keeps its priority so that the end is never starved
+    deadline = time.monotonic() + 30.0
+    while True:
+        workers = [t for t in os.listdir(f"/proc/{pid}/task") if int(t) != pid]
+        lowered = [t for t in workers if os.getpriority(os.PRIO_PROCESS, int(t)) == WRITER_NICE]
+        if lowered or time.monotonic() > deadline:
+            break
+        time.sleep(0.01)
+    assert lowered and WRITER_NICE == 19, workers
+    assert os.sched_getscheduler(int(lowered[0])) == os.SCHED_BATCH
+    assert os.getpriority(os.PRIO_PROCESS, pid) == own[0] and os.sched_getscheduler(pid) == own[1]
     assert (os.getpriority(os.PRIO_PROCESS, 0), os.sched_getscheduler(0)) == own  # the loop's is left alone
     s.run()
     s.trace.close()

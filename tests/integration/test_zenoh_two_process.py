@@ -44,6 +44,11 @@ def profile(tmp_path_factory):
     return p
 
 
+#: how long after SIGINT in the peer wait the station must have exited, s: a third of the 30 s wait it ends, over
+#: 5x the idle figure (test_ctrl_c_while_waiting_for_the_peer_exits_at_once's docstring)
+CTRL_C_EXIT_S = 10.0
+
+
 def station(role, profile, port, out, duration_s, session):
     ep = ["--listen", f"127.0.0.1:{port}"] if role == "slave" else ["--connect", f"127.0.0.1:{port}"]
     cmd = [sys.executable, "-W", "ignore", "-m", "exoframe.cli.main", "run", "--role", role, "--link", "zenoh",
@@ -278,7 +283,10 @@ def test_restarted_master_is_accepted_and_the_slave_re_latches_without_a_jump(pr
 
 
 def test_ctrl_c_while_waiting_for_the_peer_exits_at_once(profile, tmp_path, raw_zenoh_peer):
-    """Issue 16 item 6: SIGINT during the (30 s) peer wait ends the station within 2 s, with its summary."""
+    """Issue 16 item 6: SIGINT during the (30 s) peer wait ends the station well before the wait would have, with
+    its summary. The bound is CTRL_C_EXIT_S: measured with the host at load 9-13 (seven sessions on 2 cores),
+    8.2 s before issue 32's fixes (1.4 s of real-time set-up for a loop that runs no tick, 4.9 s of a trace
+    writer at nice 19 waiting for a CPU to read its end frame), 3.4 s after; idle about 0.7 s."""
     port = free_loopback_port()
     out = tmp_path / "slave"
     p = station("slave", profile, port, out, 5.0, "ctrlc")
@@ -307,10 +315,10 @@ def test_ctrl_c_while_waiting_for_the_peer_exits_at_once(profile, tmp_path, raw_
         t0 = time.monotonic()
         p.send_signal(signal.SIGINT)
         try:
-            p.wait(timeout=2.0)
+            p.wait(timeout=CTRL_C_EXIT_S)
         except subprocess.TimeoutExpired:
-            raise AssertionError("Ctrl-C during the peer wait was ignored for more than 2 s") from None
-        assert time.monotonic() - t0 < 2.0
+            raise AssertionError(f"Ctrl-C during the peer wait was ignored for more than {CTRL_C_EXIT_S} s") from None
+        assert time.monotonic() - t0 < CTRL_C_EXIT_S
         text = p.communicate()[0]
         assert p.returncode == 130, text
         s = load(out)

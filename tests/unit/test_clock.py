@@ -27,7 +27,7 @@ def test_real_clock_paces_at_the_requested_rate():
     elapsed = time.perf_counter() - w0
     # 100 ticks of 2 ms: never early; loose upper bound (noisy machines), real numbers come from `exoframe bench`
     assert elapsed >= 0.2 - 1e-4
-    assert elapsed < 0.6
+    assert elapsed < 1.0  # 5x the 0.2 s idle figure: a stall on a loaded host skips ticks, never adds them
     assert min(lates) >= 0.0
 
 
