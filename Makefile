@@ -10,11 +10,12 @@ PYTEST_ARGS ?= --durations=30
 # the browser tests drive Debian's chromium (.ci/ensure-chromium.sh); Playwright never downloads one
 export PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD := 1
 
-.PHONY: setup demo lint test bench clean
+.PHONY: setup demo lint test test-under-load bench clean
 
-$(STAMP): pyproject.toml $(wildcard plugins/*/pyproject.toml) Makefile .ci/ensure-chromium.sh
+$(STAMP): pyproject.toml $(wildcard plugins/*/pyproject.toml) Makefile .ci/ensure-chromium.sh .ci/ensure-stress-ng.sh
 	@bash .ci/ensure-python.sh "$(PYTHON)"
 	@bash .ci/ensure-chromium.sh
+	@bash .ci/ensure-stress-ng.sh
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[test]' $(foreach p,$(PLUGIN_DIRS),-e $(p))
@@ -31,6 +32,10 @@ lint: setup
 test: setup
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q $(PYTEST_ARGS)
+
+# make test three times in a row (ROUNDS=N) beside a 2-process CPU load (stress-ng --cpu 2, or Python busy loops)
+test-under-load: setup
+	@ROUNDS=$${ROUNDS:-3} MAKE="$(MAKE)" PYTHON="$(PYTHON)" bash .ci/test-under-load.sh
 
 bench: setup
 	$(VENV)/bin/exoframe bench
