@@ -7,7 +7,8 @@ a CPU, not the time it waited for one), does not move with it. Per tick the loop
 before the tick and just after the tick's observers (the trace's record, the view's publication), so the clock's
 wait is not counted and everything the feature adds to the thread is.
 
-Features (off -> on), each on the real clock at :data:`RATE_HZ` with the run's placement (``loop_cpu``):
+Features (off -> on), each on the real clock at :data:`RATE_HZ` (:data:`FEATURE_RATE_HZ`) with the run's
+placement (``loop_cpu``):
 
 * ``recording``: no output directory -> ``trace.csv`` + ``run.mcap`` streamed by the writer process;
 * ``view``: no view -> the live view's process drawing beside the run (``exoframe run --view``);
@@ -32,6 +33,9 @@ import numpy as np
 
 FEATURES = ("recording", "view", "mujoco", "impedance", "aimech")
 RATE_HZ = 1000.0
+#: a feature's own rate where 1 kHz cannot be had: the AIMech buses carry 14 frames a tick, over 1 Mbit/s's
+#: bit-stuffed capacity at 1 kHz (the driver refuses it), so its two arms run at 500 Hz
+FEATURE_RATE_HZ = {"aimech": 500.0}
 ROOT = Path(__file__).resolve().parents[2]
 _CLK_TCK = os.sysconf("SC_CLK_TCK")
 
@@ -62,7 +66,8 @@ def _options(feature: str, on: bool, profile, ticks: int, loop_cpu, out_dir):
     """(profile, RunOptions) of one arm."""
     from exoframe.runtime import RunOptions
 
-    kw = dict(duration_s=ticks / RATE_HZ, rate_hz=RATE_HZ, clock="real", record=False, loop_cpu=loop_cpu)
+    rate = FEATURE_RATE_HZ.get(feature, RATE_HZ)
+    kw = dict(duration_s=ticks / rate, rate_hz=rate, clock="real", record=False, loop_cpu=loop_cpu)
     if feature == "recording" and on:
         kw.update(record=True, out_dir=out_dir, mcap=True)
     elif feature == "mujoco" and on:
@@ -133,9 +138,11 @@ def run_arm(feature: str, on: bool, profile, ticks: int, loop_cpu=None) -> dict:
 
 
 def bench_side_costs(profile, ticks: int = 3000, rounds: int = 2, features=FEATURES, loop_cpu=None) -> dict:
-    """Each feature off and on, alternating over ``rounds`` (off, on, off, on...), ``ticks`` paced ticks per
-    arm. Per feature: ``loop_cpu_ratio`` (mean loop-thread CPU per tick, on over off, each the median over the
-    rounds), the absolute figures beside it, and the side processes of the on arm."""
+    """Each feature off and on over ``rounds`` rounds, the order alternating (off-on, on-off, ...: a drift of the
+    machine or an order effect falls on both arms), ``ticks`` paced ticks per arm. Per feature:
+    ``loop_cpu_ratio``, the median over the rounds of each round's on / off ratio of the mean loop-thread CPU
+    per tick (``round_ratios``: each round's), the p50's the same way, the absolute figures beside them (the
+    medians over the rounds, µs) and the side processes of each arm."""
     bad = sorted(set(features) - set(FEATURES))
     if bad:
         raise ValueError(f"side-cost features {bad} unknown; allowed: {', '.join(FEATURES)}")
@@ -146,19 +153,25 @@ def bench_side_costs(profile, ticks: int = 3000, rounds: int = 2, features=FEATU
     for feature in features:
         arms: dict = {"off": [], "on": []}
         try:
-            for _ in range(int(rounds)):
-                for arm in ("off", "on"):
+            for r in range(int(rounds)):
+                for arm in (("off", "on") if r % 2 == 0 else ("on", "off")):
                     arms[arm].append(run_arm(feature, arm == "on", profile, ticks, loop_cpu))
         except Exception as err:  # a plugin not installed here: said, the other features still measured
             out[feature] = {"error": f"{type(err).__name__}: {err}"}
             continue
         med = {arm: statistics.median(r["loop_cpu_us"]["mean"] for r in rs) for arm, rs in arms.items()}
         p50 = {arm: statistics.median(r["loop_cpu_us"]["p50"] for r in rs) for arm, rs in arms.items()}
-        out[feature] = {"loop_cpu_ratio": med["on"] / med["off"] if med["off"] else None,
-                        "loop_cpu_p50_ratio": p50["on"] / p50["off"] if p50["off"] else None,
+        ratios = [a["loop_cpu_us"]["mean"] / b["loop_cpu_us"]["mean"] for a, b in zip(arms["on"], arms["off"])
+                  if b["loop_cpu_us"]["mean"] > 0]
+        p50_ratios = [a["loop_cpu_us"]["p50"] / b["loop_cpu_us"]["p50"] for a, b in zip(arms["on"], arms["off"])
+                      if b["loop_cpu_us"]["p50"] > 0]
+        out[feature] = {"loop_cpu_ratio": statistics.median(ratios) if ratios else None,
+                        "loop_cpu_p50_ratio": statistics.median(p50_ratios) if p50_ratios else None,
+                        "round_ratios": ratios,
                         "loop_cpu_us_off": med["off"], "loop_cpu_us_on": med["on"],
                         "loop_cpu_p50_us_off": p50["off"], "loop_cpu_p50_us_on": p50["on"],
-                        "rounds": int(rounds), "ticks": ticks, "rate_hz": RATE_HZ, "loop_cpu": loop_cpu,
+                        "rounds": int(rounds), "ticks": ticks, "rate_hz": FEATURE_RATE_HZ.get(feature, RATE_HZ),
+                        "loop_cpu": loop_cpu,
                         "side_processes_on": _side_summary(arms["on"]),
                         "side_processes_off": _side_summary(arms["off"]),
                         "deadline_misses": {arm: [r["deadline_misses"] for r in rs] for arm, rs in arms.items()}}

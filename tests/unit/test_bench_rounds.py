@@ -1,6 +1,7 @@
 """Repeated benchmark rounds (`exoframe bench --repeat N`): the combination rule and the real command."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -141,7 +142,14 @@ def test_the_paced_run_is_measured_with_each_wait(capsys):
     for pc in (hybrid, busy):
         assert pc["ticks"] == 300 and 0 <= pc["miss_fraction"] <= 1
         assert 0 <= pc["lateness"]["p50_us"] <= pc["lateness"]["p99_us"] <= pc["lateness"]["max_us"]
+    for pc in (hybrid, busy):  # the empty loop's share beside the run's (issue 32), from the same run
+        assert pc["empty_loop_miss_fraction"] == pc["host_baseline"]["fraction"]
+        assert pc["placement"]["loop_cpu"] is None
+    assert "side_costs" not in out and "paced_placement" not in out  # a short bench skips them unless asked
+    cpu = sorted(os.sched_getaffinity(0))[-1]
     assert main(["bench", "--ticks", "200", "--paced-seconds", "0.1", "--paced-wait", "busy", "--no-subsystems",
-                 "--json"]) == 0
+                 "--json", "--loop-cpu", str(cpu)]) == 0
     only = json.loads(capsys.readouterr().out)
     assert "paced" not in only and only["paced_busy_wait"]["busy_wait"] is True
+    if len(os.sched_getaffinity(0)) > 1:
+        assert only["paced_busy_wait"]["placement"]["loop_cpu"] == cpu

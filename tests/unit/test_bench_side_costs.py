@@ -4,7 +4,6 @@ Numbers are reported by the bench, never asserted here beyond what could not be 
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from pathlib import Path
@@ -36,29 +35,24 @@ def test_children_cpu_reads_a_busy_child():
 
 
 @pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="placement needs two CPUs")
-def test_bench_json_side_costs_and_paced_placement(capsys):
+def test_side_costs_and_paced_placement_on_short_runs():
     pytest.importorskip("exoframe_pybullet")
-    from exoframe.cli.main import main
+    from exoframe.bench.paced_placement import bench_paced_placement
+    from exoframe.bench.side_costs import bench_side_costs
+    from exoframe.profile import load_profile
 
+    profile = load_profile(DEMO)
     cpu = sorted(os.sched_getaffinity(0))[-1]
-    assert main(["bench", "--profile", str(DEMO), "--ticks", "200", "--paced-seconds", "0.2", "--paced-wait", "hybrid",
-                 "--no-subsystems", "--json", "--side-cost-ticks", "150", "--side-cost-rounds", "1",
-                 "--side-feature", "recording", "--loop-cpu", str(cpu)]) == 0
-    doc = json.loads(capsys.readouterr().out)
-    rec = doc["side_costs"]["recording"]
-    assert rec["loop_cpu_ratio"] == pytest.approx(rec["loop_cpu_us_on"] / rec["loop_cpu_us_off"])
+    rec = bench_side_costs(profile, ticks=100, rounds=1, features=("recording",), loop_cpu=cpu)["recording"]
+    assert rec["loop_cpu_ratio"] == pytest.approx(rec["loop_cpu_us_on"] / rec["loop_cpu_us_off"])  # one round
+    assert rec["round_ratios"] == [pytest.approx(rec["loop_cpu_ratio"])]
     assert rec["loop_cpu_us_off"] > 0 and rec["loop_cpu"] == cpu
     writers = [p for p in rec["side_processes_on"] if "writer_process" in p["process"]]
     assert writers and writers[0]["cpu_us_per_tick"] >= 0  # the writer process, found among the children
     assert not any("writer_process" in p["process"] for p in rec["side_processes_off"])
-    paced = doc["paced"]
-    assert 0 <= paced["empty_loop_miss_fraction"] <= 1 and "miss_fraction" in paced
-    assert paced["placement"]["loop_cpu"] == cpu
-    assert "paced_placement" not in doc  # a short bench skips it unless asked
-    from exoframe.bench.paced_placement import bench_paced_placement
-    from exoframe.profile import load_profile
-
-    pp = bench_paced_placement(load_profile(DEMO), 0.2, rounds=1, loop_cpu=cpu, view=False)
+    with pytest.raises(ValueError, match="unknown"):
+        bench_side_costs(profile, features=("nope",))
+    pp = bench_paced_placement(profile, 0.2, rounds=1, loop_cpu=cpu, view=False)
     assert pp["placed"]["rounds"][0]["loop_cpu"] == cpu and pp["unplaced"]["rounds"][0]["loop_cpu"] is None
     for arm in ("placed", "unplaced"):
         a = pp[arm]
