@@ -63,6 +63,10 @@ def slave_obstacles(slave) -> list:
     return list(boxes()) if callable(boxes) else []
 
 
+#: how long the view's process may take to exit after its "done", s, before it is terminated
+DONE_GRACE_S = 0.5
+
+
 class LiveView:
     """The live view of ``session``, served and drawn by its own process. Use :meth:`start`, pass
     :meth:`after_tick` to the session's run, then :meth:`stop`.
@@ -211,15 +215,18 @@ class LiveView:
         except OSError:  # already gone
             pass
         msg = self._wait_status(STOP_TIMEOUT_S)
-        if msg is not None and msg[0] == "done":
+        done = msg is not None and msg[0] == "done"
+        if done:
             self.frames_drawn, self.saved = int(msg[1]), bool(msg[2])
-        self._end_process()
+        # once it said done (its last picture saved) nothing of it is still needed: its own exit (the server's
+        # teardown, at its lower priority) took 2.7 s on a loaded machine, so it gets a short grace, then SIGTERM
+        self._end_process(DONE_GRACE_S if done else 5.0)
         return self.saved
 
-    def _end_process(self) -> None:
+    def _end_process(self, grace_s: float = 5.0) -> None:
         p = self.process
         try:
-            p.wait(timeout=5.0)
+            p.wait(timeout=grace_s)
         except subprocess.TimeoutExpired:
             p.terminate()
             try:
