@@ -4,6 +4,7 @@ before the first tick with exit code 2; the collector is frozen and the loop's a
 
 from __future__ import annotations
 
+import json
 import os
 import threading
 from pathlib import Path
@@ -75,6 +76,13 @@ def test_loop_thread_on_its_cpu_and_every_child_process_off_it(tmp_path):
     assert summary["placement"]["loop_cpu"] == loop_cpu
     assert summary["placement"]["side_cpus"] == [c for c in CPUS if c != loop_cpu]
     assert summary["placement"]["gc_frozen"] is True and summary["placement"]["mlock"] is False  # sim clock
+    s.trace.close()
+    from mcap.reader import make_reader
+
+    with open(tmp_path / "run" / "run.mcap", "rb") as f:
+        meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    sess = json.loads(meta["exoframe.session"]["session"])  # the MCAP's /session record, as asked
+    assert sess["placement"]["loop_cpu"] == loop_cpu and loop_cpu not in sess["placement"]["side_cpus"]
     # every thread of this process has its CPUs back after the run
     assert cpus_allowed_list(os.getpid(), threading.get_native_id()) == before
 
