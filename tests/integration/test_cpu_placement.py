@@ -161,3 +161,30 @@ def test_flags_over_the_profile_realtime_table_and_the_report_line(tmp_path):
     line = placement_line({"placement": {"loop_cpu": 1, "side_cpus": [0], "mlock": True, "gc_frozen": True}})
     assert line == ("- placement: loop on CPU 1, side processes on [0]; memory locked: yes; collector frozen "
                     "during the loop: yes")
+
+
+def test_a_refused_mlockall_is_a_clear_warning_and_the_run_goes_on(monkeypatch, capsys):
+    import ctypes
+    import errno
+
+    from exoframe.runtime import placement
+
+    class RefusingLibc:
+        def mlockall(self, flags):
+            ctypes.set_errno(errno.ENOMEM)  # what a memlock limit below the process's size gives
+            return -1
+
+        def munlockall(self):
+            return 0
+
+    monkeypatch.setattr(placement, "_libc", RefusingLibc)
+    for mode in ("auto", "require"):  # a warning under every mode: not a reason to leave a motor off
+        p = CpuPlacement(mode=mode)
+        info = p.enter_loop(paced=True)
+        p.exit()
+        assert info["mlock"] is False and "memlock" in info["mlock_why"]
+        err = capsys.readouterr().err
+        assert err.startswith("warning: memory not locked: mlockall refused (Cannot allocate memory)"), err
+    p = CpuPlacement()
+    assert p.enter_loop(paced=False)["mlock"] is False and "mlock_why" not in p.info  # sim clock: not tried
+    p.exit()

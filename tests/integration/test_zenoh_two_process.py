@@ -246,8 +246,9 @@ def test_killed_slave_leaves_the_master_in_gravity_compensation_without_feedback
 
 def test_restarted_master_is_accepted_and_the_slave_re_latches_without_a_jump(profile, tmp_path, raw_zenoh_peer):
     port = free_loopback_port()
-    # the slave outlives both masters' start-up (imports, pybullet: seconds on a loaded 2-core machine)
-    slave = station("slave", profile, port, tmp_path / "slave", 15.0, "net4")
+    # the slave outlives both masters' start-up (imports, pybullet: 2-3 s each idle, over 10 s each at load 12,
+    # where a 15 s slave ended before the second master tracked); it is stopped by SIGINT once that is seen
+    slave = station("slave", profile, port, tmp_path / "slave", 120.0, "net4")
     first = station("master", profile, port, tmp_path / "m1", 30.0, "net4")
     z = raw_zenoh_peer(port)  # observes the slave's listener with no exoframe code
     second = None
@@ -258,13 +259,15 @@ def test_restarted_master_is_accepted_and_the_slave_re_latches_without_a_jump(pr
         second = station("master", profile, port, tmp_path / "m2", 1.5, "net4")  # a new run of the master
         wait_teleoperating(z, "net4", 0.5)
         rc_2, out_2 = finish(second)
+        slave.send_signal(signal.SIGINT)  # the restart is over: a clean early stop (files written, rc 130)
         rc_s, out_s = finish(slave)
     finally:
         z.close()
         for p in (first, second, slave):
             if p is not None and p.poll() is None:
                 p.kill()
-    assert rc_2 == 0 and rc_s == 0, (out_2, out_s)
+    assert rc_2 == 0 and rc_s == 130, (out_2, out_s)
+    assert load(tmp_path / "slave")["stopped_early"] == "sigint"
     sl = load(tmp_path / "slave")["link"]
     assert sl["peer_restarts"] == 1 and sl["lost"] == 0 and sl["old_session"] == 0
     tr = trace(tmp_path / "slave")
