@@ -24,6 +24,7 @@ from exoframe.control.config import ControlConfig
 from exoframe.exceptions import ConfigError
 from exoframe.exo.device_config import DeviceConfig
 from exoframe.exo.geometry import FOREARM_RANGE_MM, UPPER_ARM_RANGE_MM
+from exoframe.realtime_config import RealtimeConfig
 from exoframe.safety.config import SafetyConfig
 
 ENV_PROFILES_DIR = "EXOFRAME_PROFILES_DIR"
@@ -201,6 +202,8 @@ class Profile(_Strict):
                                  description="safety thresholds, see exoframe.safety.config")
     #: the exoskeleton worn: its id or simulated seed, and its dynamics calibration (exoframe.exo.device_config)
     device: DeviceConfig = Field(default_factory=DeviceConfig)
+    realtime: RealtimeConfig = Field(default_factory=RealtimeConfig,
+                                     description="scheduling, CPU placement, mlock, gc: exoframe.realtime_config")
     #: free-form: the slave plugin validates it
     scene: dict[str, Any] = Field(default_factory=dict, description="slave scene: obstacles, see the slave plugin")
 

@@ -27,6 +27,7 @@ import mmap
 import os
 import pickle
 import select
+import signal
 import struct
 import subprocess
 import sys
@@ -38,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from exoframe.recording import channels as C
+from exoframe.runtime.placement import place_side_process
 from exoframe.runtime.side_process import side_process_env
 
 #: blocks the ring holds (at 10 rows a block and 500 Hz: 2.6 s of backlog)
@@ -144,6 +146,7 @@ class TraceWriterProcess:
                                       pass_fds=(ring_fd, spill_fd), close_fds=True, env=side_process_env())
         os.close(ring_fd)
         self.pid = self._proc.pid
+        place_side_process(self.pid)  # off the loop's CPU (exoframe.runtime.placement)
         self._fd = self._proc.stdin.fileno()
         try:
             # rare records (blocking: the loop has not started); the child reads them while they are written
@@ -203,6 +206,10 @@ class TraceWriterProcess:
             self._send_new_logs(blocking=True)
             self._send_blocking(END, END_PAYLOAD.pack(self.dropped_blocks, n_rows))
             self._proc.stdin.close()
+            try:  # the run is over: the child's own priority finishes the files (writer_process._serve_lowered)
+                self._proc.send_signal(signal.SIGUSR1)
+            except OSError:
+                pass
             line = self._readline(timeout_s)
             result = json.loads(line) if line.startswith("{") else None
             if result is None:
