@@ -17,6 +17,7 @@ from exoframe.testing.contract import (
     fail,
     growth_per_call,
 )
+from exoframe.testing.feedback_physics import check_direction, check_gain, check_no_temporaries
 
 #: the arrays of a FeedbackOutput and their shapes
 OUTPUT_ARRAYS = {"q_d_rad": (N,), "dq_d_rad_s": (N,), "tau_ff_nm": (N,)}
@@ -49,7 +50,10 @@ def check_feedback(factory: Callable[[FeedbackContext], FeedbackStrategy], profi
     (``F_ref = 0``, ``feedback_ok`` False) must give ``tau_ff = 0`` and ``q_d = q_d0``, ``dq_d = dq_d0``; with a
     force ``force_n`` (N, exo base frame) for ``n_ticks`` ticks every output is finite, written in place, and
     ``alpha`` in [0, 1]; after ``reset`` the same force run gives what a new strategy gives (reset clears the
-    state); ``compute`` keeps no memory per call. Returns what it measured.
+    state); ``compute`` keeps no memory per call and allocates no temporaries (tracemalloc over 1000 calls); the
+    torque renders a force along ``F_ref`` and the reference yields along it (no sign flip), and
+    ``|tau_ff| <= 1.5 ||J||_2 |F_ref|`` (no unbounded gain; :mod:`exoframe.testing.feedback_physics`). Returns
+    what it measured.
     """
     ctx = FeedbackContext(dt_s=dt_s, profile=default_profile(profile))
     strat = factory(ctx)
@@ -78,9 +82,13 @@ def check_feedback(factory: Callable[[FeedbackContext], FeedbackStrategy], profi
     if diff > 1e-9:
         fail(name, f"reset() does not clear the strategy's state: after reset the same force run differs by "
                    f"{diff:.3g} from a new strategy's")
+    dq_offset = first[N:2 * N] - inp.q_d0_rad
+    out.update(check_direction(name, inp.jac_p, np.asarray(force_n, float), first[:N], dq_offset))
+    out.update(check_gain(name, inp.jac_p, np.asarray(force_n, float), first[:N]))
     inp.feedback_ok = True
     inp.f_ref_n[:] = force_n
     out.update(growth_per_call(name, lambda: strat.compute(inp, res), "compute()", alloc_calls))
+    out.update(check_no_temporaries(name, lambda: strat.compute(inp, res)))
     return out
 
 

@@ -226,3 +226,52 @@ def test_check_slave_names_a_drifting_hold():
 
     with pytest.raises(AssertionError, match=r"DriftingSlave: hold\(\): joints drifted"):
         check_slave(lambda ctx: DriftingSlave(ExampleSlave.Config(), ctx))
+
+
+# -- feedback: the three broken strategies of issue 31 (each a one-line change of C1, force reflection) -------
+from exoframe.builtin.feedback_reflection import ForceReflection  # noqa: E402
+
+
+class FlippedReflection(ForceReflection):
+    """Renders -J^T F_ref: pulls the operator's hand into the obstacle."""
+
+    def compute(self, inp, out):
+        super().compute(inp, out)
+        out.tau_ff_nm *= -1.0
+
+
+class FortyTimesReflection(ForceReflection):
+    """40x the reflected torque (the issue's tau_ff_max_nm 59.3 case)."""
+
+    def compute(self, inp, out):
+        super().compute(inp, out)
+        out.tau_ff_nm *= 40.0
+
+
+class AllocatingReflection(ForceReflection):
+    """Right numbers, but J^T F_ref into a new array every tick (a view and a result, freed on the line)."""
+
+    def compute(self, inp, out):
+        out.q_d_rad[:] = inp.q_d0_rad
+        out.dq_d_rad_s[:] = inp.dq_d0_rad_s
+        out.alpha = 1.0
+        out.tau_ff_nm[:] = inp.jac_p.T @ inp.f_ref_n if inp.feedback_ok else 0.0
+
+
+@pytest.mark.parametrize("cls, words", [
+    (FlippedReflection, "FlippedReflection: sign flip: the torque renders a force [-5.0, 3.0, -4.0] N"),
+    (FortyTimesReflection, "FortyTimesReflection: unbounded gain: |tau_ff|"),
+    (AllocatingReflection, "AllocatingReflection: compute() allocates per tick"),
+])
+def test_check_feedback_rejects_the_issue_31_strategies(cls, words):
+    with pytest.raises(AssertionError) as e:
+        check_feedback(lambda ctx: cls(cls.Config(), ctx))
+    assert str(e.value).startswith(words), str(e.value)
+
+
+def test_check_feedback_measures_the_reflection_it_passes():
+    out = check_feedback(lambda ctx: ForceReflection(ForceReflection.Config(), ctx))
+    # C1 is J^T F_ref exactly: the rendered force is F_ref itself, and |J^T F| <= ||J||_2 |F|
+    assert out["force_cosine"] == pytest.approx(1.0, abs=1e-9)
+    assert 0.0 < out["gain_ratio"] <= 1.0 + 1e-9
+    assert out["temporary_bytes_max"] >= 0 and out["allocating_calls"] < 500
