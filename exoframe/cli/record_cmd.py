@@ -1,8 +1,10 @@
-"""``exoframe record info FILE`` and ``exoframe record export FILE --csv OUT``: an MCAP recording read back."""
+"""``exoframe record info FILE``, ``exoframe record export FILE --csv OUT`` and ``exoframe record recover FILE
+[-o OUT]``: an MCAP recording read back (a cut-off one up to its last whole record, saying what was cut)."""
 
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 
@@ -18,6 +20,10 @@ def add_parser(subparsers) -> None:
     e.add_argument("file", help="the recording (run.mcap)")
     e.add_argument("--csv", required=True, metavar="OUT", help="write the trace.csv columns to OUT")
     e.set_defaults(func=cmd_export)
+    r = sub.add_parser("recover", help="write a cut-off recording's readable part as a clean MCAP file")
+    r.add_argument("file", help="the recording (run.mcap), e.g. left by a killed run")
+    r.add_argument("-o", "--out", metavar="OUT", help="the clean copy to write (default FILE.recovered.mcap)")
+    r.set_defaults(func=cmd_recover)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
@@ -25,7 +31,9 @@ def cmd_info(args) -> int:
     """Print a recording's duration, channels (schema, encoding, messages), plugins and faults."""
     from exoframe.recording.reader import Recording
 
-    info = Recording(args.file).info()
+    rec = Recording(args.file)
+    info = rec.info()
+    _say_cut(rec)
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
@@ -48,6 +56,31 @@ def cmd_export(args) -> int:
     """Write the recording's rows with ``trace.csv``'s columns."""
     from exoframe.recording.reader import Recording
 
-    out = Recording(args.file).export_csv(Path(args.csv))
+    rec = Recording(args.file)
+    _say_cut(rec)
+    out = rec.export_csv(Path(args.csv))
     print(f"wrote {out}")
+    return 0
+
+
+def _say_cut(rec) -> None:
+    if rec.note is not None:
+        print(f"warning: {rec.note}", file=sys.stderr, flush=True)
+
+
+def cmd_recover(args) -> int:
+    """Write the readable part of ``args.file`` (all of a whole one) to ``args.out`` as a complete MCAP file."""
+    from exoframe.recording.reader import Recording, RecordingError
+    from exoframe.recording.recover import recover
+
+    src = Path(args.file)
+    out = Path(args.out) if args.out else src.with_name(src.stem + ".recovered.mcap")
+    if out.exists() and out.resolve() == src.resolve():
+        raise RecordingError(f"{out}: the clean copy must not overwrite the recording it is read from")
+    if not src.is_file():
+        raise RecordingError(f"{src}: no such recording")
+    scan = recover(src, out)
+    Recording(out)  # the copy opens as a whole exoframe recording
+    what = "whole recording copied" if scan.complete else scan.describe()
+    print(f"wrote {out}: {len(scan.messages)} messages; {what}")
     return 0

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import tempfile
 from pathlib import Path
 
@@ -34,7 +35,9 @@ def run(args) -> int:
     from exoframe.cli.run_cmd import run as run_session
     from exoframe.recording.reader import Recording
 
-    rec = Recording(args.file)  # a truncated, corrupt or newer-format file stops here, naming the file
+    rec = Recording(args.file)  # a corrupt or newer-format file stops here, naming the file
+    if rec.note is not None:  # a cut-off file: replayed up to its last whole record
+        print(f"warning: {rec.note}", file=sys.stderr, flush=True)
     sess = rec.session
     plugins = sess.get("plugins", {})
     if "master" not in plugins:
@@ -42,7 +45,7 @@ def run(args) -> int:
     rate = float(sess["rate_hz"])
     ticks = rec.info()["ticks"]
     ns = argparse.Namespace(
-        master="replay", master_config=json.dumps({"file": str(rec.path)}), spin_us=500.0,
+        master="replay", master_config=json.dumps({"file": str(rec.readable_path)}), spin_us=500.0,
         duration=max(1, ticks + 1) / rate, rate=rate, clock=args.clock or sess.get("clock", "sim"), out=args.out,
         link_delay_ticks=int(sess.get("link_delay_ticks", 0)), role="both", link="inprocess", quiet=args.quiet,
         no_record=args.no_record, profiles_dir=None)

@@ -1,9 +1,10 @@
 """Reading an exoframe recording back with the ``mcap`` reader: checks, ``record info``, ``record export``.
 
 :class:`Recording` opens a file and refuses, with one line naming the file (:class:`RecordingError`), a file that
-is not MCAP, a truncated one (no footer: a killed run; ``mcap recover`` rewrites its readable part), a corrupt
-one (a record or chunk CRC that does not check) and one from a newer format version than
-:data:`~exoframe.recording.channels.FORMAT_VERSION`.
+is not MCAP, a corrupt one (a record or chunk CRC that does not check) and one from a newer format version than
+:data:`~exoframe.recording.channels.FORMAT_VERSION`. A truncated one (no footer: a killed run) is read up to its
+last whole record (:mod:`exoframe.recording.recover`: a clean copy in a temporary file, for the object's life);
+:attr:`Recording.truncated` then says what was cut, and ``exoframe record recover`` writes that copy for keeps.
 """
 
 from __future__ import annotations
@@ -49,7 +50,8 @@ class Recording:
         path: the ``run.mcap`` file.
 
     Raises:
-        RecordingError: missing, not MCAP, truncated, corrupt, or a newer format version.
+        RecordingError: missing, not MCAP, corrupt, a newer format version, or truncated with nothing
+            readable.
     """
 
     def __init__(self, path: str | Path) -> None:
@@ -66,11 +68,14 @@ class Recording:
             tail = f.read(len(MAGIC))
         if head != MAGIC:
             raise RecordingError(f"{p}: not an MCAP file (bad magic)")
+        #: the :class:`~exoframe.recording.recover.Scan` of a cut-off file (None: the file is whole)
+        self.truncated = None
+        #: the file the readers open: the recording, or the clean copy of a cut-off one's readable part
+        self.readable_path = p
         if size < 2 * len(MAGIC) or tail != MAGIC:
-            raise RecordingError(f"{p}: truncated MCAP recording (no footer: the run was cut off, e.g. killed); "
-                                 "`mcap recover` rewrites its readable part")
+            self._recover_readable_part()
         try:
-            with open(p, "rb") as f:
+            with open(self.readable_path, "rb") as f:
                 reader = make_reader(f, validate_crcs=True)
                 self.summary = reader.get_summary()
                 meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
@@ -90,6 +95,28 @@ class Recording:
                                  f"(up to {C.FORMAT_VERSION}); upgrade exoframe to read it")
         self.format_version = version
 
+    def _recover_readable_part(self) -> None:
+        import tempfile
+
+        from exoframe.recording.recover import recover
+
+        self._tmp = tempfile.TemporaryDirectory(prefix="exoframe-recovered-")
+        copy = Path(self._tmp.name) / self.path.name
+        try:
+            self.truncated = recover(self.path, copy)
+        except Exception as err:
+            raise RecordingError(f"{self.path}: truncated MCAP recording, and its readable part could not be "
+                                 f"read: {_one_line(err)}") from err
+        if not self.truncated.messages:
+            raise RecordingError(f"{self.path}: truncated MCAP recording with no whole message "
+                                 f"({self.truncated.kept_bytes} of {self.truncated.file_bytes} bytes readable)")
+        self.readable_path = copy
+
+    @property
+    def note(self) -> str | None:
+        """One line on what was cut from a truncated file (None for a whole one)."""
+        return f"{self.path}: {self.truncated.describe()}" if self.truncated is not None else None
+
     # -----------------------------------------------------------------------------------------------
     def messages(self, topics=None):
         """``(topic, log_time_ns, publish_time_ns, decoded)`` in log-time order (protobuf and json decoded)."""
@@ -97,7 +124,7 @@ class Recording:
         from mcap_protobuf.decoder import DecoderFactory
 
         try:
-            with open(self.path, "rb") as f:
+            with open(self.readable_path, "rb") as f:
                 reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory(), _json_factory()])
                 for _, ch, msg, dec in reader.iter_decoded_messages(topics=topics):
                     yield ch.topic, msg.log_time, msg.publish_time, dec
@@ -112,7 +139,7 @@ class Recording:
 
         n = 0
         try:
-            with open(self.path, "rb") as f:
+            with open(self.readable_path, "rb") as f:
                 for _ in make_reader(f, validate_crcs=True).iter_messages():
                     n += 1
         except Exception as err:
@@ -123,7 +150,7 @@ class Recording:
         """The bytes of one attachment (``profile.toml``, ``exo.urdf``, ``slave.urdf``)."""
         from mcap.reader import make_reader
 
-        with open(self.path, "rb") as f:
+        with open(self.readable_path, "rb") as f:
             for a in make_reader(f).iter_attachments():
                 if a.name == name:
                     return a.data
@@ -147,7 +174,11 @@ class Recording:
                 "clock": self.session.get("clock"), "profile": self.session.get("profile"),
                 "plugins": {k: f"{v['name']} {v.get('version') or ''}".strip()
                             for k, v in self.session.get("plugins", {}).items()},
-                "channels": dict(sorted(chans.items())), "attachments": self.attachment_names, "faults": faults}
+                "channels": dict(sorted(chans.items())), "attachments": self.attachment_names, "faults": faults,
+                "truncated": None if self.truncated is None else {
+                    "file_bytes": self.truncated.file_bytes, "kept_bytes": self.truncated.kept_bytes,
+                    "cut_bytes": self.truncated.cut_bytes, "messages": len(self.truncated.messages),
+                    "last_message_s": self.truncated.last_message_s, "reason": self.truncated.reason}}
 
     def trace_rows(self) -> tuple[list[str], np.ndarray]:
         """The trace's columns and rows rebuilt from the messages (``q_d`` as q_h + dq_ff, to rounding)."""

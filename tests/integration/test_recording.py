@@ -20,7 +20,7 @@ from mcap_protobuf.decoder import DecoderFactory
 
 from exoframe.cli.main import main
 from exoframe.profile import load_profile
-from exoframe.recording.reader import Recording, RecordingError
+from exoframe.recording.reader import Recording
 from exoframe.runtime import RunOptions, build_session
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -179,8 +179,8 @@ def test_sigkilled_run_leaves_a_readable_recording(tmp_path):
     assert times, "nothing readable"
     span_s = (max(times) - min(times)) * 1e-9
     assert span_s >= 1.5, f"only {span_s:.3f} s of ticks readable after a kill {t_run:.3f} s into the run"
-    with pytest.raises(RecordingError, match="truncated"):
-        Recording(out / "run.mcap")
+    rec = Recording(out / "run.mcap")  # exoframe's own reader: up to the last whole record, saying what was cut
+    assert rec.truncated is not None and rec.info()["ticks"] >= 0.75 * 500 * span_s
 
 
 def _ticked_s(trace_csv, until_s, timeout_s):
@@ -207,11 +207,11 @@ def _future_file(path):
         w.finish()
 
 
-def test_truncated_corrupt_and_future_recordings_are_refused_in_one_line(recorded, tmp_path, capsys):
+def test_corrupt_and_future_recordings_are_refused_in_one_line(recorded, tmp_path, capsys):
     out, *_ = recorded
     data = (out / "run.mcap").read_bytes()
     cut = tmp_path / "cut.mcap"
-    cut.write_bytes(data[: len(data) // 2])
+    cut.write_bytes(data[:40])  # inside the header: not one whole message
     bad = tmp_path / "bad.mcap"
     flipped = bytearray(data)
     for k in range(len(data) // 3, len(data) // 3 + 64):  # inside the first chunks' data: a CRC that fails
@@ -219,7 +219,8 @@ def test_truncated_corrupt_and_future_recordings_are_refused_in_one_line(recorde
     bad.write_bytes(bytes(flipped))
     future = tmp_path / "future.mcap"
     _future_file(future)
-    for path, what in ((cut, "truncated"), (bad, "corrupt"), (future, "format version 2 is newer")):
+    for path, what in ((cut, "truncated MCAP recording with no whole message"), (bad, "corrupt"),
+                       (future, "format version 2 is newer")):
         capsys.readouterr()
         assert main(["record", "info", str(path)]) == 2
         err = capsys.readouterr().err.strip()

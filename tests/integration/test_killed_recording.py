@@ -1,0 +1,115 @@
+"""Issue 31: a cut-off recording (a SIGKILLed run, or a file cut at any byte) is read by exoframe's own tools up
+to its last whole record, each saying what was cut; ``exoframe record recover`` writes a clean copy that every
+``mcap`` reader opens."""
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from exoframe.cli.main import main
+from exoframe.profile import load_profile
+from exoframe.recording.reader import Recording
+from exoframe.recording.recover import scan
+from exoframe.runtime import RunOptions, build_session
+
+ROOT = Path(__file__).resolve().parents[2]
+DEMO = str(ROOT / "profiles/demo.toml")
+
+
+@pytest.fixture(scope="module")
+def whole(tmp_path_factory):
+    """A whole 0.4 s sim-clock recording and its trace.csv rows."""
+    out = tmp_path_factory.mktemp("whole")
+    s = build_session(load_profile(DEMO), RunOptions(duration_s=0.4, rate_hz=500.0, out_dir=str(out)))
+    s.run()
+    s.trace.close()
+    return out / "run.mcap", np.loadtxt(out / "trace.csv", delimiter=",", skiprows=1)
+
+
+def _chunk_ends(path):
+    with open(path, "rb") as f:
+        summ = make_reader(f).get_summary()
+    return sorted(ci.chunk_start_offset + ci.chunk_length for ci in summ.chunk_indexes)
+
+
+def _check_cut_file(path, trace_rows, capsys, tmp_path):
+    """record info / export / recover on a cut file: each says what was cut; export's rows are the trace's."""
+    capsys.readouterr()
+    assert main(["record", "info", "--json", str(path)]) == 0
+    io = capsys.readouterr()
+    assert "truncated recording" in io.err and "bytes after the last whole record cut" in io.err, io.err
+    import json
+
+    info = json.loads(io.out)
+    assert info["truncated"]["cut_bytes"] >= 0 and info["truncated"]["kept_bytes"] <= path.stat().st_size
+    csv = tmp_path / "cut.csv"
+    assert main(["record", "export", str(path), "--csv", str(csv)]) == 0
+    assert "truncated recording" in capsys.readouterr().err
+    rows = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
+    assert len(rows) == info["ticks"] > 0
+    # the readable rows are the run's own first rows (their times, to the MCAP's ns)
+    np.testing.assert_allclose(rows[:, 0], trace_rows[: len(rows), 0], rtol=1e-8, atol=1e-9)  # ns log times
+    header = csv.read_text().splitlines()[0].split(",")
+    q_r = [i for i, c in enumerate(header) if c.startswith("q_r_")]
+    assert q_r
+    np.testing.assert_allclose(rows[:, q_r], trace_rows[: len(rows), q_r], rtol=1e-8, atol=1e-12)
+    clean = tmp_path / "clean.mcap"
+    assert main(["record", "recover", str(path), "-o", str(clean)]) == 0
+    assert f"wrote {clean}" in capsys.readouterr().out
+    with open(clean, "rb") as f:  # a whole file: the seeking reader reads its summary and every message
+        r = make_reader(f, validate_crcs=True)
+        assert r.get_summary().statistics.message_count == sum(1 for _ in r.iter_messages())
+    assert Recording(clean).truncated is None and Recording(clean).info()["ticks"] == info["ticks"]
+    return info
+
+
+@pytest.mark.parametrize("where", ["mid-chunk", "chunk-end", "in-summary"])
+def test_a_file_cut_anywhere_reads_up_to_its_last_whole_record(whole, where, capsys, tmp_path):
+    path, trace_rows = whole
+    data = path.read_bytes()
+    ends = _chunk_ends(path)
+    at = {"mid-chunk": (ends[len(ends) // 2 - 1] + ends[len(ends) // 2]) // 2, "chunk-end": ends[len(ends) // 2],
+          "in-summary": len(data) - 30}[where]
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:at])
+    info = _check_cut_file(cut, trace_rows, capsys, tmp_path)
+    s = scan(cut)
+    assert s.kept_bytes <= at and not s.complete
+    if where == "in-summary":  # every message was before the cut
+        assert info["ticks"] == len(trace_rows)
+    else:
+        assert 0 < info["ticks"] < len(trace_rows)
+
+
+@pytest.mark.parametrize("kill_after_s", [0.3, 1.2])
+def test_a_sigkilled_run_is_read_by_record_info_export_and_recover(kill_after_s, tmp_path, capsys):
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "exoframe.cli.main", "run", "--profile", DEMO, "--duration",
+                             "60", "--clock", "real", "--out", str(out), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("running"), (line, proc.stderr.read() if proc.poll() is not None else "")
+        deadline = time.monotonic() + 60.0
+        t = 0.0
+        while t < kill_after_s and time.monotonic() < deadline:
+            lines = (out / "trace.csv").read_bytes().splitlines() if (out / "trace.csv").exists() else []
+            t = float(lines[-1].split(b",")[0]) if len(lines) > 1 else 0.0
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    time.sleep(0.5)  # the writer process sees its channel end, writes what it was handed and exits
+    trace_rows = np.loadtxt(out / "trace.csv", delimiter=",", skiprows=1, ndmin=2)
+    info = _check_cut_file(out / "run.mcap", trace_rows, capsys, tmp_path)
+    # the writer flushes every 100 ms of session time: at most ~0.2 s of ticks before the kill are lost
+    assert info["ticks"] / 500.0 >= kill_after_s - 0.25, (info["ticks"], kill_after_s)
