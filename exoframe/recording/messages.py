@@ -23,6 +23,7 @@ from foxglove.messages import (
 )
 
 from exoframe.recording import channels as C
+from exoframe.view.scene import EXO_BASE_IN_VIEW_M as _EXO_BASE_M
 
 
 def _ns(t_s: float) -> int:
@@ -57,10 +58,11 @@ class McapMessageWriter:
         exo_joints: the exo's actuated joint names (None: no master station in this run).
         passive_joints: the exo's passive joint names.
         slave_joints: the slave's joint names (None: no slave station).
+        slave_urdf: the slave's URDF file, for the 3-D scene's robot (None: not drawn).
     """
 
     def __init__(self, path: str | Path, index: dict, session: dict, attachments: dict,
-                 exo_joints=None, passive_joints=(), slave_joints=None) -> None:
+                 exo_joints=None, passive_joints=(), slave_joints=None, slave_urdf=None) -> None:
         from foxglove.channels import FrameTransformsChannel, JointStatesChannel, LogChannel
         from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
@@ -84,6 +86,10 @@ class McapMessageWriter:
         self._ix = index
         self._exo_joints, self._passive, self._slave_joints = exo_joints, tuple(passive_joints), slave_joints
         self._templates()
+        from exoframe.recording.scene_messages import RecordedScene  # both robots and the wrench arrow
+
+        self._scene = RecordedScene(ctx, index, exo_joints, passive_joints, slave_joints, slave_urdf)
+        self._last_row = None
         self._session, self._attachments = session, attachments
         self.messages = 0
         self.faults = 0  # fault and reset records written to /faults
@@ -154,7 +160,7 @@ class McapMessageWriter:
                        JointState(name=C.ARM_LENGTH_JOINTS[1], position=r[a + 1])]
             ch[C.EXO_JOINT_STATES].log(JointStates(timestamp=stamp, joints=joints), log_time=t)
             e = self._i_eeh
-            tf.append(_identity(stamp, "world", "exo_base"))
+            tf.append(_placed(stamp, "world", "exo_base", _EXO_BASE_M, (0.0, 0.0, 0.0, 1.0)))
             tf.append(FrameTransform(timestamp=stamp, parent_frame_id="exo_base", child_frame_id="exo_ee",
                                      translation=Vector3(x=r[e], y=r[e + 1], z=r[e + 2]),
                                      rotation=Quaternion(x=r[e + 3], y=r[e + 4], z=r[e + 5], w=r[e + 6])))
@@ -181,6 +187,13 @@ class McapMessageWriter:
             st = (self._t_status.replace("%s", ts, 1).replace("%s", _bool(r[self._i_eng]), 1)
                   .replace("%s", _bool(r[self._i_reached]), 1))
             ch[C.SLAVE_STATUS].log(_fmt(st, [r[self._i_resid], r[self._i_sample_t]]), log_time=t)
+        scene = self._scene.due(t_s)
+        if scene:  # the robots' link frames, the wrench arrow and (when due) the robots themselves
+            tf += [_placed(stamp, *tr) for tr in self._scene.link_transforms(r)]
+            n_robots = self._scene.robots_written
+            self._scene.write(r, t, stamp)
+            self.messages += (self._scene.wrench is not None) + self._scene.robots_written - n_robots
+        self._last_row = r
         ch[C.TF].log(FrameTransforms(transforms=tf), log_time=t)
         tm = self._t_timing.replace("%s", ts, 1).replace("%s", _bool(r[self._i_fault]), 1)
         ch[C.TIMING].log(_fmt(tm, [r[self._i_compute], r[self._i_late]]), log_time=t)
@@ -205,6 +218,11 @@ class McapMessageWriter:
         """The end records (``/faults``, ``/events``) and the file's summary and footer."""
         if not self.started:
             self.start(0.0)
+        if self._scene.robots_written == 0 and self._last_row is not None:  # a run shorter than the meshes' load
+            self._scene.write(self._last_row, _ns(self._last_row[0]), _stamp_obj(self._last_row[0]), final=True)
+            self.messages += 1 + (self._scene.wrench is not None)
+        if self._scene.error:
+            self.log(C.EVENTS, self.t_last, 3, "scene", f"robots not drawn: {self._scene.error}")
         n = self.faults
         self.log(C.FAULTS, self.t_last, 4 if n else 2, "session", f"run ended; {n} fault and reset records")
         msg = "recording ended"
@@ -216,6 +234,17 @@ class McapMessageWriter:
 
 def _bool(x: float) -> str:
     return "true" if x > 0.5 else "false"
+
+
+def _stamp_obj(t_s: float):
+    sec, nsec = divmod(_ns(t_s), 1_000_000_000)
+    return Timestamp(sec=sec, nsec=nsec)
+
+
+def _placed(stamp, parent: str, child: str, xyz, xyzw):
+    return FrameTransform(timestamp=stamp, parent_frame_id=parent, child_frame_id=child,
+                          translation=Vector3(x=xyz[0], y=xyz[1], z=xyz[2]),
+                          rotation=Quaternion(x=xyzw[0], y=xyzw[1], z=xyzw[2], w=xyzw[3]))
 
 
 def _identity(stamp, parent: str, child: str):

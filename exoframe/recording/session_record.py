@@ -85,4 +85,11 @@ def mcap_spec(out_dir, profile, opts, master=None, slave=None, fault_logs=()):
                     exo_joints=tuple(master.exo.joint_names) if master is not None else None,
                     passive_joints=tuple(master.exo.passive_joint_names) if master is not None else (),
                     slave_joints=tuple(slave.slave.joint_names) if slave is not None else None,
-                    fault_logs=tuple(fault_logs), events=master.events if master is not None else None)
+                    fault_logs=tuple(fault_logs), events=master.events if master is not None else None,
+                    slave_urdf=_urdf_file(slave))
+
+
+def _urdf_file(slave) -> str | None:
+    """The slave's URDF file (its meshes are resolved beside it), or None."""
+    urdf = getattr(slave.slave, "urdf_path", None) if slave is not None else None
+    return str(urdf) if urdf and Path(urdf).is_file() else None

@@ -82,6 +82,7 @@ class McapSpec:
         slave_joints: the slave's joint names (None: no slave station).
         fault_logs: the stations' :class:`~exoframe.safety.faults.FaultLog` objects, written to ``/faults``.
         events: the master station's event list (``(t_s, kind, ...)`` tuples), written to ``/events``.
+        slave_urdf: the slave's URDF file, drawn in the 3-D scene (None: not drawn).
     """
 
     path: Path
@@ -92,6 +93,7 @@ class McapSpec:
     slave_joints: tuple | None = None
     fault_logs: tuple = ()
     events: list | None = field(default=None, repr=False)
+    slave_urdf: str | None = None
 
 
 class TraceWriterProcess:
@@ -152,7 +154,8 @@ class TraceWriterProcess:
                    "mcap": None if mcap is None else {
                        "path": str(mcap.path), "session": mcap.session, "exo_joints": mcap.exo_joints,
                        "passive_joints": tuple(mcap.passive_joints), "slave_joints": mcap.slave_joints,
-                       "attachments": len(mcap.attachments)}}
+                       "attachments": len(mcap.attachments),
+                       "slave_urdf": mcap.slave_urdf}}
             self._send_blocking(START, pickle.dumps(cfg))
             for name, (media, data) in (mcap.attachments.items() if mcap is not None else ()):
                 self._send_blocking(ATTACHMENT, pickle.dumps((name, media, data)))

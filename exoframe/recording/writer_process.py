@@ -187,7 +187,8 @@ def main(argv: list[str]) -> int:
             from exoframe.recording.messages import McapMessageWriter
 
             writer = McapMessageWriter(mcfg["path"], cfg["index"], mcfg["session"], attachments,
-                                       mcfg["exo_joints"], mcfg["passive_joints"], mcfg["slave_joints"])
+                                       mcfg["exo_joints"], mcfg["passive_joints"], mcfg["slave_joints"],
+                                       mcfg.get("slave_urdf"))
         mcap = _Mcap(writer, result)
         lower_priority()
         out.write("ready\n")

@@ -38,7 +38,10 @@ PER_TICK = {  # topic: (schema name, schema encoding, message encoding)
     "/timing": ("exoframe.TickTiming", "jsonschema", "json"),
 }
 OTHER = {"/faults": ("foxglove.Log", "protobuf", "protobuf"), "/events": ("foxglove.Log", "protobuf", "protobuf"),
-         "/session": ("exoframe.Session", "jsonschema", "json")}
+         "/session": ("exoframe.Session", "jsonschema", "json"),
+         # issue 31: both robots and the wrench arrow for Foxglove's 3D panel (test_recording_scene.py)
+         "/scene/robots": ("foxglove.SceneUpdate", "protobuf", "protobuf"),
+         "/scene/wrench": ("foxglove.SceneUpdate", "protobuf", "protobuf")}
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,329 @@
+"""Both robots and the contact wrench for Foxglove's 3D panel: ``foxglove.SceneUpdate`` messages and the robots'
+link frames in ``/tf``, written by the writer process beside the trace's channels.
+
+* **Robots** (``/scene/robots``): one frame-locked entity per link that has visual geometry, ``exo/<link>`` and
+  ``slave/<link>``, each a ``ModelPrimitive`` (a binary glTF of the link's visuals in its own frame, made with
+  trimesh from the URDF: the exo's parametric URDF with the live view's visuals, :func:`exo_view_urdf`; the
+  slave's own URDF and meshes). Written at the recording's first tick and again every
+  :data:`ROBOTS_REPEAT_S` of session time (a Foxglove seek backwards clears the 3D scene; the next copy
+  brings the robots back). The meshes are loaded in a thread of the writer process, never by the loop.
+* **Link frames** (``/tf``): every :data:`SCENE_PERIOD_S`, the joints' parent-to-child transforms from the
+  recorded joint angles (exo: actuated, passive scapular and the two arm-length extensions; slave: its
+  controlled joints, the rest at 0), closed form as :class:`exoframe.view.scene.UrdfPoser`. ``exo_base`` sits
+  at :data:`~exoframe.view.scene.EXO_BASE_IN_VIEW_M` in ``world`` and the slave's base at the origin, as in
+  the live view.
+* **Wrench** (``/scene/wrench``): every :data:`SCENE_PERIOD_S`, entity ``wrench`` in ``slave_base``: an arrow
+  from the end-effector along the force acting on the robot, :data:`~exoframe.view.scene.ARROW_M_PER_N` long
+  per newton (at most ``ARROW_MAX_M``), coloured as the live view's; no arrow below ``ARROW_MIN_N``.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+ROBOTS = "/scene/robots"
+WRENCH = "/scene/wrench"
+#: how often the link frames and the wrench arrow are written, s of session time (50 Hz: smooth playback,
+#: a tenth of the per-tick messages at 500 Hz)
+SCENE_PERIOD_S = 0.02
+#: how often the robots' meshes are written again, s of session time
+ROBOTS_REPEAT_S = 10.0
+#: the glTF media type of the models
+GLB = "model/gltf-binary"
+
+
+def _rpy_matrix(rpy) -> np.ndarray:
+    r, p, y = (float(a) for a in rpy)
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def matrix_quat_xyzw(r: np.ndarray) -> tuple[float, float, float, float]:
+    """A rotation matrix as an x-y-z-w unit quaternion (Shepperd's method)."""
+    t = float(np.trace(r))
+    if t > 0:
+        s = 2.0 * math.sqrt(t + 1.0)
+        return ((r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, 0.25 * s)
+    i = int(np.argmax(np.diag(r)))
+    j, k = (i + 1) % 3, (i + 2) % 3
+    s = 2.0 * math.sqrt(max(1e-300, 1.0 + r[i, i] - r[j, j] - r[k, k]))
+    q = [0.0, 0.0, 0.0, 0.0]
+    q[i] = 0.25 * s
+    q[j] = (r[j, i] + r[i, j]) / s
+    q[k] = (r[k, i] + r[i, k]) / s
+    q[3] = (r[k, j] - r[j, k]) / s
+    return (q[0], q[1], q[2], q[3])
+
+
+def _quat_mul_xyzw(a, b) -> tuple[float, float, float, float]:
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz)
+
+
+class UrdfJoints:
+    """A URDF's joints as parent-to-child transforms of their values (m or rad).
+
+    Args:
+        urdf_text: the URDF.
+        prefix: the frame-name prefix (``exo`` -> ``exo/<link>``).
+    """
+
+    _MOVABLE = ("revolute", "continuous", "prismatic")
+
+    def __init__(self, urdf_text: str, prefix: str) -> None:
+        root = ET.fromstring(urdf_text)
+        self.prefix = prefix
+        self.joints = []  # (name, parent frame, child frame, kind, t0, q0 xyzw, axis, axis in parent, mimic)
+        children = set()
+        for j in root.findall("joint"):
+            origin = j.find("origin")
+            xyz = [float(v) for v in (origin.get("xyz", "0 0 0") if origin is not None else "0 0 0").split()]
+            rpy = [float(v) for v in (origin.get("rpy", "0 0 0") if origin is not None else "0 0 0").split()]
+            ax = j.find("axis")
+            axis = np.array([float(v) for v in (ax.get("xyz") if ax is not None else "1 0 0").split()])
+            axis = axis / np.linalg.norm(axis)
+            rot = _rpy_matrix(rpy)
+            mim = j.find("mimic")
+            mimic = None if mim is None else (mim.get("joint"), float(mim.get("multiplier", 1.0)),
+                                              float(mim.get("offset", 0.0)))
+            parent, child = j.find("parent").get("link"), j.find("child").get("link")
+            children.add(child)
+            self.joints.append((j.get("name"), f"{prefix}/{parent}", f"{prefix}/{child}", j.get("type"),
+                                np.array(xyz), matrix_quat_xyzw(rot), axis, rot @ axis, mimic))
+        links = [el.get("name") for el in root.findall("link")]
+        roots = [n for n in links if n not in children]
+        #: the tree's root link (the robot's base frame)
+        self.root = f"{prefix}/{roots[0] if roots else links[0]}"
+        self.names = [j[0] for j in self.joints]
+
+    def transforms(self, q: dict) -> list[tuple[str, str, tuple, tuple]]:
+        """``(parent, child, translation xyz, rotation xyzw)`` of every joint for the values ``q`` (name ->
+        value; a joint not given is at 0, a mimic joint follows its source)."""
+        out = []
+        for name, parent, child, kind, t0, q0, axis, axis_p, mimic in self.joints:
+            v = q.get(name, 0.0)
+            if mimic is not None:
+                v = mimic[1] * q.get(mimic[0], 0.0) + mimic[2]
+            if kind == "prismatic":
+                out.append((parent, child, tuple(t0 + axis_p * v), q0))
+            elif kind in ("revolute", "continuous"):
+                c, s = math.cos(0.5 * v), math.sin(0.5 * v)
+                out.append((parent, child, tuple(t0), _quat_mul_xyzw(q0, (s * axis[0], s * axis[1], s * axis[2], c))))
+            else:
+                out.append((parent, child, tuple(t0), q0))
+        return out
+
+
+def link_models(urdf, prefix: str) -> dict[str, tuple[bytes, tuple]]:
+    """``{frame: (glb bytes, rgba)}``: each link's visual geometry of a loaded ``yourdfpy.URDF`` (its scene
+    graph: meshes, boxes, cylinders, spheres, already placed by their visual origins) as one binary glTF in
+    the link's frame; ``rgba`` is the link's first colour (the model carries its own)."""
+    import trimesh
+
+    graph = urdf.scene.graph
+    per_link: dict[str, list] = {}
+    for node in graph.nodes_geometry:
+        parent = graph.transforms.parents.get(node)
+        if parent is None:
+            continue
+        transform, geom_name = graph.get(node, parent)
+        mesh = urdf.scene.geometry[geom_name].copy()
+        if getattr(mesh.visual, "kind", None) == "texture":
+            mesh.visual = mesh.visual.to_color()
+        mesh.apply_transform(transform)
+        per_link.setdefault(parent, []).append(mesh)
+    out = {}
+    for link, meshes in per_link.items():
+        colour = (0.7, 0.7, 0.7, 1.0)
+        vis = getattr(meshes[0], "visual", None)
+        if vis is not None and getattr(vis, "kind", None) in ("face", "vertex"):
+            c = np.asarray(vis.main_color, dtype=float) / 255.0
+            colour = tuple(float(x) for x in c)
+        out[f"{prefix}/{link}"] = (trimesh.Scene(meshes).export(file_type="glb"), colour)
+    return out
+
+
+def load_models(slave_urdf: str | None, with_exo: bool) -> dict:
+    """Both robots' :func:`link_models` (the slow part: the slave's meshes; run in a thread)."""
+    from exoframe.view.exo_visual import exo_view_urdf
+    from exoframe.view.scene import _load_urdf
+
+    models = {}
+    if with_exo:
+        models.update(link_models(_load_urdf(text=exo_view_urdf()), "exo"))
+    if slave_urdf:
+        models.update(link_models(_load_urdf(path=Path(slave_urdf)), "slave"))
+    return models
+
+
+class RecordedScene:
+    """The writer process's part of the 3-D scene (see the module): channels on ``ctx``, rows of the trace.
+
+    Args:
+        ctx: the foxglove context the recording's channels are on.
+        index: the trace's column index.
+        exo_joints, passive_joints: the exo's joint names (None: no master station).
+        slave_joints: the slave's controlled joints (None: no slave station).
+        slave_urdf: the slave's URDF file (None: the slave robot is not drawn).
+    """
+
+    def __init__(self, ctx, index: dict, exo_joints, passive_joints, slave_joints, slave_urdf=None) -> None:
+        from foxglove.channels import SceneUpdateChannel
+
+        from exoframe.exo.urdf_builder import FOREARM_EXT_JOINT, UPPER_EXT_JOINT
+        from exoframe.view.exo_visual import exo_view_urdf
+
+        self.robots = SceneUpdateChannel(ROBOTS, context=ctx)
+        self.wrench = SceneUpdateChannel(WRENCH, context=ctx) if slave_joints is not None else None
+        self.exo = self.slave = None
+        self._exo_ix: list = []
+        self._slave_ix: list = []
+        if exo_joints is not None:
+            self.exo = UrdfJoints(exo_view_urdf(), "exo")
+            self._exo_ix = [(n, index[f"q_h_{n}"]) for n in exo_joints]
+            self._exo_ix += [(n, index[f"passive_{n}"]) for n in passive_joints]
+            self._exo_ix += [(UPPER_EXT_JOINT, index["arm_upper_m"]), (FOREARM_EXT_JOINT, index["arm_fore_m"])]
+        if slave_joints is not None and slave_urdf and Path(slave_urdf).is_file():
+            self.slave = UrdfJoints(Path(slave_urdf).read_text(), "slave")
+            self._slave_ix = [(n, index[f"q_r_{n}"]) for n in slave_joints]
+        self._i_ee = index.get("ee_r_x")
+        self._i_f = index.get("f_x")
+        self._models: dict | None = None
+        self._t0_ns: int | None = None
+        self._next_scene_s = -math.inf
+        self._next_robots_s = -math.inf
+        self.robots_written = 0
+        self.error: str | None = None
+        self._thread = threading.Thread(target=self._load, args=(slave_urdf if self.slave else None,
+                                                                   self.exo is not None),
+                                        name="exoframe-scene-models", daemon=True)
+        self._thread.start()
+
+    def _load(self, slave_urdf, with_exo) -> None:
+        try:
+            self._models = load_models(slave_urdf, with_exo)
+        except Exception as err:  # the robots are not drawn; the recording goes on
+            self.error = f"{type(err).__name__}: {err}"
+            self._models = {}
+
+    def static_transforms(self) -> list[tuple[str, str, tuple, tuple]]:
+        """Each robot's base frame to its URDF's root link (the same frame)."""
+        ident = (0.0, 0.0, 0.0, 1.0)
+        out = []
+        if self.exo is not None:
+            out.append(("exo_base", self.exo.root, (0.0, 0.0, 0.0), ident))
+        if self.slave is not None:
+            out.append(("slave_base", self.slave.root, (0.0, 0.0, 0.0), ident))
+        return out
+
+    def due(self, t_s: float) -> bool:
+        """True when row time ``t_s`` is a scene tick (every :data:`SCENE_PERIOD_S`)."""
+        if t_s + 1e-9 < self._next_scene_s:
+            return False
+        self._next_scene_s = max(self._next_scene_s + SCENE_PERIOD_S, t_s + SCENE_PERIOD_S * 0.5) \
+            if math.isfinite(self._next_scene_s) else t_s + SCENE_PERIOD_S
+        return True
+
+    def link_transforms(self, r: list) -> list[tuple[str, str, tuple, tuple]]:
+        """The robots' base-to-root and joint transforms at trace row ``r``."""
+        out = self.static_transforms()
+        if self.exo is not None:
+            out += self.exo.transforms({n: r[i] for n, i in self._exo_ix})
+        if self.slave is not None:
+            out += self.slave.transforms({n: r[i] for n, i in self._slave_ix})
+        return out
+
+    def write(self, r: list, t_ns: int, stamp, final: bool = False) -> None:
+        """The wrench arrow at row ``r`` and, when due and loaded (or ``final``: waited for), the robots."""
+        from foxglove.messages import SceneUpdate
+
+        t_s = r[0]
+        if self._t0_ns is None:
+            self._t0_ns = t_ns
+        if self.wrench is not None and self._i_f is not None:
+            self.wrench.log(SceneUpdate(entities=[wrench_entity(r[self._i_ee: self._i_ee + 3],
+                                                                r[self._i_f: self._i_f + 3], stamp)]),
+                            log_time=t_ns)
+        if final and self._models is None:
+            self._thread.join()
+        if self._models is not None and (final or t_s >= self._next_robots_s):
+            first = self.robots_written == 0
+            # the first copy is stamped at the recording's first tick, wherever it lands in the file
+            log_t = self._t0_ns if first else t_ns
+            self.robots.log(self.robots_update(stamp if not first else None, log_t), log_time=log_t)
+            self.robots_written += 1
+            self._next_robots_s = (t_s if not first else self._t0_ns * 1e-9) + ROBOTS_REPEAT_S
+
+    def robots_update(self, stamp, t_ns: int):
+        """The ``SceneUpdate`` of every link with geometry (``models`` loaded)."""
+        from foxglove.messages import (
+            Color,
+            ModelPrimitive,
+            Pose,
+            Quaternion,
+            SceneEntity,
+            SceneUpdate,
+            Timestamp,
+            Vector3,
+        )
+
+        if stamp is None:
+            stamp = Timestamp(sec=t_ns // 1_000_000_000, nsec=t_ns % 1_000_000_000)
+        ents = []
+        for frame, (glb, rgba) in sorted(self._models.items()):
+            r, g, b, a = rgba
+            ents.append(SceneEntity(timestamp=stamp, frame_id=frame, id=frame, frame_locked=True, models=[
+                ModelPrimitive(pose=Pose(position=Vector3(x=0.0, y=0.0, z=0.0),
+                                         orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
+                               scale=Vector3(x=1.0, y=1.0, z=1.0), color=Color(r=r, g=g, b=b, a=a),
+                               override_color=False, media_type=GLB, data=glb)]))
+        return SceneUpdate(entities=ents)
+
+
+def arrow_geometry(ee_m, force_n) -> tuple[tuple, tuple, float] | None:
+    """The wrench arrow: ``(start xyz, orientation xyzw turning +x onto the force, length m)``, or None below
+    :data:`~exoframe.view.scene.ARROW_MIN_N` (or a force not known)."""
+    from exoframe.view.scene import ARROW_M_PER_N, ARROW_MAX_M, ARROW_MIN_N
+
+    f = np.asarray(force_n, dtype=float)
+    mag = float(np.linalg.norm(f))
+    if not math.isfinite(mag) or mag < ARROW_MIN_N or not all(math.isfinite(x) for x in ee_m):
+        return None
+    d = f / mag
+    # the shortest rotation of +x onto d: axis x cross d, angle acos(d_x)
+    w = 1.0 + d[0]
+    if w < 1e-9:  # d = -x: half a turn about z
+        quat = (0.0, 0.0, 1.0, 0.0)
+    else:
+        q = np.array([0.0, -d[2], d[1], w])
+        q /= np.linalg.norm(q)
+        quat = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+    return tuple(float(x) for x in ee_m), quat, min(ARROW_MAX_M, ARROW_M_PER_N * mag)
+
+
+def wrench_entity(ee_m, force_n, stamp):
+    """Entity ``wrench`` in ``slave_base``: one arrow (:func:`arrow_geometry`) or none."""
+    from foxglove.messages import ArrowPrimitive, Color, Pose, Quaternion, SceneEntity, Vector3
+
+    from exoframe.view.scene import force_colour
+
+    arrows = []
+    geo = arrow_geometry(ee_m, force_n)
+    if geo is not None:
+        (x, y, z), (qx, qy, qz, qw), length = geo
+        head = min(0.03, 0.4 * length)
+        r, g, b = (c / 255.0 for c in force_colour(float(np.linalg.norm(force_n))))
+        arrows.append(ArrowPrimitive(pose=Pose(position=Vector3(x=x, y=y, z=z),
+                                               orientation=Quaternion(x=qx, y=qy, z=qz, w=qw)),
+                                     shaft_length=length - head, shaft_diameter=0.012, head_length=head,
+                                     head_diameter=0.03, color=Color(r=r, g=g, b=b, a=1.0)))
+    return SceneEntity(timestamp=stamp, frame_id="slave_base", id="wrench", frame_locked=False, arrows=arrows)
