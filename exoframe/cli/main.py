@@ -62,6 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run ``exoframe`` with ``argv`` (default: the process's arguments); returns the exit code."""
+    from exoframe.cli import quiet
+
+    quiet.install(quiet.debug_requested(sys.argv[1:] if argv is None else argv))  # no banners, no raw warnings
     parser = build_parser()
     args = parser.parse_args(argv)
     func = getattr(args, "func", None)

@@ -87,6 +87,9 @@ class ReplayView:
         from exoframe.view.scene import TeleopScene
 
         run = self.run
+        from exoframe.cli.quiet import library_banners_off
+
+        library_banners_off()  # viser's URL panel and stop line
         self.server = viser.ViserServer(host=LOOPBACK, port=self.port, verbose=False)
         s = self.slave
         self.scene = TeleopScene(self.server, s.urdf_path, s.joint_names, slave_obstacles(s))

@@ -96,6 +96,9 @@ def serve(spec: ViewSpec, raw, estop, status, control) -> None:
         layout = FeedLayout(len(spec.slave_joint_names))
         reader = FeedReader(raw, layout)
         frame = ViewFrame(layout.n_slave_joints)
+        from exoframe.cli.quiet import library_banners_off
+
+        library_banners_off()  # viser's URL panel and stop line
         server = viser.ViserServer(host=spec.host, port=spec.port, verbose=False)
         scene = TeleopScene(server, spec.slave_urdf, spec.slave_joint_names, spec.obstacles)
         sent = threading.Event()
