@@ -70,7 +70,7 @@ def subsystem_benches(profile=None) -> tuple[list[tuple[str, Callable[[int], dic
     return benches, failed
 
 
-def run_subsystem_benches(n: int, only: list[str] | None = None, profile=None) -> dict:
+def run_subsystem_benches(n: int, only: list[str] | None = None, profile=None, progress=None) -> dict:
     """Each subsystem's benchmark with ``n`` iterations: {label: stats}; a failure is reported, not fatal.
 
     Args:
@@ -78,12 +78,15 @@ def run_subsystem_benches(n: int, only: list[str] | None = None, profile=None) -
         only: labels to run (None: all); a requested label that no benchmark has is reported as unavailable.
         profile: the operator's profile (the mappings benchmark's slave arm is its slave plugin); None: the
             benchmarks that need one are reported as unavailable.
+        progress: called with each benchmark's label before it runs (the CLI's progress bar), or None.
     """
     benches, failed = subsystem_benches(profile)
     out = {}
     for label, run in benches:
         if only and label not in only:
             continue
+        if progress is not None:
+            progress(label)
         gc.collect()
         gc.disable()  # the code's own cost; collector pauses show in the paced loop's numbers
         try:
@@ -100,3 +103,9 @@ def run_subsystem_benches(n: int, only: list[str] | None = None, profile=None) -
         if label not in known and label not in out:
             out[label] = {"unavailable": f"no benchmark {label!r}; installed: {', '.join(sorted(known))}"}
     return out
+
+
+def selected_labels(only: list[str] | None = None, profile=None) -> list[str]:
+    """The labels :func:`run_subsystem_benches` runs for ``only`` (a progress bar's steps)."""
+    benches, _ = subsystem_benches(profile)
+    return [label for label, _ in benches if not only or label in only]

@@ -63,6 +63,13 @@ def run(args) -> int:
     if not 1 <= args.repeat <= 100:
         raise ValueError(f"--repeat {args.repeat}: allowed 1..100 rounds")
     profile = load_profile(args.profile, args.profiles_dir)
+    from exoframe import progress
+
+    with progress.shown(progress.wanted(args.json)):
+        return _run(args, profile)
+
+
+def _run(args, profile) -> int:
     if args.json:  # stdout carries only the JSON document: what libraries print (pybullet's C banner, viser's)
         with _stdout_to_stderr():  # goes to stderr while the benchmarks run
             out = _measure(args, profile)
@@ -91,15 +98,24 @@ def _stdout_to_stderr():
 
 def _measure(args, profile) -> dict:
     """Run the benchmarks ``args`` ask for; the result document."""
+    from exoframe import progress
     from exoframe.bench.rounds import combine_rounds
-    from exoframe.bench.subsystems import run_subsystem_benches
+    from exoframe.bench.subsystems import run_subsystem_benches, selected_labels
     from exoframe.bench.teleop import bench_paced, bench_teleop, bench_wait_only
 
+    n_sub = 0 if args.no_subsystems else len(selected_labels(args.only, profile))
+    paced = [] if args.paced_seconds <= 0 else (
+        (["paced (hybrid wait)"] if args.paced_wait in ("hybrid", "both") else [])
+        + (["paced (busy wait)"] if args.paced_wait in ("busy", "both") else []) + ["empty loop"])
+    progress.begin("bench", args.repeat * (1 + n_sub) + len(paced))
     ticks, subsystems = [], []
-    for _ in range(args.repeat):  # interleaved, so a noisy minute spreads over every benchmark
+    for r in range(args.repeat):  # interleaved, so a noisy minute spreads over every benchmark
+        tag = f"round {r + 1}/{args.repeat}: " if args.repeat > 1 else ""
+        progress.step(f"{tag}teleop tick")
         ticks.append(bench_teleop(profile, args.ticks))
         if not args.no_subsystems:
-            subsystems.append(run_subsystem_benches(args.subsystem_n, args.only, profile))
+            subsystems.append(run_subsystem_benches(args.subsystem_n, args.only, profile,
+                                                    progress=lambda label, t=tag: progress.step(t + label)))
     res = combine_rounds(ticks)
     out = {"total": res["total"], "framework_only": res["framework_only"], "stages": res["stages"],
            "physics": res["physics"],
@@ -112,11 +128,15 @@ def _measure(args, profile) -> dict:
                                "p99_us": r["total"]["p99_us"]} for r in ticks]
     if args.paced_seconds > 0:
         if args.paced_wait in ("hybrid", "both"):
+            progress.step("paced (hybrid wait)")
             out["paced"] = bench_paced(profile, args.paced_seconds, args.paced_rate)
         if args.paced_wait in ("busy", "both"):
+            progress.step("paced (busy wait)")
             out["paced_busy_wait"] = bench_paced(profile, args.paced_seconds, args.paced_rate,
                                                  spin_s=1.0 / args.paced_rate)
+        progress.step("empty loop")
         out["pacing_only"] = bench_wait_only(min(5.0, args.paced_seconds), args.paced_rate)
+    progress.close()
     if subsystems:
         out["subsystems"] = combine_rounds(subsystems)
     return out
@@ -159,5 +179,12 @@ def _print_text(out: dict) -> None:
     if "pacing_only" in out:
         po = out["pacing_only"]
         print(f"  empty loop: hybrid wait {_fmt(po['hybrid_sleep_spin'])}; plain sleep {_fmt(po['plain_sleep'])}")
-    for label, d in out.get("subsystems", {}).items():
-        print(f"{label}: {json.dumps(d)}")
+    subs = out.get("subsystems", {})
+    if subs:
+        from exoframe.cli.nested_text import nested_lines
+
+        print("subsystems (each its own benchmark; times in us unless the key says otherwise):")
+        for label, d in subs.items():
+            print(f"  {label}:")
+            for line in nested_lines(d, indent=4):
+                print(line)

@@ -169,6 +169,9 @@ def _contact_arguments(p) -> None:
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--out", default=None, help="directory for contact.json and each session's files "
                                                "(default runs/contact)")
+    p.add_argument("--feedback", action="append", default=[], metavar="NAME",
+                   help="also run this installed feedback strategy (a plugin's) beside C0-C3, labelled by its "
+                        "name; repeatable")
     p.set_defaults(func=_contact)
 
 
@@ -187,15 +190,24 @@ def _contact(args) -> int:
     names = sorted(info.name for info in list_plugins("slaves"))
     if args.slave not in names:
         raise SystemExit(f"--slave {args.slave!r} is not a registered slave plugin; installed: {', '.join(names)}")
+    from exoframe.experiments.contact import CONFIGS
+
+    configs = dict(CONFIGS)
+    fb_names = sorted(info.name for info in list_plugins("feedback"))
+    for name in args.feedback:  # an outside strategy joins the comparison, labelled by its own name
+        if name not in fb_names:
+            raise SystemExit(f"--feedback {name!r} is not an installed feedback strategy; installed: "
+                             f"{', '.join(fb_names)}")
+        configs.setdefault(name, name)
     series: dict = {}
     try:
         result = run_contact(profile, args.duration, args.rate, out, wall_x_m=args.wall_x, slave=args.slave,
-                             series=series)
+                             series=series, configs=configs)
     except PluginError as err:
         raise SystemExit(f"--slave {args.slave!r}: {err}") from None
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "contact.json", result)
-    plot(series, out, args.wall_x)
+    plot(series, out, args.wall_x, configs)
     if args.json:
         print(dumps_json(result), end="")
     else:
@@ -287,12 +299,30 @@ def add_experiments(experiment_subparsers, names: list[str] | None = None) -> li
             errors.append((f"experiment {name}", "the name is already taken by another experiment"))
             continue
         try:
-            add_arguments(experiment_subparsers.add_parser(name, help=help_text))
+            sub = experiment_subparsers.add_parser(name, help=help_text)
+            add_arguments(sub)
+            _with_progress(sub)
         except Exception as err:  # one broken experiment never takes the others down
             errors.append((f"experiment {name}", f"{type(err).__name__}: {err}"))
             continue
         taken.add(name)
     return errors
+
+
+def _with_progress(parser) -> None:
+    """Run the experiment's ``func`` with a progress bar over its steps on a terminal, none with ``--json``
+    (:mod:`exoframe.progress`)."""
+    func = parser.get_default("func")
+    if func is None:
+        return
+
+    def run(args, _func=func):
+        from exoframe import progress
+
+        with progress.shown(progress.wanted(bool(getattr(args, "json", False)))):
+            return _func(args)
+
+    parser.set_defaults(func=run)
 
 
 def add_parser(subparsers) -> None:

@@ -85,6 +85,6 @@ def _bench(args) -> int:
         z, u = r["zenoh"], r["udp"]
         print(f"{rate:>7}: zenoh one-way p50 {z['p50_us']:.0f} us p99 {z['p99_us']:.0f} us max {z['max_us']:.0f} us, "
               f"lost {z['lost']}/{z['sent']} | raw UDP p50 {u['p50_us']:.0f} us p99 {u['p99_us']:.0f} us, lost "
-              f"{u['lost']} | ratio p50 {r['ratio_p50']:.2f} p99 {r['ratio_p99']:.2f} | "
+              f"{u['lost']} | zenoh/UDP latency ratio p50 {r['ratio_p50']:.2f} p99 {r['ratio_p99']:.2f} | "
               f"target (0 loss, p99 <= 1 ms) {'met' if r['meets_target'] else 'NOT met'}")
     return 0

@@ -157,8 +157,10 @@ def metrics(rec: dict, wall_n_m: float, scale: float) -> dict:
 
 def run_ablation(params: AblationParams | None = None) -> tuple[dict, dict]:
     """All four configurations plus C3 with a hysteresis band; (result in the JSON shape, series by label)."""
+    from exoframe.progress import over
+
     p = params or AblationParams()
-    series = {label: simulate(label, p) for label in CONFIGS}
+    series = {label: simulate(label, p) for label in over(CONFIGS, "ablation")}
     band = 0.3 * p.control["f_safe_n"]
     series["C3+hyst"] = simulate("C3", p, {"hysteresis_n": band})
     result = {label: {k: v for k, v in series[label]["metrics"].items() if not k.startswith("_")}

@@ -29,9 +29,13 @@ from pathlib import Path
 import numpy as np
 
 from exoframe.builtin.sim_master import HAND_MASS_KG
-from exoframe.runtime.trace import contact_metrics
+from exoframe.runtime.trace import CONTACT_METRIC_N, FIRST_TOUCH_S, contact_metrics
 
 CONFIGS = {"C0": "none", "C1": "force-reflection", "C2": "virtual-compliance", "C3": "force-blend"}
+#: what each in-tree strategy is, for legends and tables (the paper's ablation names)
+STRATEGY_NAMES = {"none": "no feedback", "force-reflection": "force reflection",
+                  "virtual-compliance": "force reflection + virtual compliance",
+                  "force-blend": "force reflection + compliance, force-triggered blend"}
 #: the wall: robot-facing surface at x = WALL_X_M in the Panda base frame, normal +x (away from the robot)
 WALL_X_M = 0.37
 #: the default surface: a table top at z = TABLE_TOP_M (Panda base frame), about 8 mm below the fingertips at
@@ -172,7 +176,9 @@ def run_contact(profile, duration_s: float = 6.0, rate_hz: float = 500.0, out_di
     scene = wall_scene(wall_x_m) if wall_x_m is not None else table_scene()
     mcfg = dict(DEFAULT_MASTER, **(master_config or {}))
     result = {}
-    for label, name in configs.items():
+    from exoframe.progress import over
+
+    for label, name in over(configs.items(), "contact", lambda kv: f"{kv[0]} {kv[1]}"):
         sub = (out_dir / label) if out_dir else None
         one = {} if series is not None else None
         result[label] = run_one(profile, name, duration_s, rate_hz, scene, mcfg, sub, wall_x_m=wall_x_m,
@@ -192,6 +198,7 @@ def format_table(result: dict) -> str:
     first touch's and the sustained contact's, :func:`~exoframe.runtime.trace.contact_metrics`)."""
     lines = [f"{'config':6s} {'peak F (N)':>10s} {'1st touch':>9s} {'sustained':>9s} {'RMS F (N)':>10s} "
              f"{'free err master (mm)':>21s} {'free err slave (mm)':>20s} {'contact ticks':>13s} {'faults':>6s}"]
+    names = (result.get("params") or {}).get("configs") or CONFIGS
     for label, m in result.items():
         if label == "params":
             continue
@@ -200,10 +207,36 @@ def format_table(result: dict) -> str:
         lines.append(f"{label:6s} {m['peak_force_n']:10.2f} {m['first_touch_peak_n']:9.2f} "
                      f"{m['sustained_peak_n']:9.2f} {m['rms_force_n']:10.2f} {fe} {fs} "
                      f"{m['contact_ticks']:13d} {m['faults']:6d}")
+    lines += ["", "configs: " + ", ".join(f"{k} {STRATEGY_NAMES.get(v, v)} ({v})" for k, v in names.items()),
+              "columns: peak F: largest |F_ext| on the slave, N; 1st touch: the peak within the first "
+              f"{FIRST_TOUCH_S * 1e3:g} ms of each contact; sustained: the peak after that; RMS F: over the contact "
+              "ticks; free err master: RMS of the operator's hand vs the intended figure-eight point out of "
+              "contact, mm; free err slave: RMS of the slave's end-effector vs its scaled target out of contact, "
+              f"mm; contact ticks: ticks with |F_ext| > {CONTACT_METRIC_N:g} N; faults: recorded faults"]
     return "\n".join(lines)
 
 
-def plot(series: dict, out_dir: Path, wall_x_m: float | None = None) -> list[Path]:
+def strategy_label(label: str, configs: dict | None = None) -> str:
+    """A legend's name for configuration ``label``: ``C1 force reflection``; an outside strategy by its name."""
+    name = (configs or CONFIGS).get(label, label)
+    return f"{label} {STRATEGY_NAMES[name]}" if name in STRATEGY_NAMES else (
+        label if label == name else f"{label} {name}")
+
+
+def tcp_clearance_m(series: dict, surface_m: float, axis: int) -> float | None:
+    """How far the plotted point (the slave's end-effector frame, between the fingertips) stays from the
+    surface while touching it: the median over contact ticks of its distance along ``axis`` (z for the table,
+    x for the wall), m. The hand's collision geometry (the fingers) reaches below that frame, so this is the
+    geometry's offset, not a gap in the contact. None when nothing touched."""
+    d = []
+    for s in series.values():
+        touching = np.asarray(s["force_n"]) > CONTACT_METRIC_N
+        if touching.any():
+            d.append(np.abs(np.asarray(s["slave_m"])[touching, axis] - surface_m))
+    return float(np.median(np.concatenate(d))) if d else None
+
+
+def plot(series: dict, out_dir: Path, wall_x_m: float | None = None, configs: dict | None = None) -> list[Path]:
     """Force against time for every configuration on one figure, and the slave's hand paths (base frame) beside
     the surface: y-z over the table top, or x-z beside the wall at ``wall_x_m`` (m) when given; ``series`` from
     :func:`run_contact`. Returns the written files."""
@@ -211,23 +244,28 @@ def plot(series: dict, out_dir: Path, wall_x_m: float | None = None) -> list[Pat
 
     plt = pyplot()
     out_dir.mkdir(parents=True, exist_ok=True)
-    fig, (ax_f, ax_p) = plt.subplots(1, 2, figsize=(12, 4.5))
+    fig, (ax_f, ax_p) = plt.subplots(1, 2, figsize=(14, 4.8))
     h = 0 if wall_x_m is not None else 1  # the horizontal axis of the path plot: x (wall) or y (table)
     for label, s in series.items():
-        ax_f.plot(s["t_s"], s["force_n"], lw=1.1, label=label)
+        name = strategy_label(label, configs)
+        ax_f.plot(s["t_s"], s["force_n"], lw=1.1, label=name)
         ax_p.plot(s["slave_m"][:, h] * 1e3, s["slave_m"][:, 2] * 1e3, lw=1.0, label=f"{label} slave")
-    first = next(iter(series.values()))
-    ax_p.plot(first["target_m"][:, h] * 1e3, first["target_m"][:, 2] * 1e3, "k:", lw=0.8, label="C0 target")
-    if wall_x_m is not None:
-        ax_p.axvline(wall_x_m * 1e3, color="grey", lw=1.0, label="wall")
-    else:
-        ax_p.axhline(TABLE_TOP_M * 1e3, color="grey", lw=1.0, label="table top")
+    first_label, first = next(iter(series.items()))
+    ax_p.plot(first["target_m"][:, h] * 1e3, first["target_m"][:, 2] * 1e3, "k:", lw=0.8,
+              label=f"{first_label} target")
+    surface = wall_x_m if wall_x_m is not None else TABLE_TOP_M
+    gap = tcp_clearance_m(series, surface, 0 if wall_x_m is not None else 2)
+    line = ax_p.axvline if wall_x_m is not None else ax_p.axhline
+    line(surface * 1e3, color="grey", lw=1.0, label="wall" if wall_x_m is not None else "table top")
+    if gap is not None:  # the plotted point is the end-effector frame; the fingers reach past it
+        line((surface - gap if wall_x_m is not None else surface + gap) * 1e3, color="grey", lw=0.8, ls="--",
+             label=f"end-effector frame while touching ({gap * 1e3:.1f} mm: the fingers below it touch)")
     ax_f.set_xlabel("time (s)")
     ax_f.set_ylabel("|F_ext| (N)")
-    ax_f.set_title("contact force, C0-C3")
-    ax_f.legend(loc="upper right", fontsize=8)
+    ax_f.set_title("contact force per feedback strategy")
+    ax_f.legend(loc="upper left", fontsize=7, title="strategy", title_fontsize=7)
     ax_p.set_xlabel(f"{'xy'[h]} (mm, slave base)")
     ax_p.set_ylabel("z (mm)")
-    ax_p.set_title("slave hand paths")
-    ax_p.legend(loc="upper right", fontsize=7)
+    ax_p.set_title("slave end-effector paths (base frame)")
+    ax_p.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, borderaxespad=0.0)
     return [save_figure(fig, out_dir / "contact.png", dpi=110)]

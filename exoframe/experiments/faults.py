@@ -601,12 +601,10 @@ def run_case(profile, case: FaultCase, rate_hz: float = 500.0, t_inject_s: float
 
 def run_faults_experiment(profile, rate_hz: float = 500.0, names: list[str] | None = None) -> list[dict]:
     """Every case (or those whose name contains one of ``names``), one row each."""
-    rows = []
-    for case in CASES:
-        if names and not any(n.lower() in case.name.lower() for n in names):
-            continue
-        rows.append(run_case(profile, case, rate_hz=rate_hz))
-    return rows
+    from exoframe.progress import over
+
+    cases = [c for c in CASES if not names or any(n.lower() in c.name.lower() for n in names)]
+    return [run_case(profile, case, rate_hz=rate_hz) for case in over(cases, "faults", lambda c: c.name)]
 
 
 def format_table(rows: list[dict]) -> str:

@@ -287,7 +287,9 @@ def run_figure8(profile, mapping: str | None = None, slave: str | None = None, d
     out = Path(out_dir) if out_dir else None
     if out:
         out.mkdir(parents=True, exist_ok=True)
-    for name in names:
+    from exoframe.progress import over
+
+    for name in over(names, "figure8", lambda n: str(n or "profile's mapping")):
         try:
             m, series = run_one(profile, name, slave, duration_s, rate_hz, compare_pybullet, link_delay_ticks)
         except Exception as err:  # noqa: BLE001 - one broken mapping does not hide the others
@@ -312,8 +314,8 @@ def _or_nan(x) -> float:
 def table(doc: dict) -> str:
     """A fixed-width comparison table of the results."""
     hdr = (f"{'mapping':<14}{'RMS mm':>8}{'max mm':>8}{'lag ms':>8}{'RMS@lag':>9}{'e2e RMS':>9}{'e2e lag':>8}"
-           f"{'RT p50':>7}{'RT p99':>7}{'direct RMS':>11}"
-           f"{'dir max':>8}{'solve p50':>10}{'p99 us':>8}{'pyb p50':>9}{'ratio':>7}{'pyb err mm':>11}")
+           f"{'RTT p50':>8}{'RTT p99':>8}{'direct RMS':>11}"
+           f"{'direct max':>11}{'IK p50 us':>10}{'IK p99 us':>10}{'pyb p50':>9}{'pyb/IK':>7}{'pyb err mm':>11}")
     lines = [hdr, "-" * len(hdr)]
     for name, m in doc["results"].items():
         if "error" in m:
@@ -329,11 +331,26 @@ def table(doc: dict) -> str:
             f"{name:<14}{m['tracking_rms_m'] * 1e3:8.3f}{m['tracking_max_m'] * 1e3:8.3f}{m['lag_ms']:8.1f}"
             f"{m['tracking_rms_lag_aligned_m'] * 1e3:9.3f}"
             f"{_or_nan(e2e.get('tracking_rms_m')) * 1e3:9.3f}{_or_nan(e2e.get('lag_ms')):8.1f}"
-            f"{_or_nan(rt.get('p50')):7.2f}{_or_nan(rt.get('p99')):7.2f}"
+            f"{_or_nan(rt.get('p50')):8.2f}{_or_nan(rt.get('p99')):8.2f}"
             f"{d.get('tracking_rms_m', nan) * 1e3:11.4f}"
-            f"{d.get('tracking_max_m', float('nan')) * 1e3:8.4f}{m['solve_us']['p50']:10.1f}{m['solve_us']['p99']:8.1f}"
+            f"{d.get('tracking_max_m', float('nan')) * 1e3:11.4f}{m['solve_us']['p50']:10.1f}"
+            f"{m['solve_us']['p99']:10.1f}"
             f"{(pb.get('solve_us') or {}).get('p50', float('nan')):9.1f}"
             f"{ratio if ratio is not None else float('nan'):7.2f}"
             f"{pb.get('pos_err_rms_m', float('nan')) * 1e3:11.3f}")
-    return "\n".join(lines)
+    return "\n".join(lines + ["", "columns:"] + [f"  {k:<11} {v}" for k, v in COLUMNS.items()])
+
+
+#: the table's column headers, defined (printed under it)
+COLUMNS = {
+    "RMS mm": "slave end-effector vs the mapping's scaled target, same tick: RMS (max mm: largest), engaged ticks",
+    "lag ms": "the delay that best aligns the slave's path to the target's; RMS@lag: the RMS error so aligned, mm",
+    "e2e RMS": "end to end: slave end-effector vs the scaled master pose at the same instant, mm (e2e lag: ms)",
+    "RTT p50": "haptic round trip, master sample to the torque computed from its answer, ms (p50, p99)",
+    "direct RMS": "the same master poses replayed straight into a fresh mapping + slave (no link, no safety "
+                  "layer): RMS and max tracking error, mm",
+    "IK p50 us": "the mapping's IK solve time per tick, us (p50, p99)",
+    "pyb p50": "pybullet's calculateInverseKinematics on the same targets, us per solve; pyb/IK: its p50 over "
+               "the mapping's; pyb err mm: its RMS position error",
+}
 

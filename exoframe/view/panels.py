@@ -14,6 +14,8 @@ import numpy as np
 
 from exoframe.view.frame import ViewFrame
 
+#: uPlot padding (top, right, bottom, left), px: room for the top tick's label and the last x tick
+PLOT_PADDING_PX = (14, 18, 0, 0)
 #: the plots' time window, s
 PLOT_WINDOW_S = 10.0
 #: the label of the e-stop button (the browser test clicks it by this text)
@@ -68,16 +70,31 @@ class StatusPanels:
         self._force = np.full(n, np.nan)
         self._err_mm = np.full(n, np.nan)
         self._n = 0
-        axes = (uplot.Axis(), uplot.Axis())
+        # x is session seconds, not a date (uPlot's default x scale is time: "1/1/70 12:00am"); the padding
+        # leaves room above the top tick's label, which uPlot otherwise clips
+        axes = (uplot.Axis(label="t (s)"), uplot.Axis())
+        scales = {"x": uplot.Scale(time=False)}
+        pad = PLOT_PADDING_PX
         self.force_plot = gui.add_uplot(data=(self._t[:0], self._force[:0]), title="|F_ext|, N",
                                         series=(uplot.Series(label="t, s"),
                                                 uplot.Series(label="|F_ext|, N", stroke="red", width=2)),
-                                        axes=axes, aspect=2.5)
+                                        axes=axes, scales=scales, padding=pad, aspect=2.5)
         self.tracking_plot = gui.add_uplot(data=(self._t[:0], self._err_mm[:0]), title="tracking error, mm",
                                            series=(uplot.Series(label="t, s"),
                                                    uplot.Series(label="error, mm", stroke="blue", width=2)),
-                                           axes=axes, aspect=2.5)
+                                           axes=axes, scales=scales, padding=pad, aspect=2.5)
         self._last_text = ""
+
+    def show_window(self, t_s: np.ndarray, force_n: np.ndarray, err_mm: np.ndarray) -> None:
+        """Draw the plots from recorded samples (a recording's view: every tick of the window before the
+        slider, not only the positions the slider visited, which straight lines would join into ramps)."""
+        n = self._t.shape[0]
+        t, fo, er = (np.asarray(a, dtype=float)[-n:] for a in (t_s, force_n, err_mm))
+        k = len(t)
+        self._t[:k], self._force[:k], self._err_mm[:k] = t, fo, er
+        self._n = k
+        self.force_plot.data = (t.copy(), fo.copy())
+        self.tracking_plot.data = (t.copy(), er.copy())
 
     def clear_plots(self) -> None:
         """Empty the plots (a recording's time jumped back)."""

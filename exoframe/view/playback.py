@@ -109,6 +109,16 @@ class RecordedRun:
         i = int(np.searchsorted(self.t_s, t_s, side="right")) - 1
         return min(max(i, 0), self.n - 1)
 
+    def plot_window(self, i: int, window_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The plots' samples up to tick ``i``, over the last ``window_s`` s: every recorded tick (time s,
+        |F_ext| N as :attr:`ViewFrame.force_n`, tracking error mm as :attr:`ViewFrame.tracking_error_m`)."""
+        t_i = float(self.t_s[i])
+        j = int(np.searchsorted(self.t_s, t_i - window_s, side="right"))
+        f = self.wrench_n[j: i + 1, :3]
+        force = np.where(np.all(np.isfinite(f), axis=1), np.sqrt(np.sum(f * f, axis=1)), 0.0)
+        err = np.linalg.norm(self.ee_r_m[j: i + 1, :3] - self.target_m[j: i + 1, :3], axis=1) * 1e3
+        return self.t_s[j: i + 1], force, err
+
     def fill(self, f: ViewFrame, i: int) -> None:
         """Copy tick ``i`` (with the arm lengths, faults and e-stop in force at its time) into ``f``."""
         t = float(self.t_s[i])

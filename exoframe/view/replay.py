@@ -16,6 +16,7 @@ from pathlib import Path
 
 from exoframe.view.frame import ViewFrame
 from exoframe.view.live import DEFAULT_PORT, DEFAULT_RATE_HZ, LOOPBACK, check_port, check_view_rate, slave_obstacles
+from exoframe.view.panels import PLOT_WINDOW_S
 from exoframe.view.playback import RecordedRun
 
 #: the label of the time slider and of the play/pause button (the browser test finds them by these)
@@ -116,11 +117,10 @@ class ReplayView:
         i = self.run.index_at(float(self.slider.value))
         if i == self._shown:
             return
-        if i < self._shown:  # time went back: the plots start again
-            self.panels.clear_plots()
         self.run.fill(self.frame, i)
         self.scene.show(self.frame)
-        self.panels.show(self.frame)
+        self.panels.show(self.frame, plots=False)
+        self.panels.show_window(*self.run.plot_window(i, PLOT_WINDOW_S))
         self._shown = i
         self.frames_drawn += 1
 
