@@ -230,8 +230,11 @@ def plot(series: dict, metrics: dict, path: Path) -> None:
     plt = pyplot()
     t, tg, sl, err = series["t"], series["target"], series["slave"], series["err"]
     fig = plt.figure(figsize=(14, 7.5))
-    gs = fig.add_gridspec(3, 3, width_ratios=[1.3, 1.0, 1.0])
+    # room between the 3-D panel and the per-axis panels: a 3-D axes' z label sits outside its box, where
+    # tight_layout does not look (it collided with the middle panel's y labels)
+    gs = fig.add_gridspec(3, 3, width_ratios=[1.3, 1.0, 1.0], wspace=0.45)
     ax = fig.add_subplot(gs[:, 0], projection="3d")
+    ax.set_box_aspect(None, zoom=0.82)
     ax.plot(tg[:, 0], tg[:, 1], tg[:, 2], label="master (scaled) target", lw=2)
     ax.plot(sl[:, 0], sl[:, 1], sl[:, 2], "--", label="slave end-effector", lw=1.2)
     # equal scale on all three axes, so the figure-eight is not distorted
@@ -243,7 +246,11 @@ def plot(series: dict, metrics: dict, path: Path) -> None:
     ax.set_zlim(c[2] - h, c[2] + h)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
+    ax.set_zlabel("z [m]", labelpad=6)
+    from matplotlib.ticker import MaxNLocator
+
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):  # 4 ticks an axis: the 3-D tick labels do not run together
+        axis.set_major_locator(MaxNLocator(4))
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title(f"{metrics['mapping']} on {metrics['slave']}")
     for k, name in enumerate("xyz"):
@@ -268,7 +275,8 @@ def plot(series: dict, metrics: dict, path: Path) -> None:
                if e2e.get("tracking_rms_m") is not None and e2e.get("lag_ms") is not None else "")
     a.set_title(f"servo RMS {metrics['tracking_rms_m'] * 1e3:.2f} mm, max {metrics['tracking_max_m'] * 1e3:.2f} mm, "
                 f"lag {metrics['lag_ms']:.1f} ms{e2e_txt}", fontsize=9)
-    save_figure(fig, path, dpi=110)
+    fig.subplots_adjust(left=0.02, right=0.98, top=0.9, bottom=0.08)
+    save_figure(fig, path, dpi=110, layout=False)
 
 
 def installed_mappings() -> list[str]:

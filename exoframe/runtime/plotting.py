@@ -15,9 +15,12 @@ def pyplot():
     return plt
 
 
-def save_figure(fig, path: str | Path, dpi: int) -> Path:
-    """Lay out ``fig``, write it to ``path`` (png/pdf/svg by suffix; parent folders created), close it."""
-    fig.tight_layout()
+def save_figure(fig, path: str | Path, dpi: int, layout: bool = True) -> Path:
+    """Lay out ``fig`` (``layout``: tight_layout; False: the figure's own spacing, for 3-D axes, which
+    tight_layout does not measure), write it to ``path`` (png/pdf/svg by suffix; parent folders created),
+    close it."""
+    if layout:
+        fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=dpi)

@@ -9,6 +9,30 @@ import numpy as np
 from exoframe.runtime.outputs import write_text_atomic
 from exoframe.runtime.plotting import pyplot, save_figure
 
+#: points per line kept per pixel column at most (a min and a max): more are drawn on the same pixels
+_PER_COLUMN = 2
+#: pixel columns a time plot spans at most (a third of a 15 in figure at 100 dpi)
+PLOT_COLUMNS = 500
+
+
+def decimated(t: np.ndarray, y: np.ndarray, columns: int = PLOT_COLUMNS) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, y)`` cut to what ``columns`` pixel columns can show: each column's samples become their minimum
+    and maximum, in time order (the drawn envelope is the same; NaN gaps are kept as gaps). Short series are
+    returned as they are."""
+    n = len(t)
+    if n <= _PER_COLUMN * columns:
+        return t, y
+    per = -(-n // columns)  # samples per column (the last one shorter)
+    pad = per * columns - n
+    yy = np.concatenate([np.asarray(y, dtype=float), np.full(pad, np.nan)]).reshape(columns, per)
+    finite = np.isfinite(yy)
+    lo = np.argmin(np.where(finite, yy, np.inf), axis=1)
+    hi = np.argmax(np.where(finite, yy, -np.inf), axis=1)
+    base = np.arange(columns) * per
+    keep = np.sort(np.concatenate([base + lo, base + hi]))  # an all-NaN column keeps its first (NaN) sample
+    keep = np.unique(keep[keep < n])
+    return t[keep], y[keep]
+
 
 def plot_tracking(rec, path: str | Path, title: str = "") -> Path:
     """Three panels: path in the plane of largest motion, per-axis position, tracking error (mm) vs time."""
@@ -26,33 +50,36 @@ def plot_tracking(rec, path: str | Path, title: str = "") -> Path:
     names = "xyz"
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
     ax = axes[0]
-    ax.plot(tgt[engaged, a], tgt[engaged, b], label="scaled master target", lw=2, alpha=0.6)
-    ax.plot(ee[engaged, a], ee[engaged, b], "--", label="slave end-effector", lw=1)
+    step = max(1, int(engaged.sum()) // (4 * PLOT_COLUMNS))  # a path: every k-th point (sub-pixel steps)
+    ax.plot(tgt[engaged, a][::step], tgt[engaged, b][::step], label="scaled master target", lw=2, alpha=0.6)
+    ax.plot(ee[engaged, a][::step], ee[engaged, b][::step], "--", label="slave end-effector", lw=1)
     ax.set_xlabel(f"{names[a]} (m)")
     ax.set_ylabel(f"{names[b]} (m)")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="upper left", fontsize=8)
     ax.set_title("path (slave base frame)")
     ax = axes[1]
     for k in range(3):
-        ax.plot(t, tgt[:, k], lw=2, alpha=0.5, label=f"target {names[k]}")
-        ax.plot(t, ee[:, k], "--", lw=1, label=f"slave {names[k]}")
+        ax.plot(*decimated(t, tgt[:, k]), lw=2, alpha=0.5, label=f"target {names[k]}")
+        ax.plot(*decimated(t, ee[:, k]), "--", lw=1, label=f"slave {names[k]}")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("position (m)")
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, ncol=3, loc="upper left")
     ax.set_title("per axis")
     ax = axes[2]
-    ax.plot(t, err_mm, lw=1)
+    ax.plot(*decimated(t, err_mm), lw=1)
     fault = rows[:, idx["fault"]] > 0.5
     if fault.any():
         ax.axvline(t[np.argmax(fault)], color="r", ls=":", label="first fault")
-        ax.legend()
+        ax.legend(loc="upper left")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("|slave - target| (mm)")
     ax.set_title("tracking error")
     if title:
         fig.suptitle(title)
-    return save_figure(fig, path, dpi=100)
+    # fixed margins (checked by tests/unit/test_paper_plots.py): tight_layout would draw every text once more
+    fig.subplots_adjust(left=0.055, right=0.99, bottom=0.12, top=0.86 if title else 0.91, wspace=0.3)
+    return save_figure(fig, path, dpi=100, layout=False)
 
 
 def plot_master(rec, path: str | Path, tau_max_nm=None, title: str = "") -> Path:
@@ -63,28 +90,34 @@ def plot_master(rec, path: str | Path, tau_max_nm=None, title: str = "") -> Path
     t = rows[:, idx["t_s"]]
     qn = [c for c in rec.columns if c.startswith("q_h_")]
     tn = [c for c in rec.columns if c.startswith("tau_h_")]
-    fig, axes = plt.subplots(1, 2, figsize=(14, 4.5))
+    fig, axes = plt.subplots(1, 2, figsize=(14, 4.8))
     for c in qn:
-        axes[0].plot(t, np.degrees(rows[:, idx[c]]), lw=1, label=c[4:])
+        axes[0].plot(*decimated(t, np.degrees(rows[:, idx[c]])), lw=1, label=c[4:])
     axes[0].set_xlabel("t (s)")
     axes[0].set_ylabel("joint angle (deg)")
     axes[0].set_title("exoskeleton joints")
-    axes[0].legend(fontsize=7, ncol=2)
-    for k, c in enumerate(tn):
-        line, = axes[1].plot(t, rows[:, idx[c]], lw=1, label=c[6:])
-        if tau_max_nm is not None:
-            axes[1].axhline(tau_max_nm[k], color=line.get_color(), ls=":", lw=0.8)
-            axes[1].axhline(-tau_max_nm[k], color=line.get_color(), ls=":", lw=0.8)
-    axes[1].set_xlabel("t (s)")
-    axes[1].set_ylabel("torque written (N m); dotted: envelope bound")
-    axes[1].set_title("master torque (gravity compensation + feedback)")
-    axes[1].legend(fontsize=7, ncol=2)
+    axes[0].legend(fontsize=7, ncol=2, loc="upper left")
     if tau_max_nm is not None:
-        peak = float(np.nanmax(np.abs(rows[:, [idx[c] for c in tn]])))
-        axes[1].set_ylim(-1.3 * max(peak, 1e-3), 1.3 * max(peak, 1e-3))
+        # each joint's torque over its own envelope bound: every bound is the same pair of lines at +-1, so no
+        # bound can be read against the wrong joint; the legend gives each joint's bound in N m
+        for k, c in enumerate(tn):
+            axes[1].plot(*decimated(t, rows[:, idx[c]] / float(tau_max_nm[k])), lw=1,
+                         label=f"{c[6:]} (bound {float(tau_max_nm[k]):.1f} N m)")
+        for y in (1.0, -1.0):
+            axes[1].axhline(y, color="k", ls=":", lw=0.9)
+        axes[1].set_ylabel("torque / joint's envelope bound (dotted: +-1)")
+        axes[1].set_ylim(-1.25, 1.25)
+    else:
+        for c in tn:
+            axes[1].plot(*decimated(t, rows[:, idx[c]]), lw=1, label=c[6:])
+        axes[1].set_ylabel("torque written (N m)")
+    axes[1].set_xlabel("t (s)")
+    axes[1].set_title("master torque (gravity compensation + feedback)")
+    axes[1].legend(fontsize=7, ncol=2, loc="lower left")
     if title:
         fig.suptitle(title)
-    return save_figure(fig, path, dpi=100)
+    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.12, top=0.86 if title else 0.91, wspace=0.2)
+    return save_figure(fig, path, dpi=100, layout=False)
 
 
 def write_report_md(summary: dict, path: str | Path, plots: list[str]) -> Path:
