@@ -22,6 +22,7 @@ T = TypeVar("T")
 _enabled = False
 _bar = None
 _running = False  # a step of the begin()/step() bar is under way
+_desc = ""
 
 
 @contextlib.contextmanager
@@ -44,10 +45,16 @@ def wanted(json_output: bool, stream=None) -> bool:
 
 
 def _new_bar(desc: str, total: int | None):
+    import shutil
+
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, unit="step", file=sys.stderr, leave=False, dynamic_ncols=True,
-                bar_format="{desc}: {n_fmt}/{total_fmt} |{bar}| {elapsed} elapsed, ~{remaining} left  {postfix}")
+    # the terminal's size; one that reports none (a fresh pseudo-terminal: 0 x 0, where tqdm would hide the
+    # bar as below the last row) counts as 100 x 24
+    size = shutil.get_terminal_size((100, 24))
+    return tqdm(total=total, desc=desc, unit="step", file=sys.stderr, leave=False, ncols=size.columns,
+                nrows=size.lines,
+                bar_format="{desc} {n_fmt}/{total_fmt} |{bar}| {elapsed} elapsed, ~{remaining} left")
 
 
 def over(items: Iterable[T], desc: str, label: Callable[[T], str] = str, total: int | None = None) -> Iterator[T]:
@@ -61,18 +68,19 @@ def over(items: Iterable[T], desc: str, label: Callable[[T], str] = str, total: 
     _bar = _new_bar(desc, total if total is not None else len(items))
     try:
         for item in items:
-            _bar.set_postfix_str(label(item), refresh=True)
+            _bar.set_description_str(f"{desc}: {label(item)}", refresh=True)
             yield item
             _bar.update(1)
+            _bar.refresh()  # every step shown (they are few; tqdm would skip those within its 0.1 s)
     finally:
         close()
 
 
 def begin(desc: str, total: int) -> None:
     """Start a bar of ``total`` steps (then :func:`step` per step, :func:`close` at the end)."""
-    global _bar, _running
+    global _bar, _running, _desc
     close()
-    _running = False
+    _running, _desc = False, desc
     if _enabled:
         _bar = _new_bar(desc, total)
 
@@ -83,13 +91,18 @@ def step(label: str) -> None:
     if _bar is not None:
         if _running:
             _bar.update(1)
+            _bar.refresh()
         _running = True
-        _bar.set_postfix_str(label, refresh=True)
+        _bar.set_description_str(f"{_desc}: {label}", refresh=True)
 
 
 def close() -> None:
     """End the current bar (its line is erased: the result follows)."""
-    global _bar
+    global _bar, _running
     if _bar is not None:
+        if _running:  # the last step of a begin()/step() bar is done
+            _bar.update(1)
+            _bar.refresh()
         _bar.close()
         _bar = None
+    _running = False

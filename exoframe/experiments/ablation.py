@@ -192,10 +192,15 @@ def format_table(result: dict, series: dict) -> str:
     lines.append("")
     for label in ("C1", "C2", "C3"):
         r = result[label]
-        lines.append(f"{label} vs C0: peak {100 * (r['peak_force_n'] / c0['peak_force_n'] - 1):+.1f} %, "
-                     f"RMS force {100 * (r['rms_force_n'] / c0['rms_force_n'] - 1):+.1f} %, "
-                     f"free-space error {100 * (r['free_rms_error_m'] / c0['free_rms_error_m'] - 1):+.1f} %")
+        lines.append(f"{label} vs C0: peak {_change(r['peak_force_n'], c0['peak_force_n'])}, "
+                     f"RMS force {_change(r['rms_force_n'], c0['rms_force_n'])}, "
+                     f"free-space error {_change(r['free_rms_error_m'], c0['free_rms_error_m'])}")
     return "\n".join(lines)
+
+
+def _change(x: float, ref: float) -> str:
+    """``x`` against ``ref`` in percent; "n/a" when C0's is zero (a run too short to reach the wall)."""
+    return f"{100 * (x / ref - 1):+.1f} %" if ref else "n/a (C0's is 0)"
 
 
 def plot(series: dict, params: AblationParams, out_dir: Path) -> list[Path]:
