@@ -6,7 +6,7 @@ link frames in ``/tf``, written by the writer process beside the trace's channel
   trimesh from the URDF: the exo's parametric URDF with the live view's visuals, :func:`exo_view_urdf`; the
   slave's own URDF and meshes). Written at the recording's first tick and again every
   :data:`ROBOTS_REPEAT_S` of session time (a Foxglove seek backwards clears the 3D scene; the next copy
-  brings the robots back). The meshes are loaded in a thread of the writer process, never by the loop.
+  brings the robots back). The meshes are loaded in a process of their own (nice 19), never by the loop or the writer.
 * **Link frames** (``/tf``): every :data:`SCENE_PERIOD_S`, the joints' parent-to-child transforms from the
   recorded joint angles (exo: actuated, passive scapular and the two arm-length extensions; slave: its
   controlled joints, the rest at 0), closed form as :class:`exoframe.view.scene.UrdfPoser`. ``exo_base`` sits
@@ -20,7 +20,7 @@ link frames in ``/tf``, written by the writer process beside the trace's channel
 from __future__ import annotations
 
 import math
-import threading
+import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -165,6 +165,13 @@ def load_models(slave_urdf: str | None, with_exo: bool) -> dict:
     return models
 
 
+def _lowest_priority() -> None:
+    try:
+        os.nice(19)
+    except OSError:
+        pass
+
+
 class RecordedScene:
     """The writer process's part of the 3-D scene (see the module): channels on ``ctx``, rows of the trace.
 
@@ -203,17 +210,27 @@ class RecordedScene:
         self._next_robots_s = -math.inf
         self.robots_written = 0
         self.error: str | None = None
-        self._thread = threading.Thread(target=self._load, args=(slave_urdf if self.slave else None,
-                                                                   self.exo is not None),
-                                        name="exoframe-scene-models", daemon=True)
-        self._thread.start()
+        # the meshes load in a process of their own at the lowest priority (a thread of this one would take
+        # this process's interpreter lock from the rows for seconds: the ring would fill)
+        import multiprocessing
 
-    def _load(self, slave_urdf, with_exo) -> None:
+        self._pool = multiprocessing.get_context("spawn").Pool(1, initializer=_lowest_priority)
+        self._pending = self._pool.apply_async(load_models, (slave_urdf if self.slave else None,
+                                                             self.exo is not None))
+
+    def _collect(self, wait: bool) -> None:
+        """Take the loaded models when they are ready (``wait``: wait for them)."""
+        if self._models is not None or self._pending is None:
+            return
+        if not wait and not self._pending.ready():
+            return
         try:
-            self._models = load_models(slave_urdf, with_exo)
+            self._models = self._pending.get(timeout=300)
         except Exception as err:  # the robots are not drawn; the recording goes on
             self.error = f"{type(err).__name__}: {err}"
             self._models = {}
+        self._pending = None
+        self._pool.terminate()
 
     def static_transforms(self) -> list[tuple[str, str, tuple, tuple]]:
         """Each robot's base frame to its URDF's root link (the same frame)."""
@@ -253,8 +270,7 @@ class RecordedScene:
             self.wrench.log(SceneUpdate(entities=[wrench_entity(r[self._i_ee: self._i_ee + 3],
                                                                 r[self._i_f: self._i_f + 3], stamp)]),
                             log_time=t_ns)
-        if final and self._models is None:
-            self._thread.join()
+        self._collect(wait=final)
         if self._models is not None and (final or t_s >= self._next_robots_s):
             first = self.robots_written == 0
             # the first copy is stamped at the recording's first tick, wherever it lands in the file
