@@ -152,8 +152,60 @@ def link_models(urdf, prefix: str) -> dict[str, tuple[bytes, tuple]]:
     return out
 
 
+#: set to a directory to keep the robots' models there (default: the user's cache directory, exoframe/scene);
+#: "off": never cache
+CACHE_ENV = "EXOFRAME_SCENE_CACHE"
+
+
+def _cache_file(slave_urdf: str | None, with_exo: bool) -> Path | None:
+    """Where the models of these URDFs are cached: named by a hash of the URDF texts, the slave's mesh files
+    (name, size, mtime) and the trimesh version, so an edited URDF or mesh builds anew."""
+    import hashlib
+
+    where = os.environ.get(CACHE_ENV)
+    if where == "off":
+        return None
+    if not where:
+        import platformdirs
+
+        where = str(Path(platformdirs.user_cache_dir("exoframe")) / "scene")
+    import trimesh
+
+    from exoframe.view.exo_visual import exo_view_urdf
+
+    h = hashlib.sha256(f"v1 trimesh {trimesh.__version__} exo {with_exo}\n".encode())
+    if with_exo:
+        h.update(exo_view_urdf().encode())
+    if slave_urdf:
+        import re
+
+        from exoframe.view.scene import mesh_path
+
+        p = Path(slave_urdf)
+        text = p.read_bytes()
+        h.update(text)
+        for name in sorted(set(re.findall(rb'filename="([^"]+)"', text))):  # the meshes the URDF names
+            f = Path(mesh_path(name.decode(), p.parent))
+            st = f.stat() if f.is_file() else None
+            h.update(f"{name!r} {st.st_size if st else -1} {st.st_mtime_ns if st else -1}\n".encode())
+    return Path(where) / f"{h.hexdigest()[:32]}.pickle"
+
+
 def load_models(slave_urdf: str | None, with_exo: bool) -> dict:
-    """Both robots' :func:`link_models` (the slow part: the slave's meshes; run in a thread)."""
+    """Both robots' :func:`link_models` (the slow part: the slave's meshes, ~1.5 s for the Panda), from the
+    cache (:data:`CACHE_ENV`) when it holds them; built and cached otherwise (a cache that cannot be written is
+    skipped)."""
+    import pickle
+
+    try:
+        cache = _cache_file(slave_urdf, with_exo)
+    except OSError:
+        cache = None
+    if cache is not None and cache.is_file():
+        try:
+            return pickle.loads(cache.read_bytes())
+        except Exception:  # a damaged cache entry: build anew
+            pass
     from exoframe.view.exo_visual import exo_view_urdf
     from exoframe.view.scene import _load_urdf
 
@@ -162,6 +214,14 @@ def load_models(slave_urdf: str | None, with_exo: bool) -> dict:
         models.update(link_models(_load_urdf(text=exo_view_urdf()), "exo"))
     if slave_urdf:
         models.update(link_models(_load_urdf(path=Path(slave_urdf)), "slave"))
+    if cache is not None:
+        try:
+            cache.parent.mkdir(parents=True, exist_ok=True)
+            tmp = cache.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_bytes(pickle.dumps(models))
+            os.replace(tmp, cache)
+        except OSError:
+            pass
     return models
 
 

@@ -165,3 +165,26 @@ def test_the_shipped_layout_names_only_topics_the_recording_holds(recording):
     # every panel the layout arranges is configured, and every configured panel is placed
     placed = set(re.findall(r'"([A-Za-z0-9]+![A-Za-z0-9_-]+)"', json.dumps(layout["layout"])))
     assert placed == set(layout["configById"])
+
+
+def test_the_models_cache_is_keyed_by_the_urdf_and_its_meshes(tmp_path, monkeypatch):
+    """The robots' models are built once per URDF (the Panda's meshes take ~1 s) and built anew when the URDF
+    or a mesh it names changes; "off" never caches."""
+    from exoframe.recording import scene_messages as sm
+
+    urdf_dir = tmp_path / "robot"
+    urdf_dir.mkdir()
+    (urdf_dir / "part.stl").write_bytes(b"solid x\nendsolid x\n")
+    urdf = urdf_dir / "r.urdf"
+    urdf.write_text('<robot name="r"><link name="a"><visual><geometry><mesh filename="part.stl"/></geometry>'
+                    '</visual></link></robot>')
+    monkeypatch.setenv(sm.CACHE_ENV, str(tmp_path / "cache"))
+    k1 = sm._cache_file(str(urdf), False)
+    assert k1 == sm._cache_file(str(urdf), False) and k1.parent == tmp_path / "cache"
+    (urdf_dir / "part.stl").write_bytes(b"solid y\n\nendsolid y\n")  # the mesh changed
+    k2 = sm._cache_file(str(urdf), False)
+    urdf.write_text(urdf.read_text().replace('name="a"', 'name="b"'))  # the URDF changed
+    k3 = sm._cache_file(str(urdf), False)
+    assert len({k1, k2, k3}) == 3
+    monkeypatch.setenv(sm.CACHE_ENV, "off")
+    assert sm._cache_file(str(urdf), False) is None
