@@ -316,13 +316,16 @@ def _with_progress(parser) -> None:
     if func is None:
         return
 
+    import functools
+
+    @functools.wraps(func)
     def run(args, _func=func):
         from exoframe import progress
 
         with progress.shown(progress.wanted(bool(getattr(args, "json", False)))):
             return _func(args)
 
-    parser.set_defaults(func=run)
+    parser.set_defaults(func=run)  # run.__wrapped__ is the experiment's own function
 
 
 def add_parser(subparsers) -> None:

@@ -97,7 +97,7 @@ def test_a_plugin_cannot_replace_a_core_experiment():
     pm.register(clash, name="clash")
     try:
         args = build_parser().parse_args(["experiment", "faults", "--json"])
-        assert args.func is experiment_cmd._faults
+        assert args.func.__wrapped__ is experiment_cmd._faults  # (inside its progress-bar wrapper)
         assert any("faults" in src and "already taken" in err for src, err in experiment_cmd.LOAD_ERRORS)
     finally:
         pm.unregister(clash)
