@@ -65,8 +65,8 @@ def load_recorded_operator(path: str | Path) -> RecordedOperator:
     if head != MAGIC:
         raise ConfigError(f"{p}: not an MCAP file (bad magic)")
     if size < 16 or tail != MAGIC:
-        raise ConfigError(f"{p}: truncated MCAP recording (no footer: the run was cut off); `mcap recover` "
-                          "rewrites its readable part")
+        raise ConfigError(f"{p}: truncated MCAP recording (no footer: the run was cut off); `exoframe record "
+                          f"recover {p}` writes its readable part as a whole file (`exoframe replay` reads it as is)")
     rows = []
     try:
         with open(p, "rb") as f:

@@ -79,7 +79,12 @@ def test_bad_recordings_name_the_file(recording, tmp_path):
         w.finish()
     bad = tmp_path / "bad.mcap"
     flipped = bytearray(data)
-    for k in range(len(data) // 3, len(data) // 3 + 64):  # inside a chunk of joint states: its CRC fails
+    with open(recording, "rb") as f:  # a chunk holding joint states (the recording also has scene-only chunks)
+        summ = make_reader(f).get_summary()
+    js = next(c.id for c in summ.channels.values() if c.topic == "/exo/joint_states")
+    chunk = [ci for ci in summ.chunk_indexes if js in ci.message_index_offsets][1]
+    mid = chunk.chunk_start_offset + chunk.chunk_length // 2
+    for k in range(mid, mid + 64):  # inside a chunk of joint states: its CRC fails
         flipped[k] ^= 0x5A
     bad.write_bytes(bytes(flipped))
     prof = load_profile(DEMO)
