@@ -10,7 +10,7 @@ the MCAP are whole and in order. It writes ``ready`` and, at the end, one JSON r
 error, rows in ``trace.csv``, the CSV's error) to its standard output. If the channel ends without the end frame
 (the loop's process was killed) it writes every whole row of the spill file (the blocks it was handed and any
 it was not), flushes the MCAP and exits without its footer: the file reads as the interrupted recording it is
-(``mcap recover`` rewrites it whole).
+(``exoframe record recover`` rewrites it whole).
 """
 
 from __future__ import annotations
