@@ -102,10 +102,13 @@ def _gravity(args) -> int:
     if args.json:
         print(dumps_json(result), end="")
     else:
-        print(f"{'joint':20s} {'peak|G|':>8s} {'rated':>6s} {'80%phys':>8s} {'margin(rated)':>14s}")
+        print(f"{'joint':20s} {'peak|G| N m':>11s} {'rated N m':>9s} {'80% phys N m':>12s} {'margin N m':>10s}")
         for name, j in result["joints"].items():
-            print(f"{name:20s} {j['peak_abs_gravity_nm']:8.3f} {j['motor_rated_nm']:6.1f} "
-                  f"{j['physiological_80pct_nm']:8.1f} {j['margin_to_rated_nm']:14.3f}")
+            print(f"{name:20s} {j['peak_abs_gravity_nm']:11.3f} {j['motor_rated_nm']:9.1f} "
+                  f"{j['physiological_80pct_nm']:12.1f} {j['margin_to_rated_nm']:10.3f}")
+        print("columns: peak|G|: the largest gravity-compensation torque along the figure-eight; rated: the "
+              "joint motor's rated torque; 80% phys: 80 % of the profile's physiological maximum (the paper's "
+              "torque-safety rule); margin: rated - peak|G|")
         print(f"IK converged on {100 * result['ik_converged_fraction']:.1f} % of samples; "
               f"max hand error {result['max_tracking_error_m'] * 1000:.3f} mm")
         print(f"wrote {out / 'gravity.json'} and {png}")
