@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -79,8 +80,23 @@ def cmd_recover(args) -> int:
         raise RecordingError(f"{out}: the clean copy must not overwrite the recording it is read from")
     if not src.is_file():
         raise RecordingError(f"{src}: no such recording")
-    scan = recover(src, out)
-    Recording(out)  # the copy opens as a whole exoframe recording
+    from exoframe.recording.reader import MAGIC
+
+    with open(src, "rb") as f:
+        if f.read(len(MAGIC)) != MAGIC:
+            raise RecordingError(f"{src}: not an MCAP file (bad magic); nothing written")
+    tmp = out.with_name(out.name + ".partial")
+    try:
+        scan = recover(src, tmp)
+        try:
+            Recording(tmp)  # the copy opens as a whole exoframe recording, or nothing is left behind
+        except RecordingError as err:
+            why = str(err).split(": ", 1)[-1]
+            raise RecordingError(f"{src}: its readable part is not an exoframe recording ({why}); nothing "
+                                 "written") from err
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
     what = "whole recording copied" if scan.complete else scan.describe()
     print(f"wrote {out}: {len(scan.messages)} messages; {what}")
     return 0

@@ -113,3 +113,23 @@ def test_a_sigkilled_run_is_read_by_record_info_export_and_recover(kill_after_s,
     info = _check_cut_file(out / "run.mcap", trace_rows, capsys, tmp_path)
     # the writer flushes every 100 ms of session time: at most ~0.2 s of ticks before the kill are lost
     assert info["ticks"] / 500.0 >= kill_after_s - 0.25, (info["ticks"], kill_after_s)
+
+
+def test_record_recover_refuses_bad_input_and_leaves_nothing(whole, tmp_path, capsys):
+    path, _ = whole
+    garbage = tmp_path / "garbage.mcap"
+    garbage.write_bytes(b"not an mcap file at all")
+    header_only = tmp_path / "header.mcap"
+    header_only.write_bytes(path.read_bytes()[:20])
+    for src, what in ((garbage, "not an MCAP file (bad magic); nothing written"),
+                      (header_only, "its readable part is not an exoframe recording"),
+                      (tmp_path / "missing.mcap", "no such recording")):
+        capsys.readouterr()
+        assert main(["record", "recover", str(src)]) == 2
+        err = capsys.readouterr().err
+        assert str(src) in err and what in err and err.count("\n") == 1, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["garbage.mcap", "header.mcap"]  # nothing written
+    copy = tmp_path / "copy.mcap"
+    copy.write_bytes(path.read_bytes())
+    assert main(["record", "recover", str(copy), "-o", str(copy)]) == 2  # never over its own source
+    assert "must not overwrite" in capsys.readouterr().err and copy.read_bytes() == path.read_bytes()
