@@ -10,7 +10,7 @@ the MCAP are whole and in order. It writes ``ready`` and, at the end, one JSON r
 error, rows in ``trace.csv``, the CSV's error) to its standard output. If the channel ends without the end frame
 (the loop's process was killed) it writes every whole row of the spill file (the blocks it was handed and any
 it was not), flushes the MCAP and exits without its footer: the file reads as the interrupted recording it is
-(``mcap recover`` rewrites it whole).
+(``exoframe record recover`` rewrites it whole).
 """
 
 from __future__ import annotations
@@ -188,7 +188,8 @@ def main(argv: list[str]) -> int:
             from exoframe.recording.messages import McapMessageWriter
 
             writer = McapMessageWriter(mcfg["path"], cfg["index"], mcfg["session"], attachments,
-                                       mcfg["exo_joints"], mcfg["passive_joints"], mcfg["slave_joints"])
+                                       mcfg["exo_joints"], mcfg["passive_joints"], mcfg["slave_joints"],
+                                       mcfg.get("slave_urdf"))
         mcap = _Mcap(writer, result)
         over = threading.Event()  # set by the loop's process once the run is over (SIGUSR1, kept to the end)
         signal.signal(signal.SIGUSR1, lambda *_: over.set())

@@ -94,8 +94,10 @@ def serve(spec: ViewSpec, raw, estop, status, control) -> None:
         layout = FeedLayout(len(spec.slave_joint_names))
         reader = FeedReader(raw, layout)
         frame = ViewFrame(layout.n_slave_joints)
+        from exoframe.cli.quiet import library_banners_off
         from exoframe.view.access import TOKEN_ENV, start_viser
 
+        library_banners_off()  # viser's URL panel and stop line
         # gated: the session's token and the page's own Origin only, on exactly the port asked for
         server, _gate = start_viser(spec.host, spec.port, os.environ.pop(TOKEN_ENV, ""))
         scene = TeleopScene(server, spec.slave_urdf, spec.slave_joint_names, spec.obstacles)
