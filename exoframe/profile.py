@@ -210,12 +210,35 @@ def profiles_dir(override: str | os.PathLike | None = None) -> Path:
     return Path(platformdirs.user_config_dir("exoframe")) / "profiles"
 
 
-def resolve_profile_path(name_or_path: str | os.PathLike, directory: str | os.PathLike | None = None) -> Path:
-    """A path as given if it names a file (or ends in .toml); else ``<profiles_dir>/<name>.toml``."""
+#: the example profiles shipped inside the package (package data; in a clone, the repository's ``profiles/``)
+SHIPPED_PROFILES_DIR = Path(__file__).resolve().parent / "profiles"
+
+
+def shipped_profiles() -> list[Path]:
+    """The example profiles that ship with exoframe (``demo``, ``aimech-sim``, ...), sorted by name."""
+    return sorted(SHIPPED_PROFILES_DIR.glob("*.toml")) if SHIPPED_PROFILES_DIR.is_dir() else []
+
+
+def resolve_profile_path(name_or_path: str | os.PathLike, directory: str | os.PathLike | None = None,
+                         shipped: bool = True) -> Path:
+    """Where ``--profile`` points. The lookup order:
+
+    1. a path (it ends in ``.toml``, holds a path separator or names an existing file): as given;
+    2. a name: ``<profiles_dir>/<name>.toml`` (``--profiles-dir``, ``$EXOFRAME_PROFILES_DIR``, the user
+       config dir) when that file exists;
+    3. else, with ``shipped``, the example of that name shipped in the package (``demo``, ``aimech-sim``);
+    4. else ``<profiles_dir>/<name>.toml`` (which a loader then reports missing).
+
+    ``shipped=False`` is for writers: a shipped example is never the file a calibration is saved into.
+    """
     p = Path(name_or_path)
     if p.suffix == ".toml" or p.exists() or os.sep in str(name_or_path):
         return p
-    return profiles_dir(directory) / f"{name_or_path}.toml"
+    own = profiles_dir(directory) / f"{name_or_path}.toml"
+    example = SHIPPED_PROFILES_DIR / f"{name_or_path}.toml"
+    if shipped and not own.is_file() and example.is_file():
+        return example
+    return own
 
 
 def format_validation_error(source: str, err: ValidationError) -> str:
@@ -246,7 +269,9 @@ def load_profile(name_or_path: str | os.PathLike, directory: str | os.PathLike |
     if not path.is_file():
         where = path.parent
         known = sorted(p.stem for p in where.glob("*.toml")) if where.is_dir() else []
-        raise ProfileError(f"{path}: no such profile file; profiles in {where}: {', '.join(known) or '(none)'}")
+        examples = ", ".join(p.stem for p in shipped_profiles()) or "(none)"
+        raise ProfileError(f"{path}: no such profile file; profiles in {where}: {', '.join(known) or '(none)'}; "
+                           f"shipped examples (by name, e.g. --profile demo): {examples}")
     raw = path.read_bytes()
     try:
         data = tomllib.loads(raw.decode("utf-8"))

@@ -17,7 +17,7 @@ def store_fit(profile_path, segment: str, fit: RheostatFit, date: str | None = N
 
     if segment not in SEGMENT_FIELDS:
         raise ValueError(f"segment {segment!r}; allowed: {', '.join(SEGMENT_FIELDS)}")
-    path = resolve_profile_path(profile_path, directory)
+    path = resolve_profile_path(profile_path, directory, shipped=False)  # never into a shipped example
     prof = load_profile(path)
     today = date or _dt.date.today().isoformat()
     arm = prof.arm.model_dump(mode="json")

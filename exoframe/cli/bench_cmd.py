@@ -7,11 +7,13 @@ import json
 import os
 import sys
 
+from exoframe.cli.common import DEFAULT_PROFILE
+
 
 def add_parser(subparsers) -> None:
     """Add ``exoframe bench``."""
     p = subparsers.add_parser("bench", help="benchmark the teleop tick (medians and p99), not a test")
-    p.add_argument("--profile", default="profiles/demo.toml")
+    p.add_argument("--profile", default=DEFAULT_PROFILE)
     p.add_argument("--profiles-dir", default=None)
     p.add_argument("--ticks", type=int, default=5000, help="back-to-back ticks (default 5000)")
     p.add_argument("--paced-seconds", type=float, default=60.0,

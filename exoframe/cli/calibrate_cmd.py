@@ -73,7 +73,7 @@ def cmd_arm_length(args) -> int:
         except ProfileError as err:
             print(f"error: {err}", file=sys.stderr)
             return 2
-        stored = str(resolve_profile_path(args.profile, args.profiles_dir))
+        stored = str(resolve_profile_path(args.profile, args.profiles_dir, shipped=False))
     if args.json:
         print(json.dumps(fit.as_json(args.segment)))
     else:

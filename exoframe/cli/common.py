@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import json
 
+#: the default ``--profile``: a name, found in the profiles dir or else among the shipped examples
+DEFAULT_PROFILE = "demo"
+
 
 def add_profile_args(p, required: bool = False) -> None:
     """``--profile NAME|PATH`` and ``--profiles-dir DIR``."""
-    p.add_argument("--profile", required=required, default=None if required else "profiles/demo.toml",
-                   help="profile name (in the profiles dir) or path to a .toml file")
+    p.add_argument("--profile", required=required, default=None if required else DEFAULT_PROFILE,
+                   help="profile name (the profiles dir, then the shipped examples) or path to a .toml file"
+                        + ("" if required else f" (default: {DEFAULT_PROFILE}, shipped with exoframe)"))
     p.add_argument("--profiles-dir", default=None,
                    help="where named profiles live (default: $EXOFRAME_PROFILES_DIR or the user config dir)")
 

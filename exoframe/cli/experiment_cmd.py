@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Callable
 
-from exoframe.cli.common import add_profile_args
+from exoframe.cli.common import DEFAULT_PROFILE, add_profile_args
 
 
 def dumps_json(doc) -> str:
@@ -75,7 +75,7 @@ def _gravity_arguments(p) -> None:
     """``exoframe experiment gravity [--profile P] [--out DIR] [--duration S] [--json]``."""
     from exoframe.experiments.gravity import GravityParams
 
-    p.add_argument("--profile", default="profiles/demo.toml", help="profile name or .toml path")
+    p.add_argument("--profile", default=DEFAULT_PROFILE, help="profile name or .toml path")
     p.add_argument("--profiles-dir", default=None)
     p.add_argument("--out", default="runs/gravity", help="directory for gravity.json and gravity.png")
     p.add_argument("--duration", type=float, default=GravityParams.duration_s, help="s (default 8: two loops)")
@@ -158,7 +158,7 @@ def _contact_arguments(p) -> None:
     """``exoframe experiment contact [--profile P] [--duration S] [--slave NAME] [--json] [--out DIR]``."""
     from exoframe.experiments.contact import DEFAULT_SLAVE
 
-    p.add_argument("--profile", default="profiles/demo.toml", help="profile name or path (default the demo's)")
+    p.add_argument("--profile", default=DEFAULT_PROFILE, help="profile name or path (default the demo's)")
     p.add_argument("--profiles-dir", default=None, help="directory of named profiles")
     p.add_argument("--duration", type=float, default=6.0, help="session length per configuration, s")
     p.add_argument("--rate", type=float, default=500.0, help="tick rate, Hz")
@@ -209,7 +209,7 @@ def _contact(args) -> int:
 
 def _faults_arguments(p) -> None:
     """``exoframe experiment faults [--profile P] [--rate HZ] [--only NAME ...] [--json]``."""
-    p.add_argument("--profile", default="profiles/demo.toml", help="profile name or .toml path")
+    p.add_argument("--profile", default=DEFAULT_PROFILE, help="profile name or .toml path")
     p.add_argument("--profiles-dir", default=None)
     p.add_argument("--rate", type=float, default=500.0, help="tick rate, Hz")
     p.add_argument("--only", nargs="*", default=None, help="run only faults whose name contains one of these")

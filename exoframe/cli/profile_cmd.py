@@ -20,7 +20,7 @@ def add_parser(subparsers) -> None:
     s = sub.add_parser("show", help="print a profile (validated) as TOML")
     s.add_argument("name", help="name or path")
     s.set_defaults(func=cmd_show)
-    ls = sub.add_parser("list", help="list the profiles in the profiles dir")
+    ls = sub.add_parser("list", help="list the profiles in the profiles dir and the shipped examples")
     ls.set_defaults(func=cmd_list)
     v = sub.add_parser("validate", help="validate profile files (non-zero exit on the first bad one)")
     v.add_argument("paths", nargs="+")
@@ -51,20 +51,31 @@ def cmd_show(args) -> int:
 
 
 def cmd_list(args) -> int:
-    """List the profiles in the profiles directory (arm lengths, plugins), marking the invalid ones."""
-    from exoframe.profile import ProfileError, load_profile, profiles_dir
+    """List the profiles in the profiles directory, then the examples shipped with exoframe (arm lengths,
+    plugins), marking the invalid ones; a name found in both resolves to the profiles directory's."""
+    from exoframe.profile import SHIPPED_PROFILES_DIR, profiles_dir, shipped_profiles
 
     d = profiles_dir(args.profiles_dir)
     files = sorted(d.glob("*.toml")) if d.is_dir() else []
     print(f"# {d}")
     for f in files:
-        try:
-            p = load_profile(f)
-            print(f"{f.stem:20s} upper arm {p.arm.upper_arm_mm:g} mm, forearm {p.arm.forearm_mm:g} mm, "
-                  f"master {p.plugins.master.name}, slave {p.plugins.slave.name}")
-        except ProfileError as err:
-            print(f"{f.stem:20s} INVALID: {str(err).splitlines()[0]}")
+        _list_line(f)
+    own = {f.stem for f in files}
+    print(f"# shipped examples ({SHIPPED_PROFILES_DIR}; by name, e.g. --profile demo)")
+    for f in shipped_profiles():
+        _list_line(f, " (shadowed by the profiles dir's)" if f.stem in own else "")
     return 0
+
+
+def _list_line(f: Path, note: str = "") -> None:
+    from exoframe.profile import ProfileError, load_profile
+
+    try:
+        p = load_profile(f)
+        print(f"{f.stem:20s} upper arm {p.arm.upper_arm_mm:g} mm, forearm {p.arm.forearm_mm:g} mm, "
+              f"master {p.plugins.master.name}, slave {p.plugins.slave.name}{note}")
+    except ProfileError as err:
+        print(f"{f.stem:20s} INVALID: {str(err).splitlines()[0]}")
 
 
 def cmd_validate(args) -> int:

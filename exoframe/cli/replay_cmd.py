@@ -29,6 +29,16 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+def run_defaults() -> argparse.Namespace:
+    """``exoframe run``'s arguments at their defaults, from its own parser: every option it reads is present
+    (an option added to ``run`` later cannot be missing here)."""
+    from exoframe.cli.run_cmd import add_parser as add_run_parser
+
+    parser = argparse.ArgumentParser(prog="exoframe")
+    add_run_parser(parser.add_subparsers(dest="command"))
+    return parser.parse_args(["run"])
+
+
 def run(args) -> int:
     """Check the recording, then run the session with the replay master."""
     from exoframe.cli.run_cmd import run as run_session
@@ -41,11 +51,11 @@ def run(args) -> int:
         raise ValueError(f"{rec.path}: the recording has no master station: nothing to replay")
     rate = float(sess["rate_hz"])
     ticks = rec.info()["ticks"]
-    ns = argparse.Namespace(
-        master="replay", master_config=json.dumps({"file": str(rec.path)}), spin_us=500.0,
-        duration=max(1, ticks + 1) / rate, rate=rate, clock=args.clock or sess.get("clock", "sim"), out=args.out,
-        link_delay_ticks=int(sess.get("link_delay_ticks", 0)), role="both", link="inprocess", quiet=args.quiet,
-        no_record=args.no_record, profiles_dir=None)
+    ns = run_defaults()
+    ns.__dict__.update(
+        master="replay", master_config=json.dumps({"file": str(rec.path)}),
+        duration=max(1, ticks) / rate, rate=rate, clock=args.clock or sess.get("clock", "sim"), out=args.out,
+        link_delay_ticks=int(sess.get("link_delay_ticks", 0)), quiet=args.quiet, no_record=args.no_record)
     for k in ("slave", "mapping", "feedback"):
         chosen = getattr(args, k)
         recorded = plugins.get(k, {})
@@ -60,5 +70,5 @@ def run(args) -> int:
         profile = Path(tmp) / "recorded_profile.toml"
         profile.write_bytes(rec.attachment("profile.toml"))
         ns.profile = str(profile)
-        print(f"replaying {rec.path} ({ticks} ticks at {rate:g} Hz) into {ns.slave}", flush=True)
+        print(f"replaying {rec.path} ({ticks} ticks, {ticks / rate:g} s at {rate:g} Hz) into {ns.slave}", flush=True)
         return run_session(ns)
