@@ -95,14 +95,15 @@ def check_loadable(kind: str) -> dict[str, str | None]:
     return out
 
 
-def make_config(kind: str, cls: type, config: dict, source: str = "profile"):
-    """Validate a plugin's config table against its ``Config``; errors name the field and the plugin."""
+def make_config(kind: str, cls: type, config: dict, source: str = "profile", where: str | None = None):
+    """Validate a plugin's config table against its ``Config``; errors name the field, the plugin and where
+    the values came from: ``where`` (e.g. ``"--slave-config"``), else ``<source> [plugins.<kind>.config]``."""
     try:
         return cls.Config.model_validate(config or {})
     except ValidationError as err:
         others = ", ".join(p.name for p in list_plugins(kind))
-        raise ProfileError(format_validation_error(f"{source} [plugins.{_singular(kind)}.config] "
-                                                   f"for {_singular(kind)} plugin {cls.plugin_name!r}", err)
+        where = where or f"{source} [plugins.{_singular(kind)}.config]"
+        raise ProfileError(format_validation_error(f"{where} for {_singular(kind)} plugin {cls.plugin_name!r}", err)
                            + f"\n(installed {kind}: {others})") from None
 
 

@@ -28,3 +28,4 @@ def parse_json_table(text: str | None, what: str) -> dict | None:
     if not isinstance(v, dict):
         raise ValueError(f"{what}: expected a JSON object, got {type(v).__name__}")
     return v
+

@@ -10,6 +10,7 @@ import sys
 import traceback
 
 from exoframe import __version__
+from exoframe.cli.suggest import SuggestingParser
 
 #: core command modules, each with add_parser(subparsers)
 CORE_COMMANDS = (
@@ -41,7 +42,7 @@ def _add_from(module: str, subparsers) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``exoframe`` parser with every command that loads; the others are listed in ``LOAD_ERRORS``."""
-    parser = argparse.ArgumentParser(prog="exoframe", description="Exoskeleton teleoperation of robot arms.")
+    parser = SuggestingParser(prog="exoframe", description="Exoskeleton teleoperation of robot arms.")
     parser.add_argument("--version", action="version", version=f"exoframe {__version__}")
     parser.add_argument("--debug", action="store_true", help="on an error, show the full traceback")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

@@ -11,6 +11,7 @@ from pathlib import Path
 from exoframe.cli.common import add_profile_args, parse_json_table
 from exoframe.exceptions import ConfigError
 from exoframe.runtime.realtime import DEFAULT_PRIORITY, check_mode
+from exoframe.tick_time import format_tick_time
 
 #: the longest session ``exoframe run`` accepts, s (24 h)
 MAX_DURATION_S = 24 * 3600.0
@@ -189,7 +190,8 @@ def run(args) -> int:
         print(f"tracking RMS {rms * 1e3:.3f} mm, max {summary['tracking_max_m'] * 1e3:.3f} mm; "
               f"faults {len(summary['faults'])}")
     for f in summary["faults"][:5]:
-        print(f"  fault t={f['t_s']} {f['station']} {f['source']} {f['code']}: {f['message']}", file=sys.stderr)
+        print(f"  fault t={format_tick_time(f['t_s'], summary['rate_hz'])} s {f['station']} {f['source']} "
+              f"{f['code']}: {f['message']}", file=sys.stderr)
     print(f"report written to {out.resolve()}")
     return 0 if not session.stop_reason else 130
 

@@ -97,10 +97,12 @@ def _choice(opts: RunOptions, profile, kind: str):
     pc = getattr(profile.plugins, key)
     name = getattr(opts, key) or pc.name
     cfg = getattr(opts, f"{key}_config")
+    where = f"--{key}-config"  # an error names where the values came from: the flag, the profile, the defaults
     if cfg is None:
         cfg = pc.config if name == pc.name else {}
+        where = f"profile {profile.name!r} [plugins.{key}.config]" if name == pc.name else f"--{key} {name}'s defaults"
     cls = registry.load_plugin(kind, name)
-    return cls, registry.make_config(kind, cls, cfg)
+    return cls, registry.make_config(kind, cls, cfg, where=where)
 
 
 def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end, session_id: int, faults,

@@ -8,6 +8,7 @@ import numpy as np
 
 from exoframe.runtime.outputs import write_text_atomic
 from exoframe.runtime.plotting import pyplot, save_figure
+from exoframe.tick_time import format_tick_time
 
 
 def plot_tracking(rec, path: str | Path, title: str = "") -> Path:
@@ -116,7 +117,8 @@ def write_report_md(summary: dict, path: str | Path, plots: list[str]) -> Path:
         lines.append(f"- contact: peak {c['peak_force_n']:.1f} N, RMS {c['rms_force_n']:.1f} N over "
                      f"{c['contact_ticks']} ticks")
     lines.append(f"- faults: {len(summary['faults'])}" + "".join(
-        f"\n  - t={f['t_s']} s {f['station']} {f['source']} `{f['code']}`: {f['message']}"
+        f"\n  - t={format_tick_time(f['t_s'], summary.get('rate_hz'))} s {f['station']} {f['source']} `{f['code']}`: "
+        f"{f['message']}"
         for f in summary["faults"][:10]))
     lines += ["", "Per-tick trace: `trace.csv` (columns documented in the README); numbers: `summary.json`.", ""]
     lines += [f"![{p}]({p})" for p in plots]

@@ -61,8 +61,12 @@ class CanBus:
                 kwargs = {"receive_own_messages": False} if cfg.interface == "virtual" else {"bitrate": cfg.bitrate}
                 self.bus = can.Bus(interface=cfg.interface, channel=cfg.channel, **kwargs)
         except Exception as err:  # python-can raises many types (OSError, CanInterfaceNotImplementedError, ...)
+            hint = ""
+            if cfg.interface == "socketcan":  # no such CAN interface here: the simulated device needs none
+                hint = ("; no SocketCAN bus on this machine? run the motor simulator instead: --profile aimech-sim "
+                        "(the shipped profiles/aimech-sim.toml, virtual buses)")
             raise BusError(f"bus {cfg.name}: cannot open {cfg.interface}:{cfg.channel} at {cfg.bitrate} bit/s: "
-                           f"{type(err).__name__}: {err}") from None
+                           f"{type(err).__name__}: {err}{hint}") from None
         #: the interface sends several frames at once (the simulator's loopback bus: one datagram)
         self.bursts = callable(getattr(self.bus, "send_burst", None))
         self._frame_socket = frame_socket(self.bus, cfg.interface)
