@@ -12,20 +12,22 @@ import traceback
 from exoframe import __version__
 from exoframe.cli.suggest import SuggestingParser
 
-#: core command modules, each with add_parser(subparsers)
-CORE_COMMANDS = (
-    "exoframe.cli.run_cmd",
-    "exoframe.cli.plugins_cmd",
-    "exoframe.cli.profile_cmd",
-    "exoframe.cli.bench_cmd",
-    "exoframe.cli.exo_cmd",
-    "exoframe.cli.calibrate_cmd",
-    "exoframe.cli.link_cmd",
-    "exoframe.cli.experiment_cmd",
-    "exoframe.cli.record_cmd",
-    "exoframe.cli.replay_cmd",
-    "exoframe.cli.view_cmd",
-)
+#: core commands: name -> (module with add_parser(subparsers), its one-line help). Only the module of the
+#: command being run is imported; the others are listed by this help alone (``exoframe --help`` loads none;
+#: tests/unit/test_cli_lazy.py checks each help against its module's)
+CORE_COMMANDS = {
+    "run": ("exoframe.cli.run_cmd", "run a teleoperation session; writes summary.json, trace.csv, plots"),
+    "plugins": ("exoframe.cli.plugins_cmd", "list installed plugins (masters, slaves, mappings, feedback)"),
+    "profile": ("exoframe.cli.profile_cmd", "create, show, list and validate operator profiles"),
+    "bench": ("exoframe.cli.bench_cmd", "benchmark the teleop tick (medians and p99), not a test"),
+    "exo": ("exoframe.cli.exo_cmd", "the exoskeleton model: export a URDF, forward kinematics, G(q)"),
+    "calibrate": ("exoframe.cli.calibrate_cmd", "arm-length sensor calibration and repeatability (Fig. 10)"),
+    "link": ("exoframe.cli.link_cmd", "networked link: make certificates, check a security file, benchmark"),
+    "experiment": ("exoframe.cli.experiment_cmd", "run one of the paper's experiments (full-length by default)"),
+    "record": ("exoframe.cli.record_cmd", "inspect and export MCAP recordings (DIR/run.mcap)"),
+    "replay": ("exoframe.cli.replay_cmd", "replay a recording's operator (run.mcap) into a slave"),
+    "view": ("exoframe.cli.view_cmd", "show a recording (run.mcap) in the browser: 3-D scene, time slider"),
+}
 
 LOAD_ERRORS: list[tuple[str, str]] = []
 
@@ -40,14 +42,28 @@ def _add_from(module: str, subparsers) -> None:
         LOAD_ERRORS.append((module, f"{type(err).__name__}: {err}"))
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``exoframe`` parser with every command that loads; the others are listed in ``LOAD_ERRORS``."""
+def invoked_command(argv: list[str]) -> str | None:
+    """The command word of ``argv`` (the first that is not a top-level option), or None."""
+    for word in argv:
+        if not word.startswith("-"):
+            return word
+    return None
+
+
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The ``exoframe`` parser: with ``argv``, the full parser of the command it runs and the other core
+    commands by name and help only; without, every command's full parser. A command that fails to load is
+    listed in ``LOAD_ERRORS``."""
     parser = SuggestingParser(prog="exoframe", description="Exoskeleton teleoperation of robot arms.")
     parser.add_argument("--version", action="version", version=f"exoframe {__version__}")
     parser.add_argument("--debug", action="store_true", help="on an error, show the full traceback")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for mod in CORE_COMMANDS:
-        _add_from(mod, sub)
+    chosen = invoked_command(argv) if argv is not None else None
+    for name, (mod, help_text) in CORE_COMMANDS.items():
+        if argv is None or name == chosen:
+            _add_from(mod, sub)
+        else:
+            sub.add_parser(name, help=help_text)
     experiments = sys.modules.get("exoframe.cli.experiment_cmd")  # loaded above unless it failed to import
     if experiments is not None:
         LOAD_ERRORS.extend(experiments.LOAD_ERRORS)  # an experiment that failed to register, by name
@@ -63,7 +79,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run ``exoframe`` with ``argv`` (default: the process's arguments); returns the exit code."""
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     func = getattr(args, "func", None)
     if func is None:

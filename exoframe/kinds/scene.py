@@ -101,16 +101,44 @@ class Box(_Surface):
 Obstacle = Annotated[Union[Wall, Table, Box], Field(discriminator="kind")]
 
 
-#: named scenes (``exoframe run --scene wall``), positions for the Panda in its ready pose (end-effector at
-#: about x = 0.31 m, z = 0.49 m): each obstacle is within reach of the figure-eight so the robot touches it
-PRESETS: dict[str, list[dict]] = {
-    # a compliant surface (50 kN/m, like a padded board): contact forces follow penetration instead of
-    # single-step impulses of a perfectly rigid contact
-    "wall": [{"kind": "wall", "axis": "x", "surface_m": 0.37, "contact_stiffness_n_m": 5e4,
-              "contact_damping_n_s_m": 500.0}],
-    "table": [{"kind": "table", "top_m": 0.45, "center_xy_m": [0.45, 0.0], "half_size_xy_m": [0.3, 0.4]}],
-    "box": [{"kind": "box", "center_m": [0.31, 0.085, 0.45], "half_extents_m": [0.04, 0.03, 0.04]}],
-}
+#: the mapped workspace the presets are placed in: the Panda's end-effector in its ready pose, where the
+#: scale-1 mappings latch the operator's path (the demo figure-eight's centre), slave base frame, m
+WORKSPACE_CENTRE_M = (0.307, 0.0, 0.485)
+#: the default figure-eight's half extents about that centre (sim-exo: 0.1 m wide in the y-z plane), m
+PATH_HALF_EXTENT_M = (0.0, 0.05, 0.018)
+#: the Panda hand's reach beyond the end-effector point: half its width along base y (fingers and body), and
+#: how far the fingertips hang below it in the ready pose (gripper down), m; measured in pybullet along the
+#: default path: a side wall at y = 0.15 m is touched (at 0.16 m, not), a table 0.457 m high is not, 0.458 m is
+HAND_HALF_WIDTH_M = 0.103
+FINGERTIP_DROP_M = 0.0095
+#: how far into each preset surface the default path presses (at its extreme), m
+PRESS_M = 0.003
+#: a foam-padded surface (polyurethane E ~ 0.3 MPa, 3 cm thick, under a ~2 cm^2 finger pad: k = E A / t ~ 2 kN/m;
+#: damping ratio ~0.3 for ~1 kg at the pad): a touch a position-controlled arm can make without an impact
+PAD = {"contact_stiffness_n_m": 2e3, "contact_damping_n_s_m": 40.0}
+#: a stiff lab table (the contact experiment's, exoframe.experiments.contact: 30 kN/m, 60 N s/m)
+STIFF_TABLE = {"contact_stiffness_n_m": 3e4, "contact_damping_n_s_m": 60.0}
+
+
+def _presets() -> dict[str, list[dict]]:
+    cx, cy, cz = WORKSPACE_CENTRE_M
+    _, hy, hz = PATH_HALF_EXTENT_M
+    side = cy + hy + HAND_HALF_WIDTH_M - PRESS_M  # the hand's side at the path's +y extreme, pressed in
+    top = cz - hz - FINGERTIP_DROP_M + PRESS_M  # the fingertips at the path's lowest point, pressed in
+    return {
+        # a padded wall beside the path (normal +y), touched by the hand at each +y lobe of the figure-eight
+        "wall": [{"kind": "wall", "axis": "y", "surface_m": round(side, 4), **PAD}],
+        # a stiff table under the hand, touched at the figure's low points: with the slave in its impedance mode
+        # (profiles/contact-demo.toml) the touch stays below the contact reflex
+        "table": [{"kind": "table", "top_m": round(top, 4), "center_xy_m": [cx, cy], "half_size_xy_m": [0.2, 0.3],
+                   **STIFF_TABLE}],
+        "box": [{"kind": "box", "center_m": [0.31, 0.085, 0.45], "half_extents_m": [0.04, 0.03, 0.04]}],
+    }
+
+
+#: named scenes (``exoframe run --scene wall``), placed relative to the mapped workspace above so that the
+#: default figure-eight touches each: the wall at y = 0.15 m, the table top at z = 0.4605 m (Panda base frame)
+PRESETS: dict[str, list[dict]] = _presets()
 
 
 class SceneConfig(_Strict):

@@ -105,6 +105,9 @@ def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s
                                                    clock_offset_s=link_stats.get("clock_offset_s"))
     else:
         summary["haptic_round_trip_ms"] = station.haptic_round_trip_ms()
+    from exoframe.runtime.station_report import write_station_report
+
+    write_station_report(out, summary, trace, role, master_st)  # report.md and this side's plot, as in process
     write_station_summary(out, summary)
     print(f"{role}: {loop.ticks_done} ticks, deadline misses {timing['deadline_misses']}, faults "
           f"{len(faults.faults)}; report written to {out.resolve()}")

@@ -91,9 +91,11 @@ def plot_master(rec, path: str | Path, tau_max_nm=None, title: str = "") -> Path
 def write_report_md(summary: dict, path: str | Path, plots: list[str]) -> Path:
     """A one-page Markdown report: the run's key numbers and its plots (written atomically)."""
     tc = summary["tick_compute_us"]
-    lines = [f"# exoframe run: {summary['profile']}", "",
-             f"- plugins: master `{summary['plugins']['master']}`, slave `{summary['plugins']['slave']}`, "
-             f"mapping `{summary['plugins']['mapping']}`, feedback `{summary['plugins']['feedback']}`",
+    pl = {k: summary["plugins"].get(k, "(the other station's)") for k in ("master", "slave", "mapping", "feedback")}
+    role = f" ({summary['role']} station)" if summary.get("role") else ""  # one station of a networked run
+    lines = [f"# exoframe run: {summary['profile']}{role}", "",
+             f"- plugins: master `{pl['master']}`, slave `{pl['slave']}`, "
+             f"mapping `{pl['mapping']}`, feedback `{pl['feedback']}`",
              f"- {summary['ticks']} ticks at {summary['rate_hz']:g} Hz ({summary['clock']} clock), "
              f"wall time {summary['wall_time_s']:.2f} s",
              f"- tick compute ({summary.get('tick_compute_basis', 'wall')} time, excluding the simulated world) "
@@ -115,7 +117,13 @@ def write_report_md(summary: dict, path: str | Path, plots: list[str]) -> Path:
     c = summary.get("contact")
     if c:
         lines.append(f"- contact: peak {c['peak_force_n']:.1f} N, RMS {c['rms_force_n']:.1f} N over "
-                     f"{c['contact_ticks']} ticks")
+                     f"{c['contact_ticks']} ticks (first touch {c['first_touch_peak_n']:.1f} N)")
+    felt = summary.get("operator_feel")
+    if felt and felt.get("contact_ticks"):
+        lines.append(f"- the operator felt (F_ref = lambda_f F_ext, eq. 7, reflected by feedback "
+                     f"{summary.get('plugins', {}).get('feedback', '?')}): peak "
+                     f"{felt['f_ref_peak_n']:.1f} N, RMS {felt['f_ref_rms_n']:.1f} N in contact; blend weight alpha "
+                     f"down to {felt['alpha_min']:.2f}")
     lines.append(f"- faults: {len(summary['faults'])}" + "".join(
         f"\n  - t={format_tick_time(f['t_s'], summary.get('rate_hz'))} s {f['station']} {f['source']} `{f['code']}`: "
         f"{f['message']}"

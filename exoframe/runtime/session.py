@@ -194,6 +194,9 @@ class Session:
             idx = self.trace.index
             # peak / RMS contact force, and slave tracking in free space (engaged, not in contact)
             out["contact"] = contact_metrics(rows, idx)
+            from exoframe.runtime.operator_feel import operator_feel
+
+            out["operator_feel"] = operator_feel(rows, idx)  # F_ref (eq. 7) reflected to the operator in contact
             out["ik_unreached_ticks"] = int((rows[:, idx["ik_reached"]] < 0.5).sum())
         return out
 

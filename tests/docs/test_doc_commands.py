@@ -21,7 +21,7 @@ import pytest
 
 HERE = Path(__file__).resolve().parent
 RUNNER = HERE / "doc_runner.py"
-BAD_PROFILE = 'name = "bad"\n[arm]\nupper_arm_mm = 120.0\nforearm_mm = 256.0\n'
+BAD_PROFILE = 'name = "bad"\n[arm]\nupper_arm_mm = 120\nforearm_mm = 256.0\n'
 
 
 def make_sandbox(tmp: Path) -> Path:

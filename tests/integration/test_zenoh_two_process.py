@@ -128,6 +128,12 @@ def test_networked_run_tracks_like_in_process_and_shrugs_off_malformed_bytes(pro
     assert rc_m == 0, out_m
     assert rc_s == 0, out_s
     ms, ss = load(tmp_path / "master"), load(tmp_path / "slave")
+    # each station writes its report and its side's plot, like an in-process run (issue 31)
+    for side, plot in (("master", "master.png"), ("slave", "tracking.png")):
+        report = (tmp_path / side / "report.md").read_text()
+        assert f"({side} station)" in report and f"![{plot}]({plot})" in report
+        assert (tmp_path / side / plot).stat().st_size > 10_000
+    assert "tracking of the scaled master target" in (tmp_path / "slave" / "report.md").read_text()
     ml, sl = ms["link"], ss["link"]
     # the link: nothing lost or reordered on loopback TCP; the garbage dropped and counted, nothing else
     assert sl["malformed"] == 13 and sl["foreign_session"] == 0 and ml["malformed"] == 0

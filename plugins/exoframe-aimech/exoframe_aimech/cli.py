@@ -271,41 +271,10 @@ def run_tool(args) -> int:
         return 2
 
 
-def add_parser(subparsers) -> None:
-    """Add ``aimech`` and its tools to an argparse subparsers object."""
-    p = subparsers.add_parser("aimech", help="AIMech motor bring-up: scan, info, enable, disable, zero, monitor, "
-                                             "set-id, load")
-    tools = p.add_subparsers(dest="tool", metavar="TOOL", required=True)
-
-    def tool(name, help_text):
-        t = tools.add_parser(name, help=help_text)
-        t.add_argument("--profile", help="profile whose aimech master config to use (default: built-in defaults)")
-        t.add_argument("--simulate", action="store_true", help="run against the in-process motor simulator "
-                                                                "(the config's buses must be 'virtual')")
-        t.set_defaults(func=run_tool)
-        return t
-
-    tool("scan", "which ids answer on which bus: protocol, joint, firmware, state")
-    tool("info", "one motor's registers / parameters and position").add_argument("joint")
-    t = tool("enable", "enable one motor at zero torque for a few seconds, then disable it")
-    t.add_argument("joint")
-    t.add_argument("--seconds", type=float, default=2.0)
-    t.add_argument("--clear", action="store_true", help="clear a latched fault first")
-    t = tool("disable", "disable one motor (or 'all')")
-    t.add_argument("joint")
-    t.add_argument("--force", action="store_true", help="disable even a loaded joint (support the arm!)")
-    tool("zero", "make the motor's current position its zero (motor disabled and still)").add_argument("joint")
-    t = tool("monitor", "live table: positions, velocities, torques, temperatures, errors")
-    t.add_argument("--hz", type=float, default=4.0)
-    t.add_argument("--seconds", type=float, default=10.0)
-    t = tool("set-id", "give a motor a new CAN id (DAMIAO: MST_ID = id + 0x10, saved to flash)")
-    t.add_argument("joint")
-    t.add_argument("new_id", type=int)
-    tool("load", "bus load of the configuration at 500 Hz and 1 kHz, one or two buses")
-
-
 def main(argv=None) -> int:
     """Standalone entry (``python -m exoframe_aimech.cli scan --simulate``)."""
+    from exoframe_aimech.cli_parser import add_parser
+
     parser = argparse.ArgumentParser(prog="exoframe")
     add_parser(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(argv)

@@ -9,7 +9,7 @@ from exoframe.hooks import hookimpl
 @hookimpl
 def exoframe_add_commands(subparsers) -> None:
     """Add ``exoframe aimech scan|info|enable|disable|zero|monitor|set-id|load``."""
-    from exoframe_aimech.cli import add_parser
+    from exoframe_aimech.cli_parser import add_parser
 
     add_parser(subparsers)
 
