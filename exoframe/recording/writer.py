@@ -31,6 +31,7 @@ import struct
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -145,14 +146,22 @@ class TraceWriterProcess:
         os.close(ring_fd)
         self.pid = self._proc.pid
         self._fd = self._proc.stdin.fileno()
+        cfg = {"csv_path": str(self.csv_path), "row_format": row_format, "index": dict(columns),
+               "block_rows": rows, "columns": ncol, "ring_blocks": RING_BLOCKS,
+               "mcap": None if mcap is None else {
+                   "path": str(mcap.path), "session": mcap.session, "exo_joints": mcap.exo_joints,
+                   "passive_joints": tuple(mcap.passive_joints), "slave_joints": mcap.slave_joints,
+                   "attachments": len(mcap.attachments)}}
+        # the child's start-up (an interpreter, the MCAP writer's imports: ~1 s) overlaps the session's set-up
+        # and the loop's first ticks: the rare start records go from a thread; until the child said it is ready
+        # the loop hands it nothing and the blocks reach it from the spill file, as after a full ring
+        self._handshake = threading.Thread(target=self._start_child, args=(cfg, mcap), daemon=True,
+                                           name="trace-writer-start")
+        self._handshake.start()
+
+    def _start_child(self, cfg: dict, mcap) -> None:
         try:
-            # rare records (blocking: the loop has not started); the child reads them while they are written
-            cfg = {"csv_path": str(self.csv_path), "row_format": row_format, "index": dict(columns),
-                   "block_rows": rows, "columns": ncol, "ring_blocks": RING_BLOCKS,
-                   "mcap": None if mcap is None else {
-                       "path": str(mcap.path), "session": mcap.session, "exo_joints": mcap.exo_joints,
-                       "passive_joints": tuple(mcap.passive_joints), "slave_joints": mcap.slave_joints,
-                       "attachments": len(mcap.attachments)}}
+            # rare records (blocking, in this thread); the child reads them while they are written
             self._send_blocking(START, pickle.dumps(cfg))
             for name, (media, data) in (mcap.attachments.items() if mcap is not None else ()):
                 self._send_blocking(ATTACHMENT, pickle.dumps((name, media, data)))
@@ -167,11 +176,29 @@ class TraceWriterProcess:
             return
         os.set_blocking(self._fd, False)  # from here on the loop never waits on the channel
 
+    def wait_ready(self) -> bool:
+        """Wait for the child's start-up (at most ``START_TIMEOUT_S``): True when it is ready to take blocks,
+        False when it failed (:attr:`error`). The loop never needs to: a block before that goes by the spill."""
+        self._started(wait=True)
+        return not self._closed
+
+    def _started(self, wait: bool = False) -> bool:
+        """Whether the child's start-up is over (ready, or failed: see :attr:`error`); ``wait``: wait for it."""
+        t = self._handshake
+        if t is None:
+            return True
+        if wait:
+            t.join(START_TIMEOUT_S + 1.0)
+        elif t.is_alive():
+            return False
+        self._handshake = None
+        return True
+
     # the loop's process: after the tick's timed part ------------------------------------------------
     def write_block(self, rows: np.ndarray, first_row: int) -> None:
         """Copy a block of trace rows (the trace's rows ``first_row ..``, already in the spill file) into the
         ring and tell the writer (no waiting; on a full ring the writer reads the block from the spill later)."""
-        if self._closed:
+        if self._closed or not self._started():  # a starting child gets this block from the spill file
             return
         if self._put - int(self._done[0]) >= RING_BLOCKS:
             self.dropped_blocks += 1
@@ -193,6 +220,7 @@ class TraceWriterProcess:
         A writer that failed never fails the run's other outputs: the error stays in :attr:`error` (the MCAP's;
         the session's summary reports it) or :attr:`csv_error`, and :attr:`csv_rows` tells the trace whether
         ``trace.csv`` is complete."""
+        self._started(wait=True)
         if self._closed:
             return
         self._closed = True
@@ -224,6 +252,7 @@ class TraceWriterProcess:
     def abandon(self) -> None:
         """Close the channel without the end (the trace was never closed): the child writes what it has, as
         after a kill of this process, and exits."""
+        self._started(wait=True)
         if not self._closed:
             self._closed = True
             try:

@@ -240,6 +240,7 @@ def test_a_stalled_writer_process_drops_blocks_and_never_stalls_the_loop(tmp_pat
     s = build_session(load_profile(DEMO), RunOptions(duration_s=ticks / RATE_HZ, rate_hz=RATE_HZ,
                                                      out_dir=str(tmp_path)))
     block_rows = s.trace.buffer.shape[0]
+    assert s.recorder.wait_ready()  # started (its start-up overlaps the set-up), then stopped
     os.kill(s.recorder.pid, signal.SIGSTOP)
     try:
         s.run()

@@ -61,6 +61,7 @@ def test_a_stalled_writer_leaves_no_gap_in_trace_csv_or_the_mcap(tmp_path):
             os.kill(w.pid, signal.SIGCONT)
             _wait_drained(w)  # every later block is handed over: the missed ones are a gap in the middle
 
+    assert w.wait_ready()  # started (its start-up overlaps the set-up), then stopped
     os.kill(w.pid, signal.SIGSTOP)
     try:
         s.run(before_tick=before_tick)
@@ -99,6 +100,7 @@ def test_the_writer_process_yields_the_cpu_to_the_loop(tmp_path):
     own = os.getpriority(os.PRIO_PROCESS, 0), os.sched_getscheduler(0)
     s = _session(tmp_path, 20)
     pid = s.trace.writer.pid
+    assert s.trace.writer.wait_ready()  # the child lowers its own priority as it starts
     assert os.getpriority(os.PRIO_PROCESS, pid) == WRITER_NICE == 19
     assert os.sched_getscheduler(pid) == os.SCHED_BATCH
     assert (os.getpriority(os.PRIO_PROCESS, 0), os.sched_getscheduler(0)) == own  # the loop's is left alone

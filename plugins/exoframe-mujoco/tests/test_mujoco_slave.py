@@ -156,14 +156,15 @@ def test_no_contact_no_wrench_and_presets_start_clear():
 
 
 def test_compliant_wall_is_the_stated_spring():
-    """The wall preset's 50 kN/m, 500 N s/m surface: under a push each contact's normal force is the spring and
-    damper ``K r + B dr/dt`` (closed form, ``exoframe_mujoco.model.spring_contact``; the rest, under 0.5 N, is the
+    """A 50 kN/m, 500 N s/m wall: under a push each contact's normal force is the spring and damper
+    ``K r + B dr/dt`` (closed form, ``exoframe_mujoco.model.spring_contact``; the rest, under 0.5 N, is the
     1 % added mass), and it gives way far more than the rigid wall under the same push."""
     import mujoco
 
     depths = {}
-    for name, wall in (("rigid", {"kind": "wall", "surface_m": 0.37}), ("preset", None)):
-        s = make(scene={"preset": "wall"} if wall is None else {"obstacles": [wall]},
+    compliant = {"kind": "wall", "surface_m": 0.37, "contact_stiffness_n_m": 5e4, "contact_damping_n_s_m": 500.0}
+    for name, wall in (("rigid", {"kind": "wall", "surface_m": 0.37}), ("preset", compliant)):
+        s = make(scene={"obstacles": [wall]},
                  servo_stiffness_per_s2=400.0, servo_damping_per_s=40.0)
         s.start()
         st = _push(s, 0, 0.37, depth_m=0.01, ticks=1500)
