@@ -21,9 +21,24 @@ def _packages_distributions() -> dict:
     return importlib.metadata.packages_distributions()
 
 
+@functools.lru_cache(maxsize=1)
+def _entry_point_distributions() -> dict:
+    """Top-level package of each exoframe plugin entry point -> its distribution's version (the entry points'
+    metadata only: milliseconds, where :func:`_packages_distributions` reads every installed file list)."""
+    out = {}
+    for group in ("exoframe.masters", "exoframe.slaves", "exoframe.mappings", "exoframe.feedback"):
+        for ep in importlib.metadata.entry_points(group=group):
+            if ep.dist is not None:
+                out.setdefault(ep.value.split(":")[0].split(".")[0], ep.dist.version)
+    return out
+
+
 def _version_of(obj) -> str | None:
     """The installed version of the distribution that ships ``obj``'s class (None when unknown)."""
     top = type(obj).__module__.split(".")[0]
+    ep_dist = _entry_point_distributions().get(top)
+    if ep_dist is not None:  # a plugin: its entry point names its distribution (no scan of every file list)
+        return ep_dist
     for dist in _packages_distributions().get(top, ()):
         try:
             return importlib.metadata.version(dist)

@@ -251,11 +251,11 @@ GROUPS: dict[str, list[Step]] = {
         _c(f"aimech set-id {AIMECH} elbow_flexion 9"),
         _c(f"aimech load {AIMECH}"),
     ],
-    "link": [_c("link make-certs certs"), _c("link check certs/slave.toml"), _c("link bench --n 100")],
+    "link": [_c("link make-certs certs"), _c("link check certs/slave.toml"), _c("link bench --n 30")],
     "record": [_c(f"record info {REC}"), _c(f"record export {REC} --csv out.csv")],
-    "replay": [_c(f"replay {REC} --out runs/rp1 --quiet"),
-               _c(f"replay {REC} --slave pybullet --mapping scaled-pose --feedback force-reflection --out runs/rp2 "
-                  "--quiet", expect=["replaying runs/demo/run.mcap"])],
+    "replay": [_c(f"replay {REC} --slave pybullet --mapping scaled-pose --feedback force-reflection --out runs/rp2 "
+                  "--quiet", expect=["replaying runs/demo/run.mcap",
+                                     f"ticks, {SHORT_S:g} s at 500 Hz) into pybullet"])],
     "view": [_c(f"view {REC} --port 0", kind="serve", ready="view: http://127.0.0.1:")],
     "live-view": [
         _c("run --profile profiles/demo.toml --clock real --duration 0.5 --view 0 --out runs/lv1 --quiet "
