@@ -92,6 +92,17 @@ def _bring_up(what: str, fn, *args):
         raise StartupError(f"{what} failed: {type(err).__name__}: {err}") from err
 
 
+def _check_scene(scene, where: str) -> None:
+    """A bad scene table refused before any robot is built, naming where it came from (flag or profile)."""
+    from exoframe.kinds.scene import SceneError, parse_scene
+
+    if scene:
+        try:
+            parse_scene(scene)
+        except SceneError as err:
+            raise SceneError(f"{where}: {err}") from None
+
+
 def _choice(opts: RunOptions, profile, kind: str):
     key = kind.rstrip("s")  # masters -> master, slaves -> slave, mappings -> mapping, feedback
     pc = getattr(profile.plugins, key)
@@ -142,6 +153,7 @@ def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end,
     s_cls, s_cfg = _choice(opts, profile, "slaves")
     map_cls, map_cfg = _choice(opts, profile, "mappings")
     scene = opts.scene if opts.scene is not None else profile.scene
+    _check_scene(scene, "--scene" if opts.scene is not None else f"profile {profile.name!r} [scene]")
     slave = _bring_up(f"slave robot {s_cls.plugin_name!r}", s_cls, s_cfg,
                       SlaveContext(dt_s=dt_s, clock=clock, scene=scene, extras=dict(opts.extras)))
     try:

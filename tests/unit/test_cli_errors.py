@@ -62,3 +62,10 @@ def test_aimech_without_a_can_bus_points_at_the_simulator_profile(tmp_path, caps
 def test_times_print_to_a_tick(rate, t, text):
     assert format_tick_time(t, rate) == text
     assert 10.0 ** -tick_decimals(rate) <= 1.0 / rate  # the last digit resolves one period
+
+
+def test_a_bad_scene_names_the_flag_before_any_robot_is_built(tmp_path, capsys):
+    rc = main(["run", "--scene", "tabel", "--duration", "0.01", "--out", str(tmp_path / "s")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.startswith("error: --scene: invalid [scene] table") and "presets: wall, table" in err
+    assert "pybullet" not in err  # refused before the robot plugin was built
