@@ -1,4 +1,5 @@
-"""A key in the running CLI as a software e-stop: space, 'e' or 's' latches the session's e-stop.
+"""A key in the running CLI as a software e-stop: space, 'e' or 's' latches the session's e-stop; other keys can
+be given actions (the episode loop's: arrows, Esc, letters; :mod:`exoframe.runtime.episodes`).
 
 Only when stdin is a terminal: a background thread puts it in cbreak mode (no Enter needed), reads keys, and
 restores the terminal settings on exit whatever happens.
@@ -11,13 +12,36 @@ import sys
 import threading
 
 ESTOP_KEYS = frozenset(" es")
+#: the terminal's escape sequences of the named keys an action may be bound to
+_SEQUENCES = {"\x1b[C": "right", "\x1b[D": "left", "\x1b[A": "up", "\x1b[B": "down",
+              "\x1bOC": "right", "\x1bOD": "left"}
+
+
+def key_names(data: str) -> list[str]:
+    """The keys in one read of the terminal: arrows by name (``right``, ``left``, ``up``, ``down``), a lone
+    Esc as ``esc``, other characters lower-cased."""
+    out, i = [], 0
+    while i < len(data):
+        if data[i] == "\x1b":
+            seq = data[i: i + 3]
+            if seq in _SEQUENCES:
+                out.append(_SEQUENCES[seq])
+                i += 3
+                continue
+            out.append("esc")
+        else:
+            out.append(data[i].lower())
+        i += 1
+    return out
 
 
 class EstopKeyListener:
-    """Calls ``trigger()`` when an e-stop key is pressed. Use as a context manager."""
+    """Calls ``trigger()`` when an e-stop key is pressed, and ``actions[key]()`` for a key given an action (the
+    e-stop keys cannot be rebound). Use as a context manager."""
 
-    def __init__(self, trigger, stream=None) -> None:
+    def __init__(self, trigger, stream=None, actions: dict | None = None) -> None:
         self.trigger = trigger
+        self.actions = {k: f for k, f in (actions or {}).items() if k not in ESTOP_KEYS}
         self.stream = stream if stream is not None else sys.stdin
         self._old = None
         self._stop = threading.Event()
@@ -47,9 +71,11 @@ class EstopKeyListener:
         while not self._stop.is_set():
             ready, _, _ = select.select([fd], [], [], 0.05)
             if ready:
-                ch = os.read(fd, 1).decode(errors="ignore").lower()
-                if ch in ESTOP_KEYS:
-                    self.trigger()
+                for key in key_names(os.read(fd, 64).decode(errors="ignore")):
+                    if key in ESTOP_KEYS:
+                        self.trigger()
+                    elif key in self.actions:
+                        self.actions[key]()
 
     def __exit__(self, *exc) -> None:
         self._stop.set()

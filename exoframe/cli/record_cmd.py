@@ -1,4 +1,5 @@
-"""``exoframe record info FILE`` and ``exoframe record export FILE --csv OUT``: an MCAP recording read back."""
+"""``exoframe record info FILE``, ``exoframe record export FILE --csv OUT`` and ``exoframe record export FILES...
+--lerobot DIR``: MCAP recordings read back, as a trace or as a LeRobot dataset."""
 
 from __future__ import annotations
 
@@ -14,9 +15,16 @@ def add_parser(subparsers) -> None:
     i.add_argument("file", help="the recording (run.mcap)")
     i.add_argument("--json", action="store_true", help="print the info as JSON")
     i.set_defaults(func=cmd_info)
-    e = sub.add_parser("export", help="export a recording (e.g. to trace.csv's columns)")
-    e.add_argument("file", help="the recording (run.mcap)")
-    e.add_argument("--csv", required=True, metavar="OUT", help="write the trace.csv columns to OUT")
+    e = sub.add_parser("export", help="export recordings: one to trace.csv's columns, or any set as a LeRobot "
+                                      "dataset (docs/datasets.md)")
+    e.add_argument("files", nargs="+", metavar="FILE", help="the recordings (run.mcap)")
+    to = e.add_mutually_exclusive_group(required=True)
+    to.add_argument("--csv", metavar="OUT", help="write the trace.csv columns of one recording to OUT")
+    to.add_argument("--lerobot", metavar="DIR", help="write a LeRobotDataset (v3.0) into the new directory DIR")
+    e.add_argument("--fps", type=float, default=50.0, help="--lerobot: frames per second (default 50)")
+    e.add_argument("--action", choices=("joints", "pose"), default="joints",
+                   help="--lerobot: the action: the slave's commanded joints (default) or the scaled target pose")
+    e.add_argument("--robot-type", default=None, help="--lerobot: info.json's robot_type (default: the slave plugin)")
     e.set_defaults(func=cmd_export)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
@@ -45,9 +53,27 @@ def cmd_info(args) -> int:
 
 
 def cmd_export(args) -> int:
-    """Write the recording's rows with ``trace.csv``'s columns."""
+    """Write one recording's rows with ``trace.csv``'s columns, or the recordings as a LeRobot dataset."""
+    if args.lerobot is not None:
+        return _export_lerobot(args)
     from exoframe.recording.reader import Recording
 
-    out = Recording(args.file).export_csv(Path(args.csv))
+    if len(args.files) != 1:
+        raise ValueError(f"--csv writes one recording; got {len(args.files)} (--lerobot takes several)")
+    out = Recording(args.files[0]).export_csv(Path(args.csv))
     print(f"wrote {out}")
+    return 0
+
+
+def _export_lerobot(args) -> int:
+    import sys
+
+    from exoframe.datasets.lerobot import export_lerobot
+
+    r = export_lerobot(args.files, args.lerobot, fps=args.fps, action=args.action, robot_type=args.robot_type)
+    print(f"wrote LeRobot dataset {r.root}: {r.episodes} episodes, {r.frames} frames at {args.fps:g} fps, "
+          f"{len(r.tasks)} tasks ({'; '.join(r.tasks)}); {r.recorded_s:.1f} s recorded exported in "
+          f"{r.export_s:.2f} s ({r.speed:.0f}x real time)")
+    for d in r.dropped:
+        print(f"dropped: {d}", file=sys.stderr)
     return 0

@@ -62,6 +62,9 @@ def add_parser(subparsers) -> None:
                         "session and can e-stop it)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-record", action="store_true", help="do not write the MCAP log DIR/run.mcap")
+    from exoframe.cli.collect import add_episode_args
+
+    add_episode_args(p)
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                    help="on an error, show the full traceback (same as `exoframe --debug run ...`)")
     p.set_defaults(func=run)
@@ -106,9 +109,11 @@ def run(args) -> int:
     The arguments are checked, then the profile loaded, then the output directory created, proven writable
     and cleared of a previous run's files, all before any plugin is built or any motor enabled.
     """
+    from exoframe.cli import collect
     from exoframe.profile import load_profile
     from exoframe.runtime.outputs import prepare_out_dir
 
+    plan = collect.prepare(args)  # --episodes: the session's length from the plan
     check_spin_us(args.spin_us)
     check_mode(args.realtime, args.realtime_priority)
     check_duration(args.duration, args.rate)
@@ -126,7 +131,7 @@ def run(args) -> int:
                       scene=_scene_arg(args.scene), duration_s=args.duration, rate_hz=args.rate, clock=args.clock,
                       spin_s=args.spin_us * 1e-6, out_dir=args.out, link_delay_ticks=args.link_delay_ticks,
                       mcap=not getattr(args, "no_record", False), realtime=args.realtime,
-                      realtime_priority=args.realtime_priority)
+                      realtime_priority=args.realtime_priority, extras=collect.extras(plan, args.task))
     if args.role != "both" or args.link != "inprocess":
         return _run_networked(profile, opts, args)
     from exoframe.cli.progress import ProgressBar
@@ -136,6 +141,7 @@ def run(args) -> int:
     pm = plugin_manager()
     session = build_session(profile, opts, on_fault=lambda f: pm.hook.exoframe_fault(fault=f))
     out = Path(args.out)
+    episodes = collect.attach(session, profile, plan)
 
     def on_signal(signum, frame):  # noqa: ARG001 - Ctrl-C / SIGTERM: e-stop, then a clean stop
         name = signal.Signals(signum).name.lower()
@@ -164,9 +170,15 @@ def run(args) -> int:
             view = LiveView(session, on_view_estop, port=view_port, host=view_host).start()
             print(f"view: {view.url} (its only control is the e-stop)", flush=True)
         wants = bool(pm.hook.exoframe_telemetry.get_hookimpls())
-        with EstopKeyListener(on_key):
+        if episodes is not None:
+            print(f"{plan.episodes} episodes of {plan.episode_s:g} s, {plan.reset_s:g} s resets: {collect.KEYS_HELP}",
+                  flush=True)
+        with EstopKeyListener(on_key, actions=episodes.keys() if episodes is not None else None):
             session.run(progress=bar, telemetry=(lambda t, i, v: pm.hook.exoframe_telemetry(t_s=t, tick=i, values=v))
-                        if wants else None, after_tick=view.after_tick if view is not None else None)
+                        if wants else None, after_tick=view.after_tick if view is not None else None,
+                        before_tick=episodes.before_tick if episodes is not None else None)
+        if episodes is not None:
+            episodes.close(session.clock.now())
     finally:
         if bar is not None:
             bar.close()

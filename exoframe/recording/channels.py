@@ -19,6 +19,8 @@ PROFILE = "exoframe"
 
 EXO_JOINT_STATES = "/exo/joint_states"
 SLAVE_JOINT_STATES = "/slave/joint_states"
+#: the slave station's commanded joints (position rad, velocity rad/s): the dataset's action
+SLAVE_JOINT_COMMAND = "/slave/joint_command"
 TF = "/tf"
 SLAVE_WRENCH = "/slave/wrench"
 MASTER_FEEDBACK = "/master/feedback"
@@ -27,6 +29,8 @@ TIMING = "/timing"
 FAULTS = "/faults"
 EVENTS = "/events"
 SESSION = "/session"
+#: episode markers (``foxglove.Log``, the message a JSON object: :mod:`exoframe.runtime.episodes`)
+EPISODE = "/episode"
 
 #: frames in ``/tf`` (parent, child)
 FRAMES = (("world", "exo_base"), ("exo_base", "exo_ee"), ("world", "slave_base"), ("slave_base", "slave_ee"),

@@ -73,12 +73,13 @@ class McapMessageWriter:
         self.has_master, self.has_slave = exo_joints is not None, slave_joints is not None
         self._ch = {C.TF: FrameTransformsChannel(C.TF, context=ctx), C.FAULTS: LogChannel(C.FAULTS, context=ctx),
                     C.EVENTS: LogChannel(C.EVENTS, context=ctx), C.TIMING: self._json_channel(C.TIMING),
-                    C.SESSION: self._json_channel(C.SESSION)}
+                    C.SESSION: self._json_channel(C.SESSION), C.EPISODE: LogChannel(C.EPISODE, context=ctx)}
         if self.has_master:
             self._ch[C.EXO_JOINT_STATES] = JointStatesChannel(C.EXO_JOINT_STATES, context=ctx)
             self._ch[C.MASTER_FEEDBACK] = self._json_channel(C.MASTER_FEEDBACK)
         if self.has_slave:
             self._ch[C.SLAVE_JOINT_STATES] = JointStatesChannel(C.SLAVE_JOINT_STATES, context=ctx)
+            self._ch[C.SLAVE_JOINT_COMMAND] = JointStatesChannel(C.SLAVE_JOINT_COMMAND, context=ctx)
             self._ch[C.SLAVE_WRENCH] = self._json_channel(C.SLAVE_WRENCH)
             self._ch[C.SLAVE_STATUS] = self._json_channel(C.SLAVE_STATUS)
         self._ix = index
@@ -125,6 +126,7 @@ class McapMessageWriter:
                           '"feedback_ok":%s,"dq_ff_rad":[' + ",".join(["%r"] * n) + "]}")
         if self.has_slave:
             self._i_qr, self._i_dqr = ix[f"q_r_{self._slave_joints[0]}"], ix[f"dq_r_{self._slave_joints[0]}"]
+            self._i_qc, self._i_dqc = ix[f"q_c_{self._slave_joints[0]}"], ix[f"dq_c_{self._slave_joints[0]}"]
             self._i_eer, self._i_tgt, self._i_w = ix["ee_r_x"], ix["target_x"], ix["f_x"]
             self._i_reached, self._i_resid, self._i_eng = ix["ik_reached"], ix["ik_residual_m"], ix["engaged"]
             self._i_sample_t = ix["sample_t_s"]
@@ -170,6 +172,10 @@ class McapMessageWriter:
             joints = [JointState(name=name, position=r[q + j], velocity=r[dq + j])
                       for j, name in enumerate(self._slave_joints)]
             ch[C.SLAVE_JOINT_STATES].log(JointStates(timestamp=stamp, joints=joints), log_time=t)
+            q, dq = self._i_qc, self._i_dqc
+            joints = [JointState(name=name, position=r[q + j], velocity=r[dq + j])
+                      for j, name in enumerate(self._slave_joints)]
+            ch[C.SLAVE_JOINT_COMMAND].log(JointStates(timestamp=stamp, joints=joints), log_time=t)
             tf.append(_identity(stamp, "world", "slave_base"))
             for first, child in ((self._i_eer, "slave_ee"), (self._i_tgt, "target")):
                 e = first
@@ -184,7 +190,7 @@ class McapMessageWriter:
         ch[C.TF].log(FrameTransforms(transforms=tf), log_time=t)
         tm = self._t_timing.replace("%s", ts, 1).replace("%s", _bool(r[self._i_fault]), 1)
         ch[C.TIMING].log(_fmt(tm, [r[self._i_compute], r[self._i_late]]), log_time=t)
-        self.messages += 3 + 3 * self.has_slave + 2 * self.has_master
+        self.messages += 3 + 4 * self.has_slave + 2 * self.has_master
         self.t_last = t_s
 
     def log(self, topic: str, t_s: float, level: int, name: str, message: str) -> None:

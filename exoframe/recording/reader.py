@@ -159,7 +159,8 @@ class Recording:
         ix = {c: i for i, c in enumerate(cols)}
         per = defaultdict(list)
         for topic, t, _, dec in self.messages([C.EXO_JOINT_STATES, C.SLAVE_JOINT_STATES, C.TF, C.SLAVE_WRENCH,
-                                               C.MASTER_FEEDBACK, C.SLAVE_STATUS, C.TIMING]):
+                                               C.MASTER_FEEDBACK, C.SLAVE_STATUS, C.TIMING,
+                                               C.SLAVE_JOINT_COMMAND]):
             per[topic].append((t, dec))
         n = len(per[C.TIMING])
         rows = np.full((n, len(cols)), np.nan)
@@ -201,6 +202,10 @@ class Recording:
                 for j, js in enumerate(d.joints):
                     rows[k, ix[f"q_r_{slave[j]}"]] = js.position
                     rows[k, ix[f"dq_r_{slave[j]}"]] = js.velocity
+            for k, (_, d) in enumerate(per[C.SLAVE_JOINT_COMMAND][:n]):  # absent before the dataset export
+                for j, js in enumerate(d.joints):
+                    rows[k, ix[f"q_c_{slave[j]}"]] = js.position
+                    rows[k, ix[f"dq_c_{slave[j]}"]] = js.velocity
             for k, (_, d) in enumerate(per[C.SLAVE_WRENCH][:n]):
                 i = ix["f_x"]
                 rows[k, i: i + 6] = [_num(d[g][a]) for g in ("force", "torque") for a in "xyz"]

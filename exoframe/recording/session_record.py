@@ -56,7 +56,8 @@ def session_description(profile, opts, master=None, slave=None) -> dict:
             "exo_joints": list(master.exo.joint_names) if master is not None else None,
             "passive_joints": list(master.exo.passive_joint_names) if master is not None else None,
             "slave_joints": list(slave.slave.joint_names) if slave is not None else None,
-            "stations": [s for s, st in (("master", master), ("slave", slave)) if st is not None]}
+            "stations": [s for s, st in (("master", master), ("slave", slave)) if st is not None],
+            "task": opts.extras.get("task"), "episodes": opts.extras.get("episode_plan")}
 
 
 def attachments(profile, master=None, slave=None) -> dict:
@@ -85,4 +86,5 @@ def mcap_spec(out_dir, profile, opts, master=None, slave=None, fault_logs=()):
                     exo_joints=tuple(master.exo.joint_names) if master is not None else None,
                     passive_joints=tuple(master.exo.passive_joint_names) if master is not None else (),
                     slave_joints=tuple(slave.slave.joint_names) if slave is not None else None,
-                    fault_logs=tuple(fault_logs), events=master.events if master is not None else None)
+                    fault_logs=tuple(fault_logs), events=master.events if master is not None else None,
+                    markers=opts.extras.get("episode_markers"))

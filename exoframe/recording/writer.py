@@ -82,6 +82,7 @@ class McapSpec:
         slave_joints: the slave's joint names (None: no slave station).
         fault_logs: the stations' :class:`~exoframe.safety.faults.FaultLog` objects, written to ``/faults``.
         events: the master station's event list (``(t_s, kind, ...)`` tuples), written to ``/events``.
+        markers: the episode loop's marker list (``(t_s, json_text)``), written to ``/episode``.
     """
 
     path: Path
@@ -92,6 +93,7 @@ class McapSpec:
     slave_joints: tuple | None = None
     fault_logs: tuple = ()
     events: list | None = field(default=None, repr=False)
+    markers: list | None = field(default=None, repr=False)
 
 
 class TraceWriterProcess:
@@ -123,6 +125,8 @@ class TraceWriterProcess:
         self._events = mcap.events if mcap is not None else None
         self._logged_faults = [0] * len(self._fault_logs)
         self._logged_events = 0
+        self._markers = mcap.markers if mcap is not None else None
+        self._logged_markers = 0
         self._put = 0  # blocks handed over
         rows, ncol = max(1, int(block_rows)), len(columns)
         # the ring: an unnamed shared file (memfd), mapped here and in the child; freed when both are gone
@@ -278,6 +282,12 @@ class TraceWriterProcess:
             if not self._send_log((C.EVENTS, e[0], 2, str(e[1]), " ".join(str(x) for x in e[2:])), blocking):
                 return
             self._logged_events += 1
+        mk = self._markers
+        while mk is not None and len(mk) > self._logged_markers:
+            t_s, text = mk[self._logged_markers]
+            if not self._send_log((C.EPISODE, t_s, 2, "episode", text), blocking):
+                return
+            self._logged_markers += 1
 
     def _readline(self, timeout_s: float) -> str:
         """A line of the child's standard output within ``timeout_s`` ('' if none)."""

@@ -186,6 +186,8 @@ class Session:
                        for e in self.master.events],
             "estop": {"active": self.estop.active, "source": self.estop.source},
             "stopped_early": self.stop_reason or None,
+            **({"episodes": self.opts.extras["episode_loop"].summary()} if "episode_loop" in self.opts.extras
+               else {}),
             "link": {"kind": "inprocess", "delay_ticks": self.opts.link_delay_ticks,
                      "master_end": self.link.master.stats(), "slave_end": self.link.slave.stats()},
         }

@@ -14,7 +14,8 @@ a networked station its own side. The columns (units in the README's ``trace.csv
   ``ee_r_x..ee_r_qw`` (slave end-effector), ``f_x..m_z`` (wrench on the robot, N and N m, slave base frame),
   ``ik_reached``, ``ik_residual_m``, ``engaged``, ``sample_t_s`` (the master's send time of the sample the
   target was mapped from, s of the master clock: ``target_*`` is the scaled master pose at that instant),
-  then ``dq_r_<joint>`` (rad/s);
+  then ``dq_r_<joint>`` (rad/s), and ``q_c_<joint>`` / ``dq_c_<joint>`` (the joints commanded to the robot, rad
+  and rad/s: the motion filter's output, held while the slave holds);
 * always ``fault`` (1 while any recorded station is faulted), ``compute_us`` and ``late_us`` (the tick's
   compute time and start lateness, µs, as :class:`~exoframe.runtime.loop.TickStats` counts them).
 
@@ -83,7 +84,8 @@ def slave_columns(joint_names) -> list[str]:
     """The slave group's columns for a robot with ``joint_names``."""
     return (vector_columns("target_", _POSE) + vector_columns("q_r_", joint_names) + vector_columns("ee_r_", _POSE)
             + ["f_x", "f_y", "f_z", "m_x", "m_y", "m_z", "ik_reached", "ik_residual_m", "engaged", "sample_t_s"]
-            + vector_columns("dq_r_", joint_names))
+            + vector_columns("dq_r_", joint_names) + vector_columns("q_c_", joint_names)
+            + vector_columns("dq_c_", joint_names))
 
 
 def trace_columns(master_joints=None, slave_joints=None) -> list[str]:
@@ -184,7 +186,8 @@ class TraceWriter:
                       (self._span(f"q_r_{sn[0]}", len(sn)), s.state.q_rad),
                       (self._span("ee_r_x", 3), s.state.ee_pos_m), (self._span("ee_r_qx", 4), s.state.ee_quat_xyzw),
                       (self._span("f_x", 6), s.state.wrench_n),
-                      (self._span(f"dq_r_{sn[0]}", len(sn)), s.state.dq_rad_s)]
+                      (self._span(f"dq_r_{sn[0]}", len(sn)), s.state.dq_rad_s),
+                      (self._span(f"q_c_{sn[0]}", len(sn)), s.q_cmd), (self._span(f"dq_c_{sn[0]}", len(sn)), s.dq_cmd)]
         return tuple(pairs)
 
     def _write_header(self) -> None:

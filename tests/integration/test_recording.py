@@ -31,6 +31,7 @@ TICKS = int(DURATION_S * RATE_HZ)
 PER_TICK = {  # topic: (schema name, schema encoding, message encoding)
     "/exo/joint_states": ("foxglove.JointStates", "protobuf", "protobuf"),
     "/slave/joint_states": ("foxglove.JointStates", "protobuf", "protobuf"),
+    "/slave/joint_command": ("foxglove.JointStates", "protobuf", "protobuf"),
     "/tf": ("foxglove.FrameTransforms", "protobuf", "protobuf"),
     "/slave/wrench": ("exoframe.Wrench", "jsonschema", "json"),
     "/master/feedback": ("exoframe.MasterFeedback", "jsonschema", "json"),

@@ -1,0 +1,1 @@
+"""Datasets for robot learning from exoframe recordings (:mod:`exoframe.datasets.lerobot`: LeRobotDataset v3.0)."""
