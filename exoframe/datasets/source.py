@@ -1,16 +1,21 @@
 """One recording read for a dataset: the per-tick arrays a dataset needs, the session and the episode markers.
 
-:func:`read_source` reads the MCAP front to back with the ``mcap`` library's stream reader (every chunk's CRC
-checked), so a recording cut off by a kill (no footer, maybe a half-written last chunk) gives every whole chunk
-before the cut; :attr:`Source.truncated` then says where it stopped. Only the channels a dataset uses are
-decoded: ``/slave/joint_states``, ``/slave/joint_command``, ``/exo/joint_states``, ``/slave/wrench``,
-``/episode`` (and ``/tf`` for the pose action). The per-tick arrays are cut to the ticks every channel has.
+:func:`read_source` reads the MCAP front to back, record by record (every chunk's CRC checked; the schema,
+channel, metadata records parsed by the ``mcap`` library, the messages of the channels wanted taken in place:
+:func:`_scan_chunk` says why), so a recording cut off by a kill (no footer, maybe a half-written last chunk)
+gives every whole chunk before the cut; :attr:`Source.truncated` then says where it stopped. Only the channels
+a dataset uses are decoded: ``/slave/joint_states``, ``/slave/joint_command``, ``/exo/joint_states``,
+``/slave/wrench``, ``/episode`` (and ``/tf`` for the pose action). The per-tick arrays are cut to the ticks
+every channel has.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import math
+import struct
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -70,6 +75,103 @@ def _joint_states(decode, datas: list, names: list[str]) -> np.ndarray:
     return out
 
 
+_OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK, _OP_METADATA = 0x02, 0x03, 0x04, 0x05, 0x06, 0x0C
+_U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
+_CHUNK_HEAD = struct.Struct("<QQQI")
+_MAGIC = b"\x89MCAP0\r\n"
+
+
+class _Chunk:
+    """A chunk record's fields (the ``mcap`` library's names)."""
+
+    def __init__(self, buf: bytes, body: int, end: int) -> None:
+        (self.message_start_time, self.message_end_time, self.uncompressed_size,
+         self.uncompressed_crc) = _CHUNK_HEAD.unpack_from(buf, body)
+        k = body + _CHUNK_HEAD.size
+        n = _U32.unpack_from(buf, k)[0]
+        self.compression = buf[k + 4: k + 4 + n].decode()
+        k += 4 + n
+        size = _U64.unpack_from(buf, k)[0]
+        if k + 8 + size > end:
+            raise ValueError("chunk records overrun the chunk")
+        self.data = buf[k + 8: k + 8 + size]
+
+
+def _scan_file(path: Path, topic_of: dict, data: dict, times: dict, last: list, on_record) -> None:
+    """Every top-level record of the MCAP at ``path`` in order: chunks scanned (:func:`_scan_chunk`), schema,
+    channel, message and metadata records handed to ``on_record`` (parsed by the ``mcap`` library), the rest
+    (message and chunk indexes, attachments, the summary) skipped. A record cut off by the file's end raises
+    ``ValueError`` after everything before it was taken (a killed run's recording: its whole chunks)."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Channel, Message, Metadata, Schema
+
+    buf = path.read_bytes()
+    end = len(buf)
+    pos = len(_MAGIC)
+    parse = {_OP_SCHEMA: Schema.read, _OP_CHANNEL: Channel.read, _OP_METADATA: Metadata.read}
+    while True:
+        if pos + 9 > end:
+            raise ValueError("no footer: the file ends inside the data section")
+        op = buf[pos]
+        length = _U64.unpack_from(buf, pos + 1)[0]
+        body = pos + 9
+        pos = body + length
+        if pos > end:
+            raise ValueError(f"a record (opcode {op:#x}) is cut off by the end of the file")
+        if op == _OP_CHUNK:
+            _scan_chunk(_Chunk(buf, body, pos), topic_of, data, times, last, on_record)
+        elif op in parse:
+            on_record(parse[op](ReadDataStream(io.BytesIO(buf[body:pos]))))
+        elif op == _OP_MESSAGE:
+            on_record(Message.read(ReadDataStream(io.BytesIO(buf[body:pos])), length))
+        elif op == _OP_FOOTER:
+            return
+
+
+def _scan_chunk(chunk, topic_of: dict, data: dict, times: dict, last: list, on_record) -> None:
+    """The messages of the wanted channels in one chunk (its CRC checked), appended to ``data`` / ``times``.
+
+    The ``mcap`` library's stream reader builds a record object for every message of every channel and every
+    message index (three quarters of an export's time, 60 s of 500 Hz exported at 30x real time in CPU time
+    with it); this scan reads each message's channel id and log time in place and
+    copies only the wanted ones. Schema and channel records (rare) are parsed by the ``mcap`` library."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Channel, Schema
+
+    if chunk.compression == "lz4":
+        import lz4.frame
+
+        buf = lz4.frame.decompress(chunk.data)
+    elif chunk.compression == "zstd":
+        import zstandard
+
+        buf = zstandard.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+    elif chunk.compression == "":
+        buf = bytes(chunk.data)
+    else:
+        raise ValueError(f"unknown chunk compression {chunk.compression!r}")
+    if chunk.uncompressed_crc and zlib.crc32(buf) != chunk.uncompressed_crc:
+        raise ValueError(f"chunk CRC mismatch at t={chunk.message_start_time * 1e-9:.3f} s")
+    pos, end = 0, len(buf)
+    u16, u64 = _U16.unpack_from, _U64.unpack_from
+    while pos < end:
+        op = buf[pos]
+        length = u64(buf, pos + 1)[0]
+        body = pos + 9
+        pos = body + length
+        if op == _OP_MESSAGE:
+            topic = topic_of.get(u16(buf, body)[0])
+            if topic is not None:
+                t = u64(buf, body + 6)[0]
+                data[topic].append(buf[body + 22: pos])
+                times[topic].append(t)
+                last[0] = t
+        elif op == _OP_CHANNEL:
+            on_record(Channel.read(ReadDataStream(io.BytesIO(buf[body:pos]))))
+        elif op == _OP_SCHEMA:
+            on_record(Schema.read(ReadDataStream(io.BytesIO(buf[body:pos]))))
+
+
 def _num(x) -> float:
     return math.nan if x is None else float(x)
 
@@ -82,7 +184,6 @@ def read_source(path: str | Path, pose: bool = False) -> Source:
     """
     from mcap.exceptions import McapError
     from mcap.records import Channel, Message, Metadata, Schema
-    from mcap.stream_reader import StreamReader
     from mcap_protobuf.decoder import DecoderFactory
 
     p = Path(path)
@@ -98,28 +199,30 @@ def read_source(path: str | Path, pose: bool = False) -> Source:
     decoders: dict[str, object] = {}
     session, truncated = None, None
     factory = DecoderFactory()
-    last_ns = 0
-    with open(p, "rb") as f:
-        try:
-            for rec in StreamReader(f, validate_crcs=True).records:
-                if isinstance(rec, Message):
-                    topic = topic_of.get(rec.channel_id)
-                    if topic is not None:
-                        data[topic].append(rec.data)
-                        times[topic].append(rec.log_time)
-                    last_ns = rec.log_time
-                elif isinstance(rec, Channel):
-                    if rec.topic in want:
-                        topic_of[rec.id] = rec.topic
-                        if rec.message_encoding == "protobuf":
-                            decoders[rec.topic] = factory.decoder_for("protobuf", schemas[rec.schema_id])
-                elif isinstance(rec, Schema):
-                    schemas[rec.id] = rec
-                elif isinstance(rec, Metadata) and rec.name == C.SESSION_METADATA:
-                    session = dict(rec.metadata)
-        except (McapError, EOFError, ValueError, OSError) as err:
-            truncated = (f"cut off after t={last_ns * 1e-9:.3f} s ({type(err).__name__}: "
-                         f"{' '.join(str(err).split()) or 'end of file'})")
+    last = [0]
+
+    def on_record(rec) -> None:
+        nonlocal session
+        if isinstance(rec, Channel):
+            if rec.topic in want:
+                topic_of[rec.id] = rec.topic
+                if rec.message_encoding == "protobuf":
+                    decoders[rec.topic] = factory.decoder_for("protobuf", schemas[rec.schema_id])
+        elif isinstance(rec, Schema):
+            schemas[rec.id] = rec
+        elif isinstance(rec, Message):
+            topic = topic_of.get(rec.channel_id)
+            if topic is not None:
+                data[topic].append(rec.data)
+                times[topic].append(rec.log_time)
+                last[0] = rec.log_time
+        elif isinstance(rec, Metadata) and rec.name == C.SESSION_METADATA:
+            session = dict(rec.metadata)
+
+    try:
+        _scan_file(p, topic_of, data, times, last, on_record)
+    except (McapError, ValueError) as err:
+        truncated = f"cut off after t={last[0] * 1e-9:.3f} s ({' '.join(str(err).split())})"
     if session is None:
         raise RecordingError(f"{p}: not an exoframe recording (no {C.SESSION_METADATA!r} metadata"
                              + (f"; {truncated}" if truncated else "") + ")")
