@@ -10,7 +10,7 @@ PYTEST_ARGS ?= --durations=30
 # the browser tests drive Debian's chromium (.ci/ensure-chromium.sh); Playwright never downloads one
 export PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD := 1
 
-.PHONY: setup demo lint test bench clean
+.PHONY: setup demo lint test test-dataset bench clean
 
 $(STAMP): pyproject.toml $(wildcard plugins/*/pyproject.toml) Makefile .ci/ensure-chromium.sh
 	@bash .ci/ensure-python.sh "$(PYTHON)"
@@ -32,8 +32,14 @@ test: setup
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q $(PYTEST_ARGS)
 
+# LeRobot's own reader loads an export (tests/dataset): lerobot and torch live in .venv-lerobot only
+# (.ci/ensure-lerobot.sh builds it once: ~5 min and 1.5 GB on this machine)
+test-dataset: setup
+	@bash .ci/ensure-lerobot.sh
+	.venv-lerobot/bin/python -m pytest -q tests/dataset
+
 bench: setup
 	$(VENV)/bin/exoframe bench
 
 clean:
-	rm -rf $(VENV) runs
+	rm -rf $(VENV) .venv-lerobot runs
