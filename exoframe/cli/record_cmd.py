@@ -25,6 +25,7 @@ def add_parser(subparsers) -> None:
     e.add_argument("--action", choices=("joints", "pose"), default="joints",
                    help="--lerobot: the action: the slave's commanded joints (default) or the scaled target pose")
     e.add_argument("--robot-type", default=None, help="--lerobot: info.json's robot_type (default: the slave plugin)")
+    e.add_argument("--force", action="store_true", help="--lerobot: replace DIR if it holds a LeRobot dataset")
     e.set_defaults(func=cmd_export)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
@@ -70,7 +71,8 @@ def _export_lerobot(args) -> int:
 
     from exoframe.datasets.lerobot import export_lerobot
 
-    r = export_lerobot(args.files, args.lerobot, fps=args.fps, action=args.action, robot_type=args.robot_type)
+    r = export_lerobot(args.files, args.lerobot, fps=args.fps, action=args.action, robot_type=args.robot_type,
+                       force=args.force)
     print(f"wrote LeRobot dataset {r.root}: {r.episodes} episodes, {r.frames} frames at {args.fps:g} fps, "
           f"{len(r.tasks)} tasks ({'; '.join(r.tasks)}); {r.recorded_s:.1f} s recorded exported in "
           f"{r.export_s:.2f} s ({r.speed:.0f}x real time)")

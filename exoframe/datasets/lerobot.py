@@ -181,10 +181,11 @@ def _write_tasks(path: Path, tasks: list[str]) -> None:
 
 
 def export_lerobot(files, root: str | Path, fps: float = 50.0, action: str = "joints",
-                   robot_type: str | None = None) -> ExportResult:
+                   robot_type: str | None = None, force: bool = False) -> ExportResult:
     """Export ``files`` (exoframe recordings) into a new LeRobotDataset v3.0 at ``root`` (see the module).
 
-    ``root`` must not exist or be empty; the dataset is written beside it and moved into place whole.
+    ``root`` must not exist or be empty (``force``: or hold a LeRobot dataset, ``meta/info.json``, which is
+    replaced); the dataset is written beside it and moved into place whole.
 
     Raises:
         ExportError: bad ``fps`` / ``action``, ``root`` not empty, mixed joint counts, no episode at all.
@@ -202,8 +203,10 @@ def export_lerobot(files, root: str | Path, fps: float = 50.0, action: str = "jo
     if float(fps).is_integer():
         fps = int(fps)
     root = Path(root)
-    if root.exists() and (not root.is_dir() or any(root.iterdir())):
-        raise ExportError(f"{root}: exists and is not an empty directory; give a new dataset directory")
+    replace = force and (root / "meta" / "info.json").is_file()
+    if root.exists() and not replace and (not root.is_dir() or any(root.iterdir())):
+        raise ExportError(f"{root}: exists and is not an empty directory; give a new dataset directory (--force "
+                          "replaces a LeRobot dataset, a directory with meta/info.json)")
     files = [Path(f) for f in files]
     if not files:
         raise ExportError("no recordings given")
@@ -292,7 +295,9 @@ def export_lerobot(files, root: str | Path, fps: float = 50.0, action: str = "jo
                 "video_files_size_in_mb": VIDEO_FILE_MB, "fps": fps, "splits": {"train": f"0:{len(episodes)}"},
                 "data_path": DATA_PATH, "video_path": None, "features": features}
         (tmp / "meta" / "info.json").write_text(json.dumps(info, indent=4))
-        if root.exists():
+        if replace:
+            shutil.rmtree(root)
+        elif root.exists():
             root.rmdir()
         os.replace(tmp, root)
     except BaseException:

@@ -241,6 +241,11 @@ def test_bad_export_options_are_refused(three, tmp_path):
     with pytest.raises(ExportError, match="not an empty directory"):
         export_lerobot([three / "run.mcap"], tmp_path / "full")
     assert (tmp_path / "full" / "keep.txt").read_text() == "mine"
+    with pytest.raises(ExportError, match="not an empty directory"):  # --force replaces only a dataset
+        export_lerobot([three / "run.mcap"], tmp_path / "full", force=True)
+    export_lerobot([three / "run.mcap"], tmp_path / "ds")
+    r = export_lerobot([three / "run.mcap"], tmp_path / "ds", fps=25, force=True)
+    assert json.loads((tmp_path / "ds/meta/info.json").read_text())["total_frames"] == r.frames
 
 
 def test_episode_keys_through_a_terminal():
