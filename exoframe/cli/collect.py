@@ -28,6 +28,9 @@ def prepare(args):
         raise ConfigError("--task must be a non-empty description of the task, e.g. --task \"wipe the table\"")
     if args.episodes is None:
         return None
+    if getattr(args, "role", "both") != "both" or getattr(args, "link", "inprocess") != "inprocess":
+        raise ConfigError("--episodes runs an in-process session (--role both --link inprocess); a networked "
+                          "station has no episode loop yet")
     plan = check_plan(args.episodes, args.episode_s, args.reset_s, args.task, args.rate)
     args.duration = plan.session_s(args.rate)
     return plan

@@ -248,6 +248,17 @@ def test_bad_export_options_are_refused(three, tmp_path):
     assert json.loads((tmp_path / "ds/meta/info.json").read_text())["total_frames"] == r.frames
 
 
+def test_bad_episode_flags_are_refused_before_anything_starts(tmp_path, capsys):
+    base = ["run", "--profile", str(DEMO), "--out", str(tmp_path / "x"), "--quiet"]
+    for extra, what in ((["--episodes", "0"], "--episodes"), (["--episodes", "2", "--episode-s", "nan"],
+                                                                 "--episode-s"),
+                        (["--episodes", "2", "--reset-s", "-1"], "--reset-s"), (["--task", " "], "--task"),
+                        (["--episodes", "2", "--role", "master", "--link", "zenoh"], "in-process")):
+        assert main(base + extra) != 0
+        assert what in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
 def test_episode_keys_through_a_terminal():
     from exoframe.cli.estop_key import EstopKeyListener, key_names
 
