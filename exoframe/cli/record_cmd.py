@@ -74,8 +74,8 @@ def _export_lerobot(args) -> int:
     r = export_lerobot(args.files, args.lerobot, fps=args.fps, action=args.action, robot_type=args.robot_type,
                        force=args.force)
     print(f"wrote LeRobot dataset {r.root}: {r.episodes} episodes, {r.frames} frames at {args.fps:g} fps, "
-          f"{len(r.tasks)} tasks ({'; '.join(r.tasks)}); {r.recorded_s:.1f} s recorded exported in "
-          f"{r.export_s:.2f} s ({r.speed:.0f}x real time)")
+          f"{len(r.tasks)} task{'s' if len(r.tasks) != 1 else ''} ({'; '.join(r.tasks)}); {r.recorded_s:.1f} s "
+          f"recorded exported in {r.export_s:.2f} s ({r.speed:.0f}x real time)")
     for d in r.dropped:
         print(f"dropped: {d}", file=sys.stderr)
     return 0

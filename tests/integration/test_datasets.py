@@ -179,6 +179,20 @@ def test_frames_equal_the_mcap_at_their_timestamps(three, tmp_path):
                     assert np.all(np.abs(got - near) <= step / 2 + 1e-6 + 1e-6 * np.abs(near)), key
 
 
+def test_pose_action_is_the_scaled_target(three, tmp_path):
+    rec = Recording(three / "run.mcap")
+    cols, rows = rec.trace_rows()
+    i = cols.index("target_x")
+    kept = json.loads((three / "summary.json").read_text())["episodes"]["kept"]
+    export_lerobot([three / "run.mcap"], tmp_path / "ds", action="pose")
+    info = json.loads((tmp_path / "ds/meta/info.json").read_text())
+    assert info["features"]["action"]["names"] == ["x", "y", "z", "qx", "qy", "qz", "qw"]
+    d = _parquet(tmp_path / "ds", "data/chunk-000/file-000.parquet")
+    for k in range(0, len(d["index"]), 7):
+        j = int(np.searchsorted(rows[:, 0], kept[d["episode_index"][k]]["start_s"] + d["timestamp"][k] - 1e-7))
+        np.testing.assert_allclose(d["action"][k], rows[j, i: i + 7], rtol=1e-6, atol=1e-7)
+
+
 def test_interpolation_matches_a_closed_form():
     t = np.arange(0, 1.0001, 0.002)
     v = np.stack([3 * t - 1, np.sin(2 * np.pi * t)], axis=1)
