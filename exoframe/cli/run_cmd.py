@@ -165,9 +165,11 @@ def run(args) -> int:
     view = None
     try:
         if view_port is not None:
+            from exoframe.view.episode_buttons import view_actions
             from exoframe.view.live import LiveView
 
-            view = LiveView(session, on_view_estop, port=view_port, host=view_host).start()
+            view = LiveView(session, on_view_estop, port=view_port, host=view_host,
+                            actions=view_actions(episodes)).start()
             print(f"view: {view.url} (its only control is the e-stop)", flush=True)
         wants = bool(pm.hook.exoframe_telemetry.get_hookimpls())
         if episodes is not None:

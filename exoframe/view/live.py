@@ -5,8 +5,8 @@ Off the loop's interpreter: :class:`LiveView` starts the view's own process
 pictures a second, at a lower priority). The loop's process only publishes the latest state into a small
 shared-memory block (:mod:`exoframe.view.feed`) after a tick's timed part, and never waits for the view. The
 page's e-stop button comes back as one message on a pipe, which a thread blocked on it turns into the e-stop
-callback the CLI gives (the same ``Estop.trigger`` path as the space bar, with source ``view``); nothing
-else comes back.
+callback the CLI gives (the same ``Estop.trigger`` path as the space bar, with source ``view``); with
+``actions`` (``run --episodes``), the episode buttons' messages come back the same way; nothing else does.
 
 Binding: 127.0.0.1 unless a host is given explicitly (``--view-host``, with a warning: the page shows the
 session and can e-stop it, and viser has no authentication).
@@ -83,11 +83,14 @@ class LiveView:
     """
 
     def __init__(self, session, on_estop: Callable[[], None], port: int = DEFAULT_PORT, host: str = LOOPBACK,
-                 rate_hz: float = DEFAULT_RATE_HZ, start_timeout_s: float = START_TIMEOUT_S) -> None:
+                 rate_hz: float = DEFAULT_RATE_HZ, start_timeout_s: float = START_TIMEOUT_S,
+                 actions: dict | None = None) -> None:
         from exoframe.view.feed import FeedBlock, FeedLayout, FeedWriter
 
         self.session = session
         self.on_estop = on_estop
+        #: message -> callable for the episode buttons (:func:`~exoframe.view.episode_buttons.view_actions`)
+        self.actions = dict(actions or {})
         self.port = check_port(port)
         self.host = host
         self.rate_hz = check_view_rate(rate_hz)
@@ -131,7 +134,8 @@ class LiveView:
         status_r, status_w = os.pipe()
         control_r, control_w = os.pipe()
         spec = {"spec": {"slave_urdf": str(slave.urdf_path), "slave_joint_names": list(slave.joint_names),
-                         "obstacles": obstacles, "host": self.host, "port": self.port, "rate_hz": self.rate_hz},
+                         "obstacles": obstacles, "host": self.host, "port": self.port, "rate_hz": self.rate_hz,
+                         "episode_buttons": bool(self.actions)},
                 "feed_fd": self.block.fd, "feed_bytes": self.block.nbytes, "estop_fd": estop_w,
                 "status_fd": status_w, "control_fd": control_r}
         env = side_process_env()
@@ -171,10 +175,13 @@ class LiveView:
         return None
 
     def _read_estop(self) -> None:
-        """The e-stop channel's thread: blocked on the pipe; the one message it acts on is the e-stop."""
+        """The e-stop channel's thread: blocked on the pipe; it acts on the e-stop and the episode buttons."""
         try:
             while True:
-                if self._estop_r.recv_bytes(maxlength=64) == ESTOP_MESSAGE:
+                msg = self._estop_r.recv_bytes(maxlength=64)
+                if msg in self.actions:
+                    self.actions[msg]()
+                elif msg == ESTOP_MESSAGE:
                     self.estops_received += 1
                     try:
                         self.on_estop()

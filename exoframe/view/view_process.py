@@ -10,7 +10,8 @@ copies the feed's block into a :class:`~exoframe.view.frame.ViewFrame`
 
 Its channels to the loop's process, each one way:
 
-- ``estop``: the page's e-stop button sends :data:`ESTOP_MESSAGE`, once; nothing else is ever sent on it;
+- ``estop``: the page's e-stop button sends :data:`ESTOP_MESSAGE`, once; with ``episode_buttons`` the episode
+  buttons send their messages (:mod:`exoframe.view.episode_buttons`); nothing else is ever sent on it;
 - ``status``: ``("ready", port)`` when the page is served (or ``("error", text)``), ``("done", frames, saved)``
   when it ends;
 - ``control`` (from the loop's process): ``("stop", png_path_or_None)``. Its end of file (the loop's process
@@ -49,6 +50,7 @@ class ViewSpec:
         obstacles: ``(centre_m, half_extents_m, rpy_rad)`` boxes in the slave base frame, plain floats.
         host, port: where the page is served (port 0: any free one).
         rate_hz: drawing rate, Hz.
+        episode_buttons: also the episode loop's buttons (``run --episodes``).
     """
 
     slave_urdf: str
@@ -57,6 +59,7 @@ class ViewSpec:
     host: str
     port: int
     rate_hz: float
+    episode_buttons: bool = False
 
 
 def save_render(server, path: str | Path, width: int = 1280, height: int = 800,
@@ -109,6 +112,10 @@ def serve(spec: ViewSpec, raw, estop, status, control) -> None:
                     pass
 
         panels = StatusPanels(server, on_estop, spec.rate_hz)
+        if spec.episode_buttons:
+            from exoframe.view.episode_buttons import add_episode_buttons
+
+            add_episode_buttons(server, estop)
     except Exception as err:
         status.send(("error", " ".join(f"{type(err).__name__}: {err}".split())))
         raise
@@ -173,7 +180,8 @@ def main(argv: list[str] | None = None) -> int:
     sp = args["spec"]
     spec = ViewSpec(slave_urdf=sp["slave_urdf"], slave_joint_names=tuple(sp["slave_joint_names"]),
                     obstacles=tuple((tuple(c), tuple(h), tuple(r)) for c, h, r in sp["obstacles"]),
-                    host=sp["host"], port=int(sp["port"]), rate_hz=float(sp["rate_hz"]))
+                    host=sp["host"], port=int(sp["port"]), rate_hz=float(sp["rate_hz"]),
+                    episode_buttons=bool(sp.get("episode_buttons")))
     block = FeedBlock(args["feed_bytes"], fd=args["feed_fd"])
     serve(spec, block.buffer, Connection(args["estop_fd"], readable=False),
           Connection(args["status_fd"], readable=False), Connection(args["control_fd"], writable=False))
