@@ -67,6 +67,9 @@ def add_parser(subparsers) -> None:
                         "session and can e-stop it)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-record", action="store_true", help="do not write the MCAP log DIR/run.mcap")
+    from exoframe.cli.collect import add_episode_args
+
+    add_episode_args(p)
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                    help="on an error, show the full traceback (same as `exoframe --debug run ...`)")
     p.set_defaults(func=run)
@@ -121,11 +124,13 @@ def run(args) -> int:
 
 
 def _run(args, signals) -> int:
+    from exoframe.cli import collect
     from exoframe.profile import load_profile
     from exoframe.runtime.outputs import prepare_out_dir
     from exoframe.runtime.signals import checkpoint
 
     checkpoint("args")
+    plan = collect.prepare(args)  # --episodes: the session's length from the plan
     check_spin_us(args.spin_us)
     check_duration(args.duration, args.rate)
     check_link_delay_ticks(args.link_delay_ticks)
@@ -148,7 +153,7 @@ def _run(args, signals) -> int:
                       feedback_config=parse_json_table(args.feedback_config, "--feedback-config"),
                       scene=_scene_arg(args.scene), duration_s=args.duration, rate_hz=args.rate, clock=args.clock,
                       spin_s=args.spin_us * 1e-6, out_dir=args.out, link_delay_ticks=args.link_delay_ticks,
-                      mcap=not getattr(args, "no_record", False), **rt_opts)
+                      mcap=not getattr(args, "no_record", False), extras=collect.extras(plan, args.task), **rt_opts)
     if args.role != "both" or args.link != "inprocess":
         return _run_networked(profile, opts, args, signals)
     from exoframe.cli.progress import ProgressBar
@@ -159,6 +164,7 @@ def _run(args, signals) -> int:
     session = build_session(profile, opts, on_fault=lambda f: pm.hook.exoframe_fault(fault=f))
     out = Path(args.out)
     signals.running(session)  # Ctrl-C / SIGTERM from here: e-stop, then a clean stop
+    episodes = collect.attach(session, profile, plan)
     pm.hook.exoframe_session_start(info={"profile": profile.name, "plugins": session.plugin_names,
                                          "rate_hz": args.rate, "clock": args.clock, "out": str(out)})
     print(f"running {profile.name}: {session.plugin_names['master']} -> {session.plugin_names['slave']}, "
@@ -175,14 +181,22 @@ def _run(args, signals) -> int:
     view = None
     try:
         if view_port is not None:
+            from exoframe.view.episode_buttons import view_actions
             from exoframe.view.live import LiveView
 
-            view = LiveView(session, on_view_estop, port=view_port, host=view_host).start()
+            view = LiveView(session, on_view_estop, port=view_port, host=view_host,
+                            actions=view_actions(episodes)).start()
             print(f"view: {view.url} (its only control is the e-stop)", flush=True)
         wants = bool(pm.hook.exoframe_telemetry.get_hookimpls())
-        with EstopKeyListener(on_key):
+        if episodes is not None:
+            print(f"{plan.episodes} episodes of {plan.episode_s:g} s, {plan.reset_s:g} s resets: {collect.KEYS_HELP}",
+                  flush=True)
+        with EstopKeyListener(on_key, actions=episodes.keys() if episodes is not None else None):
             session.run(progress=bar, telemetry=(lambda t, i, v: pm.hook.exoframe_telemetry(t_s=t, tick=i, values=v))
-                        if wants else None, after_tick=view.after_tick if view is not None else None)
+                        if wants else None, after_tick=view.after_tick if view is not None else None,
+                        before_tick=episodes.before_tick if episodes is not None else None)
+        if episodes is not None:
+            episodes.close(session.clock.now())
     finally:
         if bar is not None:
             bar.close()

@@ -86,7 +86,8 @@ def session_description(profile, opts, master=None, slave=None) -> dict:
             "passive_joints": list(master.exo.passive_joint_names) if master is not None else None,
             "slave_joints": list(slave.slave.joint_names) if slave is not None else None,
             "stations": [s for s, st in (("master", master), ("slave", slave)) if st is not None],
-            "placement": requested_placement(opts)}
+            "placement": requested_placement(opts),
+            "task": opts.extras.get("task"), "episodes": opts.extras.get("episode_plan")}
 
 
 def attachments(profile, master=None, slave=None) -> dict:
@@ -116,7 +117,7 @@ def mcap_spec(out_dir, profile, opts, master=None, slave=None, fault_logs=()):
                     passive_joints=tuple(master.exo.passive_joint_names) if master is not None else (),
                     slave_joints=tuple(slave.slave.joint_names) if slave is not None else None,
                     fault_logs=tuple(fault_logs), events=master.events if master is not None else None,
-                    slave_urdf=_urdf_file(slave))
+                    slave_urdf=_urdf_file(slave), markers=opts.extras.get("episode_markers"))
 
 
 def _urdf_file(slave) -> str | None:

@@ -86,6 +86,7 @@ class McapSpec:
         fault_logs: the stations' :class:`~exoframe.safety.faults.FaultLog` objects, written to ``/faults``.
         events: the master station's event list (``(t_s, kind, ...)`` tuples), written to ``/events``.
         slave_urdf: the slave's URDF file, drawn in the 3-D scene (None: not drawn).
+        markers: the episode loop's marker list (``(t_s, json_text)``), written to ``/episode``.
     """
 
     path: Path
@@ -97,6 +98,7 @@ class McapSpec:
     fault_logs: tuple = ()
     events: list | None = field(default=None, repr=False)
     slave_urdf: str | None = None
+    markers: list | None = field(default=None, repr=False)
 
 
 class TraceWriterProcess:
@@ -128,6 +130,8 @@ class TraceWriterProcess:
         self._events = mcap.events if mcap is not None else None
         self._logged_faults = [0] * len(self._fault_logs)
         self._logged_events = 0
+        self._markers = mcap.markers if mcap is not None else None
+        self._logged_markers = 0
         self._put = 0  # blocks handed over
         rows, ncol = max(1, int(block_rows)), len(columns)
         # the ring: an unnamed shared file (memfd), mapped here and in the child; freed when both are gone
@@ -318,6 +322,12 @@ class TraceWriterProcess:
             if not self._send_log((C.EVENTS, e[0], 2, str(e[1]), " ".join(str(x) for x in e[2:])), blocking):
                 return
             self._logged_events += 1
+        mk = self._markers
+        while mk is not None and len(mk) > self._logged_markers:
+            t_s, text = mk[self._logged_markers]
+            if not self._send_log((C.EPISODE, t_s, 2, "episode", text), blocking):
+                return
+            self._logged_markers += 1
 
     def _readline(self, timeout_s: float) -> str:
         """A line of the child's standard output within ``timeout_s`` ('' if none)."""
