@@ -16,7 +16,7 @@ import numpy as np
 from exoframe.exceptions import LinkError
 
 MAGIC = 0xEF0F
-VERSION = 1
+VERSION = 2  # 2: the passivity layer's energy fields (energy_j) on both records
 KIND_MASTER_SAMPLE = 1
 KIND_SLAVE_REPORT = 2
 #: most slave joints a report can carry
@@ -46,6 +46,7 @@ MASTER_DTYPE = np.dtype(_HEADER + [
     ("ee_pos_m", "<f8", (3,)),
     ("ee_quat_xyzw", "<f8", (4,)),
     ("arm_lengths_m", "<f8", (2,)),
+    ("energy_j", "<f8", (3,)),
 ])
 
 SLAVE_DTYPE = np.dtype(_HEADER + [
@@ -56,6 +57,7 @@ SLAVE_DTYPE = np.dtype(_HEADER + [
     ("ee_quat_xyzw", "<f8", (4,)),
     ("target_pos_m", "<f8", (3,)),
     ("wrench_n", "<f8", (6,)),
+    ("energy_j", "<f8", (2,)),
 ])
 
 
@@ -184,12 +186,14 @@ class MasterSample(_Record):
 
     Array fields are views into the record (write into them with ``[:] =``):
     ``q_rad`` (7,) rad, ``dq_rad_s`` (7,) rad/s, ``ee_pos_m`` (3,) m and ``ee_quat_xyzw`` (4,) of the master
-    end-effector in the exoskeleton base frame, ``arm_lengths_m`` (2,) m [upper arm, forearm].
+    end-effector in the exoskeleton base frame, ``arm_lengths_m`` (2,) m [upper arm, forearm], ``energy_j``
+    (3,) the passivity layer's master port [E_in,M J, E_out,M J, the power scale lambda_f of the force path]
+    (:mod:`exoframe.control.passivity`).
     """
 
     DTYPE = MASTER_DTYPE
     KIND = KIND_MASTER_SAMPLE
-    __slots__ = ("q_rad", "dq_rad_s", "ee_pos_m", "ee_quat_xyzw", "arm_lengths_m")
+    __slots__ = ("q_rad", "dq_rad_s", "ee_pos_m", "ee_quat_xyzw", "arm_lengths_m", "energy_j")
 
     def __init__(self) -> None:
         super().__init__()
@@ -200,6 +204,7 @@ class MasterSample(_Record):
         self.ee_quat_xyzw = r["ee_quat_xyzw"]
         self.ee_quat_xyzw[3] = 1.0
         self.arm_lengths_m = r["arm_lengths_m"]
+        self.energy_j = r["energy_j"]
 
     def stamp(self, seq: int, t_send_s: float, echo_seq: int, echo_t_s: float, flags: int) -> None:
         """Write the per-send header fields in one go (the send path's; five property writes cost ~5x)."""
@@ -212,12 +217,13 @@ class SlaveReport(_Record):
     ``q_rad`` (MAX_SLAVE_DOF,) rad, of which the first ``n_dof`` are meaningful; ``ee_pos_m`` (3,) m and
     ``ee_quat_xyzw`` (4,) of the slave end-effector in the slave base frame; ``target_pos_m`` (3,) the
     mapping's target; ``wrench_n`` (6,) external wrench [N, N m] at the end-effector, expressed in the
-    *master's* base frame (rotated by the mapping's R_ms^T on the slave side); ``fault_code``.
+    *master's* base frame (rotated by the mapping's R_ms^T on the slave side); ``energy_j`` (2,) the passivity
+    layer's slave port [E_in,S J, E_out,S J]; ``fault_code``.
     """
 
     DTYPE = SLAVE_DTYPE
     KIND = KIND_SLAVE_REPORT
-    __slots__ = ("q_rad", "ee_pos_m", "ee_quat_xyzw", "target_pos_m", "wrench_n", "_fault_code")
+    __slots__ = ("q_rad", "ee_pos_m", "ee_quat_xyzw", "target_pos_m", "wrench_n", "energy_j", "_fault_code")
 
     def __init__(self) -> None:
         super().__init__()
@@ -229,6 +235,7 @@ class SlaveReport(_Record):
         self.ee_quat_xyzw[3] = 1.0
         self.target_pos_m = r["target_pos_m"]
         self.wrench_n = r["wrench_n"]
+        self.energy_j = r["energy_j"]
 
     def stamp(self, seq: int, t_send_s: float, echo_seq: int, echo_t_s: float, flags: int,
               fault_code: int) -> None:

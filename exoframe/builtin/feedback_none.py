@@ -9,6 +9,8 @@ from exoframe.kinds.feedback import FeedbackInput, FeedbackOutput, FeedbackStrat
 class NoFeedback(FeedbackStrategy):
     """Position impedance with gravity compensation only: the operator feels nothing of the contact."""
 
+    reflects_force = False  # no force path: the passivity layer's slave port carries no power
+
     class Config(PluginConfig):
         """No parameters."""
 

@@ -108,7 +108,14 @@ class FeedbackContext:
 
 
 class FeedbackStrategy(Plugin, ABC):
-    """A force-feedback strategy (C0–C3 of the paper's ablation, or a lab's own)."""
+    """A force-feedback strategy (C0–C3 of the paper's ablation, or a lab's own).
+
+    ``reflects_force``: the strategy closes the force path (default True). The passivity layer
+    (:mod:`exoframe.control.passivity`) scales the slave port's power by lambda_f when it does and by 0 when it
+    does not: a strategy declaring no force path gets no energy budget, so whatever torque it adds beyond
+    gravity may deliver no net energy to the operator (it cannot skip the layer)."""
+
+    reflects_force: bool = True
 
     def __init__(self, config, context: FeedbackContext) -> None:
         self.config = config

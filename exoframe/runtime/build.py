@@ -153,7 +153,8 @@ def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end,
     jam = JamDetector(np.ones(slave.n_dof), profile.safety.jam)
     parts = SlaveParts(slave=slave, mapping=mapping, motion_filter=motion_filter, sample_timeout_s=sample_timeout,
                        reports_wrench=has_capability(slave, ReportsWrench), jam=jam,
-                       contact_reflex=ContactReflex(profile.safety.contact_reflex))
+                       contact_reflex=ContactReflex(profile.safety.contact_reflex),
+                       passivity=profile.safety.passivity)
     return SlaveStation(parts, StationIO(link=link_end, faults=faults, estop=estop, session_id=session_id,
                                          dt_s=dt_s, compute_ns=clock.compute_ns))
 

@@ -84,6 +84,13 @@ class MasterStation:
         self.lambda_f = float(profile.teleop.lambda_f)
         self.tau_raw = np.zeros(7)
         self.tau_cmd = np.zeros(7)
+        # the passivity layer's master port (observer + controller), placed here so no strategy skips it
+        from exoframe.control.passivity import MasterPassivity
+
+        self.passivity = MasterPassivity(self.dt, profile.safety.passivity.enabled)
+        self._pas_state = self.passivity.state
+        self._rep_energy = self.report.energy_j  # [E_in,S, E_out,S] as the slave last reported
+        self.sample.energy_j[2] = self.lambda_f if getattr(parts.feedback, "reflects_force", True) else 0.0
         # the last reading the sensor check accepted: a rejected reading feeds no torque, the safe torque
         # included. Its damping uses the last accepted speed (copied here on accepted ticks only); its gravity
         # compensation the exo model, which holds the last accepted posture (exo.update() runs only on
@@ -235,6 +242,10 @@ class MasterStation:
                                state.dq_rad_s, fout.tau_ff_nm, self.tau_raw):  # NaN/Inf anywhere
             self._fault(t, f"feedback:{self.feedback.plugin_name}", F.PLUGIN_NONFINITE,
                         "non-finite torque from the control law / strategy output")
+        # time-domain passivity, master port: the feedback torque cut by exactly the observed excess
+        e_s = self._rep_energy
+        self.passivity.apply(self.tau_raw, exo.gravity_nm, state.dq_rad_s, e_s[0] - e_s[1])
+        smp.energy_j[:2] = self._pas_state[:2]  # E_in,M, E_out,M: sent with the next sample
         own_stop = self.faults.active or self.estop.active
         self.safe = own_stop or self.slave_faulted
         if own_stop or not sensor_ok:

@@ -78,6 +78,8 @@ class SlaveParts:
         jam: :class:`~exoframe.safety.jam.JamDetector` on the slave joints (commanded vs measured), or None.
         contact_reflex: :class:`~exoframe.safety.contact_reflex.ContactReflex` from the profile (None: its
             documented defaults; a slave that reports a wrench always has one).
+        passivity: the profile's ``[safety.passivity]`` table (:class:`~exoframe.safety.config.PassivitySafety`;
+            None: its defaults, the layer on).
     """
 
     slave: object
@@ -87,3 +89,4 @@ class SlaveParts:
     reports_wrench: bool = False
     jam: object = None
     contact_reflex: object = None
+    passivity: object = None

@@ -139,6 +139,14 @@ class SlaveStation:
         self._first_nonfinite = entry(first_nonfinite)
         self._accept_reading = entry(accept_reading)
         self._unreached_since = math.inf  # when the target went out of reach, s (inf: in reach)
+        # the passivity layer's slave port (observer + controller) on the received reference, before the mapping
+        from exoframe.control.passivity import SlavePassivity
+
+        pc = parts.passivity
+        self.passivity = SlavePassivity(self.dt, pc.enabled, pc.free_force_n, pc.relax_s) if pc is not None \
+            else SlavePassivity(self.dt)
+        self._pas_state = self.passivity.state
+        self._pas_raw_ok = False  # the sample's pose is still the raw one received (no apply since)
 
     @property
     def sample_t_s(self) -> float:
@@ -193,7 +201,8 @@ class SlaveStation:
         st = self.stage_ns
         t0 = ns()
         smp = self.sample
-        if self.link.poll_sample(smp, t):
+        fresh = self.link.poll_sample(smp, t)
+        if fresh:
             session_id, seq, t_send, _, _, sflags = smp.header()
             if session_id != self.session_id:
                 self.rejected_session += 1
@@ -234,7 +243,12 @@ class SlaveStation:
                 if not self.latched:
                     self.mapping.reset(smp, self.state)
                     self.filter.reset(self.state.q_rad)
+                    self.passivity.reset()
                     self.latched = True
+                # time-domain passivity, slave port: the reference yields along the force by exactly the excess
+                en = smp.energy_j
+                self.passivity.apply(smp.ee_pos_m, fresh or not self._pas_raw_ok, self.report.wrench_n, en[2], en[0])
+                self._pas_raw_ok = True
                 self.mapping.map(smp, self.state, res)
                 bad = self._first_nonfinite(self._result_buf)
                 r_m = res.residual_m
@@ -279,6 +293,7 @@ class SlaveStation:
         else:
             t2 = ns()
             self._hold()
+            self._pas_raw_ok = False
         t3 = ns()
         st[2] += t3 - t2
         try:
@@ -308,6 +323,7 @@ class SlaveStation:
         rep.ee_pos_m[:] = s.ee_pos_m
         rep.ee_quat_xyzw[:] = s.ee_quat_xyzw
         rep.target_pos_m[:] = res.target_pos_m
+        rep.energy_j[:] = self._pas_state[:2]  # E_in,S, E_out,S
         flags = 0
         # expressed in the master's base frame with the mapping's own rotation (R_ms^T F, R_ms^T M)
         # (a slave without the wrench capability leaves the report's wrench at its initial zeros); R_ms is

@@ -9,12 +9,15 @@ a networked station its own side. The columns (units in the README's ``trace.csv
   ``alpha`` (eq. 14 weight), ``feedback_ok``, then ``dq_h_<joint>`` (rad/s), ``passive_<joint>`` (the passive
   scapular joints, m or rad), ``arm_upper_m`` / ``arm_fore_m`` (sensed arm lengths, NaN: not sensed),
   ``fb_f_x..fb_m_z`` (the slave's wrench as the master received it, exo base frame) and ``q_d_<joint>``
-  (the strategy's desired posture, eq. 10-15);
+  (the strategy's desired posture, eq. 10-15), then the passivity layer's master port ``pas_m_e_in_j``,
+  ``pas_m_e_out_j`` (J), ``pas_m_w_j`` (the observer after the controller, J) and ``pas_m_sigma`` (the feedback
+  torque's scale this tick);
 * slave group: ``target_x..target_qw`` (scaled target, slave base frame), ``q_r_<joint>``,
   ``ee_r_x..ee_r_qw`` (slave end-effector), ``f_x..m_z`` (wrench on the robot, N and N m, slave base frame),
   ``ik_reached``, ``ik_residual_m``, ``engaged``, ``sample_t_s`` (the master's send time of the sample the
   target was mapped from, s of the master clock: ``target_*`` is the scaled master pose at that instant),
-  then ``dq_r_<joint>`` (rad/s);
+  then ``dq_r_<joint>`` (rad/s) and the passivity layer's slave port ``pas_s_e_in_j``, ``pas_s_e_out_j``,
+  ``pas_s_w_j`` (J) and ``pas_s_beta`` (the admittance its controller added, m/(N s));
 * always ``fault`` (1 while any recorded station is faulted), ``compute_us`` and ``late_us`` (the tick's
   compute time and start lateness, µs, as :class:`~exoframe.runtime.loop.TickStats` counts them).
 
@@ -64,6 +67,9 @@ BLOCK_ROWS = 10
 CSV_FMT = "%.9g"
 _POSE = ("x", "y", "z", "qx", "qy", "qz", "qw")
 _WRENCH = ("f_x", "f_y", "f_z", "m_x", "m_y", "m_z")
+#: the passivity layer's per-tick columns (exoframe.control.passivity: its state's first four entries)
+PASSIVITY_MASTER_COLUMNS = ("pas_m_e_in_j", "pas_m_e_out_j", "pas_m_w_j", "pas_m_sigma")
+PASSIVITY_SLAVE_COLUMNS = ("pas_s_e_in_j", "pas_s_e_out_j", "pas_s_w_j", "pas_s_beta")
 
 
 def vector_columns(prefix: str, names) -> list[str]:
@@ -76,14 +82,15 @@ def master_columns(joint_names) -> list[str]:
     return (vector_columns("q_h_", joint_names) + vector_columns("ee_h_", _POSE)
             + vector_columns("tau_h_", joint_names) + ["f_ref_x", "f_ref_y", "f_ref_z", "alpha", "feedback_ok"]
             + vector_columns("dq_h_", joint_names) + vector_columns("passive_", PASSIVE_JOINT_NAMES)
-            + ["arm_upper_m", "arm_fore_m"] + vector_columns("fb_", _WRENCH) + vector_columns("q_d_", joint_names))
+            + ["arm_upper_m", "arm_fore_m"] + vector_columns("fb_", _WRENCH) + vector_columns("q_d_", joint_names)
+            + list(PASSIVITY_MASTER_COLUMNS))
 
 
 def slave_columns(joint_names) -> list[str]:
     """The slave group's columns for a robot with ``joint_names``."""
     return (vector_columns("target_", _POSE) + vector_columns("q_r_", joint_names) + vector_columns("ee_r_", _POSE)
             + ["f_x", "f_y", "f_z", "m_x", "m_y", "m_z", "ik_reached", "ik_residual_m", "engaged", "sample_t_s"]
-            + vector_columns("dq_r_", joint_names))
+            + vector_columns("dq_r_", joint_names) + list(PASSIVITY_SLAVE_COLUMNS))
 
 
 def trace_columns(master_joints=None, slave_joints=None) -> list[str]:
@@ -176,7 +183,8 @@ class TraceWriter:
                       (self._span(f"passive_{PASSIVE_JOINT_NAMES[0]}", 6), m.state.passive),
                       (self._span("arm_upper_m", 2), m.state.arm_lengths_m),
                       (self._span("fb_f_x", 6), m.report.wrench_n),
-                      (self._span(f"q_d_{jn[0]}", len(jn)), m.fout.q_d_rad)]
+                      (self._span(f"q_d_{jn[0]}", len(jn)), m.fout.q_d_rad),
+                      (self._span("pas_m_e_in_j", 4), m.passivity.state[:4])]
         if s is not None:
             sn = s.slave.joint_names
             pairs += [(self._span("target_x", 3), s.result.target_pos_m),
@@ -184,7 +192,8 @@ class TraceWriter:
                       (self._span(f"q_r_{sn[0]}", len(sn)), s.state.q_rad),
                       (self._span("ee_r_x", 3), s.state.ee_pos_m), (self._span("ee_r_qx", 4), s.state.ee_quat_xyzw),
                       (self._span("f_x", 6), s.state.wrench_n),
-                      (self._span(f"dq_r_{sn[0]}", len(sn)), s.state.dq_rad_s)]
+                      (self._span(f"dq_r_{sn[0]}", len(sn)), s.state.dq_rad_s),
+                      (self._span("pas_s_e_in_j", 4), s.passivity.state[:4])]
         return tuple(pairs)
 
     def _write_header(self) -> None:

@@ -195,6 +195,20 @@ class ContactReflexSafety(_Strict):
                                              "end-effector, N m (at most the documented 25)")
 
 
+class PassivitySafety(_Strict):
+    """The time-domain passivity layer on the force path (:mod:`exoframe.control.passivity`, docs/control.md).
+
+    On by default for every feedback strategy; ``enabled = false`` (``--passivity off``) leaves the observers
+    logging and the controllers idle."""
+
+    enabled: bool = Field(True, description="the passivity controllers act (false: observe and log only)")
+    free_force_n: float = Field(0.5, gt=0.0, le=5.0,
+                                description="below this |F| the slave port counts as free and the slave "
+                                            "controller's reference offset relaxes, N")
+    relax_s: float = Field(0.2, gt=0.0, le=10.0,
+                           description="time constant of that relaxation, s (free space: it costs no port energy)")
+
+
 class SafetyConfig(_Strict):
     """The whole ``[safety]`` table."""
 
@@ -204,3 +218,4 @@ class SafetyConfig(_Strict):
     watchdog: WatchdogSafety = WatchdogSafety()
     jam: JamSafety = JamSafety()
     contact_reflex: ContactReflexSafety = ContactReflexSafety()
+    passivity: PassivitySafety = PassivitySafety()

@@ -22,7 +22,7 @@ def test_fixed_size_and_little_endian_layout():
     a = MasterSample()
     a.seq = 1
     raw = a.to_bytes()
-    assert len(raw) == MasterSample.nbytes() == 228
+    assert len(raw) == MasterSample.nbytes() == 252
     assert raw[:2] == MAGIC.to_bytes(2, "little") and raw[2] == VERSION and raw[3] == 1
     # seq sits after magic(2) version(1) kind(1) session_id(4)
     assert int.from_bytes(raw[8:16], "little") == 1

@@ -1,0 +1,128 @@
+"""The compiled (numba) per-tick passes that :mod:`exoframe.control.passivity` serves: the two ports of the
+time-domain passivity layer (observer + controller), one call per station per tick.
+
+State arrays (float64, preallocated by the caller) with the named indices below; energies are cumulative
+since the station started, J.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+from exoframe._kernels.common import F1, U1
+
+# master port state
+M_E_IN = 0  # energy the operator put into the channel (pushing against the feedback), J
+M_E_OUT = 1  # energy the feedback delivered to the operator, J
+M_W = 2  # the master observer after the controller: E_in,S(k - d) - E_out,S(k - d) + E_in,M(k) - E_out,M(k), J
+M_SIGMA = 3  # the scale the controller put on this tick's feedback torque (1: untouched)
+M_DISS = 4  # energy the controller removed so far, J
+M_POWER = 5  # this tick's port power after the controller, W (> 0: into the operator)
+M_SIZE = 6
+
+# slave port state
+S_E_IN = 0  # energy the environment put into the channel (lambda F . v_ref > 0), J
+S_E_OUT = 1  # energy the channel delivered to the environment, J
+S_W = 2  # the slave observer after the controller: E_in,M(k - d) - E_out,S(k), J
+S_BETA = 3  # the admittance the controller added this tick, m/(N s) (0: untouched)
+S_DISS = 4  # energy the controller removed so far, J
+S_POWER = 5  # this tick's port power after the controller, W (> 0: into the channel)
+S_OFF = 6  # 6, 7, 8: the reference's accumulated offset (master frame), m
+S_PREV = 9  # 9, 10, 11: last tick's (offset) reference, m
+S_PRIMED = 12  # 1 once S_PREV holds a reference
+S_SIZE = 13
+
+
+@nb.njit(nb.void(F1, F1, U1, nb.float64, nb.float64, nb.boolean, F1), cache=True, nogil=True, boundscheck=False)
+def master_port(tau, gravity, dq, e_net_remote, dt, act, st):
+    """Master port, one tick: the feedback torque ``tau - gravity`` (N m) against the joint speed ``dq`` (rad/s).
+
+    Power into the operator ``P = (tau - G) . dq``. The observer is the two-port's energy as the master sees
+    it, ``W = e_net_remote + E_in - E_out`` (``e_net_remote``: the slave port's net energy in, ``E_in,S - E_out,S``,
+    as last received). When ``P > 0`` would take ``W`` below zero this tick, the feedback torque is scaled by
+    ``sigma = max(W, 0) / (P dt)`` (in place in ``tau``, gravity untouched): the output is cut by exactly the
+    excess, never more. ``P <= 0`` (the operator pushing against the feedback) is energy in. ``act`` False:
+    observe only (nothing is scaled; ``W`` may go negative)."""
+    p = 0.0
+    for i in range(tau.shape[0]):
+        p += (tau[i] - gravity[i]) * dq[i]
+    sigma = 1.0
+    if not math.isfinite(p):  # a non-finite torque is the station's fault; the energies stay finite
+        p = 0.0
+    if p > 0.0:
+        avail = max(e_net_remote, 0.0) - st[M_E_OUT]
+        if avail < 0.0:
+            avail = 0.0
+        e = p * dt
+        if act and e > avail:
+            sigma = avail / e
+            for i in range(tau.shape[0]):
+                tau[i] = gravity[i] + sigma * (tau[i] - gravity[i])
+            st[M_DISS] += e - avail
+            p *= sigma
+        st[M_E_OUT] += p * dt
+    else:
+        st[M_E_IN] -= p * dt
+    st[M_SIGMA] = sigma
+    st[M_POWER] = p
+    st[M_W] = max(e_net_remote, 0.0) - st[M_E_OUT]
+
+
+@nb.njit(nb.void(U1, U1, U1, nb.float64, nb.float64, nb.float64, nb.float64, nb.float64, nb.boolean, F1),
+         cache=True, nogil=True, boundscheck=False)
+def slave_port(p_raw, p_out, force, lam, e_in_remote, dt, f_free_n, relax_s, act, st):
+    """Slave port, one tick: the reference position ``p_raw`` (master frame, m) as received, the force
+    ``force[:3]`` the slave measured (master frame, N), the power scale ``lam`` (the master's lambda_f: the
+    power the ideal channel reflects); writes the reference the mapping takes into ``p_out``.
+
+    Power into the channel ``P = lam F . v_ref`` with ``v_ref`` the offset reference's rate. When ``P < 0``
+    (the slave pushing into the environment) would take ``W = e_in_remote - E_out`` below zero, the
+    reference's rate gets ``beta F`` (an admittance along the force, Ryu's admittance-type controller) with
+    ``beta`` such that the output is exactly ``max(W, 0)``; the offset it leaves is relaxed with time
+    constant ``relax_s`` while ``|F| < f_free_n`` (there the port carries no power, so the drift costs none).
+    ``act`` False: observe only (no offset; ``W`` may go negative)."""
+    fx, fy, fz = force[0], force[1], force[2]
+    if not (math.isfinite(fx) and math.isfinite(fy) and math.isfinite(fz)):
+        fx = fy = fz = 0.0
+    f2 = fx * fx + fy * fy + fz * fz
+    if f2 < f_free_n * f_free_n and relax_s > 0.0:
+        k = dt / relax_s
+        if k > 1.0:
+            k = 1.0
+        for i in range(3):
+            st[S_OFF + i] -= k * st[S_OFF + i]
+    if st[S_PRIMED] == 0.0:
+        for i in range(3):
+            st[S_PREV + i] = p_raw[i] + st[S_OFF + i]
+        st[S_PRIMED] = 1.0
+    v0 = (p_raw[0] + st[S_OFF] - st[S_PREV]) / dt
+    v1 = (p_raw[1] + st[S_OFF + 1] - st[S_PREV + 1]) / dt
+    v2 = (p_raw[2] + st[S_OFF + 2] - st[S_PREV + 2]) / dt
+    p = lam * (fx * v0 + fy * v1 + fz * v2)
+    beta = 0.0
+    if p < 0.0:
+        avail = e_in_remote + st[S_E_IN] - st[S_E_OUT]
+        if avail < 0.0:
+            avail = 0.0
+        e = -p * dt
+        if act and e > avail and f2 > 1e-12 and lam > 0.0:
+            # lam F . (v + beta F) dt = -avail
+            beta = (-avail / (lam * dt) - (fx * v0 + fy * v1 + fz * v2)) / f2
+            st[S_OFF] += beta * fx * dt
+            st[S_OFF + 1] += beta * fy * dt
+            st[S_OFF + 2] += beta * fz * dt
+            st[S_DISS] += e - avail
+            e = avail
+            p = -avail / dt
+        st[S_E_OUT] += e
+    else:
+        st[S_E_IN] += p * dt
+    for i in range(3):
+        r = p_raw[i] + st[S_OFF + i]
+        p_out[i] = r
+        st[S_PREV + i] = r
+    st[S_BETA] = beta
+    st[S_POWER] = p
+    st[S_W] = e_in_remote + st[S_E_IN] - st[S_E_OUT]
