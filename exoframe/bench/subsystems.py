@@ -16,6 +16,7 @@ from typing import Callable
 CORE_BENCHES = (
     ("exo", "exoframe.bench.exo", "bench_exo"),
     ("feedback", "exoframe.bench.feedback", "bench_feedback"),
+    ("passivity", "exoframe.bench.passivity", "bench_passivity"),
     ("safety", "exoframe.bench.safety", "bench_safety"),
     ("mappings", "exoframe.bench.mappings", "bench_mappings"),
     ("link", "exoframe.bench.link", "bench_link"),

@@ -169,6 +169,9 @@ def _contact_arguments(p) -> None:
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--out", default=None, help="directory for contact.json and each session's files "
                                                "(default runs/contact)")
+    from exoframe.cli.stability_cmd import add_contact_law_arguments
+
+    add_contact_law_arguments(p)
     p.set_defaults(func=_contact)
 
 
@@ -187,10 +190,13 @@ def _contact(args) -> int:
     names = sorted(info.name for info in list_plugins("slaves"))
     if args.slave not in names:
         raise SystemExit(f"--slave {args.slave!r} is not a registered slave plugin; installed: {', '.join(names)}")
+    from exoframe.cli.stability_cmd import contact_law_kwargs
+
+    law = contact_law_kwargs(args)
     series: dict = {}
     try:
         result = run_contact(profile, args.duration, args.rate, out, wall_x_m=args.wall_x, slave=args.slave,
-                             series=series)
+                             series=series, **law)
     except PluginError as err:
         raise SystemExit(f"--slave {args.slave!r}: {err}") from None
     out.mkdir(parents=True, exist_ok=True)
@@ -202,6 +208,13 @@ def _contact(args) -> int:
         print(format_table(result))
         print(f"wrote {out / 'contact.json'}, {out / 'contact.png'} and one session directory per configuration")
     return 0
+
+
+def _stability_arguments(p) -> None:
+    """``exoframe experiment stability ...`` (:mod:`exoframe.cli.stability_cmd`)."""
+    from exoframe.cli.stability_cmd import stability_arguments
+
+    stability_arguments(p)
 
 
 # --- faults -----------------------------------------------------------------------------------------------
@@ -245,6 +258,8 @@ CORE_EXPERIMENTS: tuple[tuple[str, str, Callable], ...] = (
     ("gravity", "Fig. 9: gravity-compensation torque along the figure-eight", _gravity_arguments),
     ("ablation", "Table 3: 1-DoF rigid-wall ablation of C0-C3", _ablation_arguments),
     ("contact", "C0-C3 in closed loop: 7-DOF exo + pybullet Panda at a wall", _contact_arguments),
+    ("stability", "C0-C3 x contact law x stiffness x link delay, passivity layer off/on: bounces and port energy",
+     _stability_arguments),
     ("faults", "inject every fault into the simulated session; detection and safe-state times", _faults_arguments),
 )
 

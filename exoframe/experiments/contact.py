@@ -85,6 +85,30 @@ def table_scene(top_m: float = TABLE_TOP_M, stiffness_n_m: float = TABLE_STIFFNE
     return {"obstacles": [ob]}
 
 
+def law_table_scene(contact_law: str = "hunt-crossley", stiffness_n_m: float | None = None) -> dict:
+    """:func:`table_scene` for a ``--contact-law`` (``hunt-crossley``: the default nearly inelastic table;
+    ``elastic``: Kelvin-Voigt, the same K and B without alpha) and a ``--table-stiffness`` (N/m; None: 3e4)."""
+    from exoframe.experiments.stability import CONTACT_LAWS
+
+    if contact_law not in CONTACT_LAWS:
+        raise ValueError(f"contact law {contact_law!r}; allowed: {', '.join(CONTACT_LAWS)}")
+    k = TABLE_STIFFNESS_N_M if stiffness_n_m is None else float(stiffness_n_m)
+    if not (k > 0 and np.isfinite(k)):
+        raise ValueError(f"table stiffness {stiffness_n_m!r} N/m; allowed: a finite number > 0")
+    return table_scene(stiffness_n_m=k, dissipation_s_m=TABLE_DISSIPATION_S_M if contact_law == "hunt-crossley"
+                       else None)
+
+
+def case_profile(profile, lambda_f: float | None = None, passivity: bool | None = None):
+    """``profile`` with ``--lambda-f`` (teleop.lambda_f) and ``--passivity on|off`` applied (None: as is)."""
+    from exoframe.control.passivity import with_passivity
+
+    if lambda_f is not None:
+        profile = profile.model_copy(update={"teleop": profile.teleop.model_copy(update={"lambda_f": float(lambda_f)})})
+        type(profile.teleop).model_validate(profile.teleop.model_dump())  # the profile's own bounds on lambda_f
+    return with_passivity(profile, passivity) if passivity is not None else profile
+
+
 def force_loop_numbers(k_slave_n_m: float = 800.0, k_surface_n_m: float = TABLE_STIFFNESS_N_M,
                        lambda_f: float = 0.5, scale: float = 1.0, k_op_n_m: float = 400.0,
                        b_op_n_s_m: float = 40.0, hand_mass_kg: float | None = None) -> dict:
@@ -125,15 +149,18 @@ def slave_config_for(profile, slave: str, slave_config: dict | None = None) -> d
 
 def run_one(profile, feedback: str, duration_s: float, rate_hz: float, scene: dict, master_config: dict,
             out_dir: Path | None = None, free_margin_m: float = 0.005, wall_x_m: float | None = None,
-            slave: str = DEFAULT_SLAVE, slave_config: dict | None = None, series: dict | None = None) -> dict:
+            slave: str = DEFAULT_SLAVE, slave_config: dict | None = None, series: dict | None = None,
+            link_delay_ticks: int = 0) -> dict:
     """One session with ``feedback``; returns the metrics (and writes the session's files to ``out_dir``).
-    ``series``: when given, filled with the run's time (s), |F_ext| (N), intended, master and slave hand paths."""
+    ``series``: when given, filled with the run's time (s), |F_ext| (N), intended, master and slave hand paths
+    and the lower port energy of the passivity layer (J). ``link_delay_ticks``: one-way in-process link delay."""
+    from exoframe.experiments.stability import case_metrics
     from exoframe.runtime import RunOptions, build_session
 
     opts = RunOptions(feedback=feedback, feedback_config={}, master_config=dict(master_config), scene=scene,
                       slave=slave, slave_config=slave_config_for(profile, slave, slave_config),
                       duration_s=duration_s, rate_hz=rate_hz, clock="sim",
-                      out_dir=str(out_dir) if out_dir else None)
+                      out_dir=str(out_dir) if out_dir else None, link_delay_ticks=int(link_delay_ticks))
     session = build_session(profile, opts)
     n = session.n_ticks
     intended = np.full((n, 3), np.nan)
@@ -151,38 +178,52 @@ def run_one(profile, feedback: str, duration_s: float, rate_hz: float, scene: di
     rows, idx = session.trace.rows(), session.trace.index
     m = contact_metrics(rows, idx, intended, wall_x_m, free_margin_m)
     m["faults"] = len(summary.get("faults", []))
+    m.update(case_metrics(rows, idx, summary.get("faults", [])))
     if series is not None:
         k = rows.shape[0]
         series.update(t_s=np.arange(k) / rate_hz,
                       force_n=np.nan_to_num(np.linalg.norm(rows[:, idx["f_x"]: idx["f_x"] + 3], axis=1)),
                       intended_m=intended[:k].copy(), master_m=rows[:, idx["ee_h_x"]: idx["ee_h_x"] + 3].copy(),
                       slave_m=rows[:, idx["ee_r_x"]: idx["ee_r_x"] + 3].copy(),
-                      target_m=rows[:, idx["target_x"]: idx["target_x"] + 3].copy())
+                      target_m=rows[:, idx["target_x"]: idx["target_x"] + 3].copy(),
+                      energy_j=np.minimum(rows[:, idx["pas_m_w_j"]], rows[:, idx["pas_s_w_j"]]))
     return m
 
 
 def run_contact(profile, duration_s: float = 6.0, rate_hz: float = 500.0, out_dir: Path | None = None,
                 configs: dict | None = None, wall_x_m: float | None = None, master_config: dict | None = None,
                 slave: str = DEFAULT_SLAVE, slave_config: dict | None = None,
-                series: dict | None = None) -> dict:
+                series: dict | None = None, contact_law: str = "hunt-crossley",
+                table_stiffness_n_m: float | None = None, link_delay_ticks: int = 0, lambda_f: float | None = None,
+                passivity: bool | None = None) -> dict:
     """Every configuration in ``configs`` (default C0-C3); {label: metrics, "params": {...}}.
-    The scene is :func:`table_scene`, or the wall of :func:`wall_scene` at x = ``wall_x_m`` (m) when given.
-    ``series``: when given, filled per label with the run's time series (see :func:`run_one`)."""
+    The scene is :func:`law_table_scene` (``contact_law``, ``table_stiffness_n_m``), or the wall of
+    :func:`wall_scene` at x = ``wall_x_m`` (m) when given. ``link_delay_ticks``: one-way link delay;
+    ``lambda_f`` / ``passivity`` (None: the profile's) override the profile (:func:`case_profile`).
+    ``series``: when given, filled per label with the run's time series (see :func:`run_one`).
+    Each label's metrics carry the stability keys (``exoframe.experiments.stability``), so any one case of
+    ``experiment stability`` can be run alone here."""
     configs = configs or CONFIGS
-    scene = wall_scene(wall_x_m) if wall_x_m is not None else table_scene()
+    profile = case_profile(profile, lambda_f, passivity)
+    scene = wall_scene(wall_x_m) if wall_x_m is not None else law_table_scene(contact_law, table_stiffness_n_m)
     mcfg = dict(DEFAULT_MASTER, **(master_config or {}))
     result = {}
     for label, name in configs.items():
         sub = (out_dir / label) if out_dir else None
         one = {} if series is not None else None
         result[label] = run_one(profile, name, duration_s, rate_hz, scene, mcfg, sub, wall_x_m=wall_x_m,
-                                slave=slave, slave_config=slave_config, series=one)
+                                slave=slave, slave_config=slave_config, series=one, link_delay_ticks=link_delay_ticks)
+        result[label].update(strategy=label, contact_law=contact_law if wall_x_m is None else "wall",
+                             stiffness_n_m=scene["obstacles"][0].get("contact_stiffness_n_m"),
+                             delay_ticks=int(link_delay_ticks), passivity=bool(profile.safety.passivity.enabled))
         if series is not None:
             series[label] = one
     result["params"] = {"profile": profile.name, "duration_s": duration_s, "rate_hz": rate_hz,
                         "scene": scene, "master_config": mcfg, "configs": configs, "slave": slave,
                         "slave_config": slave_config_for(profile, slave, slave_config),
                         "lambda_f": profile.teleop.lambda_f, "scale": profile.teleop.scale,
+                        "contact_law": contact_law, "link_delay_ticks": int(link_delay_ticks),
+                        "passivity": bool(profile.safety.passivity.enabled),
                         "control": profile.control.model_dump(mode="json", exclude_defaults=True)}
     return result
 

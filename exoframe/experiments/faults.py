@@ -376,6 +376,25 @@ def _slave_reading_nan(s, t, ctx):
     _wrap(s.slave.slave, "read", make)
 
 
+def _ejection(s, t, ctx, force_n: float = 3000.0, ticks: int = 3):
+    """The slave is thrown: a 3 kN push on the pybullet Panda's hand for 3 ticks (a 18 N s impulse at 500 Hz),
+    as a penetrating start's contact solver ejects it (engine-specific: the pybullet plugin's body)."""
+    robot = s.slave.slave
+    p, body, link, cid = robot._p, robot._body, robot._ee_link, robot._client
+    ctx["left"] = ticks
+
+    def make(orig):
+        def step():
+            if ctx["left"] > 0:
+                ctx["left"] -= 1
+                pos = p.getLinkState(body, link, physicsClientId=cid)[0]
+                p.applyExternalForce(body, link, (-force_n, 0.0, force_n), pos, p.WORLD_FRAME, physicsClientId=cid)
+            orig()
+        return step
+
+    _wrap(robot, "step", make)
+
+
 #: the forger's incarnation (upper 32 bits of its sequence numbers): the highest there is, as in issue 16
 FORGED_INCARNATION = 0xFFFFFFFF
 
@@ -492,6 +511,7 @@ CASES = (
     FaultCase("feedback returns NaN", _feedback_nan, (F.PLUGIN_NONFINITE,), _both_safe),
     FaultCase("NaN target pose", _target_pose_nan, (F.PLUGIN_NONFINITE,), _both_safe),
     FaultCase("NaN slave reading", _slave_reading_nan, (F.PLUGIN_NONFINITE,), _both_safe),
+    FaultCase("slave ejected (overspeed)", _ejection, (F.SLAVE_OVERSPEED,), _slave_holds),
     # no fault record: the handshake holds the forged records (detection is the first one held) while the real
     # master's samples keep moving the slave
     FaultCase("forged incarnation", _forged_incarnation, (), _forged_held, ends_safe=_forged_ends_safe),

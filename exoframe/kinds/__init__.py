@@ -1,7 +1,14 @@
 """The four plugin kinds, each an abstract base class, and the optional capabilities they may declare."""
 
 from exoframe.kinds.base import Plugin, PluginConfig
-from exoframe.kinds.capabilities import ArmLengthSensing, HardwareEstop, ReportsWrench, TorqueSensing, has_capability
+from exoframe.kinds.capabilities import (
+                                         ArmLengthSensing,
+                                         HardwareEstop,
+                                         ReportsClearance,
+                                         ReportsWrench,
+                                         TorqueSensing,
+                                         has_capability,
+)
 from exoframe.kinds.feedback import FeedbackContext, FeedbackInput, FeedbackOutput, FeedbackStrategy
 from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult
 from exoframe.kinds.master import MasterContext, MasterDevice, MasterState
@@ -29,5 +36,5 @@ __all__ = [
     "SlaveRobot", "SlaveState", "SlaveContext",
     "Mapping", "MappingContext", "MappingResult",
     "FeedbackStrategy", "FeedbackInput", "FeedbackOutput", "FeedbackContext",
-    "ArmLengthSensing", "HardwareEstop", "ReportsWrench", "TorqueSensing", "has_capability",
+    "ArmLengthSensing", "HardwareEstop", "ReportsClearance", "ReportsWrench", "TorqueSensing", "has_capability",
 ]

@@ -16,6 +16,16 @@ class ReportsWrench(Protocol):
 
 
 @runtime_checkable
+class ReportsClearance(Protocol):
+    """A simulated slave that knows its scene: ``clearance_m()`` is the least signed distance between the arm
+    and the scene's obstacles, m (negative: the depth the arm penetrates one; ``inf``: none within reach of the
+    engine's query). The slave station reads it at the latch (``start_in_contact``)."""
+
+    def clearance_m(self) -> float:
+        """The arm's least signed distance to the scene's obstacles, m."""
+
+
+@runtime_checkable
 class ArmLengthSensing(Protocol):
     """A master that fills ``MasterState.arm_lengths_m`` each tick (e.g. from the sliding rheostats)."""
 

@@ -24,6 +24,7 @@ SLAVE_WRENCH = "/slave/wrench"
 MASTER_FEEDBACK = "/master/feedback"
 SLAVE_STATUS = "/slave/status"
 TIMING = "/timing"
+PASSIVITY = "/passivity"
 FAULTS = "/faults"
 EVENTS = "/events"
 SESSION = "/session"
@@ -64,6 +65,13 @@ JSON_SCHEMAS = {
         "exoframe.SlaveStatus", "the slave station's mapping state",
         {"engaged": {"type": "boolean"}, "ik_reached": {"type": "boolean"}, "ik_residual_m": _NUM,
          "sample_t_s": {**_NUM, "description": "master send time of the sample the target was mapped from, s"}})),
+    PASSIVITY: ("exoframe.Passivity", _obj(
+        "exoframe.Passivity", "the time-domain passivity layer's ports (exoframe.control.passivity), per tick: "
+        "energies in and out (J), the observer after the controller (J) and the controller's action",
+        {"master": {"type": ["object", "null"],
+                    "properties": {k: _NUM for k in ("e_in_j", "e_out_j", "w_j", "sigma")}},
+         "slave": {"type": ["object", "null"],
+                   "properties": {k: _NUM for k in ("e_in_j", "e_out_j", "w_j", "beta")}}})),
     TIMING: ("exoframe.TickTiming", _obj(
         "exoframe.TickTiming", "the tick's compute time and start lateness (TickStats), and the fault state",
         {"compute_us": _NUM, "lateness_us": _NUM, "fault": {"type": "boolean"}})),

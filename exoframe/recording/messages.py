@@ -73,7 +73,7 @@ class McapMessageWriter:
         self.has_master, self.has_slave = exo_joints is not None, slave_joints is not None
         self._ch = {C.TF: FrameTransformsChannel(C.TF, context=ctx), C.FAULTS: LogChannel(C.FAULTS, context=ctx),
                     C.EVENTS: LogChannel(C.EVENTS, context=ctx), C.TIMING: self._json_channel(C.TIMING),
-                    C.SESSION: self._json_channel(C.SESSION)}
+                    C.SESSION: self._json_channel(C.SESSION), C.PASSIVITY: self._json_channel(C.PASSIVITY)}
         if self.has_master:
             self._ch[C.EXO_JOINT_STATES] = JointStatesChannel(C.EXO_JOINT_STATES, context=ctx)
             self._ch[C.MASTER_FEEDBACK] = self._json_channel(C.MASTER_FEEDBACK)
@@ -132,6 +132,12 @@ class McapMessageWriter:
                               '"torque":{"x":%r,"y":%r,"z":%r}}')
             self._t_status = '{"timestamp":%s,"engaged":%s,"ik_reached":%s,"ik_residual_m":%r,"sample_t_s":%r}'
         self._t_timing = '{"timestamp":%s,"compute_us":%r,"lateness_us":%r,"fault":%s}'
+        self._i_pas_m = ix["pas_m_e_in_j"] if self.has_master else None
+        self._i_pas_s = ix["pas_s_e_in_j"] if self.has_slave else None
+        self._t_pas = ('{"timestamp":%s,"master":'
+                       + ('{"e_in_j":%r,"e_out_j":%r,"w_j":%r,"sigma":%r}' if self.has_master else "null")
+                       + ',"slave":' + ('{"e_in_j":%r,"e_out_j":%r,"w_j":%r,"beta":%r}' if self.has_slave else "null")
+                       + "}")
         self._i_compute, self._i_late, self._i_fault = ix["compute_us"], ix["late_us"], ix["fault"]
 
     def write_row(self, r: list) -> None:
@@ -184,7 +190,10 @@ class McapMessageWriter:
         ch[C.TF].log(FrameTransforms(transforms=tf), log_time=t)
         tm = self._t_timing.replace("%s", ts, 1).replace("%s", _bool(r[self._i_fault]), 1)
         ch[C.TIMING].log(_fmt(tm, [r[self._i_compute], r[self._i_late]]), log_time=t)
-        self.messages += 3 + 3 * self.has_slave + 2 * self.has_master
+        pv = (r[self._i_pas_m: self._i_pas_m + 4] if self.has_master else []) + (
+            r[self._i_pas_s: self._i_pas_s + 4] if self.has_slave else [])
+        ch[C.PASSIVITY].log(_fmt(self._t_pas.replace("%s", ts, 1), pv), log_time=t)
+        self.messages += 4 + 3 * self.has_slave + 2 * self.has_master
         self.t_last = t_s
 
     def log(self, topic: str, t_s: float, level: int, name: str, message: str) -> None:

@@ -159,7 +159,7 @@ class Recording:
         ix = {c: i for i, c in enumerate(cols)}
         per = defaultdict(list)
         for topic, t, _, dec in self.messages([C.EXO_JOINT_STATES, C.SLAVE_JOINT_STATES, C.TF, C.SLAVE_WRENCH,
-                                               C.MASTER_FEEDBACK, C.SLAVE_STATUS, C.TIMING]):
+                                               C.MASTER_FEEDBACK, C.SLAVE_STATUS, C.TIMING, C.PASSIVITY]):
             per[topic].append((t, dec))
         n = len(per[C.TIMING])
         rows = np.full((n, len(cols)), np.nan)
@@ -208,6 +208,11 @@ class Recording:
                 rows[k, ix["engaged"]], rows[k, ix["ik_reached"]] = float(d["engaged"]), float(d["ik_reached"])
                 rows[k, ix["ik_residual_m"]] = _num(d["ik_residual_m"])
                 rows[k, ix["sample_t_s"]] = _num(d.get("sample_t_s"))
+        for k, (_, d) in enumerate(per[C.PASSIVITY][:n]):  # absent in a recording made before the layer
+            for side, last in (("master", "sigma"), ("slave", "beta")):
+                if d.get(side) and f"pas_{side[0]}_e_in_j" in ix:
+                    i = ix[f"pas_{side[0]}_e_in_j"]
+                    rows[k, i: i + 4] = [_num(d[side][a]) for a in ("e_in_j", "e_out_j", "w_j", last)]
         return cols, rows
 
     def export_csv(self, path: str | Path) -> Path:

@@ -186,6 +186,7 @@ class Session:
                        for e in self.master.events],
             "estop": {"active": self.estop.active, "source": self.estop.source},
             "stopped_early": self.stop_reason or None,
+            "latch_clearance_m": self.slave.latch_clearance_m,  # the scene's clearance at the latch (start_in_contact)
             "link": {"kind": "inprocess", "delay_ticks": self.opts.link_delay_ticks,
                      "master_end": self.link.master.stats(), "slave_end": self.link.slave.stats()},
         }

@@ -73,6 +73,17 @@ def _field_at(index: int, n: int, names: tuple[str, ...]) -> str:
             return name
     return names[-1]
 
+#: the start-in-contact thresholds at the latch: a penetration of the scene deeper than this, m (a simulated
+#: slave's clearance capability), or a measured contact force above this, N (a fifth of the contact experiment's
+#: sustained press; well above a resting gripper's sensor noise)
+START_PENETRATION_M = 0.001
+START_CONTACT_N = 5.0
+
+
+class _NoLatch(Exception):
+    """The latch was refused (``start_in_contact``): the station holds."""
+
+
 STAGES = ("slave_map", "slave_filter", "slave_command", "physics", "slave_read")
 _M3 = (3, 3)
 
@@ -147,6 +158,15 @@ class SlaveStation:
             else SlavePassivity(self.dt)
         self._pas_state = self.passivity.state
         self._pas_raw_ok = False  # the sample's pose is still the raw one received (no apply since)
+        from exoframe.kinds import ReportsClearance, has_capability
+        from exoframe.safety.overspeed import SlaveOverspeed
+
+        # the robot's clearance to its scene (a simulated slave's capability): read at start and at every latch
+        self._clearance = self.slave.clearance_m if has_capability(self.slave, ReportsClearance) else None
+        self.latch_clearance_m: float | None = None
+
+        self.overspeed = SlaveOverspeed(self.slave.dq_max_rad_s)
+        self._overspeed_faulted = False
 
     @property
     def sample_t_s(self) -> float:
@@ -171,6 +191,30 @@ class SlaveStation:
         self.filter.reset(self.state.q_rad)
         self.q_cmd[:] = self.state.q_rad
         self.watchdog.arm(t_s)
+        self._check_start_contact(t_s)
+
+    def _check_start_contact(self, t: float) -> bool:
+        """At start and at a latch: True (and a ``start_in_contact`` fault) when the robot is in contact beyond
+        :data:`START_CONTACT_N` or, with the clearance capability, penetrates its scene deeper than
+        :data:`START_PENETRATION_M`; the station then never engages (the fault holds it)."""
+        c = None
+        if self._clearance is not None:
+            try:
+                c = float(self._clearance())
+            except Exception as err:  # a plugin that raises is a fault, as any other call
+                self._plugin_fault(t, "clearance_m", err)
+                return True
+            self.latch_clearance_m = c if math.isfinite(c) else None
+        f = self.state.wrench_n[:3]
+        f_n = math.sqrt(float(f @ f)) if self.reports_wrench and np.isfinite(f).all() else 0.0
+        deep = c is not None and c < -START_PENETRATION_M
+        if deep or f_n > START_CONTACT_N:
+            what = f"penetrates its scene by {-c * 1e3:.1f} mm" if deep else f"is in contact at {f_n:.1f} N"
+            self._fault(t, "start_in_contact", F.START_IN_CONTACT,
+                        f"the slave {what} (allowed at the latch: {START_PENETRATION_M * 1e3:g} mm, "
+                        f"{START_CONTACT_N:g} N); it does not engage; move the operator or the scene clear")
+            return True
+        return False
 
     def _fault(self, t: float, source: str, code: str, message: str) -> None:
         self.faults.raise_fault(t, source, code, message)
@@ -240,6 +284,8 @@ class SlaveStation:
         res = self.result
         if go:
             try:
+                if not self.latched and self._check_start_contact(t):
+                    raise _NoLatch
                 if not self.latched:
                     self.mapping.reset(smp, self.state)
                     self.filter.reset(self.state.q_rad)
@@ -253,6 +299,8 @@ class SlaveStation:
                 bad = self._first_nonfinite(self._result_buf)
                 r_m = res.residual_m
                 finite = bad < 0 and math.isfinite(r_m) and math.isfinite(res.residual_rad)
+            except _NoLatch:
+                go = False
             except Exception as err:
                 self._fault(t, f"mapping:{self.mapping.plugin_name}", F.PLUGIN_EXCEPTION,
                             f"{type(err).__name__}: {err}")
@@ -311,6 +359,16 @@ class SlaveStation:
             self._fault(t, f"slave:{self.slave.plugin_name}", F.PLUGIN_NONFINITE,
                         f"read(): non-finite {_field_at(bad, self.n, _READING_FIELDS)}; the last finite reading is "
                         "kept, slave holds")
+        j = self.overspeed.check(self.state.dq_rad_s)
+        if j >= 0:
+            if not (self._overspeed_faulted and self.faults.active):
+                self._fault(t, "slave_overspeed", F.SLAVE_OVERSPEED,
+                            f"slave joint {self.slave.joint_names[j]} measured at {self.state.dq_rad_s[j]:.2f} rad/s, "
+                            f"above its limit {self.slave.dq_max_rad_s[j]:.3f} rad/s + {self.overspeed.margin:.0%}; "
+                            "slave holds")
+                self._overspeed_faulted = True
+            self.holding = False
+            self._hold()
         if self.reflex is not None and self.reflex.check(self.state.wrench_n):
             if not (self._reflexed and self.faults.active):
                 self._fault(t, "contact_reflex", F.CONTACT_REFLEX, self.reflex.message())

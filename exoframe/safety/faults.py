@@ -30,6 +30,8 @@ PLUGIN_EXCEPTION = "plugin_exception"
 PLUGIN_NONFINITE = "plugin_nonfinite_output"
 LINK_OUT_OF_ORDER = "link_out_of_order"
 CONTACT_REFLEX = "contact_reflex"
+SLAVE_OVERSPEED = "slave_overspeed"
+START_IN_CONTACT = "start_in_contact"
 RESET = "reset"
 
 #: integer codes returned by the allocation-free per-tick checks, mapped to the string codes above

@@ -36,6 +36,7 @@ PER_TICK = {  # topic: (schema name, schema encoding, message encoding)
     "/master/feedback": ("exoframe.MasterFeedback", "jsonschema", "json"),
     "/slave/status": ("exoframe.SlaveStatus", "jsonschema", "json"),
     "/timing": ("exoframe.TickTiming", "jsonschema", "json"),
+    "/passivity": ("exoframe.Passivity", "jsonschema", "json"),
 }
 OTHER = {"/faults": ("foxglove.Log", "protobuf", "protobuf"), "/events": ("foxglove.Log", "protobuf", "protobuf"),
          "/session": ("exoframe.Session", "jsonschema", "json")}

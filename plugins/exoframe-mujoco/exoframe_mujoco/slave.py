@@ -15,6 +15,7 @@ within one step still shows.
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
@@ -199,6 +200,26 @@ class MujocoSlave(SlaveRobot):
         """The impedance mode's :class:`exoframe.slave_control.ImpedanceDrive` (after :meth:`start`; None in the
         position mode): its law, gains and limits and the last torques, for tests and the conformance kit."""
         return self._drive
+
+    def clearance_m(self, max_m: float = 0.1) -> float:
+        """The least signed distance between the arm's geoms and the scene's obstacles, m (negative: penetration
+        depth), from MuJoCo's ``mj_geomDistance``; ``inf`` when none is within ``max_m`` (the
+        :class:`~exoframe.kinds.ReportsClearance` capability)."""
+        import mujoco
+
+        m, d = self.model, self.data
+        obs = [m.geom(name).id for name in self.obstacle_geoms]
+        if not obs:
+            return math.inf
+        arm = [g for g in range(m.ngeom)
+               if g not in obs and m.geom_bodyid[g] != 0 and (m.geom_contype[g] | m.geom_conaffinity[g])]
+        best = math.inf
+        for a in arm:
+            for o in obs:
+                dist = mujoco.mj_geomDistance(m, d, a, o, max_m, None)
+                if dist < max_m:
+                    best = min(best, float(dist))
+        return best
 
     @staticmethod
     def _body_id(m, name: str) -> int:

@@ -9,6 +9,7 @@ base frame, with moments about the end-effector.
 
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Literal
 
@@ -127,6 +128,16 @@ class PybulletSlave(SlaveRobot):
         if self.spec.ddq_max:
             self.ddq_max_rad_s2 = np.array(self.spec.ddq_max)
             self.dddq_max_rad_s3 = np.array(self.spec.dddq_max)
+
+    def clearance_m(self, max_m: float = 0.1) -> float:
+        """The least signed distance between the arm and the scene's obstacles, m (negative: penetration depth),
+        from pybullet's closest points (``getClosestPoints``' contact distance); ``inf`` when none is within
+        ``max_m`` (the :class:`~exoframe.kinds.ReportsClearance` capability)."""
+        d = math.inf
+        for oid in self._obstacles:
+            for cp in self._p.getClosestPoints(self._body, oid, max_m, physicsClientId=self._client):
+                d = min(d, float(cp[8]))
+        return d
 
     def obstacle_boxes(self) -> list[tuple[list[float], list[float], list[float]]]:
         """The scene's obstacles as ``(centre_m, half_extents_m, rpy_rad)`` boxes in the base frame (what a
