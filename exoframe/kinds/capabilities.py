@@ -21,6 +21,8 @@ class ReportsClearance(Protocol):
     and the scene's obstacles, m (negative: the depth the arm penetrates one; ``inf``: none within reach of the
     engine's query). The slave station reads it at the latch (``start_in_contact``)."""
 
+    reports_clearance: bool
+
     def clearance_m(self) -> float:
         """The arm's least signed distance to the scene's obstacles, m."""
 

@@ -25,7 +25,7 @@ import threading
 from typing import Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from exoframe.exceptions import StartupError
 from exoframe.kinds.base import PluginConfig
@@ -58,14 +58,21 @@ class FrankaConfig(PluginConfig):
                                        min_length=7, max_length=7, description="joint stiffness K, N m/rad")
     damping_nm_s_per_rad: Vec7 = Field(default=[50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0],
                                        min_length=7, max_length=7, description="joint damping D, N m s/rad")
-    lower_torque_thresholds_nm: Vec7 = Field(default=[20.0] * 7, min_length=7, max_length=7,
+    lower_torque_thresholds_nm: Vec7 = Field(default=list(L.COLLISION_LOWER_TORQUE_NM), min_length=7, max_length=7,
                                              description="collision: contact torque thresholds, N m")
-    upper_torque_thresholds_nm: Vec7 = Field(default=[40.0] * 7, min_length=7, max_length=7,
+    upper_torque_thresholds_nm: Vec7 = Field(default=list(L.COLLISION_UPPER_TORQUE_NM), min_length=7, max_length=7,
                                              description="collision: reflex torque thresholds, N m")
-    lower_force_thresholds_n: Vec6 = Field(default=[10.0] * 6, min_length=6, max_length=6,
+    lower_force_thresholds_n: Vec6 = Field(default=list(L.COLLISION_LOWER_WRENCH), min_length=6, max_length=6,
                                            description="collision: contact wrench thresholds, N / N m")
-    upper_force_thresholds_n: Vec6 = Field(default=[20.0] * 6, min_length=6, max_length=6,
-                                           description="collision: reflex wrench thresholds, N / N m")
+    upper_force_thresholds_n: Vec6 = Field(default=list(L.COLLISION_UPPER_WRENCH), min_length=6, max_length=6,
+                                           description="collision: reflex wrench thresholds, N / N m (above "
+                                           "exoframe's contact reflex, 60 N / 25 N m, so that one trips first)")
+    bias_window_s: float = Field(default=0.5, ge=0.0, le=10.0,
+                                 description="after start-up, O_F_ext_hat_K is averaged over this window with the "
+                                 "robot still and unloaded and the mean taken off every later estimate, s "
+                                 "(0: no bias removal)")
+    bias_still_rad_s: float = Field(default=0.01, gt=0.0, le=1.0,
+                                    description="the bias window is refused if any joint moves faster, rad/s")
     connect_timeout_s: float = Field(default=3.0, gt=0.0, le=60.0, description="give up connecting after, s")
     auto_recover: bool = Field(default=True, description="call automatic_error_recovery after a reflex")
     max_recoveries: int = Field(default=3, ge=0, description="recoveries per session before giving up")
@@ -75,6 +82,40 @@ class FrankaConfig(PluginConfig):
                                description="fraction of the datasheet velocity/acceleration/jerk limits used")
     urdf_path: str | None = Field(default=None, description="Panda URDF for kinematics (default: pybullet_data's)")
     ee_frame: str = Field(default="panda_grasptarget", description="URDF end-effector frame")
+
+    @model_validator(mode="after")
+    def _thresholds_above_the_reflex(self):
+        low_t, up_t = self.lower_torque_thresholds_nm, self.upper_torque_thresholds_nm
+        low_f, up_f = self.lower_force_thresholds_n, self.upper_force_thresholds_n
+        if any(a > b for a, b in zip(low_t, up_t)) or any(a > b for a, b in zip(low_f, up_f)):
+            raise ValueError("collision thresholds: each lower threshold must be at most its upper one")
+        if min(up_f[:3]) <= L.EXOFRAME_REFLEX_FORCE_N or min(up_f[3:]) <= L.EXOFRAME_REFLEX_MOMENT_NM:
+            raise ValueError(f"upper_force_thresholds_n {up_f}: the robot's own reflex must sit above exoframe's "
+                             f"contact reflex ({L.EXOFRAME_REFLEX_FORCE_N:g} N, {L.EXOFRAME_REFLEX_MOMENT_NM:g} N m), "
+                             "so that exoframe's trips first; allowed: forces above it, moments above it")
+        return self
+
+
+def estimate_wrench_bias(robot, window_s: float, still_rad_s: float, out: np.ndarray) -> dict:
+    """Average ``O_F_ext_hat_K`` over ``window_s`` of ``read_once`` samples (1 kHz) with the robot still and
+    unloaded; the mean goes into ``out`` (6,) and the record (window, samples, mean, standard deviation) is
+    returned. A joint faster than ``still_rad_s`` during the window is a :class:`StartupError`: the robot must
+    be still, or the estimate would carry its motion."""
+    n = int(round(window_s / L.CYCLE_S))
+    out[:] = 0.0
+    if n <= 0:
+        return {"window_s": 0.0, "samples": 0, "bias": [0.0] * 6, "std": [0.0] * 6}
+    w = np.empty((n, 6))
+    for k in range(n):
+        s = robot.read_once()
+        dq = np.abs(np.asarray(s.dq, float))
+        if not (dq <= still_rad_s).all():
+            raise StartupError(f"franka slave: the robot moved during the {window_s:g} s wrench-bias window (joint "
+                               f"{int(np.argmax(dq)) + 1} at {dq.max():.3f} rad/s > {still_rad_s:g}); start it "
+                               "still and unloaded, or set bias_window_s = 0")
+        w[k] = s.O_F_ext_hat_K
+    out[:] = w.mean(axis=0)
+    return {"window_s": n * L.CYCLE_S, "samples": n, "bias": out.tolist(), "std": w.std(axis=0).tolist()}
 
 
 def _default_urdf() -> str:
@@ -153,6 +194,9 @@ class FrankaSlave(SlaveRobot):
         self.fault_code = 0
         self.recoveries = 0
         self.last_error = ""
+        self._bias = np.zeros(6)  # O_F_ext_hat_K's start-up bias, N / N m (libfranka's sign)
+        self.bias_record: dict | None = None
+        self.collision_behavior: dict | None = None
 
     def start(self) -> None:
         """Connect (or create the simulated Panda), configure collision behaviour, start the 1 kHz loop."""
@@ -183,10 +227,16 @@ class FrankaSlave(SlaveRobot):
             robot.automatic_error_recovery()
         robot.set_collision_behavior(cfg.lower_torque_thresholds_nm, cfg.upper_torque_thresholds_nm,
                                      cfg.lower_force_thresholds_n, cfg.upper_force_thresholds_n)
+        #: what was configured, as sent (libfranka has no read-back call; the record is the session's)
+        self.collision_behavior = {"lower_torque_nm": list(cfg.lower_torque_thresholds_nm),
+                                   "upper_torque_nm": list(cfg.upper_torque_thresholds_nm),
+                                   "lower_wrench": list(cfg.lower_force_thresholds_n),
+                                   "upper_wrench": list(cfg.upper_force_thresholds_n)}
+        self.bias_record = estimate_wrench_bias(robot, cfg.bias_window_s, cfg.bias_still_rad_s, self._bias)
         s = robot.read_once()
         self._state.q[:] = s.q
         self._state.dq[:] = s.dq
-        self._state.wrench[:] = s.O_F_ext_hat_K
+        np.subtract(s.O_F_ext_hat_K, self._bias, out=self._state.wrench)
         self.cycle.reset(self._state.q, self._state.dq)
         self._thread = threading.Thread(target=self._libfranka_loop, args=(franka,), name="franka-1khz",
                                         daemon=True)
@@ -215,7 +265,7 @@ class FrankaSlave(SlaveRobot):
                     cs.q[:] = s.q
                     cs.dq[:] = s.dq
                     cs.coriolis[:] = model.coriolis(s)
-                    cs.wrench[:] = s.O_F_ext_hat_K
+                    np.subtract(s.O_F_ext_hat_K, self._bias, out=cs.wrench)  # the start-up bias off
                     with self._lock:
                         self.cycle.step(cs)
                         self._copy_state(cs)

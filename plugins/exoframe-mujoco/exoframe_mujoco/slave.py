@@ -201,6 +201,8 @@ class MujocoSlave(SlaveRobot):
         position mode): its law, gains and limits and the last torques, for tests and the conformance kit."""
         return self._drive
 
+    reports_clearance = True  # the ReportsClearance capability
+
     def clearance_m(self, max_m: float = 0.1) -> float:
         """The least signed distance between the arm's geoms and the scene's obstacles, m (negative: penetration
         depth), from MuJoCo's ``mj_geomDistance``; ``inf`` when none is within ``max_m`` (the

@@ -129,6 +129,8 @@ class PybulletSlave(SlaveRobot):
             self.ddq_max_rad_s2 = np.array(self.spec.ddq_max)
             self.dddq_max_rad_s3 = np.array(self.spec.dddq_max)
 
+    reports_clearance = True  # the ReportsClearance capability
+
     def clearance_m(self, max_m: float = 0.1) -> float:
         """The least signed distance between the arm and the scene's obstacles, m (negative: penetration depth),
         from pybullet's closest points (``getClosestPoints``' contact distance); ``inf`` when none is within
