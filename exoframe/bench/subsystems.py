@@ -16,12 +16,12 @@ from typing import Callable
 CORE_BENCHES = (
     ("exo", "exoframe.bench.exo", "bench_exo"),
     ("feedback", "exoframe.bench.feedback", "bench_feedback"),
-    ("passivity", "exoframe.bench.passivity", "bench_passivity"),
     ("safety", "exoframe.bench.safety", "bench_safety"),
     ("mappings", "exoframe.bench.mappings", "bench_mappings"),
     ("link", "exoframe.bench.link", "bench_link"),
     ("recording", "exoframe.bench.recording", "bench_recording"),
     ("view", "exoframe.bench.view", "bench_view"),
+    ("passivity", "exoframe.bench.passivity", "bench_passivity"),
 )
 #: core benchmarks that need the operator's profile as a second argument
 NEEDS_PROFILE = ("mappings", "recording", "view")

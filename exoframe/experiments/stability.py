@@ -158,3 +158,48 @@ def plot(doc: dict, out_dir: Path) -> list[Path]:
         ax_e.set_xlabel("time (s)")
         ax_f.legend(fontsize=7)
     return [save_figure(fig, out_dir / "stability.png", dpi=100)]
+
+
+def markdown_table(doc: dict, law: str = "elastic", stiffness_n_m: float = 1e5) -> str:
+    """The docs' table (docs/control.md): for one contact law and stiffness, each strategy and delay with the
+    layer off and on: the first bounce peaks, reflex trips and the lower port energy; and whether the issue's
+    conditions hold (peaks non-increasing after the second contact, no reflex trip beyond C0's, W >= -1 mJ)."""
+    cases = [c for c in doc["cases"] if c["contact_law"] == law and c["stiffness_n_m"] == stiffness_n_m]
+    by = {(c["strategy"], c["delay_ticks"], c["passivity"]): c for c in cases}
+    delays = sorted({c["delay_ticks"] for c in cases})
+    lines = ["| strategy | delay (ticks) | off: bounce peaks (N) | off: reflex | off: min W (mJ) "
+             "| on: bounce peaks (N) | on: reflex | on: min W (mJ) | on: conditions |",
+             "|---|---|---|---|---|---|---|---|---|"]
+
+    def peaks(c):
+        return " / ".join(f"{p:.0f}" for p in c["bounce_peaks_n"][:6]) + (" ..." if c["contacts"] > 6 else "")
+
+    for s in STRATEGIES:
+        for d in delays:
+            off, on = by.get((s, d, False)), by.get((s, d, True))
+            if off is None or on is None:
+                continue
+            c0 = by.get(("C0", d, True))
+            held = []
+            if growing_after_second(on["bounce_peaks_n"]):
+                held.append("peaks grow")
+            if c0 is not None and on["reflex_trips"] > c0["reflex_trips"]:
+                held.append("extra reflex")
+            if on["min_port_energy_j"] < -1e-3:
+                held.append("W < -1 mJ")
+            lines.append(f"| {s} | {d} | {peaks(off)} | {off['reflex_trips']} | {off['min_port_energy_j'] * 1e3:.2f} "
+                         f"| {peaks(on)} | {on['reflex_trips']} | {on['min_port_energy_j'] * 1e3:.2f} "
+                         f"| {'hold' if not held else ', '.join(held)} |")
+    return "\n".join(lines)
+
+
+def conditions_summary(doc: dict) -> dict:
+    """Over C1-C3 with the layer on, how many cases meet each of the issue's conditions (and of how many)."""
+    cases = [c for c in doc["cases"] if c["passivity"] and c["strategy"] != "C0"]
+    c0 = {(c["contact_law"], c["stiffness_n_m"], c["delay_ticks"]): c for c in doc["cases"]
+          if c["passivity"] and c["strategy"] == "C0"}
+    key = lambda c: (c["contact_law"], c["stiffness_n_m"], c["delay_ticks"])  # noqa: E731
+    return {"cases": len(cases),
+            "peaks_non_increasing": sum(not growing_after_second(c["bounce_peaks_n"]) for c in cases),
+            "no_extra_reflex": sum(c["reflex_trips"] <= c0[key(c)]["reflex_trips"] for c in cases if key(c) in c0),
+            "energy_above_minus_1mj": sum(c["min_port_energy_j"] >= -1e-3 for c in cases)}

@@ -33,7 +33,7 @@ class BadHook:
 
 def test_core_benches_name_no_plugin():
     labels = [label for label, _, _ in CORE_BENCHES]
-    assert labels == ["exo", "feedback", "safety", "mappings", "link", "recording", "view"]
+    assert labels == ["exo", "feedback", "safety", "mappings", "link", "recording", "view", "passivity"]
     assert all(module.startswith("exoframe.bench.") for _, module, _ in CORE_BENCHES)
     # no bench module imports a plugin distribution or names one as a string
     for path in (ROOT / "exoframe" / "bench").glob("*.py"):
