@@ -24,7 +24,7 @@ zenoh = pytest.importorskip("zenoh")
 pytest.importorskip("pybullet")
 
 from exoframe.link.zenoh_config import free_loopback_port  # noqa: E402
-from exoframe.messages import FLAG_HOLDING, MasterSample, SlaveReport  # noqa: E402
+from exoframe.messages import FLAG_HOLDING, VERSION, MasterSample, SlaveReport  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE_TIMEOUT_S = 0.05
@@ -111,7 +111,7 @@ def test_networked_run_tracks_like_in_process_and_shrugs_off_malformed_bytes(pro
         pub = z.declare_publisher("exoframe/net1/m2s")
         good = MasterSample().to_bytes()
         wrong_version = bytearray(good)
-        wrong_version[2] = 2
+        wrong_version[2] = VERSION + 1
         bad_magic = bytearray(good)
         bad_magic[0] ^= 0xFF
         for payload, k in ((b"\x01" * 33, 6), (bytes(wrong_version), 4), (bytes(bad_magic), 3)):
