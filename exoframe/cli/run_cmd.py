@@ -44,6 +44,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--out", default="runs/latest", help="output directory (default runs/latest)")
     p.add_argument("--link-delay-ticks", type=int, default=0,
                    help=f"in-process link latency, ticks (default 0; allowed: 0..{MAX_LINK_DELAY_TICKS})")
+    p.add_argument("--passivity", choices=("on", "off"), default=None,
+                   help="the time-domain passivity layer on the force path (default: the profile's "
+                        "[safety.passivity], on)")
     p.add_argument("--role", choices=("both", "master", "slave"), default="both",
                    help="both stations in-process (default), or one station of a networked run")
     p.add_argument("--link", choices=("inprocess", "zenoh"), default="inprocess", help="link between stations")
@@ -115,6 +118,10 @@ def run(args) -> int:
     check_link_delay_ticks(args.link_delay_ticks)
     view_port, view_host = _view_args(args)
     profile = load_profile(args.profile, args.profiles_dir)
+    if args.passivity is not None:
+        from exoframe.control.passivity import with_passivity
+
+        profile = with_passivity(profile, args.passivity == "on")
     prepare_out_dir(args.out)
     from exoframe.runtime import RunOptions
 
