@@ -76,10 +76,9 @@ def stability_arguments(p) -> None:
 
 def stability(args) -> int:
     """Run the grid; print the table (or ``--json``), write ``stability.json`` and ``stability.png``."""
-    from exoframe.cli.experiment_cmd import dumps_json
     from exoframe.experiments import stability as S
     from exoframe.profile import load_profile
-    from exoframe.runtime.outputs import write_json_atomic
+    from exoframe.runtime.outputs import dumps_json, write_json_atomic
 
     load_profile(args.profile, args.profiles_dir)  # a bad profile fails here, before any worker starts
     if not args.duration > 0:

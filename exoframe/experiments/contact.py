@@ -88,7 +88,7 @@ def table_scene(top_m: float = TABLE_TOP_M, stiffness_n_m: float = TABLE_STIFFNE
 def law_table_scene(contact_law: str = "hunt-crossley", stiffness_n_m: float | None = None) -> dict:
     """:func:`table_scene` for a ``--contact-law`` (``hunt-crossley``: the default nearly inelastic table;
     ``elastic``: Kelvin-Voigt, the same K and B without alpha) and a ``--table-stiffness`` (N/m; None: 3e4)."""
-    from exoframe.experiments.stability import CONTACT_LAWS
+    from exoframe.experiments.bounces import CONTACT_LAWS
 
     if contact_law not in CONTACT_LAWS:
         raise ValueError(f"contact law {contact_law!r}; allowed: {', '.join(CONTACT_LAWS)}")
@@ -154,7 +154,7 @@ def run_one(profile, feedback: str, duration_s: float, rate_hz: float, scene: di
     """One session with ``feedback``; returns the metrics (and writes the session's files to ``out_dir``).
     ``series``: when given, filled with the run's time (s), |F_ext| (N), intended, master and slave hand paths
     and the lower port energy of the passivity layer (J). ``link_delay_ticks``: one-way in-process link delay."""
-    from exoframe.experiments.stability import case_metrics
+    from exoframe.experiments.bounces import case_metrics
     from exoframe.runtime import RunOptions, build_session
 
     opts = RunOptions(feedback=feedback, feedback_config={}, master_config=dict(master_config), scene=scene,

@@ -37,7 +37,7 @@ _SEP = "\x1f"  # between the text's lines: never in a fault's source or code
 
 # the vector's fixed fields (scalars), after the variable-length joints
 _SCALARS = ("t_s", "alpha", "engaged", "holding", "fault_active", "estop_active", "deadline_misses", "ticks",
-            "text_version", "text_len")
+            "text_version", "text_len", "pas_m_w_j", "pas_s_w_j")
 
 
 class FeedLayout:
@@ -158,7 +158,8 @@ class FeedWriter:
         self._i_arm, self._i_ring = sl["arm_lengths_mm"].start, sl["compute_us"].start
         self._ring[:] = math.nan
         (self._i_t, self._i_alpha, self._i_eng, self._i_hold, self._i_fault, self._i_estop, self._i_miss,
-         self._i_ticks, self._i_tver, self._i_tlen) = (ix[n] for n in _SCALARS)
+         self._i_ticks, self._i_tver, self._i_tlen, self._i_pas_m, self._i_pas_s) = (ix[n] for n in _SCALARS)
+        self._pas_m, self._pas_s = session.master.passivity.state, session.slave.passivity.state
         self.every = publish_every(session.opts.rate_hz)
         self.seq = 0
         self.published = 0
@@ -192,6 +193,8 @@ class FeedWriter:
         self._ee[:] = s.state.ee_pos_m
         self._w[:] = s.state.wrench_n
         sv[self._i_alpha] = m.fout.alpha
+        sv[self._i_pas_m] = self._pas_m[2]  # the passivity layer's observers after their controllers, J
+        sv[self._i_pas_s] = self._pas_s[2]
         sv[self._i_eng] = 1.0 if m.engaged else 0.0
         sv[self._i_hold] = 1.0 if s.holding else 0.0
         sv[self._i_fault] = 1.0 if (fm.active or fs.active) else 0.0
@@ -298,6 +301,7 @@ class FeedReader:
                      "wrench_n"):
             np.copyto(getattr(f, name), c[sl[name]])
         f.alpha = float(c[ix["alpha"]])
+        f.passivity_w_j[:] = (c[ix["pas_m_w_j"]], c[ix["pas_s_w_j"]])
         f.engaged, f.holding = bool(c[ix["engaged"]]), bool(c[ix["holding"]])
         f.estop_active = bool(c[ix["estop_active"]])
         f.deadline_misses, f.ticks = int(c[ix["deadline_misses"]]), int(c[ix["ticks"]])

@@ -24,6 +24,8 @@ class ViewFrame:
         ee_r_pos_m (3,): the slave end-effector position in its base frame, m.
         wrench_n (6,): the slave's external end-effector wrench in its base frame, [N, N m] (NaN: none).
         alpha: the force-blending weight of eq. (14)-(15) (0..1).
+        passivity_w_j (2,): the passivity layer's observed port energies [master, slave] after its controllers,
+            J (exoframe.control.passivity; NaN: unknown).
         engaged: the clutch is pressed (teleoperation on); holding: the slave holds its position.
         fault_lines: the latched faults, one short line each; estop_active, estop_source: the e-stop.
         tick_compute_us: the latest ticks' median compute time, µs (NaN: unknown); deadline_misses, ticks.
@@ -39,6 +41,7 @@ class ViewFrame:
         self.ee_r_pos_m = np.zeros(3)
         self.wrench_n = np.full(6, math.nan)
         self.alpha = 0.0
+        self.passivity_w_j = np.full(2, math.nan)
         self.engaged = False
         self.holding = True
         self.fault_lines: tuple[str, ...] = ()

@@ -34,6 +34,9 @@ def status_markdown(f: ViewFrame) -> str:
     lines = [f"t = {f.t_s:.2f} s · {state}",
              f"alpha = {f.alpha:.2f} · |F_ext| = {f.force_n:.1f} N · tracking {f.tracking_error_m * 1e3:.1f} mm",
              f"arm lengths {up:.0f} / {fo:.0f} mm (upper arm / forearm)"]
+    wm, ws = f.passivity_w_j
+    if math.isfinite(wm) or math.isfinite(ws):
+        lines.append(f"passivity: observed port energy master {wm * 1e3:.1f} mJ · slave {ws * 1e3:.1f} mJ")
     if math.isfinite(f.tick_compute_us):
         lines.append(f"tick compute p50 {f.tick_compute_us:.0f} µs · deadline misses {f.deadline_misses} · "
                      f"ticks {f.ticks}")
