@@ -91,3 +91,14 @@ def test_header_and_stamp_are_the_properties_in_one_call_and_touch_nothing_else(
     assert np.all(r.q_rad[:7] == 1.5)
     r.seq = 4  # the properties and the one-call read agree both ways
     assert r.header()[1] == 4
+
+
+def test_the_passivity_energies_cross_the_wire():
+    """The passivity layer's port energies travel in both records (what a Zenoh link sends is to_bytes)."""
+    m, s = MasterSample(), SlaveReport()
+    m.energy_j[:] = (0.25, 0.125, 0.5)
+    s.energy_j[:] = (1.5, 0.75)
+    m2, s2 = MasterSample(), SlaveReport()
+    m2.from_bytes(m.to_bytes())
+    s2.from_bytes(s.to_bytes())
+    assert list(m2.energy_j) == [0.25, 0.125, 0.5] and list(s2.energy_j) == [1.5, 0.75]
