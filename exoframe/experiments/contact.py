@@ -179,6 +179,7 @@ def run_one(profile, feedback: str, duration_s: float, rate_hz: float, scene: di
     m = contact_metrics(rows, idx, intended, wall_x_m, free_margin_m)
     m["faults"] = len(summary.get("faults", []))
     m.update(case_metrics(rows, idx, summary.get("faults", [])))
+    m["latch_clearance_m"] = summary.get("latch_clearance_m")  # the scene's clearance at the latch, m
     if series is not None:
         k = rows.shape[0]
         series.update(t_s=np.arange(k) / rate_hz,
