@@ -21,6 +21,7 @@ CORE_BENCHES = (
     ("link", "exoframe.bench.link", "bench_link"),
     ("recording", "exoframe.bench.recording", "bench_recording"),
     ("view", "exoframe.bench.view", "bench_view"),
+    ("passivity", "exoframe.bench.passivity", "bench_passivity"),
 )
 #: core benchmarks that need the operator's profile as a second argument
 NEEDS_PROFILE = ("mappings", "recording", "view")

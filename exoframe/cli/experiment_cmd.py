@@ -175,6 +175,9 @@ def _contact_arguments(p) -> None:
     p.add_argument("--feedback", action="append", default=[], metavar="NAME",
                    help="also run this installed feedback strategy (a plugin's) beside C0-C3, labelled by its "
                         "name; repeatable")
+    from exoframe.cli.stability_cmd import add_contact_law_arguments
+
+    add_contact_law_arguments(p)
     p.set_defaults(func=_contact)
 
 
@@ -202,10 +205,13 @@ def _contact(args) -> int:
             raise SystemExit(f"--feedback {name!r} is not an installed feedback strategy; installed: "
                              f"{', '.join(fb_names)}")
         configs.setdefault(name, name)
+    from exoframe.cli.stability_cmd import contact_law_kwargs
+
+    law = contact_law_kwargs(args)
     series: dict = {}
     try:
         result = run_contact(profile, args.duration, args.rate, out, wall_x_m=args.wall_x, slave=args.slave,
-                             series=series, configs=configs)
+                             series=series, configs=configs, **law)
     except PluginError as err:
         raise SystemExit(f"--slave {args.slave!r}: {err}") from None
     out.mkdir(parents=True, exist_ok=True)
@@ -217,6 +223,13 @@ def _contact(args) -> int:
         print(format_table(result))
         print(f"wrote {out / 'contact.json'}, {out / 'contact.png'} and one session directory per configuration")
     return 0
+
+
+def _stability_arguments(p) -> None:
+    """``exoframe experiment stability ...`` (:mod:`exoframe.cli.stability_cmd`)."""
+    from exoframe.cli.stability_cmd import stability_arguments
+
+    stability_arguments(p)
 
 
 # --- faults -----------------------------------------------------------------------------------------------
@@ -260,6 +273,8 @@ CORE_EXPERIMENTS: tuple[tuple[str, str, Callable], ...] = (
     ("gravity", "Fig. 9: gravity-compensation torque along the figure-eight", _gravity_arguments),
     ("ablation", "Table 3: 1-DoF rigid-wall ablation of C0-C3", _ablation_arguments),
     ("contact", "C0-C3 in closed loop: 7-DOF exo + pybullet Panda at a wall", _contact_arguments),
+    ("stability", "C0-C3 x contact law x stiffness x link delay, passivity layer off/on: bounces and port energy",
+     _stability_arguments),
     ("faults", "inject every fault into the simulated session; detection and safe-state times", _faults_arguments),
 )
 

@@ -49,6 +49,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--out", default="runs/latest", help="output directory (default runs/latest)")
     p.add_argument("--link-delay-ticks", type=int, default=0,
                    help=f"in-process link latency, ticks (default 0; allowed: 0..{MAX_LINK_DELAY_TICKS})")
+    p.add_argument("--passivity", choices=("on", "off"), default=None,
+                   help="the time-domain passivity layer on the force path (default: the profile's "
+                        "[safety.passivity], on)")
     p.add_argument("--role", choices=("both", "master", "slave"), default="both",
                    help="both stations in-process (default), or one station of a networked run")
     p.add_argument("--link", choices=("inprocess", "zenoh"), default="inprocess", help="link between stations")
@@ -142,6 +145,10 @@ def _run(args, signals) -> int:
 
         profile = with_device_seed(profile, args.device_seed)
     rt_opts = realtime_options(args, profile)
+    if args.passivity is not None:
+        from exoframe.control.passivity import with_passivity
+
+        profile = with_passivity(profile, args.passivity == "on")
     prepare_out_dir(args.out)
     checkpoint("out_dir")
     from exoframe.runtime import RunOptions

@@ -32,6 +32,8 @@ LINK_OUT_OF_ORDER = "link_out_of_order"
 CONTACT_REFLEX = "contact_reflex"
 MASTER_OVERSPEED = "master_overspeed"
 RECORDING_FAILED = "recording_failed"
+SLAVE_OVERSPEED = "slave_overspeed"
+START_IN_CONTACT = "start_in_contact"
 RESET = "reset"
 
 #: integer codes returned by the allocation-free per-tick checks, mapped to the string codes above
