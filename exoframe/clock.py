@@ -187,3 +187,12 @@ def make_clock(kind: str, rate_hz: float, spin_s: float = DEFAULT_SPIN_S, comput
                               f"compute_basis {compute_basis!r} is for the sim clock (allowed here: wall)")
         return RealClock(1.0 / rate_hz, spin_s)
     raise ConfigError(f"unknown clock {kind!r}; allowed: sim, real")
+
+
+def place_side_process(pid: int) -> None:
+    """Put child process ``pid`` (every thread of it) off the loop's CPU, on the side CPUs of the run's
+    placement (``--loop-cpu`` / ``--side-cpus``); a no-op when the run places nothing. A plugin that spawns a
+    process of its own (a simulator, a driver daemon) calls this right after the spawn."""
+    from exoframe.runtime.placement import place_side_process as place
+
+    place(pid)

@@ -420,3 +420,11 @@ def resolve_control_config(profile: Profile | None, overrides: dict | None = Non
         return ControlConfig.model_validate(merged)
     except ValidationError as err:
         raise ProfileError(format_validation_error(source, err)) from None
+
+
+def with_device_seed(profile, seed: int):
+    """``profile`` with its simulated device's seed replaced (``--device-seed``); a negative seed is a
+    ProfileError naming the flag."""
+    if seed < 0:
+        raise ProfileError(f"--device-seed {seed}: allowed a non-negative integer")
+    return update_profile(profile, device={**profile.device.model_dump(mode="json"), "seed": int(seed)})

@@ -141,7 +141,7 @@ def _run(args, signals) -> int:
     profile = load_profile(args.profile, args.profiles_dir)
     checkpoint("profile")
     if getattr(args, "device_seed", None) is not None:  # exoframe.exo.device_config
-        from exoframe.exo.device_config import with_device_seed
+        from exoframe.profile import with_device_seed
 
         profile = with_device_seed(profile, args.device_seed)
     rt_opts = realtime_options(args, profile)

@@ -56,13 +56,3 @@ class DeviceConfig(BaseModel):
         from exoframe.exo.as_built import AsBuiltDevice
 
         return AsBuiltDevice.from_seed(self.seed)
-
-
-def with_device_seed(profile, seed: int):
-    """``profile`` with its simulated device's seed replaced (``--device-seed``); a negative seed is a
-    ProfileError naming the flag."""
-    from exoframe.profile import ProfileError, update_profile
-
-    if seed < 0:
-        raise ProfileError(f"--device-seed {seed}: allowed a non-negative integer")
-    return update_profile(profile, device={**profile.device.model_dump(mode="json"), "seed": int(seed)})

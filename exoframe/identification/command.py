@@ -37,18 +37,19 @@ def _sim_master(profile, seed: int):
     from exoframe.exo.model import ExoModel
     from exoframe.kinds.master import MasterContext
     from exoframe.profile import update_profile
-    from exoframe_aimech.config import AimechConfig
-    from exoframe_aimech.master import AimechMaster
+    from exoframe.registry import load_plugin, make_config
 
+    # the AIMech master through the plugin registry (the core never imports a plugin's package by name)
+    cls = load_plugin("masters", "aimech")
     tag = uuid.uuid4().hex[:8]  # private virtual channels: never another process's bus
-    cfg = AimechConfig.model_validate({
+    cfg = make_config("masters", cls, {
         "simulate": True, "reply_timeout_s": 0.2, "request_timeout_s": 1.0, "motor_can_timeout_s": 2.0,
         "scan_ids": [1, 12], "simulator": {"operator": "none", "process": False},
         "buses": [{"name": "rs", "interface": "virtual", "channel": f"cal-rs-{tag}"},
                   {"name": "dm", "interface": "virtual", "channel": f"cal-dm-{tag}"}]})
     prof = update_profile(profile, device={**profile.device.model_dump(mode="json"), "seed": seed})
     exo = ExoModel(prof.arm.upper_arm_mm, prof.arm.forearm_mm)
-    return AimechMaster(cfg, MasterContext(profile=prof, dt_s=DT_S, exo=exo)), prof
+    return cls(cfg, MasterContext(profile=prof, dt_s=DT_S, exo=exo)), prof
 
 
 def _hw_master(profile):

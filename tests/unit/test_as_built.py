@@ -95,9 +95,8 @@ def test_the_motor_simulator_sags_under_nominal_compensation_and_holds_under_the
 
 def test_sim_exo_integrates_the_profiles_device_and_the_seed_flag_overrides_it():
     from exoframe.builtin.sim_master import SimExoMaster
-    from exoframe.exo.device_config import with_device_seed
     from exoframe.kinds.master import MasterContext
-    from exoframe.profile import ProfileError, new_profile, update_profile
+    from exoframe.profile import ProfileError, new_profile, update_profile, with_device_seed
 
     prof = update_profile(new_profile("op", 339.0, 256.0), device={"seed": 4})
     prof = with_device_seed(prof, 9)  # --device-seed 9

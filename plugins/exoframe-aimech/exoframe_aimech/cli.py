@@ -8,7 +8,6 @@ position outside the joint's range, a loaded joint, an id already taken.
 
 from __future__ import annotations
 
-import argparse
 import time
 
 import numpy as np
@@ -269,17 +268,3 @@ def run_tool(args) -> int:
     except (Refused, StartupError) as err:
         print(f"refused: {err}")
         return 2
-
-
-def main(argv=None) -> int:
-    """Standalone entry (``python -m exoframe_aimech.cli scan --simulate``)."""
-    from exoframe_aimech.cli_parser import add_parser
-
-    parser = argparse.ArgumentParser(prog="exoframe")
-    add_parser(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    return args.func(args)
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

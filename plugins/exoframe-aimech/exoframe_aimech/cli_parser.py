@@ -42,3 +42,17 @@ def add_parser(subparsers) -> None:
     t.add_argument("joint")
     t.add_argument("new_id", type=int)
     tool("load", "bus load of the configuration at 500 Hz and 1 kHz, one or two buses")
+
+
+def main(argv=None) -> int:
+    """Standalone entry (``python -m exoframe_aimech.cli_parser scan --simulate``)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="exoframe")
+    add_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

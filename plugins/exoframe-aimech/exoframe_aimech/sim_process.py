@@ -97,9 +97,9 @@ class SimulatorProcess:
         """Start the process (a fresh interpreter: nothing of this one is forked) and wait for its ports."""
         self._proc = subprocess.Popen([sys.executable, "-m", "exoframe_aimech.sim_process"], stdin=subprocess.PIPE,
                                       stdout=subprocess.PIPE, text=True, bufsize=1)
-        from exoframe.runtime.placement import place_side_process
+        from exoframe.clock import place_side_process
 
-        place_side_process(self._proc.pid)  # off the loop's CPU (exoframe.runtime.placement)
+        place_side_process(self._proc.pid)  # off the loop's CPU (the run's --loop-cpu placement)
         self._proc.stdin.write(json.dumps(self._args) + "\n")
         self._proc.stdin.flush()
         ready, _, _ = select.select([self._proc.stdout], [], [], START_TIMEOUT_S)
