@@ -164,7 +164,8 @@ EXPANSIONS = {
     "make demo": "make-demo",
     "exoframe run [--profile P] [--master M] [--slave S] [--mapping X] [--feedback F] [--scene wall] "
     "[--duration S] [--rate HZ] [--clock sim|real] [--spin-us US] [--out DIR] [--realtime auto|require|off] "
-    "[--realtime-priority N]": "run",
+    "[--realtime-priority N] [--loop-cpu N] [--side-cpus LIST] [--no-mlock]": "run",
+    "exoframe doctor [--json] [--paced-s S]": "doctor",
     "exoframe run --role master|slave --link zenoh --listen/--connect ENDPOINT --session NAME": "network",
     "exoframe run --role slave --link zenoh --listen 0.0.0.0:7447 --session lab1 --link-config slave.toml":
         "network",
@@ -208,7 +209,9 @@ GROUPS: dict[str, list[Step]] = {
         _c("run --clock real --duration 0.3 --realtime auto --realtime-priority 10 --out runs/c --quiet "
            "--no-record"),
         _c("run --clock real --duration 0.3 --realtime require --out runs/d --quiet --no-record", rc=(0, 2)),
+        _c("run --clock real --duration 0.3 --loop-cpu 1 --side-cpus 0 --no-mlock --out runs/e --quiet --no-record"),
     ],
+    "doctor": [_c("doctor --paced-s 0.05"), _c("doctor --json --paced-s 0.05")],
     "network": [
         _c("link make-certs netcerts"),
         _c("run --role slave --link zenoh --listen tls/127.0.0.1:{port} --session lab1 --link-config "
