@@ -32,6 +32,21 @@ def whole(tmp_path_factory):
     return out / "run.mcap", np.loadtxt(out / "trace.csv", delimiter=",", skiprows=1)
 
 
+def _settled(path, quiet_s: float = 1.0, timeout_s: float = 60.0) -> None:
+    """Wait until ``path`` has not changed for ``quiet_s`` (the orphaned writer process finishing its last
+    blocks after the kill; under load that takes a while)."""
+    deadline = time.monotonic() + timeout_s
+    last, since = None, time.monotonic()
+    while time.monotonic() < deadline:
+        st = path.stat()
+        now = (st.st_size, st.st_mtime_ns)
+        if now != last:
+            last, since = now, time.monotonic()
+        elif time.monotonic() - since >= quiet_s:
+            return
+        time.sleep(0.1)
+
+
 def _chunk_ends(path):
     with open(path, "rb") as f:
         summ = make_reader(f).get_summary()
@@ -108,7 +123,7 @@ def test_a_sigkilled_run_is_read_by_record_info_export_and_recover(kill_after_s,
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    time.sleep(0.5)  # the writer process sees its channel end, writes what it was handed and exits
+    _settled(out / "run.mcap")  # the writer process sees its channel end, writes what it was handed and exits
     trace_rows = np.loadtxt(out / "trace.csv", delimiter=",", skiprows=1, ndmin=2)
     info = _check_cut_file(out / "run.mcap", trace_rows, capsys, tmp_path)
     # the writer flushes every 100 ms of session time: at most ~0.2 s of ticks before the kill are lost
