@@ -168,3 +168,23 @@ def test_recorded_view_plots_every_tick_not_a_ramp():
     assert len(ts) == int(0.8 / 0.002) + 1
     np.testing.assert_array_equal(fs, force[: len(ts)])
     assert fs.max() == 20.0 and (fs[(ts > 0.6) & (ts < 0.8)] == 0).all()
+
+
+def test_live_view_plots_count_seconds_and_leave_room_for_the_top_tick():
+    """uPlot's default x scale is time (1/1/70 12:00am for t = 0 s) and its top tick label is clipped without
+    top padding: the view's plots say otherwise (a real viser server on loopback)."""
+    import viser
+
+    from exoframe.cli.quiet import library_banners_off
+    from exoframe.view.panels import StatusPanels
+
+    library_banners_off()
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        p = StatusPanels(server, None, 30.0)
+        for plot in (p.force_plot, p.tracking_plot):
+            assert plot.scales["x"]["time"] is False
+            assert plot.axes[0]["label"] == "t (s)"
+            assert plot.padding[0] >= 10  # px above the top tick's label
+    finally:
+        server.stop()
