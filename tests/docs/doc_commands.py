@@ -183,6 +183,8 @@ EXPANSIONS = {
     "exoframe calibrate arm-length|repeatability ...": "calibrate",
     "exoframe calibrate arm-length --data upper.csv --segment upper --profile NAME [--json]": "calibrate",
     "exoframe calibrate repeatability --data wearings.csv [--bound-mm 2.5] [--json]": "calibrate",
+    "exoframe calibrate dynamics --device aimech-sim --device-seed 3 --out runs/devcal [--profile NAME] [--json]":
+        "calibrate-dynamics",
     "exoframe aimech scan|info|enable|disable|zero|monitor|set-id|load ...": "aimech",
     "exoframe link make-certs DIR | check FILE | bench [--n N]": "link",
     "exoframe record info FILE | export FILE --csv OUT": "record",
@@ -212,6 +214,9 @@ GROUPS: dict[str, list[Step]] = {
         _c("run --clock real --duration 0.3 --loop-cpu 1 --side-cpus 0 --no-mlock --out runs/e --quiet --no-record"),
     ],
     "doctor": [_c("doctor --paced-s 0.05"), _c("doctor --json --paced-s 0.05")],
+    # the whole identification (~30 s of the runner's time: the poses, the sweeps, the hands-off drift)
+    "calibrate-dynamics": [_c("calibrate dynamics --device aimech-sim --device-seed 3 --out runs/devcal "
+                              "--profile demo --json")],
     "network": [
         _c("link make-certs netcerts"),
         _c("run --role slave --link zenoh --listen tls/127.0.0.1:{port} --session lab1 --link-config "
