@@ -12,6 +12,9 @@ def tick_decimals(rate_hz: float) -> int:
     return max(0, math.ceil(math.log10(rate_hz) - 1e-9))
 
 
-def format_tick_time(t_s: float, rate_hz: float) -> str:
-    """``t_s`` printed to one tick's resolution: 5.453608296000084 at 500 Hz -> ``5.454``."""
+def format_tick_time(t_s: float | None, rate_hz: float) -> str:
+    """``t_s`` printed to one tick's resolution: 5.453608296000084 at 500 Hz -> ``5.454``; no time (None or not
+    finite, as ``summary.json`` writes a fault raised outside the session clock) -> ``-``."""
+    if t_s is None or not math.isfinite(t_s):
+        return "-"
     return f"{t_s:.{tick_decimals(rate_hz)}f}"

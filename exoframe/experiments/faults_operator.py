@@ -16,12 +16,19 @@ from exoframe.safety import faults as F
 RUNAWAY_T_S = 1.0
 
 
-def install_runaway(session, t_from_s: float = RUNAWAY_T_S, sign: float = 1.0) -> None:
+def install_runaway(session, t_from_s: float = RUNAWAY_T_S, sign: float = 1.0, passivity: bool = False) -> None:
     """From ``t_from_s`` the session's feedback strategy asks for the motors' full torque on every joint
-    (``tau_ff`` = 60, 60, 60, 28, 10, 10, 10 N m; a strategy bug, or a sign error in a force loop)."""
+    (``tau_ff`` = 60, 60, 60, 28, 10, 10, 10 N m; a strategy bug, or a sign error in a force loop).
+
+    ``passivity`` False (default): the passivity layer's master port observes but does not cut the torque, so
+    the envelope and the speed watch meet the runaway alone (the layer cuts feedback torque by the energy the
+    slave has not put in; a slave that returns energy, or a layer switched off, lets a runaway through)."""
     from exoframe.exo.geometry import MOTOR_PEAK_NM
 
     m = session.master
+    pas = getattr(m, "passivity", None)
+    if pas is not None and not passivity:
+        pas.enabled = False
     full = sign * np.asarray(MOTOR_PEAK_NM, dtype=float)
     orig = m.feedback.compute
 

@@ -280,9 +280,10 @@ class Session:
         recs = self.recording_failures.records
         summary["recording_failed"] = [{k: r[k] for k in ("file", "errno", "errno_name", "error")} for r in recs]
         listed = {f["message"] for f in summary["faults"] if f["code"] == F.RECORDING_FAILED}
+        t_end = self.ticks_done / self.opts.rate_hz  # written after the run: at its end, session time
         for r in recs:
             if r["message"] not in listed:
-                summary["faults"].append({"t_s": None, "station": "session", "source": "recording",
+                summary["faults"].append({"t_s": t_end, "station": "session", "source": "recording",
                                           "code": F.RECORDING_FAILED, "message": r["message"]})
 
 

@@ -16,11 +16,11 @@ from exoframe.safety.overspeed import OverspeedWatch  # noqa: E402
 TICK_S = 0.002
 
 
-def _run(hand_kg):
+def _run(hand_kg, passivity=False):
     prof = load_profile("profiles/demo.toml")
     s = build_session(prof, RunOptions(duration_s=1.2, rate_hz=500, record=False, master="sim-exo",
                                        master_config={"mode": "dynamic", "hand_mass_kg": hand_kg}))
-    install_runaway(s)
+    install_runaway(s, passivity=passivity)
     speed = watch_speed(s)
     s.run(after_tick=speed["after_tick"])
     return s, speed
@@ -39,6 +39,12 @@ def test_runaway_faults_master_overspeed_and_never_stays_over_the_margin(hand_kg
     # from the fault on the master is in its safe state: the strategy's torque is gone, damping only
     assert s.master.safe
     assert np.all(np.abs(s.master.tau_cmd) <= s.master.envelope.tau_max_nm + 1e-12)
+
+
+def test_with_the_passivity_layer_on_the_margin_holds_too():
+    """The passivity layer (on by default) cuts most of the runaway's torque; what passes never stays over 1.25x."""
+    s, speed = _run(0.445, passivity=True)
+    assert speed["over_margin_ticks"] * TICK_S * 1e3 <= 10.0 + 1e-9, speed
 
 
 def test_watch_counts_leak_and_trip_by_its_rules():
