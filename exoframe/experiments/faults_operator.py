@@ -95,15 +95,14 @@ def _signal_in_startup(profile, case) -> dict:
     """SIGINT once the AIMech motors are enabled, before the first tick (``EXOFRAME_SIGNAL_AT=loop:started``), in
     a whole ``exoframe run``: the run must end with exit code 130 and no tick, and every motor the simulator saw
     enabled must have been sent its disable (tests/integration/test_startup_signals.py covers 12 start-up steps)."""
-    import contextlib
-    import io
     import json
     import os
+    import subprocess
+    import sys
     import tempfile
     from pathlib import Path
 
     from exoframe import registry
-    from exoframe.cli.main import main
     from exoframe.exceptions import PluginError
     from exoframe.runtime.signals import SIGNAL_AT_ENV
 
@@ -112,25 +111,16 @@ def _signal_in_startup(profile, case) -> dict:
     except PluginError as err:
         return {"fault": case.name, "detected_after_ms": None, "safe_after_ms": None, "outcome": f"skipped ({err})",
                 "detail": "needs the aimech master plugin"}
-    old_env = os.environ.get(SIGNAL_AT_ENV)
-    os.environ[SIGNAL_AT_ENV] = "loop:started:SIGINT"
     with tempfile.TemporaryDirectory() as d:
-        try:
-            with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-                from exoframe.profile import save_profile
+        from exoframe.profile import save_profile
 
-                prof_path = save_profile(profile, Path(d) / "profile.toml")  # the row's profile, as a file
-                rc = main(["run", "--profile", str(prof_path), "--duration", "0.2", "--quiet", "--out",
-                           str(Path(d) / "out"), "--master", "aimech",
-                           "--master-config", json.dumps(case.master_config())])
-        except Exception as err:  # e.g. the aimech plugin not installed
-            return {"fault": case.name, "detected_after_ms": None, "safe_after_ms": None,
-                    "outcome": f"skipped ({type(err).__name__}: {err})", "detail": "needs the aimech master plugin"}
-        finally:
-            if old_env is None:
-                os.environ.pop(SIGNAL_AT_ENV, None)
-            else:
-                os.environ[SIGNAL_AT_ENV] = old_env
+        prof_path = save_profile(profile, Path(d) / "profile.toml")  # the row's profile, as a file
+        # a whole `exoframe run` in its own process: its signal handling is the process's, as a user's run
+        cmd = [sys.executable, "-m", "exoframe.cli.main", "run", "--profile", str(prof_path), "--duration", "0.2",
+               "--quiet", "--out", str(Path(d) / "out"), "--master", "aimech",
+               "--master-config", json.dumps(case.master_config())]
+        rc = subprocess.run(cmd, env={**os.environ, SIGNAL_AT_ENV: "loop:started:SIGINT"}, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, timeout=300).returncode
         p = Path(d) / "out" / "summary.json"
         doc = json.loads(p.read_text()) if p.exists() else {}
     ticks = doc.get("ticks")
