@@ -49,7 +49,7 @@ def check_robots_drawn(img: np.ndarray, what: str, right_limit: float = 1.0) -> 
 def test_live_view_shows_the_session_and_its_estop_stops_it(browser_page, tmp_path):
     out = tmp_path / "run"
     proc, url = start_exoframe(["run", "--profile", "profiles/demo.toml", "--clock", "real", "--rate", "250",
-                                "--duration", "120", "--scene", "wall", "--view", "0", "--quiet",
+                                "--duration", "900", "--scene", "wall", "--view", "0", "--quiet",
                                 "--out", str(out)])
     try:
         page = browser_page
