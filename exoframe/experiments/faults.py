@@ -398,6 +398,26 @@ def _ejection(s, t, ctx, force_n: float = 3000.0, ticks: int = 3):
     _wrap(robot, "step", make)
 
 
+def _relatch_pressed(s, t, ctx, force_n: float = 20.0):
+    """The clutch is released and pressed again 10 ms later while the slave reads a 20 N contact (a hand left
+    pressing on something): the re-latch must refuse to engage (``start_in_contact``)."""
+    def make(orig):
+        def read(state):
+            orig(state)
+            state.wrench_n[2] += force_n
+        return read
+
+    _wrap(s.slave.slave, "read", make)
+    s.master.disengage()
+    ctx["t_engage"] = t + 0.01
+
+
+def _relatch_observe(s, t, ctx):
+    if "t_engage" in ctx and t >= ctx["t_engage"]:
+        del ctx["t_engage"]
+        s.master.engage()
+
+
 #: the forger's incarnation (upper 32 bits of its sequence numbers): the highest there is, as in issue 16
 FORGED_INCARNATION = 0xFFFFFFFF
 
@@ -515,6 +535,8 @@ CASES = (
     FaultCase("NaN target pose", _target_pose_nan, (F.PLUGIN_NONFINITE,), _both_safe),
     FaultCase("NaN slave reading", _slave_reading_nan, (F.PLUGIN_NONFINITE,), _both_safe),
     FaultCase("slave ejected (overspeed)", _ejection, (F.SLAVE_OVERSPEED,), _slave_holds),
+    FaultCase("re-latch while pressed (20 N)", _relatch_pressed, (F.START_IN_CONTACT,), _slave_holds,
+              each_tick=_relatch_observe, budget_ms=20.0),
     # no fault record: the handshake holds the forged records (detection is the first one held) while the real
     # master's samples keep moving the slave
     FaultCase("forged incarnation", _forged_incarnation, (), _forged_held, ends_safe=_forged_ends_safe),

@@ -63,3 +63,12 @@ def test_a_thrown_slave_faults_overspeed_within_10_ms():
     assert row["outcome"] == "ok", row
     assert row["detected_after_ms"] is not None and row["detected_after_ms"] <= 10.0
     assert row["safe_after_ms"] is not None and row["safe_after_ms"] <= 10.0
+
+
+def test_a_re_latch_while_pressed_never_engages():
+    """The fault matrix's row: the clutch pressed again while the slave reads 20 N: start_in_contact, slave holds."""
+    pytest.importorskip("exoframe_pybullet")
+    case = next(c for c in FX.CASES if c.name == "re-latch while pressed (20 N)")
+    row = FX.run_case(load_profile(PROFILE), case)
+    assert row["outcome"] == "ok", row
+    assert 10.0 <= row["detected_after_ms"] <= 20.0  # at the re-latch 10 ms after the release, not before
