@@ -164,7 +164,8 @@ EXPANSIONS = {
     "make demo": "make-demo",
     "exoframe run [--profile P] [--master M] [--slave S] [--mapping X] [--feedback F] [--scene wall] "
     "[--duration S] [--rate HZ] [--clock sim|real] [--spin-us US] [--out DIR] [--realtime auto|require|off] "
-    "[--realtime-priority N]": "run",
+    "[--realtime-priority N] [--loop-cpu N] [--side-cpus LIST] [--no-mlock]": "run",
+    "exoframe doctor [--json] [--paced-s S]": "doctor",
     "exoframe run --role master|slave --link zenoh --listen/--connect ENDPOINT --session NAME": "network",
     "exoframe run --role slave --link zenoh --listen 0.0.0.0:7447 --session lab1 --link-config slave.toml":
         "network",
@@ -182,6 +183,8 @@ EXPANSIONS = {
     "exoframe calibrate arm-length|repeatability ...": "calibrate",
     "exoframe calibrate arm-length --data upper.csv --segment upper --profile NAME [--json]": "calibrate",
     "exoframe calibrate repeatability --data wearings.csv [--bound-mm 2.5] [--json]": "calibrate",
+    "exoframe calibrate dynamics --device aimech-sim --device-seed 3 --out runs/devcal [--profile NAME] [--json]":
+        "calibrate-dynamics",
     "exoframe aimech scan|info|enable|disable|zero|monitor|set-id|load ...": "aimech",
     "exoframe link make-certs DIR | check FILE | bench [--n N]": "link",
     "exoframe record info FILE | export FILE --csv OUT": "record",
@@ -208,7 +211,12 @@ GROUPS: dict[str, list[Step]] = {
         _c("run --clock real --duration 0.3 --realtime auto --realtime-priority 10 --out runs/c --quiet "
            "--no-record"),
         _c("run --clock real --duration 0.3 --realtime require --out runs/d --quiet --no-record", rc=(0, 2)),
+        _c("run --clock real --duration 0.3 --loop-cpu 1 --side-cpus 0 --no-mlock --out runs/e --quiet --no-record"),
     ],
+    "doctor": [_c("doctor --paced-s 0.05"), _c("doctor --json --paced-s 0.05")],
+    # the whole identification (~30 s of the runner's time: the poses, the sweeps, the hands-off drift)
+    "calibrate-dynamics": [_c("calibrate dynamics --device aimech-sim --device-seed 3 --out runs/devcal "
+                              "--profile demo --json")],
     "network": [
         _c("link make-certs netcerts"),
         _c("run --role slave --link zenoh --listen tls/127.0.0.1:{port} --session lab1 --link-config "
