@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
 from pathlib import Path
 
 from exoframe.cli.common import add_profile_args, parse_json_table
+from exoframe.cli.realtime_args import add_realtime_args, realtime_options
 from exoframe.exceptions import ConfigError
-from exoframe.runtime.realtime import DEFAULT_PRIORITY, check_mode
+from exoframe.runtime.realtime import DEFAULT_PRIORITY
 
 #: the longest session ``exoframe run`` accepts, s (24 h)
 MAX_DURATION_S = 24 * 3600.0
@@ -38,11 +38,13 @@ def add_parser(subparsers) -> None:
     p.add_argument("--spin-us", type=float, default=500.0,
                    help="real clock: busy-spin this long before each deadline after sleeping, us (default 500; "
                         "the period or more: a busy wait that never sleeps, steadier on a VM, one core at 100 %%)")
-    p.add_argument("--realtime", choices=("auto", "require", "off"), default="auto",
+    p.add_argument("--realtime", choices=("auto", "require", "off"), default=None,
                    help="real clock: the loop's thread on SCHED_FIFO (auto: where allowed, else normal scheduling, "
-                        "said in summary.json; require: do not start without it; off: normal)")
-    p.add_argument("--realtime-priority", type=int, default=DEFAULT_PRIORITY, metavar="1-99",
+                        "said in summary.json; require: do not start without it, nor without the CPU placement "
+                        "asked; off: normal) (default: the profile's [realtime] mode, else auto)")
+    p.add_argument("--realtime-priority", type=int, default=None, metavar="1-99",
                    help=f"its SCHED_FIFO priority (default {DEFAULT_PRIORITY})")
+    add_realtime_args(p)
     p.add_argument("--out", default="runs/latest", help="output directory (default runs/latest)")
     p.add_argument("--link-delay-ticks", type=int, default=0,
                    help=f"in-process link latency, ticks (default 0; allowed: 0..{MAX_LINK_DELAY_TICKS})")
@@ -108,20 +110,34 @@ def run(args) -> int:
     The arguments are checked, then the profile loaded, then the output directory created, proven writable
     and cleared of a previous run's files, all before any plugin is built or any motor enabled.
     """
+    from exoframe.runtime.signals import RunSignals
+
+    signals = RunSignals().install()  # before anything is checked or built (exoframe.runtime.signals)
+    try:
+        return _run(args, signals)
+    finally:
+        signals.restore()
+
+
+def _run(args, signals) -> int:
     from exoframe.profile import load_profile
     from exoframe.runtime.outputs import prepare_out_dir
+    from exoframe.runtime.signals import checkpoint
 
+    checkpoint("args")
     check_spin_us(args.spin_us)
-    check_mode(args.realtime, args.realtime_priority)
     check_duration(args.duration, args.rate)
     check_link_delay_ticks(args.link_delay_ticks)
     view_port, view_host = _view_args(args)
     profile = load_profile(args.profile, args.profiles_dir)
+    checkpoint("profile")
     if getattr(args, "device_seed", None) is not None:  # exoframe.exo.device_config
         from exoframe.exo.device_config import with_device_seed
 
         profile = with_device_seed(profile, args.device_seed)
+    rt_opts = realtime_options(args, profile)
     prepare_out_dir(args.out)
+    checkpoint("out_dir")
     from exoframe.runtime import RunOptions
 
     opts = RunOptions(master=args.master, slave=args.slave, mapping=args.mapping, feedback=args.feedback,
@@ -131,10 +147,9 @@ def run(args) -> int:
                       feedback_config=parse_json_table(args.feedback_config, "--feedback-config"),
                       scene=_scene_arg(args.scene), duration_s=args.duration, rate_hz=args.rate, clock=args.clock,
                       spin_s=args.spin_us * 1e-6, out_dir=args.out, link_delay_ticks=args.link_delay_ticks,
-                      mcap=not getattr(args, "no_record", False), realtime=args.realtime,
-                      realtime_priority=args.realtime_priority)
+                      mcap=not getattr(args, "no_record", False), **rt_opts)
     if args.role != "both" or args.link != "inprocess":
-        return _run_networked(profile, opts, args)
+        return _run_networked(profile, opts, args, signals)
     from exoframe.cli.progress import ProgressBar
     from exoframe.hooks import plugin_manager
     from exoframe.runtime import build_session
@@ -142,13 +157,7 @@ def run(args) -> int:
     pm = plugin_manager()
     session = build_session(profile, opts, on_fault=lambda f: pm.hook.exoframe_fault(fault=f))
     out = Path(args.out)
-
-    def on_signal(signum, frame):  # noqa: ARG001 - Ctrl-C / SIGTERM: e-stop, then a clean stop
-        name = signal.Signals(signum).name.lower()
-        session.estop.trigger(name, session.clock.now())
-        session.request_stop(name)
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    signals.running(session)  # Ctrl-C / SIGTERM from here: e-stop, then a clean stop
     pm.hook.exoframe_session_start(info={"profile": profile.name, "plugins": session.plugin_names,
                                          "rate_hz": args.rate, "clock": args.clock, "out": str(out)})
     print(f"running {profile.name}: {session.plugin_names['master']} -> {session.plugin_names['slave']}, "
@@ -176,10 +185,10 @@ def run(args) -> int:
     finally:
         if bar is not None:
             bar.close()
+        signals.shutdown()  # a signal from here lets the outputs finish (exoframe.runtime.signals)
         if view is not None:
             view.stop(out)  # the last picture goes with the report as view.png when a browser shows it
-        for s, h in old.items():
-            signal.signal(s, h)
+    checkpoint("shutdown")
     summary = session.write_outputs(out)
     pm.hook.exoframe_session_stop(summary=summary)
     rms = summary.get("tracking_rms_m")
@@ -187,16 +196,29 @@ def run(args) -> int:
           f"{summary['wall_time_s']:.2f} s; tick compute ({summary['tick_compute_basis']} time) p50 "
           f"{summary['tick_compute_us']['p50']:.0f} us, "
           f"p99 {summary['tick_compute_us']['p99']:.0f} us; deadline misses {summary['deadline_misses']}")
+    from exoframe.runtime.report import placement_line
+
     sched = summary.get("scheduling", {})
     if summary["clock"] == "real":
         prio = f" priority {sched['priority']}" if sched.get("priority") else ""
         print(f"loop thread: {sched.get('policy')}{prio}" + (f" ({sched['why']})" if sched.get("why") else ""))
+    pl = summary.get("placement") or {}
+    if pl.get("loop_cpu") is not None or (pl.get("why") and pl.get("why") != "no loop CPU asked (--loop-cpu N)"):
+        print(placement_line(summary)[2:])
     if rms is not None:
         print(f"tracking RMS {rms * 1e3:.3f} mm, max {summary['tracking_max_m'] * 1e3:.3f} mm; "
               f"faults {len(summary['faults'])}")
     for f in summary["faults"][:5]:
         print(f"  fault t={f['t_s']} {f['station']} {f['source']} {f['code']}: {f['message']}", file=sys.stderr)
+    for e in summary.get("events", []):  # a device's warnings (e.g. a CAN bus's error-frame rate)
+        if e["kind"] not in ("arm_length", "device_diagnostics"):
+            print(f"warning: {e.get('text', e['kind'])}", file=sys.stderr)
+    for r in summary.get("recording_failed", []):
+        print(f"error: recording_failed: writing {r['file']} failed: [{r['errno_name'] or r['errno']}] "
+              f"{r['error']}", file=sys.stderr)
     print(f"report written to {out.resolve()}")
+    if summary.get("recording_failed"):
+        return 1
     return 0 if not session.stop_reason else 130
 
 
@@ -214,11 +236,14 @@ def _view_args(args) -> tuple[int | None, str]:
     if args.role != "both" or args.link != "inprocess":
         raise ValueError("--view shows an in-process run (--role both --link inprocess); a networked station "
                          "has no view yet")
+    from exoframe.view.access import check_port_free
+
+    check_port_free(host or LOOPBACK, port)  # a taken port: an error naming it, before anything is built
     if host is None:
         return port, LOOPBACK
     if host != LOOPBACK:
-        print(f"warning: the view binds {host}: anyone who can reach it sees the session and can e-stop it "
-              f"(no authentication)", file=sys.stderr)
+        print(f"warning: the view binds {host}: anyone who can reach it and has the printed URL (its token) sees "
+              f"the session and can e-stop it", file=sys.stderr)
     return port, host
 
 
@@ -238,7 +263,7 @@ def link_config_from_args(args, profile):
                            security=security)
 
 
-def _run_networked(profile, opts, args) -> int:
+def _run_networked(profile, opts, args, signals=None) -> int:
     """``--role master|slave --link zenoh``: this process runs one station."""
     from dataclasses import replace
 
@@ -250,4 +275,5 @@ def _run_networked(profile, opts, args) -> int:
         print("note: a networked station always runs on the real clock", file=sys.stderr)
     opts = replace(opts, clock="real")
     return run_networked(profile, opts, args.role, link_config_from_args(args, profile), args.out,
-                         float(getattr(args, "peer_timeout", 10.0) or 10.0))
+                         float(getattr(args, "peer_timeout", 10.0) or 10.0),
+                         after_loop=signals.shutdown if signals is not None else None)

@@ -7,6 +7,7 @@ networked station, the bench), so the safety layer is always part of it: no plug
 from __future__ import annotations
 
 import math
+import sys
 import time
 import zlib
 
@@ -25,6 +26,7 @@ from exoframe.link.inprocess import InProcessLink
 from exoframe.runtime.master import MasterStation
 from exoframe.runtime.parts import MasterParts, SlaveParts, StationIO
 from exoframe.runtime.session import RunOptions, Session
+from exoframe.runtime.signals import checkpoint
 from exoframe.runtime.slave import SlaveStation
 
 #: slave joint acceleration (rad/s^2) and jerk (rad/s^3) limits for a robot that declares none
@@ -106,9 +108,17 @@ def _choice(opts: RunOptions, profile, kind: str):
 def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end, session_id: int, faults,
                          estop) -> MasterStation:
     """The master station: device, the operator's exo model, feedback strategy, safety envelope."""
+    from exoframe.exceptions import ConfigError
     from exoframe.kinds import TorqueSensing
+    from exoframe.safety.gain_bounds import PROFILE_RATE_HZ, gain_errors
     from exoframe.safety.jam import JamDetector
 
+    unstable = gain_errors(profile.gains.kp_nm_per_rad, profile.gains.kd_nm_s_per_rad, 1.0 / dt_s)
+    if unstable and dt_s <= 1.0 / PROFILE_RATE_HZ + 1e-12:  # cannot happen: the profile passed at 500 Hz
+        raise ConfigError(f"profile {profile.name}: " + "; ".join(unstable))
+    if unstable:  # a slower run has a narrower stable range (the bound is for the lightest posture): said once
+        print(f"warning: profile {profile.name} at {1.0 / dt_s:g} Hz: {unstable[0]}"
+              + (f" (and {len(unstable) - 1} more)" if len(unstable) > 1 else ""), file=sys.stderr)
     m_cls, m_cfg = _choice(opts, profile, "masters")
     fb_cls, fb_cfg = _choice(opts, profile, "feedback")
     from exoframe.identification.calfile import station_exo_model
@@ -122,9 +132,12 @@ def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end
                        MasterContext(profile=profile, dt_s=dt_s, clock=clock, extras=dict(opts.extras),
                                      exo=station_exo_model(profile)))
     try:
+        checkpoint("build:master_device")
         feedback = _bring_up(f"feedback strategy {fb_cls.plugin_name!r}", fb_cls, fb_cfg,
                              FeedbackContext(dt_s=dt_s, profile=profile))
+        checkpoint("build:feedback")
         envelope, sensor_check, arm_tracker, report_timeout = make_master_safety(profile, dt_s, exo, device)
+        checkpoint("build:master_safety")
     except BaseException:
         device.close()
         raise
@@ -150,9 +163,12 @@ def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end,
     slave = _bring_up(f"slave robot {s_cls.plugin_name!r}", s_cls, s_cfg,
                       SlaveContext(dt_s=dt_s, clock=clock, scene=scene, extras=dict(opts.extras)))
     try:
+        checkpoint("build:slave")
         _bring_up(f"slave robot {s_cls.plugin_name!r} start()", slave.start)
+        checkpoint("build:slave_started")
         mapping = _bring_up(f"mapping {map_cls.plugin_name!r}", map_cls, map_cfg,
                             MappingContext(slave=slave, scale=profile.teleop.scale, dt_s=dt_s, profile=profile))
+        checkpoint("build:mapping")
         motion_filter, sample_timeout = make_slave_filter(profile, dt_s, slave)
     except BaseException:
         slave.close()
@@ -194,16 +210,29 @@ def build_session(profile, opts: RunOptions, on_fault=None) -> Session:
     A plugin that fails to construct or start is a :class:`~exoframe.exceptions.StartupError` naming it; every
     plugin already started is stopped.
     """
+    from exoframe.runtime.placement import CpuPlacement
     from exoframe.runtime.realtime import RealtimeScheduling
-    from exoframe.safety.faults import FaultLog
 
     realtime = RealtimeScheduling(opts.realtime, opts.realtime_priority)  # a bad mode is refused before any plugin
+    placement = CpuPlacement.from_options(opts)
+    placement.enter_side()  # a refused ``require``: before any plugin; children spawned from here are placed
+    try:
+        return _build_session(profile, opts, on_fault, realtime, placement)
+    except BaseException:
+        placement.exit()
+        raise
+
+
+def _build_session(profile, opts, on_fault, realtime, placement) -> Session:
+    from exoframe.safety.faults import FaultLog
+
     if opts.out_dir is not None and opts.record:
         from exoframe.runtime.outputs import prepare_out_dir
 
         prepare_out_dir(opts.out_dir)
 
     clock = make_clock(opts.clock, opts.rate_hz, opts.spin_s, opts.compute_basis)
+    checkpoint("build:clock")
     dt = clock.dt_s
     session_id = zlib.crc32(f"{profile.name}:{time.time_ns()}".encode()) & 0xFFFFFFFF
     faults_m = FaultLog("master", on_fault)
@@ -217,8 +246,15 @@ def build_session(profile, opts: RunOptions, on_fault=None) -> Session:
         slave_st.shutdown()
         raise
     try:
-        return Session(profile, opts, master, slave_st, clock, link, plugin_names(master, slave_st), faults_m,
-                       faults_s, estop, realtime)
+        session = Session(profile, opts, master, slave_st, clock, link, plugin_names(master, slave_st), faults_m,
+                          faults_s, estop, realtime, placement)
+        try:
+            checkpoint("build:recorder")
+        except BaseException:
+            if session.recorder is not None:
+                session.recorder.abandon()  # its process writes what it has and exits
+            raise
+        return session
     except BaseException:
         master.shutdown()
         slave_st.shutdown()

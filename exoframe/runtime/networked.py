@@ -22,27 +22,40 @@ from exoframe.runtime.realtime import RealtimeScheduling
 from exoframe.runtime.trace import BLOCK_ROWS, TraceWriter, tracking_metrics
 
 
-def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s: float = 10.0) -> int:
+def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s: float = 10.0,
+                  after_loop=None) -> int:
     """Run one station (``role``: ``"master"`` or ``"slave"``) over the Zenoh link until ``opts.duration_s``
     or a signal; write its ``summary.json`` and ``trace.csv`` into ``out_dir``; 0, or 130 when stopped early.
+    ``after_loop()`` (optional) is called once the loop has ended and this function's signal handlers are gone.
 
     ``opts`` is the run's :class:`~exoframe.runtime.session.RunOptions` (a networked station always runs on
     the real clock); ``link_config`` the :class:`~exoframe.link.zenoh_config.ZenohLinkConfig`.
     """
     from exoframe.link.zenoh_link import open_zenoh_end
     from exoframe.runtime.build import build_master_station, build_slave_station, make_estop, plugin_names
+    from exoframe.runtime.placement import CpuPlacement
     from exoframe.safety.faults import FaultLog
 
     if role not in ("master", "slave"):
         raise ValueError(f"a networked station's role is 'master' or 'slave', got {role!r}")
     cfg = link_config
     realtime = RealtimeScheduling(opts.realtime, opts.realtime_priority)  # a bad mode is refused first
-    out = prepare_out_dir(out_dir)
+    placement = CpuPlacement.from_options(opts)
+    placement.enter_side()  # a refused require: before the link opens; its threads inherit the side CPUs
+    try:
+        out = prepare_out_dir(out_dir)
+    except BaseException:
+        placement.exit()
+        raise
     clock = make_clock("real", opts.rate_hz, opts.spin_s)
     dt = clock.dt_s
     faults = FaultLog(role)
     estop = make_estop(faults)
-    end = open_zenoh_end(role, cfg, faults=faults)
+    try:
+        end = open_zenoh_end(role, cfg, faults=faults)
+    except BaseException:
+        placement.exit()
+        raise
     try:
         if role == "master":
             station = build_master_station(profile, opts, dt, clock, end, cfg.session_id, faults, estop)
@@ -50,6 +63,7 @@ def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s
             station = build_slave_station(profile, opts, dt, clock, end, cfg.session_id, faults, estop)
     except BaseException:
         end.close()
+        placement.exit()
         raise
     n_ticks = int(round(opts.duration_s * opts.rate_hz))
     master_st = station if role == "master" else None
@@ -65,12 +79,13 @@ def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s
     except BaseException:
         station.shutdown()
         end.close()
+        placement.exit()
         raise
     # one more tick after a stop carries the e-stop flag across the link
     loop = TickLoop((station,), clock, n_ticks, world_ns=world_ns_of(master_st, slave_st), engage=master_st,
                     trace=trace, final_tick_on_stop=True,
                     source=master_st.device if master_st is not None else None,
-                    realtime=realtime)
+                    realtime=realtime, placement=placement)
 
     def on_signal(signum, frame):  # noqa: ARG001
         name = signal.Signals(signum).name.lower()
@@ -89,6 +104,8 @@ def run_networked(profile, opts, role: str, link_config, out_dir, peer_timeout_s
         trace.flush()
         for s, h in old.items():
             signal.signal(s, h)
+        if after_loop is not None:  # the caller's handlers again, in their shutdown phase (exoframe.runtime.signals)
+            after_loop()
         link_stats = end.stats()
         end.close()
     trace.close()

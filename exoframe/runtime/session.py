@@ -62,6 +62,12 @@ class RunOptions:
     realtime: str = "auto"
     #: its SCHED_FIFO priority, 1-99
     realtime_priority: int = DEFAULT_PRIORITY
+    #: the loop thread's CPU (None: not placed) and the side processes' CPUs (None: all the others), memory
+    #: locked on a paced clock, the collector frozen during the loop (:mod:`exoframe.runtime.placement`)
+    loop_cpu: int | None = None
+    side_cpus: tuple[int, ...] | None = None
+    mlock: bool = True
+    gc_freeze: bool = True
     extras: dict = field(default_factory=dict)
 
 
@@ -69,7 +75,8 @@ class Session:
     """Both stations on one clock, joined by an in-process link, run by the one :class:`TickLoop`."""
 
     def __init__(self, profile, opts: RunOptions, master: MasterStation, slave: SlaveStation, clock: Clock,
-                 link, plugin_names: dict, faults_m, faults_s, estop, realtime: RealtimeScheduling) -> None:
+                 link, plugin_names: dict, faults_m, faults_s, estop, realtime: RealtimeScheduling,
+                 placement=None) -> None:
         self.profile, self.opts, self.master, self.slave, self.clock = profile, opts, master, slave, clock
         self.link = link
         self.plugin_names = plugin_names
@@ -88,12 +95,18 @@ class Session:
                       if opts.record else None)
         #: the writer process of the MCAP log (exoframe.recording), None without one
         self.recorder = self.trace.writer if spec is not None else None
+        from exoframe.recording.failures import RecordingFailures
+
+        #: output writes that failed (exoframe.recording.failures): each a recording_failed fault
+        self.recording_failures = RecordingFailures()
+        if self.trace is not None:
+            self.trace.on_failure = self._recording_failed
         stations = (_NamedStart(master, f"master device {plugin_names.get('master')!r} (feedback "
                                         f"{plugin_names.get('feedback')!r})"),
                     _NamedStart(slave, f"slave robot {plugin_names.get('slave')!r}"))
         self.loop = TickLoop(stations, clock, self.n_ticks, world_ns=world_ns_of(master, slave),
                              engage=master, trace=self.trace, source=master.device,
-                             realtime=realtime)
+                             realtime=realtime, placement=placement)
 
     @property
     def ticks_done(self) -> int:
@@ -182,13 +195,15 @@ class Session:
             "end_to_end": self.end_to_end(),
             "haptic_round_trip_ms": self.master.haptic_round_trip_ms(),
             "faults": faults,
-            "events": [{"t_s": e[0], "kind": e[1], "upper_arm_mm": e[2], "forearm_mm": e[3]}
-                       for e in self.master.events],
+            "events": [_event_dict(e) for e in self.master.events],
             "estop": {"active": self.estop.active, "source": self.estop.source},
             "stopped_early": self.stop_reason or None,
             "link": {"kind": "inprocess", "delay_ticks": self.opts.link_delay_ticks,
                      "master_end": self.link.master.stats(), "slave_end": self.link.slave.stats()},
         }
+        diag = getattr(self.master.device, "diagnostics", None)
+        if callable(diag):  # e.g. the AIMech CAN buses' error frames, bus-off reports, transmit errors
+            out["device"] = diag()
         if self.trace is not None and self.trace.n:
             rows = self.trace.rows()
             idx = self.trace.index
@@ -197,20 +212,35 @@ class Session:
             out["ik_unreached_ticks"] = int((rows[:, idx["ik_reached"]] < 0.5).sum())
         return out
 
+    def _recording_failed(self, what: str, err: BaseException) -> None:
+        """A write during the run failed: recording_failed on both stations (their safe state), unless the
+        profile's ``[safety.recording] on_failure`` is ``"run_on"`` (then only reported)."""
+        from exoframe.safety import faults as F
+
+        rec = self.recording_failures.add(what, err)
+        if self.profile.safety.recording.on_failure == "safe_state":
+            t = self.clock.now()
+            for log in (self.faults_master, self.faults_slave):
+                log.raise_fault(t, "recording", F.RECORDING_FAILED, rec["message"])
+
     def write_outputs(self, out_dir: str | Path) -> dict:
         """Write ``trace.csv``, the plots, ``report.md`` and ``summary.json`` (last) into ``out_dir``; returns
         the summary. The report and the summary are written atomically; JSON has null for non-finite numbers."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
+        fails = self.recording_failures  # every write is tried; each failure is named (recording_failed)
         summary = self.summary()
         if self.trace is not None:
-            self.trace.write_csv(out / "trace.csv")
+            with fails.guard(out / "trace.csv"):
+                self.trace.write_csv(out / "trace.csv")
             from exoframe.runtime.report import plot_master, plot_tracking, write_report_md
 
             title = (f"{self.profile.name}: {self.plugin_names['master']} -> {self.plugin_names['slave']} "
                      f"({self.plugin_names['mapping']}, feedback {self.plugin_names['feedback']})")
-            plot_tracking(self.trace, out / "tracking.png", title=title)
-            plot_master(self.trace, out / "master.png", self.master.envelope.tau_max_nm, title=title)
+            with fails.guard(out / "tracking.png"):
+                plot_tracking(self.trace, out / "tracking.png", title=title)
+            with fails.guard(out / "master.png"):
+                plot_master(self.trace, out / "master.png", self.master.envelope.tau_max_nm, title=title)
             summary["files"] = {"trace": "trace.csv", "plot": "tracking.png", "master_plot": "master.png",
                                 "report": "report.md"}
             if self.recorder is not None:
@@ -219,9 +249,42 @@ class Session:
                 summary["recording"] = {"messages": self.recorder.messages,
                                         "dropped_blocks": self.recorder.dropped_blocks,
                                         "error": f"{type(err).__name__}: {err}" if err is not None else None}
-            write_report_md(summary, out / "report.md", ["tracking.png", "master.png"])
-        write_json_atomic(out / "summary.json", summary)
+                if err is not None and "Errno" in str(err) and not any(
+                        r["file"] == str(self.recorder.path) for r in fails.records):
+                    import errno as _errno
+                    import re
+
+                    m = re.search(r"Errno (\d+)", str(err))
+                    no = int(m.group(1)) if m else None
+                    fails.add(self.recorder.path, OSError(no, _errno.errorcode.get(no, str(err))))
+        self._report_recording_failures(summary)
+        if self.trace is not None:
+            with fails.guard(out / "report.md"):
+                write_report_md(summary, out / "report.md", ["tracking.png", "master.png"])
+        with fails.guard(out / "summary.json"):
+            self._report_recording_failures(summary)
+            write_json_atomic(out / "summary.json", summary)
+        self._report_recording_failures(summary)
         return summary
+
+    def _report_recording_failures(self, summary: dict) -> None:
+        """Put the failed writes into ``summary`` (``recording_failed``, and a fault record each)."""
+        from exoframe.safety import faults as F
+
+        recs = self.recording_failures.records
+        summary["recording_failed"] = [{k: r[k] for k in ("file", "errno", "errno_name", "error")} for r in recs]
+        listed = {f["message"] for f in summary["faults"] if f["code"] == F.RECORDING_FAILED}
+        for r in recs:
+            if r["message"] not in listed:
+                summary["faults"].append({"t_s": None, "station": "session", "source": "recording",
+                                          "code": F.RECORDING_FAILED, "message": r["message"]})
+
+
+def _event_dict(e: tuple) -> dict:
+    """A master event for summary.json: an arm-length update names its lengths, any other its text."""
+    if e[1] == "arm_length":
+        return {"t_s": e[0], "kind": e[1], "upper_arm_mm": e[2], "forearm_mm": e[3]}
+    return {"t_s": e[0], "kind": e[1], "text": " ".join(str(x) for x in e[2:])}
 
 
 class _NamedStart:

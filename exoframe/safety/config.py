@@ -21,7 +21,7 @@ TOML example::
 from __future__ import annotations
 
 import math
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -50,8 +50,9 @@ class MasterSafety(_Strict):
     damping_fraction: float = Field(0.25, gt=0.0, le=1.0,
                                     description="limit damping at the speed limit, as a fraction of the joint's "
                                                 "torque bound")
-    safe_damping_fraction: float = Field(0.1, ge=0.0, le=1.0,
-                                         description="safe-state damping at 120 deg/s, fraction of the torque bound")
+    safe_damping_fraction: float = Field(0.1, gt=0.0, le=1.0,
+                                         description="safe-state damping at 120 deg/s, fraction of the torque bound "
+                                                     "(> 0: a safe state without damping would not bleed off speed)")
     accel_window_s: float = Field(0.05, ge=0.01, le=0.2,
                                   description="window of the least-squares acceleration estimate, s (its lag is "
                                               "half of it; long enough to average the encoders' speed "
@@ -195,8 +196,18 @@ class ContactReflexSafety(_Strict):
                                              "end-effector, N m (at most the documented 25)")
 
 
+class RecordingSafety(_Strict):
+    """What a failed output write during the run does (exoframe.recording.failures)."""
+
+    on_failure: Literal["safe_state", "run_on"] = Field(
+        "safe_state", description="safe_state: the recording_failed fault puts both stations in their safe state; "
+                                  "run_on: the session runs on without recording (the failure is still reported)")
+
+
 class SafetyConfig(_Strict):
     """The whole ``[safety]`` table."""
+
+    recording: RecordingSafety = RecordingSafety()
 
     master: MasterSafety = MasterSafety()
     sensor: SensorSafety = SensorSafety()

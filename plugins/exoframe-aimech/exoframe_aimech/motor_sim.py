@@ -80,7 +80,10 @@ END_STOP_MARGIN_RAD = math.radians(3.0)
 BATCH_WAIT_S = 0.02
 #: integration substeps per tick (semi-implicit Euler)
 SUBSTEPS = 4
-FAULT_KINDS = ("over_temperature", "over_current", "comm_loss", "silent", "corrupt", "error_frame", "restore")
+FAULT_KINDS = ("over_temperature", "over_current", "comm_loss", "silent", "corrupt", "error_frame", "error_burst",
+               "bus_off", "restore")
+#: SocketCAN's bus-off error class in an error frame's id (linux/can/error.h)
+CAN_ERR_BUSOFF = 0x00000040
 
 
 def _has_fileno(bus) -> bool:
@@ -115,6 +118,8 @@ class SimMotor:
         self.zero_shift = 0.0                   # motor-frame angle subtracted by set-zero
         self.t_sim = 0.0
         self.enabled = False
+        self.disable_commands = 0               # disable (DAMIAO) / stop (RobStride) requests received
+        self.enable_commands = 0                # enable requests received
         self.fault = 0                          # DAMIAO ERR code or RobStride fault bits; 0 = healthy
         self.last_rx = time.monotonic()
         self.cmd = (0.0, 0.0, 0.0, 0.0, 0.0)    # p_des, v_des, kp, kd, t_ff (motor frame)
@@ -123,6 +128,8 @@ class SimMotor:
         self.corrupt_n = 0
         self.error_frame_n = 0
         self.error_frame_data: bytes | None = None
+        self.error_burst_n = 0                  # error frames still to send, one after each reply
+        self.bus_off = False                    # its bus went off: nothing it sends arrives
         self.trip_c = OVER_TEMP_C               # the motor's own over-temperature trip, deg C
         self.flash_writes = 0
         self.operator_k = 0.0
@@ -425,9 +432,17 @@ class MotorSimulator:
             elif kind == "error_frame":
                 m.error_frame_n = count
                 m.error_frame_data = None if data is None else bytes(data)
+            elif kind == "error_burst":  # the reply still arrives, followed by an error frame (a noisy bus)
+                m.error_burst_n = count
+            elif kind == "bus_off":  # its bus's controller goes bus-off: one report, then every motor on it silent
+                m.error_burst_n = 0
+                m.bus_off_report = True
+                for other in self.motors:
+                    if other.bus == m.bus:
+                        other.bus_off = True
             elif kind == "restore":
                 m.comm_loss = m.silent = False
-                m.corrupt_n = m.error_frame_n = 0
+                m.corrupt_n = m.error_frame_n = m.error_burst_n = 0
             else:
                 raise ValueError(f"unknown fault kind {kind!r}; allowed: {', '.join(FAULT_KINDS)}")
 
@@ -529,7 +544,11 @@ class MotorSimulator:
     def _send(self, bus: can.BusABC, m: SimMotor | None, frame: tuple[int, bool, bytes]) -> None:
         arb, ext, data = frame
         if m is not None:
-            if m.silent or m.comm_loss:
+            if getattr(m, "bus_off_report", False):  # the controller's report, once, in place of the reply
+                m.bus_off_report = False
+                self._put(bus, CAN_ERR_BUSOFF, False, b"\0" * 8, True)
+                return
+            if m.silent or m.comm_loss or m.bus_off:
                 return
             if m.corrupt_n > 0:
                 m.corrupt_n -= 1
@@ -540,6 +559,9 @@ class MotorSimulator:
                 self._put(bus, arb, ext, body, True)
                 return
         self._put(bus, arb, ext, data, False)
+        if m is not None and m.error_burst_n > 0:
+            m.error_burst_n -= 1
+            self._put(bus, arb, ext, data[:1] + b"\xff" * 7, True)
 
     def _flush(self, out: list) -> None:
         """Send held (bus, id, extended, data, error) frames: one burst per bus where the bus carries bursts
@@ -611,8 +633,10 @@ class MotorSimulator:
         code = dm.special_code(data)
         if code is not None:  # accepted on CAN_ID and on every mode's command id, like the vendor SDK
             if code == dm.ENABLE:
+                m.enable_commands += 1
                 m.enabled = m.fault == 0
             elif code == dm.DISABLE:
+                m.disable_commands += 1
                 m.enabled = False
                 m.tau_motor = 0.0
             elif code == dm.SET_ZERO:
@@ -671,10 +695,12 @@ class MotorSimulator:
             if not self._command(bus, m):
                 self._rs_feedback(bus, m)
         elif ctype == rs.T_ENABLE:
+            m.enable_commands += 1
             if m.fault == 0:
                 m.rs_mode = rs.MODE_RUN
             self._rs_feedback(bus, m)
         elif ctype == rs.T_STOP:
+            m.disable_commands += 1
             m.rs_mode = rs.MODE_RESET
             m.tau_motor = 0.0
             if data[:1] == b"\x01" and not (m.fault & (1 << 2) and m.temp_c > OVER_TEMP_C - 10.0):
