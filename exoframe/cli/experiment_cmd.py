@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Callable
 
-from exoframe.cli.common import add_profile_args
+from exoframe.cli.common import DEFAULT_PROFILE, add_profile_args
 
 
 def dumps_json(doc) -> str:
@@ -75,7 +75,7 @@ def _gravity_arguments(p) -> None:
     """``exoframe experiment gravity [--profile P] [--out DIR] [--duration S] [--json]``."""
     from exoframe.experiments.gravity import GravityParams
 
-    p.add_argument("--profile", default="profiles/demo.toml", help="profile name or .toml path")
+    p.add_argument("--profile", default=DEFAULT_PROFILE, help="profile name or .toml path")
     p.add_argument("--profiles-dir", default=None)
     p.add_argument("--out", default="runs/gravity", help="directory for gravity.json and gravity.png")
     p.add_argument("--duration", type=float, default=GravityParams.duration_s, help="s (default 8: two loops)")
@@ -102,10 +102,13 @@ def _gravity(args) -> int:
     if args.json:
         print(dumps_json(result), end="")
     else:
-        print(f"{'joint':20s} {'peak|G|':>8s} {'rated':>6s} {'80%phys':>8s} {'margin(rated)':>14s}")
+        print(f"{'joint':20s} {'peak|G| N m':>11s} {'rated N m':>9s} {'80% phys N m':>12s} {'margin N m':>10s}")
         for name, j in result["joints"].items():
-            print(f"{name:20s} {j['peak_abs_gravity_nm']:8.3f} {j['motor_rated_nm']:6.1f} "
-                  f"{j['physiological_80pct_nm']:8.1f} {j['margin_to_rated_nm']:14.3f}")
+            print(f"{name:20s} {j['peak_abs_gravity_nm']:11.3f} {j['motor_rated_nm']:9.1f} "
+                  f"{j['physiological_80pct_nm']:12.1f} {j['margin_to_rated_nm']:10.3f}")
+        print("columns: peak|G|: the largest gravity-compensation torque along the figure-eight; rated: the "
+              "joint motor's rated torque; 80% phys: 80 % of the profile's physiological maximum (the paper's "
+              "torque-safety rule); margin: rated - peak|G|")
         print(f"IK converged on {100 * result['ik_converged_fraction']:.1f} % of samples; "
               f"max hand error {result['max_tracking_error_m'] * 1000:.3f} mm")
         print(f"wrote {out / 'gravity.json'} and {png}")
@@ -158,7 +161,7 @@ def _contact_arguments(p) -> None:
     """``exoframe experiment contact [--profile P] [--duration S] [--slave NAME] [--json] [--out DIR]``."""
     from exoframe.experiments.contact import DEFAULT_SLAVE
 
-    p.add_argument("--profile", default="profiles/demo.toml", help="profile name or path (default the demo's)")
+    p.add_argument("--profile", default=DEFAULT_PROFILE, help="profile name or path (default the demo's)")
     p.add_argument("--profiles-dir", default=None, help="directory of named profiles")
     p.add_argument("--duration", type=float, default=6.0, help="session length per configuration, s")
     p.add_argument("--rate", type=float, default=500.0, help="tick rate, Hz")
@@ -169,6 +172,12 @@ def _contact_arguments(p) -> None:
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--out", default=None, help="directory for contact.json and each session's files "
                                                "(default runs/contact)")
+    p.add_argument("--feedback", action="append", default=[], metavar="NAME",
+                   help="also run this installed feedback strategy (a plugin's) beside C0-C3, labelled by its "
+                        "name; repeatable")
+    from exoframe.cli.stability_cmd import add_contact_law_arguments
+
+    add_contact_law_arguments(p)
     p.set_defaults(func=_contact)
 
 
@@ -187,15 +196,27 @@ def _contact(args) -> int:
     names = sorted(info.name for info in list_plugins("slaves"))
     if args.slave not in names:
         raise SystemExit(f"--slave {args.slave!r} is not a registered slave plugin; installed: {', '.join(names)}")
+    from exoframe.experiments.contact import CONFIGS
+
+    configs = dict(CONFIGS)
+    fb_names = sorted(info.name for info in list_plugins("feedback"))
+    for name in args.feedback:  # an outside strategy joins the comparison, labelled by its own name
+        if name not in fb_names:
+            raise SystemExit(f"--feedback {name!r} is not an installed feedback strategy; installed: "
+                             f"{', '.join(fb_names)}")
+        configs.setdefault(name, name)
+    from exoframe.cli.stability_cmd import contact_law_kwargs
+
+    law = contact_law_kwargs(args)
     series: dict = {}
     try:
         result = run_contact(profile, args.duration, args.rate, out, wall_x_m=args.wall_x, slave=args.slave,
-                             series=series)
+                             series=series, configs=configs, **law)
     except PluginError as err:
         raise SystemExit(f"--slave {args.slave!r}: {err}") from None
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "contact.json", result)
-    plot(series, out, args.wall_x)
+    plot(series, out, args.wall_x, configs)
     if args.json:
         print(dumps_json(result), end="")
     else:
@@ -204,12 +225,19 @@ def _contact(args) -> int:
     return 0
 
 
+def _stability_arguments(p) -> None:
+    """``exoframe experiment stability ...`` (:mod:`exoframe.cli.stability_cmd`)."""
+    from exoframe.cli.stability_cmd import stability_arguments
+
+    stability_arguments(p)
+
+
 # --- faults -----------------------------------------------------------------------------------------------
 
 
 def _faults_arguments(p) -> None:
     """``exoframe experiment faults [--profile P] [--rate HZ] [--only NAME ...] [--json]``."""
-    p.add_argument("--profile", default="profiles/demo.toml", help="profile name or .toml path")
+    p.add_argument("--profile", default=DEFAULT_PROFILE, help="profile name or .toml path")
     p.add_argument("--profiles-dir", default=None)
     p.add_argument("--rate", type=float, default=500.0, help="tick rate, Hz")
     p.add_argument("--only", nargs="*", default=None, help="run only faults whose name contains one of these")
@@ -245,6 +273,8 @@ CORE_EXPERIMENTS: tuple[tuple[str, str, Callable], ...] = (
     ("gravity", "Fig. 9: gravity-compensation torque along the figure-eight", _gravity_arguments),
     ("ablation", "Table 3: 1-DoF rigid-wall ablation of C0-C3", _ablation_arguments),
     ("contact", "C0-C3 in closed loop: 7-DOF exo + pybullet Panda at a wall", _contact_arguments),
+    ("stability", "C0-C3 x contact law x stiffness x link delay, passivity layer off/on: bounces and port energy",
+     _stability_arguments),
     ("faults", "inject every fault into the simulated session; detection and safe-state times", _faults_arguments),
 )
 
@@ -287,12 +317,33 @@ def add_experiments(experiment_subparsers, names: list[str] | None = None) -> li
             errors.append((f"experiment {name}", "the name is already taken by another experiment"))
             continue
         try:
-            add_arguments(experiment_subparsers.add_parser(name, help=help_text))
+            sub = experiment_subparsers.add_parser(name, help=help_text)
+            add_arguments(sub)
+            _with_progress(sub)
         except Exception as err:  # one broken experiment never takes the others down
             errors.append((f"experiment {name}", f"{type(err).__name__}: {err}"))
             continue
         taken.add(name)
     return errors
+
+
+def _with_progress(parser) -> None:
+    """Run the experiment's ``func`` with a progress bar over its steps on a terminal, none with ``--json``
+    (:mod:`exoframe.progress`)."""
+    func = parser.get_default("func")
+    if func is None:
+        return
+
+    import functools
+
+    @functools.wraps(func)
+    def run(args, _func=func):
+        from exoframe import progress
+
+        with progress.shown(progress.wanted(bool(getattr(args, "json", False)))):
+            return _func(args)
+
+    parser.set_defaults(func=run)  # run.__wrapped__ is the experiment's own function
 
 
 def add_parser(subparsers) -> None:

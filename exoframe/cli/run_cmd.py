@@ -11,6 +11,7 @@ from exoframe.cli.common import add_profile_args, parse_json_table
 from exoframe.cli.realtime_args import add_realtime_args, realtime_options
 from exoframe.exceptions import ConfigError
 from exoframe.runtime.realtime import DEFAULT_PRIORITY
+from exoframe.tick_time import format_tick_time
 
 #: the longest session ``exoframe run`` accepts, s (24 h)
 MAX_DURATION_S = 24 * 3600.0
@@ -48,6 +49,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--out", default="runs/latest", help="output directory (default runs/latest)")
     p.add_argument("--link-delay-ticks", type=int, default=0,
                    help=f"in-process link latency, ticks (default 0; allowed: 0..{MAX_LINK_DELAY_TICKS})")
+    p.add_argument("--passivity", choices=("on", "off"), default=None,
+                   help="the time-domain passivity layer on the force path (default: the profile's "
+                        "[safety.passivity], on)")
     p.add_argument("--role", choices=("both", "master", "slave"), default="both",
                    help="both stations in-process (default), or one station of a networked run")
     p.add_argument("--link", choices=("inprocess", "zenoh"), default="inprocess", help="link between stations")
@@ -66,6 +70,9 @@ def add_parser(subparsers) -> None:
                         "session and can e-stop it)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-record", action="store_true", help="do not write the MCAP log DIR/run.mcap")
+    from exoframe.cli.collect import add_episode_args
+
+    add_episode_args(p)
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                    help="on an error, show the full traceback (same as `exoframe --debug run ...`)")
     p.set_defaults(func=run)
@@ -120,11 +127,13 @@ def run(args) -> int:
 
 
 def _run(args, signals) -> int:
+    from exoframe.cli import collect
     from exoframe.profile import load_profile
     from exoframe.runtime.outputs import prepare_out_dir
     from exoframe.runtime.signals import checkpoint
 
     checkpoint("args")
+    plan = collect.prepare(args)  # --episodes: the session's length from the plan
     check_spin_us(args.spin_us)
     check_duration(args.duration, args.rate)
     check_link_delay_ticks(args.link_delay_ticks)
@@ -136,6 +145,10 @@ def _run(args, signals) -> int:
 
         profile = with_device_seed(profile, args.device_seed)
     rt_opts = realtime_options(args, profile)
+    if args.passivity is not None:
+        from exoframe.control.passivity import with_passivity
+
+        profile = with_passivity(profile, args.passivity == "on")
     prepare_out_dir(args.out)
     checkpoint("out_dir")
     from exoframe.runtime import RunOptions
@@ -147,7 +160,7 @@ def _run(args, signals) -> int:
                       feedback_config=parse_json_table(args.feedback_config, "--feedback-config"),
                       scene=_scene_arg(args.scene), duration_s=args.duration, rate_hz=args.rate, clock=args.clock,
                       spin_s=args.spin_us * 1e-6, out_dir=args.out, link_delay_ticks=args.link_delay_ticks,
-                      mcap=not getattr(args, "no_record", False), **rt_opts)
+                      mcap=not getattr(args, "no_record", False), extras=collect.extras(plan, args.task), **rt_opts)
     if args.role != "both" or args.link != "inprocess":
         return _run_networked(profile, opts, args, signals)
     from exoframe.cli.progress import ProgressBar
@@ -158,6 +171,7 @@ def _run(args, signals) -> int:
     session = build_session(profile, opts, on_fault=lambda f: pm.hook.exoframe_fault(fault=f))
     out = Path(args.out)
     signals.running(session)  # Ctrl-C / SIGTERM from here: e-stop, then a clean stop
+    episodes = collect.attach(session, profile, plan)
     pm.hook.exoframe_session_start(info={"profile": profile.name, "plugins": session.plugin_names,
                                          "rate_hz": args.rate, "clock": args.clock, "out": str(out)})
     print(f"running {profile.name}: {session.plugin_names['master']} -> {session.plugin_names['slave']}, "
@@ -174,14 +188,22 @@ def _run(args, signals) -> int:
     view = None
     try:
         if view_port is not None:
+            from exoframe.view.episode_buttons import view_actions
             from exoframe.view.live import LiveView
 
-            view = LiveView(session, on_view_estop, port=view_port, host=view_host).start()
+            view = LiveView(session, on_view_estop, port=view_port, host=view_host,
+                            actions=view_actions(episodes)).start()
             print(f"view: {view.url} (its only control is the e-stop)", flush=True)
         wants = bool(pm.hook.exoframe_telemetry.get_hookimpls())
-        with EstopKeyListener(on_key):
+        if episodes is not None:
+            print(f"{plan.episodes} episodes of {plan.episode_s:g} s, {plan.reset_s:g} s resets: {collect.KEYS_HELP}",
+                  flush=True)
+        with EstopKeyListener(on_key, actions=episodes.keys() if episodes is not None else None):
             session.run(progress=bar, telemetry=(lambda t, i, v: pm.hook.exoframe_telemetry(t_s=t, tick=i, values=v))
-                        if wants else None, after_tick=view.after_tick if view is not None else None)
+                        if wants else None, after_tick=view.after_tick if view is not None else None,
+                        before_tick=episodes.before_tick if episodes is not None else None)
+        if episodes is not None:
+            episodes.close(session.clock.now())
     finally:
         if bar is not None:
             bar.close()
@@ -209,7 +231,8 @@ def _run(args, signals) -> int:
         print(f"tracking RMS {rms * 1e3:.3f} mm, max {summary['tracking_max_m'] * 1e3:.3f} mm; "
               f"faults {len(summary['faults'])}")
     for f in summary["faults"][:5]:
-        print(f"  fault t={f['t_s']} {f['station']} {f['source']} {f['code']}: {f['message']}", file=sys.stderr)
+        print(f"  fault t={format_tick_time(f['t_s'], summary['rate_hz'])} s {f['station']} {f['source']} "
+              f"{f['code']}: {f['message']}", file=sys.stderr)
     for e in summary.get("events", []):  # a device's warnings (e.g. a CAN bus's error-frame rate)
         if e["kind"] not in ("arm_length", "device_diagnostics"):
             print(f"warning: {e.get('text', e['kind'])}", file=sys.stderr)

@@ -29,9 +29,13 @@ from pathlib import Path
 import numpy as np
 
 from exoframe.builtin.sim_master import HAND_MASS_KG
-from exoframe.runtime.trace import contact_metrics
+from exoframe.runtime.trace import CONTACT_METRIC_N, FIRST_TOUCH_S, contact_metrics
 
 CONFIGS = {"C0": "none", "C1": "force-reflection", "C2": "virtual-compliance", "C3": "force-blend"}
+#: what each in-tree strategy is, for legends and tables (the paper's ablation names)
+STRATEGY_NAMES = {"none": "no feedback", "force-reflection": "force reflection",
+                  "virtual-compliance": "force reflection + virtual compliance",
+                  "force-blend": "force reflection + compliance, force-triggered blend"}
 #: the wall: robot-facing surface at x = WALL_X_M in the Panda base frame, normal +x (away from the robot)
 WALL_X_M = 0.37
 #: the default surface: a table top at z = TABLE_TOP_M (Panda base frame), about 8 mm below the fingertips at
@@ -85,6 +89,30 @@ def table_scene(top_m: float = TABLE_TOP_M, stiffness_n_m: float = TABLE_STIFFNE
     return {"obstacles": [ob]}
 
 
+def law_table_scene(contact_law: str = "hunt-crossley", stiffness_n_m: float | None = None) -> dict:
+    """:func:`table_scene` for a ``--contact-law`` (``hunt-crossley``: the default nearly inelastic table;
+    ``elastic``: Kelvin-Voigt, the same K and B without alpha) and a ``--table-stiffness`` (N/m; None: 3e4)."""
+    from exoframe.experiments.bounces import CONTACT_LAWS
+
+    if contact_law not in CONTACT_LAWS:
+        raise ValueError(f"contact law {contact_law!r}; allowed: {', '.join(CONTACT_LAWS)}")
+    k = TABLE_STIFFNESS_N_M if stiffness_n_m is None else float(stiffness_n_m)
+    if not (k > 0 and np.isfinite(k)):
+        raise ValueError(f"table stiffness {stiffness_n_m!r} N/m; allowed: a finite number > 0")
+    return table_scene(stiffness_n_m=k, dissipation_s_m=TABLE_DISSIPATION_S_M if contact_law == "hunt-crossley"
+                       else None)
+
+
+def case_profile(profile, lambda_f: float | None = None, passivity: bool | None = None):
+    """``profile`` with ``--lambda-f`` (teleop.lambda_f) and ``--passivity on|off`` applied (None: as is)."""
+    from exoframe.control.passivity import with_passivity
+
+    if lambda_f is not None:
+        profile = profile.model_copy(update={"teleop": profile.teleop.model_copy(update={"lambda_f": float(lambda_f)})})
+        type(profile.teleop).model_validate(profile.teleop.model_dump())  # the profile's own bounds on lambda_f
+    return with_passivity(profile, passivity) if passivity is not None else profile
+
+
 def force_loop_numbers(k_slave_n_m: float = 800.0, k_surface_n_m: float = TABLE_STIFFNESS_N_M,
                        lambda_f: float = 0.5, scale: float = 1.0, k_op_n_m: float = 400.0,
                        b_op_n_s_m: float = 40.0, hand_mass_kg: float | None = None) -> dict:
@@ -125,15 +153,18 @@ def slave_config_for(profile, slave: str, slave_config: dict | None = None) -> d
 
 def run_one(profile, feedback: str, duration_s: float, rate_hz: float, scene: dict, master_config: dict,
             out_dir: Path | None = None, free_margin_m: float = 0.005, wall_x_m: float | None = None,
-            slave: str = DEFAULT_SLAVE, slave_config: dict | None = None, series: dict | None = None) -> dict:
+            slave: str = DEFAULT_SLAVE, slave_config: dict | None = None, series: dict | None = None,
+            link_delay_ticks: int = 0) -> dict:
     """One session with ``feedback``; returns the metrics (and writes the session's files to ``out_dir``).
-    ``series``: when given, filled with the run's time (s), |F_ext| (N), intended, master and slave hand paths."""
+    ``series``: when given, filled with the run's time (s), |F_ext| (N), intended, master and slave hand paths
+    and the lower port energy of the passivity layer (J). ``link_delay_ticks``: one-way in-process link delay."""
+    from exoframe.experiments.bounces import case_metrics
     from exoframe.runtime import RunOptions, build_session
 
     opts = RunOptions(feedback=feedback, feedback_config={}, master_config=dict(master_config), scene=scene,
                       slave=slave, slave_config=slave_config_for(profile, slave, slave_config),
                       duration_s=duration_s, rate_hz=rate_hz, clock="sim",
-                      out_dir=str(out_dir) if out_dir else None)
+                      out_dir=str(out_dir) if out_dir else None, link_delay_ticks=int(link_delay_ticks))
     session = build_session(profile, opts)
     n = session.n_ticks
     intended = np.full((n, 3), np.nan)
@@ -151,38 +182,55 @@ def run_one(profile, feedback: str, duration_s: float, rate_hz: float, scene: di
     rows, idx = session.trace.rows(), session.trace.index
     m = contact_metrics(rows, idx, intended, wall_x_m, free_margin_m)
     m["faults"] = len(summary.get("faults", []))
+    m.update(case_metrics(rows, idx, summary.get("faults", [])))
+    m["latch_clearance_m"] = summary.get("latch_clearance_m")  # the scene's clearance at the latch, m
     if series is not None:
         k = rows.shape[0]
         series.update(t_s=np.arange(k) / rate_hz,
                       force_n=np.nan_to_num(np.linalg.norm(rows[:, idx["f_x"]: idx["f_x"] + 3], axis=1)),
                       intended_m=intended[:k].copy(), master_m=rows[:, idx["ee_h_x"]: idx["ee_h_x"] + 3].copy(),
                       slave_m=rows[:, idx["ee_r_x"]: idx["ee_r_x"] + 3].copy(),
-                      target_m=rows[:, idx["target_x"]: idx["target_x"] + 3].copy())
+                      target_m=rows[:, idx["target_x"]: idx["target_x"] + 3].copy(),
+                      energy_j=np.minimum(rows[:, idx["pas_m_w_j"]], rows[:, idx["pas_s_w_j"]]))
     return m
 
 
 def run_contact(profile, duration_s: float = 6.0, rate_hz: float = 500.0, out_dir: Path | None = None,
                 configs: dict | None = None, wall_x_m: float | None = None, master_config: dict | None = None,
                 slave: str = DEFAULT_SLAVE, slave_config: dict | None = None,
-                series: dict | None = None) -> dict:
+                series: dict | None = None, contact_law: str = "hunt-crossley",
+                table_stiffness_n_m: float | None = None, link_delay_ticks: int = 0, lambda_f: float | None = None,
+                passivity: bool | None = None) -> dict:
     """Every configuration in ``configs`` (default C0-C3); {label: metrics, "params": {...}}.
-    The scene is :func:`table_scene`, or the wall of :func:`wall_scene` at x = ``wall_x_m`` (m) when given.
-    ``series``: when given, filled per label with the run's time series (see :func:`run_one`)."""
+    The scene is :func:`law_table_scene` (``contact_law``, ``table_stiffness_n_m``), or the wall of
+    :func:`wall_scene` at x = ``wall_x_m`` (m) when given. ``link_delay_ticks``: one-way link delay;
+    ``lambda_f`` / ``passivity`` (None: the profile's) override the profile (:func:`case_profile`).
+    ``series``: when given, filled per label with the run's time series (see :func:`run_one`).
+    Each label's metrics carry the stability keys (``exoframe.experiments.stability``), so any one case of
+    ``experiment stability`` can be run alone here."""
     configs = configs or CONFIGS
-    scene = wall_scene(wall_x_m) if wall_x_m is not None else table_scene()
+    profile = case_profile(profile, lambda_f, passivity)
+    scene = wall_scene(wall_x_m) if wall_x_m is not None else law_table_scene(contact_law, table_stiffness_n_m)
     mcfg = dict(DEFAULT_MASTER, **(master_config or {}))
     result = {}
-    for label, name in configs.items():
+    from exoframe.progress import over
+
+    for label, name in over(configs.items(), "contact", lambda kv: f"{kv[0]} {kv[1]}"):
         sub = (out_dir / label) if out_dir else None
         one = {} if series is not None else None
         result[label] = run_one(profile, name, duration_s, rate_hz, scene, mcfg, sub, wall_x_m=wall_x_m,
-                                slave=slave, slave_config=slave_config, series=one)
+                                slave=slave, slave_config=slave_config, series=one, link_delay_ticks=link_delay_ticks)
+        result[label].update(strategy=label, contact_law=contact_law if wall_x_m is None else "wall",
+                             stiffness_n_m=scene["obstacles"][0].get("contact_stiffness_n_m"),
+                             delay_ticks=int(link_delay_ticks), passivity=bool(profile.safety.passivity.enabled))
         if series is not None:
             series[label] = one
     result["params"] = {"profile": profile.name, "duration_s": duration_s, "rate_hz": rate_hz,
                         "scene": scene, "master_config": mcfg, "configs": configs, "slave": slave,
                         "slave_config": slave_config_for(profile, slave, slave_config),
                         "lambda_f": profile.teleop.lambda_f, "scale": profile.teleop.scale,
+                        "contact_law": contact_law, "link_delay_ticks": int(link_delay_ticks),
+                        "passivity": bool(profile.safety.passivity.enabled),
                         "control": profile.control.model_dump(mode="json", exclude_defaults=True)}
     return result
 
@@ -192,6 +240,7 @@ def format_table(result: dict) -> str:
     first touch's and the sustained contact's, :func:`~exoframe.runtime.trace.contact_metrics`)."""
     lines = [f"{'config':6s} {'peak F (N)':>10s} {'1st touch':>9s} {'sustained':>9s} {'RMS F (N)':>10s} "
              f"{'free err master (mm)':>21s} {'free err slave (mm)':>20s} {'contact ticks':>13s} {'faults':>6s}"]
+    names = (result.get("params") or {}).get("configs") or CONFIGS
     for label, m in result.items():
         if label == "params":
             continue
@@ -200,10 +249,36 @@ def format_table(result: dict) -> str:
         lines.append(f"{label:6s} {m['peak_force_n']:10.2f} {m['first_touch_peak_n']:9.2f} "
                      f"{m['sustained_peak_n']:9.2f} {m['rms_force_n']:10.2f} {fe} {fs} "
                      f"{m['contact_ticks']:13d} {m['faults']:6d}")
+    lines += ["", "configs: " + ", ".join(f"{k} {STRATEGY_NAMES.get(v, v)} ({v})" for k, v in names.items()),
+              "columns: peak F: largest |F_ext| on the slave, N; 1st touch: the peak within the first "
+              f"{FIRST_TOUCH_S * 1e3:g} ms of each contact; sustained: the peak after that; RMS F: over the contact "
+              "ticks; free err master: RMS of the operator's hand vs the intended figure-eight point out of "
+              "contact, mm; free err slave: RMS of the slave's end-effector vs its scaled target out of contact, "
+              f"mm; contact ticks: ticks with |F_ext| > {CONTACT_METRIC_N:g} N; faults: recorded faults"]
     return "\n".join(lines)
 
 
-def plot(series: dict, out_dir: Path, wall_x_m: float | None = None) -> list[Path]:
+def strategy_label(label: str, configs: dict | None = None) -> str:
+    """A legend's name for configuration ``label``: ``C1 force reflection``; an outside strategy by its name."""
+    name = (configs or CONFIGS).get(label, label)
+    return f"{label} {STRATEGY_NAMES[name]}" if name in STRATEGY_NAMES else (
+        label if label == name else f"{label} {name}")
+
+
+def tcp_clearance_m(series: dict, surface_m: float, axis: int) -> float | None:
+    """How far the plotted point (the slave's end-effector frame, between the fingertips) stays from the
+    surface while touching it: the median over contact ticks of its distance along ``axis`` (z for the table,
+    x for the wall), m. The hand's collision geometry (the fingers) reaches below that frame, so this is the
+    geometry's offset, not a gap in the contact. None when nothing touched."""
+    d = []
+    for s in series.values():
+        touching = np.asarray(s["force_n"]) > CONTACT_METRIC_N
+        if touching.any():
+            d.append(np.abs(np.asarray(s["slave_m"])[touching, axis] - surface_m))
+    return float(np.median(np.concatenate(d))) if d else None
+
+
+def plot(series: dict, out_dir: Path, wall_x_m: float | None = None, configs: dict | None = None) -> list[Path]:
     """Force against time for every configuration on one figure, and the slave's hand paths (base frame) beside
     the surface: y-z over the table top, or x-z beside the wall at ``wall_x_m`` (m) when given; ``series`` from
     :func:`run_contact`. Returns the written files."""
@@ -211,23 +286,28 @@ def plot(series: dict, out_dir: Path, wall_x_m: float | None = None) -> list[Pat
 
     plt = pyplot()
     out_dir.mkdir(parents=True, exist_ok=True)
-    fig, (ax_f, ax_p) = plt.subplots(1, 2, figsize=(12, 4.5))
+    fig, (ax_f, ax_p) = plt.subplots(1, 2, figsize=(14, 4.8))
     h = 0 if wall_x_m is not None else 1  # the horizontal axis of the path plot: x (wall) or y (table)
     for label, s in series.items():
-        ax_f.plot(s["t_s"], s["force_n"], lw=1.1, label=label)
+        name = strategy_label(label, configs)
+        ax_f.plot(s["t_s"], s["force_n"], lw=1.1, label=name)
         ax_p.plot(s["slave_m"][:, h] * 1e3, s["slave_m"][:, 2] * 1e3, lw=1.0, label=f"{label} slave")
-    first = next(iter(series.values()))
-    ax_p.plot(first["target_m"][:, h] * 1e3, first["target_m"][:, 2] * 1e3, "k:", lw=0.8, label="C0 target")
-    if wall_x_m is not None:
-        ax_p.axvline(wall_x_m * 1e3, color="grey", lw=1.0, label="wall")
-    else:
-        ax_p.axhline(TABLE_TOP_M * 1e3, color="grey", lw=1.0, label="table top")
+    first_label, first = next(iter(series.items()))
+    ax_p.plot(first["target_m"][:, h] * 1e3, first["target_m"][:, 2] * 1e3, "k:", lw=0.8,
+              label=f"{first_label} target")
+    surface = wall_x_m if wall_x_m is not None else TABLE_TOP_M
+    gap = tcp_clearance_m(series, surface, 0 if wall_x_m is not None else 2)
+    line = ax_p.axvline if wall_x_m is not None else ax_p.axhline
+    line(surface * 1e3, color="grey", lw=1.0, label="wall" if wall_x_m is not None else "table top")
+    if gap is not None:  # the plotted point is the end-effector frame; the fingers reach past it
+        line((surface - gap if wall_x_m is not None else surface + gap) * 1e3, color="grey", lw=0.8, ls="--",
+             label=f"end-effector frame while touching ({gap * 1e3:.1f} mm: the fingers below it touch)")
     ax_f.set_xlabel("time (s)")
     ax_f.set_ylabel("|F_ext| (N)")
-    ax_f.set_title("contact force, C0-C3")
-    ax_f.legend(loc="upper right", fontsize=8)
+    ax_f.set_title("contact force per feedback strategy")
+    ax_f.legend(loc="upper left", fontsize=7, title="strategy", title_fontsize=7)
     ax_p.set_xlabel(f"{'xy'[h]} (mm, slave base)")
     ax_p.set_ylabel("z (mm)")
-    ax_p.set_title("slave hand paths")
-    ax_p.legend(loc="upper right", fontsize=7)
+    ax_p.set_title("slave end-effector paths (base frame)")
+    ax_p.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, borderaxespad=0.0)
     return [save_figure(fig, out_dir / "contact.png", dpi=110)]

@@ -23,6 +23,7 @@ from foxglove.messages import (
 )
 
 from exoframe.recording import channels as C
+from exoframe.view.scene import EXO_BASE_IN_VIEW_M as _EXO_BASE_M
 
 
 def _ns(t_s: float) -> int:
@@ -57,10 +58,11 @@ class McapMessageWriter:
         exo_joints: the exo's actuated joint names (None: no master station in this run).
         passive_joints: the exo's passive joint names.
         slave_joints: the slave's joint names (None: no slave station).
+        slave_urdf: the slave's URDF file, for the 3-D scene's robot (None: not drawn).
     """
 
     def __init__(self, path: str | Path, index: dict, session: dict, attachments: dict,
-                 exo_joints=None, passive_joints=(), slave_joints=None) -> None:
+                 exo_joints=None, passive_joints=(), slave_joints=None, slave_urdf=None) -> None:
         from foxglove.channels import FrameTransformsChannel, JointStatesChannel, LogChannel
         from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
@@ -73,17 +75,23 @@ class McapMessageWriter:
         self.has_master, self.has_slave = exo_joints is not None, slave_joints is not None
         self._ch = {C.TF: FrameTransformsChannel(C.TF, context=ctx), C.FAULTS: LogChannel(C.FAULTS, context=ctx),
                     C.EVENTS: LogChannel(C.EVENTS, context=ctx), C.TIMING: self._json_channel(C.TIMING),
-                    C.SESSION: self._json_channel(C.SESSION)}
+                    C.SESSION: self._json_channel(C.SESSION), C.EPISODE: LogChannel(C.EPISODE, context=ctx),
+                    C.PASSIVITY: self._json_channel(C.PASSIVITY)}
         if self.has_master:
             self._ch[C.EXO_JOINT_STATES] = JointStatesChannel(C.EXO_JOINT_STATES, context=ctx)
             self._ch[C.MASTER_FEEDBACK] = self._json_channel(C.MASTER_FEEDBACK)
         if self.has_slave:
             self._ch[C.SLAVE_JOINT_STATES] = JointStatesChannel(C.SLAVE_JOINT_STATES, context=ctx)
+            self._ch[C.SLAVE_JOINT_COMMAND] = JointStatesChannel(C.SLAVE_JOINT_COMMAND, context=ctx)
             self._ch[C.SLAVE_WRENCH] = self._json_channel(C.SLAVE_WRENCH)
             self._ch[C.SLAVE_STATUS] = self._json_channel(C.SLAVE_STATUS)
         self._ix = index
         self._exo_joints, self._passive, self._slave_joints = exo_joints, tuple(passive_joints), slave_joints
         self._templates()
+        from exoframe.recording.scene_messages import RecordedScene  # both robots and the wrench arrow
+
+        self._scene = RecordedScene(ctx, index, exo_joints, passive_joints, slave_joints, slave_urdf)
+        self._last_row = None
         self._session, self._attachments = session, attachments
         self.messages = 0
         self.faults = 0  # fault and reset records written to /faults
@@ -125,6 +133,7 @@ class McapMessageWriter:
                           '"feedback_ok":%s,"dq_ff_rad":[' + ",".join(["%r"] * n) + "]}")
         if self.has_slave:
             self._i_qr, self._i_dqr = ix[f"q_r_{self._slave_joints[0]}"], ix[f"dq_r_{self._slave_joints[0]}"]
+            self._i_qc, self._i_dqc = ix[f"q_c_{self._slave_joints[0]}"], ix[f"dq_c_{self._slave_joints[0]}"]
             self._i_eer, self._i_tgt, self._i_w = ix["ee_r_x"], ix["target_x"], ix["f_x"]
             self._i_reached, self._i_resid, self._i_eng = ix["ik_reached"], ix["ik_residual_m"], ix["engaged"]
             self._i_sample_t = ix["sample_t_s"]
@@ -132,6 +141,12 @@ class McapMessageWriter:
                               '"torque":{"x":%r,"y":%r,"z":%r}}')
             self._t_status = '{"timestamp":%s,"engaged":%s,"ik_reached":%s,"ik_residual_m":%r,"sample_t_s":%r}'
         self._t_timing = '{"timestamp":%s,"compute_us":%r,"lateness_us":%r,"fault":%s}'
+        self._i_pas_m = ix["pas_m_e_in_j"] if self.has_master else None
+        self._i_pas_s = ix["pas_s_e_in_j"] if self.has_slave else None
+        self._t_pas = ('{"timestamp":%s,"master":'
+                       + ('{"e_in_j":%r,"e_out_j":%r,"w_j":%r,"sigma":%r}' if self.has_master else "null")
+                       + ',"slave":' + ('{"e_in_j":%r,"e_out_j":%r,"w_j":%r,"beta":%r}' if self.has_slave else "null")
+                       + "}")
         self._i_compute, self._i_late, self._i_fault = ix["compute_us"], ix["late_us"], ix["fault"]
 
     def write_row(self, r: list) -> None:
@@ -154,7 +169,7 @@ class McapMessageWriter:
                        JointState(name=C.ARM_LENGTH_JOINTS[1], position=r[a + 1])]
             ch[C.EXO_JOINT_STATES].log(JointStates(timestamp=stamp, joints=joints), log_time=t)
             e = self._i_eeh
-            tf.append(_identity(stamp, "world", "exo_base"))
+            tf.append(_placed(stamp, "world", "exo_base", _EXO_BASE_M, (0.0, 0.0, 0.0, 1.0)))
             tf.append(FrameTransform(timestamp=stamp, parent_frame_id="exo_base", child_frame_id="exo_ee",
                                      translation=Vector3(x=r[e], y=r[e + 1], z=r[e + 2]),
                                      rotation=Quaternion(x=r[e + 3], y=r[e + 4], z=r[e + 5], w=r[e + 6])))
@@ -170,6 +185,10 @@ class McapMessageWriter:
             joints = [JointState(name=name, position=r[q + j], velocity=r[dq + j])
                       for j, name in enumerate(self._slave_joints)]
             ch[C.SLAVE_JOINT_STATES].log(JointStates(timestamp=stamp, joints=joints), log_time=t)
+            q, dq = self._i_qc, self._i_dqc
+            joints = [JointState(name=name, position=r[q + j], velocity=r[dq + j])
+                      for j, name in enumerate(self._slave_joints)]
+            ch[C.SLAVE_JOINT_COMMAND].log(JointStates(timestamp=stamp, joints=joints), log_time=t)
             tf.append(_identity(stamp, "world", "slave_base"))
             for first, child in ((self._i_eer, "slave_ee"), (self._i_tgt, "target")):
                 e = first
@@ -181,10 +200,20 @@ class McapMessageWriter:
             st = (self._t_status.replace("%s", ts, 1).replace("%s", _bool(r[self._i_eng]), 1)
                   .replace("%s", _bool(r[self._i_reached]), 1))
             ch[C.SLAVE_STATUS].log(_fmt(st, [r[self._i_resid], r[self._i_sample_t]]), log_time=t)
+        scene = self._scene.due(t_s)
+        if scene:  # the robots' link frames, the wrench arrow and (when due) the robots themselves
+            tf += [_placed(stamp, *tr) for tr in self._scene.link_transforms(r)]
+            n_robots = self._scene.robots_written
+            self._scene.write(r, t, stamp)
+            self.messages += (self._scene.wrench is not None) + self._scene.robots_written - n_robots
+        self._last_row = r
         ch[C.TF].log(FrameTransforms(transforms=tf), log_time=t)
         tm = self._t_timing.replace("%s", ts, 1).replace("%s", _bool(r[self._i_fault]), 1)
         ch[C.TIMING].log(_fmt(tm, [r[self._i_compute], r[self._i_late]]), log_time=t)
-        self.messages += 3 + 3 * self.has_slave + 2 * self.has_master
+        pv = (r[self._i_pas_m: self._i_pas_m + 4] if self.has_master else []) + (
+            r[self._i_pas_s: self._i_pas_s + 4] if self.has_slave else [])
+        ch[C.PASSIVITY].log(_fmt(self._t_pas.replace("%s", ts, 1), pv), log_time=t)
+        self.messages += 4 + 4 * self.has_slave + 2 * self.has_master
         self.t_last = t_s
 
     def log(self, topic: str, t_s: float, level: int, name: str, message: str) -> None:
@@ -205,6 +234,11 @@ class McapMessageWriter:
         """The end records (``/faults``, ``/events``) and the file's summary and footer."""
         if not self.started:
             self.start(0.0)
+        if self._scene.robots_written == 0 and self._last_row is not None:  # a run shorter than the meshes' load
+            self._scene.write(self._last_row, _ns(self._last_row[0]), _stamp_obj(self._last_row[0]), final=True)
+            self.messages += 1 + (self._scene.wrench is not None)
+        if self._scene.error:
+            self.log(C.EVENTS, self.t_last, 3, "scene", f"robots not drawn: {self._scene.error}")
         n = self.faults
         self.log(C.FAULTS, self.t_last, 4 if n else 2, "session", f"run ended; {n} fault and reset records")
         msg = "recording ended"
@@ -216,6 +250,17 @@ class McapMessageWriter:
 
 def _bool(x: float) -> str:
     return "true" if x > 0.5 else "false"
+
+
+def _stamp_obj(t_s: float):
+    sec, nsec = divmod(_ns(t_s), 1_000_000_000)
+    return Timestamp(sec=sec, nsec=nsec)
+
+
+def _placed(stamp, parent: str, child: str, xyz, xyzw):
+    return FrameTransform(timestamp=stamp, parent_frame_id=parent, child_frame_id=child,
+                          translation=Vector3(x=xyz[0], y=xyz[1], z=xyz[2]),
+                          rotation=Quaternion(x=xyzw[0], y=xyzw[1], z=xyzw[2], w=xyzw[3]))
 
 
 def _identity(stamp, parent: str, child: str):

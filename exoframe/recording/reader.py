@@ -1,9 +1,10 @@
 """Reading an exoframe recording back with the ``mcap`` reader: checks, ``record info``, ``record export``.
 
 :class:`Recording` opens a file and refuses, with one line naming the file (:class:`RecordingError`), a file that
-is not MCAP, a truncated one (no footer: a killed run; ``mcap recover`` rewrites its readable part), a corrupt
-one (a record or chunk CRC that does not check) and one from a newer format version than
-:data:`~exoframe.recording.channels.FORMAT_VERSION`.
+is not MCAP, a corrupt one (a record or chunk CRC that does not check) and one from a newer format version than
+:data:`~exoframe.recording.channels.FORMAT_VERSION`. A truncated one (no footer: a killed run) is read up to its
+last whole record (:mod:`exoframe.recording.recover`: a clean copy in a temporary file, for the object's life);
+:attr:`Recording.truncated` then says what was cut, and ``exoframe record recover`` writes that copy for keeps.
 """
 
 from __future__ import annotations
@@ -45,7 +46,8 @@ class Recording:
         path: the ``run.mcap`` file.
 
     Raises:
-        RecordingError: missing, not MCAP, truncated, corrupt, or a newer format version.
+        RecordingError: missing, not MCAP, corrupt, a newer format version, or truncated with nothing
+            readable.
     """
 
     def __init__(self, path: str | Path) -> None:
@@ -62,11 +64,14 @@ class Recording:
             tail = f.read(len(MAGIC))
         if head != MAGIC:
             raise RecordingError(f"{p}: not an MCAP file (bad magic)")
+        #: the :class:`~exoframe.recording.recover.Scan` of a cut-off file (None: the file is whole)
+        self.truncated = None
+        #: the file the readers open: the recording, or the clean copy of a cut-off one's readable part
+        self.readable_path = p
         if size < 2 * len(MAGIC) or tail != MAGIC:
-            raise RecordingError(f"{p}: truncated MCAP recording (no footer: the run was cut off, e.g. killed); "
-                                 "`mcap recover` rewrites its readable part")
+            self._recover_readable_part()
         try:
-            with open(p, "rb") as f:
+            with open(self.readable_path, "rb") as f:
                 reader = make_reader(f, validate_crcs=True)
                 self.summary = reader.get_summary()
                 meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
@@ -86,6 +91,28 @@ class Recording:
                                  f"(up to {C.FORMAT_VERSION}); upgrade exoframe to read it")
         self.format_version = version
 
+    def _recover_readable_part(self) -> None:
+        import tempfile
+
+        from exoframe.recording.recover import recover
+
+        self._tmp = tempfile.TemporaryDirectory(prefix="exoframe-recovered-")
+        copy = Path(self._tmp.name) / self.path.name
+        try:
+            self.truncated = recover(self.path, copy)
+        except Exception as err:
+            raise RecordingError(f"{self.path}: truncated MCAP recording, and its readable part could not be "
+                                 f"read: {_one_line(err)}") from err
+        if not self.truncated.messages:
+            raise RecordingError(f"{self.path}: truncated MCAP recording with no whole message "
+                                 f"({self.truncated.kept_bytes} of {self.truncated.file_bytes} bytes readable)")
+        self.readable_path = copy
+
+    @property
+    def note(self) -> str | None:
+        """One line on what was cut from a truncated file (None for a whole one)."""
+        return f"{self.path}: {self.truncated.describe()}" if self.truncated is not None else None
+
     # -----------------------------------------------------------------------------------------------
     def messages(self, topics=None):
         """``(topic, log_time_ns, publish_time_ns, decoded)`` in log-time order (protobuf and json decoded)."""
@@ -93,7 +120,7 @@ class Recording:
         from mcap_protobuf.decoder import DecoderFactory
 
         try:
-            with open(self.path, "rb") as f:
+            with open(self.readable_path, "rb") as f:
                 reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory(), _json_factory()])
                 for _, ch, msg, dec in reader.iter_decoded_messages(topics=topics):
                     yield ch.topic, msg.log_time, msg.publish_time, dec
@@ -108,7 +135,7 @@ class Recording:
 
         n = 0
         try:
-            with open(self.path, "rb") as f:
+            with open(self.readable_path, "rb") as f:
                 for _ in make_reader(f, validate_crcs=True).iter_messages():
                     n += 1
         except Exception as err:
@@ -119,7 +146,7 @@ class Recording:
         """The bytes of one attachment (``profile.toml``, ``exo.urdf``, ``slave.urdf``)."""
         from mcap.reader import make_reader
 
-        with open(self.path, "rb") as f:
+        with open(self.readable_path, "rb") as f:
             for a in make_reader(f).iter_attachments():
                 if a.name == name:
                     return a.data
@@ -143,7 +170,11 @@ class Recording:
                 "clock": self.session.get("clock"), "profile": self.session.get("profile"),
                 "plugins": {k: f"{v['name']} {v.get('version') or ''}".strip()
                             for k, v in self.session.get("plugins", {}).items()},
-                "channels": dict(sorted(chans.items())), "attachments": self.attachment_names, "faults": faults}
+                "channels": dict(sorted(chans.items())), "attachments": self.attachment_names, "faults": faults,
+                "truncated": None if self.truncated is None else {
+                    "file_bytes": self.truncated.file_bytes, "kept_bytes": self.truncated.kept_bytes,
+                    "cut_bytes": self.truncated.cut_bytes, "messages": len(self.truncated.messages),
+                    "last_message_s": self.truncated.last_message_s, "reason": self.truncated.reason}}
 
     def trace_rows(self) -> tuple[list[str], np.ndarray]:
         """The trace's columns and rows rebuilt from the messages (``q_d`` as q_h + dq_ff, to rounding)."""
@@ -157,7 +188,8 @@ class Recording:
         ix = {c: i for i, c in enumerate(cols)}
         per = defaultdict(list)
         for topic, t, _, dec in self.messages([C.EXO_JOINT_STATES, C.SLAVE_JOINT_STATES, C.TF, C.SLAVE_WRENCH,
-                                               C.MASTER_FEEDBACK, C.SLAVE_STATUS, C.TIMING]):
+                                               C.MASTER_FEEDBACK, C.SLAVE_STATUS, C.TIMING,
+                                               C.SLAVE_JOINT_COMMAND, C.PASSIVITY]):
             per[topic].append((t, dec))
         n = len(per[C.TIMING])
         rows = np.full((n, len(cols)), np.nan)
@@ -202,6 +234,10 @@ class Recording:
                 for j, js in enumerate(d.joints):
                     rows[k, ix[f"q_r_{slave[j]}"]] = js.position
                     rows[k, ix[f"dq_r_{slave[j]}"]] = js.velocity
+            for k, (_, d) in enumerate(per[C.SLAVE_JOINT_COMMAND][:n]):  # absent before the dataset export
+                for j, js in enumerate(d.joints):
+                    rows[k, ix[f"q_c_{slave[j]}"]] = js.position
+                    rows[k, ix[f"dq_c_{slave[j]}"]] = js.velocity
             for k, (_, d) in enumerate(per[C.SLAVE_WRENCH][:n]):
                 i = ix["f_x"]
                 rows[k, i: i + 6] = [_num(d[g][a]) for g in ("force", "torque") for a in "xyz"]
@@ -209,6 +245,11 @@ class Recording:
                 rows[k, ix["engaged"]], rows[k, ix["ik_reached"]] = float(d["engaged"]), float(d["ik_reached"])
                 rows[k, ix["ik_residual_m"]] = _num(d["ik_residual_m"])
                 rows[k, ix["sample_t_s"]] = _num(d.get("sample_t_s"))
+        for k, (_, d) in enumerate(per[C.PASSIVITY][:n]):  # absent in a recording made before the layer
+            for side, last in (("master", "sigma"), ("slave", "beta")):
+                if d.get(side) and f"pas_{side[0]}_e_in_j" in ix:
+                    i = ix[f"pas_{side[0]}_e_in_j"]
+                    rows[k, i: i + 4] = [_num(d[side][a]) for a in ("e_in_j", "e_out_j", "w_j", last)]
         return cols, rows
 
     def export_csv(self, path: str | Path) -> Path:

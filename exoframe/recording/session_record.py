@@ -21,9 +21,24 @@ def _packages_distributions() -> dict:
     return importlib.metadata.packages_distributions()
 
 
+@functools.lru_cache(maxsize=1)
+def _entry_point_distributions() -> dict:
+    """Top-level package of each exoframe plugin entry point -> its distribution's version (the entry points'
+    metadata only: milliseconds, where :func:`_packages_distributions` reads every installed file list)."""
+    out = {}
+    for group in ("exoframe.masters", "exoframe.slaves", "exoframe.mappings", "exoframe.feedback"):
+        for ep in importlib.metadata.entry_points(group=group):
+            if ep.dist is not None:
+                out.setdefault(ep.value.split(":")[0].split(".")[0], ep.dist.version)
+    return out
+
+
 def _version_of(obj) -> str | None:
     """The installed version of the distribution that ships ``obj``'s class (None when unknown)."""
     top = type(obj).__module__.split(".")[0]
+    ep_dist = _entry_point_distributions().get(top)
+    if ep_dist is not None:  # a plugin: its entry point names its distribution (no scan of every file list)
+        return ep_dist
     for dist in _packages_distributions().get(top, ()):
         try:
             return importlib.metadata.version(dist)
@@ -71,7 +86,8 @@ def session_description(profile, opts, master=None, slave=None) -> dict:
             "passive_joints": list(master.exo.passive_joint_names) if master is not None else None,
             "slave_joints": list(slave.slave.joint_names) if slave is not None else None,
             "stations": [s for s, st in (("master", master), ("slave", slave)) if st is not None],
-            "placement": requested_placement(opts)}
+            "placement": requested_placement(opts),
+            "task": opts.extras.get("task"), "episodes": opts.extras.get("episode_plan")}
 
 
 def attachments(profile, master=None, slave=None) -> dict:
@@ -100,4 +116,11 @@ def mcap_spec(out_dir, profile, opts, master=None, slave=None, fault_logs=()):
                     exo_joints=tuple(master.exo.joint_names) if master is not None else None,
                     passive_joints=tuple(master.exo.passive_joint_names) if master is not None else (),
                     slave_joints=tuple(slave.slave.joint_names) if slave is not None else None,
-                    fault_logs=tuple(fault_logs), events=master.events if master is not None else None)
+                    fault_logs=tuple(fault_logs), events=master.events if master is not None else None,
+                    slave_urdf=_urdf_file(slave), markers=opts.extras.get("episode_markers"))
+
+
+def _urdf_file(slave) -> str | None:
+    """The slave's URDF file (its meshes are resolved beside it), or None."""
+    urdf = getattr(slave.slave, "urdf_path", None) if slave is not None else None
+    return str(urdf) if urdf and Path(urdf).is_file() else None

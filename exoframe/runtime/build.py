@@ -94,15 +94,28 @@ def _bring_up(what: str, fn, *args):
         raise StartupError(f"{what} failed: {type(err).__name__}: {err}") from err
 
 
+def _check_scene(scene, where: str) -> None:
+    """A bad scene table refused before any robot is built, naming where it came from (flag or profile)."""
+    from exoframe.kinds.scene import SceneError, parse_scene
+
+    if scene:
+        try:
+            parse_scene(scene)
+        except SceneError as err:
+            raise SceneError(f"{where}: {err}") from None
+
+
 def _choice(opts: RunOptions, profile, kind: str):
     key = kind.rstrip("s")  # masters -> master, slaves -> slave, mappings -> mapping, feedback
     pc = getattr(profile.plugins, key)
     name = getattr(opts, key) or pc.name
     cfg = getattr(opts, f"{key}_config")
+    where = f"--{key}-config"  # an error names where the values came from: the flag, the profile, the defaults
     if cfg is None:
         cfg = pc.config if name == pc.name else {}
+        where = f"profile {profile.name!r} [plugins.{key}.config]" if name == pc.name else f"--{key} {name}'s defaults"
     cls = registry.load_plugin(kind, name)
-    return cls, registry.make_config(kind, cls, cfg)
+    return cls, registry.make_config(kind, cls, cfg, where=where)
 
 
 def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end, session_id: int, faults,
@@ -160,6 +173,7 @@ def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end,
     s_cls, s_cfg = _choice(opts, profile, "slaves")
     map_cls, map_cfg = _choice(opts, profile, "mappings")
     scene = opts.scene if opts.scene is not None else profile.scene
+    _check_scene(scene, "--scene" if opts.scene is not None else f"profile {profile.name!r} [scene]")
     slave = _bring_up(f"slave robot {s_cls.plugin_name!r}", s_cls, s_cfg,
                       SlaveContext(dt_s=dt_s, clock=clock, scene=scene, extras=dict(opts.extras)))
     try:
@@ -176,7 +190,8 @@ def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end,
     jam = JamDetector(np.ones(slave.n_dof), profile.safety.jam)
     parts = SlaveParts(slave=slave, mapping=mapping, motion_filter=motion_filter, sample_timeout_s=sample_timeout,
                        reports_wrench=has_capability(slave, ReportsWrench), jam=jam,
-                       contact_reflex=ContactReflex(profile.safety.contact_reflex))
+                       contact_reflex=ContactReflex(profile.safety.contact_reflex),
+                       passivity=profile.safety.passivity)
     return SlaveStation(parts, StationIO(link=link_end, faults=faults, estop=estop, session_id=session_id,
                                          dt_s=dt_s, compute_ns=clock.compute_ns))
 

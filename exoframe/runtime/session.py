@@ -198,6 +198,9 @@ class Session:
             "events": [_event_dict(e) for e in self.master.events],
             "estop": {"active": self.estop.active, "source": self.estop.source},
             "stopped_early": self.stop_reason or None,
+            "latch_clearance_m": self.slave.latch_clearance_m,  # the scene's clearance at the latch (start_in_contact)
+            **({"episodes": self.opts.extras["episode_loop"].summary()} if "episode_loop" in self.opts.extras
+               else {}),
             "link": {"kind": "inprocess", "delay_ticks": self.opts.link_delay_ticks,
                      "master_end": self.link.master.stats(), "slave_end": self.link.slave.stats()},
         }
@@ -209,6 +212,9 @@ class Session:
             idx = self.trace.index
             # peak / RMS contact force, and slave tracking in free space (engaged, not in contact)
             out["contact"] = contact_metrics(rows, idx)
+            from exoframe.runtime.operator_feel import operator_feel
+
+            out["operator_feel"] = operator_feel(rows, idx)  # F_ref (eq. 7) reflected to the operator in contact
             out["ik_unreached_ticks"] = int((rows[:, idx["ik_reached"]] < 0.5).sum())
         return out
 

@@ -73,6 +73,17 @@ def _field_at(index: int, n: int, names: tuple[str, ...]) -> str:
             return name
     return names[-1]
 
+#: the start-in-contact thresholds at the latch: a penetration of the scene deeper than this, m (a simulated
+#: slave's clearance capability), or a measured contact force above this, N (a fifth of the contact experiment's
+#: sustained press; well above a resting gripper's sensor noise)
+START_PENETRATION_M = 0.001
+START_CONTACT_N = 5.0
+
+
+class _NoLatch(Exception):
+    """The latch was refused (``start_in_contact``): the station holds."""
+
+
 STAGES = ("slave_map", "slave_filter", "slave_command", "physics", "slave_read")
 _M3 = (3, 3)
 
@@ -139,6 +150,23 @@ class SlaveStation:
         self._first_nonfinite = entry(first_nonfinite)
         self._accept_reading = entry(accept_reading)
         self._unreached_since = math.inf  # when the target went out of reach, s (inf: in reach)
+        # the passivity layer's slave port (observer + controller) on the received reference, before the mapping
+        from exoframe.control.passivity import SlavePassivity
+
+        pc = parts.passivity
+        self.passivity = SlavePassivity(self.dt, pc.enabled, pc.free_force_n, pc.relax_s) if pc is not None \
+            else SlavePassivity(self.dt)
+        self._pas_state = self.passivity.state
+        self._pas_raw_ok = False  # the sample's pose is still the raw one received (no apply since)
+        from exoframe.kinds import ReportsClearance, has_capability
+        from exoframe.safety.slave_overspeed import SlaveOverspeed
+
+        # the robot's clearance to its scene (a simulated slave's capability): read at start and at every latch
+        self._clearance = self.slave.clearance_m if has_capability(self.slave, ReportsClearance) else None
+        self.latch_clearance_m: float | None = None
+
+        self.overspeed = SlaveOverspeed(self.slave.dq_max_rad_s)
+        self._overspeed_faulted = False
 
     @property
     def sample_t_s(self) -> float:
@@ -163,6 +191,30 @@ class SlaveStation:
         self.filter.reset(self.state.q_rad)
         self.q_cmd[:] = self.state.q_rad
         self.watchdog.arm(t_s)
+        self._check_start_contact(t_s)
+
+    def _check_start_contact(self, t: float) -> bool:
+        """At start and at a latch: True (and a ``start_in_contact`` fault) when the robot is in contact beyond
+        :data:`START_CONTACT_N` or, with the clearance capability, penetrates its scene deeper than
+        :data:`START_PENETRATION_M`; the station then never engages (the fault holds it)."""
+        c = None
+        if self._clearance is not None:
+            try:
+                c = float(self._clearance())
+            except Exception as err:  # a plugin that raises is a fault, as any other call
+                self._plugin_fault(t, "clearance_m", err)
+                return True
+            self.latch_clearance_m = c if math.isfinite(c) else None
+        f = self.state.wrench_n[:3]
+        f_n = math.sqrt(float(f @ f)) if self.reports_wrench and np.isfinite(f).all() else 0.0
+        deep = c is not None and c < -START_PENETRATION_M
+        if deep or f_n > START_CONTACT_N:
+            what = f"penetrates its scene by {-c * 1e3:.1f} mm" if deep else f"is in contact at {f_n:.1f} N"
+            self._fault(t, "start_in_contact", F.START_IN_CONTACT,
+                        f"the slave {what} (allowed at the latch: {START_PENETRATION_M * 1e3:g} mm, "
+                        f"{START_CONTACT_N:g} N); it does not engage; move the operator or the scene clear")
+            return True
+        return False
 
     def _fault(self, t: float, source: str, code: str, message: str) -> None:
         self.faults.raise_fault(t, source, code, message)
@@ -193,7 +245,8 @@ class SlaveStation:
         st = self.stage_ns
         t0 = ns()
         smp = self.sample
-        if self.link.poll_sample(smp, t):
+        fresh = self.link.poll_sample(smp, t)
+        if fresh:
             session_id, seq, t_send, _, _, sflags = smp.header()
             if session_id != self.session_id:
                 self.rejected_session += 1
@@ -231,14 +284,23 @@ class SlaveStation:
         res = self.result
         if go:
             try:
+                if not self.latched and self._check_start_contact(t):
+                    raise _NoLatch
                 if not self.latched:
                     self.mapping.reset(smp, self.state)
                     self.filter.reset(self.state.q_rad)
+                    self.passivity.reset()
                     self.latched = True
+                # time-domain passivity, slave port: the reference yields along the force by exactly the excess
+                en = smp.energy_j
+                self.passivity.apply(smp.ee_pos_m, fresh or not self._pas_raw_ok, self.report.wrench_n, en[2], en[0])
+                self._pas_raw_ok = True
                 self.mapping.map(smp, self.state, res)
                 bad = self._first_nonfinite(self._result_buf)
                 r_m = res.residual_m
                 finite = bad < 0 and math.isfinite(r_m) and math.isfinite(res.residual_rad)
+            except _NoLatch:
+                go = False
             except Exception as err:
                 self._fault(t, f"mapping:{self.mapping.plugin_name}", F.PLUGIN_EXCEPTION,
                             f"{type(err).__name__}: {err}")
@@ -279,6 +341,7 @@ class SlaveStation:
         else:
             t2 = ns()
             self._hold()
+            self._pas_raw_ok = False
         t3 = ns()
         st[2] += t3 - t2
         try:
@@ -296,6 +359,16 @@ class SlaveStation:
             self._fault(t, f"slave:{self.slave.plugin_name}", F.PLUGIN_NONFINITE,
                         f"read(): non-finite {_field_at(bad, self.n, _READING_FIELDS)}; the last finite reading is "
                         "kept, slave holds")
+        j = self.overspeed.check(self.state.dq_rad_s)
+        if j >= 0:
+            if not (self._overspeed_faulted and self.faults.active):
+                self._fault(t, "slave_overspeed", F.SLAVE_OVERSPEED,
+                            f"slave joint {self.slave.joint_names[j]} measured at {self.state.dq_rad_s[j]:.2f} rad/s, "
+                            f"above its limit {self.slave.dq_max_rad_s[j]:.3f} rad/s + {self.overspeed.margin:.0%}; "
+                            "slave holds")
+                self._overspeed_faulted = True
+            self.holding = False
+            self._hold()
         if self.reflex is not None and self.reflex.check(self.state.wrench_n):
             if not (self._reflexed and self.faults.active):
                 self._fault(t, "contact_reflex", F.CONTACT_REFLEX, self.reflex.message())
@@ -308,6 +381,7 @@ class SlaveStation:
         rep.ee_pos_m[:] = s.ee_pos_m
         rep.ee_quat_xyzw[:] = s.ee_quat_xyzw
         rep.target_pos_m[:] = res.target_pos_m
+        rep.energy_j[:] = self._pas_state[:2]  # E_in,S, E_out,S
         flags = 0
         # expressed in the master's base frame with the mapping's own rotation (R_ms^T F, R_ms^T M)
         # (a slave without the wrench capability leaves the report's wrench at its initial zeros); R_ms is

@@ -61,6 +61,7 @@ def test_a_stalled_writer_leaves_no_gap_in_trace_csv_or_the_mcap(tmp_path):
             os.kill(w.pid, signal.SIGCONT)
             _wait_drained(w)  # every later block is handed over: the missed ones are a gap in the middle
 
+    assert w.wait_ready()  # started (its start-up overlaps the set-up), then stopped
     os.kill(w.pid, signal.SIGSTOP)
     try:
         s.run(before_tick=before_tick)

@@ -24,7 +24,7 @@ zenoh = pytest.importorskip("zenoh")
 pytest.importorskip("pybullet")
 
 from exoframe.link.zenoh_config import free_loopback_port  # noqa: E402
-from exoframe.messages import FLAG_HOLDING, MasterSample, SlaveReport  # noqa: E402
+from exoframe.messages import FLAG_HOLDING, VERSION, MasterSample, SlaveReport  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE_TIMEOUT_S = 0.05
@@ -116,7 +116,7 @@ def test_networked_run_tracks_like_in_process_and_shrugs_off_malformed_bytes(pro
         pub = z.declare_publisher("exoframe/net1/m2s")
         good = MasterSample().to_bytes()
         wrong_version = bytearray(good)
-        wrong_version[2] = 2
+        wrong_version[2] = VERSION + 1
         bad_magic = bytearray(good)
         bad_magic[0] ^= 0xFF
         for payload, k in ((b"\x01" * 33, 6), (bytes(wrong_version), 4), (bytes(bad_magic), 3)):
@@ -133,6 +133,12 @@ def test_networked_run_tracks_like_in_process_and_shrugs_off_malformed_bytes(pro
     assert rc_m == 0, out_m
     assert rc_s == 0, out_s
     ms, ss = load(tmp_path / "master"), load(tmp_path / "slave")
+    # each station writes its report and its side's plot, like an in-process run (issue 31)
+    for side, plot in (("master", "master.png"), ("slave", "tracking.png")):
+        report = (tmp_path / side / "report.md").read_text()
+        assert f"({side} station)" in report and f"![{plot}]({plot})" in report
+        assert (tmp_path / side / plot).stat().st_size > 10_000
+    assert "tracking of the scaled master target" in (tmp_path / "slave" / "report.md").read_text()
     ml, sl = ms["link"], ss["link"]
     # the link: nothing lost or reordered on loopback TCP; the garbage dropped and counted, nothing else
     assert sl["malformed"] == 13 and sl["foreign_session"] == 0 and ml["malformed"] == 0
