@@ -198,6 +198,7 @@ def calibrate(rig, nominal_exo, device_id: str, plan: Plan = Plan(), true_exo=No
     # friction: each joint swept home +- a stretch, both ways, at each speed; the others held at home; the
     # identified G taken off each sample (the half difference then removes what is left)
     rig.move_to(home, 0.5)
+    rig_exo, rig.exo = rig.exo, identified_exo  # the held joints' gravity fed forward (see Rig.sweep)
     coulomb, viscous, sweeps = np.zeros(7), np.zeros(7), {}
     a = plan.sweep_half_rad
     for j in range(7):
@@ -213,6 +214,7 @@ def calibrate(rig, nominal_exo, device_id: str, plan: Plan = Plan(), true_exo=No
         sweeps[j] = pts
         coulomb[j], viscous[j] = fit_coulomb_viscous([p[0] for p in pts], [p[1] for p in pts])
         rig.move_to(home, 0.3)
+    rig.exo = rig_exo
 
     models = {"nominal": nominal_exo, "identified": identified_exo}
     if true_exo is not None and true_drift:

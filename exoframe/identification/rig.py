@@ -140,21 +140,32 @@ class Rig:
         return tau, y, sum(u[2] for u in used) / n
 
     def sweep(self, joint: int, q_from: float, q_to: float, speed_rad_s: float, accel_s: float, skip_s: float,
-              gravity_exo=None):
+              gravity_exo=None, rest_held: bool = True):
         """Move ``joint``'s reference from ``q_from`` to ``q_to`` (the others held): the speed eases up to
         ``speed_rad_s`` over ``accel_s`` (smoothstep; a step in the reference speed would kick the joint with
         K_d v, whose decay biases the sweep), runs constant, eases down over the last ``accel_s``. Returns
         (q, dq, tau) of that joint sampled in the constant part, from ``skip_s`` after it begins; with
         ``gravity_exo`` its G(q) at each sample's full posture is taken off tau (the held joints stick at slightly
-        different places each way, which moves this joint's gravity)."""
+        different places each way, which moves this joint's gravity).
+
+        ``rest_held``: once the speed is up, the held joints' references move to where they stand (they are
+        stuck in their friction band), so none of them leans on its own stiction with K_p times the error the
+        speed-up's inertial kick left; a held joint that does lean couples into the swept one's torque, by a
+        different amount each way (measured on the simulator: the shoulder abduction's torque off by 1.3x
+        the shoulder rotation's leftover 0.14 N m, one way only). Feed the identified G forward meanwhile, so
+        the held joints' gravity is carried by the loop, not by their stiction."""
         dist = abs(q_to - q_from)
         v = math.copysign(speed_rad_s, q_to - q_from)
         dur = dist / speed_rad_s + accel_s  # each easing covers v accel_s / 2
         n = int(round(dur / self.dt))
         out = []
         q = q_from
+        held = np.arange(7) != joint
+        k_rest = int(round(accel_s / self.dt))
         for k in range(n):
             tt = (k + 1) * self.dt
+            if rest_held and k == k_rest:
+                self.q_ref[held] = self.state.q_rad[held]
             s_up = min(1.0, tt / accel_s)
             s_dn = min(1.0, max(0.0, (dur - tt) / accel_s))
             vel = v * min(3 * s_up**2 - 2 * s_up**3, 3 * s_dn**2 - 2 * s_dn**3)
