@@ -40,9 +40,6 @@ def test_identified_gravity_leaves_a_tenth_of_the_nominal_residual_on_20_heldout
     assert h["identified"] <= 0.10 * h["nominal"], h
 
 
-@pytest.mark.xfail(strict=False, reason="issue 33, not met for every seed: the shoulder joints' friction from the "
-                   "sweeps is off by up to 19 % (seed 7, shoulder_abduction at 0.2 rad/s; seed 3: 11.8 % at most); "
-                   "the other joints stay within 6 %")
 def test_identified_friction_is_within_15_percent_of_the_device(run):
     _, s = run
     assert s["friction_rel_error_max"] <= 0.15, s["friction_rel_error"]
