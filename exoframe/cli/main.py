@@ -21,7 +21,8 @@ CORE_COMMANDS = {
     "profile": ("exoframe.cli.profile_cmd", "create, show, list and validate operator profiles"),
     "bench": ("exoframe.cli.bench_cmd", "benchmark the teleop tick (medians and p99), not a test"),
     "exo": ("exoframe.cli.exo_cmd", "the exoskeleton model: export a URDF, forward kinematics, G(q)"),
-    "calibrate": ("exoframe.cli.calibrate_cmd", "arm-length sensor calibration and repeatability (Fig. 10)"),
+    "calibrate": ("exoframe.cli.calibrate_cmd", "arm-length sensor calibration and repeatability (Fig. 10); the "
+                                                "exoskeleton's gravity and friction (dynamics)"),
     "link": ("exoframe.cli.link_cmd", "networked link: make certificates, check a security file, benchmark"),
     "experiment": ("exoframe.cli.experiment_cmd", "run one of the paper's experiments (full-length by default)"),
     "record": ("exoframe.cli.record_cmd", "inspect and export MCAP recordings (DIR/run.mcap)"),

@@ -164,7 +164,10 @@ EXPANSIONS = {
     "make demo": "make-demo",
     "exoframe run [--profile P] [--master M] [--slave S] [--mapping X] [--feedback F] [--scene wall] "
     "[--duration S] [--rate HZ] [--clock sim|real] [--spin-us US] [--out DIR] [--realtime auto|require|off] "
-    "[--realtime-priority N]": "run",
+    "[--realtime-priority N] [--loop-cpu N] [--side-cpus LIST] [--no-mlock]": "run",
+    "exoframe doctor [--json] [--paced-s S]": "doctor",
+    "exoframe calibrate dynamics --device aimech-sim --device-seed 3 --out runs/devcal [--profile NAME] [--json]":
+        "calibrate",
     "exoframe run --role master|slave --link zenoh --listen/--connect ENDPOINT --session NAME": "network",
     "exoframe run --role slave --link zenoh --listen 0.0.0.0:7447 --session lab1 --link-config slave.toml":
         "network",
@@ -173,18 +176,18 @@ EXPANSIONS = {
     "exoframe plugins [--json] [--check]": "plugins",
     "exoframe profile new NAME | show NAME | list | validate PATH...": "profile",
     "exoframe bench [--repeat N] [--json]": "bench",
-    "exoframe experiment figure8|gravity|ablation|contact|faults [--json] [--out DIR]": "experiments",
+    "exoframe experiment figure8|gravity|ablation|contact|stability|faults [--json] [--out DIR]": "experiments",
     "exoframe exo urdf|fk|gravity ...": "exo",
     "exoframe exo urdf --upper-arm-mm 339 --forearm-mm 256 -o exo.urdf [--fix-passive]": "exo",
     "exoframe exo fk --profile demo --q=0.35,0.15,0,1.4,0,0,0 [--deg] [--passive ...] --json": "exo",
     "exoframe exo gravity --upper-arm-mm 339 --forearm-mm 256 --q=... --json": "exo",
     "exoframe experiment gravity --profile demo --out runs/gravity": "experiments",
-    "exoframe calibrate arm-length|repeatability ...": "calibrate",
+    "exoframe calibrate arm-length|repeatability|dynamics ...": "calibrate",
     "exoframe calibrate arm-length --data upper.csv --segment upper --profile NAME [--json]": "calibrate",
     "exoframe calibrate repeatability --data wearings.csv [--bound-mm 2.5] [--json]": "calibrate",
     "exoframe aimech scan|info|enable|disable|zero|monitor|set-id|load ...": "aimech",
     "exoframe link make-certs DIR | check FILE | bench [--n N]": "link",
-    "exoframe record info FILE | export FILE --csv OUT": "record",
+    "exoframe record info FILE | export FILE --csv OUT | recover FILE -o OUT": "record",
     "exoframe replay FILE [--slave S --mapping M --feedback F] [--out DIR]": "replay",
     "exoframe replay runs/demo/run.mcap [--slave S --mapping M --feedback F] [--out DIR]": "replay",
     "exoframe view FILE [--port PORT]": "view",
@@ -208,7 +211,9 @@ GROUPS: dict[str, list[Step]] = {
         _c("run --clock real --duration 0.3 --realtime auto --realtime-priority 10 --out runs/c --quiet "
            "--no-record"),
         _c("run --clock real --duration 0.3 --realtime require --out runs/d --quiet --no-record", rc=(0, 2)),
+        _c("run --clock real --duration 0.3 --loop-cpu 1 --side-cpus 0 --no-mlock --out runs/e --quiet --no-record"),
     ],
+    "doctor": [_c("doctor"), _c("doctor --json --paced-s 0.2")],
     "network": [
         _c("link make-certs netcerts"),
         _c("run --role slave --link zenoh --listen tls/127.0.0.1:{port} --session lab1 --link-config "
@@ -226,6 +231,7 @@ GROUPS: dict[str, list[Step]] = {
         _c("experiment gravity --profile demo --duration 0.5 --out runs/gravity"),
         _c("experiment ablation --duration 0.5 --json"),
         _c("experiment contact --duration 0.3 --out runs/contact --json"),
+        _c("experiment stability --strategies C1 --laws elastic --stiffness 1e5 --delays 0 --duration 0.3 --json"),
         _c("experiment faults --only link_loss --json"),
     ],
     "exo": [
@@ -240,6 +246,7 @@ GROUPS: dict[str, list[Step]] = {
         _c("calibrate arm-length --data upper.csv --segment upper --profile calib-ana --json --no-plot"),
         _c("calibrate arm-length --data upper.csv --segment upper --profile calib-ana"),
         _c("calibrate repeatability --data wearings.csv --bound-mm 2.5 --json --no-plot"),
+        _c("calibrate dynamics --device aimech-sim --device-seed 3 --out runs/devcal --profile calib-ana --json"),
     ],
     "aimech": [
         _c(f"aimech scan {AIMECH}"),
@@ -252,7 +259,8 @@ GROUPS: dict[str, list[Step]] = {
         _c(f"aimech load {AIMECH}"),
     ],
     "link": [_c("link make-certs certs"), _c("link check certs/slave.toml"), _c("link bench --n 30")],
-    "record": [_c(f"record info {REC}"), _c(f"record export {REC} --csv out.csv")],
+    "record": [_c(f"record info {REC}"), _c(f"record export {REC} --csv out.csv"),
+               _c(f"record recover {REC} -o recovered-list.mcap")],
     "replay": [_c(f"replay {REC} --slave pybullet --mapping scaled-pose --feedback force-reflection --out runs/rp2 "
                   "--quiet", expect=["replaying runs/demo/run.mcap",
                                      f"ticks, {SHORT_S:g} s at 500 Hz) into pybullet"])],
