@@ -100,6 +100,7 @@ def test_the_writer_process_yields_the_cpu_to_the_loop(tmp_path):
     own = os.getpriority(os.PRIO_PROCESS, 0), os.sched_getscheduler(0)
     s = _session(tmp_path, 20)
     pid = s.trace.writer.pid
+    assert s.trace.writer.wait_ready()  # its start-up overlaps the session's set-up: started, then looked at
     # the thread that serves the loop's blocks is lowered (nice and policy are per thread on Linux); the main
     # thread, which finishes the files after the loop, keeps its priority so that the end is never starved
     deadline = time.monotonic() + 30.0
