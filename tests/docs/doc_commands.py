@@ -246,7 +246,8 @@ GROUPS: dict[str, list[Step]] = {
         _c("calibrate arm-length --data upper.csv --segment upper --profile calib-ana --json --no-plot"),
         _c("calibrate arm-length --data upper.csv --segment upper --profile calib-ana"),
         _c("calibrate repeatability --data wearings.csv --bound-mm 2.5 --json --no-plot"),
-        _c("calibrate dynamics --device aimech-sim --device-seed 3 --out runs/devcal --profile calib-ana --json"),
+        _c("calibrate dynamics --device aimech-sim --device-seed 3 --out runs/devcal --profile calib-ana --json "
+           "--train-poses 4"),
     ],
     "aimech": [
         _c(f"aimech scan {AIMECH}"),
