@@ -25,6 +25,7 @@ setup: $(STAMP)
 
 demo: setup
 	$(VENV)/bin/exoframe run --profile profiles/demo.toml --duration 10 --clock sim --out runs/demo
+	$(VENV)/bin/exoframe run --profile profiles/contact-demo.toml --duration 10 --clock sim --out runs/contact-demo
 
 lint: setup
 	$(VENV)/bin/ruff check .

@@ -274,17 +274,17 @@ GROUPS: dict[str, list[Step]] = {
 }
 
 
-def makefile_recipe(target: str) -> list[str]:
-    """The exoframe argv of ``make TARGET``'s recipe line (``$(VENV)/bin/exoframe ...``)."""
+def makefile_recipe(target: str) -> list[list[str]]:
+    """The exoframe argv of each of ``make TARGET``'s recipe lines (``$(VENV)/bin/exoframe ...``), in order."""
     text = (ROOT / "Makefile").read_text()
     m = re.search(rf"^{re.escape(target)}:.*\n((?:\t.*\n)+)", text, re.M)
     if not m:
         raise AssertionError(f"Makefile has no target {target!r}")
-    for line in m.group(1).splitlines():
-        words = shlex.split(line.strip())
-        if words and words[0].endswith("/exoframe"):
-            return words[1:]
-    raise AssertionError(f"make {target}: no exoframe command in its recipe")
+    runs = [words[1:] for words in (shlex.split(line.strip()) for line in m.group(1).splitlines())
+            if words and words[0].endswith("/exoframe")]
+    if not runs:
+        raise AssertionError(f"make {target}: no exoframe command in its recipe")
+    return runs
 
 
 def plan(lines: list[DocLine], expansions: dict = EXPANSIONS, groups: dict = GROUPS,
@@ -301,7 +301,7 @@ def plan(lines: list[DocLine], expansions: dict = EXPANSIONS, groups: dict = GRO
         if key in expansions:
             seen_keys.add(key)
             name = expansions[key]
-            steps = groups[name] if name != "make-demo" else [Step(shorten(makefile_recipe("demo")))]
+            steps = groups[name] if name != "make-demo" else [Step(shorten(a)) for a in makefile_recipe("demo")]
             used = {w for s in steps for a in s.argv for w in (a, a.split("=")[0])}
             missing = sorted(w for w in covered_words(d.text) if w not in used)
             if missing:
