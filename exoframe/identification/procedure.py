@@ -12,13 +12,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from exoframe.exceptions import ExoframeError
 from exoframe.identification.base_params import BaseSet, base_set, condition_number
 from exoframe.identification.friction_fit import fit_coulomb_viscous, half_difference
 from exoframe.identification.poses import envelope_poses, well_conditioned_poses
 from exoframe.identification.regressor import StaticRegressor, inertias_from_parameters, parameters_of
 
 
-class CalibrationError(ValueError):
+class CalibrationError(ExoframeError, ValueError):
     """A calibration that cannot be used (degenerate poses, a fault, a bad fit); the message says why."""
 
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from exoframe._kernels.common import entry, float64_shaped
 from exoframe._kernels.slave_station import accept_reading, first_nonfinite, wrench_to_master
-from exoframe.exceptions import StartupError
+from exoframe.exceptions import ExoframeError, StartupError
 from exoframe.kinds.mapping import MappingResult
 from exoframe.kinds.slave import SlaveState
 from exoframe.messages import (
@@ -80,7 +80,7 @@ START_PENETRATION_M = 0.001
 START_CONTACT_N = 5.0
 
 
-class _NoLatch(Exception):
+class _NoLatch(ExoframeError):
     """The latch was refused (``start_in_contact``): the station holds."""
 
 

@@ -45,7 +45,10 @@ def test_every_exception_class_derives_from_exoframe_error(package):
     classes = exception_classes(package)
     if package == "exoframe":
         assert len(classes) >= 10  # the walk found the package's errors (not an empty walk passing)
-    bad = [f"{c.__module__}.{c.__qualname__}" for c in classes if not issubclass(c, E.ExoframeError)]
+    # a signal's interruption stays a KeyboardInterrupt (exoframe.runtime.signals.StartupInterrupted): no
+    # ``except Exception`` in start-up code may swallow it
+    bad = [f"{c.__module__}.{c.__qualname__}" for c in classes
+           if not issubclass(c, E.ExoframeError) and not issubclass(c, KeyboardInterrupt)]
     assert not bad, f"exception classes not based on exoframe.exceptions.ExoframeError: {bad}"
 
 

@@ -12,7 +12,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from aimech_helpers import sim_config  # noqa: E402
 
 from exoframe.kinds import ArmLengthSensing, HardwareEstop, MasterContext, MasterState, TorqueSensing  # noqa: E402
-from exoframe_aimech import cli  # noqa: E402
+from exoframe_aimech import cli, cli_parser  # noqa: E402
 from exoframe_aimech.bus_load import BusOverloadError, bus_loads, check_bus_load, frame_bits  # noqa: E402
 from exoframe_aimech.config import AimechConfig  # noqa: E402
 
@@ -58,7 +58,7 @@ def test_master_plugin_runs_against_simulator():
 
 
 def _run(argv, capsys):
-    code = cli.main(argv)
+    code = cli_parser.main(argv)
     return code, capsys.readouterr().out
 
 
