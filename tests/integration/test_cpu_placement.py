@@ -47,6 +47,8 @@ def test_loop_thread_on_its_cpu_and_every_child_process_off_it(tmp_path):
 
     loop_cpu = CPUS[-1]
     before = cpus_allowed_list(os.getpid(), threading.get_native_id())
+    # children an earlier test left behind (a writer still finishing its files) are not this session's
+    earlier = set(_children(os.getpid()))
     s = _session(tmp_path, loop_cpu=loop_cpu)
     cfg = AimechConfig.model_validate({"simulate": True, "simulator": {"operator": "none"}, "buses": [
         {"name": "rs", "interface": "virtual", "channel": "rs-place"},
@@ -57,7 +59,7 @@ def test_loop_thread_on_its_cpu_and_every_child_process_off_it(tmp_path):
         if i == 20:  # mid-run: the loop thread and each child as they are while it runs
             seen["loop"] = cpus_allowed_list(os.getpid(), threading.get_native_id())
             seen["children"] = {pid: [cpus_allowed_list(pid, tid) for tid in thread_ids(pid)]
-                                for pid in _children(os.getpid())}
+                                for pid in _children(os.getpid()) if pid not in earlier}
             seen["others"] = [cpus_allowed_list(os.getpid(), tid) for tid in thread_ids("self")
                               if tid != threading.get_native_id()]
 
@@ -111,9 +113,9 @@ def test_auto_with_an_impossible_cpu_runs_unplaced_and_says_why(tmp_path):
 
 def test_gc_frozen_and_the_loops_allocation_bounded(tmp_path):
     """Disabling the collector for the loop is safe only if the loop does not keep allocating containers: the
-    count the loop left is the same for a run 6x as long."""
+    count the loop left does not grow with the run's length (100 ticks against 600)."""
     counts = []
-    for d in (0.2, 1.2):
+    for d in (0.4, 2.4):
         from exoframe.profile import load_profile
         from exoframe.runtime import RunOptions, build_session
 
@@ -123,7 +125,9 @@ def test_gc_frozen_and_the_loops_allocation_bounded(tmp_path):
         pl = s.summary()["placement"]
         assert pl["gc_frozen"] is True
         counts.append(pl["gc_objects_during_loop"])
-    assert counts[1] <= counts[0] + 25, counts  # 250 more ticks than 50 would leave hundreds
+    # one container per tick would leave 500 more; other threads' one-off allocations while the loop runs (the
+    # recording writer's start-up thread) move the count by tens (16 and 47 seen for 50 and 300 ticks)
+    assert counts[1] <= counts[0] + 100, counts
 
 
 def test_cpu_lists_and_the_profile_table():
