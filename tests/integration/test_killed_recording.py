@@ -2,14 +2,12 @@
 to its last whole record, each saying what was cut; ``exoframe record recover`` writes a clean copy that every
 ``mcap`` reader opens."""
 
-import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from killed_runs import kill, start_run, ticked_s
 from mcap.reader import make_reader
 
 from exoframe.cli.main import main
@@ -105,24 +103,11 @@ def test_a_file_cut_anywhere_reads_up_to_its_last_whole_record(whole, where, cap
 @pytest.mark.parametrize("kill_after_s", [0.3, 1.2])
 def test_a_sigkilled_run_is_read_by_record_info_export_and_recover(kill_after_s, tmp_path, capsys):
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "exoframe.cli.main", "run", "--profile", DEMO, "--duration",
-                             "60", "--clock", "real", "--out", str(out), "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    proc = start_run(out, tmp_path)
     try:
-        line = proc.stdout.readline()
-        assert line.startswith("running"), (line, proc.stderr.read() if proc.poll() is not None else "")
-        deadline = time.monotonic() + 60.0
-        t = 0.0
-        while t < kill_after_s and time.monotonic() < deadline:
-            lines = (out / "trace.csv").read_bytes().splitlines() if (out / "trace.csv").exists() else []
-            t = float(lines[-1].split(b",")[0]) if len(lines) > 1 else 0.0
-            time.sleep(0.02)
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(10)
+        ticked_s(out / "trace.csv", until_s=kill_after_s, timeout_s=60.0)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        kill(proc)
     _settled(out / "run.mcap")  # the writer process sees its channel end, writes what it was handed and exits
     trace_rows = np.loadtxt(out / "trace.csv", delimiter=",", skiprows=1, ndmin=2)
     info = _check_cut_file(out / "run.mcap", trace_rows, capsys, tmp_path)

@@ -4,15 +4,13 @@ import io
 import json
 import os
 import signal
-import subprocess
-import sys
-import time
 import tomllib
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from killed_runs import kill, start_run, ticked_s
 from mcap.reader import make_reader
 from mcap.records import Message
 from mcap.stream_reader import StreamReader
@@ -158,19 +156,11 @@ def test_no_record_writes_no_mcap(tmp_path):
 
 def test_sigkilled_run_leaves_a_readable_recording(tmp_path):
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "exoframe.cli.main", "run", "--profile", DEMO, "--duration", "60",
-                             "--clock", "real", "--out", str(out), "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    proc = start_run(out, tmp_path)
     try:
-        line = proc.stdout.readline()  # "running ...": the session is built and about to tick
-        assert line.startswith("running"), (line, proc.stderr.read() if proc.poll() is not None else "")
-        t_run = _ticked_s(out / "trace.csv", until_s=2.0, timeout_s=60.0)  # 2 s of ticks (the tick thread's CSV)
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(10)
+        t_run = ticked_s(out / "trace.csv", until_s=2.0, timeout_s=60.0)  # 2 s of ticks (the tick thread's CSV)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        kill(proc)
     data = (out / "run.mcap").read_bytes()
     times = []
     # the mcap reader reads the records in order (CRCs checked) up to the kill, where the file ends mid-way
@@ -186,20 +176,6 @@ def test_sigkilled_run_leaves_a_readable_recording(tmp_path):
     assert span_s >= 1.5, f"only {span_s:.3f} s of ticks readable after a kill {t_run:.3f} s into the run"
     rec = Recording(out / "run.mcap")  # exoframe's own reader: up to the last whole record, saying what was cut
     assert rec.truncated is not None and rec.info()["ticks"] >= 0.75 * 500 * span_s
-
-
-def _ticked_s(trace_csv, until_s, timeout_s):
-    """Wait until the streamed trace's last whole row is at ``until_s`` of session time or later; that time."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if trace_csv.exists():
-            lines = trace_csv.read_bytes().splitlines()
-            if len(lines) > 1:
-                t = float(lines[-1].split(b",")[0])
-                if t >= until_s:
-                    return t
-        time.sleep(0.02)
-    raise AssertionError(f"the run did not tick {until_s} s within {timeout_s} s")
 
 
 def _future_file(path):

@@ -3,14 +3,12 @@
 import json
 import math
 import os
-import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from killed_runs import kill, start_run
 
 import exoframe.runtime
 from exoframe.cli.main import main
@@ -76,19 +74,11 @@ def test_sigkilled_run_leaves_a_readable_trace_prefix_and_no_stale_files(tmp_pat
     for name in ("summary.json", "report.md", "tracking.png", "master.png"):  # a previous run's files
         (out / name).write_text("old run")
     (out / "notes.txt").write_text("the user's own file")
-    proc = subprocess.Popen([sys.executable, "-m", "exoframe.cli.main", "run", "--profile", DEMO, "--duration", "60",
-                             "--clock", "real", "--out", str(out), "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    proc = start_run(out, tmp_path)
     try:
-        line = proc.stdout.readline()  # "running ...": the session is built and about to tick
-        assert line.startswith("running"), (line, proc.stderr.read() if proc.poll() is not None else "")
         time.sleep(1.5)
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(10)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        kill(proc)
     df = pandas.read_csv(out / "trace.csv")
     assert len(df) > 0 and {"t_s", "fault", "ee_r_x"} <= set(df.columns)
     assert np.isfinite(df["t_s"].to_numpy()).all() and df["t_s"].is_monotonic_increasing
