@@ -54,7 +54,9 @@ def print_text(out: dict) -> None:
         procs = "; ".join(f"{p['process']} {p['cpu_us_per_tick']:.0f} us/tick ({100 * p['core_share']:.1f} % of a "
                           f"core)" for p in d["side_processes_on"]) or "no side process"
         print(f"side cost {feature:10s} loop-thread CPU on/off {d['loop_cpu_ratio']:.3f} ({d['loop_cpu_us_on']:.1f} "
-              f"vs {d['loop_cpu_us_off']:.1f} us/tick, median of {d['rounds']} interleaved rounds); {procs}")
+              f"vs {d['loop_cpu_us_off']:.1f} us/tick, median of {d['rounds']} interleaved rounds; each tick's minimum "
+              f"over the rounds: {d['loop_cpu_replay_min_ratio']:.3f}, {d['loop_cpu_replay_min_us_on']:.1f} vs "
+              f"{d['loop_cpu_replay_min_us_off']:.1f} us/tick); {procs}")
     pp = out.get("paced_placement")
     if pp and "unavailable" not in pp:
         for arm in ("placed", "unplaced"):

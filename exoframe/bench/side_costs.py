@@ -133,6 +133,7 @@ def run_arm(feature: str, on: bool, profile, ticks: int, loop_cpu=None) -> dict:
                              "core_share": (c1 - ca) / max(1e-9, w1 - w0)})
         return {"loop_cpu_us": {"mean": float(per.mean()) if per.size else 0.0,
                                 "p50": float(np.median(per)) if per.size else 0.0},
+                "per_tick_us": per,
                 "ticks": s.ticks_done, "deadline_misses": s.loop.stats.misses, "side_processes": side,
                 "placement": s.loop.placement_info.get("loop_cpu"), "loop_policy": s.loop.scheduling["policy"]}
 
@@ -165,7 +166,10 @@ def bench_side_costs(profile, ticks: int = 3000, rounds: int = 2, features=FEATU
                   if b["loop_cpu_us"]["mean"] > 0]
         p50_ratios = [a["loop_cpu_us"]["p50"] / b["loop_cpu_us"]["p50"] for a, b in zip(arms["on"], arms["off"])
                       if b["loop_cpu_us"]["p50"] > 0]
+        rmin = {arm: _replay_min_mean(rs) for arm, rs in arms.items()}
         out[feature] = {"loop_cpu_ratio": statistics.median(ratios) if ratios else None,
+                        "loop_cpu_replay_min_ratio": (rmin["on"] / rmin["off"]) if rmin["off"] else None,
+                        "loop_cpu_replay_min_us_off": rmin["off"], "loop_cpu_replay_min_us_on": rmin["on"],
                         "loop_cpu_p50_ratio": statistics.median(p50_ratios) if p50_ratios else None,
                         "round_ratios": ratios,
                         "loop_cpu_us_off": med["off"], "loop_cpu_us_on": med["on"],
@@ -176,6 +180,17 @@ def bench_side_costs(profile, ticks: int = 3000, rounds: int = 2, features=FEATU
                         "side_processes_off": _side_summary(arms["off"]),
                         "deadline_misses": {arm: [r["deadline_misses"] for r in rs] for arm, rs in arms.items()}}
     return out
+
+
+def _replay_min_mean(runs: list[dict]) -> float:
+    """The mean over ticks of each tick's minimum loop-thread CPU over the arm's rounds, µs: every round replays
+    the same ticks (the same path, the same physics), so the minimum is the tick's cost with the host's
+    interference (another process's cache misses, a preemption inside the tick) taken out."""
+    per = [r["per_tick_us"] for r in runs if r["per_tick_us"].size]
+    if not per:
+        return 0.0
+    n = min(p.size for p in per)
+    return float(np.min(np.stack([p[:n] for p in per]), axis=0).mean())
 
 
 def _side_summary(runs: list[dict]) -> list[dict]:

@@ -47,6 +47,8 @@ def test_side_costs_and_paced_placement_on_short_runs():
     assert rec["loop_cpu_ratio"] == pytest.approx(rec["loop_cpu_us_on"] / rec["loop_cpu_us_off"])  # one round
     assert rec["round_ratios"] == [pytest.approx(rec["loop_cpu_ratio"])]
     assert rec["loop_cpu_us_off"] > 0 and rec["loop_cpu"] == cpu
+    # one round: each tick's minimum over the rounds is that round's tick
+    assert rec["loop_cpu_replay_min_us_on"] == pytest.approx(rec["loop_cpu_us_on"])
     writers = [p for p in rec["side_processes_on"] if "writer_process" in p["process"]]
     assert writers and writers[0]["cpu_us_per_tick"] >= 0  # the writer process, found among the children
     assert not any("writer_process" in p["process"] for p in rec["side_processes_off"])
@@ -57,3 +59,14 @@ def test_side_costs_and_paced_placement_on_short_runs():
     for arm in ("placed", "unplaced"):
         a = pp[arm]
         assert a["excess_miss_fraction"] == pytest.approx(a["miss_fraction"] - a["empty_loop_miss_fraction"])
+
+
+def test_replay_min_takes_each_ticks_minimum_over_the_rounds():
+    import numpy as np
+
+    from exoframe.bench.side_costs import _replay_min_mean
+
+    runs = [{"per_tick_us": np.array([10.0, 50.0, 12.0, 99.0])}, {"per_tick_us": np.array([30.0, 11.0, 13.0])},
+            {"per_tick_us": np.array([])}]
+    assert _replay_min_mean(runs) == pytest.approx((10.0 + 11.0 + 12.0) / 3)  # the shortest round's ticks
+    assert _replay_min_mean([]) == 0.0
