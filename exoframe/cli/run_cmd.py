@@ -151,7 +151,22 @@ def _run(args, signals) -> int:
         profile = with_passivity(profile, args.passivity == "on")
     prepare_out_dir(args.out)
     checkpoint("out_dir")
+    if args.role != "both" or args.link != "inprocess":
+        return _run_built(args, signals, profile, plan, rt_opts, view_port, view_host, None)
+    from exoframe.runtime.plot_process import PlotProcess
+
+    plots = PlotProcess()  # imports matplotlib while this process loads the kernels and builds the session
+    try:
+        return _run_built(args, signals, profile, plan, rt_opts, view_port, view_host, plots)
+    finally:
+        plots.close()
+
+
+def _run_built(args, signals, profile, plan, rt_opts, view_port, view_host, plots) -> int:
+    """Build the session, run it, write its outputs (``plots``: the started plot process, or None)."""
+    from exoframe.cli import collect
     from exoframe.runtime import RunOptions
+    from exoframe.runtime.signals import checkpoint
 
     opts = RunOptions(master=args.master, slave=args.slave, mapping=args.mapping, feedback=args.feedback,
                       master_config=parse_json_table(args.master_config, "--master-config"),
@@ -211,7 +226,7 @@ def _run(args, signals) -> int:
         if view is not None:
             view.stop(out)  # the last picture goes with the report as view.png when a browser shows it
     checkpoint("shutdown")
-    summary = session.write_outputs(out)
+    summary = session.write_outputs(out, plots=plots)
     pm.hook.exoframe_session_stop(summary=summary)
     rms = summary.get("tracking_rms_m")
     print(f"ticks {summary['ticks']} at {summary['rate_hz']:g} Hz ({summary['clock']} clock), wall "

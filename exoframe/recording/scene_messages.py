@@ -6,7 +6,8 @@ link frames in ``/tf``, written by the writer process beside the trace's channel
   trimesh from the URDF: the exo's parametric URDF with the live view's visuals, :func:`exo_view_urdf`; the
   slave's own URDF and meshes). Written at the recording's first tick and again every
   :data:`ROBOTS_REPEAT_S` of session time (a Foxglove seek backwards clears the 3D scene; the next copy
-  brings the robots back). The meshes are loaded in a process of their own (nice 19), never by the loop or the writer.
+  brings the robots back). The meshes are built in a process of their own (nice 19), never by the loop or the
+  writer; once built they are cached and the writer reads them from the cache.
 * **Link frames** (``/tf``): every :data:`SCENE_PERIOD_S`, the joints' parent-to-child transforms from the
   recorded joint angles (exo: actuated, passive scapular and the two arm-length extensions; slave: its
   controlled joints, the rest at 0), closed form as :class:`exoframe.view.scene.UrdfPoser`. ``exo_base`` sits
@@ -169,11 +170,13 @@ def _cache_file(slave_urdf: str | None, with_exo: bool) -> Path | None:
         import platformdirs
 
         where = str(Path(platformdirs.user_cache_dir("exoframe")) / "scene")
-    import trimesh
+    from importlib.metadata import version
 
     from exoframe.view.exo_visual import exo_view_urdf
 
-    h = hashlib.sha256(f"v1 trimesh {trimesh.__version__} exo {with_exo}\n".encode())
+    # the installed trimesh's version from its metadata (the same string as trimesh.__version__): importing
+    # trimesh only to name the cache entry cost ~0.8 s of the writer's start-up on a cache hit
+    h = hashlib.sha256(f"v1 trimesh {version('trimesh')} exo {with_exo}\n".encode())
     if with_exo:
         h.update(exo_view_urdf().encode())
     if slave_urdf:
@@ -191,21 +194,36 @@ def _cache_file(slave_urdf: str | None, with_exo: bool) -> Path | None:
     return Path(where) / f"{h.hexdigest()[:32]}.pickle"
 
 
+def cached_models(slave_urdf: str | None, with_exo: bool) -> dict | None:
+    """Both robots' :func:`link_models` from the cache (:data:`CACHE_ENV`), or None when it does not hold them
+    (or the entry is damaged): one file read and unpickle, a few ms."""
+    import pickle
+
+    try:
+        cache = _cache_file(slave_urdf, with_exo)
+    except (OSError, ImportError):  # (ImportError: trimesh's metadata missing)
+        return None
+    if cache is not None and cache.is_file():
+        try:
+            return pickle.loads(cache.read_bytes())
+        except Exception:  # a damaged cache entry: build anew
+            pass
+    return None
+
+
 def load_models(slave_urdf: str | None, with_exo: bool) -> dict:
     """Both robots' :func:`link_models` (the slow part: the slave's meshes, ~1.5 s for the Panda), from the
     cache (:data:`CACHE_ENV`) when it holds them; built and cached otherwise (a cache that cannot be written is
     skipped)."""
     import pickle
 
+    models = cached_models(slave_urdf, with_exo)
+    if models is not None:
+        return models
     try:
         cache = _cache_file(slave_urdf, with_exo)
-    except OSError:
+    except (OSError, ImportError):
         cache = None
-    if cache is not None and cache.is_file():
-        try:
-            return pickle.loads(cache.read_bytes())
-        except Exception:  # a damaged cache entry: build anew
-            pass
     from exoframe.view.exo_visual import exo_view_urdf
     from exoframe.view.scene import _load_urdf
 
@@ -264,19 +282,23 @@ class RecordedScene:
             self._slave_ix = [(n, index[f"q_r_{n}"]) for n in slave_joints]
         self._i_ee = index.get("ee_r_x")
         self._i_f = index.get("f_x")
-        self._models: dict | None = None
         self._t0_ns: int | None = None
         self._next_scene_s = -math.inf
         self._next_robots_s = -math.inf
         self.robots_written = 0
         self.error: str | None = None
-        # the meshes load in a process of their own at the lowest priority (a thread of this one would take
-        # this process's interpreter lock from the rows for seconds: the ring would fill)
-        import multiprocessing
+        self._pool = self._pending = None
+        urdf = slave_urdf if self.slave else None
+        # cached (every run after the first with these URDFs): read here, a few ms; a run's close no longer
+        # waits for a second process's start-up (an interpreter, numpy, trimesh: ~1 s) to draw the robots
+        self._models = cached_models(urdf, self.exo is not None)
+        if self._models is None:
+            # built in a process of its own at the lowest priority (a thread of this one would take this
+            # process's interpreter lock from the rows for seconds: the ring would fill)
+            import multiprocessing
 
-        self._pool = multiprocessing.get_context("spawn").Pool(1, initializer=_lowest_priority)
-        self._pending = self._pool.apply_async(load_models, (slave_urdf if self.slave else None,
-                                                             self.exo is not None))
+            self._pool = multiprocessing.get_context("spawn").Pool(1, initializer=_lowest_priority)
+            self._pending = self._pool.apply_async(load_models, (urdf, self.exo is not None))
 
     def _collect(self, wait: bool) -> None:
         """Take the loaded models when they are ready (``wait``: wait for them)."""

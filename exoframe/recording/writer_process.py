@@ -250,7 +250,7 @@ def _serve_lowered(frames: _Frames, csv: CsvAppender, mcap: _Mcap, ring, done, b
     t = threading.Thread(target=work, name="trace-writer", daemon=True)
     t.start()
     while t.is_alive() and not over.is_set():
-        t.join(0.2)  # (the signal's handler runs in this thread, between two waits)
+        t.join(0.02)  # (the signal's handler runs in this thread, between two waits)
     with lock:
         finished = "end" in box or "err" in box
     if not finished:  # the worker yields at its next step: serve the rest here, at this thread's priority

@@ -229,24 +229,31 @@ class Session:
             for log in (self.faults_master, self.faults_slave):
                 log.raise_fault(t, "recording", F.RECORDING_FAILED, rec["message"])
 
-    def write_outputs(self, out_dir: str | Path) -> dict:
+    def write_outputs(self, out_dir: str | Path, plots=None) -> dict:
         """Write ``trace.csv``, the plots, ``report.md`` and ``summary.json`` (last) into ``out_dir``; returns
-        the summary. The report and the summary are written atomically; JSON has null for non-finite numbers."""
+        the summary. The report and the summary are written atomically; JSON has null for non-finite numbers.
+
+        ``plots``: a started :class:`~exoframe.runtime.plot_process.PlotProcess` that draws the two plots
+        while the trace writer finishes (a plot it did not draw is drawn here, its error recorded as without it).
+        """
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         fails = self.recording_failures  # every write is tried; each failure is named (recording_failed)
+        if self.trace is not None and plots is not None:
+            title = self._plot_title()
+            plots = plots if plots.submit(self.trace, out / "tracking.png", out / "master.png",
+                                          self.master.envelope.tau_max_nm, title) else None
         summary = self.summary()
         if self.trace is not None:
             with fails.guard(out / "trace.csv"):
                 self.trace.write_csv(out / "trace.csv")
-            from exoframe.runtime.report import plot_master, plot_tracking, write_report_md
+            from exoframe.runtime.report import write_report_md
 
-            title = (f"{self.profile.name}: {self.plugin_names['master']} -> {self.plugin_names['slave']} "
-                     f"({self.plugin_names['mapping']}, feedback {self.plugin_names['feedback']})")
-            with fails.guard(out / "tracking.png"):
-                plot_tracking(self.trace, out / "tracking.png", title=title)
-            with fails.guard(out / "master.png"):
-                plot_master(self.trace, out / "master.png", self.master.envelope.tau_max_nm, title=title)
+            drawn = plots.result() if plots is not None else {}
+            for name in ("tracking.png", "master.png"):
+                if str(out / name) not in drawn or drawn[str(out / name)] is not None:
+                    with fails.guard(out / name):
+                        self._plot(name, out / name)
             summary["files"] = {"trace": "trace.csv", "plot": "tracking.png", "master_plot": "master.png",
                                 "report": "report.md"}
             if self.recorder is not None:
@@ -272,6 +279,19 @@ class Session:
             write_json_atomic(out / "summary.json", summary)
         self._report_recording_failures(summary)
         return summary
+
+    def _plot_title(self) -> str:
+        n = self.plugin_names
+        return f"{self.profile.name}: {n['master']} -> {n['slave']} ({n['mapping']}, feedback {n['feedback']})"
+
+    def _plot(self, name: str, path: Path) -> None:
+        """Draw the report's plot ``name`` (tracking.png or master.png) in this process."""
+        from exoframe.runtime.report import plot_master, plot_tracking
+
+        if name == "tracking.png":
+            plot_tracking(self.trace, path, title=self._plot_title())
+        else:
+            plot_master(self.trace, path, self.master.envelope.tau_max_nm, title=self._plot_title())
 
     def _report_recording_failures(self, summary: dict) -> None:
         """Put the failed writes into ``summary`` (``recording_failed``, and a fault record each)."""
