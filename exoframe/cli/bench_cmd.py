@@ -34,6 +34,12 @@ def add_parser(subparsers) -> None:
                         "the rounds replay the same work, so each tick's minimum over them is also reported "
                         "('replay_min': its cost with the host's interference removed)")
     p.add_argument("--json", action="store_true", help="print JSON {total, stages, paced, ...}")
+    p.add_argument("--cli", action="store_true",
+                   help="only the commands' start-up as whole processes: 'exoframe --help' against a bare "
+                        "interpreter and a sim-clock 'exoframe run' against its loop's wall_time_s (medians of "
+                        "--cli-rounds interleaved rounds)")
+    p.add_argument("--cli-rounds", type=int, default=3, help="rounds of --cli (default 3)")
+    p.add_argument("--cli-duration", type=float, default=4.0, help="the --cli run's length, s (default 4)")
     from exoframe.bench.realtime_entries import add_args as add_realtime_args
 
     add_realtime_args(p)
@@ -67,11 +73,29 @@ def run(args) -> int:
         raise ValueError(f"--ticks {args.ticks}: at least 200 (the first 10 % are warm-up)")
     if not 1 <= args.repeat <= 100:
         raise ValueError(f"--repeat {args.repeat}: allowed 1..100 rounds")
+    if getattr(args, "cli", False):
+        return _run_cli(args)
     profile = load_profile(args.profile, args.profiles_dir)
     from exoframe import progress
 
     with progress.shown(progress.wanted(args.json)):
         return _run(args, profile)
+
+
+def _run_cli(args) -> int:
+    """``--cli``: the commands' start-up figures (:mod:`exoframe.bench.cli_startup`)."""
+    from exoframe.bench.cli_startup import bench_cli, format_cli
+
+    if not 1 <= args.cli_rounds <= 50:
+        raise ValueError(f"--cli-rounds {args.cli_rounds}: allowed 1..50 rounds")
+    if not 0 < args.cli_duration <= 600:
+        raise ValueError(f"--cli-duration {args.cli_duration:g}: allowed seconds in (0, 600]")
+    from exoframe import progress
+
+    with progress.shown(progress.wanted(args.json)):
+        res = bench_cli(args.cli_rounds, args.cli_duration)
+    print(json.dumps(res, indent=2) if args.json else format_cli(res))
+    return 0
 
 
 def _run(args, profile) -> int:
