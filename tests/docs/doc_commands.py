@@ -176,6 +176,7 @@ EXPANSIONS = {
     "exoframe plugins [--json] [--check]": "plugins",
     "exoframe profile new NAME | show NAME | list | validate PATH...": "profile",
     "exoframe bench [--repeat N] [--json]": "bench",
+    "exoframe bench --cli [--cli-rounds N] [--json]": "bench-cli",
     "exoframe experiment figure8|gravity|ablation|contact|stability|faults [--json] [--out DIR]": "experiments",
     "exoframe exo urdf|fk|gravity ...": "exo",
     "exoframe exo urdf --upper-arm-mm 339 --forearm-mm 256 -o exo.urdf [--fix-passive]": "exo",
@@ -226,6 +227,7 @@ GROUPS: dict[str, list[Step]] = {
                 _c("profile validate profiles/demo.toml profiles/aimech-sim.toml")],
     "bench": [_c("bench --repeat 1 --json --ticks 200 --paced-seconds 0.2 --paced-wait hybrid --subsystem-n 20 "
                  "--only exo")],
+    "bench-cli": [_c("bench --cli --cli-rounds 1 --cli-duration 0.3 --json")],
     "experiments": [
         _c("experiment figure8 --duration 0.5 --json --out runs/f8"),
         _c("experiment gravity --profile demo --duration 0.5 --out runs/gravity"),
