@@ -70,12 +70,14 @@ def master_port(tau, gravity, dq, e_net_remote, dt, act, st):
     st[M_W] = max(e_net_remote, 0.0) - st[M_E_OUT]
 
 
-@nb.njit(nb.void(U1, U1, U1, nb.float64, nb.float64, nb.float64, nb.float64, nb.float64, nb.boolean, F1),
-         cache=True, nogil=True, boundscheck=False)
-def slave_port(p_raw, p_out, force, lam, e_in_remote, dt, f_free_n, relax_s, act, st):
-    """Slave port, one tick: the reference position ``p_raw`` (master frame, m) as received, the force
-    ``force[:3]`` the slave measured (master frame, N), the power scale ``lam`` (the master's lambda_f: the
-    power the ideal channel reflects); writes the reference the mapping takes into ``p_out``.
+@nb.njit(nb.void(F1, U1, nb.boolean, U1, nb.float64, nb.float64, nb.float64, nb.float64, nb.float64, nb.boolean,
+                 F1), cache=True, nogil=True, boundscheck=False)
+def slave_port(p_raw, p_out, fresh, force, lam, e_in_remote, dt, f_free_n, relax_s, act, st):
+    """Slave port, one tick: the reference position ``p_raw`` (master frame, m) as received (``fresh``: a
+    newly received one is in ``p_out``, copied into ``p_raw`` here, which saves the caller a numpy copy per
+    tick; else ``p_out`` still holds last tick's output), the force ``force[:3]`` the slave measured (master
+    frame, N), the power scale ``lam`` (the master's lambda_f: the power the ideal channel reflects); writes
+    the reference the mapping takes into ``p_out``.
 
     Power into the channel ``P = lam F . v_ref`` with ``v_ref`` the offset reference's rate. When ``P < 0``
     (the slave pushing into the environment) would take ``W = e_in_remote - E_out`` below zero, the
@@ -83,6 +85,9 @@ def slave_port(p_raw, p_out, force, lam, e_in_remote, dt, f_free_n, relax_s, act
     ``beta`` such that the output is exactly ``max(W, 0)``; the offset it leaves is relaxed with time
     constant ``relax_s`` while ``|F| < f_free_n`` (there the port carries no power, so the drift costs none).
     ``act`` False: observe only (no offset; ``W`` may go negative)."""
+    if fresh:
+        for i in range(3):
+            p_raw[i] = p_out[i]
     fx, fy, fz = force[0], force[1], force[2]
     if not (math.isfinite(fx) and math.isfinite(fy) and math.isfinite(fz)):
         fx = fy = fz = 0.0

@@ -2,8 +2,16 @@
 
 The master port runs on a station-like torque, gravity and joint-speed set; the slave port on a reference
 pressing into a force, with a budget that runs out half-way so the controller's branch is timed too. The
-ports are timed in alternating blocks with an empty call of the same shape (``baseline``), so the figure
-beside the stages is the layer's own cost on the same host, at the same moment."""
+inputs are computed before the timing (the driver does no arithmetic inside it), so each round is the same
+work, and two figures are taken:
+
+* per call, wall clock (``master_port``, ``slave_port``, ``both``), beside an empty call of the same shape
+  (``baseline``); each keeps its samples and a digest of what the ports computed, so ``exoframe bench
+  --repeat N`` gives the ``replay_min`` (each tick's minimum over the identical rounds: the host's share out);
+* per tick in the thread's CPU time (``both_cpu``): blocks of :data:`BLOCK` ticks, the layer's block and an
+  empty block of the same driver alternating, each timed with ``time.thread_time_ns`` (time the thread was on
+  a CPU, so a stolen slice or a busy neighbour does not count); a block's figure is (layer - empty) / BLOCK.
+"""
 
 from __future__ import annotations
 
@@ -12,20 +20,46 @@ import time
 import numpy as np
 
 from exoframe.bench.feedback import _percentiles
+from exoframe.bench.replay import DIGEST_KEY, SAMPLES_KEY, digest
 from exoframe.control.passivity import MasterPassivity, SlavePassivity
 from exoframe.messages import MasterSample, SlaveReport
 
 DT = 0.002
+#: ticks per CPU-time block (thread_time_ns is a system call, ~0.3 us: a block makes it negligible)
+BLOCK = 50
+
+
+def _inputs(n: int):
+    """Every tick's (dq (n, 7), tau (n, 7), reference z (n,), budget (n,)) and the gravity torque (7,)."""
+    rng = np.random.default_rng(0)
+    g = rng.normal(size=7)
+    ph = np.arange(n)[:, None] * 1e-3 + np.arange(7)[None, :]
+    dq = 0.3 * np.sin(ph)
+    tau = g + 2.0 * np.cos(ph)
+    z = -1e-5 * np.arange(n)
+    budget = np.where(np.arange(n) < n // 2, 0.5e-3, 0.0)
+    return dq, tau, z, budget.tolist(), g
+
+
+def _with_samples(ns: np.ndarray, dig: str) -> dict:
+    out = _percentiles(ns)
+    out[SAMPLES_KEY] = ns / 1e3
+    out[DIGEST_KEY] = dig
+    return out
 
 
 def bench_passivity(n: int = 20000) -> dict:
-    """{"master_port", "slave_port", "both", "baseline"}: {p50_us, p99_us, max_us, n} over ``n`` ticks each."""
-    rng = np.random.default_rng(0)
+    """{"master_port", "slave_port", "both", "baseline"}: {p50_us, p99_us, max_us, n} per call over ``n``
+    ticks (wall clock), and ``both_cpu``: {p50_us, p99_us, max_us, n, block} per tick in thread CPU time."""
+    DQ, TAU, Z, B, g = _inputs(n)
     mp, sp = MasterPassivity(DT), SlavePassivity(DT)
     smp, rep = MasterSample(), SlaveReport()  # the records' own (unaligned) arrays, as the stations pass them
-    tau, g = np.zeros(7), rng.normal(size=7)
+    tau = np.zeros(7)
     dq = smp.dq_rad_s
+    ref = smp.ee_pos_m
     rep.wrench_n[:3] = (0.0, 0.0, 20.0)
+    force = rep.wrench_n
+    m_apply, s_apply = mp.apply, sp.apply
     clock = time.perf_counter_ns
     t_m = np.empty(n, dtype=np.int64)
     t_s = np.empty(n, dtype=np.int64)
@@ -35,18 +69,62 @@ def bench_passivity(n: int = 20000) -> dict:
         return None
 
     for k in range(n):
-        ph = k * 1e-3
-        dq[:] = 0.3 * np.sin(ph + np.arange(7))
-        tau[:] = g + 2.0 * np.cos(ph + np.arange(7))
-        smp.ee_pos_m[2] = -1e-5 * k
-        budget = 0.5 * 1e-3 if k < n // 2 else 0.0
+        dq[:] = DQ[k]
+        tau[:] = TAU[k]
+        ref[2] = Z[k]
+        budget = B[k]
         a = clock()
-        mp.apply(tau, g, dq, budget)
+        m_apply(tau, g, dq, budget)
         b = clock()
-        sp.apply(smp.ee_pos_m, True, rep.wrench_n, 0.5, budget)
+        s_apply(ref, True, force, 0.5, budget)
         c = clock()
-        empty(tau, g, dq, budget)
+        empty(ref, True, force, 0.5, budget)
         d = clock()
         t_m[k], t_s[k], t_b[k] = b - a, c - b, d - c
-    return {"master_port": _percentiles(t_m), "slave_port": _percentiles(t_s), "both": _percentiles(t_m + t_s),
-            "baseline": _percentiles(t_b)}
+    dig = digest(mp.state, sp.state, tau, ref)
+    out = {"master_port": _with_samples(t_m, dig), "slave_port": _with_samples(t_s, dig),
+           "both": _with_samples(t_m + t_s, dig), "baseline": _with_samples(t_b, dig)}
+    out["both_cpu"] = _cpu_per_tick(n, DQ, TAU, Z, B, g)
+    return out
+
+
+def _cpu_per_tick(n: int, DQ, TAU, Z, B, g) -> dict:
+    """Both ports' cost per tick in thread CPU time: alternating layer / empty blocks of :data:`BLOCK` ticks."""
+    mp, sp = MasterPassivity(DT), SlavePassivity(DT)
+    smp, rep = MasterSample(), SlaveReport()
+    tau = np.zeros(7)
+    dq, ref = smp.dq_rad_s, smp.ee_pos_m
+    rep.wrench_n[:3] = (0.0, 0.0, 20.0)
+    force = rep.wrench_n
+    m_apply, s_apply = mp.apply, sp.apply
+    tns = time.thread_time_ns
+
+    def empty(*_a) -> None:
+        return None
+
+    blocks = max(1, n // BLOCK)
+    per_tick = np.empty(blocks, dtype=np.int64)
+    for j in range(blocks):
+        lo = j * BLOCK
+        t0 = tns()
+        for k in range(lo, lo + BLOCK):
+            dq[:] = DQ[k]
+            tau[:] = TAU[k]
+            ref[2] = Z[k]
+            budget = B[k]
+            m_apply(tau, g, dq, budget)
+            s_apply(ref, True, force, 0.5, budget)
+        t1 = tns()
+        for k in range(lo, lo + BLOCK):
+            dq[:] = DQ[k]
+            tau[:] = TAU[k]
+            ref[2] = Z[k]
+            budget = B[k]
+            empty(tau, g, dq, budget)
+            empty(ref, True, force, 0.5, budget)
+        t2 = tns()
+        per_tick[j] = ((t1 - t0) - (t2 - t1)) // BLOCK
+    out = _percentiles(np.maximum(per_tick, 0))
+    out["block"] = BLOCK
+    out[DIGEST_KEY] = digest(mp.state, sp.state)
+    return out

@@ -89,9 +89,7 @@ class SlavePassivity:
         """One tick: ``p_ref_m`` (3,) the reference (rewritten in place when enabled; ``fresh``: it is a newly
         received one, else it still holds last tick's output), ``force_n`` the force on the slave in the same
         frame (N; its first three entries are read), ``lambda_f`` the master's power scale."""
-        if fresh:
-            self.raw_m[:] = p_ref_m
-        self._step(self.raw_m, p_ref_m, force_n, lambda_f, e_in_remote_j, self.dt, self.free_force_n,
+        self._step(self.raw_m, p_ref_m, fresh, force_n, lambda_f, e_in_remote_j, self.dt, self.free_force_n,
                    self.relax_s, self.enabled, self.state)
 
     @property
