@@ -6,7 +6,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.exoframe-installed
 PLUGIN_DIRS := $(patsubst %/pyproject.toml,%,$(wildcard plugins/*/pyproject.toml))
-PYTEST_ARGS ?= --durations=30
+PYTEST_ARGS ?= -n 2 --durations=30
 # the browser tests drive Debian's chromium (.ci/ensure-chromium.sh); Playwright never downloads one
 export PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD := 1
 

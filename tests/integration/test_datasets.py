@@ -235,9 +235,18 @@ def test_another_joint_count_is_refused_by_name(three, tmp_path):
 
 
 def test_truncated_recording_exports_whole_episodes_and_says_what_it_dropped(three, tmp_path):
+    # cut in the middle of the chunk that holds the middle of episode 1 (a byte fraction would not do: where the
+    # robots' meshes land in the file depends on when their side process delivers them)
+    from mcap.reader import make_reader
+
+    with open(three / "run.mcap", "rb") as f:
+        summary = make_reader(f).get_summary()
+    t_mid_ns = summary.statistics.message_start_time + int((EP_S + RESET_S + EP_S / 2) * 1e9)
+    chunk = next(c for c in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+                 if c.message_end_time >= t_mid_ns)
     data = (three / "run.mcap").read_bytes()
     cut = tmp_path / "cut.mcap"
-    cut.write_bytes(data[: int(len(data) * 0.6)])
+    cut.write_bytes(data[: chunk.chunk_start_offset + chunk.chunk_length // 2])
     r = export_lerobot([cut], tmp_path / "ds")
     assert 1 <= r.episodes < 3
     ep = _parquet(tmp_path / "ds", "meta/episodes/chunk-000/file-000.parquet")

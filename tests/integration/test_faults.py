@@ -25,6 +25,19 @@ def case(name):
     return next(c for c in FX.CASES if c.name == name)
 
 
+#: each case's row from FX.run_case at the defaults, run once per module: the simulated clock makes a row a pure
+#: function of its case, so a row test and test_every_fault_row assert on the same run (tests that patch the code
+#: under test call FX.run_case themselves)
+_ROWS: dict[str, dict] = {}
+_run_case = FX.run_case
+
+
+def row_of(profile, c) -> dict:
+    if c.name not in _ROWS:
+        _ROWS[c.name] = _run_case(profile, c)
+    return _ROWS[c.name]
+
+
 @pytest.mark.parametrize("name, detect_ms, safe_ms", [
     ("e-stop: hardware", 0.0, TICK_MS),         # both stations safe within one tick
     ("e-stop: SIGTERM", 0.0, TICK_MS),
@@ -33,7 +46,7 @@ def case(name):
     ("link silent", 5.0, 30.0),                 # 5 ms sample watchdog; 20 ms report watchdog drops feedback
 ])
 def test_injected_fault_detected_and_safe_in_time(profile, name, detect_ms, safe_ms):
-    row = FX.run_case(profile, case(name))
+    row = row_of(profile, case(name))
     assert row["outcome"] == "ok", row
     assert row["detected_after_ms"] is not None and row["detected_after_ms"] <= detect_ms + 1e-6
     assert row["safe_after_ms"] is not None and row["safe_after_ms"] <= safe_ms + 1e-6
@@ -41,7 +54,7 @@ def test_injected_fault_detected_and_safe_in_time(profile, name, detect_ms, safe
 
 def test_a_silent_link_is_not_detected_before_its_timeout(profile):
     # a delay shorter than the watchdog is not a fault: detection exactly when the 5 ms timeout passes
-    row = FX.run_case(profile, case("link delay spike (40 ms)"))
+    row = row_of(profile, case("link delay spike (40 ms)"))
     assert 4.0 <= row["detected_after_ms"] <= 6.0
 
 
@@ -57,7 +70,13 @@ def test_cli_json_rows(profile, capsys):
 
 
 @pytest.mark.slow
-def test_every_fault_row(profile):
+def test_every_fault_row(profile, monkeypatch):
+    # the experiment's own selection and loop, each row run once per module (rows the row tests ran are shared)
+    def shared(prof, c, rate_hz=500.0):
+        assert prof is profile and rate_hz == 500.0, "the experiment ran a case off the defaults"
+        return row_of(prof, c)
+
+    monkeypatch.setattr(FX, "run_case", shared)
     rows = FX.run_faults_experiment(profile)
     assert len(rows) == len(FX.CASES)
     by = {r["fault"]: r for r in rows}
@@ -80,7 +99,7 @@ def _aimech_or_skip(c):
 def test_operator_side_reading_faults_end_safe_within_20_ms(profile, name):
     c = case(name)
     _aimech_or_skip(c)
-    row = FX.run_case(profile, c)
+    row = row_of(profile, c)
     assert row["outcome"] == "ok", row
     assert row["detected_after_ms"] <= OPERATOR_MS + 1e-6 and row["safe_after_ms"] <= OPERATOR_MS + 1e-6, row
     # the rejected / dropped reading never became a torque: no pulse on the way to the safe state
@@ -88,7 +107,7 @@ def test_operator_side_reading_faults_end_safe_within_20_ms(profile, name):
 
 
 def test_jammed_exoskeleton_joint_is_caught_by_the_master_jam_detector(profile):
-    row = FX.run_case(profile, case("jammed exoskeleton joint"))
+    row = row_of(profile, case("jammed exoskeleton joint"))
     assert row["outcome"] == "ok", row
     # the still-joint timer: the jammed joint's torque moves nothing (issue 16: operator side within 20 ms)
     persist_ms = STILL_MISMATCH_TIME_S * 1e3
@@ -101,7 +120,7 @@ def test_jammed_exoskeleton_joint_is_caught_by_the_master_jam_detector(profile):
     ("NaN slave reading", "slave:"),    # a recorded fault naming the slave plugin
 ])
 def test_nan_target_pose_and_slave_reading_fault_and_hold(profile, name, source):
-    row = FX.run_case(profile, case(name))
+    row = row_of(profile, case(name))
     assert row["outcome"] == "ok", row
     # the slave holds at once; the master is safe one tick later (the report's fault flag)
     assert row["detected_after_ms"] <= TICK_MS + 1e-6 and row["safe_after_ms"] <= 2 * TICK_MS + 1e-6, row
@@ -111,7 +130,7 @@ def test_nan_target_pose_and_slave_reading_fault_and_hold(profile, name, source)
 
 
 def test_a_forged_incarnation_is_never_adopted_and_never_moves_the_slave(profile):
-    row = FX.run_case(profile, case("forged incarnation"))
+    row = row_of(profile, case("forged incarnation"))
     assert row["outcome"] == "ok", row
     assert row["detected_after_ms"] == 0.0 and row["safe_after_ms"] == 0.0, row
     assert "used 0;" in row["detail"] and "peer incarnation 0x0" in row["detail"], row

@@ -3,12 +3,11 @@
 import json
 import math
 import os
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from killed_runs import kill, start_run
+from killed_runs import kill, start_run, ticked_s
 
 import exoframe.runtime
 from exoframe.cli.main import main
@@ -76,7 +75,7 @@ def test_sigkilled_run_leaves_a_readable_trace_prefix_and_no_stale_files(tmp_pat
     (out / "notes.txt").write_text("the user's own file")
     proc = start_run(out, tmp_path)
     try:
-        time.sleep(1.5)
+        ticked_s(out / "trace.csv", 0.5, timeout_s=120.0)  # rows on disk, however busy the machine
     finally:
         kill(proc)
     df = pandas.read_csv(out / "trace.csv")
