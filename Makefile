@@ -12,7 +12,7 @@ export PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD := 1
 
 .PHONY: setup demo lint test test-under-load test-dataset bench clean
 
-$(STAMP): pyproject.toml $(wildcard plugins/*/pyproject.toml) Makefile .ci/ensure-chromium.sh .ci/ensure-stress-ng.sh
+$(STAMP): pyproject.toml $(wildcard plugins/*/pyproject.toml) Makefile .ci/ensure-chromium.sh .ci/ensure-stress-ng.sh .ci/apt-get.sh
 	@bash .ci/ensure-python.sh "$(PYTHON)"
 	@bash .ci/ensure-chromium.sh
 	@bash .ci/ensure-stress-ng.sh

@@ -7,8 +7,8 @@ if [ -x /usr/bin/chromium ]; then
 fi
 if command -v apt-get >/dev/null 2>&1; then
   echo "installing chromium with apt-get (for the browser tests)" >&2
-  apt-get -o DPkg::Lock::Timeout=600 update -qq
-  DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=600 install -y -qq --no-install-recommends chromium fonts-dejavu-core >/dev/null
+  bash "$(dirname "$0")/apt-get.sh" update -qq
+  bash "$(dirname "$0")/apt-get.sh" install -y -qq --no-install-recommends chromium fonts-dejavu-core >/dev/null
 else
   echo "warning: /usr/bin/chromium is missing and apt-get is not available; the browser tests will skip" >&2
 fi

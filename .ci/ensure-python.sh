@@ -8,8 +8,8 @@ if command -v "$py" >/dev/null 2>&1 && "$py" -c 'import venv, ensurepip' >/dev/n
 fi
 if command -v apt-get >/dev/null 2>&1; then
   echo "installing python3 and python3-venv with apt-get" >&2
-  apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3 python3-venv python3-dev >/dev/null
+  bash "$(dirname "$0")/apt-get.sh" update -qq
+  bash "$(dirname "$0")/apt-get.sh" install -y -qq python3 python3-venv python3-dev >/dev/null
 else
   echo "error: $py with the venv module is required (Python 3.11)" >&2
   exit 1

@@ -7,8 +7,8 @@ if command -v stress-ng >/dev/null 2>&1; then
 fi
 if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
   echo "installing stress-ng with apt-get (for make test-under-load)" >&2
-  apt-get -o DPkg::Lock::Timeout=600 update -qq
-  DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=600 install -y -qq --no-install-recommends stress-ng >/dev/null
+  bash "$(dirname "$0")/apt-get.sh" update -qq
+  bash "$(dirname "$0")/apt-get.sh" install -y -qq --no-install-recommends stress-ng >/dev/null
 else
   echo "warning: stress-ng is missing and cannot be installed here; make test-under-load uses a Python busy loop" >&2
 fi
