@@ -113,10 +113,13 @@ class TraceWriterProcess:
         block_rows: rows per block the trace hands over.
         row_format: one CSV line's ``%`` format (``%.9g`` per column).
         mcap: the MCAP log to write, or None (``--no-record``).
+        lowered: the child serves the blocks at the lowest priority while the loop runs (a paced loop's
+            deadlines); False for a sim-clock loop, which never sleeps and has none: lowered beside it on a
+            loaded machine the child was starved until the loop's end (``writer_process._serve_lowered``).
     """
 
     def __init__(self, csv_path: str | Path, spill_fd: int, columns: dict, block_rows: int, row_format: str,
-                 mcap: McapSpec | None = None) -> None:
+                 mcap: McapSpec | None = None, lowered: bool = True) -> None:
         self.csv_path = Path(csv_path)
         self.path = Path(mcap.path) if mcap is not None else None
         self.dropped_blocks = 0
@@ -156,7 +159,7 @@ class TraceWriterProcess:
         place_side_process(self.pid)  # off the loop's CPU (exoframe.runtime.placement)
         self._fd = self._proc.stdin.fileno()
         cfg = {"csv_path": str(self.csv_path), "row_format": row_format, "index": dict(columns),
-               "block_rows": rows, "columns": ncol, "ring_blocks": RING_BLOCKS,
+               "block_rows": rows, "columns": ncol, "ring_blocks": RING_BLOCKS, "lowered": bool(lowered),
                "mcap": None if mcap is None else {
                    "path": str(mcap.path), "session": mcap.session, "exo_joints": mcap.exo_joints,
                    "passive_joints": tuple(mcap.passive_joints), "slave_joints": mcap.slave_joints,

@@ -195,7 +195,8 @@ def main(argv: list[str]) -> int:
         signal.signal(signal.SIGUSR1, lambda *_: over.set())
         out.write("ready\n")
         out.flush()
-        dropped, n_rows = _serve_lowered(frames, csv, mcap, ring, done, cfg["block_rows"], over)
+        dropped, n_rows = _serve_lowered(frames, csv, mcap, ring, done, cfg["block_rows"], over,
+                                         cfg.get("lowered", True))
         # the end, at this thread's normal priority: the loop has ended, and at the lowest one a loaded
         # machine took seconds to give the few ms of work a CPU (the run's exit waited for it)
         csv.fill_to(n_rows, mcap.rows, cfg["block_rows"])
@@ -229,19 +230,24 @@ def _close_mcap(writer, dropped: int) -> None:
 
 
 def _serve_lowered(frames: _Frames, csv: CsvAppender, mcap: _Mcap, ring, done, block_rows: int,
-                   over) -> tuple[int, int]:
+                   over, lowered: bool = True) -> tuple[int, int]:
     """:func:`_serve` while the loop runs in a thread of its own at the lowest priority (:func:`lower_priority`:
     nice and the batch policy are per thread on Linux); this thread keeps its priority and, once the loop's
     process says the run is over (``SIGUSR1`` after its end frame, :meth:`TraceWriterProcess.close
     <exoframe.recording.writer.TraceWriterProcess.close>`), takes over the rest, since an unprivileged process
     cannot raise a lowered priority again and on a loaded machine the lowest one waited seconds for a CPU to
     read the end (``over``: the event the signal sets). The two never serve at once (``lock``, never held across
-    a wait). Returns the end frame's
-    (dropped, rows); re-raises what the serving raised."""
+    a wait). Returns the end frame's (dropped, rows); re-raises what the serving raised.
+
+    ``lowered`` False (a sim-clock loop: no deadline to keep, its ticks back to back on one core): the worker
+    keeps the normal priority. Lowered beside a loop that never sleeps, on a loaded 2-core machine, it wrote
+    no row during a 4 s run's 0.8 s loop, and the main thread then waited 0.6 s for the interpreter lock the
+    starved worker held before it could even see the end (4 s runs: the end took 0.85-1.4 s)."""
     lock, box = threading.Lock(), {}
 
     def work() -> None:
-        lower_priority()
+        if lowered:
+            lower_priority()
         try:
             _serve(frames, csv, mcap, ring, done, block_rows, lock, over.is_set, box)
         except BaseException as err:
@@ -253,18 +259,21 @@ def _serve_lowered(frames: _Frames, csv: CsvAppender, mcap: _Mcap, ring, done, b
         t.join(0.02)  # (the signal's handler runs in this thread, between two waits)
     with lock:
         finished = "end" in box or "err" in box
-    if not finished:  # the worker yields at its next step: serve the rest here, at this thread's priority
-        _serve(frames, csv, mcap, ring, done, block_rows, lock, lambda: False, box)
+    if not finished:  # the worker yields after its current frame: serve the rest here, at this thread's priority,
+        # reading the channel as it comes (no batching: the loop has ended and the run's exit waits for this)
+        _serve(frames, csv, mcap, ring, done, block_rows, lock, lambda: False, box, batch_s=0.0)
     if "err" in box:
         raise box["err"]
     return box["end"]
 
 
 def _serve(frames: _Frames, csv: CsvAppender, mcap: _Mcap, ring, done, block_rows: int, lock, yield_now,
-           box: dict) -> None:
-    """Take the frames in batches until the end frame (``box["end"]``: its (dropped, rows)) or until
-    ``yield_now()``. Rows the loop could not hand over (a full ring) are read from the spill file, in their
-    place, for both files."""
+           box: dict, batch_s: float = W.BATCH_PERIOD_S) -> None:
+    """Take the frames in batches (``batch_s`` apart; 0: each read as it comes) until the end frame
+    (``box["end"]``: its (dropped, rows)) or until ``yield_now()``, asked after every frame: the lowered worker
+    holds the lock for one block at most once the main thread wants to take over (on a loaded machine a whole
+    batch at the lowest priority kept the main thread, and the run's exit, waiting 1.4 s). Rows the loop could
+    not hand over (a full ring) are read from the spill file, in their place, for both files."""
     import select
 
     while True:
@@ -291,11 +300,17 @@ def _serve(frames: _Frames, csv: CsvAppender, mcap: _Mcap, ring, done, block_row
                     return
                 else:
                     raise RuntimeError(f"unknown frame kind {kind!r} from the loop")
-        time.sleep(W.BATCH_PERIOD_S)  # coarse batching: let the next blocks gather before taking them
+                if yield_now():
+                    return
+        if batch_s <= 0.0:  # the one serving thread (the worker has yielded): wait for the channel itself
+            with lock:
+                frames.read()
+            continue
+        time.sleep(batch_s)  # coarse batching: let the next blocks gather before taking them
         with lock:
             if yield_now():
                 return
-            if select.select([frames.fd], [], [], 0)[0]:  # never a blocking read under the lock
+            if select.select([frames.fd], [], [], 0)[0]:  # never a blocking read under the lock while two serve
                 frames.read()
 
 

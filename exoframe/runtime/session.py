@@ -90,9 +90,10 @@ class Session:
             from exoframe.recording.session_record import mcap_spec
 
             spec = mcap_spec(opts.out_dir, profile, opts, master, slave, (faults_m, faults_s))
-        # streamed: one writer process writes trace.csv and (spec) run.mcap from the trace's blocks
-        self.trace = (TraceWriter(self.n_ticks, master, slave, path=path, block_rows=block, mcap=spec)
-                      if opts.record else None)
+        # streamed: one writer process writes trace.csv and (spec) run.mcap from the trace's blocks; lowered
+        # beside a paced loop only (a sim-clock loop has no deadline, and starved its lowered writer)
+        self.trace = (TraceWriter(self.n_ticks, master, slave, path=path, block_rows=block, mcap=spec,
+                                  lowered=clock.paced) if opts.record else None)
         #: the writer process of the MCAP log (exoframe.recording), None without one
         self.recorder = self.trace.writer if spec is not None else None
         from exoframe.recording.failures import RecordingFailures

@@ -133,10 +133,12 @@ class TraceWriter:
         mcap: streamed only: the MCAP log the same writer process writes
             (:class:`~exoframe.recording.writer.McapSpec`, e.g. from
             :func:`~exoframe.recording.session_record.mcap_spec`), or None for ``trace.csv`` alone.
+        lowered: streamed only: the writer process serves at the lowest priority while the loop runs (False: a
+            sim-clock loop, :class:`~exoframe.recording.writer.TraceWriterProcess`).
     """
 
     def __init__(self, capacity: int, master=None, slave=None, path: str | Path | None = None,
-                 block_rows: int = BLOCK_ROWS, mcap=None) -> None:
+                 block_rows: int = BLOCK_ROWS, mcap=None, lowered: bool = True) -> None:
         if master is None and slave is None:
             raise ValueError("a trace records at least one station")
         self.master, self.slave = master, slave
@@ -175,7 +177,7 @@ class TraceWriter:
             try:
                 self._write_header()
                 self.writer = TraceWriterProcess(self.path, self._spill.fileno(), self.index, rows, self._rowfmt,
-                                                 mcap)
+                                                 mcap, lowered=lowered)
             except BaseException:
                 self._spill.close()
                 raise

@@ -20,11 +20,12 @@ DEMO = str(Path(__file__).resolve().parents[2] / "profiles/demo.toml")
 RATE_HZ = 500.0
 
 
-def _session(tmp_path, ticks, mcap=False):
+def _session(tmp_path, ticks, mcap=False, clock="sim"):
     # the template's ideal arm: the test is about the files, not the physics
+    paced = {"realtime": "off", "mlock": False} if clock == "real" else {}
     return build_session(load_profile(DEMO), RunOptions(duration_s=ticks / RATE_HZ, rate_hz=RATE_HZ,
-                                                        out_dir=str(tmp_path), mcap=mcap,
-                                                        slave="example-slave", mapping="joint-copy"))
+                                                        out_dir=str(tmp_path), mcap=mcap, clock=clock,
+                                                        slave="example-slave", mapping="joint-copy", **paced))
 
 
 def _expected_csv(trace) -> bytes:
@@ -96,24 +97,48 @@ def test_a_dead_writer_process_still_gives_the_whole_trace_csv(tmp_path):
     assert (tmp_path / "trace.csv").read_bytes() == _expected_csv(s.trace)
 
 
-def test_the_writer_process_yields_the_cpu_to_the_loop(tmp_path):
-    own = os.getpriority(os.PRIO_PROCESS, 0), os.sched_getscheduler(0)
-    s = _session(tmp_path, 20)
-    pid = s.trace.writer.pid
-    assert s.trace.writer.wait_ready()  # its start-up overlaps the session's set-up: started, then looked at
-    # the thread that serves the loop's blocks is lowered (nice and policy are per thread on Linux); the main
-    # thread, which finishes the files after the loop, keeps its priority so that the end is never starved
+def _writer_threads(pid: int, want_lowered: bool) -> tuple[list, list]:
+    """The writer process's threads other than its main one, and those at WRITER_NICE (waiting up to 30 s for
+    the worker to exist and, when ``want_lowered``, to have lowered itself)."""
     deadline = time.monotonic() + 30.0
     while True:
         workers = [t for t in os.listdir(f"/proc/{pid}/task") if int(t) != pid]
         lowered = [t for t in workers if os.getpriority(os.PRIO_PROCESS, int(t)) == WRITER_NICE]
-        if lowered or time.monotonic() > deadline:
-            break
+        if (lowered if want_lowered else workers) or time.monotonic() > deadline:
+            return workers, lowered
         time.sleep(0.01)
+
+
+def test_the_writer_process_yields_the_cpu_to_the_loop(tmp_path):
+    """Beside a paced (real-clock) loop, whose deadlines it must never take a CPU from."""
+    own = os.getpriority(os.PRIO_PROCESS, 0), os.sched_getscheduler(0)
+    s = _session(tmp_path, 20, clock="real")
+    pid = s.trace.writer.pid
+    assert s.trace.writer.wait_ready()  # its start-up overlaps the session's set-up: started, then looked at
+    # the thread that serves the loop's blocks is lowered (nice and policy are per thread on Linux); the main
+    # thread, which finishes the files after the loop, keeps its priority so that the end is never starved
+    workers, lowered = _writer_threads(pid, want_lowered=True)
     assert lowered and WRITER_NICE == 19, workers
     assert os.sched_getscheduler(int(lowered[0])) == os.SCHED_BATCH
     assert os.getpriority(os.PRIO_PROCESS, pid) == own[0] and os.sched_getscheduler(pid) == own[1]
     assert (os.getpriority(os.PRIO_PROCESS, 0), os.sched_getscheduler(0)) == own  # the loop's is left alone
+    s.run()
+    s.trace.close()
+    assert (tmp_path / "trace.csv").read_bytes() == _expected_csv(s.trace)
+
+
+def test_beside_a_sim_clock_loop_the_writer_keeps_its_priority(tmp_path):
+    """A sim-clock loop never sleeps and has no deadline: a lowered writer beside it was starved until the loop's
+    end on a loaded machine (and the run's end then waited for it), so the worker keeps the normal priority."""
+    own = os.getpriority(os.PRIO_PROCESS, 0), os.sched_getscheduler(0)
+    s = _session(tmp_path, 20)
+    pid = s.trace.writer.pid
+    assert s.trace.writer.wait_ready()
+    _writer_threads(pid, want_lowered=False)  # the worker exists
+    time.sleep(0.2)  # a worker that lowers itself does so first thing: time to have done it
+    workers = [t for t in os.listdir(f"/proc/{pid}/task") if int(t) != pid]
+    assert workers and not [t for t in workers if os.getpriority(os.PRIO_PROCESS, int(t)) == WRITER_NICE]
+    assert all(os.sched_getscheduler(int(t)) == own[1] for t in workers)
     s.run()
     s.trace.close()
     assert (tmp_path / "trace.csv").read_bytes() == _expected_csv(s.trace)
