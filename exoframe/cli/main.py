@@ -80,10 +80,42 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def exit_without_teardown(code: int) -> None:
+    """End the process with ``code`` now, as its normal exit would but without tearing the interpreter down.
+
+    Why: after ``exoframe run`` has written its files and reaped its side processes, the interpreter's own
+    teardown (freeing numba's, pinocchio's, pybullet's and matplotlib's modules and objects) took 0.3-0.8 s of a
+    4 s run's whole process on a loaded machine, and nothing depends on it. What a normal exit does that matters
+    is done first: the ``atexit`` handlers (a plugin's, e.g. a driver disabling its motors; logging's flush) and
+    the flush of standard output and error. Returns without exiting (the caller exits normally) while a
+    non-daemon thread still runs (a normal exit would wait for it) or when a standard stream cannot be flushed
+    (a normal exit reports that)."""
+    import atexit
+    import os
+    import threading
+
+    main_thread = threading.main_thread()
+    if any(t.is_alive() and not t.daemon for t in threading.enumerate() if t is not main_thread):
+        return
+    atexit._run_exitfuncs()
+    try:
+        for stream in (sys.stdout, sys.stderr):
+            if stream is not None:
+                stream.flush()
+    except (OSError, ValueError):
+        return
+    os._exit(code)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run ``exoframe`` with ``argv`` (default: the process's arguments); returns the exit code."""
+    """Run ``exoframe`` with ``argv`` (default: the process's arguments); returns the exit code.
+
+    As the process's entry (``argv`` None: the console script, ``python -m exoframe.cli.main``), a command that
+    asks for it (``exit_fast`` in its parser's defaults: ``exoframe run``) ends the process on success without
+    the interpreter's teardown (:func:`exit_without_teardown`)."""
     from exoframe.cli import quiet
 
+    entry = argv is None
     argv = sys.argv[1:] if argv is None else list(argv)
     quiet.install(quiet.debug_requested(argv))  # no banners, no raw warnings
     parser = build_parser(argv)
@@ -97,7 +129,10 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  {mod}: {err}", file=sys.stderr)
         return 2
     try:
-        return int(func(args) or 0)
+        code = int(func(args) or 0)
+        if entry and getattr(args, "exit_fast", False):
+            exit_without_teardown(code)
+        return code
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -75,7 +75,7 @@ def add_parser(subparsers) -> None:
     add_episode_args(p)
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                    help="on an error, show the full traceback (same as `exoframe --debug run ...`)")
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, exit_fast=True)  # its files written, its side processes reaped: no teardown
 
 
 def _scene_arg(text):
