@@ -107,6 +107,25 @@ class SensorSafety(_Strict):
         return self
 
 
+def check_qp_backend(name: str) -> None:
+    """A ``ValueError`` naming the installed backends unless QP backend ``name`` can be used.
+
+    ``daqp`` (the default) is called directly by the slave's motion filter, so importing it is the whole check
+    (~0.01 s); any other backend goes through qpsolvers, whose import tries every solver it knows (0.3-0.5 s,
+    osqp's jinja2 among them) and is paid only then, or to list the installed ones in the error."""
+    if name == "daqp":
+        try:
+            import daqp  # noqa: F401
+        except ImportError:
+            pass
+        else:
+            return
+    import qpsolvers
+
+    if name not in qpsolvers.available_solvers:
+        raise ValueError(f"QP backend {name!r} is not installed; installed: {', '.join(qpsolvers.available_solvers)}")
+
+
 class SlaveSafety(_Strict):
     """Slave target shaping: QP safety filter, then Ruckig."""
 
@@ -131,10 +150,7 @@ class SlaveSafety(_Strict):
     @field_validator("qp_backend")
     @classmethod
     def _installed(cls, v: str) -> str:
-        import qpsolvers
-
-        if v not in qpsolvers.available_solvers:
-            raise ValueError(f"QP backend {v!r} is not installed; installed: {', '.join(qpsolvers.available_solvers)}")
+        check_qp_backend(v)
         return v
 
     @model_validator(mode="after")

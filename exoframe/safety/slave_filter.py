@@ -147,11 +147,9 @@ class SlaveMotionFilter:
             raise ValueError("give both workspace_min_m and workspace_max_m, or neither")
         self.barrier_gain = float(barrier_gain_per_s if barrier_gain_per_s is not None else cfg.barrier_gain_per_s)
         self.backend = backend if backend is not None else cfg.qp_backend
-        import qpsolvers
+        from exoframe.safety.config import check_qp_backend
 
-        if self.backend not in qpsolvers.available_solvers:
-            raise ValueError(f"QP backend {self.backend!r} is not installed; installed: "
-                             f"{', '.join(qpsolvers.available_solvers)}")
+        check_qp_backend(self.backend)
         if kinematics is None and slave is not None:
             from exoframe.safety.slave_kinematics import EEKinematics
 

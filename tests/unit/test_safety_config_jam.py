@@ -124,3 +124,21 @@ def test_still_joint_threshold_is_far_above_the_stated_torque_noise():
     noise = rng.normal(0.0, TORQUE_NOISE_FRACTION * 10.0, (100_000, 3))
     assert SafetyConfig().jam.mismatch_fraction / TORQUE_NOISE_FRACTION >= 15.0
     assert all(d.update(k * 0.002, z, z, z, z, noise[k], z) == OK for k in range(len(noise)))
+
+
+def test_the_default_qp_backend_is_checked_without_importing_qpsolvers():
+    """daqp, which the motion filter calls directly, is checked by importing it (qpsolvers' import tries every
+    solver it knows: 0.3-0.5 s of every run's start); another name still goes through qpsolvers' list."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from exoframe.safety.config import check_qp_backend, SafetyConfig; "
+            "check_qp_backend('daqp'); SafetyConfig(); from exoframe.profile import new_profile; new_profile('x'); "
+            "print('qpsolvers' in sys.modules)")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and p.stdout.strip() == "False", p.stderr
+    from exoframe.safety.config import check_qp_backend
+
+    check_qp_backend("osqp")  # installed: no error
+    with pytest.raises(ValueError, match=r"QP backend 'gurobi-not-here' is not installed; installed: .*daqp"):
+        check_qp_backend("gurobi-not-here")
