@@ -11,3 +11,7 @@ the rows and entries of the arrays they share (module constants, which numba com
 
 Plugins use the public helpers instead (e.g. :class:`exoframe.kinematics.ChainPose`).
 """
+
+from exoframe._kernels.cache_load import install as _install_cache_load
+
+_install_cache_load()  # the passes' cache loads without numba's full refresh (exoframe._kernels.cache_load)
