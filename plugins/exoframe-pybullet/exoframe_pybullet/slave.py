@@ -75,6 +75,7 @@ class PybulletSlave(SlaveRobot):
         self.base_frame = self.spec.base_frame
         self.scene = parse_scene(context.scene)
         self._client = -1
+        self._spare = None  # (client, body) kept from _read_urdf_joints for start()
         self._body = -1
         self._obstacles: list[int] = []
         self._drive: PybulletImpedanceDrive | None = None
@@ -98,12 +99,18 @@ class PybulletSlave(SlaveRobot):
 
     # ------------------------------------------------------------------------------------------------
     def _read_urdf_joints(self) -> None:
-        """Joint names, limits and velocity limits from the URDF, via a throw-away pybullet client."""
+        """Joint names, limits and velocity limits from the URDF, via a pybullet client of their own.
+
+        Headless, that client is kept, with the arm loaded as :meth:`start` loads it, for :meth:`start` to use
+        (``_spare``): loading the URDF again in a new client took 0.15-0.5 s of every run's set-up. Until then
+        it is private (:attr:`client_id` is -1); :meth:`close` (or the object's end) disconnects it."""
         import pybullet as p
 
         cid = p.connect(p.DIRECT)
+        keep = False
         try:
-            body = p.loadURDF(self.urdf_path, useFixedBase=True, physicsClientId=cid)
+            body = p.loadURDF(self.urdf_path, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
+                              physicsClientId=cid)
             locked = dict(self.spec.locked)
             names, lo, hi, vmax, fmax, idx = [], [], [], [], [], []
             for j in range(p.getNumJoints(body, physicsClientId=cid)):
@@ -117,8 +124,12 @@ class PybulletSlave(SlaveRobot):
                 hi.append(info[9])
                 fmax.append(info[10])
                 vmax.append(info[11])
+            keep = not self.config.gui
         finally:
-            p.disconnect(cid)
+            if keep:
+                self._spare = (cid, body)
+            else:
+                p.disconnect(cid)
         self.joint_names = names
         self._joint_idx = idx
         self.q_min_rad = np.array(lo)
@@ -162,15 +173,21 @@ class PybulletSlave(SlaveRobot):
 
         self._p = p
         cfg = self.config
-        self._client = p.connect(p.GUI if cfg.gui else p.DIRECT)
+        spare, self._spare = self._spare, None
+        if spare is not None:  # the client the joints were read with, the arm loaded (_read_urdf_joints)
+            self._client, body = spare
+        else:
+            self._client = p.connect(p.GUI if cfg.gui else p.DIRECT)
         if self._client < 0:
             raise StartupError("pybullet slave: could not connect a physics client"
                                + (" (GUI needs a display; use gui = false)" if cfg.gui else ""))
         c = self._client
         p.setGravity(0.0, 0.0, -cfg.gravity_m_s2, physicsClientId=c)
         p.setTimeStep(self.context.dt_s, physicsClientId=c)
-        self._body = b = p.loadURDF(self.urdf_path, useFixedBase=True,
-                                    flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
+        if spare is None:
+            body = p.loadURDF(self.urdf_path, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
+                              physicsClientId=c)
+        self._body = b = body
         links = {p.getJointInfo(b, j, physicsClientId=c)[12].decode(): j
                  for j in range(p.getNumJoints(b, physicsClientId=c))}
         root = p.getBodyInfo(b, physicsClientId=c)[0].decode()
@@ -436,8 +453,22 @@ class PybulletSlave(SlaveRobot):
         except Exception:  # noqa: BLE001 - the safe state must not raise
             pass
 
+    def _drop_spare(self) -> None:
+        spare, self._spare = getattr(self, "_spare", None), None
+        if spare is not None:
+            import pybullet as p
+
+            p.disconnect(physicsClientId=spare[0])
+
+    def __del__(self) -> None:
+        try:
+            self._drop_spare()
+        except Exception:  # the interpreter's end: pybullet may be gone
+            pass
+
     def close(self) -> None:
         """Disconnect this instance's physics client (idempotent)."""
+        self._drop_spare()
         if self._client >= 0:
             try:
                 self._p.disconnect(physicsClientId=self._client)

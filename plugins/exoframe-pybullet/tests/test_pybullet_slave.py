@@ -315,3 +315,29 @@ def test_a_hunt_crossley_surface_is_reported_as_not_realised():
         assert dyn[9] == pytest.approx(3e4) and dyn[8] == pytest.approx(60.0)  # contactStiffness, contactDamping
     finally:
         s.close()
+
+
+def test_start_uses_the_client_the_joints_were_read_with_and_close_ends_every_client():
+    """The URDF is loaded once per robot (set-up time): the client that read the joints is the one started; a
+    robot closed (or dropped) without a start leaves no client behind."""
+    import pybullet as p
+
+    s = make()
+    spare = s._spare[0]
+    assert s.client_id == -1 and p.getConnectionInfo(spare)["isConnected"] == 1  # private until start
+    s.start()
+    assert s.client_id == spare and s._spare is None
+    assert p.getNumBodies(physicsClientId=spare) == 1  # the arm, loaded once (the demo has no obstacles)
+    s.close()
+    assert p.getConnectionInfo(spare)["isConnected"] == 0
+    unstarted = make()
+    cid = unstarted._spare[0]
+    unstarted.close()
+    assert p.getConnectionInfo(cid)["isConnected"] == 0 and unstarted.client_id == -1
+    dropped = make()
+    cid = dropped._spare[0]
+    del dropped
+    import gc
+
+    gc.collect()
+    assert p.getConnectionInfo(cid)["isConnected"] == 0
