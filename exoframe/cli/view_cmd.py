@@ -25,11 +25,10 @@ def run(args) -> int:
     from exoframe.view.replay import ReplayView
 
     view = ReplayView(args.file, port=args.port)  # a bad file stops here, naming it
-    view.start()
-    print(f"view: {view.url} ({view.run.n} ticks, {view.run.start_s:.3f}..{view.run.end_s:.3f} s; Ctrl-C ends)",
-          flush=True)
     # explicit handlers: a process started with SIGINT ignored (a shell's background job) still stops on
-    # Ctrl-C / SIGINT, and SIGTERM stops it cleanly too
+    # Ctrl-C / SIGINT, and SIGTERM stops it cleanly too. Installed before the URL is printed: a caller that
+    # interrupts as soon as it reads it (the doc-test) otherwise raced them, and a KeyboardInterrupt raised
+    # before them left the view's server threads running (the process hung until killed)
     stop = threading.Event()
     received: list[int] = []
 
@@ -39,6 +38,9 @@ def run(args) -> int:
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
+        view.start()
+        print(f"view: {view.url} ({view.run.n} ticks, {view.run.start_s:.3f}..{view.run.end_s:.3f} s; "
+              "Ctrl-C ends)", flush=True)
         while not stop.wait(0.2):
             pass
     finally:
