@@ -17,8 +17,9 @@ $(STAMP): pyproject.toml $(wildcard plugins/*/pyproject.toml) Makefile .ci/ensur
 	@bash .ci/ensure-chromium.sh
 	@bash .ci/ensure-stress-ng.sh
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test]' $(foreach p,$(PLUGIN_DIRS),-e $(p))
+	$(PY) -m pip install -q --upgrade pip 'setuptools>=77'
+	@# the 8 editable builds use this venv's setuptools: each one's isolated build env cost ~3 s (fresh clone: 101 -> 78 s)
+	$(PY) -m pip install -q --no-build-isolation -e '.[test]' $(foreach p,$(PLUGIN_DIRS),-e $(p))
 	@touch $(STAMP)
 
 setup: $(STAMP)

@@ -89,3 +89,22 @@ def fake_plugin_dist(tmp_path, monkeypatch):
     yield site
     for m in [m for m in sys.modules if m.startswith("fakeplug")]:
         del sys.modules[m]
+
+
+#: modules whose tests take 20-150 s each (``--durations`` of a fresh-clone run): collected first, so that
+#: pytest-xdist's workers start them at once instead of one worker running them alone at the suite's end
+LONG_FIRST = ("tests/docs/test_doc_commands.py", "tests/browser/test_live_view.py",
+              "tests/integration/test_calibrate_dynamics.py", "tests/integration/test_fuzz_session.py",
+              "tests/browser/test_episode_buttons.py", "tests/integration/test_faults.py",
+              "tests/browser/test_recorded_view.py", "tests/integration/test_zenoh_two_process.py")
+
+
+def pytest_collection_modifyitems(config, items):  # noqa: ARG001
+    """Put :data:`LONG_FIRST`'s tests first, in that order (the rest keep theirs)."""
+    rank = {m: i for i, m in enumerate(LONG_FIRST)}
+
+    def key(item):
+        path = item.nodeid.split("::", 1)[0]
+        return rank.get(path, len(rank))
+
+    items.sort(key=key)  # stable: the rest keep their collected order

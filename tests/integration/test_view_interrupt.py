@@ -36,6 +36,7 @@ class _InterruptOnUrl(io.StringIO):
 
 def test_interrupted_at_its_url_the_view_stops_and_returns_130(recording, monkeypatch):
     before = set(threading.enumerate())
+    handler = signal.getsignal(signal.SIGINT)  # (SIG_IGN in an xdist worker)
     out = _InterruptOnUrl()
     monkeypatch.setattr("sys.stdout", out)
     args = build_parser(["view", str(recording), "--port", "0"]).parse_args(["view", str(recording), "--port", "0"])
@@ -49,4 +50,4 @@ def test_interrupted_at_its_url_the_view_stops_and_returns_130(recording, monkey
     for t in left:
         t.join(timeout=5.0)
     assert not [t.name for t in left if t.is_alive()], "the view's threads outlived the command"
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handlers were put back
+    assert signal.getsignal(signal.SIGINT) == handler  # the caller's handler is put back
