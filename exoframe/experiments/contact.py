@@ -156,8 +156,9 @@ def run_one(profile, feedback: str, duration_s: float, rate_hz: float, scene: di
             slave: str = DEFAULT_SLAVE, slave_config: dict | None = None, series: dict | None = None,
             link_delay_ticks: int = 0) -> dict:
     """One session with ``feedback``; returns the metrics (and writes the session's files to ``out_dir``).
-    ``series``: when given, filled with the run's time (s), |F_ext| (N), intended, master and slave hand paths
-    and the lower port energy of the passivity layer (J). ``link_delay_ticks``: one-way in-process link delay."""
+    ``series``: when given, filled with the run's time (s), |F_ext| (N) and the force vector (``force_xyz_n``,
+    slave base frame, N), intended, master and slave hand paths and the lower port energy of the passivity
+    layer (J). ``link_delay_ticks``: one-way in-process link delay."""
     from exoframe.experiments.bounces import case_metrics
     from exoframe.runtime import RunOptions, build_session
 
@@ -188,6 +189,7 @@ def run_one(profile, feedback: str, duration_s: float, rate_hz: float, scene: di
         k = rows.shape[0]
         series.update(t_s=np.arange(k) / rate_hz,
                       force_n=np.nan_to_num(np.linalg.norm(rows[:, idx["f_x"]: idx["f_x"] + 3], axis=1)),
+                      force_xyz_n=rows[:, idx["f_x"]: idx["f_x"] + 3].copy(),
                       intended_m=intended[:k].copy(), master_m=rows[:, idx["ee_h_x"]: idx["ee_h_x"] + 3].copy(),
                       slave_m=rows[:, idx["ee_r_x"]: idx["ee_r_x"] + 3].copy(),
                       target_m=rows[:, idx["target_x"]: idx["target_x"] + 3].copy(),
