@@ -11,7 +11,7 @@ import math
 
 import numba as nb
 
-from exoframe._kernels.common import F1, U1
+from exoframe._kernels.common import F1, F2, U1
 
 # master port state
 M_E_IN = 0  # energy the operator put into the channel (pushing against the feedback), J
@@ -32,7 +32,16 @@ S_POWER = 5  # this tick's port power after the controller, W (> 0: into the cha
 S_OFF = 6  # 6, 7, 8: the reference's accumulated offset (master frame), m
 S_PREV = 9  # 9, 10, 11: last tick's (offset) reference, m
 S_PRIMED = 12  # 1 once S_PREV holds a reference
-S_SIZE = 13
+S_D = 13  # 13, 14, 15: the bounce damper's offset on the reference this tick (master frame), m
+S_N = 16  # 16, 17, 18: the contact normal's estimate (unit, out of the surface: friction-free force dir., master frame)
+S_TFLY = 19  # time since the last contact ended, s (-1: no contact yet; 0 while in contact)
+S_EE = 20  # 20, 21, 22: last tick's slave end-effector position (slave frame), m
+S_VN = 23  # the slave's velocity along S_N, in master units (m/s)
+S_SIZE = 24
+SQRT_HALF = math.sqrt(0.5)
+#: below this slave speed (master units) the slip direction is not taken from the velocity, m/s: the damper's
+#: offset there is at most tau_d times it (0.07 mm at 0.07 s)
+V_FLOOR_M_S = 1e-3
 
 
 @nb.njit(nb.void(F1, F1, U1, nb.float64, nb.float64, nb.boolean, F1), cache=True, nogil=True, boundscheck=False)
@@ -70,9 +79,10 @@ def master_port(tau, gravity, dq, e_net_remote, dt, act, st):
     st[M_W] = max(e_net_remote, 0.0) - st[M_E_OUT]
 
 
-@nb.njit(nb.void(F1, U1, nb.boolean, U1, nb.float64, nb.float64, nb.float64, nb.float64, nb.float64, nb.boolean,
-                 F1), cache=True, nogil=True, boundscheck=False)
-def slave_port(p_raw, p_out, fresh, force, lam, e_in_remote, dt, f_free_n, relax_s, act, st):
+@nb.njit(nb.void(F1, U1, nb.boolean, U1, nb.float64, nb.float64, nb.float64, nb.float64, nb.float64, F2, U1,
+                 nb.float64, nb.float64, nb.float64, nb.boolean, F1), cache=True, nogil=True, boundscheck=False)
+def slave_port(p_raw, p_out, fresh, force, lam, e_in_remote, dt, f_free_n, relax_s, r_ms, ee_s, scale, tau_d,
+               window_s, act, st):
     """Slave port, one tick: the reference position ``p_raw`` (master frame, m) as received (``fresh``: a
     newly received one is in ``p_out``, copied into ``p_raw`` here, which saves the caller a numpy copy per
     tick; else ``p_out`` still holds last tick's output), the force ``force[:3]`` the slave measured (master
@@ -84,6 +94,17 @@ def slave_port(p_raw, p_out, fresh, force, lam, e_in_remote, dt, f_free_n, relax
     reference's rate gets ``beta F`` (an admittance along the force, Ryu's admittance-type controller) with
     ``beta`` such that the output is exactly ``max(W, 0)``; the offset it leaves is relaxed with time
     constant ``relax_s`` while ``|F| < f_free_n`` (there the port carries no power, so the drift costs none).
+
+    Bounce damper (position path; ``tau_d`` s, 0: off): the slave's measured end-effector ``ee_s`` (slave base
+    frame, m, read in place) gives ``v = R_ms^T (ee_s(k) - ee_s(k - 1)) / (s dt)`` (master units, m/s; ``r_ms``
+    the mapping's rotation, ``scale`` its s). While ``|F| >= f_free_n`` the contact normal ``n`` is re-estimated:
+    when the slave slides (the force makes more than 45 deg with the line of ``v``, and ``|v| > V_FLOOR_M_S``),
+    ``n`` is ``F`` less its component along ``v`` (Coulomb friction lies along the slip), normalised; otherwise it
+    keeps its last value, except that a contact's first tick takes ``F / |F|`` when no normal is known or the
+    last one is more than 45 deg from it. From the first contact on, in contact and for ``window_s`` after each,
+    the reference sent is offset by ``-tau_d (v . n) n`` (a normal damping ``K tau_d`` through a slave impedance
+    of stiffness ``K``), only with ``act`` and ``lam > 0`` (a strategy with a force path). The offset is not part
+    of ``v_ref``: it is the slave's local damping, below the port.
     ``act`` False: observe only (no offset; ``W`` may go negative)."""
     if fresh:
         for i in range(3):
@@ -98,6 +119,46 @@ def slave_port(p_raw, p_out, fresh, force, lam, e_in_remote, dt, f_free_n, relax
             k = 1.0
         for i in range(3):
             st[S_OFF + i] -= k * st[S_OFF + i]
+    # the bounce damper (position path): the slave's velocity in master units, v_m = R_ms^T (dee / dt) / s
+    vx = vy = vz = 0.0
+    if st[S_PRIMED] != 0.0:
+        ux = (ee_s[0] - st[S_EE]) / (dt * scale)
+        uy = (ee_s[1] - st[S_EE + 1]) / (dt * scale)
+        uz = (ee_s[2] - st[S_EE + 2]) / (dt * scale)
+        vx = r_ms[0, 0] * ux + r_ms[1, 0] * uy + r_ms[2, 0] * uz
+        vy = r_ms[0, 1] * ux + r_ms[1, 1] * uy + r_ms[2, 1] * uz
+        vz = r_ms[0, 2] * ux + r_ms[1, 2] * uy + r_ms[2, 2] * uz
+    for j in range(3):
+        st[S_EE + j] = ee_s[j]
+    if f2 >= f_free_n * f_free_n:
+        # the contact normal: the force less its friction part. Coulomb friction lies along the slip, so while
+        # the slave slides (a friction coefficient below 1 keeps the force within 45 deg of the normal, so a
+        # velocity more than 45 deg off the force's line is a slide) n is F with its component along v taken
+        # out; otherwise (an impact, moving along the normal; or still) the last estimate stays, and a contact's
+        # first tick takes F's direction unless the last normal is within 45 deg of it
+        inv = 1.0 / math.sqrt(f2)
+        ex, ey, ez = fx * inv, fy * inv, fz * inv
+        v2 = vx * vx + vy * vy + vz * vz
+        fv = 1.0
+        if v2 > V_FLOOR_M_S * V_FLOOR_M_S:
+            fv = (ex * vx + ey * vy + ez * vz) / math.sqrt(v2)  # cos of the force's angle to the velocity
+        if fv * fv < 0.5:
+            # sliding, |F x v| > |F . v|: F minus its component along v, normalised
+            k = fv / math.sqrt(v2)
+            ex, ey, ez = ex - k * vx, ey - k * vy, ez - k * vz
+            inv = 1.0 / math.sqrt(ex * ex + ey * ey + ez * ez)
+            st[S_N], st[S_N + 1], st[S_N + 2] = ex * inv, ey * inv, ez * inv
+        elif st[S_TFLY] != 0.0:  # a contact's first tick, not sliding
+            if st[S_TFLY] < 0.0 or ex * st[S_N] + ey * st[S_N + 1] + ez * st[S_N + 2] < SQRT_HALF:
+                st[S_N], st[S_N + 1], st[S_N + 2] = ex, ey, ez
+        st[S_TFLY] = 0.0
+    elif st[S_TFLY] >= 0.0:
+        st[S_TFLY] += dt
+    vn = vx * st[S_N] + vy * st[S_N + 1] + vz * st[S_N + 2]
+    st[S_VN] = vn
+    damp = act and lam > 0.0 and st[S_TFLY] >= 0.0 and st[S_TFLY] <= window_s and tau_d > 0.0
+    for i in range(3):
+        st[S_D + i] = -tau_d * vn * st[S_N + i] if damp else 0.0
     if st[S_PRIMED] == 0.0:
         for i in range(3):
             st[S_PREV + i] = p_raw[i] + st[S_OFF + i]
@@ -126,8 +187,8 @@ def slave_port(p_raw, p_out, fresh, force, lam, e_in_remote, dt, f_free_n, relax
         st[S_E_IN] += p * dt
     for i in range(3):
         r = p_raw[i] + st[S_OFF + i]
-        p_out[i] = r
         st[S_PREV + i] = r
+        p_out[i] = r + st[S_D + i]
     st[S_BETA] = beta
     st[S_POWER] = p
     st[S_W] = e_in_remote + st[S_E_IN] - st[S_E_OUT]

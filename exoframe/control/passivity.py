@@ -70,19 +70,40 @@ class SlavePassivity:
         enabled: False: observe only (the reference passes unchanged).
         free_force_n: below this |F| the port counts as free and the controller's offset relaxes, N.
         relax_s: the offset's relaxation time constant in free space, s.
+        bounce_damping_s: the bounce damper's time constant tau_d, s: from the first contact on, in contact and
+            for ``bounce_window_s`` after each, the reference is offset by ``-tau_d v_n n`` (v_n the slave's
+            measured speed along the contact normal n, master units), a normal damping K tau_d for a slave of
+            stiffness K. 0 (the default): off. 0.052 s makes the contact experiment's slave's flight mode critically
+            damped; measured, it is not kept on (docs/control.md).
+        bounce_window_s: how long after a contact ends the damper stays on, s.
     """
 
-    def __init__(self, dt_s: float, enabled: bool = True, free_force_n: float = 0.5, relax_s: float = 0.2) -> None:
+    def __init__(self, dt_s: float, enabled: bool = True, free_force_n: float = 0.5, relax_s: float = 0.2,
+                 bounce_damping_s: float = 0.0, bounce_window_s: float = 0.3) -> None:
         self.dt = float(dt_s)
         self.enabled = bool(enabled)
         self.free_force_n, self.relax_s = float(free_force_n), float(relax_s)
+        self.bounce_damping_s, self.bounce_window_s = float(bounce_damping_s), float(bounce_window_s)
         self.state = np.zeros(K.S_SIZE)
+        self.state[K.S_TFLY] = -1.0
+        self.r_ms = np.eye(3)
+        self.ee_s = np.zeros(3)
+        self.scale = 1.0
         self._step = entry(K.slave_port)
         self.raw_m = np.zeros(3)  # the reference as received (the sample's own array is rewritten)
 
+    def attach_slave(self, ee_pos_m: np.ndarray, r_ms: np.ndarray, scale: float) -> None:
+        """The bounce damper's inputs: the slave's measured end-effector position (3,), slave base frame, read in
+        place every tick; the mapping's rotation R_ms (3, 3) and scale s (slave motion = s R_ms master motion)."""
+        if not scale > 0.0:
+            raise ValueError(f"SlavePassivity: mapping scale {scale!r}; allowed: > 0")
+        self.ee_s, self.r_ms, self.scale = ee_pos_m, np.ascontiguousarray(r_ms, dtype=float), float(scale)
+
     def reset(self) -> None:
-        """A new latch: the reference restarts (no rate across the jump) and the offset is dropped."""
-        self.state[K.S_OFF:K.S_PRIMED + 1] = 0.0
+        """A new latch: the reference restarts (no rate across the jump), the offset is dropped and the bounce
+        damper forgets the last contact."""
+        self.state[K.S_OFF:K.S_SIZE] = 0.0
+        self.state[K.S_TFLY] = -1.0
 
     def apply(self, p_ref_m: np.ndarray, fresh: bool, force_n: np.ndarray, lambda_f: float,
               e_in_remote_j: float) -> None:
@@ -90,7 +111,8 @@ class SlavePassivity:
         received one, else it still holds last tick's output), ``force_n`` the force on the slave in the same
         frame (N; its first three entries are read), ``lambda_f`` the master's power scale."""
         self._step(self.raw_m, p_ref_m, fresh, force_n, lambda_f, e_in_remote_j, self.dt, self.free_force_n,
-                   self.relax_s, self.enabled, self.state)
+                   self.relax_s, self.r_ms, self.ee_s, self.scale, self.bounce_damping_s, self.bounce_window_s,
+                   self.enabled, self.state)
 
     @property
     def energy_in_j(self) -> float:

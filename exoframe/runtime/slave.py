@@ -154,8 +154,13 @@ class SlaveStation:
         from exoframe.control.passivity import SlavePassivity
 
         pc = parts.passivity
-        self.passivity = SlavePassivity(self.dt, pc.enabled, pc.free_force_n, pc.relax_s) if pc is not None \
-            else SlavePassivity(self.dt)
+        self.passivity = SlavePassivity(self.dt, pc.enabled, pc.free_force_n, pc.relax_s, pc.bounce_damping_s,
+                                        pc.bounce_window_s) if pc is not None else SlavePassivity(self.dt)
+        # the bounce damper reads the slave's measured end-effector (the state's own array, read in place) and
+        # takes it into the master frame through the mapping's rotation and scale (identity / 1 without them)
+        r_ms = getattr(self.mapping, "R_ms", None)
+        self.passivity.attach_slave(self.state.ee_pos_m, r_ms if float64_shaped(_M3, r_ms) else np.eye(3),
+                                    float(getattr(self.mapping, "scale", 1.0) or 1.0))
         self._pas_state = self.passivity.state
         self._pas_raw_ok = False  # the sample's pose is still the raw one received (no apply since)
         from exoframe.kinds import ReportsClearance, has_capability

@@ -144,3 +144,104 @@ def test_a_nan_force_counts_as_no_force():
         ref[2] = -0.001 * k
         pas.apply(ref, True, np.full(6, np.nan), 0.5, 0.0)
     assert np.isfinite(pas.state).all() and pas.energy_out_j == 0.0
+
+
+def _rotation(rpy):
+    cr, sr, cp, sp, cy, sy = (f(a) for a in rpy for f in (math.cos, math.sin))
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def _unit(x):
+    return x / np.linalg.norm(x)
+
+
+def test_the_bounce_damper_offsets_the_reference_by_minus_tau_v_n_n():
+    """The bounce damper against an independent computation: with a budget large enough that the admittance
+    never acts, the reference the port sends is the received one plus -tau_d (v_m . n) n. v_m is the slave
+    end-effector's finite-difference velocity taken into the master frame (R_ms^T v_s / s). n is re-estimated in
+    contact: F less its component along v_m when the slave slides (more than 45 deg between F and v_m's line),
+    else kept (a contact's first tick: F's direction). On from the first contact until bounce_window_s after
+    its end."""
+    tau, window, s = 0.05, 0.031, 1.5
+    r_ms = _rotation((0.3, -0.2, 1.1))
+    pas = SlavePassivity(DT, enabled=True, bounce_damping_s=tau, bounce_window_s=window)
+    ee = np.zeros(3)
+    pas.attach_slave(ee, r_ms, s)
+    f_dir = _unit(np.array([0.2, -0.5, 1.0]))
+    rng = np.random.default_rng(3)
+    n_ticks, touch, release = 60, 10, 25
+    ee_path = np.cumsum(rng.normal(0.0, 1e-4, (n_ticks, 3)), axis=0)  # ~0.05 m/s, every direction
+    ref = np.zeros(3)
+    got = np.zeros((n_ticks, 3))
+    want = np.zeros((n_ticks, 3))
+    normal, t_free, slides = None, None, 0
+    for k in range(n_ticks):
+        ee[:] = ee_path[k]  # read in place, as the station's state array
+        in_contact = touch <= k < release
+        force = np.r_[12.0 * f_dir if in_contact else np.zeros(3), np.zeros(3)]
+        ref[:] = (0.01 * k, 0.0, -0.002 * k)
+        raw = ref.copy()
+        pas.apply(ref, True, force, 0.5, 1e9)
+        got[k] = ref - raw
+        v_m = r_ms.T @ ((ee_path[k] - ee_path[k - 1]) / DT) / s if k > 0 else np.zeros(3)
+        if in_contact:
+            e = _unit(force[:3])
+            c = e @ _unit(v_m)
+            if c * c < 0.5:
+                normal = _unit(e - c * _unit(v_m))
+                slides += 1
+            elif t_free != 0.0 and (normal is None or e @ normal < math.sqrt(0.5)):
+                normal = e
+            t_free = 0.0
+        elif t_free is not None:
+            t_free += DT
+        if normal is not None and t_free <= window + 1e-12:
+            want[k] = -tau * (v_m @ normal) * normal
+    assert 0 < slides < release - touch  # both branches of the normal's estimate are exercised
+    assert np.abs(pas.state[K.S_OFF:K.S_OFF + 3]).max() == 0.0  # the admittance never acted
+    assert np.abs(got[:touch]).max() == 0.0  # off before the first contact
+    assert np.abs(want[touch:]).max() > 1e-4  # the case exercises the term
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-15)
+    assert np.abs(got[release + round(window / DT) + 1:]).max() == 0.0  # off after its window
+
+
+def test_the_bounce_dampers_normal_leaves_out_the_friction_of_a_slide():
+    """Closed form: a slave sliding at 0.1 m/s along t on a surface of normal n, pressed with F = F_n (n - mu t)
+    (Coulomb friction, mu = 0.5: the force 27 deg off the normal), gives the normal n exactly, so the sliding
+    costs no offset; an impact (velocity -w n) then gives +tau w n."""
+    tau, f_n, mu = 0.05, 15.0, 0.5
+    n = _unit(np.array([0.1, 0.2, 1.0]))
+    t = _unit(np.cross(n, [1.0, 0.0, 0.0]))
+    pas = SlavePassivity(DT, enabled=True, bounce_damping_s=tau)
+    ee = np.zeros(3)
+    pas.attach_slave(ee, np.eye(3), 1.0)
+    force = np.r_[f_n * (n - mu * t), np.zeros(3)]
+    ref = np.zeros(3)
+    for k in range(20):
+        ee[:] = 0.1 * k * DT * t
+        ref[:] = 0.0
+        pas.apply(ref, True, force, 0.5, 1e9)
+    np.testing.assert_allclose(pas.state[K.S_N:K.S_N + 3], n, atol=1e-12)
+    assert np.abs(ref).max() < 1e-15  # sliding: v . n = 0
+    w = 0.04
+    ee[:] -= w * DT * n  # one tick moving into the surface, along n
+    ref[:] = 0.0
+    pas.apply(ref, True, force, 0.5, 1e9)
+    np.testing.assert_allclose(ref, tau * w * n, atol=1e-12)
+
+
+def test_the_bounce_damper_is_off_without_a_force_path_or_with_the_layer_off():
+    """C0 (lambda 0: no force path) and ``--passivity off`` leave the reference exactly as received."""
+    for lam, enabled in ((0.0, True), (0.5, False)):
+        pas = SlavePassivity(DT, enabled=enabled, bounce_damping_s=0.05)
+        ee = np.zeros(3)
+        pas.attach_slave(ee, np.eye(3), 1.0)
+        ref = np.zeros(3)
+        for k in range(40):
+            ee[2] = 0.001 * math.sin(0.3 * k)
+            ref[:] = (0.0, 0.0, -0.001 * k)
+            raw = ref.copy()
+            pas.apply(ref, True, np.array([0.0, 0.0, 10.0 if k < 10 else 0.0, 0, 0, 0]), lam, 1e9)
+            assert np.array_equal(ref, raw), (lam, enabled, k)
