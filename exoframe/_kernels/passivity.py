@@ -32,15 +32,16 @@ S_POWER = 5  # this tick's port power after the controller, W (> 0: into the cha
 S_OFF = 6  # 6, 7, 8: the reference's accumulated offset (master frame), m
 S_PREV = 9  # 9, 10, 11: last tick's (offset) reference, m
 S_PRIMED = 12  # 1 once S_PREV holds a reference
-S_D = 13  # 13, 14, 15: the bounce damper's offset on the reference this tick (master frame), m
+S_D = 13  # 13, 14, 15: the bounce governor's offset on the reference this tick (master frame), m
 S_N = 16  # 16, 17, 18: the contact normal's estimate (unit, out of the surface: friction-free force dir., master frame)
 S_TFLY = 19  # time since the last contact ended, s (-1: no contact yet; 0 while in contact)
 S_EE = 20  # 20, 21, 22: last tick's slave end-effector position (slave frame), m
 S_VN = 23  # the slave's velocity along S_N, in master units (m/s)
-S_SIZE = 24
+S_VOUT = 24  # the slave's speed out of the surface as the last contact ended (its rebound), master units, m/s
+S_SIZE = 25
 SQRT_HALF = math.sqrt(0.5)
-#: below this slave speed (master units) the slip direction is not taken from the velocity, m/s: the damper's
-#: offset there is at most tau_d times it (0.07 mm at 0.07 s)
+#: below this slave speed (master units) the slip direction is not taken from the velocity, m/s (the governor's
+#: offset per unit speed is tau_d: 0.1 mm at 0.1 s)
 V_FLOOR_M_S = 1e-3
 
 
@@ -95,16 +96,19 @@ def slave_port(p_raw, p_out, fresh, force, lam, e_in_remote, dt, f_free_n, relax
     ``beta`` such that the output is exactly ``max(W, 0)``; the offset it leaves is relaxed with time
     constant ``relax_s`` while ``|F| < f_free_n`` (there the port carries no power, so the drift costs none).
 
-    Bounce damper (position path; ``tau_d`` s, 0: off): the slave's measured end-effector ``ee_s`` (slave base
-    frame, m, read in place) gives ``v = R_ms^T (ee_s(k) - ee_s(k - 1)) / (s dt)`` (master units, m/s; ``r_ms``
-    the mapping's rotation, ``scale`` its s). While ``|F| >= f_free_n`` the contact normal ``n`` is re-estimated:
-    when the slave slides (the force makes more than 45 deg with the line of ``v``, and ``|v| > V_FLOOR_M_S``),
-    ``n`` is ``F`` less its component along ``v`` (Coulomb friction lies along the slip), normalised; otherwise it
-    keeps its last value, except that a contact's first tick takes ``F / |F|`` when no normal is known or the
-    last one is more than 45 deg from it. From the first contact on, in contact and for ``window_s`` after each,
-    the reference sent is offset by ``-tau_d (v . n) n`` (a normal damping ``K tau_d`` through a slave impedance
-    of stiffness ``K``), only with ``act`` and ``lam > 0`` (a strategy with a force path). The offset is not part
-    of ``v_ref``: it is the slave's local damping, below the port.
+    Bounce governor (position path; ``tau_d`` s, 0: off): the slave's measured end-effector ``ee_s`` (slave
+    base frame, m, read in place) gives ``v = R_ms^T (ee_s(k) - ee_s(k - 1)) / (s dt)`` (master units, m/s;
+    ``r_ms`` the mapping's rotation, ``scale`` its s). While ``|F| >= f_free_n`` the contact normal ``n`` (out of
+    the surface) is re-estimated: when the slave slides (the force makes more than 45 deg with the line of ``v``,
+    and ``|v| > V_FLOOR_M_S``), ``n`` is ``F`` less its component along ``v`` (Coulomb friction lies along the
+    slip), normalised; otherwise it keeps its last value, except that a contact's first tick takes ``F / |F|``
+    when no normal is known or the last one is more than 45 deg from it. At a contact's end the rebound speed
+    ``v_out = max(v . n, 0)`` is kept. In the flight that follows, for ``window_s``, the reference sent is offset
+    by ``-tau_d min(v . n + v_out, 0) n``: a flight under a still reference is passive and lands no faster than it
+    left, so an approach faster than ``v_out`` is energy the moving reference put in; through a slave impedance
+    of stiffness ``K`` the offset is a normal damping ``K tau_d`` on that excess only. Only with ``act`` and
+    ``lam > 0`` (a strategy with a force path); never in contact. The offset is not part of ``v_ref``: it is the
+    slave's local damping, below the port.
     ``act`` False: observe only (no offset; ``W`` may go negative)."""
     if fresh:
         for i in range(3):
@@ -119,7 +123,7 @@ def slave_port(p_raw, p_out, fresh, force, lam, e_in_remote, dt, f_free_n, relax
             k = 1.0
         for i in range(3):
             st[S_OFF + i] -= k * st[S_OFF + i]
-    # the bounce damper (position path): the slave's velocity in master units, v_m = R_ms^T (dee / dt) / s
+    # the bounce governor (position path): the slave's velocity in master units, v_m = R_ms^T (dee / dt) / s
     vx = vy = vz = 0.0
     if st[S_PRIMED] != 0.0:
         ux = (ee_s[0] - st[S_EE]) / (dt * scale)
@@ -130,6 +134,7 @@ def slave_port(p_raw, p_out, fresh, force, lam, e_in_remote, dt, f_free_n, relax
         vz = r_ms[0, 2] * ux + r_ms[1, 2] * uy + r_ms[2, 2] * uz
     for j in range(3):
         st[S_EE + j] = ee_s[j]
+    leaving = f2 < f_free_n * f_free_n and st[S_TFLY] == 0.0
     if f2 >= f_free_n * f_free_n:
         # the contact normal: the force less its friction part. Coulomb friction lies along the slip, so while
         # the slave slides (a friction coefficient below 1 keeps the force within 45 deg of the normal, so a
@@ -156,9 +161,15 @@ def slave_port(p_raw, p_out, fresh, force, lam, e_in_remote, dt, f_free_n, relax
         st[S_TFLY] += dt
     vn = vx * st[S_N] + vy * st[S_N + 1] + vz * st[S_N + 2]
     st[S_VN] = vn
-    damp = act and lam > 0.0 and st[S_TFLY] >= 0.0 and st[S_TFLY] <= window_s and tau_d > 0.0
+    if leaving:
+        st[S_VOUT] = vn if vn > 0.0 else 0.0
+    # in flight (not in contact, within window_s of its end): the approach speed beyond the rebound, <= 0
+    damp = act and lam > 0.0 and st[S_TFLY] > 0.0 and st[S_TFLY] <= window_s and tau_d > 0.0
+    ex_v = vn + st[S_VOUT]
+    if ex_v > 0.0:
+        ex_v = 0.0
     for i in range(3):
-        st[S_D + i] = -tau_d * vn * st[S_N + i] if damp else 0.0
+        st[S_D + i] = -tau_d * ex_v * st[S_N + i] if damp else 0.0
     if st[S_PRIMED] == 0.0:
         for i in range(3):
             st[S_PREV + i] = p_raw[i] + st[S_OFF + i]

@@ -70,16 +70,16 @@ class SlavePassivity:
         enabled: False: observe only (the reference passes unchanged).
         free_force_n: below this |F| the port counts as free and the controller's offset relaxes, N.
         relax_s: the offset's relaxation time constant in free space, s.
-        bounce_damping_s: the bounce damper's time constant tau_d, s: from the first contact on, in contact and
-            for ``bounce_window_s`` after each, the reference is offset by ``-tau_d v_n n`` (v_n the slave's
-            measured speed along the contact normal n, master units), a normal damping K tau_d for a slave of
-            stiffness K. 0 (the default): off. 0.052 s makes the contact experiment's slave's flight mode critically
-            damped; measured, it is not kept on (docs/control.md).
-        bounce_window_s: how long after a contact ends the damper stays on, s.
+        bounce_damping_s: the bounce governor's gain tau_d, s: in the flight after a contact (for
+            ``bounce_window_s``), the reference is offset by ``-tau_d min(v_n + v_out, 0) n`` (v_n the slave's
+            measured speed along the contact normal n, master units; v_out its rebound speed as the contact
+            ended): a normal damping K tau_d, for a slave of stiffness K, on the approach speed beyond the rebound
+            (0: off; docs/control.md).
+        bounce_window_s: how long after a contact ends the governor stays on, s.
     """
 
     def __init__(self, dt_s: float, enabled: bool = True, free_force_n: float = 0.5, relax_s: float = 0.2,
-                 bounce_damping_s: float = 0.0, bounce_window_s: float = 0.3) -> None:
+                 bounce_damping_s: float = 0.1, bounce_window_s: float = 0.3) -> None:
         self.dt = float(dt_s)
         self.enabled = bool(enabled)
         self.free_force_n, self.relax_s = float(free_force_n), float(relax_s)
@@ -93,7 +93,7 @@ class SlavePassivity:
         self.raw_m = np.zeros(3)  # the reference as received (the sample's own array is rewritten)
 
     def attach_slave(self, ee_pos_m: np.ndarray, r_ms: np.ndarray, scale: float) -> None:
-        """The bounce damper's inputs: the slave's measured end-effector position (3,), slave base frame, read in
+        """The bounce governor's inputs: the slave's measured end-effector position (3,), slave base frame, read in
         place every tick; the mapping's rotation R_ms (3, 3) and scale s (slave motion = s R_ms master motion)."""
         if not scale > 0.0:
             raise ValueError(f"SlavePassivity: mapping scale {scale!r}; allowed: > 0")
@@ -101,7 +101,7 @@ class SlavePassivity:
 
     def reset(self) -> None:
         """A new latch: the reference restarts (no rate across the jump), the offset is dropped and the bounce
-        damper forgets the last contact."""
+        governor forgets the last contact."""
         self.state[K.S_OFF:K.S_SIZE] = 0.0
         self.state[K.S_TFLY] = -1.0
 

@@ -156,7 +156,7 @@ class SlaveStation:
         pc = parts.passivity
         self.passivity = SlavePassivity(self.dt, pc.enabled, pc.free_force_n, pc.relax_s, pc.bounce_damping_s,
                                         pc.bounce_window_s) if pc is not None else SlavePassivity(self.dt)
-        # the bounce damper reads the slave's measured end-effector (the state's own array, read in place) and
+        # the bounce governor reads the slave's measured end-effector (the state's own array, read in place) and
         # takes it into the master frame through the mapping's rotation and scale (identity / 1 without them)
         r_ms = getattr(self.mapping, "R_ms", None)
         self.passivity.attach_slave(self.state.ee_pos_m, r_ms if float64_shaped(_M3, r_ms) else np.eye(3),

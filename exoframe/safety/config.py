@@ -216,15 +216,14 @@ class PassivitySafety(_Strict):
                                             "controller's reference offset relaxes, N")
     relax_s: float = Field(0.2, gt=0.0, le=10.0,
                            description="time constant of that relaxation, s (free space: it costs no port energy)")
-    bounce_damping_s: float = Field(0.0, ge=0.0, le=1.0,
-                                    description="the slave port's bounce damper on the position path: the reference "
-                                                "is offset by -tau v_n n (v_n: the slave's measured speed along the "
-                                                "contact normal, friction taken out of the force), a normal damping "
-                                                "K tau for a slave of stiffness K, s; 0 (default): off. 0.052 "
-                                                "critically damps the contact experiment's slave in flight; "
-                                                "measured and not kept on (docs/control.md)")
+    bounce_damping_s: float = Field(0.1, ge=0.0, le=1.0,
+                                    description="the slave port's bounce governor on the position path, gain tau, s: "
+                                                "in the flight after a contact the reference is offset by "
+                                                "-tau min(v_n + v_out, 0) n (v_n: the slave's measured speed along "
+                                                "the contact normal; v_out: its rebound speed), a normal damping "
+                                                "K tau on the approach speed beyond the rebound; 0: off")
     bounce_window_s: float = Field(0.3, ge=0.0, le=5.0,
-                                   description="the bounce damper stays on for this long after a contact ends, s")
+                                   description="the bounce governor stays on for this long after a contact ends, s")
 
 
 class SafetyConfig(_Strict):

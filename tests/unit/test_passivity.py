@@ -157,13 +157,13 @@ def _unit(x):
     return x / np.linalg.norm(x)
 
 
-def test_the_bounce_damper_offsets_the_reference_by_minus_tau_v_n_n():
-    """The bounce damper against an independent computation: with a budget large enough that the admittance
-    never acts, the reference the port sends is the received one plus -tau_d (v_m . n) n. v_m is the slave
-    end-effector's finite-difference velocity taken into the master frame (R_ms^T v_s / s). n is re-estimated in
+def test_the_bounce_governor_offsets_the_reference_by_the_excess_approach_speed():
+    """The bounce governor against an independent computation: with a budget large enough that the admittance
+    never acts, the reference the port sends is the received one plus -tau_d min(v_m . n + v_out, 0) n in the
+    flight after a contact (for bounce_window_s), and exactly the received one otherwise. v_m is the slave
+    end-effector's finite-difference velocity taken into the master frame (R_ms^T v_s / s); n is re-estimated in
     contact: F less its component along v_m when the slave slides (more than 45 deg between F and v_m's line),
-    else kept (a contact's first tick: F's direction). On from the first contact until bounce_window_s after
-    its end."""
+    else kept (a contact's first tick: F's direction); v_out = max(v_m . n, 0) on the contact's first free tick."""
     tau, window, s = 0.05, 0.031, 1.5
     r_ms = _rotation((0.3, -0.2, 1.1))
     pas = SlavePassivity(DT, enabled=True, bounce_damping_s=tau, bounce_window_s=window)
@@ -171,12 +171,12 @@ def test_the_bounce_damper_offsets_the_reference_by_minus_tau_v_n_n():
     pas.attach_slave(ee, r_ms, s)
     f_dir = _unit(np.array([0.2, -0.5, 1.0]))
     rng = np.random.default_rng(3)
-    n_ticks, touch, release = 60, 10, 25
+    n_ticks, touch, release = 70, 10, 25
     ee_path = np.cumsum(rng.normal(0.0, 1e-4, (n_ticks, 3)), axis=0)  # ~0.05 m/s, every direction
     ref = np.zeros(3)
     got = np.zeros((n_ticks, 3))
     want = np.zeros((n_ticks, 3))
-    normal, t_free, slides = None, None, 0
+    normal, t_free, slides, v_out = None, None, 0, 0.0
     for k in range(n_ticks):
         ee[:] = ee_path[k]  # read in place, as the station's state array
         in_contact = touch <= k < release
@@ -196,43 +196,49 @@ def test_the_bounce_damper_offsets_the_reference_by_minus_tau_v_n_n():
                 normal = e
             t_free = 0.0
         elif t_free is not None:
+            if t_free == 0.0:
+                v_out = max(v_m @ normal, 0.0)
             t_free += DT
-        if normal is not None and t_free <= window + 1e-12:
-            want[k] = -tau * (v_m @ normal) * normal
+            if t_free <= window + 1e-12:
+                want[k] = -tau * min(v_m @ normal + v_out, 0.0) * normal
     assert 0 < slides < release - touch  # both branches of the normal's estimate are exercised
     assert np.abs(pas.state[K.S_OFF:K.S_OFF + 3]).max() == 0.0  # the admittance never acted
-    assert np.abs(got[:touch]).max() == 0.0  # off before the first contact
-    assert np.abs(want[touch:]).max() > 1e-4  # the case exercises the term
+    assert np.abs(got[:release]).max() == 0.0  # off before the first contact and in contact
+    assert np.count_nonzero(np.abs(want[release:]).max(axis=1)) >= 3  # the case exercises the term
+    assert np.count_nonzero(np.abs(want[release:]).max(axis=1) == 0.0) >= 3  # and its zero side
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-15)
     assert np.abs(got[release + round(window / DT) + 1:]).max() == 0.0  # off after its window
 
 
-def test_the_bounce_dampers_normal_leaves_out_the_friction_of_a_slide():
+def test_the_bounce_governors_normal_and_excess_in_closed_form():
     """Closed form: a slave sliding at 0.1 m/s along t on a surface of normal n, pressed with F = F_n (n - mu t)
-    (Coulomb friction, mu = 0.5: the force 27 deg off the normal), gives the normal n exactly, so the sliding
-    costs no offset; an impact (velocity -w n) then gives +tau w n."""
-    tau, f_n, mu = 0.05, 15.0, 0.5
+    (Coulomb friction, mu = 0.5: the force 27 deg off the normal), gives the normal n exactly. It leaves at
+    v_out = 0.03 m/s along n; in the flight, an approach at w = 0.05 m/s gives +tau (w - v_out) n, and one at
+    0.02 m/s (slower than it left) nothing."""
+    tau, f_n, mu, v_out = 0.05, 15.0, 0.5, 0.03
     n = _unit(np.array([0.1, 0.2, 1.0]))
     t = _unit(np.cross(n, [1.0, 0.0, 0.0]))
     pas = SlavePassivity(DT, enabled=True, bounce_damping_s=tau)
     ee = np.zeros(3)
     pas.attach_slave(ee, np.eye(3), 1.0)
     force = np.r_[f_n * (n - mu * t), np.zeros(3)]
+    free = np.zeros(6)
     ref = np.zeros(3)
     for k in range(20):
         ee[:] = 0.1 * k * DT * t
         ref[:] = 0.0
         pas.apply(ref, True, force, 0.5, 1e9)
+        assert np.abs(ref).max() == 0.0  # never in contact
     np.testing.assert_allclose(pas.state[K.S_N:K.S_N + 3], n, atol=1e-12)
-    assert np.abs(ref).max() < 1e-15  # sliding: v . n = 0
-    w = 0.04
-    ee[:] -= w * DT * n  # one tick moving into the surface, along n
-    ref[:] = 0.0
-    pas.apply(ref, True, force, 0.5, 1e9)
-    np.testing.assert_allclose(ref, tau * w * n, atol=1e-12)
+    for w, want in ((-v_out, 0.0), (0.05, tau * (0.05 - v_out)), (0.02, 0.0)):
+        ee[:] -= w * DT * n  # one tick along -w n: w > 0 approaches the surface
+        ref[:] = 0.0
+        pas.apply(ref, True, free, 0.5, 1e9)
+        np.testing.assert_allclose(ref, want * n, atol=1e-12)
+    assert pas.state[K.S_VOUT] == pytest.approx(v_out, rel=1e-9)
 
 
-def test_the_bounce_damper_is_off_without_a_force_path_or_with_the_layer_off():
+def test_the_bounce_governor_is_off_without_a_force_path_or_with_the_layer_off():
     """C0 (lambda 0: no force path) and ``--passivity off`` leave the reference exactly as received."""
     for lam, enabled in ((0.0, True), (0.5, False)):
         pas = SlavePassivity(DT, enabled=enabled, bounce_damping_s=0.05)

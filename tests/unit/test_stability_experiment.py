@@ -80,22 +80,22 @@ def test_bounce_peaks_splits_contacts_at_the_contact_threshold():
     assert growing_after_second([40, 50, 45, 30]) == [] and growing_after_second([40, 50, 45, 46]) == [3]
 
 
-def _bounce_damper(prof, tau_s):
+def _bounce_governor(prof, tau_s):
     saf = prof.safety
     pas = saf.passivity.model_copy(update={"bounce_damping_s": tau_s})
     return prof.model_copy(update={"safety": saf.model_copy(update={"passivity": pas})})
 
 
-def test_the_bounce_damper_stops_growth_the_force_path_layer_alone_leaves():
-    """The bounce damper (off by default: docs/control.md says why) at tau_d = 0.052 s: three springy-table
-    cases whose bounce grows after the second contact with the force-path layer alone (``bounce_damping_s = 0``,
-    the default) and does not with it; C0 (no force path) is the same run with and without it. The ports stay
-    passive and no reflex trips in either."""
+def test_the_bounce_governor_stops_growth_the_force_path_layer_alone_leaves():
+    """Three springy-table cases, one per strategy, whose bounce grows after the second contact with the
+    force-path layer alone (``bounce_damping_s = 0``) and does not with the bounce governor (the default); C0 (no
+    force path) is the same run with and without it. The ports stay passive and no reflex trips in either."""
     prof = load_profile("profiles/demo.toml")
-    cases = [("C1", "elastic", 1e5, 25, True), ("C3", "elastic", 1e5, 10, True), ("C2", "elastic", 3e4, 0, True),
+    assert prof.safety.passivity.bounce_damping_s > 0.0
+    cases = [("C1", "elastic", 1e5, 10, True), ("C2", "elastic", 1e5, 25, True), ("C3", "elastic", 3e4, 25, True),
              ("C0", "elastic", 1e5, 0, True)]
     docs = {}
-    for name, p in (("on", _bounce_damper(prof, 0.052)), ("off", _bounce_damper(prof, 0.0))):
+    for name, p in (("on", prof), ("off", _bounce_governor(prof, 0.0))):
         got = run_stability(p, cases, workers=1, plot_cases=lambda c: False)["cases"]
         docs[name] = {(c["strategy"], c["stiffness_n_m"], c["delay_ticks"]): c for c in got}
     for key in [(s, k, d) for s, _, k, d, _ in cases if s != "C0"]:
