@@ -227,9 +227,12 @@ class TraceWriterProcess:
         self._put += 1
         self._send_new_logs()
 
-    def close(self, n_rows: int, timeout_s: float = 30.0) -> None:
+    def close(self, n_rows: int, timeout_s: float = 120.0) -> None:
         """Send the last faults and events and the end (the trace's ``n_rows``), and wait (at most
         ``timeout_s``) for the writer process to finish ``trace.csv`` and the MCAP file (summary and footer).
+        The bound is for a hung writer only: past it the writer is killed and the MCAP file has no footer, so it
+        is far above the 0.1-1.4 s a finish takes (30 s truncated a 0.5 s run's recording beside a 2-process
+        load and a real-time process on a 2-core machine).
 
         A writer that failed never fails the run's other outputs: the error stays in :attr:`error` (the MCAP's;
         the session's summary reports it) or :attr:`csv_error`, and :attr:`csv_rows` tells the trace whether

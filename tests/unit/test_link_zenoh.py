@@ -113,8 +113,10 @@ def test_stream_at_1khz_counts_no_loss_and_measures_round_trip_and_offset(link):
     # both ends estimated the offset from round trips: master sees remote = local + 250 s, slave the reverse
     assert ms["clock_offset_s"] == pytest.approx(slave_clock_offset, abs=2e-3)
     assert ss["clock_offset_s"] == pytest.approx(-slave_clock_offset, abs=2e-3)
-    assert 0 < ms["round_trip_us"]["p50"] < 50_000 and ms["round_trip_us"]["n"] > 100
-    assert ss["latency_one_way_us"]["n"] > 100 and ss["latency_one_way_us"]["p50"] < 50_000
+    # a round trip needs the slave's poll to find a new sample: on a loaded host they arrive in bursts and one
+    # poll takes several (89 of 400 beside stress-ng and a real-time process; 350 at load 2), so at least 20
+    assert 0 < ms["round_trip_us"]["p50"] < 50_000 and ms["round_trip_us"]["n"] >= 20
+    assert ss["latency_one_way_us"]["n"] >= 20 and ss["latency_one_way_us"]["p50"] < 50_000
 
 
 def test_malformed_wrong_version_foreign_and_duplicate_bytes_are_dropped_and_counted(link, raw_zenoh_peer):

@@ -44,6 +44,7 @@ def _replay(recording, out, duration_s=2.0, **kw):
     s = build_session(load_profile(DEMO), opts)
     s.run()
     s.trace.close()
+    assert s.trace.writer.error is None, s.trace.writer.error  # run.mcap is whole (its footer written)
     return s, s.summary()
 
 
