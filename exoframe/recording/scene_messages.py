@@ -194,15 +194,18 @@ def _cache_file(slave_urdf: str | None, with_exo: bool) -> Path | None:
     return Path(where) / f"{h.hexdigest()[:32]}.pickle"
 
 
-def cached_models(slave_urdf: str | None, with_exo: bool) -> dict | None:
-    """Both robots' :func:`link_models` from the cache (:data:`CACHE_ENV`), or None when it does not hold them
-    (or the entry is damaged): one file read and unpickle, a few ms."""
+def _cache_path(slave_urdf: str | None, with_exo: bool) -> Path | None:
+    """:func:`_cache_file`, or None when it cannot be named (an unreadable URDF, trimesh's metadata missing)."""
+    try:
+        return _cache_file(slave_urdf, with_exo)
+    except (OSError, ImportError):
+        return None
+
+
+def _read_cache(cache: Path | None) -> dict | None:
+    """The models pickled at ``cache``, or None when there are none there (or the entry is damaged)."""
     import pickle
 
-    try:
-        cache = _cache_file(slave_urdf, with_exo)
-    except (OSError, ImportError):  # (ImportError: trimesh's metadata missing)
-        return None
     if cache is not None and cache.is_file():
         try:
             return pickle.loads(cache.read_bytes())
@@ -211,19 +214,22 @@ def cached_models(slave_urdf: str | None, with_exo: bool) -> dict | None:
     return None
 
 
+def cached_models(slave_urdf: str | None, with_exo: bool) -> dict | None:
+    """Both robots' :func:`link_models` from the cache (:data:`CACHE_ENV`), or None when it does not hold them
+    (or the entry is damaged): one file read and unpickle, a few ms."""
+    return _read_cache(_cache_path(slave_urdf, with_exo))
+
+
 def load_models(slave_urdf: str | None, with_exo: bool) -> dict:
     """Both robots' :func:`link_models` (the slow part: the slave's meshes, ~1.5 s for the Panda), from the
     cache (:data:`CACHE_ENV`) when it holds them; built and cached otherwise (a cache that cannot be written is
     skipped)."""
     import pickle
 
-    models = cached_models(slave_urdf, with_exo)
+    cache = _cache_path(slave_urdf, with_exo)  # named once: hashing the URDF and its meshes' stats
+    models = _read_cache(cache)
     if models is not None:
         return models
-    try:
-        cache = _cache_file(slave_urdf, with_exo)
-    except (OSError, ImportError):
-        cache = None
     from exoframe.view.exo_visual import exo_view_urdf
     from exoframe.view.scene import _load_urdf
 
