@@ -102,28 +102,24 @@ def _cpu_per_tick(n: int, DQ, TAU, Z, B, g) -> dict:
     def empty(*_a) -> None:
         return None
 
-    blocks = max(1, n // BLOCK)
-    per_tick = np.empty(blocks, dtype=np.int64)
-    for j in range(blocks):
-        lo = j * BLOCK
+    def block_ns(lo: int, master, slave) -> int:
+        """Thread CPU time of ticks lo .. lo + BLOCK: the same inputs set, then ``master`` and ``slave`` called."""
         t0 = tns()
         for k in range(lo, lo + BLOCK):
             dq[:] = DQ[k]
             tau[:] = TAU[k]
             ref[2] = Z[k]
             budget = B[k]
-            m_apply(tau, g, dq, budget)
-            s_apply(ref, True, force, 0.5, budget)
-        t1 = tns()
-        for k in range(lo, lo + BLOCK):
-            dq[:] = DQ[k]
-            tau[:] = TAU[k]
-            ref[2] = Z[k]
-            budget = B[k]
-            empty(tau, g, dq, budget)
-            empty(ref, True, force, 0.5, budget)
-        t2 = tns()
-        per_tick[j] = ((t1 - t0) - (t2 - t1)) // BLOCK
+            master(tau, g, dq, budget)
+            slave(ref, True, force, 0.5, budget)
+        return tns() - t0
+
+    blocks = max(1, n // BLOCK)
+    per_tick = np.empty(blocks, dtype=np.int64)
+    for j in range(blocks):  # the layer's block, then the same block with empty calls: their difference per tick
+        lo = j * BLOCK
+        layer = block_ns(lo, m_apply, s_apply)
+        per_tick[j] = (layer - block_ns(lo, empty, empty)) // BLOCK
     out = _percentiles(np.maximum(per_tick, 0))
     out["block"] = BLOCK
     out[DIGEST_KEY] = digest(mp.state, sp.state)
