@@ -111,7 +111,8 @@ def _import_plotting(box: dict) -> None:
 
 
 def main() -> int:
-    """Import the plotting in a lowered thread, read the job from standard input, draw, print the result."""
+    """Import the plotting in a thread (at the normal priority: _import_plotting), read the job from standard
+    input, draw, print the result."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the loop, whose process then ends this one
     box: dict = {}
     t = threading.Thread(target=_import_plotting, args=(box,), daemon=True, name="plot-imports")
