@@ -10,19 +10,10 @@ import time
 from pathlib import Path
 
 import foxglove
-from foxglove.messages import (
-    FrameTransform,
-    FrameTransforms,
-    JointState,
-    JointStates,
-    Log,
-    LogLevel,
-    Quaternion,
-    Timestamp,
-    Vector3,
-)
+from foxglove.messages import FrameTransforms, JointStates, Log, LogLevel, Timestamp
 
 from exoframe.recording import channels as C
+from exoframe.recording.protobuf_wire import FrameTransformsWire, JointStatesWire, timestamp
 from exoframe.view.scene import EXO_BASE_IN_VIEW_M as _EXO_BASE_M
 
 
@@ -63,7 +54,7 @@ class McapMessageWriter:
 
     def __init__(self, path: str | Path, index: dict, session: dict, attachments: dict,
                  exo_joints=None, passive_joints=(), slave_joints=None, slave_urdf=None) -> None:
-        from foxglove.channels import FrameTransformsChannel, JointStatesChannel, LogChannel
+        from foxglove.channels import LogChannel
         from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
         self.path = Path(path)
@@ -73,18 +64,21 @@ class McapMessageWriter:
         self._mcap = foxglove.open_mcap(self.path, allow_overwrite=True, context=self._ctx, writer_options=opts)
         ctx = self._ctx
         self.has_master, self.has_slave = exo_joints is not None, slave_joints is not None
-        self._ch = {C.TF: FrameTransformsChannel(C.TF, context=ctx), C.FAULTS: LogChannel(C.FAULTS, context=ctx),
+        self._ch = {C.TF: self._proto_channel(C.TF, FrameTransforms), C.FAULTS: LogChannel(C.FAULTS, context=ctx),
                     C.EVENTS: LogChannel(C.EVENTS, context=ctx), C.TIMING: self._json_channel(C.TIMING),
                     C.SESSION: self._json_channel(C.SESSION), C.EPISODE: LogChannel(C.EPISODE, context=ctx),
                     C.PASSIVITY: self._json_channel(C.PASSIVITY)}
         if self.has_master:
-            self._ch[C.EXO_JOINT_STATES] = JointStatesChannel(C.EXO_JOINT_STATES, context=ctx)
+            self._ch[C.EXO_JOINT_STATES] = self._proto_channel(C.EXO_JOINT_STATES, JointStates)
             self._ch[C.MASTER_FEEDBACK] = self._json_channel(C.MASTER_FEEDBACK)
         if self.has_slave:
-            self._ch[C.SLAVE_JOINT_STATES] = JointStatesChannel(C.SLAVE_JOINT_STATES, context=ctx)
-            self._ch[C.SLAVE_JOINT_COMMAND] = JointStatesChannel(C.SLAVE_JOINT_COMMAND, context=ctx)
+            self._ch[C.SLAVE_JOINT_STATES] = self._proto_channel(C.SLAVE_JOINT_STATES, JointStates)
+            self._ch[C.SLAVE_JOINT_COMMAND] = self._proto_channel(C.SLAVE_JOINT_COMMAND, JointStates)
             self._ch[C.SLAVE_WRENCH] = self._json_channel(C.SLAVE_WRENCH)
             self._ch[C.SLAVE_STATUS] = self._json_channel(C.SLAVE_STATUS)
+        # the per-row messages go to the SDK's channel core as bytes: its Python ``log`` wrapper's type checks
+        # were 22 µs of a row's 64 µs (9 messages a row)
+        self._raw = {topic: _raw_log(c) for topic, c in self._ch.items()}
         self._ix = index
         self._exo_joints, self._passive, self._slave_joints = exo_joints, tuple(passive_joints), slave_joints
         self._templates()
@@ -97,6 +91,12 @@ class McapMessageWriter:
         self.faults = 0  # fault and reset records written to /faults
         self.started = False
         self.t_last = 0.0
+
+    def _proto_channel(self, topic: str, message_class):
+        """A channel of ``message_class``'s foxglove schema whose messages are protobuf bytes
+        (:mod:`exoframe.recording.protobuf_wire`)."""
+        return foxglove.Channel(topic, schema=message_class.get_schema(), message_encoding="protobuf",
+                                context=self._ctx)
 
     def _json_channel(self, topic: str):
         name, _ = C.JSON_SCHEMAS[topic]
@@ -140,6 +140,7 @@ class McapMessageWriter:
             self._t_wrench = ('{"timestamp":%s,"frame_id":"slave_base","force":{"x":%r,"y":%r,"z":%r},'
                               '"torque":{"x":%r,"y":%r,"z":%r}}')
             self._t_status = '{"timestamp":%s,"engaged":%s,"ik_reached":%s,"ik_residual_m":%r,"sample_t_s":%r}'
+        self._wire_templates()
         self._t_timing = '{"timestamp":%s,"compute_us":%r,"lateness_us":%r,"fault":%s}'
         self._i_pas_m = ix["pas_m_e_in_j"] if self.has_master else None
         self._i_pas_s = ix["pas_s_e_in_j"] if self.has_slave else None
@@ -149,70 +150,76 @@ class McapMessageWriter:
                        + "}")
         self._i_compute, self._i_late, self._i_fault = ix["compute_us"], ix["late_us"], ix["fault"]
 
+    def _wire_templates(self) -> None:
+        """The protobuf templates of the per-row joint states and frames (the names are the run's)."""
+        pose = ("position",)
+        tf_pairs = []
+        if self.has_master:
+            self._w_exo = JointStatesWire([(self._exo_joints, ("position", "velocity", "effort")),
+                                           (self._passive, pose), (C.ARM_LENGTH_JOINTS, pose)])
+            tf_pairs += [("world", "exo_base"), ("exo_base", "exo_ee")]
+        if self.has_slave:
+            self._w_slave = JointStatesWire([(self._slave_joints, ("position", "velocity"))])
+            tf_pairs += [("world", "slave_base"), ("slave_base", "slave_ee"), ("slave_base", "target")]
+        self._w_tf = FrameTransformsWire(tf_pairs)
+        self._w_tf_scene = None  # with the robots' link frames, built at the first scene tick
+        self._exo_base_pose = tuple(_EXO_BASE_M) + (0.0, 0.0, 0.0, 1.0)
+
     def write_row(self, r: list) -> None:
         """One trace row (a list of floats) as one message on every per-tick channel."""
         t_s = r[0]
         t = _ns(t_s)
         ts = _stamp(t)
         sec, nsec = divmod(t, 1_000_000_000)
-        stamp = Timestamp(sec=sec, nsec=nsec)
-        tf = []
-        ch = self._ch
+        pb_stamp = timestamp(sec, nsec)
+        poses = []
+        ch = self._raw
         if self.has_master:
-            q, dq, tau = self._i_qh, self._i_dqh, self._i_tau
-            joints = [JointState(name=name, position=r[q + j], velocity=r[dq + j], effort=r[tau + j])
-                      for j, name in enumerate(self._exo_joints)]
-            p = self._i_pas
-            joints += [JointState(name=name, position=r[p + j]) for j, name in enumerate(self._passive)]
-            a = self._i_arm
-            joints += [JointState(name=C.ARM_LENGTH_JOINTS[0], position=r[a]),
-                       JointState(name=C.ARM_LENGTH_JOINTS[1], position=r[a + 1])]
-            ch[C.EXO_JOINT_STATES].log(JointStates(timestamp=stamp, joints=joints), log_time=t)
+            q, dq, tau, p, a, n = self._i_qh, self._i_dqh, self._i_tau, self._i_pas, self._i_arm, len(self._exo_joints)
+            ch[C.EXO_JOINT_STATES](self._w_exo.encode(pb_stamp, (
+                r[q: q + n], r[dq: dq + n], r[tau: tau + n], r[p: p + len(self._passive)], r[a: a + 2])),
+                t)
             e = self._i_eeh
-            tf.append(_placed(stamp, "world", "exo_base", _EXO_BASE_M, (0.0, 0.0, 0.0, 1.0)))
-            tf.append(FrameTransform(timestamp=stamp, parent_frame_id="exo_base", child_frame_id="exo_ee",
-                                     translation=Vector3(x=r[e], y=r[e + 1], z=r[e + 2]),
-                                     rotation=Quaternion(x=r[e + 3], y=r[e + 4], z=r[e + 5], w=r[e + 6])))
+            poses += [self._exo_base_pose, r[e: e + 7]]
             fb, fr, qd = self._i_fb, self._i_fref, self._i_qd
-            dq_ff = [r[qd + j] - r[q + j] for j in range(len(self._exo_joints))]
+            dq_ff = [r[qd + j] - r[q + j] for j in range(n)]
             vals = r[fb: fb + 6] + r[fr: fr + 3] + [r[self._i_alpha]]
             body = _fmt(self._t_fb.replace("%s", ts, 1).replace('"feedback_ok":%s',
                                                                   '"feedback_ok":' + _bool(r[self._i_fbok])),
                         vals + dq_ff)
-            ch[C.MASTER_FEEDBACK].log(body, log_time=t)
+            ch[C.MASTER_FEEDBACK](body, t)
         if self.has_slave:
-            q, dq = self._i_qr, self._i_dqr
-            joints = [JointState(name=name, position=r[q + j], velocity=r[dq + j])
-                      for j, name in enumerate(self._slave_joints)]
-            ch[C.SLAVE_JOINT_STATES].log(JointStates(timestamp=stamp, joints=joints), log_time=t)
+            q, dq, n = self._i_qr, self._i_dqr, len(self._slave_joints)
+            ch[C.SLAVE_JOINT_STATES](self._w_slave.encode(pb_stamp, (r[q: q + n], r[dq: dq + n])), t)
             q, dq = self._i_qc, self._i_dqc
-            joints = [JointState(name=name, position=r[q + j], velocity=r[dq + j])
-                      for j, name in enumerate(self._slave_joints)]
-            ch[C.SLAVE_JOINT_COMMAND].log(JointStates(timestamp=stamp, joints=joints), log_time=t)
-            tf.append(_identity(stamp, "world", "slave_base"))
-            for first, child in ((self._i_eer, "slave_ee"), (self._i_tgt, "target")):
-                e = first
-                tf.append(FrameTransform(timestamp=stamp, parent_frame_id="slave_base", child_frame_id=child,
-                                         translation=Vector3(x=r[e], y=r[e + 1], z=r[e + 2]),
-                                         rotation=Quaternion(x=r[e + 3], y=r[e + 4], z=r[e + 5], w=r[e + 6])))
+            ch[C.SLAVE_JOINT_COMMAND](self._w_slave.encode(pb_stamp, (r[q: q + n], r[dq: dq + n])),
+                                          t)
+            e, g = self._i_eer, self._i_tgt
+            poses += [_IDENTITY_POSE, r[e: e + 7], r[g: g + 7]]
             w = self._i_w
-            ch[C.SLAVE_WRENCH].log(_fmt(self._t_wrench.replace("%s", ts, 1), r[w: w + 6]), log_time=t)
+            ch[C.SLAVE_WRENCH](_fmt(self._t_wrench.replace("%s", ts, 1), r[w: w + 6]), t)
             st = (self._t_status.replace("%s", ts, 1).replace("%s", _bool(r[self._i_eng]), 1)
                   .replace("%s", _bool(r[self._i_reached]), 1))
-            ch[C.SLAVE_STATUS].log(_fmt(st, [r[self._i_resid], r[self._i_sample_t]]), log_time=t)
+            ch[C.SLAVE_STATUS](_fmt(st, [r[self._i_resid], r[self._i_sample_t]]), t)
+        wire = self._w_tf
         scene = self._scene.due(t_s)
         if scene:  # the robots' link frames, the wrench arrow and (when due) the robots themselves
-            tf += [_placed(stamp, *tr) for tr in self._scene.link_transforms(r)]
+            links = self._scene.link_transforms(r)
+            pairs = self._w_tf.pairs + [(parent, child) for parent, child, _, _ in links]
+            if self._w_tf_scene is None or self._w_tf_scene.pairs != pairs:
+                self._w_tf_scene = FrameTransformsWire(pairs)
+            wire = self._w_tf_scene
+            poses += [(*xyz, *xyzw) for _, _, xyz, xyzw in links]
             n_robots = self._scene.robots_written
-            self._scene.write(r, t, stamp)
+            self._scene.write(r, t, Timestamp(sec=sec, nsec=nsec))
             self.messages += (self._scene.wrench is not None) + self._scene.robots_written - n_robots
         self._last_row = r
-        ch[C.TF].log(FrameTransforms(transforms=tf), log_time=t)
+        ch[C.TF](wire.encode(pb_stamp, poses), t)
         tm = self._t_timing.replace("%s", ts, 1).replace("%s", _bool(r[self._i_fault]), 1)
-        ch[C.TIMING].log(_fmt(tm, [r[self._i_compute], r[self._i_late]]), log_time=t)
+        ch[C.TIMING](_fmt(tm, [r[self._i_compute], r[self._i_late]]), t)
         pv = (r[self._i_pas_m: self._i_pas_m + 4] if self.has_master else []) + (
             r[self._i_pas_s: self._i_pas_s + 4] if self.has_slave else [])
-        ch[C.PASSIVITY].log(_fmt(self._t_pas.replace("%s", ts, 1), pv), log_time=t)
+        ch[C.PASSIVITY](_fmt(self._t_pas.replace("%s", ts, 1), pv), t)
         self.messages += 4 + 4 * self.has_slave + 2 * self.has_master
         self.t_last = t_s
 
@@ -248,6 +255,14 @@ class McapMessageWriter:
         self._mcap.close()
 
 
+def _raw_log(channel):
+    """``log(bytes, log_time_ns)`` of ``channel``: its core's method where the SDK has one."""
+    base = getattr(channel, "base", None)
+    if base is not None and hasattr(base, "log"):
+        return base.log
+    return lambda data, log_time: channel.log(data, log_time=log_time)
+
+
 def _bool(x: float) -> str:
     return "true" if x > 0.5 else "false"
 
@@ -257,12 +272,5 @@ def _stamp_obj(t_s: float):
     return Timestamp(sec=sec, nsec=nsec)
 
 
-def _placed(stamp, parent: str, child: str, xyz, xyzw):
-    return FrameTransform(timestamp=stamp, parent_frame_id=parent, child_frame_id=child,
-                          translation=Vector3(x=xyz[0], y=xyz[1], z=xyz[2]),
-                          rotation=Quaternion(x=xyzw[0], y=xyzw[1], z=xyzw[2], w=xyzw[3]))
-
-
-def _identity(stamp, parent: str, child: str):
-    return FrameTransform(timestamp=stamp, parent_frame_id=parent, child_frame_id=child,
-                          translation=Vector3(x=0.0, y=0.0, z=0.0), rotation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))
+#: the slave's base in the world: the origin (the exo's base is placed beside it, as in the live view)
+_IDENTITY_POSE = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
