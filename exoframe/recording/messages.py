@@ -21,16 +21,22 @@ def _ns(t_s: float) -> int:
     return int(round(t_s * 1e9))
 
 
+#: the JSON channels' numbers: 17 significant digits, which read back as the exact double (``repr``'s shortest
+#: such string took 20 µs of a row's 70 in the writer process, this 13 µs; 9 digits, 6.5 µs, lost the last bits
+#: of values the trace holds exactly, e.g. ``compute_us``)
+JSON_NUM = "%.17g"
+
+
 def _json_num(x: float) -> str:
-    return repr(x) if math.isfinite(x) else "null"
+    return JSON_NUM % x if math.isfinite(x) else "null"
 
 
 def _fmt(template: str, vals: list) -> bytes:
-    """``template % vals`` with ``%r`` numbers; a non-finite value (JSON has none) becomes null."""
+    """``template % vals`` with :data:`JSON_NUM` numbers; a non-finite value (JSON has none) becomes null."""
     s = sum(vals)
     if s - s == 0.0:  # all finite (a NaN or an inf anywhere makes this NaN)
         return (template % tuple(vals)).encode()
-    return (template.replace("%r", "%s") % tuple(_json_num(v) for v in vals)).encode()
+    return (template.replace(JSON_NUM, "%s") % tuple(_json_num(v) for v in vals)).encode()
 
 
 def _stamp(t_ns: int) -> str:
@@ -149,6 +155,9 @@ class McapMessageWriter:
                        + ',"slave":' + ('{"e_in_j":%r,"e_out_j":%r,"w_j":%r,"beta":%r}' if self.has_slave else "null")
                        + "}")
         self._i_compute, self._i_late, self._i_fault = ix["compute_us"], ix["late_us"], ix["fault"]
+        for name in ("_t_fb", "_t_wrench", "_t_status", "_t_timing", "_t_pas"):  # written with %r: readable
+            if getattr(self, name) is not None:
+                setattr(self, name, getattr(self, name).replace("%r", JSON_NUM))
 
     def _wire_templates(self) -> None:
         """The protobuf templates of the per-row joint states and frames (the names are the run's)."""
