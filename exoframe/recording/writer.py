@@ -190,9 +190,15 @@ class TraceWriterProcess:
             return
         os.set_blocking(self._fd, False)  # from here on the loop never waits on the channel
 
-    def wait_ready(self) -> bool:
-        """Wait for the child's start-up (at most ``START_TIMEOUT_S``): True when it is ready to take blocks,
-        False when it failed (:attr:`error`). The loop never needs to: a block before that goes by the spill."""
+    def wait_ready(self, timeout_s: float | None = None) -> bool:
+        """Wait for the child's start-up (at most ``timeout_s``, default ``START_TIMEOUT_S``): True when it is
+        ready to take blocks, False when it failed (:attr:`error`) or is still starting. The loop never needs to:
+        a block before that goes by the spill."""
+        t = self._handshake
+        if t is not None and timeout_s is not None:
+            t.join(timeout_s)
+            if t.is_alive():
+                return False
         self._started(wait=True)
         return not self._closed
 

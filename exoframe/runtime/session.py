@@ -71,6 +71,10 @@ class RunOptions:
     extras: dict = field(default_factory=dict)
 
 
+#: the longest a real-clock loop waits for the recording writer's start-up before its first tick, s
+READY_WAIT_S = 5.0
+
+
 class Session:
     """Both stations on one clock, joined by an in-process link, run by the one :class:`TickLoop`."""
 
@@ -145,6 +149,14 @@ class Session:
         stations' control path; ``after_tick(i, t)`` after each tick's timed part (the live view's feed)."""
         bt = (lambda i, t: before_tick(self, i, t)) if before_tick is not None else None
         tm = (lambda t, i: telemetry(t, i, self.telemetry_values())) if telemetry is not None else None
+        writer = self.trace.writer if self.trace is not None else None
+        if writer is not None and self.opts.clock == "real":
+            # a paced loop starts once the recording writer's start-up (its imports, the robots' models: ~0.3 s
+            # of CPU) is over, so that burst never shares the machine with the first second of ticks (on a
+            # 2-core VM it raised the loop thread's CPU per tick over a 3 s run by ~10 %); a sim-clock run has
+            # no deadline to protect and does not wait (its blocks wait in the spill file); a writer slower than
+            # READY_WAIT_S to start is not waited for further (its blocks go by the spill, as before)
+            writer.wait_ready(timeout_s=READY_WAIT_S)
         try:
             self.loop.run(before_tick=bt, after_tick=after_tick, progress=progress, telemetry=tm,
                           telemetry_every=max(1, int(round(self.opts.rate_hz / telemetry_hz))))

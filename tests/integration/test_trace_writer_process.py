@@ -98,12 +98,14 @@ def test_a_dead_writer_process_still_gives_the_whole_trace_csv(tmp_path):
 
 
 def _writer_threads(pid: int, want_lowered: bool) -> tuple[list, list]:
-    """The writer process's threads other than its main one, and those at WRITER_NICE (waiting up to 30 s for
-    the worker to exist and, when ``want_lowered``, to have lowered itself)."""
+    """The writer process's threads other than its main one, and those at WRITER_NICE under SCHED_BATCH (waiting
+    up to 30 s for the worker to exist and, when ``want_lowered``, to have lowered itself: it sets its nice value,
+    then its policy, so a thread seen between the two is not lowered yet)."""
     deadline = time.monotonic() + 30.0
     while True:
         workers = [t for t in os.listdir(f"/proc/{pid}/task") if int(t) != pid]
-        lowered = [t for t in workers if os.getpriority(os.PRIO_PROCESS, int(t)) == WRITER_NICE]
+        lowered = [t for t in workers if os.getpriority(os.PRIO_PROCESS, int(t)) == WRITER_NICE
+                   and os.sched_getscheduler(int(t)) == os.SCHED_BATCH]
         if (lowered if want_lowered else workers) or time.monotonic() > deadline:
             return workers, lowered
         time.sleep(0.01)
@@ -142,3 +144,62 @@ def test_beside_a_sim_clock_loop_the_writer_keeps_its_priority(tmp_path):
     s.run()
     s.trace.close()
     assert (tmp_path / "trace.csv").read_bytes() == _expected_csv(s.trace)
+
+
+def _spawn_stopped(monkeypatch, resume_after_s=None):
+    """Make the next writer process start stopped (SIGSTOP at spawn), resumed after ``resume_after_s`` (None:
+    by the test): its start-up, which would otherwise race the session's set-up, is then late for certain."""
+    import subprocess
+    import threading
+
+    import exoframe.recording.writer as writer_module
+
+    spawned, real_popen = [], subprocess.Popen
+
+    def popen_stopped(*args, **kwargs):
+        p = real_popen(*args, **kwargs)
+        os.kill(p.pid, signal.SIGSTOP)
+        spawned.append(p)
+        if resume_after_s is not None:
+            threading.Timer(resume_after_s, os.kill, (p.pid, signal.SIGCONT)).start()
+        return p
+
+    monkeypatch.setattr(writer_module.subprocess, "Popen", popen_stopped)
+    return spawned
+
+
+def test_a_real_clock_loop_starts_once_the_writer_is_ready(tmp_path, monkeypatch):
+    """The writer's start-up (imports, the robots' models) is over before a paced loop's first tick, so it never
+    shares the machine with the first ticks: here it is held back 0.5 s past its spawn."""
+    _spawn_stopped(monkeypatch, resume_after_s=0.5)
+    s = _session(tmp_path, 20, mcap=True, clock="real")
+    seen = {}
+
+    def before_tick(sess, i, t):  # noqa: ARG001
+        if i == 0:
+            seen["ready_at_first_tick"] = sess.trace.writer._started()
+
+    s.run(before_tick=before_tick)
+    s.trace.close()
+    assert seen["ready_at_first_tick"] is True
+    assert s.trace.writer.error is None and s.trace.writer.csv_rows == 20
+
+
+def test_a_writer_stalled_in_its_start_up_is_waited_for_at_most_the_timeout(tmp_path, monkeypatch):
+    """Stopped (SIGSTOP) the moment it is spawned, so it cannot say ready: ``wait_ready(timeout_s)`` gives up
+    after the timeout (False) and the writer is still there; resumed, it becomes ready and writes every row."""
+    spawned = _spawn_stopped(monkeypatch)
+    s = _session(tmp_path, 20, mcap=True)
+    w = s.trace.writer
+    assert spawned and w._proc is spawned[0]
+    try:
+        t0 = time.monotonic()
+        ready = w.wait_ready(timeout_s=0.3)
+        waited = time.monotonic() - t0
+    finally:
+        os.kill(w._proc.pid, signal.SIGCONT)
+    assert ready is False and 0.3 <= waited < 5.0 and w._proc.poll() is None
+    assert w.wait_ready() is True
+    s.run()
+    s.trace.close()
+    assert w.error is None and w.csv_rows == 20
