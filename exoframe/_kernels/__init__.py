@@ -7,6 +7,7 @@ the rows and entries of the arrays they share (module constants, which numba com
 * ``exo_model`` -- :mod:`exoframe.exo.model` (handle frame, position IK, arm-length extensions);
 * ``chain``, ``newton``, ``rotations`` -- :mod:`exoframe.kinematics` (``chain``, ``newton``, ``rotations``);
 * ``slave_station`` -- :mod:`exoframe.runtime.slave`;
+* ``trace_row`` -- :mod:`exoframe.runtime.trace` (the tick's values gathered into the trace's row);
 * ``common`` -- the argument types, :func:`~exoframe._kernels.common.entry` and helpers they share.
 
 Plugins use the public helpers instead (e.g. :class:`exoframe.kinematics.ChainPose`).

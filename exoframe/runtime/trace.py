@@ -111,6 +111,24 @@ def _contiguous_runs(pairs) -> tuple:
     return tuple(runs)
 
 
+def _gather_table(pairs) -> np.ndarray | None:
+    """The table of :func:`~exoframe._kernels.trace_row.gather_row` for the (column slice, source) pairs: each
+    source's first column, data address, length and stride; None when a source is not a 1-D float64 array with a
+    positive stride (the runs' ``np.concatenate`` then copy every source)."""
+    from exoframe._kernels.trace_row import TABLE_COLS
+
+    rows = []
+    for dst, src in pairs:
+        if not (isinstance(src, np.ndarray) and src.dtype == np.float64 and src.ndim == 1):
+            return None
+        if src.shape[0] == 0:  # nothing to copy (numpy gives an empty array a stride of 0)
+            continue
+        if not (src.strides[0] > 0 and src.strides[0] % 8 == 0):
+            return None
+        rows.append((dst.start, src.ctypes.data, src.shape[0], src.strides[0] // 8))
+    return np.array(rows, dtype=np.int64).reshape(-1, TABLE_COLS)
+
+
 def trace_columns(master_joints=None, slave_joints=None) -> list[str]:
     """The layout of a trace recording the given sides (None: that side is not in this run)."""
     cols = ["t_s"]
@@ -182,7 +200,14 @@ class TraceWriter:
                 self._spill.close()
                 raise
             self._open = True
-        self._copies = _contiguous_runs(self._bind())
+        pairs = self._bind()
+        self._copies = _contiguous_runs(pairs)  # keeps a reference to every source: their addresses hold
+        self._table = _gather_table(pairs) if pairs else None
+        if self._table is not None:
+            from exoframe._kernels.common import entry
+            from exoframe._kernels.trace_row import gather_row
+
+            self._gather = entry(gather_row)
         ix = self.index
         self._c_fault, self._c_compute, self._c_late = ix["fault"], ix["compute_us"], ix["late_us"]
         if master is not None:
@@ -233,8 +258,11 @@ class TraceWriter:
         row[0] = t_s
         row[self._c_compute] = compute_us
         row[self._c_late] = late_us
-        for dst, srcs in self._copies:  # one C call per run of adjacent columns (19 copies: 4.5 -> 1.9 us)
-            np.concatenate(srcs, out=row[dst])
+        if self._table is not None:  # one compiled call from the sources' addresses (21 sources: 5.4 -> 2.1 us)
+            self._gather(row, self._table)
+        else:  # one C call per run of adjacent columns
+            for dst, srcs in self._copies:
+                np.concatenate(srcs, out=row[dst])
         m, s = self.master, self.slave
         fault = False
         if m is not None:

@@ -43,3 +43,48 @@ def test_runs_join_only_adjacent_spans_and_refuse_a_wrong_shape():
     assert [(r.start, r.stop, len(srcs)) for r, srcs in runs] == [(0, 6, 3), (7, 8, 1)]
     with pytest.raises(ValueError, match="shape"):
         _contiguous_runs([(slice(0, 3), a)])
+
+
+def test_the_compiled_gather_copies_what_numpy_indexing_gives():
+    """From the sources' addresses, strided views and a reversed-then-copied array included, against numpy's
+    own slicing (the independent reference); a zero-length source is left out of the table."""
+    from exoframe._kernels.trace_row import gather_row
+    from exoframe.runtime.trace import _gather_table
+
+    rng = np.random.default_rng(11)
+    big = rng.normal(size=(4, 9))
+    sources = [rng.normal(size=7), big[:, 2], big[1, ::3], np.ascontiguousarray(rng.normal(size=5)[::-1]),
+               np.empty(0), big.ravel()[5:6]]
+    pairs, col = [], 3
+    for src in sources:
+        pairs.append((slice(col, col + src.shape[0]), src))
+        col += src.shape[0] + 1  # a gap column the gather must leave alone
+    table = _gather_table(pairs)
+    assert table.shape == (5, 4)  # the empty source has no row
+    row = np.full(col + 2, -1.0)
+    gather_row(row, table)
+    want = np.full(col + 2, -1.0)
+    for dst, src in pairs:
+        want[dst] = src
+    np.testing.assert_array_equal(row, want)
+
+
+@pytest.mark.parametrize("bad", [np.zeros(3, np.float32), np.zeros((3, 1)), np.zeros(6)[::-2], [0.0, 1.0, 2.0]])
+def test_a_source_the_gather_cannot_read_falls_back_to_concatenate(bad):
+    from exoframe.runtime.trace import _gather_table
+
+    assert _gather_table([(slice(0, 2), np.zeros(2)), (slice(2, 5), bad)]) is None
+
+
+def test_the_gather_and_the_concatenate_fallback_record_the_same_row(session):
+    m, s = session.master, session.slave
+    rng = np.random.default_rng(5)
+    m.state.q_rad[:] = rng.normal(size=m.state.q_rad.shape)
+    s.state.wrench_n[:] = rng.normal(size=6)
+    t = TraceWriter(4, m, s)
+    assert t._table is not None
+    t.record(0.5, 12.0, 3.0)
+    t._table = None  # the fallback path
+    t.record(0.5, 12.0, 3.0)
+    rows = t.rows()
+    np.testing.assert_array_equal(rows[0], rows[1])
