@@ -43,12 +43,12 @@ from exoframe.recording import channels as C
 from exoframe.runtime.placement import place_side_process
 from exoframe.runtime.side_process import side_process_env
 
-#: blocks the ring holds (at 10 rows a block and 500 Hz: 2.6 s of backlog)
+#: blocks the ring holds (a session's block is 50 ms of rows: 6.4 s of backlog at any rate)
 RING_BLOCKS = 128
 #: the longest span of session time the file may hold unflushed, s
 FLUSH_PERIOD_S = 0.1
-#: the writer process sleeps this long after each batch of frames, s: at 1 kHz and 10 rows a block it then
-#: takes ~5 blocks per wake-up instead of waking 100 times a second beside the loop
+#: the writer process sleeps this long after each batch of frames, s: with 50 ms blocks it then takes about
+#: one block per wake-up, 20 wake-ups a second beside the loop at any rate
 BATCH_PERIOD_S = 0.05
 #: the writer process's nice value (19: the lowest priority; it never preempts the loop)
 WRITER_NICE = 19
@@ -147,6 +147,9 @@ class TraceWriterProcess:
         self._mm = mmap.mmap(ring_fd, size)
         self._done = np.ndarray((1,), np.int64, self._mm, 0)
         self._ring = np.ndarray((RING_BLOCKS, rows, ncol), np.float64, self._mm, RING_OFFSET)
+        # every page touched now (1-3 ms for the 3-6 MB ring): the loop's first pass through the ring otherwise
+        # took a page fault per 4 kB it copied (a 1 kHz block's hand-over: 56-82 µs, pre-touched 28-31 µs)
+        self._ring.fill(0.0)
         self._frame = bytearray(FRAME.size + BLOCK_PAYLOAD.size)
         FRAME.pack_into(self._frame, 0, BLOCK, BLOCK_PAYLOAD.size)
         self._stderr = tempfile.TemporaryFile()

@@ -63,9 +63,12 @@ CONTACT_METRIC_N = 0.5
 #: feedback can act on it (a 2 kg arm on a 3e4 N/m surface rings at pi * sqrt(m / K) = 26 ms per half period);
 #: the metrics report its peak apart from the sustained contact's
 FIRST_TOUCH_S = 0.05
-#: rows a streamed trace holds in memory and hands to the writer process at once: 20 ms at 500 Hz (a copy of
-#: ~13 kB after the tick's timed part); a killed run loses at most this many rows
-BLOCK_ROWS = 10
+#: rows a streamed trace holds in memory and hands to the writer process at once, at most (a session's block is
+#: 50 ms of ticks, up to this: 25 rows at 500 Hz, 50 at 1 kHz, a copy of ~47 kB after the tick's timed part); a
+#: killed run loses at most one block. Each hand-over is two system calls (the spill file's write, the
+#: channel's) plus the ring's copy: 10-row blocks took 60-85 µs each, 6-8.5 µs a tick of the 1 kHz loop (2-3 %
+#: of its CPU); 50-row blocks take 100-114 µs, 2.0-2.3 µs a tick
+BLOCK_ROWS = 50
 #: the CSV number format (``np.savetxt``'s ``fmt``)
 CSV_FMT = "%.9g"
 _POSE = ("x", "y", "z", "qx", "qy", "qz", "qw")

@@ -217,11 +217,13 @@ def test_a_stalled_writer_process_drops_blocks_and_never_stalls_the_loop(tmp_pat
     dropped from the ring and counted, every tick still runs, and the resumed writer reads the dropped blocks
     from the spill file: the MCAP and trace.csv hold every tick, in order."""
     from exoframe.recording.writer import RING_BLOCKS
+    from exoframe.runtime.trace import BLOCK_ROWS
 
-    ticks = 1500  # 150 blocks of 10 rows at 500 Hz: 22 more than the ring holds
+    block_rows = max(1, min(BLOCK_ROWS, int(RATE_HZ * 0.05)))  # the session's block: 50 ms of rows
+    ticks = (RING_BLOCKS + 22) * block_rows  # 22 blocks more than the ring holds
     s = build_session(load_profile(DEMO), RunOptions(duration_s=ticks / RATE_HZ, rate_hz=RATE_HZ,
                                                      out_dir=str(tmp_path)))
-    block_rows = s.trace.buffer.shape[0]
+    assert s.trace.buffer.shape[0] == block_rows
     assert s.recorder.wait_ready()  # started (its start-up overlaps the set-up), then stopped
     os.kill(s.recorder.pid, signal.SIGSTOP)
     try:

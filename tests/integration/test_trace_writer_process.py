@@ -14,7 +14,7 @@ from mcap.reader import make_reader
 from exoframe.profile import load_profile
 from exoframe.recording.writer import RING_BLOCKS, WRITER_NICE
 from exoframe.runtime import RunOptions, build_session
-from exoframe.runtime.trace import CSV_FMT
+from exoframe.runtime.trace import BLOCK_ROWS, CSV_FMT
 
 DEMO = str(Path(__file__).resolve().parents[2] / "profiles/demo.toml")
 RATE_HZ = 500.0
@@ -44,14 +44,16 @@ def _wait_drained(writer, timeout_s=30.0):
 
 
 def test_a_stalled_writer_leaves_no_gap_in_trace_csv_or_the_mcap(tmp_path):
-    """The writer process stopped for the first 1400 ticks (140 blocks, 12 more than the ring holds): meanwhile
-    the loop's process writes no CSV text at all; resumed, the writer reads the 12 blocks it missed from the spill
-    file in their place (later blocks came through the ring), the finished trace.csv is byte-identical to numpy's
+    """The writer process stopped for the first 140 blocks (12 more than the ring holds): meanwhile the loop's
+    process writes no CSV text at all; resumed, the writer reads the 12 blocks it missed from the spill file in
+    their place (later blocks came through the ring), the finished trace.csv is byte-identical to numpy's
     formatting of the rows, and the MCAP has every tick in file order."""
-    ticks, resume_at = 2000, 1400
+    block_rows = max(1, min(BLOCK_ROWS, int(RATE_HZ * 0.05)))  # the session's block (50 ms of rows)
+    resume_at = (RING_BLOCKS + 12) * block_rows
+    ticks = resume_at + 600
     s = _session(tmp_path, ticks, mcap=True)
     w = s.trace.writer
-    block_rows = s.trace.buffer.shape[0]
+    assert s.trace.buffer.shape[0] == block_rows
     header = (",".join(s.trace.columns) + "\n").encode()
     seen = {}
 
