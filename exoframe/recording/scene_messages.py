@@ -98,8 +98,11 @@ class UrdfJoints:
                                               float(mim.get("offset", 0.0)))
             parent, child = j.find("parent").get("link"), j.find("child").get("link")
             children.add(child)
+            # plain float tuples: the writer evaluates every joint 50 times a second, and numpy scalars made
+            # that 133 µs a call
             self.joints.append((j.get("name"), f"{prefix}/{parent}", f"{prefix}/{child}", j.get("type"),
-                                np.array(xyz), matrix_quat_xyzw(rot), axis, rot @ axis, mimic))
+                                tuple(float(x) for x in xyz), tuple(float(x) for x in matrix_quat_xyzw(rot)),
+                                tuple(float(x) for x in axis), tuple(float(x) for x in rot @ axis), mimic))
         links = [el.get("name") for el in root.findall("link")]
         roots = [n for n in links if n not in children]
         #: the tree's root link (the robot's base frame)
@@ -115,12 +118,13 @@ class UrdfJoints:
             if mimic is not None:
                 v = mimic[1] * q.get(mimic[0], 0.0) + mimic[2]
             if kind == "prismatic":
-                out.append((parent, child, tuple(t0 + axis_p * v), q0))
+                out.append((parent, child, (t0[0] + axis_p[0] * v, t0[1] + axis_p[1] * v, t0[2] + axis_p[2] * v),
+                            q0))
             elif kind in ("revolute", "continuous"):
                 c, s = math.cos(0.5 * v), math.sin(0.5 * v)
-                out.append((parent, child, tuple(t0), _quat_mul_xyzw(q0, (s * axis[0], s * axis[1], s * axis[2], c))))
+                out.append((parent, child, t0, _quat_mul_xyzw(q0, (s * axis[0], s * axis[1], s * axis[2], c))))
             else:
-                out.append((parent, child, tuple(t0), q0))
+                out.append((parent, child, t0, q0))
         return out
 
 
