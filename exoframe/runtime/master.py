@@ -92,6 +92,10 @@ class MasterStation:
         self.passivity = MasterPassivity(self.dt, profile.safety.passivity.enabled)
         self._pas_state = self.passivity.state
         self._rep_energy = self.report.energy_j  # [E_in,S, E_out,S] as the slave last reported
+        # the command path's hand-pose filter (exoframe.control.command_filter): the sent pose only
+        from exoframe.control.command_filter import CommandFilter
+
+        self.command_filter = CommandFilter(self.dt, profile.teleop.command_filter_tau_s)
         self.sample.energy_j[2] = self.lambda_f if getattr(parts.feedback, "reflects_force", True) else 0.0
         # the last reading the sensor check accepted: a rejected reading feeds no torque, the safe torque
         # included. Its damping uses the last accepted speed (copied here on accepted ticks only); its gravity
@@ -189,6 +193,8 @@ class MasterStation:
         smp = self.sample  # q, dq and arm lengths are already in it (shared memory with the state)
         smp.ee_pos_m[:] = exo.ee_pos_m
         smp.ee_quat_xyzw[:] = exo.ee_quat_xyzw
+        if sensor_ok:  # the pose the slave is sent, low-passed (only accepted readings advance the filter)
+            self.command_filter.apply(smp.ee_pos_m, smp.ee_quat_xyzw)
         flags = FLAG_ENGAGED if self.engaged else 0
         if self.estop.active:
             flags |= FLAG_ESTOP

@@ -151,7 +151,9 @@ def write_report_md(summary: dict, path: str | Path, plots: list[str]) -> Path:
         lag = e2e.get("lag_ms")
         lines.append(f"- end to end (slave end-effector vs the scaled master pose at the same instant): RMS "
                      f"{e2e['tracking_rms_m'] * 1e3:.3f} mm, max {e2e['tracking_max_m'] * 1e3:.3f} mm, lag "
-                     + (f"{lag:.1f} ms" if lag is not None else "n/a"))
+                     + (f"{lag:.1f} ms" if lag is not None else "n/a")
+                     + (f" (after the master's command filter, whose lag {e2e['command_filter_lag_ms']:.2f} ms "
+                        "comes before it)" if e2e.get("command_filter_lag_ms") else ""))
     rt = summary.get("haptic_round_trip_ms") or {}
     if rt.get("p50") is not None:
         lines.append(f"- haptic round trip (master sample to the torque computed from its answer): p50 "

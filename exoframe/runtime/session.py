@@ -178,9 +178,13 @@ class Session:
 
     def end_to_end(self) -> dict:
         """The slave end-effector against the scaled master pose at the same instant, and the lag between them
-        (:func:`~exoframe.runtime.end_to_end.end_to_end_metrics`; one clock)."""
+        (:func:`~exoframe.runtime.end_to_end.end_to_end_metrics`; one clock). The pose is the one the master
+        sent, after its command filter; ``command_filter_lag_ms`` is that filter's stated lag, which comes on
+        top (:mod:`exoframe.control.command_filter`)."""
         rows = self.trace.rows() if self.trace is not None else np.empty((0, 0))
-        return end_to_end_metrics(rows, self.trace.index if self.trace is not None else {}, 1.0 / self.opts.rate_hz)
+        out = end_to_end_metrics(rows, self.trace.index if self.trace is not None else {}, 1.0 / self.opts.rate_hz)
+        out["command_filter_lag_ms"] = self.master.command_filter.lag_s * 1e3
+        return out
 
     def stage_us_per_tick(self) -> dict:
         """Mean time per tick of each station stage, us."""

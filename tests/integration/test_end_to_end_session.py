@@ -14,6 +14,9 @@ import pytest
 
 pytest.importorskip("pybullet")
 
+from scipy.signal import lfilter  # noqa: E402
+
+from exoframe.control.command_filter import stage_gain  # noqa: E402
 from exoframe.profile import load_profile  # noqa: E402
 from exoframe.runtime import RunOptions, build_session  # noqa: E402
 
@@ -38,6 +41,9 @@ def test_lag_reads_the_injected_link_delay_within_one_tick(runs):
     lag10 = runs[10][1]["end_to_end"]["lag_ms"]
     assert abs(lag10 - 10 * DT * 1e3) <= DT * 1e3, lag10
     assert abs(lag0) <= DT * 1e3, lag0  # without a delay only the slave's own servo lag, under a tick
+    # measured from the pose the master sent: the command filter's stated lag comes before it, and is reported
+    lag_f = runs[0][0].master.command_filter.lag_s * 1e3
+    assert runs[0][1]["end_to_end"]["command_filter_lag_ms"] == lag_f == pytest.approx(6.17, abs=0.01)
     # the servo metric does not see the delay; the end-to-end one does
     s10 = runs[10][1]
     assert s10["tracking_rms_m"] < 0.5e-3
@@ -50,8 +56,12 @@ def test_error_is_against_the_master_pose_at_the_same_instant(runs, delay):
     rows, idx = sess.trace.rows(), sess.trace.index
     # independent route: the master's recorded hand pose of the same tick through the mapping's latched eq. 5
     # position map p* = A p_h + b (A = s R_ms, b from the latch), not the slave's target rows
+    # the master sends its hand pose through the command filter (exoframe.control.command_filter: two
+    # matched-pole first-order stages from the first reading), here scipy's lfilter of the same transfer function
     pt = sess.slave.mapping.pose_target
     ee_h = rows[:, idx["ee_h_x"]: idx["ee_h_x"] + 3]
+    a = stage_gain(DT, sess.profile.teleop.command_filter_tau_s)
+    ee_h = ee_h[0] + lfilter([a * a], [1.0, -2.0 * (1.0 - a), (1.0 - a) ** 2], ee_h - ee_h[0], axis=0)
     s_now = ee_h @ pt.a.T + pt.b
     ee_r = rows[:, idx["ee_r_x"]: idx["ee_r_x"] + 3]
     t = rows[:, idx["t_s"]]
