@@ -134,11 +134,13 @@ class TeleopConfig(_Strict):
         description="rotation of the exoskeleton base frame into the slave base frame (roll, pitch, yaw), rad; "
                     "the default of every pose mapping (motion is rotated by it, F_ext back by its inverse)")
     command_filter_tau_s: float = Field(
-        default=0.004, ge=0.0, le=0.05,
+        default=0.0, ge=0.0, le=0.05,
         description="time constant of each of the two first-order stages that low-pass the hand pose the master "
                     "sends (exoframe.control.command_filter: the joint encoders' quantisation jitter), s; lag "
                     "2 (1 - a) / a ticks, a = 1 - exp(-dt / tau) (6.17 ms at 4 ms and 500 Hz), gain "
-                    "1 / (1 + (2 pi f tau)^2) (0.94 at 10 Hz); 0: off")
+                    "1 / (1 + (2 pi f tau)^2) (0.94 at 10 Hz); 0 (the default): off. Measured on the stability "
+                    "grid in docs/control.md (4 ms: 29 of 48 bounce cases hold against 25, but 4 extra reflex "
+                    "trips and C2/C3's sustained press 17-18 % lower), so it is opt-in")
 
 
 class GainsConfig(_Strict):

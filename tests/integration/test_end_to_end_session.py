@@ -28,6 +28,8 @@ DT = 1.0 / RATE_HZ
 @pytest.fixture(scope="module")
 def runs():
     profile = load_profile(PROFILE)
+    # the master's command filter on (opt-in, 4 ms): its stated lag is reported beside the measured one
+    profile = profile.model_copy(update={"teleop": profile.teleop.model_copy(update={"command_filter_tau_s": 0.004})})
     out = {}
     for d in (0, 10):
         sess = build_session(profile, RunOptions(duration_s=2.5, rate_hz=RATE_HZ, link_delay_ticks=d))

@@ -142,12 +142,12 @@ def _session_poses(tau_s: float):
 
 
 def test_the_master_station_sends_the_filtered_pose_and_keeps_the_raw_one():
-    """The station filters the sample's pose (the default tau) and nothing else: the exo model and the trace
-    keep the raw reading; each sent pose is the filter of the raw stream, computed here apart."""
+    """The station filters the sample's pose (tau 4 ms; the default, 0, is off) and nothing else: the exo model
+    and the trace keep the raw reading; each sent pose is the filter of the raw stream, computed here apart."""
     from exoframe.profile import TeleopConfig
 
-    tau = TeleopConfig().command_filter_tau_s
-    assert tau == 0.004
+    assert TeleopConfig().command_filter_tau_s == 0.0  # opt-in (docs/control.md: the stability grid's numbers)
+    tau = 0.004
     raw, raw_q, sent, sent_q, traced = _session_poses(tau)
     np.testing.assert_array_equal(traced, raw)
     want_p, want_q = _run(CommandFilter(DT, tau), raw, raw_q)
