@@ -109,7 +109,10 @@ def test_a_duty_cap_turns_spin_into_sleep_past_its_share_of_the_period(monkeypat
         while time.perf_counter() < t_end:
             pass
         busy.wait_next()
-    assert len(calls) >= 30 and max(calls) <= 0.0004 + 1e-9  # shorter only after a tick that overran d dt
+    # without the cap a busy wait never sleeps (0 calls); with it every period on time sleeps (40 on an idle
+    # machine, 29 seen at load 6: a preempted period overruns and has nothing left to sleep), so a quarter is
+    # the bound; a sleep is shorter only after a tick that overran d dt
+    assert len(calls) >= 10 and max(calls) <= 0.0004 + 1e-9
     assert np.median(calls) == pytest.approx(0.0004, abs=1e-6)
     monkeypatch.setattr(clock_mod.time, "sleep", real_sleep)
     capped = RealClock(0.001, spin_s=0.001, duty_max=0.5)
