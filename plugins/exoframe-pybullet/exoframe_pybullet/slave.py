@@ -21,6 +21,7 @@ from exoframe.kinds.base import PluginConfig
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
 from exoframe.slave_control import ImpedanceConfig, impedance_config_for
 from exoframe_pybullet.impedance_drive import PybulletImpedanceDrive
+from exoframe_pybullet.physics_urdf import load_physics_urdf
 from exoframe_pybullet.position_command import float64_vectors, position_command_fast
 from exoframe_pybullet.robots import ROBOTS, urdf_path
 from exoframe_pybullet.scene import box_geometry, parse_scene
@@ -108,9 +109,8 @@ class PybulletSlave(SlaveRobot):
 
         cid = p.connect(p.DIRECT)
         keep = False
-        try:
-            body = p.loadURDF(self.urdf_path, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
-                              physicsClientId=cid)
+        try:  # headless: without the visual meshes (exoframe_pybullet.physics_urdf)
+            body = load_physics_urdf(p, self.urdf_path, cid, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE)
             locked = dict(self.spec.locked)
             names, lo, hi, vmax, fmax, idx = [], [], [], [], [], []
             for j in range(p.getNumJoints(body, physicsClientId=cid)):
@@ -184,9 +184,11 @@ class PybulletSlave(SlaveRobot):
         c = self._client
         p.setGravity(0.0, 0.0, -cfg.gravity_m_s2, physicsClientId=c)
         p.setTimeStep(self.context.dt_s, physicsClientId=c)
-        if spare is None:
+        if spare is None and cfg.gui:
             body = p.loadURDF(self.urdf_path, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
                               physicsClientId=c)
+        elif spare is None:  # headless: without the visual meshes (exoframe_pybullet.physics_urdf)
+            body = load_physics_urdf(p, self.urdf_path, c, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE)
         self._body = b = body
         links = {p.getJointInfo(b, j, physicsClientId=c)[12].decode(): j
                  for j in range(p.getNumJoints(b, physicsClientId=c))}

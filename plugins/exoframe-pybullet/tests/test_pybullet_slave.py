@@ -341,3 +341,63 @@ def test_start_uses_the_client_the_joints_were_read_with_and_close_ends_every_cl
 
     gc.collect()
     assert p.getConnectionInfo(cid)["isConnected"] == 0
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_headless_load_without_visuals_is_the_same_robot(robot):
+    """The headless client loads a copy of the URDF without its visual meshes (set-up time): the same joints,
+    dynamics and link frames, and the same trajectory, step for step, into an obstacle."""
+    import pybullet as p
+
+    from exoframe_pybullet.physics_urdf import collision_only_text, load_physics_urdf
+    from exoframe_pybullet.robots import urdf_path
+
+    path = urdf_path(robot)
+    text = collision_only_text(path)
+    assert text is not None and "<visual" not in text and "<collision" in text
+
+    def run(load):
+        c = p.connect(p.DIRECT)
+        try:
+            p.setGravity(0, 0, -9.81, physicsClientId=c)
+            b = load(c)
+            n = p.getNumJoints(b, physicsClientId=c)
+            info = [p.getJointInfo(b, j, physicsClientId=c) for j in range(n)]
+            dyn = [p.getDynamicsInfo(b, j, physicsClientId=c) for j in range(-1, n)]
+            box = p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.3, 0.3, 0.02], physicsClientId=c)
+            p.createMultiBody(0.0, box, basePosition=[0.0, 0.0, 0.35], physicsClientId=c)  # in the arm's way
+            mov = [j for j in range(n) if info[j][2] != p.JOINT_FIXED]
+            traj = []
+            for k in range(300):
+                p.setJointMotorControlArray(b, mov, p.POSITION_CONTROL, physicsClientId=c,
+                                            targetPositions=[1.2 * np.sin(0.01 * k + j) for j in range(len(mov))])
+                p.stepSimulation(physicsClientId=c)
+                traj.append([s[:2] for s in p.getJointStates(b, mov, physicsClientId=c)])
+            contacts = len(p.getContactPoints(bodyA=b, physicsClientId=c))
+            links = [p.getLinkState(b, j, physicsClientId=c) for j in range(n)]
+            return info, dyn, traj, links, contacts
+        finally:
+            p.disconnect(c)
+
+    kw = dict(useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE)
+    full = run(lambda c: p.loadURDF(path, physicsClientId=c, **kw))
+    light = run(lambda c: load_physics_urdf(p, path, c, **kw))
+    assert full == light
+    assert full[4] > 0  # the arm touched the box
+
+
+def test_a_urdf_that_cannot_be_copied_without_visuals_loads_as_it_is(tmp_path):
+    from exoframe_pybullet.physics_urdf import collision_only_text
+    from exoframe_pybullet.robots import urdf_path
+
+    bare = tmp_path / "bare.urdf"  # no visual elements: nothing to leave out
+    bare.write_text('<robot name="r"><link name="a"><collision><geometry><box size="1 1 1"/></geometry>'
+                    '</collision></link></robot>')
+    assert collision_only_text(str(bare)) is None
+    missing = tmp_path / "missing.urdf"  # a mesh not found next to it: pybullet's own search paths decide
+    missing.write_text('<robot name="r"><link name="a"><visual><geometry><box size="1 1 1"/></geometry></visual>'
+                       '<collision><geometry><mesh filename="package://nowhere/m.obj"/></geometry></collision>'
+                       '</link></robot>')
+    assert collision_only_text(str(missing)) is None
+    assert collision_only_text(str(tmp_path / "absent.urdf")) is None
+    assert collision_only_text(urdf_path("panda")) is not None
