@@ -5,7 +5,8 @@ process, all after its loop. :class:`PlotProcess` is started before the run's se
 matplotlib and :mod:`exoframe.runtime.report` (in a thread) while the loop's process loads its kernels and
 builds the session, and draws the
 same figures (:func:`~exoframe.runtime.report.plot_tracking`, :func:`~exoframe.runtime.report.plot_master`) from
-the trace's rows sent at the end of the loop, while the loop's process waits for the trace writer.
+the trace's rows sent at the end of the loop, while the loop's process waits for the trace writer: the two at
+the same time, one in a forked copy of the child (:func:`_draw_both`).
 
 Protocol: one pickled job on the child's standard input (the rows, the column names, the envelope bounds,
 the title, the two paths), one JSON line on its standard output: ``{file: null | "Type: message"}`` per plot.
@@ -110,9 +111,61 @@ def _import_plotting(box: dict) -> None:
         box["err"] = f"{type(err).__name__}: {err}"
 
 
+def _draw(report, box: dict, job: dict, key: str) -> dict:
+    """Draw the job's plot ``key`` ("tracking" or "master"); ``{path: None | "Type: message"}``."""
+    path = job[key]
+    if report is None:
+        return {path: box.get("err", "not imported")}
+    rec = _Rows(job["rows"], job["columns"])
+    try:
+        if key == "tracking":
+            report.plot_tracking(rec, path, title=job["title"])
+        else:
+            report.plot_master(rec, path, job["tau_max_nm"], title=job["title"])
+    except Exception as err:
+        return {path: f"{type(err).__name__}: {err}"}
+    return {path: None}
+
+
+def _draw_both(report, box: dict, job: dict) -> dict:
+    """Both plots, each in its own process where a fork is possible: this one draws ``tracking``, a forked copy
+    (matplotlib already imported, nothing to start) draws ``master`` at the same time and sends its result back
+    through a pipe. On a free second core the two figures (~0.25 s each) take the time of one. A fork that
+    fails draws both here, one after the other; a copy that dies leaves its plot out of the result (then the
+    loop's process draws it, as for any plot missing here)."""
+    try:
+        r, w = os.pipe()
+        pid = os.fork()
+    except OSError:
+        return {**_draw(report, box, job, "tracking"), **_draw(report, box, job, "master")}
+    if pid == 0:  # the copy: one plot, its result on the pipe, then out without any teardown
+        code = 1
+        try:
+            os.close(r)
+            os.write(w, json.dumps(_draw(report, box, job, "master")).encode())
+            code = 0
+        finally:
+            os._exit(code)
+    os.close(w)
+    res = _draw(report, box, job, "tracking")
+    chunks = []
+    while True:
+        chunk = os.read(r, 65536)
+        if not chunk:
+            break
+        chunks.append(chunk)
+    os.close(r)
+    os.waitpid(pid, 0)
+    try:
+        res.update(json.loads(b"".join(chunks).decode(errors="replace")))
+    except ValueError:  # the copy died before its result: that plot is drawn again by the loop's process
+        pass
+    return res
+
+
 def main() -> int:
     """Import the plotting in a thread (at the normal priority: _import_plotting), read the job from standard
-    input, draw, print the result."""
+    input, draw both plots at once (:func:`_draw_both`), print the result."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the loop, whose process then ends this one
     box: dict = {}
     t = threading.Thread(target=_import_plotting, args=(box,), daemon=True, name="plot-imports")
@@ -121,21 +174,8 @@ def main() -> int:
     if not data:
         return 0  # no job: the run ended before its outputs
     job = pickle.loads(data)
-    t.join()
-    res: dict = {}
-    report = box.get("report")
-    rec = _Rows(job["rows"], job["columns"])
-    for key, draw in (("tracking", lambda p: report.plot_tracking(rec, p, title=job["title"])),
-                      ("master", lambda p: report.plot_master(rec, p, job["tau_max_nm"], title=job["title"]))):
-        path = job[key]
-        if report is None:
-            res[path] = box.get("err", "not imported")
-            continue
-        try:
-            draw(path)
-            res[path] = None
-        except Exception as err:
-            res[path] = f"{type(err).__name__}: {err}"
+    t.join()  # from here this process has one thread: a fork copies nothing half-done
+    res = _draw_both(box.get("report"), box, job)
     sys.stdout.write(json.dumps(res) + "\n")
     sys.stdout.flush()
     os._exit(0)  # the figures are written and closed: skip tearing down matplotlib's modules (~0.3 s)

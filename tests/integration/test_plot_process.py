@@ -24,11 +24,15 @@ def _ran(tmp_path, name):
 def test_side_process_draws_the_same_plots(tmp_path):
     s = _ran(tmp_path, "side")
     plots = PlotProcess()
+    drawn_here = []
+    s._plot = lambda name, path: drawn_here.append(name)  # a plot the side process did not draw lands here
     try:
         summary = s.write_outputs(tmp_path / "side", plots=plots)
     finally:
         plots.close()
+        del s._plot
     assert summary["recording_failed"] == []
+    assert drawn_here == []  # both drawn by the side process (each in its own process: plot_process._draw_both)
     assert plots._proc.returncode == 0  # the child drew both and exited
     here = tmp_path / "here"
     here.mkdir()
@@ -53,3 +57,22 @@ def test_plots_are_drawn_here_when_the_side_process_is_gone(tmp_path):
     for name in ("tracking.png", "master.png"):
         assert imread(tmp_path / "gone" / name).shape[0] > 300
     assert json.loads((tmp_path / "gone" / "summary.json").read_text())["files"]["plot"] == "tracking.png"
+
+
+def test_a_plot_whose_forked_copy_died_is_drawn_here(tmp_path, monkeypatch):
+    """The side process draws master.png in a forked copy: a copy that dies before its result leaves that plot
+    to the loop's process; the other plot is still the side process's."""
+    from exoframe.runtime import plot_process
+
+    job = {"tracking": str(tmp_path / "tracking.png"), "master": str(tmp_path / "master.png")}
+
+    def draw(report, box, job, key):
+        if key == "master":
+            import os
+
+            os._exit(3)  # the copy dies
+        return {job[key]: None}
+
+    monkeypatch.setattr(plot_process, "_draw", draw)
+    res = plot_process._draw_both(None, {}, job)
+    assert res == {job["tracking"]: None}
