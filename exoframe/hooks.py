@@ -8,6 +8,8 @@ path: telemetry is decimated by the session before it reaches them. Plugin bench
 
 from __future__ import annotations
 
+import sys
+
 import pluggy
 
 PROJECT = "exoframe"
@@ -68,6 +70,26 @@ class ExoframeSpec:
 
 
 _manager: pluggy.PluginManager | None = None
+#: (sys.path when read, every installed entry point) of :func:`group_entry_points`
+_entry_points: tuple | None = None
+
+
+def group_entry_points(group: str) -> tuple:
+    """The installed entry points of ``group`` (``importlib.metadata.entry_points(group=group)``), in the order it
+    gives them.
+
+    Every installed distribution's entry points are read once per process, and again whenever ``sys.path``
+    has changed: one read takes ~8 ms here, and a run asked for six groups ten times (the plugin kinds, the
+    recording's plugin versions, the hooks), each call reading every distribution again (0.12 s of a 4 s
+    run's set-up). A distribution installed into a directory already on ``sys.path`` while the process runs is
+    seen by the next process."""
+    global _entry_points
+    from importlib.metadata import entry_points
+
+    key = tuple(sys.path)
+    if _entry_points is None or _entry_points[0] != key:
+        _entry_points = (key, entry_points())
+    return tuple(_entry_points[1].select(group=group))
 
 
 def plugin_manager() -> pluggy.PluginManager:
@@ -79,10 +101,8 @@ def plugin_manager() -> pluggy.PluginManager:
     if _manager is None:
         pm = pluggy.PluginManager(PROJECT)
         pm.add_hookspecs(ExoframeSpec)
-        from importlib.metadata import entry_points
-
         pm.load_errors = []  # type: ignore[attr-defined]
-        for ep in entry_points(group=HOOK_GROUP):
+        for ep in group_entry_points(HOOK_GROUP):
             try:
                 pm.register(ep.load(), name=ep.name)
             except Exception as err:  # a broken observer never takes the framework down

@@ -7,11 +7,12 @@ imports one, and a plugin that fails to import is reported by name with its erro
 from __future__ import annotations
 
 from dataclasses import dataclass
-from importlib.metadata import EntryPoint, entry_points
+from importlib.metadata import EntryPoint
 
 from pydantic import ValidationError
 
 from exoframe.exceptions import PluginError
+from exoframe.hooks import group_entry_points
 from exoframe.kinds import BASES, GROUPS
 from exoframe.profile import ProfileError, format_validation_error
 
@@ -43,7 +44,7 @@ def _check_kind(kind: str) -> str:
 
 
 def _entry_points(kind: str) -> list[EntryPoint]:
-    return sorted(entry_points(group=_check_kind(kind)), key=lambda ep: ep.name)
+    return sorted(group_entry_points(_check_kind(kind)), key=lambda ep: ep.name)
 
 
 def list_plugins(kind: str) -> list[PluginInfo]:

@@ -25,9 +25,11 @@ def _packages_distributions() -> dict:
 def _entry_point_distributions() -> dict:
     """Top-level package of each exoframe plugin entry point -> its distribution's version (the entry points'
     metadata only: milliseconds, where :func:`_packages_distributions` reads every installed file list)."""
+    from exoframe.hooks import group_entry_points
+
     out = {}
     for group in ("exoframe.masters", "exoframe.slaves", "exoframe.mappings", "exoframe.feedback"):
-        for ep in importlib.metadata.entry_points(group=group):
+        for ep in group_entry_points(group):
             if ep.dist is not None:
                 out.setdefault(ep.value.split(":")[0].split(".")[0], ep.dist.version)
     return out
