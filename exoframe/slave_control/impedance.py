@@ -29,18 +29,13 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from exoframe._kernels.common import entry, float64_shaped
-from exoframe._kernels.slave_impedance import (
-    STATUS_NONFINITE,
-    STATUS_OK,
-    STATUS_RATE_LIMITED,
-    STATUS_SINGULAR,
-    STATUS_TORQUE_LIMITED,
-    impedance_tick,
-    limit_torque_into,
-    nullspace_project_into,
-    pose_error_into,
-)
 from exoframe.exceptions import ConfigError
+
+#: the status bits of a tick (:meth:`CartesianImpedance.tick`, :func:`limit_torque`): the compiled pass's own
+#: (:mod:`exoframe._kernels.slave_impedance`, whose values tests/unit/test_slave_impedance.py checks these
+#: against). Here as numbers so that importing this module loads no compiled pass: they load when a law is
+#: built or a function below first runs (~30 ms of set-up that a position-mode run never uses)
+STATUS_OK, STATUS_RATE_LIMITED, STATUS_TORQUE_LIMITED, STATUS_NONFINITE, STATUS_SINGULAR = 0, 1, 2, 4, 8
 
 __all__ = [
     "PANDA_TORQUE_MAX_NM",
@@ -137,6 +132,8 @@ class ImpedanceConfig(BaseModel):
 def pose_error(ee_pos_m, ee_quat_xyzw, target_pos_m, target_quat_xyzw) -> np.ndarray:
     """The pose error e (6,) = [target - position (m); log(q_target q_ee^-1) (rad, rotation vector, base
     frame)]: the rotation taking the end-effector's orientation onto the target's, by the shorter way."""
+    from exoframe._kernels.slave_impedance import pose_error_into
+
     out = np.zeros(6)
     pose_error_into(*(np.asarray(a, dtype=float) for a in (ee_pos_m, ee_quat_xyzw, target_pos_m, target_quat_xyzw)),
                     out)
@@ -145,6 +142,8 @@ def pose_error(ee_pos_m, ee_quat_xyzw, target_pos_m, target_quat_xyzw) -> np.nda
 
 def nullspace_project(jacobian_6xn, tau0_nm, damping: float = NULLSPACE_DAMPING) -> np.ndarray:
     """(I - J^T (J J^T + damping I)^-1 J) tau0: the part of ``tau0`` that exerts no end-effector wrench."""
+    from exoframe._kernels.slave_impedance import nullspace_project_into
+
     jac = np.asarray(jacobian_6xn, dtype=float)
     out = np.zeros(jac.shape[1])
     if jac.shape[0] != 6 or not nullspace_project_into(jac, float(damping), np.asarray(tau0_nm, dtype=float),
@@ -155,6 +154,8 @@ def nullspace_project(jacobian_6xn, tau0_nm, damping: float = NULLSPACE_DAMPING)
 
 def limit_torque(tau_nm, tau_prev_nm, torque_max_nm, torque_rate_max_nm_s, dt_s: float) -> tuple[np.ndarray, int]:
     """``tau`` clamped first to ``tau_prev +- rate dt`` then to ``+-torque_max``; with the status bits."""
+    from exoframe._kernels.slave_impedance import limit_torque_into
+
     tau = np.array(tau_nm, dtype=float)
     st = limit_torque_into(*(np.asarray(a, dtype=float) for a in (tau_prev_nm, torque_max_nm,
                                                                   torque_rate_max_nm_s)), float(dt_s), tau)
@@ -196,6 +197,8 @@ class CartesianImpedance:
         self._w6 = np.zeros(6)
         self._wn = np.zeros(n)
         self._zero_n = np.zeros(n)
+        from exoframe._kernels.slave_impedance import impedance_tick
+
         self._tick = entry(impedance_tick)
         self._n_shape = (n,)
         self._j_shape = (6, n)

@@ -189,3 +189,20 @@ def test_compute_allocates_nothing_per_tick():
     grown = sum(s.size_diff for s in tracemalloc.take_snapshot().compare_to(snap0, "filename") if s.size_diff > 0)
     tracemalloc.stop()
     assert grown < 4096
+
+
+def test_status_bits_are_the_compiled_pass_s_and_import_loads_no_pass():
+    """The public STATUS_* numbers are the compiled pass's own, and importing the public module loads none of
+    its passes (a position-mode run never builds a law: ~30 ms of set-up)."""
+    import subprocess
+    import sys
+
+    from exoframe._kernels import slave_impedance as k
+    from exoframe.slave_control import impedance as pub
+
+    for name in ("STATUS_OK", "STATUS_RATE_LIMITED", "STATUS_TORQUE_LIMITED", "STATUS_NONFINITE", "STATUS_SINGULAR"):
+        assert getattr(pub, name) == getattr(k, name), name
+    code = ("import sys; import exoframe.slave_control, exoframe.slave_control.impedance; "
+            "print('exoframe._kernels.slave_impedance' in sys.modules)")
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True).stdout.strip() == "False"
