@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 
-from exoframe.runtime.outputs import write_text_atomic
 from exoframe.runtime.plotting import pyplot, save_figure
 from exoframe.tick_time import format_tick_time
 
@@ -132,6 +131,10 @@ def placement_line(summary: dict) -> str:
 
 def write_report_md(summary: dict, path: str | Path, plots: list[str]) -> Path:
     """A one-page Markdown report: the run's key numbers and its plots (written atomically)."""
+    # imported here: the plot process (exoframe.runtime.plot_process) imports this module for its plots only,
+    # and outputs' import of exoframe.profile (the typed profile's pydantic models) cost it ~0.16 s of CPU
+    from exoframe.runtime.outputs import write_text_atomic
+
     tc = summary["tick_compute_us"]
     pl = {k: summary["plugins"].get(k, "(the other station's)") for k in ("master", "slave", "mapping", "feedback")}
     role = f" ({summary['role']} station)" if summary.get("role") else ""  # one station of a networked run
