@@ -314,5 +314,24 @@ def _serve(frames: _Frames, csv: CsvAppender, mcap: _Mcap, ring, done, block_row
                 frames.read()
 
 
+def exit_now(code: int) -> None:
+    """End the process with ``code`` once :func:`main` has returned, without the interpreter's teardown.
+
+    Why: the loop's process waits for this one to exit (``TraceWriterProcess.close`` reaps it) after reading its
+    result, and tearing down numpy's, the foxglove SDK's and this package's modules took 0.03-0.13 s of a 4 s
+    run's end. Nothing is left to do by then: ``trace.csv`` and the MCAP are closed (its footer written) and the
+    result line is flushed. A normal exit instead while a scene model pool (``multiprocessing``) is still up:
+    its own exit handlers end it."""
+    mp = sys.modules.get("multiprocessing")
+    if mp is not None and mp.active_children():
+        sys.exit(code)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            sys.exit(code)  # a normal exit reports it
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    exit_now(main(sys.argv[1:]))

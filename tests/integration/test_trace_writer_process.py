@@ -5,10 +5,12 @@ import io
 import json
 import os
 import signal
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from mcap.reader import make_reader
 
 from exoframe.profile import load_profile
@@ -142,3 +144,27 @@ def test_beside_a_sim_clock_loop_the_writer_keeps_its_priority(tmp_path):
     s.run()
     s.trace.close()
     assert (tmp_path / "trace.csv").read_bytes() == _expected_csv(s.trace)
+
+
+def test_the_writer_ends_without_teardown_unless_a_scene_pool_is_up(monkeypatch):
+    """After its result the writer process exits at once (os._exit: the loop's process waits for its exit),
+    but takes the normal exit while a scene model pool is still up, whose exit handlers end it."""
+    import types
+
+    from exoframe.recording import writer_process as wp
+
+    class Exited(Exception):
+        pass
+
+    def fake_exit(code):
+        raise Exited(code)
+
+    monkeypatch.setattr(wp.os, "_exit", fake_exit)
+    monkeypatch.setitem(sys.modules, "multiprocessing", types.SimpleNamespace(active_children=lambda: []))
+    with pytest.raises(Exited) as fast:
+        wp.exit_now(0)
+    assert fast.value.args == (0,)
+    monkeypatch.setitem(sys.modules, "multiprocessing", types.SimpleNamespace(active_children=lambda: ["pool"]))
+    with pytest.raises(SystemExit) as normal:
+        wp.exit_now(0)
+    assert normal.value.code == 0
