@@ -5,10 +5,12 @@ import io
 import json
 import os
 import signal
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from mcap.reader import make_reader
 
 from exoframe.profile import load_profile
@@ -205,3 +207,27 @@ def test_a_writer_stalled_in_its_start_up_is_waited_for_at_most_the_timeout(tmp_
     s.run()
     s.trace.close()
     assert w.error is None and w.csv_rows == 20
+
+
+def test_the_writer_ends_without_teardown_unless_a_scene_pool_is_up(monkeypatch):
+    """After its result the writer process exits at once (os._exit: the loop's process waits for its exit),
+    but takes the normal exit while a scene model pool is still up, whose exit handlers end it."""
+    import types
+
+    from exoframe.recording import writer_process as wp
+
+    class Exited(Exception):
+        pass
+
+    def fake_exit(code):
+        raise Exited(code)
+
+    monkeypatch.setattr(wp.os, "_exit", fake_exit)
+    monkeypatch.setitem(sys.modules, "multiprocessing", types.SimpleNamespace(active_children=lambda: []))
+    with pytest.raises(Exited) as fast:
+        wp.exit_now(0)
+    assert fast.value.args == (0,)
+    monkeypatch.setitem(sys.modules, "multiprocessing", types.SimpleNamespace(active_children=lambda: ["pool"]))
+    with pytest.raises(SystemExit) as normal:
+        wp.exit_now(0)
+    assert normal.value.code == 0
