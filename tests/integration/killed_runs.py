@@ -39,8 +39,47 @@ def ticked_s(trace_csv: Path, until_s: float, timeout_s: float) -> float:
     raise AssertionError(f"the run did not tick {until_s} s within {timeout_s} s")
 
 
-def kill(proc: subprocess.Popen) -> None:
-    """SIGKILL ``proc`` (if it still runs) and reap it."""
+def _children(pid: int) -> list[int]:
+    """The pids whose parent is ``pid`` (from /proc)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if int((d / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                    out.append(int(d.name))
+            except (OSError, IndexError, ValueError):
+                pass
+    return out
+
+
+def _running(pid: int) -> bool:
+    """True while ``pid`` exists and is not a zombie (an orphan's reaper may be slow, or absent)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+def _describe(pid: int) -> str:
+    try:
+        cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        wchan = Path(f"/proc/{pid}/wchan").read_text()
+        return f"{cmd.strip()} (state {state}, wchan {wchan})"
+    except OSError as err:
+        return str(err)
+
+
+def kill(proc: subprocess.Popen, wait_children_s: float = 0.0) -> None:
+    """SIGKILL ``proc`` (if it still runs) and reap it; ``wait_children_s`` > 0: then wait (that long at most)
+    for the child processes it had, such as the orphaned trace writer finishing its files, to end."""
+    kids = _children(proc.pid) if wait_children_s > 0 and proc.poll() is None else []
     if proc.poll() is None:
         proc.send_signal(signal.SIGKILL)
     proc.wait(10)
+    deadline = time.monotonic() + wait_children_s
+    while any(_running(k) for k in kids):
+        if time.monotonic() > deadline:
+            left = {k: _describe(k) for k in kids if _running(k)}
+            raise AssertionError(f"the killed run's child processes still ran {wait_children_s} s later: {left}")
+        time.sleep(0.05)

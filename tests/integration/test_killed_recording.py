@@ -2,7 +2,6 @@
 to its last whole record, each saying what was cut; ``exoframe record recover`` writes a clean copy that every
 ``mcap`` reader opens."""
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -28,21 +27,6 @@ def whole(tmp_path_factory):
     s.run()
     s.trace.close()
     return out / "run.mcap", np.loadtxt(out / "trace.csv", delimiter=",", skiprows=1)
-
-
-def _settled(path, quiet_s: float = 1.0, timeout_s: float = 60.0) -> None:
-    """Wait until ``path`` has not changed for ``quiet_s`` (the orphaned writer process finishing its last
-    blocks after the kill; under load that takes a while)."""
-    deadline = time.monotonic() + timeout_s
-    last, since = None, time.monotonic()
-    while time.monotonic() < deadline:
-        st = path.stat()
-        now = (st.st_size, st.st_mtime_ns)
-        if now != last:
-            last, since = now, time.monotonic()
-        elif time.monotonic() - since >= quiet_s:
-            return
-        time.sleep(0.1)
 
 
 def _chunk_ends(path):
@@ -107,8 +91,9 @@ def test_a_sigkilled_run_is_read_by_record_info_export_and_recover(kill_after_s,
     try:
         ticked_s(out / "trace.csv", until_s=kill_after_s, timeout_s=60.0)
     finally:
-        kill(proc)
-    _settled(out / "run.mcap")  # the writer process sees its channel end, writes what it was handed and exits
+        # the writer process sees its channel end, writes what it was handed and exits: waited for (a quiet
+        # file for 1 s was not enough beside a load of 10, where the orphan paused longer while it wrote)
+        kill(proc, wait_children_s=120.0)
     trace_rows = np.loadtxt(out / "trace.csv", delimiter=",", skiprows=1, ndmin=2)
     info = _check_cut_file(out / "run.mcap", trace_rows, capsys, tmp_path)
     # the writer flushes every 100 ms of session time: at most ~0.2 s of ticks before the kill are lost
