@@ -255,8 +255,11 @@ def _serve_lowered(frames: _Frames, csv: CsvAppender, mcap: _Mcap, ring, done, b
 
     t = threading.Thread(target=work, name="trace-writer", daemon=True)
     t.start()
+    parent = os.getppid()
     while t.is_alive() and not over.is_set():
         t.join(0.02)  # (the signal's handler runs in this thread, between two waits)
+        if os.getppid() != parent:  # the loop's process is gone (killed): this thread finishes the files, at
+            over.set()  # its priority; the lowered worker, starved beside a load, took 2-6 s at load 5, >1 min at 10
     with lock:
         finished = "end" in box or "err" in box
     if not finished:  # the worker yields after its current frame: serve the rest here, at this thread's priority,

@@ -92,8 +92,10 @@ def test_a_sigkilled_run_is_read_by_record_info_export_and_recover(kill_after_s,
         ticked_s(out / "trace.csv", until_s=kill_after_s, timeout_s=60.0)
     finally:
         # the writer process sees its channel end, writes what it was handed and exits: waited for (a quiet
-        # file for 1 s was not enough beside a load of 10, where the orphan paused longer while it wrote)
-        kill(proc, wait_children_s=120.0)
+        # file for 1 s was not enough beside a load of 10). It finishes at its main thread's normal priority,
+        # not in its lowered worker, which beside a load of 5 took 2-6 s and beside 10 over a minute: 0.4-0.8 s
+        # now at load 5, so 60 s is far above it (the bound fails as "still ran 60 s later")
+        kill(proc, wait_children_s=60.0)
     trace_rows = np.loadtxt(out / "trace.csv", delimiter=",", skiprows=1, ndmin=2)
     info = _check_cut_file(out / "run.mcap", trace_rows, capsys, tmp_path)
     # the writer flushes every 100 ms of session time: at most ~0.2 s of ticks before the kill are lost
