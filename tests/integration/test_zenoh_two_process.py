@@ -47,6 +47,9 @@ def profile(tmp_path_factory):
 #: how long after SIGINT in the peer wait the station must have exited, s: a third of the 30 s wait it ends, over
 #: 5x the idle figure (test_ctrl_c_while_waiting_for_the_peer_exits_at_once's docstring)
 CTRL_C_EXIT_S = 10.0
+#: the session length of the station that outlives its killed peer, s (its fault and 0.3 s of holding after it
+#: must come before its end, however late the busy test process kills the peer)
+SURVIVOR_S = 8.0
 
 
 def station(role, profile, port, out, duration_s, session):
@@ -170,7 +173,9 @@ def test_networked_run_tracks_like_in_process_and_shrugs_off_malformed_bytes(pro
 
 def test_killed_master_leaves_the_slave_holding_within_the_watchdog_time(profile, tmp_path, raw_zenoh_peer):
     port = free_loopback_port()
-    slave = station("slave", profile, port, tmp_path / "slave", 3.5, "net2")
+    # the survivor runs SURVIVOR_S: the kill comes once the test has seen 0.7 s of tracking, about 1 s into an
+    # idle run, but 3.2 s in beside a load of 8 (3.5 s then left 24 ticks after the fault, or none)
+    slave = station("slave", profile, port, tmp_path / "slave", SURVIVOR_S, "net2")
     master = station("master", profile, port, tmp_path / "master", 30.0, "net2")
     z = raw_zenoh_peer(port)  # observes the slave's listener with no exoframe code
     try:
@@ -208,7 +213,7 @@ def test_killed_slave_leaves_the_master_in_gravity_compensation_without_feedback
 
     port = free_loopback_port()
     slave = station("slave", profile, port, tmp_path / "slave", 30.0, "net3")
-    master = station("master", profile, port, tmp_path / "master", 3.5, "net3")
+    master = station("master", profile, port, tmp_path / "master", SURVIVOR_S, "net3")
     z = raw_zenoh_peer(port)  # observes the slave's listener with no exoframe code
     try:
         wait_teleoperating(z, "net3", 0.7)
