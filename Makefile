@@ -20,6 +20,8 @@ $(STAMP): pyproject.toml $(wildcard plugins/*/pyproject.toml) Makefile .ci/ensur
 	$(PY) -m pip install -q --upgrade pip 'setuptools>=77'
 	@# the 8 editable builds use this venv's setuptools: each one's isolated build env cost ~3 s (fresh clone: 101 -> 78 s)
 	$(PY) -m pip install -q --no-build-isolation -e '.[test]' $(foreach p,$(PLUGIN_DIRS),-e $(p))
+	@# compile the numba passes once, before pytest-xdist's workers and their commands each compile them at once
+	$(PY) -m exoframe._kernels.warm
 	@touch $(STAMP)
 
 setup: $(STAMP)
