@@ -309,15 +309,27 @@ class RecordedScene:
 
             self._pool = multiprocessing.get_context("spawn").Pool(1, initializer=_lowest_priority)
             self._pending = self._pool.apply_async(load_models, (urdf, self.exo is not None))
+        self._load_args = (urdf, self.exo is not None)
 
     def _collect(self, wait: bool) -> None:
-        """Take the loaded models when they are ready (``wait``: wait for them)."""
+        """Take the loaded models when they are ready (``wait``, at the recording's end: now).
+
+        At the end the run is over, so nothing is left to protect from this process's interpreter lock: models
+        the lowest-priority process has not delivered by then are built here, at this thread's priority, and
+        that process is ended. Waiting for it instead, beside a 2-process CPU load (``make test-under-load``,
+        fresh clone: the cache cold), took past the run's 120 s bound on its writer, which then killed the
+        writer and left the MCAP file without its footer."""
         if self._models is not None or self._pending is None:
             return
         if not wait and not self._pending.ready():
             return
         try:
-            self._models = self._pending.get(timeout=300)
+            if self._pending.ready():
+                self._models = self._pending.get(timeout=0)
+            else:
+                self._models = load_models(*self._load_args)
+                for proc in getattr(self._pool, "_pool", ()):  # starved or stopped: SIGKILL ends it either way
+                    proc.kill()
         except Exception as err:  # the robots are not drawn; the recording goes on
             self.error = f"{type(err).__name__}: {err}"
             self._models = {}

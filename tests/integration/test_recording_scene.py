@@ -188,3 +188,43 @@ def test_the_models_cache_is_keyed_by_the_urdf_and_its_meshes(tmp_path, monkeypa
     assert len({k1, k2, k3}) == 3
     monkeypatch.setenv(sm.CACHE_ENV, "off")
     assert sm._cache_file(str(urdf), False) is None
+
+
+def test_a_starved_model_process_never_holds_up_the_recordings_end(monkeypatch, tmp_path):
+    """With no cached models the robots are built in a lowest-priority process; at the recording's end (the run
+    is over) models it has not delivered are built in the writer itself, and that process is ended. Its worker
+    is SIGSTOPped here, as a 2-process CPU load starves a nice-19 process: the end still draws both robots."""
+    import os
+    import signal
+    import time
+
+    import foxglove
+
+    from exoframe.recording import scene_messages as sm
+    from exoframe.recording.session_record import _urdf_file
+
+    monkeypatch.setenv(sm.CACHE_ENV, "off")  # the pool path, whatever the user's cache holds
+    s = build_session(load_profile(DEMO), RunOptions(duration_s=0.01, rate_hz=500.0, out_dir=str(tmp_path),
+                                                     clock="sim"))
+    s.run()
+    s.trace.close()
+    exo = s.master.exo
+    slave_joints = list(s.slave.slave.joint_names)
+    scene = sm.RecordedScene(foxglove.Context(), s.trace.index, tuple(exo.joint_names),
+                             tuple(exo.passive_joint_names), slave_joints, _urdf_file(s.slave))
+    assert scene._pending is not None, "the cache is off: the models must come from the pool"
+    worker = scene._pool._pool[0]
+    os.kill(worker.pid, signal.SIGSTOP)
+    try:
+        t0 = time.monotonic()
+        scene._collect(wait=True)
+        took = time.monotonic() - t0
+    finally:
+        if worker.is_alive():
+            os.kill(worker.pid, signal.SIGCONT)
+    assert scene.error is None, scene.error
+    frames = sorted(scene._models)
+    assert any(f.startswith("exo") for f in frames) and any(f.startswith("slave") for f in frames), frames
+    assert took < 60.0, took  # idle ~1.5 s (the Panda's meshes); waiting for the stopped worker is forever
+    worker.join(10.0)
+    assert not worker.is_alive()  # ended (SIGKILL reaches a stopped process too)
