@@ -51,7 +51,9 @@ def plugin_packages() -> list[str]:
 
 
 def main() -> int:
-    """Import every numba module; print what was compiled in how long. Exit 1 if one fails to import."""
+    """Import every numba module; print what was compiled in how long. A module that fails to import (a
+    plugin's missing optional dependency) is named in a warning and skipped: it compiles when it is first used,
+    as without this step, so set-up never fails here."""
     t0 = time.perf_counter()
     failed = []
     names = [n for pkg in ["exoframe", *plugin_packages()] for n in numba_modules(pkg)]
@@ -63,8 +65,8 @@ def main() -> int:
     print(f"exoframe: compiled or loaded the numba passes of {len(names) - len(failed)} modules in "
           f"{time.perf_counter() - t0:.1f} s")
     for f in failed:
-        print(f"error: {f}", file=sys.stderr)
-    return 1 if failed else 0
+        print(f"warning: not compiled ahead: {f}", file=sys.stderr)
+    return 0
 
 
 if __name__ == "__main__":

@@ -44,3 +44,16 @@ def test_after_it_ran_a_new_process_compiles_nothing():
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     assert int(out.stdout.strip()) == 0
+
+
+def test_a_module_that_fails_to_import_is_named_and_set_up_goes_on(tmp_path, monkeypatch, capsys):
+    pkg = tmp_path / "broken_plugin_pkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "kernels.py").write_text("import numba\nimport no_such_dependency_here\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(warm, "plugin_packages", lambda: ["broken_plugin_pkg"])
+    assert warm.numba_modules("broken_plugin_pkg") == ["broken_plugin_pkg.kernels"]
+    assert warm.main() == 0
+    err = capsys.readouterr().err
+    assert "broken_plugin_pkg.kernels" in err and "no_such_dependency_here" in err
