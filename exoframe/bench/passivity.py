@@ -50,7 +50,8 @@ def _with_samples(ns: np.ndarray, dig: str) -> dict:
 
 def bench_passivity(n: int = 20000) -> dict:
     """{"master_port", "slave_port", "both", "baseline"}: {p50_us, p99_us, max_us, n} per call over ``n``
-    ticks (wall clock), and ``both_cpu``: {p50_us, p99_us, max_us, n, block} per tick in thread CPU time."""
+    ticks (wall clock), ``both_cpu``: {p50_us, p99_us, max_us, n, block} per tick in thread CPU time, and
+    ``contact_rate`` (with the pybullet plugin installed): the opt-in contact-rate removal per call."""
     DQ, TAU, Z, B, g = _inputs(n)
     mp, sp = MasterPassivity(DT), SlavePassivity(DT)
     smp, rep = MasterSample(), SlaveReport()  # the records' own (unaligned) arrays, as the stations pass them
@@ -85,7 +86,37 @@ def bench_passivity(n: int = 20000) -> dict:
     out = {"master_port": _with_samples(t_m, dig), "slave_port": _with_samples(t_s, dig),
            "both": _with_samples(t_m + t_s, dig), "baseline": _with_samples(t_b, dig)}
     out["both_cpu"] = _cpu_per_tick(n, DQ, TAU, Z, B, g)
+    cr = _contact_rate(n, DQ)
+    if cr is not None:
+        out["contact_rate"] = cr
     return out
+
+
+def _contact_rate(n: int, DQ) -> dict | None:
+    """The opt-in contact-rate removal (:class:`~exoframe.control.contact_rate.ContactRate`, one call per tick in
+    contact) per call, wall clock, on the Panda's compiled chain (the pybullet plugin's URDF; None without it)."""
+    from exoframe.control.contact_rate import ContactRate
+    from exoframe.kinds.slave import SlaveContext
+    from exoframe.kinematics.arm_model import ArmModel
+    from exoframe.registry import load_plugin, make_config
+    from exoframe.safety.slave_kinematics import EEKinematics
+
+    try:
+        cls = load_plugin("slaves", "pybullet")
+    except Exception:  # noqa: BLE001 -- the plugin is not installed: no figure
+        return None
+    slave = cls(make_config("slaves", cls, {"robot": "panda"}), SlaveContext(dt_s=DT))
+    guard = ContactRate(EEKinematics(ArmModel.from_slave(slave)), 7, enabled=True)
+    q = np.array(slave.q_start_rad, dtype=float)
+    dq = np.zeros(7)
+    apply, clock = guard.apply, time.perf_counter_ns
+    t = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        dq[:] = DQ[k]
+        a = clock()
+        apply(q, dq)
+        t[k] = clock() - a
+    return _with_samples(t, digest(dq))
 
 
 def _cpu_per_tick(n: int, DQ, TAU, Z, B, g) -> dict:

@@ -191,7 +191,8 @@ def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end,
     parts = SlaveParts(slave=slave, mapping=mapping, motion_filter=motion_filter, sample_timeout_s=sample_timeout,
                        reports_wrench=has_capability(slave, ReportsWrench), jam=jam,
                        contact_reflex=ContactReflex(profile.safety.contact_reflex),
-                       passivity=profile.safety.passivity)
+                       passivity=profile.safety.passivity,
+                       contact_rate_removal=profile.safety.slave.contact_rate_removal)
     return SlaveStation(parts, StationIO(link=link_end, faults=faults, estop=estop, session_id=session_id,
                                          dt_s=dt_s, compute_ns=clock.compute_ns))
 

@@ -80,6 +80,8 @@ class SlaveParts:
             documented defaults; a slave that reports a wrench always has one).
         passivity: the profile's ``[safety.passivity]`` table (:class:`~exoframe.safety.config.PassivitySafety`;
             None: its defaults, the layer on).
+        contact_rate_removal: ``[safety.slave] contact_rate_removal``: in contact the command's end-effector
+            linear rate is taken out (:mod:`exoframe.control.contact_rate`).
     """
 
     slave: object
@@ -90,3 +92,4 @@ class SlaveParts:
     jam: object = None
     contact_reflex: object = None
     passivity: object = None
+    contact_rate_removal: bool = False

@@ -25,6 +25,7 @@ import math
 import numpy as np
 
 from exoframe._kernels.common import entry, float64_shaped
+from exoframe._kernels.passivity import S_TFLY as _PAS_TFLY
 from exoframe._kernels.slave_station import accept_reading, first_nonfinite, wrench_to_master
 from exoframe.exceptions import ExoframeError, StartupError
 from exoframe.kinds.mapping import MappingResult
@@ -162,6 +163,12 @@ class SlaveStation:
         self.passivity.attach_slave(self.state.ee_pos_m, r_ms if float64_shaped(_M3, r_ms) else np.eye(3),
                                     float(getattr(self.mapping, "scale", 1.0) or 1.0))
         self._pas_state = self.passivity.state
+        from exoframe.control.contact_rate import ContactRate
+
+        # opt-in: in contact the command's end-effector linear rate is taken out (motion shaping, so on with the
+        # passivity layer's controllers off too)
+        self.contact_rate = ContactRate(getattr(self.filter, "kin", None), self.n,
+                                        bool(getattr(parts, "contact_rate_removal", False)))
         self._pas_raw_ok = False  # the sample's pose is still the raw one received (no apply since)
         from exoframe.kinds import ReportsClearance, has_capability
         from exoframe.safety.slave_overspeed import SlaveOverspeed
@@ -330,6 +337,8 @@ class SlaveStation:
         st[0] += t1 - t0
         if go:
             self.filter.apply(res.q_rad, self.q_cmd, self.dq_cmd)
+            if self.contact_rate.active and self._pas_state[_PAS_TFLY] == 0.0:  # in contact this tick
+                self.contact_rate.apply(self.state.q_rad, self.dq_cmd)
             if self.jam is not None and self._in_contact():
                 self.jam.reset()  # a joint held back by a contact it reports is not jammed
             elif self.jam is not None and self.jam.update(t, self.state.q_rad, self.state.dq_rad_s, self.q_cmd, None):

@@ -146,6 +146,10 @@ class SlaveSafety(_Strict):
                                       description="workspace barrier: approach speed <= gain * distance to the "
                                                   "face, 1/s")
     qp_backend: str = Field("daqp", description="qpsolvers backend (daqp meets the 50 us target; osqp is ~60 us)")
+    contact_rate_removal: bool = Field(False, description="in contact, the command's end-effector linear rate is "
+                                                          "taken out: a torque-controlled slave's damper then acts "
+                                                          "on the measured velocity alone "
+                                                          "(exoframe.control.contact_rate; opt-in)")
 
     @field_validator("qp_backend")
     @classmethod

@@ -12,8 +12,8 @@ from exoframe.bench.rounds import combine_rounds
 def test_bench_passivity_reports_wall_and_thread_cpu_figures_and_replays():
     a, b = bench_passivity(400), bench_passivity(400)
     for r in (a, b):
-        assert set(r) == {"master_port", "slave_port", "both", "baseline", "both_cpu"}
-        for k in ("master_port", "slave_port", "both", "baseline"):
+        assert set(r) == {"master_port", "slave_port", "both", "baseline", "both_cpu", "contact_rate"}
+        for k in ("master_port", "slave_port", "both", "baseline", "contact_rate"):
             assert r[k]["n"] == 400 and 0.0 < r[k]["p50_us"] <= r[k]["p99_us"] <= r[k]["max_us"]
             assert len(r[k][SAMPLES_KEY]) == 400
         # both ports per call: the sum of the two samples, tick by tick
