@@ -260,6 +260,18 @@ def _lowest_priority() -> None:
         pass
 
 
+def _build_models(conn, slave_urdf: str | None, with_exo: bool) -> None:
+    """The model process's body: :func:`load_models` at the lowest priority, sent as ``("ok", models)`` or
+    ``("err", message)`` on ``conn``."""
+    _lowest_priority()
+    try:
+        msg = ("ok", load_models(slave_urdf, with_exo))
+    except Exception as err:  # noqa: BLE001 -- reported by the writer (the robots are not drawn)
+        msg = ("err", f"{type(err).__name__}: {err}")
+    conn.send(msg)
+    conn.close()
+
+
 class RecordedScene:
     """The writer process's part of the 3-D scene (see the module): channels on ``ctx``, rows of the trace.
 
@@ -297,44 +309,66 @@ class RecordedScene:
         self._next_robots_s = -math.inf
         self.robots_written = 0
         self.error: str | None = None
-        self._pool = self._pending = None
+        self._builder = self._conn = None
         urdf = slave_urdf if self.slave else None
         # cached (every run after the first with these URDFs): read here, a few ms; a run's close no longer
         # waits for a second process's start-up (an interpreter, numpy, trimesh: ~1 s) to draw the robots
         self._models = cached_models(urdf, self.exo is not None)
         if self._models is None:
             # built in a process of its own at the lowest priority (a thread of this one would take this
-            # process's interpreter lock from the rows for seconds: the ring would fill)
+            # process's interpreter lock from the rows for seconds: the ring would fill). A plain process and
+            # a pipe, not a Pool: a Pool's worker killed while idle holds its task queue's lock, and the Pool's
+            # terminate() then waited on that lock for good (the writer hit its 120 s bound)
             import multiprocessing
 
-            self._pool = multiprocessing.get_context("spawn").Pool(1, initializer=_lowest_priority)
-            self._pending = self._pool.apply_async(load_models, (urdf, self.exo is not None))
+            ctx = multiprocessing.get_context("spawn")
+            self._conn, send = ctx.Pipe(duplex=False)
+            self._builder = ctx.Process(target=_build_models, args=(send, urdf, self.exo is not None),
+                                        daemon=True, name="scene-models")
+            self._builder.start()
+            send.close()
         self._load_args = (urdf, self.exo is not None)
 
     def _collect(self, wait: bool) -> None:
         """Take the loaded models when they are ready (``wait``, at the recording's end: now).
 
-        At the end the run is over, so nothing is left to protect from this process's interpreter lock: models
-        the lowest-priority process has not delivered by then are built here, at this thread's priority, and
-        that process is ended. Waiting for it instead, beside a 2-process CPU load (``make test-under-load``,
+        At the end the run is over, so nothing is left to protect from this process's interpreter lock: when the
+        lowest-priority process has not delivered them by then, it is SIGKILLed and the models are built here,
+        at this thread's priority. Waiting for it instead, beside a 2-process CPU load (``make test-under-load``,
         fresh clone: the cache cold), took past the run's 120 s bound on its writer, which then killed the
         writer and left the MCAP file without its footer."""
-        if self._models is not None or self._pending is None:
-            return
-        if not wait and not self._pending.ready():
+        if self._models is not None or self._conn is None:
             return
         try:
-            if self._pending.ready():
-                self._models = self._pending.get(timeout=0)
+            ready = self._conn.poll(0)
+        except OSError:  # the process died and its end is closed: build here
+            ready = False
+        if not wait and not ready:
+            return
+        try:
+            if ready:
+                kind, value = self._conn.recv()
+                if kind != "ok":
+                    raise RuntimeError(value)
+                self._models = value
             else:
+                self._end_builder()
                 self._models = load_models(*self._load_args)
-                for proc in getattr(self._pool, "_pool", ()):  # starved or stopped: SIGKILL ends it either way
-                    proc.kill()
         except Exception as err:  # the robots are not drawn; the recording goes on
             self.error = f"{type(err).__name__}: {err}"
             self._models = {}
-        self._pending = None
-        self._pool.terminate()
+        self._end_builder()
+
+    def _end_builder(self) -> None:
+        """Kill the model process if it still runs (SIGKILL: a stopped or starved one too), reap it, close the pipe."""
+        proc, conn = self._builder, self._conn
+        self._builder = self._conn = None
+        if proc is not None:
+            if proc.is_alive():
+                proc.kill()
+            proc.join(10.0)
+        if conn is not None:
+            conn.close()
 
     def static_transforms(self) -> list[tuple[str, str, tuple, tuple]]:
         """Each robot's base frame to its URDF's root link (the same frame)."""

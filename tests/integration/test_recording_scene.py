@@ -192,8 +192,9 @@ def test_the_models_cache_is_keyed_by_the_urdf_and_its_meshes(tmp_path, monkeypa
 
 def test_a_starved_model_process_never_holds_up_the_recordings_end(monkeypatch, tmp_path):
     """With no cached models the robots are built in a lowest-priority process; at the recording's end (the run
-    is over) models it has not delivered are built in the writer itself, and that process is ended. Its worker
-    is SIGSTOPped here, as a 2-process CPU load starves a nice-19 process: the end still draws both robots."""
+    is over) models it has not delivered are built in the writer itself, and that process is killed. Here a real
+    run's writer closes with the cache off, and then a scene's model process is SIGSTOPped, as a 2-process CPU
+    load starves a nice-19 process: the end still draws both robots, at once."""
     import os
     import signal
     import time
@@ -203,17 +204,21 @@ def test_a_starved_model_process_never_holds_up_the_recordings_end(monkeypatch, 
     from exoframe.recording import scene_messages as sm
     from exoframe.recording.session_record import _urdf_file
 
-    monkeypatch.setenv(sm.CACHE_ENV, "off")  # the pool path, whatever the user's cache holds
+    monkeypatch.setenv(sm.CACHE_ENV, "off")  # the model-process path, whatever the user's cache holds
     s = build_session(load_profile(DEMO), RunOptions(duration_s=0.01, rate_hz=500.0, out_dir=str(tmp_path),
                                                      clock="sim"))
     s.run()
+    t0 = time.monotonic()
     s.trace.close()
+    closed_s = time.monotonic() - t0
+    assert s.trace.writer.error is None, s.trace.writer.error  # the MCAP's footer was written
+    assert closed_s < 60.0, closed_s  # idle ~2 s; a hung model process held it to the writer's 120 s bound
     exo = s.master.exo
     slave_joints = list(s.slave.slave.joint_names)
     scene = sm.RecordedScene(foxglove.Context(), s.trace.index, tuple(exo.joint_names),
                              tuple(exo.passive_joint_names), slave_joints, _urdf_file(s.slave))
-    assert scene._pending is not None, "the cache is off: the models must come from the pool"
-    worker = scene._pool._pool[0]
+    worker = scene._builder
+    assert worker is not None, "the cache is off: the models must come from the model process"
     os.kill(worker.pid, signal.SIGSTOP)
     try:
         t0 = time.monotonic()
@@ -225,6 +230,5 @@ def test_a_starved_model_process_never_holds_up_the_recordings_end(monkeypatch, 
     assert scene.error is None, scene.error
     frames = sorted(scene._models)
     assert any(f.startswith("exo") for f in frames) and any(f.startswith("slave") for f in frames), frames
-    assert took < 60.0, took  # idle ~1.5 s (the Panda's meshes); waiting for the stopped worker is forever
-    worker.join(10.0)
-    assert not worker.is_alive()  # ended (SIGKILL reaches a stopped process too)
+    assert took < 60.0, took  # idle ~1.5 s (the Panda's meshes); waiting for the stopped process is forever
+    assert not worker.is_alive()  # killed and reaped (SIGKILL reaches a stopped process too)
