@@ -8,41 +8,43 @@ import math
 import numba as nb
 
 from exoframe._kernels.chain import chain_kinematics, kinematics_views
-from exoframe._kernels.common import F1, F2, cholesky_solve, point_velocity_column
+from exoframe._kernels.common import F1, F2, cholesky_solve
+from exoframe._kernels.slave_kinematics import base_frame_jacobian
 
 #: damping added to J J^T's diagonal (m^2, rad^2): bounded near a singularity, far below its smallest
 #: eigenvalue in a usable posture (the slave impedance's null-space projector uses the same)
 DAMPING = 1e-6
 
 
-@nb.njit(nb.void(F2, F1, F2, F2, F2), cache=True, nogil=True, boundscheck=False)
-def base_jacobian6(chain, q, r_bt, kin, j6):
-    """The end-effector's 6 x n Jacobian in the base frame into ``j6``: rows 0-2 the point's linear velocity,
-    rows 3-5 the angular velocity, at the compiled ``chain``'s joints ``q`` (n,) (``r_bt`` = R_base^T; ``kin``:
-    work space of :func:`~exoframe.kinematics.chain.kinematics_work`)."""
+@nb.njit(nb.void(F2, F1, F2, F1, F2, F2, F1), cache=True, nogil=True, boundscheck=False)
+def base_jacobian6(chain, q, r_bt, p_b, kin, j6, pos):
+    """The end-effector's 6 x n Jacobian in the base frame into ``j6``: rows 0-2 the point's linear velocity (the
+    safety filter's :func:`~exoframe._kernels.slave_kinematics.base_frame_jacobian`, which also writes the
+    position ``pos`` (3,)), rows 3-5 the angular velocity, at the compiled ``chain``'s joints ``q`` (n,)
+    (``r_bt`` = R_base^T, ``p_b`` the base origin; ``kin``: work space of
+    :func:`~exoframe.kinematics.chain.kinematics_work`)."""
     n = q.shape[0]
     jw, p, rot = kinematics_views(kin, n)
     chain_kinematics(chain, q, jw, p, rot)
-    px, py, pz = p[0], p[1], p[2]
+    base_frame_jacobian(jw, p, r_bt, p_b, j6[:3], pos)
     for i in range(n):
-        c0, c1, c2 = point_velocity_column(jw, i, px, py, pz)
         wx, wy, wz = jw[3, i], jw[4, i], jw[5, i]
         for k in range(3):
-            j6[k, i] = r_bt[k, 0] * c0 + r_bt[k, 1] * c1 + r_bt[k, 2] * c2
             j6[3 + k, i] = r_bt[k, 0] * wx + r_bt[k, 1] * wy + r_bt[k, 2] * wz
 
 
-@nb.njit(nb.float64(F2, F1, F2, F2, F1, F2, F2, F1, F1), cache=True, nogil=True, boundscheck=False)
-def remove_linear_rate(chain, q, r_bt, kin, dq, j6, a6, b6, y6):
+@nb.njit(nb.float64(F2, F1, F2, F1, F2, F1, F2, F2, F1, F1), cache=True, nogil=True, boundscheck=False)
+def remove_linear_rate(chain, q, r_bt, p_b, kin, dq, j6, a6, b6, y6):
     """Take the end-effector's linear rate out of the command's joint rate ``dq`` (n,), rad/s, in place, at the
     measured joints ``q`` (n,); return the linear speed removed, m/s (0: none).
 
     With the 6 x n base-frame Jacobian ``J`` (:func:`base_jacobian6`) and ``v = J_v dq``, the change is the
     least-norm ``delta = J^T (J J^T + d I)^-1 [v; 0]``: ``J (dq - delta)`` has no linear part and the same
-    angular part (to the damping ``d``). ``j6`` (6, n), ``a6`` (6, 6), ``b6`` and ``y6`` (6,) are work space.
-    A non-positive-definite ``J J^T`` leaves ``dq`` as it was (0 returned)."""
+    angular part (to the damping ``d``). ``p_b`` is the base origin (the rates do not depend on it); ``j6``
+    (6, n), ``a6`` (6, 6), ``b6`` and ``y6`` (6,) are work space. A non-positive-definite ``J J^T`` leaves
+    ``dq`` as it was (0 returned)."""
     n = q.shape[0]
-    base_jacobian6(chain, q, r_bt, kin, j6)
+    base_jacobian6(chain, q, r_bt, p_b, kin, j6, y6[:3])  # (y6: work space until the solve)
     for r in range(6):
         b6[r] = 0.0
     for i in range(n):

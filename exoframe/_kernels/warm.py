@@ -60,7 +60,7 @@ def main() -> int:
     for name in names:
         try:
             importlib.import_module(name)
-        except Exception as err:  # noqa: BLE001 -- reported, and the exit code says so
+        except Exception as err:  # noqa: BLE001 -- named in a warning below
             failed.append(f"{name}: {type(err).__name__}: {err}")
     print(f"exoframe: compiled or loaded the numba passes of {len(names) - len(failed)} modules in "
           f"{time.perf_counter() - t0:.1f} s")

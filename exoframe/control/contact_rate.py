@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from exoframe._kernels import contact_rate as K
 from exoframe.kinematics.chain import kinematics_work
 
 
@@ -46,17 +45,24 @@ class ContactRate:
         n = int(n_joints)
         self._chain = chain
         self._r_bt = getattr(kinematics, "_R_bt", np.eye(3))
+        self._p_b = getattr(kinematics, "_p_b", np.zeros(3))
         self._kin = kinematics_work(n)
         self._j6, self._a6 = np.zeros((6, n)), np.zeros((6, 6))
         self._b6, self._y6 = np.zeros(6), np.zeros(6)
+        self._remove = None
+        if self.active:  # the compiled pass loads only when it can act (~17 ms of every station's start-up)
+            from exoframe._kernels.contact_rate import remove_linear_rate
+
+            self._remove = remove_linear_rate
         self.removed_m_s = 0.0
         self.ticks = 0
 
     def apply(self, q_rad: np.ndarray, dq_cmd_rad_s: np.ndarray) -> float:
         """Take the end-effector's linear rate out of ``dq_cmd_rad_s`` (n,) in place, keeping its angular rate,
-        with the Jacobian at the measured joints ``q_rad`` (n,). Returns the linear speed removed, m/s."""
-        c = K.remove_linear_rate(self._chain, q_rad, self._r_bt, self._kin, dq_cmd_rad_s, self._j6, self._a6,
-                                 self._b6, self._y6)
+        with the Jacobian at the measured joints ``q_rad`` (n,). Returns the linear speed removed, m/s.
+        Only on an :attr:`active` guard."""
+        c = self._remove(self._chain, q_rad, self._r_bt, self._p_b, self._kin, dq_cmd_rad_s, self._j6, self._a6,
+                         self._b6, self._y6)
         self.removed_m_s = c
         self.ticks += 1
         return c

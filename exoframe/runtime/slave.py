@@ -168,7 +168,7 @@ class SlaveStation:
         # opt-in: in contact the command's end-effector linear rate is taken out (motion shaping, so on with the
         # passivity layer's controllers off too)
         self.contact_rate = ContactRate(getattr(self.filter, "kin", None), self.n,
-                                        bool(getattr(parts, "contact_rate_removal", False)))
+                                        bool(parts.contact_rate_removal))
         self._pas_raw_ok = False  # the sample's pose is still the raw one received (no apply since)
         from exoframe.kinds import ReportsClearance, has_capability
         from exoframe.safety.slave_overspeed import SlaveOverspeed

@@ -41,7 +41,7 @@ def test_the_6xn_jacobian_is_the_forward_kinematics_derivative(panda):
     rng = np.random.default_rng(3)
     for q in (q0, q0 + rng.normal(scale=0.3, size=7)):
         j6 = np.zeros((6, 7))
-        K.base_jacobian6(kin._chain, q, kin._R_bt, np.zeros((6, 11)), j6)
+        K.base_jacobian6(kin._chain, q, kin._R_bt, kin._p_b, np.zeros((6, 11)), j6, np.zeros(3))
         h = 1e-6
         fd = np.zeros((6, 7))
         for i in range(7):
@@ -62,7 +62,7 @@ def test_the_removal_leaves_no_linear_rate_keeps_the_angular_one_and_is_least_no
         q = q0 + rng.normal(scale=0.2, size=7)
         dq = rng.normal(scale=0.3, size=7)
         j6 = np.zeros((6, 7))
-        K.base_jacobian6(kin._chain, q, kin._R_bt, np.zeros((6, 11)), j6)
+        K.base_jacobian6(kin._chain, q, kin._R_bt, kin._p_b, np.zeros((6, 11)), j6, np.zeros(3))
         before = j6 @ dq
         out = dq.copy()
         speed = cr.apply(q, out)
@@ -85,9 +85,9 @@ def test_inactive_without_a_compiled_chain_or_when_off(panda):
     _, kin, _ = panda
     assert not ContactRate(kin, 7, enabled=False).active
     assert not ContactRate(None, 7, enabled=True).active
-    out = np.ones(7)
-    assert ContactRate(kin, 7, enabled=True).apply(np.zeros(7), np.zeros(7)) == 0.0
-    assert np.all(out == 1.0)
+    still = np.zeros(7)
+    assert ContactRate(kin, 7, enabled=True).apply(np.zeros(7), still) == 0.0  # no rate: nothing removed
+    assert np.all(still == 0.0)
 
 
 def test_the_profile_switch_reaches_the_station_and_acts_only_in_contact():
