@@ -1,5 +1,5 @@
 """The compiled pass of :mod:`exoframe.control.contact_rate`: the slave command's end-effector linear rate taken
-out of its joint rate, its angular rate kept."""
+out of its joint rate (all of it, or only its part along a surface normal), its angular rate kept."""
 
 from __future__ import annotations
 
@@ -33,16 +33,19 @@ def base_jacobian6(chain, q, r_bt, p_b, kin, j6, pos):
             j6[3 + k, i] = r_bt[k, 0] * wx + r_bt[k, 1] * wy + r_bt[k, 2] * wz
 
 
-@nb.njit(nb.float64(F2, F1, F2, F1, F2, F1, F2, F2, F1, F1), cache=True, nogil=True, boundscheck=False)
-def remove_linear_rate(chain, q, r_bt, p_b, kin, dq, j6, a6, b6, y6):
+@nb.njit(nb.float64(F2, F1, F2, F1, F2, F1, F1, F2, F2, F1, F1), cache=True, nogil=True, boundscheck=False)
+def remove_linear_rate(chain, q, r_bt, p_b, kin, dq, normal, j6, a6, b6, y6):
     """Take the end-effector's linear rate out of the command's joint rate ``dq`` (n,), rad/s, in place, at the
     measured joints ``q`` (n,); return the linear speed removed, m/s (0: none).
 
+    ``normal`` (3,), base frame: a unit surface normal ``n`` takes out only the rate along it, ``(n . v) n``,
+    and keeps the tangential one (the slide); all zeros takes out the whole linear rate ``v``.
+
     With the 6 x n base-frame Jacobian ``J`` (:func:`base_jacobian6`) and ``v = J_v dq``, the change is the
-    least-norm ``delta = J^T (J J^T + d I)^-1 [v; 0]``: ``J (dq - delta)`` has no linear part and the same
-    angular part (to the damping ``d``). ``p_b`` is the base origin (the rates do not depend on it); ``j6``
-    (6, n), ``a6`` (6, 6), ``b6`` and ``y6`` (6,) are work space. A non-positive-definite ``J J^T`` leaves
-    ``dq`` as it was (0 returned)."""
+    least-norm ``delta = J^T (J J^T + d I)^-1 [r; 0]`` with ``r`` the rate to take out: ``J (dq - delta)`` has
+    lost ``r`` and kept its angular part (to the damping ``d``). ``p_b`` is the base origin (the rates do not
+    depend on it); ``j6`` (6, n), ``a6`` (6, 6), ``b6`` and ``y6`` (6,) are work space. A non-positive-definite
+    ``J J^T`` leaves ``dq`` as it was (0 returned)."""
     n = q.shape[0]
     base_jacobian6(chain, q, r_bt, p_b, kin, j6, y6[:3])  # (y6: work space until the solve)
     for r in range(6):
@@ -50,6 +53,10 @@ def remove_linear_rate(chain, q, r_bt, p_b, kin, dq, j6, a6, b6, y6):
     for i in range(n):
         for k in range(3):
             b6[k] += j6[k, i] * dq[i]
+    nx, ny, nz = normal[0], normal[1], normal[2]
+    if nx != 0.0 or ny != 0.0 or nz != 0.0:  # only the rate along the normal
+        vn = b6[0] * nx + b6[1] * ny + b6[2] * nz
+        b6[0], b6[1], b6[2] = vn * nx, vn * ny, vn * nz
     speed = math.sqrt(b6[0] * b6[0] + b6[1] * b6[1] + b6[2] * b6[2])
     if speed == 0.0:
         return 0.0

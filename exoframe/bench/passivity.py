@@ -93,8 +93,8 @@ def bench_passivity(n: int = 20000) -> dict:
 
 
 def _contact_rate(n: int, DQ) -> dict | None:
-    """The opt-in contact-rate removal (:class:`~exoframe.control.contact_rate.ContactRate`, one call per tick in
-    contact) per call, wall clock, on the Panda's compiled chain (the pybullet plugin's URDF; None without it)."""
+    """The contact-rate removal along a stated normal (:class:`~exoframe.control.contact_rate.ContactRate`, one
+    call per tick in contact) per call, wall clock, on the Panda's compiled chain (the pybullet plugin's URDF; None without it)."""
     from exoframe.control.contact_rate import ContactRate
     from exoframe.kinds.slave import SlaveContext
     from exoframe.kinematics.arm_model import ArmModel
@@ -106,7 +106,7 @@ def _contact_rate(n: int, DQ) -> dict | None:
     except Exception:  # noqa: BLE001 -- the plugin is not installed: no figure
         return None
     slave = cls(make_config("slaves", cls, {"robot": "panda"}), SlaveContext(dt_s=DT))
-    guard = ContactRate(EEKinematics(ArmModel.from_slave(slave)), 7, enabled=True)
+    guard = ContactRate(EEKinematics(ArmModel.from_slave(slave)), 7, "normal", surface_normal=(0.0, 0.0, 1.0))
     q = np.array(slave.q_start_rad, dtype=float)
     dq = np.zeros(7)
     apply, clock = guard.apply, time.perf_counter_ns

@@ -5,6 +5,7 @@ from exoframe.kinds.capabilities import (
                                          ArmLengthSensing,
                                          HardwareEstop,
                                          ReportsClearance,
+                                         ReportsContactNormal,
                                          ReportsWrench,
                                          TorqueSensing,
                                          has_capability,
@@ -36,5 +37,6 @@ __all__ = [
     "SlaveRobot", "SlaveState", "SlaveContext",
     "Mapping", "MappingContext", "MappingResult",
     "FeedbackStrategy", "FeedbackInput", "FeedbackOutput", "FeedbackContext",
-    "ArmLengthSensing", "HardwareEstop", "ReportsClearance", "ReportsWrench", "TorqueSensing", "has_capability",
+    "ArmLengthSensing", "HardwareEstop", "ReportsClearance", "ReportsContactNormal", "ReportsWrench",
+    "TorqueSensing", "has_capability",
 ]

@@ -28,6 +28,22 @@ class ReportsClearance(Protocol):
 
 
 @runtime_checkable
+class ReportsContactNormal(Protocol):
+    """A simulated slave whose engine resolves each contact into a normal and a friction part:
+    ``contact_normal_into(out)`` writes the unit direction of the contacts' summed *normal* force on the arm
+    (slave base frame, pointing out of the surface) into ``out`` (3,) and returns True, or returns False (``out``
+    untouched) when the last step had no contact. Friction is left out, so on a flat surface this is the surface
+    normal whatever the slide (a measured force is tilted by friction). The slave station reads it on contact
+    ticks for ``[safety.slave] contact_rate_removal = "normal"``; a real robot states its work surface's normal
+    in ``[safety.slave] surface_normal`` instead."""
+
+    reports_contact_normal: bool
+
+    def contact_normal_into(self, out) -> bool:
+        """The contacts' normal direction into ``out`` (3,); False when not in contact."""
+
+
+@runtime_checkable
 class ArmLengthSensing(Protocol):
     """A master that fills ``MasterState.arm_lengths_m`` each tick (e.g. from the sliding rheostats)."""
 

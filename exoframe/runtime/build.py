@@ -15,7 +15,7 @@ import numpy as np
 
 from exoframe import registry
 from exoframe.clock import make_clock
-from exoframe.exceptions import StartupError
+from exoframe.exceptions import ConfigError, StartupError
 from exoframe.kinds import ReportsWrench
 from exoframe.kinds.capabilities import has_capability
 from exoframe.kinds.feedback import FeedbackContext
@@ -121,7 +121,6 @@ def _choice(opts: RunOptions, profile, kind: str):
 def build_master_station(profile, opts: RunOptions, dt_s: float, clock, link_end, session_id: int, faults,
                          estop) -> MasterStation:
     """The master station: device, the operator's exo model, feedback strategy, safety envelope."""
-    from exoframe.exceptions import ConfigError
     from exoframe.kinds import TorqueSensing
     from exoframe.safety.gain_bounds import PROFILE_RATE_HZ, gain_errors
     from exoframe.safety.jam import JamDetector
@@ -174,6 +173,7 @@ def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end,
     map_cls, map_cfg = _choice(opts, profile, "mappings")
     scene = opts.scene if opts.scene is not None else profile.scene
     _check_scene(scene, "--scene" if opts.scene is not None else f"profile {profile.name!r} [scene]")
+    _check_contact_normal(profile, s_cls)
     slave = _bring_up(f"slave robot {s_cls.plugin_name!r}", s_cls, s_cfg,
                       SlaveContext(dt_s=dt_s, clock=clock, scene=scene, extras=dict(opts.extras)))
     try:
@@ -192,9 +192,23 @@ def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end,
                        reports_wrench=has_capability(slave, ReportsWrench), jam=jam,
                        contact_reflex=ContactReflex(profile.safety.contact_reflex),
                        passivity=profile.safety.passivity,
-                       contact_rate_removal=profile.safety.slave.contact_rate_removal)
+                       contact_rate_removal=profile.safety.slave.contact_rate_removal,
+                       surface_normal=profile.safety.slave.surface_normal)
     return SlaveStation(parts, StationIO(link=link_end, faults=faults, estop=estop, session_id=session_id,
                                          dt_s=dt_s, compute_ns=clock.compute_ns))
+
+
+def _check_contact_normal(profile, s_cls) -> None:
+    """``contact_rate_removal = "normal"`` needs a contact normal: the slave's own (its class declares
+    ReportsContactNormal) or a stated ``surface_normal``. Checked before the robot is brought up."""
+    sc = profile.safety.slave
+    if (sc.contact_rate_removal == "normal" and sc.surface_normal is None
+            and not getattr(s_cls, "reports_contact_normal", False)):
+        raise ConfigError(f"profile {profile.name!r}: [safety.slave] contact_rate_removal = 'normal' needs the "
+                          f"contact normal, and slave {s_cls.plugin_name!r} does not report one (the "
+                          "ReportsContactNormal capability): state the work surface's outward normal in the slave "
+                          "base frame as [safety.slave] surface_normal (e.g. [0, 0, 1] for a table), or set "
+                          "contact_rate_removal = 'linear' or 'off'")
 
 
 def make_estop(faults):

@@ -80,8 +80,11 @@ class SlaveParts:
             documented defaults; a slave that reports a wrench always has one).
         passivity: the profile's ``[safety.passivity]`` table (:class:`~exoframe.safety.config.PassivitySafety`;
             None: its defaults, the layer on).
-        contact_rate_removal: ``[safety.slave] contact_rate_removal``: in contact the command's end-effector
-            linear rate is taken out (:mod:`exoframe.control.contact_rate`).
+        contact_rate_removal: ``[safety.slave] contact_rate_removal``: ``"off"``, ``"normal"`` or ``"linear"``:
+            in contact the command's end-effector rate (along the contact normal, or all of it) is taken out
+            (:mod:`exoframe.control.contact_rate`).
+        surface_normal: ``[safety.slave] surface_normal``: the stated work surface's unit normal (slave base
+            frame), or None: the ``"normal"`` removal's normal when the slave does not report one.
     """
 
     slave: object
@@ -92,4 +95,5 @@ class SlaveParts:
     jam: object = None
     contact_reflex: object = None
     passivity: object = None
-    contact_rate_removal: bool = False
+    contact_rate_removal: str = "off"
+    surface_normal: object = None

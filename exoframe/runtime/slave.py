@@ -164,13 +164,15 @@ class SlaveStation:
                                     float(getattr(self.mapping, "scale", 1.0) or 1.0))
         self._pas_state = self.passivity.state
         from exoframe.control.contact_rate import ContactRate
+        from exoframe.kinds import ReportsClearance, ReportsContactNormal, has_capability
 
-        # opt-in: in contact the command's end-effector linear rate is taken out (motion shaping, so on with the
-        # passivity layer's controllers off too)
-        self.contact_rate = ContactRate(getattr(self.filter, "kin", None), self.n,
-                                        bool(parts.contact_rate_removal))
+        # in contact the command's end-effector rate along the contact normal (or all its linear rate) is taken
+        # out: motion shaping, so on with the passivity layer's controllers off too
+        normal_into = (self.slave.contact_normal_into if has_capability(self.slave, ReportsContactNormal)
+                       else None)
+        self.contact_rate = ContactRate(getattr(self.filter, "kin", None), self.n, parts.contact_rate_removal,
+                                        normal_into, parts.surface_normal)
         self._pas_raw_ok = False  # the sample's pose is still the raw one received (no apply since)
-        from exoframe.kinds import ReportsClearance, has_capability
         from exoframe.safety.slave_overspeed import SlaveOverspeed
 
         # the robot's clearance to its scene (a simulated slave's capability): read at start and at every latch

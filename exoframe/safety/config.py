@@ -146,10 +146,36 @@ class SlaveSafety(_Strict):
                                       description="workspace barrier: approach speed <= gain * distance to the "
                                                   "face, 1/s")
     qp_backend: str = Field("daqp", description="qpsolvers backend (daqp meets the 50 us target; osqp is ~60 us)")
-    contact_rate_removal: bool = Field(False, description="in contact, the command's end-effector linear rate is "
-                                                          "taken out: a torque-controlled slave's damper then acts "
-                                                          "on the measured velocity alone "
-                                                          "(exoframe.control.contact_rate; opt-in)")
+    contact_rate_removal: Literal["auto", "normal", "linear", "off"] = Field(
+        "auto", description="in contact, the slave command's end-effector rate a torque-controlled slave's damper "
+                            "would push with is taken out, so the damper acts on the measured velocity there: "
+                            "'normal' only along the contact normal (the slide keeps its rate; needs the slave's "
+                            "contact normal or surface_normal), 'auto' (default) 'normal' when a normal is known "
+                            "and 'off' otherwise, 'linear' all of it, 'off' none (exoframe.control.contact_rate; "
+                            "true/false mean 'linear'/'off')")
+    surface_normal: Vec3 | None = Field(
+        None, description="the work surface's outward normal in the slave base frame (any length; normalised), "
+                          "for contact_rate_removal = 'normal' on a slave that does not report its contacts' "
+                          "normal (a real robot); a simulated slave's own contact normal is used first")
+
+    @field_validator("contact_rate_removal", mode="before")
+    @classmethod
+    def _removal_bool(cls, v):
+        if v is True:
+            return "linear"
+        if v is False:
+            return "off"
+        return v
+
+    @field_validator("surface_normal")
+    @classmethod
+    def _unit_normal(cls, v):
+        if v is None:
+            return v
+        s = math.sqrt(sum(float(x) * float(x) for x in v))
+        if not (math.isfinite(s) and s > 1e-9):
+            raise ValueError(f"surface_normal must be a finite, non-zero 3-vector (slave base frame); got {v}")
+        return [float(x) / s for x in v]
 
     @field_validator("qp_backend")
     @classmethod

@@ -1,9 +1,11 @@
-"""``exoframe.control.contact_rate`` (opt-in): in contact the slave command carries no end-effector linear rate.
+"""``exoframe.control.contact_rate``: in contact the slave command carries no end-effector rate along the contact
+normal (``"normal"``), or no linear rate at all (``"linear"``).
 
 The 6 x n Jacobian is checked against central differences of pinocchio's forward kinematics (an independent
-computation: the pass reads the compiled chain); the removal against its defining properties (no linear rate
-left, the angular rate kept, the change the least-norm one: in J's row space). The station applies it only in
-contact, and on the springy table it stops the C3 bounce that grows without it."""
+computation: the pass reads the compiled chain); the removal against its defining properties (no rate left
+along what it removes, the rest kept, the change the least-norm one: in J's row space, numpy's pseudo-inverse).
+The station applies it only in contact, and on the springy table it stops the C3 bounce that grows without
+it."""
 
 from __future__ import annotations
 
@@ -56,7 +58,7 @@ def test_the_6xn_jacobian_is_the_forward_kinematics_derivative(panda):
 def test_the_removal_leaves_no_linear_rate_keeps_the_angular_one_and_is_least_norm(panda):
     arm, kin, q0 = panda
     rng = np.random.default_rng(5)
-    cr = ContactRate(kin, 7, enabled=True)
+    cr = ContactRate(kin, 7, "linear")
     assert cr.active
     for _ in range(20):
         q = q0 + rng.normal(scale=0.2, size=7)
@@ -81,62 +83,187 @@ def test_the_removal_leaves_no_linear_rate_keeps_the_angular_one_and_is_least_no
                                    atol=tol * np.linalg.norm(np.linalg.pinv(j6), 2))
 
 
+def test_the_normal_mode_removes_only_the_rate_along_the_normal(panda):
+    """``"normal"``: ``J_v dq`` loses exactly ``(n . v) n`` and keeps its tangential and angular parts; the change is
+    numpy's pseudo-inverse of ``[(n . v) n; 0]``."""
+    arm, kin, q0 = panda
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        cr = ContactRate(kin, 7, "normal", surface_normal=3.0 * n)  # any length: normalised
+        q = q0 + rng.normal(scale=0.2, size=7)
+        dq = rng.normal(scale=0.3, size=7)
+        j6 = np.zeros((6, 7))
+        K.base_jacobian6(kin._chain, q, kin._R_bt, kin._p_b, np.zeros((6, 11)), j6, np.zeros(3))
+        before = j6 @ dq
+        out = dq.copy()
+        speed = cr.apply(q, out)
+        after = j6 @ out
+        vn = float(n @ before[:3])
+        assert speed == pytest.approx(abs(vn), rel=1e-12)
+        tol = 2.0 * K.DAMPING / np.linalg.eigvalsh(j6 @ j6.T)[0] * np.linalg.norm(before)
+        assert abs(n @ after[:3]) < tol  # nothing left along the normal
+        np.testing.assert_allclose(after[:3] - (n @ after[:3]) * n, before[:3] - vn * n, atol=tol)  # the slide
+        np.testing.assert_allclose(after[3:], before[3:], atol=tol)
+        np.testing.assert_allclose(dq - out, np.linalg.pinv(j6) @ np.r_[vn * n, 0, 0, 0],
+                                   atol=tol * np.linalg.norm(np.linalg.pinv(j6), 2))
+        np.testing.assert_allclose(cr.normal, n, atol=1e-15)
+
+
+def test_the_normal_comes_from_the_slave_first_then_the_stated_one(panda):
+    """A tick the slave reports a normal uses it; a tick it reports none uses the stated one, or removes nothing
+    (and is counted) without one."""
+    _, kin, q0 = panda
+    reported = {"n": np.array([1.0, 0.0, 0.0]), "ok": True}
+
+    def normal_into(out):
+        if reported["ok"]:
+            out[:] = reported["n"]
+        return reported["ok"]
+
+    dq = np.full(7, 0.2)
+    for stated, want in (((0.0, 0.0, 2.0), [0.0, 0.0, 1.0]), (None, None)):
+        cr = ContactRate(kin, 7, "normal", normal_into, stated)
+        reported["ok"] = True
+        out = dq.copy()
+        cr.apply(q0, out)
+        np.testing.assert_array_equal(cr.normal, [1.0, 0.0, 0.0])
+        reported["ok"] = False
+        out = dq.copy()
+        removed = cr.apply(q0, out)
+        if want is None:
+            assert removed == 0.0 and np.array_equal(out, dq) and cr.unknown_normal_ticks == 1
+        else:
+            np.testing.assert_array_equal(cr.normal, want)
+            assert removed > 0.0 and cr.unknown_normal_ticks == 0
+
+
+def test_bad_modes_and_normals_are_refused_with_what_is_allowed(panda):
+    from exoframe.exceptions import ConfigError
+
+    _, kin, _ = panda
+    with pytest.raises(ConfigError, match="'auto', 'normal', 'linear', 'off'"):
+        ContactRate(kin, 7, "tangent")
+    with pytest.raises(ConfigError, match="surface_normal"):
+        ContactRate(kin, 7, "normal")  # neither a reporting slave nor a stated normal
+    for bad in ((0.0, 0.0, 0.0), (np.nan, 0.0, 1.0)):
+        with pytest.raises(ConfigError, match="non-zero"):
+            ContactRate(kin, 7, "normal", surface_normal=bad)
+    assert ContactRate(kin, 7, True).mode == "linear" and ContactRate(kin, 7, False).mode == "off"
+    # "auto": "normal" when a normal is known, else off (no error: a real robot without one runs as before)
+    assert ContactRate(kin, 7, "auto").mode == "off" and not ContactRate(kin, 7, "auto").active
+    assert ContactRate(kin, 7, "auto", surface_normal=(0, 0, 1)).mode == "normal"
+    assert ContactRate(kin, 7, "auto", lambda out: False).mode == "normal"
+
+
+def test_the_profile_fields_validate_and_normalise():
+    from exoframe.safety.config import SlaveSafety
+
+    assert SlaveSafety().contact_rate_removal == "auto" and SlaveSafety().surface_normal is None
+    assert SlaveSafety(contact_rate_removal=True).contact_rate_removal == "linear"
+    assert SlaveSafety(surface_normal=[0, 0, 5]).surface_normal == [0.0, 0.0, 1.0]
+    with pytest.raises(ValueError, match="'auto', 'normal', 'linear' or 'off'"):
+        SlaveSafety(contact_rate_removal="tangent")
+    with pytest.raises(ValueError, match="non-zero 3-vector"):
+        SlaveSafety(surface_normal=[0, 0, 0])
+    with pytest.raises(ValueError, match="at least 3"):
+        SlaveSafety(surface_normal=[0, 1])
+
+
+def test_normal_mode_on_a_slave_without_a_normal_is_refused_before_it_is_brought_up(monkeypatch):
+    """The Franka plugin reports no contact normal: ``"normal"`` without ``surface_normal`` is a ConfigError
+    before the robot is constructed; with a stated normal the check passes."""
+    from exoframe.exceptions import ConfigError
+    from exoframe.profile import load_profile, update_profile
+    from exoframe.runtime import build as B
+
+    class NoNormal:
+        plugin_name = "franka"
+
+    prof = load_profile("profiles/demo.toml")
+
+    def with_slave(**kw):
+        return update_profile(prof, safety={**prof.safety.model_dump(mode="json"),
+                                            "slave": {**prof.safety.slave.model_dump(mode="json"), **kw}})
+
+    with pytest.raises(ConfigError, match="surface_normal.*'linear' or 'off'"):
+        B._check_contact_normal(with_slave(contact_rate_removal="normal"), NoNormal)
+    B._check_contact_normal(with_slave(contact_rate_removal="normal", surface_normal=[0, 0, 1]), NoNormal)
+    B._check_contact_normal(with_slave(contact_rate_removal="linear"), NoNormal)
+    B._check_contact_normal(with_slave(), NoNormal)  # the default, "auto": off without a normal
+    from exoframe.registry import load_plugin
+
+    B._check_contact_normal(with_slave(contact_rate_removal="normal"), load_plugin("slaves", "mujoco"))
+
+
 def test_inactive_without_a_compiled_chain_or_when_off(panda):
     _, kin, _ = panda
-    assert not ContactRate(kin, 7, enabled=False).active
-    assert not ContactRate(None, 7, enabled=True).active
+    assert not ContactRate(kin, 7, "off").active
+    assert not ContactRate(None, 7, "linear").active
     still = np.zeros(7)
-    assert ContactRate(kin, 7, enabled=True).apply(np.zeros(7), still) == 0.0  # no rate: nothing removed
+    assert ContactRate(kin, 7, "linear").apply(np.zeros(7), still) == 0.0  # no rate: nothing removed
     assert np.all(still == 0.0)
 
 
-def test_the_profile_switch_reaches_the_station_and_acts_only_in_contact():
-    """A short contact run: with the switch the station's ContactRate acts on contact ticks only."""
+def _with_removal(prof, mode):
+    from exoframe.profile import update_profile
+
+    return update_profile(prof, safety={**prof.safety.model_dump(mode="json"),
+                                        "slave": {**prof.safety.slave.model_dump(mode="json"),
+                                                  "contact_rate_removal": mode}})
+
+
+def test_the_default_reaches_the_station_and_acts_only_in_contact_along_the_engines_normal():
+    """A short contact run on MuJoCo (which reports its contacts' normal): the default ("auto") acts on contact
+    ticks only, along the table's normal; ``"off"`` never acts."""
     pytest.importorskip("exoframe_mujoco")
     from exoframe.experiments.contact import CONFIGS, run_contact
-    from exoframe.profile import load_profile, update_profile
+    from exoframe.profile import load_profile
 
     prof = load_profile("profiles/demo.toml")
-    on = update_profile(prof, safety={**prof.safety.model_dump(mode="json"),
-                                      "slave": {**prof.safety.slave.model_dump(mode="json"),
-                                                "contact_rate_removal": True}})
-    assert on.safety.slave.contact_rate_removal and not prof.safety.slave.contact_rate_removal
-    seen = {}
+    assert prof.safety.slave.contact_rate_removal == "auto"
+    seen = {"n": 0, "normals": []}
     import exoframe.control.contact_rate as M
 
     orig = M.ContactRate.apply
 
     def spy(self, q, dq):
-        seen["n"] = seen.get("n", 0) + 1
-        return orig(self, q, dq)
+        seen["n"] += 1
+        out = orig(self, q, dq)
+        seen["normals"].append(self.normal.copy())
+        seen["mode"] = self.mode
+        return out
 
     M.ContactRate.apply = spy
     try:
-        res = run_contact(on, 1.2, 500.0, configs={"C0": CONFIGS["C0"]}, slave="mujoco")
-        touched = seen.get("n", 0)
-        seen.clear()
-        run_contact(prof, 1.2, 500.0, configs={"C0": CONFIGS["C0"]}, slave="mujoco")
+        res = run_contact(prof, 1.2, 500.0, configs={"C0": CONFIGS["C0"]}, slave="mujoco")
+        touched, normals, mode = seen["n"], np.array(seen["normals"]), seen["mode"]
+        seen["n"] = 0
+        run_contact(_with_removal(prof, "off"), 1.2, 500.0, configs={"C0": CONFIGS["C0"]}, slave="mujoco")
     finally:
         M.ContactRate.apply = orig
-    assert touched > 0 and seen == {}  # acted with the switch, never without
+    assert touched > 0 and seen["n"] == 0 and mode == "normal"  # acted by default, never with "off"
     assert touched < 300  # not on every tick of the 1.2 s run (600): only in contact (the first touch is ~0.77 s in)
     assert res["C0"]["bounce_peaks_n"]
+    tilt = np.degrees(np.arccos(np.clip(normals[:, 2], -1.0, 1.0)))
+    # the table's normal to the engine's few degrees (the fingers' mesh contacts), not the force friction tilts
+    # by ~27 deg in this slide (docs/control.md)
+    assert np.median(tilt) < 5.0 and tilt.max() < 10.0, (np.median(tilt), tilt.max())
 
 
 def test_on_the_springy_table_it_stops_c3s_growing_bounce():
     """C3 on the elastic 1e5 N/m table, no delay, the layer on: the peaks after the second contact grow without
-    it and do not with it (issue 30's condition; the grid is in docs/control.md)."""
+    the removal and do not with the default (issue 30's condition; the grid is in docs/control.md)."""
     pytest.importorskip("exoframe_mujoco")
     from exoframe.experiments.stability import growing_after_second, run_stability
-    from exoframe.profile import load_profile, update_profile
+    from exoframe.profile import load_profile
 
     prof = load_profile("profiles/demo.toml")
-    on = update_profile(prof, safety={**prof.safety.model_dump(mode="json"),
-                                      "slave": {**prof.safety.slave.model_dump(mode="json"),
-                                                "contact_rate_removal": True}})
     case = [("C3", "elastic", 1e5, 0, True)]
-    off_peaks = run_stability(prof, case, workers=1, plot_cases=lambda c: False)["cases"][0]["bounce_peaks_n"]
-    on_case = run_stability(on, case, workers=1, plot_cases=lambda c: False)["cases"][0]
+    off_peaks = run_stability(_with_removal(prof, "off"), case, workers=1,
+                              plot_cases=lambda c: False)["cases"][0]["bounce_peaks_n"]
+    on_case = run_stability(prof, case, workers=1, plot_cases=lambda c: False)["cases"][0]
     assert growing_after_second(off_peaks), off_peaks
     assert not growing_after_second(on_case["bounce_peaks_n"]), on_case["bounce_peaks_n"]
     assert on_case["reflex_trips"] == 0 and on_case["min_port_energy_j"] >= -1e-3

@@ -124,6 +124,8 @@ class MujocoSlave(SlaveRobot):
         self._f6 = np.zeros(6)
         self._w6 = np.zeros(6)
         self._wrench_sum = np.zeros(6)  # the tick's contact wrench, summed over its physics steps
+        self._n3 = np.zeros(3)
+        self._normal_sum = np.zeros(3)  # the tick's normal contact force (no friction), summed the same way
         self._quat = np.zeros(4)
         self._vec = np.zeros(3)
 
@@ -271,8 +273,9 @@ class MujocoSlave(SlaveRobot):
         """One tick: ``substeps`` MuJoCo steps, the control law inside each (and the compliant surfaces' contact
         law, :mod:`exoframe_mujoco.surface_law`)."""
         m, d, drive, law = self.model, self.data, self._drive, self._surface_law
-        acc, w = self._wrench_sum, self._w6
+        acc, w, accn, wn = self._wrench_sum, self._w6, self._normal_sum, self._n3
         acc.fill(0.0)
+        accn.fill(0.0)
         for _ in range(self.substeps):
             self._step1(m, d)
             if law is not None and d.ncon:
@@ -283,8 +286,9 @@ class MujocoSlave(SlaveRobot):
                 self._qfrc_applied[:] = drive.compute()
             self._step2(m, d)
             if d.ncon:  # the step's contact forces, about the end-effector where the step found it
-                self._contact_wrench(w)
+                self._contact_wrench(w, wn)
                 acc += w
+                accn += wn
         if acc.any():
             acc *= 1.0 / self.substeps
 
@@ -310,19 +314,22 @@ class MujocoSlave(SlaveRobot):
         state.wrench_n[:] = self._wrench_sum
         state.fault_code = 0
 
-    def _contact_wrench(self, out: np.ndarray) -> None:
-        """Sum the contact forces on the arm (world), moments about the end-effector, into the base frame;
-        called after a physics step (its contacts, forces and the end-effector position of its ``mj_step1``)."""
+    def _contact_wrench(self, out: np.ndarray, normal_out: np.ndarray) -> None:
+        """Sum the contact forces on the arm (world), moments about the end-effector, into the base frame, and
+        their normal parts alone (no friction: each contact's normal force along its frame's normal) into
+        ``normal_out`` (3,), base frame; called after a physics step (its contacts, forces and the end-effector
+        position of its ``mj_step1``)."""
         d = self.data
         ncon = d.ncon
         if ncon == 0:  # the usual tick
             out.fill(0.0)
+            normal_out.fill(0.0)
             return
         contacts = d.contact
         geom, frame, cpos = contacts.geom, contacts.frame, contacts.pos
         f6, mask = self._f6, self._wrench_geom
         ex, ey, ez = self._ee_xpos
-        fx = fy = fz = mx = my = mz = 0.0
+        fx = fy = fz = mx = my = mz = nx = ny = nz = 0.0
         for i in range(ncon):
             g1, g2 = geom[i]
             # MuJoCo's contact force acts on geom2 along the frame's normal (from geom1 to geom2), on geom1
@@ -339,6 +346,9 @@ class MujocoSlave(SlaveRobot):
             gx = a * fr[0] + b * fr[3] + c * fr[6]
             gy = a * fr[1] + b * fr[4] + c * fr[7]
             gz = a * fr[2] + b * fr[5] + c * fr[8]
+            nx += a * fr[0]
+            ny += a * fr[1]
+            nz += a * fr[2]
             p = cpos[i]
             rx, ry, rz = p[0] - ex, p[1] - ey, p[2] - ez
             fx += gx
@@ -348,11 +358,27 @@ class MujocoSlave(SlaveRobot):
             my += rz * gx - rx * gz
             mz += rx * gy - ry * gx
         out[0], out[1], out[2], out[3], out[4], out[5] = fx, fy, fz, mx, my, mz
+        normal_out[0], normal_out[1], normal_out[2] = nx, ny, nz
         if not self._base_is_world:  # into the base frame: R^T f, R^T m
             np.matmul(out[:3], self._base_R, out=self._vec)
             out[:3] = self._vec
             np.matmul(out[3:], self._base_R, out=self._vec)
             out[3:] = self._vec
+            np.matmul(normal_out, self._base_R, out=self._vec)
+            normal_out[:] = self._vec
+
+    reports_contact_normal = True  # the ReportsContactNormal capability
+
+    def contact_normal_into(self, out: np.ndarray) -> bool:
+        """The unit direction of the last tick's summed normal contact force on the arm (base frame, out of the
+        surface; friction left out) into ``out`` (3,); False (``out`` untouched) without contact (the
+        :class:`~exoframe.kinds.ReportsContactNormal` capability)."""
+        n = self._normal_sum
+        s = math.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+        if not s > 0.0:
+            return False
+        out[0], out[1], out[2] = n[0] / s, n[1] / s, n[2] / s
+        return True
 
     def hold(self) -> None:
         """Hold the current measured position with zero velocity. Never raises."""

@@ -186,3 +186,49 @@ def test_every_robot_draws_the_figure_eight_through_newton_ik(robot):
     s.start()
     err = figure_eight_errors_m(s)
     assert np.sqrt(np.mean(err ** 2)) < 1e-3 and err.max() < 3e-3
+
+
+def _deg(a, b) -> float:
+    return float(np.degrees(np.arccos(np.clip(np.dot(a, b) / np.linalg.norm(a) / np.linalg.norm(b), -1.0, 1.0))))
+
+
+def test_the_contact_normal_is_the_surfaces_while_friction_tilts_the_force():
+    """``contact_normal_into`` (the ReportsContactNormal capability) gives the table's normal, +z, while the hand
+    presses and slides along y and friction tilts the measured force ~26 deg off it; the wall's, -x, under a
+    push; and False with no contact. (The fingers' mesh contacts put the engine's normal within a degree.)"""
+    from exoframe.kinds import ReportsContactNormal, has_capability
+    from exoframe.kinematics.newton import DampedNewtonIK
+
+    s = make(scene={"obstacles": [{"kind": "table", "top_m": 0.40, "contact_stiffness_n_m": 3e4,
+                                   "contact_damping_n_s_m": 60.0}]},
+             servo_stiffness_per_s2=400.0, servo_damping_per_s=40.0)
+    assert has_capability(s, ReportsContactNormal)
+    s.start()
+    n = np.full(3, 7.0)
+    s.step()
+    assert not s.contact_normal_into(n) and np.all(n == 7.0)  # no contact: untouched
+    st = _push(s, 2, 0.40, depth_m=0.01, ticks=600)
+    arm = ArmModel.from_slave(s)
+    ik = DampedNewtonIK(arm)
+    _, R0 = arm.fk(st.q_rad)
+    p0 = st.ee_pos_m.copy()
+    p0[2] = 0.40 - 0.01 + 0.0072  # the pushed target: 1 cm below the fingertips' touch
+    q = st.q_rad.copy()
+    tilts, errs = [], []
+    for k in range(400):  # slide 4 cm along +y at 50 mm/s, pressed
+        ik.solve(p0 + np.array([0.0, 0.0001 * k, 0.0]), R0, q, q)
+        s.command(q, np.zeros(7))
+        s.step()
+        s.read(st)
+        f = st.wrench_n[:3].copy()
+        if k >= 100:
+            assert f[2] > 5.0 and s.contact_normal_into(n)
+            tilts.append(_deg(f, [0.0, 0.0, 1.0]))
+            errs.append(_deg(n, [0.0, 0.0, 1.0]))
+    assert min(tilts) > 15.0, min(tilts)  # friction tilts the force
+    assert max(errs) < 1.5, max(errs)  # the engine's normal leaves friction out
+    w = make(scene={"obstacles": [{"kind": "wall", "surface_m": 0.45}]})
+    w.start()
+    _push(w, 0, 0.45)
+    assert w.contact_normal_into(n)
+    assert _deg(n, [-1.0, 0.0, 0.0]) < 1.5

@@ -79,6 +79,7 @@ class PybulletSlave(SlaveRobot):
         self._spare = None  # (client, body) kept from _read_urdf_joints for start()
         self._body = -1
         self._obstacles: list[int] = []
+        self._normal_sum = np.zeros(3)  # the last read's normal contact force, base frame (contact_normal_into)
         self._drive: PybulletImpedanceDrive | None = None
         self._read_urdf_joints()
         n = len(self.joint_names)
@@ -401,15 +402,19 @@ class PybulletSlave(SlaveRobot):
 
     def _contact_wrench(self, ee_base, out: np.ndarray) -> None:
         """Sum normal + friction contact forces on the end-effector links (world), moments about the EE
-        (``ee_base``: its position in the base frame), then rotate into the base frame."""
+        (``ee_base``: its position in the base frame), then rotate into the base frame; the normal forces alone
+        go into ``self._normal_sum`` (base frame) for :meth:`contact_normal_into`."""
+        nsum = self._normal_sum
         if not self._obstacles:  # the arm is the world's only body: nothing to touch (self-contacts are
             out.fill(0.0)        # not external forces), so skip the query (~5 us a tick)
+            nsum.fill(0.0)
             return
         contacts = self._p.getContactPoints(bodyA=self._body, physicsClientId=self._client)
         if not contacts:  # the usual tick
             out.fill(0.0)
+            nsum.fill(0.0)
             return
-        fx = fy = fz = mx = my = mz = 0.0
+        fx = fy = fz = mx = my = mz = nx = ny = nz = 0.0
         ex, ey, ez = self._to_world(ee_base)
         for cp in contacts:
             if cp[2] == self._body or cp[3] not in self._wrench_links:
@@ -417,6 +422,9 @@ class PybulletSlave(SlaveRobot):
             n, fn = cp[7], cp[9]
             d1, f1, d2, f2 = cp[11], cp[10], cp[13], cp[12]
             # contactNormalOnB points from B to A: the normal force on the robot (A) is +fn * n
+            nx += fn * n[0]
+            ny += fn * n[1]
+            nz += fn * n[2]
             gx = fn * n[0] + f1 * d1[0] + f2 * d2[0]
             gy = fn * n[1] + f1 * d1[1] + f2 * d2[1]
             gz = fn * n[2] + f1 * d1[2] + f2 * d2[2]
@@ -430,12 +438,28 @@ class PybulletSlave(SlaveRobot):
         _, inv_orn = self._world_T_base_inv
         if inv_orn == (0.0, 0.0, 0.0, 1.0):
             out[:] = (fx, fy, fz, mx, my, mz)
+            nsum[:] = (nx, ny, nz)
             return
         p = self._p
         f, _ = p.multiplyTransforms((0, 0, 0), inv_orn, (fx, fy, fz), (0, 0, 0, 1))
         m, _ = p.multiplyTransforms((0, 0, 0), inv_orn, (mx, my, mz), (0, 0, 0, 1))
+        nb, _ = p.multiplyTransforms((0, 0, 0), inv_orn, (nx, ny, nz), (0, 0, 0, 1))
         out[:3] = f
         out[3:] = m
+        nsum[:] = nb
+
+    reports_contact_normal = True  # the ReportsContactNormal capability
+
+    def contact_normal_into(self, out: np.ndarray) -> bool:
+        """The unit direction of the last read's summed normal contact force on the end-effector links (base
+        frame, out of the surface; friction left out) into ``out`` (3,); False (``out`` untouched) without
+        contact (the :class:`~exoframe.kinds.ReportsContactNormal` capability)."""
+        n = self._normal_sum
+        s = math.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+        if not s > 0.0:
+            return False
+        out[0], out[1], out[2] = n[0] / s, n[1] / s, n[2] / s
+        return True
 
     def _to_world(self, p_base) -> tuple:
         """A base-frame point in pybullet's world frame."""

@@ -401,3 +401,55 @@ def test_a_urdf_that_cannot_be_copied_without_visuals_loads_as_it_is(tmp_path):
     assert collision_only_text(str(missing)) is None
     assert collision_only_text(str(tmp_path / "absent.urdf")) is None
     assert collision_only_text(urdf_path("panda")) is not None
+
+
+def _deg(a, b) -> float:
+    return float(np.degrees(np.arccos(np.clip(np.dot(a, b) / np.linalg.norm(a) / np.linalg.norm(b), -1.0, 1.0))))
+
+
+def test_the_contact_normal_is_the_surfaces_while_friction_tilts_the_force():
+    """``contact_normal_into`` (the ReportsContactNormal capability: the contact points' normal forces, friction
+    left out) gives the table's +z while the pressed hand slides along y and friction tilts the measured force
+    ~26 deg off it; the wall's -x under a push; False with no contact."""
+    from exoframe.kinds import ReportsContactNormal, has_capability
+    from exoframe.kinematics.newton import DampedNewtonIK
+
+    s = make(scene={"obstacles": [{"kind": "table", "top_m": 0.40}]}, wrench_links="hand", control_mode="torque",
+             torque_stiffness_per_s2=400.0, torque_damping_per_s=40.0)
+    assert has_capability(s, ReportsContactNormal)
+    s.start()
+    try:
+        n = np.full(3, 7.0)
+        s.step()
+        s.read(SlaveState(7))
+        assert not s.contact_normal_into(n) and np.all(n == 7.0)  # no contact: untouched
+        st = _push(s, 2, 0.40, depth_m=0.01, ticks=600)
+        arm = ArmModel.from_slave(s)
+        ik = DampedNewtonIK(arm)
+        _, R0 = arm.fk(st.q_rad)
+        p0 = st.ee_pos_m.copy()
+        p0[2] -= 0.005  # pressed
+        q = st.q_rad.copy()
+        tilts, errs = [], []
+        for k in range(400):  # slide 4 cm along +y at 50 mm/s
+            ik.solve(p0 + np.array([0.0, 0.0001 * k, 0.0]), R0, q, q)
+            s.command(q, np.zeros(7))
+            s.step()
+            s.read(st)
+            f = st.wrench_n[:3].copy()
+            if k >= 100:
+                assert f[2] > 5.0 and s.contact_normal_into(n)
+                tilts.append(_deg(f, [0.0, 0.0, 1.0]))
+                errs.append(_deg(n, [0.0, 0.0, 1.0]))
+        assert min(tilts) > 15.0, min(tilts)
+        assert max(errs) < 1e-6, max(errs)  # pybullet's plane-box normal is exact
+    finally:
+        s.close()
+    w = make(scene={"obstacles": [{"kind": "wall", "surface_m": 0.45}]})
+    w.start()
+    try:
+        _push(w, 0, 0.45)
+        assert w.contact_normal_into(n)
+        assert _deg(n, [-1.0, 0.0, 0.0]) < 1.0
+    finally:
+        w.close()
