@@ -33,12 +33,13 @@ def test_every_case_has_the_issues_keys(elastic):
 
 def test_without_the_layer_c1s_bounce_grows_on_the_springy_table(elastic):
     """The scene exercises the problem: C1's second bounce is well above its first and the 60 N reflex trips
-    (C0 on the same table decays)."""
+    (C0 on the same table decays). The contact-rate removal is on (the default) in both arms: it alone does
+    not stop this growth."""
     off = elastic[("C1", 0, False)]["bounce_peaks_n"]
     assert off[1] > off[0] + 5.0 and max(off) > 60.0, off
     assert elastic[("C1", 0, False)]["reflex_trips"] >= 1
     c0 = elastic[("C0", 0, True)]["bounce_peaks_n"]
-    assert not growing_after_second(c0) and c0[1] < c0[0]
+    assert c0[2] < c0[1] < c0[0], c0  # C0's bounces decay (its last contact is the press)
 
 
 def test_with_the_layer_c1_stops_growing_after_the_second_contact(elastic):
@@ -92,7 +93,7 @@ def test_the_bounce_governor_stops_growth_the_force_path_layer_alone_leaves():
     force path) is the same run with and without it. The ports stay passive and no reflex trips in either."""
     prof = load_profile("profiles/demo.toml")
     assert prof.safety.passivity.bounce_damping_s > 0.0
-    cases = [("C1", "elastic", 1e5, 10, True), ("C2", "elastic", 1e5, 25, True), ("C3", "elastic", 3e4, 25, True),
+    cases = [("C1", "elastic", 1e5, 50, True), ("C2", "elastic", 1e5, 25, True), ("C3", "elastic", 1e5, 25, True),
              ("C0", "elastic", 1e5, 0, True)]
     docs = {}
     for name, p in (("on", prof), ("off", _bounce_governor(prof, 0.0))):
