@@ -94,7 +94,8 @@ def bench_passivity(n: int = 20000) -> dict:
 
 def _contact_rate(n: int, DQ) -> dict | None:
     """The contact-rate removal along a stated normal (:class:`~exoframe.control.contact_rate.ContactRate`, one
-    call per tick in contact) per call, wall clock, on the Panda's compiled chain (the pybullet plugin's URDF; None without it)."""
+    call per tick in contact) per call, wall clock, on the Panda's compiled chain (the pybullet plugin's URDF;
+    None without it)."""
     from exoframe.control.contact_rate import ContactRate
     from exoframe.kinds.slave import SlaveContext
     from exoframe.kinematics.arm_model import ArmModel

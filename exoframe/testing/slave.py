@@ -7,7 +7,7 @@ from typing import Callable
 
 import numpy as np
 
-from exoframe.kinds.capabilities import ReportsWrench
+from exoframe.kinds.capabilities import ReportsContactNormal, ReportsWrench, has_capability
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
 from exoframe.testing.contract import check_config_class, fail
 
@@ -19,7 +19,9 @@ def check_slave(factory: Callable[[SlaveContext], SlaveRobot], dt_s: float = 0.0
     ``factory(context)`` returns a new, not yet started slave. The check starts it, reads its state,
     commands a small move and a target beyond the joint limits, holds, compares the reported end-effector
     pose with a pinocchio model of ``urdf_path`` (when ``check_model``), and closes it (twice: close must be
-    idempotent). Returns the measured numbers (``move_error_rad``, ``hold_drift_rad``, ``model_error_m``).
+    idempotent). A slave declaring :class:`~exoframe.kinds.ReportsContactNormal` must answer
+    ``contact_normal_into`` with a bool, and a finite unit normal when True. Returns the measured numbers
+    (``move_error_rad``, ``hold_drift_rad``, ``model_error_m``).
     """
     ctx = SlaveContext(dt_s=dt_s)
     slave = factory(ctx)
@@ -44,12 +46,15 @@ def check_slave(factory: Callable[[SlaveContext], SlaveRobot], dt_s: float = 0.0
     if not isinstance(slave.ee_frame, str) or not slave.ee_frame:
         fail(name, "ee_frame must name a URDF frame")
     wrench = isinstance(slave, ReportsWrench) and bool(getattr(slave, "reports_wrench", False))
-    out: dict = {"n_dof": n, "reports_wrench": wrench}
+    normal = has_capability(slave, ReportsContactNormal)
+    out: dict = {"n_dof": n, "reports_wrench": wrench, "reports_contact_normal": normal}
     slave.start()
     try:
         st = SlaveState(n)
         slave.read(st)
         _check_state(name, st, lo, hi, wrench)
+        if normal:
+            _check_contact_normal(name, slave)
         q0 = st.q_rad.copy()
         if check_model:
             from exoframe.kinematics.arm_model import ArmModel
@@ -100,6 +105,19 @@ def check_slave(factory: Callable[[SlaveContext], SlaveRobot], dt_s: float = 0.0
         slave.close()
     slave.close()
     return out
+
+
+def _check_contact_normal(name: str, slave) -> None:
+    """``contact_normal_into`` in the kit's empty scene: a bool, False (nothing touched) with ``out`` untouched,
+    or a finite unit vector."""
+    buf = np.full(3, np.pi)
+    got = slave.contact_normal_into(buf)
+    if not isinstance(got, (bool, np.bool_)):
+        fail(name, f"contact_normal_into(): must return a bool, got {got!r}")
+    if not got and not np.all(buf == np.pi):
+        fail(name, f"contact_normal_into(): returned False but wrote {buf}")
+    if got and not (np.isfinite(buf).all() and abs(float(np.linalg.norm(buf)) - 1.0) < 1e-9):
+        fail(name, f"contact_normal_into(): returned True with {buf}, which is not a finite unit vector")
 
 
 def _check_state(name: str, st: SlaveState, lo, hi, wrench: bool) -> None:

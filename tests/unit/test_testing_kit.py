@@ -228,6 +228,32 @@ def test_check_slave_names_a_drifting_hold():
         check_slave(lambda ctx: DriftingSlave(ExampleSlave.Config(), ctx))
 
 
+def test_check_slave_names_a_bad_contact_normal():
+    pytest.importorskip("example_slave")
+    from example_slave.slave import ExampleSlave
+
+    class ScaledNormal(ExampleSlave):
+        """Declares ReportsContactNormal and writes the force (not its direction)."""
+
+        reports_contact_normal = True
+
+        def contact_normal_into(self, out):
+            out[:] = (0.0, 0.0, 12.0)
+            return True
+
+    class Silent(ScaledNormal):
+        def contact_normal_into(self, out):
+            out[:] = 0.0
+            return False
+
+    with pytest.raises(AssertionError, match=r"ScaledNormal: contact_normal_into\(\): returned True with .* not a "
+                                             r"finite unit vector"):
+        check_slave(lambda ctx: ScaledNormal(ExampleSlave.Config(), ctx))
+    with pytest.raises(AssertionError, match=r"Silent: contact_normal_into\(\): returned False but wrote"):
+        check_slave(lambda ctx: Silent(ExampleSlave.Config(), ctx))
+    assert not check_slave(lambda ctx: ExampleSlave(ExampleSlave.Config(), ctx))["reports_contact_normal"]
+
+
 # -- feedback: the three broken strategies of issue 31 (each a one-line change of C1, force reflection) -------
 from exoframe.builtin.feedback_reflection import ForceReflection  # noqa: E402
 
