@@ -22,13 +22,11 @@ ENERGY_FLOOR_J = -1e-3
 
 
 def docs_cases() -> list[tuple]:
-    """The cases behind the block: every strategy with the layer on; the springy 1e5 N/m table and the default
-    table with no delay with it off too (84 cases, about 45 s over two workers)."""
-    from exoframe.experiments.stability import DELAYS_TICKS, STRATEGIES, grid
+    """The cases behind the block: the whole grid, the layer off and on (128 cases, about 50 s over two
+    workers)."""
+    from exoframe.experiments.stability import grid
 
-    off = [(s, "elastic", 1e5, d, False) for d in DELAYS_TICKS for s in STRATEGIES]
-    off += [(s, "hunt-crossley", 3e4, 0, False) for s in STRATEGIES]
-    return grid(passivity=(True,)) + off
+    return grid()
 
 
 def run_docs_cases(profile, workers: int | None = None) -> dict:
@@ -58,10 +56,12 @@ def render(doc: dict) -> str:
     by = {_key(c): c for c in doc["cases"]}
     on = [c for c in doc["cases"] if c["passivity"] and c["strategy"] != "C0"]
 
-    def c0(c):
-        return by[("C0", c["contact_law"], c["stiffness_n_m"], c["delay_ticks"], True)]
+    def c0(c):  # C0 in the same case, the layer as in c
+        return by[("C0", c["contact_law"], c["stiffness_n_m"], c["delay_ticks"], c["passivity"])]
 
+    off = [c for c in doc["cases"] if not c["passivity"] and c["strategy"] != "C0"]
     holds = [c for c in on if not growing_after_second(c["bounce_peaks_n"])]
+    off_holds = [c for c in off if not growing_after_second(c["bounce_peaks_n"])]
     elastic = [c for c in on if c["contact_law"] == "elastic"]
     within5 = [c for c in on if not growing_after_second(c["bounce_peaks_n"], 5.0)]
     reflex = [c for c in on if c["reflex_trips"] <= c0(c)["reflex_trips"]]
@@ -77,6 +77,14 @@ def render(doc: dict) -> str:
         f"- each port's observed energy at or above {ENERGY_FLOOR_J * 1e3:g} mJ on every tick: "
         f"**{len(passive)} / {len(on)}**; the lowest is {low['min_port_energy_j'] * 1e3:.3f} mJ "
         f"({low['strategy']}, {low['contact_law']} {low['stiffness_n_m']:.0e} N/m, {low['delay_ticks']} ticks).",
+        "",
+        f"With the layer off, the same {len(off)} cases: the peak condition holds in {len(off_holds)} "
+        f"({sum(c['contact_law'] == 'elastic' for c in off_holds)} on the springy table, "
+        f"{sum(c['contact_law'] != 'elastic' for c in off_holds)} of "
+        f"{sum(c['contact_law'] != 'elastic' for c in off)} on the inelastic one), "
+        f"{sum(c['reflex_trips'] > c0(c)['reflex_trips'] for c in off)} have a reflex trip C0 does not, and "
+        f"{sum(c['min_port_energy_j'] < ENERGY_FLOOR_J for c in off)} have a port below "
+        f"{ENERGY_FLOOR_J * 1e3:g} mJ (lowest {min(c['min_port_energy_j'] for c in off) * 1e3:.1f} mJ).",
         "",
         "The springy 1e5 N/m table (\"min W\" is the lower of the two ports' observed energies, min over the run):",
         "",

@@ -37,9 +37,12 @@ def test_render_counts_each_condition_and_judges_the_bounds_from_the_numbers():
             for k in (3e4, 1e5):
                 for d in (0, 10, 25, 50):
                     cases.append(_case(s, law, k, d, True, [40.0, 30.0, 20.0]))
-        for d in (0, 10, 25, 50):
-            cases.append(_case(s, "elastic", 1e5, d, False, [40.0, 60.0]))
-        cases.append(_case(s, "hunt-crossley", 3e4, 0, False, [40.0, 10.0]))
+        for law in ("hunt-crossley", "elastic"):
+            for k in (3e4, 1e5):
+                for d in (0, 10, 25, 50):
+                    grows = law == "elastic" and k == 1e5
+                    cases.append(_case(s, law, k, d, False, [40.0, 60.0, 70.0] if grows else [40.0, 10.0],
+                                       w=-0.05 if grows else 0.0, reflex=int(grows and d == 0)))
     by = {(c["strategy"], c["contact_law"], c["stiffness_n_m"], c["delay_ticks"], c["passivity"]): c for c in cases}
     by[("C1", "elastic", 1e5, 10, True)]["bounce_peaks_n"] = [40.0, 30.0, 20.0, 26.5]  # grows by 6.5 N
     by[("C2", "hunt-crossley", 3e4, 25, True)]["reflex_trips"] = 1  # C0 trips none there
@@ -50,6 +53,9 @@ def test_render_counts_each_condition_and_judges_the_bounds_from_the_numbers():
     assert "C0 does not also trip: **47 / 48**" in text
     assert "on every tick: **47 / 48**; the lowest is -2.000 mJ (C3, elastic 3e+04 N/m, 50 ticks)" in text
     assert "| C1 | elastic | 1e+05 | 10 | 40.0 / 30.0 / 20.0 / 26.5 | 6.50 |" in text
+    assert ("With the layer off, the same 48 cases: the peak condition holds in 36 (12 on the springy table, 24 of "
+            "24 on the inelastic one), 0 have a reflex trip C0 does not, and 12 have a port below -1 mJ (lowest "
+            "-50.0 mJ)") in text  # C0 trips too, there
     rows = {line.split("|")[1].strip(): line for line in text.splitlines() if line.startswith("| C") and "(" in line}
     assert rows["C2"].endswith("| no |") and rows["C1"].endswith("| yes |"), rows
     assert "10.00 / 8.90 (-11.0 %)" in rows["C2"]
