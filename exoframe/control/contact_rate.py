@@ -90,6 +90,8 @@ class ContactRate:
         self._b6, self._y6 = np.zeros(6), np.zeros(6)
         self.normal = np.zeros(3)  # the normal of the last call (zeros: all linear rate, or none known)
         self._normal_into = normal_into if mode == "normal" else None
+        #: where the normal comes from: "slave" (its contacts, the stated one as fallback), "stated", or None
+        self.normal_source = (None if mode != "normal" else "slave" if normal_into is not None else "stated")
         self._remove = None
         if self.active:  # the compiled pass loads only when it can act (~17 ms of every station's start-up)
             from exoframe._kernels.contact_rate import remove_linear_rate
@@ -98,6 +100,12 @@ class ContactRate:
         self.removed_m_s = 0.0
         self.ticks = 0
         self.unknown_normal_ticks = 0
+
+    def summary(self) -> dict:
+        """The mode in force, the normal's source and the ticks it acted on (the run summary's
+        ``contact_rate_removal``)."""
+        return {"mode": self.mode if self.active else "off", "normal_source": self.normal_source,
+                "ticks": self.ticks, "unknown_normal_ticks": self.unknown_normal_ticks}
 
     def apply(self, q_rad: np.ndarray, dq_cmd_rad_s: np.ndarray) -> float:
         """Take the end-effector's rate along the contact normal (``"normal"``) or its whole linear rate

@@ -216,6 +216,7 @@ class Session:
             "estop": {"active": self.estop.active, "source": self.estop.source},
             "stopped_early": self.stop_reason or None,
             "latch_clearance_m": self.slave.latch_clearance_m,  # the scene's clearance at the latch (start_in_contact)
+            "contact_rate_removal": self.slave.contact_rate.summary(),  # what the slave's shaping did in contact
             **({"episodes": self.opts.extras["episode_loop"].summary()} if "episode_loop" in self.opts.extras
                else {}),
             "link": {"kind": "inprocess", "delay_ticks": self.opts.link_delay_ticks,

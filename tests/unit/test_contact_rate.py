@@ -267,3 +267,27 @@ def test_on_the_springy_table_it_stops_c3s_growing_bounce():
     assert growing_after_second(off_peaks), off_peaks
     assert not growing_after_second(on_case["bounce_peaks_n"]), on_case["bounce_peaks_n"]
     assert on_case["reflex_trips"] == 0 and on_case["min_port_energy_j"] >= -1e-3
+
+
+def test_the_run_summary_states_the_removal_in_force(tmp_path):
+    """summary.json's ``contact_rate_removal``: the mode in force, the normal's source and the ticks it acted on,
+    for the default on pybullet (its contacts' normal), a stated normal, and "off"."""
+    import json
+
+    from exoframe.experiments.contact import CONFIGS, run_contact
+    from exoframe.profile import load_profile, update_profile
+
+    prof = load_profile("profiles/demo.toml")
+    stated = update_profile(prof, safety={**prof.safety.model_dump(mode="json"),
+                                          "slave": {**prof.safety.slave.model_dump(mode="json"),
+                                                    "contact_rate_removal": "normal",
+                                                    "surface_normal": [0.0, 0.0, 2.0]}})
+    got = {}
+    for name, p in (("auto", prof), ("stated", stated), ("off", _with_removal(prof, "off"))):
+        out = tmp_path / name
+        run_contact(p, 1.2, 500.0, out_dir=out, configs={"C0": CONFIGS["C0"]}, slave="pybullet")
+        got[name] = json.loads((out / "C0" / "summary.json").read_text())["contact_rate_removal"]
+    assert got["auto"]["mode"] == "normal" and got["auto"]["normal_source"] == "slave", got
+    assert got["auto"]["ticks"] > 0 and got["auto"]["unknown_normal_ticks"] == 0
+    assert got["stated"]["mode"] == "normal" and got["stated"]["normal_source"] == "slave"  # the slave's first
+    assert got["off"] == {"mode": "off", "normal_source": None, "ticks": 0, "unknown_normal_ticks": 0}
