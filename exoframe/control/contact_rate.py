@@ -56,7 +56,7 @@ class ContactRate:
         mode: the mode in force (``"auto"`` resolved).
         active: it can act (a mode other than ``"off"``, and a compiled chain is there).
         removed_m_s: the speed taken out on the last call, m/s.
-        ticks: calls so far.
+        ticks: calls that took a rate out.
         unknown_normal_ticks: ``"normal"`` calls that found no normal (and removed nothing).
     """
 
@@ -66,11 +66,12 @@ class ContactRate:
             raise ConfigError(f"contact_rate_removal must be one of {', '.join(map(repr, MODES))}; got {mode!r}")
         self._stated = None
         if surface_normal is not None:
-            v = np.asarray(surface_normal, dtype=np.float64).reshape(3)
-            s = float(np.linalg.norm(v))
-            if not (np.isfinite(s) and s > 1e-9):
+            v = np.asarray(surface_normal, dtype=np.float64)
+            big = float(np.max(np.abs(v))) if v.shape == (3,) and np.isfinite(v).all() else 0.0
+            if not big > 0.0:
                 raise ConfigError(f"surface_normal must be a finite, non-zero 3-vector; got {surface_normal}")
-            self._stated = v / s
+            v = v / big  # scaled first: a large but finite normal does not overflow
+            self._stated = v / float(np.linalg.norm(v))
         if mode == "auto":
             mode = "normal" if normal_into is not None or self._stated is not None else "off"
         if mode == "normal" and normal_into is None and self._stated is None:
@@ -91,14 +92,15 @@ class ContactRate:
         self.normal = np.zeros(3)  # the normal of the last call (zeros: all linear rate, or none known)
         self._normal_into = normal_into if mode == "normal" else None
         #: where the normal comes from: "slave" (its contacts, the stated one as fallback), "stated", or None
-        self.normal_source = (None if mode != "normal" else "slave" if normal_into is not None else "stated")
+        self.normal_source = (None if mode != "normal" or chain is None
+                              else "slave" if normal_into is not None else "stated")
         self._remove = None
         if self.active:  # the compiled pass loads only when it can act (~17 ms of every station's start-up)
             from exoframe._kernels.contact_rate import remove_linear_rate
 
             self._remove = remove_linear_rate
         self.removed_m_s = 0.0
-        self.ticks = 0
+        self.ticks = 0  # calls that took a rate out
         self.unknown_normal_ticks = 0
 
     def summary(self) -> dict:
@@ -111,7 +113,6 @@ class ContactRate:
         """Take the end-effector's rate along the contact normal (``"normal"``) or its whole linear rate
         (``"linear"``) out of ``dq_cmd_rad_s`` (n,) in place, keeping its angular rate, with the Jacobian at the
         measured joints ``q_rad`` (n,). Returns the speed removed, m/s. Only on an :attr:`active` guard."""
-        self.ticks += 1
         nrm = self.normal
         if self.mode == "normal":
             get = self._normal_into
@@ -124,4 +125,6 @@ class ContactRate:
         c = self._remove(self._chain, q_rad, self._r_bt, self._p_b, self._kin, dq_cmd_rad_s, nrm, self._j6,
                          self._a6, self._b6, self._y6)
         self.removed_m_s = c
+        if c > 0.0:
+            self.ticks += 1
         return c

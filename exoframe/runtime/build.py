@@ -194,8 +194,12 @@ def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end,
                        passivity=profile.safety.passivity,
                        contact_rate_removal=profile.safety.slave.contact_rate_removal,
                        surface_normal=profile.safety.slave.surface_normal)
-    return SlaveStation(parts, StationIO(link=link_end, faults=faults, estop=estop, session_id=session_id,
-                                         dt_s=dt_s, compute_ns=clock.compute_ns))
+    try:
+        return SlaveStation(parts, StationIO(link=link_end, faults=faults, estop=estop, session_id=session_id,
+                                             dt_s=dt_s, compute_ns=clock.compute_ns))
+    except BaseException:  # e.g. a ConfigError of its guards: the started robot is closed, not left energised
+        slave.close()
+        raise
 
 
 def _check_contact_normal(profile, s_cls) -> None:

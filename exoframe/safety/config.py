@@ -172,10 +172,12 @@ class SlaveSafety(_Strict):
     def _unit_normal(cls, v):
         if v is None:
             return v
-        s = math.sqrt(sum(float(x) * float(x) for x in v))
-        if not (math.isfinite(s) and s > 1e-9):
+        big = max(abs(float(x)) for x in v)
+        if not (all(math.isfinite(float(x)) for x in v) and big > 0.0):
             raise ValueError(f"surface_normal must be a finite, non-zero 3-vector (slave base frame); got {v}")
-        return [float(x) / s for x in v]
+        u = [float(x) / big for x in v]  # scaled first: a large but finite normal does not overflow
+        s = math.sqrt(sum(x * x for x in u))
+        return [x / s for x in u]
 
     @field_validator("qp_backend")
     @classmethod

@@ -147,9 +147,11 @@ def test_bad_modes_and_normals_are_refused_with_what_is_allowed(panda):
         ContactRate(kin, 7, "tangent")
     with pytest.raises(ConfigError, match="surface_normal"):
         ContactRate(kin, 7, "normal")  # neither a reporting slave nor a stated normal
-    for bad in ((0.0, 0.0, 0.0), (np.nan, 0.0, 1.0)):
-        with pytest.raises(ConfigError, match="non-zero"):
+    for bad in ((0.0, 0.0, 0.0), (np.nan, 0.0, 1.0), (0.0, 1.0), (1.0, 0.0, 0.0, 0.0)):
+        with pytest.raises(ConfigError, match="finite, non-zero 3-vector"):
             ContactRate(kin, 7, "normal", surface_normal=bad)
+    big = ContactRate(kin, 7, "normal", surface_normal=(1e300, 1e300, 0.0))
+    np.testing.assert_allclose(big._stated, [2 ** -0.5, 2 ** -0.5, 0.0])
     assert ContactRate(kin, 7, True).mode == "linear" and ContactRate(kin, 7, False).mode == "off"
     # "auto": "normal" when a normal is known, else off (no error: a real robot without one runs as before)
     assert ContactRate(kin, 7, "auto").mode == "off" and not ContactRate(kin, 7, "auto").active
@@ -169,6 +171,10 @@ def test_the_profile_fields_validate_and_normalise():
         SlaveSafety(surface_normal=[0, 0, 0])
     with pytest.raises(ValueError, match="at least 3"):
         SlaveSafety(surface_normal=[0, 1])
+    for bad in ([0.0, float("nan"), 1.0], [float("inf"), 0.0, 0.0]):
+        with pytest.raises(ValueError, match="finite"):
+            SlaveSafety(surface_normal=bad)
+    assert SlaveSafety(surface_normal=[1e200, 0, 1e200]).surface_normal == pytest.approx([2 ** -0.5, 0, 2 ** -0.5])
 
 
 def test_normal_mode_on_a_slave_without_a_normal_is_refused_before_it_is_brought_up(monkeypatch):
@@ -192,6 +198,7 @@ def test_normal_mode_on_a_slave_without_a_normal_is_refused_before_it_is_brought
     B._check_contact_normal(with_slave(contact_rate_removal="normal", surface_normal=[0, 0, 1]), NoNormal)
     B._check_contact_normal(with_slave(contact_rate_removal="linear"), NoNormal)
     B._check_contact_normal(with_slave(), NoNormal)  # the default, "auto": off without a normal
+    pytest.importorskip("exoframe_mujoco")
     from exoframe.registry import load_plugin
 
     B._check_contact_normal(with_slave(contact_rate_removal="normal"), load_plugin("slaves", "mujoco"))
@@ -291,3 +298,60 @@ def test_the_run_summary_states_the_removal_in_force(tmp_path):
     assert got["auto"]["ticks"] > 0 and got["auto"]["unknown_normal_ticks"] == 0
     assert got["stated"]["mode"] == "normal" and got["stated"]["normal_source"] == "slave"  # the slave's first
     assert got["off"] == {"mode": "off", "normal_source": None, "ticks": 0, "unknown_normal_ticks": 0}
+
+
+def test_a_slave_without_a_normal_uses_the_stated_one_or_is_refused_before_it_is_built(monkeypatch):
+    """The template slave reports no contact normal: with a stated ``surface_normal`` the run's summary says
+    "stated"; ``"normal"`` without one is a ConfigError from ``build_session`` before the slave is constructed."""
+    pytest.importorskip("example_slave")
+    from example_slave.slave import ExampleSlave
+    from exoframe.exceptions import ConfigError
+    from exoframe.profile import load_profile, update_profile
+    from exoframe.runtime import RunOptions, build_session
+
+    prof = load_profile("profiles/demo.toml")
+
+    def with_slave(**kw):
+        return update_profile(prof, safety={**prof.safety.model_dump(mode="json"),
+                                            "slave": {**prof.safety.slave.model_dump(mode="json"), **kw}})
+
+    opts = RunOptions(duration_s=0.05, record=False, slave="example-slave", mapping="joint-copy")
+    s = build_session(with_slave(contact_rate_removal="normal", surface_normal=[0, 0, 1]), opts)
+    s.run()
+    summ = s.summary()["contact_rate_removal"]
+    assert summ["mode"] == "normal" and summ["normal_source"] == "stated" and summ["ticks"] == 0, summ
+    built = []
+    real_init = ExampleSlave.__init__
+
+    def spy(self, *a, **kw):
+        built.append(1)
+        real_init(self, *a, **kw)
+
+    monkeypatch.setattr(ExampleSlave, "__init__", spy)
+    with pytest.raises(ConfigError, match="does not report one.*surface_normal"):
+        build_session(with_slave(contact_rate_removal="normal"), opts)
+    assert built == []  # refused before the robot was constructed
+    auto = build_session(with_slave(), opts)  # the default, "auto": off without a normal, no error
+    assert auto.summary()["contact_rate_removal"]["mode"] == "off" and built == [1]
+
+
+def test_a_guard_refusing_in_the_station_closes_the_started_robot(monkeypatch):
+    """A plugin whose class flags ReportsContactNormal without the method passes the pre-build check, and the
+    station's ContactRate then refuses "normal": the robot, already started, is closed (not left energised)."""
+    pytest.importorskip("example_slave")
+    from example_slave.slave import ExampleSlave
+    from exoframe.exceptions import ConfigError
+    from exoframe.profile import load_profile, update_profile
+    from exoframe.runtime import RunOptions, build_session
+
+    closed = []
+    monkeypatch.setattr(ExampleSlave, "reports_contact_normal", True, raising=False)  # the flag, no method
+    real_close = ExampleSlave.close
+    monkeypatch.setattr(ExampleSlave, "close", lambda self: (closed.append(1), real_close(self))[1])
+    prof = load_profile("profiles/demo.toml")
+    prof = update_profile(prof, safety={**prof.safety.model_dump(mode="json"),
+                                        "slave": {**prof.safety.slave.model_dump(mode="json"),
+                                                  "contact_rate_removal": "normal"}})
+    with pytest.raises(ConfigError, match="surface_normal"):
+        build_session(prof, RunOptions(duration_s=0.05, record=False, slave="example-slave", mapping="joint-copy"))
+    assert closed, "the started slave was not closed"
