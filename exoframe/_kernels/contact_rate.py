@@ -33,8 +33,8 @@ def base_jacobian6(chain, q, r_bt, p_b, kin, j6, pos):
             j6[3 + k, i] = r_bt[k, 0] * wx + r_bt[k, 1] * wy + r_bt[k, 2] * wz
 
 
-@nb.njit(nb.float64(F2, F1, F2, F1, F2, F1, F1, F2, F2, F1, F1), cache=True, nogil=True, boundscheck=False)
-def remove_linear_rate(chain, q, r_bt, p_b, kin, dq, normal, j6, a6, b6, y6):
+@nb.njit(nb.float64(F2, F1, F2, F1, F2, F1, F1, F1, F2, F2, F1, F1), cache=True, nogil=True, boundscheck=False)
+def remove_linear_rate(chain, q, r_bt, p_b, kin, dq, normal, dq_cap, j6, a6, b6, y6):
     """Take the end-effector's linear rate out of the command's joint rate ``dq`` (n,), rad/s, in place, at the
     measured joints ``q`` (n,); return the linear speed removed, m/s (0: none).
 
@@ -43,7 +43,10 @@ def remove_linear_rate(chain, q, r_bt, p_b, kin, dq, normal, j6, a6, b6, y6):
 
     With the 6 x n base-frame Jacobian ``J`` (:func:`base_jacobian6`) and ``v = J_v dq``, the change is the
     least-norm ``delta = J^T (J J^T + d I)^-1 [r; 0]`` with ``r`` the rate to take out: ``J (dq - delta)`` has
-    lost ``r`` and kept its angular part (to the damping ``d``). ``p_b`` is the base origin (the rates do not
+    lost ``r`` and kept its angular part (to the damping ``d``). Near a singularity ``delta`` can be large in
+    joint space, so it is scaled by the largest ``s`` in [0, 1] that keeps every joint within
+    ``max(dq_cap_i, |dq_i|)`` (``dq_cap`` (n,), rad/s: the filter's joint speed limits; the command never gets
+    faster than the filter allowed); the speed returned is ``s |r|``. ``p_b`` is the base origin (the rates do not
     depend on it); ``j6`` (6, n), ``a6`` (6, 6), ``b6`` and ``y6`` (6,) are work space. A non-positive-definite
     ``J J^T`` leaves ``dq`` as it was (0 returned)."""
     n = q.shape[0]
@@ -68,9 +71,23 @@ def remove_linear_rate(chain, q, r_bt, p_b, kin, dq, normal, j6, a6, b6, y6):
             a6[r, s] = acc + (DAMPING if r == s else 0.0)
     if not cholesky_solve(a6, 6, b6, y6):
         return 0.0
+    scale = 1.0
+    for i in range(n):  # the largest scale that keeps each joint within its cap (or its own rate, if above)
+        acc = 0.0
+        for r in range(6):
+            acc += j6[r, i] * y6[r]
+        a = dq[i]
+        lim = max(dq_cap[i], abs(a))
+        new = a - acc
+        if new > lim:
+            scale = min(scale, (a - lim) / acc)
+        elif new < -lim:
+            scale = min(scale, (a + lim) / acc)
+    if scale < 0.0:
+        scale = 0.0
     for i in range(n):
         acc = 0.0
         for r in range(6):
             acc += j6[r, i] * y6[r]
-        dq[i] -= acc
-    return speed
+        dq[i] -= scale * acc
+    return scale * speed

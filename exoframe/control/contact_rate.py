@@ -48,6 +48,8 @@ class ContactRate:
             None.
         surface_normal: the profile's stated surface normal (3,), slave base frame, or None; used on a tick the
             slave reports no normal (or when it cannot).
+        dq_max_rad_s: the joint speed caps (n,) the removal keeps the command within (the safety filter's), or
+            None: unbounded. Near a singularity the least-norm change is scaled down to respect them.
 
     Raises:
         ConfigError: an unknown mode, or ``"normal"`` with neither a reporting slave nor a stated normal.
@@ -60,7 +62,8 @@ class ContactRate:
         unknown_normal_ticks: ``"normal"`` calls that found no normal (and removed nothing).
     """
 
-    def __init__(self, kinematics, n_joints: int, mode="off", normal_into=None, surface_normal=None) -> None:
+    def __init__(self, kinematics, n_joints: int, mode="off", normal_into=None, surface_normal=None,
+                 dq_max_rad_s=None) -> None:
         mode = {True: "linear", False: "off"}.get(mode, mode) if isinstance(mode, bool) else mode
         if mode not in MODES:
             raise ConfigError(f"contact_rate_removal must be one of {', '.join(map(repr, MODES))}; got {mode!r}")
@@ -89,6 +92,8 @@ class ContactRate:
         self._kin = kinematics_work(n)
         self._j6, self._a6 = np.zeros((6, n)), np.zeros((6, 6))
         self._b6, self._y6 = np.zeros(6), np.zeros(6)
+        self._cap = (np.full(n, np.inf) if dq_max_rad_s is None
+                     else np.array(np.broadcast_to(np.asarray(dq_max_rad_s, dtype=np.float64), (n,))))  # a copy
         self.normal = np.zeros(3)  # the normal of the last call (zeros: all linear rate, or none known)
         self._normal_into = normal_into if mode == "normal" else None
         #: where the normal comes from: "slave" (its contacts, the stated one as fallback), "stated", or None
@@ -122,8 +127,8 @@ class ContactRate:
                     self.removed_m_s = 0.0
                     return 0.0
                 nrm[:] = self._stated
-        c = self._remove(self._chain, q_rad, self._r_bt, self._p_b, self._kin, dq_cmd_rad_s, nrm, self._j6,
-                         self._a6, self._b6, self._y6)
+        c = self._remove(self._chain, q_rad, self._r_bt, self._p_b, self._kin, dq_cmd_rad_s, nrm, self._cap,
+                         self._j6, self._a6, self._b6, self._y6)
         self.removed_m_s = c
         if c > 0.0:
             self.ticks += 1

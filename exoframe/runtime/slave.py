@@ -171,7 +171,8 @@ class SlaveStation:
         normal_into = (self.slave.contact_normal_into if has_capability(self.slave, ReportsContactNormal)
                        else None)
         self.contact_rate = ContactRate(getattr(self.filter, "kin", None), self.n, parts.contact_rate_removal,
-                                        normal_into, parts.surface_normal)
+                                        normal_into, parts.surface_normal,
+                                        getattr(self.filter, "dq_max", self.slave.dq_max_rad_s))
         self._pas_raw_ok = False  # the sample's pose is still the raw one received (no apply since)
         from exoframe.safety.slave_overspeed import SlaveOverspeed
 

@@ -111,6 +111,44 @@ def test_the_normal_mode_removes_only_the_rate_along_the_normal(panda):
         np.testing.assert_allclose(cr.normal, n, atol=1e-15)
 
 
+def test_the_change_is_scaled_to_keep_every_joint_within_its_cap(panda):
+    """With caps at the command's own joint rates, the removal may not speed any joint up: the change is the
+    least-norm one scaled by the largest s in [0, 1] that keeps every joint within max(cap, |dq|), and the speed
+    returned is s |r|; with no caps it is the full change."""
+    arm, kin, q0 = panda
+    rng = np.random.default_rng(17)
+    scaled = 0
+    for _ in range(30):
+        q = q0 + rng.normal(scale=0.3, size=7)
+        dq = rng.normal(scale=0.3, size=7)
+        cap = 0.5 * np.abs(dq)  # below some rates: those may keep their own speed, no more
+        j6 = np.zeros((6, 7))
+        K.base_jacobian6(kin._chain, q, kin._R_bt, kin._p_b, np.zeros((6, 11)), j6, np.zeros(3))
+        r = np.r_[(j6 @ dq)[2] * np.array([0.0, 0.0, 1.0]), 0, 0, 0]
+        delta = np.linalg.pinv(j6) @ r
+        lim = np.maximum(cap, np.abs(dq))
+        # the independent answer: bisect on s for the largest feasible scale
+        lo, hi = 0.0, 1.0
+        if np.all(np.abs(dq - delta) <= lim):
+            lo = 1.0
+        else:
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if np.all(np.abs(dq - mid * delta) <= lim) else (lo, mid)
+        out = dq.copy()
+        speed = ContactRate(kin, 7, "normal", surface_normal=(0, 0, 1), dq_max_rad_s=cap).apply(q, out)
+        assert np.all(np.abs(out) <= lim + 1e-12)
+        # the kernel's damping d moves the change by at most about d / lambda_min of it
+        tol = (4.0 * K.DAMPING / np.linalg.eigvalsh(j6 @ j6.T)[0] + 1e-9) * np.linalg.norm(delta) + 1e-12
+        np.testing.assert_allclose(out, dq - lo * delta, atol=tol)
+        assert speed == pytest.approx(lo * abs(r[2]), rel=1e-6, abs=1e-12)
+        scaled += lo < 1.0
+        full = dq.copy()
+        ContactRate(kin, 7, "normal", surface_normal=(0, 0, 1)).apply(q, full)
+        np.testing.assert_allclose(full, dq - delta, atol=tol)
+    assert scaled >= 5, scaled  # the caps did bind in a fair share of the draws
+
+
 def test_the_normal_comes_from_the_slave_first_then_the_stated_one(panda):
     """A tick the slave reports a normal uses it; a tick it reports none uses the stated one, or removes nothing
     (and is counted) without one."""
