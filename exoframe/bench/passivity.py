@@ -107,7 +107,8 @@ def _contact_rate(n: int, DQ) -> dict | None:
     except Exception:  # noqa: BLE001 -- the plugin is not installed: no figure
         return None
     slave = cls(make_config("slaves", cls, {"robot": "panda"}), SlaveContext(dt_s=DT))
-    guard = ContactRate(EEKinematics(ArmModel.from_slave(slave)), 7, "normal", surface_normal=(0.0, 0.0, 1.0))
+    guard = ContactRate(EEKinematics(ArmModel.from_slave(slave)), 7, "normal", surface_normal=(0.0, 0.0, 1.0),
+                        dq_max_rad_s=slave.dq_max_rad_s)
     q = np.array(slave.q_start_rad, dtype=float)
     dq = np.zeros(7)
     apply, clock = guard.apply, time.perf_counter_ns
