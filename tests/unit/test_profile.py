@@ -122,6 +122,22 @@ def test_validate_checks_plugin_names_and_configs(tmp_path, capsys):
     assert "forse-blend" in err and "installed feedback: " in err and "none" in err
 
 
+def test_validate_refuses_a_normal_removal_the_slave_cannot_feed(tmp_path, capsys):
+    """``contact_rate_removal = 'normal'`` on a slave that reports no contact normal (the template slave) and no
+    stated ``surface_normal``: ``profile validate`` says so, as the run would at start-up; a stated normal or the
+    default "auto" passes."""
+    pytest.importorskip("example_slave")
+    path = tmp_path / "p.toml"
+    base = GOOD + "[plugins.slave]\nname = 'example-slave'\n[safety.slave]\n"
+    path.write_text(base + "contact_rate_removal = 'normal'\n")
+    assert main(["profile", "validate", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert "contact_rate_removal = 'normal' needs the contact normal" in err and "'example-slave'" in err
+    for ok in ("contact_rate_removal = 'normal'\nsurface_normal = [0, 0, 1]\n", "contact_rate_removal = 'auto'\n"):
+        path.write_text(base + ok)
+        assert main(["profile", "validate", str(path)]) == 0, capsys.readouterr().err
+
+
 def test_shipped_profiles_validate(capsys):
     from pathlib import Path
 
