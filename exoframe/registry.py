@@ -125,11 +125,8 @@ def check_profile_plugins(profile, source: str = "profile") -> None:
         except (PluginError, ProfileError) as err:
             problems.append(f"{source}: [plugins.{key}] {err}")
             continue
-        sc = profile.safety.slave
-        if (kind == "slaves" and sc.contact_rate_removal == "normal" and sc.surface_normal is None
-                and not getattr(cls, "reports_contact_normal", False)):
-            problems.append(f"{source}: [safety.slave] contact_rate_removal = 'normal' needs the contact normal, "
-                            f"and slave {choice.name!r} does not report one: state surface_normal (the work "
-                            "surface's outward normal in the slave base frame), or use 'auto', 'linear' or 'off'")
+        why = profile.safety.slave.missing_normal(cls, choice.name) if kind == "slaves" else None
+        if why:
+            problems.append(f"{source}: {why}")
     if problems:
         raise ProfileError("\n".join(problems))

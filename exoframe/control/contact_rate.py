@@ -28,6 +28,7 @@ import numpy as np
 
 from exoframe.exceptions import ConfigError
 from exoframe.kinematics.chain import kinematics_work
+from exoframe.safety.config import unit_normal
 
 #: the modes of ``[safety.slave] contact_rate_removal``
 MODES = ("auto", "normal", "linear", "off")
@@ -69,12 +70,10 @@ class ContactRate:
             raise ConfigError(f"contact_rate_removal must be one of {', '.join(map(repr, MODES))}; got {mode!r}")
         self._stated = None
         if surface_normal is not None:
-            v = np.asarray(surface_normal, dtype=np.float64)
-            big = float(np.max(np.abs(v))) if v.shape == (3,) and np.isfinite(v).all() else 0.0
-            if not big > 0.0:
-                raise ConfigError(f"surface_normal must be a finite, non-zero 3-vector; got {surface_normal}")
-            v = v / big  # scaled first: a large but finite normal does not overflow
-            self._stated = v / float(np.linalg.norm(v))
+            try:
+                self._stated = np.array(unit_normal(np.ravel(surface_normal)))
+            except ValueError as err:
+                raise ConfigError(str(err)) from None
         if mode == "auto":
             mode = "normal" if normal_into is not None or self._stated is not None else "off"
         if mode == "normal" and normal_into is None and self._stated is None:

@@ -9,6 +9,7 @@ from exoframe.kinds.capabilities import (
                                          ReportsWrench,
                                          TorqueSensing,
                                          has_capability,
+                                         normal_direction_into,
 )
 from exoframe.kinds.feedback import FeedbackContext, FeedbackInput, FeedbackOutput, FeedbackStrategy
 from exoframe.kinds.mapping import Mapping, MappingContext, MappingResult
@@ -38,5 +39,5 @@ __all__ = [
     "Mapping", "MappingContext", "MappingResult",
     "FeedbackStrategy", "FeedbackInput", "FeedbackOutput", "FeedbackContext",
     "ArmLengthSensing", "HardwareEstop", "ReportsClearance", "ReportsContactNormal", "ReportsWrench",
-    "TorqueSensing", "has_capability",
+    "TorqueSensing", "has_capability", "normal_direction_into",
 ]

@@ -5,6 +5,7 @@ No device is special-cased by name: the session asks ``isinstance(slave, Reports
 
 from __future__ import annotations
 
+import math
 from typing import Protocol, runtime_checkable
 
 
@@ -41,6 +42,17 @@ class ReportsContactNormal(Protocol):
 
     def contact_normal_into(self, out) -> bool:
         """The contacts' normal direction into ``out`` (3,); False when not in contact."""
+
+
+def normal_direction_into(force_sum, out) -> bool:
+    """For a :class:`ReportsContactNormal` slave: the unit direction of its summed normal contact force
+    ``force_sum`` (3,) into ``out`` (3,) and True; False, ``out`` untouched, when the sum is zero (no contact)."""
+    x, y, z = force_sum[0], force_sum[1], force_sum[2]
+    s = math.sqrt(x * x + y * y + z * z)
+    if not s > 0.0:
+        return False
+    out[0], out[1], out[2] = x / s, y / s, z / s
+    return True
 
 
 @runtime_checkable

@@ -205,14 +205,9 @@ def build_slave_station(profile, opts: RunOptions, dt_s: float, clock, link_end,
 def _check_contact_normal(profile, s_cls) -> None:
     """``contact_rate_removal = "normal"`` needs a contact normal: the slave's own (its class declares
     ReportsContactNormal) or a stated ``surface_normal``. Checked before the robot is brought up."""
-    sc = profile.safety.slave
-    if (sc.contact_rate_removal == "normal" and sc.surface_normal is None
-            and not getattr(s_cls, "reports_contact_normal", False)):
-        raise ConfigError(f"profile {profile.name!r}: [safety.slave] contact_rate_removal = 'normal' needs the "
-                          f"contact normal, and slave {s_cls.plugin_name!r} does not report one (the "
-                          "ReportsContactNormal capability): state the work surface's outward normal in the slave "
-                          "base frame as [safety.slave] surface_normal (e.g. [0, 0, 1] for a table), or set "
-                          "contact_rate_removal = 'linear' or 'off'")
+    why = profile.safety.slave.missing_normal(s_cls, s_cls.plugin_name)
+    if why:
+        raise ConfigError(f"profile {profile.name!r}: {why}")
 
 
 def make_estop(faults):

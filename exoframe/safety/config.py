@@ -126,6 +126,21 @@ def check_qp_backend(name: str) -> None:
         raise ValueError(f"QP backend {name!r} is not installed; installed: {', '.join(qpsolvers.available_solvers)}")
 
 
+def unit_normal(v) -> list[float]:
+    """``v`` (a finite, non-zero 3-vector, any length) as a unit vector; ValueError naming ``surface_normal``
+    otherwise. Scaled by its largest component first, so a large but finite vector does not overflow."""
+    try:
+        xs = [float(x) for x in v]
+    except (TypeError, ValueError):
+        xs = []
+    big = max((abs(x) for x in xs), default=0.0)
+    if len(xs) != 3 or not (all(math.isfinite(x) for x in xs) and big > 0.0):
+        raise ValueError(f"surface_normal must be a finite, non-zero 3-vector (slave base frame); got {v}")
+    u = [x / big for x in xs]
+    s = math.sqrt(sum(x * x for x in u))
+    return [x / s for x in u]
+
+
 class SlaveSafety(_Strict):
     """Slave target shaping: QP safety filter, then Ruckig."""
 
@@ -170,14 +185,19 @@ class SlaveSafety(_Strict):
     @field_validator("surface_normal")
     @classmethod
     def _unit_normal(cls, v):
-        if v is None:
-            return v
-        big = max(abs(float(x)) for x in v)
-        if not (all(math.isfinite(float(x)) for x in v) and big > 0.0):
-            raise ValueError(f"surface_normal must be a finite, non-zero 3-vector (slave base frame); got {v}")
-        u = [float(x) / big for x in v]  # scaled first: a large but finite normal does not overflow
-        s = math.sqrt(sum(x * x for x in u))
-        return [x / s for x in u]
+        return None if v is None else unit_normal(v)
+
+    def missing_normal(self, slave_cls, slave_name: str) -> str | None:
+        """Why ``contact_rate_removal = "normal"`` cannot run on ``slave_cls`` (its class declares no
+        ReportsContactNormal and no ``surface_normal`` is stated), or None when it can; read before the robot is
+        built (``exoframe run``) and by ``exoframe profile validate``."""
+        if (self.contact_rate_removal != "normal" or self.surface_normal is not None
+                or getattr(slave_cls, "reports_contact_normal", False)):
+            return None
+        return (f"[safety.slave] contact_rate_removal = 'normal' needs the contact normal, and slave "
+                f"{slave_name!r} does not report one (the ReportsContactNormal capability): state the work "
+                "surface's outward normal in the slave base frame as [safety.slave] surface_normal (e.g. [0, 0, 1] "
+                "for a table), or set contact_rate_removal = 'auto', 'linear' or 'off'")
 
     @field_validator("qp_backend")
     @classmethod

@@ -18,6 +18,7 @@ from pydantic import Field
 
 from exoframe.exceptions import ConfigError, StartupError
 from exoframe.kinds.base import PluginConfig
+from exoframe.kinds.capabilities import normal_direction_into
 from exoframe.kinds.slave import SlaveContext, SlaveRobot, SlaveState
 from exoframe.slave_control import ImpedanceConfig, impedance_config_for
 from exoframe_pybullet.impedance_drive import PybulletImpedanceDrive
@@ -454,12 +455,7 @@ class PybulletSlave(SlaveRobot):
         """The unit direction of the last read's summed normal contact force on the end-effector links (base
         frame, out of the surface; friction left out) into ``out`` (3,); False (``out`` untouched) without
         contact (the :class:`~exoframe.kinds.ReportsContactNormal` capability)."""
-        n = self._normal_sum
-        s = math.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
-        if not s > 0.0:
-            return False
-        out[0], out[1], out[2] = n[0] / s, n[1] / s, n[2] / s
-        return True
+        return normal_direction_into(self._normal_sum, out)
 
     def _to_world(self, p_base) -> tuple:
         """A base-frame point in pybullet's world frame."""
