@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from exoframe.experiments.bounces import growing_after_second
+from exoframe.experiments.docs_block import read_block, replace_block
 
 BEGIN = "<!-- stability:begin (exoframe.experiments.stability_docs.render) -->"
 END = "<!-- stability:end -->"
@@ -122,17 +123,12 @@ def render(doc: dict) -> str:
 
 def docs_block(path: Path) -> str:
     """The text between the markers in ``path`` (docs/control.md)."""
-    text = Path(path).read_text()
-    i, j = text.index(BEGIN) + len(BEGIN), text.index(END)
-    return text[i:j].strip("\n")
+    return read_block(path, BEGIN, END)
 
 
 def write_docs_block(path: Path, doc: dict) -> None:
     """Replace the text between the markers in ``path`` with :func:`render` of ``doc``."""
-    p = Path(path)
-    text = p.read_text()
-    i, j = text.index(BEGIN) + len(BEGIN), text.index(END)
-    p.write_text(text[:i] + "\n" + render(doc) + "\n" + text[j:])
+    replace_block(path, BEGIN, END, render(doc))
 
 
 if __name__ == "__main__":  # regenerate docs/control.md's block: python -m exoframe.experiments.stability_docs

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from exoframe.experiments.docs_block import read_block, replace_block
+
 #: the run behind the docs' table: one contact lobe and its release (as test_table3_directions_on_the_7dof_loop)
 DURATION_S = 2.4
 ENGINES = ("pybullet", "mujoco")
@@ -61,17 +63,12 @@ def render(results: dict) -> str:
 
 def docs_table(path: Path) -> str:
     """The text between the markers in ``path`` (docs/control.md)."""
-    text = Path(path).read_text()
-    i, j = text.index(BEGIN) + len(BEGIN), text.index(END)
-    return text[i:j].strip("\n")
+    return read_block(path, BEGIN, END)
 
 
 def write_docs_table(path: Path, results: dict) -> None:
     """Replace the text between the markers in ``path`` with :func:`render` of ``results``."""
-    p = Path(path)
-    text = p.read_text()
-    i, j = text.index(BEGIN) + len(BEGIN), text.index(END)
-    p.write_text(text[:i] + "\n" + render(results) + "\n" + text[j:])
+    replace_block(path, BEGIN, END, render(results))
 
 
 if __name__ == "__main__":  # regenerate docs/control.md's table: python -m exoframe.experiments.table3

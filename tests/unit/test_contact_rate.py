@@ -38,12 +38,18 @@ def _rotvec(r: np.ndarray) -> np.ndarray:
     return w / 2.0 if th < 1e-12 else w * th / (2.0 * np.sin(th))
 
 
+def _jacobian6(kin, q: np.ndarray) -> np.ndarray:
+    """The kernel's 6 x n base-frame Jacobian at ``q`` (checked against finite differences below)."""
+    j6 = np.zeros((6, 7))
+    K.base_jacobian6(kin._chain, q, kin._R_bt, kin._p_b, np.zeros((6, 11)), j6, np.zeros(3))
+    return j6
+
+
 def test_the_6xn_jacobian_is_the_forward_kinematics_derivative(panda):
     arm, kin, q0 = panda
     rng = np.random.default_rng(3)
     for q in (q0, q0 + rng.normal(scale=0.3, size=7)):
-        j6 = np.zeros((6, 7))
-        K.base_jacobian6(kin._chain, q, kin._R_bt, kin._p_b, np.zeros((6, 11)), j6, np.zeros(3))
+        j6 = _jacobian6(kin, q)
         h = 1e-6
         fd = np.zeros((6, 7))
         for i in range(7):
@@ -63,8 +69,7 @@ def test_the_removal_leaves_no_linear_rate_keeps_the_angular_one_and_is_least_no
     for _ in range(20):
         q = q0 + rng.normal(scale=0.2, size=7)
         dq = rng.normal(scale=0.3, size=7)
-        j6 = np.zeros((6, 7))
-        K.base_jacobian6(kin._chain, q, kin._R_bt, kin._p_b, np.zeros((6, 11)), j6, np.zeros(3))
+        j6 = _jacobian6(kin, q)
         before = j6 @ dq
         out = dq.copy()
         speed = cr.apply(q, out)
@@ -94,8 +99,7 @@ def test_the_normal_mode_removes_only_the_rate_along_the_normal(panda):
         cr = ContactRate(kin, 7, "normal", surface_normal=3.0 * n)  # any length: normalised
         q = q0 + rng.normal(scale=0.2, size=7)
         dq = rng.normal(scale=0.3, size=7)
-        j6 = np.zeros((6, 7))
-        K.base_jacobian6(kin._chain, q, kin._R_bt, kin._p_b, np.zeros((6, 11)), j6, np.zeros(3))
+        j6 = _jacobian6(kin, q)
         before = j6 @ dq
         out = dq.copy()
         speed = cr.apply(q, out)
@@ -122,8 +126,7 @@ def test_the_change_is_scaled_to_keep_every_joint_within_its_cap(panda):
         q = q0 + rng.normal(scale=0.3, size=7)
         dq = rng.normal(scale=0.3, size=7)
         cap = 0.5 * np.abs(dq)  # below some rates: those may keep their own speed, no more
-        j6 = np.zeros((6, 7))
-        K.base_jacobian6(kin._chain, q, kin._R_bt, kin._p_b, np.zeros((6, 11)), j6, np.zeros(3))
+        j6 = _jacobian6(kin, q)
         r = np.r_[(j6 @ dq)[2] * np.array([0.0, 0.0, 1.0]), 0, 0, 0]
         delta = np.linalg.pinv(j6) @ r
         lim = np.maximum(cap, np.abs(dq))
